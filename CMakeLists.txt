@@ -1,0 +1,31 @@
+cmake_minimum_required(VERSION 3.25)
+project(duet VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo)
+endif()
+
+option(DUET_BUILD_TESTS "Build the test suites" ON)
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+  set(CMAKE_C_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+endif()
+
+include(cmake/Dependencies.cmake)
+include(cmake/Warnings.cmake)
+include(cmake/ProtoLibrary.cmake)
+
+add_subdirectory(proto)
+add_subdirectory(drivers)
+add_subdirectory(sim)
+add_subdirectory(daemon)
+if(DUET_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

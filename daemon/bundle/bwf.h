@@ -1,0 +1,86 @@
+#pragma once
+// Broadcast Wave (EBU Tech 3285) through libsndfile: 24-bit PCM, a `bext` chunk whose
+// TimeReference is the first sample's count since midnight, and an iXML chunk with scene, take
+// and the timecode rate. All file I/O goes through WritableFile (libsndfile virtual I/O), so the
+// take's write budget and error reporting apply to audio as to everything else.
+
+#include <sndfile.h>
+
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "duet/base/file.h"
+#include "duet/base/timecode.h"
+
+namespace duet {
+
+struct BwfInfo {
+  int sample_rate = 48000;
+  int channels = 1;
+  int64_t time_reference = 0;  // samples since midnight of the first sample
+  FrameRate timecode_rate;
+  std::string description;
+  std::string originator = "duet";
+  std::string originator_reference;
+  std::string scene;  // slate
+  std::string take;
+  std::string track_name;
+  std::string note;
+};
+
+// Not thread-safe: owned by one writer thread.
+class BwfWriter {
+ public:
+  static absl::StatusOr<std::unique_ptr<BwfWriter>> Create(
+      const std::string& path, const BwfInfo& info, std::shared_ptr<WriteBudget> budget = nullptr);
+  ~BwfWriter();
+  BwfWriter(const BwfWriter&) = delete;
+  BwfWriter& operator=(const BwfWriter&) = delete;
+
+  // `frames` interleaved frames of full-scale int32 samples (the file keeps the top 24 bits).
+  absl::Status Write(const int32_t* samples, int64_t frames);
+  // Rewrites the RIFF and data sizes so a crash loses only what came after.
+  absl::Status RefreshHeader();
+  absl::Status Close();
+  int64_t frames_written() const { return frames_; }
+
+  // libsndfile virtual I/O callbacks reach these.
+  struct Io {
+    std::unique_ptr<WritableFile> file;
+    int64_t pos = 0;
+    absl::Status error;
+  };
+
+ private:
+  BwfWriter() = default;
+  std::unique_ptr<Io> io_;
+  SNDFILE* sf_ = nullptr;
+  std::string ixml_;
+  int channels_ = 1;
+  int64_t frames_ = 0;
+};
+
+struct WavSummary {
+  int64_t frames = 0;
+  int sample_rate = 0;
+  int channels = 0;
+  bool has_bext = false;
+  int64_t time_reference = 0;
+  std::string ixml;
+};
+
+// Reads the header and metadata of a WAV/BWF (libsndfile).
+absl::StatusOr<WavSummary> ReadWavSummary(const std::string& path);
+// Reads all samples as full-scale int32, interleaved.
+absl::StatusOr<std::vector<int32_t>> ReadWavSamples(const std::string& path, WavSummary* summary);
+// Rewrites the RIFF and `data` sizes of a WAV whose writer died from the bytes actually on disk
+// (rounded down to whole frames). Returns the frame count it found.
+absl::StatusOr<int64_t> RepairWavHeader(const std::string& path);
+// Writes a plain 24-bit mono/multichannel WAV (for export/), through WritableFile.
+absl::Status WriteWav(const std::string& path, int sample_rate, int channels,
+                      const std::vector<int32_t>& samples, std::shared_ptr<WriteBudget> budget);
+
+}  // namespace duet

@@ -1,0 +1,509 @@
+#include "daemon/bundle/mcap.h"
+
+#include <cstring>
+
+#include "absl/strings/str_cat.h"
+#include "duet/base/checksum.h"
+#include "duet/base/status_macros.h"
+
+namespace duet::mcap {
+namespace {
+
+void PutU16(std::string* s, uint16_t v) {
+  for (int i = 0; i < 2; ++i) s->push_back(static_cast<char>(v >> (8 * i)));
+}
+void PutU32(std::string* s, uint32_t v) {
+  for (int i = 0; i < 4; ++i) s->push_back(static_cast<char>(v >> (8 * i)));
+}
+void PutU64(std::string* s, uint64_t v) {
+  for (int i = 0; i < 8; ++i) s->push_back(static_cast<char>(v >> (8 * i)));
+}
+void PutStr(std::string* s, std::string_view v) {
+  PutU32(s, static_cast<uint32_t>(v.size()));
+  s->append(v);
+}
+void PutRecord(std::string* s, uint8_t op, std::string_view body) {
+  s->push_back(static_cast<char>(op));
+  PutU64(s, body.size());
+  s->append(body);
+}
+
+std::string SchemaBody(const Schema& sc) {
+  std::string b;
+  PutU16(&b, sc.id);
+  PutStr(&b, sc.name);
+  PutStr(&b, sc.encoding);
+  PutStr(&b, sc.data);
+  return b;
+}
+
+std::string ChannelBody(const Channel& ch) {
+  std::string b;
+  PutU16(&b, ch.id);
+  PutU16(&b, ch.schema_id);
+  PutStr(&b, ch.topic);
+  PutStr(&b, ch.message_encoding);
+  std::string map;
+  for (const auto& [k, v] : ch.metadata) {
+    PutStr(&map, k);
+    PutStr(&map, v);
+  }
+  PutStr(&b, map);
+  return b;
+}
+
+// Bounds-checked little-endian reader.
+class Cursor {
+ public:
+  explicit Cursor(std::string_view s) : s_(s) {}
+  bool U8(uint8_t* v) { return Fixed(v, 1); }
+  bool U16(uint16_t* v) { return Fixed(v, 2); }
+  bool U32(uint32_t* v) { return Fixed(v, 4); }
+  bool U64(uint64_t* v) { return Fixed(v, 8); }
+  bool Str(std::string* v) {
+    std::string_view sv;
+    if (!Bytes32(&sv)) return false;
+    v->assign(sv);
+    return true;
+  }
+  bool Bytes32(std::string_view* v) {
+    uint32_t n = 0;
+    if (!U32(&n) || s_.size() - pos_ < n) return false;
+    *v = s_.substr(pos_, n);
+    pos_ += n;
+    return true;
+  }
+  bool Bytes64(std::string_view* v) {
+    uint64_t n = 0;
+    if (!U64(&n) || s_.size() - pos_ < n) return false;
+    *v = s_.substr(pos_, n);
+    pos_ += n;
+    return true;
+  }
+  bool Skip(uint64_t n) {
+    if (left() < n) return false;
+    pos_ += n;
+    return true;
+  }
+  std::string_view Rest() {
+    std::string_view r = s_.substr(pos_);
+    pos_ = s_.size();
+    return r;
+  }
+  size_t pos() const { return pos_; }
+  size_t left() const { return s_.size() - pos_; }
+
+ private:
+  template <typename T>
+  bool Fixed(T* v, size_t n) {
+    if (s_.size() - pos_ < n) return false;
+    uint64_t acc = 0;
+    for (size_t i = 0; i < n; ++i) acc |= uint64_t{static_cast<uint8_t>(s_[pos_ + i])} << (8 * i);
+    *v = static_cast<T>(acc);
+    pos_ += n;
+    return true;
+  }
+  std::string_view s_;
+  size_t pos_ = 0;
+};
+
+bool ParseSchema(std::string_view body, Schema* sc) {
+  Cursor c(body);
+  std::string_view data;
+  if (!c.U16(&sc->id) || !c.Str(&sc->name) || !c.Str(&sc->encoding) || !c.Bytes32(&data)) {
+    return false;
+  }
+  sc->data.assign(data);
+  return true;
+}
+
+bool ParseChannel(std::string_view body, Channel* ch) {
+  Cursor c(body);
+  std::string_view map;
+  if (!c.U16(&ch->id) || !c.U16(&ch->schema_id) || !c.Str(&ch->topic) ||
+      !c.Str(&ch->message_encoding) || !c.Bytes32(&map)) {
+    return false;
+  }
+  Cursor m(map);
+  while (m.left() > 0) {
+    std::string k, v;
+    if (!m.Str(&k) || !m.Str(&v)) return false;
+    ch->metadata[k] = v;
+  }
+  return true;
+}
+
+bool ParseMessage(std::string_view body, Message* msg) {
+  Cursor c(body);
+  if (!c.U16(&msg->channel_id) || !c.U32(&msg->sequence) || !c.U64(&msg->log_time) ||
+      !c.U64(&msg->publish_time)) {
+    return false;
+  }
+  msg->data = c.Rest();
+  return true;
+}
+
+}  // namespace
+
+absl::StatusOr<std::unique_ptr<Writer>> Writer::Open(std::unique_ptr<WritableFile> file,
+                                                     WriterOptions options) {
+  std::unique_ptr<Writer> w(new Writer(std::move(file), std::move(options)));
+  std::string head(reinterpret_cast<const char*>(kMagic), sizeof kMagic);
+  w->data_crc_ = Crc32Update(0, head.data(), head.size());
+  DUET_RETURN_IF_ERROR(w->file_->Append(head));
+  std::string body;
+  PutStr(&body, w->options_.profile);
+  PutStr(&body, w->options_.library);
+  DUET_RETURN_IF_ERROR(w->AppendRecord(kHeader, body));
+  return w;
+}
+
+Writer::~Writer() = default;
+
+absl::Status Writer::AppendRecord(uint8_t opcode, std::string_view body) {
+  std::string rec;
+  PutRecord(&rec, opcode, body);
+  data_crc_ = Crc32Update(data_crc_, rec.data(), rec.size());
+  return file_->Append(rec);
+}
+
+absl::StatusOr<uint16_t> Writer::AddSchema(std::string name, std::string encoding,
+                                           std::string data) {
+  if (closed_) return absl::FailedPreconditionError("mcap writer is closed");
+  Schema sc{static_cast<uint16_t>(schemas_.size() + 1), std::move(name), std::move(encoding),
+            std::move(data)};
+  DUET_RETURN_IF_ERROR(AppendRecord(kSchema, SchemaBody(sc)));
+  schemas_.push_back(std::move(sc));
+  return schemas_.back().id;
+}
+
+absl::StatusOr<uint16_t> Writer::AddChannel(uint16_t schema_id, std::string topic,
+                                            std::string message_encoding,
+                                            std::map<std::string, std::string> metadata) {
+  if (closed_) return absl::FailedPreconditionError("mcap writer is closed");
+  if (schema_id > schemas_.size()) return absl::InvalidArgumentError("unknown mcap schema id");
+  Channel ch{static_cast<uint16_t>(channels_.size() + 1), schema_id, std::move(topic),
+             std::move(message_encoding), std::move(metadata)};
+  DUET_RETURN_IF_ERROR(AppendRecord(kChannel, ChannelBody(ch)));
+  channels_.push_back(std::move(ch));
+  return channels_.back().id;
+}
+
+absl::Status Writer::Write(uint16_t channel_id, uint32_t sequence, uint64_t log_time,
+                           uint64_t publish_time, std::string_view data) {
+  if (closed_) return absl::FailedPreconditionError("mcap writer is closed");
+  if (channel_id == 0 || channel_id > channels_.size()) {
+    return absl::InvalidArgumentError("unknown mcap channel id");
+  }
+  if (chunk_.empty()) {
+    chunk_start_ = log_time;
+    chunk_end_ = log_time;
+  }
+  chunk_start_ = std::min(chunk_start_, log_time);
+  chunk_end_ = std::max(chunk_end_, log_time);
+  chunk_index_[channel_id].emplace_back(log_time, chunk_.size());
+  std::string body;
+  body.reserve(22 + data.size());
+  PutU16(&body, channel_id);
+  PutU32(&body, sequence);
+  PutU64(&body, log_time);
+  PutU64(&body, publish_time);
+  body.append(data);
+  PutRecord(&chunk_, kMessage, body);
+  ++message_count_;
+  ++channel_counts_[channel_id];
+  first_time_ = std::min(first_time_, log_time);
+  last_time_ = std::max(last_time_, log_time);
+  if (chunk_.size() >= options_.chunk_size) return FlushChunk();
+  return absl::OkStatus();
+}
+
+absl::Status Writer::FlushChunk() {
+  if (chunk_.empty()) return absl::OkStatus();
+  ChunkIndexEntry entry{};
+  entry.start_time = chunk_start_;
+  entry.end_time = chunk_end_;
+  entry.offset = static_cast<uint64_t>(file_->size());
+  entry.uncompressed_size = chunk_.size();
+  std::string body;
+  body.reserve(chunk_.size() + 64);
+  PutU64(&body, chunk_start_);
+  PutU64(&body, chunk_end_);
+  PutU64(&body, chunk_.size());
+  PutU32(&body, Crc32Update(0, chunk_.data(), chunk_.size()));
+  PutStr(&body, "");  // no compression
+  PutU64(&body, chunk_.size());
+  body.append(chunk_);
+  // The chunk and its message indexes go out in one write: a crash leaves a prefix of it.
+  std::string out;
+  PutRecord(&out, kChunk, body);
+  entry.length = out.size();
+  for (const auto& [channel, entries] : chunk_index_) {
+    entry.index_offsets[channel] = entry.offset + out.size();
+    std::string mi;
+    PutU16(&mi, channel);
+    PutU32(&mi, static_cast<uint32_t>(entries.size() * 16));
+    for (const auto& [t, off] : entries) {
+      PutU64(&mi, t);
+      PutU64(&mi, off);
+    }
+    PutRecord(&out, kMessageIndex, mi);
+  }
+  entry.index_length = out.size() - entry.length;
+  data_crc_ = Crc32Update(data_crc_, out.data(), out.size());
+  chunk_.clear();
+  chunk_index_.clear();
+  DUET_RETURN_IF_ERROR(file_->Append(out));
+  chunk_indexes_.push_back(std::move(entry));
+  return absl::OkStatus();
+}
+
+absl::Status Writer::Close() {
+  if (closed_) return absl::OkStatus();
+  DUET_RETURN_IF_ERROR(FlushChunk());
+  closed_ = true;
+  std::string de;
+  PutU32(&de, data_crc_);
+  std::string tail;
+  PutRecord(&tail, kDataEnd, de);
+
+  const uint64_t summary_start = static_cast<uint64_t>(file_->size()) + tail.size();
+  std::string summary;
+  struct Group { uint8_t op; uint64_t start, length; };
+  std::vector<Group> groups;
+  auto group = [&](uint8_t op, auto&& emit) {
+    const uint64_t start = summary.size();
+    emit();
+    if (summary.size() > start) groups.push_back({op, summary_start + start, summary.size() - start});
+  };
+  group(kSchema, [&] { for (const Schema& s : schemas_) PutRecord(&summary, kSchema, SchemaBody(s)); });
+  group(kChannel, [&] { for (const Channel& c : channels_) PutRecord(&summary, kChannel, ChannelBody(c)); });
+  group(kStatistics, [&] {
+    std::string st;
+    PutU64(&st, message_count_);
+    PutU16(&st, static_cast<uint16_t>(schemas_.size()));
+    PutU32(&st, static_cast<uint32_t>(channels_.size()));
+    PutU32(&st, 0);  // attachments
+    PutU32(&st, 0);  // metadata
+    PutU32(&st, static_cast<uint32_t>(chunk_indexes_.size()));
+    PutU64(&st, message_count_ ? first_time_ : 0);
+    PutU64(&st, message_count_ ? last_time_ : 0);
+    std::string counts;
+    for (const auto& [ch, n] : channel_counts_) {
+      PutU16(&counts, ch);
+      PutU64(&counts, n);
+    }
+    PutStr(&st, counts);
+    PutRecord(&summary, kStatistics, st);
+  });
+  group(kChunkIndex, [&] {
+    for (const ChunkIndexEntry& e : chunk_indexes_) {
+      std::string ci;
+      PutU64(&ci, e.start_time);
+      PutU64(&ci, e.end_time);
+      PutU64(&ci, e.offset);
+      PutU64(&ci, e.length);
+      std::string offs;
+      for (const auto& [ch, off] : e.index_offsets) {
+        PutU16(&offs, ch);
+        PutU64(&offs, off);
+      }
+      PutStr(&ci, offs);
+      PutU64(&ci, e.index_length);
+      PutStr(&ci, "");
+      PutU64(&ci, e.uncompressed_size);  // compressed size equals it: no compression
+      PutU64(&ci, e.uncompressed_size);
+      PutRecord(&summary, kChunkIndex, ci);
+    }
+  });
+  const uint64_t summary_offset_start = summary_start + summary.size();
+  for (const Group& g : groups) {
+    std::string so;
+    so.push_back(static_cast<char>(g.op));
+    PutU64(&so, g.start);
+    PutU64(&so, g.length);
+    PutRecord(&summary, kSummaryOffset, so);
+  }
+  // Footer: the summary CRC covers the summary, the offsets and the footer up to the CRC field.
+  std::string footer;
+  footer.push_back(static_cast<char>(kFooter));
+  PutU64(&footer, 20);
+  PutU64(&footer, summary_start);
+  PutU64(&footer, summary_offset_start);
+  uint32_t crc = Crc32Update(0, summary.data(), summary.size());
+  crc = Crc32Update(crc, footer.data(), footer.size());
+  PutU32(&footer, crc);
+  tail += summary;
+  tail += footer;
+  tail.append(reinterpret_cast<const char*>(kMagic), sizeof kMagic);
+  DUET_RETURN_IF_ERROR(file_->Append(tail));
+  return file_->Sync();
+}
+
+absl::StatusOr<ScanResult> Scan(std::string_view bytes) {
+  ScanResult r;
+  if (bytes.size() < 8 || std::memcmp(bytes.data(), kMagic, 8) != 0) {
+    return absl::DataLossError("not an MCAP file (bad magic)");
+  }
+  uint32_t data_crc = Crc32Update(0, bytes.data(), 8);
+  size_t pos = 8;
+  r.valid_data_end = 8;
+  bool saw_header = false;
+  bool data_ended = false;
+  auto stop = [&](std::string why) { r.tail_problem = std::move(why); };
+  while (pos < bytes.size()) {
+    if (bytes.size() - pos < 9) {
+      stop("truncated record header");
+      break;
+    }
+    Cursor hc(bytes.substr(pos, 9));
+    uint8_t op = 0;
+    uint64_t len = 0;
+    hc.U8(&op);
+    hc.U64(&len);
+    if (len > bytes.size() - pos - 9) {
+      stop(absl::StrCat("record 0x", absl::Hex(op), " at ", pos, " is cut short"));
+      break;
+    }
+    const std::string_view body = bytes.substr(pos + 9, len);
+    const std::string_view whole = bytes.substr(pos, 9 + len);
+    if (!saw_header) {
+      if (op != kHeader) return absl::DataLossError("MCAP file does not start with a header");
+      Cursor c(body);
+      std::string library;
+      if (!c.Str(&r.profile) || !c.Str(&library)) return absl::DataLossError("bad MCAP header");
+      saw_header = true;
+    } else if (op == kDataEnd) {
+      Cursor c(body);
+      uint32_t crc = 0;
+      if (!c.U32(&crc)) return absl::DataLossError("bad MCAP data end");
+      if (crc != 0 && crc != data_crc) return absl::DataLossError("MCAP data section CRC mismatch");
+      data_ended = true;
+      pos += 9 + len;
+      break;
+    } else if (op == kSchema) {
+      Schema sc;
+      if (!ParseSchema(body, &sc)) return absl::DataLossError("bad MCAP schema record");
+      r.schemas[sc.id] = std::move(sc);
+    } else if (op == kChannel) {
+      Channel ch;
+      if (!ParseChannel(body, &ch)) return absl::DataLossError("bad MCAP channel record");
+      r.channels[ch.id] = std::move(ch);
+    } else if (op == kMessage) {
+      Message m{};
+      if (!ParseMessage(body, &m)) return absl::DataLossError("bad MCAP message record");
+      r.messages.push_back(m);
+    } else if (op == kChunk) {
+      Cursor c(body);
+      uint64_t t0 = 0, t1 = 0, usize = 0;
+      uint32_t crc = 0;
+      std::string compression;
+      std::string_view records;
+      if (!c.U64(&t0) || !c.U64(&t1) || !c.U64(&usize) || !c.U32(&crc) || !c.Str(&compression) ||
+          !c.Bytes64(&records)) {
+        stop("bad chunk record");
+        break;
+      }
+      if (!compression.empty()) {
+        return absl::UnimplementedError(absl::StrCat("MCAP compression '", compression, "'"));
+      }
+      if (records.size() != usize || (crc != 0 && Crc32Update(0, records.data(), records.size()) != crc)) {
+        stop(absl::StrCat("chunk at ", pos, " fails its CRC"));
+        break;
+      }
+      Cursor rc(records);
+      while (rc.left() > 0) {
+        uint8_t iop = 0;
+        uint64_t ilen = 0;
+        std::string_view ibody;
+        if (!rc.U8(&iop) || !rc.U64(&ilen) || ilen > rc.left()) {
+          return absl::DataLossError("bad record inside MCAP chunk");
+        }
+        ibody = records.substr(rc.pos(), ilen);
+        rc.Skip(ilen);
+        if (iop == kMessage) {
+          Message m{};
+          if (!ParseMessage(ibody, &m)) return absl::DataLossError("bad MCAP message in chunk");
+          r.messages.push_back(m);
+        } else if (iop == kSchema) {
+          Schema sc;
+          if (ParseSchema(ibody, &sc)) r.schemas[sc.id] = std::move(sc);
+        } else if (iop == kChannel) {
+          Channel ch;
+          if (ParseChannel(ibody, &ch)) r.channels[ch.id] = std::move(ch);
+        }
+      }
+      ++r.chunk_count;
+    }
+    data_crc = Crc32Update(data_crc, whole.data(), whole.size());
+    pos += 9 + len;
+    r.valid_data_end = pos;
+  }
+  if (!saw_header) return absl::DataLossError("MCAP file has no header");
+  if (!data_ended) {
+    if (r.tail_problem.empty()) r.tail_problem = "file ends before the data end record";
+    return r;
+  }
+  // Summary section and footer of a closed file.
+  if (bytes.size() < pos + 9 + 20 + 8) {
+    r.tail_problem = "file ends inside its summary";
+    return r;
+  }
+  const size_t footer_pos = bytes.size() - 8 - 29;
+  if (std::memcmp(bytes.data() + bytes.size() - 8, kMagic, 8) != 0 ||
+      static_cast<uint8_t>(bytes[footer_pos]) != kFooter) {
+    r.tail_problem = "no footer";
+    return r;
+  }
+  Cursor fc(bytes.substr(footer_pos + 9, 20));
+  uint64_t summary_start = 0, summary_offset_start = 0;
+  uint32_t summary_crc = 0;
+  fc.U64(&summary_start);
+  fc.U64(&summary_offset_start);
+  fc.U32(&summary_crc);
+  r.has_footer = true;
+  if (summary_start != 0) {
+    if (summary_start > footer_pos) return absl::DataLossError("MCAP footer points past itself");
+    const std::string_view covered = bytes.substr(summary_start, footer_pos + 9 + 16 - summary_start);
+    if (summary_crc != 0 && Crc32Update(0, covered.data(), covered.size()) != summary_crc) {
+      return absl::DataLossError("MCAP summary CRC mismatch");
+    }
+    r.summary_present = true;
+    Cursor sc(bytes.substr(summary_start, footer_pos - summary_start));
+    while (sc.left() > 0) {
+      uint8_t op = 0;
+      std::string_view body;
+      if (!sc.U8(&op) || !sc.Bytes64(&body)) return absl::DataLossError("bad MCAP summary record");
+      if (op == kStatistics) {
+        Cursor c(body);
+        c.U64(&r.summary_message_count);
+      }
+    }
+  }
+  return r;
+}
+
+absl::StatusOr<uint64_t> RebuildMcap(const std::string& path) {
+  DUET_ASSIGN_OR_RETURN(MappedFile map, MappedFile::Open(path));
+  DUET_ASSIGN_OR_RETURN(ScanResult scan, Scan(map.view()));
+  const std::string tmp = path + ".rebuild";
+  DUET_ASSIGN_OR_RETURN(auto file, WritableFile::Create(tmp));
+  DUET_ASSIGN_OR_RETURN(auto w, Writer::Open(std::move(file), WriterOptions{scan.profile}));
+  std::map<uint16_t, uint16_t> schema_ids, channel_ids;
+  for (const auto& [id, s] : scan.schemas) {
+    DUET_ASSIGN_OR_RETURN(schema_ids[id], w->AddSchema(s.name, s.encoding, s.data));
+  }
+  for (const auto& [id, c] : scan.channels) {
+    DUET_ASSIGN_OR_RETURN(channel_ids[id],
+                          w->AddChannel(schema_ids[c.schema_id], c.topic, c.message_encoding, c.metadata));
+  }
+  for (const Message& m : scan.messages) {
+    DUET_RETURN_IF_ERROR(w->Write(channel_ids[m.channel_id], m.sequence, m.log_time,
+                                  m.publish_time, m.data));
+  }
+  DUET_RETURN_IF_ERROR(w->Close());
+  if (::rename(tmp.c_str(), path.c_str()) != 0) return FileError(errno, "rename", tmp);
+  return static_cast<uint64_t>(scan.messages.size());
+}
+
+}  // namespace duet::mcap

@@ -1,0 +1,19 @@
+# duet_base: value types and OS wrappers every module uses (time, timecode, clock fits, files,
+# checksums, rings). duet_drivers: device interfaces and the real backends.
+add_library(duet_base STATIC
+  base/checksum.cc
+  base/clock.cc
+  base/clock_fit.cc
+  base/file.cc
+  base/status.cc
+  base/timecode.cc)
+target_include_directories(duet_base PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(duet_base PUBLIC absl::status absl::statusor absl::strings
+                                       absl::str_format Threads::Threads)
+duet_warnings(duet_base)
+
+add_library(duet_drivers STATIC
+  vicon/object_stream.cc
+  vicon/object_stream_receiver.cc)
+target_link_libraries(duet_drivers PUBLIC duet_base duet_asio spdlog::spdlog)
+duet_warnings(duet_drivers)

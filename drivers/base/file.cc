@@ -1,0 +1,166 @@
+#include "duet/base/file.h"
+
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <filesystem>
+
+#include "absl/strings/str_cat.h"
+
+namespace duet {
+
+bool WriteBudget::Take(int64_t n) {
+  int64_t cur = remaining_.load();
+  while (true) {
+    if (cur < 0) return true;
+    if (cur < n) {
+      remaining_.store(0);
+      return false;
+    }
+    if (remaining_.compare_exchange_weak(cur, cur - n)) return true;
+  }
+}
+
+absl::Status FileError(int error_number, std::string_view call, std::string_view path) {
+  const std::string what = absl::StrCat(std::string(call), "(", std::string(path), ")");
+  if (error_number == ENOSPC || error_number == EDQUOT) {
+    return absl::ResourceExhaustedError(absl::StrCat(what, ": disk full (", strerror(error_number), ")"));
+  }
+  return absl::ErrnoToStatus(error_number, what);
+}
+
+absl::StatusOr<std::unique_ptr<WritableFile>> WritableFile::Create(
+    const std::string& path, std::shared_ptr<WriteBudget> budget) {
+  UniqueFd fd(::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644));
+  if (!fd.valid()) return FileError(errno, "open", path);
+  return std::unique_ptr<WritableFile>(new WritableFile(std::move(fd), path, std::move(budget), 0));
+}
+
+absl::StatusOr<std::unique_ptr<WritableFile>> WritableFile::OpenExisting(const std::string& path) {
+  UniqueFd fd(::open(path.c_str(), O_RDWR | O_CLOEXEC));
+  if (!fd.valid()) return FileError(errno, "open", path);
+  struct stat st {};
+  if (::fstat(fd.get(), &st) != 0) return FileError(errno, "fstat", path);
+  return std::unique_ptr<WritableFile>(new WritableFile(std::move(fd), path, nullptr, st.st_size));
+}
+
+absl::Status WritableFile::WriteAt(int64_t offset, const void* data, size_t size) {
+  const int64_t grow = std::max<int64_t>(0, offset + static_cast<int64_t>(size) - size_);
+  if (budget_ != nullptr && grow > 0 && !budget_->Take(grow)) {
+    return FileError(ENOSPC, "write", path_);
+  }
+  const auto* p = static_cast<const uint8_t*>(data);
+  size_t done = 0;
+  while (done < size) {
+    const ssize_t n = ::pwrite(fd_.get(), p + done, size - done, offset + static_cast<off_t>(done));
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      size_ = std::max<int64_t>(size_, offset + static_cast<int64_t>(done));
+      return FileError(errno, "write", path_);
+    }
+    done += static_cast<size_t>(n);
+  }
+  size_ = std::max<int64_t>(size_, offset + static_cast<int64_t>(size));
+  return absl::OkStatus();
+}
+
+absl::Status WritableFile::Append(const void* data, size_t size) {
+  return WriteAt(size_, data, size);
+}
+
+absl::StatusOr<size_t> WritableFile::ReadAt(int64_t offset, void* data, size_t size) const {
+  for (;;) {
+    const ssize_t n = ::pread(fd_.get(), data, size, offset);
+    if (n >= 0) return static_cast<size_t>(n);
+    if (errno != EINTR) return FileError(errno, "read", path_);
+  }
+}
+
+absl::Status WritableFile::Sync() {
+  if (::fdatasync(fd_.get()) != 0) return FileError(errno, "fdatasync", path_);
+  return absl::OkStatus();
+}
+
+absl::Status WritableFile::Truncate(int64_t size) {
+  if (::ftruncate(fd_.get(), size) != 0) return FileError(errno, "ftruncate", path_);
+  size_ = size;
+  return absl::OkStatus();
+}
+
+absl::Status WriteFileAtomically(const std::string& path, std::string_view content) {
+  const std::string tmp = path + ".tmp";
+  {
+    UniqueFd fd(::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644));
+    if (!fd.valid()) return FileError(errno, "open", tmp);
+    size_t done = 0;
+    while (done < content.size()) {
+      const ssize_t n = ::write(fd.get(), content.data() + done, content.size() - done);
+      if (n < 0) {
+        if (errno == EINTR) continue;
+        const int err = errno;
+        ::unlink(tmp.c_str());
+        return FileError(err, "write", tmp);
+      }
+      done += static_cast<size_t>(n);
+    }
+    if (::fsync(fd.get()) != 0) {
+      const int err = errno;
+      ::unlink(tmp.c_str());
+      return FileError(err, "fsync", tmp);
+    }
+  }
+  if (::rename(tmp.c_str(), path.c_str()) != 0) return FileError(errno, "rename", tmp);
+  const std::string dir = std::filesystem::path(path).parent_path().string();
+  UniqueFd dfd(::open(dir.empty() ? "." : dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC));
+  if (dfd.valid()) ::fsync(dfd.get());
+  return absl::OkStatus();
+}
+
+absl::StatusOr<std::string> ReadFileToString(const std::string& path) {
+  UniqueFd fd(::open(path.c_str(), O_RDONLY | O_CLOEXEC));
+  if (!fd.valid()) return FileError(errno, "open", path);
+  std::string out;
+  char buf[65536];
+  for (;;) {
+    const ssize_t n = ::read(fd.get(), buf, sizeof buf);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      return FileError(errno, "read", path);
+    }
+    if (n == 0) break;
+    out.append(buf, static_cast<size_t>(n));
+  }
+  return out;
+}
+
+absl::StatusOr<MappedFile> MappedFile::Open(const std::string& path) {
+  UniqueFd fd(::open(path.c_str(), O_RDONLY | O_CLOEXEC));
+  if (!fd.valid()) return FileError(errno, "open", path);
+  struct stat st {};
+  if (::fstat(fd.get(), &st) != 0) return FileError(errno, "fstat", path);
+  if (st.st_size == 0) return MappedFile(nullptr, 0);
+  void* p = ::mmap(nullptr, static_cast<size_t>(st.st_size), PROT_READ, MAP_PRIVATE, fd.get(), 0);
+  if (p == MAP_FAILED) return FileError(errno, "mmap", path);
+  return MappedFile(static_cast<const uint8_t*>(p), static_cast<size_t>(st.st_size));
+}
+
+MappedFile::MappedFile(MappedFile&& other) noexcept
+    : data_(std::exchange(other.data_, nullptr)), size_(std::exchange(other.size_, 0)) {}
+
+MappedFile& MappedFile::operator=(MappedFile&& other) noexcept {
+  if (this != &other) {
+    if (data_ != nullptr) ::munmap(const_cast<uint8_t*>(data_), size_);
+    data_ = std::exchange(other.data_, nullptr);
+    size_ = std::exchange(other.size_, 0);
+  }
+  return *this;
+}
+
+MappedFile::~MappedFile() {
+  if (data_ != nullptr) ::munmap(const_cast<uint8_t*>(data_), size_);
+}
+
+}  // namespace duet

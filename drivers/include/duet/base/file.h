@@ -1,0 +1,88 @@
+#pragma once
+// Files for the recorder: an append/positional writer with an optional shared write budget (the
+// fault-injection layer that stands in for a full disk where no small filesystem can be
+// mounted), atomic whole-file replacement, and read-only mappings.
+
+#include <sys/types.h>
+
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <string_view>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "duet/base/unique_fd.h"
+
+namespace duet {
+
+// Bytes that may still be written before writes fail with ENOSPC. Shared by every file of a
+// take; thread-safe. A budget of -1 is unlimited.
+class WriteBudget {
+ public:
+  explicit WriteBudget(int64_t bytes = -1) : remaining_(bytes) {}
+  // True when `n` bytes may be written (and takes them).
+  bool Take(int64_t n);
+  bool unlimited() const { return remaining_.load() < 0; }
+
+ private:
+  std::atomic<int64_t> remaining_;
+};
+
+// A file opened for writing. Errors are absl::Status: ENOSPC and EDQUOT become
+// RESOURCE_EXHAUSTED, others follow absl::ErrnoToStatusCode. Thread-compatible.
+class WritableFile {
+ public:
+  // Creates or truncates `path`.
+  static absl::StatusOr<std::unique_ptr<WritableFile>> Create(
+      const std::string& path, std::shared_ptr<WriteBudget> budget = nullptr);
+  // Opens an existing file for in-place repair (no truncation).
+  static absl::StatusOr<std::unique_ptr<WritableFile>> OpenExisting(const std::string& path);
+
+  absl::Status Append(const void* data, size_t size);
+  absl::Status Append(std::string_view data) { return Append(data.data(), data.size()); }
+  absl::Status WriteAt(int64_t offset, const void* data, size_t size);
+  absl::StatusOr<size_t> ReadAt(int64_t offset, void* data, size_t size) const;
+  absl::Status Sync();
+  absl::Status Truncate(int64_t size);
+  int64_t size() const { return size_; }
+  const std::string& path() const { return path_; }
+
+ private:
+  WritableFile(UniqueFd fd, std::string path, std::shared_ptr<WriteBudget> budget, int64_t size)
+      : fd_(std::move(fd)), path_(std::move(path)), budget_(std::move(budget)), size_(size) {}
+  UniqueFd fd_;
+  std::string path_;
+  std::shared_ptr<WriteBudget> budget_;
+  int64_t size_;
+};
+
+// Writes `content` to `path` by temp file, fsync, rename and fsync of the folder, so a reader
+// sees the old or the new file, never a mix.
+absl::Status WriteFileAtomically(const std::string& path, std::string_view content);
+absl::StatusOr<std::string> ReadFileToString(const std::string& path);
+
+// A read-only memory map of a whole file.
+class MappedFile {
+ public:
+  static absl::StatusOr<MappedFile> Open(const std::string& path);
+  MappedFile(MappedFile&& other) noexcept;
+  MappedFile& operator=(MappedFile&& other) noexcept;
+  MappedFile(const MappedFile&) = delete;
+  MappedFile& operator=(const MappedFile&) = delete;
+  ~MappedFile();
+  const uint8_t* data() const { return data_; }
+  size_t size() const { return size_; }
+  std::string_view view() const { return {reinterpret_cast<const char*>(data_), size_}; }
+
+ private:
+  MappedFile(const uint8_t* data, size_t size) : data_(data), size_(size) {}
+  const uint8_t* data_ = nullptr;
+  size_t size_ = 0;
+};
+
+// absl::Status for a failed call on `path`, with ENOSPC as RESOURCE_EXHAUSTED.
+absl::Status FileError(int error_number, std::string_view call, std::string_view path);
+
+}  // namespace duet

@@ -1,0 +1,19 @@
+include(GoogleTest)
+
+# One executable per tier; each test is registered with ctest by gtest discovery.
+function(duet_test_tier name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS;LABELS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gmock GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE
+    DUET_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    DUET_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  duet_warnings(${name})
+  gtest_discover_tests(${name} PROPERTIES LABELS "${ARG_LABELS}" DISCOVERY_TIMEOUT 60)
+endfunction()
+
+duet_test_tier(duet_unit_tests
+  SOURCES unit/timecode_test.cc unit/clock_fit_test.cc unit/checksum_test.cc
+          unit/mcap_test.cc unit/bwf_test.cc unit/vicon_test.cc
+  LIBS duet_bundle duet_drivers
+  LABELS unit)

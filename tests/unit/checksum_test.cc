@@ -1,0 +1,36 @@
+#include "duet/base/checksum.h"
+
+#include <gtest/gtest.h>
+
+#include <string>
+
+namespace duet {
+namespace {
+
+TEST(ChecksumTest, Crc32MatchesTheCheckValue) {
+  const std::string s = "123456789";
+  EXPECT_EQ(Crc32Update(0, s.data(), s.size()), 0xCBF43926u);
+  // Incremental equals one-shot.
+  uint32_t c = Crc32Update(0, s.data(), 4);
+  EXPECT_EQ(Crc32Update(c, s.data() + 4, 5), 0xCBF43926u);
+}
+
+TEST(ChecksumTest, Sha256MatchesFipsVectors) {
+  Sha256 empty;
+  EXPECT_EQ(empty.FinishHex(), "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
+  Sha256 abc;
+  abc.Update("abc", 3);
+  EXPECT_EQ(abc.FinishHex(), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+  const std::string two_blocks = "abcdbcdecdefdefgefghfghighijhijkijkljklmklmnlmnomnopnopq";
+  Sha256 split;
+  split.Update(two_blocks.data(), 10);
+  split.Update(two_blocks.data() + 10, two_blocks.size() - 10);
+  EXPECT_EQ(split.FinishHex(), "248d6a61d20638b8e5c026930c3e6039a33ce45964ff2167f6ecedd419db06c1");
+  Sha256 million;
+  const std::string a(1000, 'a');
+  for (int i = 0; i < 1000; ++i) million.Update(a.data(), a.size());
+  EXPECT_EQ(million.FinishHex(), "cdc76e5c9914fb9281a1c7e284d73e67f1809a48a497200e046d39ccc7112cd0");
+}
+
+}  // namespace
+}  // namespace duet

@@ -1,0 +1,76 @@
+#include "duet/base/clock_fit.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+namespace duet {
+namespace {
+
+// A device whose counter ticks at `rate_hz * (1 + ppm/1e6)` per true second, observed with a
+// non-negative latency of up to `jitter_ns`.
+std::deque<std::pair<int64_t, int64_t>> Observe(double rate_hz, double ppm, int64_t jitter_ns,
+                                                int64_t step, int64_t count, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_int_distribution<int64_t> lat(0, jitter_ns);
+  std::deque<std::pair<int64_t, int64_t>> pts;
+  const double ns_per_tick = 1e9 / (rate_hz * (1 + ppm * 1e-6));
+  const int64_t t0 = 5'000'000'000'000;  // five thousand seconds of uptime
+  for (int64_t i = 0; i < count; ++i) {
+    const int64_t x = 1'000'000 + i * step;
+    const int64_t y = t0 + static_cast<int64_t>(std::llround(i * step * ns_per_tick)) + lat(rng);
+    pts.emplace_back(x, y);
+  }
+  return pts;
+}
+
+TEST(ClockFitTest, LowerEnvelopeRecoversDriftUnderLatencyJitter) {
+  // Audio periods of 480 samples, 50 ppm fast, 1 ms of latency jitter, 20 s.
+  auto pts = Observe(48000, 50, 1'000'000, 480, 2000, 1);
+  FitQuality q;
+  auto fit = FitLine(pts, FitMethod::kLowerEnvelope, &q);
+  ASSERT_TRUE(fit.has_value());
+  const double true_slope = 1e9 / (48000 * (1 + 50e-6));
+  EXPECT_NEAR(fit->slope / true_slope - 1, 0, 0.5e-6);  // rate within 0.5 ppm
+  // The zero-latency line is recovered to well under one sample (20.8 us).
+  for (int64_t i : {int64_t{0}, int64_t{1000}, int64_t{1999}}) {
+    const double truth = 5e12 + i * 480 * true_slope;
+    EXPECT_NEAR(fit->Map(1'000'000 + i * 480), truth, 5'000) << i;
+  }
+  EXPECT_GT(q.residual_rms, 100'000);  // the jitter is really there
+}
+
+TEST(ClockFitTest, LeastSquaresIsBiasedByMeanLatency) {
+  auto pts = Observe(120, 0, 3'000'000, 1, 1200, 2);
+  auto ls = FitLine(pts, FitMethod::kLeastSquares).value();
+  auto le = FitLine(pts, FitMethod::kLowerEnvelope).value();
+  const double truth = 5e12;
+  EXPECT_NEAR(ls.Map(1'000'000) - truth, 1.5e6, 0.3e6);  // half the jitter range
+  EXPECT_NEAR(le.Map(1'000'000) - truth, 0, 0.1e6);
+}
+
+TEST(ClockFitTest, InverseUndoesMap) {
+  LinearMap m{100, 5e9, 1.0001};
+  EXPECT_NEAR(m.Inverse(m.Map(12345.5)), 12345.5, 1e-6);
+}
+
+TEST(ClockFitTest, SlidingWindowKeepsNewestPoints) {
+  ClockFit fit(100, 10);
+  for (int i = 0; i < 1000; ++i) fit.Add(i, int64_t{i} * 1000 + 7);
+  EXPECT_EQ(fit.size(), 100u);
+  EXPECT_EQ(fit.points().front().first, 900);
+  ASSERT_TRUE(fit.valid());
+  EXPECT_NEAR(fit.map()->slope, 1000, 1e-9);
+  EXPECT_NEAR(fit.map()->Map(2000), 2'000'007, 1e-3);
+}
+
+TEST(ClockFitTest, NeedsTwoDistinctPoints) {
+  std::deque<std::pair<int64_t, int64_t>> pts{{5, 10}};
+  EXPECT_FALSE(FitLine(pts, FitMethod::kLowerEnvelope).has_value());
+  pts.emplace_back(5, 11);
+  EXPECT_FALSE(FitLine(pts, FitMethod::kLowerEnvelope).has_value());
+}
+
+}  // namespace
+}  // namespace duet

@@ -1,0 +1,118 @@
+#include "daemon/bundle/mcap.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "duet/base/checksum.h"
+#include "tests/support/temp_dir.h"
+
+namespace duet::mcap {
+namespace {
+
+std::string Le(uint64_t v, int n) {
+  std::string s;
+  for (int i = 0; i < n; ++i) s.push_back(static_cast<char>(v >> (8 * i)));
+  return s;
+}
+std::string Str(const std::string& s) { return Le(s.size(), 4) + s; }
+std::string Rec(uint8_t op, const std::string& body) {
+  return std::string(1, static_cast<char>(op)) + Le(body.size(), 8) + body;
+}
+
+std::string ReadAll(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(f), {});
+}
+
+std::string WriteSmall(const std::string& path, int messages, uint64_t chunk_size) {
+  auto w = Writer::Open(WritableFile::Create(path).value(), {"duet", "duet-test", chunk_size}).value();
+  const uint16_t sc = w->AddSchema("test.Msg", "protobuf", "SCHEMA").value();
+  const uint16_t ch = w->AddChannel(sc, "/a", "protobuf", {{"actor", "A"}}).value();
+  for (int i = 0; i < messages; ++i) {
+    EXPECT_TRUE(w->Write(ch, static_cast<uint32_t>(i), 1000 + i, 2000 + i, "payload" + std::to_string(i)).ok());
+  }
+  EXPECT_TRUE(w->Close().ok());
+  return ReadAll(path);
+}
+
+// The leading bytes are assembled here by hand from the specification's record layouts.
+TEST(McapTest, GoldenLeadingRecords) {
+  testing::TempDir dir;
+  const std::string bytes = WriteSmall(dir.File("a.mcap"), 1, 1 << 20);
+  std::string expected("\x89MCAP0\r\n", 8);
+  expected += Rec(0x01, Str("duet") + Str("duet-test"));
+  expected += Rec(0x03, Le(1, 2) + Str("test.Msg") + Str("protobuf") + Str("SCHEMA"));
+  const std::string meta = Str("actor") + Str("A");
+  expected += Rec(0x04, Le(1, 2) + Le(1, 2) + Str("/a") + Str("protobuf") + Str(meta));
+  const std::string msg = Rec(0x05, Le(1, 2) + Le(0, 4) + Le(1000, 8) + Le(2000, 8) + "payload0");
+  const std::string chunk_body = Le(1000, 8) + Le(1000, 8) + Le(msg.size(), 8) +
+                                 Le(Crc32Update(0, msg.data(), msg.size()), 4) + Str("") +
+                                 Le(msg.size(), 8) + msg;
+  expected += Rec(0x06, chunk_body);
+  expected += Rec(0x07, Le(1, 2) + Le(16, 4) + Le(1000, 8) + Le(0, 8));
+  const uint32_t data_crc = Crc32Update(0, expected.data(), expected.size());
+  expected += Rec(0x0F, Le(data_crc, 4));
+  ASSERT_GE(bytes.size(), expected.size());
+  EXPECT_EQ(bytes.substr(0, expected.size()), expected);
+  EXPECT_EQ(bytes.substr(bytes.size() - 8), std::string("\x89MCAP0\r\n", 8));
+}
+
+TEST(McapTest, ScanReadsBackEveryMessageAndChecksTheSummary) {
+  testing::TempDir dir;
+  const std::string bytes = WriteSmall(dir.File("a.mcap"), 500, 2000);
+  auto scan = Scan(bytes);
+  ASSERT_TRUE(scan.ok()) << scan.status();
+  EXPECT_TRUE(scan->has_footer);
+  EXPECT_TRUE(scan->summary_present);
+  EXPECT_TRUE(scan->tail_problem.empty()) << scan->tail_problem;
+  EXPECT_EQ(scan->summary_message_count, 500u);
+  EXPECT_GT(scan->chunk_count, 10u);
+  ASSERT_EQ(scan->messages.size(), 500u);
+  EXPECT_EQ(scan->messages[499].sequence, 499u);
+  EXPECT_EQ(scan->messages[499].data, "payload499");
+  EXPECT_EQ(scan->channels.at(1).metadata.at("actor"), "A");
+}
+
+TEST(McapTest, CorruptChunkIsDetected) {
+  testing::TempDir dir;
+  std::string bytes = WriteSmall(dir.File("a.mcap"), 50, 1 << 20);
+  const size_t at = bytes.find("payload17");
+  ASSERT_NE(at, std::string::npos);
+  bytes[at] = 'X';
+  auto scan = Scan(bytes);
+  // The chunk CRC catches it; the data-section CRC then makes the closed file fail loudly.
+  EXPECT_FALSE(scan.ok() && scan->tail_problem.empty());
+}
+
+TEST(McapTest, EveryTruncationScansAndRebuildKeepsCompleteChunks) {
+  testing::TempDir dir;
+  const std::string full = WriteSmall(dir.File("full.mcap"), 60, 300);
+  size_t last_count = 0;
+  for (size_t cut = 8 + 9 + 8 + 4 + 9; cut < full.size(); cut += 37) {
+    auto scan = Scan(std::string_view(full).substr(0, cut));
+    ASSERT_TRUE(scan.ok()) << cut << ": " << scan.status();
+    EXPECT_GE(scan->messages.size(), last_count);
+    last_count = scan->messages.size();
+  }
+  // A crash mid-file, then recovery.
+  const std::string cut_path = dir.File("cut.mcap");
+  { std::ofstream(cut_path, std::ios::binary) << full.substr(0, full.size() / 2); }
+  const size_t before = Scan(std::string_view(full).substr(0, full.size() / 2))->messages.size();
+  auto kept = RebuildMcap(cut_path);
+  ASSERT_TRUE(kept.ok()) << kept.status();
+  EXPECT_EQ(*kept, before);
+  EXPECT_GT(before, 10u);
+  auto rescanned = Scan(ReadAll(cut_path));
+  ASSERT_TRUE(rescanned.ok());
+  EXPECT_TRUE(rescanned->has_footer);
+  EXPECT_EQ(rescanned->summary_message_count, before);
+}
+
+TEST(McapTest, NotMcapIsDataLoss) {
+  EXPECT_EQ(Scan("hello world, not mcap").status().code(), absl::StatusCode::kDataLoss);
+}
+
+}  // namespace
+}  // namespace duet::mcap
