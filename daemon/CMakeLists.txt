@@ -4,3 +4,17 @@ add_library(duet_bundle STATIC
 target_include_directories(duet_bundle PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(duet_bundle PUBLIC duet_base PkgConfig::SNDFILE)
 duet_warnings(duet_bundle)
+
+add_library(duet_core STATIC
+  core/capture.cc
+  core/config.cc
+  core/events.cc
+  core/manifest.cc
+  core/recorder.cc
+  core/recovery.cc
+  core/studio.cc
+  core/take.cc
+  core/verify.cc)
+target_link_libraries(duet_core PUBLIC duet_bundle duet_drivers duet_sim duet_foxglove_proto
+                                       nlohmann_json::nlohmann_json PkgConfig::SOXR spdlog::spdlog)
+duet_warnings(duet_core)

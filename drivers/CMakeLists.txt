@@ -4,6 +4,7 @@ add_library(duet_base STATIC
   base/checksum.cc
   base/clock.cc
   base/clock_fit.cc
+  base/device.cc
   base/file.cc
   base/status.cc
   base/timecode.cc)
@@ -14,6 +15,7 @@ duet_warnings(duet_base)
 
 add_library(duet_drivers STATIC
   vicon/object_stream.cc
-  vicon/object_stream_receiver.cc)
+  vicon/object_stream_receiver.cc
+  vicon/vicon_device.cc)
 target_link_libraries(duet_drivers PUBLIC duet_base duet_asio spdlog::spdlog)
 duet_warnings(duet_drivers)

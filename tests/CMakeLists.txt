@@ -17,3 +17,8 @@ duet_test_tier(duet_unit_tests
           unit/mcap_test.cc unit/bwf_test.cc unit/vicon_test.cc
   LIBS duet_bundle duet_drivers
   LABELS unit)
+
+duet_test_tier(duet_sim_tests
+  SOURCES sim/take_test.cc
+  LIBS duet_core
+  LABELS sim)

@@ -1,0 +1,236 @@
+#include "daemon/core/config.h"
+
+#include <chrono>
+#include <ctime>
+#include <set>
+
+#include "absl/strings/str_cat.h"
+#include "duet/base/status_macros.h"
+#include "nlohmann/json.hpp"
+
+namespace duet {
+namespace {
+
+using nlohmann::json;
+
+absl::StatusOr<Rational> ParseRate(const json& v) {
+  if (v.is_number_integer()) return Rational{v.get<int64_t>(), 1};
+  if (v.is_string()) {
+    const std::string s = v.get<std::string>();
+    if (s == "59.94") return Rational{60000, 1001};
+    if (s == "29.97") return Rational{30000, 1001};
+    if (s == "23.976") return Rational{24000, 1001};
+    const size_t slash = s.find('/');
+    try {
+      if (slash == std::string::npos) return Rational{std::stoll(s), 1};
+      return Rational{std::stoll(s.substr(0, slash)), std::stoll(s.substr(slash + 1))};
+    } catch (const std::exception&) {
+    }
+  }
+  return absl::InvalidArgumentError(absl::StrCat("bad rate ", v.dump()));
+}
+
+// Reads known keys from `obj` and refuses the others, so a typo is an error, not a default.
+class Reader {
+ public:
+  Reader(const json& obj, std::string where) : obj_(obj), where_(std::move(where)) {}
+  template <typename T>
+  void Get(const char* key, T* out) {
+    seen_.insert(key);
+    if (!status_.ok() || !obj_.contains(key)) return;
+    try {
+      *out = obj_.at(key).get<T>();
+    } catch (const json::exception& e) {
+      status_ = absl::InvalidArgumentError(absl::StrCat(where_, ".", key, ": ", e.what()));
+    }
+  }
+  void GetRate(const char* key, Rational* out) {
+    seen_.insert(key);
+    if (!status_.ok() || !obj_.contains(key)) return;
+    auto r = ParseRate(obj_.at(key));
+    if (!r.ok()) status_ = absl::InvalidArgumentError(absl::StrCat(where_, ".", key, ": ", r.status().message()));
+    else *out = *r;
+  }
+  const json* Child(const char* key) {
+    seen_.insert(key);
+    return obj_.contains(key) ? &obj_.at(key) : nullptr;
+  }
+  absl::Status Finish() {
+    if (!status_.ok()) return status_;
+    if (!obj_.is_object()) return absl::InvalidArgumentError(absl::StrCat(where_, " must be an object"));
+    for (auto it = obj_.begin(); it != obj_.end(); ++it) {
+      if (!seen_.count(it.key())) {
+        return absl::InvalidArgumentError(absl::StrCat("unknown config key ", where_, ".", it.key()));
+      }
+    }
+    return absl::OkStatus();
+  }
+
+ private:
+  const json& obj_;
+  std::string where_;
+  std::set<std::string> seen_;
+  absl::Status status_;
+};
+
+sim::RigConfig DefaultRig(const std::string& actor, double pitch) {
+  sim::RigConfig r;
+  r.actor = actor;
+  r.voice_pitch_hz = pitch;
+  return r;
+}
+
+absl::Status CheckRatio(const std::string& what, const Rational& r, const FrameRate& house) {
+  // r / R = (r.num * R.den) / (r.den * R.num) must be an integer or the inverse of one.
+  const __int128 a = static_cast<__int128>(r.num) * house.den();
+  const __int128 b = static_cast<__int128>(r.den) * house.num();
+  if (a <= 0 || (a % b != 0 && b % a != 0)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        what, " rate ", r.ToString(), " is not an integer multiple or divisor of the house rate ",
+        house.ToString()));
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+StudioConfig DefaultStudioConfig() {
+  StudioConfig c;
+  c.world.house.rate = FrameRate::Parse("30").value();
+  c.rigs = {DefaultRig("A", 130), DefaultRig("B", 200)};
+  return c;
+}
+
+absl::Status ValidateStudioConfig(const StudioConfig& c) {
+  const FrameRate& house = c.world.house.rate;
+  if (c.rigs.empty()) return absl::InvalidArgumentError("no actors configured");
+  std::set<std::string> names;
+  for (const sim::RigConfig& r : c.rigs) {
+    if (absl::Status s = ValidateSlate(r.actor); !s.ok() || r.actor.find(' ') != std::string::npos) {
+      return absl::InvalidArgumentError(absl::StrCat("bad actor name '", r.actor, "'"));
+    }
+    if (!names.insert(r.actor).second) return absl::InvalidArgumentError(absl::StrCat("actor ", r.actor, " twice"));
+    DUET_RETURN_IF_ERROR(CheckRatio(r.actor + " color", r.color_rate, house));
+    DUET_RETURN_IF_ERROR(CheckRatio(r.actor + " depth", r.depth_rate, house));
+    DUET_RETURN_IF_ERROR(CheckRatio(r.actor + " audio", Rational{r.audio_rate, 1}, house));
+    if (r.color_width < 512 || r.color_height < 32 || r.depth_width < 2 || r.depth_height < 1) {
+      return absl::InvalidArgumentError(absl::StrCat(r.actor, ": color must be >= 512x32 (burnt-in numbers), depth >= 2x1"));
+    }
+    if (std::abs(r.audio_drift_ppm) > 1000) return absl::InvalidArgumentError("audio drift beyond 1000 ppm");
+  }
+  DUET_RETURN_IF_ERROR(CheckRatio("mocap", c.mocap.rate, house));
+  if (c.mocap_backend != "sim" && c.mocap_backend != "vicon") {
+    return absl::InvalidArgumentError(absl::StrCat("mocap.backend '", c.mocap_backend, "' (use sim or vicon)"));
+  }
+  if (c.options.preroll_s < 1 || c.options.preroll_s > 60) return absl::InvalidArgumentError("preroll_s must be 1-60");
+  return absl::OkStatus();
+}
+
+absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text) {
+  StudioConfig c = DefaultStudioConfig();
+  json j;
+  try {
+    j = json::parse(text);
+  } catch (const json::exception& e) {
+    return absl::InvalidArgumentError(absl::StrCat("config is not JSON: ", e.what()));
+  }
+  Reader top(j, "config");
+  top.Get("root", &c.root);
+  top.Get("listen", &c.listen);
+  top.Get("preroll_s", &c.options.preroll_s);
+  top.Get("device_timeout_s", &c.options.device_timeout_s);
+  top.Get("default_lead_ms", &c.options.default_lead_ms);
+  top.Get("reserve_bytes", &c.options.reserve_bytes);
+  top.Get("fault_write_budget_bytes", &c.options.write_budget_bytes);
+  if (const json* h = top.Child("house")) {
+    Reader r(*h, "house");
+    std::string rate = c.world.house.rate.ToString();
+    r.Get("rate", &rate);
+    r.Get("drift_ppm", &c.world.house.drift_ppm);
+    r.Get("jitter_ms", &c.world.house.jitter_ms);
+    DUET_RETURN_IF_ERROR(r.Finish());
+    DUET_ASSIGN_OR_RETURN(c.world.house.rate, FrameRate::Parse(rate));
+  }
+  if (const json* s = top.Child("sim")) {
+    Reader r(*s, "sim");
+    int64_t seed = c.world.seed;
+    r.Get("seed", &seed);
+    c.world.seed = static_cast<uint32_t>(seed);
+    r.Get("clap_period_frames", &c.world.clap_period_frames);
+    r.Get("clap_phase_frames", &c.world.clap_phase_frames);
+    r.Get("turn_seconds", &c.world.turn_seconds);
+    DUET_RETURN_IF_ERROR(r.Finish());
+  }
+  if (const json* a = top.Child("actors")) {
+    if (!a->is_array()) return absl::InvalidArgumentError("actors must be an array");
+    c.rigs.clear();
+    for (size_t i = 0; i < a->size(); ++i) {
+      sim::RigConfig rig = DefaultRig(i == 0 ? "A" : i == 1 ? "B" : absl::StrCat("P", i), i % 2 ? 200 : 130);
+      Reader r((*a)[i], absl::StrCat("actors[", i, "]"));
+      r.Get("name", &rig.actor);
+      r.Get("color_width", &rig.color_width);
+      r.Get("color_height", &rig.color_height);
+      r.GetRate("color_rate", &rig.color_rate);
+      r.Get("depth_width", &rig.depth_width);
+      r.Get("depth_height", &rig.depth_height);
+      r.GetRate("depth_rate", &rig.depth_rate);
+      r.Get("audio_rate", &rig.audio_rate);
+      r.Get("audio_drift_ppm", &rig.audio_drift_ppm);
+      r.Get("audio_jitter_ms", &rig.audio_jitter_ms);
+      r.Get("frame_jitter_ms", &rig.frame_jitter_ms);
+      r.Get("voice_pitch_hz", &rig.voice_pitch_hz);
+      DUET_RETURN_IF_ERROR(r.Finish());
+      c.rigs.push_back(rig);
+    }
+  }
+  if (const json* m = top.Child("mocap")) {
+    Reader r(*m, "mocap");
+    r.Get("backend", &c.mocap_backend);
+    r.Get("host", &c.mocap_host);
+    int port = c.mocap_port;
+    r.Get("port", &port);
+    if (port < 0 || port > 65535) return absl::InvalidArgumentError("mocap.port out of range");
+    c.mocap_port = static_cast<uint16_t>(port);
+    r.GetRate("rate", &c.mocap.rate);
+    r.Get("packet_jitter_ms", &c.mocap.packet_jitter_ms);
+    DUET_RETURN_IF_ERROR(r.Finish());
+  }
+  DUET_RETURN_IF_ERROR(top.Finish());
+  DUET_RETURN_IF_ERROR(ValidateStudioConfig(c));
+  return c;
+}
+
+absl::StatusOr<std::unique_ptr<Studio>> BuildStudio(const StudioConfig& config, const Clock* clock) {
+  DUET_RETURN_IF_ERROR(ValidateStudioConfig(config));
+  StudioOptions opts = config.options;
+  opts.root = config.root;
+  opts.house_rate = config.world.house.rate;
+  opts.actors.clear();
+  for (const auto& r : config.rigs) opts.actors.push_back(r.actor);
+  auto studio = std::make_unique<Studio>(opts, clock);
+  // The house clock starts at the time of day, as a jam-synced generator would.
+  const std::time_t now = std::time(nullptr);
+  std::tm tm{};
+  localtime_r(&now, &tm);
+  const FrameRate& rate = config.world.house.rate;
+  const int64_t seconds = tm.tm_hour * 3600 + tm.tm_min * 60 + tm.tm_sec;
+  const int64_t start_frame = static_cast<int64_t>(static_cast<__int128>(seconds) * rate.num() / rate.den());
+  auto world = std::make_shared<sim::SimWorld>(clock, config.world, start_frame);
+  studio->SetTimecodeDevice(sim::MakeSimTimecodeGenerator(world));
+  for (size_t i = 0; i < config.rigs.size(); ++i) {
+    studio->AddDevice(sim::MakeSimHeadRig(world, config.rigs[i], static_cast<int>(i)));
+  }
+  sim::MocapConfig mc = config.mocap;
+  mc.actors = opts.actors;
+  const size_t objects = sim::SkeletonSegments().size() * mc.actors.size();
+  DUET_ASSIGN_OR_RETURN(std::unique_ptr<ViconDevice> vicon,
+                        MakeViconDevice("mocap", config.mocap_host, config.mocap_port, mc.rate, objects, clock));
+  ViconDevice* receiver = vicon.get();
+  studio->AddDevice(std::move(vicon));
+  if (config.mocap_backend == "sim") {
+    studio->AddDevice(sim::MakeSimMocapServer(world, mc, [receiver] { return receiver->port(); }));
+  }
+  return studio;
+}
+
+}  // namespace duet

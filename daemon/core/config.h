@@ -1,0 +1,38 @@
+#pragma once
+// duetd's configuration (JSON; docs/operator-guide.md documents every key, deploy/ has an
+// example) and the composition of a studio from it.
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "daemon/core/studio.h"
+#include "sim/sim.h"
+
+namespace duet {
+
+struct StudioConfig {
+  std::string root = "/var/lib/duet/takes";
+  std::string listen = "127.0.0.1:50051";
+  StudioOptions options;               // root and house rate copied in by Load
+  sim::WorldConfig world;              // house rate, drift, jitter, claps, dialogue
+  std::vector<sim::RigConfig> rigs;    // one per actor
+  std::string mocap_backend = "sim";   // "sim": sim server + the real Vicon receiver on loopback
+                                       // "vicon": the Vicon receiver alone, for a real Tracker
+  std::string mocap_host = "127.0.0.1";
+  uint16_t mocap_port = 0;             // 0: any free port (sim only)
+  sim::MocapConfig mocap;
+};
+
+// The built-in studio: 30 fps NDF house clock, actors A and B, mocap at 120 Hz.
+StudioConfig DefaultStudioConfig();
+// Parses JSON over the defaults. INVALID_ARGUMENT for unknown keys, bad values and device rates
+// that are not integer multiples or divisors of the house rate.
+absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& json);
+absl::Status ValidateStudioConfig(const StudioConfig& config);
+
+// Builds the studio and its devices (not started).
+absl::StatusOr<std::unique_ptr<Studio>> BuildStudio(const StudioConfig& config, const Clock* clock);
+
+}  // namespace duet

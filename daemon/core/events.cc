@@ -1,0 +1,75 @@
+#include "daemon/core/events.h"
+
+#include <chrono>
+
+namespace duet {
+
+std::optional<StudioEvent> EventBus::Subscription::Next(int timeout_ms, uint64_t* dropped_before) {
+  std::unique_lock<std::mutex> lock(mu_);
+  cv_.wait_for(lock, std::chrono::milliseconds(timeout_ms),
+               [&] { return !queue_.empty() || closed_; });
+  if (queue_.empty()) return std::nullopt;
+  StudioEvent e = std::move(queue_.front());
+  queue_.pop_front();
+  if (dropped_before != nullptr) *dropped_before = dropped_;
+  dropped_ = 0;
+  return e;
+}
+
+bool EventBus::Subscription::closed() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return closed_;
+}
+
+void EventBus::Subscription::Offer(const StudioEvent& e) {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (closed_) return;
+    queue_.push_back(e);
+    if (queue_.size() > capacity_) {
+      queue_.pop_front();
+      ++dropped_;
+    }
+  }
+  cv_.notify_one();
+}
+
+void EventBus::Subscription::Close() {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    closed_ = true;
+  }
+  cv_.notify_all();
+}
+
+std::shared_ptr<EventBus::Subscription> EventBus::Subscribe(size_t capacity) {
+  auto s = std::make_shared<Subscription>(capacity);
+  std::lock_guard<std::mutex> lock(mu_);
+  subs_.push_back(s);
+  return s;
+}
+
+void EventBus::Publish(const StudioEvent& e) {
+  std::vector<std::shared_ptr<Subscription>> live;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    for (auto it = subs_.begin(); it != subs_.end();) {
+      if (auto s = it->lock()) {
+        live.push_back(std::move(s));
+        ++it;
+      } else {
+        it = subs_.erase(it);
+      }
+    }
+  }
+  for (auto& s : live) s->Offer(e);
+}
+
+void EventBus::CloseAll() {
+  std::lock_guard<std::mutex> lock(mu_);
+  for (auto& w : subs_) {
+    if (auto s = w.lock()) s->Close();
+  }
+}
+
+}  // namespace duet

@@ -1,0 +1,60 @@
+#pragma once
+// Take state changes and device faults, fanned out to any number of watchers. Each watcher has
+// a bounded queue (drop-oldest) with a drop counter, so a slow console never stalls the core.
+
+#include <condition_variable>
+#include <deque>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "daemon/core/take.h"
+#include "duet/base/clock.h"
+
+namespace duet {
+
+struct StudioEvent {
+  enum class Type { kTakeChanged = 1, kDeviceFault = 2 };
+  Type type = Type::kTakeChanged;
+  MonoNs monotonic_ns = 0;
+  TakeInfo take;               // kTakeChanged
+  std::string device_id;       // kDeviceFault
+  std::string detail;
+  bool lost = false;
+};
+
+// Thread-safe.
+class EventBus {
+ public:
+  class Subscription {
+   public:
+    explicit Subscription(size_t capacity) : capacity_(capacity) {}
+    // Waits up to `timeout_ms`; nullopt on timeout or once closed and drained.
+    std::optional<StudioEvent> Next(int timeout_ms, uint64_t* dropped_before);
+    bool closed() const;
+
+   private:
+    friend class EventBus;
+    void Offer(const StudioEvent& e);
+    void Close();
+    const size_t capacity_;
+    mutable std::mutex mu_;
+    std::condition_variable cv_;
+    std::deque<StudioEvent> queue_;
+    uint64_t dropped_ = 0;
+    bool closed_ = false;
+  };
+
+  std::shared_ptr<Subscription> Subscribe(size_t capacity = 256);
+  void Publish(const StudioEvent& e);
+  // Wakes and ends every subscription (daemon shutdown).
+  void CloseAll();
+
+ private:
+  std::mutex mu_;
+  std::vector<std::weak_ptr<Subscription>> subs_;
+};
+
+}  // namespace duet

@@ -1,0 +1,66 @@
+#include "daemon/core/manifest.h"
+
+#include <ctime>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "duet/base/file.h"
+#include "duet/base/status_macros.h"
+#include "nlohmann/json.hpp"
+
+namespace duet {
+
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(GapRecord, at, count, cause)
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(ClockFitRecord, method, x0, y0_ns, slope_ns,
+                                                fitted_rate_hz, residual_rms_ns, residual_max_ns,
+                                                points)
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(StreamRecord, name, kind, actor, device_id, file,
+                                                rate, first_frame_timecode, first_frame, count,
+                                                expected_count, first_device_index, time_reference,
+                                                gaps, drops, clock_fit, sha256)
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(ExportRecord, file, actor, source, count,
+                                                sample_rate, sha256)
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(TakeManifest, schema_version, id, slate,
+                                                take_number, state, scenario, notes, actors,
+                                                house_rate, house_rate_num, house_rate_den,
+                                                drop_frame, house_clock_fit, start_frame,
+                                                stop_frame, start_timecode, stop_timecode, streams,
+                                                exports, failure, recovered, recovery_notes,
+                                                created_utc, updated_utc, software)
+
+std::string ManifestToJson(const TakeManifest& m) {
+  return nlohmann::ordered_json(nlohmann::json(m)).dump(2) + "\n";
+}
+
+absl::StatusOr<TakeManifest> ManifestFromJson(const std::string& json) {
+  try {
+    const nlohmann::json j = nlohmann::json::parse(json);
+    TakeManifest m = j.get<TakeManifest>();
+    if (m.schema_version > kManifestSchemaVersion) {
+      return absl::FailedPreconditionError(
+          absl::StrCat("take.json schema ", m.schema_version, " is newer than this duet"));
+    }
+    return m;
+  } catch (const nlohmann::json::exception& e) {
+    return absl::DataLossError(absl::StrCat("take.json: ", e.what()));
+  }
+}
+
+absl::StatusOr<TakeManifest> ReadManifest(const std::string& bundle_dir) {
+  DUET_ASSIGN_OR_RETURN(std::string text, ReadFileToString(bundle_dir + "/take.json"));
+  return ManifestFromJson(text);
+}
+
+absl::Status WriteManifest(const std::string& bundle_dir, const TakeManifest& m) {
+  return WriteFileAtomically(bundle_dir + "/take.json", ManifestToJson(m));
+}
+
+std::string UtcNow() {
+  const std::time_t t = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  return absl::StrFormat("%04d-%02d-%02dT%02d:%02d:%02dZ", tm.tm_year + 1900, tm.tm_mon + 1,
+                         tm.tm_mday, tm.tm_hour, tm.tm_min, tm.tm_sec);
+}
+
+}  // namespace duet

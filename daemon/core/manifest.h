@@ -1,0 +1,95 @@
+#pragma once
+// take.json: the manifest of a take bundle (docs/bundle-format.md describes every field).
+
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+
+namespace duet {
+
+inline constexpr int kManifestSchemaVersion = 1;
+
+struct GapRecord {
+  int64_t at = 0;      // stream frame index (frames) or sample offset in the file (audio)
+  int64_t count = 0;   // frames or samples missing
+  std::string cause;   // "missing", "device_lost", "late_start"
+};
+
+struct ClockFitRecord {
+  std::string method;            // "lower_envelope"
+  double x0 = 0;                 // native unit (device frame sequence or sample index)
+  double y0_ns = 0;              // monotonic ns at x0
+  double slope_ns = 0;           // ns per native unit
+  double fitted_rate_hz = 0;     // 1e9 / slope_ns
+  double residual_rms_ns = 0;    // spread of the delivery latency above the line
+  double residual_max_ns = 0;
+  int64_t points = 0;
+};
+
+struct StreamRecord {
+  std::string name;              // "A/color", "A/mic/main", "mocap"
+  std::string kind;              // audio, color, depth, mocap
+  std::string actor;             // "" for streams carrying every actor
+  std::string device_id;
+  std::string file;              // relative to the bundle folder
+  std::string rate;              // exact: "60", "48000", "30000/1001"
+  std::string first_frame_timecode;  // house timecode of the first frame or sample
+  int64_t first_frame = 0;       // first frame index at the stream's own rate (frames since midnight)
+  int64_t count = 0;             // frames, or samples per channel
+  int64_t expected_count = 0;    // what an exact take holds at the nominal rate
+  int64_t first_device_index = 0;  // device sequence / sample index of the first frame or sample
+  int64_t time_reference = 0;    // audio: BWF TimeReference (samples since midnight)
+  std::vector<GapRecord> gaps;
+  std::map<std::string, int64_t> drops;  // by cause: "duplicate", "ring_overrun", "late"
+  ClockFitRecord clock_fit;
+  std::string sha256;
+};
+
+struct ExportRecord {
+  std::string file;              // "export/A.wav"
+  std::string actor;
+  std::string source;            // the microphone stream conformed, e.g. "A/mic/main"
+  int64_t count = 0;             // samples: exactly (stop - start) * 48000 / house rate
+  int sample_rate = 48000;
+  std::string sha256;
+};
+
+struct TakeManifest {
+  int schema_version = kManifestSchemaVersion;
+  std::string id;                // "<session-date>/<slate>_<take>"
+  std::string slate;
+  int take_number = 0;
+  std::string state;             // armed, recording, stopping, finalizing, complete, failed,
+                                 // aborted, recovered
+  std::map<std::string, std::string> scenario;
+  std::string notes;
+  std::vector<std::string> actors;
+  std::string house_rate;        // "30", "29.97df"
+  int64_t house_rate_num = 30;
+  int64_t house_rate_den = 1;
+  bool drop_frame = false;
+  ClockFitRecord house_clock_fit;  // house frame -> monotonic ns
+  int64_t start_frame = -1;      // house frames since midnight, inclusive
+  int64_t stop_frame = -1;       // exclusive
+  std::string start_timecode;
+  std::string stop_timecode;
+  std::vector<StreamRecord> streams;
+  std::vector<ExportRecord> exports;
+  std::string failure;           // why the take failed
+  bool recovered = false;
+  std::vector<std::string> recovery_notes;  // what a restart found and what was lost
+  std::string created_utc;       // wall clock, metadata only
+  std::string updated_utc;
+  std::string software = "duet 0.1.0";
+};
+
+std::string ManifestToJson(const TakeManifest& m);
+absl::StatusOr<TakeManifest> ManifestFromJson(const std::string& json);
+absl::StatusOr<TakeManifest> ReadManifest(const std::string& bundle_dir);
+absl::Status WriteManifest(const std::string& bundle_dir, const TakeManifest& m);
+std::string UtcNow();
+
+}  // namespace duet

@@ -1,0 +1,731 @@
+#include "daemon/core/recorder.h"
+
+#include <fcntl.h>
+#include <soxr.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <deque>
+#include <filesystem>
+#include <set>
+
+#include "absl/strings/str_cat.h"
+#include "daemon/bundle/bwf.h"
+#include "daemon/bundle/mcap.h"
+#include "duet/base/checksum.h"
+#include "duet/base/status_macros.h"
+#include "foxglove/CompressedImage.pb.h"
+#include "foxglove/FrameTransforms.pb.h"
+#include "foxglove/RawImage.pb.h"
+#include "google/protobuf/descriptor.pb.h"
+#include "spdlog/spdlog.h"
+
+namespace duet {
+namespace {
+
+namespace fs = std::filesystem;
+
+int64_t CeilDiv(__int128 a, __int128 b) {
+  __int128 q = a / b;
+  if ((a % b != 0) && ((a < 0) == (b < 0))) ++q;
+  return static_cast<int64_t>(q);
+}
+
+// A serialized FileDescriptorSet holding `d`'s file and everything it imports: the MCAP
+// "protobuf" schema encoding.
+std::string DescriptorSet(const google::protobuf::Descriptor* d) {
+  google::protobuf::FileDescriptorSet set;
+  std::set<std::string> seen;
+  std::function<void(const google::protobuf::FileDescriptor*)> add =
+      [&](const google::protobuf::FileDescriptor* f) {
+        if (!seen.insert(f->name()).second) return;
+        for (int i = 0; i < f->dependency_count(); ++i) add(f->dependency(i));
+        f->CopyTo(set.add_file());
+      };
+  add(d->file());
+  return set.SerializeAsString();
+}
+
+void SetTimestamp(google::protobuf::Timestamp* ts, uint64_t ns) {
+  ts->set_seconds(static_cast<int64_t>(ns / 1'000'000'000));
+  ts->set_nanos(static_cast<int32_t>(ns % 1'000'000'000));
+}
+
+// Euler XYZ (Vicon Tracker: rotate about x, then y, then z; R = Rz * Ry * Rx) to a quaternion.
+void EulerXyzToQuaternion(const double e[3], foxglove::Quaternion* q) {
+  const double cx = std::cos(e[0] / 2), sx = std::sin(e[0] / 2);
+  const double cy = std::cos(e[1] / 2), sy = std::sin(e[1] / 2);
+  const double cz = std::cos(e[2] / 2), sz = std::sin(e[2] / 2);
+  q->set_w(cz * cy * cx + sz * sy * sx);
+  q->set_x(cz * cy * sx - sz * sy * cx);
+  q->set_y(cz * sy * cx + sz * cy * sx);
+  q->set_z(sz * cy * cx - cz * sy * sx);
+}
+
+}  // namespace
+
+// Shared by all writers of one take. Read-mostly; the stop frame is set once.
+struct TakeTiming {
+  FrameRate house;
+  HouseClock* clock_map = nullptr;
+  int64_t start_frame = 0;
+  std::optional<int64_t> stop_frame;
+  double timeout_ns = 2e9;
+};
+
+class StreamWriter {
+ public:
+  explicit StreamWriter(CaptureStream* stream) : stream_(stream) {}
+  virtual ~StreamWriter() = default;
+  // Moves newly captured data into the files.
+  virtual absl::Status Poll(const TakeTiming& t, MonoNs now) = 0;
+  virtual bool done(const TakeTiming& t) const = 0;
+  virtual absl::Status Flush() = 0;
+  virtual absl::Status Close() = 0;
+  // Recovery after a write error: make what is on disk as readable as possible.
+  virtual void Salvage() = 0;
+  virtual void Fill(const TakeTiming& t, std::vector<StreamRecord>* out) const = 0;
+  virtual std::vector<std::string> files() const = 0;
+
+ protected:
+  CaptureStream* stream_;
+};
+
+namespace {
+
+// Color, depth and mocap: one MCAP file each.
+class FrameWriter final : public StreamWriter {
+ public:
+  FrameWriter(CaptureStream* stream, std::string dir, std::string rel_file)
+      : StreamWriter(stream), dir_(std::move(dir)), rel_file_(std::move(rel_file)) {}
+
+  absl::Status Open(const TakeTiming& t, std::shared_ptr<WriteBudget> budget) {
+    const StreamDescriptor& d = stream_->descriptor();
+    ratio_num_ = d.rate.num * t.house.den();
+    ratio_den_ = d.rate.den * t.house.num();
+    start_slot_ = CeilDiv(static_cast<__int128>(t.start_frame) * ratio_num_, ratio_den_);
+    next_slot_ = start_slot_;
+    cursor_ = stream_->frames().oldest_seq();
+    DUET_ASSIGN_OR_RETURN(auto file, WritableFile::Create(dir_ + "/" + rel_file_, std::move(budget)));
+    DUET_ASSIGN_OR_RETURN(mcap_, mcap::Writer::Open(std::move(file), mcap::WriterOptions{"", "duet"}));
+    const google::protobuf::Descriptor* desc =
+        d.kind == StreamKind::kColor   ? foxglove::CompressedImage::descriptor()
+        : d.kind == StreamKind::kDepth ? foxglove::RawImage::descriptor()
+                                       : foxglove::FrameTransforms::descriptor();
+    DUET_ASSIGN_OR_RETURN(uint16_t schema,
+                          mcap_->AddSchema(desc->full_name(), "protobuf", DescriptorSet(desc)));
+    std::map<std::string, std::string> meta{{"actor", d.actor},
+                                            {"device_id", d.device_id},
+                                            {"rate", d.rate.ToString()},
+                                            {"house_rate", t.house.ToString()}};
+    DUET_ASSIGN_OR_RETURN(channel_, mcap_->AddChannel(schema, "/" + d.name, "protobuf", meta));
+    return absl::OkStatus();
+  }
+
+  int64_t stop_slot(const TakeTiming& t) const {
+    return CeilDiv(static_cast<__int128>(*t.stop_frame) * ratio_num_, ratio_den_);
+  }
+
+  absl::Status Poll(const TakeTiming& t, MonoNs now) override {
+    uint64_t missed = 0;
+    for (auto& f : stream_->frames().ReadFrom(&cursor_, &missed)) pending_.push_back(std::move(f));
+    if (missed > 0) drops_["ring_overrun"] += static_cast<int64_t>(missed);
+    const auto fit = stream_->fit();
+    while (!pending_.empty() && fit && !finished_) {
+      const auto& frame = pending_.front();
+      const auto pos = t.clock_map->FrameAt(static_cast<MonoNs>(fit->Map(static_cast<double>(frame->sequence))));
+      if (!pos) break;
+      const int64_t slot = std::llround(*pos * static_cast<double>(ratio_num_) / static_cast<double>(ratio_den_));
+      if (t.stop_frame && slot >= stop_slot(t)) {
+        finished_ = true;
+        break;
+      }
+      if (slot >= start_slot_) {
+        if (slot < next_slot_) {
+          ++drops_["duplicate"];
+        } else {
+          if (slot > next_slot_) gaps_.push_back({next_slot_, slot - next_slot_, "missing"});
+          DUET_RETURN_IF_ERROR(WriteFrame(t, *frame, slot));
+          next_slot_ = slot + 1;
+        }
+      }
+      pending_.pop_front();
+    }
+    last_poll_ = now;
+    if (t.stop_frame && !finished_) {
+      const auto stop_ns = t.clock_map->MonoOfFrame(static_cast<double>(*t.stop_frame));
+      if (stop_ns && static_cast<double>(now) > *stop_ns + t.timeout_ns) {
+        const int64_t end = stop_slot(t);
+        if (next_slot_ < end) gaps_.push_back({next_slot_, end - next_slot_, "device_lost"});
+        finished_ = true;
+      }
+    }
+    return absl::OkStatus();
+  }
+
+  bool done(const TakeTiming& t) const override { return finished_; }
+
+  absl::Status WriteFrame(const TakeTiming& t, const CapturedFrame& f, int64_t slot) {
+    const StreamDescriptor& d = stream_->descriptor();
+    const uint64_t log_time = static_cast<uint64_t>(
+        static_cast<__int128>(slot) * 1'000'000'000 * d.rate.den / d.rate.num);
+    const int64_t house_frame = static_cast<int64_t>(static_cast<__int128>(slot) * ratio_den_ / ratio_num_);
+    std::string bytes;
+    if (d.kind == StreamKind::kColor) {
+      foxglove::CompressedImage m;
+      SetTimestamp(m.mutable_timestamp(), log_time);
+      m.set_frame_id(d.actor + "/color");
+      m.set_format(d.format);
+      m.set_data(f.data);
+      m.set_house_frame(house_frame);
+      m.set_device_timestamp_ns(f.timestamp_ns);
+      m.set_device_sequence(f.sequence);
+      m.set_stream_frame(slot);
+      bytes = m.SerializeAsString();
+    } else if (d.kind == StreamKind::kDepth) {
+      foxglove::RawImage m;
+      SetTimestamp(m.mutable_timestamp(), log_time);
+      m.set_frame_id(d.actor + "/depth");
+      m.set_width(static_cast<uint32_t>(d.width));
+      m.set_height(static_cast<uint32_t>(d.height));
+      m.set_encoding(d.format);
+      m.set_step(static_cast<uint32_t>(d.width * 2));
+      m.set_data(f.data);
+      m.set_house_frame(house_frame);
+      m.set_device_timestamp_ns(f.timestamp_ns);
+      m.set_device_sequence(f.sequence);
+      m.set_stream_frame(slot);
+      bytes = m.SerializeAsString();
+    } else {
+      foxglove::FrameTransforms m;
+      for (const MocapObject& o : f.objects) {
+        foxglove::FrameTransform* tf = m.add_transforms();
+        SetTimestamp(tf->mutable_timestamp(), log_time);
+        tf->set_parent_frame_id("world");
+        tf->set_child_frame_id(o.name);
+        tf->mutable_translation()->set_x(o.translation_mm[0] / 1000);
+        tf->mutable_translation()->set_y(o.translation_mm[1] / 1000);
+        tf->mutable_translation()->set_z(o.translation_mm[2] / 1000);
+        EulerXyzToQuaternion(o.rotation_rad, tf->mutable_rotation());
+      }
+      m.set_house_frame(house_frame);
+      m.set_device_timestamp_ns(f.timestamp_ns);
+      m.set_device_sequence(f.sequence);
+      m.set_stream_frame(slot);
+      bytes = m.SerializeAsString();
+    }
+    if (count_ == 0) {
+      first_slot_ = slot;
+      first_sequence_ = static_cast<int64_t>(f.sequence);
+    }
+    ++count_;
+    return mcap_->Write(channel_, static_cast<uint32_t>(count_ - 1), log_time,
+                        static_cast<uint64_t>(f.timestamp_ns), bytes);
+  }
+
+  absl::Status Flush() override { return mcap_ ? mcap_->FlushChunk() : absl::OkStatus(); }
+  absl::Status Close() override {
+    if (!mcap_) return absl::OkStatus();
+    absl::Status s = mcap_->Close();
+    mcap_.reset();
+    return s;
+  }
+  void Salvage() override {
+    // A failed close leaves the file linearly readable up to its last complete chunk.
+    if (mcap_) (void)mcap_->Close();
+    mcap_.reset();
+  }
+
+  void Fill(const TakeTiming& t, std::vector<StreamRecord>* out) const override {
+    const StreamDescriptor& d = stream_->descriptor();
+    StreamRecord r;
+    r.name = d.name;
+    r.kind = StreamKindName(d.kind);
+    r.actor = d.actor;
+    r.device_id = d.device_id;
+    r.file = rel_file_;
+    r.rate = d.rate.ToString();
+    r.first_frame = count_ > 0 ? first_slot_ : start_slot_;
+    const int64_t house_first = static_cast<int64_t>(static_cast<__int128>(r.first_frame) * ratio_den_ / ratio_num_);
+    if (auto tc = Timecode::FromFrames(house_first, t.house); tc.ok()) r.first_frame_timecode = tc->ToString();
+    r.count = count_;
+    r.expected_count = t.stop_frame ? stop_slot(t) - start_slot_ : 0;
+    r.first_device_index = first_sequence_;
+    r.gaps = gaps_;
+    r.drops = drops_;
+    r.clock_fit = stream_->fit_record();
+    out->push_back(std::move(r));
+  }
+  std::vector<std::string> files() const override { return {rel_file_}; }
+
+ private:
+  std::string dir_, rel_file_;
+  std::unique_ptr<mcap::Writer> mcap_;
+  uint16_t channel_ = 0;
+  int64_t ratio_num_ = 1, ratio_den_ = 1;
+  int64_t start_slot_ = 0, next_slot_ = 0, first_slot_ = 0, first_sequence_ = 0, count_ = 0;
+  uint64_t cursor_ = 0;
+  std::deque<std::shared_ptr<const CapturedFrame>> pending_;
+  std::vector<GapRecord> gaps_;
+  std::map<std::string, int64_t> drops_;
+  bool finished_ = false;
+  MonoNs last_poll_ = 0;
+};
+
+// A two-channel head-rig capture: one BWF per microphone.
+class AudioWriter final : public StreamWriter {
+ public:
+  AudioWriter(CaptureStream* stream, std::string dir, std::vector<std::string> rel_files,
+              std::vector<std::string> names)
+      : StreamWriter(stream), dir_(std::move(dir)), rel_files_(std::move(rel_files)),
+        names_(std::move(names)) {}
+
+  absl::Status Open(const TakeTiming& t, const TakeInfo& info, std::shared_ptr<WriteBudget> budget) {
+    const StreamDescriptor& d = stream_->descriptor();
+    rate_ = static_cast<int>(d.rate.num / d.rate.den);
+    cursor_ = stream_->audio().oldest_seq();
+    DUET_ASSIGN_OR_RETURN(Timecode start, Timecode::FromFrames(t.start_frame, t.house));
+    time_reference_ = start.SamplesSinceMidnight(rate_);
+    for (size_t c = 0; c < rel_files_.size(); ++c) {
+      BwfInfo bi;
+      bi.sample_rate = rate_;
+      bi.channels = 1;
+      bi.time_reference = time_reference_;
+      bi.timecode_rate = t.house;
+      bi.description = absl::StrCat("duet take ", info.id, " ", names_[c]);
+      bi.originator_reference = absl::StrCat(info.slate, "_", info.take_number, "_", names_[c]);
+      bi.scene = info.slate;
+      bi.take = absl::StrCat(info.take_number);
+      bi.track_name = names_[c];
+      bi.note = info.notes;
+      DUET_ASSIGN_OR_RETURN(auto w, BwfWriter::Create(dir_ + "/" + rel_files_[c], bi, budget));
+      bwf_.push_back(std::move(w));
+    }
+    return absl::OkStatus();
+  }
+
+  // Device sample that the stream's fit maps to house frame `frame`, when the data around it
+  // has arrived.
+  std::optional<int64_t> SampleOf(const TakeTiming& t, int64_t frame, int64_t newest_end) const {
+    const auto fit = stream_->fit();
+    const auto mono = t.clock_map->MonoOfFrame(static_cast<double>(frame));
+    if (!fit || !mono) return std::nullopt;
+    const double x = fit->Inverse(*mono);
+    if (static_cast<double>(newest_end) < x + 480) return std::nullopt;  // not captured yet
+    return std::llround(x);
+  }
+
+  absl::Status Poll(const TakeTiming& t, MonoNs now) override {
+    uint64_t missed = 0;
+    for (auto& b : stream_->audio().ReadFrom(&cursor_, &missed)) {
+      newest_end_ = std::max(newest_end_, b->first_sample + b->frames());
+      pending_.push_back(std::move(b));
+    }
+    if (missed > 0) drops_["ring_overrun"] += static_cast<int64_t>(missed);
+    if (!start_sample_) {
+      start_sample_ = SampleOf(t, t.start_frame, newest_end_);
+      if (start_sample_) next_sample_ = *start_sample_;
+    }
+    if (t.stop_frame && !stop_sample_) stop_sample_ = SampleOf(t, *t.stop_frame, newest_end_);
+    if (!start_sample_) return absl::OkStatus();
+    while (!pending_.empty() && !finished_) {
+      const CapturedAudio& b = *pending_.front();
+      const int64_t end = b.first_sample + b.frames();
+      const int64_t limit = stop_sample_ ? *stop_sample_ : INT64_MAX;
+      if (end > next_sample_ && b.first_sample > next_sample_) {
+        const int64_t gap = std::min(b.first_sample, limit) - next_sample_;
+        if (gap > 0) {
+          gaps_.push_back({next_sample_ - *start_sample_, gap, "missing"});
+          DUET_RETURN_IF_ERROR(WriteSilence(gap));
+          next_sample_ += gap;
+        }
+      }
+      const int64_t from = std::max(b.first_sample, next_sample_);
+      const int64_t to = std::min(end, limit);
+      if (to > from) {
+        DUET_RETURN_IF_ERROR(WriteRange(b, from, to));
+        next_sample_ = to;
+      }
+      if (stop_sample_ && next_sample_ >= *stop_sample_) {
+        finished_ = true;
+        break;
+      }
+      if (!stop_sample_ && end > next_sample_) break;  // keep the block until the stop is known
+      pending_.pop_front();
+    }
+    if (t.stop_frame && !finished_) {
+      const auto stop_ns = t.clock_map->MonoOfFrame(static_cast<double>(*t.stop_frame));
+      if (stop_ns && static_cast<double>(now) > *stop_ns + t.timeout_ns) {
+        const int64_t expected = ExpectedSamples(t);
+        const int64_t have = next_sample_ - *start_sample_;
+        if (have < expected) gaps_.push_back({have, expected - have, "device_lost"});
+        finished_ = true;
+      }
+    }
+    return absl::OkStatus();
+  }
+
+  int64_t ExpectedSamples(const TakeTiming& t) const {
+    if (!t.stop_frame) return 0;
+    return static_cast<int64_t>(static_cast<__int128>(*t.stop_frame - t.start_frame) * rate_ *
+                                t.house.den() / t.house.num());
+  }
+
+  absl::Status WriteRange(const CapturedAudio& b, int64_t from, int64_t to) {
+    const int64_t n = to - from;
+    const size_t off = static_cast<size_t>(from - b.first_sample);
+    std::vector<int32_t> ch(static_cast<size_t>(n));
+    for (size_t c = 0; c < bwf_.size(); ++c) {
+      for (int64_t i = 0; i < n; ++i) {
+        ch[static_cast<size_t>(i)] = b.samples[(off + static_cast<size_t>(i)) * static_cast<size_t>(b.channels) + c];
+      }
+      DUET_RETURN_IF_ERROR(bwf_[c]->Write(ch.data(), n));
+    }
+    return absl::OkStatus();
+  }
+
+  absl::Status WriteSilence(int64_t n) {
+    std::vector<int32_t> zeros(static_cast<size_t>(n), 0);
+    for (auto& w : bwf_) DUET_RETURN_IF_ERROR(w->Write(zeros.data(), n));
+    return absl::OkStatus();
+  }
+
+  bool done(const TakeTiming& t) const override { return finished_; }
+  absl::Status Flush() override {
+    for (auto& w : bwf_) DUET_RETURN_IF_ERROR(w->RefreshHeader());
+    return absl::OkStatus();
+  }
+  absl::Status Close() override {
+    absl::Status first = absl::OkStatus();
+    for (auto& w : bwf_) {
+      absl::Status s = w->Close();
+      if (first.ok() && !s.ok()) first = s;
+    }
+    return first;
+  }
+  void Salvage() override {
+    for (auto& w : bwf_) (void)w->Close();
+    for (const std::string& f : rel_files_) (void)RepairWavHeader(dir_ + "/" + f);
+  }
+
+  void Fill(const TakeTiming& t, std::vector<StreamRecord>* out) const override {
+    const StreamDescriptor& d = stream_->descriptor();
+    for (size_t c = 0; c < bwf_.size(); ++c) {
+      StreamRecord r;
+      r.name = d.actor + "/mic/" + names_[c];
+      r.kind = "audio";
+      r.actor = d.actor;
+      r.device_id = d.device_id;
+      r.file = rel_files_[c];
+      r.rate = d.rate.ToString();
+      r.first_frame = t.start_frame;
+      if (auto tc = Timecode::FromFrames(t.start_frame, t.house); tc.ok()) r.first_frame_timecode = tc->ToString();
+      r.count = bwf_[c]->frames_written();
+      r.expected_count = ExpectedSamples(t);
+      r.first_device_index = start_sample_.value_or(0);
+      r.time_reference = time_reference_;
+      r.gaps = gaps_;
+      r.drops = drops_;
+      r.clock_fit = stream_->fit_record();
+      out->push_back(std::move(r));
+    }
+  }
+  std::vector<std::string> files() const override { return rel_files_; }
+
+ private:
+  std::string dir_;
+  std::vector<std::string> rel_files_, names_;
+  std::vector<std::unique_ptr<BwfWriter>> bwf_;
+  int rate_ = 48000;
+  int64_t time_reference_ = 0;
+  uint64_t cursor_ = 0;
+  std::deque<std::shared_ptr<const CapturedAudio>> pending_;
+  int64_t newest_end_ = 0;
+  std::optional<int64_t> start_sample_, stop_sample_;
+  int64_t next_sample_ = 0;
+  std::vector<GapRecord> gaps_;
+  std::map<std::string, int64_t> drops_;
+  bool finished_ = false;
+};
+
+}  // namespace
+
+absl::StatusOr<std::vector<int32_t>> ConformAudio(const std::vector<int32_t>& in,
+                                                  int64_t out_count) {
+  std::vector<int32_t> out(static_cast<size_t>(out_count) + 64, 0);
+  if (in.empty()) {
+    out.resize(static_cast<size_t>(out_count));
+    return out;
+  }
+  const soxr_io_spec_t io = soxr_io_spec(SOXR_INT32_I, SOXR_INT32_I);
+  const soxr_quality_spec_t q = soxr_quality_spec(SOXR_VHQ, 0);
+  size_t idone = 0, odone = 0;
+  // The take's device samples span exactly the take's house duration: resample by the ratio of
+  // the counts so the first and last samples land on the first and last export samples.
+  const soxr_error_t err = soxr_oneshot(static_cast<double>(in.size()), static_cast<double>(out_count),
+                                        1, in.data(), in.size(), &idone, out.data(), out.size(),
+                                        &odone, &io, &q, nullptr);
+  if (err != nullptr) return absl::InternalError(absl::StrCat("soxr: ", err));
+  out.resize(static_cast<size_t>(out_count));  // pads with silence or trims soxr's rounding
+  return out;
+}
+
+TakeRecorder::TakeRecorder(RecorderParams params) : params_(std::move(params)) {
+  info_ = params_.info;
+}
+
+absl::StatusOr<std::unique_ptr<TakeRecorder>> TakeRecorder::Start(RecorderParams params) {
+  std::unique_ptr<TakeRecorder> r(new TakeRecorder(std::move(params)));
+  const std::string& dir = r->params_.info.path;
+  std::error_code ec;
+  fs::create_directories(dir + "/export", ec);
+  if (ec) return FileError(ec.value(), "mkdir", dir);
+  // A space reserve: released when the disk fills, so the bundle can still be closed.
+  r->reserve_path_ = dir + "/.reserve";
+  {
+    UniqueFd fd(::open(r->reserve_path_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0600));
+    if (!fd.valid()) return FileError(errno, "open", r->reserve_path_);
+    if (r->params_.reserve_bytes > 0) {
+      const int err = ::posix_fallocate(fd.get(), 0, r->params_.reserve_bytes);
+      if (err != 0) {
+        ::unlink(r->reserve_path_.c_str());
+        return FileError(err, "fallocate", r->reserve_path_);
+      }
+    }
+  }
+  TakeTiming t;
+  t.house = r->params_.house->rate();
+  t.clock_map = r->params_.house;
+  t.start_frame = *r->params_.info.start_frame;
+  for (CaptureStream* s : r->params_.streams) {
+    const StreamDescriptor& d = s->descriptor();
+    const std::string actor_dir = d.actor.empty() ? "" : d.actor + "/";
+    if (!actor_dir.empty()) fs::create_directories(dir + "/" + d.actor, ec);
+    if (d.kind == StreamKind::kAudio) {
+      std::vector<std::string> files, names;
+      for (const std::string& ch : d.channel_names) {
+        files.push_back(actor_dir + ch + ".wav");
+        names.push_back(ch);
+      }
+      auto w = std::make_unique<AudioWriter>(s, dir, files, names);
+      DUET_RETURN_IF_ERROR(w->Open(t, r->params_.info, r->params_.budget));
+      r->writers_.push_back(std::move(w));
+    } else {
+      const std::string leaf = d.name.substr(d.name.rfind('/') + 1);
+      auto w = std::make_unique<FrameWriter>(s, dir, actor_dir + leaf + ".mcap");
+      DUET_RETURN_IF_ERROR(w->Open(t, r->params_.budget));
+      r->writers_.push_back(std::move(w));
+    }
+  }
+  DUET_RETURN_IF_ERROR(WriteManifest(dir, r->Snapshot(TakeState::kRecording)));
+  r->thread_ = std::thread([raw = r.get()] { raw->Run(); });
+  return r;
+}
+
+TakeRecorder::~TakeRecorder() {
+  Abort();
+  if (thread_.joinable()) thread_.join();
+}
+
+absl::Status TakeRecorder::SetStop(int64_t stop_frame) {
+  TakeInfo changed;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (IsTerminal(info_.state)) return absl::FailedPreconditionError("take already ended");
+    if (info_.stop_frame) return absl::FailedPreconditionError("take already has a stop frame");
+    if (stop_frame <= *info_.start_frame) {
+      return absl::InvalidArgumentError("stop frame must be after the start frame");
+    }
+    info_.stop_frame = stop_frame;
+    info_.state = TakeState::kStopping;
+    changed = info_;
+  }
+  cv_.notify_all();
+  if (params_.on_change) params_.on_change(changed);
+  return absl::OkStatus();
+}
+
+void TakeRecorder::Abort() {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (IsTerminal(info_.state) || info_.state == TakeState::kFinalizing) return;
+    abort_ = true;
+  }
+  cv_.notify_all();
+}
+
+TakeInfo TakeRecorder::info() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return info_;
+}
+
+void TakeRecorder::Wait() {
+  std::unique_lock<std::mutex> lock(mu_);
+  cv_.wait(lock, [&] { return IsTerminal(info_.state); });
+}
+
+void TakeRecorder::SetState(TakeState s, const std::string& failure) {
+  TakeInfo changed;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    info_.state = s;
+    if (!failure.empty()) info_.failure = failure;
+    changed = info_;
+  }
+  cv_.notify_all();
+  if (params_.on_change) params_.on_change(changed);
+}
+
+TakeManifest TakeRecorder::Snapshot(TakeState state) const {
+  TakeManifest m = params_.manifest;
+  TakeTiming t;
+  t.house = params_.house->rate();
+  TakeInfo info;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    info = info_;
+  }
+  t.start_frame = *info.start_frame;
+  t.stop_frame = info.stop_frame;
+  m.state = TakeStateName(state);
+  m.start_frame = t.start_frame;
+  if (auto tc = Timecode::FromFrames(t.start_frame, t.house); tc.ok()) m.start_timecode = tc->ToString();
+  if (info.stop_frame) {
+    m.stop_frame = *info.stop_frame;
+    if (auto tc = Timecode::FromFrames(*info.stop_frame, t.house); tc.ok()) m.stop_timecode = tc->ToString();
+  }
+  m.failure = info.failure;
+  m.house_clock_fit = params_.house->fit_record();
+  m.streams.clear();
+  for (const auto& w : writers_) w->Fill(t, &m.streams);
+  m.updated_utc = UtcNow();
+  return m;
+}
+
+void TakeRecorder::Run() {
+  TakeTiming t;
+  t.house = params_.house->rate();
+  t.clock_map = params_.house;
+  t.start_frame = *params_.info.start_frame;
+  t.timeout_ns = params_.device_timeout_s * 1e9;
+  MonoNs last_flush = params_.clock->Now();
+  for (;;) {
+    {
+      std::unique_lock<std::mutex> lock(mu_);
+      cv_.wait_for(lock, std::chrono::milliseconds(20), [&] { return abort_; });
+      if (abort_) break;
+      t.stop_frame = info_.stop_frame;
+    }
+    const MonoNs now = params_.clock->Now();
+    absl::Status status = absl::OkStatus();
+    for (auto& w : writers_) {
+      status = w->Poll(t, now);
+      if (!status.ok()) break;
+    }
+    if (status.ok() && now - last_flush >= kNsPerSecond) {
+      last_flush = now;
+      for (auto& w : writers_) {
+        status = w->Flush();
+        if (!status.ok()) break;
+      }
+      if (status.ok()) {
+        TakeState s;
+        {
+          std::lock_guard<std::mutex> lock(mu_);
+          s = info_.state;
+        }
+        // The periodic manifest is best effort: a failure here is reported by the files.
+        (void)WriteManifest(params_.info.path, Snapshot(s));
+      }
+    }
+    if (!status.ok()) {
+      Fail(status);
+      return;
+    }
+    bool all_done = t.stop_frame.has_value();
+    for (auto& w : writers_) all_done = all_done && w->done(t);
+    if (all_done) break;
+  }
+  bool aborted;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    aborted = abort_;
+  }
+  if (aborted) {
+    for (auto& w : writers_) (void)w->Close();
+    ::unlink(reserve_path_.c_str());
+    (void)WriteManifest(params_.info.path, Snapshot(TakeState::kAborted));
+    SetState(TakeState::kAborted);
+    return;
+  }
+  SetState(TakeState::kFinalizing);
+  if (absl::Status s = Finalize(); !s.ok()) {
+    Fail(s);
+    return;
+  }
+  SetState(TakeState::kComplete);
+}
+
+void TakeRecorder::Fail(const absl::Status& status) {
+  spdlog::error("take {} failed: {}", params_.info.id, std::string(status.message()));
+  ::unlink(reserve_path_.c_str());  // room to close the files and write the manifest
+  for (auto& w : writers_) w->Salvage();
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    info_.failure = std::string(status.message());
+  }
+  TakeManifest m = Snapshot(TakeState::kFailed);
+  for (StreamRecord& r : m.streams) {
+    if (auto sha = Sha256File(params_.info.path + "/" + r.file); sha.ok()) r.sha256 = *sha;
+  }
+  if (absl::Status s = WriteManifest(params_.info.path, m); !s.ok()) {
+    spdlog::error("take {}: manifest not written: {}", params_.info.id, std::string(s.message()));
+  }
+  SetState(TakeState::kFailed, std::string(status.message()));
+}
+
+absl::Status TakeRecorder::Finalize() {
+  for (auto& w : writers_) DUET_RETURN_IF_ERROR(w->Close());
+  TakeManifest m = Snapshot(TakeState::kFinalizing);
+  DUET_RETURN_IF_ERROR(WriteExports(&m));
+  for (StreamRecord& r : m.streams) {
+    DUET_ASSIGN_OR_RETURN(r.sha256, Sha256File(params_.info.path + "/" + r.file));
+  }
+  ::unlink(reserve_path_.c_str());
+  m.state = TakeStateName(TakeState::kComplete);
+  return WriteManifest(params_.info.path, m);
+}
+
+absl::Status TakeRecorder::WriteExports(TakeManifest* m) {
+  const int64_t n = static_cast<int64_t>(
+      static_cast<__int128>(m->stop_frame - m->start_frame) * params_.export_sample_rate *
+      params_.house->rate().den() / params_.house->rate().num());
+  for (const std::string& actor : m->actors) {
+    // The live microphone: main, unless main has gaps and backup has fewer.
+    const StreamRecord* main = nullptr;
+    const StreamRecord* backup = nullptr;
+    for (const StreamRecord& r : m->streams) {
+      if (r.actor != actor || r.kind != "audio") continue;
+      if (r.name.ends_with("/main")) main = &r;
+      if (r.name.ends_with("/backup")) backup = &r;
+    }
+    const StreamRecord* live = main != nullptr ? main : backup;
+    if (main != nullptr && backup != nullptr && main->gaps.size() > backup->gaps.size()) live = backup;
+    if (live == nullptr) continue;
+    DUET_ASSIGN_OR_RETURN(auto samples, ReadWavSamples(params_.info.path + "/" + live->file, nullptr));
+    DUET_ASSIGN_OR_RETURN(auto conformed, ConformAudio(samples, n));
+    ExportRecord e;
+    e.file = "export/" + actor + ".wav";
+    e.actor = actor;
+    e.source = live->name;
+    e.count = n;
+    e.sample_rate = params_.export_sample_rate;
+    DUET_RETURN_IF_ERROR(WriteWav(params_.info.path + "/" + e.file, e.sample_rate, 1, conformed,
+                                  params_.budget));
+    DUET_ASSIGN_OR_RETURN(e.sha256, Sha256File(params_.info.path + "/" + e.file));
+    m->exports.push_back(std::move(e));
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace duet

@@ -1,0 +1,82 @@
+#pragma once
+// Records one take: a writer thread cuts every stream out of its pre-roll ring at exactly the
+// start frame and ends it at the exclusive stop frame, writes MCAP and BWF files, refreshes the
+// manifest every second, and finalizes the bundle (indexes, conformed exports, checksums).
+//
+// Exactness: a frame belongs to house position house(fit(sequence)); its slot at the stream's
+// rate r is round(position * r / R). Frames are written for slots in [ceil(start*r/R),
+// ceil(stop*r/R)), so the count never depends on when a command arrived. Audio is cut at the
+// device sample that the stream's fit maps to the start (and stop) frame's monotonic time.
+
+#include <condition_variable>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "absl/base/thread_annotations.h"
+#include "absl/status/statusor.h"
+#include "daemon/core/capture.h"
+#include "daemon/core/manifest.h"
+#include "daemon/core/take.h"
+#include "duet/base/file.h"
+
+namespace duet {
+
+struct RecorderParams {
+  TakeInfo info;                 // id, slate, number, path, start_frame set
+  TakeManifest manifest;         // take-level fields filled by the studio
+  HouseClock* house = nullptr;   // borrowed for the recorder's lifetime
+  std::vector<CaptureStream*> streams;  // borrowed
+  const Clock* clock = nullptr;
+  std::shared_ptr<WriteBudget> budget;  // fault injection; null = unlimited
+  int64_t reserve_bytes = 8 << 20;      // released on a full disk to close the bundle
+  double device_timeout_s = 2.0;        // a stream silent this long past stop ends with a gap
+  int export_sample_rate = 48000;
+  std::function<void(const TakeInfo&)> on_change;  // called from the writer thread
+};
+
+class StreamWriter;
+
+// Thread-safe. The destructor aborts a take still recording and joins the writer thread.
+class TakeRecorder {
+ public:
+  // Creates the bundle folder and files and starts the writer thread. RESOURCE_EXHAUSTED when
+  // the space reserve cannot be allocated.
+  static absl::StatusOr<std::unique_ptr<TakeRecorder>> Start(RecorderParams params);
+  ~TakeRecorder();
+
+  // FAILED_PRECONDITION when a stop is already set; INVALID_ARGUMENT for stop <= start.
+  absl::Status SetStop(int64_t stop_frame);
+  void Abort();
+  TakeInfo info() const;
+  // Blocks until the take reached a terminal state.
+  void Wait();
+
+ private:
+  explicit TakeRecorder(RecorderParams params);
+  void Run();
+  void SetState(TakeState s, const std::string& failure = "");
+  TakeManifest Snapshot(TakeState state) const;
+  void Fail(const absl::Status& status);
+  absl::Status Finalize();
+  absl::Status WriteExports(TakeManifest* m);
+
+  RecorderParams params_;
+  std::vector<std::unique_ptr<StreamWriter>> writers_;
+  std::string reserve_path_;
+  mutable std::mutex mu_;
+  std::condition_variable cv_;
+  TakeInfo info_ ABSL_GUARDED_BY(mu_);
+  bool abort_ ABSL_GUARDED_BY(mu_) = false;
+  std::thread thread_;
+};
+
+// Resamples `in` (mono, full-scale int32) to exactly `out_count` samples with libsoxr.
+absl::StatusOr<std::vector<int32_t>> ConformAudio(const std::vector<int32_t>& in,
+                                                  int64_t out_count);
+
+}  // namespace duet

@@ -1,0 +1,95 @@
+#include "daemon/core/recovery.h"
+
+#include <filesystem>
+
+#include "absl/strings/str_cat.h"
+#include "daemon/bundle/bwf.h"
+#include "daemon/bundle/mcap.h"
+#include "daemon/core/manifest.h"
+#include "daemon/core/take.h"
+#include "duet/base/checksum.h"
+#include "duet/base/file.h"
+#include "duet/base/status_macros.h"
+
+namespace duet {
+
+namespace fs = std::filesystem;
+
+std::vector<std::string> FindUnfinishedTakes(const std::string& root) {
+  std::vector<std::string> out;
+  std::error_code ec;
+  for (const auto& day : fs::directory_iterator(root, ec)) {
+    if (!day.is_directory()) continue;
+    for (const auto& take : fs::directory_iterator(day.path(), ec)) {
+      const fs::path manifest = take.path() / "take.json";
+      if (!fs::exists(manifest)) continue;
+      auto m = ReadManifest(take.path().string());
+      if (!m.ok()) continue;
+      auto state = TakeStateFromName(m->state);
+      if (!state || !IsTerminal(*state)) out.push_back(take.path().string());
+    }
+  }
+  return out;
+}
+
+absl::StatusOr<std::vector<std::string>> RecoverTake(const std::string& dir) {
+  DUET_ASSIGN_OR_RETURN(TakeManifest m, ReadManifest(dir));
+  std::vector<std::string> notes;
+  notes.push_back(absl::StrCat("daemon stopped while the take was ", m.state,
+                               "; closed by recovery at ", UtcNow(), " (manifest last written ",
+                               m.updated_utc, ")"));
+  if (m.state == "armed") {
+    m.state = "aborted";
+    notes.push_back("the take had not started; nothing was recorded");
+  } else {
+    for (StreamRecord& s : m.streams) {
+      const std::string path = dir + "/" + s.file;
+      if (!fs::exists(path)) {
+        notes.push_back(absl::StrCat(s.name, ": file missing, stream lost"));
+        s.count = 0;
+        continue;
+      }
+      const int64_t listed = s.count;
+      if (s.kind == "audio") {
+        auto frames = RepairWavHeader(path);
+        if (!frames.ok()) {
+          notes.push_back(absl::StrCat(s.name, ": ", frames.status().message()));
+          continue;
+        }
+        s.count = *frames;
+      } else {
+        DUET_ASSIGN_OR_RETURN(MappedFile map, MappedFile::Open(path));
+        auto scan = mcap::Scan(map.view());
+        if (!scan.ok()) {
+          notes.push_back(absl::StrCat(s.name, ": unreadable: ", scan.status().message()));
+          continue;
+        }
+        if (scan->has_footer) {
+          s.count = static_cast<int64_t>(scan->messages.size());
+        } else {
+          auto kept = mcap::RebuildMcap(path);
+          if (!kept.ok()) {
+            notes.push_back(absl::StrCat(s.name, ": rebuild failed: ", kept.status().message()));
+            continue;
+          }
+          s.count = static_cast<int64_t>(*kept);
+          notes.push_back(absl::StrCat(s.name, ": index rebuilt, ", *kept, " frames kept; the chunk being written when the daemon died (at most one second) is lost"));
+        }
+      }
+      notes.push_back(absl::StrCat(s.name, ": ", s.count, " ", s.kind == "audio" ? "samples" : "frames",
+                                   " on disk (the last manifest listed ", listed, ")"));
+      if (auto sha = Sha256File(path); sha.ok()) s.sha256 = *sha;
+    }
+    if (m.stop_frame < 0) notes.push_back("no stop frame had been set; streams end where their data ends; no export/ conform");
+    m.state = "recovered";
+  }
+  m.recovered = true;
+  for (const std::string& n : notes) m.recovery_notes.push_back(n);
+  m.updated_utc = UtcNow();
+  std::error_code ec;
+  fs::remove(dir + "/.reserve", ec);
+  DUET_RETURN_IF_ERROR(WriteManifest(dir, m));
+  return notes;
+}
+
+}  // namespace duet

@@ -1,0 +1,495 @@
+#include "daemon/core/studio.h"
+
+#include <sys/statvfs.h>
+
+#include <cmath>
+#include <ctime>
+#include <filesystem>
+#include <regex>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "daemon/core/recovery.h"
+#include "duet/base/status_macros.h"
+#include "spdlog/spdlog.h"
+
+namespace duet {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string SessionDate() {
+  const std::time_t t = std::time(nullptr);
+  std::tm tm{};
+  localtime_r(&t, &tm);
+  return absl::StrFormat("%04d-%02d-%02d", tm.tm_year + 1900, tm.tm_mon + 1, tm.tm_mday);
+}
+
+TakeInfo InfoFromManifest(const TakeManifest& m, const std::string& dir) {
+  TakeInfo t;
+  t.id = m.id;
+  t.slate = m.slate;
+  t.take_number = m.take_number;
+  t.state = TakeStateFromName(m.state).value_or(TakeState::kFailed);
+  if (m.start_frame >= 0) t.start_frame = m.start_frame;
+  if (m.stop_frame >= 0) t.stop_frame = m.stop_frame;
+  t.path = dir;
+  t.failure = m.failure;
+  t.scenario = m.scenario;
+  t.notes = m.notes;
+  return t;
+}
+
+}  // namespace
+
+Studio::Studio(StudioOptions options, const Clock* clock)
+    : options_(std::move(options)), clock_(clock), house_(options_.house_rate, clock) {
+  if (options_.write_budget_bytes >= 0) budget_ = std::make_shared<WriteBudget>(options_.write_budget_bytes);
+}
+
+Studio::~Studio() { Shutdown(); }
+
+void Studio::SetTimecodeDevice(std::unique_ptr<TimecodeDevice> device) { timecode_ = std::move(device); }
+
+void Studio::AddDevice(std::unique_ptr<Device> device) {
+  DeviceSlot slot;
+  for (const StreamDescriptor& d : device->info().streams) {
+    slot.streams.push_back(std::make_unique<CaptureStream>(
+        d, options_.preroll_s, options_.fit_window_s, clock_,
+        [this](const std::string& dev, const std::string& stream, const std::string& detail, bool lost) {
+          StudioEvent e;
+          e.type = StudioEvent::Type::kDeviceFault;
+          e.monotonic_ns = clock_->Now();
+          e.device_id = dev;
+          e.detail = absl::StrCat(stream, ": ", detail);
+          e.lost = lost;
+          events_.Publish(e);
+        }));
+  }
+  slot.device = std::move(device);
+  devices_.push_back(std::move(slot));
+}
+
+absl::Status Studio::Start() {
+  std::error_code ec;
+  fs::create_directories(options_.root, ec);
+  if (ec) return FileError(ec.value(), "mkdir", options_.root);
+  for (const std::string& dir : FindUnfinishedTakes(options_.root)) {
+    auto notes = RecoverTake(dir);
+    if (!notes.ok()) {
+      spdlog::error("recovery of {} failed: {}", dir, std::string(notes.status().message()));
+      continue;
+    }
+    spdlog::warn("recovered unfinished take {}", dir);
+    for (const std::string& n : *notes) spdlog::warn("  {}", n);
+    recovered_.push_back(dir);
+  }
+  if (timecode_ != nullptr) DUET_RETURN_IF_ERROR(timecode_->Start(&house_));
+  for (DeviceSlot& slot : devices_) {
+    std::vector<StreamOutput*> outs;
+    for (auto& s : slot.streams) outs.push_back(s.get());
+    if (absl::Status s = slot.device->Start(outs); !s.ok()) {
+      return absl::Status(s.code(), absl::StrCat(slot.device->info().id, ": ", s.message()));
+    }
+  }
+  started_ = true;
+  watchdog_ = std::thread([this] { Watchdog(); });
+  return absl::OkStatus();
+}
+
+void Studio::Shutdown() {
+  if (!started_) return;
+  // Finish what is recording: stop at the next frame, finalize, wait.
+  TakeRecorder* active = nullptr;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (armed_) {
+      armed_->state = TakeState::kAborted;
+      if (auto m = ReadManifest(armed_->path); m.ok()) {
+        m->state = "aborted";
+        (void)WriteManifest(armed_->path, *m);
+      }
+      armed_.reset();
+    }
+    active = recorder_.get();
+  }
+  if (active != nullptr) {
+    if (!active->info().stop_frame) (void)StopTake(StopRequest{});
+    active->Wait();
+  }
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    for (auto& r : finishing_) r->Wait();
+    finishing_.clear();
+    recorder_.reset();
+  }
+  {
+    std::lock_guard<std::mutex> lock(watchdog_mu_);
+    stopping_ = true;
+  }
+  watchdog_cv_.notify_all();
+  if (watchdog_.joinable()) watchdog_.join();
+  for (auto it = devices_.rbegin(); it != devices_.rend(); ++it) it->device->Stop();
+  if (timecode_ != nullptr) timecode_->Stop();
+  events_.CloseAll();
+  started_ = false;
+}
+
+void Studio::Watchdog() {
+  std::map<std::string, bool> reported;
+  std::unique_lock<std::mutex> lock(watchdog_mu_);
+  while (!stopping_) {
+    watchdog_cv_.wait_for(lock, std::chrono::milliseconds(250));
+    const MonoNs now = clock_->Now();
+    for (const DeviceSlot& slot : devices_) {
+      for (const auto& s : slot.streams) {
+        const StreamStats st = s->stats();
+        const bool silent = st.received > 0 &&
+                            now - st.last_arrival_ns > static_cast<int64_t>(options_.device_timeout_s * 1e9);
+        bool& was = reported[s->descriptor().name];
+        if (silent != was) {
+          was = silent;
+          StudioEvent e;
+          e.type = StudioEvent::Type::kDeviceFault;
+          e.monotonic_ns = now;
+          e.device_id = s->descriptor().device_id;
+          e.detail = absl::StrCat(s->descriptor().name, silent ? ": no data" : ": data again");
+          e.lost = silent;
+          events_.Publish(e);
+        }
+      }
+    }
+  }
+}
+
+void Studio::PublishTake(const TakeInfo& info) {
+  StudioEvent e;
+  e.type = StudioEvent::Type::kTakeChanged;
+  e.monotonic_ns = clock_->Now();
+  e.take = info;
+  events_.Publish(e);
+}
+
+void Studio::ReapFinished() {
+  if (recorder_ != nullptr) {
+    const TakeState s = recorder_->info().state;
+    if (s == TakeState::kFinalizing || IsTerminal(s)) finishing_.push_back(std::move(recorder_));
+  }
+  for (auto it = finishing_.begin(); it != finishing_.end();) {
+    if (IsTerminal((*it)->info().state)) {
+      it = finishing_.erase(it);
+    } else {
+      ++it;
+    }
+  }
+}
+
+std::optional<TakeInfo> Studio::CurrentLocked() const {
+  if (armed_) return armed_;
+  if (recorder_ != nullptr) {
+    TakeInfo t = recorder_->info();
+    if (t.state != TakeState::kFinalizing && !IsTerminal(t.state)) return t;
+  }
+  return std::nullopt;
+}
+
+absl::StatusOr<TakeInfo> Studio::Arm(const ArmRequest& request) {
+  DUET_RETURN_IF_ERROR(ValidateSlate(request.slate));
+  std::lock_guard<std::mutex> lock(mu_);
+  ReapFinished();
+  if (auto cur = CurrentLocked()) {
+    return absl::FailedPreconditionError(absl::StrCat("take ", cur->id, " is ", TakeStateName(cur->state)));
+  }
+  const std::string date = SessionDate();
+  const fs::path day = fs::path(options_.root) / date;
+  int number = request.take_number;
+  if (number < 0 || number > 999) return absl::InvalidArgumentError("take number must be 1-999");
+  if (number == 0) {
+    number = 1;
+    std::error_code ec;
+    const std::regex pattern(absl::StrCat("^", std::regex_replace(request.slate, std::regex(R"([.^$|()\[\]{}*+?\\])"), R"(\$&)"), R"(_(\d{3})$)"));
+    for (const auto& e : fs::directory_iterator(day, ec)) {
+      std::smatch mt;
+      const std::string name = e.path().filename().string();
+      if (std::regex_match(name, mt, pattern)) number = std::max(number, std::stoi(mt[1]) + 1);
+    }
+  }
+  const std::string name = absl::StrFormat("%s_%03d", request.slate, number);
+  const fs::path dir = day / name;
+  std::error_code ec;
+  if (fs::exists(dir)) {
+    if (!request.overwrite) {
+      return absl::AlreadyExistsError(absl::StrCat("take ", date, "/", name, " exists (use overwrite)"));
+    }
+    for (const auto& r : finishing_) {
+      if (r->info().path == dir.string()) return absl::FailedPreconditionError("that take is still finalizing");
+    }
+    fs::remove_all(dir, ec);
+  }
+  fs::create_directories(dir, ec);
+  if (ec) return FileError(ec.value(), "mkdir", dir.string());
+  TakeInfo t;
+  t.id = absl::StrCat(date, "/", name);
+  t.slate = request.slate;
+  t.take_number = number;
+  t.state = TakeState::kArmed;
+  t.path = dir.string();
+  t.scenario = request.scenario;
+  t.notes = request.notes;
+  TakeManifest m;
+  m.id = t.id;
+  m.slate = t.slate;
+  m.take_number = number;
+  m.state = "armed";
+  m.scenario = t.scenario;
+  m.notes = t.notes;
+  m.actors = options_.actors;
+  m.house_rate = options_.house_rate.ToString();
+  m.house_rate_num = options_.house_rate.num();
+  m.house_rate_den = options_.house_rate.den();
+  m.drop_frame = options_.house_rate.drop_frame();
+  m.created_utc = m.updated_utc = UtcNow();
+  DUET_RETURN_IF_ERROR(WriteManifest(t.path, m));
+  armed_ = t;
+  PublishTake(t);
+  return t;
+}
+
+absl::StatusOr<TakeInfo> Studio::StartTake(const std::optional<std::string>& at_label, int lead_ms) {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (!armed_) {
+    auto cur = CurrentLocked();
+    return absl::FailedPreconditionError(cur ? absl::StrCat("take ", cur->id, " is ", TakeStateName(cur->state))
+                                             : std::string("no take is armed"));
+  }
+  if (house_.lock() != LockState::kLocked) return absl::UnavailableError("house timecode is not locked");
+  const double now_frame = house_.FrameAt(clock_->Now()).value();
+  int64_t start = 0;
+  if (at_label) {
+    DUET_ASSIGN_OR_RETURN(Timecode tc, Timecode::Parse(*at_label, options_.house_rate));
+    start = tc.frames();
+    const double earliest = now_frame - options_.preroll_s * options_.house_rate.fps() + 2;
+    if (static_cast<double>(start) < earliest) {
+      return absl::InvalidArgumentError(absl::StrCat("start ", *at_label, " is before the pre-roll"));
+    }
+  } else {
+    const int lead = lead_ms > 0 ? lead_ms : options_.default_lead_ms;
+    start = static_cast<int64_t>(std::ceil(now_frame + lead * options_.house_rate.fps() / 1000.0));
+  }
+  TakeInfo info = *armed_;
+  info.start_frame = start;
+  info.state = TakeState::kRecording;
+  RecorderParams p;
+  p.info = info;
+  auto m = ReadManifest(info.path);
+  if (!m.ok()) return m.status();
+  p.manifest = *m;
+  p.house = &house_;
+  for (DeviceSlot& slot : devices_) {
+    for (auto& s : slot.streams) p.streams.push_back(s.get());
+  }
+  p.clock = clock_;
+  p.budget = budget_;
+  p.reserve_bytes = options_.reserve_bytes;
+  p.device_timeout_s = options_.device_timeout_s;
+  p.on_change = [this](const TakeInfo& t) { PublishTake(t); };
+  auto rec = TakeRecorder::Start(std::move(p));
+  if (!rec.ok()) {
+    armed_->state = TakeState::kFailed;
+    armed_->failure = std::string(rec.status().message());
+    if (auto mm = ReadManifest(info.path); mm.ok()) {
+      mm->state = "failed";
+      mm->failure = armed_->failure;
+      (void)WriteManifest(info.path, *mm);
+    }
+    PublishTake(*armed_);
+    armed_.reset();
+    return rec.status();
+  }
+  recorder_ = std::move(*rec);
+  armed_.reset();
+  PublishTake(info);
+  return info;
+}
+
+absl::StatusOr<TakeInfo> Studio::StopTake(const StopRequest& request) {
+  std::lock_guard<std::mutex> lock(mu_);
+  ReapFinished();
+  if (recorder_ == nullptr) {
+    auto cur = CurrentLocked();
+    return absl::FailedPreconditionError(cur ? absl::StrCat("take ", cur->id, " is ", TakeStateName(cur->state))
+                                             : std::string("no take is recording"));
+  }
+  const TakeInfo info = recorder_->info();
+  if (info.state != TakeState::kRecording) {
+    return absl::FailedPreconditionError(absl::StrCat("take ", info.id, " is ", TakeStateName(info.state)));
+  }
+  int64_t stop = 0;
+  if (request.at_label) {
+    DUET_ASSIGN_OR_RETURN(Timecode tc, Timecode::Parse(*request.at_label, options_.house_rate));
+    stop = tc.frames();
+  } else if (request.after_seconds) {
+    if (*request.after_seconds <= 0) return absl::InvalidArgumentError("--after must be positive");
+    stop = *info.start_frame + std::llround(*request.after_seconds * options_.house_rate.fps());
+  } else {
+    const auto now_frame = house_.FrameAt(clock_->Now());
+    if (!now_frame) return absl::UnavailableError("house timecode is not locked");
+    stop = std::max<int64_t>(static_cast<int64_t>(std::ceil(*now_frame)), *info.start_frame + 1);
+  }
+  DUET_RETURN_IF_ERROR(recorder_->SetStop(stop));
+  return recorder_->info();
+}
+
+absl::StatusOr<TakeInfo> Studio::AbortTake() {
+  std::unique_lock<std::mutex> lock(mu_);
+  if (armed_) {
+    TakeInfo t = *armed_;
+    t.state = TakeState::kAborted;
+    if (auto m = ReadManifest(t.path); m.ok()) {
+      m->state = "aborted";
+      m->updated_utc = UtcNow();
+      DUET_RETURN_IF_ERROR(WriteManifest(t.path, *m));
+    }
+    armed_.reset();
+    PublishTake(t);
+    return t;
+  }
+  if (recorder_ == nullptr) return absl::FailedPreconditionError("no take to abort");
+  recorder_->Abort();
+  recorder_->Wait();
+  TakeInfo t = recorder_->info();
+  finishing_.push_back(std::move(recorder_));
+  ReapFinished();
+  return t;
+}
+
+CaptureStream* Studio::stream(const std::string& name) const {
+  for (const DeviceSlot& slot : devices_) {
+    for (const auto& s : slot.streams) {
+      if (s->descriptor().name == name) return s.get();
+    }
+  }
+  return nullptr;
+}
+
+StudioSnapshot Studio::Snapshot() const {
+  StudioSnapshot snap;
+  const MonoNs now = clock_->Now();
+  snap.lock = house_.lock();
+  if (auto f = house_.FrameAt(now)) {
+    const int64_t day = options_.house_rate.frames_per_day();
+    int64_t frame = static_cast<int64_t>(std::floor(*f)) % day;
+    if (frame < 0) frame += day;
+    if (auto tc = Timecode::FromFrames(frame, options_.house_rate); tc.ok()) snap.now = *tc;
+  }
+  snap.house_drift_ppm = house_.drift_ppm();
+  if (timecode_ != nullptr) {
+    DeviceStatus ds;
+    ds.info = timecode_->info();
+    ds.lost = snap.lock == LockState::kNoSignal;
+    ds.detail = snap.lock == LockState::kLocked ? "locked" : ds.lost ? "no timecode" : "acquiring";
+    snap.devices.push_back(ds);
+  }
+  for (const DeviceSlot& slot : devices_) {
+    DeviceStatus ds;
+    ds.info = slot.device->info();
+    for (const auto& s : slot.streams) {
+      StreamStatus ss{s->descriptor(), s->stats(), s->fit_record()};
+      const bool silent = ss.stats.received == 0 ||
+                          now - ss.stats.last_arrival_ns > static_cast<int64_t>(options_.device_timeout_s * 1e9);
+      if (silent) {
+        ds.lost = true;
+        ds.detail = absl::StrCat(s->descriptor().name, ": no data");
+      } else if (!ss.stats.fault.empty()) {
+        ds.detail = ss.stats.fault;
+      }
+      ds.streams.push_back(std::move(ss));
+    }
+    if (ds.detail.empty()) ds.detail = "streaming";
+    snap.devices.push_back(std::move(ds));
+  }
+  snap.disk_path = options_.root;
+  struct statvfs vfs {};
+  if (::statvfs(options_.root.c_str(), &vfs) == 0) {
+    snap.disk_free_bytes = static_cast<uint64_t>(vfs.f_bavail) * vfs.f_frsize;
+    snap.disk_total_bytes = static_cast<uint64_t>(vfs.f_blocks) * vfs.f_frsize;
+  }
+  std::lock_guard<std::mutex> lock(mu_);
+  snap.current_take = CurrentLocked();
+  return snap;
+}
+
+std::vector<TakeInfo> Studio::ListTakes() const {
+  std::vector<TakeInfo> out;
+  std::error_code ec;
+  std::vector<fs::path> dirs;
+  for (const auto& day : fs::directory_iterator(options_.root, ec)) {
+    if (!day.is_directory()) continue;
+    for (const auto& take : fs::directory_iterator(day.path(), ec)) {
+      if (fs::exists(take.path() / "take.json")) dirs.push_back(take.path());
+    }
+  }
+  std::sort(dirs.begin(), dirs.end());
+  std::map<std::string, TakeInfo> live;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (armed_) live[armed_->path] = *armed_;
+    if (recorder_) live[recorder_->info().path] = recorder_->info();
+    for (const auto& r : finishing_) live[r->info().path] = r->info();
+  }
+  for (const fs::path& d : dirs) {
+    if (auto it = live.find(d.string()); it != live.end()) {
+      out.push_back(it->second);
+      continue;
+    }
+    auto m = ReadManifest(d.string());
+    if (m.ok()) out.push_back(InfoFromManifest(*m, d.string()));
+  }
+  return out;
+}
+
+absl::StatusOr<std::string> Studio::ResolveTakeDir(const std::string& id) const {
+  if (!id.empty() && id[0] == '/') {
+    if (!fs::exists(fs::path(id) / "take.json")) return absl::NotFoundError(absl::StrCat("no take.json in ", id));
+    return id;
+  }
+  static const std::regex kId(R"(^\d{4}-\d{2}-\d{2}/[A-Za-z0-9_. -]{1,64}_\d{3}$)");
+  if (!std::regex_match(id, kId) || id.find("..") != std::string::npos) {
+    return absl::InvalidArgumentError(absl::StrCat("bad take id '", id, "' (expected YYYY-MM-DD/slate_NNN)"));
+  }
+  const std::string dir = (fs::path(options_.root) / id).string();
+  if (!fs::exists(fs::path(dir) / "take.json")) return absl::NotFoundError(absl::StrCat("no take ", id));
+  return dir;
+}
+
+absl::StatusOr<std::pair<TakeInfo, std::string>> Studio::GetTake(const std::string& id) const {
+  DUET_ASSIGN_OR_RETURN(std::string dir, ResolveTakeDir(id));
+  DUET_ASSIGN_OR_RETURN(std::string json, ReadFileToString(dir + "/take.json"));
+  DUET_ASSIGN_OR_RETURN(TakeManifest m, ManifestFromJson(json));
+  TakeInfo info = InfoFromManifest(m, dir);
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (recorder_ && recorder_->info().path == dir) info = recorder_->info();
+    for (const auto& r : finishing_) {
+      if (r->info().path == dir) info = r->info();
+    }
+  }
+  return std::make_pair(info, json);
+}
+
+absl::StatusOr<VerifyReport> Studio::Verify(const std::string& id_or_path) const {
+  DUET_ASSIGN_OR_RETURN(std::string dir, ResolveTakeDir(id_or_path));
+  return VerifyBundle(dir);
+}
+
+absl::StatusOr<TakeInfo> Studio::WaitForTake(const std::string& id, int timeout_ms) const {
+  const MonoNs deadline = clock_->Now() + int64_t{timeout_ms} * kNsPerMs;
+  for (;;) {
+    DUET_ASSIGN_OR_RETURN(auto t, GetTake(id));
+    if (IsTerminal(t.first.state) || clock_->Now() >= deadline) return t.first;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+}
+
+}  // namespace duet

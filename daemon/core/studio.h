@@ -1,0 +1,137 @@
+#pragma once
+// The studio core: owns the devices, the capture streams, the house clock and the take state
+// machine. Every command returns absl::Status; the service layer only translates.
+
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "absl/base/thread_annotations.h"
+#include "absl/status/statusor.h"
+#include "daemon/core/capture.h"
+#include "daemon/core/events.h"
+#include "daemon/core/recorder.h"
+#include "daemon/core/take.h"
+#include "daemon/core/verify.h"
+#include "duet/base/clock.h"
+#include "duet/drivers/device.h"
+
+namespace duet {
+
+struct StudioOptions {
+  std::string root;                  // bundles go to <root>/<session-date>/<slate>_<take>/
+  FrameRate house_rate;
+  double preroll_s = 3.0;            // every stream keeps this much history
+  double fit_window_s = 30.0;        // clock fits use this much history
+  double device_timeout_s = 2.0;     // silent this long: the device is reported lost
+  int default_lead_ms = 500;
+  int64_t reserve_bytes = 8 << 20;   // per take, released on a full disk
+  int64_t write_budget_bytes = -1;   // fault injection: bytes until ENOSPC (-1: off)
+  std::vector<std::string> actors;
+};
+
+struct StreamStatus {
+  StreamDescriptor descriptor;
+  StreamStats stats;
+  ClockFitRecord fit;
+};
+
+struct DeviceStatus {
+  DeviceInfo info;
+  bool lost = false;
+  std::string detail;
+  std::vector<StreamStatus> streams;
+};
+
+struct StudioSnapshot {
+  std::optional<Timecode> now;
+  LockState lock = LockState::kNoSignal;
+  double house_drift_ppm = 0;
+  std::vector<DeviceStatus> devices;
+  std::string disk_path;
+  uint64_t disk_free_bytes = 0, disk_total_bytes = 0;
+  std::optional<TakeInfo> current_take;
+};
+
+struct ArmRequest {
+  std::string slate;
+  int take_number = 0;  // 0: next free
+  bool overwrite = false;
+  std::map<std::string, std::string> scenario;
+  std::string notes;
+};
+
+struct StopRequest {
+  std::optional<std::string> at_label;  // timecode label at house rate
+  std::optional<double> after_seconds;
+  // neither: now
+};
+
+// Thread-safe.
+class Studio {
+ public:
+  Studio(StudioOptions options, const Clock* clock);
+  ~Studio();
+
+  void SetTimecodeDevice(std::unique_ptr<TimecodeDevice> device);
+  // Devices start in the order they were added.
+  void AddDevice(std::unique_ptr<Device> device);
+
+  // Recovers unfinished takes under the root, then starts every device.
+  absl::Status Start();
+  // Finishes the current take (stop now, finalize) or aborts an armed one, then stops devices.
+  void Shutdown();
+
+  absl::StatusOr<TakeInfo> Arm(const ArmRequest& request);
+  absl::StatusOr<TakeInfo> StartTake(const std::optional<std::string>& at_label, int lead_ms);
+  absl::StatusOr<TakeInfo> StopTake(const StopRequest& request);
+  absl::StatusOr<TakeInfo> AbortTake();
+
+  StudioSnapshot Snapshot() const;
+  std::vector<TakeInfo> ListTakes() const;
+  absl::StatusOr<std::pair<TakeInfo, std::string>> GetTake(const std::string& id) const;
+  absl::StatusOr<VerifyReport> Verify(const std::string& id_or_path) const;
+  // Blocks until the take `id` reached a terminal state or `timeout_ms` passed.
+  absl::StatusOr<TakeInfo> WaitForTake(const std::string& id, int timeout_ms) const;
+
+  EventBus& events() { return events_; }
+  const HouseClock& house() const { return house_; }
+  const std::vector<std::string>& recovered() const { return recovered_; }
+  CaptureStream* stream(const std::string& name) const;
+
+ private:
+  struct DeviceSlot {
+    std::unique_ptr<Device> device;
+    std::vector<std::unique_ptr<CaptureStream>> streams;
+  };
+  absl::StatusOr<std::string> ResolveTakeDir(const std::string& id) const;
+  void Watchdog();
+  void PublishTake(const TakeInfo& info);
+  void ReapFinished() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  std::optional<TakeInfo> CurrentLocked() const ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+
+  const StudioOptions options_;
+  const Clock* clock_;
+  HouseClock house_;
+  EventBus events_;
+  std::unique_ptr<TimecodeDevice> timecode_;
+  std::vector<DeviceSlot> devices_;
+  std::vector<std::string> recovered_;
+  std::shared_ptr<WriteBudget> budget_;
+
+  mutable std::mutex mu_;
+  std::optional<TakeInfo> armed_ ABSL_GUARDED_BY(mu_);
+  std::unique_ptr<TakeRecorder> recorder_ ABSL_GUARDED_BY(mu_);        // recording/stopping
+  std::vector<std::unique_ptr<TakeRecorder>> finishing_ ABSL_GUARDED_BY(mu_);
+
+  std::mutex watchdog_mu_;
+  std::condition_variable watchdog_cv_;
+  bool stopping_ = false;
+  std::thread watchdog_;
+  bool started_ = false;
+};
+
+}  // namespace duet

@@ -1,0 +1,47 @@
+#pragma once
+// A take's identity and lifecycle state, as the core and its callers see it.
+
+#include <cstdint>
+#include <map>
+#include <optional>
+#include <string>
+
+#include "absl/status/status.h"
+
+namespace duet {
+
+// Idle -> Armed -> Recording -> Stopping -> Finalizing -> Complete, plus Failed and Aborted.
+enum class TakeState {
+  kIdle = 1,
+  kArmed,
+  kRecording,
+  kStopping,
+  kFinalizing,
+  kComplete,
+  kFailed,
+  kAborted,
+  kRecovered,  // found unfinished after a daemon restart and closed by recovery
+};
+
+const char* TakeStateName(TakeState s);
+std::optional<TakeState> TakeStateFromName(const std::string& name);
+bool IsTerminal(TakeState s);
+
+struct TakeInfo {
+  std::string id;            // "<session-date>/<slate>_<NNN>"
+  std::string slate;
+  int take_number = 0;
+  TakeState state = TakeState::kIdle;
+  std::optional<int64_t> start_frame;  // house frames since midnight, inclusive
+  std::optional<int64_t> stop_frame;   // exclusive
+  std::string path;          // absolute bundle folder
+  std::string failure;
+  std::map<std::string, std::string> scenario;
+  std::string notes;
+};
+
+// OK for a slate usable as part of a folder name: 1-64 bytes of [A-Za-z0-9_.-] and spaces, not
+// starting with '.' or a space; INVALID_ARGUMENT naming the problem otherwise.
+absl::Status ValidateSlate(const std::string& slate);
+
+}  // namespace duet

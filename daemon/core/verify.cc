@@ -1,0 +1,155 @@
+#include "daemon/core/verify.h"
+
+#include <filesystem>
+
+#include "absl/strings/str_cat.h"
+#include "daemon/bundle/bwf.h"
+#include "daemon/bundle/mcap.h"
+#include "daemon/core/manifest.h"
+#include "duet/base/checksum.h"
+#include "duet/base/file.h"
+#include "duet/base/status_macros.h"
+#include "duet/base/timecode.h"
+#include "foxglove/CompressedImage.pb.h"
+#include "foxglove/FrameTransforms.pb.h"
+#include "foxglove/RawImage.pb.h"
+
+namespace duet {
+namespace {
+
+struct Timing {
+  int64_t house_frame = 0;
+  int64_t stream_frame = 0;
+};
+
+bool DecodeTiming(const std::string& schema, std::string_view data, Timing* t) {
+  const auto* p = data.data();
+  const int n = static_cast<int>(data.size());
+  if (schema == "foxglove.CompressedImage") {
+    foxglove::CompressedImage m;
+    if (!m.ParseFromArray(p, n)) return false;
+    *t = {m.house_frame(), m.stream_frame()};
+  } else if (schema == "foxglove.RawImage") {
+    foxglove::RawImage m;
+    if (!m.ParseFromArray(p, n)) return false;
+    *t = {m.house_frame(), m.stream_frame()};
+  } else if (schema == "foxglove.FrameTransforms") {
+    foxglove::FrameTransforms m;
+    if (!m.ParseFromArray(p, n)) return false;
+    *t = {m.house_frame(), m.stream_frame()};
+  } else {
+    return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+absl::StatusOr<VerifyReport> VerifyBundle(const std::string& dir) {
+  DUET_ASSIGN_OR_RETURN(TakeManifest m, ReadManifest(dir));
+  VerifyReport rep;
+  auto problem = [&](std::string p) { rep.problems.push_back(std::move(p)); };
+  auto rate = FrameRate::Make(m.house_rate_num, m.house_rate_den, m.drop_frame);
+  if (!rate.ok()) return rate.status();
+  const bool exact = m.state == "complete";
+  if (m.state != "complete" && m.state != "recovered" && m.state != "failed" && m.state != "aborted") {
+    problem(absl::StrCat("take is still ", m.state));
+  }
+  if (auto tc = Timecode::FromFrames(m.start_frame, *rate); !tc.ok() || tc->ToString() != m.start_timecode) {
+    problem("start_timecode does not match start_frame");
+  }
+  for (const StreamRecord& s : m.streams) {
+    const std::string path = dir + "/" + s.file;
+    if (!std::filesystem::exists(path)) {
+      problem(absl::StrCat(s.name, ": ", s.file, " is missing"));
+      continue;
+    }
+    if (auto sha = Sha256File(path); !sha.ok() || *sha != s.sha256) {
+      problem(absl::StrCat(s.name, ": sha256 mismatch"));
+    }
+    const int64_t gap_total = [&] {
+      int64_t g = 0;
+      for (const GapRecord& gr : s.gaps) g += gr.count;
+      return g;
+    }();
+    if (s.kind == "audio") {
+      auto w = ReadWavSummary(path);
+      if (!w.ok()) {
+        problem(absl::StrCat(s.name, ": ", w.status().message()));
+        continue;
+      }
+      if (w->frames != s.count) problem(absl::StrCat(s.name, ": ", w->frames, " samples, manifest says ", s.count));
+      if (!w->has_bext || w->time_reference != s.time_reference) problem(absl::StrCat(s.name, ": bext TimeReference differs"));
+      if (auto tc = Timecode::FromFrames(m.start_frame, *rate);
+          tc.ok() && s.time_reference != tc->SamplesSinceMidnight(w->sample_rate)) {
+        problem(absl::StrCat(s.name, ": TimeReference is not the start timecode"));
+      }
+      if (exact && s.expected_count > 0) {
+        // A drifting device gives a few samples more or fewer: within 200 ppm of nominal.
+        const double ppm = (static_cast<double>(s.count) / static_cast<double>(s.expected_count) - 1) * 1e6;
+        if (std::abs(ppm) > 200) problem(absl::StrCat(s.name, ": ", s.count, " samples is ", ppm, " ppm off nominal"));
+      }
+      rep.checked.push_back(absl::StrCat(s.file, ": ", w->frames, " samples at ", w->sample_rate,
+                                         " Hz, TimeReference ", w->time_reference));
+      continue;
+    }
+    auto map = MappedFile::Open(path);
+    if (!map.ok()) {
+      problem(absl::StrCat(s.name, ": ", map.status().message()));
+      continue;
+    }
+    auto scan = mcap::Scan(map->view());
+    if (!scan.ok()) {
+      problem(absl::StrCat(s.name, ": ", scan.status().message()));
+      continue;
+    }
+    if (!scan->has_footer || !scan->summary_present) problem(absl::StrCat(s.name, ": MCAP is not closed (", scan->tail_problem, ")"));
+    if (scan->messages.size() != static_cast<size_t>(s.count)) {
+      problem(absl::StrCat(s.name, ": ", scan->messages.size(), " messages, manifest says ", s.count));
+    }
+    if (exact && s.count + gap_total != s.expected_count) {
+      problem(absl::StrCat(s.name, ": ", s.count, " frames + ", gap_total, " in gaps != ", s.expected_count));
+    }
+    int64_t prev = -1;
+    bool order_ok = true, decode_ok = true;
+    Timing first{};
+    for (size_t i = 0; i < scan->messages.size(); ++i) {
+      const mcap::Message& msg = scan->messages[i];
+      auto ch = scan->channels.find(msg.channel_id);
+      if (ch == scan->channels.end()) { decode_ok = false; break; }
+      Timing t;
+      if (!DecodeTiming(scan->schemas[ch->second.schema_id].name, msg.data, &t)) { decode_ok = false; break; }
+      if (i == 0) first = t;
+      if (t.stream_frame <= prev) order_ok = false;
+      prev = t.stream_frame;
+    }
+    if (!decode_ok) problem(absl::StrCat(s.name, ": a message does not decode"));
+    if (!order_ok) problem(absl::StrCat(s.name, ": stream frames not strictly increasing"));
+    if (!scan->messages.empty()) {
+      if (first.stream_frame != s.first_frame) problem(absl::StrCat(s.name, ": first frame ", first.stream_frame, " != manifest ", s.first_frame));
+      if (exact && s.gaps.empty() && first.house_frame != m.start_frame) {
+        problem(absl::StrCat(s.name, ": first frame is at house frame ", first.house_frame, ", take starts at ", m.start_frame));
+      }
+    }
+    rep.checked.push_back(absl::StrCat(s.file, ": ", scan->messages.size(), " frames in ",
+                                       scan->chunk_count, " chunks, first at ", s.first_frame_timecode));
+  }
+  for (const ExportRecord& e : m.exports) {
+    const std::string path = dir + "/" + e.file;
+    auto w = ReadWavSummary(path);
+    if (!w.ok()) {
+      problem(absl::StrCat(e.file, ": ", w.status().message()));
+      continue;
+    }
+    const int64_t want = static_cast<int64_t>(static_cast<__int128>(m.stop_frame - m.start_frame) *
+                                              e.sample_rate * rate->den() / rate->num());
+    if (w->frames != want || e.count != want) problem(absl::StrCat(e.file, ": ", w->frames, " samples, take is ", want));
+    if (auto sha = Sha256File(path); !sha.ok() || *sha != e.sha256) problem(absl::StrCat(e.file, ": sha256 mismatch"));
+    rep.checked.push_back(absl::StrCat(e.file, ": ", w->frames, " samples (conformed)"));
+  }
+  if (exact && m.exports.size() != m.actors.size()) problem("export/ lacks a WAV per actor");
+  rep.ok = rep.problems.empty();
+  return rep;
+}
+
+}  // namespace duet

@@ -1,0 +1,21 @@
+#include "duet/drivers/device.h"
+
+#include "absl/strings/str_cat.h"
+
+namespace duet {
+
+const char* StreamKindName(StreamKind kind) {
+  switch (kind) {
+    case StreamKind::kAudio: return "audio";
+    case StreamKind::kColor: return "color";
+    case StreamKind::kDepth: return "depth";
+    case StreamKind::kMocap: return "mocap";
+  }
+  return "unknown";
+}
+
+std::string Rational::ToString() const {
+  return den == 1 ? absl::StrCat(num) : absl::StrCat(num, "/", den);
+}
+
+}  // namespace duet

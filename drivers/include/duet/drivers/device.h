@@ -1,0 +1,114 @@
+#pragma once
+// The device interfaces. A device owns its I/O threads and pushes what it captures into the
+// StreamOutputs the core hands it; it never decides anything about takes. Drivers never call
+// gRPC; the core never makes a device syscall.
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "duet/base/clock.h"
+#include "duet/drivers/mocap.h"
+
+namespace duet {
+
+enum class StreamKind { kAudio = 1, kColor = 2, kDepth = 3, kMocap = 4 };
+const char* StreamKindName(StreamKind kind);
+
+// An exact rate in frames (or samples) per second.
+struct Rational {
+  int64_t num = 0;
+  int64_t den = 1;
+  double value() const { return static_cast<double>(num) / static_cast<double>(den); }
+  std::string ToString() const;
+  friend bool operator==(const Rational&, const Rational&) = default;
+};
+
+struct StreamDescriptor {
+  std::string name;       // unique in the studio: "A/color", "A/audio", "mocap"
+  StreamKind kind = StreamKind::kColor;
+  std::string actor;      // "" when the stream carries several actors (mocap)
+  std::string device_id;
+  Rational rate;          // frames per second, or samples per second for audio
+  int width = 0;          // pixels (color, depth)
+  int height = 0;
+  std::string format;     // "jpeg", "16UC1", "vicon-objects", "s24"
+  std::vector<std::string> channel_names;  // audio: one per interleaved channel
+};
+
+// One video, depth or mocap frame with its native timing.
+struct CapturedFrame {
+  uint64_t sequence = 0;         // the device's own frame counter
+  MonoNs timestamp_ns = 0;       // the device's timestamp of the frame (monotonic domain)
+  std::string data;              // JPEG bytes, little-endian Z16 pixels, or empty for mocap
+  std::vector<MocapObject> objects;
+};
+
+// A period of interleaved audio with its native timing.
+struct CapturedAudio {
+  int64_t first_sample = 0;      // index of the first frame in the device's sample counter
+  MonoNs timestamp_ns = 0;       // when that sample was captured (ALSA htimestamp)
+  int channels = 0;
+  std::vector<int32_t> samples;  // full-scale int32, `channels` interleaved
+  int64_t frames() const { return channels ? static_cast<int64_t>(samples.size()) / channels : 0; }
+};
+
+// Implemented by the core. Thread-safe; may be called from any device thread; never blocks on
+// disk or network.
+class StreamOutput {
+ public:
+  virtual ~StreamOutput() = default;
+  virtual void PushFrame(std::shared_ptr<const CapturedFrame> frame) = 0;
+  virtual void PushAudio(std::shared_ptr<const CapturedAudio> audio) = 0;
+  // The device lost or regained its stream (unplugged, ENODEV, xrun storm).
+  virtual void ReportFault(const std::string& detail, bool lost) = 0;
+};
+
+// Implemented by the core: house timecode as decoded, with the time its first bit arrived.
+class TimecodeOutput {
+ public:
+  virtual ~TimecodeOutput() = default;
+  virtual void PushTimecode(int64_t house_frame, MonoNs timestamp_ns) = 0;
+};
+
+struct DeviceInfo {
+  std::string id;       // "A/rig", "mocap", "house-tc"
+  std::string kind;     // "head_rig", "mocap", "timecode"
+  std::string backend;  // "sim", "vicon-udp"
+  std::vector<StreamDescriptor> streams;
+};
+
+// A capture device. Start() and Stop() are called from one control thread.
+class Device {
+ public:
+  virtual ~Device() = default;
+  virtual const DeviceInfo& info() const = 0;
+  // `outputs` has one entry per info().streams, borrowed until Stop() returns.
+  virtual absl::Status Start(const std::vector<StreamOutput*>& outputs) = 0;
+  virtual void Stop() = 0;
+};
+
+class TimecodeDevice {
+ public:
+  virtual ~TimecodeDevice() = default;
+  virtual const DeviceInfo& info() const = 0;
+  virtual absl::Status Start(TimecodeOutput* output) = 0;
+  virtual void Stop() = 0;
+};
+
+// The Vicon Object Stream receiver as a mocap device with one stream carrying every object.
+class ViconDevice : public Device {
+ public:
+  // The UDP port bound by Start() (useful when configured as 0); 0 before Start().
+  virtual uint16_t port() const = 0;
+  virtual MocapReceiverStats stats() const = 0;
+};
+
+absl::StatusOr<std::unique_ptr<ViconDevice>> MakeViconDevice(const std::string& id,
+                                                        const std::string& host, uint16_t port,
+                                                        Rational rate, size_t objects_per_frame,
+                                                        const Clock* clock);
+
+}  // namespace duet

@@ -1,0 +1,71 @@
+#include <atomic>
+#include <mutex>
+
+#include "absl/strings/str_cat.h"
+#include "duet/drivers/device.h"
+
+namespace duet {
+namespace {
+
+// The mocap system as a device: its one stream carries every object of every actor.
+class ViconDeviceImpl final : public ViconDevice {
+ public:
+  ViconDeviceImpl(DeviceInfo info, std::string host, uint16_t port, size_t objects_per_frame,
+              const Clock* clock)
+      : info_(std::move(info)), host_(std::move(host)), port_(port),
+        objects_per_frame_(objects_per_frame), clock_(clock) {}
+  ~ViconDeviceImpl() override { Stop(); }
+  uint16_t port() const override { return receiver_ ? receiver_->port() : 0; }
+  MocapReceiverStats stats() const override { return receiver_ ? receiver_->stats() : MocapReceiverStats{}; }
+
+  const DeviceInfo& info() const override { return info_; }
+
+  absl::Status Start(const std::vector<StreamOutput*>& outputs) override {
+    if (outputs.size() != 1) return absl::InvalidArgumentError("vicon device has one stream");
+    StreamOutput* out = outputs[0];
+    auto rx = ViconObjectStreamReceiver::Start(
+        host_, port_, objects_per_frame_, clock_, [out](MocapFrame f) {
+          auto frame = std::make_shared<CapturedFrame>();
+          frame->sequence = f.frame_number;
+          frame->timestamp_ns = f.arrival_ns;
+          frame->objects = std::move(f.objects);
+          out->PushFrame(std::move(frame));
+        });
+    if (!rx.ok()) return rx.status();
+    receiver_ = std::move(*rx);
+    return absl::OkStatus();
+  }
+
+  void Stop() override { receiver_.reset(); }
+
+ private:
+  DeviceInfo info_;
+  std::string host_;
+  uint16_t port_;
+  size_t objects_per_frame_;
+  const Clock* clock_;
+  std::unique_ptr<ViconObjectStreamReceiver> receiver_;
+};
+
+}  // namespace
+
+absl::StatusOr<std::unique_ptr<ViconDevice>> MakeViconDevice(const std::string& id,
+                                                        const std::string& host, uint16_t port,
+                                                        Rational rate, size_t objects_per_frame,
+                                                        const Clock* clock) {
+  DeviceInfo info;
+  info.id = id;
+  info.kind = "mocap";
+  info.backend = "vicon-udp";
+  StreamDescriptor s;
+  s.name = "mocap";
+  s.kind = StreamKind::kMocap;
+  s.device_id = id;
+  s.rate = rate;
+  s.format = "vicon-objects";
+  info.streams.push_back(s);
+  return std::unique_ptr<ViconDevice>(
+      new ViconDeviceImpl(std::move(info), host, port, objects_per_frame, clock));
+}
+
+}  // namespace duet

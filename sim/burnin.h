@@ -1,0 +1,32 @@
+#pragma once
+// Machine-readable numbers burnt into simulated video frames: two rows of 32 square blocks
+// along the top of the picture (white = 1, most significant bit first), the first row holding
+// the frame's number at its stream rate, the second the house timecode frame. Blocks are large
+// enough to survive JPEG compression.
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+
+namespace duet::sim {
+
+inline constexpr int kBurnBlock = 16;  // pixels per block side
+
+// Draws both numbers into an 8-bit grey (or the luma of) image of width >= 32 * kBurnBlock.
+void BurnIn(uint8_t* luma, int width, int height, int stride, uint32_t stream_frame,
+            uint32_t house_frame);
+struct BurntNumbers {
+  uint32_t stream_frame;
+  uint32_t house_frame;
+};
+BurntNumbers ReadBurnIn(const uint8_t* luma, int width, int stride);
+
+// JPEG helpers over libturbojpeg (RAII around its handles).
+absl::StatusOr<std::string> EncodeGreyJpeg(const std::vector<uint8_t>& luma, int width, int height,
+                                           int quality);
+absl::StatusOr<std::vector<uint8_t>> DecodeJpegToGrey(const std::string& jpeg, int* width,
+                                                      int* height);
+
+}  // namespace duet::sim

@@ -1,0 +1,413 @@
+#include "sim/sim.h"
+
+#include <cmath>
+#include <numbers>
+#include <random>
+
+#include "absl/strings/str_cat.h"
+#include "asio.hpp"
+#include "sim/burnin.h"
+#include "sim/sim_thread.h"
+#include "spdlog/spdlog.h"
+
+namespace duet::sim {
+namespace {
+
+constexpr double kTwoPi = 2 * std::numbers::pi;
+
+// Non-negative latency in ns, uniform in [0, jitter_ms].
+class Jitter {
+ public:
+  Jitter(uint32_t seed, double jitter_ms) : rng_(seed), dist_(0.0, jitter_ms * 1e6) {}
+  int64_t Next() { return static_cast<int64_t>(dist_(rng_)); }
+
+ private:
+  std::mt19937_64 rng_;
+  std::uniform_real_distribution<double> dist_;
+};
+
+// Stream rate over house rate, as a double (exact for the ratios the studio allows).
+double RatioToHouse(const Rational& r, const FrameRate& house) {
+  return (static_cast<double>(r.num) * house.den()) / (static_cast<double>(r.den) * house.num());
+}
+
+// ---------------------------------------------------------------------------------------------
+class SimTimecode final : public TimecodeDevice {
+ public:
+  explicit SimTimecode(std::shared_ptr<const SimWorld> world)
+      : world_(std::move(world)), thread_(world_->clock()) {
+    info_.id = "house-tc";
+    info_.kind = "timecode";
+    info_.backend = "sim";
+  }
+  ~SimTimecode() override { Stop(); }
+  const DeviceInfo& info() const override { return info_; }
+
+  absl::Status Start(TimecodeOutput* out) override {
+    thread_.Start([this, out] {
+      Jitter jitter(world_->config().seed * 7 + 1, world_->config().house.jitter_ms);
+      int64_t f = static_cast<int64_t>(
+                      std::ceil(world_->HouseFrameAtTrueTime(static_cast<double>(world_->clock()->Now())))) ;
+      for (;; ++f) {
+        const auto t = static_cast<MonoNs>(world_->TrueTimeOfHouseFrame(static_cast<double>(f)));
+        const MonoNs stamp = t + jitter.Next();
+        if (!thread_.SleepUntil(stamp)) return;
+        out->PushTimecode(f, stamp);
+      }
+    });
+    return absl::OkStatus();
+  }
+  void Stop() override { thread_.Stop(); }
+
+ private:
+  std::shared_ptr<const SimWorld> world_;
+  DeviceInfo info_;
+  SimThread thread_;
+};
+
+// ---------------------------------------------------------------------------------------------
+class SimHeadRig final : public Device {
+ public:
+  SimHeadRig(std::shared_ptr<const SimWorld> world, RigConfig config, int actor_index)
+      : world_(std::move(world)), config_(std::move(config)), actor_index_(actor_index),
+        video_thread_(world_->clock()), audio_thread_(world_->clock()) {
+    info_.id = config_.actor + "/rig";
+    info_.kind = "head_rig";
+    info_.backend = "sim";
+    StreamDescriptor color{config_.actor + "/color", StreamKind::kColor, config_.actor, info_.id,
+                           config_.color_rate, config_.color_width, config_.color_height, "jpeg", {}};
+    StreamDescriptor depth{config_.actor + "/depth", StreamKind::kDepth, config_.actor, info_.id,
+                           config_.depth_rate, config_.depth_width, config_.depth_height, "16UC1", {}};
+    StreamDescriptor audio{config_.actor + "/audio", StreamKind::kAudio, config_.actor, info_.id,
+                           Rational{config_.audio_rate, 1}, 0, 0, "s24", {"main", "backup"}};
+    info_.streams = {color, depth, audio};
+    // The base picture: a grey ramp with the actor's index as a tint band.
+    base_.resize(static_cast<size_t>(config_.color_width) * config_.color_height);
+    for (int y = 0; y < config_.color_height; ++y) {
+      for (int x = 0; x < config_.color_width; ++x) {
+        base_[static_cast<size_t>(y) * config_.color_width + x] =
+            static_cast<uint8_t>(40 + (x * 160) / std::max(1, config_.color_width) +
+                                 (y > config_.color_height / 2 ? 20 * actor_index_ : 0));
+      }
+    }
+  }
+  ~SimHeadRig() override { Stop(); }
+  const DeviceInfo& info() const override { return info_; }
+
+  absl::Status Start(const std::vector<StreamOutput*>& outputs) override {
+    if (outputs.size() != 3) return absl::InvalidArgumentError("head rig has three streams");
+    video_thread_.Start([this, color = outputs[0], depth = outputs[1]] { VideoLoop(color, depth); });
+    audio_thread_.Start([this, audio = outputs[2]] { AudioLoop(audio); });
+    return absl::OkStatus();
+  }
+  void Stop() override {
+    video_thread_.Stop();
+    audio_thread_.Stop();
+  }
+
+ private:
+  // Genlocked: frame k of a stream at rate r starts exactly at house position k * R / r.
+  void VideoLoop(StreamOutput* color_out, StreamOutput* depth_out) {
+    const FrameRate& house = world_->house_rate();
+    const double rc = RatioToHouse(config_.color_rate, house);
+    const double rd = RatioToHouse(config_.depth_rate, house);
+    const double now_frame = world_->HouseFrameAtTrueTime(static_cast<double>(world_->clock()->Now()));
+    int64_t kc = static_cast<int64_t>(std::ceil(now_frame * rc));
+    int64_t kd = static_cast<int64_t>(std::ceil(now_frame * rd));
+    Jitter jc(world_->config().seed * 31 + actor_index_, config_.frame_jitter_ms);
+    Jitter jd(world_->config().seed * 37 + actor_index_, config_.frame_jitter_ms);
+    const uint64_t seq_base_c = 5000 + 1000 * actor_index_, seq_base_d = 9000;
+    int64_t next_c_stamp = -1, next_d_stamp = -1;
+    for (;;) {
+      if (next_c_stamp < 0) {
+        next_c_stamp = static_cast<int64_t>(world_->TrueTimeOfHouseFrame(kc / rc)) + jc.Next();
+      }
+      if (next_d_stamp < 0) {
+        next_d_stamp = static_cast<int64_t>(world_->TrueTimeOfHouseFrame(kd / rd)) + jd.Next();
+      }
+      const bool color_next = next_c_stamp <= next_d_stamp;
+      const MonoNs stamp = color_next ? next_c_stamp : next_d_stamp;
+      if (!video_thread_.SleepUntil(stamp)) return;
+      auto frame = std::make_shared<CapturedFrame>();
+      frame->timestamp_ns = stamp;
+      if (color_next) {
+        frame->sequence = seq_base_c + static_cast<uint64_t>(kc);
+        std::vector<uint8_t> luma = base_;
+        BurnIn(luma.data(), config_.color_width, config_.color_height, config_.color_width,
+               static_cast<uint32_t>(kc), static_cast<uint32_t>(std::floor(kc / rc + 1e-9)));
+        auto jpeg = EncodeGreyJpeg(luma, config_.color_width, config_.color_height, 80);
+        if (!jpeg.ok()) {
+          color_out->ReportFault(std::string(jpeg.status().message()), false);
+        } else {
+          frame->data = std::move(*jpeg);
+          color_out->PushFrame(std::move(frame));
+        }
+        ++kc;
+        next_c_stamp = -1;
+      } else {
+        frame->sequence = seq_base_d + static_cast<uint64_t>(kd);
+        frame->data = DepthFrame(kd);
+        depth_out->PushFrame(std::move(frame));
+        ++kd;
+        next_d_stamp = -1;
+      }
+    }
+  }
+
+  // Z16 in millimetres: a slanted plane 1.5-2.5 m away; the first two pixels hold the frame
+  // index (low, high 16 bits) so a reader can check which frame it has.
+  std::string DepthFrame(int64_t k) const {
+    const int w = config_.depth_width, h = config_.depth_height;
+    std::string d(static_cast<size_t>(w) * h * 2, '\0');
+    auto* px = reinterpret_cast<uint16_t*>(d.data());
+    for (int y = 0; y < h; ++y) {
+      for (int x = 0; x < w; ++x) {
+        px[static_cast<size_t>(y) * w + x] = static_cast<uint16_t>(1500 + (x + y + k) % 1000);
+      }
+    }
+    px[0] = static_cast<uint16_t>(k & 0xFFFF);
+    px[1] = static_cast<uint16_t>((k >> 16) & 0xFFFF);
+    return d;
+  }
+
+  // The audio clock is free-running: sample i is captured at dev_epoch + i / (rate * (1+ppm)).
+  void AudioLoop(StreamOutput* out) {
+    const double ns_per_sample = 1e9 / (config_.audio_rate * (1 + config_.audio_drift_ppm * 1e-6));
+    const double dev_epoch = static_cast<double>(world_->clock()->Now()) + 3.7e6;  // arbitrary phase
+    const int period = config_.audio_period_frames;
+    Jitter jitter(world_->config().seed * 41 + actor_index_, config_.audio_jitter_ms);
+    std::mt19937 noise_rng(world_->config().seed * 43 + actor_index_);
+    std::normal_distribution<double> noise(0.0, 1.0);
+    const int other = 1 - actor_index_;
+    const double other_pitch = actor_index_ == 0 ? config_.voice_pitch_hz * 1.5 : config_.voice_pitch_hz / 1.5;
+    for (int64_t first = 0;; first += period) {
+      const double t_first = dev_epoch + first * ns_per_sample;
+      const double t_end = dev_epoch + (first + period) * ns_per_sample;
+      const MonoNs stamp = static_cast<MonoNs>(t_first) + jitter.Next();
+      if (!audio_thread_.SleepUntil(std::max<MonoNs>(stamp, static_cast<MonoNs>(t_end)))) return;
+      auto block = std::make_shared<CapturedAudio>();
+      block->first_sample = first;
+      block->timestamp_ns = stamp;
+      block->channels = 2;
+      block->samples.resize(static_cast<size_t>(period) * 2);
+      std::vector<double> clap(static_cast<size_t>(period), 0.0);
+      // Claps land on the sample nearest their true time, at full amplitude, then decay.
+      for (double tc : world_->ClapsBetween(t_first - 30e6, t_end)) {
+        const int64_t ic = std::llround((tc - dev_epoch) / ns_per_sample);
+        for (int64_t i = std::max<int64_t>(ic, first); i < first + period && i < ic + 1440; ++i) {
+          const double decay = std::exp(-static_cast<double>(i - ic) / 240.0);
+          const double shape = i == ic ? 1.0 : 0.7 * std::sin(static_cast<double>(i - ic) * 1.7);
+          clap[static_cast<size_t>(i - first)] += 0.95 * decay * shape;
+        }
+      }
+      for (int i = 0; i < period; ++i) {
+        const double t = dev_epoch + (first + i) * ns_per_sample;
+        double env_self = 0, env_other = 0;
+        const double self = Voice(*world_, actor_index_, config_.voice_pitch_hz, t, &env_self);
+        const double partner = Voice(*world_, other, other_pitch, t, &env_other);
+        const double c = clap[static_cast<size_t>(i)];
+        const double main = 0.30 * self + 0.03 * partner + c + 0.002 * noise(noise_rng);
+        const double backup = 0.18 * self + 0.05 * partner + 0.8 * c + 0.003 * noise(noise_rng);
+        block->samples[2 * static_cast<size_t>(i)] = ToPcm(main);
+        block->samples[2 * static_cast<size_t>(i) + 1] = ToPcm(backup);
+      }
+      out->PushAudio(std::move(block));
+    }
+  }
+
+  static int32_t ToPcm(double v) {
+    v = std::clamp(v, -1.0, 1.0 - 1.0 / 8388608.0);
+    return static_cast<int32_t>(std::lround(v * 8388608.0)) * 256;  // 24-bit in full-scale int32
+  }
+
+  std::shared_ptr<const SimWorld> world_;
+  RigConfig config_;
+  int actor_index_;
+  DeviceInfo info_;
+  std::vector<uint8_t> base_;
+  SimThread video_thread_;
+  SimThread audio_thread_;
+};
+
+// ---------------------------------------------------------------------------------------------
+struct Segment {
+  const char* name;
+  double offset_mm[3];  // from the hips in the actor's own frame (x right, y forward, z up)
+};
+
+const Segment kSegments[] = {
+    {"Hips", {0, 0, 0}},           {"Spine", {0, 0, 120}},        {"Chest", {0, 0, 300}},
+    {"Neck", {0, 0, 480}},         {"Head", {0, 0, 580}},         {"LeftShoulder", {-80, 0, 440}},
+    {"LeftArm", {-180, 0, 430}},   {"LeftForeArm", {-200, 0, 150}}, {"LeftHand", {-210, 40, -90}},
+    {"RightShoulder", {80, 0, 440}}, {"RightArm", {180, 0, 430}}, {"RightForeArm", {200, 0, 150}},
+    {"RightHand", {210, 40, -90}}, {"LeftUpLeg", {-100, 0, -20}}, {"LeftLeg", {-100, 0, -450}},
+    {"LeftFoot", {-100, 40, -880}}, {"RightUpLeg", {100, 0, -20}}, {"RightLeg", {100, 0, -450}},
+    {"RightFoot", {100, 40, -880}},
+};
+
+class SimMocap final : public Device {
+ public:
+  SimMocap(std::shared_ptr<const SimWorld> world, MocapConfig config,
+           std::function<uint16_t()> target_port)
+      : world_(std::move(world)), config_(std::move(config)), target_port_(std::move(target_port)),
+        thread_(world_->clock()) {
+    info_.id = "mocap-sim";
+    info_.kind = "mocap";
+    info_.backend = "sim";
+  }
+  ~SimMocap() override { Stop(); }
+  const DeviceInfo& info() const override { return info_; }
+
+  absl::Status Start(const std::vector<StreamOutput*>& outputs) override {
+    port_ = target_port_();
+    if (port_ == 0) return absl::FailedPreconditionError("sim mocap: receiver has no port");
+    thread_.Start([this] { Loop(); });
+    return absl::OkStatus();
+  }
+  void Stop() override { thread_.Stop(); }
+
+ private:
+  void Loop() {
+    asio::io_context io;
+    asio::ip::udp::socket socket(io, asio::ip::udp::v4());
+    const asio::ip::udp::endpoint to(asio::ip::make_address("127.0.0.1"), port_);
+    const double r = RatioToHouse(config_.rate, world_->house_rate());
+    int64_t j = static_cast<int64_t>(
+        std::ceil(world_->HouseFrameAtTrueTime(static_cast<double>(world_->clock()->Now())) * r));
+    Jitter jitter(world_->config().seed * 53, config_.packet_jitter_ms);
+    for (;; ++j) {
+      const double t = world_->TrueTimeOfHouseFrame(j / r);
+      if (!thread_.SleepUntil(static_cast<MonoNs>(t) + jitter.Next())) return;
+      auto datagrams = EncodeViconObjectStream(static_cast<uint32_t>(1'000'000 + j), Pose(t));
+      if (!datagrams.ok()) continue;
+      for (const std::string& d : *datagrams) {
+        asio::error_code ec;
+        socket.send_to(asio::buffer(d), to, 0, ec);
+      }
+    }
+  }
+
+  // Two actors facing each other 2 m apart; the speaker leans in and gestures with the voice,
+  // the listener nods.
+  std::vector<MocapObject> Pose(double t_ns) const {
+    std::vector<MocapObject> objs;
+    const double ts = (t_ns - static_cast<double>(world_->epoch_ns())) * 1e-9;
+    for (size_t a = 0; a < config_.actors.size(); ++a) {
+      const double side = a == 0 ? -1.0 : 1.0;
+      const double yaw = a == 0 ? -std::numbers::pi / 2 : std::numbers::pi / 2;  // face each other
+      double env = 0;
+      Voice(*world_, static_cast<int>(a), 140, t_ns, &env);
+      const bool speaking = world_->SpeakerAt(t_ns) == static_cast<int>(a);
+      const double hips[3] = {side * 1000 + 15 * std::sin(0.7 * ts + a), 20 * std::sin(0.3 * ts),
+                              950 + 8 * std::sin(1.3 * ts)};
+      const double nod = speaking ? 0.0 : 0.12 * std::sin(kTwoPi * 1.2 * ts);
+      const double gesture = speaking ? 120 * env : 0.0;
+      const double c = std::cos(yaw), s = std::sin(yaw);
+      for (const Segment& seg : kSegments) {
+        double off[3] = {seg.offset_mm[0], seg.offset_mm[1], seg.offset_mm[2]};
+        const std::string name = seg.name;
+        if (name.find("Hand") != std::string::npos || name.find("ForeArm") != std::string::npos) {
+          off[1] += gesture;
+          off[2] += 0.5 * gesture;
+        }
+        MocapObject o;
+        o.name = config_.actors[a] + "_" + name;
+        o.translation_mm[0] = hips[0] + c * off[0] - s * off[1];
+        o.translation_mm[1] = hips[1] + s * off[0] + c * off[1];
+        o.translation_mm[2] = hips[2] + off[2];
+        o.rotation_rad[0] = name == "Head" ? nod : 0.0;
+        o.rotation_rad[2] = yaw;
+        objs.push_back(std::move(o));
+      }
+    }
+    return objs;
+  }
+
+  std::shared_ptr<const SimWorld> world_;
+  MocapConfig config_;
+  std::function<uint16_t()> target_port_;
+  uint16_t port_ = 0;
+  DeviceInfo info_;
+  SimThread thread_;
+};
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+SimWorld::SimWorld(const Clock* clock, WorldConfig config, int64_t start_frame)
+    : clock_(clock), config_(std::move(config)), start_frame_(start_frame) {
+  epoch_ns_ = (clock_->Now() / kNsPerMs + 1) * kNsPerMs;
+  ns_per_house_frame_ = 1e9 * static_cast<double>(config_.house.rate.den()) /
+                        static_cast<double>(config_.house.rate.num()) /
+                        (1 + config_.house.drift_ppm * 1e-6);
+}
+
+double SimWorld::TrueTimeOfHouseFrame(double frame) const {
+  return static_cast<double>(epoch_ns_) + (frame - static_cast<double>(start_frame_)) * ns_per_house_frame_;
+}
+
+double SimWorld::HouseFrameAtTrueTime(double t_ns) const {
+  return static_cast<double>(start_frame_) + (t_ns - static_cast<double>(epoch_ns_)) / ns_per_house_frame_;
+}
+
+int SimWorld::SpeakerAt(double t_ns) const {
+  const double ts = (t_ns - static_cast<double>(epoch_ns_)) * 1e-9;
+  if (ts < 0) return -1;
+  const double turn = config_.turn_seconds;
+  const double in_turn = std::fmod(ts, turn);
+  if (in_turn > turn - 0.4) return -1;  // a breath between turns
+  return static_cast<int>(std::fmod(std::floor(ts / turn), 2.0));
+}
+
+std::vector<double> SimWorld::ClapsBetween(double t0_ns, double t1_ns) const {
+  std::vector<double> out;
+  const int64_t period = std::max<int64_t>(config_.clap_period_frames, 1);
+  int64_t f = static_cast<int64_t>(std::floor(HouseFrameAtTrueTime(t0_ns)));
+  f += ((config_.clap_phase_frames - f) % period + period) % period;
+  for (; TrueTimeOfHouseFrame(static_cast<double>(f)) < t1_ns; f += period) {
+    const double t = TrueTimeOfHouseFrame(static_cast<double>(f));
+    if (t >= t0_ns) out.push_back(t);
+  }
+  return out;
+}
+
+double Voice(const SimWorld& world, int index, double pitch_hz, double t_ns, double* envelope) {
+  const double ts = (t_ns - static_cast<double>(world.epoch_ns())) * 1e-9;
+  const bool speaking = world.SpeakerAt(t_ns) == index;
+  // Syllables at about 4 Hz, words separated by short pauses.
+  const double syl = 0.5 * (1 - std::cos(kTwoPi * 4.1 * ts + index));
+  const double word = std::sin(kTwoPi * 0.9 * ts + 1.3 * index) > -0.6 ? 1.0 : 0.0;
+  const double env = speaking ? syl * word : 0.0;
+  *envelope = env;
+  if (env <= 0) return 0.0;
+  const double phase = kTwoPi * pitch_hz * ts - 40.0 * std::cos(std::numbers::pi * ts);
+  double v = 0;
+  for (int h = 1; h <= 6; ++h) v += std::sin(h * phase) / h;
+  return env * v / 2.45;
+}
+
+std::unique_ptr<TimecodeDevice> MakeSimTimecodeGenerator(std::shared_ptr<const SimWorld> world) {
+  return std::make_unique<SimTimecode>(std::move(world));
+}
+
+std::unique_ptr<Device> MakeSimHeadRig(std::shared_ptr<const SimWorld> world, RigConfig config,
+                                       int actor_index) {
+  return std::make_unique<SimHeadRig>(std::move(world), std::move(config), actor_index);
+}
+
+std::unique_ptr<Device> MakeSimMocapServer(std::shared_ptr<const SimWorld> world,
+                                           MocapConfig config,
+                                           std::function<uint16_t()> target_port) {
+  return std::make_unique<SimMocap>(std::move(world), std::move(config), std::move(target_port));
+}
+
+const std::vector<std::string>& SkeletonSegments() {
+  static const std::vector<std::string> names = [] {
+    std::vector<std::string> v;
+    for (const Segment& s : kSegments) v.emplace_back(s.name);
+    return v;
+  }();
+  return names;
+}
+
+}  // namespace duet::sim

@@ -1,0 +1,102 @@
+#pragma once
+// The simulated studio: a real implementation of every device interface, driven by an
+// injectable clock. A SimWorld holds the ground truth (when each house frame really starts,
+// how each device's own clock drifts), so tests can compare what the daemon recorded with what
+// really happened.
+//
+// Jitter is a non-negative delivery latency drawn per event; drift is a device clock running
+// fast or slow by a number of parts per million against true time.
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "duet/base/clock.h"
+#include "duet/base/timecode.h"
+#include "duet/drivers/device.h"
+
+namespace duet::sim {
+
+struct HouseConfig {
+  FrameRate rate;
+  double drift_ppm = 0;     // house generator against true time
+  double jitter_ms = 0.5;   // LTC decode timestamp latency spread
+};
+
+struct RigConfig {
+  std::string actor;              // "A"
+  int color_width = 640, color_height = 480;
+  Rational color_rate{60, 1};
+  int depth_width = 640, depth_height = 480;
+  Rational depth_rate{30, 1};
+  int audio_rate = 48000;
+  double audio_drift_ppm = 50;    // the head rig's audio clock is not genlocked
+  double audio_jitter_ms = 1.0;   // htimestamp spread
+  double frame_jitter_ms = 2.0;   // video/depth buffer timestamp spread
+  int audio_period_frames = 480;
+  double voice_pitch_hz = 140;
+};
+
+struct MocapConfig {
+  Rational rate{120, 1};
+  double packet_jitter_ms = 2.0;  // extra send delay per frame
+  std::vector<std::string> actors{"A", "B"};
+};
+
+struct WorldConfig {
+  HouseConfig house;
+  uint32_t seed = 1;
+  // A slate clap is heard on every microphone at the true start of each house frame f with
+  // f % clap_period_frames == clap_phase_frames.
+  int64_t clap_period_frames = 120;
+  int64_t clap_phase_frames = 15;
+  double turn_seconds = 3.0;      // dialogue: actor A, then B, each speaking this long
+};
+
+// Ground truth shared by all sim devices. Immutable after construction; thread-safe.
+class SimWorld {
+ public:
+  // The house clock reads `start_frame` at clock->Now() rounded up to the next millisecond.
+  SimWorld(const Clock* clock, WorldConfig config, int64_t start_frame);
+
+  const Clock* clock() const { return clock_; }
+  const WorldConfig& config() const { return config_; }
+  const FrameRate& house_rate() const { return config_.house.rate; }
+  // True monotonic time at which house frame position `frame` (fractional) begins.
+  double TrueTimeOfHouseFrame(double frame) const;
+  double HouseFrameAtTrueTime(double t_ns) const;
+  // Index of the actor ("A" = 0) speaking at true time t, or -1 in the pause between turns.
+  int SpeakerAt(double t_ns) const;
+  // True times of the claps in [t0, t1).
+  std::vector<double> ClapsBetween(double t0_ns, double t1_ns) const;
+  MonoNs epoch_ns() const { return epoch_ns_; }
+  int64_t start_frame() const { return start_frame_; }
+
+ private:
+  const Clock* clock_;
+  WorldConfig config_;
+  MonoNs epoch_ns_;
+  int64_t start_frame_;
+  double ns_per_house_frame_;
+};
+
+// Voice of actor `index` at true time t (seconds since the world epoch), in [-1, 1], and the
+// speech envelope in [0, 1] that drives it.
+double Voice(const SimWorld& world, int index, double pitch_hz, double t_ns, double* envelope);
+
+std::unique_ptr<TimecodeDevice> MakeSimTimecodeGenerator(std::shared_ptr<const SimWorld> world);
+std::unique_ptr<Device> MakeSimHeadRig(std::shared_ptr<const SimWorld> world, RigConfig config,
+                                       int actor_index);
+// Sends the Vicon Tracker Object Stream for every configured actor to 127.0.0.1 on the port
+// `target_port` returns when the server starts (the receiver's bound port).
+std::unique_ptr<Device> MakeSimMocapServer(std::shared_ptr<const SimWorld> world,
+                                           MocapConfig config,
+                                           std::function<uint16_t()> target_port);
+
+// The segments each simulated actor streams (object names are "<actor>_<segment>").
+const std::vector<std::string>& SkeletonSegments();
+
+}  // namespace duet::sim
