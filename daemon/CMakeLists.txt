@@ -18,3 +18,15 @@ add_library(duet_core STATIC
 target_link_libraries(duet_core PUBLIC duet_bundle duet_drivers duet_sim duet_foxglove_proto
                                        nlohmann_json::nlohmann_json PkgConfig::SOXR spdlog::spdlog)
 duet_warnings(duet_core)
+
+add_library(duet_service STATIC service/studio_service.cc)
+target_link_libraries(duet_service PUBLIC duet_core duet_studio_proto)
+duet_warnings(duet_service)
+
+add_executable(duetd duetd_main.cc)
+target_link_libraries(duetd PRIVATE duet_service gRPC::grpc++_reflection CLI11::CLI11)
+duet_warnings(duetd)
+
+add_executable(duetctl duetctl_main.cc)
+target_link_libraries(duetctl PRIVATE duet_studio_proto duet_base CLI11::CLI11 nlohmann_json::nlohmann_json)
+duet_warnings(duetctl)

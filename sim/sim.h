@@ -34,7 +34,7 @@ struct RigConfig {
   Rational depth_rate{30, 1};
   int audio_rate = 48000;
   double audio_drift_ppm = 50;    // the head rig's audio clock is not genlocked
-  double audio_jitter_ms = 1.0;   // htimestamp spread
+  double audio_jitter_ms = 0.25;  // htimestamp spread (ALSA latches it with the hw pointer)
   double frame_jitter_ms = 2.0;   // video/depth buffer timestamp spread
   int audio_period_frames = 480;
   double voice_pitch_hz = 140;

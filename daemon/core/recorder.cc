@@ -304,14 +304,16 @@ class AudioWriter final : public StreamWriter {
     return absl::OkStatus();
   }
 
-  // Device sample that the stream's fit maps to house frame `frame`, when the data around it
-  // has arrived.
-  std::optional<int64_t> SampleOf(const TakeTiming& t, int64_t frame, int64_t newest_end) const {
+  // Device sample that the stream's fit maps to house frame `frame`, once half a second of data
+  // past it has arrived: the cut then sits inside the fit window, not at its newest end, where
+  // a lower-envelope fit is least certain.
+  std::optional<int64_t> SampleOf(const TakeTiming& t, int64_t frame, int64_t newest_end,
+                                  int64_t settle_samples) const {
     const auto fit = stream_->fit();
     const auto mono = t.clock_map->MonoOfFrame(static_cast<double>(frame));
     if (!fit || !mono) return std::nullopt;
     const double x = fit->Inverse(*mono);
-    if (static_cast<double>(newest_end) < x + 480) return std::nullopt;  // not captured yet
+    if (static_cast<double>(newest_end) < x + static_cast<double>(settle_samples)) return std::nullopt;
     return std::llround(x);
   }
 
@@ -322,16 +324,24 @@ class AudioWriter final : public StreamWriter {
       pending_.push_back(std::move(b));
     }
     if (missed > 0) drops_["ring_overrun"] += static_cast<int64_t>(missed);
+    const int64_t settle = rate_ / 2;
     if (!start_sample_) {
-      start_sample_ = SampleOf(t, t.start_frame, newest_end_);
+      start_sample_ = SampleOf(t, t.start_frame, newest_end_, settle);
       if (start_sample_) next_sample_ = *start_sample_;
     }
-    if (t.stop_frame && !stop_sample_) stop_sample_ = SampleOf(t, *t.stop_frame, newest_end_);
+    if (t.stop_frame && !stop_sample_) stop_sample_ = SampleOf(t, *t.stop_frame, newest_end_, settle);
     if (!start_sample_) return absl::OkStatus();
+    // Until the stop sample is settled, write only up to 100 ms before its current estimate.
+    int64_t limit = INT64_MAX;
+    if (stop_sample_) {
+      limit = *stop_sample_;
+    } else if (t.stop_frame) {
+      const auto estimate = SampleOf(t, *t.stop_frame, INT64_MAX, 0);
+      limit = estimate ? *estimate - rate_ / 10 : next_sample_;
+    }
     while (!pending_.empty() && !finished_) {
       const CapturedAudio& b = *pending_.front();
       const int64_t end = b.first_sample + b.frames();
-      const int64_t limit = stop_sample_ ? *stop_sample_ : INT64_MAX;
       if (end > next_sample_ && b.first_sample > next_sample_) {
         const int64_t gap = std::min(b.first_sample, limit) - next_sample_;
         if (gap > 0) {
@@ -350,7 +360,7 @@ class AudioWriter final : public StreamWriter {
         finished_ = true;
         break;
       }
-      if (!stop_sample_ && end > next_sample_) break;  // keep the block until the stop is known
+      if (!stop_sample_ && end > next_sample_) break;  // keep the rest until the stop is settled
       pending_.pop_front();
     }
     if (t.stop_frame && !finished_) {

@@ -28,7 +28,7 @@ StudioConfig TestConfig(const std::string& root) {
   for (auto& r : c.rigs) {
     r.audio_drift_ppm = 50;
     r.frame_jitter_ms = 3;
-    r.audio_jitter_ms = 1;
+    r.audio_jitter_ms = 0.25;
   }
   c.mocap.packet_jitter_ms = 3;
   return c;

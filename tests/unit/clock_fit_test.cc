@@ -41,6 +41,21 @@ TEST(ClockFitTest, LowerEnvelopeRecoversDriftUnderLatencyJitter) {
   EXPECT_GT(q.residual_rms, 100'000);  // the jitter is really there
 }
 
+TEST(ClockFitTest, HalfASecondPastTheCutTheFitIsSampleAccurate) {
+  // The recorder cuts audio once half a second of data past the cut point has arrived; with
+  // three seconds before it and 0.25 ms of htimestamp jitter the cut is within a third of a sample
+  // (20.8 us at 48 kHz) in every one of 50 random windows.
+  double worst = 0;
+  for (uint32_t seed = 1; seed <= 50; ++seed) {
+    auto pts = Observe(48000, 50, 250'000, 480, 350, seed);
+    const int64_t x = 1'000'000 + 300 * 480;
+    const double truth = 5e12 + 300 * 480 * (1e9 / (48000 * (1 + 50e-6)));
+    auto fit = FitLine(pts, FitMethod::kLowerEnvelope).value();
+    worst = std::max(worst, std::abs(fit.Map(x) - truth));
+  }
+  EXPECT_LT(worst, 7'000);
+}
+
 TEST(ClockFitTest, LeastSquaresIsBiasedByMeanLatency) {
   auto pts = Observe(120, 0, 3'000'000, 1, 1200, 2);
   auto ls = FitLine(pts, FitMethod::kLeastSquares).value();

@@ -1,0 +1,317 @@
+// duetctl: the operator's console for duetd. Human output by default, --json for scripts.
+// Exit codes: 0 success, 1 the daemon refused or the take failed, 2 bad usage, 3 daemon
+// unreachable.
+
+#include <google/protobuf/util/json_util.h>
+#include <grpcpp/grpcpp.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <thread>
+
+#include "CLI/CLI.hpp"
+#include "duet/v1/studio.grpc.pb.h"
+#include "nlohmann/json.hpp"
+
+namespace {
+
+namespace v1 = duet::v1;
+
+struct Context {
+  std::string server = "127.0.0.1:50051";
+  bool json = false;
+  std::unique_ptr<v1::Studio::Stub> stub;
+};
+
+int Fail(const grpc::Status& s, const Context& c) {
+  if (s.error_code() == grpc::StatusCode::UNAVAILABLE && s.error_message().find("connect") != std::string::npos) {
+    std::fprintf(stderr, "duetctl: cannot reach duetd at %s: %s\n", c.server.c_str(), s.error_message().c_str());
+    return 3;
+  }
+  std::fprintf(stderr, "duetctl: %s\n", s.error_message().c_str());
+  return s.error_code() == grpc::StatusCode::UNAVAILABLE ? 3 : 1;
+}
+
+std::unique_ptr<grpc::ClientContext> Call(int timeout_s = 10) {
+  auto ctx = std::make_unique<grpc::ClientContext>();
+  ctx->set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(timeout_s));
+  return ctx;
+}
+
+void PrintJson(const google::protobuf::Message& m) {
+  std::string out;
+  google::protobuf::util::JsonPrintOptions opts;
+  opts.add_whitespace = true;
+  opts.preserve_proto_field_names = true;
+  opts.always_print_primitive_fields = true;
+  (void)google::protobuf::util::MessageToJsonString(m, &out, opts);
+  std::cout << out;
+}
+
+std::string StateName(v1::TakeState s) {
+  std::string n = v1::TakeState_Name(s);
+  n = n.substr(std::string("TAKE_STATE_").size());
+  for (char& ch : n) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+  return n;
+}
+
+std::string Rate(const v1::FrameRate& r) {
+  if (r.den() == 1) return std::to_string(r.num());
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.3f%s", static_cast<double>(r.num()) / static_cast<double>(r.den()),
+                r.drop_frame() ? " DF" : " NDF");
+  return buf;
+}
+
+void PrintTake(const v1::Take& t) {
+  std::cout << t.id() << "  " << StateName(t.state());
+  if (t.has_start()) std::cout << "  start " << t.start().label();
+  if (t.has_stop()) std::cout << "  stop " << t.stop().label();
+  if (!t.failure().empty()) std::cout << "  (" << t.failure() << ")";
+  std::cout << "\n";
+}
+
+void PrintDevice(const v1::Device& d) {
+  const char* health = d.health() == v1::DEVICE_HEALTH_OK ? "ok" : d.health() == v1::DEVICE_HEALTH_LOST ? "LOST" : "degraded";
+  std::printf("  %-10s %-9s %-10s %-5s %s\n", d.id().c_str(), d.kind().c_str(), d.backend().c_str(), health,
+              d.detail().c_str());
+  for (const v1::Stream& s : d.streams()) {
+    std::printf("      %-10s %-6s %6s/s  fitted %.4f  jitter %.2f ms  received %llu\n", s.name().c_str(),
+                s.kind().c_str(), s.rate().c_str(), s.fitted_rate_hz(), s.jitter_rms_ms(),
+                static_cast<unsigned long long>(s.received()));
+  }
+}
+
+int Status(Context& c) {
+  v1::StudioStatus st;
+  auto ctx = Call();
+  if (auto s = c.stub->GetStatus(ctx.get(), {}, &st); !s.ok()) return Fail(s, c);
+  if (c.json) {
+    PrintJson(st);
+    return 0;
+  }
+  std::printf("house   %s  %s fps  %s  drift %+.2f ppm\n",
+              st.has_house_timecode() ? st.house_timecode().label().c_str() : "--:--:--:--",
+              st.has_house_timecode() ? Rate(st.house_timecode().rate()).c_str() : "?",
+              v1::LockState_Name(st.lock()).substr(11).c_str(), st.house_drift_ppm());
+  std::printf("disk    %s  %.1f GiB free of %.1f GiB\n", st.disk().path().c_str(),
+              static_cast<double>(st.disk().free_bytes()) / (1 << 30),
+              static_cast<double>(st.disk().total_bytes()) / (1 << 30));
+  std::cout << "take    ";
+  if (st.has_current_take()) PrintTake(st.current_take());
+  else std::cout << "idle\n";
+  std::cout << "devices\n";
+  for (const auto& d : st.devices()) PrintDevice(d);
+  return 0;
+}
+
+int Devices(Context& c) {
+  v1::ListDevicesResponse r;
+  auto ctx = Call();
+  if (auto s = c.stub->ListDevices(ctx.get(), {}, &r); !s.ok()) return Fail(s, c);
+  if (c.json) PrintJson(r);
+  else for (const auto& d : r.devices()) PrintDevice(d);
+  return 0;
+}
+
+int ShowTake(Context& c, const std::string& id, bool summary_only) {
+  v1::GetTakeRequest req;
+  req.set_id(id);
+  v1::TakeDetail d;
+  auto ctx = Call();
+  if (auto s = c.stub->GetTake(ctx.get(), req, &d); !s.ok()) return Fail(s, c);
+  if (c.json) {
+    std::cout << d.manifest_json();
+    return 0;
+  }
+  PrintTake(d.take());
+  std::cout << "  bundle " << d.take().path() << "\n";
+  if (summary_only) return 0;
+  try {
+    const auto m = nlohmann::json::parse(d.manifest_json());
+    for (const auto& s : m.at("streams")) {
+      std::printf("  %-14s %-6s %-16s %8lld of %8lld  first %s  gaps %zu\n",
+                  s.at("name").get<std::string>().c_str(), s.at("kind").get<std::string>().c_str(),
+                  s.at("file").get<std::string>().c_str(), static_cast<long long>(s.at("count").get<int64_t>()),
+                  static_cast<long long>(s.at("expected_count").get<int64_t>()),
+                  s.at("first_frame_timecode").get<std::string>().c_str(), s.at("gaps").size());
+    }
+    for (const auto& e : m.at("exports")) {
+      std::printf("  export %-12s %lld samples from %s\n", e.at("file").get<std::string>().c_str(),
+                  static_cast<long long>(e.at("count").get<int64_t>()), e.at("source").get<std::string>().c_str());
+    }
+    for (const auto& n : m.at("recovery_notes")) std::printf("  recovery: %s\n", n.get<std::string>().c_str());
+  } catch (const nlohmann::json::exception& e) {
+    std::fprintf(stderr, "duetctl: take.json: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}
+
+// Waits for a take to reach a terminal state; exit 1 if it did not complete.
+int WaitTake(Context& c, const std::string& id) {
+  for (int i = 0; i < 6000; ++i) {
+    v1::GetTakeRequest req;
+    req.set_id(id);
+    v1::TakeDetail d;
+    auto ctx = Call();
+    if (auto s = c.stub->GetTake(ctx.get(), req, &d); !s.ok()) return Fail(s, c);
+    const v1::TakeState st = d.take().state();
+    if (st == v1::TAKE_STATE_COMPLETE || st == v1::TAKE_STATE_FAILED || st == v1::TAKE_STATE_ABORTED ||
+        st == v1::TAKE_STATE_RECOVERED) {
+      if (c.json) PrintJson(d.take());
+      else PrintTake(d.take());
+      if (st != v1::TAKE_STATE_COMPLETE) {
+        std::fprintf(stderr, "duetctl: take %s %s%s%s\n", id.c_str(), StateName(st).c_str(),
+                     d.take().failure().empty() ? "" : ": ", d.take().failure().c_str());
+        return 1;
+      }
+      return 0;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  std::fprintf(stderr, "duetctl: take %s did not finish in 10 minutes\n", id.c_str());
+  return 1;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Context c;
+  CLI::App app{"duetctl - console for duetd"};
+  app.add_option("--server", c.server, "duetd address")->capture_default_str();
+  app.add_flag("--json", c.json, "machine-readable output");
+  app.require_subcommand(1);
+
+  auto* status = app.add_subcommand("status", "house timecode, lock, devices, disk, current take");
+  auto* devices = app.add_subcommand("devices", "devices and their streams");
+  auto* takes = app.add_subcommand("takes", "every take under the root");
+  takes->add_flag("--json", c.json, "machine-readable output");
+  auto* take = app.add_subcommand("take", "arm, start, stop, abort, show, verify a take");
+  take->require_subcommand(1);
+
+  v1::ArmTakeRequest arm_req;
+  std::string slate, notes;
+  unsigned take_number = 0;
+  bool overwrite = false;
+  std::vector<std::string> scenario;
+  auto* arm = take->add_subcommand("arm", "arm the next take");
+  arm->add_option("--slate", slate, "slate (scene) name")->required();
+  arm->add_option("--take", take_number, "take number (default: next free)");
+  arm->add_flag("--overwrite", overwrite, "replace an existing take of that name");
+  arm->add_option("--scenario", scenario, "scenario field key=value (relationship, emotion, ...)");
+  arm->add_option("--notes", notes, "free text");
+
+  std::string at;
+  unsigned lead_ms = 0;
+  auto* start = take->add_subcommand("start", "start the armed take");
+  start->add_option("--at", at, "start timecode hh:mm:ss:ff (default: next frame after the lead)");
+  start->add_option("--lead-ms", lead_ms, "lead time in ms when --at is not given (default 500)");
+
+  double after = 0;
+  bool no_wait = false;
+  auto* stop = take->add_subcommand("stop", "stop the recording take and wait until it is finalized");
+  auto* stop_at = stop->add_option("--at", at, "exclusive stop timecode hh:mm:ss:ff");
+  stop->add_option("--after", after, "seconds after the take's start frame")->excludes(stop_at);
+  stop->add_flag("--no-wait", no_wait, "return once the stop is scheduled");
+
+  auto* abort = take->add_subcommand("abort", "abort the armed or recording take");
+  std::string id;
+  auto* show = take->add_subcommand("show", "a take's streams and files");
+  show->add_option("id", id, "take id (YYYY-MM-DD/slate_NNN)")->required();
+  auto* verify = take->add_subcommand("verify", "re-read every file of a take and check it");
+  verify->add_option("id", id, "take id or bundle folder")->required();
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+  c.stub = v1::Studio::NewStub(grpc::CreateChannel(c.server, grpc::InsecureChannelCredentials()));
+
+  if (status->parsed()) return Status(c);
+  if (devices->parsed()) return Devices(c);
+  if (takes->parsed()) {
+    v1::ListTakesResponse r;
+    auto ctx = Call();
+    if (auto s = c.stub->ListTakes(ctx.get(), {}, &r); !s.ok()) return Fail(s, c);
+    if (c.json) PrintJson(r);
+    else for (const auto& t : r.takes()) PrintTake(t);
+    return 0;
+  }
+  if (arm->parsed()) {
+    arm_req.set_slate(slate);
+    arm_req.set_take_number(take_number);
+    arm_req.set_overwrite(overwrite);
+    arm_req.set_notes(notes);
+    for (const std::string& kv : scenario) {
+      const size_t eq = kv.find('=');
+      if (eq == std::string::npos || eq == 0) {
+        std::fprintf(stderr, "duetctl: --scenario wants key=value, got '%s'\n", kv.c_str());
+        return 2;
+      }
+      (*arm_req.mutable_scenario())[kv.substr(0, eq)] = kv.substr(eq + 1);
+    }
+    v1::Take t;
+    auto ctx = Call();
+    if (auto s = c.stub->ArmTake(ctx.get(), arm_req, &t); !s.ok()) return Fail(s, c);
+    if (c.json) PrintJson(t);
+    else PrintTake(t);
+    return 0;
+  }
+  if (start->parsed()) {
+    v1::StartTakeRequest req;
+    if (!at.empty()) req.mutable_at()->set_label(at);
+    req.set_lead_ms(lead_ms);
+    v1::Take t;
+    auto ctx = Call();
+    if (auto s = c.stub->StartTake(ctx.get(), req, &t); !s.ok()) return Fail(s, c);
+    if (c.json) PrintJson(t);
+    else PrintTake(t);
+    return 0;
+  }
+  if (stop->parsed()) {
+    v1::StopTakeRequest req;
+    if (!at.empty()) req.mutable_at()->set_label(at);
+    else if (after > 0) req.set_after_seconds(after);
+    else req.set_now(true);
+    v1::Take t;
+    auto ctx = Call();
+    if (auto s = c.stub->StopTake(ctx.get(), req, &t); !s.ok()) return Fail(s, c);
+    if (no_wait) {
+      if (c.json) PrintJson(t);
+      else PrintTake(t);
+      return 0;
+    }
+    return WaitTake(c, t.id());
+  }
+  if (abort->parsed()) {
+    v1::Take t;
+    auto ctx = Call();
+    if (auto s = c.stub->AbortTake(ctx.get(), {}, &t); !s.ok()) return Fail(s, c);
+    if (c.json) PrintJson(t);
+    else PrintTake(t);
+    return 0;
+  }
+  if (show->parsed()) return ShowTake(c, id, false);
+  if (verify->parsed()) {
+    v1::VerifyTakeRequest req;
+    std::error_code ec;
+    if (std::filesystem::is_directory(id, ec)) id = std::filesystem::absolute(id).string();
+    req.set_id(id);
+    v1::VerifyTakeResponse r;
+    auto ctx = Call(120);
+    if (auto s = c.stub->VerifyTake(ctx.get(), req, &r); !s.ok()) return Fail(s, c);
+    if (c.json) {
+      PrintJson(r);
+    } else {
+      for (const auto& line : r.checked()) std::cout << "  ok  " << line << "\n";
+      for (const auto& p : r.problems()) std::cout << "  BAD " << p << "\n";
+      std::cout << (r.ok() ? "verified: every file matches take.json\n" : "verification FAILED\n");
+    }
+    return r.ok() ? 0 : 1;
+  }
+  return 2;
+}

@@ -1,0 +1,203 @@
+#include "daemon/service/studio_service.h"
+
+#include "absl/strings/str_cat.h"
+
+namespace duet {
+namespace {
+
+void ToProto(const FrameRate& r, v1::FrameRate* out) {
+  out->set_num(r.num());
+  out->set_den(r.den());
+  out->set_drop_frame(r.drop_frame());
+}
+
+void ToProto(int64_t frame, const FrameRate& rate, v1::Timecode* out) {
+  out->set_frame(frame);
+  if (auto tc = Timecode::FromFrames(frame, rate); tc.ok()) out->set_label(tc->ToString());
+  ToProto(rate, out->mutable_rate());
+}
+
+v1::TakeState ToProto(TakeState s) {
+  switch (s) {
+    case TakeState::kIdle: return v1::TAKE_STATE_IDLE;
+    case TakeState::kArmed: return v1::TAKE_STATE_ARMED;
+    case TakeState::kRecording: return v1::TAKE_STATE_RECORDING;
+    case TakeState::kStopping: return v1::TAKE_STATE_STOPPING;
+    case TakeState::kFinalizing: return v1::TAKE_STATE_FINALIZING;
+    case TakeState::kComplete: return v1::TAKE_STATE_COMPLETE;
+    case TakeState::kFailed: return v1::TAKE_STATE_FAILED;
+    case TakeState::kAborted: return v1::TAKE_STATE_ABORTED;
+    case TakeState::kRecovered: return v1::TAKE_STATE_RECOVERED;
+  }
+  return v1::TAKE_STATE_UNSPECIFIED;
+}
+
+void ToProto(const TakeInfo& t, const FrameRate& rate, v1::Take* out) {
+  out->set_id(t.id);
+  out->set_slate(t.slate);
+  out->set_take_number(static_cast<uint32_t>(t.take_number));
+  out->set_state(ToProto(t.state));
+  if (t.start_frame) ToProto(*t.start_frame, rate, out->mutable_start());
+  if (t.stop_frame) ToProto(*t.stop_frame, rate, out->mutable_stop());
+  out->set_path(t.path);
+  out->set_failure(t.failure);
+  for (const auto& [k, v] : t.scenario) (*out->mutable_scenario())[k] = v;
+  out->set_notes(t.notes);
+}
+
+void ToProto(const DeviceStatus& d, v1::Device* out) {
+  out->set_id(d.info.id);
+  out->set_kind(d.info.kind);
+  out->set_backend(d.info.backend);
+  out->set_health(d.lost ? v1::DEVICE_HEALTH_LOST : v1::DEVICE_HEALTH_OK);
+  out->set_detail(d.detail);
+  for (const StreamStatus& s : d.streams) {
+    v1::Stream* ps = out->add_streams();
+    ps->set_name(s.descriptor.name);
+    ps->set_kind(StreamKindName(s.descriptor.kind));
+    ps->set_actor(s.descriptor.actor);
+    ps->set_rate(s.descriptor.rate.ToString());
+    ps->set_fitted_rate_hz(s.fit.fitted_rate_hz);
+    ps->set_received(s.stats.received);
+    ps->set_jitter_rms_ms(s.fit.residual_rms_ns / 1e6);
+  }
+}
+
+}  // namespace
+
+grpc::Status ToGrpcStatus(const absl::Status& status) {
+  if (status.ok()) return grpc::Status::OK;
+  // absl::StatusCode values are gRPC's codes.
+  return grpc::Status(static_cast<grpc::StatusCode>(status.code()), std::string(status.message()));
+}
+
+grpc::Status StudioService::GetStatus(grpc::ServerContext*, const v1::GetStatusRequest*,
+                                      v1::StudioStatus* out) {
+  const StudioSnapshot s = studio_->Snapshot();
+  const FrameRate& rate = studio_->house().rate();
+  if (s.now) ToProto(s.now->frames(), rate, out->mutable_house_timecode());
+  out->set_lock(s.lock == LockState::kLocked      ? v1::LOCK_STATE_LOCKED
+                : s.lock == LockState::kAcquiring ? v1::LOCK_STATE_ACQUIRING
+                                                  : v1::LOCK_STATE_NO_SIGNAL);
+  out->set_house_drift_ppm(s.house_drift_ppm);
+  for (const DeviceStatus& d : s.devices) ToProto(d, out->add_devices());
+  out->mutable_disk()->set_path(s.disk_path);
+  out->mutable_disk()->set_free_bytes(s.disk_free_bytes);
+  out->mutable_disk()->set_total_bytes(s.disk_total_bytes);
+  if (s.current_take) ToProto(*s.current_take, rate, out->mutable_current_take());
+  out->set_version("duet 0.1.0");
+  return grpc::Status::OK;
+}
+
+grpc::Status StudioService::ListDevices(grpc::ServerContext*, const v1::ListDevicesRequest*,
+                                        v1::ListDevicesResponse* out) {
+  for (const DeviceStatus& d : studio_->Snapshot().devices) ToProto(d, out->add_devices());
+  return grpc::Status::OK;
+}
+
+grpc::Status StudioService::ArmTake(grpc::ServerContext*, const v1::ArmTakeRequest* req, v1::Take* out) {
+  ArmRequest a;
+  a.slate = req->slate();
+  a.take_number = static_cast<int>(req->take_number());
+  a.overwrite = req->overwrite();
+  a.scenario = {req->scenario().begin(), req->scenario().end()};
+  a.notes = req->notes();
+  auto t = studio_->Arm(a);
+  if (!t.ok()) return ToGrpcStatus(t.status());
+  ToProto(*t, studio_->house().rate(), out);
+  return grpc::Status::OK;
+}
+
+grpc::Status StudioService::StartTake(grpc::ServerContext*, const v1::StartTakeRequest* req, v1::Take* out) {
+  std::optional<std::string> at;
+  if (req->has_at()) {
+    if (!req->at().label().empty()) {
+      at = req->at().label();
+    } else {
+      auto tc = Timecode::FromFrames(req->at().frame(), studio_->house().rate());
+      if (!tc.ok()) return ToGrpcStatus(tc.status());
+      at = tc->ToString();
+    }
+  }
+  auto t = studio_->StartTake(at, static_cast<int>(req->lead_ms()));
+  if (!t.ok()) return ToGrpcStatus(t.status());
+  ToProto(*t, studio_->house().rate(), out);
+  return grpc::Status::OK;
+}
+
+grpc::Status StudioService::StopTake(grpc::ServerContext*, const v1::StopTakeRequest* req, v1::Take* out) {
+  StopRequest s;
+  if (req->has_at()) {
+    if (!req->at().label().empty()) {
+      s.at_label = req->at().label();
+    } else {
+      auto tc = Timecode::FromFrames(req->at().frame(), studio_->house().rate());
+      if (!tc.ok()) return ToGrpcStatus(tc.status());
+      s.at_label = tc->ToString();
+    }
+  } else if (req->after_seconds() != 0) {
+    s.after_seconds = req->after_seconds();
+  }
+  auto t = studio_->StopTake(s);
+  if (!t.ok()) return ToGrpcStatus(t.status());
+  ToProto(*t, studio_->house().rate(), out);
+  return grpc::Status::OK;
+}
+
+grpc::Status StudioService::AbortTake(grpc::ServerContext*, const v1::AbortTakeRequest*, v1::Take* out) {
+  auto t = studio_->AbortTake();
+  if (!t.ok()) return ToGrpcStatus(t.status());
+  ToProto(*t, studio_->house().rate(), out);
+  return grpc::Status::OK;
+}
+
+grpc::Status StudioService::ListTakes(grpc::ServerContext*, const v1::ListTakesRequest*,
+                                      v1::ListTakesResponse* out) {
+  for (const TakeInfo& t : studio_->ListTakes()) ToProto(t, studio_->house().rate(), out->add_takes());
+  return grpc::Status::OK;
+}
+
+grpc::Status StudioService::GetTake(grpc::ServerContext*, const v1::GetTakeRequest* req, v1::TakeDetail* out) {
+  auto t = studio_->GetTake(req->id());
+  if (!t.ok()) return ToGrpcStatus(t.status());
+  ToProto(t->first, studio_->house().rate(), out->mutable_take());
+  out->set_manifest_json(t->second);
+  return grpc::Status::OK;
+}
+
+grpc::Status StudioService::VerifyTake(grpc::ServerContext*, const v1::VerifyTakeRequest* req,
+                                       v1::VerifyTakeResponse* out) {
+  auto r = studio_->Verify(req->id());
+  if (!r.ok()) return ToGrpcStatus(r.status());
+  out->set_ok(r->ok);
+  for (const auto& p : r->problems) out->add_problems(p);
+  for (const auto& c : r->checked) out->add_checked(c);
+  return grpc::Status::OK;
+}
+
+grpc::Status StudioService::WatchEvents(grpc::ServerContext* ctx, const v1::WatchEventsRequest*,
+                                        grpc::ServerWriter<v1::Event>* writer) {
+  auto sub = studio_->events().Subscribe();
+  while (!ctx->IsCancelled()) {
+    uint64_t dropped = 0;
+    auto e = sub->Next(200, &dropped);
+    if (!e) {
+      if (sub->closed()) return grpc::Status::OK;
+      continue;
+    }
+    v1::Event pe;
+    pe.set_monotonic_ns(e->monotonic_ns);
+    pe.set_dropped_before(dropped);
+    if (e->type == StudioEvent::Type::kTakeChanged) {
+      ToProto(e->take, studio_->house().rate(), pe.mutable_take_changed());
+    } else {
+      pe.mutable_device_fault()->set_device_id(e->device_id);
+      pe.mutable_device_fault()->set_detail(e->detail);
+      pe.mutable_device_fault()->set_health(e->lost ? v1::DEVICE_HEALTH_LOST : v1::DEVICE_HEALTH_OK);
+    }
+    if (!writer->Write(pe)) break;
+  }
+  return grpc::Status::OK;
+}
+
+}  // namespace duet

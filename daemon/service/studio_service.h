@@ -1,0 +1,35 @@
+#pragma once
+// duet.v1.Studio over the core. A thin translator: proto in, core call, proto out, and the one
+// place where absl::Status becomes grpc::Status.
+
+#include <grpcpp/grpcpp.h>
+
+#include "daemon/core/studio.h"
+#include "duet/v1/studio.grpc.pb.h"
+
+namespace duet {
+
+grpc::Status ToGrpcStatus(const absl::Status& status);
+
+class StudioService final : public duet::v1::Studio::Service {
+ public:
+  // `studio` is borrowed and must outlive the service.
+  explicit StudioService(Studio* studio) : studio_(studio) {}
+
+  grpc::Status GetStatus(grpc::ServerContext*, const v1::GetStatusRequest*, v1::StudioStatus*) override;
+  grpc::Status ListDevices(grpc::ServerContext*, const v1::ListDevicesRequest*, v1::ListDevicesResponse*) override;
+  grpc::Status ArmTake(grpc::ServerContext*, const v1::ArmTakeRequest*, v1::Take*) override;
+  grpc::Status StartTake(grpc::ServerContext*, const v1::StartTakeRequest*, v1::Take*) override;
+  grpc::Status StopTake(grpc::ServerContext*, const v1::StopTakeRequest*, v1::Take*) override;
+  grpc::Status AbortTake(grpc::ServerContext*, const v1::AbortTakeRequest*, v1::Take*) override;
+  grpc::Status ListTakes(grpc::ServerContext*, const v1::ListTakesRequest*, v1::ListTakesResponse*) override;
+  grpc::Status GetTake(grpc::ServerContext*, const v1::GetTakeRequest*, v1::TakeDetail*) override;
+  grpc::Status VerifyTake(grpc::ServerContext*, const v1::VerifyTakeRequest*, v1::VerifyTakeResponse*) override;
+  grpc::Status WatchEvents(grpc::ServerContext*, const v1::WatchEventsRequest*,
+                           grpc::ServerWriter<v1::Event>*) override;
+
+ private:
+  Studio* studio_;
+};
+
+}  // namespace duet
