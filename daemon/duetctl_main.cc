@@ -102,8 +102,42 @@ int Status(Context& c) {
   std::cout << "take    ";
   if (st.has_current_take()) PrintTake(st.current_take());
   else std::cout << "idle\n";
+  if (st.has_last_take()) {
+    std::cout << "last    ";
+    PrintTake(st.last_take());
+  }
   std::cout << "devices\n";
   for (const auto& d : st.devices()) PrintDevice(d);
+  return 0;
+}
+
+// Prints events as they come; stops after `max` events (0: until interrupted).
+int Events(Context& c, int max) {
+  grpc::ClientContext ctx;
+  auto reader = c.stub->WatchEvents(&ctx, {});
+  v1::Event e;
+  int n = 0;
+  while (reader->Read(&e)) {
+    if (c.json) {
+      PrintJson(e);
+      std::cout << "\n";
+    } else if (e.has_take_changed()) {
+      std::cout << "take    ";
+      PrintTake(e.take_changed());
+    } else if (e.has_device_fault()) {
+      std::cout << "device  " << e.device_fault().device_id() << "  "
+                << (e.device_fault().health() == v1::DEVICE_HEALTH_LOST ? "LOST  " : "ok  ")
+                << e.device_fault().detail() << "\n";
+    }
+    if (e.dropped_before() > 0) std::cout << "        (" << e.dropped_before() << " events dropped)\n";
+    std::cout.flush();
+    if (max > 0 && ++n >= max) {
+      ctx.TryCancel();
+      break;
+    }
+  }
+  grpc::Status s = reader->Finish();
+  if (!s.ok() && s.error_code() != grpc::StatusCode::CANCELLED) return Fail(s, c);
   return 0;
 }
 
@@ -187,6 +221,9 @@ int main(int argc, char** argv) {
 
   auto* status = app.add_subcommand("status", "house timecode, lock, devices, disk, current take");
   auto* devices = app.add_subcommand("devices", "devices and their streams");
+  int max_events = 0;
+  auto* events = app.add_subcommand("events", "take state changes and device faults as they happen");
+  events->add_option("--max", max_events, "exit after this many events");
   auto* takes = app.add_subcommand("takes", "every take under the root");
   takes->add_flag("--json", c.json, "machine-readable output");
   auto* take = app.add_subcommand("take", "arm, start, stop, abort, show, verify a take");
@@ -233,6 +270,7 @@ int main(int argc, char** argv) {
 
   if (status->parsed()) return Status(c);
   if (devices->parsed()) return Devices(c);
+  if (events->parsed()) return Events(c, max_events);
   if (takes->parsed()) {
     v1::ListTakesResponse r;
     auto ctx = Call();

@@ -19,6 +19,12 @@ duet_test_tier(duet_unit_tests
   LABELS unit)
 
 duet_test_tier(duet_sim_tests
-  SOURCES sim/take_test.cc
+  SOURCES sim/take_test.cc sim/daemon_test.cc
   LIBS duet_core
   LABELS sim)
+add_dependencies(duet_sim_tests duetd duetctl)
+
+duet_test_tier(duet_api_tests
+  SOURCES api/studio_service_test.cc
+  LIBS duet_service
+  LABELS api)

@@ -679,6 +679,7 @@ void TakeRecorder::Run() {
 void TakeRecorder::Fail(const absl::Status& status) {
   spdlog::error("take {} failed: {}", params_.info.id, std::string(status.message()));
   ::unlink(reserve_path_.c_str());  // room to close the files and write the manifest
+  if (params_.budget != nullptr) params_.budget->Grant(params_.reserve_bytes);
   for (auto& w : writers_) w->Salvage();
   {
     std::lock_guard<std::mutex> lock(mu_);
@@ -686,7 +687,14 @@ void TakeRecorder::Fail(const absl::Status& status) {
   }
   TakeManifest m = Snapshot(TakeState::kFailed);
   for (StreamRecord& r : m.streams) {
-    if (auto sha = Sha256File(params_.info.path + "/" + r.file); sha.ok()) r.sha256 = *sha;
+    // What is on disk after salvage is what the manifest lists.
+    const std::string path = params_.info.path + "/" + r.file;
+    if (r.kind == "audio") {
+      if (auto w = ReadWavSummary(path); w.ok()) r.count = w->frames;
+    } else if (auto map = MappedFile::Open(path); map.ok()) {
+      if (auto scan = mcap::Scan(map->view()); scan.ok()) r.count = static_cast<int64_t>(scan->messages.size());
+    }
+    if (auto sha = Sha256File(path); sha.ok()) r.sha256 = *sha;
   }
   if (absl::Status s = WriteManifest(params_.info.path, m); !s.ok()) {
     spdlog::error("take {}: manifest not written: {}", params_.info.id, std::string(s.message()));

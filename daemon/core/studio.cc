@@ -164,6 +164,10 @@ void Studio::Watchdog() {
 }
 
 void Studio::PublishTake(const TakeInfo& info) {
+  if (IsTerminal(info.state)) {
+    std::lock_guard<std::mutex> lock(last_mu_);
+    last_ended_ = info;
+  }
   StudioEvent e;
   e.type = StudioEvent::Type::kTakeChanged;
   e.monotonic_ns = clock_->Now();
@@ -414,6 +418,10 @@ StudioSnapshot Studio::Snapshot() const {
   if (::statvfs(options_.root.c_str(), &vfs) == 0) {
     snap.disk_free_bytes = static_cast<uint64_t>(vfs.f_bavail) * vfs.f_frsize;
     snap.disk_total_bytes = static_cast<uint64_t>(vfs.f_blocks) * vfs.f_frsize;
+  }
+  {
+    std::lock_guard<std::mutex> lock(last_mu_);
+    snap.last_ended_take = last_ended_;
   }
   std::lock_guard<std::mutex> lock(mu_);
   snap.current_take = CurrentLocked();

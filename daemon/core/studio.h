@@ -54,6 +54,7 @@ struct StudioSnapshot {
   std::string disk_path;
   uint64_t disk_free_bytes = 0, disk_total_bytes = 0;
   std::optional<TakeInfo> current_take;
+  std::optional<TakeInfo> last_ended_take;  // the most recent take that completed, failed or aborted
 };
 
 struct ArmRequest {
@@ -126,6 +127,9 @@ class Studio {
   std::optional<TakeInfo> armed_ ABSL_GUARDED_BY(mu_);
   std::unique_ptr<TakeRecorder> recorder_ ABSL_GUARDED_BY(mu_);        // recording/stopping
   std::vector<std::unique_ptr<TakeRecorder>> finishing_ ABSL_GUARDED_BY(mu_);
+
+  mutable std::mutex last_mu_;
+  std::optional<TakeInfo> last_ended_ ABSL_GUARDED_BY(last_mu_);
 
   std::mutex watchdog_mu_;
   std::condition_variable watchdog_cv_;

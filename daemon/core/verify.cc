@@ -103,7 +103,10 @@ absl::StatusOr<VerifyReport> VerifyBundle(const std::string& dir) {
       problem(absl::StrCat(s.name, ": ", scan.status().message()));
       continue;
     }
-    if (!scan->has_footer || !scan->summary_present) problem(absl::StrCat(s.name, ": MCAP is not closed (", scan->tail_problem, ")"));
+    // A failed take may end in a file that is readable linearly but not closed.
+    if ((!scan->has_footer || !scan->summary_present) && m.state != "failed") {
+      problem(absl::StrCat(s.name, ": MCAP is not closed (", scan->tail_problem, ")"));
+    }
     if (scan->messages.size() != static_cast<size_t>(s.count)) {
       problem(absl::StrCat(s.name, ": ", scan->messages.size(), " messages, manifest says ", s.count));
     }

@@ -85,6 +85,7 @@ grpc::Status StudioService::GetStatus(grpc::ServerContext*, const v1::GetStatusR
   out->mutable_disk()->set_free_bytes(s.disk_free_bytes);
   out->mutable_disk()->set_total_bytes(s.disk_total_bytes);
   if (s.current_take) ToProto(*s.current_take, rate, out->mutable_current_take());
+  if (s.last_ended_take) ToProto(*s.last_ended_take, rate, out->mutable_last_take());
   out->set_version("duet 0.1.0");
   return grpc::Status::OK;
 }

@@ -24,6 +24,12 @@ bool WriteBudget::Take(int64_t n) {
   }
 }
 
+void WriteBudget::Grant(int64_t n) {
+  int64_t cur = remaining_.load();
+  while (cur >= 0 && !remaining_.compare_exchange_weak(cur, cur + n)) {
+  }
+}
+
 absl::Status FileError(int error_number, std::string_view call, std::string_view path) {
   const std::string what = absl::StrCat(std::string(call), "(", std::string(path), ")");
   if (error_number == ENOSPC || error_number == EDQUOT) {

@@ -25,6 +25,8 @@ class WriteBudget {
   // True when `n` bytes may be written (and takes them).
   bool Take(int64_t n);
   bool unlimited() const { return remaining_.load() < 0; }
+  // Gives `n` bytes back (the take's space reserve being released).
+  void Grant(int64_t n);
 
  private:
   std::atomic<int64_t> remaining_;

@@ -1,0 +1,200 @@
+// The real duetd and duetctl binaries on the simulated studio: console errors, SIGTERM, SIGKILL
+// and recovery, a full disk.
+
+#include <gtest/gtest.h>
+#include <sys/mount.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <thread>
+
+#include "daemon/bundle/bwf.h"
+#include "daemon/bundle/mcap.h"
+#include "daemon/core/manifest.h"
+#include "daemon/core/verify.h"
+#include "duet/base/file.h"
+#include "nlohmann/json.hpp"
+#include "tests/support/process.h"
+#include "tests/support/temp_dir.h"
+
+namespace duet {
+namespace {
+
+namespace fs = std::filesystem;
+using testing::Child;
+
+
+const std::string kDuetd = std::string(DUET_BINARY_DIR) + "/daemon/duetd";
+const std::string kDuetctl = std::string(DUET_BINARY_DIR) + "/daemon/duetctl";
+
+class DaemonTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    port_ = testing::FreePort();
+    root_ = dir_.File("takes");
+  }
+
+  std::unique_ptr<Child> StartDaemon(const std::vector<std::string>& extra = {}) {
+    std::vector<std::string> argv = {kDuetd, "--listen", Addr(), "--root", root_};
+    argv.insert(argv.end(), extra.begin(), extra.end());
+    auto d = std::make_unique<Child>(argv, dir_.File("duetd.log"));
+    // Ready once it answers with house lock.
+    for (int i = 0; i < 150; ++i) {
+      if (Ctl("--json status").output.find("LOCK_STATE_LOCKED") != std::string::npos) return d;
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+    ADD_FAILURE() << "duetd did not lock: " << Log();
+    return d;
+  }
+  std::string Addr() const { return "127.0.0.1:" + std::to_string(port_); }
+  testing::RunResult Ctl(const std::string& args) const {
+    return testing::Run(kDuetctl + " --server " + Addr() + " " + args);
+  }
+  std::string Log() const { return ReadFileToString(dir_.File("duetd.log")).value_or(""); }
+  std::string OnlyTakeDir() const {
+    for (const auto& day : fs::directory_iterator(root_)) {
+      for (const auto& t : fs::directory_iterator(day.path())) return t.path().string();
+    }
+    return "";
+  }
+
+  testing::TempDir dir_;
+  int port_ = 0;
+  std::string root_;
+};
+
+int Lines(const std::string& s) { return static_cast<int>(std::count(s.begin(), s.end(), '\n')); }
+
+TEST_F(DaemonTest, ConsoleFailsWithOneLineReasons) {
+  auto unreachable = Ctl("status");
+  EXPECT_EQ(unreachable.exit_code, 3);
+  EXPECT_NE(unreachable.output.find("cannot reach duetd"), std::string::npos) << unreachable.output;
+  EXPECT_EQ(Lines(unreachable.output), 1);
+
+  auto daemon = StartDaemon();
+  auto not_armed = Ctl("take start");
+  EXPECT_EQ(not_armed.exit_code, 1);
+  EXPECT_NE(not_armed.output.find("no take is armed"), std::string::npos) << not_armed.output;
+  auto unsafe = Ctl("take arm --slate ../x");
+  EXPECT_EQ(unsafe.exit_code, 1);
+  EXPECT_EQ(Lines(unsafe.output), 1);
+  EXPECT_FALSE(fs::exists(dir_.File("x")));
+  ASSERT_EQ(Ctl("take arm --slate s1").exit_code, 0);
+  auto bad_tc = Ctl("take start --at 25:61:00:00");
+  EXPECT_EQ(bad_tc.exit_code, 1);
+  EXPECT_NE(bad_tc.output.find("25:61:00:00"), std::string::npos) << bad_tc.output;
+  EXPECT_EQ(Lines(bad_tc.output), 1);
+  EXPECT_EQ(Ctl("take stop --after 1").exit_code, 1);  // armed, not recording
+  EXPECT_EQ(Ctl("take abort").exit_code, 0);
+  EXPECT_EQ(Ctl("take nonsense").exit_code, 2);
+}
+
+TEST_F(DaemonTest, SigtermFinishesTheTakeAndExitsZero) {
+  auto daemon = StartDaemon();
+  std::this_thread::sleep_for(std::chrono::seconds(2));
+  ASSERT_EQ(Ctl("take arm --slate term").exit_code, 0);
+  ASSERT_EQ(Ctl("take start --lead-ms 200").exit_code, 0);
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  daemon->Signal(SIGTERM);
+  EXPECT_EQ(daemon->Wait(), 0) << Log();
+  auto m = ReadManifest(OnlyTakeDir());
+  ASSERT_TRUE(m.ok());
+  EXPECT_EQ(m->state, "complete");
+  EXPECT_GT(m->stop_frame, m->start_frame);
+  auto report = VerifyBundle(OnlyTakeDir()).value();
+  EXPECT_TRUE(report.ok) << (report.problems.empty() ? "" : report.problems[0]);
+}
+
+TEST_F(DaemonTest, SigkillMidTakeIsRecoveredOnRestart) {
+  {
+    auto daemon = StartDaemon();
+    std::this_thread::sleep_for(std::chrono::seconds(2));
+    ASSERT_EQ(Ctl("take arm --slate crash").exit_code, 0);
+    ASSERT_EQ(Ctl("take start --lead-ms 200").exit_code, 0);
+    std::this_thread::sleep_for(std::chrono::milliseconds(3200));
+    daemon->Signal(SIGKILL);
+    EXPECT_EQ(daemon->Wait(), 128 + SIGKILL);
+  }
+  const std::string dir = OnlyTakeDir();
+  ASSERT_EQ(ReadManifest(dir)->state, "recording");
+  auto daemon = StartDaemon();
+  auto m = ReadManifest(dir).value();
+  EXPECT_EQ(m.state, "recovered");
+  EXPECT_TRUE(m.recovered);
+  EXPECT_FALSE(m.recovery_notes.empty());
+  EXPECT_FALSE(fs::exists(dir + "/.reserve"));
+  for (const StreamRecord& s : m.streams) {
+    const std::string path = dir + "/" + s.file;
+    if (s.kind == "audio") {
+      auto w = ReadWavSummary(path);
+      ASSERT_TRUE(w.ok()) << s.name;
+      EXPECT_EQ(w->frames, s.count);
+      // About 3 s were recorded; at most the last second may be lost.
+      EXPECT_GE(s.count, 48000 * 2) << s.name;
+    } else {
+      auto map = MappedFile::Open(path).value();
+      auto scan = mcap::Scan(map.view()).value();
+      EXPECT_TRUE(scan.has_footer) << s.name;
+      EXPECT_EQ(static_cast<int64_t>(scan.messages.size()), s.count);
+      const double rate = s.kind == "color" ? 60 : s.kind == "depth" ? 30 : 120;
+      EXPECT_GE(s.count, static_cast<int64_t>(rate * 1.9)) << s.name;
+    }
+  }
+  auto listed = Ctl("takes");
+  EXPECT_NE(listed.output.find("recovered"), std::string::npos) << listed.output;
+  auto verify = Ctl("take verify " + dir);
+  EXPECT_EQ(verify.exit_code, 0) << verify.output;
+}
+
+TEST_F(DaemonTest, FullDiskFailsTheTakeLoudlyAndLeavesAValidPartialBundle) {
+  // A small filesystem where the test may mount one; a write budget in the daemon otherwise.
+  fs::create_directories(root_);
+  bool mounted = ::geteuid() == 0 && ::mount("tmpfs", root_.c_str(), "tmpfs", 0, "size=40m") == 0;
+  std::vector<std::string> extra;
+  if (!mounted) {
+    const std::string cfg = dir_.File("budget.json");
+    std::ofstream(cfg) << R"({"fault_write_budget_bytes": 30000000})";
+    extra = {"--config", cfg};
+  }
+  {
+    auto daemon = StartDaemon(extra);
+    Child events({kDuetctl, "--server", Addr(), "events"}, dir_.File("events.log"));
+    std::this_thread::sleep_for(std::chrono::seconds(1));
+    ASSERT_EQ(Ctl("take arm --slate full").exit_code, 0);
+    ASSERT_EQ(Ctl("take start --lead-ms 200").exit_code, 0);
+    auto stop = Ctl("take stop --after 60");
+    EXPECT_EQ(stop.exit_code, 1) << stop.output;
+    EXPECT_NE(stop.output.find("disk full"), std::string::npos) << stop.output;
+    auto status = Ctl("status");
+    EXPECT_NE(status.output.find("failed"), std::string::npos) << status.output;
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    const std::string ev = ReadFileToString(dir_.File("events.log")).value_or("");
+    EXPECT_NE(ev.find("failed"), std::string::npos) << ev;
+    const std::string dir = OnlyTakeDir();
+    auto m = ReadManifest(dir).value();
+    EXPECT_EQ(m.state, "failed");
+    EXPECT_NE(m.failure.find("disk full"), std::string::npos) << m.failure;
+    for (const StreamRecord& s : m.streams) {
+      const std::string path = dir + "/" + s.file;
+      if (s.kind == "audio") {
+        auto w = ReadWavSummary(path);
+        ASSERT_TRUE(w.ok()) << s.name << ": " << w.status();
+        EXPECT_EQ(w->frames, s.count);
+      } else {
+        auto map = MappedFile::Open(path).value();
+        auto scan = mcap::Scan(map.view());
+        ASSERT_TRUE(scan.ok()) << s.name;
+        EXPECT_EQ(static_cast<int64_t>(scan->messages.size()), s.count);
+      }
+    }
+    auto report = VerifyBundle(dir).value();
+    EXPECT_TRUE(report.ok) << (report.problems.empty() ? "" : report.problems[0]);
+    // The daemon stays up and takes the next command.
+    EXPECT_EQ(Ctl("status").exit_code, 0);
+  }
+  if (mounted) ::umount2(root_.c_str(), MNT_DETACH);
+}
+
+}  // namespace
+}  // namespace duet
