@@ -19,12 +19,12 @@ target_link_libraries(duet_core PUBLIC duet_bundle duet_drivers duet_sim duet_fo
                                        nlohmann_json::nlohmann_json PkgConfig::SOXR spdlog::spdlog)
 duet_warnings(duet_core)
 
-add_library(duet_service STATIC service/studio_service.cc)
-target_link_libraries(duet_service PUBLIC duet_core duet_studio_proto)
+add_library(duet_service STATIC service/server.cc service/studio_service.cc)
+target_link_libraries(duet_service PUBLIC duet_core duet_studio_proto gRPC::grpc++_reflection)
 duet_warnings(duet_service)
 
 add_executable(duetd duetd_main.cc)
-target_link_libraries(duetd PRIVATE duet_service gRPC::grpc++_reflection CLI11::CLI11)
+target_link_libraries(duetd PRIVATE duet_service CLI11::CLI11)
 duet_warnings(duetd)
 
 add_executable(duetctl duetctl_main.cc)

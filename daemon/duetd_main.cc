@@ -1,9 +1,6 @@
 // duetd: the studio daemon. Exit codes: 0 after a clean shutdown (SIGINT/SIGTERM), 1 when it
 // cannot start (bad config, port in use, unreadable root), 2 for bad flags.
 
-#include <grpcpp/ext/proto_server_reflection_plugin.h>
-#include <grpcpp/grpcpp.h>
-#include <grpcpp/health_check_service_interface.h>
 #include <signal.h>
 
 #include <cstdio>
@@ -11,7 +8,7 @@
 
 #include "CLI/CLI.hpp"
 #include "daemon/core/config.h"
-#include "daemon/service/studio_service.h"
+#include "daemon/service/server.h"
 #include "duet/base/file.h"
 #include "spdlog/spdlog.h"
 
@@ -63,31 +60,20 @@ int main(int argc, char** argv) {
     return 1;
   }
 
-  duet::StudioService service(studio->get());
-  grpc::EnableDefaultHealthCheckService(true);
-  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
-  grpc::ServerBuilder builder;
-  int port = 0;
-  builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);  // a second duetd must not share the port
-  builder.AddListeningPort(config.listen, grpc::InsecureServerCredentials(), &port);
-  builder.RegisterService(&service);
-  std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
-  if (server == nullptr || port == 0) {
-    std::fprintf(stderr, "duetd: cannot listen on %s\n", config.listen.c_str());
+  auto server = duet::StudioServer::Start(studio->get(), config.listen);
+  if (!server.ok()) {
+    std::fprintf(stderr, "duetd: %s\n", std::string(server.status().message()).c_str());
     (*studio)->Shutdown();
     return 1;
   }
-  if (auto* health = server->GetHealthCheckService()) {
-    health->SetServingStatus("duet.v1.Studio", true);
-  }
+  const int port = (*server)->port();
   spdlog::info("duetd listening on {} (port {}), bundles in {}", config.listen, port, config.root);
 
   int sig = 0;
   sigwait(&signals, &sig);
   spdlog::info("signal {}: finishing the current take and shutting down", sig);
-  if (auto* health = server->GetHealthCheckService()) health->Shutdown();
   (*studio)->Shutdown();
-  server->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(2));
+  (*server)->Shutdown(2000);
   spdlog::info("duetd stopped");
   return 0;
 }

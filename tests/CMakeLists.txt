@@ -14,8 +14,8 @@ endfunction()
 
 duet_test_tier(duet_unit_tests
   SOURCES unit/timecode_test.cc unit/clock_fit_test.cc unit/checksum_test.cc
-          unit/mcap_test.cc unit/bwf_test.cc unit/vicon_test.cc
-  LIBS duet_bundle duet_drivers
+          unit/mcap_test.cc unit/bwf_test.cc unit/vicon_test.cc unit/config_test.cc
+  LIBS duet_core
   LABELS unit)
 
 duet_test_tier(duet_sim_tests
@@ -28,3 +28,8 @@ duet_test_tier(duet_api_tests
   SOURCES api/studio_service_test.cc
   LIBS duet_service
   LABELS api)
+
+# Health and reflection seen from outside, with Debian's python3-grpcio (see ./duet's packages).
+add_test(NAME api.IntrospectionFromPython
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/api/introspection_test.py ${PROJECT_BINARY_DIR})
+set_tests_properties(api.IntrospectionFromPython PROPERTIES LABELS api TIMEOUT 60)

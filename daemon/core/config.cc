@@ -112,7 +112,11 @@ absl::Status ValidateStudioConfig(const StudioConfig& c) {
     if (!names.insert(r.actor).second) return absl::InvalidArgumentError(absl::StrCat("actor ", r.actor, " twice"));
     DUET_RETURN_IF_ERROR(CheckRatio(r.actor + " color", r.color_rate, house));
     DUET_RETURN_IF_ERROR(CheckRatio(r.actor + " depth", r.depth_rate, house));
-    DUET_RETURN_IF_ERROR(CheckRatio(r.actor + " audio", Rational{r.audio_rate, 1}, house));
+    // Audio is exempt: 48 kHz on a 29.97 house clock is 1601.6 samples a frame, and the audio
+    // fit aligns it to the sample anyway.
+    if (r.audio_rate < 8000 || r.audio_rate > 192000) {
+      return absl::InvalidArgumentError(absl::StrCat(r.actor, ": audio_rate must be 8000-192000"));
+    }
     if (r.color_width < 512 || r.color_height < 32 || r.depth_width < 2 || r.depth_height < 1) {
       return absl::InvalidArgumentError(absl::StrCat(r.actor, ": color must be >= 512x32 (burnt-in numbers), depth >= 2x1"));
     }

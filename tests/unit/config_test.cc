@@ -1,0 +1,49 @@
+#include "daemon/core/config.h"
+
+#include <gtest/gtest.h>
+
+#include "duet/base/file.h"
+
+namespace duet {
+namespace {
+
+TEST(ConfigTest, TheShippedExampleParses) {
+  auto text = ReadFileToString(std::string(DUET_SOURCE_DIR) + "/deploy/duetd.example.json");
+  ASSERT_TRUE(text.ok());
+  auto c = ParseStudioConfig(*text);
+  ASSERT_TRUE(c.ok()) << c.status();
+  ASSERT_EQ(c->rigs.size(), 2u);
+  EXPECT_EQ(c->rigs[1].audio_drift_ppm, -30);
+  EXPECT_EQ(c->mocap.rate, (Rational{120, 1}));
+  EXPECT_EQ(c->world.house.rate, FrameRate::Parse("30").value());
+}
+
+TEST(ConfigTest, UnknownKeysAndBadValuesAreErrors) {
+  EXPECT_EQ(ParseStudioConfig(R"({"rooot": "/x"})").status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(ParseStudioConfig(R"({"house": {"rate": "31"}})").status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(ParseStudioConfig(R"({"actors": [{"name": "A", "colour_rate": 60}]})").status().code(),
+            absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(ParseStudioConfig("not json").status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(ParseStudioConfig(R"({"actors": [{"name": "../A"}]})").status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(ParseStudioConfig(R"({"actors": [{"name": "A"}, {"name": "A"}]})").status().code(),
+            absl::StatusCode::kInvalidArgument);
+}
+
+TEST(ConfigTest, DeviceRatesMustDivideOrMultiplyTheHouseRate) {
+  // 120 Hz mocap on a 29.97 house clock breaks the Vicon/QTM rule; 119.88 would not.
+  auto bad = ParseStudioConfig(R"({"house": {"rate": "29.97ndf"}})");
+  EXPECT_EQ(bad.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(bad.status().message().find("house rate"), std::string::npos);
+  auto good = ParseStudioConfig(R"({"house": {"rate": "29.97ndf"},
+      "actors": [{"name": "A", "color_rate": "60000/1001", "depth_rate": "30000/1001"}],
+      "mocap": {"rate": "120000/1001"}})");
+  // Audio is exempt from the rule (48 kHz is 1601.6 samples per 29.97 frame).
+  EXPECT_TRUE(good.ok()) << good.status();
+  auto fine = ParseStudioConfig(R"({"house": {"rate": "25"}, "actors": [{"name": "A", "color_rate": 50,
+      "depth_rate": 25}], "mocap": {"rate": 100}})");
+  EXPECT_TRUE(fine.ok()) << fine.status();
+  EXPECT_FALSE(ParseStudioConfig(R"({"actors": [{"name": "A", "color_rate": 45}]})").ok());
+}
+
+}  // namespace
+}  // namespace duet
