@@ -1,6 +1,7 @@
 #include "daemon/core/recorder.h"
 
 #include <fcntl.h>
+#include <atomic>
 #include <soxr.h>
 #include <unistd.h>
 
@@ -24,6 +25,10 @@ namespace duet {
 namespace {
 
 namespace fs = std::filesystem;
+
+// Chunks, WAV headers and the manifest reach the disk this often: a crash loses less than this
+// plus one writer poll.
+constexpr int64_t kFlushPeriodNs = 500 * kNsPerMs;
 
 int64_t CeilDiv(__int128 a, __int128 b) {
   __int128 q = a / b;
@@ -69,8 +74,14 @@ struct TakeTiming {
   FrameRate house;
   HouseClock* clock_map = nullptr;
   int64_t start_frame = 0;
-  std::optional<int64_t> stop_frame;
+  // Set once by SetStop. Writers read it after draining their ring: whatever they drained
+  // arrived before the stop was decided, so none of it can lie past the stop frame.
+  const std::atomic<int64_t>* stop = nullptr;
   double timeout_ns = 2e9;
+  std::optional<int64_t> stop_frame() const {
+    const int64_t v = stop != nullptr ? stop->load(std::memory_order_acquire) : -1;
+    return v >= 0 ? std::optional<int64_t>(v) : std::nullopt;
+  }
 };
 
 class StreamWriter {
@@ -122,24 +133,27 @@ class FrameWriter final : public StreamWriter {
     return absl::OkStatus();
   }
 
-  int64_t stop_slot(const TakeTiming& t) const {
-    return CeilDiv(static_cast<__int128>(*t.stop_frame) * ratio_num_, ratio_den_);
+  int64_t StopSlot(int64_t stop_frame) const {
+    return CeilDiv(static_cast<__int128>(stop_frame) * ratio_num_, ratio_den_);
   }
 
   absl::Status Poll(const TakeTiming& t, MonoNs now) override {
     uint64_t missed = 0;
     for (auto& f : stream_->frames().ReadFrom(&cursor_, &missed)) pending_.push_back(std::move(f));
-    if (missed > 0) drops_["ring_overrun"] += static_cast<int64_t>(missed);
+    if (missed > 0 && primed_) drops_["ring_overrun"] += static_cast<int64_t>(missed);
+    primed_ = true;  // before the first read, evictions only trim the pre-roll
+    const std::optional<int64_t> stop_frame = t.stop_frame();
     const auto fit = stream_->fit();
     while (!pending_.empty() && fit && !finished_) {
       const auto& frame = pending_.front();
       const auto pos = t.clock_map->FrameAt(static_cast<MonoNs>(fit->Map(static_cast<double>(frame->sequence))));
       if (!pos) break;
       const int64_t slot = std::llround(*pos * static_cast<double>(ratio_num_) / static_cast<double>(ratio_den_));
-      if (t.stop_frame && slot >= stop_slot(t)) {
+      if (stop_frame && slot >= StopSlot(*stop_frame)) {
         finished_ = true;
         break;
       }
+
       if (slot >= start_slot_) {
         if (slot < next_slot_) {
           ++drops_["duplicate"];
@@ -151,11 +165,10 @@ class FrameWriter final : public StreamWriter {
       }
       pending_.pop_front();
     }
-    last_poll_ = now;
-    if (t.stop_frame && !finished_) {
-      const auto stop_ns = t.clock_map->MonoOfFrame(static_cast<double>(*t.stop_frame));
+    if (stop_frame && !finished_) {
+      const auto stop_ns = t.clock_map->MonoOfFrame(static_cast<double>(*stop_frame));
       if (stop_ns && static_cast<double>(now) > *stop_ns + t.timeout_ns) {
-        const int64_t end = stop_slot(t);
+        const int64_t end = StopSlot(*stop_frame);
         if (next_slot_ < end) gaps_.push_back({next_slot_, end - next_slot_, "device_lost"});
         finished_ = true;
       }
@@ -249,7 +262,8 @@ class FrameWriter final : public StreamWriter {
     const int64_t house_first = static_cast<int64_t>(static_cast<__int128>(r.first_frame) * ratio_den_ / ratio_num_);
     if (auto tc = Timecode::FromFrames(house_first, t.house); tc.ok()) r.first_frame_timecode = tc->ToString();
     r.count = count_;
-    r.expected_count = t.stop_frame ? stop_slot(t) - start_slot_ : 0;
+    const auto stop_frame = t.stop_frame();
+    r.expected_count = stop_frame ? StopSlot(*stop_frame) - start_slot_ : 0;
     r.first_device_index = first_sequence_;
     r.gaps = gaps_;
     r.drops = drops_;
@@ -269,7 +283,7 @@ class FrameWriter final : public StreamWriter {
   std::vector<GapRecord> gaps_;
   std::map<std::string, int64_t> drops_;
   bool finished_ = false;
-  MonoNs last_poll_ = 0;
+  bool primed_ = false;
 };
 
 // A two-channel head-rig capture: one BWF per microphone.
@@ -323,20 +337,22 @@ class AudioWriter final : public StreamWriter {
       newest_end_ = std::max(newest_end_, b->first_sample + b->frames());
       pending_.push_back(std::move(b));
     }
-    if (missed > 0) drops_["ring_overrun"] += static_cast<int64_t>(missed);
+    if (missed > 0 && primed_) drops_["ring_overrun"] += static_cast<int64_t>(missed);
+    primed_ = true;
+    const std::optional<int64_t> stop_frame = t.stop_frame();
     const int64_t settle = rate_ / 2;
     if (!start_sample_) {
       start_sample_ = SampleOf(t, t.start_frame, newest_end_, settle);
       if (start_sample_) next_sample_ = *start_sample_;
     }
-    if (t.stop_frame && !stop_sample_) stop_sample_ = SampleOf(t, *t.stop_frame, newest_end_, settle);
+    if (stop_frame && !stop_sample_) stop_sample_ = SampleOf(t, *stop_frame, newest_end_, settle);
     if (!start_sample_) return absl::OkStatus();
     // Until the stop sample is settled, write only up to 100 ms before its current estimate.
     int64_t limit = INT64_MAX;
     if (stop_sample_) {
       limit = *stop_sample_;
-    } else if (t.stop_frame) {
-      const auto estimate = SampleOf(t, *t.stop_frame, INT64_MAX, 0);
+    } else if (stop_frame) {
+      const auto estimate = SampleOf(t, *stop_frame, INT64_MAX, 0);
       limit = estimate ? *estimate - rate_ / 10 : next_sample_;
     }
     while (!pending_.empty() && !finished_) {
@@ -363,8 +379,8 @@ class AudioWriter final : public StreamWriter {
       if (!stop_sample_ && end > next_sample_) break;  // keep the rest until the stop is settled
       pending_.pop_front();
     }
-    if (t.stop_frame && !finished_) {
-      const auto stop_ns = t.clock_map->MonoOfFrame(static_cast<double>(*t.stop_frame));
+    if (stop_frame && !finished_) {
+      const auto stop_ns = t.clock_map->MonoOfFrame(static_cast<double>(*stop_frame));
       if (stop_ns && static_cast<double>(now) > *stop_ns + t.timeout_ns) {
         const int64_t expected = ExpectedSamples(t);
         const int64_t have = next_sample_ - *start_sample_;
@@ -376,8 +392,9 @@ class AudioWriter final : public StreamWriter {
   }
 
   int64_t ExpectedSamples(const TakeTiming& t) const {
-    if (!t.stop_frame) return 0;
-    return static_cast<int64_t>(static_cast<__int128>(*t.stop_frame - t.start_frame) * rate_ *
+    const auto stop_frame = t.stop_frame();
+    if (!stop_frame) return 0;
+    return static_cast<int64_t>(static_cast<__int128>(*stop_frame - t.start_frame) * rate_ *
                                 t.house.den() / t.house.num());
   }
 
@@ -456,6 +473,7 @@ class AudioWriter final : public StreamWriter {
   std::vector<GapRecord> gaps_;
   std::map<std::string, int64_t> drops_;
   bool finished_ = false;
+  bool primed_ = false;
 };
 
 }  // namespace
@@ -503,10 +521,7 @@ absl::StatusOr<std::unique_ptr<TakeRecorder>> TakeRecorder::Start(RecorderParams
       }
     }
   }
-  TakeTiming t;
-  t.house = r->params_.house->rate();
-  t.clock_map = r->params_.house;
-  t.start_frame = *r->params_.info.start_frame;
+  TakeTiming t = r->Timing();
   for (CaptureStream* s : r->params_.streams) {
     const StreamDescriptor& d = s->descriptor();
     const std::string actor_dir = d.actor.empty() ? "" : d.actor + "/";
@@ -548,6 +563,7 @@ absl::Status TakeRecorder::SetStop(int64_t stop_frame) {
     }
     info_.stop_frame = stop_frame;
     info_.state = TakeState::kStopping;
+    stop_frame_.store(stop_frame, std::memory_order_release);
     changed = info_;
   }
   cv_.notify_all();
@@ -588,15 +604,12 @@ void TakeRecorder::SetState(TakeState s, const std::string& failure) {
 
 TakeManifest TakeRecorder::Snapshot(TakeState state) const {
   TakeManifest m = params_.manifest;
-  TakeTiming t;
-  t.house = params_.house->rate();
+  const TakeTiming t = Timing();
   TakeInfo info;
   {
     std::lock_guard<std::mutex> lock(mu_);
     info = info_;
   }
-  t.start_frame = *info.start_frame;
-  t.stop_frame = info.stop_frame;
   m.state = TakeStateName(state);
   m.start_frame = t.start_frame;
   if (auto tc = Timecode::FromFrames(t.start_frame, t.house); tc.ok()) m.start_timecode = tc->ToString();
@@ -612,19 +625,24 @@ TakeManifest TakeRecorder::Snapshot(TakeState state) const {
   return m;
 }
 
-void TakeRecorder::Run() {
+TakeTiming TakeRecorder::Timing() const {
   TakeTiming t;
   t.house = params_.house->rate();
   t.clock_map = params_.house;
   t.start_frame = *params_.info.start_frame;
+  t.stop = &stop_frame_;
   t.timeout_ns = params_.device_timeout_s * 1e9;
+  return t;
+}
+
+void TakeRecorder::Run() {
+  const TakeTiming t = Timing();
   MonoNs last_flush = params_.clock->Now();
   for (;;) {
     {
       std::unique_lock<std::mutex> lock(mu_);
       cv_.wait_for(lock, std::chrono::milliseconds(20), [&] { return abort_; });
       if (abort_) break;
-      t.stop_frame = info_.stop_frame;
     }
     const MonoNs now = params_.clock->Now();
     absl::Status status = absl::OkStatus();
@@ -632,7 +650,7 @@ void TakeRecorder::Run() {
       status = w->Poll(t, now);
       if (!status.ok()) break;
     }
-    if (status.ok() && now - last_flush >= kNsPerSecond) {
+    if (status.ok() && now - last_flush >= kFlushPeriodNs) {
       last_flush = now;
       for (auto& w : writers_) {
         status = w->Flush();
@@ -652,7 +670,7 @@ void TakeRecorder::Run() {
       Fail(status);
       return;
     }
-    bool all_done = t.stop_frame.has_value();
+    bool all_done = t.stop_frame().has_value();
     for (auto& w : writers_) all_done = all_done && w->done(t);
     if (all_done) break;
   }

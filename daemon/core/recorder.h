@@ -1,13 +1,14 @@
 #pragma once
 // Records one take: a writer thread cuts every stream out of its pre-roll ring at exactly the
 // start frame and ends it at the exclusive stop frame, writes MCAP and BWF files, refreshes the
-// manifest every second, and finalizes the bundle (indexes, conformed exports, checksums).
+// manifest every half second, and finalizes the bundle (indexes, conformed exports, checksums).
 //
 // Exactness: a frame belongs to house position house(fit(sequence)); its slot at the stream's
 // rate r is round(position * r / R). Frames are written for slots in [ceil(start*r/R),
 // ceil(stop*r/R)), so the count never depends on when a command arrived. Audio is cut at the
 // device sample that the stream's fit maps to the start (and stop) frame's monotonic time.
 
+#include <atomic>
 #include <condition_variable>
 #include <functional>
 #include <memory>
@@ -40,6 +41,7 @@ struct RecorderParams {
 };
 
 class StreamWriter;
+struct TakeTiming;
 
 // Thread-safe. The destructor aborts a take still recording and joins the writer thread.
 class TakeRecorder {
@@ -64,6 +66,7 @@ class TakeRecorder {
   void Fail(const absl::Status& status);
   absl::Status Finalize();
   absl::Status WriteExports(TakeManifest* m);
+  TakeTiming Timing() const;
 
   RecorderParams params_;
   std::vector<std::unique_ptr<StreamWriter>> writers_;
@@ -72,6 +75,7 @@ class TakeRecorder {
   std::condition_variable cv_;
   TakeInfo info_ ABSL_GUARDED_BY(mu_);
   bool abort_ ABSL_GUARDED_BY(mu_) = false;
+  std::atomic<int64_t> stop_frame_{-1};  // mirrors info_.stop_frame for the writers, lock-free
   std::thread thread_;
 };
 

@@ -73,7 +73,7 @@ absl::StatusOr<std::vector<std::string>> RecoverTake(const std::string& dir) {
             continue;
           }
           s.count = static_cast<int64_t>(*kept);
-          notes.push_back(absl::StrCat(s.name, ": index rebuilt, ", *kept, " frames kept; the chunk being written when the daemon died (at most one second) is lost"));
+          notes.push_back(absl::StrCat(s.name, ": index rebuilt, ", *kept, " frames kept; the chunk being written when the daemon died (about half a second) is lost"));
         }
       }
       notes.push_back(absl::StrCat(s.name, ": ", s.count, " ", s.kind == "audio" ? "samples" : "frames",
