@@ -19,17 +19,28 @@
 namespace duet {
 namespace {
 
-StudioConfig TestConfig(const std::string& root) {
+struct HouseCase {
+  const char* rate;       // house timecode rate
+  double house_ppm;       // house generator drift against true time
+  Rational color, depth, mocap;
+};
+
+StudioConfig TestConfig(const std::string& root, const HouseCase& h) {
   StudioConfig c = DefaultStudioConfig();
   c.root = root;
   c.world.seed = 7;
-  c.world.clap_period_frames = 120;  // a clap every 4 s at house frame 15 mod 120
+  c.world.house.rate = FrameRate::Parse(h.rate).value();
+  c.world.house.drift_ppm = h.house_ppm;
+  c.world.clap_period_frames = 120;  // a clap every 120 house frames, at frame 15 mod 120
   c.world.clap_phase_frames = 15;
   for (auto& r : c.rigs) {
     r.audio_drift_ppm = 50;
     r.frame_jitter_ms = 3;
     r.audio_jitter_ms = 0.25;
+    r.color_rate = h.color;
+    r.depth_rate = h.depth;
   }
+  c.mocap.rate = h.mocap;
   c.mocap.packet_jitter_ms = 3;
   return c;
 }
@@ -51,10 +62,10 @@ int64_t PeakIndex(const std::vector<int32_t>& s, size_t from, size_t to) {
   return best;
 }
 
-class SimTakeTest : public ::testing::Test {
+class SimTakeTest : public ::testing::TestWithParam<HouseCase> {
  protected:
   void SetUp() override {
-    auto studio = BuildStudio(TestConfig(dir_.path()), SystemClock::Get());
+    auto studio = BuildStudio(TestConfig(dir_.path(), GetParam()), SystemClock::Get());
     ASSERT_TRUE(studio.ok()) << studio.status();
     studio_ = std::move(*studio);
     ASSERT_TRUE(studio_->Start().ok());
@@ -72,13 +83,15 @@ class SimTakeTest : public ::testing::Test {
   std::unique_ptr<Studio> studio_;
 };
 
-TEST_F(SimTakeTest, FiveSecondTakeIsFrameExactOnEveryStream) {
+TEST_P(SimTakeTest, FiveSecondTakeIsFrameExactOnEveryStream) {
+  const HouseCase& h = GetParam();
+  const FrameRate house = FrameRate::Parse(h.rate).value();
   ASSERT_TRUE(studio_->Arm({.slate = "exact"}).ok());
   // Start on the frame just before a clap (claps fall on house frames 15 mod 120).
   const double now = *studio_->house().FrameAt(SystemClock::Get()->Now());
   int64_t start = static_cast<int64_t>(std::ceil(now + 15));
   start += ((0 - start) % 120 + 120) % 120;  // start % 120 == 0, so a clap at start + 15
-  const std::string label = Timecode::FromFrames(start, FrameRate()).value().ToString();
+  const std::string label = Timecode::FromFrames(start, house).value().ToString();
   auto started = studio_->StartTake(label, 0);
   ASSERT_TRUE(started.ok()) << started.status();
   EXPECT_EQ(*started->start_frame, start);
@@ -89,13 +102,19 @@ TEST_F(SimTakeTest, FiveSecondTakeIsFrameExactOnEveryStream) {
 
   auto m = ReadManifest(done->path).value();
   EXPECT_EQ(m.start_frame, start);
-  EXPECT_EQ(m.stop_frame, start + 150);
+  EXPECT_EQ(m.stop_frame, start + 150);  // round(5 s * 30) or round(5 s * 29.97)
+  // House [start, stop) in true seconds, and the samples a +50 ppm device takes in it.
+  const double take_s = 150.0 * house.den() / house.num() / (1 + h.house_ppm * 1e-6);
+  const double device_samples = take_s * 48000 * (1 + 50e-6);
+  const int64_t export_samples = 150 * 48000 * house.den() / house.num();
+  const int64_t color_ratio = h.color.num * house.den() / (h.color.den * house.num());
+  const int64_t mocap_ratio = h.mocap.num * house.den() / (h.mocap.den * house.num());
   for (const std::string actor : {"A", "B"}) {
     const StreamRecord* color = Find(m, actor + "/color");
     const StreamRecord* depth = Find(m, actor + "/depth");
     ASSERT_NE(color, nullptr);
     ASSERT_NE(depth, nullptr);
-    EXPECT_EQ(color->count, 300) << actor;
+    EXPECT_EQ(color->count, 150 * color_ratio) << actor;
     EXPECT_EQ(depth->count, 150) << actor;
     EXPECT_TRUE(color->gaps.empty());
     EXPECT_EQ(color->first_frame_timecode, label);
@@ -103,46 +122,59 @@ TEST_F(SimTakeTest, FiveSecondTakeIsFrameExactOnEveryStream) {
     for (const std::string mic : {"main", "backup"}) {
       const StreamRecord* a = Find(m, actor + "/mic/" + mic);
       ASSERT_NE(a, nullptr);
-      EXPECT_NEAR(a->count, 240012, 1) << actor << " " << mic;  // 240000 * (1 + 50e-6)
+      // 240000 * (1 + 50e-6) = 240012 on an exact 30 fps house clock
+      EXPECT_NEAR(static_cast<double>(a->count), device_samples, 1.0) << actor << " " << mic;
       EXPECT_NEAR(a->clock_fit.fitted_rate_hz, 48000 * (1 + 50e-6), 0.05);
       auto wav = ReadWavSummary(done->path + "/" + a->file).value();
       EXPECT_EQ(wav.frames, a->count);
-      EXPECT_EQ(wav.time_reference, start * 48000 / 30);  // the start timecode in samples
+      // The start timecode in samples since midnight.
+      EXPECT_EQ(wav.time_reference, start * 48000 * house.den() / house.num());
       EXPECT_EQ(a->first_frame_timecode, label);
     }
     // The conformed export: exactly the take's house duration, clap on its true house time.
     WavSummary es;
     auto exported = ReadWavSamples(done->path + "/export/" + actor + ".wav", &es).value();
-    EXPECT_EQ(es.frames, 240000);
-    const int64_t clap = PeakIndex(exported, 20000, 28000);
-    EXPECT_NEAR(clap, 24000, 1) << actor;  // house frame start + 15 = 0.5 s into the take
+    EXPECT_EQ(es.frames, export_samples);
+    // The clap is on house frame start + 15: 15 frames of house time into the export.
+    const int64_t clap_at = 15 * 48000 * house.den() / house.num();
+    const int64_t clap = PeakIndex(exported, static_cast<size_t>(clap_at - 4000), static_cast<size_t>(clap_at + 4000));
+    EXPECT_NEAR(clap, clap_at, 1) << actor;
 
     // Burnt-in numbers of the first and last color frames.
     auto map = MappedFile::Open(done->path + "/" + color->file).value();
     auto scan = mcap::Scan(map.view()).value();
-    ASSERT_EQ(scan.messages.size(), 300u);
-    for (size_t i : {size_t{0}, size_t{299}}) {
+    ASSERT_EQ(scan.messages.size(), static_cast<size_t>(150 * color_ratio));
+    for (size_t i : {size_t{0}, static_cast<size_t>(150 * color_ratio - 1)}) {
       foxglove::CompressedImage img;
       ASSERT_TRUE(img.ParseFromArray(scan.messages[i].data.data(), static_cast<int>(scan.messages[i].data.size())));
       int w = 0, h = 0;
       auto luma = sim::DecodeJpegToGrey(img.data(), &w, &h).value();
       const sim::BurntNumbers burnt = sim::ReadBurnIn(luma.data(), w, w);
-      EXPECT_EQ(img.stream_frame(), start * 2 + static_cast<int64_t>(i));
-      EXPECT_EQ(img.house_frame(), start + static_cast<int64_t>(i) / 2);
+      EXPECT_EQ(img.stream_frame(), start * color_ratio + static_cast<int64_t>(i));
+      EXPECT_EQ(img.house_frame(), start + static_cast<int64_t>(i) / color_ratio);
       // What the camera burnt into the picture: the frame's own number and house frame.
-      EXPECT_EQ(burnt.stream_frame, static_cast<uint32_t>(start * 2 + static_cast<int64_t>(i)));
-      EXPECT_EQ(burnt.house_frame, static_cast<uint32_t>(start + static_cast<int64_t>(i) / 2));
+      EXPECT_EQ(burnt.stream_frame, static_cast<uint32_t>(start * color_ratio + static_cast<int64_t>(i)));
+      EXPECT_EQ(burnt.house_frame, static_cast<uint32_t>(start + static_cast<int64_t>(i) / color_ratio));
     }
   }
   const StreamRecord* mocap = Find(m, "mocap");
   ASSERT_NE(mocap, nullptr);
-  EXPECT_EQ(mocap->count, 600);
+  EXPECT_EQ(mocap->count, 150 * mocap_ratio);
   EXPECT_EQ(mocap->first_frame_timecode, label);
 
   if (std::getenv("DUET_TEST_DUMP")) std::cout << ManifestToJson(m) << std::endl;
   auto report = VerifyBundle(done->path).value();
   EXPECT_TRUE(report.ok) << (report.problems.empty() ? "" : report.problems[0]);
 }
+
+INSTANTIATE_TEST_SUITE_P(
+    HouseClocks, SimTakeTest,
+    ::testing::Values(HouseCase{"30", 0, {60, 1}, {30, 1}, {120, 1}},
+                      // Drop-frame labels end to end, and a house generator that drifts too.
+                      HouseCase{"29.97df", 20, {60000, 1001}, {30000, 1001}, {120000, 1001}}),
+    [](const ::testing::TestParamInfo<HouseCase>& i) {
+      return i.index == 0 ? std::string("House30") : std::string("House2997DfDrifting");
+    });
 
 }  // namespace
 }  // namespace duet
