@@ -1,5 +1,6 @@
 #include "sim/sim.h"
 
+#include <atomic>
 #include <cmath>
 #include <numbers>
 #include <random>
@@ -128,6 +129,16 @@ class SimHeadRig final : public Device {
       const bool color_next = next_c_stamp <= next_d_stamp;
       const MonoNs stamp = color_next ? next_c_stamp : next_d_stamp;
       if (!video_thread_.SleepUntil(stamp)) return;
+      if (Unplugged(static_cast<double>(stamp), color_out)) {
+        if (color_next) {
+          ++kc;
+          next_c_stamp = -1;
+        } else {
+          ++kd;
+          next_d_stamp = -1;
+        }
+        continue;
+      }
       auto frame = std::make_shared<CapturedFrame>();
       frame->timestamp_ns = stamp;
       if (color_next) {
@@ -185,6 +196,7 @@ class SimHeadRig final : public Device {
       const double t_end = dev_epoch + (first + period) * ns_per_sample;
       const MonoNs stamp = static_cast<MonoNs>(t_first) + jitter.Next();
       if (!audio_thread_.SleepUntil(std::max<MonoNs>(stamp, static_cast<MonoNs>(t_end)))) return;
+      if (Unplugged(t_first, out)) continue;
       auto block = std::make_shared<CapturedAudio>();
       block->first_sample = first;
       block->timestamp_ns = stamp;
@@ -215,6 +227,16 @@ class SimHeadRig final : public Device {
     }
   }
 
+  // True while a scripted dropout covers t; reports the fault once on `out` when it begins.
+  bool Unplugged(double t_ns, StreamOutput* out) {
+    const bool now_out = world_->DroppedOut(actor_index_, t_ns);
+    bool expected = !now_out;
+    if (unplugged_.compare_exchange_strong(expected, now_out) && now_out) {
+      out->ReportFault("unplugged (simulated)", true);
+    }
+    return now_out;
+  }
+
   static int32_t ToPcm(double v) {
     v = std::clamp(v, -1.0, 1.0 - 1.0 / 8388608.0);
     return static_cast<int32_t>(std::lround(v * 8388608.0)) * 256;  // 24-bit in full-scale int32
@@ -225,6 +247,7 @@ class SimHeadRig final : public Device {
   int actor_index_;
   DeviceInfo info_;
   std::vector<uint8_t> base_;
+  std::atomic<bool> unplugged_{false};
   SimThread video_thread_;
   SimThread audio_thread_;
 };
@@ -369,6 +392,19 @@ std::vector<double> SimWorld::ClapsBetween(double t0_ns, double t1_ns) const {
     if (t >= t0_ns) out.push_back(t);
   }
   return out;
+}
+
+void SimWorld::ScheduleDropout(int index, double from_ns, double to_ns) {
+  std::lock_guard<std::mutex> lock(dropout_mu_);
+  dropouts_.emplace_back(index, from_ns, to_ns);
+}
+
+bool SimWorld::DroppedOut(int index, double t_ns) const {
+  std::lock_guard<std::mutex> lock(dropout_mu_);
+  for (const auto& [i, from, to] : dropouts_) {
+    if (i == index && t_ns >= from && t_ns < to) return true;
+  }
+  return false;
 }
 
 double Voice(const SimWorld& world, int index, double pitch_hz, double t_ns, double* envelope) {

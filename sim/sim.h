@@ -10,6 +10,8 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <mutex>
+#include <tuple>
 #include <string>
 #include <vector>
 
@@ -75,12 +77,20 @@ class SimWorld {
   MonoNs epoch_ns() const { return epoch_ns_; }
   int64_t start_frame() const { return start_frame_; }
 
+  // Scripted unplug: actor `index`'s head rig delivers nothing captured in [from, to) (true
+  // monotonic ns). Its counters keep running, as when a USB transfer is lost; the rig reports
+  // the fault when it starts.
+  void ScheduleDropout(int index, double from_ns, double to_ns);
+  bool DroppedOut(int index, double t_ns) const;
+
  private:
   const Clock* clock_;
   WorldConfig config_;
   MonoNs epoch_ns_;
   int64_t start_frame_;
   double ns_per_house_frame_;
+  mutable std::mutex dropout_mu_;
+  std::vector<std::tuple<int, double, double>> dropouts_;
 };
 
 // Voice of actor `index` at true time t (seconds since the world epoch), in [-1, 1], and the

@@ -204,7 +204,8 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text) {
   return c;
 }
 
-absl::StatusOr<std::unique_ptr<Studio>> BuildStudio(const StudioConfig& config, const Clock* clock) {
+absl::StatusOr<std::unique_ptr<Studio>> BuildStudio(const StudioConfig& config, const Clock* clock,
+                                                    std::shared_ptr<sim::SimWorld>* world_out) {
   DUET_RETURN_IF_ERROR(ValidateStudioConfig(config));
   StudioOptions opts = config.options;
   opts.root = config.root;
@@ -220,6 +221,7 @@ absl::StatusOr<std::unique_ptr<Studio>> BuildStudio(const StudioConfig& config, 
   const int64_t seconds = tm.tm_hour * 3600 + tm.tm_min * 60 + tm.tm_sec;
   const int64_t start_frame = static_cast<int64_t>(static_cast<__int128>(seconds) * rate.num() / rate.den());
   auto world = std::make_shared<sim::SimWorld>(clock, config.world, start_frame);
+  if (world_out != nullptr) *world_out = world;
   studio->SetTimecodeDevice(sim::MakeSimTimecodeGenerator(world));
   for (size_t i = 0; i < config.rigs.size(); ++i) {
     studio->AddDevice(sim::MakeSimHeadRig(world, config.rigs[i], static_cast<int>(i)));

@@ -32,7 +32,9 @@ StudioConfig DefaultStudioConfig();
 absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& json);
 absl::Status ValidateStudioConfig(const StudioConfig& config);
 
-// Builds the studio and its devices (not started).
-absl::StatusOr<std::unique_ptr<Studio>> BuildStudio(const StudioConfig& config, const Clock* clock);
+// Builds the studio and its devices (not started). `world`, when given, receives the simulated
+// studio's ground truth, for tests that script it.
+absl::StatusOr<std::unique_ptr<Studio>> BuildStudio(const StudioConfig& config, const Clock* clock,
+                                                    std::shared_ptr<sim::SimWorld>* world = nullptr);
 
 }  // namespace duet

@@ -178,3 +178,70 @@ INSTANTIATE_TEST_SUITE_P(
 
 }  // namespace
 }  // namespace duet
+
+namespace duet {
+namespace {
+
+// A head rig that drops out for a second mid-take: the take goes on, the gap is recorded with
+// its cause, the stream re-attaches, and the console hears about it.
+TEST(SimDropoutTest, UnpluggedRigLeavesGapsNotAShorterTake) {
+  testing::TempDir dir;
+  StudioConfig config = TestConfig(dir.path(), HouseCase{"30", 0, {60, 1}, {30, 1}, {120, 1}});
+  config.options.device_timeout_s = 0.5;
+  std::shared_ptr<sim::SimWorld> world;
+  auto built = BuildStudio(config, SystemClock::Get(), &world);
+  ASSERT_TRUE(built.ok());
+  std::unique_ptr<Studio> studio = std::move(*built);
+  auto events = studio->events().Subscribe(1024);
+  ASSERT_TRUE(studio->Start().ok());
+  for (int i = 0; i < 100 && studio->house().lock() != LockState::kLocked; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  std::this_thread::sleep_for(std::chrono::seconds(3));
+  ASSERT_TRUE(studio->Arm({.slate = "dropout"}).ok());
+  auto take = studio->StartTake(std::nullopt, 300);
+  ASSERT_TRUE(take.ok());
+  const int64_t s = *take->start_frame;
+  // B's rig is gone for house frames [s + 30, s + 60): one second, 60 color frames.
+  world->ScheduleDropout(1, world->TrueTimeOfHouseFrame(static_cast<double>(s + 30)),
+                         world->TrueTimeOfHouseFrame(static_cast<double>(s + 60)));
+  ASSERT_TRUE(studio->StopTake({.after_seconds = 3.0}).ok());
+  auto done = studio->WaitForTake(take->id, 30000).value();
+  ASSERT_EQ(done.state, TakeState::kComplete) << done.failure;
+  auto m = ReadManifest(done.path).value();
+
+  auto gap_total = [](const StreamRecord& r) {
+    int64_t g = 0;
+    for (const GapRecord& gr : r.gaps) g += gr.count;
+    return g;
+  };
+  const StreamRecord* b_color = Find(m, "B/color");
+  ASSERT_NE(b_color, nullptr);
+  EXPECT_EQ(b_color->count + gap_total(*b_color), 180);
+  EXPECT_NEAR(gap_total(*b_color), 60, 1);
+  ASSERT_FALSE(b_color->gaps.empty());
+  EXPECT_EQ(b_color->gaps[0].cause, "missing");
+  EXPECT_NEAR(b_color->gaps[0].at, (s + 30) * 2, 1);
+  const StreamRecord* b_main = Find(m, "B/mic/main");
+  ASSERT_NE(b_main, nullptr);
+  // Audio keeps its timeline: the lost second is silence in the file, listed as a gap.
+  EXPECT_NEAR(static_cast<double>(b_main->count), 144000 * (1 + 50e-6), 1.0);
+  EXPECT_NEAR(gap_total(*b_main), 48000, 480);
+  for (const char* name : {"A/color", "A/depth", "A/mic/main", "mocap"}) {
+    EXPECT_TRUE(Find(m, name)->gaps.empty()) << name;
+  }
+  EXPECT_TRUE(VerifyBundle(done.path).value().ok);
+
+  bool lost = false, resumed = false;
+  while (auto e = events->Next(0, nullptr)) {
+    if (e->type != StudioEvent::Type::kDeviceFault || e->device_id != "B/rig") continue;
+    if (e->lost) lost = true;
+    if (lost && !e->lost) resumed = true;
+  }
+  EXPECT_TRUE(lost);
+  EXPECT_TRUE(resumed);
+  studio->Shutdown();
+}
+
+}  // namespace
+}  // namespace duet
