@@ -33,3 +33,8 @@ duet_test_tier(duet_api_tests
 add_test(NAME api.IntrospectionFromPython
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/api/introspection_test.py ${PROJECT_BINARY_DIR})
 set_tests_properties(api.IntrospectionFromPython PROPERTIES LABELS api TIMEOUT 60)
+
+# Benchmarks: run by hand (./duet bench), never as tests.
+add_executable(duet_bench_sync bench/sync_bench.cc)
+target_link_libraries(duet_bench_sync PRIVATE duet_core CLI11::CLI11)
+duet_warnings(duet_bench_sync)

@@ -183,6 +183,14 @@ class FrameWriter final : public StreamWriter {
     const uint64_t log_time = static_cast<uint64_t>(
         static_cast<__int128>(slot) * 1'000'000'000 * d.rate.den / d.rate.num);
     const int64_t house_frame = static_cast<int64_t>(static_cast<__int128>(slot) * ratio_den_ / ratio_num_);
+    // Duet's timing fields (100-103) are the same on all three Foxglove schemas.
+    auto timed = [&](auto& m) {
+      m.set_house_frame(house_frame);
+      m.set_device_timestamp_ns(f.timestamp_ns);
+      m.set_device_sequence(f.sequence);
+      m.set_stream_frame(slot);
+      return m.SerializeAsString();
+    };
     std::string bytes;
     if (d.kind == StreamKind::kColor) {
       foxglove::CompressedImage m;
@@ -190,11 +198,7 @@ class FrameWriter final : public StreamWriter {
       m.set_frame_id(d.actor + "/color");
       m.set_format(d.format);
       m.set_data(f.data);
-      m.set_house_frame(house_frame);
-      m.set_device_timestamp_ns(f.timestamp_ns);
-      m.set_device_sequence(f.sequence);
-      m.set_stream_frame(slot);
-      bytes = m.SerializeAsString();
+      bytes = timed(m);
     } else if (d.kind == StreamKind::kDepth) {
       foxglove::RawImage m;
       SetTimestamp(m.mutable_timestamp(), log_time);
@@ -204,11 +208,7 @@ class FrameWriter final : public StreamWriter {
       m.set_encoding(d.format);
       m.set_step(static_cast<uint32_t>(d.width * 2));
       m.set_data(f.data);
-      m.set_house_frame(house_frame);
-      m.set_device_timestamp_ns(f.timestamp_ns);
-      m.set_device_sequence(f.sequence);
-      m.set_stream_frame(slot);
-      bytes = m.SerializeAsString();
+      bytes = timed(m);
     } else {
       foxglove::FrameTransforms m;
       for (const MocapObject& o : f.objects) {
@@ -221,11 +221,7 @@ class FrameWriter final : public StreamWriter {
         tf->mutable_translation()->set_z(o.translation_mm[2] / 1000);
         EulerXyzToQuaternion(o.rotation_rad, tf->mutable_rotation());
       }
-      m.set_house_frame(house_frame);
-      m.set_device_timestamp_ns(f.timestamp_ns);
-      m.set_device_sequence(f.sequence);
-      m.set_stream_frame(slot);
-      bytes = m.SerializeAsString();
+      bytes = timed(m);
     }
     if (count_ == 0) {
       first_slot_ = slot;

@@ -22,25 +22,19 @@ struct Timing {
   int64_t stream_frame = 0;
 };
 
-bool DecodeTiming(const std::string& schema, std::string_view data, Timing* t) {
-  const auto* p = data.data();
-  const int n = static_cast<int>(data.size());
-  if (schema == "foxglove.CompressedImage") {
-    foxglove::CompressedImage m;
-    if (!m.ParseFromArray(p, n)) return false;
-    *t = {m.house_frame(), m.stream_frame()};
-  } else if (schema == "foxglove.RawImage") {
-    foxglove::RawImage m;
-    if (!m.ParseFromArray(p, n)) return false;
-    *t = {m.house_frame(), m.stream_frame()};
-  } else if (schema == "foxglove.FrameTransforms") {
-    foxglove::FrameTransforms m;
-    if (!m.ParseFromArray(p, n)) return false;
-    *t = {m.house_frame(), m.stream_frame()};
-  } else {
-    return false;
-  }
+template <typename M>
+bool Decode(std::string_view data, Timing* t) {
+  M m;
+  if (!m.ParseFromArray(data.data(), static_cast<int>(data.size()))) return false;
+  *t = {m.house_frame(), m.stream_frame()};
   return true;
+}
+
+bool DecodeTiming(const std::string& schema, std::string_view data, Timing* t) {
+  if (schema == "foxglove.CompressedImage") return Decode<foxglove::CompressedImage>(data, t);
+  if (schema == "foxglove.RawImage") return Decode<foxglove::RawImage>(data, t);
+  if (schema == "foxglove.FrameTransforms") return Decode<foxglove::FrameTransforms>(data, t);
+  return false;
 }
 
 }  // namespace
