@@ -149,8 +149,7 @@ absl::StatusOr<std::unique_ptr<Writer>> Writer::Open(std::unique_ptr<WritableFil
                                                      WriterOptions options) {
   std::unique_ptr<Writer> w(new Writer(std::move(file), std::move(options)));
   std::string head(reinterpret_cast<const char*>(kMagic), sizeof kMagic);
-  w->data_crc_ = Crc32Update(0, head.data(), head.size());
-  DUET_RETURN_IF_ERROR(w->file_->Append(head));
+  DUET_RETURN_IF_ERROR(w->AppendBytes(head, true));
   std::string body;
   PutStr(&body, w->options_.profile);
   PutStr(&body, w->options_.library);
@@ -160,11 +159,21 @@ absl::StatusOr<std::unique_ptr<Writer>> Writer::Open(std::unique_ptr<WritableFil
 
 Writer::~Writer() = default;
 
+absl::Status Writer::AppendBytes(std::string_view bytes, bool in_data_section) {
+  if (absl::Status s = file_->Append(bytes.data(), bytes.size()); !s.ok()) {
+    // Cut back whatever part of it reached the disk, so the file still ends on a record.
+    (void)file_->Truncate(good_size_);
+    return s;
+  }
+  if (in_data_section) data_crc_ = Crc32Update(data_crc_, bytes.data(), bytes.size());
+  good_size_ = file_->size();
+  return absl::OkStatus();
+}
+
 absl::Status Writer::AppendRecord(uint8_t opcode, std::string_view body) {
   std::string rec;
   PutRecord(&rec, opcode, body);
-  data_crc_ = Crc32Update(data_crc_, rec.data(), rec.size());
-  return file_->Append(rec);
+  return AppendBytes(rec, true);
 }
 
 absl::StatusOr<uint16_t> Writer::AddSchema(std::string name, std::string encoding,
@@ -250,10 +259,10 @@ absl::Status Writer::FlushChunk() {
     PutRecord(&out, kMessageIndex, mi);
   }
   entry.index_length = out.size() - entry.length;
-  data_crc_ = Crc32Update(data_crc_, out.data(), out.size());
+  // On failure the chunk stays buffered, so a later Close() (after space is freed) writes it.
+  DUET_RETURN_IF_ERROR(AppendBytes(out, true));
   chunk_.clear();
   chunk_index_.clear();
-  DUET_RETURN_IF_ERROR(file_->Append(out));
   chunk_indexes_.push_back(std::move(entry));
   return absl::OkStatus();
 }
@@ -261,7 +270,6 @@ absl::Status Writer::FlushChunk() {
 absl::Status Writer::Close() {
   if (closed_) return absl::OkStatus();
   DUET_RETURN_IF_ERROR(FlushChunk());
-  closed_ = true;
   std::string de;
   PutU32(&de, data_crc_);
   std::string tail;
@@ -336,7 +344,8 @@ absl::Status Writer::Close() {
   tail += summary;
   tail += footer;
   tail.append(reinterpret_cast<const char*>(kMagic), sizeof kMagic);
-  DUET_RETURN_IF_ERROR(file_->Append(tail));
+  DUET_RETURN_IF_ERROR(AppendBytes(tail, false));
+  closed_ = true;
   return file_->Sync();
 }
 

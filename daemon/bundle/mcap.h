@@ -74,7 +74,8 @@ class Writer {
                      uint64_t publish_time, std::string_view data);
   // Closes the open chunk (if any) so everything written so far is on disk as a complete chunk.
   absl::Status FlushChunk();
-  // Writes the tail (data end, summary, footer). The writer is unusable afterwards.
+  // Writes the tail (data end, summary, footer). The writer is unusable afterwards. After a
+  // failed write it may be called again once there is room: nothing is written twice.
   absl::Status Close();
 
   uint64_t message_count() const { return message_count_; }
@@ -88,10 +89,13 @@ class Writer {
   Writer(std::unique_ptr<WritableFile> file, WriterOptions options)
       : file_(std::move(file)), options_(std::move(options)) {}
   absl::Status AppendRecord(uint8_t opcode, std::string_view body);
+  // Appends, or leaves the file as it was (truncating a partial write) and says why.
+  absl::Status AppendBytes(std::string_view bytes, bool in_data_section);
 
   std::unique_ptr<WritableFile> file_;
   WriterOptions options_;
   uint32_t data_crc_ = 0;
+  int64_t good_size_ = 0;  // the file ends on a whole record here
   std::vector<Schema> schemas_;
   std::vector<Channel> channels_;
   std::string chunk_;

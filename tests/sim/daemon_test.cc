@@ -151,10 +151,17 @@ TEST_F(DaemonTest, SigkillMidTakeIsRecoveredOnRestart) {
   EXPECT_EQ(verify.exit_code, 0) << verify.output;
 }
 
-TEST_F(DaemonTest, FullDiskFailsTheTakeLoudlyAndLeavesAValidPartialBundle) {
-  // A small filesystem where the test may mount one; a write budget in the daemon otherwise.
+class FullDiskTest : public DaemonTest, public ::testing::WithParamInterface<bool> {};
+
+TEST_P(FullDiskTest, FailsTheTakeLoudlyAndLeavesAValidPartialBundle) {
+  // A small tmpfs (real ENOSPC, needs root), or the daemon's write-fault injection layer.
+  const bool want_tmpfs = GetParam();
   fs::create_directories(root_);
-  bool mounted = ::geteuid() == 0 && ::mount("tmpfs", root_.c_str(), "tmpfs", 0, "size=40m") == 0;
+  bool mounted = false;
+  if (want_tmpfs) {
+    mounted = ::geteuid() == 0 && ::mount("tmpfs", root_.c_str(), "tmpfs", 0, "size=40m") == 0;
+    if (!mounted) GTEST_SKIP() << "cannot mount a tmpfs here (not root?); the write-budget variant covers this";
+  }
   std::vector<std::string> extra;
   if (!mounted) {
     const std::string cfg = dir_.File("budget.json");
@@ -199,6 +206,11 @@ TEST_F(DaemonTest, FullDiskFailsTheTakeLoudlyAndLeavesAValidPartialBundle) {
   }
   if (mounted) ::umount2(root_.c_str(), MNT_DETACH);
 }
+
+INSTANTIATE_TEST_SUITE_P(Disks, FullDiskTest, ::testing::Values(true, false),
+                         [](const ::testing::TestParamInfo<bool>& i) {
+                           return std::string(i.param ? "SmallTmpfs" : "WriteBudget");
+                         });
 
 }  // namespace
 }  // namespace duet

@@ -110,6 +110,34 @@ TEST(McapTest, EveryTruncationScansAndRebuildKeepsCompleteChunks) {
   EXPECT_EQ(rescanned->summary_message_count, before);
 }
 
+TEST(McapTest, AFullDiskLeavesAFileThatClosesOnceThereIsRoom) {
+  testing::TempDir dir;
+  const std::string path = dir.File("full.mcap");
+  auto budget = std::make_shared<WriteBudget>(3000);
+  auto w = Writer::Open(WritableFile::Create(path, budget).value(), {"", "duet", 500}).value();
+  const uint16_t sc = w->AddSchema("test.Msg", "protobuf", "S").value();
+  const uint16_t ch = w->AddChannel(sc, "/a", "protobuf").value();
+  int accepted = 0;
+  absl::Status st;
+  for (int i = 0; i < 1000 && st.ok(); ++i) {
+    st = w->Write(ch, static_cast<uint32_t>(i), i, i, std::string(100, 'x'));
+    ++accepted;  // the message is buffered even when flushing its chunk failed
+  }
+  EXPECT_EQ(st.code(), absl::StatusCode::kResourceExhausted);
+  // Still a valid prefix: every record on disk is whole.
+  auto partial = Scan(ReadAll(path));
+  ASSERT_TRUE(partial.ok());
+  EXPECT_FALSE(partial->has_footer);
+  EXPECT_NE(partial->tail_problem.find("data end"), std::string::npos) << partial->tail_problem;
+  budget->Grant(1 << 20);  // the take's reserve is released
+  ASSERT_TRUE(w->Close().ok());
+  auto closed = Scan(ReadAll(path));
+  ASSERT_TRUE(closed.ok()) << closed.status();
+  EXPECT_TRUE(closed->has_footer);
+  EXPECT_EQ(closed->messages.size(), static_cast<size_t>(accepted));
+  EXPECT_EQ(closed->summary_message_count, static_cast<uint64_t>(accepted));
+}
+
 TEST(McapTest, NotMcapIsDataLoss) {
   EXPECT_EQ(Scan("hello world, not mcap").status().code(), absl::StatusCode::kDataLoss);
 }
