@@ -1,0 +1,160 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <random>
+
+#include "generator/motion/bvh.h"
+#include "generator/motion/representation.h"
+
+namespace duet::motion {
+namespace {
+
+namespace fs = std::filesystem;
+
+double AngleDiff(double a, double b) {
+  double d = std::fmod(a - b, 360.0);
+  if (d > 180) d -= 360;
+  if (d < -180) d += 360;
+  return std::abs(d);
+}
+
+double MatDiff(const Mat3& a, const Mat3& b) {
+  double d = 0;
+  for (size_t i = 0; i < 9; ++i) d = std::max(d, std::abs(a.m[i] - b.m[i]));
+  return d;
+}
+
+TEST(RotationTest, EulerRoundTripsInEveryOrder) {
+  const std::array<std::array<int, 3>, 6> orders = {{{0, 1, 2}, {0, 2, 1}, {1, 0, 2}, {1, 2, 0}, {2, 0, 1}, {2, 1, 0}}};
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> outer(-179.9, 179.9), middle(-89.5, 89.5);
+  for (const auto& order : orders) {
+    for (int i = 0; i < 500; ++i) {
+      const Vec3 e{outer(rng), middle(rng), outer(rng)};
+      const Mat3 r = EulerToMatrix(order, e);
+      const Vec3 back = MatrixToEuler(order, r);
+      for (int k = 0; k < 3; ++k) ASSERT_NEAR(back[static_cast<size_t>(k)], e[static_cast<size_t>(k)], 1e-7);
+    }
+  }
+  // Known matrix: 90 degrees about z maps x to y.
+  const Vec3 y = AxisRotation(2, 90) * Vec3{1, 0, 0};
+  EXPECT_NEAR(y[1], 1, 1e-12);
+}
+
+TEST(RotationTest, ExpAndLogAreInverse) {
+  std::mt19937 rng(5);
+  std::normal_distribution<double> n(0, 1);
+  for (int i = 0; i < 1000; ++i) {
+    Vec3 w{n(rng), n(rng), n(rng)};
+    const double len = std::sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+    const double angle = (i % 4 == 0) ? 1e-9 : (i % 4 == 1) ? 3.14159 : std::fmod(len, 3.1);
+    for (double& c : w) c *= angle / len;
+    const Vec3 back = LogMap(ExpMap(w));
+    for (int k = 0; k < 3; ++k) ASSERT_NEAR(back[static_cast<size_t>(k)], w[static_cast<size_t>(k)], 1e-6) << angle;
+    ASSERT_LT(MatDiff(ExpMap(back), ExpMap(w)), 1e-9);
+  }
+}
+
+const char* kSmallBvh =
+    "HIERARCHY\nROOT Hips\n{\n\tOFFSET 0 0 0\n\tCHANNELS 6 Xposition Yposition Zposition Xrotation Yrotation Zrotation\n"
+    "\tJOINT Spine\n\t{\n\t\tOFFSET 0 10 0\n\t\tCHANNELS 3 Yrotation Xrotation Zrotation\n"
+    "\t\tEnd Site\n\t\t{\n\t\t\tOFFSET 0 5 0\n\t\t}\n\t}\n}\nMOTION\nFrames: 2\nFrame Time: 0.0333333\n"
+    "1 90 2 0 0 0 0 0 0\n1 90 3 0 90 0 90 0 0\n";
+
+TEST(BvhTest, ParsesTabsThreeChannelJointsAndAnyOrder) {
+  auto bvh = ParseBvh(kSmallBvh);
+  ASSERT_TRUE(bvh.ok()) << bvh.status();
+  ASSERT_EQ(bvh->skeleton.joints.size(), 2u);
+  EXPECT_EQ(bvh->skeleton.channel_count, 9);
+  EXPECT_EQ(bvh->skeleton.joints[1].rotation_axes, (std::array<int, 3>{1, 0, 2}));
+  EXPECT_TRUE(bvh->skeleton.joints[1].has_end_site);
+  // Frame 2: the root turned 90 degrees about y; the spine yawed 90 more: its offset (0,10,0)
+  // stays straight up, at the root's position.
+  const auto pos = ForwardKinematics(bvh->skeleton, PoseFromFrame(bvh->skeleton, bvh->frames[1]));
+  EXPECT_NEAR(pos[1][0], 1, 1e-9);
+  EXPECT_NEAR(pos[1][1], 100, 1e-9);
+  EXPECT_NEAR(pos[1][2], 3, 1e-9);
+}
+
+TEST(BvhTest, MalformedFilesNameTheLine) {
+  for (const char* bad : {"", "HIERARCHY\nROOT a\n{\nOFFSET 0 0\n", "HIERARCHY\nROOT a\n{\nCHANNELS 1 Xposition\n}\nMOTION\nFrames: 1\nFrame Time: 0.1\n",
+                          "HIERARCHY\nROOT a\n{\nCHANNELS 2 Xrotation Xrotation\n}\n"}) {
+    auto r = ParseBvh(bad);
+    EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument) << bad;
+  }
+  auto r = ParseBvh("HIERARCHY\nROOT a\n{\n  OFFSET 0 0 x\n}\n");
+  EXPECT_NE(r.status().message().find("line 4"), std::string::npos) << r.status();
+}
+
+// The shared real-mocap clips (Bandai Namco Research Motion Dataset 1, CC BY-NC 4.0).
+std::vector<std::string> SharedClips() {
+  std::vector<std::string> out;
+  const fs::path dir = fs::path(DUET_SOURCE_DIR) / ".." / "shared" / "data" / "mocap";
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(dir, ec)) {
+    if (e.path().extension() == ".bvh") out.push_back(e.path().string());
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+TEST(BvhTest, RealClipsRoundTripThroughTheRepresentation) {
+  const auto clips = SharedClips();
+  if (clips.empty()) GTEST_SKIP() << "../shared/data/mocap is not here (a clone outside the workplace)";
+  ASSERT_EQ(clips.size(), 4u);
+  for (const std::string& path : clips) {
+    SCOPED_TRACE(path);
+    auto bvh = ReadBvhFile(path);
+    ASSERT_TRUE(bvh.ok()) << bvh.status();
+    EXPECT_EQ(bvh->skeleton.joints.size(), 22u);  // joint_Root + 21 joints
+    const MotionCodec codec(bvh->skeleton);
+    const MotionFeatures f = codec.Encode(bvh->frames);
+    ASSERT_EQ(f.frames.size(), bvh->frames.size());
+    EXPECT_EQ(static_cast<int>(f.frames[0].size()), codec.dims());
+    EXPECT_EQ(codec.FeatureNames().size(), static_cast<size_t>(codec.dims()));
+    Bvh decoded = *bvh;
+    decoded.frames = codec.Decode(f);
+    auto reparsed = ParseBvh(WriteBvh(decoded));
+    ASSERT_TRUE(reparsed.ok()) << reparsed.status();
+    ASSERT_EQ(reparsed->frames.size(), bvh->frames.size());
+    double worst_angle = 0, worst_pos = 0, worst_fk = 0;
+    for (size_t t = 0; t < bvh->frames.size(); ++t) {
+      for (const Joint& j : bvh->skeleton.joints) {
+        for (size_t c = 0; c < j.channels.size(); ++c) {
+          const size_t k = static_cast<size_t>(j.first_channel) + c;
+          const double a = bvh->frames[t][k], b = reparsed->frames[t][k];
+          if (j.channels[c] >= ChannelType::kXrotation) worst_angle = std::max(worst_angle, AngleDiff(a, b));
+          else worst_pos = std::max(worst_pos, std::abs(a - b));
+        }
+      }
+      const auto p0 = ForwardKinematics(bvh->skeleton, PoseFromFrame(bvh->skeleton, bvh->frames[t]));
+      const auto p1 = ForwardKinematics(reparsed->skeleton, PoseFromFrame(reparsed->skeleton, reparsed->frames[t]));
+      for (size_t j = 0; j < p0.size(); ++j) {
+        for (size_t a = 0; a < 3; ++a) worst_fk = std::max(worst_fk, std::abs(p0[j][a] - p1[j][a]));
+      }
+    }
+    EXPECT_LT(worst_angle, 1e-4);  // degrees
+    EXPECT_LT(worst_pos, 1e-4);    // BVH units (cm)
+    EXPECT_LT(worst_fk, 1e-4);
+  }
+}
+
+TEST(RepresentationTest, DeltasAreRelativeToThePreviousFrame) {
+  auto bvh = ParseBvh(kSmallBvh).value();
+  const MotionCodec codec(bvh.skeleton);
+  const MotionFeatures f = codec.Encode(bvh.frames);
+  // Spine (first joint after the root): frame 0 from identity is 0; frame 1 turned 90 degrees
+  // about y relative to frame 0: exp map (0, pi/2, 0).
+  EXPECT_NEAR(f.frames[1][7 + 1], M_PI / 2, 1e-9);
+  EXPECT_NEAR(f.frames[1][7], 0, 1e-9);
+  // Root: heading turned by 90 degrees (yaw rate), moved 1 unit along +z in the world, which in
+  // the new heading frame (facing +x) is sideways.
+  EXPECT_NEAR(f.frames[1][3], M_PI / 2, 1e-9);
+  EXPECT_NEAR(std::hypot(f.frames[1][1], f.frames[1][2]), 1, 1e-9);
+  EXPECT_NEAR(f.frames[0][0], 90, 1e-9);  // hip height
+  EXPECT_NEAR(f.z0, 2, 1e-12);
+}
+
+}  // namespace
+}  // namespace duet::motion
