@@ -9,13 +9,14 @@ add_library(duet_core STATIC
   core/capture.cc
   core/config.cc
   core/events.cc
+  core/interact_export.cc
   core/manifest.cc
   core/recorder.cc
   core/recovery.cc
   core/studio.cc
   core/take.cc
   core/verify.cc)
-target_link_libraries(duet_core PUBLIC duet_bundle duet_drivers duet_sim duet_foxglove_proto
+target_link_libraries(duet_core PUBLIC duet_bundle duet_drivers duet_sim duet_motion duet_foxglove_proto
                                        nlohmann_json::nlohmann_json PkgConfig::SOXR spdlog::spdlog)
 duet_warnings(duet_core)
 

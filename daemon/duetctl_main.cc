@@ -173,8 +173,11 @@ int ShowTake(Context& c, const std::string& id, bool summary_only) {
                   s.at("first_frame_timecode").get<std::string>().c_str(), s.at("gaps").size());
     }
     for (const auto& e : m.at("exports")) {
-      std::printf("  export %-12s %lld samples from %s\n", e.at("file").get<std::string>().c_str(),
-                  static_cast<long long>(e.at("count").get<int64_t>()), e.at("source").get<std::string>().c_str());
+      const std::string kind = e.value("kind", "audio");
+      const char* unit = kind == "audio" ? "samples" : kind == "scenario" ? "record" : "frames";
+      std::printf("  export %-20s %8lld %s%s%s\n", e.at("file").get<std::string>().c_str(),
+                  static_cast<long long>(e.at("count").get<int64_t>()), unit,
+                  e.value("source", "").empty() ? "" : " from ", e.value("source", "").c_str());
     }
     for (const auto& n : m.at("recovery_notes")) std::printf("  recovery: %s\n", n.get<std::string>().c_str());
   } catch (const nlohmann::json::exception& e) {

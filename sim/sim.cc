@@ -7,6 +7,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "asio.hpp"
+#include "generator/motion/studio_skeleton.h"
 #include "sim/burnin.h"
 #include "sim/sim_thread.h"
 #include "spdlog/spdlog.h"
@@ -252,21 +253,45 @@ class SimHeadRig final : public Device {
   SimThread audio_thread_;
 };
 
-// ---------------------------------------------------------------------------------------------
-struct Segment {
-  const char* name;
-  double offset_mm[3];  // from the hips in the actor's own frame (x right, y forward, z up)
-};
+}  // namespace
 
-const Segment kSegments[] = {
-    {"Hips", {0, 0, 0}},           {"Spine", {0, 0, 120}},        {"Chest", {0, 0, 300}},
-    {"Neck", {0, 0, 480}},         {"Head", {0, 0, 580}},         {"LeftShoulder", {-80, 0, 440}},
-    {"LeftArm", {-180, 0, 430}},   {"LeftForeArm", {-200, 0, 150}}, {"LeftHand", {-210, 40, -90}},
-    {"RightShoulder", {80, 0, 440}}, {"RightArm", {180, 0, 430}}, {"RightForeArm", {200, 0, 150}},
-    {"RightHand", {210, 40, -90}}, {"LeftUpLeg", {-100, 0, -20}}, {"LeftLeg", {-100, 0, -450}},
-    {"LeftFoot", {-100, 40, -880}}, {"RightUpLeg", {100, 0, -20}}, {"RightLeg", {100, 0, -450}},
-    {"RightFoot", {100, 40, -880}},
-};
+// ---------------------------------------------------------------------------------------------
+// An actor's joint angles at true time t: the speaker gestures with the voice's envelope and
+// turns a little; the listener faces the speaker and nods. Poses live on the studio skeleton
+// (generator/motion/studio_skeleton.h), so export/ BVHs recover exactly these angles.
+motion::Pose ActorPose(const SimWorld& world, int index, double pitch_hz, double t_ns) {
+  const motion::Skeleton& sk = motion::StudioSkeleton();
+  motion::Pose p;
+  p.rotation.assign(sk.joints.size(), motion::Mat3::Identity());
+  p.translation.resize(sk.joints.size());
+  for (size_t i = 0; i < sk.joints.size(); ++i) p.translation[i] = sk.joints[i].offset;
+  const double ts = (t_ns - static_cast<double>(world.epoch_ns())) * 1e-9;
+  double env = 0;
+  Voice(world, index, pitch_hz, t_ns, &env);
+  const bool speaking = world.SpeakerAt(t_ns) == index;
+  const double side = index == 0 ? -1.0 : 1.0;
+  // Facing the partner: A at x = -100 cm faces +X (yaw +90), B at +100 faces -X.
+  const double yaw = (index == 0 ? 90.0 : -90.0) + (speaking ? 12.0 * std::sin(0.8 * ts + index) : 0.0);
+  p.translation[0] = {side * 100 + 1.5 * std::sin(0.7 * ts + index), 93 + 0.8 * std::sin(1.3 * ts),
+                      2.0 * std::sin(0.3 * ts)};
+  auto set = [&](const char* joint, double z, double x, double y) {
+    p.rotation[static_cast<size_t>(sk.Find(joint))] = motion::EulerToMatrix({2, 0, 1}, {z, x, y});
+  };
+  set("Hips", 0, 0, yaw);
+  set("Chest", 0, speaking ? 6 * env : 2 * std::sin(0.5 * ts), 0);
+  const double nod = speaking ? 0.0 : 10.0 * std::max(0.0, std::sin(kTwoPi * 0.4 * ts)) * std::sin(kTwoPi * 1.6 * ts);
+  set("Head", 0, nod + (speaking ? 4 * env : 0), speaking ? 8 * std::sin(1.1 * ts) : 0);
+  // Arms hang at rest; the speaker lifts and bends them with speech energy.
+  const double lift = speaking ? 25 + 30 * env : 8;
+  const double bend = speaking ? 35 + 45 * env : 10;
+  set("LeftArm", lift, 0, 0);
+  set("RightArm", -lift * (0.8 + 0.2 * std::sin(2.3 * ts)), 0, 0);
+  set("LeftForeArm", 0, bend, 0);
+  set("RightForeArm", 0, bend * (0.7 + 0.3 * std::sin(1.7 * ts)), 0);
+  return p;
+}
+
+namespace {
 
 class SimMocap final : public Device {
  public:
@@ -310,36 +335,23 @@ class SimMocap final : public Device {
     }
   }
 
-  // Two actors facing each other 2 m apart; the speaker leans in and gestures with the voice,
-  // the listener nods.
+  // Every joint of every actor as a Vicon object: world position in mm, Euler XYZ in radians
+  // (R = Rz Ry Rx), in Vicon's Z-up world.
   std::vector<MocapObject> Pose(double t_ns) const {
     std::vector<MocapObject> objs;
-    const double ts = (t_ns - static_cast<double>(world_->epoch_ns())) * 1e-9;
+    const motion::Skeleton& sk = motion::StudioSkeleton();
     for (size_t a = 0; a < config_.actors.size(); ++a) {
-      const double side = a == 0 ? -1.0 : 1.0;
-      const double yaw = a == 0 ? -std::numbers::pi / 2 : std::numbers::pi / 2;  // face each other
-      double env = 0;
-      Voice(*world_, static_cast<int>(a), 140, t_ns, &env);
-      const bool speaking = world_->SpeakerAt(t_ns) == static_cast<int>(a);
-      const double hips[3] = {side * 1000 + 15 * std::sin(0.7 * ts + a), 20 * std::sin(0.3 * ts),
-                              950 + 8 * std::sin(1.3 * ts)};
-      const double nod = speaking ? 0.0 : 0.12 * std::sin(kTwoPi * 1.2 * ts);
-      const double gesture = speaking ? 120 * env : 0.0;
-      const double c = std::cos(yaw), s = std::sin(yaw);
-      for (const Segment& seg : kSegments) {
-        double off[3] = {seg.offset_mm[0], seg.offset_mm[1], seg.offset_mm[2]};
-        const std::string name = seg.name;
-        if (name.find("Hand") != std::string::npos || name.find("ForeArm") != std::string::npos) {
-          off[1] += gesture;
-          off[2] += 0.5 * gesture;
-        }
+      const motion::WorldPose w = motion::ForwardKinematicsWorld(
+          sk, ActorPose(*world_, static_cast<int>(a), kActorPitchHz[a % 2], t_ns));
+      for (size_t j = 0; j < sk.joints.size(); ++j) {
         MocapObject o;
-        o.name = config_.actors[a] + "_" + name;
-        o.translation_mm[0] = hips[0] + c * off[0] - s * off[1];
-        o.translation_mm[1] = hips[1] + s * off[0] + c * off[1];
-        o.translation_mm[2] = hips[2] + off[2];
-        o.rotation_rad[0] = name == "Head" ? nod : 0.0;
-        o.rotation_rad[2] = yaw;
+        o.name = config_.actors[a] + "_" + sk.joints[j].name;
+        const motion::Vec3 p = motion::BvhToViconPosition(w.position[j]);
+        const motion::Vec3 zyx = motion::MatrixToEuler({2, 1, 0}, motion::BvhToViconRotation(w.rotation[j]));
+        for (int k = 0; k < 3; ++k) o.translation_mm[k] = p[static_cast<size_t>(k)];
+        o.rotation_rad[0] = zyx[2] * std::numbers::pi / 180;
+        o.rotation_rad[1] = zyx[1] * std::numbers::pi / 180;
+        o.rotation_rad[2] = zyx[0] * std::numbers::pi / 180;
         objs.push_back(std::move(o));
       }
     }
@@ -440,7 +452,7 @@ std::unique_ptr<Device> MakeSimMocapServer(std::shared_ptr<const SimWorld> world
 const std::vector<std::string>& SkeletonSegments() {
   static const std::vector<std::string> names = [] {
     std::vector<std::string> v;
-    for (const Segment& s : kSegments) v.emplace_back(s.name);
+    for (const motion::Joint& j : motion::StudioSkeleton().joints) v.push_back(j.name);
     return v;
   }();
   return names;

@@ -19,6 +19,7 @@
 #include "duet/base/clock.h"
 #include "duet/base/timecode.h"
 #include "duet/drivers/device.h"
+#include "generator/motion/bvh.h"
 
 namespace duet::sim {
 
@@ -96,6 +97,11 @@ class SimWorld {
 // Voice of actor `index` at true time t (seconds since the world epoch), in [-1, 1], and the
 // speech envelope in [0, 1] that drives it.
 double Voice(const SimWorld& world, int index, double pitch_hz, double t_ns, double* envelope);
+
+// The joint angles of simulated actor `index` at true time t, on motion::StudioSkeleton(): what
+// the sim's mocap system streams, and what export/<actor>.bvh must give back.
+motion::Pose ActorPose(const SimWorld& world, int index, double pitch_hz, double t_ns);
+inline constexpr double kActorPitchHz[2] = {130, 200};
 
 std::unique_ptr<TimecodeDevice> MakeSimTimecodeGenerator(std::shared_ptr<const SimWorld> world);
 std::unique_ptr<Device> MakeSimHeadRig(std::shared_ptr<const SimWorld> world, RigConfig config,

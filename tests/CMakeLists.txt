@@ -21,7 +21,7 @@ duet_test_tier(duet_unit_tests
 
 duet_test_tier(duet_sim_tests
   SOURCES sim/take_test.cc sim/daemon_test.cc
-  LIBS duet_core
+  LIBS duet_core duet_motion
   LABELS sim)
 add_dependencies(duet_sim_tests duetd duetctl)
 

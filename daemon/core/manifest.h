@@ -49,11 +49,14 @@ struct StreamRecord {
 };
 
 struct ExportRecord {
+  std::string kind = "audio";    // audio, bvh, actions, scenario
   std::string file;              // "export/A.wav"
-  std::string actor;
-  std::string source;            // the microphone stream conformed, e.g. "A/mic/main"
-  int64_t count = 0;             // samples: exactly (stop - start) * 48000 / house rate
-  int sample_rate = 48000;
+  std::string actor;             // "" for files covering every actor
+  std::string source;            // the stream it was made from, e.g. "A/mic/main", "mocap"
+  int64_t count = 0;             // audio: samples, exactly (stop - start) * 48000 / house rate;
+                                 // bvh and actions: house frames
+  int sample_rate = 48000;       // audio only; 0 otherwise
+  std::string note;              // e.g. frames a BVH held because mocap had a gap
   std::string sha256;
 };
 

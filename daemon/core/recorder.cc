@@ -13,6 +13,7 @@
 #include "absl/strings/str_cat.h"
 #include "daemon/bundle/bwf.h"
 #include "daemon/bundle/mcap.h"
+#include "daemon/core/interact_export.h"
 #include "duet/base/checksum.h"
 #include "duet/base/status_macros.h"
 #include "foxglove/CompressedImage.pb.h"
@@ -720,6 +721,7 @@ absl::Status TakeRecorder::Finalize() {
   for (auto& w : writers_) DUET_RETURN_IF_ERROR(w->Close());
   TakeManifest m = Snapshot(TakeState::kFinalizing);
   DUET_RETURN_IF_ERROR(WriteExports(&m));
+  DUET_RETURN_IF_ERROR(WriteInteractExport(params_.info.path, &m, params_.budget));
   for (StreamRecord& r : m.streams) {
     DUET_ASSIGN_OR_RETURN(r.sha256, Sha256File(params_.info.path + "/" + r.file));
   }

@@ -13,6 +13,7 @@
 #include "foxglove/CompressedImage.pb.h"
 #include "foxglove/FrameTransforms.pb.h"
 #include "foxglove/RawImage.pb.h"
+#include "generator/motion/bvh.h"
 
 namespace duet {
 namespace {
@@ -131,20 +132,46 @@ absl::StatusOr<VerifyReport> VerifyBundle(const std::string& dir) {
     rep.checked.push_back(absl::StrCat(s.file, ": ", scan->messages.size(), " frames in ",
                                        scan->chunk_count, " chunks, first at ", s.first_frame_timecode));
   }
+  const int64_t take_frames = m.stop_frame - m.start_frame;
+  int audio_exports = 0;
   for (const ExportRecord& e : m.exports) {
     const std::string path = dir + "/" + e.file;
-    auto w = ReadWavSummary(path);
-    if (!w.ok()) {
-      problem(absl::StrCat(e.file, ": ", w.status().message()));
+    if (auto sha = Sha256File(path); !sha.ok() || *sha != e.sha256) {
+      problem(absl::StrCat(e.file, ": missing or sha256 mismatch"));
       continue;
     }
-    const int64_t want = static_cast<int64_t>(static_cast<__int128>(m.stop_frame - m.start_frame) *
-                                              e.sample_rate * rate->den() / rate->num());
-    if (w->frames != want || e.count != want) problem(absl::StrCat(e.file, ": ", w->frames, " samples, take is ", want));
-    if (auto sha = Sha256File(path); !sha.ok() || *sha != e.sha256) problem(absl::StrCat(e.file, ": sha256 mismatch"));
-    rep.checked.push_back(absl::StrCat(e.file, ": ", w->frames, " samples (conformed)"));
+    if (e.kind == "audio") {
+      ++audio_exports;
+      auto w = ReadWavSummary(path);
+      if (!w.ok()) {
+        problem(absl::StrCat(e.file, ": ", w.status().message()));
+        continue;
+      }
+      const int64_t want = static_cast<int64_t>(static_cast<__int128>(take_frames) * e.sample_rate *
+                                                rate->den() / rate->num());
+      if (w->frames != want || e.count != want) problem(absl::StrCat(e.file, ": ", w->frames, " samples, take is ", want));
+      rep.checked.push_back(absl::StrCat(e.file, ": ", w->frames, " samples (conformed)"));
+    } else if (e.kind == "bvh") {
+      auto bvh = motion::ReadBvhFile(path);
+      if (!bvh.ok()) {
+        problem(absl::StrCat(e.file, ": ", bvh.status().message()));
+        continue;
+      }
+      if (static_cast<int64_t>(bvh->frames.size()) != take_frames) {
+        problem(absl::StrCat(e.file, ": ", bvh->frames.size(), " frames, take is ", take_frames));
+      }
+      rep.checked.push_back(absl::StrCat(e.file, ": ", bvh->frames.size(), " frames, ",
+                                         bvh->skeleton.joints.size(), " joints"));
+    } else if (e.kind == "actions") {
+      auto text = ReadFileToString(path);
+      const int64_t lines = text.ok() ? std::count(text->begin(), text->end(), '\n') : 0;
+      if (lines != take_frames + 1) problem(absl::StrCat(e.file, ": ", lines - 1, " rows, take is ", take_frames));
+      rep.checked.push_back(absl::StrCat(e.file, ": ", lines - 1, " frames of action labels"));
+    } else {
+      rep.checked.push_back(absl::StrCat(e.file, ": present"));
+    }
   }
-  if (exact && m.exports.size() != m.actors.size()) problem("export/ lacks a WAV per actor");
+  if (exact && audio_exports != static_cast<int>(m.actors.size())) problem("export/ lacks a WAV per actor");
   rep.ok = rep.problems.empty();
   return rep;
 }

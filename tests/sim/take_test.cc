@@ -13,7 +13,9 @@
 #include "daemon/core/verify.h"
 #include "duet/base/file.h"
 #include "foxglove/CompressedImage.pb.h"
+#include "generator/motion/bvh.h"
 #include "sim/burnin.h"
+#include "sim/sim.h"
 #include "tests/support/temp_dir.h"
 
 namespace duet {
@@ -65,7 +67,7 @@ int64_t PeakIndex(const std::vector<int32_t>& s, size_t from, size_t to) {
 class SimTakeTest : public ::testing::TestWithParam<HouseCase> {
  protected:
   void SetUp() override {
-    auto studio = BuildStudio(TestConfig(dir_.path(), GetParam()), SystemClock::Get());
+    auto studio = BuildStudio(TestConfig(dir_.path(), GetParam()), SystemClock::Get(), &world_);
     ASSERT_TRUE(studio.ok()) << studio.status();
     studio_ = std::move(*studio);
     ASSERT_TRUE(studio_->Start().ok());
@@ -80,6 +82,7 @@ class SimTakeTest : public ::testing::TestWithParam<HouseCase> {
   }
 
   testing::TempDir dir_;
+  std::shared_ptr<sim::SimWorld> world_;
   std::unique_ptr<Studio> studio_;
 };
 
@@ -163,6 +166,32 @@ TEST_P(SimTakeTest, FiveSecondTakeIsFrameExactOnEveryStream) {
   EXPECT_EQ(mocap->first_frame_timecode, label);
 
   if (std::getenv("DUET_TEST_DUMP")) std::cout << ManifestToJson(m) << std::endl;
+  // export/<actor>.bvh gives back the joint angles the simulated actors really had on every
+  // house frame, through Vicon datagrams, the MCAP file and the skeleton.
+  for (int a = 0; a < 2; ++a) {
+    const std::string actor = a == 0 ? "A" : "B";
+    auto bvh = motion::ReadBvhFile(done->path + "/export/" + actor + ".bvh");
+    ASSERT_TRUE(bvh.ok()) << bvh.status();
+    ASSERT_EQ(bvh->frames.size(), 150u);
+    EXPECT_NEAR(bvh->frame_time, static_cast<double>(house.den()) / static_cast<double>(house.num()), 1e-9);
+    double worst_deg = 0, worst_cm = 0;
+    for (int64_t k = 0; k < 150; k += 7) {
+      const motion::Pose truth = sim::ActorPose(*world_, a, sim::kActorPitchHz[a],
+                                                world_->TrueTimeOfHouseFrame(static_cast<double>(start + k)));
+      const motion::Pose got = motion::PoseFromFrame(bvh->skeleton, bvh->frames[static_cast<size_t>(k)]);
+      for (size_t j = 0; j < truth.rotation.size(); ++j) {
+        const motion::Vec3 d = motion::LogMap(motion::Transpose(truth.rotation[j]) * got.rotation[j]);
+        worst_deg = std::max(worst_deg, std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) * 180 / M_PI);
+      }
+      for (int c = 0; c < 3; ++c) worst_cm = std::max(worst_cm, std::abs(truth.translation[0][static_cast<size_t>(c)] - got.translation[0][static_cast<size_t>(c)]));
+    }
+    EXPECT_LT(worst_deg, 1e-3) << actor;
+    EXPECT_LT(worst_cm, 1e-3) << actor;
+  }
+  auto actions = ReadFileToString(done->path + "/export/actions.csv").value();
+  EXPECT_EQ(std::count(actions.begin(), actions.end(), '\n'), 151);
+  EXPECT_NE(actions.find("0," + label + ",STAND,STAND"), std::string::npos) << actions.substr(0, 80);
+
   auto report = VerifyBundle(done->path).value();
   EXPECT_TRUE(report.ok) << (report.problems.empty() ? "" : report.problems[0]);
 }

@@ -1,0 +1,168 @@
+#include "daemon/core/interact_export.h"
+
+#include <cmath>
+#include <map>
+
+#include "absl/strings/str_cat.h"
+#include "daemon/bundle/mcap.h"
+#include "duet/base/checksum.h"
+#include "duet/base/status_macros.h"
+#include "duet/base/timecode.h"
+#include "foxglove/FrameTransforms.pb.h"
+#include "generator/motion/studio_skeleton.h"
+#include "nlohmann/json.hpp"
+
+namespace duet {
+namespace {
+
+using motion::Mat3;
+using motion::Vec3;
+
+Mat3 QuaternionToMatrix(double x, double y, double z, double w) {
+  Mat3 r;
+  r.m = {1 - 2 * (y * y + z * z), 2 * (x * y - z * w),     2 * (x * z + y * w),
+         2 * (x * y + z * w),     1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
+         2 * (x * z - y * w),     2 * (y * z + x * w),     1 - 2 * (x * x + y * y)};
+  return r;
+}
+
+absl::Status WriteWhole(const std::string& path, const std::string& text, std::shared_ptr<WriteBudget> budget) {
+  DUET_ASSIGN_OR_RETURN(auto f, WritableFile::Create(path, std::move(budget)));
+  DUET_RETURN_IF_ERROR(f->Append(text));
+  return f->Sync();
+}
+
+}  // namespace
+
+absl::Status WriteInteractExport(const std::string& dir, TakeManifest* m, std::shared_ptr<WriteBudget> budget) {
+  DUET_ASSIGN_OR_RETURN(FrameRate rate, FrameRate::Make(m->house_rate_num, m->house_rate_den, m->drop_frame));
+  const int64_t frames = m->stop_frame - m->start_frame;
+  const StreamRecord* mocap = nullptr;
+  for (const StreamRecord& s : m->streams) {
+    if (s.kind == "mocap") mocap = &s;
+  }
+  const motion::Skeleton& sk = motion::StudioSkeleton();
+  // poses[actor][k] for house frame start + k, world transforms per joint (BVH frame).
+  std::map<std::string, std::vector<std::optional<motion::WorldPose>>> poses;
+  for (const std::string& a : m->actors) poses[a].resize(static_cast<size_t>(frames));
+  if (mocap != nullptr) {
+    DUET_ASSIGN_OR_RETURN(MappedFile map, MappedFile::Open(dir + "/" + mocap->file));
+    DUET_ASSIGN_OR_RETURN(mcap::ScanResult scan, mcap::Scan(map.view()));
+    for (const mcap::Message& msg : scan.messages) {
+      foxglove::FrameTransforms ft;
+      if (!ft.ParseFromArray(msg.data.data(), static_cast<int>(msg.data.size()))) continue;
+      const int64_t k = ft.house_frame() - m->start_frame;
+      if (k < 0 || k >= frames) continue;
+      for (auto& [actor, list] : poses) {
+        auto& slot = list[static_cast<size_t>(k)];
+        if (slot) continue;  // the first mocap frame on each house frame
+        motion::WorldPose w;
+        w.rotation.resize(sk.joints.size());
+        w.position.resize(sk.joints.size());
+        size_t found = 0;
+        for (const auto& tf : ft.transforms()) {
+          const std::string& name = tf.child_frame_id();
+          if (name.size() <= actor.size() + 1 || name.compare(0, actor.size() + 1, actor + "_") != 0) continue;
+          const int j = sk.Find(std::string_view(name).substr(actor.size() + 1));
+          if (j < 0) continue;
+          const auto& q = tf.rotation();
+          w.rotation[static_cast<size_t>(j)] = motion::ViconToBvhRotation(QuaternionToMatrix(q.x(), q.y(), q.z(), q.w()));
+          w.position[static_cast<size_t>(j)] = motion::ViconToBvhPosition(
+              {tf.translation().x() * 1000, tf.translation().y() * 1000, tf.translation().z() * 1000});
+          ++found;
+        }
+        if (found == sk.joints.size()) slot = std::move(w);
+      }
+    }
+  }
+  std::map<std::string, std::vector<std::string>> actions;
+  for (const std::string& actor : m->actors) {
+    const auto& list = poses[actor];
+    motion::Bvh bvh;
+    bvh.skeleton = sk;
+    bvh.frame_time = static_cast<double>(rate.den()) / static_cast<double>(rate.num());
+    int64_t held = 0;
+    std::optional<motion::WorldPose> last;
+    std::vector<Vec3> hips;
+    for (int64_t k = 0; k < frames; ++k) {
+      if (list[static_cast<size_t>(k)]) last = list[static_cast<size_t>(k)];
+      else ++held;
+      motion::Pose p;
+      p.rotation.assign(sk.joints.size(), Mat3::Identity());
+      p.translation.resize(sk.joints.size());
+      for (size_t j = 0; j < sk.joints.size(); ++j) p.translation[j] = sk.joints[j].offset;
+      if (last) {
+        for (size_t j = 0; j < sk.joints.size(); ++j) {
+          const int parent = sk.joints[j].parent;
+          p.rotation[j] = parent < 0 ? last->rotation[j]
+                                     : Transpose(last->rotation[static_cast<size_t>(parent)]) * last->rotation[j];
+        }
+        p.translation[0] = last->position[0];
+      }
+      hips.push_back(p.translation[0]);
+      bvh.frames.push_back(motion::FrameFromPose(sk, p, bvh.frames.empty() ? nullptr : &bvh.frames.back()));
+    }
+    ExportRecord e;
+    e.kind = "bvh";
+    e.file = "export/" + actor + ".bvh";
+    e.actor = actor;
+    e.source = mocap != nullptr ? mocap->name : "";
+    e.count = frames;
+    e.sample_rate = 0;
+    e.note = held > 0 ? absl::StrCat(held, " frames without mocap hold the previous pose") : "";
+    DUET_RETURN_IF_ERROR(WriteWhole(dir + "/" + e.file, motion::WriteBvh(bvh), budget));
+    DUET_ASSIGN_OR_RETURN(e.sha256, Sha256File(dir + "/" + e.file));
+    m->exports.push_back(std::move(e));
+    // Actions: hip height, and ground speed over +-0.25 s.
+    const int64_t half = std::max<int64_t>(1, std::llround(rate.fps() / 4));
+    for (int64_t k = 0; k < frames; ++k) {
+      const Vec3& h = hips[static_cast<size_t>(k)];
+      const auto a = static_cast<size_t>(std::max<int64_t>(0, k - half));
+      const auto b = static_cast<size_t>(std::min<int64_t>(frames - 1, k + half));
+      const double dt = static_cast<double>(b - a) / rate.fps();
+      const double speed = dt > 0 ? std::hypot(hips[b][0] - hips[a][0], hips[b][2] - hips[a][2]) / 100 / dt : 0;
+      actions[actor].push_back(h[1] < kSitHipHeightCm ? "SIT" : speed > kWalkSpeedMps ? "WALK" : "STAND");
+    }
+  }
+  std::string csv = "frame,timecode";
+  for (const std::string& actor : m->actors) csv += "," + actor;
+  csv += "\n";
+  for (int64_t k = 0; k < frames; ++k) {
+    csv += absl::StrCat(k, ",", Timecode::FromFrames(m->start_frame + k, rate)->ToString());
+    for (const std::string& actor : m->actors) csv += "," + actions[actor][static_cast<size_t>(k)];
+    csv += "\n";
+  }
+  ExportRecord ae;
+  ae.kind = "actions";
+  ae.file = "export/actions.csv";
+  ae.count = frames;
+  ae.sample_rate = 0;
+  ae.note = absl::StrCat("SIT: hips below ", kSitHipHeightCm, " cm; WALK: hips faster than ", kWalkSpeedMps,
+                         " m/s over 0.5 s; STAND otherwise");
+  DUET_RETURN_IF_ERROR(WriteWhole(dir + "/" + ae.file, csv, budget));
+  DUET_ASSIGN_OR_RETURN(ae.sha256, Sha256File(dir + "/" + ae.file));
+  m->exports.push_back(std::move(ae));
+
+  nlohmann::ordered_json scen;
+  scen["take"] = m->id;
+  scen["slate"] = m->slate;
+  scen["take_number"] = m->take_number;
+  scen["actors"] = m->actors;
+  scen["scenario"] = m->scenario;
+  scen["notes"] = m->notes;
+  scen["house_rate"] = m->house_rate;
+  scen["start_timecode"] = m->start_timecode;
+  scen["stop_timecode"] = m->stop_timecode;
+  scen["frames"] = frames;
+  ExportRecord se;
+  se.kind = "scenario";
+  se.file = "export/scenario.json";
+  se.count = 1;
+  se.sample_rate = 0;
+  DUET_RETURN_IF_ERROR(WriteWhole(dir + "/" + se.file, scen.dump(2) + "\n", budget));
+  DUET_ASSIGN_OR_RETURN(se.sha256, Sha256File(dir + "/" + se.file));
+  m->exports.push_back(std::move(se));
+  return absl::OkStatus();
+}
+
+}  // namespace duet

@@ -1,0 +1,27 @@
+#pragma once
+// The rest of a take's export/ in the InterAct dataset layout, from the recorded mocap:
+//   export/<actor>.bvh   each actor's skeleton at the house rate from the start timecode: the
+//                        recorded object poses turned into parent-relative joint rotations
+//                        through the studio skeleton (generator/motion/studio_skeleton.h)
+//   export/actions.csv   per house frame, SIT / WALK / STAND per actor from hip height and
+//                        horizontal speed (thresholds below)
+//   export/scenario.json the take's scenario record
+
+#include <memory>
+#include <string>
+
+#include "absl/status/status.h"
+#include "daemon/core/manifest.h"
+#include "duet/base/file.h"
+
+namespace duet {
+
+inline constexpr double kSitHipHeightCm = 60;     // hips below this: SIT
+inline constexpr double kWalkSpeedMps = 0.35;     // hips faster than this over 0.5 s: WALK
+
+// Appends ExportRecords for what it writes. Frames without mocap (gaps) repeat the last pose
+// and are counted in the returned notes.
+absl::Status WriteInteractExport(const std::string& bundle_dir, TakeManifest* m,
+                                 std::shared_ptr<WriteBudget> budget);
+
+}  // namespace duet
