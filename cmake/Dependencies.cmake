@@ -9,6 +9,10 @@ find_package(nlohmann_json CONFIG REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
 find_package(GTest CONFIG REQUIRED)
 
+# LibTorch for the generator (Debian libtorch-dev, CPU). Its targets are linked only by
+# generator/ and the generator's own tests.
+find_package(Torch CONFIG REQUIRED)
+
 pkg_check_modules(SNDFILE REQUIRED IMPORTED_TARGET sndfile)
 pkg_check_modules(ALSA REQUIRED IMPORTED_TARGET alsa)
 pkg_check_modules(LIBUSB REQUIRED IMPORTED_TARGET libusb-1.0)

@@ -39,3 +39,10 @@ set_tests_properties(api.IntrospectionFromPython PROPERTIES LABELS api TIMEOUT 6
 add_executable(duet_bench_sync bench/sync_bench.cc)
 target_link_libraries(duet_bench_sync PRIVATE duet_core CLI11::CLI11)
 duet_warnings(duet_bench_sync)
+
+# LibTorch pieces of the generator in an executable of their own (slow headers stay there).
+duet_test_tier(duet_generator_tests
+  SOURCES unit/generator_torch_test.cc
+  LIBS duet_generator_torch
+  LABELS unit)
+target_compile_options(duet_generator_tests PRIVATE -Wno-unused-parameter)
