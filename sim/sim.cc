@@ -209,7 +209,9 @@ class SimHeadRig final : public Device {
         const int64_t ic = std::llround((tc - dev_epoch) / ns_per_sample);
         for (int64_t i = std::max<int64_t>(ic, first); i < first + period && i < ic + 1440; ++i) {
           const double decay = std::exp(-static_cast<double>(i - ic) / 240.0);
-          const double shape = i == ic ? 1.0 : 0.7 * std::sin(static_cast<double>(i - ic) * 1.7);
+          // The onset is the loudest sample (louder than any speech under it), so a reader
+          // can find the clap's sample by its peak.
+          const double shape = i == ic ? 1.0 : 0.4 * std::sin(static_cast<double>(i - ic) * 1.7);
           clap[static_cast<size_t>(i - first)] += 0.95 * decay * shape;
         }
       }
@@ -219,8 +221,8 @@ class SimHeadRig final : public Device {
         const double self = Voice(*world_, actor_index_, config_.voice_pitch_hz, t, &env_self);
         const double partner = Voice(*world_, other, other_pitch, t, &env_other);
         const double c = clap[static_cast<size_t>(i)];
-        const double main = 0.30 * self + 0.03 * partner + c + 0.002 * noise(noise_rng);
-        const double backup = 0.18 * self + 0.05 * partner + 0.8 * c + 0.003 * noise(noise_rng);
+        const double main = 0.20 * self + 0.02 * partner + c + 0.002 * noise(noise_rng);
+        const double backup = 0.12 * self + 0.04 * partner + 0.8 * c + 0.003 * noise(noise_rng);
         block->samples[2 * static_cast<size_t>(i)] = ToPcm(main);
         block->samples[2 * static_cast<size_t>(i) + 1] = ToPcm(backup);
       }

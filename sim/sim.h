@@ -26,7 +26,7 @@ namespace duet::sim {
 struct HouseConfig {
   FrameRate rate;
   double drift_ppm = 0;     // house generator against true time
-  double jitter_ms = 0.5;   // LTC decode timestamp latency spread
+  double jitter_ms = 0.25;  // LTC is read through an ALSA input: its timestamps jitter like audio
 };
 
 struct RigConfig {

@@ -100,7 +100,19 @@ class StreamWriter {
   virtual std::vector<std::string> files() const = 0;
 
  protected:
+  // Called after each ring read with how many items it brought. A stream counts as lost once
+  // the stop frame has passed and it has sent nothing for the device timeout (a live stream
+  // that is merely slow, or still settling its cut, is waited for).
+  bool LostAfterStop(const TakeTiming& t, std::optional<int64_t> stop_frame, MonoNs now, size_t new_items) {
+    if (new_items > 0 || last_data_ns_ == 0) last_data_ns_ = now;
+    if (!stop_frame) return false;
+    const auto stop_ns = t.clock_map->MonoOfFrame(static_cast<double>(*stop_frame));
+    return stop_ns && static_cast<double>(now) > *stop_ns &&
+           static_cast<double>(now - last_data_ns_) > t.timeout_ns;
+  }
+
   CaptureStream* stream_;
+  MonoNs last_data_ns_ = 0;
 };
 
 namespace {
@@ -140,10 +152,12 @@ class FrameWriter final : public StreamWriter {
 
   absl::Status Poll(const TakeTiming& t, MonoNs now) override {
     uint64_t missed = 0;
-    for (auto& f : stream_->frames().ReadFrom(&cursor_, &missed)) pending_.push_back(std::move(f));
+    auto fresh = stream_->frames().ReadFrom(&cursor_, &missed);
+    for (auto& f : fresh) pending_.push_back(std::move(f));
     if (missed > 0 && primed_) drops_["ring_overrun"] += static_cast<int64_t>(missed);
     primed_ = true;  // before the first read, evictions only trim the pre-roll
     const std::optional<int64_t> stop_frame = t.stop_frame();
+    const bool lost = LostAfterStop(t, stop_frame, now, fresh.size());
     const auto fit = stream_->fit();
     while (!pending_.empty() && fit && !finished_) {
       const auto& frame = pending_.front();
@@ -166,13 +180,10 @@ class FrameWriter final : public StreamWriter {
       }
       pending_.pop_front();
     }
-    if (stop_frame && !finished_) {
-      const auto stop_ns = t.clock_map->MonoOfFrame(static_cast<double>(*stop_frame));
-      if (stop_ns && static_cast<double>(now) > *stop_ns + t.timeout_ns) {
-        const int64_t end = StopSlot(*stop_frame);
-        if (next_slot_ < end) gaps_.push_back({next_slot_, end - next_slot_, "device_lost"});
-        finished_ = true;
-      }
+    if (lost && !finished_) {
+      const int64_t end = StopSlot(*stop_frame);
+      if (next_slot_ < end) gaps_.push_back({next_slot_, end - next_slot_, "device_lost"});
+      finished_ = true;
     }
     return absl::OkStatus();
   }
@@ -330,20 +341,28 @@ class AudioWriter final : public StreamWriter {
 
   absl::Status Poll(const TakeTiming& t, MonoNs now) override {
     uint64_t missed = 0;
-    for (auto& b : stream_->audio().ReadFrom(&cursor_, &missed)) {
+    auto fresh = stream_->audio().ReadFrom(&cursor_, &missed);
+    for (auto& b : fresh) {
       newest_end_ = std::max(newest_end_, b->first_sample + b->frames());
       pending_.push_back(std::move(b));
     }
     if (missed > 0 && primed_) drops_["ring_overrun"] += static_cast<int64_t>(missed);
     primed_ = true;
     const std::optional<int64_t> stop_frame = t.stop_frame();
+    const bool lost = LostAfterStop(t, stop_frame, now, fresh.size());
     const int64_t settle = rate_ / 2;
     if (!start_sample_) {
       start_sample_ = SampleOf(t, t.start_frame, newest_end_, settle);
       if (start_sample_) next_sample_ = *start_sample_;
     }
     if (stop_frame && !stop_sample_) stop_sample_ = SampleOf(t, *stop_frame, newest_end_, settle);
-    if (!start_sample_) return absl::OkStatus();
+    if (!start_sample_) {
+      if (lost) {  // nothing around the start ever arrived
+        gaps_.push_back({0, ExpectedSamples(t), "device_lost"});
+        finished_ = true;
+      }
+      return absl::OkStatus();
+    }
     // Until the stop sample is settled, write only up to 100 ms before its current estimate.
     int64_t limit = INT64_MAX;
     if (stop_sample_) {
@@ -376,14 +395,11 @@ class AudioWriter final : public StreamWriter {
       if (!stop_sample_ && end > next_sample_) break;  // keep the rest until the stop is settled
       pending_.pop_front();
     }
-    if (stop_frame && !finished_) {
-      const auto stop_ns = t.clock_map->MonoOfFrame(static_cast<double>(*stop_frame));
-      if (stop_ns && static_cast<double>(now) > *stop_ns + t.timeout_ns) {
-        const int64_t expected = ExpectedSamples(t);
-        const int64_t have = next_sample_ - *start_sample_;
-        if (have < expected) gaps_.push_back({have, expected - have, "device_lost"});
-        finished_ = true;
-      }
+    if (lost && !finished_) {
+      const int64_t expected = ExpectedSamples(t);
+      const int64_t have = next_sample_ - *start_sample_;
+      if (have < expected) gaps_.push_back({have, expected - have, "device_lost"});
+      finished_ = true;
     }
     return absl::OkStatus();
   }

@@ -254,7 +254,8 @@ TEST(SimDropoutTest, UnpluggedRigLeavesGapsNotAShorterTake) {
   const StreamRecord* b_main = Find(m, "B/mic/main");
   ASSERT_NE(b_main, nullptr);
   // Audio keeps its timeline: the lost second is silence in the file, listed as a gap.
-  EXPECT_NEAR(static_cast<double>(b_main->count), 144000 * (1 + 50e-6), 1.0);
+  // (The exactness of the cut itself is FiveSecondTakeIsFrameExactOnEveryStream's business.)
+  EXPECT_NEAR(static_cast<double>(b_main->count), 144000 * (1 + 50e-6), 2.0);
   EXPECT_NEAR(gap_total(*b_main), 48000, 480);
   for (const char* name : {"A/color", "A/depth", "A/mic/main", "mocap"}) {
     EXPECT_TRUE(Find(m, name)->gaps.empty()) << name;
