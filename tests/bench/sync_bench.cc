@@ -39,7 +39,10 @@ int main(int argc, char** argv) {
   app.add_option("--root", root, "bundle folder (default: a temporary one, removed)");
   CLI11_PARSE(app, argc, argv);
   const bool keep = !root.empty();
-  if (root.empty()) root = (std::filesystem::temp_directory_path() / "duet-bench-sync").string();
+  if (root.empty()) {
+    root = (std::filesystem::temp_directory_path() / "duet-bench-sync").string();
+    std::filesystem::remove_all(root);
+  }
 
   duet::StudioConfig config = duet::DefaultStudioConfig();
   config.root = root;
@@ -95,6 +98,7 @@ int main(int argc, char** argv) {
     }
     std::string claps;
     for (const auto& e : m.exports) {
+      if (e.kind != "audio") continue;
       auto samples = duet::ReadWavSamples(done.path + "/" + e.file, nullptr).value();
       const int64_t at = PeakIndex(samples, 20000, 28000) - 24000;
       worst_clap = std::max(worst_clap, std::abs(static_cast<double>(at)));
