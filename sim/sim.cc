@@ -7,6 +7,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "asio.hpp"
+#include "duet/base/arkit.h"
 #include "generator/motion/studio_skeleton.h"
 #include "sim/burnin.h"
 #include "sim/sim_thread.h"
@@ -82,7 +83,10 @@ class SimHeadRig final : public Device {
                            config_.depth_rate, config_.depth_width, config_.depth_height, "16UC1", {}};
     StreamDescriptor audio{config_.actor + "/audio", StreamKind::kAudio, config_.actor, info_.id,
                            Rational{config_.audio_rate, 1}, 0, 0, "s24", {"main", "backup"}};
-    info_.streams = {color, depth, audio};
+    // The rig's phone tracks the face at the color camera's rate (Live Link Face).
+    StreamDescriptor face{config_.actor + "/face", StreamKind::kFace, config_.actor, info_.id,
+                          config_.color_rate, 0, 0, "arkit-61", {}};
+    info_.streams = {color, depth, audio, face};
     // The base picture: a grey ramp with the actor's index as a tint band.
     base_.resize(static_cast<size_t>(config_.color_width) * config_.color_height);
     for (int y = 0; y < config_.color_height; ++y) {
@@ -97,8 +101,10 @@ class SimHeadRig final : public Device {
   const DeviceInfo& info() const override { return info_; }
 
   absl::Status Start(const std::vector<StreamOutput*>& outputs) override {
-    if (outputs.size() != 3) return absl::InvalidArgumentError("head rig has three streams");
-    video_thread_.Start([this, color = outputs[0], depth = outputs[1]] { VideoLoop(color, depth); });
+    if (outputs.size() != 4) return absl::InvalidArgumentError("head rig has four streams");
+    video_thread_.Start([this, color = outputs[0], depth = outputs[1], face = outputs[3]] {
+      VideoLoop(color, depth, face);
+    });
     audio_thread_.Start([this, audio = outputs[2]] { AudioLoop(audio); });
     return absl::OkStatus();
   }
@@ -109,7 +115,7 @@ class SimHeadRig final : public Device {
 
  private:
   // Genlocked: frame k of a stream at rate r starts exactly at house position k * R / r.
-  void VideoLoop(StreamOutput* color_out, StreamOutput* depth_out) {
+  void VideoLoop(StreamOutput* color_out, StreamOutput* depth_out, StreamOutput* face_out) {
     const FrameRate& house = world_->house_rate();
     const double rc = RatioToHouse(config_.color_rate, house);
     const double rd = RatioToHouse(config_.depth_rate, house);
@@ -147,6 +153,12 @@ class SimHeadRig final : public Device {
         std::vector<uint8_t> luma = base_;
         BurnIn(luma.data(), config_.color_width, config_.color_height, config_.color_width,
                static_cast<uint32_t>(kc), static_cast<uint32_t>(std::floor(kc / rc + 1e-9)));
+        auto face = std::make_shared<CapturedFrame>();
+        face->sequence = 20000 + static_cast<uint64_t>(kc);
+        face->timestamp_ns = stamp;
+        face->weights = FaceWeights(*world_, actor_index_, config_.voice_pitch_hz,
+                                    world_->TrueTimeOfHouseFrame(kc / rc));
+        face_out->PushFrame(std::move(face));
         auto jpeg = EncodeGreyJpeg(luma, config_.color_width, config_.color_height, 80);
         if (!jpeg.ok()) {
           color_out->ReportFault(std::string(jpeg.status().message()), false);
@@ -291,6 +303,42 @@ motion::Pose ActorPose(const SimWorld& world, int index, double pitch_hz, double
   set("LeftForeArm", 0, bend, 0);
   set("RightForeArm", 0, bend * (0.7 + 0.3 * std::sin(1.7 * ts)), 0);
   return p;
+}
+
+std::vector<float> FaceWeights(const SimWorld& world, int index, double pitch_hz, double t_ns) {
+  std::vector<float> w(kArkitBlendshapes.size() + kLiveLinkHeadColumns.size(), 0.0f);
+  double env = 0;
+  Voice(world, index, pitch_hz, t_ns, &env);
+  const bool speaking = world.SpeakerAt(t_ns) == index;
+  const double ts = (t_ns - static_cast<double>(world.epoch_ns())) * 1e-9;
+  auto set = [&](const char* name, double v) {
+    w[static_cast<size_t>(ArkitIndex(name))] = static_cast<float>(std::clamp(v, 0.0, 1.0));
+  };
+  set("JawOpen", speaking ? 0.05 + 0.85 * env : 0.03);
+  set("MouthClose", speaking ? 0.25 * (1 - env) : 0.1);
+  set("MouthFunnel", speaking ? 0.3 * env * (0.5 + 0.5 * std::sin(5.3 * ts)) : 0);
+  // A blink of 150 ms every 3.7 s, the two actors out of phase.
+  const double phase = std::fmod(std::max(0.0, ts) + 1.9 * index, 3.7);
+  const double blink = phase < 0.15 ? std::sin(std::numbers::pi * phase / 0.15) : 0.0;
+  set("EyeBlinkLeft", blink);
+  set("EyeBlinkRight", blink);
+  // Brows rise on emphasised syllables.
+  const double emphasis = speaking && std::sin(kTwoPi * 0.45 * ts + index) > 0.6 ? env : 0.0;
+  set("BrowInnerUp", 0.7 * emphasis);
+  set("BrowOuterUpLeft", 0.5 * emphasis);
+  set("BrowOuterUpRight", 0.5 * emphasis);
+  const double smile = speaking ? 0.1 : 0.25 + 0.1 * std::sin(0.6 * ts + index);
+  set("MouthSmileLeft", smile);
+  set("MouthSmileRight", smile);
+  // Head angles from the same pose the mocap system sees (Euler Z X Y on the head joint).
+  const motion::Pose pose = ActorPose(world, index, pitch_hz, t_ns);
+  const motion::Skeleton& sk = motion::StudioSkeleton();
+  const motion::Vec3 zxy = motion::MatrixToEuler({2, 0, 1}, pose.rotation[static_cast<size_t>(sk.Find("Head"))]);
+  const size_t head = kArkitBlendshapes.size();
+  w[head + 0] = static_cast<float>(zxy[2] * std::numbers::pi / 180);  // yaw
+  w[head + 1] = static_cast<float>(zxy[1] * std::numbers::pi / 180);  // pitch
+  w[head + 2] = static_cast<float>(zxy[0] * std::numbers::pi / 180);  // roll
+  return w;
 }
 
 namespace {

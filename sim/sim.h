@@ -103,6 +103,12 @@ double Voice(const SimWorld& world, int index, double pitch_hz, double t_ns, dou
 motion::Pose ActorPose(const SimWorld& world, int index, double pitch_hz, double t_ns);
 inline constexpr double kActorPitchHz[2] = {130, 200};
 
+// Actor `index`'s face at true time t: 52 ARKit blendshapes (Live Link Face order) then head
+// yaw, pitch, roll and both eyes' yaw, pitch, roll (radians). The jaw opens with the voice's
+// loudness, the eyes blink every few seconds, the brows rise on emphasis, the listener smiles a
+// little; the head angles are the mocap head's.
+std::vector<float> FaceWeights(const SimWorld& world, int index, double pitch_hz, double t_ns);
+
 std::unique_ptr<TimecodeDevice> MakeSimTimecodeGenerator(std::shared_ptr<const SimWorld> world);
 std::unique_ptr<Device> MakeSimHeadRig(std::shared_ptr<const SimWorld> world, RigConfig config,
                                        int actor_index);

@@ -1,6 +1,7 @@
 #include "daemon/core/interact_export.h"
 
 #include <cmath>
+#include <cstdio>
 #include <map>
 
 #include "absl/strings/str_cat.h"
@@ -8,6 +9,8 @@
 #include "duet/base/checksum.h"
 #include "duet/base/status_macros.h"
 #include "duet/base/timecode.h"
+#include "duet/base/arkit.h"
+#include "duet/v1/face.pb.h"
 #include "foxglove/FrameTransforms.pb.h"
 #include "generator/motion/studio_skeleton.h"
 #include "nlohmann/json.hpp"
@@ -142,6 +145,56 @@ absl::Status WriteInteractExport(const std::string& dir, TakeManifest* m, std::s
   DUET_RETURN_IF_ERROR(WriteWhole(dir + "/" + ae.file, csv, budget));
   DUET_ASSIGN_OR_RETURN(ae.sha256, Sha256File(dir + "/" + ae.file));
   m->exports.push_back(std::move(ae));
+
+  // Face weights per actor, Live Link Face CSV layout, one row per house frame.
+  for (const std::string& actor : m->actors) {
+    const StreamRecord* face = nullptr;
+    for (const StreamRecord& r : m->streams) {
+      if (r.kind == "face" && r.actor == actor) face = &r;
+    }
+    if (face == nullptr) continue;
+    DUET_ASSIGN_OR_RETURN(MappedFile map, MappedFile::Open(dir + "/" + face->file));
+    DUET_ASSIGN_OR_RETURN(mcap::ScanResult scan, mcap::Scan(map.view()));
+    std::vector<std::vector<float>> rows(static_cast<size_t>(frames));
+    for (const mcap::Message& msg : scan.messages) {
+      duet::v1::FaceWeights fw;
+      if (!fw.ParseFromArray(msg.data.data(), static_cast<int>(msg.data.size()))) continue;
+      const int64_t k = fw.house_frame() - m->start_frame;
+      if (k < 0 || k >= frames || !rows[static_cast<size_t>(k)].empty()) continue;
+      rows[static_cast<size_t>(k)].assign(fw.weights().begin(), fw.weights().end());
+    }
+    const size_t columns = kArkitBlendshapes.size() + kLiveLinkHeadColumns.size();
+    std::string out = "Timecode,BlendShapeCount";
+    for (const char* n : kArkitBlendshapes) out += std::string(",") + n;
+    for (const char* n : kLiveLinkHeadColumns) out += std::string(",") + n;
+    out += "\n";
+    std::vector<float> last(columns, 0.0f);
+    int64_t held = 0;
+    char num[32];
+    for (int64_t k = 0; k < frames; ++k) {
+      const auto& row = rows[static_cast<size_t>(k)];
+      if (row.size() == columns) last = row;
+      else ++held;
+      // Live Link Face writes hh:mm:ss:ff.fff; here ff counts house frames.
+      out += Timecode::FromFrames(m->start_frame + k, rate)->ToString() + ".000," + std::to_string(columns);
+      for (float v : last) {
+        std::snprintf(num, sizeof num, ",%.6g", static_cast<double>(v));
+        out += num;
+      }
+      out += "\n";
+    }
+    ExportRecord fe;
+    fe.kind = "face";
+    fe.file = "export/" + actor + "_face.csv";
+    fe.actor = actor;
+    fe.source = face->name;
+    fe.count = frames;
+    fe.sample_rate = 0;
+    fe.note = held > 0 ? absl::StrCat(held, " frames without face data repeat the previous row") : "";
+    DUET_RETURN_IF_ERROR(WriteWhole(dir + "/" + fe.file, out, budget));
+    DUET_ASSIGN_OR_RETURN(fe.sha256, Sha256File(dir + "/" + fe.file));
+    m->exports.push_back(std::move(fe));
+  }
 
   nlohmann::ordered_json scen;
   scen["take"] = m->id;

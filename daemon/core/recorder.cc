@@ -16,6 +16,8 @@
 #include "daemon/core/interact_export.h"
 #include "duet/base/checksum.h"
 #include "duet/base/status_macros.h"
+#include "duet/base/arkit.h"
+#include "duet/v1/face.pb.h"
 #include "foxglove/CompressedImage.pb.h"
 #include "foxglove/FrameTransforms.pb.h"
 #include "foxglove/RawImage.pb.h"
@@ -135,6 +137,7 @@ class FrameWriter final : public StreamWriter {
     const google::protobuf::Descriptor* desc =
         d.kind == StreamKind::kColor   ? foxglove::CompressedImage::descriptor()
         : d.kind == StreamKind::kDepth ? foxglove::RawImage::descriptor()
+        : d.kind == StreamKind::kFace  ? duet::v1::FaceWeights::descriptor()
                                        : foxglove::FrameTransforms::descriptor();
     DUET_ASSIGN_OR_RETURN(uint16_t schema,
                           mcap_->AddSchema(desc->full_name(), "protobuf", DescriptorSet(desc)));
@@ -142,6 +145,12 @@ class FrameWriter final : public StreamWriter {
                                             {"device_id", d.device_id},
                                             {"rate", d.rate.ToString()},
                                             {"house_rate", t.house.ToString()}};
+    if (d.kind == StreamKind::kFace) {
+      std::string cols;
+      for (const char* n : kArkitBlendshapes) cols += std::string(cols.empty() ? "" : ",") + n;
+      for (const char* n : kLiveLinkHeadColumns) cols += std::string(",") + n;
+      meta["columns"] = cols;
+    }
     DUET_ASSIGN_OR_RETURN(channel_, mcap_->AddChannel(schema, "/" + d.name, "protobuf", meta));
     return absl::OkStatus();
   }
@@ -220,6 +229,12 @@ class FrameWriter final : public StreamWriter {
       m.set_encoding(d.format);
       m.set_step(static_cast<uint32_t>(d.width * 2));
       m.set_data(f.data);
+      bytes = timed(m);
+    } else if (d.kind == StreamKind::kFace) {
+      duet::v1::FaceWeights m;
+      SetTimestamp(m.mutable_timestamp(), log_time);
+      m.set_frame_id(d.actor + "/face");
+      for (float w : f.weights) m.add_weights(w);
       bytes = timed(m);
     } else {
       foxglove::FrameTransforms m;

@@ -10,6 +10,7 @@
 #include "duet/base/file.h"
 #include "duet/base/status_macros.h"
 #include "duet/base/timecode.h"
+#include "duet/v1/face.pb.h"
 #include "foxglove/CompressedImage.pb.h"
 #include "foxglove/FrameTransforms.pb.h"
 #include "foxglove/RawImage.pb.h"
@@ -35,6 +36,7 @@ bool DecodeTiming(const std::string& schema, std::string_view data, Timing* t) {
   if (schema == "foxglove.CompressedImage") return Decode<foxglove::CompressedImage>(data, t);
   if (schema == "foxglove.RawImage") return Decode<foxglove::RawImage>(data, t);
   if (schema == "foxglove.FrameTransforms") return Decode<foxglove::FrameTransforms>(data, t);
+  if (schema == "duet.v1.FaceWeights") return Decode<duet::v1::FaceWeights>(data, t);
   return false;
 }
 
@@ -162,11 +164,11 @@ absl::StatusOr<VerifyReport> VerifyBundle(const std::string& dir) {
       }
       rep.checked.push_back(absl::StrCat(e.file, ": ", bvh->frames.size(), " frames, ",
                                          bvh->skeleton.joints.size(), " joints"));
-    } else if (e.kind == "actions") {
+    } else if (e.kind == "actions" || e.kind == "face") {
       auto text = ReadFileToString(path);
       const int64_t lines = text.ok() ? std::count(text->begin(), text->end(), '\n') : 0;
       if (lines != take_frames + 1) problem(absl::StrCat(e.file, ": ", lines - 1, " rows, take is ", take_frames));
-      rep.checked.push_back(absl::StrCat(e.file, ": ", lines - 1, " frames of action labels"));
+      rep.checked.push_back(absl::StrCat(e.file, ": ", lines - 1, " frames of ", e.kind == "face" ? "face weights" : "action labels"));
     } else {
       rep.checked.push_back(absl::StrCat(e.file, ": present"));
     }

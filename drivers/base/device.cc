@@ -10,6 +10,7 @@ const char* StreamKindName(StreamKind kind) {
     case StreamKind::kColor: return "color";
     case StreamKind::kDepth: return "depth";
     case StreamKind::kMocap: return "mocap";
+    case StreamKind::kFace: return "face";
   }
   return "unknown";
 }

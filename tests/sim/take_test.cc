@@ -14,6 +14,8 @@
 #include "duet/base/file.h"
 #include "foxglove/CompressedImage.pb.h"
 #include "generator/motion/bvh.h"
+#include "absl/strings/str_split.h"
+#include "duet/base/arkit.h"
 #include "sim/burnin.h"
 #include "sim/sim.h"
 #include "tests/support/temp_dir.h"
@@ -26,6 +28,10 @@ struct HouseCase {
   double house_ppm;       // house generator drift against true time
   Rational color, depth, mocap;
 };
+
+void PrintTo(const HouseCase& h, std::ostream* os) {
+  *os << "house " << h.rate << " drift " << h.house_ppm << " ppm";
+}
 
 StudioConfig TestConfig(const std::string& root, const HouseCase& h) {
   StudioConfig c = DefaultStudioConfig();
@@ -188,6 +194,35 @@ TEST_P(SimTakeTest, FiveSecondTakeIsFrameExactOnEveryStream) {
     EXPECT_LT(worst_deg, 1e-3) << actor;
     EXPECT_LT(worst_cm, 1e-3) << actor;
   }
+  // Face weights: recorded at the color rate, exported per house frame in the Live Link Face
+  // layout; the jaw moves with the actor's own voice.
+  for (int a = 0; a < 2; ++a) {
+    const std::string actor = a == 0 ? "A" : "B";
+    const StreamRecord* face = Find(m, actor + "/face");
+    ASSERT_NE(face, nullptr);
+    EXPECT_EQ(face->count, 150 * color_ratio);
+    const std::string csv = ReadFileToString(done->path + "/export/" + actor + "_face.csv").value();
+    EXPECT_EQ(csv.rfind("Timecode,BlendShapeCount,EyeBlinkLeft,EyeLookDownLeft,", 0), 0u);
+    EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 151);
+    EXPECT_NE(csv.find("\n" + label + ".000,61,"), std::string::npos);
+    double jaw_speaking = 0, jaw_silent = 0;
+    int n_speaking = 0, n_silent = 0;
+    size_t pos = csv.find('\n') + 1;
+    for (int64_t k = 0; k < 150; ++k) {
+      const size_t end = csv.find('\n', pos);
+      std::vector<std::string> cells = absl::StrSplit(csv.substr(pos, end - pos), ',');
+      pos = end + 1;
+      ASSERT_EQ(cells.size(), 63u);
+      const double jaw = std::stod(cells[2 + ArkitIndex("JawOpen")]);
+      const bool speaking = world_->SpeakerAt(world_->TrueTimeOfHouseFrame(static_cast<double>(start + k))) == a;
+      (speaking ? jaw_speaking : jaw_silent) += jaw;
+      ++(speaking ? n_speaking : n_silent);
+    }
+    ASSERT_GT(n_speaking, 0);
+    ASSERT_GT(n_silent, 0);
+    EXPECT_GT(jaw_speaking / n_speaking, 3 * jaw_silent / n_silent) << actor;
+  }
+
   auto actions = ReadFileToString(done->path + "/export/actions.csv").value();
   EXPECT_EQ(std::count(actions.begin(), actions.end(), '\n'), 151);
   EXPECT_NE(actions.find("0," + label + ",STAND,STAND"), std::string::npos) << actions.substr(0, 80);

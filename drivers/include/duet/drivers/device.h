@@ -14,7 +14,7 @@
 
 namespace duet {
 
-enum class StreamKind { kAudio = 1, kColor = 2, kDepth = 3, kMocap = 4 };
+enum class StreamKind { kAudio = 1, kColor = 2, kDepth = 3, kMocap = 4, kFace = 5 };
 const char* StreamKindName(StreamKind kind);
 
 // An exact rate in frames (or samples) per second.
@@ -34,7 +34,7 @@ struct StreamDescriptor {
   Rational rate;          // frames per second, or samples per second for audio
   int width = 0;          // pixels (color, depth)
   int height = 0;
-  std::string format;     // "jpeg", "16UC1", "vicon-objects", "s24"
+  std::string format;     // "jpeg", "16UC1", "vicon-objects", "s24", "arkit-61"
   std::vector<std::string> channel_names;  // audio: one per interleaved channel
 };
 
@@ -44,6 +44,7 @@ struct CapturedFrame {
   MonoNs timestamp_ns = 0;       // the device's timestamp of the frame (monotonic domain)
   std::string data;              // JPEG bytes, little-endian Z16 pixels, or empty for mocap
   std::vector<MocapObject> objects;
+  std::vector<float> weights;    // face: 52 ARKit blendshapes then 9 head/eye angles (radians)
 };
 
 // A period of interleaved audio with its native timing.
