@@ -302,6 +302,23 @@ motion::Pose ActorPose(const SimWorld& world, int index, double pitch_hz, double
   set("RightArm", -lift * (0.8 + 0.2 * std::sin(2.3 * ts)), 0, 0);
   set("LeftForeArm", 0, bend, 0);
   set("RightForeArm", 0, bend * (0.7 + 0.3 * std::sin(1.7 * ts)), 0);
+  // Scripted actions move the hips and legs.
+  const auto [action, since_ns] = world.ActionAt(index, t_ns);
+  p.translation[0][2] += 80 * world.WalkedSeconds(index, t_ns);  // 0.8 m/s along +Z while walking
+  if (action == SimWorld::Action::kSit) {
+    p.translation[0][1] = 50;       // on a chair
+    set("LeftUpLeg", 0, -90, 0);    // thighs forward
+    set("RightUpLeg", 0, -90, 0);
+    set("LeftLeg", 0, 90, 0);       // shins down
+    set("RightLeg", 0, 90, 0);
+  } else if (action == SimWorld::Action::kWalk) {
+    const double walked_s = (t_ns - since_ns) * 1e-9;
+    const double swing = 25 * std::sin(kTwoPi * 0.9 * walked_s);
+    set("LeftUpLeg", 0, swing, 0);
+    set("RightUpLeg", 0, -swing, 0);
+    set("LeftLeg", 0, std::max(0.0, swing), 0);
+    set("RightLeg", 0, std::max(0.0, -swing), 0);
+  }
   return p;
 }
 
@@ -467,6 +484,28 @@ bool SimWorld::DroppedOut(int index, double t_ns) const {
     if (i == index && t_ns >= from && t_ns < to) return true;
   }
   return false;
+}
+
+void SimWorld::ScheduleAction(int index, Action action, double from_ns, double to_ns) {
+  std::lock_guard<std::mutex> lock(dropout_mu_);
+  actions_.emplace_back(index, action, from_ns, to_ns);
+}
+
+std::pair<SimWorld::Action, double> SimWorld::ActionAt(int index, double t_ns) const {
+  std::lock_guard<std::mutex> lock(dropout_mu_);
+  for (const auto& [i, action, from, to] : actions_) {
+    if (i == index && t_ns >= from && t_ns < to) return {action, from};
+  }
+  return {Action::kStand, 0};
+}
+
+double SimWorld::WalkedSeconds(int index, double t_ns) const {
+  std::lock_guard<std::mutex> lock(dropout_mu_);
+  double walked = 0;
+  for (const auto& [i, action, from, to] : actions_) {
+    if (i == index && action == Action::kWalk) walked += std::clamp(t_ns - from, 0.0, to - from) * 1e-9;
+  }
+  return walked;
 }
 
 double Voice(const SimWorld& world, int index, double pitch_hz, double t_ns, double* envelope) {

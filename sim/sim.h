@@ -84,6 +84,15 @@ class SimWorld {
   void ScheduleDropout(int index, double from_ns, double to_ns);
   bool DroppedOut(int index, double t_ns) const;
 
+  // Scripted action: actor `index` sits or walks during [from, to) (true monotonic ns) and
+  // stands otherwise. Walking goes along +Z at 0.8 m/s from `from`.
+  enum class Action { kStand = 1, kSit = 2, kWalk = 3 };
+  void ScheduleAction(int index, Action action, double from_ns, double to_ns);
+  // The action at t and when it began.
+  std::pair<Action, double> ActionAt(int index, double t_ns) const;
+  // Seconds actor `index` has spent walking before t (the walker stays where it got to).
+  double WalkedSeconds(int index, double t_ns) const;
+
  private:
   const Clock* clock_;
   WorldConfig config_;
@@ -92,6 +101,7 @@ class SimWorld {
   double ns_per_house_frame_;
   mutable std::mutex dropout_mu_;
   std::vector<std::tuple<int, double, double>> dropouts_;
+  std::vector<std::tuple<int, Action, double, double>> actions_;
 };
 
 // Voice of actor `index` at true time t (seconds since the world epoch), in [-1, 1], and the

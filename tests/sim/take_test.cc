@@ -308,5 +308,46 @@ TEST(SimDropoutTest, UnpluggedRigLeavesGapsNotAShorterTake) {
   studio->Shutdown();
 }
 
+// Scripted sitting and walking show up in the exported action labels and skeletons.
+TEST(SimActionTest, ScriptedSitAndWalkAreLabelled) {
+  testing::TempDir dir;
+  StudioConfig config = TestConfig(dir.path(), HouseCase{"30", 0, {60, 1}, {30, 1}, {120, 1}});
+  std::shared_ptr<sim::SimWorld> world;
+  auto built = BuildStudio(config, SystemClock::Get(), &world);
+  ASSERT_TRUE(built.ok());
+  std::unique_ptr<Studio> studio = std::move(*built);
+  ASSERT_TRUE(studio->Start().ok());
+  for (int i = 0; i < 100 && studio->house().lock() != LockState::kLocked; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  std::this_thread::sleep_for(std::chrono::seconds(2));
+  ASSERT_TRUE(studio->Arm({.slate = "actions"}).ok());
+  auto take = studio->StartTake(std::nullopt, 300);
+  ASSERT_TRUE(take.ok());
+  const int64_t s = *take->start_frame;
+  auto at = [&](int64_t k) { return world->TrueTimeOfHouseFrame(static_cast<double>(s + k)); };
+  world->ScheduleAction(0, sim::SimWorld::Action::kSit, at(20), at(70));
+  world->ScheduleAction(1, sim::SimWorld::Action::kWalk, at(40), at(100));
+  ASSERT_TRUE(studio->StopTake({.after_seconds = 4.0}).ok());
+  auto done = studio->WaitForTake(take->id, 30000).value();
+  ASSERT_EQ(done.state, TakeState::kComplete) << done.failure;
+  const std::string csv = ReadFileToString(done.path + "/export/actions.csv").value();
+  std::vector<std::string> lines = absl::StrSplit(csv, '\n', absl::SkipEmpty());
+  ASSERT_EQ(lines.size(), 121u);
+  for (int64_t k = 0; k < 120; ++k) {
+    std::vector<std::string> cells = absl::StrSplit(lines[static_cast<size_t>(k + 1)], ',');
+    ASSERT_EQ(cells.size(), 4u);
+    if (k >= 21 && k < 69) EXPECT_EQ(cells[2], "SIT") << k;
+    if (k < 18 || k >= 72) EXPECT_EQ(cells[2], "STAND") << k;
+    if (k >= 48 && k < 92) EXPECT_EQ(cells[3], "WALK") << k;
+    if (k < 32 || k >= 108) EXPECT_EQ(cells[3], "STAND") << k;
+  }
+  // The walker's exported hips moved 0.8 m/s x 2 s = 160 cm along +Z.
+  auto bvh = motion::ReadBvhFile(done.path + "/export/B.bvh").value();
+  const double z0 = bvh.frames[30][2], z1 = bvh.frames[110][2];
+  EXPECT_NEAR(z1 - z0, 160, 2);
+  studio->Shutdown();
+}
+
 }  // namespace
 }  // namespace duet
