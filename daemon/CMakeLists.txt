@@ -31,3 +31,8 @@ duet_warnings(duetd)
 add_executable(duetctl duetctl_main.cc)
 target_link_libraries(duetctl PRIVATE duet_studio_proto duet_base CLI11::CLI11 nlohmann_json::nlohmann_json)
 duet_warnings(duetctl)
+
+# Tools.
+add_executable(duet_sim_takes tools/sim_takes_main.cc)
+target_link_libraries(duet_sim_takes PRIVATE duet_core CLI11::CLI11)
+duet_warnings(duet_sim_takes)

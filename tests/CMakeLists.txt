@@ -46,3 +46,11 @@ duet_test_tier(duet_generator_tests
   LIBS duet_generator_torch
   LABELS unit)
 target_compile_options(duet_generator_tests PRIVATE -Wno-unused-parameter)
+
+# Two short simulated training takes, each verified by the tool itself.
+add_test(NAME sim.SimTakesToolRecordsVerifiedTakes
+         COMMAND ${CMAKE_COMMAND} -E env sh -c "rm -rf sim-takes && $<TARGET_FILE:duet_sim_takes> --takes 2 --seconds 3 --out sim-takes --seed 5"
+         WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+# (The tool exits non-zero when a take does not complete or verify.)
+set_tests_properties(sim.SimTakesToolRecordsVerifiedTakes PROPERTIES LABELS sim TIMEOUT 120
+                     FAIL_REGULAR_EXPRESSION "FAILED")
