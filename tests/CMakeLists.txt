@@ -49,7 +49,7 @@ target_compile_options(duet_generator_tests PRIVATE -Wno-unused-parameter)
 
 # Two short simulated training takes, each verified by the tool itself.
 add_test(NAME sim.SimTakesToolRecordsVerifiedTakes
-         COMMAND ${CMAKE_COMMAND} -E env sh -c "rm -rf sim-takes && $<TARGET_FILE:duet_sim_takes> --takes 2 --seconds 3 --out sim-takes --seed 5"
+         COMMAND sh -c "rm -rf sim-takes && $<TARGET_FILE:duet_sim_takes> --takes 2 --seconds 3 --out sim-takes --seed 5"
          WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 # (The tool exits non-zero when a take does not complete or verify.)
 set_tests_properties(sim.SimTakesToolRecordsVerifiedTakes PROPERTIES LABELS sim TIMEOUT 120

@@ -491,6 +491,15 @@ absl::StatusOr<VerifyReport> Studio::Verify(const std::string& id_or_path) const
   return VerifyBundle(dir);
 }
 
+absl::Status Studio::WaitForLock(int timeout_ms) const {
+  const MonoNs deadline = clock_->Now() + int64_t{timeout_ms} * kNsPerMs;
+  while (house_.lock() != LockState::kLocked) {
+    if (clock_->Now() >= deadline) return absl::UnavailableError("house timecode did not lock");
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return absl::OkStatus();
+}
+
 absl::StatusOr<TakeInfo> Studio::WaitForTake(const std::string& id, int timeout_ms) const {
   const MonoNs deadline = clock_->Now() + int64_t{timeout_ms} * kNsPerMs;
   for (;;) {

@@ -95,6 +95,8 @@ class Studio {
   std::vector<TakeInfo> ListTakes() const;
   absl::StatusOr<std::pair<TakeInfo, std::string>> GetTake(const std::string& id) const;
   absl::StatusOr<VerifyReport> Verify(const std::string& id_or_path) const;
+  // Blocks until house timecode is locked; UNAVAILABLE after `timeout_ms`.
+  absl::Status WaitForLock(int timeout_ms) const;
   // Blocks until the take `id` reached a terminal state or `timeout_ms` passed.
   absl::StatusOr<TakeInfo> WaitForTake(const std::string& id, int timeout_ms) const;
 

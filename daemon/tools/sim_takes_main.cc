@@ -40,7 +40,10 @@ int main(int argc, char** argv) {
     return 1;
   }
   duet::Studio& studio = **built;
-  while (studio.house().lock() != duet::LockState::kLocked) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  if (!studio.WaitForLock(5000).ok()) {
+    std::fprintf(stderr, "house timecode did not lock\n");
+    return 1;
+  }
   std::this_thread::sleep_for(std::chrono::seconds(2));
   const double fps = config.world.house.rate.fps();
   int failures = 0;

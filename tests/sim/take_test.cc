@@ -18,6 +18,7 @@
 #include "duet/base/arkit.h"
 #include "sim/burnin.h"
 #include "sim/sim.h"
+#include "tests/support/sim_studio.h"
 #include "tests/support/temp_dir.h"
 
 namespace duet {
@@ -73,15 +74,9 @@ int64_t PeakIndex(const std::vector<int32_t>& s, size_t from, size_t to) {
 class SimTakeTest : public ::testing::TestWithParam<HouseCase> {
  protected:
   void SetUp() override {
-    auto studio = BuildStudio(TestConfig(dir_.path(), GetParam()), SystemClock::Get(), &world_);
-    ASSERT_TRUE(studio.ok()) << studio.status();
-    studio_ = std::move(*studio);
-    ASSERT_TRUE(studio_->Start().ok());
-    // Let the fits gather a few seconds of history, as a studio that has been running would.
-    for (int i = 0; i < 100 && studio_->house().lock() != LockState::kLocked; ++i) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    }
-    std::this_thread::sleep_for(std::chrono::seconds(3));
+    // A few seconds of clock-fit history, as on a studio that has been running.
+    studio_ = testing::StartLockedStudio(TestConfig(dir_.path(), GetParam()), 3.0, &world_);
+    ASSERT_NE(studio_, nullptr);
   }
   void TearDown() override {
     if (studio_) studio_->Shutdown();
@@ -253,15 +248,9 @@ TEST(SimDropoutTest, UnpluggedRigLeavesGapsNotAShorterTake) {
   StudioConfig config = TestConfig(dir.path(), HouseCase{"30", 0, {60, 1}, {30, 1}, {120, 1}});
   config.options.device_timeout_s = 0.5;
   std::shared_ptr<sim::SimWorld> world;
-  auto built = BuildStudio(config, SystemClock::Get(), &world);
-  ASSERT_TRUE(built.ok());
-  std::unique_ptr<Studio> studio = std::move(*built);
+  std::unique_ptr<Studio> studio = testing::StartLockedStudio(config, 3.0, &world);
+  ASSERT_NE(studio, nullptr);
   auto events = studio->events().Subscribe(1024);
-  ASSERT_TRUE(studio->Start().ok());
-  for (int i = 0; i < 100 && studio->house().lock() != LockState::kLocked; ++i) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
-  std::this_thread::sleep_for(std::chrono::seconds(3));
   ASSERT_TRUE(studio->Arm({.slate = "dropout"}).ok());
   auto take = studio->StartTake(std::nullopt, 300);
   ASSERT_TRUE(take.ok());
@@ -313,14 +302,8 @@ TEST(SimActionTest, ScriptedSitAndWalkAreLabelled) {
   testing::TempDir dir;
   StudioConfig config = TestConfig(dir.path(), HouseCase{"30", 0, {60, 1}, {30, 1}, {120, 1}});
   std::shared_ptr<sim::SimWorld> world;
-  auto built = BuildStudio(config, SystemClock::Get(), &world);
-  ASSERT_TRUE(built.ok());
-  std::unique_ptr<Studio> studio = std::move(*built);
-  ASSERT_TRUE(studio->Start().ok());
-  for (int i = 0; i < 100 && studio->house().lock() != LockState::kLocked; ++i) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
-  std::this_thread::sleep_for(std::chrono::seconds(2));
+  std::unique_ptr<Studio> studio = testing::StartLockedStudio(config, 2.0, &world);
+  ASSERT_NE(studio, nullptr);
   ASSERT_TRUE(studio->Arm({.slate = "actions"}).ok());
   auto take = studio->StartTake(std::nullopt, 300);
   ASSERT_TRUE(take.ok());

@@ -9,12 +9,12 @@
 
 namespace duet::testing {
 
-inline std::unique_ptr<Studio> StartLockedStudio(StudioConfig config, double history_s = 1.0) {
-  auto studio = BuildStudio(config, SystemClock::Get());
-  if (!studio.ok() || !(*studio)->Start().ok()) return nullptr;
-  for (int i = 0; i < 100 && (*studio)->house().lock() != LockState::kLocked; ++i) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
+// Started, locked, with `history_s` of clock-fit history; null if any of that failed. `world`
+// receives the simulation's ground truth when given.
+inline std::unique_ptr<Studio> StartLockedStudio(StudioConfig config, double history_s = 1.0,
+                                                 std::shared_ptr<sim::SimWorld>* world = nullptr) {
+  auto studio = BuildStudio(config, SystemClock::Get(), world);
+  if (!studio.ok() || !(*studio)->Start().ok() || !(*studio)->WaitForLock(5000).ok()) return nullptr;
   std::this_thread::sleep_for(std::chrono::milliseconds(static_cast<int>(history_s * 1000)));
   return std::move(*studio);
 }
