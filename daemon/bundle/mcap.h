@@ -78,7 +78,6 @@ class Writer {
   // failed write it may be called again once there is room: nothing is written twice.
   absl::Status Close();
 
-  uint64_t message_count() const { return message_count_; }
   const std::string& path() const { return file_->path(); }
 
  private:

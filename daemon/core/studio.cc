@@ -83,7 +83,6 @@ absl::Status Studio::Start() {
     }
     spdlog::warn("recovered unfinished take {}", dir);
     for (const std::string& n : *notes) spdlog::warn("  {}", n);
-    recovered_.push_back(dir);
   }
   if (timecode_ != nullptr) DUET_RETURN_IF_ERROR(timecode_->Start(&house_));
   for (DeviceSlot& slot : devices_) {
@@ -366,15 +365,6 @@ absl::StatusOr<TakeInfo> Studio::AbortTake() {
   finishing_.push_back(std::move(recorder_));
   ReapFinished();
   return t;
-}
-
-CaptureStream* Studio::stream(const std::string& name) const {
-  for (const DeviceSlot& slot : devices_) {
-    for (const auto& s : slot.streams) {
-      if (s->descriptor().name == name) return s.get();
-    }
-  }
-  return nullptr;
 }
 
 StudioSnapshot Studio::Snapshot() const {

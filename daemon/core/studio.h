@@ -102,8 +102,6 @@ class Studio {
 
   EventBus& events() { return events_; }
   const HouseClock& house() const { return house_; }
-  const std::vector<std::string>& recovered() const { return recovered_; }
-  CaptureStream* stream(const std::string& name) const;
 
  private:
   struct DeviceSlot {
@@ -122,7 +120,6 @@ class Studio {
   EventBus events_;
   std::unique_ptr<TimecodeDevice> timecode_;
   std::vector<DeviceSlot> devices_;
-  std::vector<std::string> recovered_;
   std::shared_ptr<WriteBudget> budget_;
 
   mutable std::mutex mu_;

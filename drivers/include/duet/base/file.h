@@ -24,7 +24,6 @@ class WriteBudget {
   explicit WriteBudget(int64_t bytes = -1) : remaining_(bytes) {}
   // True when `n` bytes may be written (and takes them).
   bool Take(int64_t n);
-  bool unlimited() const { return remaining_.load() < 0; }
   // Gives `n` bytes back (the take's space reserve being released).
   void Grant(int64_t n);
 

@@ -47,15 +47,10 @@ class SharedRing {
     std::lock_guard<std::mutex> lock(mu_);
     return next_seq_ - items_.size();
   }
-  uint64_t next_seq() const {
-    std::lock_guard<std::mutex> lock(mu_);
-    return next_seq_;
-  }
   uint64_t evicted() const {
     std::lock_guard<std::mutex> lock(mu_);
     return evicted_;
   }
-  size_t capacity() const { return capacity_; }
 
  private:
   const size_t capacity_;
