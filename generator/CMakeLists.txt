@@ -2,6 +2,7 @@
 # the bundle exporter use it too). duet_generator: features, and, to come, the LibTorch models,
 # samplers and training; LibTorch headers stay inside this folder.
 add_library(duet_motion STATIC
+  motion/actions.cc
   motion/bvh.cc
   motion/representation.cc
   motion/rotation.cc
@@ -10,13 +11,24 @@ target_include_directories(duet_motion PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(duet_motion PUBLIC duet_base)
 duet_warnings(duet_motion)
 
-add_library(duet_generator STATIC features/mel.cc)
-target_link_libraries(duet_generator PUBLIC duet_motion PkgConfig::SNDFILE)
+add_library(duet_generator STATIC features/mel.cc data/dataset.cc data/pose_vector.cc)
+target_link_libraries(duet_generator PUBLIC duet_motion PkgConfig::SNDFILE nlohmann_json::nlohmann_json)
 duet_warnings(duet_generator)
 
 # LibTorch (Debian libtorch-dev 1.13, CPU; found in cmake/Dependencies.cmake so tests can link
 # it): only targets that link duet_generator_torch see its headers.
-add_library(duet_generator_torch STATIC torch/attention.cc torch/diffusion.cc)
+add_library(duet_generator_torch STATIC
+  torch/attention.cc
+  torch/common.cc
+  torch/diffusion.cc
+  torch/models.cc
+  torch/train.cc
+  torch/training_data.cc)
 target_include_directories(duet_generator_torch PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(duet_generator_torch PUBLIC ${TORCH_LIBRARIES})
+target_link_libraries(duet_generator_torch PUBLIC duet_generator ${TORCH_LIBRARIES})
 target_compile_options(duet_generator_torch PRIVATE -Wno-unused-parameter)
+
+# duet_gen: train, generate, eval and bench from the command line (./duet train|generate|...).
+add_executable(duet_gen tools/duet_gen_main.cc)
+target_link_libraries(duet_gen PRIVATE duet_generator_torch CLI11::CLI11)
+duet_warnings(duet_gen)

@@ -271,8 +271,18 @@ class SimHeadRig final : public Device {
 
 // ---------------------------------------------------------------------------------------------
 // An actor's joint angles at true time t: the speaker gestures with the voice's envelope and
-// turns a little; the listener faces the speaker and nods. Poses live on the studio skeleton
-// (generator/motion/studio_skeleton.h), so export/ BVHs recover exactly these angles.
+// turns a little; the listener turns to face the speaker (following them when they walk) and
+// nods while they talk. Poses live on the studio skeleton (generator/motion/studio_skeleton.h),
+// so export/ BVHs recover exactly these angles.
+namespace {
+// Hips on the ground plane (BVH X, Z in cm): A stands at x = -100, B at +100; walking moves
+// an actor along +Z at 0.8 m/s, and they stay where they got to.
+std::pair<double, double> GroundPosition(const SimWorld& world, int index, double ts, double t_ns) {
+  const double side = index == 0 ? -1.0 : 1.0;
+  return {side * 100 + 1.5 * std::sin(0.7 * ts + index), 2.0 * std::sin(0.3 * ts) + 80 * world.WalkedSeconds(index, t_ns)};
+}
+}  // namespace
+
 motion::Pose ActorPose(const SimWorld& world, int index, double pitch_hz, double t_ns) {
   const motion::Skeleton& sk = motion::StudioSkeleton();
   motion::Pose p;
@@ -282,18 +292,22 @@ motion::Pose ActorPose(const SimWorld& world, int index, double pitch_hz, double
   const double ts = (t_ns - static_cast<double>(world.epoch_ns())) * 1e-9;
   double env = 0;
   Voice(world, index, pitch_hz, t_ns, &env);
-  const bool speaking = world.SpeakerAt(t_ns) == index;
-  const double side = index == 0 ? -1.0 : 1.0;
-  // Facing the partner: A at x = -100 cm faces +X (yaw +90), B at +100 faces -X.
-  const double yaw = (index == 0 ? 90.0 : -90.0) + (speaking ? 12.0 * std::sin(0.8 * ts + index) : 0.0);
-  p.translation[0] = {side * 100 + 1.5 * std::sin(0.7 * ts + index), 93 + 0.8 * std::sin(1.3 * ts),
-                      2.0 * std::sin(0.3 * ts)};
-  auto set = [&](const char* joint, double z, double x, double y) {
-    p.rotation[static_cast<size_t>(sk.Find(joint))] = motion::EulerToMatrix({2, 0, 1}, {z, x, y});
+  const int speaker = world.SpeakerAt(t_ns);
+  const bool speaking = speaker == index;
+  const bool listening = speaker == 1 - index;
+  // Facing the partner: yaw 0 faces +Z, so the heading towards them is atan2(dx, dz)
+  // (A at x = -100 facing B at +100 is yaw +90).
+  const auto [x, z] = GroundPosition(world, index, ts, t_ns);
+  const auto [px, pz] = GroundPosition(world, 1 - index, ts, t_ns);
+  const double towards = std::atan2(px - x, pz - z) * 180 / std::numbers::pi;
+  const double yaw = towards + (speaking ? 12.0 * std::sin(0.8 * ts + index) : 0.0);
+  p.translation[0] = {x, 93 + 0.8 * std::sin(1.3 * ts), z};
+  auto set = [&](const char* joint, double z_deg, double x_deg, double y_deg) {
+    p.rotation[static_cast<size_t>(sk.Find(joint))] = motion::EulerToMatrix({2, 0, 1}, {z_deg, x_deg, y_deg});
   };
   set("Hips", 0, 0, yaw);
   set("Chest", 0, speaking ? 6 * env : 2 * std::sin(0.5 * ts), 0);
-  const double nod = speaking ? 0.0 : 10.0 * std::max(0.0, std::sin(kTwoPi * 0.4 * ts)) * std::sin(kTwoPi * 1.6 * ts);
+  const double nod = listening ? 10.0 * std::max(0.0, std::sin(kTwoPi * 0.4 * ts)) * std::sin(kTwoPi * 1.6 * ts) : 0.0;
   set("Head", 0, nod + (speaking ? 4 * env : 0), speaking ? 8 * std::sin(1.1 * ts) : 0);
   // Arms hang at rest; the speaker lifts and bends them with speech energy.
   const double lift = speaking ? 25 + 30 * env : 8;
@@ -304,7 +318,6 @@ motion::Pose ActorPose(const SimWorld& world, int index, double pitch_hz, double
   set("RightForeArm", 0, bend * (0.7 + 0.3 * std::sin(1.7 * ts)), 0);
   // Scripted actions move the hips and legs.
   const auto [action, since_ns] = world.ActionAt(index, t_ns);
-  p.translation[0][2] += 80 * world.WalkedSeconds(index, t_ns);  // 0.8 m/s along +Z while walking
   if (action == SimWorld::Action::kSit) {
     p.translation[0][1] = 50;       // on a chair
     set("LeftUpLeg", 0, -90, 0);    // thighs forward

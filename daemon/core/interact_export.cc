@@ -13,6 +13,7 @@
 #include "duet/v1/face.pb.h"
 #include "foxglove/FrameTransforms.pb.h"
 #include "generator/motion/studio_skeleton.h"
+#include "generator/motion/actions.h"
 #include "nlohmann/json.hpp"
 
 namespace duet {
@@ -116,16 +117,7 @@ absl::Status WriteInteractExport(const std::string& dir, TakeManifest* m, std::s
     DUET_RETURN_IF_ERROR(WriteWhole(dir + "/" + e.file, motion::WriteBvh(bvh), budget));
     DUET_ASSIGN_OR_RETURN(e.sha256, Sha256File(dir + "/" + e.file));
     m->exports.push_back(std::move(e));
-    // Actions: hip height, and ground speed over +-0.25 s.
-    const int64_t half = std::max<int64_t>(1, std::llround(rate.fps() / 4));
-    for (int64_t k = 0; k < frames; ++k) {
-      const Vec3& h = hips[static_cast<size_t>(k)];
-      const auto a = static_cast<size_t>(std::max<int64_t>(0, k - half));
-      const auto b = static_cast<size_t>(std::min<int64_t>(frames - 1, k + half));
-      const double dt = static_cast<double>(b - a) / rate.fps();
-      const double speed = dt > 0 ? std::hypot(hips[b][0] - hips[a][0], hips[b][2] - hips[a][2]) / 100 / dt : 0;
-      actions[actor].push_back(h[1] < kSitHipHeightCm ? "SIT" : speed > kWalkSpeedMps ? "WALK" : "STAND");
-    }
+    for (motion::Action a : motion::LabelActions(hips, rate.fps())) actions[actor].push_back(motion::ActionName(a));
   }
   std::string csv = "frame,timecode";
   for (const std::string& actor : m->actors) csv += "," + actor;
@@ -140,7 +132,7 @@ absl::Status WriteInteractExport(const std::string& dir, TakeManifest* m, std::s
   ae.file = "export/actions.csv";
   ae.count = frames;
   ae.sample_rate = 0;
-  ae.note = absl::StrCat("SIT: hips below ", kSitHipHeightCm, " cm; WALK: hips faster than ", kWalkSpeedMps,
+  ae.note = absl::StrCat("SIT: hips below ", motion::kSitHipHeightCm, " cm; WALK: hips faster than ", motion::kWalkSpeedMps,
                          " m/s over 0.5 s; STAND otherwise");
   DUET_RETURN_IF_ERROR(WriteWhole(dir + "/" + ae.file, csv, budget));
   DUET_ASSIGN_OR_RETURN(ae.sha256, Sha256File(dir + "/" + ae.file));

@@ -4,7 +4,7 @@
 //                        recorded object poses turned into parent-relative joint rotations
 //                        through the studio skeleton (generator/motion/studio_skeleton.h)
 //   export/actions.csv   per house frame, SIT / WALK / STAND per actor from hip height and
-//                        horizontal speed (thresholds below)
+//                        horizontal speed (generator/motion/actions.h)
 //   export/scenario.json the take's scenario record
 
 #include <memory>
@@ -15,9 +15,6 @@
 #include "duet/base/file.h"
 
 namespace duet {
-
-inline constexpr double kSitHipHeightCm = 60;     // hips below this: SIT
-inline constexpr double kWalkSpeedMps = 0.35;     // hips faster than this over 0.5 s: WALK
 
 // Appends ExportRecords for what it writes. Frames without mocap (gaps) repeat the last pose
 // and are counted in the returned notes.

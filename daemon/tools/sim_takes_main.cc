@@ -1,7 +1,7 @@
 // duet_sim_takes: records N training takes on the simulated studio, each with its own random
 // script (who sits, walks or stands when; the dialogue's turn length), into a Duet root folder
 // whose bundles carry the InterAct layout in export/. Usage:
-//   duet_sim_takes --takes N --seconds S --out DIR [--seed K]
+//   duet_sim_takes --takes N --seconds S --out DIR [--seed K] [--depth-width W]
 
 #include <chrono>
 #include <cmath>
@@ -23,6 +23,10 @@ int main(int argc, char** argv) {
   app.add_option("--seconds", seconds, "length of each take")->capture_default_str();
   app.add_option("--out", out, "root folder for the bundles")->required();
   app.add_option("--seed", seed, "seed of the scripts and the simulation")->capture_default_str();
+  int depth_width = 64;
+  app.add_option("--depth-width", depth_width,
+                 "head-rig depth width (4:3); training reads export/, so small depth frames save disk")
+      ->capture_default_str();
   CLI11_PARSE(app, argc, argv);
   if (takes < 1 || seconds < 1) {
     std::fprintf(stderr, "duet_sim_takes: --takes and --seconds must be positive\n");
@@ -31,12 +35,22 @@ int main(int argc, char** argv) {
   duet::StudioConfig config = duet::DefaultStudioConfig();
   config.root = out;
   config.world.seed = seed;
+  if (depth_width < 4 || depth_width % 4 != 0) {
+    std::fprintf(stderr, "duet_sim_takes: --depth-width must be a positive multiple of 4\n");
+    return 2;
+  }
+  for (duet::sim::RigConfig& rig : config.rigs) {
+    rig.depth_width = depth_width;
+    rig.depth_height = depth_width * 3 / 4;
+  }
   std::mt19937 rng(seed);
   config.world.turn_seconds = std::uniform_real_distribution<double>(2.0, 5.0)(rng);
   std::shared_ptr<duet::sim::SimWorld> world;
   auto built = duet::BuildStudio(config, duet::SystemClock::Get(), &world);
-  if (!built.ok() || !(*built)->Start().ok()) {
-    std::fprintf(stderr, "duet_sim_takes: cannot start the simulated studio\n");
+  absl::Status started = built.ok() ? (*built)->Start() : built.status();
+  if (!started.ok()) {
+    std::fprintf(stderr, "duet_sim_takes: cannot start the simulated studio: %s\n",
+                 std::string(started.message()).c_str());
     return 1;
   }
   duet::Studio& studio = **built;

@@ -61,18 +61,35 @@ std::vector<int64_t> DdimSteps(int64_t train_steps, int64_t steps) {
 
 torch::Tensor SampleDdim(const NoiseSchedule& s, const Denoiser& denoise, Prediction prediction,
                          at::IntArrayRef shape, int64_t steps, double eta, at::Generator& gen) {
+  DdimOptions o;
+  o.steps = steps;
+  o.eta = eta;
+  return SampleDdim(s, denoise, prediction, shape, o, gen);
+}
+
+torch::Tensor SampleDdim(const NoiseSchedule& s, const Denoiser& denoise, Prediction prediction,
+                         at::IntArrayRef shape, const DdimOptions& o, at::Generator& gen) {
   torch::Tensor x = torch::randn(shape, gen, torch::kFloat);
-  const std::vector<int64_t> ts = DdimSteps(s.steps(), steps);
+  const bool inpaint = o.known.defined() && o.known_mask.defined();
+  const std::vector<int64_t> ts = DdimSteps(s.steps(), o.steps);
   for (size_t i = 0; i < ts.size(); ++i) {
+    if (o.cancelled && o.cancelled()) return {};
     const int64_t t = ts[i];
     const double abar = At(s.alphas_cumprod, t);
     const double abar_prev = i + 1 < ts.size() ? At(s.alphas_cumprod, ts[i + 1]) : 1.0;
+    if (inpaint) x = torch::where(o.known_mask, AddNoise(s, o.known, torch::randn(shape, gen, torch::kFloat), t), x);
     torch::Tensor eps, x0;
     Split(prediction, denoise(x, t), x, abar, &eps, &x0);
-    const double sigma = eta * std::sqrt((1 - abar_prev) / (1 - abar)) * std::sqrt(1 - abar / abar_prev);
+    if (o.clip_x0 > 0) {
+      x0 = x0.clamp(-o.clip_x0, o.clip_x0);
+      eps = (x - std::sqrt(abar) * x0) / std::sqrt(1 - abar);
+    }
+    const double sigma = o.eta * std::sqrt((1 - abar_prev) / (1 - abar)) * std::sqrt(1 - abar / abar_prev);
     x = std::sqrt(abar_prev) * x0 + std::sqrt(std::max(0.0, 1 - abar_prev - sigma * sigma)) * eps;
     if (sigma > 0) x = x + sigma * torch::randn(shape, gen, torch::kFloat);
+    if (o.on_step) o.on_step(static_cast<int64_t>(i + 1), static_cast<int64_t>(ts.size()));
   }
+  if (inpaint) x = torch::where(o.known_mask, o.known, x);
   return x;
 }
 

@@ -28,6 +28,20 @@ torch::Tensor SampleDdpm(const NoiseSchedule& s, const Denoiser& denoise, Predic
 // DDIM over `steps` evenly spaced original steps (N-1 ... 0), eta = 0 deterministic.
 torch::Tensor SampleDdim(const NoiseSchedule& s, const Denoiser& denoise, Prediction prediction,
                          at::IntArrayRef shape, int64_t steps, double eta, at::Generator& gen);
+// Options of the windowed / in-painting DDIM used by long previews.
+struct DdimOptions {
+  int64_t steps = 20;
+  double eta = 0;
+  // Where `known_mask` is true the sample is pinned to `known` (noised to each step's level
+  // before the denoiser sees it, exact at the end): the overlap with the previous window.
+  torch::Tensor known, known_mask;
+  double clip_x0 = 0;  // > 0: clamp the x0 estimate to [-clip_x0, clip_x0] (standardised data)
+  std::function<void(int64_t done, int64_t total)> on_step;
+  std::function<bool()> cancelled;  // polled between steps; true stops with an undefined tensor
+};
+torch::Tensor SampleDdim(const NoiseSchedule& s, const Denoiser& denoise, Prediction prediction,
+                         at::IntArrayRef shape, const DdimOptions& options, at::Generator& gen);
+
 // The DDIM steps it visits, largest first.
 std::vector<int64_t> DdimSteps(int64_t train_steps, int64_t steps);
 

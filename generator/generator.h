@@ -1,0 +1,119 @@
+#pragma once
+// The preview generator's interface, free of LibTorch headers (duetd, duetctl and the tools
+// include this; only generator/torch/*.cc sees torch). Models are loaded from checkpoints
+// written by Train; Generate turns both actors' audio (plus optional text, actions and the
+// recorded placement) into both actors' body motion (BVH on the model's skeleton) and face
+// weights (ARKit, Live Link Face order) at 30 fps.
+
+#include <array>
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "generator/data/dataset.h"
+
+namespace duet::gen {
+
+// Where an actor starts: ground position (BVH units) and heading (radians, 0 = facing +Z).
+struct Placement {
+  double x = 0, z = 0, yaw = 0;
+};
+// The studio's default when nothing was recorded: A at x = -100 facing +X, B at +100 facing -X.
+std::array<Placement, 2> DefaultPlacement();
+// From frame 0 of recorded BVH frames.
+Placement PlacementFromFrame(const motion::Skeleton& s, const std::vector<double>& frame);
+
+struct GenerateOptions {
+  uint64_t seed = 1;
+  int body_steps = 20;          // DDIM steps (of the body model's 150)
+  int face_steps = 20;          // DDIM steps (of the face model's schedule)
+  double eta = 0;
+  int window = 240;             // frames per denoiser window
+  int overlap = 48;             // frames each window in-paints from the previous one
+  // Called from the generating thread: fraction done in [0, 1] and the stage ("body", "face").
+  std::function<void(double, const std::string&)> progress;
+  const std::atomic<bool>* cancel = nullptr;  // set to stop; Generate returns CANCELLED
+};
+
+struct GenerateStats {
+  int64_t frames = 0;
+  int64_t body_calls = 0, face_calls = 0;
+  double body_seconds = 0, face_seconds = 0, total_seconds = 0;
+  double body_gmac = 0, face_gmac = 0;  // multiply-accumulates done, 1e9
+};
+
+struct GenerateResult {
+  motion::Skeleton skeleton;
+  std::array<std::vector<std::vector<double>>, 2> bvh;   // [T][channels] per actor
+  std::array<std::vector<std::vector<float>>, 2> face;   // [T][52] per actor
+  GenerateStats stats;
+};
+
+struct ModelInfo {
+  std::string body_path, face_path;
+  std::string body_summary, face_summary;  // sizes and training steps, one line each
+  int64_t body_parameters = 0, face_parameters = 0;
+  bool partner = true;
+};
+
+class Generator {
+ public:
+  // `face_path` may be empty (body only). NOT_FOUND / INVALID_ARGUMENT for unreadable files.
+  static absl::StatusOr<std::unique_ptr<Generator>> Load(const std::string& body_path, const std::string& face_path);
+  virtual ~Generator() = default;
+  virtual ModelInfo Info() const = 0;
+  // `input` needs frames and per actor mel (and text/action, else zeros/STAND); `placement`
+  // where each actor starts. Thread-compatible: one Generate at a time per Generator.
+  virtual absl::StatusOr<GenerateResult> Generate(const Example& input, const std::array<Placement, 2>& placement,
+                                                  const GenerateOptions& options) = 0;
+};
+
+// Generation inputs from two WAVs (any rate) and an optional actions CSV ("frame,A,B" labels
+// or the export/actions.csv layout); frames follow the audio (the longer one).
+absl::StatusOr<Example> InputsFromAudio(const std::string& wav_a, const std::string& wav_b,
+                                        const std::string& actions_csv, int text_dims);
+
+struct TrainOptions {
+  std::string model = "body";   // "body", "body-solo" (no partner inputs) or "face"
+  std::vector<std::string> data;
+  std::string out;              // model file; its training state goes beside it (.state)
+  bool resume = false;
+  int64_t steps = 2000;
+  int64_t batch = 16;
+  int64_t window = 120;         // frames per training crop
+  double learning_rate = 1e-3;
+  int64_t warmup = 200;
+  double clip = 1.0;
+  int64_t checkpoint_every = 250;
+  uint64_t seed = 1;
+  int threads = 0;              // 0: leave LibTorch's default
+  std::string config_json;      // overrides of the model config ({"channels": 128, ...})
+  bool progress = true;         // progress bar on stderr
+};
+struct TrainReport {
+  int64_t steps = 0;
+  double first_loss = 0, last_loss = 0;  // mean over the first / last 50 steps
+  double seconds = 0;
+  int64_t parameters = 0;
+  int examples = 0;
+};
+absl::StatusOr<TrainReport> Train(const TrainOptions& options);
+
+// Metrics of docs/generator.md on held-out examples.
+struct MetricRow {
+  std::string system;           // "ground truth", "model", "mean pose", "random real clip", "single-person ablation"
+  double fd_g = 0, fd_k = 0, fd_r = 0, diversity = 0, sync = 0, foot_skate = 0, lve = 0, fdd = 0;
+};
+struct EvalOptions {
+  std::string body, face, solo;  // checkpoints (solo optional)
+  std::vector<std::string> data;  // held-out folders
+  std::vector<std::string> reference;  // training folders for the random-clip and mean-pose baselines
+  GenerateOptions generate;
+};
+absl::StatusOr<std::vector<MetricRow>> Evaluate(const EvalOptions& options);
+
+}  // namespace duet::gen

@@ -1,0 +1,136 @@
+#include "generator/torch/training_data.h"
+
+#include <algorithm>
+#include <set>
+
+#include "generator/motion/bvh.h"
+
+namespace duet::gen {
+
+TrainingData::TrainingData(std::vector<Example> examples, int text_dims, uint64_t seed)
+    : examples_(std::move(examples)), codec_(examples_.at(0).skeleton), text_dims_(text_dims) {
+  std::set<std::string> names;
+  std::vector<const std::vector<float>*> mel_rows, face_rows;
+  for (const Example& e : examples_) {
+    for (const ActorTrack& a : e.actors) {
+      names.insert(a.name);
+      for (const auto& r : a.mel) mel_rows.push_back(&r);
+      for (const auto& r : a.face) face_rows.push_back(&r);
+    }
+  }
+  styles_.assign(names.begin(), names.end());
+  mel_ = Scaler::Fit(mel_rows, 1e-2f);
+  if (!face_rows.empty()) face_ = Scaler::Fit(face_rows, 1e-2f);
+  std::vector<std::vector<float>> pose_rows;
+  for (const Example& e : examples_) {
+    Prepared p;
+    for (size_t i = 0; i < 2; ++i) {
+      const ActorTrack& a = e.actors[i];
+      p.pose[i] = ToTensor(codec_.Encode(a.bvh, &p.track[i]));
+      p.cond[i] = ActorConditioning(a, mel_, e.frames);
+      p.mel[i] = mel_.Apply(ToTensor(a.mel));
+      if (!a.face.empty()) p.face[i] = face_.Apply(ToTensor(a.face));
+      p.style[i] = std::find(styles_.begin(), styles_.end(), a.name) - styles_.begin();
+      std::vector<float> f(a.facing.begin(), a.facing.end());
+      p.facing[i] = torch::tensor(f);
+    }
+    prepared_.push_back(std::move(p));
+  }
+  // Pose statistics over window-rebased crops (the heading channel is relative to a crop's start).
+  std::mt19937_64 rng(seed);
+  std::vector<const std::vector<float>*> rows;
+  std::vector<std::vector<std::vector<float>>> crops;
+  for (int k = 0; k < 200; ++k) {
+    const auto [i, start] = Pick(std::min<int64_t>(120, examples_[0].frames), rng);
+    const Prepared& p = prepared_[i];
+    for (int a = 0; a < 2; ++a) {
+      const int64_t w = std::min<int64_t>(120, p.pose[static_cast<size_t>(a)].size(0) - start);
+      torch::Tensor c = p.pose[static_cast<size_t>(a)].narrow(0, start, w).clone();
+      c.select(1, codec_.heading_index()) -= c[0][codec_.heading_index()].item<float>();
+      crops.push_back(FromTensor(c));
+    }
+  }
+  for (const auto& c : crops) {
+    for (const auto& r : c) rows.push_back(&r);
+  }
+  pose_ = Scaler::Fit(rows, 1e-3f);
+}
+
+nlohmann::json TrainingData::Meta() const {
+  motion::Bvh skeleton;
+  skeleton.skeleton = codec_.skeleton();
+  skeleton.frames.assign(1, std::vector<double>(static_cast<size_t>(skeleton.skeleton.channel_count), 0.0));
+  nlohmann::json j;
+  j["scalers"] = {{"pose", pose_.ToJson()}, {"mel", mel_.ToJson()}};
+  if (!face_.mean.empty()) j["scalers"]["face"] = face_.ToJson();
+  j["skeleton_bvh"] = motion::WriteBvh(skeleton);
+  j["styles"] = styles_;
+  j["text_dims"] = text_dims_;
+  j["examples"] = examples_.size();
+  int64_t frames = 0;
+  for (const Example& e : examples_) frames += e.frames;
+  j["frames"] = frames;
+  return j;
+}
+
+std::pair<size_t, int64_t> TrainingData::Pick(int64_t window, std::mt19937_64& rng) const {
+  int64_t total = 0;
+  for (const Example& e : examples_) total += std::max<int64_t>(1, e.frames - window + 1);
+  int64_t r = std::uniform_int_distribution<int64_t>(0, total - 1)(rng);
+  for (size_t i = 0; i < examples_.size(); ++i) {
+    const int64_t n = std::max<int64_t>(1, examples_[i].frames - window + 1);
+    if (r < n) return {i, r};
+    r -= n;
+  }
+  return {0, 0};
+}
+
+torch::Tensor TrainingData::Crop(const Prepared& p, int actor, int64_t start, int64_t window) const {
+  torch::Tensor c = p.pose[static_cast<size_t>(actor)].narrow(0, start, window).clone();
+  c.select(1, codec_.heading_index()) -= c[0][codec_.heading_index()].item<float>();
+  return pose_.Apply(c);
+}
+
+TrainingBatch TrainingData::BodyBatch(int64_t batch, int64_t window, bool partner, std::mt19937_64& rng) const {
+  std::vector<torch::Tensor> xs, cs;
+  for (int64_t b = 0; b < batch; ++b) {
+    const auto [i, start] = Pick(window, rng);
+    const Prepared& p = prepared_[i];
+    const int first = static_cast<int>(rng() & 1), second = 1 - first;
+    if (!partner) {
+      xs.push_back(Crop(p, first, start, window));
+      cs.push_back(p.cond[static_cast<size_t>(first)].narrow(0, start, window));
+      continue;
+    }
+    xs.push_back(torch::cat({Crop(p, first, start, window), Crop(p, second, start, window)}, 1));
+    const RootTrack& me = p.track[static_cast<size_t>(first)];
+    const RootTrack& them = p.track[static_cast<size_t>(second)];
+    const auto s = static_cast<size_t>(start);
+    const torch::Tensor place = PlacementFeatures(me.x[s], me.z[s], me.yaw[s], them.x[s], them.z[s], them.yaw[s]);
+    cs.push_back(torch::cat({p.cond[static_cast<size_t>(first)].narrow(0, start, window),
+                             p.cond[static_cast<size_t>(second)].narrow(0, start, window),
+                             place.unsqueeze(0).expand({window, 4})},
+                            1));
+  }
+  return {torch::stack(xs), torch::stack(cs), {}, {}};
+}
+
+TrainingBatch TrainingData::FaceBatch(int64_t batch, int64_t window, std::mt19937_64& rng) const {
+  std::vector<torch::Tensor> xs, cs;
+  std::vector<int64_t> styles;
+  std::vector<float> facing;
+  for (int64_t b = 0; b < batch; ++b) {
+    const auto [i, start] = Pick(window, rng);
+    const Prepared& p = prepared_[i];
+    const int me = static_cast<int>(rng() & 1), them = 1 - me;
+    xs.push_back(p.face[static_cast<size_t>(me)].narrow(0, start, window));
+    cs.push_back(torch::cat({p.mel[static_cast<size_t>(me)].narrow(0, start, window),
+                             p.mel[static_cast<size_t>(them)].narrow(0, start, window)},
+                            1));
+    styles.push_back(p.style[static_cast<size_t>(me)]);
+    facing.push_back(p.facing[static_cast<size_t>(me)].narrow(0, start, window).mean().item<float>());
+  }
+  return {torch::stack(xs), torch::stack(cs), torch::tensor(styles), torch::tensor(facing)};
+}
+
+}  // namespace duet::gen
