@@ -20,12 +20,19 @@ target_link_libraries(duet_core PUBLIC duet_bundle duet_drivers duet_sim duet_mo
                                        nlohmann_json::nlohmann_json PkgConfig::SOXR spdlog::spdlog)
 duet_warnings(duet_core)
 
-add_library(duet_service STATIC service/server.cc service/studio_service.cc)
-target_link_libraries(duet_service PUBLIC duet_core duet_studio_proto gRPC::grpc++_reflection)
+# duet_preview: the post-take preview jobs (links the generator, hence LibTorch, but sees only
+# generator/generator.h).
+add_library(duet_preview STATIC preview/preview_worker.cc)
+target_link_libraries(duet_preview PUBLIC duet_core duet_generator_torch)
+duet_warnings(duet_preview)
+
+add_library(duet_service STATIC service/server.cc service/studio_service.cc service/generator_service.cc)
+target_link_libraries(duet_service PUBLIC duet_core duet_preview duet_studio_proto gRPC::grpc++_reflection)
 duet_warnings(duet_service)
 
 add_executable(duetd duetd_main.cc)
 target_link_libraries(duetd PRIVATE duet_service CLI11::CLI11)
+target_compile_definitions(duetd PRIVATE DUET_DEFAULT_MODEL_DIR="${PROJECT_SOURCE_DIR}/generator/models/default")
 duet_warnings(duetd)
 
 add_executable(duetctl duetctl_main.cc)

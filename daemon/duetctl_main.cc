@@ -11,7 +11,10 @@
 #include <iostream>
 #include <thread>
 
+#include <unistd.h>
+
 #include "CLI/CLI.hpp"
+#include "duet/v1/generator.grpc.pb.h"
 #include "duet/v1/studio.grpc.pb.h"
 #include "nlohmann/json.hpp"
 
@@ -23,6 +26,7 @@ struct Context {
   std::string server = "127.0.0.1:50051";
   bool json = false;
   std::unique_ptr<v1::Studio::Stub> stub;
+  std::unique_ptr<v1::Generator::Stub> generator;
 };
 
 int Fail(const grpc::Status& s, const Context& c) {
@@ -213,6 +217,74 @@ int WaitTake(Context& c, const std::string& id) {
   return 1;
 }
 
+int PrintPreview(Context& c, const std::string& id) {
+  v1::GetPreviewRequest req;
+  req.set_take_id(id);
+  v1::Preview p;
+  auto ctx = Call();
+  if (auto s = c.generator->GetPreview(ctx.get(), req, &p); !s.ok()) return Fail(s, c);
+  if (c.json) {
+    PrintJson(p);
+    return 0;
+  }
+  for (const std::string& f : p.files()) std::cout << p.folder() << "/" << f << "\n";
+  return 0;
+}
+
+// Queues (or joins) the take's preview job, draws its progress, then prints the files.
+int Preview(Context& c, const std::string& id, bool regenerate, uint64_t seed, bool cancel) {
+  if (cancel) {
+    v1::CancelJobRequest req;
+    req.set_take_id(id);
+    v1::PreviewJob j;
+    auto ctx = Call();
+    if (auto s = c.generator->CancelJob(ctx.get(), req, &j); !s.ok()) return Fail(s, c);
+    std::cout << id << "  preview " << j.stage() << "\n";
+    return 0;
+  }
+  if (!regenerate) {
+    v1::GetPreviewRequest req;
+    req.set_take_id(id);
+    v1::Preview p;
+    auto ctx = Call();
+    if (c.generator->GetPreview(ctx.get(), req, &p).ok()) return PrintPreview(c, id);
+  }
+  {
+    v1::GenerateRequest req;
+    req.set_take_id(id);
+    req.set_regenerate(regenerate);
+    req.set_seed(seed);
+    v1::PreviewJob j;
+    auto ctx = Call();
+    // ALREADY_EXISTS: a job for this take is queued or running (the automatic one); watch it.
+    if (auto s = c.generator->Generate(ctx.get(), req, &j); !s.ok() && s.error_code() != grpc::StatusCode::ALREADY_EXISTS) {
+      return Fail(s, c);
+    }
+  }
+  v1::WatchJobRequest req;
+  req.set_take_id(id);
+  grpc::ClientContext ctx;
+  auto reader = c.generator->WatchJob(&ctx, req);
+  v1::PreviewJob j;
+  const bool tty = isatty(fileno(stderr)) != 0;
+  while (reader->Read(&j)) {
+    const int pct = static_cast<int>(j.progress() * 100);
+    std::fprintf(stderr, "%s%-8s [%-30s] %3d%%%s", tty ? "\r" : "", j.stage().c_str(),
+                 std::string(static_cast<size_t>(pct * 30 / 100), '#').c_str(), pct, tty ? "" : "\n");
+    if (j.state() == v1::JOB_STATE_QUEUED && j.queue_position() > 0) std::fprintf(stderr, "  (%u ahead)", j.queue_position());
+    std::fflush(stderr);
+  }
+  if (tty) std::fprintf(stderr, "\n");
+  if (auto s = reader->Finish(); !s.ok()) return Fail(s, c);
+  if (j.state() != v1::JOB_STATE_DONE) {
+    std::fprintf(stderr, "duetctl: preview of %s %s%s%s\n", id.c_str(), j.stage().c_str(), j.error().empty() ? "" : ": ",
+                 j.error().c_str());
+    return 1;
+  }
+  std::fprintf(stderr, "preview of %s written in %.1f s\n", id.c_str(), j.elapsed_seconds());
+  return PrintPreview(c, id);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -264,12 +336,23 @@ int main(int argc, char** argv) {
   auto* verify = take->add_subcommand("verify", "re-read every file of a take and check it");
   verify->add_option("id", id, "take id or bundle folder")->required();
 
+  bool regenerate = false, cancel_preview = false;
+  uint64_t preview_seed = 0;
+  auto* preview = app.add_subcommand("preview", "a take's generated preview: wait for it (or start it), then print its files");
+  preview->add_option("id", id, "take id")->required();
+  preview->add_flag("--regenerate", regenerate, "generate again, replacing the preview");
+  preview->add_option("--seed", preview_seed, "sampling seed (default: the daemon's)");
+  preview->add_flag("--cancel", cancel_preview, "cancel the take's queued or running preview job");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : 2;
   }
-  c.stub = v1::Studio::NewStub(grpc::CreateChannel(c.server, grpc::InsecureChannelCredentials()));
+  auto channel = grpc::CreateChannel(c.server, grpc::InsecureChannelCredentials());
+  c.stub = v1::Studio::NewStub(channel);
+  c.generator = v1::Generator::NewStub(channel);
+  if (preview->parsed()) return Preview(c, id, regenerate, preview_seed, cancel_preview);
 
   if (status->parsed()) return Status(c);
   if (devices->parsed()) return Devices(c);

@@ -8,6 +8,7 @@
 
 #include "CLI/CLI.hpp"
 #include "daemon/core/config.h"
+#include "daemon/preview/preview_worker.h"
 #include "daemon/service/server.h"
 #include "duet/base/file.h"
 #include "spdlog/spdlog.h"
@@ -19,6 +20,13 @@ int main(int argc, char** argv) {
   app.add_option("--listen", listen, "gRPC address (default 127.0.0.1:50051)");
   app.add_option("--root", root, "folder for take bundles");
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error");
+  std::string model_dir = DUET_DEFAULT_MODEL_DIR;
+  bool no_preview = false;
+  duet::PreviewOptions preview;
+  app.add_option("--model-dir", model_dir, "preview generator models (body.pt, face.pt)")->capture_default_str();
+  app.add_flag("--no-preview", no_preview, "no preview jobs after takes (the Generator service still answers)");
+  app.add_option("--preview-seed", preview.seed, "seed of automatic previews")->capture_default_str();
+  app.add_option("--preview-steps", preview.body_steps, "DDIM steps of automatic previews (body and face)")->capture_default_str();
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -60,9 +68,23 @@ int main(int argc, char** argv) {
     return 1;
   }
 
-  auto server = duet::StudioServer::Start(studio->get(), config.listen);
+  preview.face_steps = preview.body_steps;
+  preview.automatic = !no_preview;
+  std::unique_ptr<duet::gen::Generator> generator;
+  std::string unavailable;
+  if (auto g = duet::gen::Generator::Load(model_dir + "/body.pt", model_dir + "/face.pt"); g.ok()) {
+    generator = std::move(*g);
+    spdlog::info("preview generator: {}; {}", generator->Info().body_summary, generator->Info().face_summary);
+  } else {
+    unavailable = std::string(g.status().message());
+    spdlog::warn("no preview generator: {}", unavailable);
+  }
+  duet::PreviewWorker previews(studio->get(), std::move(generator), preview, unavailable);
+
+  auto server = duet::StudioServer::Start(studio->get(), config.listen, &previews);
   if (!server.ok()) {
     std::fprintf(stderr, "duetd: %s\n", std::string(server.status().message()).c_str());
+    previews.Shutdown();
     (*studio)->Shutdown();
     return 1;
   }
@@ -72,6 +94,7 @@ int main(int argc, char** argv) {
   int sig = 0;
   sigwait(&signals, &sig);
   spdlog::info("signal {}: finishing the current take and shutting down", sig);
+  previews.Shutdown();
   (*studio)->Shutdown();
   (*server)->Shutdown(2000);
   spdlog::info("duetd stopped");

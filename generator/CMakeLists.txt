@@ -11,8 +11,8 @@ target_include_directories(duet_motion PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(duet_motion PUBLIC duet_base)
 duet_warnings(duet_motion)
 
-add_library(duet_generator STATIC features/mel.cc data/dataset.cc data/pose_vector.cc)
-target_link_libraries(duet_generator PUBLIC duet_motion PkgConfig::SNDFILE nlohmann_json::nlohmann_json)
+add_library(duet_generator STATIC features/mel.cc data/dataset.cc data/pose_vector.cc render/png.cc)
+target_link_libraries(duet_generator PUBLIC duet_motion PkgConfig::SNDFILE nlohmann_json::nlohmann_json ZLIB::ZLIB)
 duet_warnings(duet_generator)
 
 # LibTorch (Debian libtorch-dev 1.13, CPU; found in cmake/Dependencies.cmake so tests can link
@@ -21,7 +21,9 @@ add_library(duet_generator_torch STATIC
   torch/attention.cc
   torch/common.cc
   torch/diffusion.cc
+  torch/generator.cc
   torch/models.cc
+  render/preview.cc
   torch/train.cc
   torch/training_data.cc)
 target_include_directories(duet_generator_torch PUBLIC ${PROJECT_SOURCE_DIR})
@@ -31,4 +33,5 @@ target_compile_options(duet_generator_torch PRIVATE -Wno-unused-parameter)
 # duet_gen: train, generate, eval and bench from the command line (./duet train|generate|...).
 add_executable(duet_gen tools/duet_gen_main.cc)
 target_link_libraries(duet_gen PRIVATE duet_generator_torch CLI11::CLI11)
+target_compile_definitions(duet_gen PRIVATE DUET_DEFAULT_MODEL_DIR="${PROJECT_SOURCE_DIR}/generator/models/default")
 duet_warnings(duet_gen)

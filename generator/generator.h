@@ -72,6 +72,9 @@ class Generator {
                                                   const GenerateOptions& options) = 0;
 };
 
+// LibTorch's intra-op threads for this process (duetd's worker uses 1 so capture keeps a core).
+void SetGeneratorThreads(int threads);
+
 // Generation inputs from two WAVs (any rate) and an optional actions CSV ("frame,A,B" labels
 // or the export/actions.csv layout); frames follow the audio (the longer one).
 absl::StatusOr<Example> InputsFromAudio(const std::string& wav_a, const std::string& wav_b,

@@ -7,8 +7,8 @@
 
 namespace duet {
 
-absl::StatusOr<std::unique_ptr<StudioServer>> StudioServer::Start(Studio* studio,
-                                                                  const std::string& address) {
+absl::StatusOr<std::unique_ptr<StudioServer>> StudioServer::Start(Studio* studio, const std::string& address,
+                                                                  PreviewWorker* previews) {
   std::unique_ptr<StudioServer> s(new StudioServer());
   s->service_ = std::make_unique<StudioService>(studio);
   grpc::EnableDefaultHealthCheckService(true);
@@ -17,12 +17,17 @@ absl::StatusOr<std::unique_ptr<StudioServer>> StudioServer::Start(Studio* studio
   builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);  // a second duetd must not share the port
   builder.AddListeningPort(address, grpc::InsecureServerCredentials(), &s->port_);
   builder.RegisterService(s->service_.get());
+  if (previews != nullptr) {
+    s->generator_ = std::make_unique<GeneratorService>(studio, previews);
+    builder.RegisterService(s->generator_.get());
+  }
   s->server_ = builder.BuildAndStart();
   if (s->server_ == nullptr || s->port_ == 0) {
     return absl::UnavailableError(absl::StrCat("cannot listen on ", address));
   }
   if (auto* health = s->server_->GetHealthCheckService()) {
     health->SetServingStatus(v1::Studio::service_full_name(), true);
+    if (previews != nullptr) health->SetServingStatus(v1::Generator::service_full_name(), previews->available());
   }
   return s;
 }

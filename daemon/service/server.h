@@ -1,5 +1,6 @@
 #pragma once
-// The gRPC server of duetd: the Studio service, grpc.health.v1 and server reflection.
+// The gRPC server of duetd: the Studio and Generator services, grpc.health.v1 and server
+// reflection.
 
 #include <grpcpp/grpcpp.h>
 
@@ -8,6 +9,7 @@
 
 #include "absl/status/statusor.h"
 #include "daemon/core/studio.h"
+#include "daemon/service/generator_service.h"
 #include "daemon/service/studio_service.h"
 
 namespace duet {
@@ -15,7 +17,9 @@ namespace duet {
 class StudioServer {
  public:
   // Listens on `address` ("127.0.0.1:0" picks a port). UNAVAILABLE when it cannot bind.
-  static absl::StatusOr<std::unique_ptr<StudioServer>> Start(Studio* studio, const std::string& address);
+  // `previews` may be null (no Generator service).
+  static absl::StatusOr<std::unique_ptr<StudioServer>> Start(Studio* studio, const std::string& address,
+                                                             PreviewWorker* previews = nullptr);
   ~StudioServer();
 
   int port() const { return port_; }
@@ -26,6 +30,7 @@ class StudioServer {
  private:
   StudioServer() = default;
   std::unique_ptr<StudioService> service_;
+  std::unique_ptr<GeneratorService> generator_;
   std::unique_ptr<grpc::Server> server_;
   int port_ = 0;
 };

@@ -76,34 +76,6 @@ absl::Status Complete(Example* e, const LoadOptions& options) {
   return absl::OkStatus();
 }
 
-absl::StatusOr<std::vector<motion::Action>> ReadActionsCsv(const std::string& path, const std::string& column) {
-  DUET_ASSIGN_OR_RETURN(std::string text, ReadText(path));
-  std::vector<std::string> lines = absl::StrSplit(text, '\n', absl::SkipEmpty());
-  if (lines.empty()) return absl::InvalidArgumentError(absl::StrCat(path, ": empty"));
-  std::vector<std::string> header = absl::StrSplit(lines[0], ',');
-  int col = -1;
-  for (size_t i = 0; i < header.size(); ++i) {
-    if (header[i] == column || header[i] == "action") col = static_cast<int>(i);
-  }
-  size_t first = 1;
-  if (col < 0) {  // one label per line, no header
-    if (header.size() != 1) return absl::InvalidArgumentError(absl::StrCat(path, ": no column ", column));
-    col = 0;
-    first = 0;
-  }
-  std::vector<motion::Action> out;
-  for (size_t i = first; i < lines.size(); ++i) {
-    std::vector<std::string> cells = absl::StrSplit(lines[i], ',');
-    if (static_cast<int>(cells.size()) <= col) return absl::InvalidArgumentError(absl::StrCat(path, ":", i + 1, ": short row"));
-    std::string label = cells[static_cast<size_t>(col)];
-    while (!label.empty() && (label.back() == '\r' || label.back() == ' ')) label.pop_back();
-    auto a = motion::ParseAction(label);
-    if (!a) return absl::InvalidArgumentError(absl::StrCat(path, ":", i + 1, ": unknown action '", label, "'"));
-    out.push_back(*a);
-  }
-  return out;
-}
-
 absl::StatusOr<std::vector<std::vector<float>>> ReadFaceFile(const std::string& path) {
   if (path.ends_with(".npy")) {
     DUET_ASSIGN_OR_RETURN(auto rows, ReadNpy(path));
@@ -168,6 +140,34 @@ absl::Status LoadInteractFolder(const fs::path& root, const LoadOptions& options
 }
 
 }  // namespace
+
+absl::StatusOr<std::vector<motion::Action>> ReadActionsCsv(const std::string& path, const std::string& column) {
+  DUET_ASSIGN_OR_RETURN(std::string text, ReadText(path));
+  std::vector<std::string> lines = absl::StrSplit(text, '\n', absl::SkipEmpty());
+  if (lines.empty()) return absl::InvalidArgumentError(absl::StrCat(path, ": empty"));
+  std::vector<std::string> header = absl::StrSplit(lines[0], ',');
+  int col = -1;
+  for (size_t i = 0; i < header.size(); ++i) {
+    if (header[i] == column || header[i] == "action") col = static_cast<int>(i);
+  }
+  size_t first = 1;
+  if (col < 0) {  // one label per line, no header
+    if (header.size() != 1) return absl::InvalidArgumentError(absl::StrCat(path, ": no column ", column));
+    col = 0;
+    first = 0;
+  }
+  std::vector<motion::Action> out;
+  for (size_t i = first; i < lines.size(); ++i) {
+    std::vector<std::string> cells = absl::StrSplit(lines[i], ',');
+    if (static_cast<int>(cells.size()) <= col) return absl::InvalidArgumentError(absl::StrCat(path, ":", i + 1, ": short row"));
+    std::string label = cells[static_cast<size_t>(col)];
+    while (!label.empty() && (label.back() == '\r' || label.back() == ' ')) label.pop_back();
+    auto a = motion::ParseAction(label);
+    if (!a) return absl::InvalidArgumentError(absl::StrCat(path, ":", i + 1, ": unknown action '", label, "'"));
+    out.push_back(*a);
+  }
+  return out;
+}
 
 std::vector<uint8_t> FacingFlags(const motion::Skeleton& s, const std::vector<std::vector<double>>& self,
                                  const std::vector<std::vector<double>>& other) {

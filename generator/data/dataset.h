@@ -56,6 +56,9 @@ std::vector<uint8_t> FacingFlags(const motion::Skeleton& s, const std::vector<st
 // Text sidecar: CSV "frame,t0,...,t{n-1}" (header first), one row per 30 fps frame; missing
 // frames are zeros, extra columns are an error.
 absl::StatusOr<std::vector<std::vector<float>>> ReadTextSidecar(const std::string& path, int frames, int dims);
+// Per-frame action labels from a CSV: the column named `column` (or "action"), else a file of
+// one label per line.
+absl::StatusOr<std::vector<motion::Action>> ReadActionsCsv(const std::string& path, const std::string& column);
 // Live Link Face CSV (Timecode, BlendShapeCount, 52 ARKit names, head/eye columns): [T][52].
 absl::StatusOr<std::vector<std::vector<float>>> ReadLiveLinkCsv(const std::string& path);
 absl::Status WriteLiveLinkCsv(const std::string& path, const std::vector<std::vector<float>>& weights,

@@ -1,0 +1,27 @@
+#pragma once
+// A take's preview/ folder from a generation result:
+//   A.bvh, B.bvh        both actors at 30 fps on the model's skeleton
+//   A_face.csv, ...     face weights in the Live Link Face CSV layout, timecodes from the
+//                       take's start; head yaw/pitch/roll from the generated head joint
+//   preview.png         both skeletons from above and from the front at six instants, the two
+//                       audio envelopes under them
+//   generation.json     model, seed, steps, timings (the caller's JSON, plus the file list)
+
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "duet/base/timecode.h"
+#include "generator/generator.h"
+#include "generator/render/png.h"
+#include "nlohmann/json.hpp"
+
+namespace duet::gen {
+
+Raster RenderPreview(const GenerateResult& result, const Example& input, int instants = 6);
+
+absl::StatusOr<std::vector<std::string>> WritePreview(const std::string& dir, const GenerateResult& result,
+                                                      const Example& input, int64_t start_frame, FrameRate rate,
+                                                      nlohmann::json generation);
+
+}  // namespace duet::gen
