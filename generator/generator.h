@@ -100,6 +100,9 @@ struct TrainOptions {
 struct TrainReport {
   int64_t steps = 0;
   double first_loss = 0, last_loss = 0;  // mean over the first / last 50 steps
+  // Loss on one fixed batch (64 crops, steps spread evenly, fixed noise) before and after this
+  // run: the comparable figure, free of the batch-to-batch noise of the training loss.
+  double fixed_loss_before = 0, fixed_loss_after = 0;
   double seconds = 0;
   int64_t parameters = 0;
   int examples = 0;

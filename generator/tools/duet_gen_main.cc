@@ -107,9 +107,9 @@ int main(int argc, char** argv) {
   if (t->parsed()) {
     auto r = duet::gen::Train(train);
     if (!r.ok()) return Fail(r.status());
-    std::printf("trained %s: %lld steps on %d examples, %lld parameters, loss %.4f -> %.4f, %.0f s\n", train.out.c_str(),
-                static_cast<long long>(r->steps), r->examples, static_cast<long long>(r->parameters), r->first_loss,
-                r->last_loss, r->seconds);
+    std::printf("trained %s: %lld steps on %d examples, %lld parameters, loss %.4f -> %.4f (fixed batch %.4f -> %.4f), %.0f s\n",
+                train.out.c_str(), static_cast<long long>(r->steps), r->examples, static_cast<long long>(r->parameters),
+                r->first_loss, r->last_loss, r->fixed_loss_before, r->fixed_loss_after, r->seconds);
     return 0;
   }
   return 0;

@@ -22,8 +22,10 @@ Scaler Scaler::Fit(const std::vector<const std::vector<float>*>& rows, float min
   const double n = static_cast<double>(rows.size());
   for (size_t i = 0; i < d; ++i) {
     const double m = sum[i] / n;
+    const double sd = std::sqrt(std::max(0.0, sq[i] / n - m * m));
     s.mean.push_back(static_cast<float>(m));
-    s.std.push_back(std::max(min_std, static_cast<float>(std::sqrt(std::max(0.0, sq[i] / n - m * m)))));
+    s.std.push_back(std::max(min_std, static_cast<float>(sd)));
+    if (sd > 1e-6 * std::max(1.0, std::abs(m))) s.active.push_back(static_cast<int64_t>(i));
   }
   return s;
 }
@@ -34,11 +36,28 @@ torch::Tensor Scaler::Apply(const torch::Tensor& x) const {
 torch::Tensor Scaler::Invert(const torch::Tensor& x) const {
   return x * torch::tensor(std) + torch::tensor(mean);
 }
-nlohmann::json Scaler::ToJson() const { return {{"mean", mean}, {"std", std}}; }
+torch::Tensor Scaler::Reduce(const torch::Tensor& x) const {
+  const torch::Tensor z = Apply(x);
+  return active.empty() ? z : z.index_select(-1, torch::tensor(active));
+}
+torch::Tensor Scaler::Expand(const torch::Tensor& x) const {
+  if (active.empty()) return Invert(x);
+  std::vector<int64_t> shape(x.sizes().begin(), x.sizes().end());
+  shape.back() = static_cast<int64_t>(mean.size());
+  torch::Tensor full = torch::zeros(shape);
+  full.index_copy_(-1, torch::tensor(active), x);
+  return Invert(full);
+}
+nlohmann::json Scaler::ToJson() const {
+  nlohmann::json j = {{"mean", mean}, {"std", std}};
+  if (!active.empty()) j["active"] = active;
+  return j;
+}
 Scaler Scaler::FromJson(const nlohmann::json& j) {
   Scaler s;
   s.mean = j.at("mean").get<std::vector<float>>();
   s.std = j.at("std").get<std::vector<float>>();
+  if (j.contains("active")) s.active = j["active"].get<std::vector<int64_t>>();
   return s;
 }
 

@@ -21,9 +21,15 @@ namespace duet::gen {
 
 struct Scaler {
   std::vector<float> mean, std;
+  // Dimensions that vary in the data (the rest are constant: a model would only spend capacity
+  // on their noise). Empty: all. Reduce/Expand go between all dimensions and these.
+  std::vector<int64_t> active;
   static Scaler Fit(const std::vector<const std::vector<float>*>& rows, float min_std);
   torch::Tensor Apply(const torch::Tensor& x) const;    // [..., D]
   torch::Tensor Invert(const torch::Tensor& x) const;
+  torch::Tensor Reduce(const torch::Tensor& x) const;   // standardise, keep the active dims
+  torch::Tensor Expand(const torch::Tensor& x) const;   // the inverse; constant dims at their mean
+  int64_t active_dims() const { return active.empty() ? static_cast<int64_t>(mean.size()) : static_cast<int64_t>(active.size()); }
   nlohmann::json ToJson() const;
   static Scaler FromJson(const nlohmann::json& j);
 };

@@ -34,8 +34,10 @@ class TorchGenerator final : public Generator {
     body_->eval();
     DUET_ASSIGN_OR_RETURN(motion::Bvh sk, motion::ParseBvh(body_meta_.at("skeleton_bvh").get<std::string>()));
     codec_ = std::make_unique<PoseVectorCodec>(sk.skeleton);
-    if (codec_->dims() != body_config_.pose_dims) return absl::InvalidArgumentError(absl::StrCat(body_path, ": skeleton and config disagree"));
     pose_ = Scaler::FromJson(body_meta_["scalers"]["pose"]);
+    if (static_cast<int64_t>(pose_.mean.size()) != codec_->dims() || pose_.active_dims() != body_config_.pose_dims) {
+      return absl::InvalidArgumentError(absl::StrCat(body_path, ": skeleton, scalers and config disagree"));
+    }
     mel_ = Scaler::FromJson(body_meta_["scalers"]["mel"]);
     text_dims_ = body_meta_.value("text_dims", 8);
     body_schedule_ = NoiseSchedule::Linear(body_config_.diffusion_steps, body_config_.beta_start, body_config_.beta_end);
@@ -87,7 +89,8 @@ class TorchGenerator final : public Generator {
       a.action.resize(static_cast<size_t>(frames), motion::Action::kStand);
       cond[i] = ActorConditioning(a, mel_, frames);
     }
-    const int64_t P = body_config_.pose_dims, H = codec_->heading_index();
+    // P: the full pose vector; M: the dims the model samples (the rest are constant).
+    const int64_t P = codec_->dims(), M = body_config_.pose_dims, H = codec_->heading_index();
     std::array<torch::Tensor, 2> raw = {torch::zeros({frames, P}), torch::zeros({frames, P})};
     std::array<std::vector<double>, 2> xs, zs;
     for (size_t i = 0; i < 2; ++i) {
@@ -128,7 +131,7 @@ class TorchGenerator final : public Generator {
           base.push_back(w == 0 ? 0.0f : h);
           torch::Tensor k = raw[i].narrow(0, a, len).clone();
           k.select(1, H) -= base.back();
-          known_parts.push_back(pose_.Apply(k));
+          known_parts.push_back(pose_.Reduce(k));
           cond_parts.push_back(cond[i].narrow(0, a, len));
         }
         if (g == 2) {
@@ -141,7 +144,7 @@ class TorchGenerator final : public Generator {
         d.steps = o.body_steps;
         d.eta = o.eta;
         d.clip_x0 = 6;
-        const int64_t dims = P * static_cast<int64_t>(who.size());
+        const int64_t dims = M * static_cast<int64_t>(who.size());
         if (known > 0) {
           d.known = torch::cat(known_parts, 1).unsqueeze(0);
           d.known_mask = torch::zeros({1, len, dims}, torch::kBool);
@@ -158,7 +161,7 @@ class TorchGenerator final : public Generator {
         const torch::Tensor x = SampleDdim(body_schedule_, denoise, Prediction::kEpsilon, {1, len, dims}, d, gen);
         if (!x.defined()) return absl::CancelledError("generation cancelled");
         for (size_t k = 0; k < who.size(); ++k) {
-          torch::Tensor v = pose_.Invert(x[0].narrow(1, static_cast<int64_t>(k) * P, P));
+          torch::Tensor v = pose_.Expand(x[0].narrow(1, static_cast<int64_t>(k) * M, M));
           v.select(1, H) += base[k];
           raw[who[k]].narrow(0, a + known, len - known).copy_(v.narrow(0, known, len - known));
           integrate(who[k], a + known, b);

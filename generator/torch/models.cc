@@ -47,6 +47,8 @@ BodyDenoiserImpl::BodyDenoiserImpl(const BodyConfig& c) : config(c) {
   }
   out1 = register_module("out1", torch::nn::Linear(ch, ch));
   out2 = register_module("out2", torch::nn::Linear(ch, c.input_dims()));
+  const torch::Tensor betas = torch::linspace(c.beta_start, c.beta_end, c.diffusion_steps, torch::kDouble);
+  noise_share = register_buffer("noise_share", (1 - torch::cumprod(1 - betas, 0)).sqrt().to(torch::kFloat));
   torch::NoGradGuard no_grad;
   out2->weight.zero_();
   out2->bias.zero_();
@@ -63,7 +65,8 @@ torch::Tensor BodyDenoiserImpl::forward(const torch::Tensor& x_t, const torch::T
     skip = skip + sk;
   }
   skip = skip / std::sqrt(static_cast<double>(config.layers));
-  return out2(torch::silu(out1(skip)));
+  const torch::Tensor share = noise_share.index_select(0, t).view({-1, 1, 1});
+  return share * x_t + out2(torch::silu(out1(skip)));
 }
 
 FaceLayerImpl::FaceLayerImpl(int64_t c, int64_t heads) {

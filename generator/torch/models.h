@@ -7,7 +7,11 @@
 // (sigmoid * tanh) into a residual and a skip path; the skips are summed. With `partner` the
 // pose vector holds both actors side by side and the conditioning both actors' features and
 // their relative placement; without it (the paper's single-person ablation) one actor and
-// their own features.
+// their own features. The output adds the Gaussian-optimal estimate to the network's:
+// eps = sqrt(1 - abar_t) * x_t + F(x_t, t, c) (the denoiser that is exact for unit-variance
+// Gaussian data, so F learns what the data adds to it). Without that skip a pose vector wider
+// than the channel count cannot even pass pure noise through at the high-noise steps that
+// dominate LDA's schedule.
 //
 // FaceDenoiser (DiffSpeaker-style, x0 prediction): pre-norm decoder layers whose
 // self-attention sees three prefix key/value tokens (speaker style, diffusion step, facing
@@ -73,6 +77,7 @@ struct BodyDenoiserImpl : torch::nn::Module {
   // x_t [N, T, input_dims], t [N] (int64), cond [N, T, conditioning_dims] -> epsilon.
   torch::Tensor forward(const torch::Tensor& x_t, const torch::Tensor& t, const torch::Tensor& cond);
   BodyConfig config;
+  torch::Tensor noise_share;  // [steps] sqrt(1 - abar_t), a buffer
   torch::nn::Linear input{nullptr}, cond_in{nullptr}, step1{nullptr}, step2{nullptr}, out1{nullptr}, out2{nullptr};
   torch::nn::ModuleList layers{nullptr};
 };

@@ -57,6 +57,9 @@ absl::StatusOr<TrainReport> Train(const TrainOptions& o) {
     if (e.frames < o.window) return absl::InvalidArgumentError(absl::StrCat(e.name, ": ", e.frames, " frames, shorter than the training window ", o.window));
   }
 
+  // Initial weights come from LibTorch's global generator: seed it so a run is a function of
+  // its options.
+  torch::manual_seed(o.seed);
   std::shared_ptr<torch::nn::Module> module;
   std::function<torch::Tensor(const TrainingBatch&, const torch::Tensor& x_t, const torch::Tensor& t)> forward;
   NoiseSchedule schedule;
@@ -80,7 +83,7 @@ absl::StatusOr<TrainReport> Train(const TrainOptions& o) {
   } else {
     BodyConfig c = BodyConfigFromJson(overrides);
     c.partner = o.model == "body";
-    c.pose_dims = data.pose_codec().dims();
+    c.pose_dims = data.pose_model_dims();
     c.cond_dims = ActorConditioningDims(lo.text_dims);
     auto m = std::make_shared<BodyDenoiserImpl>(c);
     module = m;
@@ -118,7 +121,24 @@ absl::StatusOr<TrainReport> Train(const TrainOptions& o) {
     return absl::OkStatus();
   };
 
+  // A fixed batch for before/after figures.
+  std::mt19937_64 fixed_rng(o.seed ^ 0x5eedULL);
+  const TrainingBatch fixed = face ? data.FaceBatch(64, o.window, fixed_rng) : data.BodyBatch(64, o.window, o.model == "body", fixed_rng);
+  at::Generator fixed_gen = at::detail::createCPUGenerator(o.seed ^ 0xf17edULL);
+  const torch::Tensor fixed_t = torch::linspace(0, static_cast<double>(schedule.steps() - 1), 64).round().to(torch::kLong);
+  const torch::Tensor fixed_eps = torch::randn(fixed.x0.sizes(), fixed_gen, torch::kFloat);
+  auto fixed_loss = [&]() {
+    torch::NoGradGuard no_grad;
+    module->eval();
+    const torch::Tensor abar = schedule.alphas_cumprod.index_select(0, fixed_t).to(torch::kFloat).view({-1, 1, 1});
+    const torch::Tensor x_t = abar.sqrt() * fixed.x0 + (1 - abar).sqrt() * fixed_eps;
+    const double l = torch::mse_loss(forward(fixed, x_t, fixed_t), face ? fixed.x0 : fixed_eps).item<double>();
+    module->train();
+    return l;
+  };
+
   TrainReport report;
+  report.fixed_loss_before = fixed_loss();
   report.parameters = parameters;
   report.examples = static_cast<int>(data.examples().size());
   std::vector<double> losses;
@@ -151,6 +171,9 @@ absl::StatusOr<TrainReport> Train(const TrainOptions& o) {
     if ((step + 1) % o.checkpoint_every == 0 || step + 1 == o.steps) DUET_RETURN_IF_ERROR(save(step + 1, running));
   }
   if (o.progress) std::fprintf(stderr, "\n");
+  report.fixed_loss_after = fixed_loss();
+  meta["fixed_batch_loss"] = report.fixed_loss_after;
+  DUET_RETURN_IF_ERROR(SaveCheckpoint(o.out, meta, *module));
   report.steps = o.steps - start_step;
   const size_t k = std::min<size_t>(50, losses.size());
   for (size_t i = 0; i < k; ++i) {

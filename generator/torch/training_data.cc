@@ -6,6 +6,9 @@
 #include "generator/motion/bvh.h"
 
 namespace duet::gen {
+namespace {
+constexpr float kPoseStdFloor = 0.05f;  // radians for rotations; the other channels are well above it
+}  // namespace
 
 TrainingData::TrainingData(std::vector<Example> examples, int text_dims, uint64_t seed)
     : examples_(std::move(examples)), codec_(examples_.at(0).skeleton), text_dims_(text_dims) {
@@ -36,24 +39,27 @@ TrainingData::TrainingData(std::vector<Example> examples, int text_dims, uint64_
     }
     prepared_.push_back(std::move(p));
   }
-  // Pose statistics over window-rebased crops (the heading channel is relative to a crop's start).
-  std::mt19937_64 rng(seed);
+  // Pose statistics over every frame, in 120-frame crops rebased like training crops (the
+  // heading channel is relative to a crop's start). The floor keeps channels that barely move
+  // in most takes (legs of standing actors) from blowing rare motion up to thousands of
+  // standard deviations.
+  (void)seed;
   std::vector<const std::vector<float>*> rows;
   std::vector<std::vector<std::vector<float>>> crops;
-  for (int k = 0; k < 200; ++k) {
-    const auto [i, start] = Pick(std::min<int64_t>(120, examples_[0].frames), rng);
-    const Prepared& p = prepared_[i];
-    for (int a = 0; a < 2; ++a) {
-      const int64_t w = std::min<int64_t>(120, p.pose[static_cast<size_t>(a)].size(0) - start);
-      torch::Tensor c = p.pose[static_cast<size_t>(a)].narrow(0, start, w).clone();
-      c.select(1, codec_.heading_index()) -= c[0][codec_.heading_index()].item<float>();
-      crops.push_back(FromTensor(c));
+  for (const Prepared& p : prepared_) {
+    for (size_t a = 0; a < 2; ++a) {
+      const int64_t frames = p.pose[a].size(0);
+      for (int64_t start = 0; start < frames; start += 60) {
+        torch::Tensor c = p.pose[a].narrow(0, start, std::min<int64_t>(120, frames - start)).clone();
+        c.select(1, codec_.heading_index()) -= c[0][codec_.heading_index()].item<float>();
+        crops.push_back(FromTensor(c));
+      }
     }
   }
   for (const auto& c : crops) {
     for (const auto& r : c) rows.push_back(&r);
   }
-  pose_ = Scaler::Fit(rows, 1e-3f);
+  pose_ = Scaler::Fit(rows, kPoseStdFloor);
 }
 
 nlohmann::json TrainingData::Meta() const {
@@ -88,7 +94,7 @@ std::pair<size_t, int64_t> TrainingData::Pick(int64_t window, std::mt19937_64& r
 torch::Tensor TrainingData::Crop(const Prepared& p, int actor, int64_t start, int64_t window) const {
   torch::Tensor c = p.pose[static_cast<size_t>(actor)].narrow(0, start, window).clone();
   c.select(1, codec_.heading_index()) -= c[0][codec_.heading_index()].item<float>();
-  return pose_.Apply(c);
+  return pose_.Reduce(c);
 }
 
 TrainingBatch TrainingData::BodyBatch(int64_t batch, int64_t window, bool partner, std::mt19937_64& rng) const {

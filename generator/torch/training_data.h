@@ -28,6 +28,7 @@ class TrainingData {
   const std::vector<Example>& examples() const { return examples_; }
   const PoseVectorCodec& pose_codec() const { return codec_; }
   const std::vector<std::string>& styles() const { return styles_; }
+  int64_t pose_model_dims() const { return pose_.active_dims(); }  // per actor, what the body model sees
   // Scalers, skeleton, style names and text dims: what a checkpoint needs to generate.
   nlohmann::json Meta() const;
 

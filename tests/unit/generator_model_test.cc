@@ -1,0 +1,318 @@
+// The generator end to end on small synthetic takes: both data layouts, the facing flag, pose
+// vectors, the denoisers' shapes and biases, a short training run, resume, seeded generation,
+// in-painting between windows, and the preview files.
+
+#include <gtest/gtest.h>
+#include <zlib.h>
+
+#include <cmath>
+#include <filesystem>
+#include <numbers>
+
+#include "generator/data/dataset.h"
+#include "generator/data/pose_vector.h"
+#include "generator/generator.h"
+#include "generator/motion/studio_skeleton.h"
+#include "generator/render/png.h"
+#include "generator/render/preview.h"
+#include "generator/torch/common.h"
+#include "generator/torch/diffusion.h"
+#include "generator/torch/models.h"
+#include "tests/support/synthetic_take.h"
+#include "tests/support/temp_dir.h"
+
+namespace duet::gen {
+namespace {
+
+using duet::testing::TempDir;
+
+TEST(GeneratorDataTest, BundleAndInteractLayoutsLoadTheSameTake) {
+  TempDir dir;
+  const auto take = duet::testing::MakeSyntheticTake(150);
+  duet::testing::WriteSyntheticBundle(dir.File("roots/day/take_001"), take);
+  duet::testing::WriteSyntheticInteract(dir.File("interact"), take, "007");
+  auto bundle = LoadExamples({dir.File("roots")}, {});
+  auto interact = LoadExamples({dir.File("interact")}, {.text_dims = 8, .require_face = true});
+  ASSERT_TRUE(bundle.ok()) << bundle.status();
+  ASSERT_TRUE(interact.ok()) << interact.status();
+  ASSERT_EQ(bundle->size(), 1u);
+  ASSERT_EQ(interact->size(), 1u);
+  const Example& b = (*bundle)[0];
+  const Example& i = (*interact)[0];
+  EXPECT_EQ(b.frames, 150);
+  EXPECT_EQ(i.frames, 150);
+  EXPECT_EQ(i.actors[0].name, "001");
+  EXPECT_EQ(i.actors[1].name, "002");
+  for (size_t a = 0; a < 2; ++a) {
+    ASSERT_EQ(b.actors[a].mel.size(), 150u);
+    for (size_t t = 0; t < 150; t += 17) {
+      for (size_t k = 0; k < 27; ++k) EXPECT_NEAR(b.actors[a].mel[t][k], i.actors[a].mel[t][k], 1e-4);
+      EXPECT_NEAR(b.actors[a].bvh[t][5], take.bvh[a][t][5], 1e-6);
+      EXPECT_NEAR(b.actors[a].face[t][24], i.actors[a].face[t][24], 1e-5);  // JawOpen
+      EXPECT_EQ(b.actors[a].action[t], motion::Action::kStand);
+      EXPECT_EQ(i.actors[a].action[t], motion::Action::kStand);
+    }
+    EXPECT_EQ(i.actors[a].face[0].size(), 52u);  // 51 columns, TongueOut appended as 0
+    EXPECT_EQ(b.actors[a].text[0], std::vector<float>(8, 0.0f));  // no sidecar: zeros
+  }
+}
+
+TEST(GeneratorDataTest, TextSidecarIsReadAndCheckedAgainstTheModelsWidth) {
+  TempDir dir;
+  duet::testing::WriteText(dir.File("t.csv"), "frame,t0,t1\n0,0.5,-1\n3,2,3\n");
+  auto text = ReadTextSidecar(dir.File("t.csv"), 5, 4);
+  ASSERT_TRUE(text.ok()) << text.status();
+  EXPECT_EQ((*text)[0], (std::vector<float>{0.5f, -1.0f, 0, 0}));
+  EXPECT_EQ((*text)[1], (std::vector<float>(4, 0.0f)));
+  EXPECT_EQ((*text)[3], (std::vector<float>{2, 3, 0, 0}));
+  EXPECT_FALSE(ReadTextSidecar(dir.File("t.csv"), 5, 1).ok());  // wider than the model takes
+  duet::testing::WriteText(dir.File("bad.csv"), "frame,t0\nx,1\n");
+  EXPECT_FALSE(ReadTextSidecar(dir.File("bad.csv"), 5, 4).ok());
+}
+
+TEST(GeneratorDataTest, MalformedInputsAreNamedErrors) {
+  TempDir dir;
+  duet::testing::WriteText(dir.File("bad.npy"), "not numpy");
+  EXPECT_EQ(ReadNpy(dir.File("bad.npy")).status().code(), absl::StatusCode::kInvalidArgument);
+  duet::testing::WriteText(dir.File("a.csv"), "action\nSIT\nJUMP\n");
+  auto a = ReadActionsCsv(dir.File("a.csv"), "A");
+  EXPECT_FALSE(a.ok());
+  EXPECT_NE(a.status().message().find("JUMP"), std::string::npos);
+  EXPECT_EQ(LoadExamples({dir.File("nothing")}, {}).status().code(), absl::StatusCode::kNotFound);
+}
+
+// Two actors 2 m apart on X; B's heading varies.
+std::vector<double> Standing(double x, double yaw_deg) {
+  const motion::Skeleton& sk = motion::StudioSkeleton();
+  motion::Pose p;
+  p.rotation.assign(sk.joints.size(), motion::Mat3::Identity());
+  p.translation.resize(sk.joints.size());
+  for (size_t j = 0; j < sk.joints.size(); ++j) p.translation[j] = sk.joints[j].offset;
+  p.translation[0] = {x, 93, 0};
+  p.rotation[0] = motion::EulerToMatrix({2, 0, 1}, {0, 0, yaw_deg});
+  return motion::FrameFromPose(sk, p);
+}
+
+TEST(GeneratorDataTest, FacingFlagIsTheSixtyDegreeArc) {
+  const motion::Skeleton& sk = motion::StudioSkeleton();
+  const std::vector<std::vector<double>> a = {Standing(-100, 90), Standing(-100, 90 + 25), Standing(-100, 90 - 35),
+                                              Standing(-100, -90)};
+  const std::vector<std::vector<double>> b(4, Standing(100, -90));
+  EXPECT_EQ(FacingFlags(sk, a, b), (std::vector<uint8_t>{1, 1, 0, 0}));
+  EXPECT_EQ(FacingFlags(sk, b, a), (std::vector<uint8_t>{1, 1, 1, 1}));
+}
+
+TEST(GeneratorDataTest, PoseVectorsDecodeBackToTheSameMotion) {
+  const auto take = duet::testing::MakeSyntheticTake(90);
+  const motion::Skeleton& sk = motion::StudioSkeleton();
+  PoseVectorCodec codec(sk);
+  RootTrack track;
+  const auto v = codec.Encode(take.bvh[1], &track);
+  ASSERT_EQ(static_cast<int>(v[0].size()), codec.dims());
+  EXPECT_NEAR(track.x[0], 100, 1e-9);
+  EXPECT_NEAR(track.yaw[0], -std::numbers::pi / 2, 1e-9);
+  const auto back = codec.Decode(v, track.x[0], track.z[0], track.yaw[0]);
+  for (size_t t = 0; t < v.size(); t += 7) {
+    const auto p0 = motion::ForwardKinematics(sk, motion::PoseFromFrame(sk, take.bvh[1][t]));
+    const auto p1 = motion::ForwardKinematics(sk, motion::PoseFromFrame(sk, back[t]));
+    for (size_t j = 0; j < p0.size(); ++j) {
+      for (int k = 0; k < 3; ++k) EXPECT_NEAR(p0[j][static_cast<size_t>(k)], p1[j][static_cast<size_t>(k)], 1e-3);
+    }
+  }
+}
+
+TEST(GeneratorModelTest, DenoisersTakeAndReturnTheConfiguredShapes) {
+  BodyConfig body;
+  body.pose_dims = 10;
+  body.cond_dims = 7;
+  body.layers = 3;
+  body.channels = 16;
+  BodyDenoiser joint(body);
+  EXPECT_EQ(joint->forward(torch::randn({2, 40, 20}), torch::tensor({0L, 149L}), torch::randn({2, 40, 18})).sizes(),
+            (std::vector<int64_t>{2, 40, 20}));
+  body.partner = false;
+  BodyDenoiser solo(body);
+  EXPECT_EQ(solo->forward(torch::randn({1, 33, 10}), torch::tensor({5L}), torch::randn({1, 33, 7})).sizes(),
+            (std::vector<int64_t>{1, 33, 10}));
+  FaceConfig face;
+  face.channels = 16;
+  face.layers = 1;
+  FaceDenoiser f(face);
+  const auto out = f->forward(torch::randn({2, 50, 52}), torch::tensor({1L, 2L}), torch::randn({2, 50, 54}),
+                              torch::tensor({0L, 1L}), torch::tensor({1.0f, 0.0f}));
+  EXPECT_EQ(out.sizes(), (std::vector<int64_t>{2, 50, 52}));
+  // Prefix tokens are unbiased; frames get the periodic bias; audio attention is a band.
+  const torch::Tensor self = f->SelfBias(70);
+  EXPECT_EQ(self.sizes(), (std::vector<int64_t>{4, 70, 73}));
+  EXPECT_EQ(self.narrow(2, 0, 3).abs().max().item<float>(), 0.0f);
+  EXPECT_EQ(self[0][0][3].item<float>(), 0.0f);
+  EXPECT_LT(self[0][0][3 + 65].item<float>(), 0.0f);
+  const torch::Tensor band = f->AlignmentBias(10);
+  EXPECT_EQ(band[0][5][7].item<float>(), 0.0f);
+  EXPECT_TRUE(std::isinf(band[0][5][8].item<float>()));
+}
+
+TEST(GeneratorModelTest, InpaintingPinsTheKnownFramesExactly) {
+  const NoiseSchedule s = NoiseSchedule::Linear(150, 0.01, 0.7);
+  DdimOptions o;
+  o.steps = 10;
+  o.known = torch::full({1, 20, 3}, 0.7f);
+  o.known_mask = torch::zeros({1, 20, 3}, torch::kBool);
+  o.known_mask.narrow(1, 0, 5).fill_(true);
+  at::Generator gen = at::detail::createCPUGenerator(3);
+  const Denoiser zero = [](const torch::Tensor& x, int64_t) { return torch::zeros_like(x); };
+  const torch::Tensor x = SampleDdim(s, zero, Prediction::kSample, {1, 20, 3}, o, gen);
+  EXPECT_TRUE(torch::equal(x.narrow(1, 0, 5), o.known.narrow(1, 0, 5)));
+  EXPECT_LT(x.narrow(1, 5, 15).abs().max().item<float>(), 1e-4);  // x0 = 0 elsewhere
+}
+
+class GeneratorTrainingTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new TempDir();
+    for (int k = 0; k < 3; ++k) {
+      duet::testing::WriteSyntheticBundle(dir_->File("data/take_" + std::to_string(k)), duet::testing::MakeSyntheticTake(240, 1.3 * k));
+    }
+  }
+  static void TearDownTestSuite() { delete dir_; }
+  static TrainOptions Options(const std::string& model, const std::string& out, int64_t steps) {
+    TrainOptions o;
+    o.model = model;
+    o.data = {dir_->File("data")};
+    o.out = dir_->File(out);
+    o.steps = steps;
+    o.batch = 8;
+    o.window = 64;
+    o.warmup = 10;
+    o.learning_rate = 1e-3;
+    o.checkpoint_every = 1000;
+    o.progress = false;
+    o.threads = 1;  // one thread: CPU kernels then reduce in a fixed order
+    o.config_json = model == "face" ? R"({"channels": 32, "layers": 1, "diffusion_steps": 100})"
+                                    : R"({"channels": 32, "layers": 2, "heads": 2})";
+    return o;
+  }
+  static TempDir* dir_;
+};
+TempDir* GeneratorTrainingTest::dir_ = nullptr;
+
+TEST_F(GeneratorTrainingTest, ShortRunsLowerTheLoss) {
+  for (const char* model : {"body", "body-solo", "face"}) {
+    auto r = Train(Options(model, std::string(model) + ".pt", 400));
+    ASSERT_TRUE(r.ok()) << model << ": " << r.status();
+    EXPECT_LT(r->fixed_loss_after, 0.8 * r->fixed_loss_before) << model << " " << r->fixed_loss_before << " -> " << r->fixed_loss_after;
+    auto meta = ReadCheckpointMeta(dir_->File(std::string(model) + ".pt"));
+    ASSERT_TRUE(meta.ok());
+    EXPECT_EQ((*meta)["step"], 400);
+    EXPECT_EQ((*meta)["kind"], model);
+    EXPECT_TRUE((*meta)["scalers"].contains("pose"));
+    EXPECT_NE((*meta)["skeleton_bvh"].get<std::string>().find("HIERARCHY"), std::string::npos);
+  }
+}
+
+TEST_F(GeneratorTrainingTest, ResumingGivesTheSameModelAsOneRun) {
+  ASSERT_TRUE(Train(Options("body", "straight.pt", 40)).ok());
+  ASSERT_TRUE(Train(Options("body", "resumed.pt", 20)).ok());
+  TrainOptions more = Options("body", "resumed.pt", 40);
+  more.resume = true;
+  auto r = Train(more);
+  ASSERT_TRUE(r.ok()) << r.status();
+  EXPECT_EQ(r->steps, 20);
+  auto a = Generator::Load(dir_->File("straight.pt"), "");
+  auto b = Generator::Load(dir_->File("resumed.pt"), "");
+  ASSERT_TRUE(a.ok() && b.ok());
+  Example in = LoadExamples({dir_->File("data")}, {}).value()[0];
+  GenerateOptions o;
+  o.body_steps = 5;
+  const auto ra = (*a)->Generate(in, DefaultPlacement(), o).value();
+  const auto rb = (*b)->Generate(in, DefaultPlacement(), o).value();
+  for (size_t t = 0; t < ra.bvh[0].size(); t += 11) {
+    for (size_t c = 0; c < ra.bvh[0][t].size(); ++c) EXPECT_NEAR(ra.bvh[0][t][c], rb.bvh[0][t][c], 1e-3);
+  }
+  // A config that differs from the checkpoint's is refused rather than mixed.
+  TrainOptions other = more;
+  other.config_json = R"({"channels": 48, "layers": 2, "heads": 2})";
+  EXPECT_EQ(Train(other).status().code(), absl::StatusCode::kFailedPrecondition);
+}
+
+TEST_F(GeneratorTrainingTest, ASeedReproducesAPreviewBitForBitAcrossWindows) {
+  ASSERT_TRUE(Train(Options("body", "gen_body.pt", 30)).ok());
+  ASSERT_TRUE(Train(Options("face", "gen_face.pt", 30)).ok());
+  auto g = Generator::Load(dir_->File("gen_body.pt"), dir_->File("gen_face.pt"));
+  ASSERT_TRUE(g.ok()) << g.status();
+  Example in = LoadExamples({dir_->File("data")}, {}).value()[0];
+  GenerateOptions o;
+  o.seed = 42;
+  o.body_steps = 4;
+  o.face_steps = 4;
+  o.window = 100;  // 240 frames: three windows with in-painted overlaps
+  o.overlap = 30;
+  const auto r1 = (*g)->Generate(in, DefaultPlacement(), o).value();
+  const auto r2 = (*g)->Generate(in, DefaultPlacement(), o).value();
+  o.seed = 43;
+  const auto r3 = (*g)->Generate(in, DefaultPlacement(), o).value();
+  ASSERT_EQ(r1.bvh[0].size(), 240u);
+  ASSERT_EQ(r1.face[1].size(), 240u);
+  EXPECT_EQ(r1.bvh, r2.bvh);
+  EXPECT_EQ(r1.face, r2.face);
+  EXPECT_NE(r1.bvh, r3.bvh);
+  EXPECT_EQ(r1.stats.body_calls, 3 * 4);
+  EXPECT_EQ(r1.stats.face_calls, 3 * 4);
+  // Placement: the first frame starts where it was asked to.
+  const Placement p = PlacementFromFrame(r1.skeleton, r1.bvh[1][0]);
+  EXPECT_NEAR(p.x, 100, 1e-6);
+  // Cancelling stops the sampler.
+  std::atomic<bool> cancel{true};
+  o.cancel = &cancel;
+  EXPECT_EQ((*g)->Generate(in, DefaultPlacement(), o).status().code(), absl::StatusCode::kCancelled);
+
+  TempDir out;
+  auto files = WritePreview(out.File("preview"), r1, in, 108000, FrameRate(), {{"seed", 42}});
+  ASSERT_TRUE(files.ok()) << files.status();
+  auto bvh = motion::ReadBvhFile(out.File("preview/A.bvh"));
+  ASSERT_TRUE(bvh.ok());
+  EXPECT_EQ(bvh->frames.size(), 240u);
+  auto face = ReadLiveLinkCsv(out.File("preview/B_face.csv"));
+  ASSERT_TRUE(face.ok());
+  EXPECT_EQ(face->size(), 240u);
+  auto csv = ReadFileToString(out.File("preview/A_face.csv")).value();
+  EXPECT_NE(csv.find("\n01:00:00:00.000,61,"), std::string::npos);
+  auto png = ReadFileToString(out.File("preview/preview.png")).value();
+  EXPECT_EQ(png.substr(0, 8), "\x89PNG\r\n\x1a\n");
+  auto gen_json = ReadFileToString(out.File("preview/generation.json")).value();
+  EXPECT_NE(gen_json.find("\"seed\": 42"), std::string::npos);
+  EXPECT_NE(gen_json.find("\"start_timecode\": \"01:00:00:00\""), std::string::npos);
+}
+
+TEST(PngTest, DecodesBackToTheSamePixels) {
+  Raster r(37, 11, {1, 2, 3});
+  r.Line(0, 0, 36, 10, {200, 100, 50}, 2);
+  const std::string png = r.EncodePng();
+  // IHDR: width, height, 8-bit RGB; IDAT inflates to filter byte + RGB rows.
+  ASSERT_EQ(png.substr(12, 4), "IHDR");
+  EXPECT_EQ(static_cast<unsigned char>(png[19]), 37);
+  EXPECT_EQ(static_cast<unsigned char>(png[23]), 11);
+  const size_t idat = png.find("IDAT");
+  ASSERT_NE(idat, std::string::npos);
+  const uint32_t len = (static_cast<uint32_t>(static_cast<unsigned char>(png[idat - 4])) << 24) |
+                       (static_cast<uint32_t>(static_cast<unsigned char>(png[idat - 3])) << 16) |
+                       (static_cast<uint32_t>(static_cast<unsigned char>(png[idat - 2])) << 8) |
+                       static_cast<unsigned char>(png[idat - 1]);
+  std::string raw(11 * (37 * 3 + 1), '\0');
+  uLongf raw_len = raw.size();
+  ASSERT_EQ(uncompress(reinterpret_cast<Bytef*>(raw.data()), &raw_len, reinterpret_cast<const Bytef*>(png.data() + idat + 4), len), Z_OK);
+  ASSERT_EQ(raw_len, raw.size());
+  for (int y = 0; y < 11; ++y) {
+    for (int x = 0; x < 37; ++x) {
+      const size_t i = static_cast<size_t>(y) * (37 * 3 + 1) + 1 + static_cast<size_t>(x) * 3;
+      const Rgb c = r.Get(x, y);
+      EXPECT_EQ(static_cast<unsigned char>(raw[i]), c.r);
+      EXPECT_EQ(static_cast<unsigned char>(raw[i + 2]), c.b);
+    }
+  }
+  EXPECT_EQ(r.Get(0, 0).r, 200);
+  EXPECT_EQ(r.Get(20, 0).r, 1);
+}
+
+}  // namespace
+}  // namespace duet::gen
