@@ -21,6 +21,7 @@ add_library(duet_generator_torch STATIC
   torch/attention.cc
   torch/common.cc
   torch/diffusion.cc
+  torch/eval.cc
   torch/generator.cc
   torch/models.cc
   render/preview.cc
@@ -33,5 +34,6 @@ target_compile_options(duet_generator_torch PRIVATE -Wno-unused-parameter)
 # duet_gen: train, generate, eval and bench from the command line (./duet train|generate|...).
 add_executable(duet_gen tools/duet_gen_main.cc)
 target_link_libraries(duet_gen PRIVATE duet_generator_torch CLI11::CLI11)
-target_compile_definitions(duet_gen PRIVATE DUET_DEFAULT_MODEL_DIR="${PROJECT_SOURCE_DIR}/generator/models/default")
+target_compile_definitions(duet_gen PRIVATE DUET_DEFAULT_MODEL_DIR="${PROJECT_SOURCE_DIR}/generator/models/default"
+                                           DUET_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 duet_warnings(duet_gen)

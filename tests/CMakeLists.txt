@@ -23,6 +23,12 @@ duet_test_tier(duet_sim_tests
   SOURCES sim/take_test.cc sim/daemon_test.cc
   LIBS duet_core duet_motion
   LABELS sim)
+
+# The post-take preview against the committed default model (links LibTorch, so apart).
+duet_test_tier(duet_preview_tests
+  SOURCES sim/preview_test.cc
+  LIBS duet_preview
+  LABELS sim)
 add_dependencies(duet_sim_tests duetd duetctl)
 
 duet_test_tier(duet_api_tests

@@ -1,8 +1,16 @@
 // duet_gen: the generator's command line (./duet train | generate | eval | bench generate).
 //   duet_gen train body|body-solo|face --data DIR... --out FILE [--steps N] [--resume] ...
 //   duet_gen generate --audio-a A.wav --audio-b B.wav [--actions FILE] --out DIR [--seed N]
+//   duet_gen eval --data HELDOUT --reference TRAIN [--model-dir DIR]
+//   duet_gen bench [--seconds 60]
 
+#include <sndfile.h>
+
+#include <cmath>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <string>
 
 #include "CLI/CLI.hpp"
@@ -18,6 +26,52 @@ namespace {
 int Fail(const absl::Status& s) {
   std::fprintf(stderr, "duet: %s\n", std::string(s.message()).c_str());
   return s.code() == absl::StatusCode::kInvalidArgument || s.code() == absl::StatusCode::kNotFound ? 2 : 1;
+}
+
+// The shared two-speaker recording split into one track per speaker by its RTTM, tiled to
+// `seconds`: the benchmark's input (real speech, real turn-taking).
+absl::Status WriteBenchAudio(const std::string& wav, const std::string& rttm, double seconds, const std::string& out_a,
+                             const std::string& out_b) {
+  SF_INFO info{};
+  SNDFILE* f = sf_open(wav.c_str(), SFM_READ, &info);
+  if (f == nullptr) return absl::NotFoundError(wav + ": " + sf_strerror(nullptr));
+  std::vector<float> x(static_cast<size_t>(info.frames * info.channels));
+  sf_readf_float(f, x.data(), info.frames);
+  sf_close(f);
+  std::ifstream in(rttm);
+  if (!in) return absl::NotFoundError(rttm + ": cannot open");
+  std::vector<std::tuple<double, double, std::string>> turns;
+  std::string line;
+  while (std::getline(in, line)) {
+    std::istringstream ls(line);
+    std::string type, file, chan, na1, na2, who;
+    double start = 0, dur = 0;
+    if (ls >> type >> file >> chan >> start >> dur >> na1 >> na2 >> who) turns.emplace_back(start, dur, who);
+  }
+  if (turns.empty()) return absl::InvalidArgumentError(rttm + ": no SPEAKER lines");
+  const std::string first = std::get<2>(turns[0]);
+  const auto n = static_cast<size_t>(seconds * info.samplerate);
+  std::vector<float> a(n, 0.0f), b(n, 0.0f);
+  const size_t len = static_cast<size_t>(info.frames);
+  for (const auto& [start, dur, who] : turns) {
+    for (size_t rep = 0; rep * len < n; ++rep) {
+      const auto s0 = static_cast<size_t>(start * info.samplerate), s1 = static_cast<size_t>((start + dur) * info.samplerate);
+      for (size_t i = s0; i < s1 && i < len && rep * len + i < n; ++i) {
+        (who == first ? a : b)[rep * len + i] = x[i * static_cast<size_t>(info.channels)];
+      }
+    }
+  }
+  for (const auto& [path, data] : {std::pair{out_a, &a}, std::pair{out_b, &b}}) {
+    SF_INFO o{};
+    o.samplerate = info.samplerate;
+    o.channels = 1;
+    o.format = SF_FORMAT_WAV | SF_FORMAT_PCM_16;
+    SNDFILE* w = sf_open(path.c_str(), SFM_WRITE, &o);
+    if (w == nullptr) return absl::InternalError(path + ": cannot write");
+    sf_writef_float(w, data->data(), static_cast<sf_count_t>(data->size()));
+    sf_close(w);
+  }
+  return absl::OkStatus();
 }
 
 }  // namespace
@@ -67,6 +121,23 @@ int main(int argc, char** argv) {
   add_model_options(g);
   add_sampling_options(g);
 
+  duet::gen::EvalOptions eval;
+  std::string solo_model;
+  CLI::App* e = app.add_subcommand("eval", "metrics of the model, ground truth and baselines on held-out takes");
+  e->add_option("--data", eval.data, "held-out folders")->required();
+  e->add_option("--reference", eval.reference, "training folders (the random-clip and mean-pose baselines)")->required();
+  e->add_option("--solo", solo_model, "single-person ablation (default: <model-dir>/body_solo.pt if present)");
+  add_model_options(e);
+  add_sampling_options(e);
+
+  double bench_seconds = 60;
+  std::string shared = DUET_SHARED_DATA_DIR;
+  CLI::App* b = app.add_subcommand("bench", "preview cost of a two-person take on this machine");
+  b->add_option("--seconds", bench_seconds, "take length")->capture_default_str();
+  b->add_option("--shared-data", shared, "folder with audio/conversation_16k.wav and .rttm")->capture_default_str();
+  add_model_options(b);
+  add_sampling_options(b);
+
   CLI11_PARSE(app, argc, argv);
   if (body_model.empty()) body_model = model_dir + "/body.pt";
   if (face_model.empty()) face_model = model_dir + "/face.pt";
@@ -110,6 +181,54 @@ int main(int argc, char** argv) {
     std::printf("trained %s: %lld steps on %d examples, %lld parameters, loss %.4f -> %.4f (fixed batch %.4f -> %.4f), %.0f s\n",
                 train.out.c_str(), static_cast<long long>(r->steps), r->examples, static_cast<long long>(r->parameters),
                 r->first_loss, r->last_loss, r->fixed_loss_before, r->fixed_loss_after, r->seconds);
+    return 0;
+  }
+  if (e->parsed()) {
+    eval.body = body_model;
+    eval.face = face_model;
+    eval.solo = !solo_model.empty() ? solo_model : std::filesystem::exists(model_dir + "/body_solo.pt") ? model_dir + "/body_solo.pt" : "";
+    eval.generate = gen_options;
+    auto rows = duet::gen::Evaluate(eval);
+    if (!rows.ok()) return Fail(rows.status());
+    std::printf("| system | FD_g | FD_k | FD_r | diversity | sync | foot skate | LVE | FDD |\n");
+    std::printf("|---|---|---|---|---|---|---|---|---|\n");
+    for (const auto& r : *rows) {
+      std::printf("| %s | %.3f | %.4f | %.4f | %.3f | %.3f | %.4f | %.5f | %+.5f |\n", r.system.c_str(), r.fd_g, r.fd_k,
+                  r.fd_r, r.diversity, r.sync, r.foot_skate, r.lve, r.fdd);
+    }
+    return 0;
+  }
+
+  if (b->parsed()) {
+    auto generator = duet::gen::Generator::Load(body_model, face_model);
+    if (!generator.ok()) return Fail(generator.status());
+    const std::string tmp = std::filesystem::temp_directory_path() / "duet-bench-generate";
+    std::filesystem::create_directories(tmp);
+    if (auto s = WriteBenchAudio(shared + "/audio/conversation_16k.wav", shared + "/audio/conversation_16k.rttm",
+                                 bench_seconds, tmp + "/A.wav", tmp + "/B.wav");
+        !s.ok()) {
+      return Fail(s);
+    }
+    auto input = duet::gen::InputsFromAudio(tmp + "/A.wav", tmp + "/B.wav", "", 8);
+    if (!input.ok()) return Fail(input.status());
+    const duet::gen::ModelInfo info = (*generator)->Info();
+    std::printf("preview of a %.0f s two-person take (%d frames), DDIM %d body / %d face steps, window %d overlap %d\n",
+                bench_seconds, input->frames, gen_options.body_steps, gen_options.face_steps, gen_options.window,
+                gen_options.overlap);
+    std::printf("  %s\n  %s\n", info.body_summary.c_str(), info.face_summary.c_str());
+    for (int threads : {2, 1}) {
+      duet::gen::SetGeneratorThreads(threads);
+      auto r = (*generator)->Generate(*input, duet::gen::DefaultPlacement(), gen_options);
+      if (!r.ok()) return Fail(r.status());
+      const auto& st = r->stats;
+      std::printf("threads %d: wall %.2f s (%.1fx real time) | body %lld calls, %.1f ms/call, %.1f GFLOP/s | "
+                  "face %lld calls, %.1f ms/call, %.1f GFLOP/s\n",
+                  threads, st.total_seconds, bench_seconds / st.total_seconds, static_cast<long long>(st.body_calls),
+                  1e3 * st.body_seconds / static_cast<double>(std::max<int64_t>(1, st.body_calls)),
+                  2 * st.body_gmac / std::max(1e-9, st.body_seconds), static_cast<long long>(st.face_calls),
+                  1e3 * st.face_seconds / static_cast<double>(std::max<int64_t>(1, st.face_calls)),
+                  2 * st.face_gmac / std::max(1e-9, st.face_seconds));
+    }
     return 0;
   }
   return 0;

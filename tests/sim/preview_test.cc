@@ -1,0 +1,96 @@
+// The post-take preview in the daemon's core: a finished take gets preview/ from the committed
+// default model, while the next take is armed, started and recorded during the generation
+// without losing a frame or a sample.
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "daemon/core/manifest.h"
+#include "daemon/core/verify.h"
+#include "daemon/preview/preview_worker.h"
+#include "generator/data/dataset.h"
+#include "tests/support/sim_studio.h"
+#include "tests/support/temp_dir.h"
+
+namespace duet {
+namespace {
+
+TEST(PreviewTest, FinishedTakeGetsAPreviewWhileTheNextTakeRecords) {
+  duet::testing::TempDir dir;
+  auto studio = duet::testing::StartLockedStudio(duet::testing::SmallStudioConfig(dir.path()));
+  ASSERT_NE(studio, nullptr);
+  const std::string models = std::string(DUET_SOURCE_DIR) + "/generator/models/default";
+  auto generator = gen::Generator::Load(models + "/body.pt", models + "/face.pt");
+  ASSERT_TRUE(generator.ok()) << generator.status();
+  // Full-length sampling so the job is still running when the second take starts.
+  PreviewWorker previews(studio.get(), std::move(*generator), {.body_steps = 150, .face_steps = 150});
+
+  ASSERT_TRUE(studio->Arm({.slate = "first"}).ok());
+  auto first = studio->StartTake(std::nullopt, 300);
+  ASSERT_TRUE(first.ok()) << first.status();
+  ASSERT_TRUE(studio->StopTake({.after_seconds = 6}).ok());
+  auto done = studio->WaitForTake(first->id, 30000);
+  ASSERT_TRUE(done.ok());
+  ASSERT_EQ(done->state, TakeState::kComplete) << done->failure;
+
+  // The job was queued by the take's completion event; wait until it runs.
+  std::optional<PreviewJob> job;
+  for (int i = 0; i < 100 && !(job && job->state == JobState::kRunning); ++i) {
+    job = previews.WaitForChange(first->id, job ? job->version : 0, 100);
+  }
+  ASSERT_TRUE(job && job->state == JobState::kRunning) << (job ? job->stage : "no job");
+
+  ASSERT_TRUE(studio->Arm({.slate = "second"}).ok());
+  auto second = studio->StartTake(std::nullopt, 300);
+  ASSERT_TRUE(second.ok()) << second.status();
+  EXPECT_EQ(previews.Job(first->id)->state, JobState::kRunning);  // generation overlaps capture
+  ASSERT_TRUE(studio->StopTake({.after_seconds = 3}).ok());
+  auto done2 = studio->WaitForTake(second->id, 30000);
+  ASSERT_TRUE(done2.ok());
+  ASSERT_EQ(done2->state, TakeState::kComplete) << done2->failure;
+
+  auto finished = previews.WaitForJob(first->id, 120000);
+  ASSERT_TRUE(finished.has_value());
+  ASSERT_EQ(finished->state, JobState::kDone) << finished->error;
+
+  // The second take: every stream exact, nothing dropped, no gaps.
+  const TakeManifest m2 = ReadManifest(done2->path).value();
+  for (const StreamRecord& r : m2.streams) {
+    EXPECT_TRUE(r.gaps.empty()) << r.name;
+    for (const auto& [cause, n] : r.drops) EXPECT_EQ(n, 0) << r.name << " " << cause;
+    if (r.kind != "audio") EXPECT_EQ(r.count, r.expected_count) << r.name;
+  }
+  EXPECT_TRUE(VerifyBundle(done2->path).value().ok);
+
+  // The first take's preview: frame counts match the take, the files parse.
+  const TakeManifest m1 = ReadManifest(done->path).value();
+  const int64_t frames = m1.stop_frame - m1.start_frame;
+  const std::string p = done->path + "/preview";
+  for (const std::string actor : {"A", "B"}) {
+    auto bvh = motion::ReadBvhFile(p + "/" + actor + ".bvh");
+    ASSERT_TRUE(bvh.ok()) << bvh.status();
+    EXPECT_EQ(static_cast<int64_t>(bvh->frames.size()), frames) << actor;
+    auto face = gen::ReadLiveLinkCsv(p + "/" + actor + "_face.csv");
+    ASSERT_TRUE(face.ok()) << face.status();
+    EXPECT_EQ(static_cast<int64_t>(face->size()), frames) << actor;
+  }
+  EXPECT_TRUE(std::filesystem::exists(p + "/preview.png"));
+  const std::string g = ReadFileToString(p + "/generation.json").value();
+  EXPECT_NE(g.find("\"body_steps\": 150"), std::string::npos);
+  EXPECT_NE(g.find("\"start_timecode\": \"" + m1.start_timecode + "\""), std::string::npos);
+
+  // Asking again is refused while a preview exists, and a regenerate can be cancelled.
+  EXPECT_EQ(previews.Enqueue(first->id, false).status().code(), absl::StatusCode::kAlreadyExists);
+  ASSERT_TRUE(previews.Enqueue(first->id, true).ok());
+  ASSERT_TRUE(previews.Cancel(first->id).ok());
+  auto cancelled = previews.WaitForJob(first->id, 60000);
+  ASSERT_TRUE(cancelled.has_value());
+  EXPECT_EQ(cancelled->state, JobState::kCancelled);
+  EXPECT_TRUE(std::filesystem::exists(p + "/generation.json"));  // the old preview stays
+  EXPECT_FALSE(std::filesystem::exists(done->path + "/preview.partial"));
+  studio->Shutdown();
+}
+
+}  // namespace
+}  // namespace duet
