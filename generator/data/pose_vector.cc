@@ -60,7 +60,7 @@ std::vector<std::vector<float>> PoseVectorCodec::Encode(const std::vector<std::v
 }
 
 std::vector<std::vector<double>> PoseVectorCodec::Decode(const std::vector<std::vector<float>>& vectors,
-                                                         double x0, double z0, double yaw0) const {
+                                                         double x0, double z0, double yaw0, double gain) const {
   const motion::Skeleton& s = codec_.skeleton();
   motion::Pose pose;
   pose.rotation.assign(s.joints.size(), Mat3::Identity());
@@ -75,21 +75,36 @@ std::vector<std::vector<double>> PoseVectorCodec::Decode(const std::vector<std::
   }
   std::vector<std::vector<double>> frames;
   frames.reserve(vectors.size());
-  double x = x0, z = z0;
+  // Follow the delta, then move `gain` of the way to the anchor.
+  auto blend = [gain](const Mat3& previous, const Vec3& delta, const Vec3& anchor, bool first) {
+    const Mat3 target = motion::ExpMap(anchor);
+    if (first) return target;
+    const Mat3 followed = previous * motion::ExpMap(delta);
+    const Vec3 w = motion::LogMap(motion::Transpose(followed) * target);
+    return followed * motion::ExpMap({gain * w[0], gain * w[1], gain * w[2]});
+  };
+  double x = x0, z = z0, heading = 0;
+  Mat3 rest = Mat3::Identity();
+  std::vector<Mat3> joint(rotated_.size(), Mat3::Identity());
   for (size_t t = 0; t < vectors.size(); ++t) {
     const std::vector<float>& v = vectors[t];
-    const double yaw = yaw0 + v[static_cast<size_t>(heading_index())];
+    const auto at = [&v](size_t k) { return Vec3{v[k], v[k + 1], v[k + 2]}; };
+    const double anchor_heading = v[static_cast<size_t>(heading_index())];
+    heading = t == 0 ? anchor_heading : heading + v[3] + gain * (anchor_heading - (heading + v[3]));
+    const double yaw = yaw0 + heading;
     if (t > 0) {  // frame 0's velocity is measured from itself
       const Vec3 step = Yaw(yaw) * Vec3{v[1], 0, v[2]};
       x += step[0];
       z += step[2];
     }
     size_t k = static_cast<size_t>(codec_.dims());
-    pose.rotation[0] = Yaw(yaw) * motion::ExpMap({v[k], v[k + 1], v[k + 2]});
+    rest = blend(rest, at(4), at(k), t == 0);
+    pose.rotation[0] = Yaw(yaw) * rest;
     pose.translation[0] = {x, v[0], z};
     k += 3;
-    for (int j : rotated_) {
-      pose.rotation[static_cast<size_t>(j)] = motion::ExpMap({v[k], v[k + 1], v[k + 2]});
+    for (size_t r = 0; r < rotated_.size(); ++r) {
+      joint[r] = blend(joint[r], at(kRootDims + 3 * r), at(k), t == 0);
+      pose.rotation[static_cast<size_t>(rotated_[r])] = joint[r];
       k += 3;
     }
     size_t e = kRootDims + 3 * rotated_.size();

@@ -36,7 +36,8 @@ class PoseVectorCodec {
   // BVH channel frames from pose vectors, starting at ground position (x0, z0) facing yaw0
   // (the heading channel is added to yaw0).
   std::vector<std::vector<double>> Decode(const std::vector<std::vector<float>>& vectors, double x0,
-                                          double z0, double yaw0) const;
+                                          double z0, double yaw0, double anchor_gain = kDefaultAnchorGain) const;
+  static constexpr double kDefaultAnchorGain = 0.1;
 
  private:
   motion::MotionCodec codec_;

@@ -15,6 +15,7 @@
 
 #include "CLI/CLI.hpp"
 #include "generator/generator.h"
+#include "generator/motion/studio_skeleton.h"
 #include "generator/render/preview.h"
 
 #ifndef DUET_DEFAULT_MODEL_DIR
@@ -72,6 +73,36 @@ absl::Status WriteBenchAudio(const std::string& wav, const std::string& rttm, do
     sf_close(w);
   }
   return absl::OkStatus();
+}
+
+// Mean joint speed (BVH units per frame) at the frames where a window's newly sampled part
+// starts, and over all frames: equal figures mean the joins do not show.
+std::pair<double, double> SeamSpeeds(const duet::gen::GenerateResult& r, const duet::gen::GenerateOptions& o) {
+  double at_joins = 0, all = 0;
+  int64_t joins = 0, frames = 0;
+  for (const auto& bvh : r.bvh) {
+    std::vector<std::vector<duet::motion::Vec3>> pos;
+    for (const auto& f : bvh) {
+      pos.push_back(duet::motion::ForwardKinematicsWorld(r.skeleton, duet::motion::PoseFromFrame(r.skeleton, f)).position);
+    }
+    auto speed = [&](size_t t) {
+      double s = 0;
+      for (size_t j = 0; j < pos[t].size(); ++j) {
+        s += std::hypot(pos[t][j][0] - pos[t - 1][j][0], pos[t][j][1] - pos[t - 1][j][1], pos[t][j][2] - pos[t - 1][j][2]);
+      }
+      return s / static_cast<double>(pos[t].size());
+    };
+    for (size_t t = 1; t < pos.size(); ++t) {
+      all += speed(t);
+      ++frames;
+    }
+    for (size_t a = static_cast<size_t>(o.window - o.overlap); a + static_cast<size_t>(o.overlap) < pos.size();
+         a += static_cast<size_t>(o.window - o.overlap)) {
+      at_joins += speed(a + static_cast<size_t>(o.overlap));
+      ++joins;
+    }
+  }
+  return {joins > 0 ? at_joins / static_cast<double>(joins) : 0, frames > 0 ? all / static_cast<double>(frames) : 0};
 }
 
 }  // namespace
@@ -228,6 +259,10 @@ int main(int argc, char** argv) {
                   2 * st.body_gmac / std::max(1e-9, st.body_seconds), static_cast<long long>(st.face_calls),
                   1e3 * st.face_seconds / static_cast<double>(std::max<int64_t>(1, st.face_calls)),
                   2 * st.face_gmac / std::max(1e-9, st.face_seconds));
+      if (threads == 1) {
+        const auto [joins, all] = SeamSpeeds(*r, gen_options);
+        std::printf("seams: mean joint speed %.3f cm/frame where a window's new frames begin, %.3f cm/frame overall\n", joins, all);
+      }
     }
     return 0;
   }

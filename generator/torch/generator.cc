@@ -215,7 +215,7 @@ class TorchGenerator final : public Generator {
       std::vector<float> frac;
       for (size_t i = 0; i < 2; ++i) {
         double sum = 0;
-        for (int64_t t = a; t < b; ++t) sum += facing[i][static_cast<size_t>(t)];
+        for (int64_t t = a; t < b; ++t) sum += facing[0][static_cast<size_t>(t)] && facing[1][static_cast<size_t>(t)] ? 1 : 0;
         frac.push_back(static_cast<float>(sum / static_cast<double>(len)));
       }
       const torch::Tensor facing_t = torch::tensor(frac);

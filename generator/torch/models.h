@@ -97,7 +97,8 @@ TORCH_MODULE(FaceLayer);
 struct FaceDenoiserImpl : torch::nn::Module {
   explicit FaceDenoiserImpl(const FaceConfig& config);
   // x_t [N, T, face_dims], t [N], audio [N, T, audio_dims], style [N] (int64), facing [N]
-  // (fraction of frames facing the partner) -> x0.
+  // (fraction of the window's frames in the paper's facing pose: each actor's head inside the
+  // other's 60-degree arc) -> x0.
   torch::Tensor forward(const torch::Tensor& x_t, const torch::Tensor& t, const torch::Tensor& audio,
                         const torch::Tensor& style, const torch::Tensor& facing);
   // The self-attention bias: zeros over the prefix, periodic between frames. [H, T, P + T].

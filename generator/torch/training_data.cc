@@ -34,7 +34,9 @@ TrainingData::TrainingData(std::vector<Example> examples, int text_dims, uint64_
       p.mel[i] = mel_.Apply(ToTensor(a.mel));
       if (!a.face.empty()) p.face[i] = face_.Apply(ToTensor(a.face));
       p.style[i] = std::find(styles_.begin(), styles_.end(), a.name) - styles_.begin();
-      std::vector<float> f(a.facing.begin(), a.facing.end());
+      // The paper's flag is mutual: each actor's head inside the other's 60-degree arc.
+      std::vector<float> f;
+      for (size_t t = 0; t < a.facing.size(); ++t) f.push_back(a.facing[t] && e.actors[1 - i].facing[t] ? 1.0f : 0.0f);
       p.facing[i] = torch::tensor(f);
     }
     prepared_.push_back(std::move(p));
