@@ -6,6 +6,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "duet/base/status_macros.h"
+#include "generator/motion/bvh.h"
 #include "nlohmann/json.hpp"
 
 namespace duet {
@@ -183,7 +184,18 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text) {
       r.Get("audio_jitter_ms", &rig.audio_jitter_ms);
       r.Get("frame_jitter_ms", &rig.frame_jitter_ms);
       r.Get("voice_pitch_hz", &rig.voice_pitch_hz);
+      std::string skeleton_bvh;
+      r.Get("skeleton_bvh", &skeleton_bvh);
       DUET_RETURN_IF_ERROR(r.Finish());
+      if (!skeleton_bvh.empty()) {
+        auto bvh = motion::ReadBvhFile(skeleton_bvh);
+        if (!bvh.ok()) return absl::InvalidArgumentError(absl::StrCat("actors[", i, "].skeleton_bvh: ", bvh.status().message()));
+        if (bvh->skeleton.joints.empty() || bvh->skeleton.joints[0].rotation_count != 3 ||
+            bvh->skeleton.joints[0].position_channel[0] < 0) {
+          return absl::InvalidArgumentError(absl::StrCat("actors[", i, "].skeleton_bvh: the root needs position and rotation channels"));
+        }
+        c.options.skeletons[rig.actor] = bvh->skeleton;
+      }
       c.rigs.push_back(rig);
     }
   }

@@ -38,14 +38,18 @@ absl::Status WriteWhole(const std::string& path, const std::string& text, std::s
 
 }  // namespace
 
-absl::Status WriteInteractExport(const std::string& dir, TakeManifest* m, std::shared_ptr<WriteBudget> budget) {
+absl::Status WriteInteractExport(const std::string& dir, TakeManifest* m, std::shared_ptr<WriteBudget> budget,
+                                 const std::map<std::string, motion::Skeleton>& skeletons) {
   DUET_ASSIGN_OR_RETURN(FrameRate rate, FrameRate::Make(m->house_rate_num, m->house_rate_den, m->drop_frame));
   const int64_t frames = m->stop_frame - m->start_frame;
   const StreamRecord* mocap = nullptr;
   for (const StreamRecord& s : m->streams) {
     if (s.kind == "mocap") mocap = &s;
   }
-  const motion::Skeleton& sk = motion::StudioSkeleton();
+  auto skeleton_of = [&skeletons](const std::string& actor) -> const motion::Skeleton& {
+    const auto it = skeletons.find(actor);
+    return it != skeletons.end() ? it->second : motion::StudioSkeleton();
+  };
   // poses[actor][k] for house frame start + k, world transforms per joint (BVH frame).
   std::map<std::string, std::vector<std::optional<motion::WorldPose>>> poses;
   for (const std::string& a : m->actors) poses[a].resize(static_cast<size_t>(frames));
@@ -58,6 +62,7 @@ absl::Status WriteInteractExport(const std::string& dir, TakeManifest* m, std::s
       const int64_t k = ft.house_frame() - m->start_frame;
       if (k < 0 || k >= frames) continue;
       for (auto& [actor, list] : poses) {
+        const motion::Skeleton& sk = skeleton_of(actor);
         auto& slot = list[static_cast<size_t>(k)];
         if (slot) continue;  // the first mocap frame on each house frame
         motion::WorldPose w;
@@ -82,6 +87,7 @@ absl::Status WriteInteractExport(const std::string& dir, TakeManifest* m, std::s
   std::map<std::string, std::vector<std::string>> actions;
   for (const std::string& actor : m->actors) {
     const auto& list = poses[actor];
+    const motion::Skeleton& sk = skeleton_of(actor);
     motion::Bvh bvh;
     bvh.skeleton = sk;
     bvh.frame_time = static_cast<double>(rate.den()) / static_cast<double>(rate.num());

@@ -7,18 +7,22 @@
 //                        horizontal speed (generator/motion/actions.h)
 //   export/scenario.json the take's scenario record
 
+#include <map>
 #include <memory>
 #include <string>
 
 #include "absl/status/status.h"
 #include "daemon/core/manifest.h"
 #include "duet/base/file.h"
+#include "generator/motion/bvh.h"
 
 namespace duet {
 
 // Appends ExportRecords for what it writes. Frames without mocap (gaps) repeat the last pose
 // and are counted in the returned notes.
+// `skeletons`: per actor, the hierarchy and offsets to write on (default: the studio skeleton).
 absl::Status WriteInteractExport(const std::string& bundle_dir, TakeManifest* m,
-                                 std::shared_ptr<WriteBudget> budget);
+                                 std::shared_ptr<WriteBudget> budget,
+                                 const std::map<std::string, motion::Skeleton>& skeletons = {});
 
 }  // namespace duet

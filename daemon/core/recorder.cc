@@ -752,7 +752,7 @@ absl::Status TakeRecorder::Finalize() {
   for (auto& w : writers_) DUET_RETURN_IF_ERROR(w->Close());
   TakeManifest m = Snapshot(TakeState::kFinalizing);
   DUET_RETURN_IF_ERROR(WriteExports(&m));
-  DUET_RETURN_IF_ERROR(WriteInteractExport(params_.info.path, &m, params_.budget));
+  DUET_RETURN_IF_ERROR(WriteInteractExport(params_.info.path, &m, params_.budget, params_.skeletons));
   for (StreamRecord& r : m.streams) {
     DUET_ASSIGN_OR_RETURN(r.sha256, Sha256File(params_.info.path + "/" + r.file));
   }

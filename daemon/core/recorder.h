@@ -11,6 +11,7 @@
 #include <atomic>
 #include <condition_variable>
 #include <functional>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -24,6 +25,7 @@
 #include "daemon/core/manifest.h"
 #include "daemon/core/take.h"
 #include "duet/base/file.h"
+#include "generator/motion/bvh.h"
 
 namespace duet {
 
@@ -37,6 +39,7 @@ struct RecorderParams {
   int64_t reserve_bytes = 8 << 20;      // released on a full disk to close the bundle
   double device_timeout_s = 2.0;        // a stream silent this long past stop ends with a gap
   int export_sample_rate = 48000;
+  std::map<std::string, motion::Skeleton> skeletons;  // per actor for export/; absent: the studio skeleton
   std::function<void(const TakeInfo&)> on_change;  // called from the writer thread
 };
 

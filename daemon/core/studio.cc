@@ -295,6 +295,7 @@ absl::StatusOr<TakeInfo> Studio::StartTake(const std::optional<std::string>& at_
   p.clock = clock_;
   p.budget = budget_;
   p.reserve_bytes = options_.reserve_bytes;
+  p.skeletons = options_.skeletons;
   p.device_timeout_s = options_.device_timeout_s;
   p.on_change = [this](const TakeInfo& t) { PublishTake(t); };
   auto rec = TakeRecorder::Start(std::move(p));

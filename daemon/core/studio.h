@@ -2,6 +2,7 @@
 // The studio core: owns the devices, the capture streams, the house clock and the take state
 // machine. Every command returns absl::Status; the service layer only translates.
 
+#include <map>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -18,6 +19,7 @@
 #include "daemon/core/verify.h"
 #include "duet/base/clock.h"
 #include "duet/drivers/device.h"
+#include "generator/motion/bvh.h"
 
 namespace duet {
 
@@ -31,6 +33,9 @@ struct StudioOptions {
   int64_t reserve_bytes = 8 << 20;   // per take, released on a full disk
   int64_t write_budget_bytes = -1;   // fault injection: bytes until ENOSPC (-1: off)
   std::vector<std::string> actors;
+  // Per actor, the skeleton export/<actor>.bvh is written on (hierarchy, offsets, channels;
+  // joint names are the mocap objects' after "<actor>_"). Absent: the studio skeleton.
+  std::map<std::string, motion::Skeleton> skeletons;
 };
 
 struct StreamStatus {

@@ -297,10 +297,14 @@ TEST(SimDropoutTest, UnpluggedRigLeavesGapsNotAShorterTake) {
   studio->Shutdown();
 }
 
-// Scripted sitting and walking show up in the exported action labels and skeletons.
+// Scripted sitting and walking show up in the exported action labels and skeletons; actor A's
+// export is written on a configured skeleton (the studio's with longer bones).
 TEST(SimActionTest, ScriptedSitAndWalkAreLabelled) {
   testing::TempDir dir;
   StudioConfig config = TestConfig(dir.path(), HouseCase{"30", 0, {60, 1}, {30, 1}, {120, 1}});
+  motion::Skeleton tall = motion::StudioSkeleton();
+  for (motion::Joint& j : tall.joints) j.offset = {j.offset[0] * 1.2, j.offset[1] * 1.2, j.offset[2] * 1.2};
+  config.options.skeletons["A"] = tall;
   std::shared_ptr<sim::SimWorld> world;
   std::unique_ptr<Studio> studio = testing::StartLockedStudio(config, 2.0, &world);
   ASSERT_NE(studio, nullptr);
@@ -325,6 +329,11 @@ TEST(SimActionTest, ScriptedSitAndWalkAreLabelled) {
     if (k >= 48 && k < 92) EXPECT_EQ(cells[3], "WALK") << k;
     if (k < 32 || k >= 108) EXPECT_EQ(cells[3], "STAND") << k;
   }
+  auto a_bvh = motion::ReadBvhFile(done.path + "/export/A.bvh").value();
+  const int arm = a_bvh.skeleton.Find("LeftForeArm");
+  ASSERT_GE(arm, 0);
+  EXPECT_NEAR(a_bvh.skeleton.joints[static_cast<size_t>(arm)].offset[0],
+              1.2 * motion::StudioSkeleton().joints[static_cast<size_t>(arm)].offset[0], 1e-6);
   // The walker's exported hips moved 0.8 m/s x 2 s = 160 cm along +Z.
   auto bvh = motion::ReadBvhFile(done.path + "/export/B.bvh").value();
   const double z0 = bvh.frames[30][2], z1 = bvh.frames[110][2];

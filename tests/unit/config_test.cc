@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <filesystem>
+
 #include "duet/base/file.h"
 
 namespace duet {
@@ -27,6 +29,19 @@ TEST(ConfigTest, UnknownKeysAndBadValuesAreErrors) {
   EXPECT_EQ(ParseStudioConfig(R"({"actors": [{"name": "../A"}]})").status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_EQ(ParseStudioConfig(R"({"actors": [{"name": "A"}, {"name": "A"}]})").status().code(),
             absl::StatusCode::kInvalidArgument);
+}
+
+TEST(ConfigTest, AnActorsSkeletonComesFromABvhFile) {
+  const std::string bvh = std::string(DUET_SOURCE_DIR) + "/../shared/data/mocap/bandai1_walk_normal_001.bvh";
+  if (!std::filesystem::exists(bvh)) GTEST_SKIP() << bvh << " is not beside the clone";
+  auto c = ParseStudioConfig(R"({"actors": [{"name": "A", "skeleton_bvh": ")" + bvh + R"("}, {"name": "B"}]})");
+  ASSERT_TRUE(c.ok()) << c.status();
+  ASSERT_EQ(c->options.skeletons.count("A"), 1u);
+  EXPECT_EQ(c->options.skeletons.count("B"), 0u);
+  EXPECT_GT(c->options.skeletons.at("A").joints.size(), 10u);
+  auto missing = ParseStudioConfig(R"({"actors": [{"name": "A", "skeleton_bvh": "/nonexistent.bvh"}]})");
+  EXPECT_EQ(missing.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(missing.status().message().find("skeleton_bvh"), std::string::npos);
 }
 
 TEST(ConfigTest, DeviceRatesMustDivideOrMultiplyTheHouseRate) {
