@@ -12,6 +12,7 @@
 #include "daemon/core/manifest.h"
 #include "daemon/core/verify.h"
 #include "duet/base/file.h"
+#include "generator/motion/studio_skeleton.h"
 #include "foxglove/CompressedImage.pb.h"
 #include "generator/motion/bvh.h"
 #include "absl/strings/str_split.h"
