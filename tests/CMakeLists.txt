@@ -2,14 +2,19 @@ include(GoogleTest)
 
 # One executable per tier; each test is registered with ctest by gtest discovery.
 function(duet_test_tier name)
-  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS;LABELS" ${ARGN})
+  cmake_parse_arguments(ARG "SERIAL" "" "SOURCES;LIBS;LABELS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gmock GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE
     DUET_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     DUET_BINARY_DIR="${PROJECT_BINARY_DIR}")
   duet_warnings(${name})
-  gtest_discover_tests(${name} PROPERTIES LABELS "${ARG_LABELS}" DISCOVERY_TIMEOUT 60)
+  if(ARG_SERIAL)
+    # Heavy on the CPU (generation): alone, so the simulated studios of other tests keep time.
+    gtest_discover_tests(${name} PROPERTIES LABELS "${ARG_LABELS}" RUN_SERIAL TRUE DISCOVERY_TIMEOUT 60)
+  else()
+    gtest_discover_tests(${name} PROPERTIES LABELS "${ARG_LABELS}" DISCOVERY_TIMEOUT 60)
+  endif()
 endfunction()
 
 duet_test_tier(duet_unit_tests
@@ -25,7 +30,7 @@ duet_test_tier(duet_sim_tests
   LABELS sim)
 
 # The post-take preview against the committed default model (links LibTorch, so apart).
-duet_test_tier(duet_preview_tests
+duet_test_tier(duet_preview_tests SERIAL
   SOURCES sim/preview_test.cc
   LIBS duet_preview
   LABELS sim)

@@ -128,7 +128,8 @@ TEST_P(SimTakeTest, FiveSecondTakeIsFrameExactOnEveryStream) {
       const StreamRecord* a = Find(m, actor + "/mic/" + mic);
       ASSERT_NE(a, nullptr);
       // 240000 * (1 + 50e-6) = 240012 on an exact 30 fps house clock
-      EXPECT_NEAR(static_cast<double>(a->count), device_samples, 1.0) << actor << " " << mic;
+      // Within one sample (the expectation is not an integer: allow its rounding error).
+      EXPECT_NEAR(static_cast<double>(a->count), device_samples, 1.0 + 1e-6) << actor << " " << mic;
       EXPECT_NEAR(a->clock_fit.fitted_rate_hz, 48000 * (1 + 50e-6), 0.05);
       auto wav = ReadWavSummary(done->path + "/" + a->file).value();
       EXPECT_EQ(wav.frames, a->count);
