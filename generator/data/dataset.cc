@@ -5,10 +5,8 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
 #include <map>
 #include <numbers>
-#include <sstream>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
@@ -26,14 +24,6 @@ namespace fs = std::filesystem;
 using motion::Vec3;
 using motion::operator-;
 using motion::operator*;
-
-absl::StatusOr<std::string> ReadText(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return absl::NotFoundError(absl::StrCat(path, ": cannot open"));
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
 
 int HeadJoint(const motion::Skeleton& s) {
   for (size_t i = 0; i < s.joints.size(); ++i) {
@@ -142,7 +132,7 @@ absl::Status LoadInteractFolder(const fs::path& root, const LoadOptions& options
 }  // namespace
 
 absl::StatusOr<std::vector<motion::Action>> ReadActionsCsv(const std::string& path, const std::string& column) {
-  DUET_ASSIGN_OR_RETURN(std::string text, ReadText(path));
+  DUET_ASSIGN_OR_RETURN(std::string text, ReadFileToString(path));
   std::vector<std::string> lines = absl::StrSplit(text, '\n', absl::SkipEmpty());
   if (lines.empty()) return absl::InvalidArgumentError(absl::StrCat(path, ": empty"));
   std::vector<std::string> header = absl::StrSplit(lines[0], ',');
@@ -187,7 +177,7 @@ std::vector<uint8_t> FacingFlags(const motion::Skeleton& s, const std::vector<st
 }
 
 absl::StatusOr<std::vector<std::vector<float>>> ReadTextSidecar(const std::string& path, int frames, int dims) {
-  DUET_ASSIGN_OR_RETURN(std::string text, ReadText(path));
+  DUET_ASSIGN_OR_RETURN(std::string text, ReadFileToString(path));
   std::vector<std::vector<float>> out(static_cast<size_t>(frames), std::vector<float>(static_cast<size_t>(dims), 0.0f));
   std::vector<std::string> lines = absl::StrSplit(text, '\n', absl::SkipEmpty());
   for (size_t i = 1; i < lines.size(); ++i) {
@@ -205,7 +195,7 @@ absl::StatusOr<std::vector<std::vector<float>>> ReadTextSidecar(const std::strin
 }
 
 absl::StatusOr<std::vector<std::vector<float>>> ReadLiveLinkCsv(const std::string& path) {
-  DUET_ASSIGN_OR_RETURN(std::string text, ReadText(path));
+  DUET_ASSIGN_OR_RETURN(std::string text, ReadFileToString(path));
   std::vector<std::string> lines = absl::StrSplit(text, '\n', absl::SkipEmpty());
   if (lines.empty()) return absl::InvalidArgumentError(absl::StrCat(path, ": empty"));
   std::vector<std::string> header = absl::StrSplit(lines[0], ',');
@@ -252,7 +242,7 @@ absl::Status WriteLiveLinkCsv(const std::string& path, const std::vector<std::ve
 }
 
 absl::StatusOr<std::vector<std::vector<float>>> ReadNpy(const std::string& path) {
-  DUET_ASSIGN_OR_RETURN(std::string data, ReadText(path));
+  DUET_ASSIGN_OR_RETURN(std::string data, ReadFileToString(path));
   if (data.size() < 10 || std::memcmp(data.data(), "\x93NUMPY", 6) != 0) return absl::InvalidArgumentError(absl::StrCat(path, ": not a .npy file"));
   const int major = static_cast<unsigned char>(data[6]);
   size_t header_len = 0, offset = 0;
@@ -295,7 +285,7 @@ absl::StatusOr<std::vector<std::vector<float>>> ReadNpy(const std::string& path)
 }
 
 absl::StatusOr<Example> LoadBundle(const std::string& dir, const LoadOptions& options) {
-  DUET_ASSIGN_OR_RETURN(std::string scen_text, ReadText(dir + "/export/scenario.json"));
+  DUET_ASSIGN_OR_RETURN(std::string scen_text, ReadFileToString(dir + "/export/scenario.json"));
   const nlohmann::json scen = nlohmann::json::parse(scen_text, nullptr, false);
   if (scen.is_discarded() || !scen.contains("actors") || scen["actors"].size() != 2) {
     return absl::InvalidArgumentError(absl::StrCat(dir, "/export/scenario.json: needs two actors"));

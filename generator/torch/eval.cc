@@ -64,6 +64,18 @@ std::vector<std::vector<double>> PoseRows(const PoseVectorCodec& codec, const st
   return out;
 }
 
+// Appends the rows to `rows` and their frame-to-frame differences to `differences`.
+void AppendWithDifferences(const std::vector<std::vector<double>>& in, std::vector<std::vector<double>>* rows,
+                           std::vector<std::vector<double>>* differences) {
+  for (size_t t = 0; t < in.size(); ++t) {
+    rows->push_back(in[t]);
+    if (t == 0) continue;
+    std::vector<double> v(in[t].size());
+    for (size_t k = 0; k < v.size(); ++k) v[k] = in[t][k] - in[t - 1][k];
+    differences->push_back(std::move(v));
+  }
+}
+
 std::vector<std::vector<motion::Vec3>> Positions(const motion::Skeleton& s, const std::vector<std::vector<double>>& bvh) {
   std::vector<std::vector<motion::Vec3>> out;
   for (const auto& f : bvh) out.push_back(motion::ForwardKinematicsWorld(s, motion::PoseFromFrame(s, f)).position);
@@ -148,22 +160,8 @@ MetricRow Score(const std::string& name, const std::vector<Example>& truth, cons
     std::array<std::vector<std::vector<motion::Vec3>>, 2> gpos, spos;
     for (size_t a = 0; a < 2; ++a) {
       auto gp = PoseRows(codec, ex.actors[a].bvh), sp = PoseRows(codec, sys[e].bvh[a]);
-      for (size_t t = 0; t < gp.size(); ++t) {
-        gt_pose.push_back(gp[t]);
-        if (t > 0) {
-          std::vector<double> v(gp[t].size());
-          for (size_t k = 0; k < v.size(); ++k) v[k] = gp[t][k] - gp[t - 1][k];
-          gt_vel.push_back(std::move(v));
-        }
-      }
-      for (size_t t = 0; t < sp.size(); ++t) {
-        sys_pose.push_back(sp[t]);
-        if (t > 0) {
-          std::vector<double> v(sp[t].size());
-          for (size_t k = 0; k < v.size(); ++k) v[k] = sp[t][k] - sp[t - 1][k];
-          sys_vel.push_back(std::move(v));
-        }
-      }
+      AppendWithDifferences(gp, &gt_pose, &gt_vel);
+      AppendWithDifferences(sp, &sys_pose, &sys_vel);
       gpos[a] = Positions(s, ex.actors[a].bvh);
       spos[a] = Positions(s, sys[e].bvh[a]);
       // Synchrony: speech energy of the actor's own voice against their upper-body speed.

@@ -20,6 +20,17 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double Since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
+// Windows [a, b) of `window` frames covering [0, frames), each overlapping the last by `overlap`.
+std::vector<std::pair<int64_t, int64_t>> Windows(int64_t frames, int64_t window, int64_t overlap) {
+  std::vector<std::pair<int64_t, int64_t>> out;
+  for (int64_t a = 0;; a += window - overlap) {
+    const int64_t b = std::min(frames, a + window);
+    out.emplace_back(a, b);
+    if (b == frames) break;
+  }
+  return out;
+}
+
 class TorchGenerator final : public Generator {
  public:
   absl::Status Open(const std::string& body_path, const std::string& face_path) {
@@ -108,12 +119,7 @@ class TorchGenerator final : public Generator {
     };
 
     // Windows [a, b): each after the first in-paints its first `overlap` frames from the last.
-    std::vector<std::pair<int64_t, int64_t>> windows;
-    for (int64_t a = 0;; a += o.window - o.overlap) {
-      const int64_t b = std::min<int64_t>(frames, a + o.window);
-      windows.emplace_back(a, b);
-      if (b == frames) break;
-    }
+    const std::vector<std::pair<int64_t, int64_t>> windows = Windows(frames, o.window, o.overlap);
     const std::vector<size_t> groups = body_config_.partner ? std::vector<size_t>{2} : std::vector<size_t>{0, 1};
     const double body_share = face_ ? 0.8 : 1.0;
     const auto body_start = Clock::now();
@@ -201,12 +207,7 @@ class TorchGenerator final : public Generator {
     const torch::Tensor style_t = torch::tensor(style);
     const int64_t window = o.window, overlap = std::min<int64_t>(o.overlap, 30);
     torch::Tensor out = torch::zeros({2, frames, face_config_.face_dims});
-    std::vector<std::pair<int64_t, int64_t>> windows;
-    for (int64_t a = 0;; a += window - overlap) {
-      const int64_t b = std::min<int64_t>(frames, a + window);
-      windows.emplace_back(a, b);
-      if (b == frames) break;
-    }
+    const std::vector<std::pair<int64_t, int64_t>> windows = Windows(frames, window, overlap);
     for (size_t w = 0; w < windows.size(); ++w) {
       const auto [a, b] = windows[w];
       const int64_t len = b - a, known = w == 0 ? 0 : std::min<int64_t>(overlap, len);
