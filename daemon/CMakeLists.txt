@@ -9,6 +9,7 @@ add_library(duet_core STATIC
   core/capture.cc
   core/config.cc
   core/events.cc
+  core/house_clock.cc
   core/interact_export.cc
   core/manifest.cc
   core/recorder.cc

@@ -128,6 +128,9 @@ int Events(Context& c, int max) {
     } else if (e.has_take_changed()) {
       std::cout << "take    ";
       PrintTake(e.take_changed());
+    } else if (e.has_timecode()) {
+      std::cout << "timecode  " << e.timecode().at().label() << "  " << e.timecode().type() << "  "
+                << e.timecode().detail() << "\n";
     } else if (e.has_device_fault()) {
       std::cout << "device  " << e.device_fault().device_id() << "  "
                 << (e.device_fault().health() == v1::DEVICE_HEALTH_LOST ? "LOST  " : "ok  ")

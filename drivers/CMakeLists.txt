@@ -7,15 +7,24 @@ add_library(duet_base STATIC
   base/device.cc
   base/file.cc
   base/status.cc
-  base/timecode.cc)
+  base/timecode.cc
+  base/timeline.cc)
 target_include_directories(duet_base PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(duet_base PUBLIC absl::status absl::statusor absl::strings
                                        absl::str_format Threads::Threads)
 duet_warnings(duet_base)
 
 add_library(duet_drivers STATIC
+  alsa/pcm_capture.cc
+  timecode/fields.cc
+  timecode/hid_report.cc
+  timecode/ltc_decoder.cc
+  timecode/ltc_encoder.cc
+  timecode/ltc_line.cc
+  timecode/mtc_parser.cc
   vicon/object_stream.cc
   vicon/object_stream_receiver.cc
   vicon/vicon_device.cc)
-target_link_libraries(duet_drivers PUBLIC duet_base duet_asio spdlog::spdlog)
+target_link_libraries(duet_drivers PUBLIC duet_base duet_asio spdlog::spdlog
+                                   PRIVATE PkgConfig::ALSA PkgConfig::LTC)
 duet_warnings(duet_drivers)

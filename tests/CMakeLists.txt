@@ -21,6 +21,7 @@ duet_test_tier(duet_unit_tests
   SOURCES unit/timecode_test.cc unit/clock_fit_test.cc unit/checksum_test.cc
           unit/mcap_test.cc unit/bwf_test.cc unit/vicon_test.cc unit/config_test.cc
           unit/motion_test.cc unit/mel_test.cc unit/sim_clock_test.cc
+          unit/timecode_parsers_test.cc unit/house_clock_test.cc
   LIBS duet_core duet_generator
   LABELS unit)
 

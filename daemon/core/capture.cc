@@ -94,49 +94,4 @@ StreamStats CaptureStream::stats() const {
   return s;
 }
 
-HouseClock::HouseClock(FrameRate rate, const Clock* clock)
-    : rate_(rate), clock_(clock), fit_(static_cast<size_t>(rate.fps() * 60) + 2, 4) {}
-
-void HouseClock::PushTimecode(int64_t house_frame, MonoNs timestamp_ns) {
-  std::lock_guard<std::mutex> lock(mu_);
-  if (!fit_.points().empty() && house_frame <= fit_.points().back().first) {
-    // The generator jumped back (reset or midnight): start a new fit.
-    fit_ = ClockFit(static_cast<size_t>(rate_.fps() * 60) + 2, 4);
-  }
-  fit_.Add(house_frame, timestamp_ns);
-  last_ns_ = clock_->Now();
-}
-
-LockState HouseClock::lock() const {
-  std::lock_guard<std::mutex> lock(mu_);
-  if (fit_.size() == 0 || clock_->Now() - last_ns_ > kNsPerSecond) return LockState::kNoSignal;
-  if (fit_.size() < static_cast<size_t>(rate_.fps()) || !fit_.valid()) return LockState::kAcquiring;
-  return LockState::kLocked;
-}
-
-std::optional<double> HouseClock::FrameAt(MonoNs t) const {
-  std::lock_guard<std::mutex> lock(mu_);
-  if (!fit_.map()) return std::nullopt;
-  return fit_.map()->Inverse(static_cast<double>(t));
-}
-
-std::optional<double> HouseClock::MonoOfFrame(double frame) const {
-  std::lock_guard<std::mutex> lock(mu_);
-  if (!fit_.map()) return std::nullopt;
-  return fit_.map()->Map(frame);
-}
-
-double HouseClock::drift_ppm() const {
-  std::lock_guard<std::mutex> lock(mu_);
-  if (!fit_.map()) return 0;
-  const double nominal = 1e9 * static_cast<double>(rate_.den()) / static_cast<double>(rate_.num());
-  return (nominal / fit_.map()->slope - 1) * 1e6;
-}
-
-ClockFitRecord HouseClock::fit_record() const {
-  std::lock_guard<std::mutex> lock(mu_);
-  if (!fit_.map()) return {};
-  return ToRecord(*fit_.map(), fit_.quality());
-}
-
 }  // namespace duet

@@ -65,29 +65,4 @@ class CaptureStream final : public StreamOutput {
   StreamStats stats_ ABSL_GUARDED_BY(mu_);
 };
 
-enum class LockState { kNoSignal = 1, kAcquiring = 2, kLocked = 3 };
-
-// House timecode: a fitted map house frame <-> monotonic ns, fed by the timecode device.
-// Thread-safe.
-class HouseClock final : public TimecodeOutput {
- public:
-  HouseClock(FrameRate rate, const Clock* clock);
-  void PushTimecode(int64_t house_frame, MonoNs timestamp_ns) override;
-
-  const FrameRate& rate() const { return rate_; }
-  LockState lock() const;
-  // Fractional house frame at monotonic time t; nullopt before lock.
-  std::optional<double> FrameAt(MonoNs t) const;
-  std::optional<double> MonoOfFrame(double frame) const;
-  double drift_ppm() const;
-  ClockFitRecord fit_record() const;
-
- private:
-  const FrameRate rate_;
-  const Clock* clock_;
-  mutable std::mutex mu_;
-  ClockFit fit_ ABSL_GUARDED_BY(mu_);
-  MonoNs last_ns_ ABSL_GUARDED_BY(mu_) = 0;
-};
-
 }  // namespace duet

@@ -16,12 +16,14 @@
 namespace duet {
 
 struct StudioEvent {
-  enum class Type { kTakeChanged = 1, kDeviceFault = 2 };
+  enum class Type { kTakeChanged = 1, kDeviceFault = 2, kTimecode = 3 };
   Type type = Type::kTakeChanged;
   MonoNs monotonic_ns = 0;
   TakeInfo take;               // kTakeChanged
   std::string device_id;       // kDeviceFault
   std::string detail;
+  std::string timecode_type;   // kTimecode: HouseClockEventName()
+  int64_t house_frame = 0;     // kTimecode
   bool lost = false;
 };
 

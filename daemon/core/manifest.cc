@@ -14,16 +14,19 @@ NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(GapRecord, at, count, cause)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(ClockFitRecord, method, x0, y0_ns, slope_ns,
                                                 fitted_rate_hz, residual_rms_ns, residual_max_ns,
                                                 points)
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(TimecodeEventRecord, type, house_frame, timecode,
+                                                detail)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(StreamRecord, name, kind, actor, device_id, file,
                                                 rate, first_frame_timecode, first_frame, count,
                                                 expected_count, first_device_index, time_reference,
-                                                gaps, drops, clock_fit, sha256)
+                                                gaps, drops, clock_fit, sha256, free_running)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(ExportRecord, kind, file, actor, source, count,
                                                 sample_rate, note, sha256)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(TakeManifest, schema_version, id, slate,
                                                 take_number, state, scenario, notes, actors,
                                                 house_rate, house_rate_num, house_rate_den,
-                                                drop_frame, house_clock_fit, start_frame,
+                                                drop_frame, house_clock_fit, house_source,
+                                                timecode_events, timecode_outliers, start_frame,
                                                 stop_frame, start_timecode, stop_timecode, streams,
                                                 exports, failure, recovered, recovery_notes,
                                                 created_utc, updated_utc, software)

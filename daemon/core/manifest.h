@@ -29,6 +29,16 @@ struct ClockFitRecord {
   int64_t points = 0;
 };
 
+// A house-clock event that happened while the take was open: "free_running" (timecode lost; the
+// house clock ran on its last fit), "locked" (timecode back), "discontinuity" (the generator
+// jumped; applied after the take when it happened during one).
+struct TimecodeEventRecord {
+  std::string type;
+  int64_t house_frame = 0;   // where it happened, on the house timeline the take uses
+  std::string timecode;
+  std::string detail;
+};
+
 struct StreamRecord {
   std::string name;              // "A/color", "A/mic/main", "mocap"
   std::string kind;              // audio, color, depth, mocap
@@ -46,6 +56,7 @@ struct StreamRecord {
   std::map<std::string, int64_t> drops;  // by cause: "duplicate", "ring_overrun", "late"
   ClockFitRecord clock_fit;
   std::string sha256;
+  bool free_running = false;     // some of it was written while house timecode free-ran
 };
 
 struct ExportRecord {
@@ -75,6 +86,9 @@ struct TakeManifest {
   int64_t house_rate_den = 1;
   bool drop_frame = false;
   ClockFitRecord house_clock_fit;  // house frame -> monotonic ns
+  std::string house_source;      // the timecode backend: "sim", "ltc", "mtc", "hid"
+  std::vector<TimecodeEventRecord> timecode_events;
+  int64_t timecode_outliers = 0;  // readings the house clock rejected during the take
   int64_t start_frame = -1;      // house frames since midnight, inclusive
   int64_t stop_frame = -1;       // exclusive
   std::string start_timecode;

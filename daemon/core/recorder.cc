@@ -526,7 +526,10 @@ absl::StatusOr<std::vector<int32_t>> ConformAudio(const std::vector<int32_t>& in
   return out;
 }
 
-TakeRecorder::TakeRecorder(RecorderParams params) : params_(std::move(params)) {
+TakeRecorder::TakeRecorder(RecorderParams params)
+    : params_(std::move(params)),
+      started_ns_(params_.clock->Now()),
+      outliers_at_start_(params_.house->stats().timeline.outliers) {
   info_ = params_.info;
 }
 
@@ -647,8 +650,25 @@ TakeManifest TakeRecorder::Snapshot(TakeState state) const {
   }
   m.failure = info.failure;
   m.house_clock_fit = params_.house->fit_record();
+  m.timecode_outliers = params_.house->stats().timeline.outliers - outliers_at_start_;
+  m.timecode_events.clear();
+  bool free_ran = params_.house->lock() == LockState::kFreeRunning;
+  for (const HouseClockEvent& e : params_.house->EventsBetween(started_ns_, params_.clock->Now())) {
+    TimecodeEventRecord r;
+    r.type = HouseClockEventName(e.type);
+    r.house_frame = e.house_frame;
+    const int64_t day = t.house.frames_per_day();
+    if (auto tc = Timecode::FromFrames(((e.house_frame % day) + day) % day, t.house); tc.ok()) r.timecode = tc->ToString();
+    r.detail = e.detail;
+    m.timecode_events.push_back(std::move(r));
+    free_ran = free_ran || e.type == HouseClockEvent::Type::kFreeRunning ||
+               e.type == HouseClockEvent::Type::kJumpHeld || e.type == HouseClockEvent::Type::kNoSignal;
+  }
   m.streams.clear();
   for (const auto& w : writers_) w->Fill(t, &m.streams);
+  if (free_ran) {
+    for (StreamRecord& s : m.streams) s.free_running = true;
+  }
   m.updated_utc = UtcNow();
   return m;
 }

@@ -22,6 +22,7 @@
 #include "absl/base/thread_annotations.h"
 #include "absl/status/statusor.h"
 #include "daemon/core/capture.h"
+#include "daemon/core/house_clock.h"
 #include "daemon/core/manifest.h"
 #include "daemon/core/take.h"
 #include "duet/base/file.h"
@@ -72,6 +73,8 @@ class TakeRecorder {
   TakeTiming Timing() const;
 
   RecorderParams params_;
+  const MonoNs started_ns_;          // house-clock events from here on go into take.json
+  const int64_t outliers_at_start_;
   std::vector<std::unique_ptr<StreamWriter>> writers_;
   std::string reserve_path_;
   mutable std::mutex mu_;

@@ -137,10 +137,34 @@ void Studio::Shutdown() {
 
 void Studio::Watchdog() {
   std::map<std::string, bool> reported;
+  uint64_t timecode_cursor = 0;
   std::unique_lock<std::mutex> lock(watchdog_mu_);
   while (!stopping_) {
     watchdog_cv_.wait_for(lock, std::chrono::milliseconds(250));
     const MonoNs now = clock_->Now();
+    {
+      // A jump of the generator waits until no take records on the current line.
+      std::lock_guard<std::mutex> take_lock(mu_);
+      const bool recording = recorder_ != nullptr && (recorder_->info().state == TakeState::kRecording ||
+                                                      recorder_->info().state == TakeState::kStopping);
+      house_.SetHold(recording);
+    }
+    for (const HouseClockEvent& he : house_.Poll(&timecode_cursor)) {
+      StudioEvent e;
+      e.type = StudioEvent::Type::kTimecode;
+      e.monotonic_ns = he.monotonic_ns;
+      e.device_id = timecode_ != nullptr ? timecode_->info().id : "house-tc";
+      e.timecode_type = HouseClockEventName(he.type);
+      e.house_frame = he.house_frame;
+      e.detail = he.detail;
+      e.lost = he.type == HouseClockEvent::Type::kFreeRunning || he.type == HouseClockEvent::Type::kNoSignal;
+      if (e.lost) {
+        spdlog::warn("house timecode: {}", he.detail);
+      } else {
+        spdlog::info("house timecode: {}", he.detail);
+      }
+      events_.Publish(e);
+    }
     for (const DeviceSlot& slot : devices_) {
       for (const auto& s : slot.streams) {
         const StreamStats st = s->stats();
@@ -252,6 +276,7 @@ absl::StatusOr<TakeInfo> Studio::Arm(const ArmRequest& request) {
   m.house_rate_num = options_.house_rate.num();
   m.house_rate_den = options_.house_rate.den();
   m.drop_frame = options_.house_rate.drop_frame();
+  m.house_source = timecode_ != nullptr ? timecode_->info().backend : "";
   m.created_utc = m.updated_utc = UtcNow();
   DUET_RETURN_IF_ERROR(WriteManifest(t.path, m));
   armed_ = t;
@@ -312,6 +337,7 @@ absl::StatusOr<TakeInfo> Studio::StartTake(const std::optional<std::string>& at_
     return rec.status();
   }
   recorder_ = std::move(*rec);
+  house_.SetHold(true);
   armed_.reset();
   PublishTake(info);
   return info;
@@ -382,8 +408,11 @@ StudioSnapshot Studio::Snapshot() const {
   if (timecode_ != nullptr) {
     DeviceStatus ds;
     ds.info = timecode_->info();
-    ds.lost = snap.lock == LockState::kNoSignal;
-    ds.detail = snap.lock == LockState::kLocked ? "locked" : ds.lost ? "no timecode" : "acquiring";
+    ds.lost = snap.lock == LockState::kNoSignal || snap.lock == LockState::kFreeRunning;
+    const HouseClockStats hs = house_.stats();
+    ds.detail = absl::StrCat(LockStateName(snap.lock), "; ", hs.readings, " readings, ",
+                             hs.timeline.outliers, " outliers, ", hs.timeline.discontinuities,
+                             " jumps");
     snap.devices.push_back(ds);
   }
   for (const DeviceSlot& slot : devices_) {

@@ -14,6 +14,7 @@
 #include "absl/status/statusor.h"
 #include "daemon/core/capture.h"
 #include "daemon/core/events.h"
+#include "daemon/core/house_clock.h"
 #include "daemon/core/recorder.h"
 #include "daemon/core/take.h"
 #include "daemon/core/verify.h"

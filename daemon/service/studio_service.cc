@@ -76,9 +76,10 @@ grpc::Status StudioService::GetStatus(grpc::ServerContext*, const v1::GetStatusR
   const StudioSnapshot s = studio_->Snapshot();
   const FrameRate& rate = studio_->house().rate();
   if (s.now) ToProto(s.now->frames(), rate, out->mutable_house_timecode());
-  out->set_lock(s.lock == LockState::kLocked      ? v1::LOCK_STATE_LOCKED
-                : s.lock == LockState::kAcquiring ? v1::LOCK_STATE_ACQUIRING
-                                                  : v1::LOCK_STATE_NO_SIGNAL);
+  out->set_lock(s.lock == LockState::kLocked        ? v1::LOCK_STATE_LOCKED
+                : s.lock == LockState::kAcquiring   ? v1::LOCK_STATE_ACQUIRING
+                : s.lock == LockState::kFreeRunning ? v1::LOCK_STATE_FREE_RUNNING
+                                                    : v1::LOCK_STATE_NO_SIGNAL);
   out->set_house_drift_ppm(s.house_drift_ppm);
   for (const DeviceStatus& d : s.devices) ToProto(d, out->add_devices());
   out->mutable_disk()->set_path(s.disk_path);
@@ -191,6 +192,12 @@ grpc::Status StudioService::WatchEvents(grpc::ServerContext* ctx, const v1::Watc
     pe.set_dropped_before(dropped);
     if (e->type == StudioEvent::Type::kTakeChanged) {
       ToProto(e->take, studio_->house().rate(), pe.mutable_take_changed());
+    } else if (e->type == StudioEvent::Type::kTimecode) {
+      pe.mutable_timecode()->set_type(e->timecode_type);
+      pe.mutable_timecode()->set_detail(e->detail);
+      const FrameRate& rate = studio_->house().rate();
+      const int64_t day = rate.frames_per_day();
+      ToProto(((e->house_frame % day) + day) % day, rate, pe.mutable_timecode()->mutable_at());
     } else {
       pe.mutable_device_fault()->set_device_id(e->device_id);
       pe.mutable_device_fault()->set_detail(e->detail);

@@ -120,19 +120,29 @@ absl::StatusOr<Timecode> Timecode::Parse(std::string_view label, FrameRate rate)
       return absl::InvalidArgumentError(absl::StrCat("bad timecode '", std::string(label), "': not digits"));
     }
   }
-  const int64_t hh = f[0], mm = f[1], ss = f[2], ff = f[3];
-  if (hh > 23 || mm > 59 || ss > 59 || ff >= rate.nominal()) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "bad timecode '", std::string(label), "': field out of range at ", rate.ToString(), " fps"));
+  absl::StatusOr<Timecode> tc = FromFields(static_cast<int>(f[0]), static_cast<int>(f[1]),
+                                           static_cast<int>(f[2]), static_cast<int>(f[3]), rate);
+  if (!tc.ok()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("bad timecode '", std::string(label), "': ", tc.status().message()));
+  }
+  return tc;
+}
+
+absl::StatusOr<Timecode> Timecode::FromFields(int hh, int mm, int ss, int ff, FrameRate rate) {
+  if (hh < 0 || mm < 0 || ss < 0 || ff < 0 || hh > 23 || mm > 59 || ss > 59 || ff >= rate.nominal()) {
+    return absl::InvalidArgumentError(
+        absl::StrFormat("field out of range at %s fps (%02d:%02d:%02d:%02d)", rate.ToString(), hh,
+                        mm, ss, ff));
   }
   const int drop = rate.dropped_per_minute();
   if (drop > 0 && ss == 0 && mm % 10 != 0 && ff < drop) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "bad timecode '", std::string(label), "': drop-frame counting skips this label"));
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "drop-frame counting skips the label %02d:%02d:%02d;%02d", hh, mm, ss, ff));
   }
-  const int64_t minutes = hh * 60 + mm;
-  const int64_t frames =
-      rate.nominal() * (hh * 3600 + mm * 60 + ss) + ff - drop * (minutes - minutes / 10);
+  const int64_t minutes = int64_t{hh} * 60 + mm;
+  const int64_t frames = int64_t{rate.nominal()} * (int64_t{hh} * 3600 + mm * 60 + ss) + ff -
+                         drop * (minutes - minutes / 10);
   return Timecode(frames, rate);
 }
 

@@ -6,7 +6,7 @@
 #include <chrono>
 #include <thread>
 
-#include "daemon/core/capture.h"
+#include "daemon/core/house_clock.h"
 #include "sim/sim.h"
 
 namespace duet {
@@ -35,9 +35,9 @@ TEST(SimClockTest, HouseTimecodeFollowsAManualClock) {
   EXPECT_NEAR(now_frame, 108060, 0.05);
   EXPECT_NEAR(house.drift_ppm(), 0, 0.1);
   generator->Stop();
-  // Stopped: the clock moves on, timecode does not come.
+  // Stopped: the clock moves on, timecode does not come; the house clock runs on its fit.
   clock.Advance(2 * kNsPerSecond);
-  EXPECT_EQ(house.lock(), LockState::kNoSignal);
+  EXPECT_EQ(house.lock(), LockState::kFreeRunning);
 }
 
 }  // namespace

@@ -55,6 +55,9 @@ class Timecode {
   // Parses "hh:mm:ss:ff" (or "hh:mm:ss;ff" / "hh:mm:ss.ff" for drop-frame). Rejects out-of-range
   // fields ("25:61:00:00") and labels that drop-frame counting skips ("00:01:00;00").
   static absl::StatusOr<Timecode> Parse(std::string_view label, FrameRate rate);
+  // The same checks on separate fields (what LTC, MTC and HID timecode carry).
+  static absl::StatusOr<Timecode> FromFields(int hours, int minutes, int seconds, int frames,
+                                             FrameRate rate);
 
   int64_t frames() const { return frames_; }
   const FrameRate& rate() const { return rate_; }

@@ -1,0 +1,261 @@
+#include <alsa/asoundlib.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <ctime>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+#include "duet/drivers/alsa_pcm.h"
+
+namespace duet {
+namespace {
+
+snd_pcm_format_t AlsaFormat(SampleFormat f) {
+  switch (f) {
+    case SampleFormat::kS16Le: return SND_PCM_FORMAT_S16_LE;
+    case SampleFormat::kS24_3Le: return SND_PCM_FORMAT_S24_3LE;
+    case SampleFormat::kS32Le: return SND_PCM_FORMAT_S32_LE;
+    case SampleFormat::kFloatLe: return SND_PCM_FORMAT_FLOAT_LE;
+  }
+  return SND_PCM_FORMAT_UNKNOWN;
+}
+
+size_t BytesPerSample(SampleFormat f) {
+  switch (f) {
+    case SampleFormat::kS16Le: return 2;
+    case SampleFormat::kS24_3Le: return 3;
+    case SampleFormat::kS32Le:
+    case SampleFormat::kFloatLe: return 4;
+  }
+  return 4;
+}
+
+MonoNs ToNs(const snd_htimestamp_t& t) { return int64_t{t.tv_sec} * kNsPerSecond + t.tv_nsec; }
+
+MonoNs MonotonicNow() {
+  timespec t{};
+  clock_gettime(CLOCK_MONOTONIC, &t);
+  return int64_t{t.tv_sec} * kNsPerSecond + t.tv_nsec;
+}
+
+absl::Status AlsaError(int err, const std::string& what, const std::string& pcm) {
+  const std::string msg = absl::StrCat(what, "(", pcm, "): ", snd_strerror(err));
+  if (err == -ENOENT || err == -ENODEV || err == -EBUSY || err == -ENXIO) return absl::UnavailableError(msg);
+  return absl::InvalidArgumentError(msg);
+}
+
+// What the PCM offers, for an error message that helps.
+std::string Capabilities(snd_pcm_t* pcm) {
+  snd_pcm_hw_params_t* hw = nullptr;
+  snd_pcm_hw_params_alloca(&hw);
+  if (snd_pcm_hw_params_any(pcm, hw) < 0) return "nothing";
+  std::vector<std::string> formats;
+  for (SampleFormat f : {SampleFormat::kS16Le, SampleFormat::kS24_3Le, SampleFormat::kS32Le, SampleFormat::kFloatLe}) {
+    if (snd_pcm_hw_params_test_format(pcm, hw, AlsaFormat(f)) == 0) formats.push_back(SampleFormatName(f));
+  }
+  unsigned rmin = 0, rmax = 0, cmin = 0, cmax = 0;
+  int dir = 0;
+  snd_pcm_hw_params_get_rate_min(hw, &rmin, &dir);
+  snd_pcm_hw_params_get_rate_max(hw, &rmax, &dir);
+  snd_pcm_hw_params_get_channels_min(hw, &cmin);
+  snd_pcm_hw_params_get_channels_max(hw, &cmax);
+  return absl::StrCat("formats ", formats.empty() ? "none of S16_LE/S24_3LE/S32_LE/FLOAT_LE" : absl::StrJoin(formats, ","),
+                      ", rates ", rmin, "-", rmax, ", channels ", cmin, "-", cmax);
+}
+
+}  // namespace
+
+absl::StatusOr<SampleFormat> ParseSampleFormat(std::string_view name) {
+  for (SampleFormat f : {SampleFormat::kS16Le, SampleFormat::kS24_3Le, SampleFormat::kS32Le, SampleFormat::kFloatLe}) {
+    if (name == SampleFormatName(f)) return f;
+  }
+  return absl::InvalidArgumentError(
+      absl::StrCat("sample format '", std::string(name), "' (use S24_3LE, S32_LE, S16_LE or FLOAT_LE)"));
+}
+
+const char* SampleFormatName(SampleFormat f) {
+  switch (f) {
+    case SampleFormat::kS16Le: return "S16_LE";
+    case SampleFormat::kS24_3Le: return "S24_3LE";
+    case SampleFormat::kS32Le: return "S32_LE";
+    case SampleFormat::kFloatLe: return "FLOAT_LE";
+  }
+  return "?";
+}
+
+int SampleFormatBits(SampleFormat f) {
+  return f == SampleFormat::kS16Le ? 16 : f == SampleFormat::kS24_3Le ? 24 : 32;
+}
+
+void ConvertToInt32(SampleFormat format, const uint8_t* raw, size_t count, int32_t* out) {
+  switch (format) {
+    case SampleFormat::kS16Le:
+      for (size_t i = 0; i < count; ++i) {
+        const auto v = static_cast<int16_t>(raw[2 * i] | (raw[2 * i + 1] << 8));
+        out[i] = static_cast<int32_t>(static_cast<uint32_t>(static_cast<int32_t>(v)) << 16);
+      }
+      return;
+    case SampleFormat::kS24_3Le:
+      for (size_t i = 0; i < count; ++i) {
+        const uint32_t v = (uint32_t{raw[3 * i]} << 8) | (uint32_t{raw[3 * i + 1]} << 16) | (uint32_t{raw[3 * i + 2]} << 24);
+        out[i] = static_cast<int32_t>(v);
+      }
+      return;
+    case SampleFormat::kS32Le:
+      std::memcpy(out, raw, count * 4);
+      return;
+    case SampleFormat::kFloatLe:
+      for (size_t i = 0; i < count; ++i) {
+        float f = 0;
+        std::memcpy(&f, raw + 4 * i, 4);
+        const double scaled = std::clamp(static_cast<double>(f), -1.0, 1.0) * 2147483647.0;
+        out[i] = static_cast<int32_t>(std::lrint(scaled));
+      }
+      return;
+  }
+}
+
+struct PcmCapture::Handle {
+  snd_pcm_t* pcm = nullptr;
+  ~Handle() {
+    if (pcm != nullptr) snd_pcm_close(pcm);
+  }
+};
+
+PcmCapture::PcmCapture(PcmConfig config, std::unique_ptr<Handle> handle, int channels)
+    : config_(std::move(config)), handle_(std::move(handle)), channels_(channels) {}
+
+PcmCapture::~PcmCapture() = default;
+
+absl::StatusOr<std::unique_ptr<PcmCapture>> PcmCapture::Open(const PcmConfig& config) {
+  auto h = std::make_unique<Handle>();
+  int err = snd_pcm_open(&h->pcm, config.pcm.c_str(), SND_PCM_STREAM_CAPTURE, SND_PCM_NONBLOCK);
+  if (err < 0) {
+    h->pcm = nullptr;
+    return AlsaError(err, "snd_pcm_open", config.pcm);
+  }
+  snd_pcm_t* pcm = h->pcm;
+  snd_pcm_hw_params_t* hw = nullptr;
+  snd_pcm_hw_params_alloca(&hw);
+  snd_pcm_hw_params_any(pcm, hw);
+  auto refuse = [&](const std::string& what) {
+    return absl::InvalidArgumentError(absl::StrCat(config.pcm, ": cannot ", what, "; it offers ", Capabilities(pcm)));
+  };
+  if (snd_pcm_hw_params_set_access(pcm, hw, SND_PCM_ACCESS_RW_INTERLEAVED) < 0) return refuse("read interleaved");
+  if (snd_pcm_hw_params_set_format(pcm, hw, AlsaFormat(config.format)) < 0) {
+    return refuse(absl::StrCat("capture ", SampleFormatName(config.format)));
+  }
+  unsigned channels = static_cast<unsigned>(config.channels);
+  if (snd_pcm_hw_params_set_channels_near(pcm, hw, &channels) < 0 || channels < static_cast<unsigned>(config.channels)) {
+    return refuse(absl::StrCat("capture ", config.channels, " channels"));
+  }
+  snd_pcm_hw_params_set_rate_resample(pcm, hw, 0);
+  if (snd_pcm_hw_params_set_rate(pcm, hw, static_cast<unsigned>(config.rate), 0) < 0) {
+    return refuse(absl::StrCat("capture at ", config.rate, " Hz without resampling"));
+  }
+  snd_pcm_uframes_t period = static_cast<snd_pcm_uframes_t>(config.period_frames);
+  int dir = 0;
+  snd_pcm_hw_params_set_period_size_near(pcm, hw, &period, &dir);
+  snd_pcm_uframes_t buffer = period * static_cast<snd_pcm_uframes_t>(std::max(config.periods, 2));
+  snd_pcm_hw_params_set_buffer_size_near(pcm, hw, &buffer);
+  if ((err = snd_pcm_hw_params(pcm, hw)) < 0) return AlsaError(err, "snd_pcm_hw_params", config.pcm);
+
+  snd_pcm_sw_params_t* sw = nullptr;
+  snd_pcm_sw_params_alloca(&sw);
+  snd_pcm_sw_params_current(pcm, sw);
+  snd_pcm_sw_params_set_tstamp_mode(pcm, sw, SND_PCM_TSTAMP_ENABLE);
+  snd_pcm_sw_params_set_tstamp_type(pcm, sw, SND_PCM_TSTAMP_TYPE_MONOTONIC);
+  snd_pcm_sw_params_set_avail_min(pcm, sw, period);
+  snd_pcm_sw_params_set_start_threshold(pcm, sw, 1);
+  if ((err = snd_pcm_sw_params(pcm, sw)) < 0) return AlsaError(err, "snd_pcm_sw_params", config.pcm);
+  if ((err = snd_pcm_prepare(pcm)) < 0) return AlsaError(err, "snd_pcm_prepare", config.pcm);
+  if ((err = snd_pcm_start(pcm)) < 0) return AlsaError(err, "snd_pcm_start", config.pcm);
+  PcmConfig actual = config;
+  actual.period_frames = static_cast<int>(period);
+  return std::unique_ptr<PcmCapture>(new PcmCapture(actual, std::move(h), static_cast<int>(channels)));
+}
+
+absl::Status PcmCapture::Recover(int err) {
+  snd_pcm_t* pcm = handle_->pcm;
+  if (err == -EPIPE) {
+    ++stats_.xruns;
+    after_xrun_ = true;
+  } else if (err == -ESTRPIPE) {
+    while ((err = snd_pcm_resume(pcm)) == -EAGAIN) {
+      timespec t{0, 10'000'000};
+      nanosleep(&t, nullptr);
+    }
+    after_xrun_ = true;
+    if (err == 0) return absl::OkStatus();
+  } else {
+    return absl::UnavailableError(absl::StrCat(config_.pcm, ": ", snd_strerror(err)));
+  }
+  if ((err = snd_pcm_prepare(pcm)) < 0) return absl::UnavailableError(absl::StrCat(config_.pcm, ": prepare: ", snd_strerror(err)));
+  if ((err = snd_pcm_start(pcm)) < 0 && err != -EBADFD) {
+    return absl::UnavailableError(absl::StrCat(config_.pcm, ": start: ", snd_strerror(err)));
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<PcmPeriod> PcmCapture::Read(int timeout_ms) {
+  if (before_read_) before_read_();
+  snd_pcm_t* pcm = handle_->pcm;
+  const snd_pcm_uframes_t period = static_cast<snd_pcm_uframes_t>(config_.period_frames);
+  const MonoNs deadline = MonotonicNow() + int64_t{timeout_ms} * kNsPerMs;
+  for (;;) {
+    const snd_pcm_sframes_t avail = snd_pcm_avail_update(pcm);
+    if (avail < 0) {
+      if (absl::Status s = Recover(static_cast<int>(avail)); !s.ok()) return s;
+      continue;
+    }
+    if (static_cast<snd_pcm_uframes_t>(avail) >= period) break;
+    const MonoNs left = deadline - MonotonicNow();
+    if (left <= 0) return absl::DeadlineExceededError(absl::StrCat(config_.pcm, ": no audio for ", timeout_ms, " ms"));
+    const int w = snd_pcm_wait(pcm, static_cast<int>(std::max<MonoNs>(1, left / kNsPerMs)));
+    if (w < 0) {
+      if (absl::Status s = Recover(w); !s.ok()) return s;
+    }
+  }
+  const size_t bytes = BytesPerSample(config_.format) * static_cast<size_t>(channels_) * period;
+  raw_.resize(bytes);
+  const snd_pcm_sframes_t got = snd_pcm_readi(pcm, raw_.data(), period);
+  if (got < 0) {
+    if (absl::Status s = Recover(static_cast<int>(got)); !s.ok()) return s;
+    return Read(timeout_ms);
+  }
+  const MonoNs read_ns = MonotonicNow();
+  PcmPeriod p;
+  p.channels = channels_;
+  p.samples.resize(static_cast<size_t>(got) * static_cast<size_t>(channels_));
+  ConvertToInt32(config_.format, raw_.data(), p.samples.size(), p.samples.data());
+  snd_pcm_uframes_t avail_after = 0;
+  snd_htimestamp_t ts{};
+  const bool have_ts = snd_pcm_htimestamp(pcm, &avail_after, &ts) == 0 && (ts.tv_sec != 0 || ts.tv_nsec != 0);
+  const double ns_per_sample = 1e9 / config_.rate;
+  if (have_ts) {
+    p.timestamp_ns = ToNs(ts) - static_cast<MonoNs>(std::llround(static_cast<double>(avail_after + static_cast<snd_pcm_uframes_t>(got)) * ns_per_sample));
+  } else {
+    p.timestamp_from_read = true;
+    ++stats_.read_timestamps;
+    p.timestamp_ns = read_ns - static_cast<MonoNs>(std::llround(static_cast<double>(got) * ns_per_sample));
+  }
+  if (after_xrun_ && expected_next_ns_ != 0) {
+    // The samples between the last period before the overrun and this one are gone.
+    const int64_t gap = std::llround(static_cast<double>(p.timestamp_ns - expected_next_ns_) / ns_per_sample);
+    if (gap > 0) {
+      p.gap_before = gap;
+      read_total_ += gap;
+      stats_.samples_lost += gap;
+    }
+  }
+  after_xrun_ = false;
+  p.first_sample = read_total_;
+  read_total_ += got;
+  expected_next_ns_ = p.timestamp_ns + static_cast<MonoNs>(std::llround(static_cast<double>(got) * ns_per_sample));
+  ++stats_.periods;
+  return p;
+}
+
+}  // namespace duet

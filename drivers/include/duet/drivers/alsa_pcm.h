@@ -1,0 +1,96 @@
+#pragma once
+// ALSA capture through alsa-lib: the thin seam every audio backend (microphones, LTC) reads
+// through. One PcmCapture owns one snd_pcm_t. Each Read() returns one period of interleaved
+// samples converted to full-scale int32, with the monotonic time of its first sample:
+//
+//   snd_pcm_htimestamp() gives the time at which the hardware pointer stood at
+//   (frames read so far + avail); the period's first sample is (avail + period) samples before
+//   it. With SND_PCM_TSTAMP_TYPE_MONOTONIC this is CLOCK_MONOTONIC, the daemon's one domain.
+//   Where the plugin gives no timestamp, the time of the read itself stands in (flagged).
+//
+// An overrun (-EPIPE) is recovered with snd_pcm_prepare; the samples lost are measured from the
+// timestamps on either side and reported as `gap_before` of the next period, so the stream's
+// sample counter keeps counting device samples.
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "duet/base/clock.h"
+
+namespace duet {
+
+enum class SampleFormat { kS16Le = 1, kS24_3Le = 2, kS32Le = 3, kFloatLe = 4 };
+absl::StatusOr<SampleFormat> ParseSampleFormat(std::string_view name);  // "S24_3LE", ...
+const char* SampleFormatName(SampleFormat f);
+int SampleFormatBits(SampleFormat f);  // bits a BWF keeps: 16, 24, 32 (float keeps 32)
+
+struct PcmConfig {
+  std::string pcm = "default";
+  int channels = 2;          // opened with at least this many (set_channels_near)
+  int rate = 48000;
+  SampleFormat format = SampleFormat::kS24_3Le;
+  int period_frames = 480;
+  int periods = 8;           // buffer = periods * period_frames
+};
+
+struct PcmPeriod {
+  int64_t first_sample = 0;       // device samples since open, xrun gaps included
+  MonoNs timestamp_ns = 0;        // monotonic time of first_sample
+  bool timestamp_from_read = false;
+  int channels = 0;               // as opened (may exceed the configured count)
+  std::vector<int32_t> samples;   // interleaved, full-scale int32
+  int64_t gap_before = 0;         // samples lost to an overrun just before this period
+  int64_t frames() const { return channels ? static_cast<int64_t>(samples.size()) / channels : 0; }
+};
+
+struct PcmStats {
+  int64_t periods = 0;
+  int64_t xruns = 0;
+  int64_t samples_lost = 0;
+  int64_t read_timestamps = 0;  // periods timed by the read, not by the driver
+};
+
+// Owned by one capture thread.
+class PcmCapture {
+ public:
+  // Opens and starts the PCM. UNAVAILABLE when it does not exist or is busy; INVALID_ARGUMENT
+  // when it cannot do the format, rate or channels (the message lists what it offers).
+  static absl::StatusOr<std::unique_ptr<PcmCapture>> Open(const PcmConfig& config);
+  ~PcmCapture();
+  PcmCapture(const PcmCapture&) = delete;
+  PcmCapture& operator=(const PcmCapture&) = delete;
+
+  // Waits up to `timeout_ms` for a period. DEADLINE_EXCEEDED when none came; UNAVAILABLE when
+  // the device went away (reopen it).
+  absl::StatusOr<PcmPeriod> Read(int timeout_ms);
+  const PcmConfig& config() const { return config_; }
+  int channels() const { return channels_; }
+  const PcmStats& stats() const { return stats_; }
+  // Test hook: called on the capture thread before each read (to stall it past the buffer).
+  void set_before_read(std::function<void()> hook) { before_read_ = std::move(hook); }
+
+ private:
+  struct Handle;
+  PcmCapture(PcmConfig config, std::unique_ptr<Handle> handle, int channels);
+  absl::Status Recover(int err);
+
+  PcmConfig config_;
+  std::unique_ptr<Handle> handle_;
+  int channels_;
+  int64_t read_total_ = 0;     // device samples read, plus measured gaps
+  bool after_xrun_ = false;
+  MonoNs expected_next_ns_ = 0;  // time of sample read_total_, from the last period
+  std::vector<uint8_t> raw_;
+  PcmStats stats_;
+  std::function<void()> before_read_;
+};
+
+// Converts `frames * channels` raw samples of `format` to full-scale int32.
+void ConvertToInt32(SampleFormat format, const uint8_t* raw, size_t count, int32_t* out);
+
+}  // namespace duet

@@ -1,0 +1,58 @@
+#include <ltc.h>
+
+#include <cmath>
+#include <cstring>
+
+#include "duet/drivers/timecode_parsers.h"
+
+namespace duet {
+
+struct LtcDecoder::Impl {
+  struct Free {
+    void operator()(LTCDecoder* d) const { ltc_decoder_free(d); }
+  };
+  std::unique_ptr<LTCDecoder, Free> decoder;
+  std::vector<float> scratch;  // libltc takes a non-const buffer
+};
+
+LtcDecoder::LtcDecoder(int sample_rate, double fps)
+    : impl_(std::make_unique<Impl>()), sample_rate_(sample_rate), fps_(fps) {
+  const int apv = static_cast<int>(std::lround(sample_rate / fps));
+  impl_->decoder.reset(ltc_decoder_create(apv, 64));
+}
+
+LtcDecoder::~LtcDecoder() = default;
+
+std::vector<LtcReading> LtcDecoder::Write(const float* samples, size_t n, int64_t position) {
+  std::vector<LtcReading> out;
+  if (impl_->decoder == nullptr || n == 0) return out;
+  impl_->scratch.assign(samples, samples + n);
+  ltc_decoder_write_float(impl_->decoder.get(), impl_->scratch.data(), n, position);
+  LTCFrameExt f;
+  while (ltc_decoder_read(impl_->decoder.get(), &f) > 0) {
+    // The binary group flags sit on other bits at 25 fps (SMPTE 12M; libltc names the fields
+    // by their 30 fps positions). BGF2 set with BGF0 clear: the user bits carry a date.
+    const bool pal = std::lround(fps_) == 25;
+    const bool bgf0 = pal ? f.ltc.biphase_mark_phase_correction : f.ltc.binary_group_flag_bit0;
+    const bool bgf2 = pal ? f.ltc.binary_group_flag_bit0 : f.ltc.binary_group_flag_bit2;
+    const bool has_date = bgf2 && !bgf0;
+    SMPTETimecode st{};
+    ltc_frame_to_time(&st, &f.ltc, has_date ? LTC_USE_DATE : 0);
+    LtcReading r;
+    r.fields.hours = st.hours;
+    r.fields.minutes = st.mins;
+    r.fields.seconds = st.secs;
+    r.fields.frames = st.frame;
+    r.fields.drop_frame = f.ltc.dfbit != 0;
+    r.first_sample = f.off_start;
+    r.last_sample = f.off_end;
+    r.reverse = f.reverse != 0;
+    r.user_bits = static_cast<uint32_t>(ltc_frame_get_user_bits(&f.ltc));
+    r.volume_dbfs = f.volume;
+    if (has_date) r.date = LtcDate{2000 + st.years, st.months, st.days, std::string(st.timezone, strnlen(st.timezone, sizeof st.timezone))};
+    out.push_back(std::move(r));
+  }
+  return out;
+}
+
+}  // namespace duet

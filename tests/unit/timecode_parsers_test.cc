@@ -1,0 +1,324 @@
+// MTC, HID and LTC decoding on golden input; the LTC line's fitted frame boundaries against the
+// encoder's truth.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <iostream>
+#include <vector>
+
+#include "duet/drivers/timecode_parsers.h"
+
+namespace duet {
+namespace {
+
+// Quarter-frame bytes F1 0nnndddd for `fields` at `rate_bits` (0 = 24, 1 = 25, 2 = 29.97 DF, 3 = 30).
+std::vector<uint8_t> QuarterFrames(int h, int m, int s, int f, int rate_bits) {
+  const int nib[8] = {f & 0xF, f >> 4, s & 0xF, s >> 4, m & 0xF, m >> 4, h & 0xF, (h >> 4) | (rate_bits << 1)};
+  std::vector<uint8_t> out;
+  for (int p = 0; p < 8; ++p) {
+    out.push_back(0xF1);
+    out.push_back(static_cast<uint8_t>((p << 4) | nib[p]));
+  }
+  return out;
+}
+
+TEST(MtcParserTest, AssemblesQuarterFramesOverTwoFrames) {
+  MtcParser p;
+  const auto bytes = QuarterFrames(1, 2, 3, 4, 3);  // 01:02:03:04 at 30
+  std::vector<MtcReading> got;
+  // One message per read, 1/120 s apart (a quarter frame at 30 fps), as rawmidi delivers them.
+  for (size_t i = 0; i < bytes.size(); i += 2) {
+    auto r = p.Feed(&bytes[i], 2, static_cast<MonoNs>(i / 2) * 8'333'333);
+    got.insert(got.end(), r.begin(), r.end());
+  }
+  ASSERT_EQ(got.size(), 2u);
+  EXPECT_EQ(got[0].fields, (TimecodeFields{1, 2, 3, 4, false}));
+  EXPECT_EQ(got[0].rate, MtcRate::k30);
+  EXPECT_EQ(got[0].arrival_ns, 0);  // piece 0 started the frame
+  EXPECT_EQ(got[1].fields, (TimecodeFields{1, 2, 3, 5, false}));
+  EXPECT_EQ(got[1].arrival_ns, 4 * 8'333'333);  // piece 4 started the next
+  EXPECT_FALSE(got[0].full_frame);
+  EXPECT_EQ(p.stats().quarter_frames, 8);
+  EXPECT_EQ(p.stats().out_of_order, 0);
+}
+
+TEST(MtcParserTest, DropFrameRateAndRealtimeBytesInterleaved) {
+  MtcParser p;
+  auto bytes = QuarterFrames(0, 1, 0, 2, 2);  // 00:01:00;02 at 29.97 DF
+  bytes.insert(bytes.begin() + 3, 0xF8);     // a MIDI clock inside a message
+  bytes.insert(bytes.begin() + 7, 0xFE);     // active sensing
+  auto got = p.Feed(bytes.data(), bytes.size(), 0, /*spread_bytes=*/true);
+  ASSERT_EQ(got.size(), 2u);
+  EXPECT_EQ(got[0].fields, (TimecodeFields{0, 1, 0, 2, true}));
+  EXPECT_EQ(got[0].rate, MtcRate::k2997Df);
+  EXPECT_EQ(HouseFrameOf(got[0].fields, MtcFrameRate(got[0].rate)).value(), 1800);
+  EXPECT_EQ(got[1].fields, (TimecodeFields{0, 1, 0, 3, true}));
+  // Byte timing at MIDI's 320 us per byte: piece 0's data byte is byte 1.
+  EXPECT_EQ(got[0].arrival_ns, 320'000);
+}
+
+TEST(MtcParserTest, OutOfOrderPiecesRestartTheSet) {
+  MtcParser p;
+  auto bytes = QuarterFrames(10, 20, 30, 10, 1);  // 25 fps
+  // Swap pieces 2 and 3 (one lost and re-sent late, say).
+  std::swap(bytes[4], bytes[6]);
+  std::swap(bytes[5], bytes[7]);
+  auto got = p.Feed(bytes.data(), bytes.size(), 0);
+  EXPECT_TRUE(got.empty());
+  EXPECT_GE(p.stats().out_of_order, 2);
+  // The next complete set in order decodes.
+  const auto good = QuarterFrames(10, 20, 30, 12, 1);
+  got = p.Feed(good.data(), good.size(), 1000);
+  ASSERT_EQ(got.size(), 2u);
+  EXPECT_EQ(got[0].fields, (TimecodeFields{10, 20, 30, 12, false}));
+  EXPECT_EQ(got[0].rate, MtcRate::k25);
+}
+
+TEST(MtcParserTest, ReverseRunningSetsAreFlagged) {
+  MtcParser p;
+  const auto fwd = QuarterFrames(2, 0, 0, 6, 3);
+  std::vector<uint8_t> rev;
+  for (int piece = 7; piece >= 0; --piece) {
+    rev.push_back(0xF1);
+    rev.push_back(fwd[static_cast<size_t>(piece) * 2 + 1]);
+  }
+  auto got = p.Feed(rev.data(), rev.size(), 0);
+  ASSERT_EQ(got.size(), 1u);
+  EXPECT_TRUE(got[0].reverse);
+  EXPECT_EQ(got[0].fields, (TimecodeFields{2, 0, 0, 6, false}));
+}
+
+TEST(MtcParserTest, FullFrameSysExIsAJump) {
+  MtcParser p;
+  // F0 7F 7F 01 01 hh mm ss ff F7; hh bits 5-6 = 3 (30 fps), 23:59:59:29.
+  const std::vector<uint8_t> full = {0xF0, 0x7F, 0x7F, 0x01, 0x01, 0x60 | 23, 59, 59, 29, 0xF7};
+  auto got = p.Feed(full.data(), full.size(), 77);
+  ASSERT_EQ(got.size(), 1u);
+  EXPECT_TRUE(got[0].full_frame);
+  EXPECT_EQ(got[0].fields, (TimecodeFields{23, 59, 59, 29, false}));
+  EXPECT_EQ(got[0].arrival_ns, 77);
+  EXPECT_EQ(p.stats().full_frames, 1);
+  // Too short, out of range, and cut short by a status byte: malformed, nothing decoded.
+  const std::vector<uint8_t> bad = {0xF0, 0x7F, 0x7F, 0x01, 0x01, 0x60, 0x00, 0xF7,
+                                    0xF0, 0x7F, 0x7F, 0x01, 0x01, 0x60 | 24, 0, 0, 0, 0xF7,
+                                    0xF0, 0x7F, 0x7F, 0x01, 0x90, 0x40, 0x7F};
+  got = p.Feed(bad.data(), bad.size(), 0);
+  EXPECT_TRUE(got.empty());
+  EXPECT_EQ(p.stats().malformed, 3);
+  // Other SysEx (an identity reply) is not timecode and not an error.
+  const std::vector<uint8_t> other = {0xF0, 0x7E, 0x00, 0x06, 0x02, 0x41, 0xF7};
+  EXPECT_TRUE(p.Feed(other.data(), other.size(), 0).empty());
+  EXPECT_EQ(p.stats().malformed, 3);
+}
+
+TEST(MtcParserTest, InconsistentQuarterFrameFieldsAreMalformed) {
+  MtcParser p;
+  const auto bytes = QuarterFrames(1, 2, 3, 31, 3);  // frame 31 at 30 fps
+  EXPECT_TRUE(p.Feed(bytes.data(), bytes.size(), 0).empty());
+  EXPECT_EQ(p.stats().malformed, 1);
+}
+
+TEST(HidTimecodeTest, ParsesTheConfiguredLayout) {
+  HidReportLayout layout;  // id 1, h m s f flags at 1..5
+  layout.report_id = 1;
+  HidStats stats;
+  const uint8_t report[] = {1, 13, 37, 59, 29, 0x03, 0xAA};
+  auto r = ParseHidTimecodeReport(layout, report, sizeof report, &stats);
+  ASSERT_TRUE(r.ok()) << r.status();
+  EXPECT_EQ(r->fields, (TimecodeFields{13, 37, 59, 29, true}));
+  EXPECT_TRUE(r->generator_locked);
+  HidReportLayout other{0, 3, 2, 1, 0, 4};  // unnumbered, reversed order
+  const uint8_t report2[] = {0x00, 7, 6, 5};
+  EXPECT_FALSE(ParseHidTimecodeReport(other, report2, sizeof report2, &stats).ok());  // short
+  const uint8_t report3[] = {7, 6, 5, 4, 0x00};
+  r = ParseHidTimecodeReport(other, report3, sizeof report3, &stats);
+  ASSERT_TRUE(r.ok());
+  EXPECT_EQ(r->fields, (TimecodeFields{4, 5, 6, 7, false}));
+}
+
+TEST(HidTimecodeTest, ShortWrongIdAndOutOfRangeReportsAreCounted) {
+  HidReportLayout layout;
+  layout.report_id = 2;
+  HidStats stats;
+  const uint8_t short_report[] = {2, 1, 2};
+  const uint8_t wrong_id[] = {3, 1, 2, 3, 4, 0};
+  const uint8_t bad_hours[] = {2, 24, 0, 0, 0, 0};
+  auto a = ParseHidTimecodeReport(layout, short_report, sizeof short_report, &stats);
+  auto b = ParseHidTimecodeReport(layout, wrong_id, sizeof wrong_id, &stats);
+  auto c = ParseHidTimecodeReport(layout, bad_hours, sizeof bad_hours, &stats);
+  EXPECT_EQ(a.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(std::string(a.status().message()).find("3 bytes"), std::string::npos);
+  EXPECT_FALSE(b.ok());
+  EXPECT_FALSE(c.ok());
+  EXPECT_EQ(stats.reports, 3);
+  EXPECT_EQ(stats.wrong_length, 1);
+  EXPECT_EQ(stats.wrong_id, 1);
+  EXPECT_EQ(stats.malformed, 1);
+}
+
+TEST(TimecodeFieldsTest, DropFrameFlagMustMatchTheHouseRate) {
+  const FrameRate df = FrameRate::Parse("29.97df").value();
+  const FrameRate ndf = FrameRate::Parse("29.97ndf").value();
+  EXPECT_EQ(HouseFrameOf({0, 10, 0, 0, true}, df).value(), 17982);
+  EXPECT_FALSE(HouseFrameOf({0, 10, 0, 0, false}, df).ok());
+  EXPECT_FALSE(HouseFrameOf({0, 10, 0, 0, true}, ndf).ok());
+  EXPECT_FALSE(HouseFrameOf({0, 1, 0, 0, true}, df).ok());  // a label DF skips
+}
+
+// SMPTE 12M LTC words for frames [first, first + n) at `rate`, as biphase-mark audio whose
+// transitions sit at exact real-valued sample positions: frame k's first bit starts at
+// t0 + k * spf. (libltc's own encoder rounds its bit timing to samples differently per rate, so
+// it cannot serve as sub-sample truth.)
+std::vector<float> SynthesizeLtc(const FrameRate& rate, int64_t first, int n, double t0, double spf) {
+  std::vector<double> edges;          // every transition time, in samples
+  for (int k = 0; k < n; ++k) {
+    const TimecodeFields f = FieldsOf(Timecode::FromFrames((first + k) % rate.frames_per_day(), rate).value());
+    int bits[80] = {};
+    auto put = [&](int at, int width, int value) {
+      for (int b = 0; b < width; ++b) bits[at + b] = (value >> b) & 1;
+    };
+    put(0, 4, f.frames % 10);
+    put(8, 2, f.frames / 10);
+    bits[10] = f.drop_frame ? 1 : 0;
+    put(16, 4, f.seconds % 10);
+    put(24, 3, f.seconds / 10);
+    put(32, 4, f.minutes % 10);
+    put(40, 3, f.minutes / 10);
+    put(48, 4, f.hours % 10);
+    put(56, 2, f.hours / 10);
+    const int sync[16] = {0, 0, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 0, 1};
+    for (int b = 0; b < 16; ++b) bits[64 + b] = sync[b];
+    int ones = 0;
+    for (int b : bits) ones += b;
+    bits[rate.nominal() == 25 ? 59 : 27] = ones % 2;  // polarity correction: an even count
+    const double bit = spf / 80;
+    for (int b = 0; b < 80; ++b) {
+      const double start = t0 + k * spf + b * bit;
+      edges.push_back(start);
+      if (bits[b]) edges.push_back(start + bit / 2);
+    }
+  }
+  std::vector<float> out(static_cast<size_t>(std::ceil(t0 + n * spf)) + 1);
+  size_t e = 0;
+  float level = -0.5f;
+  for (size_t i = 0; i < out.size(); ++i) {
+    while (e < edges.size() && edges[e] <= static_cast<double>(i)) {
+      level = -level;
+      ++e;
+    }
+    out[i] = static_cast<double>(i) < t0 ? 0.0f : level;
+  }
+  return out;
+}
+
+// LTC at a generator clock `ppm` off the interface, decoded by libltc, fitted by the line.
+struct LtcCase {
+  const char* rate;
+  const char* start;   // first label
+  int frames;
+  double ppm;
+};
+
+class LtcRoundTripTest : public ::testing::TestWithParam<LtcCase> {};
+
+TEST_P(LtcRoundTripTest, EveryFrameDecodedAndEveryBoundaryWithinOneSample) {
+  const LtcCase c = GetParam();
+  const FrameRate rate = FrameRate::Parse(c.rate).value();
+  const int sr = 48000;
+  // The generator's clock runs `ppm` fast: its frames are shorter in the interface's samples.
+  const double gen_sr = sr / (1 + c.ppm * 1e-6);
+  const double spf = gen_sr * static_cast<double>(rate.den()) / static_cast<double>(rate.num());
+  const int64_t first = Timecode::Parse(c.start, rate).value().frames();
+  // Truth: the generator's frame k starts at lead + k * spf, a real-valued sample position.
+  const double lead = 1000.25;
+  std::vector<float> audio = SynthesizeLtc(rate, first, c.frames + 1, lead, spf);
+  audio.resize(audio.size() + 2000, 0.0f);
+  auto boundary = [&](int64_t k) { return lead + static_cast<double>(k) * spf; };
+
+  LtcDecoder dec(sr, rate.fps());
+  LtcFrameLine line(sr, rate);
+  std::vector<LtcReading> readings;
+  std::vector<std::optional<int64_t>> frames;
+  // Periods of 480 samples with running positions, as the capture thread feeds it.
+  for (size_t pos = 0; pos < audio.size(); pos += 480) {
+    const size_t n = std::min<size_t>(480, audio.size() - pos);
+    for (const LtcReading& r : dec.Write(audio.data() + pos, n, static_cast<int64_t>(pos))) {
+      readings.push_back(r);
+      frames.push_back(line.Add(r));
+    }
+  }
+  // Every frame but the last (a decoder sees a frame end at the next frame's first transition).
+  ASSERT_GE(readings.size(), static_cast<size_t>(c.frames - 1));
+  const int64_t day = rate.frames_per_day();
+  double worst_raw = 0, worst_fit = 0;
+  for (size_t i = 0; i < readings.size(); ++i) {
+    // Every decoded label is the frame the encoder wrote at that place.
+    const int64_t k = std::llround((static_cast<double>(readings[i].first_sample) - lead) / spf);
+    const Timecode truth = Timecode::FromFrames((first + k) % day, rate).value();
+    EXPECT_EQ(readings[i].fields, FieldsOf(truth)) << "reading " << i;
+    const double truth_sample = boundary(k);
+    worst_raw = std::max(worst_raw, std::abs(readings[i].first_sample - truth_sample));
+    if (i == 0) {
+      EXPECT_FALSE(frames[i].has_value());  // the first frame after lock is dropped
+      continue;
+    }
+    ASSERT_TRUE(frames[i].has_value()) << "reading " << i << " " << readings[i].fields.ToString();
+    EXPECT_EQ(*frames[i], first + k);  // unwrapped across midnight
+  }
+  double mean_signed = 0;
+  for (int k = 1; k < c.frames - 1; ++k) {
+    const double fitted = line.SampleOf(first + k).value();
+    worst_fit = std::max(worst_fit, std::abs(fitted - boundary(k)));
+    mean_signed += (fitted - boundary(k)) / (c.frames - 2);
+  }
+
+  EXPECT_LE(worst_fit, 1.0) << "raw first_sample off by up to " << worst_raw << " samples";
+  std::cout << c.rate << " at " << c.ppm << " ppm: libltc's first_sample within " << worst_raw
+            << " samples of truth, the fitted boundaries within " << worst_fit << " (mean "
+            << mean_signed << ")\n";
+  RecordProperty("worst_raw_samples", std::to_string(worst_raw));
+  RecordProperty("worst_fit_samples", std::to_string(worst_fit));
+  EXPECT_EQ(line.stats().outliers, 0);
+  EXPECT_EQ(line.stats().discontinuities, 0);
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Rates, LtcRoundTripTest,
+    ::testing::Values(LtcCase{"30", "23:59:50:00", 600, 50},       // across midnight
+                      LtcCase{"25", "10:00:59:00", 500, -50},      // a minute boundary
+                      LtcCase{"24", "00:59:58:00", 480, 50},       // an hour boundary
+                      LtcCase{"29.97df", "00:00:59;00", 600, 50},  // 00:01:00;02 follows ;29
+                      LtcCase{"29.97df", "23:59:50;00", 600, -50}),
+    [](const auto& info) {
+      std::string n = std::string(info.param.rate) + "_" + std::to_string(info.index);
+      for (char& ch : n) if (ch == '.') ch = '_';
+      return n;
+    });
+
+TEST(LtcFrameLineTest, OneBadFrameNeverBendsTheLineAndAJumpIsCounted) {
+  const FrameRate rate = FrameRate::Parse("30").value();
+  LtcFrameLine line(48000, rate);
+  auto reading = [](int64_t frame, int64_t sample) {
+    LtcReading r;
+    r.fields = FieldsOf(Timecode::FromFrames(frame, FrameRate::Parse("30").value()).value());
+    r.first_sample = sample;
+    return r;
+  };
+  for (int64_t k = 0; k < 100; ++k) line.Add(reading(1000 + k, k * 1600 + ((k * 7) % 11) - 5));
+  const double before = line.SampleOf(1200).value();
+  // A spoofed frame far off, and one that claims the wrong label at the right place.
+  EXPECT_FALSE(line.Add(reading(5000, 100 * 1600)).has_value());
+  EXPECT_FALSE(line.Add(reading(1105, 101 * 1600)).has_value());
+  EXPECT_TRUE(line.Add(reading(1102, 102 * 1600)).has_value());
+  EXPECT_NEAR(line.SampleOf(1200).value(), before, 0.5);
+  EXPECT_EQ(line.stats().outliers, 2);
+  // The generator is re-jammed to 02:00:00:00: after five agreeing frames the line follows.
+  const int64_t jam = Timecode::Parse("02:00:00:00", rate).value().frames();
+  for (int64_t k = 0; k < 6; ++k) line.Add(reading(jam + k, (103 + k) * 1600));
+  EXPECT_EQ(line.stats().discontinuities, 1);
+  EXPECT_NEAR(line.SampleOf(jam + 10).value(), 113 * 1600, 1.0);
+}
+
+}  // namespace
+}  // namespace duet
