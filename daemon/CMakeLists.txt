@@ -5,6 +5,12 @@ target_include_directories(duet_bundle PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(duet_bundle PUBLIC duet_base PkgConfig::SNDFILE)
 duet_warnings(duet_bundle)
 
+# The composition root of device backends (sim + hardware); the core only sees the registry.
+add_library(duet_backends STATIC backends.cc)
+target_include_directories(duet_backends PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(duet_backends PUBLIC duet_drivers duet_sim)
+duet_warnings(duet_backends)
+
 add_library(duet_core STATIC
   core/capture.cc
   core/config.cc
@@ -17,7 +23,7 @@ add_library(duet_core STATIC
   core/studio.cc
   core/take.cc
   core/verify.cc)
-target_link_libraries(duet_core PUBLIC duet_bundle duet_drivers duet_sim duet_motion duet_foxglove_proto
+target_link_libraries(duet_core PUBLIC duet_bundle duet_backends duet_drivers duet_sim duet_motion duet_foxglove_proto
                                        nlohmann_json::nlohmann_json PkgConfig::SOXR spdlog::spdlog)
 duet_warnings(duet_core)
 

@@ -1,6 +1,8 @@
 // duetd: the studio daemon. Exit codes: 0 after a clean shutdown (SIGINT/SIGTERM), 1 when it
 // cannot start (bad config, port in use, unreadable root), 2 for bad flags.
 
+#include "nlohmann/json.hpp"
+#include "duet/drivers/registry.h"
 #include <signal.h>
 
 #include <cstdio>
@@ -12,6 +14,31 @@
 #include "daemon/service/server.h"
 #include "duet/base/file.h"
 #include "spdlog/spdlog.h"
+
+namespace {
+
+int PrintProbe(bool as_json) {
+  const std::vector<duet::ProbeEntry> found = duet::ProbeMachine();
+  if (as_json) {
+    nlohmann::ordered_json j = nlohmann::ordered_json::array();
+    for (const auto& e : found) {
+      j.push_back({{"kind", e.kind}, {"name", e.name}, {"description", e.description}, {"config", e.config}});
+    }
+    std::printf("%s\n", nlohmann::ordered_json{{"devices", j}}.dump(2).c_str());
+    return 0;
+  }
+  if (found.empty()) {
+    std::printf("no sound cards, MIDI ports, video nodes, HID or USB devices found; the simulated studio needs none\n");
+    return 0;
+  }
+  for (const auto& e : found) {
+    std::printf("%-10s %-16s %s\n", e.kind.c_str(), e.name.c_str(), e.description.c_str());
+    if (!e.config.empty()) std::printf("%-27s %s\n", "", e.config.c_str());
+  }
+  return 0;
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"duetd - two-person performance-capture studio daemon"};
@@ -27,12 +54,16 @@ int main(int argc, char** argv) {
   app.add_flag("--no-preview", no_preview, "no preview jobs after takes (the Generator service still answers)");
   app.add_option("--preview-seed", preview.seed, "seed of automatic previews")->capture_default_str();
   app.add_option("--preview-steps", preview.body_steps, "DDIM steps of automatic previews (body and face)")->capture_default_str();
+  bool probe = false, probe_json = false;
+  app.add_flag("--probe", probe, "print the ALSA, MIDI, V4L2, HID and USB devices this machine offers, with config lines, and exit");
+  app.add_flag("--json", probe_json, "with --probe: one JSON document");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : 2;
   }
   spdlog::set_level(spdlog::level::from_str(log_level));
+  if (probe) return PrintProbe(probe_json);
 
   // Signals are taken by sigwait below; block them before any thread exists.
   sigset_t signals;

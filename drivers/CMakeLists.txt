@@ -15,9 +15,15 @@ target_link_libraries(duet_base PUBLIC absl::status absl::statusor absl::strings
 duet_warnings(duet_base)
 
 add_library(duet_drivers STATIC
+  alsa/mics_device.cc
   alsa/pcm_capture.cc
+  probe.cc
+  registry.cc
   timecode/fields.cc
+  timecode/hid_device.cc
   timecode/hid_report.cc
+  timecode/ltc_device.cc
+  timecode/mtc_device.cc
   timecode/ltc_decoder.cc
   timecode/ltc_encoder.cc
   timecode/ltc_line.cc
@@ -25,6 +31,6 @@ add_library(duet_drivers STATIC
   vicon/object_stream.cc
   vicon/object_stream_receiver.cc
   vicon/vicon_device.cc)
-target_link_libraries(duet_drivers PUBLIC duet_base duet_asio spdlog::spdlog
-                                   PRIVATE PkgConfig::ALSA PkgConfig::LTC)
+target_link_libraries(duet_drivers PUBLIC duet_base duet_asio spdlog::spdlog nlohmann_json::nlohmann_json
+                                   PRIVATE PkgConfig::ALSA PkgConfig::LTC PkgConfig::HIDAPI PkgConfig::LIBUSB)
 duet_warnings(duet_drivers)

@@ -86,7 +86,8 @@ class SimHeadRig final : public Device {
     // The rig's phone tracks the face at the color camera's rate (Live Link Face).
     StreamDescriptor face{config_.actor + "/face", StreamKind::kFace, config_.actor, info_.id,
                           config_.color_rate, 0, 0, "arkit-61", {}};
-    info_.streams = {color, depth, audio, face};
+    info_.streams = {color, depth, face};
+    if (config_.audio) info_.streams.push_back(audio);
     // The base picture: a grey ramp with the actor's index as a tint band.
     base_.resize(static_cast<size_t>(config_.color_width) * config_.color_height);
     for (int y = 0; y < config_.color_height; ++y) {
@@ -101,11 +102,11 @@ class SimHeadRig final : public Device {
   const DeviceInfo& info() const override { return info_; }
 
   absl::Status Start(const std::vector<StreamOutput*>& outputs) override {
-    if (outputs.size() != 4) return absl::InvalidArgumentError("head rig has four streams");
-    video_thread_.Start([this, color = outputs[0], depth = outputs[1], face = outputs[3]] {
+    if (outputs.size() != info_.streams.size()) return absl::InvalidArgumentError("head rig: one output per stream");
+    video_thread_.Start([this, color = outputs[0], depth = outputs[1], face = outputs[2]] {
       VideoLoop(color, depth, face);
     });
-    audio_thread_.Start([this, audio = outputs[2]] { AudioLoop(audio); });
+    if (config_.audio) audio_thread_.Start([this, audio = outputs[3]] { AudioLoop(audio); });
     return absl::OkStatus();
   }
   void Stop() override {

@@ -5,6 +5,7 @@
 #include <set>
 
 #include "absl/strings/str_cat.h"
+#include "daemon/backends.h"
 #include "duet/base/status_macros.h"
 #include "generator/motion/bvh.h"
 #include "nlohmann/json.hpp"
@@ -132,6 +133,10 @@ absl::Status ValidateStudioConfig(const StudioConfig& c) {
 }
 
 absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text) {
+  return ParseStudioConfig(text, StudioBackends());
+}
+
+absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const BackendRegistry& backends) {
   StudioConfig c = DefaultStudioConfig();
   json j;
   try {
@@ -148,13 +153,22 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text) {
   top.Get("reserve_bytes", &c.options.reserve_bytes);
   top.Get("fault_write_budget_bytes", &c.options.write_budget_bytes);
   if (const json* h = top.Child("house")) {
-    Reader r(*h, "house");
+    if (!h->is_object()) return absl::InvalidArgumentError("house must be an object");
     std::string rate = c.world.house.rate.ToString();
-    r.Get("rate", &rate);
-    r.Get("drift_ppm", &c.world.house.drift_ppm);
-    r.Get("jitter_ms", &c.world.house.jitter_ms);
-    DUET_RETURN_IF_ERROR(r.Finish());
-    DUET_ASSIGN_OR_RETURN(c.world.house.rate, FrameRate::Parse(rate));
+    try {
+      rate = h->value("rate", rate);
+      c.house_backend = h->value("backend", c.house_backend);
+      // The simulated studio's world reads these; the registry refuses them for hardware.
+      c.world.house.drift_ppm = h->value("drift_ppm", c.world.house.drift_ppm);
+      c.world.house.jitter_ms = h->value("jitter_ms", c.world.house.jitter_ms);
+    } catch (const json::exception& e) {
+      return absl::InvalidArgumentError(absl::StrCat("house: ", e.what()));
+    }
+    DUET_RETURN_IF_ERROR(backends.Validate(BackendRole::kHouse, c.house_backend, *h, "house", {"backend", "rate"}));
+    c.house_block = *h;
+    auto parsed = FrameRate::Parse(rate);
+    if (!parsed.ok()) return absl::InvalidArgumentError(absl::StrCat("house.rate: ", parsed.status().message()));
+    c.world.house.rate = *parsed;
   }
   if (const json* s = top.Child("sim")) {
     Reader r(*s, "sim");
@@ -186,7 +200,22 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text) {
       r.Get("voice_pitch_hz", &rig.voice_pitch_hz);
       std::string skeleton_bvh;
       r.Get("skeleton_bvh", &skeleton_bvh);
+      json mics = json::object();
+      if (const json* m = r.Child("mics")) mics = *m;
       DUET_RETURN_IF_ERROR(r.Finish());
+      if (!mics.is_object()) return absl::InvalidArgumentError(absl::StrCat("actors[", i, "].mics must be an object"));
+      std::string mics_backend = "sim";
+      if (mics.contains("backend")) {
+        if (!mics.at("backend").is_string()) return absl::InvalidArgumentError(absl::StrCat("actors[", i, "].mics.backend must be a string"));
+        mics_backend = mics.at("backend").get<std::string>();
+      }
+      // mics.rate defaults to the actor's audio_rate.
+      if (!mics.contains("rate")) mics["rate"] = rig.audio_rate;
+      DUET_RETURN_IF_ERROR(backends.Validate(BackendRole::kMics, mics_backend, mics,
+                                             absl::StrCat("actors[", i, "].mics"), {"backend", "rate"}));
+      if (mics.at("rate").is_number_integer()) rig.audio_rate = mics.at("rate").get<int>();
+      c.mics_backends.push_back(mics_backend);
+      c.mics_blocks.push_back(mics);
       if (!skeleton_bvh.empty()) {
         auto bvh = motion::ReadBvhFile(skeleton_bvh);
         if (!bvh.ok()) return absl::InvalidArgumentError(absl::StrCat("actors[", i, "].skeleton_bvh: ", bvh.status().message()));
@@ -218,6 +247,12 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text) {
 
 absl::StatusOr<std::unique_ptr<Studio>> BuildStudio(const StudioConfig& config, const Clock* clock,
                                                     std::shared_ptr<sim::SimWorld>* world_out) {
+  return BuildStudio(config, clock, StudioBackends(), world_out);
+}
+
+absl::StatusOr<std::unique_ptr<Studio>> BuildStudio(const StudioConfig& config, const Clock* clock,
+                                                    const BackendRegistry& backends,
+                                                    std::shared_ptr<sim::SimWorld>* world_out) {
   DUET_RETURN_IF_ERROR(ValidateStudioConfig(config));
   StudioOptions opts = config.options;
   opts.root = config.root;
@@ -234,9 +269,37 @@ absl::StatusOr<std::unique_ptr<Studio>> BuildStudio(const StudioConfig& config, 
   const int64_t start_frame = static_cast<int64_t>(static_cast<__int128>(seconds) * rate.num() / rate.den());
   auto world = std::make_shared<sim::SimWorld>(clock, config.world, start_frame);
   if (world_out != nullptr) *world_out = world;
-  studio->SetTimecodeDevice(sim::MakeSimTimecodeGenerator(world));
+  BackendContext house;
+  house.clock = clock;
+  house.house_rate = rate;
+  house.device_id = "house-tc";
+  house.block = config.house_block;
+  house.where = "house";
+  house.shared = world;
+  DUET_ASSIGN_OR_RETURN(const Backend* hb, backends.Find(BackendRole::kHouse, config.house_backend));
+  if (!hb->make_timecode) return absl::InvalidArgumentError(absl::StrCat("house.backend ", hb->name, " makes no timecode"));
+  DUET_ASSIGN_OR_RETURN(std::unique_ptr<TimecodeDevice> tc, hb->make_timecode(house));
+  studio->SetTimecodeDevice(std::move(tc));
   for (size_t i = 0; i < config.rigs.size(); ++i) {
-    studio->AddDevice(sim::MakeSimHeadRig(world, config.rigs[i], static_cast<int>(i)));
+    const std::string mics_name = i < config.mics_backends.size() ? config.mics_backends[i] : "sim";
+    DUET_ASSIGN_OR_RETURN(const Backend* mb, backends.Find(BackendRole::kMics, mics_name));
+    sim::RigConfig rig = config.rigs[i];
+    rig.audio = mb->carried_by_rig;
+    studio->AddDevice(sim::MakeSimHeadRig(world, rig, static_cast<int>(i)));
+    if (!mb->carried_by_rig) {
+      BackendContext mc;
+      mc.clock = clock;
+      mc.house_rate = rate;
+      mc.actor = rig.actor;
+      mc.actor_index = static_cast<int>(i);
+      mc.device_id = rig.actor + "/mics";
+      mc.audio_rate = rig.audio_rate;
+      mc.block = i < config.mics_blocks.size() ? config.mics_blocks[i] : json::object();
+      mc.where = absl::StrCat("actors[", i, "].mics");
+      mc.shared = world;
+      DUET_ASSIGN_OR_RETURN(std::unique_ptr<Device> dev, mb->make_device(mc));
+      studio->AddDevice(std::move(dev));
+    }
   }
   sim::MocapConfig mc = config.mocap;
   mc.actors = opts.actors;

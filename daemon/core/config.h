@@ -8,6 +8,8 @@
 
 #include "absl/status/statusor.h"
 #include "daemon/core/studio.h"
+#include "duet/drivers/registry.h"
+#include "nlohmann/json.hpp"
 #include "sim/sim.h"
 
 namespace duet {
@@ -23,18 +25,28 @@ struct StudioConfig {
   std::string mocap_host = "127.0.0.1";
   uint16_t mocap_port = 0;             // 0: any free port (sim only)
   sim::MocapConfig mocap;
+  // Device backends by role, with their config blocks (the registry validates and builds them).
+  std::string house_backend = "sim";
+  nlohmann::json house_block = nlohmann::json::object();
+  std::vector<std::string> mics_backends;        // per actor; "sim" when absent
+  std::vector<nlohmann::json> mics_blocks;
 };
 
 // The built-in studio: 30 fps NDF house clock, actors A and B, mocap at 120 Hz.
 StudioConfig DefaultStudioConfig();
 // Parses JSON over the defaults. INVALID_ARGUMENT for unknown keys, bad values and device rates
 // that are not integer multiples or divisors of the house rate.
-absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& json);
+absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& json,
+                                               const BackendRegistry& backends);
+absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& json);  // StudioBackends()
 absl::Status ValidateStudioConfig(const StudioConfig& config);
 
 // Builds the studio and its devices (not started). `world`, when given, receives the simulated
 // studio's ground truth, for tests that script it.
 absl::StatusOr<std::unique_ptr<Studio>> BuildStudio(const StudioConfig& config, const Clock* clock,
                                                     std::shared_ptr<sim::SimWorld>* world = nullptr);
+absl::StatusOr<std::unique_ptr<Studio>> BuildStudio(const StudioConfig& config, const Clock* clock,
+                                                    const BackendRegistry& backends,
+                                                    std::shared_ptr<sim::SimWorld>* world);
 
 }  // namespace duet

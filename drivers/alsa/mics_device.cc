@@ -1,0 +1,128 @@
+#include <algorithm>
+#include <cmath>
+#include <mutex>
+#include <thread>
+
+#include "absl/strings/str_cat.h"
+#include "duet/drivers/hardware.h"
+#include "spdlog/spdlog.h"
+
+namespace duet {
+namespace {
+
+class AlsaMicsImpl final : public AlsaMicsDevice {
+ public:
+  explicit AlsaMicsImpl(AlsaMicsConfig config) : config_(std::move(config)) {
+    info_.id = config_.actor + "/mics";
+    info_.kind = "mics";
+    info_.backend = "alsa";
+    StreamDescriptor audio;
+    audio.name = config_.actor + "/audio";
+    audio.kind = StreamKind::kAudio;
+    audio.actor = config_.actor;
+    audio.device_id = info_.id;
+    audio.rate = Rational{config_.pcm.rate, 1};
+    audio.format = SampleFormatName(config_.pcm.format);
+    audio.channel_names = {"main", "backup"};
+    info_.streams = {audio};
+  }
+  ~AlsaMicsImpl() override { Stop(); }
+  const DeviceInfo& info() const override { return info_; }
+
+  absl::Status Start(const std::vector<StreamOutput*>& outputs) override {
+    if (outputs.size() != 1) return absl::InvalidArgumentError("ALSA mics have one stream");
+    PcmConfig c = config_.pcm;
+    c.channels = std::max({c.channels, config_.main_channel + 1, config_.backup_channel + 1});
+    auto pcm = PcmCapture::Open(c);
+    if (!pcm.ok()) return pcm.status();
+    stop_ = false;
+    thread_ = std::thread([this, out = outputs[0], p = std::move(*pcm)]() mutable { Loop(out, std::move(p)); });
+    return absl::OkStatus();
+  }
+  void Stop() override {
+    stop_ = true;
+    if (thread_.joinable()) thread_.join();
+  }
+  void StallOnceForTest(int ms) override { stall_ms_ = ms; }
+  PcmStats pcm_stats() const override {
+    std::lock_guard<std::mutex> lock(mu_);
+    return stats_;
+  }
+
+ private:
+  void Loop(StreamOutput* out, std::unique_ptr<PcmCapture> pcm) {
+    int backoff_ms = 100;
+    int64_t base = 0;           // device samples before this PCM was opened
+    int64_t next = 0;           // the stream's next sample index
+    MonoNs next_ns = 0;         // its expected time
+    const double ns_per_sample = 1e9 / config_.pcm.rate;
+    while (!stop_) {
+      if (pcm == nullptr) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(backoff_ms));
+        PcmConfig c = config_.pcm;
+        c.channels = std::max({c.channels, config_.main_channel + 1, config_.backup_channel + 1});
+        auto p = PcmCapture::Open(c);
+        if (!p.ok()) {
+          backoff_ms = std::min(backoff_ms * 2, 2000);
+          continue;
+        }
+        pcm = std::move(*p);
+        backoff_ms = 100;
+        reanchor_ = true;
+        out->ReportFault(absl::StrCat(config_.pcm.pcm, " open again"), false);
+      }
+      if (const int ms = stall_ms_.exchange(0); ms > 0) std::this_thread::sleep_for(std::chrono::milliseconds(ms));
+      auto period = pcm->Read(500);
+      if (!period.ok()) {
+        if (period.status().code() == absl::StatusCode::kDeadlineExceeded) continue;
+        out->ReportFault(std::string(period.status().message()), true);
+        pcm.reset();
+        continue;
+      }
+      if (reanchor_) {
+        // A new PCM counts from 0: place its first sample on the old counter by time.
+        const int64_t gap = next_ns == 0 ? 0 : std::max<int64_t>(0, std::llround(static_cast<double>(period->timestamp_ns - next_ns) / ns_per_sample));
+        base = next + gap - period->first_sample;
+        reanchor_ = false;
+      }
+      auto block = std::make_shared<CapturedAudio>();
+      block->first_sample = base + period->first_sample;
+      block->timestamp_ns = period->timestamp_ns;
+      block->channels = 2;
+      const int64_t n = period->frames();
+      block->samples.resize(static_cast<size_t>(n) * 2);
+      for (int64_t i = 0; i < n; ++i) {
+        const size_t at = static_cast<size_t>(i * period->channels);
+        block->samples[static_cast<size_t>(2 * i)] = period->samples[at + static_cast<size_t>(config_.main_channel)];
+        block->samples[static_cast<size_t>(2 * i + 1)] = period->samples[at + static_cast<size_t>(config_.backup_channel)];
+      }
+      if (period->gap_before > 0) {
+        spdlog::warn("{}: overrun, {} samples lost", info_.id, period->gap_before);
+      }
+      next = block->first_sample + n;
+      next_ns = period->timestamp_ns + static_cast<MonoNs>(std::llround(static_cast<double>(n) * ns_per_sample));
+      {
+        std::lock_guard<std::mutex> lock(mu_);
+        stats_ = pcm->stats();
+      }
+      out->PushAudio(std::move(block));
+    }
+  }
+
+  const AlsaMicsConfig config_;
+  DeviceInfo info_;
+  std::atomic<bool> stop_{false};
+  std::atomic<int> stall_ms_{0};
+  bool reanchor_ = false;
+  std::thread thread_;
+  mutable std::mutex mu_;
+  PcmStats stats_;
+};
+
+}  // namespace
+
+std::unique_ptr<AlsaMicsDevice> MakeAlsaMicsDevice(AlsaMicsConfig config) {
+  return std::make_unique<AlsaMicsImpl>(std::move(config));
+}
+
+}  // namespace duet

@@ -1,0 +1,69 @@
+#pragma once
+// The hardware backends' devices, for the registry (drivers/registry.cc) and for tests that
+// drive them directly. Each owns one capture thread, joined in Stop() and in its destructor;
+// each re-opens its device with bounded backoff after it goes away.
+
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "duet/drivers/alsa_pcm.h"
+#include "duet/drivers/device.h"
+#include "duet/drivers/timecode_parsers.h"
+
+namespace duet {
+
+struct LtcInputStats {
+  LtcLineStats line;
+  int64_t periods = 0;
+  int64_t xruns = 0;
+  double volume_dbfs = -200;  // of the last decoded frame
+  bool signal = false;
+  uint32_t user_bits = 0;
+  std::string date;           // "YYYY-MM-DD+HHMM" when the user bits carry one
+};
+
+// House timecode from LTC on one channel of an ALSA capture PCM, decoded by libltc. Each decoded
+// frame goes to the house clock as (house frame, monotonic time of its first bit), the time read
+// through two fitted lines: LTC frame -> sample position, and sample position -> monotonic ns
+// (the PCM's htimestamps), so the house clock is as exact as the interface's sample clock.
+class LtcTimecodeDevice : public TimecodeDevice {
+ public:
+  virtual LtcInputStats stats() const = 0;
+};
+std::unique_ptr<LtcTimecodeDevice> MakeLtcTimecodeDevice(std::string id, PcmConfig pcm, int channel,
+                                                         FrameRate house);
+
+// House timecode from MIDI timecode on an ALSA rawmidi port ("hw:2,0,0").
+std::unique_ptr<TimecodeDevice> MakeMtcTimecodeDevice(std::string id, std::string rawmidi,
+                                                      FrameRate house);
+
+struct HidDeviceId {
+  uint16_t vendor = 0, product = 0;
+  std::string serial;  // empty: the first match
+};
+absl::StatusOr<HidDeviceId> ParseHidDeviceId(const std::string& text);  // "vid:pid[:serial]", hex
+// House timecode from a HID device's input reports (hidapi, hid_read_timeout).
+std::unique_ptr<TimecodeDevice> MakeHidTimecodeDevice(std::string id, HidDeviceId device,
+                                                      HidReportLayout layout, FrameRate house);
+
+struct AlsaMicsConfig {
+  std::string actor;
+  PcmConfig pcm;
+  int main_channel = 0;
+  int backup_channel = 1;
+};
+
+// An actor's main and backup microphones from one ALSA capture PCM: stream "<actor>/audio" with
+// channels main, backup. Overruns become gaps in the sample counter (the recorder writes them
+// as silence and records them); a PCM that goes away is re-opened and re-anchored on time.
+class AlsaMicsDevice : public Device {
+ public:
+  // Test hook: the capture thread sleeps this long before its next read (forces an overrun).
+  virtual void StallOnceForTest(int ms) = 0;
+  virtual PcmStats pcm_stats() const = 0;
+};
+std::unique_ptr<AlsaMicsDevice> MakeAlsaMicsDevice(AlsaMicsConfig config);
+
+}  // namespace duet

@@ -1,0 +1,83 @@
+#pragma once
+// The backend registry. Each backend registers a name for a role, validates its config block
+// (an unknown key or a bad value is INVALID_ARGUMENT naming the key), probes what the machine
+// offers, and creates devices. The core asks the registry by the name the config gives; it never
+// names a backend itself.
+
+#include <functional>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "duet/base/clock.h"
+#include "duet/base/timecode.h"
+#include "duet/drivers/device.h"
+#include "nlohmann/json.hpp"
+
+namespace duet {
+
+// What a backend provides. (Video, depth and face follow with the head-rig work.)
+enum class BackendRole { kHouse = 1, kMics = 2 };
+const char* BackendRoleName(BackendRole role);  // "house", "mics"
+
+struct BackendContext {
+  const Clock* clock = nullptr;  // borrowed for the device's lifetime
+  FrameRate house_rate;
+  std::string device_id;         // "house-tc", "A/mics"
+  std::string actor;             // kMics
+  int actor_index = 0;
+  int audio_rate = 48000;        // kMics: the actor's flat audio_rate, the default of mics.rate
+  nlohmann::json block;          // the device's config block ("house", "actors[i].mics")
+  std::string where;             // its path in the config, for messages
+  // Opaque state shared by one family of backends across devices (the simulated studio's
+  // ground truth); null for hardware.
+  std::shared_ptr<void> shared;
+};
+
+// One thing a probe found, with the config that would use it.
+struct ProbeEntry {
+  std::string kind;         // "alsa-pcm", "alsa-card", "rawmidi", "hidraw", "usb", "v4l2"
+  std::string name;         // "hw:1,0", "/dev/hidraw0", "046d:0825"
+  std::string description;
+  std::string config;       // a JSON fragment, e.g. "house": {"backend": "ltc", "pcm": "hw:1,0"}
+};
+
+struct Backend {
+  std::string name;
+  BackendRole role = BackendRole::kHouse;
+  // The keys of the block this backend reads, besides "backend" (and "rate" for house).
+  std::vector<std::string> keys;
+  // Checks values (keys are checked against `keys` by the registry).
+  std::function<absl::Status(const nlohmann::json& block, const std::string& where)> validate;
+  std::function<absl::StatusOr<std::unique_ptr<TimecodeDevice>>(const BackendContext&)> make_timecode;
+  std::function<absl::StatusOr<std::unique_ptr<Device>>(const BackendContext&)> make_device;
+  // kMics: the head rig's own backend delivers these streams (make_device is not called).
+  bool carried_by_rig = false;
+};
+
+// Thread-compatible: filled at start-up, read afterwards.
+class BackendRegistry {
+ public:
+  absl::Status Register(Backend backend);
+  // NOT_FOUND naming the registered backends for the role.
+  absl::StatusOr<const Backend*> Find(BackendRole role, const std::string& name) const;
+  std::vector<std::string> Names(BackendRole role) const;
+  // Validates `block` for the named backend: unknown keys, then the backend's own checks.
+  // `generic` are keys the core reads itself ("backend", "rate").
+  absl::Status Validate(BackendRole role, const std::string& name, const nlohmann::json& block,
+                        const std::string& where, const std::vector<std::string>& generic) const;
+
+ private:
+  std::map<std::pair<BackendRole, std::string>, Backend> backends_;
+};
+
+// The hardware backends of drivers/: house "ltc", "mtc", "hid"; mics "alsa".
+void RegisterHardwareBackends(BackendRegistry* registry);
+
+// What this machine offers: ALSA cards, PCMs and rawmidi ports, V4L2 nodes with their formats,
+// hidraw devices, USB devices. Needs no config and no hardware.
+std::vector<ProbeEntry> ProbeMachine();
+
+}  // namespace duet

@@ -1,0 +1,213 @@
+#include "duet/drivers/registry.h"
+
+#include <algorithm>
+#include <set>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+#include "duet/drivers/hardware.h"
+
+namespace duet {
+namespace {
+
+using nlohmann::json;
+
+absl::Status KeyError(const std::string& where, const std::string& key, const std::string& why) {
+  return absl::InvalidArgumentError(absl::StrCat(where, ".", key, ": ", why));
+}
+
+template <typename T>
+absl::StatusOr<T> Get(const json& block, const std::string& where, const std::string& key, T fallback) {
+  if (!block.contains(key)) return fallback;
+  try {
+    return block.at(key).get<T>();
+  } catch (const json::exception& e) {
+    return KeyError(where, key, e.what());
+  }
+}
+
+absl::StatusOr<PcmConfig> PcmFrom(const json& block, const std::string& where, int default_rate,
+                                   const char* default_format) {
+  PcmConfig c;
+  auto pcm = Get<std::string>(block, where, "pcm", "");
+  if (!pcm.ok()) return pcm.status();
+  if (pcm->empty()) return KeyError(where, "pcm", "required (an ALSA PCM name such as hw:CARD=UR22,DEV=0)");
+  c.pcm = *pcm;
+  auto rate = Get<int>(block, where, "rate", default_rate);
+  if (!rate.ok()) return rate.status();
+  if (*rate < 8000 || *rate > 192000) return KeyError(where, "rate", "must be 8000-192000");
+  c.rate = *rate;
+  auto format = Get<std::string>(block, where, "format", default_format);
+  if (!format.ok()) return format.status();
+  auto f = ParseSampleFormat(*format);
+  if (!f.ok()) return KeyError(where, "format", std::string(f.status().message()));
+  c.format = *f;
+  return c;
+}
+
+absl::StatusOr<int> ChannelFrom(const json& block, const std::string& where, const std::string& key, int fallback) {
+  auto ch = Get<int>(block, where, key, fallback);
+  if (!ch.ok()) return ch.status();
+  if (*ch < 0 || *ch > 63) return KeyError(where, key, "must be 0-63");
+  return *ch;
+}
+
+absl::StatusOr<HidReportLayout> LayoutFrom(const json& block, const std::string& where) {
+  HidReportLayout l;
+  if (!block.contains("hid_report")) return l;
+  const json& r = block.at("hid_report");
+  if (!r.is_object()) return KeyError(where, "hid_report", "must be an object");
+  const std::string w = where + ".hid_report";
+  static const std::set<std::string> kKeys = {"id", "hours", "minutes", "seconds", "frames", "flags"};
+  for (auto it = r.begin(); it != r.end(); ++it) {
+    if (!kKeys.count(it.key())) return absl::InvalidArgumentError(absl::StrCat("unknown config key ", w, ".", it.key()));
+  }
+  int* fields[] = {&l.report_id, &l.hours, &l.minutes, &l.seconds, &l.frames, &l.flags};
+  const char* names[] = {"id", "hours", "minutes", "seconds", "frames", "flags"};
+  for (int i = 0; i < 6; ++i) {
+    auto v = Get<int>(r, w, names[i], *fields[i]);
+    if (!v.ok()) return v.status();
+    if (*v < 0 || *v > 63) return KeyError(w, names[i], "must be 0-63");
+    *fields[i] = *v;
+  }
+  return l;
+}
+
+}  // namespace
+
+const char* BackendRoleName(BackendRole role) { return role == BackendRole::kHouse ? "house" : "mics"; }
+
+absl::Status BackendRegistry::Register(Backend backend) {
+  const auto key = std::make_pair(backend.role, backend.name);
+  if (backends_.count(key)) {
+    return absl::AlreadyExistsError(absl::StrCat(BackendRoleName(backend.role), " backend ", backend.name, " twice"));
+  }
+  backends_.emplace(key, std::move(backend));
+  return absl::OkStatus();
+}
+
+absl::StatusOr<const Backend*> BackendRegistry::Find(BackendRole role, const std::string& name) const {
+  auto it = backends_.find({role, name});
+  if (it == backends_.end()) {
+    return absl::NotFoundError(absl::StrCat("no ", BackendRoleName(role), " backend '", name, "' (registered: ",
+                                            absl::StrJoin(Names(role), ", "), ")"));
+  }
+  return &it->second;
+}
+
+std::vector<std::string> BackendRegistry::Names(BackendRole role) const {
+  std::vector<std::string> out;
+  for (const auto& [key, b] : backends_) {
+    if (key.first == role) out.push_back(key.second);
+  }
+  return out;
+}
+
+absl::Status BackendRegistry::Validate(BackendRole role, const std::string& name, const json& block,
+                                       const std::string& where, const std::vector<std::string>& generic) const {
+  auto b = Find(role, name);
+  if (!b.ok()) return absl::InvalidArgumentError(absl::StrCat(where, ".backend: ", b.status().message()));
+  if (!block.is_object()) return absl::InvalidArgumentError(absl::StrCat(where, " must be an object"));
+  for (auto it = block.begin(); it != block.end(); ++it) {
+    const std::string& k = it.key();
+    if (std::find(generic.begin(), generic.end(), k) != generic.end()) continue;
+    if (std::find((*b)->keys.begin(), (*b)->keys.end(), k) != (*b)->keys.end()) continue;
+    return absl::InvalidArgumentError(absl::StrCat("unknown config key ", where, ".", k, " for backend ", name));
+  }
+  return (*b)->validate ? (*b)->validate(block, where) : absl::OkStatus();
+}
+
+void RegisterHardwareBackends(BackendRegistry* registry) {
+  Backend ltc;
+  ltc.name = "ltc";
+  ltc.role = BackendRole::kHouse;
+  ltc.keys = {"pcm", "channel", "sample_rate", "format"};
+  ltc.validate = [](const json& b, const std::string& w) -> absl::Status {
+    auto p = PcmFrom(json{{"pcm", b.value("pcm", "")}, {"rate", b.value("sample_rate", 48000)},
+                          {"format", b.value("format", "S24_3LE")}}, w, 48000, "S24_3LE");
+    if (!p.ok()) return p.status();
+    return ChannelFrom(b, w, "channel", 0).status();
+  };
+  ltc.make_timecode = [](const BackendContext& c) -> absl::StatusOr<std::unique_ptr<TimecodeDevice>> {
+    auto p = PcmFrom(json{{"pcm", c.block.value("pcm", "")}, {"rate", c.block.value("sample_rate", 48000)},
+                          {"format", c.block.value("format", "S24_3LE")}}, c.where, 48000, "S24_3LE");
+    if (!p.ok()) return p.status();
+    auto ch = ChannelFrom(c.block, c.where, "channel", 0);
+    if (!ch.ok()) return ch.status();
+    p->channels = *ch + 1;
+    return std::unique_ptr<TimecodeDevice>(MakeLtcTimecodeDevice(c.device_id, *p, *ch, c.house_rate));
+  };
+  (void)registry->Register(std::move(ltc));
+
+  Backend mtc;
+  mtc.name = "mtc";
+  mtc.role = BackendRole::kHouse;
+  mtc.keys = {"rawmidi"};
+  mtc.validate = [](const json& b, const std::string& w) -> absl::Status {
+    auto port = Get<std::string>(b, w, "rawmidi", "");
+    if (!port.ok()) return port.status();
+    if (port->empty()) return KeyError(w, "rawmidi", "required (an ALSA rawmidi port such as hw:2,0,0)");
+    return absl::OkStatus();
+  };
+  mtc.make_timecode = [](const BackendContext& c) -> absl::StatusOr<std::unique_ptr<TimecodeDevice>> {
+    return MakeMtcTimecodeDevice(c.device_id, c.block.value("rawmidi", ""), c.house_rate);
+  };
+  (void)registry->Register(std::move(mtc));
+
+  Backend hid;
+  hid.name = "hid";
+  hid.role = BackendRole::kHouse;
+  hid.keys = {"hid", "hid_report"};
+  hid.validate = [](const json& b, const std::string& w) -> absl::Status {
+    auto id = Get<std::string>(b, w, "hid", "");
+    if (!id.ok()) return id.status();
+    if (auto p = ParseHidDeviceId(*id); !p.ok()) return KeyError(w, "hid", std::string(p.status().message()));
+    return LayoutFrom(b, w).status();
+  };
+  hid.make_timecode = [](const BackendContext& c) -> absl::StatusOr<std::unique_ptr<TimecodeDevice>> {
+    auto id = ParseHidDeviceId(c.block.value("hid", ""));
+    if (!id.ok()) return id.status();
+    auto layout = LayoutFrom(c.block, c.where);
+    if (!layout.ok()) return layout.status();
+    return MakeHidTimecodeDevice(c.device_id, *id, *layout, c.house_rate);
+  };
+  (void)registry->Register(std::move(hid));
+
+  Backend alsa;
+  alsa.name = "alsa";
+  alsa.role = BackendRole::kMics;
+  alsa.keys = {"pcm", "channels", "rate", "format"};
+  auto mics = [](const json& b, const std::string& w, int default_rate) -> absl::StatusOr<AlsaMicsConfig> {
+    AlsaMicsConfig m;
+    auto p = PcmFrom(b, w, default_rate, "S24_3LE");
+    if (!p.ok()) return p.status();
+    m.pcm = *p;
+    if (b.contains("channels")) {
+      const json& ch = b.at("channels");
+      if (!ch.is_object()) return KeyError(w, "channels", "must be an object like {\"main\": 0, \"backup\": 1}");
+      for (auto it = ch.begin(); it != ch.end(); ++it) {
+        if (it.key() != "main" && it.key() != "backup") {
+          return absl::InvalidArgumentError(absl::StrCat("unknown config key ", w, ".channels.", it.key()));
+        }
+      }
+      auto main = ChannelFrom(ch, w + ".channels", "main", 0);
+      if (!main.ok()) return main.status();
+      auto backup = ChannelFrom(ch, w + ".channels", "backup", 1);
+      if (!backup.ok()) return backup.status();
+      m.main_channel = *main;
+      m.backup_channel = *backup;
+    }
+    m.pcm.channels = std::max(m.main_channel, m.backup_channel) + 1;
+    return m;
+  };
+  alsa.validate = [mics](const json& b, const std::string& w) -> absl::Status { return mics(b, w, 48000).status(); };
+  alsa.make_device = [mics](const BackendContext& c) -> absl::StatusOr<std::unique_ptr<Device>> {
+    auto m = mics(c.block, c.where, c.audio_rate);
+    if (!m.ok()) return m.status();
+    m->actor = c.actor;
+    return std::unique_ptr<Device>(MakeAlsaMicsDevice(*m));
+  };
+  (void)registry->Register(std::move(alsa));
+}
+
+}  // namespace duet

@@ -1,0 +1,123 @@
+#include <hidapi/hidapi.h>
+
+#include <atomic>
+#include <cstdio>
+#include <thread>
+
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_split.h"
+#include "duet/drivers/hardware.h"
+#include "spdlog/spdlog.h"
+
+namespace duet {
+namespace {
+
+MonoNs Now() {
+  timespec t{};
+  clock_gettime(CLOCK_MONOTONIC, &t);
+  return int64_t{t.tv_sec} * kNsPerSecond + t.tv_nsec;
+}
+
+struct HidHandle {
+  hid_device* dev = nullptr;
+  ~HidHandle() {
+    if (dev != nullptr) hid_close(dev);
+  }
+};
+
+std::unique_ptr<HidHandle> OpenHid(const HidDeviceId& id) {
+  auto h = std::make_unique<HidHandle>();
+  std::wstring serial(id.serial.begin(), id.serial.end());
+  h->dev = hid_open(id.vendor, id.product, id.serial.empty() ? nullptr : serial.c_str());
+  if (h->dev == nullptr) return nullptr;
+  return h;
+}
+
+class HidDeviceImpl final : public TimecodeDevice {
+ public:
+  HidDeviceImpl(std::string id, HidDeviceId device, HidReportLayout layout, FrameRate house)
+      : device_(std::move(device)), layout_(layout), house_(house) {
+    info_.id = std::move(id);
+    info_.kind = "timecode";
+    info_.backend = "hid";
+  }
+  ~HidDeviceImpl() override { Stop(); }
+  const DeviceInfo& info() const override { return info_; }
+  absl::Status Start(TimecodeOutput* out) override {
+    hid_init();
+    auto h = OpenHid(device_);
+    if (h == nullptr) {
+      return absl::UnavailableError(absl::StrCat("hid_open(", absl::Hex(device_.vendor, absl::kZeroPad4), ":",
+                                                 absl::Hex(device_.product, absl::kZeroPad4), "): not found or no access"));
+    }
+    stop_ = false;
+    thread_ = std::thread([this, out, hh = std::move(h)]() mutable { Loop(out, std::move(hh)); });
+    return absl::OkStatus();
+  }
+  void Stop() override {
+    stop_ = true;
+    if (thread_.joinable()) thread_.join();
+  }
+
+ private:
+  void Loop(TimecodeOutput* out, std::unique_ptr<HidHandle> h) {
+    HidStats stats;
+    uint8_t buf[65];
+    int backoff_ms = 100;
+    while (!stop_) {
+      if (h == nullptr) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(backoff_ms));
+        h = OpenHid(device_);
+        backoff_ms = h ? 100 : std::min(backoff_ms * 2, 2000);
+        continue;
+      }
+      const int n = hid_read_timeout(h->dev, buf, sizeof buf, 200);
+      const MonoNs arrival = Now();
+      if (n == 0) continue;
+      if (n < 0) {
+        spdlog::warn("{}: HID read failed; reopening", info_.id);
+        h.reset();
+        continue;
+      }
+      auto r = ParseHidTimecodeReport(layout_, buf, static_cast<size_t>(n), &stats);
+      if (!r.ok()) {
+        spdlog::warn("{}: {} ({} wrong length, {} wrong id, {} malformed)", info_.id,
+                     std::string(r.status().message()), stats.wrong_length, stats.wrong_id, stats.malformed);
+        continue;
+      }
+      auto frame = HouseFrameOf(r->fields, house_);
+      if (frame.ok()) out->PushTimecode(*frame, arrival);
+    }
+  }
+
+  DeviceInfo info_;
+  const HidDeviceId device_;
+  const HidReportLayout layout_;
+  const FrameRate house_;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
+}  // namespace
+
+absl::StatusOr<HidDeviceId> ParseHidDeviceId(const std::string& text) {
+  std::vector<std::string> parts = absl::StrSplit(text, absl::MaxSplits(':', 2));
+  HidDeviceId id;
+  uint32_t v = 0, p = 0;
+  if (parts.size() < 2 || !absl::SimpleHexAtoi(parts[0], &v) || !absl::SimpleHexAtoi(parts[1], &p) ||
+      v > 0xFFFF || p > 0xFFFF || parts[0].size() != 4 || parts[1].size() != 4) {
+    return absl::InvalidArgumentError(absl::StrCat("HID device '", text, "' (expected vid:pid[:serial] in hex, e.g. 1d6b:0104)"));
+  }
+  id.vendor = static_cast<uint16_t>(v);
+  id.product = static_cast<uint16_t>(p);
+  if (parts.size() == 3) id.serial = parts[2];
+  return id;
+}
+
+std::unique_ptr<TimecodeDevice> MakeHidTimecodeDevice(std::string id, HidDeviceId device,
+                                                      HidReportLayout layout, FrameRate house) {
+  return std::make_unique<HidDeviceImpl>(std::move(id), std::move(device), layout, house);
+}
+
+}  // namespace duet

@@ -1,0 +1,154 @@
+#include <algorithm>
+#include <mutex>
+#include <thread>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "duet/base/clock_fit.h"
+#include "duet/drivers/hardware.h"
+#include "spdlog/spdlog.h"
+
+namespace duet {
+namespace {
+
+class LtcDeviceImpl final : public LtcTimecodeDevice {
+ public:
+  LtcDeviceImpl(std::string id, PcmConfig pcm, int channel, FrameRate house)
+      : pcm_(std::move(pcm)), channel_(channel), house_(house),
+        line_(pcm_.rate, house),
+        sample_fit_(static_cast<size_t>(30.0 * pcm_.rate / pcm_.period_frames) + 2, 4,
+                    FitMethod::kLeastSquares) {
+    info_.id = std::move(id);
+    info_.kind = "timecode";
+    info_.backend = "ltc";
+  }
+  ~LtcDeviceImpl() override { Stop(); }
+  const DeviceInfo& info() const override { return info_; }
+
+  absl::Status Start(TimecodeOutput* out) override {
+    // Open once here so a wrong PCM name is an error at start, not a log line.
+    PcmConfig c = pcm_;
+    c.channels = std::max(c.channels, channel_ + 1);
+    auto pcm = PcmCapture::Open(c);
+    if (!pcm.ok()) return pcm.status();
+    stop_ = false;
+    thread_ = std::thread([this, out, p = std::move(*pcm)]() mutable { Loop(out, std::move(p)); });
+    return absl::OkStatus();
+  }
+  void Stop() override {
+    stop_ = true;
+    if (thread_.joinable()) thread_.join();
+  }
+  LtcInputStats stats() const override {
+    std::lock_guard<std::mutex> lock(mu_);
+    LtcInputStats s = stats_;
+    s.line = line_.stats();
+    return s;
+  }
+
+ private:
+  void Loop(TimecodeOutput* out, std::unique_ptr<PcmCapture> pcm) {
+    int backoff_ms = 100;
+    while (!stop_) {
+      if (pcm == nullptr) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(backoff_ms));
+        PcmConfig c = pcm_;
+        c.channels = std::max(c.channels, channel_ + 1);
+        auto p = PcmCapture::Open(c);
+        if (!p.ok()) {
+          backoff_ms = std::min(backoff_ms * 2, 2000);
+          continue;
+        }
+        spdlog::info("{}: {} open again", info_.id, pcm_.pcm);
+        pcm = std::move(*p);
+        backoff_ms = 100;
+        decoder_ = std::make_unique<LtcDecoder>(pcm_.rate, house_.fps());
+        std::lock_guard<std::mutex> lock(mu_);
+        line_.Reset();
+        sample_fit_ = ClockFit(sample_fit_.points().size() + 2, 4, FitMethod::kLeastSquares);
+        sample_base_ = next_sample_;  // the new PCM counts from 0
+      }
+      auto period = pcm->Read(200);
+      if (!period.ok()) {
+        if (period.status().code() == absl::StatusCode::kDeadlineExceeded) {
+          LoseSignal();
+          continue;
+        }
+        spdlog::warn("{}: {}", info_.id, std::string(period.status().message()));
+        LoseSignal();
+        pcm.reset();
+        continue;
+      }
+      Process(*period, out);
+      std::lock_guard<std::mutex> lock(mu_);
+      stats_.xruns = pcm->stats().xruns;
+    }
+  }
+
+  void LoseSignal() {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (stats_.signal) spdlog::warn("{}: LTC lost", info_.id);
+    stats_.signal = false;
+    line_.Reset();
+  }
+
+  void Process(const PcmPeriod& p, TimecodeOutput* out) {
+    if (decoder_ == nullptr) decoder_ = std::make_unique<LtcDecoder>(pcm_.rate, house_.fps());
+    const int64_t first = sample_base_ + p.first_sample;
+    mono_.resize(static_cast<size_t>(p.frames()));
+    for (int64_t i = 0; i < p.frames(); ++i) {
+      mono_[static_cast<size_t>(i)] =
+          static_cast<float>(p.samples[static_cast<size_t>(i * p.channels + channel_)] / 2147483648.0);
+    }
+    const std::vector<LtcReading> readings = decoder_->Write(mono_.data(), mono_.size(), first);
+    std::lock_guard<std::mutex> lock(mu_);
+    ++stats_.periods;
+    next_sample_ = first + p.frames();
+    sample_fit_.Add(first, p.timestamp_ns);
+    if (readings.empty()) {
+      // No frame for ten frames' worth of samples: the signal is gone; relock from scratch.
+      if (stats_.signal && next_sample_ - last_frame_sample_ > 10 * pcm_.rate / static_cast<int64_t>(house_.fps())) {
+        spdlog::warn("{}: LTC lost", info_.id);
+        stats_.signal = false;
+        line_.Reset();
+      }
+      return;
+    }
+    for (const LtcReading& r : readings) {
+      last_frame_sample_ = r.last_sample;
+      if (!stats_.signal) spdlog::info("{}: LTC {} at {:.1f} dBFS", info_.id, r.fields.ToString(), r.volume_dbfs);
+      stats_.signal = true;
+      stats_.volume_dbfs = r.volume_dbfs;
+      stats_.user_bits = r.user_bits;
+      if (r.date) stats_.date = absl::StrFormat("%04d-%02d-%02d%s", r.date->year, r.date->month, r.date->day, r.date->timezone);
+      const std::optional<int64_t> frame = line_.Add(r);
+      if (!frame || !sample_fit_.map()) continue;
+      const std::optional<double> at = line_.SampleOf(*frame);
+      if (!at) continue;
+      out->PushTimecode(*frame, static_cast<MonoNs>(std::llround(sample_fit_.map()->Map(*at))));
+    }
+  }
+
+  DeviceInfo info_;
+  const PcmConfig pcm_;
+  const int channel_;
+  const FrameRate house_;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+  std::unique_ptr<LtcDecoder> decoder_;  // capture thread only
+  std::vector<float> mono_;              // capture thread only
+  mutable std::mutex mu_;
+  LtcFrameLine line_;
+  ClockFit sample_fit_;                  // stream sample -> monotonic ns
+  int64_t sample_base_ = 0, next_sample_ = 0, last_frame_sample_ = 0;
+  LtcInputStats stats_;
+};
+
+}  // namespace
+
+std::unique_ptr<LtcTimecodeDevice> MakeLtcTimecodeDevice(std::string id, PcmConfig pcm, int channel,
+                                                         FrameRate house) {
+  return std::make_unique<LtcDeviceImpl>(std::move(id), std::move(pcm), channel, house);
+}
+
+}  // namespace duet
