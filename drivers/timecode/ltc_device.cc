@@ -123,9 +123,10 @@ class LtcDeviceImpl final : public LtcTimecodeDevice {
       if (r.date) stats_.date = absl::StrFormat("%04d-%02d-%02d%s", r.date->year, r.date->month, r.date->day, r.date->timezone);
       const std::optional<int64_t> frame = line_.Add(r);
       if (!frame || !sample_fit_.map()) continue;
-      const std::optional<double> at = line_.SampleOf(*frame);
-      if (!at) continue;
-      out->PushTimecode(*frame, static_cast<MonoNs>(std::llround(sample_fit_.map()->Map(*at))));
+      // The fitted boundary once the line has a few frames; the reading itself before that.
+      const std::optional<double> fitted = line_.valid() ? line_.SampleOf(*frame) : std::nullopt;
+      const double at = fitted ? *fitted : static_cast<double>(r.first_sample);
+      out->PushTimecode(*frame, static_cast<MonoNs>(std::llround(sample_fit_.map()->Map(at))));
     }
   }
 

@@ -60,5 +60,35 @@ TEST(ConfigTest, DeviceRatesMustDivideOrMultiplyTheHouseRate) {
   EXPECT_FALSE(ParseStudioConfig(R"({"actors": [{"name": "A", "color_rate": 45}]})").ok());
 }
 
+TEST(ConfigTest, TheSeedStudioConfigNamesItsHardwareBackends) {
+  auto text = ReadFileToString(std::string(DUET_SOURCE_DIR) + "/deploy/interact-studio.json");
+  ASSERT_TRUE(text.ok());
+  auto c = ParseStudioConfig(*text);
+  ASSERT_TRUE(c.ok()) << c.status();
+  EXPECT_EQ(c->house_backend, "ltc");
+  EXPECT_EQ(c->house_block.at("pcm"), "hw:CARD=USB,DEV=0");
+  ASSERT_EQ(c->mics_backends.size(), 2u);
+  EXPECT_EQ(c->mics_backends[0], "alsa");
+  EXPECT_EQ(c->mics_blocks[1].at("pcm"), "hw:CARD=RigB,DEV=0");
+  EXPECT_EQ(c->mocap_backend, "vicon");
+}
+
+TEST(ConfigTest, BackendKeysAreCheckedByTheNamedBackend) {
+  auto msg = [](const std::string& json) { return std::string(ParseStudioConfig(json).status().message()); };
+  EXPECT_NE(msg(R"({"house": {"backend": "smpte"}})").find("house.backend"), std::string::npos);
+  // A sim key on a hardware backend, and a hardware key on the sim.
+  EXPECT_NE(msg(R"({"house": {"backend": "ltc", "pcm": "hw:1", "drift_ppm": 2}})").find("house.drift_ppm"), std::string::npos);
+  EXPECT_NE(msg(R"({"house": {"pcm": "hw:1"}})").find("house.pcm"), std::string::npos);
+  EXPECT_NE(msg(R"({"house": {"backend": "ltc"}})").find("house.pcm"), std::string::npos);
+  EXPECT_NE(msg(R"({"actors": [{"name": "A", "mics": {"backend": "alsa", "pcm": "hw:2", "format": "U8"}}]})")
+                .find("actors[0].mics.format"), std::string::npos);
+  EXPECT_NE(msg(R"({"actors": [{"name": "A", "mics": {"backend": "sim", "pcm": "hw:2"}}]})")
+                .find("actors[0].mics.pcm"), std::string::npos);
+  // mics.rate defaults to, and sets, the actor's audio rate.
+  auto c = ParseStudioConfig(R"({"actors": [{"name": "A", "audio_rate": 44100, "mics": {"backend": "alsa", "pcm": "hw:2"}}]})");
+  ASSERT_TRUE(c.ok()) << c.status();
+  EXPECT_EQ(c->mics_blocks[0].at("rate"), 44100);
+}
+
 }  // namespace
 }  // namespace duet

@@ -1,0 +1,121 @@
+// LTC through real alsa-lib: the ltc house-timecode backend reads a PCM defined with ALSA's
+// `file` plugin (its infile replaces what a null slave captures). That plugin is not paced, so
+// this checks the decoding path through alsa-lib, not timing; real-time pacing needs jackd's
+// dummy driver (docs/backend-ltc.md).
+
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <fstream>
+#include <mutex>
+#include <thread>
+
+#include "duet/drivers/hardware.h"
+#include "duet/drivers/registry.h"
+#include "tests/support/ltc_signal.h"
+#include "tests/support/temp_dir.h"
+
+namespace duet {
+namespace {
+
+class Collector final : public TimecodeOutput {
+ public:
+  void PushTimecode(int64_t frame, MonoNs t) override {
+    std::lock_guard<std::mutex> lock(mu_);
+    frames_.emplace_back(frame, t);
+  }
+  std::vector<std::pair<int64_t, MonoNs>> frames() const {
+    std::lock_guard<std::mutex> lock(mu_);
+    return frames_;
+  }
+
+ private:
+  mutable std::mutex mu_;
+  std::vector<std::pair<int64_t, MonoNs>> frames_;
+};
+
+// Writes `samples` as S24_3LE mono and points HOME/.asoundrc's pcm.duet_ltc at it.
+void DefineFilePcm(const testing::TempDir& dir, const std::vector<float>& samples) {
+  std::ofstream raw(dir.File("ltc.raw"), std::ios::binary);
+  for (float f : samples) {
+    const int32_t v = static_cast<int32_t>(std::lrint(f * 8388607.0));
+    const char b[3] = {static_cast<char>(v & 0xFF), static_cast<char>((v >> 8) & 0xFF), static_cast<char>((v >> 16) & 0xFF)};
+    raw.write(b, 3);
+  }
+  std::ofstream rc(dir.File(".asoundrc"));
+  rc << "pcm.duet_ltc {\n  type file\n  slave.pcm \"null\"\n  file \"/dev/null\"\n  infile \""
+     << dir.File("ltc.raw") << "\"\n  format \"raw\"\n}\n";
+  setenv("HOME", dir.path().c_str(), 1);
+}
+
+TEST(AlsaLtcTest, DecodesEveryFrameThroughAlsaLib) {
+  testing::TempDir dir;
+  const FrameRate rate = FrameRate::Parse("29.97df").value();
+  const int64_t first = Timecode::Parse("00:00:58;00", rate).value().frames();
+  const int frames = 150;  // across 00:01:00;02
+  const double spf = 48000.0 * 1001 / 30000;
+  std::vector<float> signal = testing::SynthesizeLtc(rate, first, frames, 480.5, spf);
+  DefineFilePcm(dir, signal);
+
+  PcmConfig pcm;
+  pcm.pcm = "duet_ltc";
+  pcm.channels = 1;
+  pcm.format = SampleFormat::kS24_3Le;
+  auto device = MakeLtcTimecodeDevice("house-tc", pcm, 0, rate);
+  Collector out;
+  ASSERT_TRUE(device->Start(&out).ok());
+  for (int i = 0; i < 200 && out.frames().size() < static_cast<size_t>(frames - 3); ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  device->Stop();
+  const auto got = out.frames();
+  // Every frame from lock on, in order, none missing: lock takes the first frames (the first is
+  // dropped, as libltc's first offset can be a period off), the rest all arrive.
+  ASSERT_GE(got.size(), static_cast<size_t>(frames - 3));
+  EXPECT_LE(got.front().first - first, 2);
+  EXPECT_EQ(got.back().first, first + frames - 1);
+  for (size_t i = 1; i < got.size(); ++i) ASSERT_EQ(got[i].first, got[i - 1].first + 1) << i;
+  const LtcInputStats s = device->stats();
+  EXPECT_EQ(s.line.bad_labels, 0);
+  EXPECT_EQ(s.line.outliers, 0);
+  EXPECT_GT(s.volume_dbfs, -10);
+}
+
+TEST(AlsaLtcTest, AMissingPcmIsAnErrorAtStart) {
+  testing::TempDir dir;
+  setenv("HOME", dir.path().c_str(), 1);
+  PcmConfig pcm;
+  pcm.pcm = "duet_no_such_pcm";
+  auto device = MakeLtcTimecodeDevice("house-tc", pcm, 0, FrameRate::Parse("30").value());
+  Collector out;
+  const absl::Status s = device->Start(&out);
+  EXPECT_FALSE(s.ok());
+  EXPECT_NE(std::string(s.message()).find("duet_no_such_pcm"), std::string::npos) << s;
+}
+
+TEST(BackendRegistryTest, ConfigBlocksAreValidatedByTheirBackend) {
+  BackendRegistry r;
+  RegisterHardwareBackends(&r);
+  const std::vector<std::string> generic = {"backend", "rate"};
+  EXPECT_TRUE(r.Validate(BackendRole::kHouse, "ltc", {{"pcm", "hw:1,0"}, {"channel", 1}}, "house", generic).ok());
+  auto unknown = r.Validate(BackendRole::kHouse, "ltc", {{"pcm", "hw:1,0"}, {"drift_ppm", 3}}, "house", generic);
+  EXPECT_NE(std::string(unknown.message()).find("house.drift_ppm"), std::string::npos) << unknown;
+  auto bad = r.Validate(BackendRole::kHouse, "ltc", {{"pcm", "hw:1,0"}, {"channel", -1}}, "house", generic);
+  EXPECT_NE(std::string(bad.message()).find("house.channel"), std::string::npos) << bad;
+  auto nopcm = r.Validate(BackendRole::kHouse, "ltc", nlohmann::json::object(), "house", generic);
+  EXPECT_NE(std::string(nopcm.message()).find("house.pcm"), std::string::npos) << nopcm;
+  EXPECT_FALSE(r.Validate(BackendRole::kHouse, "hid", {{"hid", "12:34"}}, "house", generic).ok());
+  EXPECT_TRUE(r.Validate(BackendRole::kHouse, "hid", {{"hid", "1d6b:0104:ABC"}, {"hid_report", {{"id", 2}, {"frames", 7}}}}, "house", generic).ok());
+  auto badkey = r.Validate(BackendRole::kHouse, "hid", {{"hid", "1d6b:0104"}, {"hid_report", {{"minute", 2}}}}, "house", generic);
+  EXPECT_NE(std::string(badkey.message()).find("house.hid_report.minute"), std::string::npos) << badkey;
+  EXPECT_FALSE(r.Validate(BackendRole::kHouse, "mtc", nlohmann::json::object(), "house", generic).ok());
+  auto fmt = r.Validate(BackendRole::kMics, "alsa", {{"pcm", "hw:2"}, {"format", "S8"}}, "actors[0].mics", generic);
+  EXPECT_NE(std::string(fmt.message()).find("actors[0].mics.format"), std::string::npos) << fmt;
+  auto ch = r.Validate(BackendRole::kMics, "alsa", {{"pcm", "hw:2"}, {"channels", {{"main", 0}, {"spare", 1}}}}, "actors[0].mics", generic);
+  EXPECT_NE(std::string(ch.message()).find("actors[0].mics.channels.spare"), std::string::npos) << ch;
+  auto none = r.Validate(BackendRole::kHouse, "smpte", nlohmann::json::object(), "house", generic);
+  EXPECT_NE(std::string(none.message()).find("registered: hid, ltc, mtc"), std::string::npos) << none;
+}
+
+}  // namespace
+}  // namespace duet
