@@ -4,15 +4,22 @@
 #include <thread>
 
 #include "absl/strings/str_cat.h"
+#include "duet/drivers/device_thread.h"
 #include "duet/drivers/hardware.h"
 #include "spdlog/spdlog.h"
 
 namespace duet {
 namespace {
 
+// The PCM opened with at least both microphones' channels.
+AlsaMicsConfig WithChannels(AlsaMicsConfig c) {
+  c.pcm.channels = std::max({c.pcm.channels, c.main_channel + 1, c.backup_channel + 1});
+  return c;
+}
+
 class AlsaMicsImpl final : public AlsaMicsDevice {
  public:
-  explicit AlsaMicsImpl(AlsaMicsConfig config) : config_(std::move(config)) {
+  explicit AlsaMicsImpl(AlsaMicsConfig config) : config_(WithChannels(std::move(config))) {
     info_.id = config_.actor + "/mics";
     info_.kind = "mics";
     info_.backend = "alsa";
@@ -31,18 +38,12 @@ class AlsaMicsImpl final : public AlsaMicsDevice {
 
   absl::Status Start(const std::vector<StreamOutput*>& outputs) override {
     if (outputs.size() != 1) return absl::InvalidArgumentError("ALSA mics have one stream");
-    PcmConfig c = config_.pcm;
-    c.channels = std::max({c.channels, config_.main_channel + 1, config_.backup_channel + 1});
-    auto pcm = PcmCapture::Open(c);
+    auto pcm = PcmCapture::Open(config_.pcm);
     if (!pcm.ok()) return pcm.status();
-    stop_ = false;
-    thread_ = std::thread([this, out = outputs[0], p = std::move(*pcm)]() mutable { Loop(out, std::move(p)); });
+    thread_.Start([this, out = outputs[0], p = std::move(*pcm)]() mutable { Loop(out, std::move(p)); });
     return absl::OkStatus();
   }
-  void Stop() override {
-    stop_ = true;
-    if (thread_.joinable()) thread_.join();
-  }
+  void Stop() override { thread_.Stop(); }
   void StallOnceForTest(int ms) override { stall_ms_ = ms; }
   PcmStats pcm_stats() const override {
     std::lock_guard<std::mutex> lock(mu_);
@@ -51,23 +52,18 @@ class AlsaMicsImpl final : public AlsaMicsDevice {
 
  private:
   void Loop(StreamOutput* out, std::unique_ptr<PcmCapture> pcm) {
-    int backoff_ms = 100;
+    ReopenBackoff backoff;
     int64_t base = 0;           // device samples before this PCM was opened
     int64_t next = 0;           // the stream's next sample index
     MonoNs next_ns = 0;         // its expected time
     const double ns_per_sample = 1e9 / config_.pcm.rate;
-    while (!stop_) {
+    while (!thread_.stopping()) {
       if (pcm == nullptr) {
-        std::this_thread::sleep_for(std::chrono::milliseconds(backoff_ms));
-        PcmConfig c = config_.pcm;
-        c.channels = std::max({c.channels, config_.main_channel + 1, config_.backup_channel + 1});
-        auto p = PcmCapture::Open(c);
-        if (!p.ok()) {
-          backoff_ms = std::min(backoff_ms * 2, 2000);
-          continue;
-        }
+        if (!thread_.SleepFor(backoff.NextMs())) break;
+        auto p = PcmCapture::Open(config_.pcm);
+        if (!p.ok()) continue;
         pcm = std::move(*p);
-        backoff_ms = 100;
+        backoff.Reset();
         reanchor_ = true;
         out->ReportFault(absl::StrCat(config_.pcm.pcm, " open again"), false);
       }
@@ -111,10 +107,9 @@ class AlsaMicsImpl final : public AlsaMicsDevice {
 
   const AlsaMicsConfig config_;
   DeviceInfo info_;
-  std::atomic<bool> stop_{false};
   std::atomic<int> stall_ms_{0};
   bool reanchor_ = false;
-  std::thread thread_;
+  DeviceThread thread_;
   mutable std::mutex mu_;
   PcmStats stats_;
 };

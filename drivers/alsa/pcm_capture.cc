@@ -34,11 +34,8 @@ size_t BytesPerSample(SampleFormat f) {
 
 MonoNs ToNs(const snd_htimestamp_t& t) { return int64_t{t.tv_sec} * kNsPerSecond + t.tv_nsec; }
 
-MonoNs MonotonicNow() {
-  timespec t{};
-  clock_gettime(CLOCK_MONOTONIC, &t);
-  return int64_t{t.tv_sec} * kNsPerSecond + t.tv_nsec;
-}
+// CLOCK_MONOTONIC, the domain snd_pcm_htimestamp reports in.
+MonoNs MonotonicNow() { return SystemClock::Get()->Now(); }
 
 absl::Status AlsaError(int err, const std::string& what, const std::string& pcm) {
   const std::string msg = absl::StrCat(what, "(", pcm, "): ", snd_strerror(err));

@@ -1,23 +1,17 @@
 #include <hidapi/hidapi.h>
 
-#include <atomic>
+
 #include <cstdio>
-#include <thread>
 
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
+#include "duet/drivers/device_thread.h"
 #include "duet/drivers/hardware.h"
 #include "spdlog/spdlog.h"
 
 namespace duet {
 namespace {
-
-MonoNs Now() {
-  timespec t{};
-  clock_gettime(CLOCK_MONOTONIC, &t);
-  return int64_t{t.tv_sec} * kNsPerSecond + t.tv_nsec;
-}
 
 struct HidHandle {
   hid_device* dev = nullptr;
@@ -51,29 +45,25 @@ class HidDeviceImpl final : public TimecodeDevice {
       return absl::UnavailableError(absl::StrCat("hid_open(", absl::Hex(device_.vendor, absl::kZeroPad4), ":",
                                                  absl::Hex(device_.product, absl::kZeroPad4), "): not found or no access"));
     }
-    stop_ = false;
-    thread_ = std::thread([this, out, hh = std::move(h)]() mutable { Loop(out, std::move(hh)); });
+    thread_.Start([this, out, hh = std::move(h)]() mutable { Loop(out, std::move(hh)); });
     return absl::OkStatus();
   }
-  void Stop() override {
-    stop_ = true;
-    if (thread_.joinable()) thread_.join();
-  }
+  void Stop() override { thread_.Stop(); }
 
  private:
   void Loop(TimecodeOutput* out, std::unique_ptr<HidHandle> h) {
     HidStats stats;
     uint8_t buf[65];
-    int backoff_ms = 100;
-    while (!stop_) {
+    ReopenBackoff backoff;
+    while (!thread_.stopping()) {
       if (h == nullptr) {
-        std::this_thread::sleep_for(std::chrono::milliseconds(backoff_ms));
+        if (!thread_.SleepFor(backoff.NextMs())) break;
         h = OpenHid(device_);
-        backoff_ms = h ? 100 : std::min(backoff_ms * 2, 2000);
+        if (h != nullptr) backoff.Reset();
         continue;
       }
       const int n = hid_read_timeout(h->dev, buf, sizeof buf, 200);
-      const MonoNs arrival = Now();
+      const MonoNs arrival = SystemClock::Get()->Now();
       if (n == 0) continue;
       if (n < 0) {
         spdlog::warn("{}: HID read failed; reopening", info_.id);
@@ -95,8 +85,7 @@ class HidDeviceImpl final : public TimecodeDevice {
   const HidDeviceId device_;
   const HidReportLayout layout_;
   const FrameRate house_;
-  std::atomic<bool> stop_{false};
-  std::thread thread_;
+  DeviceThread thread_;
 };
 
 }  // namespace

@@ -1,20 +1,26 @@
 #include <algorithm>
 #include <mutex>
-#include <thread>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "duet/base/clock_fit.h"
+#include "duet/drivers/device_thread.h"
 #include "duet/drivers/hardware.h"
 #include "spdlog/spdlog.h"
 
 namespace duet {
 namespace {
 
+// The PCM opened with at least the LTC channel.
+PcmConfig WithChannel(PcmConfig c, int channel) {
+  c.channels = std::max(c.channels, channel + 1);
+  return c;
+}
+
 class LtcDeviceImpl final : public LtcTimecodeDevice {
  public:
   LtcDeviceImpl(std::string id, PcmConfig pcm, int channel, FrameRate house)
-      : pcm_(std::move(pcm)), channel_(channel), house_(house),
+      : pcm_(WithChannel(std::move(pcm), channel)), channel_(channel), house_(house),
         line_(pcm_.rate, house),
         sample_fit_(static_cast<size_t>(30.0 * pcm_.rate / pcm_.period_frames) + 2, 4,
                     FitMethod::kLeastSquares) {
@@ -27,18 +33,12 @@ class LtcDeviceImpl final : public LtcTimecodeDevice {
 
   absl::Status Start(TimecodeOutput* out) override {
     // Open once here so a wrong PCM name is an error at start, not a log line.
-    PcmConfig c = pcm_;
-    c.channels = std::max(c.channels, channel_ + 1);
-    auto pcm = PcmCapture::Open(c);
+    auto pcm = PcmCapture::Open(pcm_);
     if (!pcm.ok()) return pcm.status();
-    stop_ = false;
-    thread_ = std::thread([this, out, p = std::move(*pcm)]() mutable { Loop(out, std::move(p)); });
+    thread_.Start([this, out, p = std::move(*pcm)]() mutable { Loop(out, std::move(p)); });
     return absl::OkStatus();
   }
-  void Stop() override {
-    stop_ = true;
-    if (thread_.joinable()) thread_.join();
-  }
+  void Stop() override { thread_.Stop(); }
   LtcInputStats stats() const override {
     std::lock_guard<std::mutex> lock(mu_);
     LtcInputStats s = stats_;
@@ -48,20 +48,15 @@ class LtcDeviceImpl final : public LtcTimecodeDevice {
 
  private:
   void Loop(TimecodeOutput* out, std::unique_ptr<PcmCapture> pcm) {
-    int backoff_ms = 100;
-    while (!stop_) {
+    ReopenBackoff backoff;
+    while (!thread_.stopping()) {
       if (pcm == nullptr) {
-        std::this_thread::sleep_for(std::chrono::milliseconds(backoff_ms));
-        PcmConfig c = pcm_;
-        c.channels = std::max(c.channels, channel_ + 1);
-        auto p = PcmCapture::Open(c);
-        if (!p.ok()) {
-          backoff_ms = std::min(backoff_ms * 2, 2000);
-          continue;
-        }
+        if (!thread_.SleepFor(backoff.NextMs())) break;
+        auto p = PcmCapture::Open(pcm_);
+        if (!p.ok()) continue;
         spdlog::info("{}: {} open again", info_.id, pcm_.pcm);
         pcm = std::move(*p);
-        backoff_ms = 100;
+        backoff.Reset();
         decoder_ = std::make_unique<LtcDecoder>(pcm_.rate, house_.fps());
         std::lock_guard<std::mutex> lock(mu_);
         line_.Reset();
@@ -134,8 +129,7 @@ class LtcDeviceImpl final : public LtcTimecodeDevice {
   const PcmConfig pcm_;
   const int channel_;
   const FrameRate house_;
-  std::atomic<bool> stop_{false};
-  std::thread thread_;
+  DeviceThread thread_;
   std::unique_ptr<LtcDecoder> decoder_;  // capture thread only
   std::vector<float> mono_;              // capture thread only
   mutable std::mutex mu_;

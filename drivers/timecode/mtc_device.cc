@@ -1,21 +1,15 @@
 #include <alsa/asoundlib.h>
 #include <poll.h>
 
-#include <atomic>
-#include <thread>
+
 
 #include "absl/strings/str_cat.h"
+#include "duet/drivers/device_thread.h"
 #include "duet/drivers/hardware.h"
 #include "spdlog/spdlog.h"
 
 namespace duet {
 namespace {
-
-MonoNs Now() {
-  timespec t{};
-  clock_gettime(CLOCK_MONOTONIC, &t);
-  return int64_t{t.tv_sec} * kNsPerSecond + t.tv_nsec;
-}
 
 // Owns one snd_rawmidi_t input.
 struct RawMidi {
@@ -24,6 +18,15 @@ struct RawMidi {
     if (in != nullptr) snd_rawmidi_close(in);
   }
 };
+
+absl::StatusOr<std::unique_ptr<RawMidi>> OpenRawMidi(const std::string& port) {
+  auto midi = std::make_unique<RawMidi>();
+  if (int err = snd_rawmidi_open(&midi->in, nullptr, port.c_str(), SND_RAWMIDI_NONBLOCK); err < 0) {
+    midi->in = nullptr;
+    return absl::UnavailableError(absl::StrCat("snd_rawmidi_open(", port, "): ", snd_strerror(err)));
+  }
+  return midi;
+}
 
 class MtcDeviceImpl final : public TimecodeDevice {
  public:
@@ -35,41 +38,30 @@ class MtcDeviceImpl final : public TimecodeDevice {
   ~MtcDeviceImpl() override { Stop(); }
   const DeviceInfo& info() const override { return info_; }
   absl::Status Start(TimecodeOutput* out) override {
-    auto midi = std::make_unique<RawMidi>();
-    if (int err = snd_rawmidi_open(&midi->in, nullptr, port_.c_str(), SND_RAWMIDI_NONBLOCK); err < 0) {
-      midi->in = nullptr;
-      return absl::UnavailableError(absl::StrCat("snd_rawmidi_open(", port_, "): ", snd_strerror(err)));
-    }
-    stop_ = false;
-    thread_ = std::thread([this, out, m = std::move(midi)]() mutable { Loop(out, std::move(m)); });
+    auto midi = OpenRawMidi(port_);
+    if (!midi.ok()) return midi.status();
+    thread_.Start([this, out, m = std::move(*midi)]() mutable { Loop(out, std::move(m)); });
     return absl::OkStatus();
   }
-  void Stop() override {
-    stop_ = true;
-    if (thread_.joinable()) thread_.join();
-  }
+  void Stop() override { thread_.Stop(); }
 
  private:
   void Loop(TimecodeOutput* out, std::unique_ptr<RawMidi> midi) {
     MtcParser parser;
     uint8_t buf[256];
-    int backoff_ms = 100;
-    while (!stop_) {
+    ReopenBackoff backoff;
+    while (!thread_.stopping()) {
       if (midi == nullptr) {
-        std::this_thread::sleep_for(std::chrono::milliseconds(backoff_ms));
-        midi = std::make_unique<RawMidi>();
-        if (snd_rawmidi_open(&midi->in, nullptr, port_.c_str(), SND_RAWMIDI_NONBLOCK) < 0) {
-          midi->in = nullptr;
-          midi.reset();
-          backoff_ms = std::min(backoff_ms * 2, 2000);
-          continue;
-        }
-        backoff_ms = 100;
+        if (!thread_.SleepFor(backoff.NextMs())) break;
+        auto m = OpenRawMidi(port_);
+        if (!m.ok()) continue;
+        midi = std::move(*m);
+        backoff.Reset();
       }
       pollfd fds[4];
       const int nfds = snd_rawmidi_poll_descriptors(midi->in, fds, 4);
       if (poll(fds, static_cast<nfds_t>(nfds), 200) <= 0) continue;
-      const MonoNs arrival = Now();
+      const MonoNs arrival = SystemClock::Get()->Now();
       const ssize_t n = snd_rawmidi_read(midi->in, buf, sizeof buf);
       if (n == -EAGAIN) continue;
       if (n < 0) {
@@ -92,8 +84,7 @@ class MtcDeviceImpl final : public TimecodeDevice {
   DeviceInfo info_;
   const std::string port_;
   const FrameRate house_;
-  std::atomic<bool> stop_{false};
-  std::thread thread_;
+  DeviceThread thread_;
 };
 
 }  // namespace
