@@ -47,6 +47,13 @@ add_test(NAME api.IntrospectionFromPython
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/api/introspection_test.py ${PROJECT_BINARY_DIR})
 set_tests_properties(api.IntrospectionFromPython PROPERTIES LABELS api TIMEOUT 60)
 
+# A take on LTC and ALSA microphones in real time: jackd's dummy driver, the ALSA jack plugin,
+# one JACK client (python3-jack-client) writing LTC and speech sample-synchronously.
+add_test(NAME sim.LtcTakeOnJackDummy
+         COMMAND /usr/bin/python3 -W ignore ${CMAKE_CURRENT_SOURCE_DIR}/sim/ltc_take_test.py ${PROJECT_BINARY_DIR})
+set_tests_properties(sim.LtcTakeOnJackDummy PROPERTIES LABELS sim TIMEOUT 180 RUN_SERIAL TRUE
+                     SKIP_RETURN_CODE 77)
+
 # Benchmarks: run by hand (./duet bench), never as tests.
 add_executable(duet_bench_sync bench/sync_bench.cc)
 target_link_libraries(duet_bench_sync PRIVATE duet_core CLI11::CLI11)

@@ -129,6 +129,9 @@ absl::Status ValidateStudioConfig(const StudioConfig& c) {
     return absl::InvalidArgumentError(absl::StrCat("mocap.backend '", c.mocap_backend, "' (use sim or vicon)"));
   }
   if (c.options.preroll_s < 1 || c.options.preroll_s > 60) return absl::InvalidArgumentError("preroll_s must be 1-60");
+  if (!(c.options.fit_window_s >= 2 && c.options.fit_window_s <= 600)) {
+    return absl::InvalidArgumentError("fit_window_s must be 2-600");
+  }
   return absl::OkStatus();
 }
 
@@ -149,6 +152,7 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
   top.Get("listen", &c.listen);
   top.Get("preroll_s", &c.options.preroll_s);
   top.Get("device_timeout_s", &c.options.device_timeout_s);
+  top.Get("fit_window_s", &c.options.fit_window_s);
   top.Get("default_lead_ms", &c.options.default_lead_ms);
   top.Get("reserve_bytes", &c.options.reserve_bytes);
   top.Get("fault_write_budget_bytes", &c.options.write_budget_bytes);

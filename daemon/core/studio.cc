@@ -41,10 +41,17 @@ TakeInfo InfoFromManifest(const TakeManifest& m, const std::string& dir) {
   return t;
 }
 
+// The house clock keeps twice the streams' fit window (one house point a frame, not a period).
+HouseClockOptions HouseOptions(const StudioOptions& o) {
+  HouseClockOptions h;
+  h.window_s = 2 * o.fit_window_s;
+  return h;
+}
+
 }  // namespace
 
 Studio::Studio(StudioOptions options, const Clock* clock)
-    : options_(std::move(options)), clock_(clock), house_(options_.house_rate, clock) {
+    : options_(std::move(options)), clock_(clock), house_(options_.house_rate, clock, HouseOptions(options_)) {
   if (options_.write_budget_bytes >= 0) budget_ = std::make_shared<WriteBudget>(options_.write_budget_bytes);
 }
 

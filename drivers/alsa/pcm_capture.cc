@@ -234,9 +234,12 @@ absl::StatusOr<PcmPeriod> PcmCapture::Read(int timeout_ms) {
   if (have_ts) {
     p.timestamp_ns = ToNs(ts) - static_cast<MonoNs>(std::llround(static_cast<double>(avail_after + static_cast<snd_pcm_uframes_t>(got)) * ns_per_sample));
   } else {
+    // The read's own time stands in for the hardware pointer's: what is still queued after this
+    // period is newer than it, so count it too.
     p.timestamp_from_read = true;
     ++stats_.read_timestamps;
-    p.timestamp_ns = read_ns - static_cast<MonoNs>(std::llround(static_cast<double>(got) * ns_per_sample));
+    const snd_pcm_sframes_t queued = std::max<snd_pcm_sframes_t>(0, snd_pcm_avail_update(pcm));
+    p.timestamp_ns = read_ns - static_cast<MonoNs>(std::llround(static_cast<double>(queued + got) * ns_per_sample));
   }
   if (after_xrun_ && expected_next_ns_ != 0) {
     // The samples between the last period before the overrun and this one are gone.

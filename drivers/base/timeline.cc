@@ -52,12 +52,12 @@ void TimelineTracker::set_hold(bool hold) {
 }
 
 TimelineVerdict TimelineTracker::Add(int64_t x, int64_t y) {
+  if (to_skip_ > 0) {
+    --to_skip_;
+    ++stats_.skipped;
+    return TimelineVerdict::kSkipped;
+  }
   if (!last_) {
-    if (to_skip_ > 0) {
-      --to_skip_;
-      ++stats_.skipped;
-      return TimelineVerdict::kSkipped;
-    }
     last_ = {x, y};
     fit_.Add(x, y);
     ++stats_.accepted;

@@ -3,7 +3,6 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "duet/base/clock_fit.h"
 #include "duet/drivers/device_thread.h"
 #include "duet/drivers/hardware.h"
 #include "spdlog/spdlog.h"
@@ -21,9 +20,7 @@ class LtcDeviceImpl final : public LtcTimecodeDevice {
  public:
   LtcDeviceImpl(std::string id, PcmConfig pcm, int channel, FrameRate house)
       : pcm_(WithChannel(std::move(pcm), channel)), channel_(channel), house_(house),
-        line_(pcm_.rate, house),
-        sample_fit_(static_cast<size_t>(30.0 * pcm_.rate / pcm_.period_frames) + 2, 4,
-                    FitMethod::kLeastSquares) {
+        line_(pcm_.rate, house) {
     info_.id = std::move(id);
     info_.kind = "timecode";
     info_.backend = "ltc";
@@ -60,7 +57,6 @@ class LtcDeviceImpl final : public LtcTimecodeDevice {
         decoder_ = std::make_unique<LtcDecoder>(pcm_.rate, house_.fps());
         std::lock_guard<std::mutex> lock(mu_);
         line_.Reset();
-        sample_fit_ = ClockFit(sample_fit_.points().size() + 2, 4, FitMethod::kLeastSquares);
         sample_base_ = next_sample_;  // the new PCM counts from 0
       }
       auto period = pcm->Read(200);
@@ -80,11 +76,15 @@ class LtcDeviceImpl final : public LtcTimecodeDevice {
     }
   }
 
+  // No LTC: the generator usually comes back on the same timeline (a pulled cable), so the
+  // line is kept; a real jump is found by the line's own gate.
   void LoseSignal() {
     std::lock_guard<std::mutex> lock(mu_);
-    if (stats_.signal) spdlog::warn("{}: LTC lost", info_.id);
+    if (stats_.signal) {
+      spdlog::warn("{}: LTC lost", info_.id);
+      line_.Resume();
+    }
     stats_.signal = false;
-    line_.Reset();
   }
 
   void Process(const PcmPeriod& p, TimecodeOutput* out) {
@@ -99,13 +99,12 @@ class LtcDeviceImpl final : public LtcTimecodeDevice {
     std::lock_guard<std::mutex> lock(mu_);
     ++stats_.periods;
     next_sample_ = first + p.frames();
-    sample_fit_.Add(first, p.timestamp_ns);
     if (readings.empty()) {
       // No frame for ten frames' worth of samples: the signal is gone; relock from scratch.
       if (stats_.signal && next_sample_ - last_frame_sample_ > 10 * pcm_.rate / static_cast<int64_t>(house_.fps())) {
         spdlog::warn("{}: LTC lost", info_.id);
         stats_.signal = false;
-        line_.Reset();
+        line_.Resume();
       }
       return;
     }
@@ -117,11 +116,14 @@ class LtcDeviceImpl final : public LtcTimecodeDevice {
       stats_.user_bits = r.user_bits;
       if (r.date) stats_.date = absl::StrFormat("%04d-%02d-%02d%s", r.date->year, r.date->month, r.date->day, r.date->timezone);
       const std::optional<int64_t> frame = line_.Add(r);
-      if (!frame || !sample_fit_.map()) continue;
-      // The fitted boundary once the line has a few frames; the reading itself before that.
+      if (!frame) continue;
+      // The frame's first bit, on the fitted line once it has a few frames (the reading itself
+      // before that), timed like every audio stream: by this period's timestamp, so the house
+      // clock's points carry the same kind of timing error as the microphones' and the core
+      // fits both alike.
       const std::optional<double> fitted = line_.valid() ? line_.SampleOf(*frame) : std::nullopt;
       const double at = fitted ? *fitted : static_cast<double>(r.first_sample);
-      out->PushTimecode(*frame, static_cast<MonoNs>(std::llround(sample_fit_.map()->Map(at))));
+      out->PushTimecode(*frame, p.timestamp_ns + static_cast<MonoNs>(std::llround((at - static_cast<double>(first)) * ns_per_sample_)));
     }
   }
 
@@ -129,12 +131,12 @@ class LtcDeviceImpl final : public LtcTimecodeDevice {
   const PcmConfig pcm_;
   const int channel_;
   const FrameRate house_;
+  const double ns_per_sample_ = 1e9 / pcm_.rate;
   DeviceThread thread_;
   std::unique_ptr<LtcDecoder> decoder_;  // capture thread only
   std::vector<float> mono_;              // capture thread only
   mutable std::mutex mu_;
   LtcFrameLine line_;
-  ClockFit sample_fit_;                  // stream sample -> monotonic ns
   int64_t sample_base_ = 0, next_sample_ = 0, last_frame_sample_ = 0;
   LtcInputStats stats_;
 };

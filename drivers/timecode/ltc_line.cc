@@ -77,6 +77,8 @@ void LtcFrameLine::Reset() {
   day_offset_ = 0;
 }
 
+void LtcFrameLine::Resume() { line_.Resume(); }
+
 LtcLineStats LtcFrameLine::stats() const { return stats_; }
 
 }  // namespace duet

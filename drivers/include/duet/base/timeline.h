@@ -62,6 +62,9 @@ class TimelineTracker {
   TimelineVerdict Add(int64_t x, int64_t y);
   // Forgets everything (the source went away for good); statistics are kept.
   void Reset();
+  // The source paused and resumes on (probably) the same line: keep the fit, drop the first
+  // `skip_after_lock` points that follow.
+  void Resume() { to_skip_ = options_.skip_after_lock; }
   void set_hold(bool hold);
   bool hold() const { return hold_; }
   // True when a jump was confirmed during a hold and waits for its release.

@@ -96,6 +96,8 @@ class LtcFrameLine {
   bool valid() const;
   // The signal was lost: relock from scratch (dropping the first frame again).
   void Reset();
+  // The signal paused (a cable pulled and put back): keep the line, drop the first frame after.
+  void Resume();
   LtcLineStats stats() const;
   const std::string& last_error() const { return last_error_; }
 

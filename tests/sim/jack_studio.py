@@ -1,0 +1,161 @@
+"""A studio's audio on jackd's dummy driver: one JACK client that writes house LTC and both
+actors' main and backup microphones sample-synchronously, each a pure function of the absolute
+JACK frame, so a test knows which speech sample sits under every LTC frame boundary.
+
+Used by ltc_take_test.py (imported) and runnable alone for wiring checks:
+  /usr/bin/python3 tests/sim/jack_studio.py --seconds 10
+Needs Debian's python3-jack-client and python3-numpy (run with /usr/bin/python3).
+"""
+
+import argparse
+import threading
+import time
+
+import numpy as np
+
+RATE = 48000
+HOUSE_FPS = 30  # non-drop 30: labels are plain h:m:s:f
+
+
+def ltc_bits(frame):
+    """The 80 bits of the SMPTE 12M word labelling house frame `frame` at 30 fps NDF."""
+    f = frame % (24 * 3600 * HOUSE_FPS)
+    ff, s = f % HOUSE_FPS, f // HOUSE_FPS
+    ss, mm, hh = s % 60, (s // 60) % 60, s // 3600
+    bits = np.zeros(80, dtype=np.int8)
+
+    def put(at, width, value):
+        for b in range(width):
+            bits[at + b] = (value >> b) & 1
+
+    put(0, 4, ff % 10)
+    put(8, 2, ff // 10)
+    put(16, 4, ss % 10)
+    put(24, 3, ss // 10)
+    put(32, 4, mm % 10)
+    put(40, 3, mm // 10)
+    put(48, 4, hh % 10)
+    put(56, 2, hh // 10)
+    bits[64:80] = [0, 0, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 0, 1]
+    bits[27] = int(bits.sum()) % 2  # polarity correction: every frame starts on the same level
+    return bits
+
+
+class LtcSource:
+    """LTC whose frame k (label first_frame + k) begins at JACK sample origin + k * spf, real-valued.
+
+    `ppm` runs the generator's clock off the interface's. While `muted`, it writes silence.
+    """
+
+    def __init__(self, first_frame, origin, ppm=50.0, level=0.5):
+        self.first_frame = first_frame
+        self.origin = float(origin)
+        self.spf = RATE / HOUSE_FPS / (1 + ppm * 1e-6)
+        self.level = level
+        self.muted = False
+        self._cache = {}
+
+    def boundary(self, house_frame):
+        """The real-valued JACK sample where house frame `house_frame` begins."""
+        return self.origin + (house_frame - self.first_frame) * self.spf
+
+    def _frame_bits(self, k):
+        if k not in self._cache:
+            if len(self._cache) > 64:
+                self._cache.clear()
+            b = ltc_bits(self.first_frame + k)
+            # Transitions before each half-bit: one at every bit start, one more mid-bit for ones.
+            starts = np.arange(80)
+            ones_before = np.concatenate(([0], np.cumsum(b)[:-1]))
+            self._cache[k] = (b, starts + ones_before)
+        return self._cache[k]
+
+    def render(self, first_sample, n):
+        if self.muted:
+            return np.zeros(n, dtype=np.float32)
+        s = np.arange(first_sample, first_sample + n, dtype=np.float64)
+        rel = s - self.origin
+        k = np.floor(rel / self.spf).astype(np.int64)
+        out = np.zeros(n, dtype=np.float32)
+        bit_len = self.spf / 80
+        for kk in np.unique(k):
+            sel = k == kk
+            if kk < 0:
+                continue
+            bits, transitions_before = self._frame_bits(int(kk))
+            pos = rel[sel] - kk * self.spf
+            b = np.minimum((pos // bit_len).astype(np.int64), 79)
+            mid = (pos - b * bit_len) >= bit_len / 2
+            count = transitions_before[b] + 1 + (mid & (bits[b] == 1))
+            out[sel] = np.where(count % 2 == 1, self.level, -self.level)
+        return out
+
+
+def noise(seed, s):
+    """Uniform noise in [-1, 1) keyed by (seed, sample index): reproducible at any offset."""
+    x = s.astype(np.uint64) * np.uint64(0x9E3779B97F4A7C15) + np.uint64((seed * 0xBF58476D1CE4E5B9 + 1) % (1 << 64))
+    x ^= x >> np.uint64(31)
+    x *= np.uint64(0x94D049BB133111EB)
+    x ^= x >> np.uint64(29)
+    return (x >> np.uint64(11)).astype(np.float64) / float(1 << 53) * 2 - 1
+
+
+def mic(seed, first_sample, n):
+    """A speech-like test signal: noise and a voiced tone under a syllable envelope, a pure
+    function of the absolute sample index (so any window of it identifies its position)."""
+    s = np.arange(first_sample, first_sample + n, dtype=np.int64)
+    t = s / RATE
+    envelope = 0.5 + 0.5 * np.sin(2 * np.pi * 4.0 * t + seed)
+    voiced = np.sin(2 * np.pi * (120 + 40 * seed) * t)
+    return (0.25 * envelope * (0.6 * voiced + 0.4 * noise(seed, s))).astype(np.float32)
+
+
+# Microphone signals by port: seeds distinguish every channel.
+MIC_SEEDS = {"a_main": 1, "a_backup": 2, "b_main": 3, "b_backup": 4}
+
+
+class JackStudio:
+    """The JACK client. Ports duet_studio:ltc, :a_main, :a_backup, :b_main, :b_backup."""
+
+    def __init__(self, first_frame, ppm=50.0, name="duet_studio"):
+        import jack  # python3-jack-client
+        self.client = jack.Client(name, no_start_server=True)
+        self.ports = {p: self.client.outports.register(p) for p in ["ltc"] + list(MIC_SEEDS)}
+        self.ltc = None
+        self.first_frame = first_frame
+        self.ppm = ppm
+        self.muted_mics = set()
+        self.lock = threading.Lock()
+        self.client.set_process_callback(self._process)
+
+    def _process(self, frames):
+        t0 = self.client.last_frame_time
+        with self.lock:
+            if self.ltc is None:
+                # LTC starts 0.3 s after the first cycle, on a fractional sample.
+                self.ltc = LtcSource(self.first_frame, t0 + 0.3 * RATE + 0.37, self.ppm)
+            self.ports["ltc"].get_array()[:] = self.ltc.render(t0, frames)
+            for p, seed in MIC_SEEDS.items():
+                self.ports[p].get_array()[:] = 0 if p in self.muted_mics else mic(seed, t0, frames)
+
+    def start(self):
+        self.client.activate()
+
+    def close(self):
+        self.client.deactivate()
+        self.client.close()
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seconds", type=float, default=10)
+    ap.add_argument("--first-frame", type=int, default=10 * 3600 * HOUSE_FPS)
+    a = ap.parse_args()
+    studio = JackStudio(a.first_frame)
+    studio.start()
+    time.sleep(a.seconds)
+    studio.close()
+
+
+if __name__ == "__main__":
+    main()

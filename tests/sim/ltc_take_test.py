@@ -1,0 +1,246 @@
+"""A take on house LTC and ALSA microphones in real time, without sound hardware.
+
+jackd's dummy driver paces a JACK graph like a sound card; one JACK client (jack_studio.py)
+writes LTC (its generator clock 50 ppm off the graph's) and both actors' main and backup
+microphones sample-synchronously. duetd reads them through real alsa-lib with ALSA's `jack`
+PCM plugin: house timecode from the `ltc` backend, microphones from the `alsa` backend. The test
+knows which JACK sample sits under every LTC frame boundary, so it checks what is in the files:
+
+- every BWF's first sample is the microphone sample under the start frame's LTC boundary. The
+  goal is 1 sample; on this rig each ALSA jack PCM is its own JACK client timed by read times
+  (the plugin gives no htimestamp), and the clients' wake-up latencies differ: 3-11 samples were
+  measured here (docs/backend-timecode.md), so the test holds it to 1 ms (48 samples), which
+  still catches a period or frame error;
+- export/<actor>.wav holds exactly (E - S) * 48000 / 30 samples;
+- the take's start timecode is what the LTC said at that sample;
+- LTC pulled mid-take (a second take): the take completes, its streams are flagged
+  free_running, and the house clock's relock is an event in take.json.
+
+Usage: /usr/bin/python3 ltc_take_test.py BUILD_DIR   (exit 0: pass; 77: skipped)
+"""
+
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+import wave
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import jack_studio  # noqa: E402
+
+RATE = jack_studio.RATE
+TOLERANCE_SAMPLES = 48
+FPS = jack_studio.HOUSE_FPS
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def read_wav(path):
+    with wave.open(path, "rb") as w:
+        assert w.getsampwidth() == 3, path
+        raw = np.frombuffer(w.readframes(w.getnframes()), dtype=np.uint8).reshape(-1, 3)
+    v = raw[:, 0].astype(np.int32) | (raw[:, 1].astype(np.int32) << 8) | (raw[:, 2].astype(np.int32) << 16)
+    v = np.where(v >= 1 << 23, v - (1 << 24), v)
+    return v.astype(np.float64) / (1 << 23)
+
+
+def locate(samples, seed, around, reach=4000, window=2400):
+    """The JACK sample whose signal the file starts with (exact match of `window` samples)."""
+    head = samples[:window]
+    best, best_err = None, 1e9
+    lo = int(round(around)) - reach
+    ref = jack_studio.mic(seed, lo, 2 * reach + window)
+    for off in range(0, 2 * reach):
+        err = np.max(np.abs(ref[off:off + window] - head))
+        if err < best_err:
+            best, best_err = lo + off, err
+    return best, best_err
+
+
+class Rig:
+    def __init__(self, build):
+        self.build = build
+        self.tmp = tempfile.mkdtemp(prefix="duet-ltc-take.")
+        self.server = "duet%d" % os.getpid()
+        self.env = dict(os.environ, HOME=self.tmp, JACK_DEFAULT_SERVER=self.server,
+                        JACK_NO_AUDIO_RESERVATION="1")
+        os.environ.update(JACK_DEFAULT_SERVER=self.server, JACK_NO_AUDIO_RESERVATION="1")
+        self.procs = []
+        self.port = free_port()
+        self.addr = "127.0.0.1:%d" % self.port
+        with open(os.path.join(self.tmp, ".asoundrc"), "w") as f:
+            f.write("""
+pcm.duet_ltc { type jack capture_ports { 0 duet_studio:ltc } }
+pcm.duet_mics_a { type jack capture_ports { 0 duet_studio:a_main 1 duet_studio:a_backup } }
+pcm.duet_mics_b { type jack capture_ports { 0 duet_studio:b_main 1 duet_studio:b_backup } }
+""")
+
+    def start_jack(self):
+        p = subprocess.Popen(["jackd", "-n", self.server, "-r", "-d", "dummy", "-r", str(RATE), "-p", "480"],
+                             env=self.env, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+        self.procs.append(p)
+        for _ in range(100):
+            if subprocess.run(["jack_lsp"], env=self.env, capture_output=True).returncode == 0:
+                return
+            time.sleep(0.05)
+        raise RuntimeError("jackd did not start")
+
+    def start_duetd(self):
+        config = {
+            "root": os.path.join(self.tmp, "takes"),
+            "fit_window_s": float(os.environ.get("DUET_FIT_WINDOW_S", "30")),
+            "house": {"backend": "ltc", "rate": "30", "pcm": "duet_ltc", "channel": 0,
+                      "sample_rate": RATE, "format": "FLOAT_LE"},
+            "actors": [
+                {"name": "A", "color_width": 512, "color_height": 32, "color_rate": 30,
+                 "depth_width": 8, "depth_height": 8, "depth_rate": 30,
+                 "mics": {"backend": "alsa", "pcm": "duet_mics_a", "format": "FLOAT_LE"}},
+                {"name": "B", "color_width": 512, "color_height": 32, "color_rate": 30,
+                 "depth_width": 8, "depth_height": 8, "depth_rate": 30,
+                 "mics": {"backend": "alsa", "pcm": "duet_mics_b", "format": "FLOAT_LE"}},
+            ],
+        }
+        path = os.path.join(self.tmp, "duetd.json")
+        with open(path, "w") as f:
+            json.dump(config, f)
+        self.log = open(os.path.join(self.tmp, "duetd.log"), "w")
+        p = subprocess.Popen([os.path.join(self.build, "daemon", "duetd"), "--config", path,
+                              "--listen", self.addr, "--no-preview"],
+                             env=self.env, stdout=self.log, stderr=subprocess.STDOUT)
+        self.procs.append(p)
+
+    def ctl(self, *args, check=True):
+        r = subprocess.run([os.path.join(self.build, "daemon", "duetctl"), "--server", self.addr, "--json", *args],
+                           env=self.env, capture_output=True, text=True, timeout=60)
+        if check and r.returncode != 0:
+            raise RuntimeError("duetctl %s: %s %s" % (" ".join(args), r.stdout, r.stderr))
+        return r.stdout
+
+    def wait_locked(self, timeout=20):
+        deadline = time.time() + timeout
+        while time.time() < deadline:
+            r = subprocess.run([os.path.join(self.build, "daemon", "duetctl"), "--server", self.addr, "--json", "status"],
+                               env=self.env, capture_output=True, text=True)
+            if "LOCK_STATE_LOCKED" in r.stdout:
+                return
+            time.sleep(0.1)
+        raise RuntimeError("no LTC lock; duetd log:\n" + open(self.log.name).read()[-3000:])
+
+    def close(self):
+        for p in reversed(self.procs):
+            p.send_signal(signal.SIGTERM)
+            try:
+                p.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                p.kill()
+        shutil.rmtree(self.tmp, ignore_errors=True)
+
+
+def record(rig, slate, seconds):
+    rig.ctl("take", "arm", "--slate", slate)
+    rig.ctl("take", "start")
+    take = json.loads(rig.ctl("take", "stop", "--after", str(seconds)))
+    path = take["path"]
+    with open(os.path.join(path, "take.json")) as f:
+        return path, json.load(f)
+
+
+def check_exact_take(studio, path, m, failures):
+    start, stop = m["start_frame"], m["stop_frame"]
+    boundary = studio.ltc.boundary(start)
+    print("take %s: start %s (frame %d), LTC boundary at JACK sample %.2f" % (m["id"], m["start_timecode"], start, boundary))
+    # The start timecode is the LTC's label of that frame: 10:00:00:00 + frames since the LTC began.
+    label_frame = start % (24 * 3600 * FPS)
+    f, s = label_frame % FPS, label_frame // FPS
+    expected_label = "%02d:%02d:%02d:%02d" % (s // 3600, (s // 60) % 60, s % 60, f)
+    if m["start_timecode"] != expected_label:
+        failures.append("start timecode %s, the LTC said %s" % (m["start_timecode"], expected_label))
+    if not (studio.first_frame <= start):
+        failures.append("start frame %d is before the LTC's first frame %d" % (start, studio.first_frame))
+    worst = 0
+    for st in m["streams"]:
+        if st["kind"] != "audio":
+            continue
+        port = ("a_" if st["actor"] == "A" else "b_") + st["name"].split("/")[-1]
+        samples = read_wav(os.path.join(path, st["file"]))
+        found, err = locate(samples, jack_studio.MIC_SEEDS[port], boundary)
+        off = found - round(boundary)
+        worst = max(worst, abs(off))
+        print("  %-12s first sample is JACK sample %d (match error %.1e): %+d samples from the sample under the boundary"
+              % (st["name"], found, err, off))
+        if err > 1e-4:
+            failures.append("%s: its first samples match no window of the source" % st["name"])
+        elif abs(off) > TOLERANCE_SAMPLES:
+            failures.append("%s: first sample %+d samples from the start frame's boundary" % (st["name"], off))
+    expected = (stop - start) * RATE // FPS
+    for e in m["exports"]:
+        if e["kind"] == "audio" and e["count"] != expected:
+            failures.append("%s holds %d samples, expected %d" % (e["file"], e["count"], expected))
+        if e["kind"] == "audio":
+            with wave.open(os.path.join(path, e["file"])) as w:
+                if w.getnframes() != expected:
+                    failures.append("%s has %d frames on disk, expected %d" % (e["file"], w.getnframes(), expected))
+    print("  worst BWF start offset: %d samples" % worst)
+
+
+def main():
+    build = sys.argv[1]
+    for tool in ("jackd", "jack_lsp"):
+        if shutil.which(tool) is None:
+            print("SKIP: %s not installed" % tool)
+            return 77
+    rig = Rig(build)
+    failures = []
+    try:
+        rig.start_jack()
+        studio = jack_studio.JackStudio(first_frame=10 * 3600 * FPS, ppm=50.0)
+        studio.start()
+        rig.start_duetd()
+        rig.wait_locked()
+        time.sleep(float(os.environ.get("DUET_FIT_SECONDS", "3")))  # clock-fit history
+        path, m = record(rig, "ltc", 4)
+        if m["state"] != "complete":
+            failures.append("take 1 %s: %s" % (m["state"], m.get("failure", "")))
+        else:
+            check_exact_take(studio, path, m, failures)
+
+        # LTC pulled mid-take for a second: the take completes on the free-running clock.
+        rig.ctl("take", "arm", "--slate", "pulled")
+        rig.ctl("take", "start")
+        time.sleep(1.0)
+        studio.ltc.muted = True
+        time.sleep(1.2)
+        studio.ltc.muted = False
+        time.sleep(1.5)
+        take = json.loads(rig.ctl("take", "stop"))
+        with open(os.path.join(take["path"], "take.json")) as f:
+            m2 = json.load(f)
+        types = [e["type"] for e in m2.get("timecode_events", [])]
+        print("take %s: %s, timecode events %s" % (m2["id"], m2["state"], types))
+        if m2["state"] != "complete":
+            failures.append("take 2 %s" % m2["state"])
+        if "free_running" not in types or "locked" not in types:
+            failures.append("take 2: expected free_running then locked events, got %s" % types)
+        if not all(s.get("free_running") for s in m2["streams"]):
+            failures.append("take 2: streams not flagged free_running")
+        studio.close()
+    finally:
+        rig.close()
+    for f in failures:
+        print("FAIL:", f)
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
