@@ -26,7 +26,7 @@ duet_test_tier(duet_unit_tests
   LABELS unit)
 
 duet_test_tier(duet_sim_tests
-  SOURCES sim/take_test.cc sim/daemon_test.cc sim/alsa_ltc_test.cc
+  SOURCES sim/take_test.cc sim/daemon_test.cc sim/alsa_ltc_test.cc sim/alsa_jack_test.cc
   LIBS duet_core duet_motion
   LABELS sim)
 

@@ -196,8 +196,7 @@ absl::Status PcmCapture::Recover(int err) {
   return absl::OkStatus();
 }
 
-absl::StatusOr<PcmPeriod> PcmCapture::Read(int timeout_ms) {
-  if (before_read_) before_read_();
+absl::StatusOr<PcmPeriod> PcmCapture::ReadPeriod(int timeout_ms) {
   snd_pcm_t* pcm = handle_->pcm;
   const snd_pcm_uframes_t period = static_cast<snd_pcm_uframes_t>(config_.period_frames);
   const MonoNs deadline = MonotonicNow() + int64_t{timeout_ms} * kNsPerMs;
@@ -220,7 +219,7 @@ absl::StatusOr<PcmPeriod> PcmCapture::Read(int timeout_ms) {
   const snd_pcm_sframes_t got = snd_pcm_readi(pcm, raw_.data(), period);
   if (got < 0) {
     if (absl::Status s = Recover(static_cast<int>(got)); !s.ok()) return s;
-    return Read(timeout_ms);
+    return ReadPeriod(timeout_ms);
   }
   const MonoNs read_ns = MonotonicNow();
   PcmPeriod p;
@@ -241,20 +240,67 @@ absl::StatusOr<PcmPeriod> PcmCapture::Read(int timeout_ms) {
     const snd_pcm_sframes_t queued = std::max<snd_pcm_sframes_t>(0, snd_pcm_avail_update(pcm));
     p.timestamp_ns = read_ns - static_cast<MonoNs>(std::llround(static_cast<double>(queued + got) * ns_per_sample));
   }
-  if (after_xrun_ && expected_next_ns_ != 0) {
-    // The samples between the last period before the overrun and this one are gone.
-    const int64_t gap = std::llround(static_cast<double>(p.timestamp_ns - expected_next_ns_) / ns_per_sample);
-    if (gap > 0) {
-      p.gap_before = gap;
-      read_total_ += gap;
-      stats_.samples_lost += gap;
-    }
+  return p;
+}
+
+void PcmCapture::Number(PcmPeriod* p) {
+  p->first_sample = read_total_;
+  read_total_ += p->frames();
+  recent_.emplace_back(p->first_sample, p->timestamp_ns);
+  if (recent_.size() > kRecentPeriods) recent_.pop_front();
+  ++stats_.periods;
+}
+
+absl::StatusOr<PcmPeriod> PcmCapture::Read(int timeout_ms) {
+  if (before_read_) before_read_();
+  if (!settled_.empty()) {
+    PcmPeriod p = std::move(settled_.front());
+    settled_.pop_front();
+    return p;
+  }
+  const int64_t xruns = stats_.xruns;
+  absl::StatusOr<PcmPeriod> first = ReadPeriod(timeout_ms);
+  if (!first.ok()) return first.status();
+  if (stats_.xruns == xruns && !after_xrun_) {
+    Number(&*first);
+    return first;
   }
   after_xrun_ = false;
-  p.first_sample = read_total_;
-  read_total_ += got;
-  expected_next_ns_ = p.timestamp_ns + static_cast<MonoNs>(std::llround(static_cast<double>(got) * ns_per_sample));
-  ++stats_.periods;
+  if (recent_.empty()) {  // nothing before it to measure against
+    Number(&*first);
+    return first;
+  }
+  // The samples between the last period before the overrun and this one are gone. Time the gap
+  // on the earliest timestamps on either side (reading only ever delays a timestamp): the
+  // periods before it, and a few read now.
+  const double ns = 1e9 / config_.rate;
+  double before = 1e300, after = 1e300;
+  for (const auto& [index, t] : recent_) before = std::min(before, static_cast<double>(t) - static_cast<double>(index) * ns);
+  std::vector<PcmPeriod> periods;
+  periods.push_back(std::move(*first));
+  while (periods.size() < kSettlePeriods) {
+    const int64_t x = stats_.xruns;
+    absl::StatusOr<PcmPeriod> next = ReadPeriod(timeout_ms);
+    // Another overrun while settling: that period is dropped and the gap it ends is measured
+    // by the next Read against these periods (after_xrun_ is set again), lost samples counted.
+    if (!next.ok() || stats_.xruns != x) break;
+    periods.push_back(std::move(*next));
+  }
+  int64_t offset = 0;
+  for (const PcmPeriod& p : periods) {
+    after = std::min(after, static_cast<double>(p.timestamp_ns) - static_cast<double>(offset) * ns);
+    offset += p.frames();
+  }
+  const int64_t gap = std::max<int64_t>(0, std::llround((after - before) / ns) - read_total_);
+  read_total_ += gap;
+  stats_.samples_lost += gap;
+  periods.front().gap_before = gap;
+  for (PcmPeriod& p : periods) {
+    Number(&p);
+    settled_.push_back(std::move(p));
+  }
+  PcmPeriod p = std::move(settled_.front());
+  settled_.pop_front();
   return p;
 }
 

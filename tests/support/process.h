@@ -1,6 +1,7 @@
 #pragma once
 // Child processes for tests that run the real duetd and duetctl binaries.
 
+#include <fcntl.h>
 #include <netinet/in.h>
 #include <signal.h>
 #include <spawn.h>

@@ -9,10 +9,13 @@
 //   Where the plugin gives no timestamp, the time of the read itself stands in (flagged).
 //
 // An overrun (-EPIPE) is recovered with snd_pcm_prepare; the samples lost are measured from the
-// timestamps on either side and reported as `gap_before` of the next period, so the stream's
-// sample counter keeps counting device samples.
+// earliest timestamps of the periods on either side (16 before, 8 after: a read only ever delays
+// a timestamp) and reported as `gap_before` of the next period, so the stream's sample counter
+// keeps counting device samples.
 
 #include <cstdint>
+#include <deque>
+#include <utility>
 #include <functional>
 #include <memory>
 #include <string>
@@ -78,13 +81,21 @@ class PcmCapture {
   struct Handle;
   PcmCapture(PcmConfig config, std::unique_ptr<Handle> handle, int channels);
   absl::Status Recover(int err);
+  // One period with its timestamp, not yet numbered.
+  absl::StatusOr<PcmPeriod> ReadPeriod(int timeout_ms);
+  // Gives the period its place in the sample counter.
+  void Number(PcmPeriod* p);
+
+  static constexpr size_t kRecentPeriods = 16;  // timing the gap: periods before an overrun
+  static constexpr size_t kSettlePeriods = 8;   // and after it
 
   PcmConfig config_;
   std::unique_ptr<Handle> handle_;
   int channels_;
   int64_t read_total_ = 0;     // device samples read, plus measured gaps
   bool after_xrun_ = false;
-  MonoNs expected_next_ns_ = 0;  // time of sample read_total_, from the last period
+  std::deque<std::pair<int64_t, MonoNs>> recent_;  // (first sample, timestamp) of the last periods
+  std::deque<PcmPeriod> settled_;                  // read while timing a gap, not yet returned
   std::vector<uint8_t> raw_;
   PcmStats stats_;
   std::function<void()> before_read_;

@@ -1,0 +1,132 @@
+// ALSA microphones in real time on jackd's dummy driver: an overrun forced by stalling Duet's
+// own capture thread longer than the ALSA buffer is a gap in the sample counter equal to what
+// was lost. The backup channel carries the JACK source's LTC (continuous, one generator), so the
+// test reads the truth from the samples themselves: the LTC frames after the gap must sit where
+// the frames before it put them.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <fstream>
+#include <mutex>
+#include <thread>
+
+#include "duet/base/clock_fit.h"
+#include "duet/drivers/hardware.h"
+#include "tests/support/process.h"
+#include "tests/support/temp_dir.h"
+
+namespace duet {
+namespace {
+
+class AudioCollector final : public StreamOutput {
+ public:
+  void PushFrame(std::shared_ptr<const CapturedFrame>) override {}
+  void PushAudio(std::shared_ptr<const CapturedAudio> a) override {
+    std::lock_guard<std::mutex> lock(mu_);
+    blocks_.push_back(std::move(a));
+  }
+  void ReportFault(const std::string&, bool) override {}
+  std::vector<std::shared_ptr<const CapturedAudio>> blocks() const {
+    std::lock_guard<std::mutex> lock(mu_);
+    return blocks_;
+  }
+
+ private:
+  mutable std::mutex mu_;
+  std::vector<std::shared_ptr<const CapturedAudio>> blocks_;
+};
+
+bool Installed(const char* tool) {
+  return testing::Run(std::string("command -v ") + tool).exit_code == 0;
+}
+
+TEST(AlsaJackTest, AForcedOverrunIsAGapOfWhatWasLost) {
+  if (!Installed("jackd") || !Installed("jack_lsp")) GTEST_SKIP() << "jackd2 not installed";
+  testing::TempDir dir;
+  const std::string server = "duetx" + std::to_string(::getpid());
+  setenv("HOME", dir.path().c_str(), 1);
+  setenv("JACK_DEFAULT_SERVER", server.c_str(), 1);
+  setenv("JACK_NO_AUDIO_RESERVATION", "1", 1);
+  std::ofstream(dir.File(".asoundrc"))
+      << "pcm.duet_mics { type jack capture_ports { 0 duet_studio:a_main 1 duet_studio:ltc } }\n";
+  testing::Child jackd({"/usr/bin/jackd", "-n", server, "-r", "-d", "dummy", "-r", "48000", "-p", "480"},
+                       dir.File("jackd.log"));
+  ASSERT_TRUE(jackd.ok());
+  bool up = false;
+  for (int i = 0; i < 100 && !up; ++i) {
+    up = testing::Run("jack_lsp").exit_code == 0;
+    if (!up) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  ASSERT_TRUE(up) << "jackd did not start";
+  testing::Child source({"/usr/bin/python3", "-W", "ignore", std::string(DUET_SOURCE_DIR) + "/tests/sim/jack_studio.py",
+                         "--seconds", "30"},
+                        dir.File("source.log"));
+  bool ports = false;
+  for (int i = 0; i < 100 && !ports; ++i) {
+    ports = testing::Run("jack_lsp | grep -q duet_studio:ltc").exit_code == 0;
+    if (!ports) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  ASSERT_TRUE(ports) << "the JACK source did not start";
+
+  AlsaMicsConfig config;
+  config.actor = "A";
+  config.pcm.pcm = "duet_mics";
+  config.pcm.format = SampleFormat::kFloatLe;
+  auto mics = MakeAlsaMicsDevice(config);
+  AudioCollector out;
+  ASSERT_TRUE(mics->Start({&out}).ok());
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  const int64_t buffer_ms = config.pcm.periods * config.pcm.period_frames * 1000 / config.pcm.rate;
+  mics->StallOnceForTest(static_cast<int>(5 * buffer_ms));  // well past the buffer
+  std::this_thread::sleep_for(std::chrono::milliseconds(2000));
+  mics->Stop();
+  EXPECT_GE(mics->pcm_stats().xruns, 1);
+
+  // The stream as Duet numbered it: the gap is where first_sample jumps.
+  const auto blocks = out.blocks();
+  ASSERT_GT(blocks.size(), 100u);
+  int64_t gap_at = -1, gap = 0, end = blocks.front()->first_sample;
+  for (const auto& b : blocks) {
+    if (b->first_sample != end) {
+      EXPECT_EQ(gap_at, -1) << "one gap expected";
+      gap_at = end;
+      gap = b->first_sample - end;
+    }
+    end = b->first_sample + b->frames();
+  }
+  ASSERT_GT(gap, 0) << "no gap recorded";
+  // Decode the LTC channel (backup) at Duet's sample numbers, gap left silent.
+  LtcDecoder decoder(48000, 30);
+  std::vector<LtcReading> before, after;
+  for (const auto& b : blocks) {
+    std::vector<float> ltc(static_cast<size_t>(b->frames()));
+    for (int64_t i = 0; i < b->frames(); ++i) ltc[static_cast<size_t>(i)] = static_cast<float>(b->samples[static_cast<size_t>(2 * i + 1)] / 2147483648.0);
+    for (const LtcReading& r : decoder.Write(ltc.data(), ltc.size(), b->first_sample)) {
+      if (r.last_sample < gap_at) before.push_back(r);
+      else if (r.first_sample > gap_at + gap + 1600) after.push_back(r);
+    }
+  }
+  ASSERT_GT(before.size(), 20u);
+  ASSERT_GT(after.size(), 20u);
+  // Frame -> sample line from the frames before the gap; the frames after must lie on it.
+  const FrameRate rate = FrameRate::Parse("30").value();
+  std::deque<std::pair<int64_t, int64_t>> points;
+  for (size_t i = 1; i < before.size(); ++i) points.emplace_back(HouseFrameOf(before[i].fields, rate).value(), before[i].first_sample);
+  const LinearMap line = FitLine(points, FitMethod::kLeastSquares).value();
+  double worst = 0;
+  for (const LtcReading& r : after) {
+    const double predicted = line.Map(static_cast<double>(HouseFrameOf(r.fields, rate).value()));
+    worst = std::max(worst, std::abs(static_cast<double>(r.first_sample) - predicted));
+  }
+  std::cout << "overrun: " << gap << " samples recorded as lost; LTC after the gap within " << worst
+            << " samples of where it belongs\n";
+  // The gap is measured from read-time timestamps on this rig (no htimestamp), the earliest of
+  // 16 periods before and 8 after: 0.6-6.5 samples off were measured here. A gap off by a period
+  // would be 480.
+  EXPECT_LE(worst, 12);
+}
+
+}  // namespace
+}  // namespace duet
