@@ -17,6 +17,7 @@ add_library(duet_core STATIC
   core/events.cc
   core/house_clock.cc
   core/interact_export.cc
+  core/live_mic.cc
   core/manifest.cc
   core/recorder.cc
   core/recovery.cc
@@ -47,6 +48,10 @@ target_link_libraries(duetctl PRIVATE duet_studio_proto duet_base CLI11::CLI11 n
 duet_warnings(duetctl)
 
 # Tools.
+add_executable(duet_ltc_gen tools/ltc_gen_main.cc)
+target_link_libraries(duet_ltc_gen PRIVATE duet_bundle duet_drivers CLI11::CLI11)
+duet_warnings(duet_ltc_gen)
+
 add_executable(duet_sim_takes tools/sim_takes_main.cc)
 target_link_libraries(duet_sim_takes PRIVATE duet_core CLI11::CLI11)
 duet_warnings(duet_sim_takes)

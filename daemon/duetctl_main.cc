@@ -128,6 +128,9 @@ int Events(Context& c, int max) {
     } else if (e.has_take_changed()) {
       std::cout << "take    ";
       PrintTake(e.take_changed());
+    } else if (e.has_live_mic()) {
+      std::cout << "live mic  " << e.live_mic().actor() << "  " << e.live_mic().mic() << " from "
+                << e.live_mic().at().label() << "  " << e.live_mic().reason() << "\n";
     } else if (e.has_timecode()) {
       std::cout << "timecode  " << e.timecode().at().label() << "  " << e.timecode().type() << "  "
                 << e.timecode().detail() << "\n";

@@ -21,14 +21,22 @@ duet_test_tier(duet_unit_tests
   SOURCES unit/timecode_test.cc unit/clock_fit_test.cc unit/checksum_test.cc
           unit/mcap_test.cc unit/bwf_test.cc unit/vicon_test.cc unit/config_test.cc
           unit/motion_test.cc unit/mel_test.cc unit/sim_clock_test.cc
-          unit/timecode_parsers_test.cc unit/house_clock_test.cc
+          unit/timecode_parsers_test.cc unit/house_clock_test.cc unit/live_mic_test.cc
   LIBS duet_core duet_generator
   LABELS unit)
 
 duet_test_tier(duet_sim_tests
-  SOURCES sim/take_test.cc sim/daemon_test.cc sim/alsa_ltc_test.cc sim/alsa_jack_test.cc
+  SOURCES sim/take_test.cc sim/daemon_test.cc
   LIBS duet_core duet_motion
   LABELS sim)
+
+# Real alsa-lib: the file plugin (fast) and jackd's dummy driver (real time, alone so that other
+# tests do not load the CPU under its timing).
+duet_test_tier(duet_alsa_tests SERIAL
+  SOURCES sim/alsa_ltc_test.cc sim/alsa_jack_test.cc
+  LIBS duet_core
+  LABELS sim)
+add_dependencies(duet_alsa_tests duet_ltc_gen)
 
 # The post-take preview against the committed default model (links LibTorch, so apart).
 duet_test_tier(duet_preview_tests SERIAL

@@ -16,14 +16,16 @@
 namespace duet {
 
 struct StudioEvent {
-  enum class Type { kTakeChanged = 1, kDeviceFault = 2, kTimecode = 3 };
+  enum class Type { kTakeChanged = 1, kDeviceFault = 2, kTimecode = 3, kLiveMic = 4 };
   Type type = Type::kTakeChanged;
   MonoNs monotonic_ns = 0;
   TakeInfo take;               // kTakeChanged
   std::string device_id;       // kDeviceFault
   std::string detail;
   std::string timecode_type;   // kTimecode: HouseClockEventName()
-  int64_t house_frame = 0;     // kTimecode
+  int64_t house_frame = 0;     // kTimecode, kLiveMic
+  std::string actor;           // kLiveMic
+  std::string mic;             // kLiveMic: the live mic from house_frame on
   bool lost = false;
 };
 

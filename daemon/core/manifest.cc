@@ -16,6 +16,8 @@ NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(ClockFitRecord, method, x0, y0_n
                                                 points)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(TimecodeEventRecord, type, house_frame, timecode,
                                                 detail)
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(LiveMicRecord, actor, mic, at_sample, house_frame,
+                                                timecode, reason)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(StreamRecord, name, kind, actor, device_id, file,
                                                 rate, first_frame_timecode, first_frame, count,
                                                 expected_count, first_device_index, time_reference,
@@ -26,7 +28,7 @@ NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(TakeManifest, schema_version, id
                                                 take_number, state, scenario, notes, actors,
                                                 house_rate, house_rate_num, house_rate_den,
                                                 drop_frame, house_clock_fit, house_source,
-                                                timecode_events, timecode_outliers, start_frame,
+                                                timecode_events, timecode_outliers, live_mic, start_frame,
                                                 stop_frame, start_timecode, stop_timecode, streams,
                                                 exports, failure, recovered, recovery_notes,
                                                 created_utc, updated_utc, software)

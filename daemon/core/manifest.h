@@ -39,6 +39,16 @@ struct TimecodeEventRecord {
   std::string detail;
 };
 
+// The live microphone changed: export/<actor>.wav takes `mic` from `at_sample` on.
+struct LiveMicRecord {
+  std::string actor;
+  std::string mic;            // "main" or "backup"
+  int64_t at_sample = 0;      // offset in the actor's BWF files (samples at their rate)
+  int64_t house_frame = 0;    // the house frame that sample falls in
+  std::string timecode;
+  std::string reason;         // "main silent", "main clipping", "main live again"
+};
+
 struct StreamRecord {
   std::string name;              // "A/color", "A/mic/main", "mocap"
   std::string kind;              // audio, color, depth, mocap
@@ -89,6 +99,7 @@ struct TakeManifest {
   std::string house_source;      // the timecode backend: "sim", "ltc", "mtc", "hid"
   std::vector<TimecodeEventRecord> timecode_events;
   int64_t timecode_outliers = 0;  // readings the house clock rejected during the take
+  std::vector<LiveMicRecord> live_mic;  // live-microphone switches, in order
   int64_t start_frame = -1;      // house frames since midnight, inclusive
   int64_t stop_frame = -1;       // exclusive
   std::string start_timecode;

@@ -14,6 +14,7 @@
 #include "daemon/bundle/bwf.h"
 #include "daemon/bundle/mcap.h"
 #include "daemon/core/interact_export.h"
+#include "daemon/core/live_mic.h"
 #include "duet/base/checksum.h"
 #include "duet/base/status_macros.h"
 #include "duet/base/arkit.h"
@@ -99,6 +100,8 @@ class StreamWriter {
   // Recovery after a write error: make what is on disk as readable as possible.
   virtual void Salvage() = 0;
   virtual void Fill(const TakeTiming& t, std::vector<StreamRecord>* out) const = 0;
+  // Live-microphone switches so far (audio writers only).
+  virtual void FillLiveMic(std::vector<LiveMicRecord>* out) const {}
   virtual std::vector<std::string> files() const = 0;
 
  protected:
@@ -313,14 +316,17 @@ class FrameWriter final : public StreamWriter {
 class AudioWriter final : public StreamWriter {
  public:
   AudioWriter(CaptureStream* stream, std::string dir, std::vector<std::string> rel_files,
-              std::vector<std::string> names)
+              std::vector<std::string> names, std::function<void(const LiveMicRecord&)> on_live_mic)
       : StreamWriter(stream), dir_(std::move(dir)), rel_files_(std::move(rel_files)),
-        names_(std::move(names)) {}
+        names_(std::move(names)), on_live_mic_(std::move(on_live_mic)) {}
 
   absl::Status Open(const TakeTiming& t, const TakeInfo& info, std::shared_ptr<WriteBudget> budget) {
     const StreamDescriptor& d = stream_->descriptor();
     rate_ = static_cast<int>(d.rate.num / d.rate.den);
     cursor_ = stream_->audio().oldest_seq();
+    house_ = t.house;
+    start_frame_ = t.start_frame;
+    if (names_.size() >= 2 && names_[0] == "main" && names_[1] == "backup") selector_.emplace(rate_);
     DUET_ASSIGN_OR_RETURN(Timecode start, Timecode::FromFrames(t.start_frame, t.house));
     time_reference_ = start.SamplesSinceMidnight(rate_);
     for (size_t c = 0; c < rel_files_.size(); ++c) {
@@ -436,6 +442,21 @@ class AudioWriter final : public StreamWriter {
       }
       DUET_RETURN_IF_ERROR(bwf_[c]->Write(ch.data(), n));
     }
+    if (selector_) {
+      for (const LiveMicSwitch& sw : selector_->Feed(b.samples.data() + off * static_cast<size_t>(b.channels),
+                                                     b.channels, n, from - *start_sample_)) {
+        LiveMicRecord r;
+        r.actor = stream_->descriptor().actor;
+        r.mic = sw.mic;
+        r.at_sample = sw.at_sample;
+        r.reason = sw.reason;
+        r.house_frame = start_frame_ + static_cast<int64_t>(static_cast<__int128>(sw.at_sample) * house_.num() /
+                                                            (static_cast<__int128>(house_.den()) * rate_));
+        if (auto tc = Timecode::FromFrames(r.house_frame % house_.frames_per_day(), house_); tc.ok()) r.timecode = tc->ToString();
+        live_mic_.push_back(r);
+        if (on_live_mic_) on_live_mic_(r);
+      }
+    }
     return absl::OkStatus();
   }
 
@@ -486,10 +507,18 @@ class AudioWriter final : public StreamWriter {
     }
   }
   std::vector<std::string> files() const override { return rel_files_; }
+  void FillLiveMic(std::vector<LiveMicRecord>* out) const override {
+    out->insert(out->end(), live_mic_.begin(), live_mic_.end());
+  }
 
  private:
   std::string dir_;
   std::vector<std::string> rel_files_, names_;
+  std::function<void(const LiveMicRecord&)> on_live_mic_;
+  std::optional<LiveMicSelector> selector_;  // when the stream has a main and a backup
+  std::vector<LiveMicRecord> live_mic_;
+  FrameRate house_;
+  int64_t start_frame_ = 0;
   std::vector<std::unique_ptr<BwfWriter>> bwf_;
   int rate_ = 48000;
   int64_t time_reference_ = 0;
@@ -563,7 +592,7 @@ absl::StatusOr<std::unique_ptr<TakeRecorder>> TakeRecorder::Start(RecorderParams
         files.push_back(actor_dir + ch + ".wav");
         names.push_back(ch);
       }
-      auto w = std::make_unique<AudioWriter>(s, dir, files, names);
+      auto w = std::make_unique<AudioWriter>(s, dir, files, names, r->params_.on_live_mic);
       DUET_RETURN_IF_ERROR(w->Open(t, r->params_.info, r->params_.budget));
       r->writers_.push_back(std::move(w));
     } else {
@@ -665,7 +694,11 @@ TakeManifest TakeRecorder::Snapshot(TakeState state) const {
                e.type == HouseClockEvent::Type::kJumpHeld || e.type == HouseClockEvent::Type::kNoSignal;
   }
   m.streams.clear();
-  for (const auto& w : writers_) w->Fill(t, &m.streams);
+  m.live_mic.clear();
+  for (const auto& w : writers_) {
+    w->Fill(t, &m.streams);
+    w->FillLiveMic(&m.live_mic);
+  }
   if (free_ran) {
     for (StreamRecord& s : m.streams) s.free_running = true;
   }
@@ -798,10 +831,28 @@ absl::Status TakeRecorder::WriteExports(TakeManifest* m) {
     if (main != nullptr && backup != nullptr && main->gaps.size() > backup->gaps.size()) live = backup;
     if (live == nullptr) continue;
     DUET_ASSIGN_OR_RETURN(auto samples, ReadWavSamples(params_.info.path + "/" + live->file, nullptr));
+    // Where the live mic switched, the export takes the other file from that sample on.
+    std::string note;
+    bool switched = false;
+    for (const LiveMicRecord& sw : m->live_mic) switched = switched || sw.actor == actor;
+    if (switched && main != nullptr && backup != nullptr) {
+      const StreamRecord* other = live == main ? backup : main;
+      DUET_ASSIGN_OR_RETURN(auto other_samples, ReadWavSamples(params_.info.path + "/" + other->file, nullptr));
+      const std::vector<int32_t> live_samples = samples;
+      for (const LiveMicRecord& sw : m->live_mic) {
+        if (sw.actor != actor) continue;
+        const std::vector<int32_t>& from = (sw.mic == "main") == (live == main) ? live_samples : other_samples;
+        for (size_t i = static_cast<size_t>(std::max<int64_t>(0, sw.at_sample)); i < samples.size() && i < from.size(); ++i) {
+          samples[i] = from[i];
+        }
+        absl::StrAppend(&note, note.empty() ? "follows the live mic: " : ", ", sw.mic, " from ", sw.timecode);
+      }
+    }
     DUET_ASSIGN_OR_RETURN(auto conformed, ConformAudio(samples, n));
     ExportRecord e;
     e.file = "export/" + actor + ".wav";
     e.actor = actor;
+    e.note = note;
     e.source = live->name;
     e.count = n;
     e.sample_rate = params_.export_sample_rate;

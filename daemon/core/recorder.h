@@ -42,6 +42,7 @@ struct RecorderParams {
   int export_sample_rate = 48000;
   std::map<std::string, motion::Skeleton> skeletons;  // per actor for export/; absent: the studio skeleton
   std::function<void(const TakeInfo&)> on_change;  // called from the writer thread
+  std::function<void(const LiveMicRecord&)> on_live_mic;  // likewise, at each live-mic switch
 };
 
 class StreamWriter;

@@ -330,6 +330,18 @@ absl::StatusOr<TakeInfo> Studio::StartTake(const std::optional<std::string>& at_
   p.skeletons = options_.skeletons;
   p.device_timeout_s = options_.device_timeout_s;
   p.on_change = [this](const TakeInfo& t) { PublishTake(t); };
+  p.on_live_mic = [this](const LiveMicRecord& r) {
+    spdlog::warn("{}: live mic is now {} from {} ({})", r.actor, r.mic, r.timecode, r.reason);
+    StudioEvent e;
+    e.type = StudioEvent::Type::kLiveMic;
+    e.monotonic_ns = clock_->Now();
+    e.device_id = r.actor + "/mics";
+    e.actor = r.actor;
+    e.mic = r.mic;
+    e.house_frame = r.house_frame;
+    e.detail = r.reason;
+    events_.Publish(e);
+  };
   auto rec = TakeRecorder::Start(std::move(p));
   if (!rec.ok()) {
     armed_->state = TakeState::kFailed;

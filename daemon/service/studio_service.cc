@@ -192,6 +192,13 @@ grpc::Status StudioService::WatchEvents(grpc::ServerContext* ctx, const v1::Watc
     pe.set_dropped_before(dropped);
     if (e->type == StudioEvent::Type::kTakeChanged) {
       ToProto(e->take, studio_->house().rate(), pe.mutable_take_changed());
+    } else if (e->type == StudioEvent::Type::kLiveMic) {
+      pe.mutable_live_mic()->set_actor(e->actor);
+      pe.mutable_live_mic()->set_mic(e->mic);
+      pe.mutable_live_mic()->set_reason(e->detail);
+      const FrameRate& rate = studio_->house().rate();
+      const int64_t day = rate.frames_per_day();
+      ToProto(((e->house_frame % day) + day) % day, rate, pe.mutable_live_mic()->mutable_at());
     } else if (e->type == StudioEvent::Type::kTimecode) {
       pe.mutable_timecode()->set_type(e->timecode_type);
       pe.mutable_timecode()->set_detail(e->detail);

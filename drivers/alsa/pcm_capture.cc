@@ -304,4 +304,50 @@ absl::StatusOr<PcmPeriod> PcmCapture::Read(int timeout_ms) {
   return p;
 }
 
+struct PcmPlayback::Handle {
+  snd_pcm_t* pcm = nullptr;
+  ~Handle() {
+    if (pcm != nullptr) {
+      snd_pcm_drain(pcm);
+      snd_pcm_close(pcm);
+    }
+  }
+};
+
+PcmPlayback::PcmPlayback(std::unique_ptr<Handle> handle, std::string name, int channels)
+    : handle_(std::move(handle)), name_(std::move(name)), channels_(channels) {}
+
+PcmPlayback::~PcmPlayback() = default;
+
+absl::StatusOr<std::unique_ptr<PcmPlayback>> PcmPlayback::Open(const std::string& name, int channels, int rate) {
+  auto h = std::make_unique<Handle>();
+  int err = snd_pcm_open(&h->pcm, name.c_str(), SND_PCM_STREAM_PLAYBACK, 0);
+  if (err < 0) {
+    h->pcm = nullptr;
+    return AlsaError(err, "snd_pcm_open", name);
+  }
+  // 100 ms of latency, with resampling and format conversion allowed (an output, not a clock).
+  if ((err = snd_pcm_set_params(h->pcm, SND_PCM_FORMAT_FLOAT_LE, SND_PCM_ACCESS_RW_INTERLEAVED,
+                                static_cast<unsigned>(channels), static_cast<unsigned>(rate), 1, 100000)) < 0) {
+    return AlsaError(err, "snd_pcm_set_params", name);
+  }
+  return std::unique_ptr<PcmPlayback>(new PcmPlayback(std::move(h), name, channels));
+}
+
+absl::Status PcmPlayback::Write(const float* frames, int64_t n) {
+  while (n > 0) {
+    const snd_pcm_sframes_t w = snd_pcm_writei(handle_->pcm, frames, static_cast<snd_pcm_uframes_t>(n));
+    if (w < 0) {
+      if (w == -EPIPE) ++underruns_;
+      if (snd_pcm_recover(handle_->pcm, static_cast<int>(w), 1) < 0) {
+        return absl::UnavailableError(absl::StrCat(name_, ": ", snd_strerror(static_cast<int>(w))));
+      }
+      continue;
+    }
+    frames += w * channels_;
+    n -= w;
+  }
+  return absl::OkStatus();
+}
+
 }  // namespace duet

@@ -1,5 +1,6 @@
 #include <ltc.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 
@@ -18,7 +19,7 @@ struct LtcDecoder::Impl {
 LtcDecoder::LtcDecoder(int sample_rate, double fps)
     : impl_(std::make_unique<Impl>()), sample_rate_(sample_rate), fps_(fps) {
   const int apv = static_cast<int>(std::lround(sample_rate / fps));
-  impl_->decoder.reset(ltc_decoder_create(apv, 64));
+  impl_->decoder.reset(ltc_decoder_create(apv, kQueue));
 }
 
 LtcDecoder::~LtcDecoder() = default;
@@ -26,8 +27,18 @@ LtcDecoder::~LtcDecoder() = default;
 std::vector<LtcReading> LtcDecoder::Write(const float* samples, size_t n, int64_t position) {
   std::vector<LtcReading> out;
   if (impl_->decoder == nullptr || n == 0) return out;
-  impl_->scratch.assign(samples, samples + n);
-  ltc_decoder_write_float(impl_->decoder.get(), impl_->scratch.data(), n, position);
+  // libltc queues decoded frames (kQueue of them) and drops the oldest beyond that, so a long
+  // buffer goes in chunks that cannot complete more frames than the queue holds.
+  for (size_t done = 0; done < n; done += kChunk) {
+    const size_t k = std::min(kChunk, n - done);
+    impl_->scratch.assign(samples + done, samples + done + k);
+    ltc_decoder_write_float(impl_->decoder.get(), impl_->scratch.data(), k, position + static_cast<int64_t>(done));
+    Drain(&out);
+  }
+  return out;
+}
+
+void LtcDecoder::Drain(std::vector<LtcReading>* out) {
   LTCFrameExt f;
   while (ltc_decoder_read(impl_->decoder.get(), &f) > 0) {
     // The binary group flags sit on other bits at 25 fps (SMPTE 12M; libltc names the fields
@@ -50,9 +61,8 @@ std::vector<LtcReading> LtcDecoder::Write(const float* samples, size_t n, int64_
     r.user_bits = static_cast<uint32_t>(ltc_frame_get_user_bits(&f.ltc));
     r.volume_dbfs = f.volume;
     if (has_date) r.date = LtcDate{2000 + st.years, st.months, st.days, std::string(st.timezone, strnlen(st.timezone, sizeof st.timezone))};
-    out.push_back(std::move(r));
+    out->push_back(std::move(r));
   }
-  return out;
 }
 
 }  // namespace duet

@@ -10,9 +10,11 @@
 #include <mutex>
 #include <thread>
 
+#include "daemon/bundle/bwf.h"
 #include "duet/drivers/hardware.h"
 #include "duet/drivers/registry.h"
 #include "tests/support/ltc_signal.h"
+#include "tests/support/process.h"
 #include "tests/support/temp_dir.h"
 
 namespace duet {
@@ -91,6 +93,37 @@ TEST(AlsaLtcTest, AMissingPcmIsAnErrorAtStart) {
   const absl::Status s = device->Start(&out);
   EXPECT_FALSE(s.ok());
   EXPECT_NE(std::string(s.message()).find("duet_no_such_pcm"), std::string::npos) << s;
+}
+
+TEST(LtcGenTest, WritesAFileOfEveryFrameFromTheStart) {
+  testing::TempDir dir;
+  const std::string tool = std::string(DUET_BINARY_DIR) + "/daemon/duet_ltc_gen";
+  const auto r = testing::Run(tool + " --rate 25 --start 23:59:58:00 --seconds 4 --ppm 40 --out " + dir.File("ltc.wav"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  WavSummary summary;
+  auto samples = ReadWavSamples(dir.File("ltc.wav"), &summary);
+  ASSERT_TRUE(samples.ok()) << samples.status();
+  ASSERT_EQ(samples->size(), 4u * 48000);
+  std::vector<float> mono(samples->size());
+  for (size_t i = 0; i < mono.size(); ++i) mono[i] = static_cast<float>((*samples)[i] / 2147483648.0);
+  LtcDecoder decoder(48000, 25);
+  const FrameRate rate = FrameRate::Parse("25").value();
+  LtcFrameLine line(48000, rate);
+  std::vector<int64_t> frames;
+  for (const LtcReading& reading : decoder.Write(mono.data(), mono.size(), 0)) {
+    if (auto f = line.Add(reading)) frames.push_back(*f);
+  }
+  // 100 frames written; the first is dropped at lock, the last needs the next frame's first bit.
+  ASSERT_GE(frames.size(), 97u);
+  const int64_t start = Timecode::Parse("23:59:58:00", rate).value().frames();
+  EXPECT_EQ(frames.front(), start + 1);
+  for (size_t i = 1; i < frames.size(); ++i) EXPECT_EQ(frames[i], frames[i - 1] + 1);  // across midnight
+  // 40 ppm fast: a frame is 1920 / (1 + 40e-6) samples.
+  const double spf = (line.SampleOf(frames.back()).value() - line.SampleOf(frames.front()).value()) /
+                     static_cast<double>(frames.back() - frames.front());
+  EXPECT_NEAR(spf, 1920 / (1 + 40e-6), 0.01);
+  EXPECT_NE(testing::Run(tool + " --rate 31 --out " + dir.File("x.wav")).exit_code, 0);
+  EXPECT_NE(testing::Run(tool + " --rate 30").exit_code, 0);  // neither --out nor --pcm
 }
 
 TEST(BackendRegistryTest, ConfigBlocksAreValidatedByTheirBackend) {

@@ -125,6 +125,7 @@ class JackStudio:
         self.first_frame = first_frame
         self.ppm = ppm
         self.muted_mics = set()
+        self.muted_from = {}  # port -> the first JACK sample written silent
         self.lock = threading.Lock()
         self.client.set_process_callback(self._process)
 
@@ -136,7 +137,11 @@ class JackStudio:
                 self.ltc = LtcSource(self.first_frame, t0 + 0.3 * RATE + 0.37, self.ppm)
             self.ports["ltc"].get_array()[:] = self.ltc.render(t0, frames)
             for p, seed in MIC_SEEDS.items():
-                self.ports[p].get_array()[:] = 0 if p in self.muted_mics else mic(seed, t0, frames)
+                if p in self.muted_mics:
+                    self.muted_from.setdefault(p, t0)
+                    self.ports[p].get_array()[:] = 0
+                else:
+                    self.ports[p].get_array()[:] = mic(seed, t0, frames)
 
     def start(self):
         self.client.activate()

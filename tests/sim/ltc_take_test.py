@@ -144,7 +144,10 @@ pcm.duet_mics_b { type jack capture_ports { 0 duet_studio:b_main 1 duet_studio:b
                 p.wait(timeout=15)
             except subprocess.TimeoutExpired:
                 p.kill()
-        shutil.rmtree(self.tmp, ignore_errors=True)
+        if os.environ.get("DUET_KEEP"):
+            print("kept", self.tmp)
+        else:
+            shutil.rmtree(self.tmp, ignore_errors=True)
 
 
 def record(rig, slate, seconds):
@@ -194,6 +197,29 @@ def check_exact_take(studio, path, m, failures):
     print("  worst BWF start offset: %d samples" % worst)
 
 
+def check_live_mic(studio, path, m, muted_at, failures):
+    switches = [s for s in m.get("live_mic", []) if s["actor"] == "A"]
+    # The house frame whose boundary is the last one at or before the first muted sample.
+    expected = m["start_frame"] + int((muted_at - studio.ltc.boundary(m["start_frame"])) // studio.ltc.spf)
+    print("take %s: A's main muted at JACK sample %d (house frame %d); live mic %s"
+          % (m["id"], muted_at, expected, switches))
+    if [s["mic"] for s in switches] != ["backup"]:
+        failures.append("take 3: expected one switch to backup, got %s" % switches)
+        return
+    if abs(switches[0]["house_frame"] - expected) > 1:
+        failures.append("take 3: switch at frame %d, main went silent in frame %d" % (switches[0]["house_frame"], expected))
+    if [s for s in m.get("live_mic", []) if s["actor"] == "B"]:
+        failures.append("take 3: B's live mic switched")
+    # export/A.wav follows the backup after the switch: not silent there.
+    export = read_wav(os.path.join(path, "export", "A.wav"))
+    cut = switches[0]["at_sample"] + RATE // 10
+    tail = export[cut:cut + RATE // 2]
+    rms = float(np.sqrt(np.mean(tail ** 2))) if len(tail) else 0.0
+    print("  export/A.wav after the switch: RMS %.4f (backup live)" % rms)
+    if rms < 0.01:
+        failures.append("take 3: export/A.wav is silent after the switch (RMS %.5f)" % rms)
+
+
 def main():
     build = sys.argv[1]
     for tool in ("jackd", "jack_lsp"):
@@ -234,6 +260,22 @@ def main():
             failures.append("take 2: expected free_running then locked events, got %s" % types)
         if not all(s.get("free_running") for s in m2["streams"]):
             failures.append("take 2: streams not flagged free_running")
+
+        # A's main microphone muted mid-take: the live mic switches to backup at the right
+        # timecode, and export/A.wav follows it.
+        rig.ctl("take", "arm", "--slate", "muted")
+        rig.ctl("take", "start")
+        time.sleep(1.5)
+        with studio.lock:
+            studio.muted_mics.add("a_main")
+        time.sleep(2.0)
+        take = json.loads(rig.ctl("take", "stop"))
+        with studio.lock:
+            studio.muted_mics.clear()
+            muted_at = studio.muted_from["a_main"]
+        with open(os.path.join(take["path"], "take.json")) as f:
+            m3 = json.load(f)
+        check_live_mic(studio, take["path"], m3, muted_at, failures)
         studio.close()
     finally:
         rig.close()

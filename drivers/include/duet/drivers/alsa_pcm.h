@@ -101,6 +101,28 @@ class PcmCapture {
   std::function<void()> before_read_;
 };
 
+// ALSA playback of float samples (LTC output, duet ltc-gen). Owned by one thread.
+class PcmPlayback {
+ public:
+  // Opens for `channels` FLOAT_LE channels at `rate` (plug layers convert). UNAVAILABLE when the
+  // PCM does not exist or is busy.
+  static absl::StatusOr<std::unique_ptr<PcmPlayback>> Open(const std::string& pcm, int channels, int rate);
+  ~PcmPlayback();
+  PcmPlayback(const PcmPlayback&) = delete;
+  PcmPlayback& operator=(const PcmPlayback&) = delete;
+  // Writes interleaved frames, blocking while the buffer is full; recovers underruns (counted).
+  absl::Status Write(const float* frames, int64_t n);
+  int64_t underruns() const { return underruns_; }
+
+ private:
+  struct Handle;
+  PcmPlayback(std::unique_ptr<Handle> handle, std::string name, int channels);
+  std::unique_ptr<Handle> handle_;
+  std::string name_;
+  int channels_;
+  int64_t underruns_ = 0;
+};
+
 // Converts `frames * channels` raw samples of `format` to full-scale int32.
 void ConvertToInt32(SampleFormat format, const uint8_t* raw, size_t count, int32_t* out);
 

@@ -66,6 +66,10 @@ class LtcDecoder {
   int sample_rate() const { return sample_rate_; }
 
  private:
+  static constexpr int kQueue = 64;           // frames libltc holds between reads
+  static constexpr size_t kChunk = 16384;     // samples per write: under 64 frames at any rate
+  void Drain(std::vector<LtcReading>* out);
+
   struct Impl;
   std::unique_ptr<Impl> impl_;
   int sample_rate_;

@@ -1,0 +1,89 @@
+#include "daemon/core/live_mic.h"
+
+#include <cmath>
+#include <cstdlib>
+
+namespace duet {
+namespace {
+
+double Dbfs(double sum2, int64_t n) {
+  if (n <= 0 || sum2 <= 0) return -200;
+  return 10 * std::log10(sum2 / static_cast<double>(n));
+}
+
+}  // namespace
+
+LiveMicSelector::LiveMicSelector(int sample_rate, LiveMicOptions options)
+    : options_(options),
+      window_(std::max<int64_t>(1, std::llround(options.window_s * sample_rate))),
+      persist_(std::llround(options.persist_s * sample_rate)),
+      recover_(std::llround(options.recover_s * sample_rate)) {}
+
+std::vector<LiveMicSwitch> LiveMicSelector::Feed(const int32_t* frames, int stride, int64_t n, int64_t at) {
+  fresh_.clear();
+  const double clip = options_.clip_level * 2147483647.0;
+  for (int64_t i = 0; i < n; ++i) {
+    if (window_fill_ > 0 && at + i != window_at_ + window_fill_) {
+      // A gap in what was written: the partial window is not judged.
+      window_fill_ = 0;
+      sum2_[0] = sum2_[1] = 0;
+      clips_[0] = clips_[1] = 0;
+    }
+    if (window_fill_ == 0) window_at_ = at + i;
+    for (int c = 0; c < 2; ++c) {
+      const double v = frames[i * stride + c];
+      const double x = v / 2147483648.0;
+      sum2_[c] += x * x;
+      if (std::abs(v) >= clip) ++clips_[c];
+    }
+    if (++window_fill_ == window_) {
+      Judge();
+      window_fill_ = 0;
+      sum2_[0] = sum2_[1] = 0;
+      clips_[0] = clips_[1] = 0;
+    }
+  }
+  return fresh_;
+}
+
+void LiveMicSelector::Judge() {
+  const double main_db = Dbfs(sum2_[0], window_fill_);
+  const double backup_db = Dbfs(sum2_[1], window_fill_);
+  const bool main_clips = clips_[0] >= options_.clip_samples;
+  const bool backup_clips = clips_[1] >= options_.clip_samples;
+  const bool backup_live = backup_db > options_.active_dbfs && !backup_clips;
+  // Each window is bad for main (dead while the backup hears speech, or clipping while the
+  // backup does not), good (main hears speech cleanly), or neither (a pause: both quiet).
+  const bool silent = main_db < options_.silent_dbfs && backup_live;
+  const bool clipping = main_clips && !backup_clips && backup_db > options_.silent_dbfs;
+  const bool bad = silent || clipping;
+  const bool good = !main_clips && main_db > options_.active_dbfs;
+  // A run of bad windows goes on through pauses and ends at a good one, and the other way round.
+  if (bad) {
+    if (bad_len_ == 0) {
+      bad_from_ = window_at_;
+      bad_reason_ = silent ? "main silent" : "main clipping";
+    }
+    bad_len_ += window_fill_;
+    good_len_ = 0;
+  } else if (good) {
+    if (good_len_ == 0) good_from_ = window_at_;
+    good_len_ += window_fill_;
+    bad_len_ = 0;
+  }
+  const int64_t end = window_at_ + window_fill_;
+  // Switch once a run spans the persistence time and at least half of it was bad (or good).
+  if (live_ == "main" && bad_len_ > 0 && end - bad_from_ >= persist_ && 2 * bad_len_ >= persist_) {
+    live_ = "backup";
+    fresh_.push_back({bad_from_, live_, bad_reason_});
+    switches_.push_back(fresh_.back());
+    good_len_ = 0;
+  } else if (live_ == "backup" && good_len_ > 0 && end - good_from_ >= recover_ && 2 * good_len_ >= recover_) {
+    live_ = "main";
+    fresh_.push_back({good_from_, live_, "main live again"});
+    switches_.push_back(fresh_.back());
+    bad_len_ = 0;
+  }
+}
+
+}  // namespace duet
