@@ -45,13 +45,18 @@ bool Installed(const char* tool) {
 TEST(AlsaJackTest, AForcedOverrunIsAGapOfWhatWasLost) {
   if (!Installed("jackd") || !Installed("jack_lsp")) GTEST_SKIP() << "jackd2 not installed";
   testing::TempDir dir;
-  const std::string server = "duetx" + std::to_string(::getpid());
+  // One fixed name: jackd keeps a registry of servers, which names that come and go would fill.
+  const std::string server = "duet_alsa_test";
   setenv("HOME", dir.path().c_str(), 1);
   setenv("JACK_DEFAULT_SERVER", server.c_str(), 1);
   setenv("JACK_NO_AUDIO_RESERVATION", "1", 1);
   std::ofstream(dir.File(".asoundrc"))
       << "pcm.duet_mics { type jack capture_ports { 0 duet_studio:a_main 1 duet_studio:ltc } }\n";
-  testing::Child jackd({"/usr/bin/jackd", "-n", server, "-r", "-d", "dummy", "-r", "48000", "-p", "480"},
+  struct Terminating : testing::Child {
+    using Child::Child;
+    ~Terminating() { Terminate(); }
+  };
+  Terminating jackd({"/usr/bin/jackd", "-n", server, "-r", "-d", "dummy", "-r", "48000", "-p", "480"},
                        dir.File("jackd.log"));
   ASSERT_TRUE(jackd.ok());
   bool up = false;
@@ -59,8 +64,8 @@ TEST(AlsaJackTest, AForcedOverrunIsAGapOfWhatWasLost) {
     up = testing::Run("jack_lsp").exit_code == 0;
     if (!up) std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }
-  ASSERT_TRUE(up) << "jackd did not start";
-  testing::Child source({"/usr/bin/python3", "-W", "ignore", std::string(DUET_SOURCE_DIR) + "/tests/sim/jack_studio.py",
+  ASSERT_TRUE(up) << "jackd did not start: " << testing::Run("cat " + dir.File("jackd.log")).output;
+  Terminating source({"/usr/bin/python3", "-W", "ignore", std::string(DUET_SOURCE_DIR) + "/tests/sim/jack_studio.py",
                          "--seconds", "30"},
                         dir.File("source.log"));
   bool ports = false;
@@ -123,9 +128,9 @@ TEST(AlsaJackTest, AForcedOverrunIsAGapOfWhatWasLost) {
   std::cout << "overrun: " << gap << " samples recorded as lost; LTC after the gap within " << worst
             << " samples of where it belongs\n";
   // The gap is measured from read-time timestamps on this rig (no htimestamp), the earliest of
-  // 16 periods before and 8 after: 0.6-6.5 samples off were measured here. A gap off by a period
-  // would be 480.
-  EXPECT_LE(worst, 12);
+  // 64 periods before and 32 after: 1.4-14.6 samples off were measured here (docs/backend-alsa.md).
+  // A gap off by a period would be 480.
+  EXPECT_LE(worst, 24);
 }
 
 }  // namespace

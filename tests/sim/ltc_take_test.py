@@ -72,7 +72,8 @@ class Rig:
     def __init__(self, build):
         self.build = build
         self.tmp = tempfile.mkdtemp(prefix="duet-ltc-take.")
-        self.server = "duet%d" % os.getpid()
+        # One fixed name: jackd keeps a registry of servers, which names that come and go would fill.
+        self.server = "duet_take_test"
         self.env = dict(os.environ, HOME=self.tmp, JACK_DEFAULT_SERVER=self.server,
                         JACK_NO_AUDIO_RESERVATION="1")
         os.environ.update(JACK_DEFAULT_SERVER=self.server, JACK_NO_AUDIO_RESERVATION="1")

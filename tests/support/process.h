@@ -52,6 +52,22 @@ class Child {
     }
   }
   bool ok() const { return pid_ > 0; }
+  // SIGTERM, then SIGKILL if it is still there after `grace_ms` (servers that must clean up,
+  // like jackd, whose registry of servers fills with ones that were killed).
+  void Terminate(int grace_ms = 3000) {
+    if (pid_ <= 0) return;
+    ::kill(pid_, SIGTERM);
+    for (int waited = 0; waited < grace_ms; waited += 10) {
+      if (::waitpid(pid_, nullptr, WNOHANG) == pid_) {
+        pid_ = -1;
+        return;
+      }
+      ::usleep(10000);
+    }
+    ::kill(pid_, SIGKILL);
+    ::waitpid(pid_, nullptr, 0);
+    pid_ = -1;
+  }
   void Signal(int sig) { ::kill(pid_, sig); }
   // Exit code, or 128 + signal.
   int Wait() {

@@ -86,8 +86,8 @@ class PcmCapture {
   // Gives the period its place in the sample counter.
   void Number(PcmPeriod* p);
 
-  static constexpr size_t kRecentPeriods = 16;  // timing the gap: periods before an overrun
-  static constexpr size_t kSettlePeriods = 8;   // and after it
+  static constexpr size_t kRecentPeriods = 64;  // timing the gap: periods before an overrun
+  static constexpr size_t kSettlePeriods = 32;  // and after it
 
   PcmConfig config_;
   std::unique_ptr<Handle> handle_;
