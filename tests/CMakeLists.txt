@@ -36,7 +36,7 @@ duet_test_tier(duet_alsa_tests SERIAL
   SOURCES sim/alsa_ltc_test.cc sim/alsa_jack_test.cc
   LIBS duet_core
   LABELS sim)
-add_dependencies(duet_alsa_tests duet_ltc_gen)
+add_dependencies(duet_alsa_tests duet_ltc_gen duetd)
 
 # The post-take preview against the committed default model (links LibTorch, so apart).
 duet_test_tier(duet_preview_tests SERIAL

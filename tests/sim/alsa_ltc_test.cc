@@ -126,6 +126,19 @@ TEST(LtcGenTest, WritesAFileOfEveryFrameFromTheStart) {
   EXPECT_NE(testing::Run(tool + " --rate 30").exit_code, 0);  // neither --out nor --pcm
 }
 
+TEST(ProbeTest, NeedsNoConfigAndNoHardware) {
+  const std::string duetd = std::string(DUET_BINARY_DIR) + "/daemon/duetd";
+  const auto json = testing::Run(duetd + " --probe --json");
+  ASSERT_EQ(json.exit_code, 0) << json.output;
+  const auto doc = nlohmann::json::parse(json.output.substr(json.output.find('{')), nullptr, false);
+  ASSERT_FALSE(doc.is_discarded()) << json.output;
+  ASSERT_TRUE(doc.contains("devices") && doc["devices"].is_array());
+  for (const auto& d : doc["devices"]) EXPECT_TRUE(d.contains("kind") && d.contains("name") && d.contains("config"));
+  const auto text = testing::Run(duetd + " --probe");
+  EXPECT_EQ(text.exit_code, 0);
+  if (doc["devices"].empty()) EXPECT_NE(text.output.find("no sound cards"), std::string::npos) << text.output;
+}
+
 TEST(BackendRegistryTest, ConfigBlocksAreValidatedByTheirBackend) {
   BackendRegistry r;
   RegisterHardwareBackends(&r);
