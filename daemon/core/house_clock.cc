@@ -14,6 +14,7 @@ TimelineOptions TrackerOptions(const FrameRate& rate, const HouseClockOptions& o
   TimelineOptions t;
   t.nominal_slope = 1e9 * static_cast<double>(rate.den()) / static_cast<double>(rate.num());
   t.tolerance = o.tolerance_ms * 1e6;
+  t.late_tolerance = t.nominal_slope / 2;
   t.confirm = o.confirm;
   t.trust_after = static_cast<int>(rate.fps());
   t.max_points = static_cast<size_t>(rate.fps() * o.window_s) + 2;

@@ -30,7 +30,9 @@ enum class LockState {
 const char* LockStateName(LockState s);
 
 struct HouseClockOptions {
-  double tolerance_ms = 4;       // a reading further than this from the fit is an outlier
+  double tolerance_ms = 4;       // a reading earlier than the fit by more than this is an outlier
+  // A reading later than the fit is a delivery latency up to half a frame; later still, its
+  // label is wrong (a misdecoded or re-jammed frame is a whole frame off).
   int confirm = 5;               // agreeing off-line readings that make a real jump
   double signal_timeout_s = 0.5; // no reading this long: the signal is lost
   double window_s = 60;          // fit window

@@ -31,7 +31,12 @@ bool TimelineTracker::Agrees(const std::pair<int64_t, int64_t>& a, int64_t x, in
   if (x <= a.first) return false;
   const double predicted =
       static_cast<double>(a.second) + options_.nominal_slope * static_cast<double>(x - a.first);
-  return std::abs(static_cast<double>(y) - predicted) <= options_.tolerance;
+  return Within(static_cast<double>(y), predicted);
+}
+
+bool TimelineTracker::Within(double y, double predicted) const {
+  const double late = options_.late_tolerance >= 0 ? options_.late_tolerance : options_.tolerance;
+  return y - predicted <= late && predicted - y <= options_.tolerance;
 }
 
 void TimelineTracker::Relock(const std::vector<std::pair<int64_t, int64_t>>& points) {
@@ -65,7 +70,7 @@ TimelineVerdict TimelineTracker::Add(int64_t x, int64_t y) {
   }
   const std::optional<double> predicted = Predict(x);
   if (x > last_->first && predicted &&
-      std::abs(static_cast<double>(y) - *predicted) <= options_.tolerance) {
+      Within(static_cast<double>(y), *predicted)) {
     last_ = {x, y};
     fit_.Add(x, y);
     candidates_.clear();

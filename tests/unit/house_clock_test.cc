@@ -77,6 +77,20 @@ TEST_F(HouseClockTest, OneBackwardOrSpoofedFrameNeitherResetsNorBends) {
   EXPECT_NEAR(house_.fit_record().slope_ns, slope, slope * 1e-4);
 }
 
+TEST_F(HouseClockTest, LateDeliveryIsNoJumpButAnEarlyReadingIsAnOutlier) {
+  const MonoNs base = clock_.Now();
+  Feed(5000, 60, base);
+  // A stalled audio graph: ten readings 8 ms late, then on time again.
+  for (int i = 0; i < 10; ++i) house_.PushTimecode(5060 + i, base + (60 + i) * kFrameNs + 8'000'000);
+  Feed(5070, 10, base + 70 * kFrameNs);
+  EXPECT_EQ(house_.stats().timeline.discontinuities, 0);
+  EXPECT_EQ(house_.stats().timeline.outliers, 0);
+  EXPECT_NEAR(house_.FrameAt(base + 80 * kFrameNs).value(), 5080, 1e-3);  // the lower envelope
+  // A reading 5 ms early cannot be a latency: rejected.
+  house_.PushTimecode(5080, base + 80 * kFrameNs - 5'000'000);
+  EXPECT_EQ(house_.stats().timeline.outliers, 1);
+}
+
 TEST_F(HouseClockTest, AJumpDuringATakeIsHeldUntilTheTakeEnds) {
   const MonoNs base = clock_.Now();
   Feed(5000, 60, base);

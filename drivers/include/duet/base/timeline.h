@@ -3,7 +3,8 @@
 // ns, LTC frame -> sample position, device counter -> ns) pass a gate before they reach the fit.
 //
 // - A point within `tolerance` of the prediction (the fit, or the last accepted point plus the
-//   nominal slope before the fit is trusted) is accepted.
+//   nominal slope before the fit is trusted) is accepted; `late_tolerance`, when set, allows a
+//   later y than that (arrival times: a delivery latency is normal, an early one is not).
 // - A point off the prediction is an outlier: counted, never fitted. One misdecoded or spoofed
 //   timecode therefore never moves the line.
 // - `confirm` consecutive off-line points that agree with each other (same nominal slope) are a
@@ -30,6 +31,7 @@ namespace duet {
 struct TimelineOptions {
   double nominal_slope = 1;    // y per x, e.g. ns per house frame
   double tolerance = 0;        // largest |y - predicted| accepted, in y units
+  double late_tolerance = -1;  // largest y - predicted accepted; < 0: the same as tolerance
   int confirm = 4;             // agreeing off-line points that make a discontinuity
   int skip_after_lock = 0;     // points dropped after each (re)lock
   int trust_after = 8;         // accepted points before the fit (not the last point) predicts
@@ -81,6 +83,7 @@ class TimelineTracker {
 
  private:
   bool Agrees(const std::pair<int64_t, int64_t>& a, int64_t x, int64_t y) const;
+  bool Within(double y, double predicted) const;
   void Relock(const std::vector<std::pair<int64_t, int64_t>>& points);
 
   TimelineOptions options_;
