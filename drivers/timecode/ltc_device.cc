@@ -76,10 +76,13 @@ class LtcDeviceImpl final : public LtcTimecodeDevice {
     }
   }
 
-  // No LTC: the generator usually comes back on the same timeline (a pulled cable), so the
-  // line is kept; a real jump is found by the line's own gate.
   void LoseSignal() {
     std::lock_guard<std::mutex> lock(mu_);
+    LoseSignalLocked();
+  }
+  // No LTC: the generator usually comes back on the same timeline (a pulled cable), so the
+  // line is kept; a real jump is found by the line's own gate.
+  void LoseSignalLocked() {
     if (stats_.signal) {
       spdlog::warn("{}: LTC lost", info_.id);
       line_.Resume();
@@ -100,12 +103,8 @@ class LtcDeviceImpl final : public LtcTimecodeDevice {
     ++stats_.periods;
     next_sample_ = first + p.frames();
     if (readings.empty()) {
-      // No frame for ten frames' worth of samples: the signal is gone; relock from scratch.
-      if (stats_.signal && next_sample_ - last_frame_sample_ > 10 * pcm_.rate / static_cast<int64_t>(house_.fps())) {
-        spdlog::warn("{}: LTC lost", info_.id);
-        stats_.signal = false;
-        line_.Resume();
-      }
+      // No frame for ten frames' worth of samples: the signal is gone.
+      if (next_sample_ - last_frame_sample_ > 10 * pcm_.rate / static_cast<int64_t>(house_.fps())) LoseSignalLocked();
       return;
     }
     for (const LtcReading& r : readings) {
