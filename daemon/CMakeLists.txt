@@ -14,7 +14,9 @@ duet_warnings(duet_backends)
 add_library(duet_core STATIC
   core/capture.cc
   core/config.cc
+  core/cut.cc
   core/events.cc
+  core/frame_index.cc
   core/house_clock.cc
   core/interact_export.cc
   core/live_mic.cc

@@ -18,15 +18,65 @@ namespace {
 
 constexpr double kTwoPi = 2 * std::numbers::pi;
 
-// Non-negative latency in ns, uniform in [0, jitter_ms].
-class Jitter {
+// What a device adds to a true event time before stamping it, in ns: a constant latency, jitter
+// uniform in [-jitter, +jitter] around it (calm: [0, jitter]), and the hostile outliers.
+class Noise {
  public:
-  Jitter(uint32_t seed, double jitter_ms) : rng_(seed), dist_(0.0, jitter_ms * 1e6) {}
-  int64_t Next() { return static_cast<int64_t>(dist_(rng_)); }
+  Noise(uint32_t seed, double latency_ms, double jitter_ms, const Hostility& h)
+      : rng_(seed), latency_ns_(latency_ms * 1e6), jitter_ns_(jitter_ms * 1e6), h_(h) {}
+  int64_t Next() {
+    const double lo = h_.two_sided ? -jitter_ns_ : 0.0;
+    double v = latency_ns_ + std::uniform_real_distribution<double>(lo, jitter_ns_)(rng_);
+    const double r = unit_(rng_);
+    if (r < h_.outlier_rate) {
+      v += std::uniform_real_distribution<double>(5e6, 30e6)(rng_);
+    } else if (r < h_.outlier_rate + h_.early_rate) {
+      v -= std::uniform_real_distribution<double>(1e6, 3e6)(rng_);
+    }
+    return std::llround(v);
+  }
 
  private:
   std::mt19937_64 rng_;
-  std::uniform_real_distribution<double> dist_;
+  std::uniform_real_distribution<double> unit_{0.0, 1.0};
+  double latency_ns_, jitter_ns_;
+  Hostility h_;
+};
+
+// A device's frame counter: starts at `start` (anywhere, when hostile), wraps at 2^bits and
+// restarts from 0 every `counter_jump_s` or so (a re-plugged camera), losing no frame.
+class Counter {
+ public:
+  // Hostile: starts `random_from` + [0, random_span); calm: at `fixed_start`.
+  Counter(uint32_t seed, int bits, uint64_t fixed_start, uint64_t random_from, uint64_t random_span,
+          const Hostility& h, double t0_ns)
+      : rng_(seed), mask_(bits >= 64 ? ~uint64_t{0} : (uint64_t{1} << bits) - 1), jump_s_(h.counter_jump_s) {
+    value_ = h.random_counters
+                 ? random_from + std::uniform_int_distribution<uint64_t>(0, random_span - 1)(rng_)
+                 : fixed_start;
+    value_ &= mask_;
+    ScheduleRestart(t0_ns);
+  }
+  // The counter for a frame captured at true time t.
+  uint64_t Next(double t_ns) {
+    if (jump_s_ > 0 && t_ns >= next_restart_ns_) {
+      value_ = 0;
+      ScheduleRestart(t_ns);
+    }
+    const uint64_t v = value_;
+    value_ = (value_ + 1) & mask_;
+    return v;
+  }
+
+ private:
+  void ScheduleRestart(double from_ns) {
+    next_restart_ns_ = from_ns + jump_s_ * 1e9 * std::uniform_real_distribution<double>(0.5, 1.5)(rng_);
+  }
+  std::mt19937_64 rng_;
+  uint64_t mask_;
+  double jump_s_;
+  uint64_t value_ = 0;
+  double next_restart_ns_ = 0;
 };
 
 // Stream rate over house rate, as a double (exact for the ratios the studio allows).
@@ -42,13 +92,15 @@ class SimTimecode final : public TimecodeDevice {
     info_.id = "house-tc";
     info_.kind = "timecode";
     info_.backend = "sim";
+    info_.timestamps = TimestampKind::kStamped;  // it stands in for an LTC reader
   }
   ~SimTimecode() override { Stop(); }
   const DeviceInfo& info() const override { return info_; }
 
   absl::Status Start(TimecodeOutput* out) override {
     thread_.Start([this, out] {
-      Jitter jitter(world_->config().seed * 7 + 1, world_->config().house.jitter_ms);
+      Noise jitter(world_->config().seed * 7 + 1, 0.0, world_->config().house.jitter_ms,
+                   world_->config().hostility);
       int64_t f = static_cast<int64_t>(
                       std::ceil(world_->HouseFrameAtTrueTime(static_cast<double>(world_->clock()->Now())))) ;
       for (;; ++f) {
@@ -86,6 +138,9 @@ class SimHeadRig final : public Device {
     // The rig's phone tracks the face at the color camera's rate (Live Link Face).
     StreamDescriptor face{config_.actor + "/face", StreamKind::kFace, config_.actor, info_.id,
                           config_.color_rate, 0, 0, "arkit-61", {}};
+    color.timestamps = depth.timestamps = audio.timestamps = face.timestamps = TimestampKind::kStamped;
+    depth.counter_bits = 16;  // some depth cameras count frames in 16 bits
+    face.counter_bits = 8;    // the face tracker's one-byte frame counter
     info_.streams = {color, depth, face};
     if (config_.audio) info_.streams.push_back(audio);
     // The base picture: a grey ramp with the actor's index as a tint band.
@@ -123,9 +178,18 @@ class SimHeadRig final : public Device {
     const double now_frame = world_->HouseFrameAtTrueTime(static_cast<double>(world_->clock()->Now()));
     int64_t kc = static_cast<int64_t>(std::ceil(now_frame * rc));
     int64_t kd = static_cast<int64_t>(std::ceil(now_frame * rd));
-    Jitter jc(world_->config().seed * 31 + actor_index_, config_.frame_jitter_ms);
-    Jitter jd(world_->config().seed * 37 + actor_index_, config_.frame_jitter_ms);
-    const uint64_t seq_base_c = 5000 + 1000 * actor_index_, seq_base_d = 9000;
+    const Hostility& h = world_->config().hostility;
+    const uint32_t seed = world_->config().seed * 101 + static_cast<uint32_t>(actor_index_) * 7;
+    // Each camera has its own latency: the face tracker (a phone on the network) the longest.
+    Noise jc(seed + 1, config_.frame_latency_ms, config_.frame_jitter_ms, h);
+    Noise jd(seed + 2, config_.frame_latency_ms * 0.8, config_.frame_jitter_ms, h);
+    Noise jf(seed + 3, config_.frame_latency_ms * 1.3, config_.frame_jitter_ms, h);
+    const double t0 = static_cast<double>(world_->clock()->Now());
+    // Colour counts in 32 bits from just before the wrap; depth in 16 bits from anywhere; the
+    // face tracker's counter is one byte and wraps every few seconds.
+    Counter cc(seed + 4, 32, 5000 + 1000 * static_cast<uint64_t>(actor_index_), (uint64_t{1} << 32) - 400, 340, h, t0);
+    Counter cd(seed + 5, 16, 9000, 0, uint64_t{1} << 16, h, t0);
+    Counter cf(seed + 6, 8, 20, 0, 256, h, t0);
     int64_t next_c_stamp = -1, next_d_stamp = -1;
     for (;;) {
       if (next_c_stamp < 0) {
@@ -138,10 +202,15 @@ class SimHeadRig final : public Device {
       const MonoNs stamp = color_next ? next_c_stamp : next_d_stamp;
       if (!video_thread_.SleepUntil(stamp)) return;
       if (Unplugged(static_cast<double>(stamp), color_out)) {
+        // The counters run on while nothing arrives.
         if (color_next) {
+          const double t = world_->TrueTimeOfHouseFrame(kc / rc);
+          cc.Next(t);
+          cf.Next(t);
           ++kc;
           next_c_stamp = -1;
         } else {
+          cd.Next(world_->TrueTimeOfHouseFrame(kd / rd));
           ++kd;
           next_d_stamp = -1;
         }
@@ -150,15 +219,15 @@ class SimHeadRig final : public Device {
       auto frame = std::make_shared<CapturedFrame>();
       frame->timestamp_ns = stamp;
       if (color_next) {
-        frame->sequence = seq_base_c + static_cast<uint64_t>(kc);
+        const double t_true = world_->TrueTimeOfHouseFrame(kc / rc);
+        frame->sequence = cc.Next(t_true);
         std::vector<uint8_t> luma = base_;
         BurnIn(luma.data(), config_.color_width, config_.color_height, config_.color_width,
                static_cast<uint32_t>(kc), static_cast<uint32_t>(std::floor(kc / rc + 1e-9)));
         auto face = std::make_shared<CapturedFrame>();
-        face->sequence = 20000 + static_cast<uint64_t>(kc);
-        face->timestamp_ns = stamp;
-        face->weights = FaceWeights(*world_, actor_index_, config_.voice_pitch_hz,
-                                    world_->TrueTimeOfHouseFrame(kc / rc));
+        face->sequence = cf.Next(t_true);
+        face->timestamp_ns = static_cast<MonoNs>(t_true) + jf.Next();
+        face->weights = FaceWeights(*world_, actor_index_, config_.voice_pitch_hz, t_true);
         face_out->PushFrame(std::move(face));
         auto jpeg = EncodeGreyJpeg(luma, config_.color_width, config_.color_height, 80);
         if (!jpeg.ok()) {
@@ -170,7 +239,7 @@ class SimHeadRig final : public Device {
         ++kc;
         next_c_stamp = -1;
       } else {
-        frame->sequence = seq_base_d + static_cast<uint64_t>(kd);
+        frame->sequence = cd.Next(world_->TrueTimeOfHouseFrame(kd / rd));
         frame->data = DepthFrame(kd);
         depth_out->PushFrame(std::move(frame));
         ++kd;
@@ -198,9 +267,18 @@ class SimHeadRig final : public Device {
   // The audio clock is free-running: sample i is captured at dev_epoch + i / (rate * (1+ppm)).
   void AudioLoop(StreamOutput* out) {
     const double ns_per_sample = 1e9 / (config_.audio_rate * (1 + config_.audio_drift_ppm * 1e-6));
-    const double dev_epoch = static_cast<double>(world_->clock()->Now()) + 3.7e6;  // arbitrary phase
+    const Hostility& h = world_->config().hostility;
+    std::mt19937_64 phase_rng(world_->config().seed * 47 + static_cast<uint32_t>(actor_index_));
     const int period = config_.audio_period_frames;
-    Jitter jitter(world_->config().seed * 41 + actor_index_, config_.audio_jitter_ms);
+    // The interface's sample clock has its own phase against house frames, and its sample
+    // counter starts where the driver's pointer happened to be.
+    const double phase_ns = h.random_counters
+                                ? std::uniform_real_distribution<double>(0, period * ns_per_sample)(phase_rng)
+                                : 3.7e6;
+    const double dev_epoch = static_cast<double>(world_->clock()->Now()) + phase_ns;
+    const int64_t counter_start =
+        h.random_counters ? std::uniform_int_distribution<int64_t>(0, int64_t{1} << 31)(phase_rng) : 0;
+    Noise jitter(world_->config().seed * 41 + static_cast<uint32_t>(actor_index_), 0.0, config_.audio_jitter_ms, h);
     std::mt19937 noise_rng(world_->config().seed * 43 + actor_index_);
     std::normal_distribution<double> noise(0.0, 1.0);
     const int other = 1 - actor_index_;
@@ -212,7 +290,7 @@ class SimHeadRig final : public Device {
       if (!audio_thread_.SleepUntil(std::max<MonoNs>(stamp, static_cast<MonoNs>(t_end)))) return;
       if (Unplugged(t_first, out)) continue;
       auto block = std::make_shared<CapturedAudio>();
-      block->first_sample = first;
+      block->first_sample = counter_start + first;
       block->timestamp_ns = stamp;
       block->channels = 2;
       block->samples.resize(static_cast<size_t>(period) * 2);
@@ -403,11 +481,16 @@ class SimMocap final : public Device {
     const double r = RatioToHouse(config_.rate, world_->house_rate());
     int64_t j = static_cast<int64_t>(
         std::ceil(world_->HouseFrameAtTrueTime(static_cast<double>(world_->clock()->Now())) * r));
-    Jitter jitter(world_->config().seed * 53, config_.packet_jitter_ms);
+    const Hostility& h = world_->config().hostility;
+    Noise jitter(world_->config().seed * 53, config_.latency_ms, config_.packet_jitter_ms, h);
+    // Tracker's frame numbers: from anywhere, restarting from 0 when the server restarts.
+    Counter counter(world_->config().seed * 59, 32, 1'000'000, 0, uint64_t{1} << 31, h,
+                    static_cast<double>(world_->clock()->Now()));
     for (;; ++j) {
       const double t = world_->TrueTimeOfHouseFrame(j / r);
-      if (!thread_.SleepUntil(static_cast<MonoNs>(t) + jitter.Next())) return;
-      auto datagrams = EncodeViconObjectStream(static_cast<uint32_t>(1'000'000 + j), Pose(t));
+      // Nothing is sent before the frame exists.
+      if (!thread_.SleepUntil(static_cast<MonoNs>(t) + std::max<int64_t>(0, jitter.Next()))) return;
+      auto datagrams = EncodeViconObjectStream(static_cast<uint32_t>(counter.Next(t)), Pose(t));
       if (!datagrams.ok()) continue;
       for (const std::string& d : *datagrams) {
         asio::error_code ec;
@@ -550,6 +633,27 @@ std::unique_ptr<Device> MakeSimMocapServer(std::shared_ptr<const SimWorld> world
                                            MocapConfig config,
                                            std::function<uint16_t()> target_port) {
   return std::make_unique<SimMocap>(std::move(world), std::move(config), std::move(target_port));
+}
+
+void Calm(WorldConfig* world) {
+  world->house.drift_ppm = 0;
+  world->house.jitter_ms = 0.25;
+  world->hostility.two_sided = false;
+  world->hostility.outlier_rate = 0;
+  world->hostility.early_rate = 0;
+  world->hostility.counter_jump_s = 0;
+  world->hostility.random_counters = false;
+}
+
+void Calm(RigConfig* rig) {
+  rig->audio_jitter_ms = 0.25;
+  rig->frame_jitter_ms = 2.0;
+  rig->frame_latency_ms = 0;
+}
+
+void Calm(MocapConfig* mocap) {
+  mocap->latency_ms = 0;
+  mocap->packet_jitter_ms = 2.0;
 }
 
 const std::vector<std::string>& SkeletonSegments() {

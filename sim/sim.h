@@ -4,8 +4,14 @@
 // how each device's own clock drifts), so tests can compare what the daemon recorded with what
 // really happened.
 //
-// Jitter is a non-negative delivery latency drawn per event; drift is a device clock running
-// fast or slow by a number of parts per million against true time.
+// The default studio is hostile, as real ones are: the house generator and every audio
+// interface run on their own free-running clocks (drift in parts per million against true
+// time); video, depth, face and mocap follow house sync (genlock) but stamp their frames late
+// by a constant latency of a few ms, with jitter both ways around it and outliers (1 % of
+// timestamps 5-30 ms late, a few 1-3 ms early); frame counters start anywhere, wrap at their
+// width and now and then restart from 0 (a re-plugged camera) without losing a frame; audio
+// sample counters start anywhere. `Calm()` gives the studio of earlier versions for comparison:
+// latency-only jitter, no outliers, no counter jumps, counters from fixed values.
 
 #include <cstdint>
 #include <functional>
@@ -25,8 +31,17 @@ namespace duet::sim {
 
 struct HouseConfig {
   FrameRate rate;
-  double drift_ppm = 0;     // house generator against true time
-  double jitter_ms = 0.25;  // LTC is read through an ALSA input: its timestamps jitter like audio
+  double drift_ppm = 35;    // house generator against true time
+  double jitter_ms = 0.05;  // half-width of the reading times' spread (an LTC reader's fit)
+};
+
+// How badly the simulated devices lie (the whole studio's).
+struct Hostility {
+  bool two_sided = true;         // jitter both ways around the latency (false: latency only)
+  double outlier_rate = 0.01;    // timestamps 5-30 ms late
+  double early_rate = 0.003;     // timestamps 1-3 ms early
+  double counter_jump_s = 6;     // mean seconds between a frame counter's restarts (0: never)
+  bool random_counters = true;   // counters start anywhere (false: fixed starts)
 };
 
 struct RigConfig {
@@ -38,15 +53,17 @@ struct RigConfig {
   Rational depth_rate{30, 1};
   int audio_rate = 48000;
   double audio_drift_ppm = 50;    // the head rig's audio clock is not genlocked
-  double audio_jitter_ms = 0.25;  // htimestamp spread (ALSA latches it with the hw pointer)
-  double frame_jitter_ms = 2.0;   // video/depth buffer timestamp spread
+  double audio_jitter_ms = 0.1;   // htimestamp spread (ALSA latches it with the hw pointer)
+  double frame_jitter_ms = 1.0;   // video/depth/face timestamp spread around the latency
+  double frame_latency_ms = 3.0;  // video/depth/face timestamps this much after the exposure
   int audio_period_frames = 480;
   double voice_pitch_hz = 140;
 };
 
 struct MocapConfig {
   Rational rate{120, 1};
-  double packet_jitter_ms = 2.0;  // extra send delay per frame
+  double latency_ms = 2.0;        // send delay after the frame's time
+  double packet_jitter_ms = 0.5;  // spread of the send delay around it
   std::vector<std::string> actors{"A", "B"};
 };
 
@@ -58,7 +75,15 @@ struct WorldConfig {
   int64_t clap_period_frames = 120;
   int64_t clap_phase_frames = 15;
   double turn_seconds = 3.0;      // dialogue: actor A, then B, each speaking this long
+  Hostility hostility;
 };
+
+// The calm studio of earlier versions: latency-only jitter (house 0.25 ms, frames 2 ms, mocap
+// packets 2 ms, audio 0.25 ms), no latency, no outliers, no counter jumps, fixed counter
+// starts, an undrifting house generator.
+void Calm(WorldConfig* world);
+void Calm(RigConfig* rig);
+void Calm(MocapConfig* mocap);
 
 // Ground truth shared by all sim devices. Immutable after construction; thread-safe.
 class SimWorld {

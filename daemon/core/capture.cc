@@ -1,27 +1,38 @@
 #include "daemon/core/capture.h"
 
+#include <algorithm>
 #include <cmath>
 
 namespace duet {
 namespace {
 
-size_t RingCapacity(const StreamDescriptor& d, double preroll_s) {
+// Audio arrives in periods; the smallest period any backend uses sizes the ring and the fit.
+constexpr double kSmallestPeriodFrames = 480;
+
+double ItemsPerSecond(const StreamDescriptor& d) {
   double per_second = d.rate.value();
-  if (d.kind == StreamKind::kAudio) per_second /= 480.0;  // blocks, at the smallest period used
-  return static_cast<size_t>(std::ceil(preroll_s * per_second)) + 16;
+  if (d.kind == StreamKind::kAudio) per_second /= kSmallestPeriodFrames;
+  return per_second;
 }
 
-size_t FitPoints(const StreamDescriptor& d, double window_s) {
-  double per_second = d.rate.value();
-  if (d.kind == StreamKind::kAudio) per_second /= 480.0;
-  return static_cast<size_t>(std::ceil(window_s * per_second)) + 2;
+size_t RingCapacity(const StreamDescriptor& d, double preroll_s) {
+  return static_cast<size_t>(std::ceil(preroll_s * ItemsPerSecond(d))) + 16;
+}
+
+const char* MethodName(FitMethod m) {
+  switch (m) {
+    case FitMethod::kLowerEnvelope: return "lower_envelope";
+    case FitMethod::kLeastSquares: return "least_squares";
+    case FitMethod::kRobust: return "robust";
+  }
+  return "unknown";
 }
 
 }  // namespace
 
-ClockFitRecord ToRecord(const LinearMap& map, const FitQuality& q) {
+ClockFitRecord ToRecord(const LinearMap& map, const FitQuality& q, FitMethod method) {
   ClockFitRecord r;
-  r.method = "lower_envelope";
+  r.method = MethodName(method);
   r.x0 = map.x0;
   r.y0_ns = map.y0;
   r.slope_ns = map.slope;
@@ -32,39 +43,72 @@ ClockFitRecord ToRecord(const LinearMap& map, const FitQuality& q) {
   return r;
 }
 
+TimelineOptions StreamTimelineOptions(const StreamDescriptor& d, double fit_window_s) {
+  TimelineOptions o;
+  const double rate = std::max(d.rate.value(), 1e-9);
+  o.nominal_slope = 1e9 / rate;  // ns per frame, or per sample
+  const double item_ns = 1e9 / ItemsPerSecond(d);
+  // A timestamp more than 4 ms before the line is wrong for every kind; stamped ones are as
+  // suspect when late, arrival times may be late by a couple of periods of delivery latency.
+  o.tolerance = 4e6;
+  o.late_tolerance = d.timestamps == TimestampKind::kStamped ? o.tolerance : std::max(20e6, 2 * item_ns);
+  o.confirm = 5;
+  o.trust_after = 8;
+  o.max_points = static_cast<size_t>(std::ceil(fit_window_s * ItemsPerSecond(d))) + 2;
+  o.refit_every = 8;
+  o.method = d.timestamps == TimestampKind::kStamped ? FitMethod::kRobust : FitMethod::kLowerEnvelope;
+  return o;
+}
+
 CaptureStream::CaptureStream(StreamDescriptor descriptor, double preroll_s, double fit_window_s,
                              const Clock* clock, FaultCallback on_fault)
     : descriptor_(std::move(descriptor)),
       clock_(clock),
       on_fault_(std::move(on_fault)),
+      method_(StreamTimelineOptions(descriptor_, fit_window_s).method),
       frames_(descriptor_.kind == StreamKind::kAudio ? 1 : RingCapacity(descriptor_, preroll_s)),
       audio_(descriptor_.kind == StreamKind::kAudio ? RingCapacity(descriptor_, preroll_s) : 1),
-      fit_(FitPoints(descriptor_, fit_window_s), 8) {}
+      timeline_(StreamTimelineOptions(descriptor_, fit_window_s)),
+      indexer_(descriptor_.counter_bits, 1e9 / std::max(descriptor_.rate.value(), 1e-9)) {}
 
-void CaptureStream::Observe(int64_t x, MonoNs y) {
-  bool regained = false;
-  {
-    std::lock_guard<std::mutex> lock(mu_);
-    fit_.Add(x, y);
-    ++stats_.received;
-    stats_.last_arrival_ns = clock_->Now();
-    if (stats_.lost) {
-      stats_.lost = false;
-      stats_.fault.clear();
-      regained = true;
-    }
+void CaptureStream::ObserveLocked(int64_t x, MonoNs y, bool* regained) {
+  timeline_.Add(x, y);
+  if (stats_.lost) {
+    stats_.lost = false;
+    stats_.fault.clear();
+    *regained = true;
   }
+}
+
+void CaptureStream::NotifyRegained(bool regained) {
   if (regained && on_fault_) on_fault_(descriptor_.device_id, descriptor_.name, "stream resumed", false);
 }
 
 void CaptureStream::PushFrame(std::shared_ptr<const CapturedFrame> frame) {
-  Observe(static_cast<int64_t>(frame->sequence), frame->timestamp_ns);
-  frames_.Push(std::move(frame));
+  bool regained = false;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    ++stats_.received;
+    stats_.last_arrival_ns = clock_->Now();
+    // Pushed under the lock so the ring holds frames in index order.
+    for (IndexedFrame& f : indexer_.Add(std::move(frame), timeline_.map())) {
+      ObserveLocked(f.index, f.frame->timestamp_ns, &regained);
+      frames_.Push(std::make_shared<const IndexedFrame>(std::move(f)));
+    }
+  }
+  NotifyRegained(regained);
 }
 
 void CaptureStream::PushAudio(std::shared_ptr<const CapturedAudio> audio) {
-  Observe(audio->first_sample, audio->timestamp_ns);
+  bool regained = false;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    ++stats_.received;
+    stats_.last_arrival_ns = clock_->Now();
+    ObserveLocked(audio->first_sample, audio->timestamp_ns, &regained);
+  }
   audio_.Push(std::move(audio));
+  NotifyRegained(regained);
 }
 
 void CaptureStream::ReportFault(const std::string& detail, bool lost) {
@@ -78,19 +122,21 @@ void CaptureStream::ReportFault(const std::string& detail, bool lost) {
 
 std::optional<LinearMap> CaptureStream::fit() const {
   std::lock_guard<std::mutex> lock(mu_);
-  return fit_.map();
+  return timeline_.map();
 }
 
 ClockFitRecord CaptureStream::fit_record() const {
   std::lock_guard<std::mutex> lock(mu_);
-  if (!fit_.map()) return {};
-  return ToRecord(*fit_.map(), fit_.quality());
+  if (!timeline_.map()) return {};
+  return ToRecord(*timeline_.map(), timeline_.quality(), method_);
 }
 
 StreamStats CaptureStream::stats() const {
   std::lock_guard<std::mutex> lock(mu_);
   StreamStats s = stats_;
   s.evicted = descriptor_.kind == StreamKind::kAudio ? audio_.evicted() : frames_.evicted();
+  s.timeline = timeline_.stats();
+  s.counter = indexer_.stats();
   return s;
 }
 

@@ -1,6 +1,11 @@
 #pragma once
 // The core's side of every device stream and of house timecode: bounded pre-roll rings that
 // devices push into, and the fitted clock maps that turn native timing into house time.
+//
+// Every timestamp passes a TimelineTracker gate before it reaches the stream's fit, so one
+// outlier never bends it, and the fit's method follows the device's kind of timestamps (a
+// lower envelope for arrival times, a robust line for stamps). Frame counters are renumbered
+// into a continuous index (FrameIndexer) before anything else sees them.
 
 #include <atomic>
 #include <cstdint>
@@ -9,16 +14,18 @@
 #include <string>
 
 #include "absl/base/thread_annotations.h"
+#include "daemon/core/frame_index.h"
 #include "daemon/core/manifest.h"
 #include "duet/base/clock.h"
 #include "duet/base/clock_fit.h"
 #include "duet/base/ring.h"
 #include "duet/base/timecode.h"
+#include "duet/base/timeline.h"
 #include "duet/drivers/device.h"
 
 namespace duet {
 
-ClockFitRecord ToRecord(const LinearMap& map, const FitQuality& q);
+ClockFitRecord ToRecord(const LinearMap& map, const FitQuality& q, FitMethod method);
 
 // Called by CaptureStream when a device reports a fault. Thread-safe.
 using FaultCallback = std::function<void(const std::string& device_id, const std::string& stream,
@@ -30,7 +37,12 @@ struct StreamStats {
   MonoNs last_arrival_ns = 0;
   bool lost = false;
   std::string fault;
+  TimelineStats timeline;     // the clock fit's gate
+  FrameIndexStats counter;    // frame streams: counter wraps and jumps renumbered
 };
+
+// The gate and fit a stream of this kind gets.
+TimelineOptions StreamTimelineOptions(const StreamDescriptor& d, double fit_window_s);
 
 // One device stream. Thread-safe: devices push from their threads, recorders and the status
 // path read from theirs.
@@ -45,23 +57,27 @@ class CaptureStream final : public StreamOutput {
   void ReportFault(const std::string& detail, bool lost) override;
 
   const StreamDescriptor& descriptor() const { return descriptor_; }
-  SharedRing<CapturedFrame>& frames() { return frames_; }
+  SharedRing<IndexedFrame>& frames() { return frames_; }
   SharedRing<CapturedAudio>& audio() { return audio_; }
-  // Native index (frame sequence or sample index) -> monotonic ns.
+  // Stream index (continuous frame index, or sample index) -> monotonic ns.
   std::optional<LinearMap> fit() const;
   ClockFitRecord fit_record() const;
   StreamStats stats() const;
 
  private:
-  void Observe(int64_t x, MonoNs y);
+  // Feeds one timestamp to the gate; counts the arrival.
+  void ObserveLocked(int64_t x, MonoNs y, bool* regained) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void NotifyRegained(bool regained);
 
   const StreamDescriptor descriptor_;
   const Clock* clock_;
   FaultCallback on_fault_;
-  SharedRing<CapturedFrame> frames_;
+  const FitMethod method_;
+  SharedRing<IndexedFrame> frames_;
   SharedRing<CapturedAudio> audio_;
   mutable std::mutex mu_;
-  ClockFit fit_ ABSL_GUARDED_BY(mu_);
+  TimelineTracker timeline_ ABSL_GUARDED_BY(mu_);
+  FrameIndexer indexer_ ABSL_GUARDED_BY(mu_);
   StreamStats stats_ ABSL_GUARDED_BY(mu_);
 };
 

@@ -75,11 +75,22 @@ class Reader {
   absl::Status status_;
 };
 
-sim::RigConfig DefaultRig(const std::string& actor, double pitch) {
+// Actor `index`'s simulated rig. Its audio interface drifts its own way: +85 and -70 ppm for
+// the first two actors in the hostile studio, +50 and -30 in the calm one.
+sim::RigConfig DefaultRig(size_t index, bool calm) {
   sim::RigConfig r;
-  r.actor = actor;
-  r.voice_pitch_hz = pitch;
+  r.actor = index == 0 ? "A" : index == 1 ? "B" : absl::StrCat("P", index);
+  r.voice_pitch_hz = index % 2 ? 200 : 130;
+  r.audio_drift_ppm = (index % 2 ? -1.0 : 1.0) * (calm ? (index % 2 ? 30 : 50) : (index % 2 ? 70 : 85));
+  if (calm) sim::Calm(&r);
   return r;
+}
+
+absl::Status CheckRange(const std::string& key, double v, double lo, double hi) {
+  if (!(v >= lo && v <= hi)) {
+    return absl::InvalidArgumentError(absl::StrCat(key, " must be ", lo, "-", hi, " (got ", v, ")"));
+  }
+  return absl::OkStatus();
 }
 
 absl::Status CheckRatio(const std::string& what, const Rational& r, const FrameRate& house) {
@@ -99,8 +110,24 @@ absl::Status CheckRatio(const std::string& what, const Rational& r, const FrameR
 StudioConfig DefaultStudioConfig() {
   StudioConfig c;
   c.world.house.rate = FrameRate::Parse("30").value();
-  c.rigs = {DefaultRig("A", 130), DefaultRig("B", 200)};
+  c.rigs = {DefaultRig(0, false), DefaultRig(1, false)};
   return c;
+}
+
+StudioConfig CalmStudioConfig() {
+  StudioConfig c = DefaultStudioConfig();
+  MakeCalm(&c);
+  return c;
+}
+
+void MakeCalm(StudioConfig* c) {
+  sim::Calm(&c->world);
+  for (size_t i = 0; i < c->rigs.size(); ++i) {
+    const sim::RigConfig calm = DefaultRig(i, true);
+    c->rigs[i].audio_drift_ppm = calm.audio_drift_ppm;
+    sim::Calm(&c->rigs[i]);
+  }
+  sim::Calm(&c->mocap);
 }
 
 absl::Status ValidateStudioConfig(const StudioConfig& c) {
@@ -123,7 +150,21 @@ absl::Status ValidateStudioConfig(const StudioConfig& c) {
       return absl::InvalidArgumentError(absl::StrCat(r.actor, ": color must be >= 512x32 (burnt-in numbers), depth >= 2x1"));
     }
     if (std::abs(r.audio_drift_ppm) > 1000) return absl::InvalidArgumentError("audio drift beyond 1000 ppm");
+    DUET_RETURN_IF_ERROR(CheckRange(r.actor + ": audio_jitter_ms", r.audio_jitter_ms, 0, 50));
+    DUET_RETURN_IF_ERROR(CheckRange(r.actor + ": frame_jitter_ms", r.frame_jitter_ms, 0, 50));
+    DUET_RETURN_IF_ERROR(CheckRange(r.actor + ": frame_latency_ms", r.frame_latency_ms, 0, 50));
   }
+  const sim::Hostility& h = c.world.hostility;
+  DUET_RETURN_IF_ERROR(CheckRange("house.drift_ppm", c.world.house.drift_ppm, -1000, 1000));
+  DUET_RETURN_IF_ERROR(CheckRange("house.jitter_ms", c.world.house.jitter_ms, 0, 50));
+  DUET_RETURN_IF_ERROR(CheckRange("sim.outlier_rate", h.outlier_rate, 0, 0.5));
+  DUET_RETURN_IF_ERROR(CheckRange("sim.early_rate", h.early_rate, 0, 0.5));
+  DUET_RETURN_IF_ERROR(CheckRange("sim.counter_jump_s", h.counter_jump_s, 0, 1e6));
+  if (h.counter_jump_s > 0 && h.counter_jump_s < 1) {
+    return absl::InvalidArgumentError("sim.counter_jump_s must be 0 (never) or at least 1");
+  }
+  DUET_RETURN_IF_ERROR(CheckRange("mocap.latency_ms", c.mocap.latency_ms, 0, 50));
+  DUET_RETURN_IF_ERROR(CheckRange("mocap.packet_jitter_ms", c.mocap.packet_jitter_ms, 0, 50));
   DUET_RETURN_IF_ERROR(CheckRatio("mocap", c.mocap.rate, house));
   if (c.mocap_backend != "sim" && c.mocap_backend != "vicon") {
     return absl::InvalidArgumentError(absl::StrCat("mocap.backend '", c.mocap_backend, "' (use sim or vicon)"));
@@ -140,13 +181,19 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text) {
 }
 
 absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const BackendRegistry& backends) {
-  StudioConfig c = DefaultStudioConfig();
   json j;
   try {
     j = json::parse(text);
   } catch (const json::exception& e) {
     return absl::InvalidArgumentError(absl::StrCat("config is not JSON: ", e.what()));
   }
+  // `sim.calm` changes the defaults every other simulation key starts from.
+  bool calm = false;
+  if (j.is_object() && j.contains("sim") && j.at("sim").is_object() && j.at("sim").contains("calm")) {
+    if (!j.at("sim").at("calm").is_boolean()) return absl::InvalidArgumentError("sim.calm must be true or false");
+    calm = j.at("sim").at("calm").get<bool>();
+  }
+  StudioConfig c = calm ? CalmStudioConfig() : DefaultStudioConfig();
   Reader top(j, "config");
   top.Get("root", &c.root);
   top.Get("listen", &c.listen);
@@ -182,13 +229,20 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
     r.Get("clap_period_frames", &c.world.clap_period_frames);
     r.Get("clap_phase_frames", &c.world.clap_phase_frames);
     r.Get("turn_seconds", &c.world.turn_seconds);
+    bool calm_key = false;
+    r.Get("calm", &calm_key);  // read above
+    r.Get("two_sided_jitter", &c.world.hostility.two_sided);
+    r.Get("outlier_rate", &c.world.hostility.outlier_rate);
+    r.Get("early_rate", &c.world.hostility.early_rate);
+    r.Get("counter_jump_s", &c.world.hostility.counter_jump_s);
+    r.Get("random_counters", &c.world.hostility.random_counters);
     DUET_RETURN_IF_ERROR(r.Finish());
   }
   if (const json* a = top.Child("actors")) {
     if (!a->is_array()) return absl::InvalidArgumentError("actors must be an array");
     c.rigs.clear();
     for (size_t i = 0; i < a->size(); ++i) {
-      sim::RigConfig rig = DefaultRig(i == 0 ? "A" : i == 1 ? "B" : absl::StrCat("P", i), i % 2 ? 200 : 130);
+      sim::RigConfig rig = DefaultRig(i, calm);
       Reader r((*a)[i], absl::StrCat("actors[", i, "]"));
       r.Get("name", &rig.actor);
       r.Get("color_width", &rig.color_width);
@@ -201,6 +255,7 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
       r.Get("audio_drift_ppm", &rig.audio_drift_ppm);
       r.Get("audio_jitter_ms", &rig.audio_jitter_ms);
       r.Get("frame_jitter_ms", &rig.frame_jitter_ms);
+      r.Get("frame_latency_ms", &rig.frame_latency_ms);
       r.Get("voice_pitch_hz", &rig.voice_pitch_hz);
       std::string skeleton_bvh;
       r.Get("skeleton_bvh", &skeleton_bvh);
@@ -241,6 +296,7 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
     if (port < 0 || port > 65535) return absl::InvalidArgumentError("mocap.port out of range");
     c.mocap_port = static_cast<uint16_t>(port);
     r.GetRate("rate", &c.mocap.rate);
+    r.Get("latency_ms", &c.mocap.latency_ms);
     r.Get("packet_jitter_ms", &c.mocap.packet_jitter_ms);
     DUET_RETURN_IF_ERROR(r.Finish());
   }

@@ -32,8 +32,12 @@ struct StudioConfig {
   std::vector<nlohmann::json> mics_blocks;
 };
 
-// The built-in studio: 30 fps NDF house clock, actors A and B, mocap at 120 Hz.
+// The built-in studio: 30 fps NDF house clock, actors A and B, mocap at 120 Hz, every simulated
+// device as hostile as sim/sim.h describes.
 StudioConfig DefaultStudioConfig();
+// The same studio with calm simulated devices (`"sim": {"calm": true}`), for comparison.
+StudioConfig CalmStudioConfig();
+void MakeCalm(StudioConfig* config);
 // Parses JSON over the defaults. INVALID_ARGUMENT for unknown keys, bad values and device rates
 // that are not integer multiples or divisors of the house rate.
 absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& json,

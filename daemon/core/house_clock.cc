@@ -14,12 +14,12 @@ TimelineOptions TrackerOptions(const FrameRate& rate, const HouseClockOptions& o
   TimelineOptions t;
   t.nominal_slope = 1e9 * static_cast<double>(rate.den()) / static_cast<double>(rate.num());
   t.tolerance = o.tolerance_ms * 1e6;
-  t.late_tolerance = t.nominal_slope / 2;
+  t.late_tolerance = o.timestamps == TimestampKind::kStamped ? t.tolerance : t.nominal_slope / 2;
   t.confirm = o.confirm;
   t.trust_after = static_cast<int>(rate.fps());
   t.max_points = static_cast<size_t>(rate.fps() * o.window_s) + 2;
   t.refit_every = 4;
-  t.method = FitMethod::kLowerEnvelope;
+  t.method = o.timestamps == TimestampKind::kStamped ? FitMethod::kRobust : FitMethod::kLowerEnvelope;
   return t;
 }
 
@@ -48,6 +48,12 @@ const char* HouseClockEventName(HouseClockEvent::Type t) {
 
 HouseClock::HouseClock(FrameRate rate, const Clock* clock, HouseClockOptions options)
     : rate_(rate), clock_(clock), options_(options), tracker_(TrackerOptions(rate, options)) {}
+
+void HouseClock::SetTimestampKind(TimestampKind kind) {
+  std::lock_guard<std::mutex> lock(mu_);
+  options_.timestamps = kind;
+  tracker_ = TimelineTracker(TrackerOptions(rate_, options_));
+}
 
 void HouseClock::Record(HouseClockEvent::Type type, MonoNs at, std::string detail) {
   HouseClockEvent e;
@@ -113,7 +119,8 @@ double HouseClock::drift_ppm() const {
 ClockFitRecord HouseClock::fit_record() const {
   std::lock_guard<std::mutex> lock(mu_);
   if (!tracker_.map()) return {};
-  return ToRecord(*tracker_.map(), tracker_.quality());
+  return ToRecord(*tracker_.map(), tracker_.quality(),
+                  options_.timestamps == TimestampKind::kStamped ? FitMethod::kRobust : FitMethod::kLowerEnvelope);
 }
 
 HouseClockStats HouseClock::stats() const {

@@ -36,6 +36,10 @@ struct HouseClockOptions {
   int confirm = 5;               // agreeing off-line readings that make a real jump
   double signal_timeout_s = 0.5; // no reading this long: the signal is lost
   double window_s = 60;          // fit window
+  // Arrival times (LTC, whose frame times come from their period's ALSA timestamp; MTC, HID)
+  // are fitted by their lower envelope; stamped readings (the sim's generator) by a robust
+  // line, and a late reading is then as suspect as an early one.
+  TimestampKind timestamps = TimestampKind::kArrival;
 };
 
 struct HouseClockEvent {
@@ -57,6 +61,9 @@ class HouseClock final : public TimecodeOutput {
  public:
   HouseClock(FrameRate rate, const Clock* clock, HouseClockOptions options = {});
   void PushTimecode(int64_t house_frame, MonoNs timestamp_ns) override;
+  // The timecode source's kind of timestamps (before its first reading; later calls forget
+  // the fit).
+  void SetTimestampKind(TimestampKind kind);
 
   const FrameRate& rate() const { return rate_; }
   LockState lock() const;
@@ -82,7 +89,7 @@ class HouseClock final : public TimecodeOutput {
 
   const FrameRate rate_;
   const Clock* clock_;
-  const HouseClockOptions options_;
+  HouseClockOptions options_ ABSL_GUARDED_BY(mu_);
   mutable std::mutex mu_;
   TimelineTracker tracker_ ABSL_GUARDED_BY(mu_);
   MonoNs last_reading_ns_ ABSL_GUARDED_BY(mu_) = 0;

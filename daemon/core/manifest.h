@@ -27,6 +27,8 @@ struct ClockFitRecord {
   double residual_rms_ns = 0;    // spread of the delivery latency above the line
   double residual_max_ns = 0;
   int64_t points = 0;
+  int64_t outliers = 0;          // timestamps rejected by the gate during the take
+  int64_t refits = 0;            // confirmed discontinuities that rebuilt the fit during the take
 };
 
 // A house-clock event that happened while the take was open: "free_running" (timecode lost; the
@@ -67,6 +69,8 @@ struct StreamRecord {
   ClockFitRecord clock_fit;
   std::string sha256;
   bool free_running = false;     // some of it was written while house timecode free-ran
+  int64_t counter_jumps = 0;     // frame streams: device counter restarts renumbered during the take
+  int64_t counter_wraps = 0;     // frame streams: device counter wraps during the take
 };
 
 struct ExportRecord {

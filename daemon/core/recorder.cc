@@ -13,6 +13,7 @@
 #include "absl/strings/str_cat.h"
 #include "daemon/bundle/bwf.h"
 #include "daemon/bundle/mcap.h"
+#include "daemon/core/cut.h"
 #include "daemon/core/interact_export.h"
 #include "daemon/core/live_mic.h"
 #include "duet/base/checksum.h"
@@ -33,12 +34,6 @@ namespace fs = std::filesystem;
 // Chunks, WAV headers and the manifest reach the disk this often: a crash loses less than this
 // plus one writer poll.
 constexpr int64_t kFlushPeriodNs = 500 * kNsPerMs;
-
-int64_t CeilDiv(__int128 a, __int128 b) {
-  __int128 q = a / b;
-  if ((a % b != 0) && ((a < 0) == (b < 0))) ++q;
-  return static_cast<int64_t>(q);
-}
 
 // A serialized FileDescriptorSet holding `d`'s file and everything it imports: the MCAP
 // "protobuf" schema encoding.
@@ -111,12 +106,21 @@ class StreamWriter {
   bool LostAfterStop(const TakeTiming& t, std::optional<int64_t> stop_frame, MonoNs now, size_t new_items) {
     if (new_items > 0 || last_data_ns_ == 0) last_data_ns_ = now;
     if (!stop_frame) return false;
-    const auto stop_ns = t.clock_map->MonoOfFrame(static_cast<double>(*stop_frame));
-    return stop_ns && static_cast<double>(now) > *stop_ns &&
-           static_cast<double>(now - last_data_ns_) > t.timeout_ns;
+    return StreamLost(t.clock_map->MonoOfFrame(static_cast<double>(*stop_frame)), now, last_data_ns_, t.timeout_ns);
+  }
+
+  // The clock fit's record, with what its gate and the counter did since the take opened.
+  void FillFit(StreamRecord* r) const {
+    r->clock_fit = stream_->fit_record();
+    const StreamStats now = stream_->stats();
+    r->clock_fit.outliers = now.timeline.outliers - stats_at_open_.timeline.outliers;
+    r->clock_fit.refits = now.timeline.discontinuities - stats_at_open_.timeline.discontinuities;
+    r->counter_jumps = now.counter.jumps - stats_at_open_.counter.jumps;
+    r->counter_wraps = now.counter.wraps - stats_at_open_.counter.wraps;
   }
 
   CaptureStream* stream_;
+  const StreamStats stats_at_open_ = stream_->stats();
   MonoNs last_data_ns_ = 0;
 };
 
@@ -130,9 +134,8 @@ class FrameWriter final : public StreamWriter {
 
   absl::Status Open(const TakeTiming& t, std::shared_ptr<WriteBudget> budget) {
     const StreamDescriptor& d = stream_->descriptor();
-    ratio_num_ = d.rate.num * t.house.den();
-    ratio_den_ = d.rate.den * t.house.num();
-    start_slot_ = CeilDiv(static_cast<__int128>(t.start_frame) * ratio_num_, ratio_den_);
+    grid_ = SlotGrid(d.rate, t.house);
+    start_slot_ = grid_.FirstSlot(t.start_frame);
     next_slot_ = start_slot_;
     cursor_ = stream_->frames().oldest_seq();
     DUET_ASSIGN_OR_RETURN(auto file, WritableFile::Create(dir_ + "/" + rel_file_, std::move(budget)));
@@ -158,9 +161,7 @@ class FrameWriter final : public StreamWriter {
     return absl::OkStatus();
   }
 
-  int64_t StopSlot(int64_t stop_frame) const {
-    return CeilDiv(static_cast<__int128>(stop_frame) * ratio_num_, ratio_den_);
-  }
+  int64_t StopSlot(int64_t stop_frame) const { return grid_.FirstSlot(stop_frame); }
 
   absl::Status Poll(const TakeTiming& t, MonoNs now) override {
     uint64_t missed = 0;
@@ -172,23 +173,22 @@ class FrameWriter final : public StreamWriter {
     const bool lost = LostAfterStop(t, stop_frame, now, fresh.size());
     const auto fit = stream_->fit();
     while (!pending_.empty() && fit && !finished_) {
-      const auto& frame = pending_.front();
-      const auto pos = t.clock_map->FrameAt(static_cast<MonoNs>(fit->Map(static_cast<double>(frame->sequence))));
+      const IndexedFrame& frame = *pending_.front();
+      const auto pos = t.clock_map->FrameAt(static_cast<MonoNs>(fit->Map(static_cast<double>(frame.index))));
       if (!pos) break;
-      const int64_t slot = std::llround(*pos * static_cast<double>(ratio_num_) / static_cast<double>(ratio_den_));
-      if (stop_frame && slot >= StopSlot(*stop_frame)) {
+      const int64_t slot = grid_.SlotAt(*pos);
+      const SlotDecision decision = DecideSlot(
+          slot, start_slot_, next_slot_, stop_frame ? std::optional<int64_t>(StopSlot(*stop_frame)) : std::nullopt);
+      if (decision.action == SlotAction::kPastStop) {
         finished_ = true;
         break;
       }
-
-      if (slot >= start_slot_) {
-        if (slot < next_slot_) {
-          ++drops_["duplicate"];
-        } else {
-          if (slot > next_slot_) gaps_.push_back({next_slot_, slot - next_slot_, "missing"});
-          DUET_RETURN_IF_ERROR(WriteFrame(t, *frame, slot));
-          next_slot_ = slot + 1;
-        }
+      if (decision.action == SlotAction::kDuplicate) {
+        ++drops_["duplicate"];
+      } else if (decision.action == SlotAction::kWrite) {
+        if (decision.missing > 0) gaps_.push_back({next_slot_, decision.missing, "missing"});
+        DUET_RETURN_IF_ERROR(WriteFrame(t, *frame.frame, slot));
+        next_slot_ = slot + 1;
       }
       pending_.pop_front();
     }
@@ -204,9 +204,8 @@ class FrameWriter final : public StreamWriter {
 
   absl::Status WriteFrame(const TakeTiming& t, const CapturedFrame& f, int64_t slot) {
     const StreamDescriptor& d = stream_->descriptor();
-    const uint64_t log_time = static_cast<uint64_t>(
-        static_cast<__int128>(slot) * 1'000'000'000 * d.rate.den / d.rate.num);
-    const int64_t house_frame = static_cast<int64_t>(static_cast<__int128>(slot) * ratio_den_ / ratio_num_);
+    const uint64_t log_time = grid_.LogTimeNs(slot);
+    const int64_t house_frame = grid_.HouseFrameOf(slot);
     // Duet's timing fields (100-103) are the same on all three Foxglove schemas.
     auto timed = [&](auto& m) {
       m.set_house_frame(house_frame);
@@ -285,7 +284,7 @@ class FrameWriter final : public StreamWriter {
     r.file = rel_file_;
     r.rate = d.rate.ToString();
     r.first_frame = count_ > 0 ? first_slot_ : start_slot_;
-    const int64_t house_first = static_cast<int64_t>(static_cast<__int128>(r.first_frame) * ratio_den_ / ratio_num_);
+    const int64_t house_first = grid_.HouseFrameOf(r.first_frame);
     if (auto tc = Timecode::FromFrames(house_first, t.house); tc.ok()) r.first_frame_timecode = tc->ToString();
     r.count = count_;
     const auto stop_frame = t.stop_frame();
@@ -293,7 +292,7 @@ class FrameWriter final : public StreamWriter {
     r.first_device_index = first_sequence_;
     r.gaps = gaps_;
     r.drops = drops_;
-    r.clock_fit = stream_->fit_record();
+    FillFit(&r);
     out->push_back(std::move(r));
   }
   std::vector<std::string> files() const override { return {rel_file_}; }
@@ -302,10 +301,10 @@ class FrameWriter final : public StreamWriter {
   std::string dir_, rel_file_;
   std::unique_ptr<mcap::Writer> mcap_;
   uint16_t channel_ = 0;
-  int64_t ratio_num_ = 1, ratio_den_ = 1;
+  SlotGrid grid_;
   int64_t start_slot_ = 0, next_slot_ = 0, first_slot_ = 0, first_sequence_ = 0, count_ = 0;
   uint64_t cursor_ = 0;
-  std::deque<std::shared_ptr<const CapturedFrame>> pending_;
+  std::deque<std::shared_ptr<const IndexedFrame>> pending_;
   std::vector<GapRecord> gaps_;
   std::map<std::string, int64_t> drops_;
   bool finished_ = false;
@@ -355,9 +354,7 @@ class AudioWriter final : public StreamWriter {
     const auto fit = stream_->fit();
     const auto mono = t.clock_map->MonoOfFrame(static_cast<double>(frame));
     if (!fit || !mono) return std::nullopt;
-    const double x = fit->Inverse(*mono);
-    if (static_cast<double>(newest_end) < x + static_cast<double>(settle_samples)) return std::nullopt;
-    return std::llround(x);
+    return CutSample(*fit, *mono, newest_end, settle_samples);
   }
 
   absl::Status Poll(const TakeTiming& t, MonoNs now) override {
@@ -427,9 +424,7 @@ class AudioWriter final : public StreamWriter {
 
   int64_t ExpectedSamples(const TakeTiming& t) const {
     const auto stop_frame = t.stop_frame();
-    if (!stop_frame) return 0;
-    return static_cast<int64_t>(static_cast<__int128>(*stop_frame - t.start_frame) * rate_ *
-                                t.house.den() / t.house.num());
+    return stop_frame ? duet::ExpectedSamples(t.start_frame, *stop_frame, rate_, t.house) : 0;
   }
 
   absl::Status WriteRange(const CapturedAudio& b, int64_t from, int64_t to) {
@@ -502,7 +497,7 @@ class AudioWriter final : public StreamWriter {
       r.time_reference = time_reference_;
       r.gaps = gaps_;
       r.drops = drops_;
-      r.clock_fit = stream_->fit_record();
+      FillFit(&r);
       out->push_back(std::move(r));
     }
   }
@@ -680,6 +675,7 @@ TakeManifest TakeRecorder::Snapshot(TakeState state) const {
   m.failure = info.failure;
   m.house_clock_fit = params_.house->fit_record();
   m.timecode_outliers = params_.house->stats().timeline.outliers - outliers_at_start_;
+  m.house_clock_fit.outliers = m.timecode_outliers;
   m.timecode_events.clear();
   bool free_ran = params_.house->lock() == LockState::kFreeRunning;
   for (const HouseClockEvent& e : params_.house->EventsBetween(started_ns_, params_.clock->Now())) {

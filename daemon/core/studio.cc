@@ -57,7 +57,10 @@ Studio::Studio(StudioOptions options, const Clock* clock)
 
 Studio::~Studio() { Shutdown(); }
 
-void Studio::SetTimecodeDevice(std::unique_ptr<TimecodeDevice> device) { timecode_ = std::move(device); }
+void Studio::SetTimecodeDevice(std::unique_ptr<TimecodeDevice> device) {
+  house_.SetTimestampKind(device->info().timestamps);
+  timecode_ = std::move(device);
+}
 
 void Studio::AddDevice(std::unique_ptr<Device> device) {
   DeviceSlot slot;

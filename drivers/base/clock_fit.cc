@@ -16,6 +16,22 @@ double Cross(const P& o, const P& a, const P& b) {
   return (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x);
 }
 
+// Least-squares line through `pts` read at x = `mx` (their mean x). False when every x is equal.
+bool LeastSquares(const std::vector<P>& pts, double mx, double* slope, double* y_at_mx) {
+  double my = 0;
+  for (const P& p : pts) my += p.y;
+  my /= static_cast<double>(pts.size());
+  double sxx = 0, sxy = 0;
+  for (const P& p : pts) {
+    sxx += (p.x - mx) * (p.x - mx);
+    sxy += (p.x - mx) * (p.y - my);
+  }
+  if (sxx == 0) return false;
+  *slope = sxy / sxx;
+  *y_at_mx = my;
+  return true;
+}
+
 }  // namespace
 
 std::optional<LinearMap> FitLine(const std::deque<std::pair<int64_t, int64_t>>& points,
@@ -39,17 +55,37 @@ std::optional<LinearMap> FitLine(const std::deque<std::pair<int64_t, int64_t>>& 
 
   double slope = 0;
   double y_at_mx = 0;
+  std::vector<P> kept;           // the robust fit's inliers
+  const std::vector<P>* used = &pts;  // the points the quality is measured on
   if (method == FitMethod::kLeastSquares) {
-    double my = 0;
-    for (const P& p : pts) my += p.y;
-    my /= static_cast<double>(pts.size());
-    double sxx = 0, sxy = 0;
-    for (const P& p : pts) {
-      sxx += (p.x - mx) * (p.x - mx);
-      sxy += (p.x - mx) * (p.y - my);
+    if (!LeastSquares(pts, mx, &slope, &y_at_mx)) return std::nullopt;
+  } else if (method == FitMethod::kRobust) {
+    if (!LeastSquares(pts, mx, &slope, &y_at_mx)) return std::nullopt;
+    // Twice: drop what lies beyond 3.5 robust sigmas (1.4826 MAD) of the line, refit the rest.
+    std::vector<double> abs_res(pts.size());
+    for (int round = 0; round < 2; ++round) {
+      for (size_t i = 0; i < pts.size(); ++i) {
+        abs_res[i] = std::abs(pts[i].y - (y_at_mx + slope * (pts[i].x - mx)));
+      }
+      std::vector<double> sorted = abs_res;
+      std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2), sorted.end());
+      const double sigma = 1.4826 * sorted[sorted.size() / 2];
+      const double limit = std::max(3.5 * sigma, 1.0);
+      std::vector<P> inliers;
+      for (size_t i = 0; i < pts.size(); ++i) {
+        if (abs_res[i] <= limit) inliers.push_back(pts[i]);
+      }
+      if (inliers.size() < 2 || inliers.size() == used->size()) break;
+      double kmx = 0;
+      for (const P& p : inliers) kmx += p.x;
+      kmx /= static_cast<double>(inliers.size());
+      double s = 0, y = 0;
+      if (!LeastSquares(inliers, kmx, &s, &y)) break;
+      slope = s;
+      y_at_mx = y + s * (mx - kmx);  // the same line, read at the window's mean x
+      kept = std::move(inliers);
+      used = &kept;
     }
-    slope = sxy / sxx;
-    y_at_mx = my;
   } else {
     // Lower convex hull (Andrew's monotone chain), then the edge that spans the mean x.
     std::vector<P> hull;
@@ -77,13 +113,14 @@ std::optional<LinearMap> FitLine(const std::deque<std::pair<int64_t, int64_t>>& 
   map.slope = slope;
   if (quality != nullptr) {
     double sum2 = 0, worst = 0;
-    for (const P& p : pts) {
+    for (const P& p : *used) {
       const double r = p.y - (y_at_mx + slope * (p.x - mx));
       sum2 += r * r;
       worst = std::max(worst, std::abs(r));
     }
-    quality->points = static_cast<int64_t>(pts.size());
-    quality->residual_rms = std::sqrt(sum2 / static_cast<double>(pts.size()));
+    quality->points = static_cast<int64_t>(used->size());
+    quality->trimmed = static_cast<int64_t>(pts.size() - used->size());
+    quality->residual_rms = std::sqrt(sum2 / static_cast<double>(used->size()));
     quality->residual_max = worst;
   }
   return map;

@@ -23,6 +23,9 @@ class LtcDeviceImpl final : public LtcTimecodeDevice {
         line_(pcm_.rate, house) {
     info_.id = std::move(id);
     info_.kind = "timecode";
+    // Frame times are their period's timestamp plus the offset into it: read times (or
+    // htimestamps latched with the hardware pointer), never early, late by a varying latency.
+    info_.timestamps = TimestampKind::kArrival;
     info_.backend = "ltc";
   }
   ~LtcDeviceImpl() override { Stop(); }

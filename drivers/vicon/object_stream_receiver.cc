@@ -11,6 +11,10 @@
 namespace duet {
 namespace {
 
+// How far behind the last delivered frame a datagram may be and still count as late (UDP
+// reorders by a few frames at most).
+constexpr int32_t kLateWindowFrames = 16;
+
 class ReceiverImpl final : public ViconObjectStreamReceiver {
  public:
   ReceiverImpl(size_t objects_per_frame, const Clock* clock, FrameCallback cb)
@@ -67,8 +71,10 @@ class ReceiverImpl final : public ViconObjectStreamReceiver {
       return;
     }
     if (have_pending_ && parsed->frame_number != pending_.frame_number) Deliver();
-    if (delivered_any_ && !have_pending_ &&
-        static_cast<int32_t>(parsed->frame_number - last_delivered_) <= 0) {
+    // A frame at or a little behind the last one delivered arrived late (UDP reorders); one far
+    // behind is a Tracker that restarted its frame numbers, and the core renumbers it.
+    const int32_t behind = static_cast<int32_t>(last_delivered_ - parsed->frame_number);
+    if (delivered_any_ && !have_pending_ && behind >= 0 && behind < kLateWindowFrames) {
       ++stats_.late;
       return;
     }

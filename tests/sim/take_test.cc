@@ -14,6 +14,7 @@
 #include "duet/base/file.h"
 #include "generator/motion/studio_skeleton.h"
 #include "foxglove/CompressedImage.pb.h"
+#include "foxglove/RawImage.pb.h"
 #include "generator/motion/bvh.h"
 #include "absl/strings/str_split.h"
 #include "duet/base/arkit.h"
@@ -43,15 +44,13 @@ StudioConfig TestConfig(const std::string& root, const HouseCase& h) {
   c.world.house.drift_ppm = h.house_ppm;
   c.world.clap_period_frames = 120;  // a clap every 120 house frames, at frame 15 mod 120
   c.world.clap_phase_frames = 15;
+  // Otherwise the hostile defaults: drifting audio clocks (+85 and -70 ppm), latency, two-sided
+  // jitter with outliers, counters that start anywhere, wrap and restart.
   for (auto& r : c.rigs) {
-    r.audio_drift_ppm = 50;
-    r.frame_jitter_ms = 3;
-    r.audio_jitter_ms = 0.25;
     r.color_rate = h.color;
     r.depth_rate = h.depth;
   }
   c.mocap.rate = h.mocap;
-  c.mocap.packet_jitter_ms = 3;
   return c;
 }
 
@@ -108,13 +107,16 @@ TEST_P(SimTakeTest, FiveSecondTakeIsFrameExactOnEveryStream) {
   auto m = ReadManifest(done->path).value();
   EXPECT_EQ(m.start_frame, start);
   EXPECT_EQ(m.stop_frame, start + 150);  // round(5 s * 30) or round(5 s * 29.97)
-  // House [start, stop) in true seconds, and the samples a +50 ppm device takes in it.
+  // House [start, stop) in true seconds, and the samples each drifting device takes in it.
   const double take_s = 150.0 * house.den() / house.num() / (1 + h.house_ppm * 1e-6);
-  const double device_samples = take_s * 48000 * (1 + 50e-6);
+  const StudioConfig config = TestConfig(dir_.path(), h);
   const int64_t export_samples = 150 * 48000 * house.den() / house.num();
   const int64_t color_ratio = h.color.num * house.den() / (h.color.den * house.num());
   const int64_t mocap_ratio = h.mocap.num * house.den() / (h.mocap.den * house.num());
-  for (const std::string actor : {"A", "B"}) {
+  for (int actor_index = 0; actor_index < 2; ++actor_index) {
+    const std::string actor = actor_index == 0 ? "A" : "B";
+    const double ppm = config.rigs[static_cast<size_t>(actor_index)].audio_drift_ppm;
+    const double device_samples = take_s * 48000 * (1 + ppm * 1e-6);
     const StreamRecord* color = Find(m, actor + "/color");
     const StreamRecord* depth = Find(m, actor + "/depth");
     ASSERT_NE(color, nullptr);
@@ -127,10 +129,13 @@ TEST_P(SimTakeTest, FiveSecondTakeIsFrameExactOnEveryStream) {
     for (const std::string mic : {"main", "backup"}) {
       const StreamRecord* a = Find(m, actor + "/mic/" + mic);
       ASSERT_NE(a, nullptr);
-      // 240000 * (1 + 50e-6) = 240012 on an exact 30 fps house clock
+      // 240000 * (1 + 85e-6) = 240020.4 on an exact 30 fps house clock
       // Within one sample (the expectation is not an integer: allow its rounding error).
       EXPECT_NEAR(static_cast<double>(a->count), device_samples, 1.0 + 1e-6) << actor << " " << mic;
-      EXPECT_NEAR(a->clock_fit.fitted_rate_hz, 48000 * (1 + 50e-6), 0.05);
+      // Eight seconds of periods stamped with +-0.1 ms of jitter and outliers give the device's
+      // rate to a few ppm; the cut needs the line's position, which is far better.
+      EXPECT_NEAR(a->clock_fit.fitted_rate_hz, 48000 * (1 + ppm * 1e-6), 0.25) << actor;
+      EXPECT_EQ(a->clock_fit.method, "robust");
       auto wav = ReadWavSummary(done->path + "/" + a->file).value();
       EXPECT_EQ(wav.frames, a->count);
       // The start timecode in samples since midnight.
@@ -146,11 +151,11 @@ TEST_P(SimTakeTest, FiveSecondTakeIsFrameExactOnEveryStream) {
     const int64_t clap = PeakIndex(exported, static_cast<size_t>(clap_at - 4000), static_cast<size_t>(clap_at + 4000));
     EXPECT_NEAR(clap, clap_at, 1) << actor;
 
-    // Burnt-in numbers of the first and last color frames.
+    // Burnt-in numbers of every color frame.
     auto map = MappedFile::Open(done->path + "/" + color->file).value();
     auto scan = mcap::Scan(map.view()).value();
     ASSERT_EQ(scan.messages.size(), static_cast<size_t>(150 * color_ratio));
-    for (size_t i : {size_t{0}, static_cast<size_t>(150 * color_ratio - 1)}) {
+    for (size_t i = 0; i < scan.messages.size(); ++i) {
       foxglove::CompressedImage img;
       ASSERT_TRUE(img.ParseFromArray(scan.messages[i].data.data(), static_cast<int>(scan.messages[i].data.size())));
       int w = 0, h = 0;
@@ -161,6 +166,19 @@ TEST_P(SimTakeTest, FiveSecondTakeIsFrameExactOnEveryStream) {
       // What the camera burnt into the picture: the frame's own number and house frame.
       EXPECT_EQ(burnt.stream_frame, static_cast<uint32_t>(start * color_ratio + static_cast<int64_t>(i)));
       EXPECT_EQ(burnt.house_frame, static_cast<uint32_t>(start + static_cast<int64_t>(i) / color_ratio));
+    }
+    // The frame index every depth frame carries in its first two pixels (depth runs at the
+    // house rate in every case here).
+    auto depth_map = MappedFile::Open(done->path + "/" + depth->file).value();
+    auto depth_scan = mcap::Scan(depth_map.view()).value();
+    ASSERT_EQ(depth_scan.messages.size(), 150u);
+    for (size_t i = 0; i < depth_scan.messages.size(); ++i) {
+      foxglove::RawImage img;
+      ASSERT_TRUE(img.ParseFromArray(depth_scan.messages[i].data.data(), static_cast<int>(depth_scan.messages[i].data.size())));
+      ASSERT_GE(img.data().size(), 4u);
+      const auto* px = reinterpret_cast<const uint8_t*>(img.data().data());
+      const uint32_t k = static_cast<uint32_t>(px[0] | px[1] << 8 | px[2] << 16 | px[3] << 24);
+      EXPECT_EQ(k, static_cast<uint32_t>(start + static_cast<int64_t>(i))) << actor << " depth message " << i;
     }
   }
   const StreamRecord* mocap = Find(m, "mocap");
@@ -230,7 +248,7 @@ TEST_P(SimTakeTest, FiveSecondTakeIsFrameExactOnEveryStream) {
 
 INSTANTIATE_TEST_SUITE_P(
     HouseClocks, SimTakeTest,
-    ::testing::Values(HouseCase{"30", 0, {60, 1}, {30, 1}, {120, 1}},
+    ::testing::Values(HouseCase{"30", 35, {60, 1}, {30, 1}, {120, 1}},
                       // Drop-frame labels end to end, and a house generator that drifts too.
                       HouseCase{"29.97df", 20, {60000, 1001}, {30000, 1001}, {120000, 1001}}),
     [](const ::testing::TestParamInfo<HouseCase>& i) {
@@ -281,7 +299,7 @@ TEST(SimDropoutTest, UnpluggedRigLeavesGapsNotAShorterTake) {
   ASSERT_NE(b_main, nullptr);
   // Audio keeps its timeline: the lost second is silence in the file, listed as a gap.
   // (The exactness of the cut itself is FiveSecondTakeIsFrameExactOnEveryStream's business.)
-  EXPECT_NEAR(static_cast<double>(b_main->count), 144000 * (1 + 50e-6), 2.0);
+  EXPECT_NEAR(static_cast<double>(b_main->count), 144000 * (1 + config.rigs[1].audio_drift_ppm * 1e-6), 2.0);
   EXPECT_NEAR(gap_total(*b_main), 48000, 480);
   for (const char* name : {"A/color", "A/depth", "A/mic/main", "mocap"}) {
     EXPECT_TRUE(Find(m, name)->gaps.empty()) << name;

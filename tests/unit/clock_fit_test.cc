@@ -87,5 +87,44 @@ TEST(ClockFitTest, NeedsTwoDistinctPoints) {
   EXPECT_FALSE(FitLine(pts, FitMethod::kLowerEnvelope).has_value());
 }
 
+// Device-stamped timestamps: jitter both ways around the event, 1 % late by 5-30 ms and 0.3 %
+// early by 1-3 ms, as the hostile simulated studio stamps them.
+std::deque<std::pair<int64_t, int64_t>> ObserveStamped(double ns_per_tick, double jitter_ns, int64_t step,
+                                                       int64_t count, uint32_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> jitter(-jitter_ns, jitter_ns), unit(0, 1), late(5e6, 30e6), early(1e6, 3e6);
+  std::deque<std::pair<int64_t, int64_t>> pts;
+  for (int64_t i = 0; i < count; ++i) {
+    double y = 5e12 + static_cast<double>(i * step) * ns_per_tick + jitter(rng);
+    const double r = unit(rng);
+    if (r < 0.01) y += late(rng);
+    else if (r < 0.013) y -= early(rng);
+    pts.emplace_back(1'000'000 + i * step, std::llround(y));
+  }
+  return pts;
+}
+
+TEST(ClockFitTest, RobustFitIsUnbiasedUnderTwoSidedJitterWithOutliers) {
+  // Audio periods stamped with +-0.1 ms of jitter and outliers, 85 ppm fast, 10 s.
+  const double ns_per_sample = 1e9 / (48000 * (1 + 85e-6));
+  const auto pts = ObserveStamped(ns_per_sample, 1e5, 480, 1000, 3);
+  FitQuality q;
+  const LinearMap robust = FitLine(pts, FitMethod::kRobust, &q).value();
+  const LinearMap ls = FitLine(pts, FitMethod::kLeastSquares).value();
+  const LinearMap envelope = FitLine(pts, FitMethod::kLowerEnvelope).value();
+  const double mid_x = 1'000'000 + 500 * 480;
+  const double truth = 5e12 + 500 * 480 * ns_per_sample;
+  // Within a fifth of a sample (20.8 us) where least squares is pulled late by the outliers and
+  // the lower envelope early by the jitter and the early ones.
+  EXPECT_NEAR(robust.Map(mid_x), truth, 4'000);
+  EXPECT_GT(ls.Map(mid_x) - truth, 100'000);
+  EXPECT_LT(envelope.Map(mid_x) - truth, -100'000);
+  EXPECT_NEAR(robust.slope / ns_per_sample - 1, 0, 3e-6);
+  // The inliers' spread is the jitter's (uniform +-0.1 ms: 58 us rms), the outliers left out.
+  EXPECT_NEAR(q.residual_rms, 57'700, 6'000);
+  EXPECT_GE(q.trimmed, 10);
+  EXPECT_EQ(q.points + q.trimmed, 1000);
+}
+
 }  // namespace
 }  // namespace duet

@@ -15,7 +15,9 @@ TEST(ConfigTest, TheShippedExampleParses) {
   auto c = ParseStudioConfig(*text);
   ASSERT_TRUE(c.ok()) << c.status();
   ASSERT_EQ(c->rigs.size(), 2u);
-  EXPECT_EQ(c->rigs[1].audio_drift_ppm, -30);
+  EXPECT_EQ(c->rigs[1].audio_drift_ppm, -70);
+  EXPECT_EQ(c->rigs[0].frame_latency_ms, 3);
+  EXPECT_EQ(c->world.hostility.counter_jump_s, 6);
   EXPECT_EQ(c->mocap.rate, (Rational{120, 1}));
   EXPECT_EQ(c->world.house.rate, FrameRate::Parse("30").value());
 }
@@ -29,6 +31,39 @@ TEST(ConfigTest, UnknownKeysAndBadValuesAreErrors) {
   EXPECT_EQ(ParseStudioConfig(R"({"actors": [{"name": "../A"}]})").status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_EQ(ParseStudioConfig(R"({"actors": [{"name": "A"}, {"name": "A"}]})").status().code(),
             absl::StatusCode::kInvalidArgument);
+}
+
+TEST(ConfigTest, TheSimulatedStudioIsHostileUnlessToldToBeCalm) {
+  const StudioConfig hostile = ParseStudioConfig("{}").value();
+  EXPECT_TRUE(hostile.world.hostility.two_sided);
+  EXPECT_GT(hostile.world.hostility.outlier_rate, 0);
+  EXPECT_GT(hostile.world.hostility.counter_jump_s, 0);
+  EXPECT_NE(hostile.world.house.drift_ppm, 0);
+  EXPECT_EQ(hostile.rigs[0].audio_drift_ppm, 85);
+  EXPECT_EQ(hostile.rigs[1].audio_drift_ppm, -70);
+  const StudioConfig calm = ParseStudioConfig(R"({"sim": {"calm": true}})").value();
+  EXPECT_FALSE(calm.world.hostility.two_sided);
+  EXPECT_EQ(calm.world.hostility.outlier_rate, 0);
+  EXPECT_EQ(calm.world.hostility.counter_jump_s, 0);
+  EXPECT_EQ(calm.world.house.drift_ppm, 0);
+  EXPECT_EQ(calm.rigs[0].frame_latency_ms, 0);
+  EXPECT_EQ(calm.rigs[1].audio_drift_ppm, -30);
+  // Keys still override the calm defaults, wherever they stand in the file.
+  const StudioConfig mixed = ParseStudioConfig(
+      R"({"house": {"drift_ppm": 12}, "actors": [{"name": "A", "frame_latency_ms": 1.5}], "sim": {"calm": true}})").value();
+  EXPECT_EQ(mixed.world.house.drift_ppm, 12);
+  EXPECT_EQ(mixed.rigs[0].frame_latency_ms, 1.5);
+  EXPECT_EQ(mixed.rigs[0].frame_jitter_ms, 2.0);
+  // Bad values name their key.
+  auto bad = ParseStudioConfig(R"({"sim": {"outlier_rate": 2}})");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.status().message().find("sim.outlier_rate"), std::string::npos) << bad.status();
+  bad = ParseStudioConfig(R"({"sim": {"calm": "yes"}})");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.status().message().find("sim.calm"), std::string::npos) << bad.status();
+  bad = ParseStudioConfig(R"({"actors": [{"name": "A", "frame_latency_ms": -1}]})");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.status().message().find("frame_latency_ms"), std::string::npos) << bad.status();
 }
 
 TEST(ConfigTest, AnActorsSkeletonComesFromABvhFile) {

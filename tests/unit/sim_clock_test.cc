@@ -16,10 +16,12 @@ TEST(SimClockTest, HouseTimecodeFollowsAManualClock) {
   ManualClock clock(5 * kNsPerSecond);
   sim::WorldConfig wc;
   wc.house.rate = FrameRate::Parse("30").value();
+  sim::Calm(&wc);  // an exact generator: no drift, no jitter, no outliers
   wc.house.jitter_ms = 0;
   auto world = std::make_shared<sim::SimWorld>(&clock, wc, 108000);  // 01:00:00:00
   HouseClock house(wc.house.rate, &clock);
   auto generator = sim::MakeSimTimecodeGenerator(world);
+  house.SetTimestampKind(generator->info().timestamps);
   ASSERT_TRUE(generator->Start(&house).ok());
   EXPECT_EQ(house.lock(), LockState::kNoSignal);
   // Two seconds of simulated time, in frame-sized steps, however long that takes for real.

@@ -6,8 +6,10 @@
 // than the event. The fit is therefore the lower support line of the points: among lines that
 // lie on or below every point it takes the one closest to them on average, which is the edge of
 // the lower convex hull spanning the mean x. With latency noise it recovers the zero-latency
-// line; least squares would be biased by the mean latency. A least-squares fit is also offered
-// for symmetric noise.
+// line; least squares would be biased by the mean latency. For timestamps a device stamps itself
+// (symmetric jitter around the event, with outliers) the robust fit is unbiased: least squares,
+// then the points beyond 3.5 robust standard deviations (from the median absolute residual) are
+// dropped and the rest refitted, twice.
 
 #include <cstdint>
 #include <deque>
@@ -25,11 +27,12 @@ struct LinearMap {
   double Inverse(double y) const { return x0 + (y - y0) / slope; }
 };
 
-enum class FitMethod { kLowerEnvelope = 1, kLeastSquares = 2 };
+enum class FitMethod { kLowerEnvelope = 1, kLeastSquares = 2, kRobust = 3 };
 
 struct FitQuality {
-  int64_t points = 0;
-  double residual_rms = 0;  // of y above the line, in y units
+  int64_t points = 0;       // the points the line rests on
+  int64_t trimmed = 0;      // robust fit: points of the window it left out
+  double residual_rms = 0;  // of y about the line, in y units, over `points`
   double residual_max = 0;
 };
 

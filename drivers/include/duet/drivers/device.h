@@ -26,6 +26,13 @@ struct Rational {
   friend bool operator==(const Rational&, const Rational&) = default;
 };
 
+// How a stream's (or a timecode source's) timestamps relate to the events they time. The core
+// picks its clock fit from this: a lower envelope for arrival times, a robust line for stamps.
+enum class TimestampKind {
+  kArrival = 1,  // a read or arrival time on the host: never early, late by a varying latency
+  kStamped = 2,  // stamped at the event by the device or its driver: jitter both ways, outliers
+};
+
 struct StreamDescriptor {
   std::string name;       // unique in the studio: "A/color", "A/audio", "mocap"
   StreamKind kind = StreamKind::kColor;
@@ -36,6 +43,8 @@ struct StreamDescriptor {
   int height = 0;
   std::string format;     // "jpeg", "16UC1", "vicon-objects", "s24", "arkit-61"
   std::vector<std::string> channel_names;  // audio: one per interleaved channel
+  TimestampKind timestamps = TimestampKind::kArrival;
+  int counter_bits = 32;  // frame streams: the device's frame counter wraps at 2^counter_bits
 };
 
 // One video, depth or mocap frame with its native timing.
@@ -79,6 +88,7 @@ struct DeviceInfo {
   std::string kind;     // "head_rig", "mocap", "timecode"
   std::string backend;  // "sim", "vicon-udp"
   std::vector<StreamDescriptor> streams;
+  TimestampKind timestamps = TimestampKind::kArrival;  // timecode devices: their readings' times
 };
 
 // A capture device. Start() and Stop() are called from one control thread.

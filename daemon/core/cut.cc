@@ -1,0 +1,67 @@
+#include "daemon/core/cut.h"
+
+#include <cmath>
+
+namespace duet {
+
+int64_t CeilDiv(__int128 a, __int128 b) {
+  __int128 q = a / b;
+  if ((a % b != 0) && ((a < 0) == (b < 0))) ++q;
+  return static_cast<int64_t>(q);
+}
+
+namespace {
+int64_t FloorDiv(__int128 a, __int128 b) {
+  __int128 q = a / b;
+  if ((a % b != 0) && ((a < 0) != (b < 0))) --q;
+  return static_cast<int64_t>(q);
+}
+}  // namespace
+
+SlotGrid::SlotGrid(Rational stream_rate, FrameRate house)
+    : rate_(stream_rate), num_(stream_rate.num * house.den()), den_(stream_rate.den * house.num()) {}
+
+int64_t SlotGrid::FirstSlot(int64_t house_frame) const {
+  return CeilDiv(static_cast<__int128>(house_frame) * num_, den_);
+}
+
+int64_t SlotGrid::SlotAt(double position) const {
+  return std::llround(position * static_cast<double>(num_) / static_cast<double>(den_));
+}
+
+int64_t SlotGrid::HouseFrameOf(int64_t slot) const {
+  return FloorDiv(static_cast<__int128>(slot) * den_, num_);
+}
+
+uint64_t SlotGrid::LogTimeNs(int64_t slot) const {
+  return static_cast<uint64_t>(static_cast<__int128>(slot) * 1'000'000'000 * rate_.den / rate_.num);
+}
+
+SlotDecision DecideSlot(int64_t slot, int64_t start_slot, int64_t next_slot,
+                        std::optional<int64_t> stop_slot) {
+  if (stop_slot && slot >= *stop_slot) return {SlotAction::kPastStop, 0};
+  if (slot < start_slot) return {SlotAction::kBeforeStart, 0};
+  if (slot < next_slot) return {SlotAction::kDuplicate, 0};
+  return {SlotAction::kWrite, slot - next_slot};
+}
+
+std::optional<int64_t> CutSample(const LinearMap& fit, double mono_ns, int64_t newest_end,
+                                 int64_t settle) {
+  if (fit.slope <= 0) return std::nullopt;
+  const double x = fit.Inverse(mono_ns);
+  if (static_cast<double>(newest_end) < x + static_cast<double>(settle)) return std::nullopt;
+  return std::llround(x);
+}
+
+int64_t ExpectedSamples(int64_t start, int64_t stop, int rate, const FrameRate& house) {
+  if (stop <= start) return 0;
+  return static_cast<int64_t>(static_cast<__int128>(stop - start) * rate * house.den() / house.num());
+}
+
+bool StreamLost(std::optional<double> stop_mono_ns, MonoNs now, MonoNs last_data_ns,
+                double timeout_ns) {
+  return stop_mono_ns && static_cast<double>(now) > *stop_mono_ns &&
+         static_cast<double>(now - last_data_ns) > timeout_ns;
+}
+
+}  // namespace duet

@@ -1,0 +1,99 @@
+#include "daemon/core/frame_index.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace duet {
+namespace {
+
+// A counter may run a few frames ahead of what jittered timestamps say has elapsed.
+constexpr double kSlackFrames = 8;
+
+}  // namespace
+
+FrameIndexer::FrameIndexer(int counter_bits, double ns_per_frame)
+    : bits_(std::clamp(counter_bits, 1, 64)), ns_per_frame_(std::max(ns_per_frame, 1.0)) {}
+
+uint64_t FrameIndexer::Step(uint64_t from, uint64_t to) const {
+  uint64_t d = to - from;
+  if (bits_ < 64) d &= (uint64_t{1} << bits_) - 1;
+  return d;
+}
+
+bool FrameIndexer::Plausible(uint64_t step, MonoNs from_ns, MonoNs to_ns) const {
+  if (step == 0) return false;
+  const double elapsed = std::max(0.0, static_cast<double>(to_ns - from_ns) / ns_per_frame_);
+  return static_cast<double>(step) <= elapsed + kSlackFrames;
+}
+
+int64_t FrameIndexer::Renumber(const std::optional<LinearMap>& fit) const {
+  if (!fit || fit->slope <= 0) {
+    // No fit yet: the time since the last frame before the jump says how many frames passed.
+    const double elapsed = static_cast<double>(held_.front()->timestamp_ns - jump_from_ns_) / ns_per_frame_;
+    return last_index_ + std::max<int64_t>(1, std::llround(elapsed));
+  }
+  std::vector<int64_t> votes;
+  for (size_t i = 0; i < held_.size(); ++i) {
+    votes.push_back(std::llround(fit->Inverse(static_cast<double>(held_[i]->timestamp_ns))) - held_steps_[i]);
+  }
+  std::nth_element(votes.begin(), votes.begin() + static_cast<std::ptrdiff_t>(votes.size() / 2), votes.end());
+  return votes[votes.size() / 2];
+}
+
+std::vector<IndexedFrame> FrameIndexer::Release(const std::optional<LinearMap>& fit) {
+  std::vector<IndexedFrame> out;
+  if (held_.empty()) return out;
+  const int64_t first = std::max(Renumber(fit), last_index_ + 1);
+  for (size_t i = 0; i < held_.size(); ++i) out.push_back({first + held_steps_[i], std::move(held_[i])});
+  last_index_ = out.back().index;
+  held_.clear();
+  held_steps_.clear();
+  return out;
+}
+
+void FrameIndexer::Hold(std::shared_ptr<const CapturedFrame> frame) {
+  ++stats_.jumps;
+  jump_from_ns_ = last_ns_;
+  last_raw_ = frame->sequence;
+  last_ns_ = frame->timestamp_ns;
+  held_.push_back(std::move(frame));
+  held_steps_.push_back(0);
+}
+
+std::vector<IndexedFrame> FrameIndexer::Add(std::shared_ptr<const CapturedFrame> frame,
+                                            const std::optional<LinearMap>& fit) {
+  std::vector<IndexedFrame> out;
+  if (!started_) {
+    started_ = true;
+    last_raw_ = frame->sequence;
+    last_ns_ = frame->timestamp_ns;
+    last_index_ = 0;
+    out.push_back({0, std::move(frame)});
+    return out;
+  }
+  const uint64_t step = Step(last_raw_, frame->sequence);
+  if (!Plausible(step, last_ns_, frame->timestamp_ns)) {
+    // A counter jump (or another one while the last collects its votes).
+    out = Release(fit);
+    Hold(std::move(frame));
+    if (!fit) {
+      auto now = Release(fit);
+      for (auto& f : now) out.push_back(std::move(f));
+    }
+    return out;
+  }
+  if (frame->sequence < last_raw_) ++stats_.wraps;
+  last_raw_ = frame->sequence;
+  last_ns_ = frame->timestamp_ns;
+  if (held_.empty()) {
+    last_index_ += static_cast<int64_t>(step);
+    out.push_back({last_index_, std::move(frame)});
+    return out;
+  }
+  held_steps_.push_back(held_steps_.back() + static_cast<int64_t>(step));
+  held_.push_back(std::move(frame));
+  if (held_.size() >= kJumpVotes) out = Release(fit);
+  return out;
+}
+
+}  // namespace duet

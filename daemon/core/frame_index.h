@@ -1,0 +1,72 @@
+#pragma once
+// Turns a device's frame counter into a continuous stream index. Device counters start anywhere,
+// wrap at their width and restart from 0 when a camera is re-plugged or a mocap server
+// restarts; the core's clock fit and slots need an index that only moves forward, by one per
+// frame the device produced. A wrap is unwrapped; a step the frame's timestamp cannot explain
+// (backwards, or far ahead of the time that passed) is a counter jump: the frame is renumbered
+// from the stream's clock fit, and since one timestamp can be an outlier, the decision waits for
+// `kJumpVotes` frames on the new counter and takes the median of what their timestamps say.
+// A jump therefore renumbers and loses nothing; frames lost for real (the counter and the time
+// both moved on) stay a gap.
+//
+// Pure: no clock reads, no I/O. Thread-compatible.
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include "duet/base/clock_fit.h"
+#include "duet/drivers/device.h"
+
+namespace duet {
+
+struct IndexedFrame {
+  int64_t index = 0;  // continuous stream index (the clock fit's x)
+  std::shared_ptr<const CapturedFrame> frame;
+};
+
+struct FrameIndexStats {
+  int64_t wraps = 0;
+  int64_t jumps = 0;
+};
+
+class FrameIndexer {
+ public:
+  static constexpr int kJumpVotes = 3;
+
+  // `counter_bits` is the counter's width (1-64); `ns_per_frame` the nominal frame period.
+  FrameIndexer(int counter_bits, double ns_per_frame);
+
+  // Indexes `frame`; `fit` maps index -> monotonic ns (the stream's fit so far, may be empty).
+  // Returns the frames now indexed, oldest first: usually just this one; none while a jump
+  // collects its votes; then all frames held back.
+  std::vector<IndexedFrame> Add(std::shared_ptr<const CapturedFrame> frame,
+                                const std::optional<LinearMap>& fit);
+  const FrameIndexStats& stats() const { return stats_; }
+
+ private:
+  // Forward steps of the raw counter from `from` to `to`, modulo its width.
+  uint64_t Step(uint64_t from, uint64_t to) const;
+  // Whether a counter step of `step` fits the time between two frames.
+  bool Plausible(uint64_t step, MonoNs from_ns, MonoNs to_ns) const;
+  // Index of the first held frame, decided from the held frames' timestamps.
+  int64_t Renumber(const std::optional<LinearMap>& fit) const;
+  // Starts holding frames after a jump, with `frame` the first on the new counter.
+  void Hold(std::shared_ptr<const CapturedFrame> frame);
+  // Indexes and returns the held frames.
+  std::vector<IndexedFrame> Release(const std::optional<LinearMap>& fit);
+
+  const int bits_;
+  const double ns_per_frame_;
+  bool started_ = false;
+  uint64_t last_raw_ = 0;
+  MonoNs last_ns_ = 0;
+  MonoNs jump_from_ns_ = 0;  // timestamp of the last frame before the jump being held
+  int64_t last_index_ = -1;
+  std::vector<std::shared_ptr<const CapturedFrame>> held_;  // frames after a jump, in order
+  std::vector<int64_t> held_steps_;                          // their index offsets from held_[0]
+  FrameIndexStats stats_;
+};
+
+}  // namespace duet

@@ -1,0 +1,77 @@
+#include "daemon/core/cut.h"
+
+#include <gtest/gtest.h>
+
+namespace duet {
+namespace {
+
+FrameRate Rate(const char* s) { return FrameRate::Parse(s).value(); }
+
+TEST(CutTest, SlotsOfAStreamTwiceTheHouseRate) {
+  const SlotGrid grid(Rational{60, 1}, Rate("30"));
+  EXPECT_EQ(grid.FirstSlot(1000), 2000);
+  EXPECT_EQ(grid.SlotAt(1000.0), 2000);
+  EXPECT_EQ(grid.SlotAt(1000.24), 2000);  // nearest slot: a quarter of a 60 fps frame late
+  EXPECT_EQ(grid.SlotAt(1000.26), 2001);
+  EXPECT_EQ(grid.HouseFrameOf(2001), 1000);
+  EXPECT_EQ(grid.LogTimeNs(60), 1'000'000'000u);
+}
+
+TEST(CutTest, SlotsOfAStreamAtHalfTheHouseRate) {
+  // 30 fps depth under a 60 fps house clock: slot k is house frame 2k; a take starting on an
+  // odd house frame starts at the next slot.
+  const SlotGrid grid(Rational{30, 1}, Rate("60"));
+  EXPECT_EQ(grid.FirstSlot(101), 51);
+  EXPECT_EQ(grid.FirstSlot(100), 50);
+  EXPECT_EQ(grid.HouseFrameOf(51), 102);
+  EXPECT_EQ(grid.SlotAt(101.9), 51);
+}
+
+TEST(CutTest, SlotsOnDropFrameHouseTime) {
+  const SlotGrid grid(Rational{60000, 1001}, Rate("29.97df"));
+  EXPECT_EQ(grid.FirstSlot(150), 300);
+  EXPECT_EQ(grid.HouseFrameOf(301), 150);
+  EXPECT_EQ(grid.LogTimeNs(60), 1'001'000'000u);
+}
+
+TEST(CutTest, SlotDecisions) {
+  EXPECT_EQ(DecideSlot(9, 10, 10, std::nullopt).action, SlotAction::kBeforeStart);
+  EXPECT_EQ(DecideSlot(10, 10, 10, std::nullopt).action, SlotAction::kWrite);
+  EXPECT_EQ(DecideSlot(10, 10, 10, std::nullopt).missing, 0);
+  const SlotDecision gap = DecideSlot(14, 10, 11, std::nullopt);
+  EXPECT_EQ(gap.action, SlotAction::kWrite);
+  EXPECT_EQ(gap.missing, 3);
+  EXPECT_EQ(DecideSlot(10, 10, 11, std::nullopt).action, SlotAction::kDuplicate);
+  EXPECT_EQ(DecideSlot(20, 10, 15, 20).action, SlotAction::kPastStop);
+  EXPECT_EQ(DecideSlot(19, 10, 15, 20).action, SlotAction::kWrite);
+  // Past the stop wins over everything, even a slot before the start.
+  EXPECT_EQ(DecideSlot(5, 10, 10, 5).action, SlotAction::kPastStop);
+}
+
+TEST(CutTest, CutSampleWaitsForTheFitToSettle) {
+  // Sample x at 1e9 + x * 20833.33 ns (48 kHz).
+  const LinearMap fit{0, 1e9, 1e9 / 48000};
+  const double mono = 1e9 + 48000.4 * (1e9 / 48000);
+  EXPECT_FALSE(CutSample(fit, mono, 48000 + 23999, 24000).has_value());
+  EXPECT_EQ(CutSample(fit, mono, 48000 + 24001, 24000), 48000);
+  const double later = 1e9 + 1000.6 * (1e9 / 48000);
+  EXPECT_EQ(CutSample(fit, later, 1'000'000, 0), 1001);
+  EXPECT_FALSE(CutSample(LinearMap{0, 0, 0}, later, 1'000'000, 0).has_value());
+}
+
+TEST(CutTest, ExpectedSamples) {
+  EXPECT_EQ(ExpectedSamples(100, 250, 48000, Rate("30")), 240000);
+  // 150 frames of 29.97: 150 * 1001 / 30000 s = 240240 samples.
+  EXPECT_EQ(ExpectedSamples(0, 150, 48000, Rate("29.97df")), 240240);
+  EXPECT_EQ(ExpectedSamples(10, 10, 48000, Rate("30")), 0);
+}
+
+TEST(CutTest, AStreamIsLostOnlyPastTheStopAndAfterTheTimeout) {
+  EXPECT_FALSE(StreamLost(std::nullopt, 10'000, 0, 1000));    // no stop yet: wait
+  EXPECT_FALSE(StreamLost(20'000.0, 10'000, 0, 1000));        // stop not reached
+  EXPECT_FALSE(StreamLost(5'000.0, 10'000, 9'500, 1000));     // silent for 500 ns only
+  EXPECT_TRUE(StreamLost(5'000.0, 10'000, 8'000, 1000));
+}
+
+}  // namespace
+}  // namespace duet

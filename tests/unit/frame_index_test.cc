@@ -1,0 +1,108 @@
+#include "daemon/core/frame_index.h"
+
+#include <gtest/gtest.h>
+
+#include <vector>
+
+namespace duet {
+namespace {
+
+constexpr double kPeriod = 1e9 / 60;  // a 60 fps camera
+constexpr MonoNs kT0 = 7'000'000'000;
+
+std::shared_ptr<const CapturedFrame> Frame(uint64_t sequence, double t_ns) {
+  auto f = std::make_shared<CapturedFrame>();
+  f->sequence = sequence;
+  f->timestamp_ns = static_cast<MonoNs>(t_ns);
+  return f;
+}
+
+// The stream's fit as the core has it: index k at kT0 + k * period.
+std::optional<LinearMap> Fit() { return LinearMap{0, static_cast<double>(kT0), kPeriod}; }
+
+// Feeds frame k (true index) with counter `seq` at its true time plus `late_ns`.
+std::vector<int64_t> Feed(FrameIndexer* ix, int64_t k, uint64_t seq, double late_ns = 0,
+                          std::optional<LinearMap> fit = Fit()) {
+  std::vector<int64_t> out;
+  for (const IndexedFrame& f : ix->Add(Frame(seq, static_cast<double>(kT0) + static_cast<double>(k) * kPeriod + late_ns), fit)) {
+    out.push_back(f.index);
+  }
+  return out;
+}
+
+TEST(FrameIndexerTest, ConsecutiveCountersAreConsecutiveIndexes) {
+  FrameIndexer ix(32, kPeriod);
+  for (int64_t k = 0; k < 10; ++k) EXPECT_EQ(Feed(&ix, k, 5000 + static_cast<uint64_t>(k)), std::vector<int64_t>{k});
+  EXPECT_EQ(ix.stats().jumps, 0);
+}
+
+TEST(FrameIndexerTest, AOneByteCounterWrapsWithoutAJump) {
+  FrameIndexer ix(8, kPeriod);
+  for (int64_t k = 0; k < 20; ++k) {
+    EXPECT_EQ(Feed(&ix, k, static_cast<uint64_t>((250 + k) % 256)), std::vector<int64_t>{k});
+  }
+  EXPECT_EQ(ix.stats().wraps, 1);
+  EXPECT_EQ(ix.stats().jumps, 0);
+}
+
+TEST(FrameIndexerTest, AThirtyTwoBitCounterWraps) {
+  FrameIndexer ix(32, kPeriod);
+  for (int64_t k = 0; k < 8; ++k) {
+    EXPECT_EQ(Feed(&ix, k, (uint64_t{1} << 32) - 3 + static_cast<uint64_t>(k) & 0xFFFFFFFFu), std::vector<int64_t>{k});
+  }
+  EXPECT_EQ(ix.stats().wraps, 1);
+}
+
+TEST(FrameIndexerTest, ARestartFromZeroRenumbersAndLosesNothing) {
+  FrameIndexer ix(32, kPeriod);
+  for (int64_t k = 0; k < 50; ++k) Feed(&ix, k, 90'000 + static_cast<uint64_t>(k));
+  // Re-plugged: the counter starts again from 0 on the very next frame. The frames wait for
+  // three votes, then come out numbered on.
+  EXPECT_TRUE(Feed(&ix, 50, 0).empty());
+  EXPECT_TRUE(Feed(&ix, 51, 1).empty());
+  EXPECT_EQ(Feed(&ix, 52, 2), (std::vector<int64_t>{50, 51, 52}));
+  EXPECT_EQ(Feed(&ix, 53, 3), std::vector<int64_t>{53});
+  EXPECT_EQ(ix.stats().jumps, 1);
+}
+
+TEST(FrameIndexerTest, AnOutlierTimestampAtTheJumpIsOutvoted) {
+  FrameIndexer ix(32, kPeriod);
+  for (int64_t k = 0; k < 50; ++k) Feed(&ix, k, 1234 + static_cast<uint64_t>(k));
+  // The first frame on the new counter arrives 30 ms late (almost two frames): alone it would
+  // say frame 52.
+  EXPECT_TRUE(Feed(&ix, 50, 0, 30e6).empty());
+  EXPECT_TRUE(Feed(&ix, 51, 1, -1e6).empty());
+  EXPECT_EQ(Feed(&ix, 52, 2, 1.5e6), (std::vector<int64_t>{50, 51, 52}));
+}
+
+TEST(FrameIndexerTest, FramesReallyLostStayAGap) {
+  FrameIndexer ix(16, kPeriod);
+  for (int64_t k = 0; k < 10; ++k) Feed(&ix, k, 100 + static_cast<uint64_t>(k));
+  // Five frames lost on the way: counter and time both moved on by six.
+  EXPECT_EQ(Feed(&ix, 15, 115), std::vector<int64_t>{15});
+  EXPECT_EQ(ix.stats().jumps, 0);
+  // Unplugged for two seconds and back with a fresh counter: numbered by the time that passed.
+  Feed(&ix, 135, 0);
+  Feed(&ix, 136, 1);
+  EXPECT_EQ(Feed(&ix, 137, 2), (std::vector<int64_t>{135, 136, 137}));
+  EXPECT_EQ(ix.stats().jumps, 1);
+}
+
+TEST(FrameIndexerTest, ACounterFarAheadOfTheTimeIsAJump) {
+  FrameIndexer ix(32, kPeriod);
+  for (int64_t k = 0; k < 10; ++k) Feed(&ix, k, 100 + static_cast<uint64_t>(k));
+  Feed(&ix, 10, 5'000'000);
+  Feed(&ix, 11, 5'000'001);
+  EXPECT_EQ(Feed(&ix, 12, 5'000'002), (std::vector<int64_t>{10, 11, 12}));
+}
+
+TEST(FrameIndexerTest, WithoutAFitTheTimeSinceTheLastFrameDecides) {
+  FrameIndexer ix(32, kPeriod);
+  Feed(&ix, 0, 40, 0, std::nullopt);
+  Feed(&ix, 1, 41, 0, std::nullopt);
+  EXPECT_EQ(Feed(&ix, 4, 0, 0, std::nullopt), std::vector<int64_t>{4});
+  EXPECT_EQ(Feed(&ix, 5, 1, 0, std::nullopt), std::vector<int64_t>{5});
+}
+
+}  // namespace
+}  // namespace duet
