@@ -279,6 +279,7 @@ class SimHeadRig final : public Device {
     const int64_t counter_start =
         h.random_counters ? std::uniform_int_distribution<int64_t>(0, int64_t{1} << 31)(phase_rng) : 0;
     Noise jitter(world_->config().seed * 41 + static_cast<uint32_t>(actor_index_), 0.0, config_.audio_jitter_ms, h);
+    world_->PublishAudioClock(actor_index_, {dev_epoch, ns_per_sample, counter_start});
     std::mt19937 noise_rng(world_->config().seed * 43 + actor_index_);
     std::normal_distribution<double> noise(0.0, 1.0);
     const int other = 1 - actor_index_;
@@ -594,6 +595,18 @@ std::pair<SimWorld::Action, double> SimWorld::ActionAt(int index, double t_ns) c
     if (i == index && t_ns >= from && t_ns < to) return {action, from};
   }
   return {Action::kStand, 0};
+}
+
+void SimWorld::PublishAudioClock(int index, AudioClock clock) const {
+  std::lock_guard<std::mutex> lock(dropout_mu_);
+  audio_clocks_[index] = clock;
+}
+
+std::optional<SimWorld::AudioClock> SimWorld::AudioClockOf(int index) const {
+  std::lock_guard<std::mutex> lock(dropout_mu_);
+  auto it = audio_clocks_.find(index);
+  if (it == audio_clocks_.end()) return std::nullopt;
+  return it->second;
 }
 
 double SimWorld::WalkedSeconds(int index, double t_ns) const {

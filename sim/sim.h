@@ -14,9 +14,12 @@
 // latency-only jitter, no outliers, no counter jumps, counters from fixed values.
 
 #include <cstdint>
+#include <cmath>
 #include <functional>
+#include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <tuple>
 #include <string>
 #include <vector>
@@ -119,6 +122,20 @@ class SimWorld {
   // Seconds actor `index` has spent walking before t (the walker stays where it got to).
   double WalkedSeconds(int index, double t_ns) const;
 
+  // Truth about actor `index`'s microphone interface, published by its rig when capture starts:
+  // sample counter value c is captured at true time epoch_ns + (c - counter_start) * ns_per_sample.
+  struct AudioClock {
+    double epoch_ns = 0;
+    double ns_per_sample = 0;
+    int64_t counter_start = 0;
+    // The device sample nearest true time t.
+    int64_t SampleAt(double t_ns) const {
+      return counter_start + static_cast<int64_t>(std::llround((t_ns - epoch_ns) / ns_per_sample));
+    }
+  };
+  void PublishAudioClock(int index, AudioClock clock) const;
+  std::optional<AudioClock> AudioClockOf(int index) const;
+
  private:
   const Clock* clock_;
   WorldConfig config_;
@@ -128,6 +145,7 @@ class SimWorld {
   mutable std::mutex dropout_mu_;
   std::vector<std::tuple<int, double, double>> dropouts_;
   std::vector<std::tuple<int, Action, double, double>> actions_;
+  mutable std::map<int, AudioClock> audio_clocks_;  // guarded by dropout_mu_
 };
 
 // Voice of actor `index` at true time t (seconds since the world epoch), in [-1, 1], and the

@@ -3,8 +3,9 @@
 //   - every color frame's burnt-in frame and house numbers, every depth frame's index pixels,
 //     every face frame's weights and every mocap frame's hips position against the frame the
 //     sim produced for the slot the file puts it in (the offset is in frames of the stream);
-//   - the slate clap in every microphone's BWF against the device sample the sim put it on
-//     (the offset is in samples: under 1 is sample-exact, the expectation being fractional);
+//   - the slate clap in every microphone's BWF against where it belongs: the device sample the
+//     sim put it on, counted from the device sample nearest the start frame's true time (the
+//     offset is in samples, 0 when the cut is sample-exact);
 //   - sample counts against the device's true drift, the clap in export/, and how long
 //     finalizing took (from the stop frame's time to a complete bundle).
 // The studio is the hostile default (drifting clocks, latency, two-sided jitter with outliers,
@@ -241,7 +242,7 @@ int main(int argc, char** argv) {
               "worst audio", "count - truth", "export clap", "done (s)", "verify");
   int exact_streams = 0, total_streams = 0, verified = 0;
   int64_t worst_frame = 0, jumps = 0, outliers = 0;
-  double worst_audio = 0, worst_count = 0, worst_clap = 0;
+  double worst_audio = 0, worst_count = 0, worst_clap = 0, worst_cut = 0;
   uint64_t bytes = 0;
   const int64_t frames = std::llround(seconds * 30);
   std::vector<std::string> problems;
@@ -278,10 +279,17 @@ int main(int argc, char** argv) {
         const double device_rate = 48000 * (1 + config.rigs[static_cast<size_t>(ActorIndex(config, s.actor))].audio_drift_ppm * 1e-6);
         take_count = std::max(take_count, std::abs(static_cast<double>(s.count) - take_ns * 1e-9 * device_rate));
         auto samples = duet::ReadWavSamples(path, nullptr);
-        if (!samples.ok()) return 1;
-        const double truth = clap_ns * 1e-9 * device_rate;  // fractional: the sample grid is the device's
-        const int64_t found = PeakIndex(*samples, static_cast<int64_t>(truth) - 2000, static_cast<int64_t>(truth) + 2000);
-        take_audio = std::max(take_audio, std::abs(static_cast<double>(found) - truth));
+        const auto clock = world->AudioClockOf(ActorIndex(config, s.actor));
+        if (!samples.ok() || !clock) return 1;
+        // The clap sits on the device sample nearest its true time; the file's first sample
+        // should be the device sample nearest the start frame's true time.
+        const int64_t truth = clock->SampleAt(t_start + clap_ns) - clock->SampleAt(t_start);
+        const int64_t found = PeakIndex(*samples, truth - 2000, truth + 2000);
+        take_audio = std::max(take_audio, std::abs(static_cast<double>(found - truth)));
+        // Where the recorder cut, against the start frame's true (fractional) device sample:
+        // within 0.5 is the nearest sample.
+        const double x_true = static_cast<double>(clock->counter_start) + (t_start - clock->epoch_ns) / clock->ns_per_sample;
+        worst_cut = std::max(worst_cut, std::abs(static_cast<double>(s.first_device_index) - x_true));
         continue;
       }
       ++n;
@@ -311,7 +319,7 @@ int main(int argc, char** argv) {
     char frame_col[32], wf[32], wa[32], cnt[32];
     std::snprintf(frame_col, sizeof frame_col, "%d/%d exact", exact, n);
     std::snprintf(wf, sizeof wf, "%lld", static_cast<long long>(take_frame));
-    std::snprintf(wa, sizeof wa, "%.2f", take_audio);
+    std::snprintf(wa, sizeof wa, "%.0f", take_audio);
     std::snprintf(cnt, sizeof cnt, "max %.1f", take_count);
     std::printf("%-5d %-12s %-14s %-12s %-14s %-16s %-20s %-9.2f %s\n", i + 1, label.c_str(), frame_col, wf, wa, cnt,
                 claps.c_str(), finalize_s, ok ? "ok" : "FAILED");
@@ -321,7 +329,8 @@ int main(int argc, char** argv) {
               exact_streams, total_streams, 100.0 * exact_streams / std::max(1, total_streams));
   std::printf("worst frame offset: %lld frames; counter jumps renumbered: %lld; timestamps rejected as outliers: %lld\n",
               static_cast<long long>(worst_frame), static_cast<long long>(jumps), static_cast<long long>(outliers));
-  std::printf("worst audio offset (slate clap in each BWF against the device sample it fell on): %.2f samples\n", worst_audio);
+  std::printf("worst audio offset (slate clap in each BWF against where it belongs): %.0f samples\n", worst_audio);
+  std::printf("audio cut (first sample's device index, take.json) against the start frame's true device position: worst %.2f samples\n", worst_cut);
   std::printf("audio sample count against the device's true drift: worst %.1f samples\n", worst_count);
   std::printf("slate clap in export/ against its true house time: worst %.0f samples at 48 kHz\n", worst_clap);
   std::printf("bundles verified: %d/%d; data written %.1f MB/s of take\n", verified, takes,
