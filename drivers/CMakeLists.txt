@@ -27,6 +27,8 @@ add_library(duet_drivers STATIC
   timecode/ltc_decoder.cc
   timecode/ltc_encoder.cc
   timecode/ltc_line.cc
+  timecode/ltc_output.cc
+  timecode/ltc_output_planner.cc
   timecode/mtc_parser.cc
   vicon/object_stream.cc
   vicon/object_stream_receiver.cc

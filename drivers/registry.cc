@@ -75,7 +75,14 @@ absl::StatusOr<HidReportLayout> LayoutFrom(const json& block, const std::string&
 
 }  // namespace
 
-const char* BackendRoleName(BackendRole role) { return role == BackendRole::kHouse ? "house" : "mics"; }
+const char* BackendRoleName(BackendRole role) {
+  switch (role) {
+    case BackendRole::kHouse: return "house";
+    case BackendRole::kMics: return "mics";
+    case BackendRole::kLtcOut: return "ltc_out";
+  }
+  return "?";
+}
 
 absl::Status BackendRegistry::Register(Backend backend) {
   const auto key = std::make_pair(backend.role, backend.name);
@@ -208,6 +215,43 @@ void RegisterHardwareBackends(BackendRegistry* registry) {
     return std::unique_ptr<Device>(MakeAlsaMicsDevice(*m));
   };
   (void)registry->Register(std::move(alsa));
+
+  Backend out;
+  out.name = "alsa";
+  out.role = BackendRole::kLtcOut;
+  out.keys = {"pcm", "channel", "channels", "rate", "volume_dbfs"};
+  auto out_config = [](const json& b, const std::string& w) -> absl::StatusOr<LtcOutputConfig> {
+    LtcOutputConfig o;
+    auto pcm = Get<std::string>(b, w, "pcm", "");
+    if (!pcm.ok()) return pcm.status();
+    if (pcm->empty()) return KeyError(w, "pcm", "required (an ALSA playback PCM such as hw:CARD=UR22,DEV=0)");
+    o.pcm = *pcm;
+    auto ch = ChannelFrom(b, w, "channel", 0);
+    if (!ch.ok()) return ch.status();
+    o.channel = *ch;
+    auto chs = Get<int>(b, w, "channels", o.channel + 1);
+    if (!chs.ok()) return chs.status();
+    if (*chs <= o.channel || *chs > 64) return KeyError(w, "channels", "must be more than channel and at most 64");
+    o.channels = *chs;
+    auto rate = Get<int>(b, w, "rate", 48000);
+    if (!rate.ok()) return rate.status();
+    if (*rate < 8000 || *rate > 192000) return KeyError(w, "rate", "must be 8000-192000");
+    o.rate = *rate;
+    auto vol = Get<double>(b, w, "volume_dbfs", -18.0);
+    if (!vol.ok()) return vol.status();
+    if (*vol > 0 || *vol < -60) return KeyError(w, "volume_dbfs", "must be -60 to 0");
+    o.volume_dbfs = *vol;
+    return o;
+  };
+  out.validate = [out_config](const json& b, const std::string& w) -> absl::Status { return out_config(b, w).status(); };
+  out.make_follower = [out_config](const BackendContext& c) -> absl::StatusOr<std::unique_ptr<HouseFollower>> {
+    auto o = out_config(c.block, c.where);
+    if (!o.ok()) return o.status();
+    o->id = c.device_id;
+    o->house = c.house_rate;
+    return std::unique_ptr<HouseFollower>(MakeLtcOutputDevice(*o));
+  };
+  (void)registry->Register(std::move(out));
 }
 
 }  // namespace duet

@@ -22,7 +22,7 @@ duet_test_tier(duet_unit_tests
           unit/mcap_test.cc unit/bwf_test.cc unit/vicon_test.cc unit/config_test.cc
           unit/motion_test.cc unit/mel_test.cc unit/sim_clock_test.cc
           unit/timecode_parsers_test.cc unit/house_clock_test.cc unit/live_mic_test.cc
-          unit/frame_index_test.cc unit/cut_test.cc
+          unit/frame_index_test.cc unit/cut_test.cc unit/ltc_output_test.cc
   LIBS duet_core duet_generator
   LABELS unit)
 

@@ -93,7 +93,28 @@ absl::Status SfError(SNDFILE* sf, const Io& io, std::string_view what) {
   return absl::InternalError(absl::StrCat(std::string(what), ": ", sf_strerror(sf)));
 }
 
+int SfSubtype(BwfSampleFormat f) {
+  switch (f) {
+    case BwfSampleFormat::kPcm16: return SF_FORMAT_PCM_16;
+    case BwfSampleFormat::kPcm24: return SF_FORMAT_PCM_24;
+    case BwfSampleFormat::kPcm32: return SF_FORMAT_PCM_32;
+    case BwfSampleFormat::kFloat32: return SF_FORMAT_FLOAT;
+  }
+  return SF_FORMAT_PCM_24;
+}
+
 }  // namespace
+
+absl::StatusOr<BwfSampleFormat> BwfSampleFormatFor(std::string_view stream_format) {
+  if (stream_format == "s16") return BwfSampleFormat::kPcm16;
+  if (stream_format == "s24") return BwfSampleFormat::kPcm24;
+  if (stream_format == "s32") return BwfSampleFormat::kPcm32;
+  if (stream_format == "f32") return BwfSampleFormat::kFloat32;
+  return absl::InvalidArgumentError(absl::StrCat("no BWF sample format for stream format '", std::string(stream_format),
+                                                 "' (s16, s24, s32, f32)"));
+}
+
+int BwfSampleBits(BwfSampleFormat f) { return f == BwfSampleFormat::kPcm16 ? 16 : f == BwfSampleFormat::kPcm24 ? 24 : 32; }
 
 absl::StatusOr<std::unique_ptr<BwfWriter>> BwfWriter::Create(const std::string& path,
                                                              const BwfInfo& info,
@@ -104,10 +125,13 @@ absl::StatusOr<std::unique_ptr<BwfWriter>> BwfWriter::Create(const std::string& 
   SF_INFO sfinfo{};
   sfinfo.samplerate = info.sample_rate;
   sfinfo.channels = info.channels;
-  sfinfo.format = SF_FORMAT_WAV | SF_FORMAT_PCM_24;
+  sfinfo.format = SF_FORMAT_WAV | SfSubtype(info.format);
   w->channels_ = info.channels;
   w->sf_ = sf_open_virtual(&kVio, SFM_RDWR, &sfinfo, w->io_.get());
   if (w->sf_ == nullptr) return SfError(nullptr, *w->io_, absl::StrCat("sf_open(", path, ")"));
+  // Full-scale int32 becomes [-1, 1) in a float file (libsndfile writes the raw integers
+  // otherwise).
+  if (info.format == BwfSampleFormat::kFloat32) sf_command(w->sf_, SFC_SET_SCALE_INT_FLOAT_WRITE, nullptr, SF_TRUE);
 
   SF_BROADCAST_INFO bext{};
   CopyField(bext.description, sizeof bext.description, info.description);
@@ -125,7 +149,9 @@ absl::StatusOr<std::unique_ptr<BwfWriter>> BwfWriter::Create(const std::string& 
   bext.time_reference_high = static_cast<uint32_t>(tr >> 32);
   bext.version = 1;
   const std::string history =
-      absl::StrFormat("A=PCM,F=%d,W=24,M=%s,T=duet\r\n", info.sample_rate,
+      absl::StrFormat("A=%s,F=%d,W=%d,M=%s,T=duet\r\n",
+                      info.format == BwfSampleFormat::kFloat32 ? "PCM_FLOAT" : "PCM", info.sample_rate,
+                      BwfSampleBits(info.format),
                       info.channels == 1 ? "mono" : "multi");
   CopyField(bext.coding_history, sizeof bext.coding_history, history);
   bext.coding_history_size = static_cast<uint32_t>(history.size());
@@ -182,6 +208,13 @@ absl::StatusOr<WavSummary> ReadWavSummary(const std::string& path) {
   s.frames = info.frames;
   s.sample_rate = info.samplerate;
   s.channels = info.channels;
+  switch (info.format & SF_FORMAT_SUBMASK) {
+    case SF_FORMAT_PCM_16: s.bits = 16; break;
+    case SF_FORMAT_PCM_24: s.bits = 24; break;
+    case SF_FORMAT_PCM_32: s.bits = 32; break;
+    case SF_FORMAT_FLOAT: s.bits = 32; s.float_samples = true; break;
+    default: break;
+  }
   SF_BROADCAST_INFO bext{};
   if (sf_command(sf, SFC_GET_BROADCAST_INFO, &bext, sizeof bext) == SF_TRUE) {
     s.has_bext = true;
@@ -208,14 +241,18 @@ absl::StatusOr<std::vector<int32_t>> ReadWavSamples(const std::string& path, Wav
   if (sf == nullptr) {
     return absl::DataLossError(absl::StrCat("cannot read ", path, ": ", sf_strerror(nullptr)));
   }
-  std::vector<int32_t> out(static_cast<size_t>(info.frames * info.channels));
-  const sf_count_t got = sf_readf_int(sf, out.data(), info.frames);
+  // Read as normalised doubles (exact for 16, 24 and 32-bit PCM and for float), then scaled to
+  // full-scale int32: one path for every sample format.
+  std::vector<double> norm(static_cast<size_t>(info.frames * info.channels));
+  const sf_count_t got = sf_readf_double(sf, norm.data(), info.frames);
   sf_close(sf);
   if (got != info.frames) return absl::DataLossError(absl::StrCat(path, ": short read"));
+  std::vector<int32_t> out(norm.size());
+  for (size_t i = 0; i < norm.size(); ++i) {
+    out[i] = static_cast<int32_t>(std::clamp<double>(std::llround(norm[i] * 2147483648.0), -2147483648.0, 2147483647.0));
+  }
   if (summary != nullptr) {
-    summary->frames = info.frames;
-    summary->sample_rate = info.samplerate;
-    summary->channels = info.channels;
+    DUET_ASSIGN_OR_RETURN(*summary, ReadWavSummary(path));
   }
   return out;
 }

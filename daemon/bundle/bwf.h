@@ -1,5 +1,6 @@
 #pragma once
-// Broadcast Wave (EBU Tech 3285) through libsndfile: 24-bit PCM, a `bext` chunk whose
+// Broadcast Wave (EBU Tech 3285) through libsndfile: PCM at the device's native depth (16, 24
+// or 32-bit integer, or 32-bit float), a `bext` chunk whose
 // TimeReference is the first sample's count since midnight, and an iXML chunk with scene, take
 // and the timecode rate. All file I/O goes through WritableFile (libsndfile virtual I/O), so the
 // take's write budget and error reporting apply to audio as to everything else.
@@ -9,6 +10,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <string_view>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
@@ -17,8 +19,15 @@
 
 namespace duet {
 
+// What a BWF stores each sample as: the capture's native format.
+enum class BwfSampleFormat { kPcm16 = 1, kPcm24 = 2, kPcm32 = 3, kFloat32 = 4 };
+// From a stream's format name ("s16", "s24", "s32", "f32"); INVALID_ARGUMENT for others.
+absl::StatusOr<BwfSampleFormat> BwfSampleFormatFor(std::string_view stream_format);
+int BwfSampleBits(BwfSampleFormat f);
+
 struct BwfInfo {
   int sample_rate = 48000;
+  BwfSampleFormat format = BwfSampleFormat::kPcm24;
   int channels = 1;
   int64_t time_reference = 0;  // samples since midnight of the first sample
   FrameRate timecode_rate;
@@ -40,7 +49,8 @@ class BwfWriter {
   BwfWriter(const BwfWriter&) = delete;
   BwfWriter& operator=(const BwfWriter&) = delete;
 
-  // `frames` interleaved frames of full-scale int32 samples (the file keeps the top 24 bits).
+  // `frames` interleaved frames of full-scale int32 samples (the file keeps the top 16 or 24
+  // bits, all 32, or their value as float).
   absl::Status Write(const int32_t* samples, int64_t frames);
   // Rewrites the RIFF and data sizes so a crash loses only what came after.
   absl::Status RefreshHeader();
@@ -65,6 +75,8 @@ class BwfWriter {
 
 struct WavSummary {
   int64_t frames = 0;
+  int bits = 0;            // 16, 24 or 32
+  bool float_samples = false;
   int sample_rate = 0;
   int channels = 0;
   bool has_bext = false;

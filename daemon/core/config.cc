@@ -300,6 +300,16 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
     r.Get("packet_jitter_ms", &c.mocap.packet_jitter_ms);
     DUET_RETURN_IF_ERROR(r.Finish());
   }
+  if (const json* o = top.Child("ltc_out")) {
+    if (!o->is_object()) return absl::InvalidArgumentError("ltc_out must be an object");
+    c.ltc_out_backend = "alsa";
+    if (o->contains("backend")) {
+      if (!o->at("backend").is_string()) return absl::InvalidArgumentError("ltc_out.backend must be a string");
+      c.ltc_out_backend = o->at("backend").get<std::string>();
+    }
+    DUET_RETURN_IF_ERROR(backends.Validate(BackendRole::kLtcOut, c.ltc_out_backend, *o, "ltc_out", {"backend"}));
+    c.ltc_out_block = *o;
+  }
   DUET_RETURN_IF_ERROR(top.Finish());
   DUET_RETURN_IF_ERROR(ValidateStudioConfig(c));
   return c;
@@ -360,6 +370,18 @@ absl::StatusOr<std::unique_ptr<Studio>> BuildStudio(const StudioConfig& config, 
       DUET_ASSIGN_OR_RETURN(std::unique_ptr<Device> dev, mb->make_device(mc));
       studio->AddDevice(std::move(dev));
     }
+  }
+  if (!config.ltc_out_backend.empty()) {
+    BackendContext oc;
+    oc.clock = clock;
+    oc.house_rate = rate;
+    oc.device_id = "ltc-out";
+    oc.block = config.ltc_out_block;
+    oc.where = "ltc_out";
+    DUET_ASSIGN_OR_RETURN(const Backend* ob, backends.Find(BackendRole::kLtcOut, config.ltc_out_backend));
+    if (!ob->make_follower) return absl::InvalidArgumentError(absl::StrCat("ltc_out.backend ", ob->name, " makes no output"));
+    DUET_ASSIGN_OR_RETURN(std::unique_ptr<HouseFollower> follower, ob->make_follower(oc));
+    studio->AddHouseFollower(std::move(follower));
   }
   sim::MocapConfig mc = config.mocap;
   mc.actors = opts.actors;

@@ -30,6 +30,9 @@ struct StudioConfig {
   nlohmann::json house_block = nlohmann::json::object();
   std::vector<std::string> mics_backends;        // per actor; "sim" when absent
   std::vector<nlohmann::json> mics_blocks;
+  // LTC output following the house clock (`ltc_out`); empty backend: off.
+  std::string ltc_out_backend;
+  nlohmann::json ltc_out_block = nlohmann::json::object();
 };
 
 // The built-in studio: 30 fps NDF house clock, actors A and B, mocap at 120 Hz, every simulated

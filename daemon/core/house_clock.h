@@ -57,7 +57,7 @@ struct HouseClockStats {
 };
 
 // Thread-safe.
-class HouseClock final : public TimecodeOutput {
+class HouseClock final : public TimecodeOutput, public HouseTime {
  public:
   HouseClock(FrameRate rate, const Clock* clock, HouseClockOptions options = {});
   void PushTimecode(int64_t house_frame, MonoNs timestamp_ns) override;
@@ -68,8 +68,8 @@ class HouseClock final : public TimecodeOutput {
   const FrameRate& rate() const { return rate_; }
   LockState lock() const;
   // Fractional house frame at monotonic time t; nullopt before the first fit.
-  std::optional<double> FrameAt(MonoNs t) const;
-  std::optional<double> MonoOfFrame(double frame) const;
+  std::optional<double> FrameAt(MonoNs t) const override;
+  std::optional<double> MonoOfFrame(double frame) const override;
   double drift_ppm() const;
   ClockFitRecord fit_record() const;
   HouseClockStats stats() const;

@@ -64,6 +64,7 @@ struct StreamRecord {
   int64_t expected_count = 0;    // what an exact take holds at the nominal rate
   int64_t first_device_index = 0;  // device sequence / sample index of the first frame or sample
   int64_t time_reference = 0;    // audio: BWF TimeReference (samples since midnight)
+  std::string sample_format;     // audio: what the BWF keeps, the device's own: s16, s24, s32, f32
   std::vector<GapRecord> gaps;
   std::map<std::string, int64_t> drops;  // by cause: "duplicate", "ring_overrun", "late"
   ClockFitRecord clock_fit;

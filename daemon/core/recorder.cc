@@ -328,9 +328,13 @@ class AudioWriter final : public StreamWriter {
     if (names_.size() >= 2 && names_[0] == "main" && names_[1] == "backup") selector_.emplace(rate_);
     DUET_ASSIGN_OR_RETURN(Timecode start, Timecode::FromFrames(t.start_frame, t.house));
     time_reference_ = start.SamplesSinceMidnight(rate_);
+    // The microphone's native format is kept; a format the BWF cannot hold is a config error
+    // the backend should have refused, so it fails the take loudly.
+    DUET_ASSIGN_OR_RETURN(const BwfSampleFormat format, BwfSampleFormatFor(d.format));
     for (size_t c = 0; c < rel_files_.size(); ++c) {
       BwfInfo bi;
       bi.sample_rate = rate_;
+      bi.format = format;
       bi.channels = 1;
       bi.time_reference = time_reference_;
       bi.timecode_rate = t.house;
@@ -495,6 +499,7 @@ class AudioWriter final : public StreamWriter {
       r.expected_count = ExpectedSamples(t);
       r.first_device_index = start_sample_.value_or(0);
       r.time_reference = time_reference_;
+      r.sample_format = d.format;
       r.gaps = gaps_;
       r.drops = drops_;
       FillFit(&r);

@@ -102,10 +102,17 @@ absl::Status Studio::Start() {
       return absl::Status(s.code(), absl::StrCat(slot.device->info().id, ": ", s.message()));
     }
   }
+  for (auto& f : followers_) {
+    if (absl::Status s = f->Start(&house_); !s.ok()) {
+      return absl::Status(s.code(), absl::StrCat(f->id(), ": ", s.message()));
+    }
+  }
   started_ = true;
   watchdog_ = std::thread([this] { Watchdog(); });
   return absl::OkStatus();
 }
+
+void Studio::AddHouseFollower(std::unique_ptr<HouseFollower> follower) { followers_.push_back(std::move(follower)); }
 
 void Studio::Shutdown() {
   if (!started_) return;
@@ -139,6 +146,7 @@ void Studio::Shutdown() {
   }
   watchdog_cv_.notify_all();
   if (watchdog_.joinable()) watchdog_.join();
+  for (auto& f : followers_) f->Stop();
   for (auto it = devices_.rbegin(); it != devices_.rend(); ++it) it->device->Stop();
   if (timecode_ != nullptr) timecode_->Stop();
   events_.CloseAll();

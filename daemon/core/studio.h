@@ -86,6 +86,8 @@ class Studio {
   void SetTimecodeDevice(std::unique_ptr<TimecodeDevice> device);
   // Devices start in the order they were added.
   void AddDevice(std::unique_ptr<Device> device);
+  // Started after the capture devices, stopped before them.
+  void AddHouseFollower(std::unique_ptr<HouseFollower> follower);
 
   // Recovers unfinished takes under the root, then starts every device.
   absl::Status Start();
@@ -125,6 +127,7 @@ class Studio {
   HouseClock house_;
   EventBus events_;
   std::unique_ptr<TimecodeDevice> timecode_;
+  std::vector<std::unique_ptr<HouseFollower>> followers_;
   std::vector<DeviceSlot> devices_;
   std::shared_ptr<WriteBudget> budget_;
 

@@ -29,7 +29,7 @@ class AlsaMicsImpl final : public AlsaMicsDevice {
     audio.actor = config_.actor;
     audio.device_id = info_.id;
     audio.rate = Rational{config_.pcm.rate, 1};
-    audio.format = SampleFormatName(config_.pcm.format);
+    audio.format = SampleFormatStreamName(config_.pcm.format);
     audio.channel_names = {"main", "backup"};
     info_.streams = {audio};
   }

@@ -82,8 +82,14 @@ const char* SampleFormatName(SampleFormat f) {
   return "?";
 }
 
-int SampleFormatBits(SampleFormat f) {
-  return f == SampleFormat::kS16Le ? 16 : f == SampleFormat::kS24_3Le ? 24 : 32;
+const char* SampleFormatStreamName(SampleFormat f) {
+  switch (f) {
+    case SampleFormat::kS16Le: return "s16";
+    case SampleFormat::kS24_3Le: return "s24";
+    case SampleFormat::kS32Le: return "s32";
+    case SampleFormat::kFloatLe: return "f32";
+  }
+  return "?";
 }
 
 void ConvertToInt32(SampleFormat format, const uint8_t* raw, size_t count, int32_t* out) {
@@ -332,6 +338,13 @@ absl::StatusOr<std::unique_ptr<PcmPlayback>> PcmPlayback::Open(const std::string
     return AlsaError(err, "snd_pcm_set_params", name);
   }
   return std::unique_ptr<PcmPlayback>(new PcmPlayback(std::move(h), name, channels));
+}
+
+absl::StatusOr<int64_t> PcmPlayback::Delay() {
+  snd_pcm_sframes_t delay = 0;
+  const int err = snd_pcm_delay(handle_->pcm, &delay);
+  if (err < 0) return absl::UnavailableError(absl::StrCat(name_, ": snd_pcm_delay: ", snd_strerror(err)));
+  return static_cast<int64_t>(delay);
 }
 
 absl::Status PcmPlayback::Write(const float* frames, int64_t n) {

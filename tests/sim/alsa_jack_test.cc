@@ -13,7 +13,9 @@
 #include <thread>
 
 #include "duet/base/clock_fit.h"
+#include "daemon/core/house_clock.h"
 #include "duet/drivers/hardware.h"
+#include "sim/sim.h"
 #include "tests/support/process.h"
 #include "tests/support/temp_dir.h"
 
@@ -131,6 +133,90 @@ TEST(AlsaJackTest, AForcedOverrunIsAGapOfWhatWasLost) {
   // 64 periods before and 32 after: 1.4-14.6 samples off were measured here (docs/backend-alsa.md).
   // A gap off by a period would be 480.
   EXPECT_LE(worst, 24);
+}
+
+// LTC output through real alsa-lib in real time: duet plays house timecode (a simulated
+// generator on the system clock) into an ALSA jack PCM, a JACK cable loops it into an ALSA
+// capture PCM, and Duet's own LTC input decodes it onto a second house clock, as a camera
+// jammed from the output would. The second clock must read the first one's labels.
+TEST(AlsaJackTest, LtcOutputJamsAReceiverWithHouseTime) {
+  if (!Installed("jackd") || !Installed("jack_lsp")) GTEST_SKIP() << "jackd2 not installed";
+  testing::TempDir dir;
+  const std::string server = "duet_alsa_test";
+  setenv("HOME", dir.path().c_str(), 1);
+  setenv("JACK_DEFAULT_SERVER", server.c_str(), 1);
+  setenv("JACK_NO_AUDIO_RESERVATION", "1", 1);
+  std::ofstream(dir.File(".asoundrc"))
+      << "pcm.duet_ltc_out { type jack playback_ports { 0 duet_loop:in } }\n"
+      << "pcm.duet_ltc_in { type jack capture_ports { 0 duet_loop:out } }\n";
+  struct Terminating : testing::Child {
+    using Child::Child;
+    ~Terminating() { Terminate(); }
+  };
+  Terminating jackd({"/usr/bin/jackd", "-n", server, "-r", "-d", "dummy", "-r", "48000", "-p", "480"},
+                    dir.File("jackd.log"));
+  ASSERT_TRUE(jackd.ok());
+  bool up = false;
+  for (int i = 0; i < 100 && !up; ++i) {
+    up = testing::Run("jack_lsp").exit_code == 0;
+    if (!up) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  ASSERT_TRUE(up) << "jackd did not start";
+  Terminating cable({"/usr/bin/python3", "-W", "ignore", std::string(DUET_SOURCE_DIR) + "/tests/sim/jack_studio.py",
+                     "--loop", "--seconds", "30"},
+                    dir.File("loop.log"));
+  bool ports = false;
+  for (int i = 0; i < 100 && !ports; ++i) {
+    ports = testing::Run("jack_lsp | grep -q duet_loop:out").exit_code == 0;
+    if (!ports) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  ASSERT_TRUE(ports) << "the JACK cable did not start";
+
+  // The studio's house clock, from a calm simulated generator at 10:00:00:00.
+  const FrameRate rate = FrameRate::Parse("30").value();
+  sim::WorldConfig wc;
+  wc.house.rate = rate;
+  sim::Calm(&wc);
+  auto world = std::make_shared<sim::SimWorld>(SystemClock::Get(), wc, 10 * 3600 * 30);
+  HouseClock house(rate, SystemClock::Get());
+  auto generator = sim::MakeSimTimecodeGenerator(world);
+  house.SetTimestampKind(generator->info().timestamps);
+  ASSERT_TRUE(generator->Start(&house).ok());
+
+  LtcOutputConfig oc;
+  oc.pcm = "duet_ltc_out";
+  oc.house = rate;
+  auto output = MakeLtcOutputDevice(oc);
+  ASSERT_TRUE(output->Start(&house).ok());
+
+  PcmConfig in;
+  in.pcm = "duet_ltc_in";
+  in.channels = 1;
+  in.format = SampleFormat::kFloatLe;
+  HouseClock jammed(rate, SystemClock::Get());
+  auto receiver = MakeLtcTimecodeDevice("ltc-in", in, 0, rate);
+  jammed.SetTimestampKind(receiver->info().timestamps);
+  ASSERT_TRUE(receiver->Start(&jammed).ok());
+
+  std::this_thread::sleep_for(std::chrono::seconds(8));
+  const MonoNs t = SystemClock::Get()->Now() - kNsPerSecond;
+  const auto ours = house.FrameAt(t);
+  const auto theirs = jammed.FrameAt(t);
+  const LtcOutputStats stats = output->stats();
+  receiver->Stop();
+  output->Stop();
+  generator->Stop();
+  ASSERT_TRUE(ours.has_value());
+  ASSERT_TRUE(theirs.has_value()) << "the LTC output was never decoded";
+  EXPECT_EQ(jammed.lock(), LockState::kLocked);
+  const double offset_ms = (*theirs - *ours) * 1000.0 / 30.0;
+  std::printf("LTC output: the jammed clock reads %+.2f ms from the house clock (%lld frames, %lld nudges, %lld re-jams)\n",
+              offset_ms, static_cast<long long>(stats.frames), static_cast<long long>(stats.nudges),
+              static_cast<long long>(stats.rejams));
+  // The same label on every frame: within half a frame, whatever the loop's latency.
+  EXPECT_LT(std::abs(offset_ms), 1000.0 / 30.0 / 2);
+  EXPECT_GT(stats.frames, 150);
+  EXPECT_EQ(stats.rejams, 0);
 }
 
 }  // namespace

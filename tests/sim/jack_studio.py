@@ -151,15 +151,37 @@ class JackStudio:
         self.client.close()
 
 
+class JackLoop:
+    """A cable: duet_loop:in is copied to duet_loop:out in the same cycle (LTC output -> input)."""
+
+    def __init__(self, name="duet_loop"):
+        import jack  # python3-jack-client
+        self.client = jack.Client(name, no_start_server=True)
+        self.inp = self.client.inports.register("in")
+        self.out = self.client.outports.register("out")
+        self.client.set_process_callback(self._process)
+
+    def _process(self, frames):
+        self.out.get_array()[:] = self.inp.get_array()
+
+    def start(self):
+        self.client.activate()
+
+    def close(self):
+        self.client.deactivate()
+        self.client.close()
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=10)
     ap.add_argument("--first-frame", type=int, default=10 * 3600 * HOUSE_FPS)
+    ap.add_argument("--loop", action="store_true", help="be a loop cable instead of the studio")
     a = ap.parse_args()
-    studio = JackStudio(a.first_frame)
-    studio.start()
+    client = JackLoop() if a.loop else JackStudio(a.first_frame)
+    client.start()
     time.sleep(a.seconds)
-    studio.close()
+    client.close()
 
 
 if __name__ == "__main__":

@@ -28,6 +28,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import struct
 import wave
 
 import numpy as np
@@ -46,10 +47,29 @@ def free_port():
         return s.getsockname()[1]
 
 
-def read_wav(path):
-    with wave.open(path, "rb") as w:
-        assert w.getsampwidth() == 3, path
-        raw = np.frombuffer(w.readframes(w.getnframes()), dtype=np.uint8).reshape(-1, 3)
+def read_wav(path, expect_float=True):
+    """Samples of a mono WAV as floats in [-1, 1); the mics are captured as FLOAT_LE and the BWF
+    keeps that native format (IEEE float, format tag 3)."""
+    with open(path, "rb") as f:
+        data = f.read()
+    assert data[:4] == b"RIFF" and data[8:12] == b"WAVE", path
+    pos, tag, bits, samples = 12, None, None, None
+    while pos + 8 <= len(data):
+        cid, size = data[pos:pos + 4], struct.unpack("<I", data[pos + 4:pos + 8])[0]
+        body = data[pos + 8:pos + 8 + size]
+        if cid == b"fmt ":
+            tag, bits = struct.unpack("<H", body[:2])[0], struct.unpack("<H", body[14:16])[0]
+            if tag == 0xFFFE:  # WAVE_FORMAT_EXTENSIBLE: the real tag opens the sub-format GUID
+                tag = struct.unpack("<H", body[24:26])[0]
+        elif cid == b"data":
+            samples = body
+        pos += 8 + size + (size & 1)
+    assert samples is not None, path
+    if expect_float:
+        assert tag == 3 and bits == 32, f"{path}: format tag {tag}, {bits} bits (want float32, the capture's own)"
+        return np.frombuffer(samples, dtype="<f4").astype(np.float64)
+    assert tag == 1 and bits == 24, f"{path}: format tag {tag}, {bits} bits"
+    raw = np.frombuffer(samples, dtype=np.uint8).reshape(-1, 3)
     v = raw[:, 0].astype(np.int32) | (raw[:, 1].astype(np.int32) << 8) | (raw[:, 2].astype(np.int32) << 16)
     v = np.where(v >= 1 << 23, v - (1 << 24), v)
     return v.astype(np.float64) / (1 << 23)
@@ -212,7 +232,7 @@ def check_live_mic(studio, path, m, muted_at, failures):
     if [s for s in m.get("live_mic", []) if s["actor"] == "B"]:
         failures.append("take 3: B's live mic switched")
     # export/A.wav follows the backup after the switch: not silent there.
-    export = read_wav(os.path.join(path, "export", "A.wav"))
+    export = read_wav(os.path.join(path, "export", "A.wav"), expect_float=False)
     cut = switches[0]["at_sample"] + RATE // 10
     tail = export[cut:cut + RATE // 2]
     rms = float(np.sqrt(np.mean(tail ** 2))) if len(tail) else 0.0

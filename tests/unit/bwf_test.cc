@@ -56,6 +56,53 @@ TEST(BwfTest, WritesBextTimeReferenceAndIxml) {
   EXPECT_EQ(back[1000], 1000 << 8);
 }
 
+// A microphone's native depth is what the BWF keeps: 16-bit samples stay 16-bit (2 bytes a
+// frame), 32-bit integer and float keep the low bits a 24-bit file would drop, and a crashed
+// 16-bit file is repaired on its own block size.
+TEST(BwfTest, KeepsTheNativeSampleFormat) {
+  testing::TempDir dir;
+  struct Case {
+    const char* stream_format;
+    int bits;
+    bool is_float;
+    int32_t sample;  // full-scale int32 that survives at that depth
+  };
+  for (const Case& c : {Case{"s16", 16, false, 0x12340000}, Case{"s24", 24, false, 0x12345600},
+                        Case{"s32", 32, false, 0x12345678}, Case{"f32", 32, true, 0x12345600}}) {
+    const std::string path = dir.File(std::string(c.stream_format) + ".wav");
+    BwfInfo info = Info();
+    info.format = BwfSampleFormatFor(c.stream_format).value();
+    auto w = BwfWriter::Create(path, info).value();
+    std::vector<int32_t> s(480, c.sample);
+    s[1] = -c.sample;
+    ASSERT_TRUE(w->Write(s.data(), 480).ok());
+    ASSERT_TRUE(w->Close().ok());
+    WavSummary sum;
+    auto back = ReadWavSamples(path, &sum).value();
+    EXPECT_EQ(sum.bits, c.bits) << c.stream_format;
+    EXPECT_EQ(sum.float_samples, c.is_float) << c.stream_format;
+    ASSERT_EQ(back.size(), 480u);
+    EXPECT_EQ(back[0], c.sample) << c.stream_format;
+    EXPECT_EQ(back[1], -c.sample) << c.stream_format;
+    EXPECT_EQ(sum.has_bext, true);
+    // Any reader sees the samples at full scale: a float file holds them in [-1, 1).
+    SF_INFO sfi{};
+    SNDFILE* sf = sf_open(path.c_str(), SFM_READ, &sfi);
+    ASSERT_NE(sf, nullptr);
+    sf_command(sf, SFC_SET_NORM_FLOAT, nullptr, SF_FALSE);  // a float file's own values
+    float first = 0;
+    ASSERT_EQ(sf_readf_float(sf, &first, 1), 1);
+    sf_close(sf);
+    if (c.is_float) EXPECT_NEAR(first, c.sample / 2147483648.0, 1e-7) << c.stream_format;
+  }
+  // 16-bit data really is two bytes a sample.
+  const auto sixteen = ReadAll(dir.File("s16.wav"));
+  const auto twentyfour = ReadAll(dir.File("s24.wav"));
+  EXPECT_EQ(twentyfour.size() - sixteen.size(), 480u);
+  EXPECT_FALSE(BwfSampleFormatFor("S24_3LE").ok());
+  EXPECT_FALSE(BwfSampleFormatFor("jpeg").ok());
+}
+
 TEST(BwfTest, RepairRecoversACrashedFile) {
   testing::TempDir dir;
   const std::string path = dir.File("crash.wav");

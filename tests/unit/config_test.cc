@@ -66,6 +66,21 @@ TEST(ConfigTest, TheSimulatedStudioIsHostileUnlessToldToBeCalm) {
   EXPECT_NE(bad.status().message().find("frame_latency_ms"), std::string::npos) << bad.status();
 }
 
+TEST(ConfigTest, LtcOutIsAnAlsaPlaybackBlock) {
+  const StudioConfig off = ParseStudioConfig("{}").value();
+  EXPECT_TRUE(off.ltc_out_backend.empty());
+  const StudioConfig on = ParseStudioConfig(R"({"ltc_out": {"pcm": "hw:CARD=UR22,DEV=0", "channel": 1}})").value();
+  EXPECT_EQ(on.ltc_out_backend, "alsa");
+  EXPECT_EQ(on.ltc_out_block.at("channel"), 1);
+  for (const char* bad : {R"({"ltc_out": {"channel": 0}})", R"({"ltc_out": {"pcm": "x", "chanel": 0}})",
+                          R"({"ltc_out": {"pcm": "x", "channel": 2, "channels": 2}})",
+                          R"({"ltc_out": {"pcm": "x", "volume_dbfs": 6}})", R"({"ltc_out": "hw:0"})"}) {
+    auto c = ParseStudioConfig(bad);
+    ASSERT_FALSE(c.ok()) << bad;
+    EXPECT_NE(c.status().message().find("ltc_out"), std::string::npos) << c.status();
+  }
+}
+
 TEST(ConfigTest, AnActorsSkeletonComesFromABvhFile) {
   const std::string bvh = std::string(DUET_SOURCE_DIR) + "/../shared/data/mocap/bandai1_walk_normal_001.bvh";
   if (!std::filesystem::exists(bvh)) GTEST_SKIP() << bvh << " is not beside the clone";

@@ -30,7 +30,8 @@ namespace duet {
 enum class SampleFormat { kS16Le = 1, kS24_3Le = 2, kS32Le = 3, kFloatLe = 4 };
 absl::StatusOr<SampleFormat> ParseSampleFormat(std::string_view name);  // "S24_3LE", ...
 const char* SampleFormatName(SampleFormat f);
-int SampleFormatBits(SampleFormat f);  // bits a BWF keeps: 16, 24, 32 (float keeps 32)
+// The stream format name the core knows ("s16", "s24", "s32", "f32"): the BWF keeps it.
+const char* SampleFormatStreamName(SampleFormat f);
 
 struct PcmConfig {
   std::string pcm = "default";
@@ -112,6 +113,9 @@ class PcmPlayback {
   PcmPlayback& operator=(const PcmPlayback&) = delete;
   // Writes interleaved frames, blocking while the buffer is full; recovers underruns (counted).
   absl::Status Write(const float* frames, int64_t n);
+  // Frames written but not yet played (snd_pcm_delay): the next frame written plays this many
+  // frames from now.
+  absl::StatusOr<int64_t> Delay();
   int64_t underruns() const { return underruns_; }
 
  private:

@@ -5,6 +5,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -81,6 +82,27 @@ class TimecodeOutput {
  public:
   virtual ~TimecodeOutput() = default;
   virtual void PushTimecode(int64_t house_frame, MonoNs timestamp_ns) = 0;
+};
+
+// Implemented by the core: the house clock's map, for devices that follow it (LTC output).
+class HouseTime {
+ public:
+  virtual ~HouseTime() = default;
+  // Fractional house frame at monotonic time t, and the monotonic time a house frame starts;
+  // nullopt before the house clock has a fit.
+  virtual std::optional<double> FrameAt(MonoNs t) const = 0;
+  virtual std::optional<double> MonoOfFrame(double frame) const = 0;
+};
+
+// A device that follows house time instead of capturing (LTC output jamming cameras and
+// recorders). Start() and Stop() are called from one control thread.
+class HouseFollower {
+ public:
+  virtual ~HouseFollower() = default;
+  virtual const std::string& id() const = 0;
+  // `house` is borrowed until Stop() returns.
+  virtual absl::Status Start(const HouseTime* house) = 0;
+  virtual void Stop() = 0;
 };
 
 struct DeviceInfo {

@@ -48,6 +48,26 @@ absl::StatusOr<HidDeviceId> ParseHidDeviceId(const std::string& text);  // "vid:
 std::unique_ptr<TimecodeDevice> MakeHidTimecodeDevice(std::string id, HidDeviceId device,
                                                       HidReportLayout layout, FrameRate house);
 
+struct LtcOutputConfig {
+  std::string id = "ltc-out";
+  std::string pcm;          // ALSA playback PCM
+  int channel = 0;          // 0-based; the other channels carry silence
+  int channels = 0;         // channels opened; 0: channel + 1
+  int rate = 48000;
+  FrameRate house;
+  double volume_dbfs = -18; // line level
+};
+
+// LTC out of an ALSA playback PCM, following the house clock: each frame's label is the house
+// frame it is heard on, its boundary placed from the PCM's delay readings (LtcOutputPlanner), so
+// a camera or recorder jammed from it reads the studio's timecode. Writes silence until the
+// house clock has a fit; re-opens the PCM with backoff when it goes away.
+class LtcOutputDevice : public HouseFollower {
+ public:
+  virtual LtcOutputStats stats() const = 0;
+};
+std::unique_ptr<LtcOutputDevice> MakeLtcOutputDevice(LtcOutputConfig config);
+
 struct AlsaMicsConfig {
   std::string actor;
   PcmConfig pcm;

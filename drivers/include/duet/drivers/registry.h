@@ -19,8 +19,8 @@
 namespace duet {
 
 // What a backend provides. (Video, depth and face follow with the head-rig work.)
-enum class BackendRole { kHouse = 1, kMics = 2 };
-const char* BackendRoleName(BackendRole role);  // "house", "mics"
+enum class BackendRole { kHouse = 1, kMics = 2, kLtcOut = 3 };
+const char* BackendRoleName(BackendRole role);  // "house", "mics", "ltc_out"
 
 struct BackendContext {
   const Clock* clock = nullptr;  // borrowed for the device's lifetime
@@ -53,6 +53,7 @@ struct Backend {
   std::function<absl::Status(const nlohmann::json& block, const std::string& where)> validate;
   std::function<absl::StatusOr<std::unique_ptr<TimecodeDevice>>(const BackendContext&)> make_timecode;
   std::function<absl::StatusOr<std::unique_ptr<Device>>(const BackendContext&)> make_device;
+  std::function<absl::StatusOr<std::unique_ptr<HouseFollower>>(const BackendContext&)> make_follower;
   // kMics: the head rig's own backend delivers these streams (make_device is not called).
   bool carried_by_rig = false;
 };
@@ -73,7 +74,7 @@ class BackendRegistry {
   std::map<std::pair<BackendRole, std::string>, Backend> backends_;
 };
 
-// The hardware backends of drivers/: house "ltc", "mtc", "hid"; mics "alsa".
+// The hardware backends of drivers/: house "ltc", "mtc", "hid"; mics "alsa"; ltc_out "alsa".
 void RegisterHardwareBackends(BackendRegistry* registry);
 
 // What this machine offers: ALSA cards, PCMs and rawmidi ports, V4L2 nodes with their formats,

@@ -5,6 +5,7 @@
 // on golden input. The backends in drivers/timecode/ own the devices and feed these.
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -12,6 +13,7 @@
 
 #include "absl/status/statusor.h"
 #include "duet/base/clock.h"
+#include "duet/base/clock_fit.h"
 #include "duet/base/timecode.h"
 #include "duet/base/timeline.h"
 
@@ -137,6 +139,49 @@ class LtcEncoder {
   std::unique_ptr<Impl> impl_;
   FrameRate rate_;
   int64_t frame_ = 0;
+};
+
+// Where LTC output frames go so that their boundaries land on house frame starts. The playback
+// side is observed as (sample, monotonic time) readings (samples written minus the PCM's delay
+// plays now); the house side is the core's map house frame -> monotonic ns. For each frame the
+// planner says which label to write and how many samples of hold come first: 0 while the output
+// keeps pace, +-1 to pull it back onto the house clock once it is 3 samples off (the sound
+// card's clock drifts against the generator's), or a re-jam when the house clock moved by more
+// than half a frame.
+// Pure: no I/O, no clock reads. Thread-compatible.
+struct LtcOutputPlan {
+  int64_t frame = 0;       // the label to encode next (frames since midnight at the house rate)
+  int64_t hold = 0;        // samples to insert (> 0) or drop from the previous frame (< 0) first
+  bool rejam = false;      // the label does not follow the last one
+};
+
+struct LtcOutputStats {
+  int64_t frames = 0;
+  int64_t nudges = 0;      // one-or-two-sample corrections
+  int64_t rejams = 0;
+  double last_error_samples = 0;  // where the next boundary fell against the house clock
+};
+
+class LtcOutputPlanner {
+ public:
+  LtcOutputPlanner(int sample_rate, FrameRate house, double window_s = 30);
+  // The sample `written - delay` is being played at `now_ns`.
+  void ObservePlayback(int64_t written, int64_t delay, int64_t now_ns);
+  // The next frame to encode when `written` samples have been written so far; `mono_of_frame`
+  // gives the monotonic ns at which a house frame starts and `frame_at` the house frame at a
+  // monotonic time (both nullopt without a house fit). nullopt while either side has no fit
+  // yet: the caller writes silence.
+  std::optional<LtcOutputPlan> Next(int64_t written,
+                                    const std::function<std::optional<double>(double)>& mono_of_frame,
+                                    const std::function<std::optional<double>(double)>& frame_at);
+  const LtcOutputStats& stats() const { return stats_; }
+
+ private:
+  const int sample_rate_;
+  const FrameRate house_;
+  ClockFit playback_;            // output sample -> monotonic ns
+  std::optional<int64_t> next_;  // house frame after the last planned one (not wrapped)
+  LtcOutputStats stats_;
 };
 
 // ---------------------------------------------------------------------------------------------
