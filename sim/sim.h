@@ -78,6 +78,7 @@ struct WorldConfig {
   int64_t clap_period_frames = 120;
   int64_t clap_phase_frames = 15;
   double turn_seconds = 3.0;      // dialogue: actor A, then B, each speaking this long
+  std::string start_timecode;     // the generator's label at start-up; empty: the time of day
   Hostility hostility;
 };
 

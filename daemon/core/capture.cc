@@ -48,10 +48,18 @@ TimelineOptions StreamTimelineOptions(const StreamDescriptor& d, double fit_wind
   const double rate = std::max(d.rate.value(), 1e-9);
   o.nominal_slope = 1e9 / rate;  // ns per frame, or per sample
   const double item_ns = 1e9 / ItemsPerSecond(d);
-  // A timestamp more than 4 ms before the line is wrong for every kind; stamped ones are as
-  // suspect when late, arrival times may be late by a couple of periods of delivery latency.
-  o.tolerance = 4e6;
-  o.late_tolerance = d.timestamps == TimestampKind::kStamped ? o.tolerance : std::max(20e6, 2 * item_ns);
+  // Stamped times jitter both ways around the line: 4 ms off either way is an outlier. Arrival
+  // times are late by a varying latency, so an early one is the better reading, not a suspect:
+  // the lower envelope must be free to move down to it (a gate that refused it would keep a
+  // line fitted on late readings, from a loaded start-up, for good). Only readings a couple of
+  // periods off either way are refused.
+  if (d.timestamps == TimestampKind::kStamped) {
+    o.tolerance = 4e6;
+    o.late_tolerance = o.tolerance;
+  } else {
+    o.tolerance = std::max(20e6, 2 * item_ns);
+    o.late_tolerance = o.tolerance;
+  }
   o.confirm = 5;
   o.trust_after = 8;
   o.max_points = static_cast<size_t>(std::ceil(fit_window_s * ItemsPerSecond(d))) + 2;

@@ -229,6 +229,12 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
     r.Get("clap_period_frames", &c.world.clap_period_frames);
     r.Get("clap_phase_frames", &c.world.clap_phase_frames);
     r.Get("turn_seconds", &c.world.turn_seconds);
+    r.Get("start_timecode", &c.world.start_timecode);
+    if (!c.world.start_timecode.empty()) {
+      if (auto tc = Timecode::Parse(c.world.start_timecode, c.world.house.rate); !tc.ok()) {
+        return absl::InvalidArgumentError(absl::StrCat("sim.start_timecode: ", tc.status().message()));
+      }
+    }
     bool calm_key = false;
     r.Get("calm", &calm_key);  // read above
     r.Get("two_sided_jitter", &c.world.hostility.two_sided);
@@ -336,7 +342,11 @@ absl::StatusOr<std::unique_ptr<Studio>> BuildStudio(const StudioConfig& config, 
   localtime_r(&now, &tm);
   const FrameRate& rate = config.world.house.rate;
   const int64_t seconds = tm.tm_hour * 3600 + tm.tm_min * 60 + tm.tm_sec;
-  const int64_t start_frame = static_cast<int64_t>(static_cast<__int128>(seconds) * rate.num() / rate.den());
+  int64_t start_frame = static_cast<int64_t>(static_cast<__int128>(seconds) * rate.num() / rate.den());
+  if (!config.world.start_timecode.empty()) {
+    DUET_ASSIGN_OR_RETURN(const Timecode tc, Timecode::Parse(config.world.start_timecode, rate));
+    start_frame = tc.frames();
+  }
   auto world = std::make_shared<sim::SimWorld>(clock, config.world, start_frame);
   if (world_out != nullptr) *world_out = world;
   BackendContext house;

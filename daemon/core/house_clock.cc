@@ -72,6 +72,12 @@ void HouseClock::PushTimecode(int64_t house_frame, MonoNs timestamp_ns) {
   std::lock_guard<std::mutex> lock(mu_);
   ++readings_;
   last_reading_ns_ = clock_->Now();
+  // Sources whose labels wrap at midnight (MTC, HID) keep counting on the house clock's line:
+  // 00:00:00:00 after 23:59:59:29 is the next day's frame, not a jump back by a day.
+  if (tracker_.map() && tracker_.map()->slope > 0) {
+    house_frame = Timecode::NearestFrameCount(Timecode::OfFrameCount(house_frame, rate_).frames(),
+                                              tracker_.map()->Inverse(static_cast<double>(timestamp_ns)), rate_);
+  }
   const bool was_held_jump = tracker_.jump_deferred();
   const TimelineVerdict v = tracker_.Add(house_frame, timestamp_ns);
   if (v == TimelineVerdict::kDiscontinuity) {

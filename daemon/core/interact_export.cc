@@ -129,7 +129,7 @@ absl::Status WriteInteractExport(const std::string& dir, TakeManifest* m, std::s
   for (const std::string& actor : m->actors) csv += "," + actor;
   csv += "\n";
   for (int64_t k = 0; k < frames; ++k) {
-    csv += absl::StrCat(k, ",", Timecode::FromFrames(m->start_frame + k, rate)->ToString());
+    csv += absl::StrCat(k, ",", Timecode::OfFrameCount(m->start_frame + k, rate).ToString());
     for (const std::string& actor : m->actors) csv += "," + actions[actor][static_cast<size_t>(k)];
     csv += "\n";
   }
@@ -174,7 +174,7 @@ absl::Status WriteInteractExport(const std::string& dir, TakeManifest* m, std::s
       if (row.size() == columns) last = row;
       else ++held;
       // Live Link Face writes hh:mm:ss:ff.fff; here ff counts house frames.
-      out += Timecode::FromFrames(m->start_frame + k, rate)->ToString() + ".000," + std::to_string(columns);
+      out += Timecode::OfFrameCount(m->start_frame + k, rate).ToString() + ".000," + std::to_string(columns);
       for (float v : last) {
         std::snprintf(num, sizeof num, ",%.6g", static_cast<double>(v));
         out += num;

@@ -285,7 +285,7 @@ class FrameWriter final : public StreamWriter {
     r.rate = d.rate.ToString();
     r.first_frame = count_ > 0 ? first_slot_ : start_slot_;
     const int64_t house_first = grid_.HouseFrameOf(r.first_frame);
-    if (auto tc = Timecode::FromFrames(house_first, t.house); tc.ok()) r.first_frame_timecode = tc->ToString();
+    r.first_frame_timecode = Timecode::OfFrameCount(house_first, t.house).ToString();
     r.count = count_;
     const auto stop_frame = t.stop_frame();
     r.expected_count = stop_frame ? StopSlot(*stop_frame) - start_slot_ : 0;
@@ -326,7 +326,7 @@ class AudioWriter final : public StreamWriter {
     house_ = t.house;
     start_frame_ = t.start_frame;
     if (names_.size() >= 2 && names_[0] == "main" && names_[1] == "backup") selector_.emplace(rate_);
-    DUET_ASSIGN_OR_RETURN(Timecode start, Timecode::FromFrames(t.start_frame, t.house));
+    const Timecode start = Timecode::OfFrameCount(t.start_frame, t.house);
     time_reference_ = start.SamplesSinceMidnight(rate_);
     // The microphone's native format is kept; a format the BWF cannot hold is a config error
     // the backend should have refused, so it fails the take loudly.
@@ -451,7 +451,7 @@ class AudioWriter final : public StreamWriter {
         r.reason = sw.reason;
         r.house_frame = start_frame_ + static_cast<int64_t>(static_cast<__int128>(sw.at_sample) * house_.num() /
                                                             (static_cast<__int128>(house_.den()) * rate_));
-        if (auto tc = Timecode::FromFrames(r.house_frame % house_.frames_per_day(), house_); tc.ok()) r.timecode = tc->ToString();
+        r.timecode = Timecode::OfFrameCount(r.house_frame, house_).ToString();
         live_mic_.push_back(r);
         if (on_live_mic_) on_live_mic_(r);
       }
@@ -494,7 +494,7 @@ class AudioWriter final : public StreamWriter {
       r.file = rel_files_[c];
       r.rate = d.rate.ToString();
       r.first_frame = t.start_frame;
-      if (auto tc = Timecode::FromFrames(t.start_frame, t.house); tc.ok()) r.first_frame_timecode = tc->ToString();
+      r.first_frame_timecode = Timecode::OfFrameCount(t.start_frame, t.house).ToString();
       r.count = bwf_[c]->frames_written();
       r.expected_count = ExpectedSamples(t);
       r.first_device_index = start_sample_.value_or(0);
@@ -672,10 +672,10 @@ TakeManifest TakeRecorder::Snapshot(TakeState state) const {
   }
   m.state = TakeStateName(state);
   m.start_frame = t.start_frame;
-  if (auto tc = Timecode::FromFrames(t.start_frame, t.house); tc.ok()) m.start_timecode = tc->ToString();
+  m.start_timecode = Timecode::OfFrameCount(t.start_frame, t.house).ToString();
   if (info.stop_frame) {
     m.stop_frame = *info.stop_frame;
-    if (auto tc = Timecode::FromFrames(*info.stop_frame, t.house); tc.ok()) m.stop_timecode = tc->ToString();
+    m.stop_timecode = Timecode::OfFrameCount(*info.stop_frame, t.house).ToString();
   }
   m.failure = info.failure;
   m.house_clock_fit = params_.house->fit_record();
@@ -687,8 +687,7 @@ TakeManifest TakeRecorder::Snapshot(TakeState state) const {
     TimecodeEventRecord r;
     r.type = HouseClockEventName(e.type);
     r.house_frame = e.house_frame;
-    const int64_t day = t.house.frames_per_day();
-    if (auto tc = Timecode::FromFrames(((e.house_frame % day) + day) % day, t.house); tc.ok()) r.timecode = tc->ToString();
+    r.timecode = Timecode::OfFrameCount(e.house_frame, t.house).ToString();
     r.detail = e.detail;
     m.timecode_events.push_back(std::move(r));
     free_ran = free_ran || e.type == HouseClockEvent::Type::kFreeRunning ||

@@ -314,7 +314,8 @@ absl::StatusOr<TakeInfo> Studio::StartTake(const std::optional<std::string>& at_
   int64_t start = 0;
   if (at_label) {
     DUET_ASSIGN_OR_RETURN(Timecode tc, Timecode::Parse(*at_label, options_.house_rate));
-    start = tc.frames();
+    // The label's frame count nearest now: 00:00:01:00 said at 23:59:59:00 is tomorrow's.
+    start = Timecode::NearestFrameCount(tc.frames(), now_frame, options_.house_rate);
     const double earliest = now_frame - options_.preroll_s * options_.house_rate.fps() + 2;
     if (static_cast<double>(start) < earliest) {
       return absl::InvalidArgumentError(absl::StrCat("start ", *at_label, " is before the pre-roll"));
@@ -388,7 +389,10 @@ absl::StatusOr<TakeInfo> Studio::StopTake(const StopRequest& request) {
   int64_t stop = 0;
   if (request.at_label) {
     DUET_ASSIGN_OR_RETURN(Timecode tc, Timecode::Parse(*request.at_label, options_.house_rate));
-    stop = tc.frames();
+    // The first frame count with that label after the start (a take is shorter than a day).
+    stop = Timecode::NearestFrameCount(tc.frames(), static_cast<double>(*info.start_frame) +
+                                                        options_.house_rate.frames_per_day() / 2.0,
+                                       options_.house_rate);
   } else if (request.after_seconds) {
     if (*request.after_seconds <= 0) return absl::InvalidArgumentError("--after must be positive");
     stop = *info.start_frame + std::llround(*request.after_seconds * options_.house_rate.fps());
@@ -429,10 +433,7 @@ StudioSnapshot Studio::Snapshot() const {
   const MonoNs now = clock_->Now();
   snap.lock = house_.lock();
   if (auto f = house_.FrameAt(now)) {
-    const int64_t day = options_.house_rate.frames_per_day();
-    int64_t frame = static_cast<int64_t>(std::floor(*f)) % day;
-    if (frame < 0) frame += day;
-    if (auto tc = Timecode::FromFrames(frame, options_.house_rate); tc.ok()) snap.now = *tc;
+    snap.now = Timecode::OfFrameCount(static_cast<int64_t>(std::floor(*f)), options_.house_rate);
   }
   snap.house_drift_ppm = house_.drift_ppm();
   if (timecode_ != nullptr) {

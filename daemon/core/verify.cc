@@ -52,7 +52,7 @@ absl::StatusOr<VerifyReport> VerifyBundle(const std::string& dir) {
   if (m.state != "complete" && m.state != "recovered" && m.state != "failed" && m.state != "aborted") {
     problem(absl::StrCat("take is still ", m.state));
   }
-  if (auto tc = Timecode::FromFrames(m.start_frame, *rate); !tc.ok() || tc->ToString() != m.start_timecode) {
+  if (Timecode::OfFrameCount(m.start_frame, *rate).ToString() != m.start_timecode) {
     problem("start_timecode does not match start_frame");
   }
   for (const StreamRecord& s : m.streams) {
@@ -77,8 +77,7 @@ absl::StatusOr<VerifyReport> VerifyBundle(const std::string& dir) {
       }
       if (w->frames != s.count) problem(absl::StrCat(s.name, ": ", w->frames, " samples, manifest says ", s.count));
       if (!w->has_bext || w->time_reference != s.time_reference) problem(absl::StrCat(s.name, ": bext TimeReference differs"));
-      if (auto tc = Timecode::FromFrames(m.start_frame, *rate);
-          tc.ok() && s.time_reference != tc->SamplesSinceMidnight(w->sample_rate)) {
+      if (s.time_reference != Timecode::OfFrameCount(m.start_frame, *rate).SamplesSinceMidnight(w->sample_rate)) {
         problem(absl::StrCat(s.name, ": TimeReference is not the start timecode"));
       }
       if (exact && s.expected_count > 0) {

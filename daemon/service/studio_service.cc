@@ -13,7 +13,7 @@ void ToProto(const FrameRate& r, v1::FrameRate* out) {
 
 void ToProto(int64_t frame, const FrameRate& rate, v1::Timecode* out) {
   out->set_frame(frame);
-  if (auto tc = Timecode::FromFrames(frame, rate); tc.ok()) out->set_label(tc->ToString());
+  out->set_label(Timecode::OfFrameCount(frame, rate).ToString());
   ToProto(rate, out->mutable_rate());
 }
 
@@ -116,9 +116,8 @@ grpc::Status StudioService::StartTake(grpc::ServerContext*, const v1::StartTakeR
     if (!req->at().label().empty()) {
       at = req->at().label();
     } else {
-      auto tc = Timecode::FromFrames(req->at().frame(), studio_->house().rate());
-      if (!tc.ok()) return ToGrpcStatus(tc.status());
-      at = tc->ToString();
+      if (req->at().frame() < 0) return ToGrpcStatus(absl::InvalidArgumentError("a negative frame"));
+      at = Timecode::OfFrameCount(req->at().frame(), studio_->house().rate()).ToString();
     }
   }
   auto t = studio_->StartTake(at, static_cast<int>(req->lead_ms()));
@@ -133,9 +132,8 @@ grpc::Status StudioService::StopTake(grpc::ServerContext*, const v1::StopTakeReq
     if (!req->at().label().empty()) {
       s.at_label = req->at().label();
     } else {
-      auto tc = Timecode::FromFrames(req->at().frame(), studio_->house().rate());
-      if (!tc.ok()) return ToGrpcStatus(tc.status());
-      s.at_label = tc->ToString();
+      if (req->at().frame() < 0) return ToGrpcStatus(absl::InvalidArgumentError("a negative frame"));
+      s.at_label = Timecode::OfFrameCount(req->at().frame(), studio_->house().rate()).ToString();
     }
   } else if (req->after_seconds() != 0) {
     s.after_seconds = req->after_seconds();

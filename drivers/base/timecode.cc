@@ -99,6 +99,17 @@ double FrameRate::NsToFrames(double ns) const {
   return ns * static_cast<double>(num_) / (static_cast<double>(den_) * 1e9);
 }
 
+Timecode Timecode::OfFrameCount(int64_t frames, FrameRate rate) {
+  const int64_t day = rate.frames_per_day();
+  return Timecode(((frames % day) + day) % day, rate);
+}
+
+int64_t Timecode::NearestFrameCount(int64_t label, double near, FrameRate rate) {
+  const int64_t day = rate.frames_per_day();
+  const double k = std::round((near - static_cast<double>(label)) / static_cast<double>(day));
+  return label + static_cast<int64_t>(k) * day;
+}
+
 absl::StatusOr<Timecode> Timecode::FromFrames(int64_t frames, FrameRate rate) {
   if (frames < 0 || frames >= rate.frames_per_day()) {
     return absl::InvalidArgumentError(

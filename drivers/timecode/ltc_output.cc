@@ -62,7 +62,7 @@ class LtcOutputImpl final : public LtcOutputDevice {
     const int64_t silence_block = config_.rate / 100;
     int64_t written = 0;          // samples handed to the PCM
     std::vector<float> frame;     // the last encoded frame, not yet written
-    std::optional<int64_t> expect;  // the label the encoder holds next
+    int64_t expect = -1;          // the label the encoder holds next; -1: none (jam first)
     while (!thread_.stopping()) {
       const int64_t pending = static_cast<int64_t>(frame.size());
       const std::optional<LtcOutputPlan> plan = planner.Next(written + pending, mono_of, frame_at);
@@ -73,10 +73,10 @@ class LtcOutputImpl final : public LtcOutputDevice {
         DUET_RETURN_IF_ERROR(Write(pcm, frame, &written));
         DUET_RETURN_IF_ERROR(Observe(pcm, &planner, written));
         frame.clear();
-        expect.reset();
+        expect = -1;
         continue;
       }
-      if (plan->rejam || !expect) {
+      if (plan->rejam || expect < 0) {
         // Start (again) on the boundary: what is pending, then silence up to it.
         DUET_RETURN_IF_ERROR(Write(pcm, frame, &written));
         frame.assign(static_cast<size_t>(plan->hold), 0.0f);
@@ -88,7 +88,7 @@ class LtcOutputImpl final : public LtcOutputDevice {
       DUET_RETURN_IF_ERROR(Write(pcm, frame, &written));
       DUET_RETURN_IF_ERROR(Observe(pcm, &planner, written));
       frame.clear();
-      if (!expect || *expect != plan->frame) DUET_RETURN_IF_ERROR(encoder.SetFrame(plan->frame));
+      if (expect != plan->frame) DUET_RETURN_IF_ERROR(encoder.SetFrame(plan->frame));
       encoder.EncodeFrame(&frame);
       expect = (plan->frame + 1) % config_.house.frames_per_day();
       std::lock_guard<std::mutex> lock(mu_);

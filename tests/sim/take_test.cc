@@ -317,6 +317,48 @@ TEST(SimDropoutTest, UnpluggedRigLeavesGapsNotAShorterTake) {
   studio->Shutdown();
 }
 
+// A take across midnight: the house frame count runs on past 23:59:59:29, labels wrap, and the
+// take is as exact as any other.
+TEST(SimMidnightTest, ATakeAcrossMidnightIsExact) {
+  testing::TempDir dir;
+  StudioConfig config = TestConfig(dir.path(), HouseCase{"30", 35, {60, 1}, {30, 1}, {120, 1}});
+  config.world.start_timecode = "23:59:54:00";
+  std::unique_ptr<Studio> studio = testing::StartLockedStudio(config, 3.0);
+  ASSERT_NE(studio, nullptr);
+  const FrameRate house = config.world.house.rate;
+  const int64_t day = house.frames_per_day();
+  ASSERT_TRUE(studio->Arm({.slate = "midnight"}).ok());
+  auto take = studio->StartTake("23:59:59:00", 0);
+  ASSERT_TRUE(take.ok()) << take.status();
+  EXPECT_EQ(*take->start_frame, day - 30);
+  // A stop label after midnight is the next day's frame.
+  ASSERT_TRUE(studio->StopTake({.at_label = "00:00:02:00"}).ok());
+  auto done = studio->WaitForTake(take->id, 30000).value();
+  ASSERT_EQ(done.state, TakeState::kComplete) << done.failure;
+  auto m = ReadManifest(done.path).value();
+  EXPECT_EQ(m.start_frame, day - 30);
+  EXPECT_EQ(m.stop_frame, day + 60);
+  EXPECT_EQ(m.start_timecode, "23:59:59:00");
+  EXPECT_EQ(m.stop_timecode, "00:00:02:00");
+  for (const StreamRecord& s : m.streams) {
+    // Audio holds the device's own samples (its drift against the house clock); frames are exact.
+    if (s.kind != "audio") EXPECT_EQ(s.count, s.expected_count) << s.name;
+    EXPECT_TRUE(s.gaps.empty()) << s.name;
+    EXPECT_EQ(s.first_frame_timecode, "23:59:59:00") << s.name;
+    if (s.kind == "audio") EXPECT_EQ(s.time_reference, (day - 30) * 1600) << s.name;
+  }
+  const StreamRecord* color = Find(m, "A/color");
+  ASSERT_NE(color, nullptr);
+  EXPECT_EQ(color->count, 180);
+  for (const ExportRecord& e : m.exports) {
+    if (e.kind == "audio") EXPECT_EQ(e.count, 90 * 1600) << e.file;
+    if (e.kind == "bvh") EXPECT_EQ(e.count, 90) << e.file;
+  }
+  const auto verified = VerifyBundle(done.path).value();
+  EXPECT_TRUE(verified.ok) << (verified.problems.empty() ? "" : verified.problems[0]);
+  studio->Shutdown();
+}
+
 // Scripted sitting and walking show up in the exported action labels and skeletons; actor A's
 // export is written on a configured skeleton (the studio's with longer bones).
 TEST(SimActionTest, ScriptedSitAndWalkAreLabelled) {

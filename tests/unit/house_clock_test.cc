@@ -125,6 +125,23 @@ TEST_F(HouseClockTest, AJumpOutsideATakeRelocksAtOnce) {
   EXPECT_NEAR(house_.FrameAt(base + 69 * kFrameNs).value(), 109, 0.01);
 }
 
+// A source whose labels wrap at midnight (MTC, HID send 00:00:00:00 after 23:59:59:29): the
+// house frame count runs on, with no jump and no outlier.
+TEST_F(HouseClockTest, LabelsThatWrapAtMidnightKeepCounting) {
+  const int64_t day = FrameRate::Parse("30").value().frames_per_day();
+  const MonoNs base = clock_.Now();
+  Feed(day - 60, 60, base);
+  for (int64_t k = 0; k < 60; ++k) {
+    const MonoNs t = base + (60 + k) * kFrameNs;
+    clock_.Set(t);
+    house_.PushTimecode(k, t);  // the label as the device sends it
+  }
+  EXPECT_EQ(house_.lock(), LockState::kLocked);
+  EXPECT_EQ(house_.stats().timeline.discontinuities, 0);
+  EXPECT_EQ(house_.stats().timeline.outliers, 0);
+  EXPECT_NEAR(*house_.FrameAt(base + 119 * kFrameNs), static_cast<double>(day + 59), 1e-6);
+}
+
 TEST(TimelineTrackerTest, SkipsTheFirstPointsAfterLockAndAfterReset) {
   TimelineOptions o;
   o.nominal_slope = 10;

@@ -101,5 +101,18 @@ TEST(TimecodeTest, AddFramesWrapsAtMidnight) {
   EXPECT_EQ(tc.AddFrames(-1).ToString(), "23:59:59:24");
 }
 
+TEST(TimecodeTest, FrameCountsRunOnPastMidnight) {
+  const FrameRate r = FrameRate::Parse("30").value();
+  const int64_t day = r.frames_per_day();
+  EXPECT_EQ(Timecode::OfFrameCount(day + 60, r).ToString(), "00:00:02:00");
+  EXPECT_EQ(Timecode::OfFrameCount(day - 30, r).ToString(), "23:59:59:00");
+  EXPECT_EQ(Timecode::OfFrameCount(-30, r).ToString(), "23:59:59:00");
+  // 00:00:01:00 said at 23:59:59:00 means a second later, not a day earlier; and the other way.
+  EXPECT_EQ(Timecode::NearestFrameCount(30, static_cast<double>(day - 30), r), day + 30);
+  EXPECT_EQ(Timecode::NearestFrameCount(day - 30, static_cast<double>(day + 15), r), day - 30);
+  EXPECT_EQ(Timecode::NearestFrameCount(1000, 990.5, r), 1000);
+  EXPECT_EQ(Timecode::NearestFrameCount(1000, 990.5 + 3.0 * static_cast<double>(day), r), 1000 + 3 * day);
+}
+
 }  // namespace
 }  // namespace duet

@@ -52,6 +52,12 @@ class Timecode {
   Timecode() = default;
   // INVALID_ARGUMENT when frames is negative or not before midnight.
   static absl::StatusOr<Timecode> FromFrames(int64_t frames, FrameRate rate);
+  // The time of day of a continuous house frame count, which runs on past midnight (a take
+  // from 23:59:58:00 to 00:00:02:00 stops on frame frames_per_day() + 60).
+  static Timecode OfFrameCount(int64_t frames, FrameRate rate);
+  // The frame count nearest `near` whose time of day is `label` (frames since midnight): a label
+  // given just before midnight for just after it means the next day.
+  static int64_t NearestFrameCount(int64_t label, double near, FrameRate rate);
   // Parses "hh:mm:ss:ff" (or "hh:mm:ss;ff" / "hh:mm:ss.ff" for drop-frame). Rejects out-of-range
   // fields ("25:61:00:00") and labels that drop-frame counting skips ("00:01:00;00").
   static absl::StatusOr<Timecode> Parse(std::string_view label, FrameRate rate);
