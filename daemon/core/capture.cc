@@ -77,7 +77,7 @@ CaptureStream::CaptureStream(StreamDescriptor descriptor, double preroll_s, doub
       frames_(descriptor_.kind == StreamKind::kAudio ? 1 : RingCapacity(descriptor_, preroll_s)),
       audio_(descriptor_.kind == StreamKind::kAudio ? RingCapacity(descriptor_, preroll_s) : 1),
       timeline_(StreamTimelineOptions(descriptor_, fit_window_s)),
-      indexer_(descriptor_.counter_bits, 1e9 / std::max(descriptor_.rate.value(), 1e-9)) {}
+      indexer_(descriptor_.counter_bits, 1e9 / std::max(descriptor_.rate.value(), 1e-9), descriptor_.timestamps) {}
 
 void CaptureStream::ObserveLocked(int64_t x, MonoNs y, bool* regained) {
   timeline_.Add(x, y);

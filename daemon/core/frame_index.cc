@@ -11,8 +11,11 @@ constexpr double kSlackFrames = 8;
 
 }  // namespace
 
-FrameIndexer::FrameIndexer(int counter_bits, double ns_per_frame)
-    : bits_(std::clamp(counter_bits, 1, 64)), ns_per_frame_(std::max(ns_per_frame, 1.0)) {}
+FrameIndexer::FrameIndexer(int counter_bits, double ns_per_frame, TimestampKind timestamps)
+    : bits_(std::clamp(counter_bits, 1, 64)),
+      ns_per_frame_(std::max(ns_per_frame, 1.0)),
+      timestamps_(timestamps),
+      votes_(timestamps == TimestampKind::kArrival ? kArrivalVotes : kStampedVotes) {}
 
 uint64_t FrameIndexer::Step(uint64_t from, uint64_t to) const {
   uint64_t d = to - from;
@@ -36,6 +39,7 @@ int64_t FrameIndexer::Renumber(const std::optional<LinearMap>& fit) const {
   for (size_t i = 0; i < held_.size(); ++i) {
     votes.push_back(std::llround(fit->Inverse(static_cast<double>(held_[i]->timestamp_ns))) - held_steps_[i]);
   }
+  if (timestamps_ == TimestampKind::kArrival) return *std::min_element(votes.begin(), votes.end());
   std::nth_element(votes.begin(), votes.begin() + static_cast<std::ptrdiff_t>(votes.size() / 2), votes.end());
   return votes[votes.size() / 2];
 }
@@ -92,7 +96,7 @@ std::vector<IndexedFrame> FrameIndexer::Add(std::shared_ptr<const CapturedFrame>
   }
   held_steps_.push_back(held_steps_.back() + static_cast<int64_t>(step));
   held_.push_back(std::move(frame));
-  if (held_.size() >= kJumpVotes) out = Release(fit);
+  if (held_.size() >= votes_) out = Release(fit);
   return out;
 }
 

@@ -5,7 +5,9 @@
 // frame the device produced. A wrap is unwrapped; a step the frame's timestamp cannot explain
 // (backwards, or far ahead of the time that passed) is a counter jump: the frame is renumbered
 // from the stream's clock fit, and since one timestamp can be an outlier, the decision waits for
-// `kJumpVotes` frames on the new counter and takes the median of what their timestamps say.
+// several frames on the new counter: three device stamps, whose median decides (they jitter both
+// ways), or eight arrival times, whose earliest decides (they are only ever late, and a sender
+// catching up after a stall delivers a burst of late frames).
 // A jump therefore renumbers and loses nothing; frames lost for real (the counter and the time
 // both moved on) stay a gap.
 //
@@ -33,10 +35,12 @@ struct FrameIndexStats {
 
 class FrameIndexer {
  public:
-  static constexpr int kJumpVotes = 3;
+  static constexpr int kStampedVotes = 3;
+  static constexpr int kArrivalVotes = 8;
 
-  // `counter_bits` is the counter's width (1-64); `ns_per_frame` the nominal frame period.
-  FrameIndexer(int counter_bits, double ns_per_frame);
+  // `counter_bits` is the counter's width (1-64); `ns_per_frame` the nominal frame period;
+  // `timestamps` what the device's timestamps are.
+  FrameIndexer(int counter_bits, double ns_per_frame, TimestampKind timestamps = TimestampKind::kStamped);
 
   // Indexes `frame`; `fit` maps index -> monotonic ns (the stream's fit so far, may be empty).
   // Returns the frames now indexed, oldest first: usually just this one; none while a jump
@@ -59,6 +63,8 @@ class FrameIndexer {
 
   const int bits_;
   const double ns_per_frame_;
+  const TimestampKind timestamps_;
+  const size_t votes_;
   bool started_ = false;
   uint64_t last_raw_ = 0;
   MonoNs last_ns_ = 0;

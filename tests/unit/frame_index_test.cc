@@ -104,5 +104,17 @@ TEST(FrameIndexerTest, WithoutAFitTheTimeSinceTheLastFrameDecides) {
   EXPECT_EQ(Feed(&ix, 5, 1, 0, std::nullopt), std::vector<int64_t>{5});
 }
 
+TEST(FrameIndexerTest, ArrivalTimesVoteByTheEarliest) {
+  // A mocap server that stalled 30 ms just as it restarted its frame numbers: the first frames
+  // on the new counter arrive in a late burst, then on time.
+  FrameIndexer ix(32, kPeriod, TimestampKind::kArrival);
+  for (int64_t k = 0; k < 50; ++k) Feed(&ix, k, 777 + static_cast<uint64_t>(k), 0.3e6);
+  const double late[] = {30e6, 14e6, 0.2e6, 0.5e6, 0.1e6, 0.4e6, 0.3e6};
+  for (int i = 0; i < 7; ++i) EXPECT_TRUE(Feed(&ix, 50 + i, static_cast<uint64_t>(i), late[i]).empty()) << i;
+  const auto out = Feed(&ix, 57, 7, 0.6e6);
+  ASSERT_EQ(out.size(), 8u);
+  for (int i = 0; i < 8; ++i) EXPECT_EQ(out[static_cast<size_t>(i)], 50 + i);
+}
+
 }  // namespace
 }  // namespace duet
