@@ -44,38 +44,64 @@ bool Installed(const char* tool) {
   return testing::Run(std::string("command -v ") + tool).exit_code == 0;
 }
 
-TEST(AlsaJackTest, AForcedOverrunIsAGapOfWhatWasLost) {
-  if (!Installed("jackd") || !Installed("jack_lsp")) GTEST_SKIP() << "jackd2 not installed";
-  testing::TempDir dir;
-  // One fixed name: jackd keeps a registry of servers, which names that come and go would fill.
-  const std::string server = "duet_alsa_test";
-  setenv("HOME", dir.path().c_str(), 1);
-  setenv("JACK_DEFAULT_SERVER", server.c_str(), 1);
-  setenv("JACK_NO_AUDIO_RESERVATION", "1", 1);
-  std::ofstream(dir.File(".asoundrc"))
-      << "pcm.duet_mics { type jack capture_ports { 0 duet_studio:a_main 1 duet_studio:ltc } }\n";
+bool WaitFor(const std::string& command) {
+  for (int i = 0; i < 100; ++i) {
+    if (testing::Run(command).exit_code == 0) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  return false;
+}
+
+// jackd's dummy driver (48 kHz, 480-frame periods) with the ALSA PCMs of every test here in a
+// private HOME (one config for all: alsa-lib reads it once per process), and one python JACK
+// client from tests/sim/jack_studio.py; both stopped when the test ends.
+class AlsaJackTest : public ::testing::Test {
+ protected:
   struct Terminating : testing::Child {
     using Child::Child;
     ~Terminating() { Terminate(); }
   };
-  Terminating jackd({"/usr/bin/jackd", "-n", server, "-r", "-d", "dummy", "-r", "48000", "-p", "480"},
-                       dir.File("jackd.log"));
-  ASSERT_TRUE(jackd.ok());
-  bool up = false;
-  for (int i = 0; i < 100 && !up; ++i) {
-    up = testing::Run("jack_lsp").exit_code == 0;
-    if (!up) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+
+  // Starts jackd, then the client with `client_args`, and waits for `port`. Empty on success,
+  // else what failed.
+  std::string StartRig(std::vector<std::string> client_args, const std::string& port) {
+    // One fixed name: jackd keeps a registry of servers, which names that come and go would fill.
+    const std::string server = "duet_alsa_test";
+    setenv("HOME", dir_.path().c_str(), 1);
+    setenv("JACK_DEFAULT_SERVER", server.c_str(), 1);
+    setenv("JACK_NO_AUDIO_RESERVATION", "1", 1);
+    std::ofstream(dir_.File(".asoundrc"))
+        << "pcm.duet_mics { type jack capture_ports { 0 duet_studio:a_main 1 duet_studio:ltc } }\n"
+        << "pcm.duet_ltc_out { type jack playback_ports { 0 duet_loop:in } }\n"
+        << "pcm.duet_ltc_in { type jack capture_ports { 0 duet_loop:out } }\n";
+    jackd_ = std::make_unique<Terminating>(
+        std::vector<std::string>{"/usr/bin/jackd", "-n", server, "-r", "-d", "dummy", "-r", "48000", "-p", "480"},
+        dir_.File("jackd.log"));
+    if (!jackd_->ok()) return "jackd did not run";
+    if (!WaitFor("jack_lsp")) return "jackd did not start: " + testing::Run("cat " + dir_.File("jackd.log")).output;
+    std::vector<std::string> argv = {"/usr/bin/python3", "-W", "ignore",
+                                     std::string(DUET_SOURCE_DIR) + "/tests/sim/jack_studio.py"};
+    argv.insert(argv.end(), client_args.begin(), client_args.end());
+    client_ = std::make_unique<Terminating>(argv, dir_.File("client.log"));
+    if (!WaitFor("jack_lsp | grep -q " + port)) return "the JACK client did not start";
+    return "";
   }
-  ASSERT_TRUE(up) << "jackd did not start: " << testing::Run("cat " + dir.File("jackd.log")).output;
-  Terminating source({"/usr/bin/python3", "-W", "ignore", std::string(DUET_SOURCE_DIR) + "/tests/sim/jack_studio.py",
-                         "--seconds", "30"},
-                        dir.File("source.log"));
-  bool ports = false;
-  for (int i = 0; i < 100 && !ports; ++i) {
-    ports = testing::Run("jack_lsp | grep -q duet_studio:ltc").exit_code == 0;
-    if (!ports) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+
+  testing::TempDir dir_;
+  // Declared after dir_, so they stop before it goes; the client before jackd.
+  std::unique_ptr<Terminating> jackd_;
+  std::unique_ptr<Terminating> client_;
+
+  void TearDown() override {
+    client_.reset();
+    jackd_.reset();
   }
-  ASSERT_TRUE(ports) << "the JACK source did not start";
+};
+
+TEST_F(AlsaJackTest, AForcedOverrunIsAGapOfWhatWasLost) {
+  if (!Installed("jackd") || !Installed("jack_lsp")) GTEST_SKIP() << "jackd2 not installed";
+  const std::string failed = StartRig({"--seconds", "30"}, "duet_studio:ltc");
+  ASSERT_EQ(failed, "");
 
   AlsaMicsConfig config;
   config.actor = "A";
@@ -139,38 +165,10 @@ TEST(AlsaJackTest, AForcedOverrunIsAGapOfWhatWasLost) {
 // generator on the system clock) into an ALSA jack PCM, a JACK cable loops it into an ALSA
 // capture PCM, and Duet's own LTC input decodes it onto a second house clock, as a camera
 // jammed from the output would. The second clock must read the first one's labels.
-TEST(AlsaJackTest, LtcOutputJamsAReceiverWithHouseTime) {
+TEST_F(AlsaJackTest, LtcOutputJamsAReceiverWithHouseTime) {
   if (!Installed("jackd") || !Installed("jack_lsp")) GTEST_SKIP() << "jackd2 not installed";
-  testing::TempDir dir;
-  const std::string server = "duet_alsa_test";
-  setenv("HOME", dir.path().c_str(), 1);
-  setenv("JACK_DEFAULT_SERVER", server.c_str(), 1);
-  setenv("JACK_NO_AUDIO_RESERVATION", "1", 1);
-  std::ofstream(dir.File(".asoundrc"))
-      << "pcm.duet_ltc_out { type jack playback_ports { 0 duet_loop:in } }\n"
-      << "pcm.duet_ltc_in { type jack capture_ports { 0 duet_loop:out } }\n";
-  struct Terminating : testing::Child {
-    using Child::Child;
-    ~Terminating() { Terminate(); }
-  };
-  Terminating jackd({"/usr/bin/jackd", "-n", server, "-r", "-d", "dummy", "-r", "48000", "-p", "480"},
-                    dir.File("jackd.log"));
-  ASSERT_TRUE(jackd.ok());
-  bool up = false;
-  for (int i = 0; i < 100 && !up; ++i) {
-    up = testing::Run("jack_lsp").exit_code == 0;
-    if (!up) std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
-  ASSERT_TRUE(up) << "jackd did not start";
-  Terminating cable({"/usr/bin/python3", "-W", "ignore", std::string(DUET_SOURCE_DIR) + "/tests/sim/jack_studio.py",
-                     "--loop", "--seconds", "30"},
-                    dir.File("loop.log"));
-  bool ports = false;
-  for (int i = 0; i < 100 && !ports; ++i) {
-    ports = testing::Run("jack_lsp | grep -q duet_loop:out").exit_code == 0;
-    if (!ports) std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
-  ASSERT_TRUE(ports) << "the JACK cable did not start";
+  const std::string failed = StartRig({"--loop", "--seconds", "30"}, "duet_loop:out");
+  ASSERT_EQ(failed, "");
 
   // The studio's house clock, from a calm simulated generator at 10:00:00:00.
   const FrameRate rate = FrameRate::Parse("30").value();
