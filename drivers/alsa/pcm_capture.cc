@@ -227,7 +227,6 @@ absl::StatusOr<PcmPeriod> PcmCapture::ReadPeriod(int timeout_ms) {
     if (absl::Status s = Recover(static_cast<int>(got)); !s.ok()) return s;
     return ReadPeriod(timeout_ms);
   }
-  const MonoNs read_ns = MonotonicNow();
   PcmPeriod p;
   p.channels = channels_;
   p.samples.resize(static_cast<size_t>(got) * static_cast<size_t>(channels_));
@@ -239,12 +238,15 @@ absl::StatusOr<PcmPeriod> PcmCapture::ReadPeriod(int timeout_ms) {
   if (have_ts) {
     p.timestamp_ns = ToNs(ts) - static_cast<MonoNs>(std::llround(static_cast<double>(avail_after + static_cast<snd_pcm_uframes_t>(got)) * ns_per_sample));
   } else {
-    // The read's own time stands in for the hardware pointer's: what is still queued after this
-    // period is newer than it, so count it too.
+    // The time stands in for the hardware pointer's: what is still queued after this period is
+    // newer than it, so count it too. The clock is read after the queue is counted: a period
+    // that lands between the read and the count then makes the timestamp late, as every read
+    // time is, never a period early (which a lower-envelope fit would latch onto).
     p.timestamp_from_read = true;
     ++stats_.read_timestamps;
     const snd_pcm_sframes_t queued = std::max<snd_pcm_sframes_t>(0, snd_pcm_avail_update(pcm));
-    p.timestamp_ns = read_ns - static_cast<MonoNs>(std::llround(static_cast<double>(queued + got) * ns_per_sample));
+    const MonoNs counted_ns = MonotonicNow();
+    p.timestamp_ns = counted_ns - static_cast<MonoNs>(std::llround(static_cast<double>(queued + got) * ns_per_sample));
   }
   return p;
 }
