@@ -13,7 +13,6 @@ duet_warnings(duet_backends)
 
 add_library(duet_core STATIC
   core/capture.cc
-  core/config.cc
   core/cut.cc
   core/events.cc
   core/frame_index.cc
@@ -26,9 +25,14 @@ add_library(duet_core STATIC
   core/studio.cc
   core/take.cc
   core/verify.cc)
-target_link_libraries(duet_core PUBLIC duet_bundle duet_backends duet_drivers duet_sim duet_motion duet_foxglove_proto
+target_link_libraries(duet_core PUBLIC duet_bundle duet_drivers duet_motion duet_foxglove_proto
                                        nlohmann_json::nlohmann_json PkgConfig::SOXR spdlog::spdlog)
 duet_warnings(duet_core)
+
+# The studio's composition: the config file, and the studio built from it through the registry.
+add_library(duet_config STATIC config.cc)
+target_link_libraries(duet_config PUBLIC duet_core duet_backends)
+duet_warnings(duet_config)
 
 # duet_preview: the post-take preview jobs (links the generator, hence LibTorch, but sees only
 # generator/generator.h).
@@ -41,7 +45,7 @@ target_link_libraries(duet_service PUBLIC duet_core duet_preview duet_studio_pro
 duet_warnings(duet_service)
 
 add_executable(duetd duetd_main.cc)
-target_link_libraries(duetd PRIVATE duet_service CLI11::CLI11)
+target_link_libraries(duetd PRIVATE duet_service duet_config CLI11::CLI11)
 target_compile_definitions(duetd PRIVATE DUET_DEFAULT_MODEL_DIR="${PROJECT_SOURCE_DIR}/generator/models/default")
 duet_warnings(duetd)
 
@@ -55,5 +59,5 @@ target_link_libraries(duet_ltc_gen PRIVATE duet_bundle duet_drivers CLI11::CLI11
 duet_warnings(duet_ltc_gen)
 
 add_executable(duet_sim_takes tools/sim_takes_main.cc)
-target_link_libraries(duet_sim_takes PRIVATE duet_core CLI11::CLI11)
+target_link_libraries(duet_sim_takes PRIVATE duet_config CLI11::CLI11)
 duet_warnings(duet_sim_takes)

@@ -9,7 +9,7 @@
 #include <iostream>
 
 #include "CLI/CLI.hpp"
-#include "daemon/core/config.h"
+#include "daemon/config.h"
 #include "daemon/preview/preview_worker.h"
 #include "daemon/service/server.h"
 #include "duet/base/file.h"

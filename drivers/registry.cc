@@ -80,6 +80,8 @@ const char* BackendRoleName(BackendRole role) {
     case BackendRole::kHouse: return "house";
     case BackendRole::kMics: return "mics";
     case BackendRole::kLtcOut: return "ltc_out";
+    case BackendRole::kRig: return "video";
+    case BackendRole::kMocap: return "mocap";
   }
   return "?";
 }
@@ -252,6 +254,32 @@ void RegisterHardwareBackends(BackendRegistry* registry) {
     return std::unique_ptr<HouseFollower>(MakeLtcOutputDevice(*o));
   };
   (void)registry->Register(std::move(out));
+
+  Backend vicon;
+  vicon.name = "vicon";
+  vicon.role = BackendRole::kMocap;
+  vicon.keys = {"host", "port"};
+  vicon.validate = [](const json& b, const std::string& w) -> absl::Status { return ViconEndpointFrom(b, w).status(); };
+  vicon.make_devices = [](const BackendContext& c) -> absl::StatusOr<std::vector<std::unique_ptr<Device>>> {
+    auto at = ViconEndpointFrom(c.block, c.where);
+    if (!at.ok()) return at.status();
+    auto rx = MakeViconDevice("mocap", at->first, at->second, c.rate, c.mocap_objects, c.clock);
+    if (!rx.ok()) return rx.status();
+    std::vector<std::unique_ptr<Device>> out;
+    out.push_back(std::move(*rx));
+    return out;
+  };
+  (void)registry->Register(std::move(vicon));
+}
+
+absl::StatusOr<std::pair<std::string, uint16_t>> ViconEndpointFrom(const json& block, const std::string& where) {
+  auto host = Get<std::string>(block, where, "host", "127.0.0.1");
+  if (!host.ok()) return host.status();
+  if (host->empty()) return KeyError(where, "host", "must name the address to listen on (0.0.0.0 for all)");
+  auto port = Get<int>(block, where, "port", 0);
+  if (!port.ok()) return port.status();
+  if (*port < 0 || *port > 65535) return KeyError(where, "port", "must be 0-65535 (0: any free port)");
+  return std::make_pair(*host, static_cast<uint16_t>(*port));
 }
 
 }  // namespace duet

@@ -156,12 +156,16 @@ class SimHeadRig final : public Device {
   ~SimHeadRig() override { Stop(); }
   const DeviceInfo& info() const override { return info_; }
 
-  absl::Status Start(const std::vector<StreamOutput*>& outputs) override {
-    if (outputs.size() != info_.streams.size()) return absl::InvalidArgumentError("head rig: one output per stream");
-    video_thread_.Start([this, color = outputs[0], depth = outputs[1], face = outputs[2]] {
-      VideoLoop(color, depth, face);
-    });
-    if (config_.audio) audio_thread_.Start([this, audio = outputs[3]] { AudioLoop(audio); });
+  absl::Status Start(const StreamOutputs& outputs) override {
+    std::vector<StreamOutput*> out;
+    for (const StreamDescriptor& d : info_.streams) {
+      auto o = outputs.For(d.name);
+      if (!o.ok()) return o.status();
+      out.push_back(*o);
+    }
+    // info_.streams is color, depth, face, then audio when the rig carries the microphones.
+    video_thread_.Start([this, color = out[0], depth = out[1], face = out[2]] { VideoLoop(color, depth, face); });
+    if (config_.audio) audio_thread_.Start([this, audio = out[3]] { AudioLoop(audio); });
     return absl::OkStatus();
   }
   void Stop() override {
@@ -216,7 +220,7 @@ class SimHeadRig final : public Device {
         }
         continue;
       }
-      auto frame = std::make_shared<CapturedFrame>();
+      auto frame = std::make_shared<ImageFrame>();
       frame->timestamp_ns = stamp;
       if (color_next) {
         const double t_true = world_->TrueTimeOfHouseFrame(kc / rc);
@@ -224,24 +228,25 @@ class SimHeadRig final : public Device {
         std::vector<uint8_t> luma = base_;
         BurnIn(luma.data(), config_.color_width, config_.color_height, config_.color_width,
                static_cast<uint32_t>(kc), static_cast<uint32_t>(std::floor(kc / rc + 1e-9)));
-        auto face = std::make_shared<CapturedFrame>();
+        auto face = std::make_shared<FaceFrame>();
         face->sequence = cf.Next(t_true);
         face->timestamp_ns = static_cast<MonoNs>(t_true) + jf.Next();
-        face->weights = FaceWeights(*world_, actor_index_, config_.voice_pitch_hz, t_true);
-        face_out->PushFrame(std::move(face));
+        const std::vector<float> weights = FaceWeights(*world_, actor_index_, config_.voice_pitch_hz, t_true);
+        std::copy_n(weights.begin(), std::min(weights.size(), kFaceValues), face->weights.begin());
+        face_out->PushFace(std::move(face));
         auto jpeg = EncodeGreyJpeg(luma, config_.color_width, config_.color_height, 80);
         if (!jpeg.ok()) {
           color_out->ReportFault(std::string(jpeg.status().message()), false);
         } else {
           frame->data = std::move(*jpeg);
-          color_out->PushFrame(std::move(frame));
+          color_out->PushImage(std::move(frame));
         }
         ++kc;
         next_c_stamp = -1;
       } else {
         frame->sequence = cd.Next(world_->TrueTimeOfHouseFrame(kd / rd));
         frame->data = DepthFrame(kd);
-        depth_out->PushFrame(std::move(frame));
+        depth_out->PushImage(std::move(frame));
         ++kd;
         next_d_stamp = -1;
       }
@@ -466,7 +471,7 @@ class SimMocap final : public Device {
   ~SimMocap() override { Stop(); }
   const DeviceInfo& info() const override { return info_; }
 
-  absl::Status Start(const std::vector<StreamOutput*>& outputs) override {
+  absl::Status Start(const StreamOutputs&) override {
     port_ = target_port_();
     if (port_ == 0) return absl::FailedPreconditionError("sim mocap: receiver has no port");
     thread_.Start([this] { Loop(); });

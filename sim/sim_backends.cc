@@ -4,6 +4,19 @@
 #include "sim/sim.h"
 
 namespace duet::sim {
+namespace {
+
+const SimStudio* StudioOf(const BackendContext& c) { return static_cast<const SimStudio*>(c.shared.get()); }
+
+absl::Status CheckNumber(const nlohmann::json& b, const std::string& w, const char* key, double lo, double hi) {
+  if (!b.contains(key)) return absl::OkStatus();
+  if (!b.at(key).is_number()) return absl::InvalidArgumentError(absl::StrCat(w, ".", key, ": must be a number"));
+  const double v = b.at(key).get<double>();
+  if (!(v >= lo && v <= hi)) return absl::InvalidArgumentError(absl::StrCat(w, ".", key, ": must be ", lo, "-", hi));
+  return absl::OkStatus();
+}
+
+}  // namespace
 
 void RegisterSimBackends(BackendRegistry* registry) {
   Backend house;
@@ -20,8 +33,9 @@ void RegisterSimBackends(BackendRegistry* registry) {
     return absl::OkStatus();
   };
   house.make_timecode = [](const BackendContext& c) -> absl::StatusOr<std::unique_ptr<TimecodeDevice>> {
-    if (c.shared == nullptr) return absl::FailedPreconditionError("sim house timecode without a simulated studio");
-    return MakeSimTimecodeGenerator(std::static_pointer_cast<const SimWorld>(c.shared));
+    const SimStudio* studio = StudioOf(c);
+    if (studio == nullptr) return absl::FailedPreconditionError("sim house timecode without a simulated studio");
+    return MakeSimTimecodeGenerator(studio->world);
   };
   (void)registry->Register(std::move(house));
 
@@ -31,6 +45,53 @@ void RegisterSimBackends(BackendRegistry* registry) {
   mics.role = BackendRole::kMics;
   mics.carried_by_rig = true;
   (void)registry->Register(std::move(mics));
+
+  // The head rig: its flat keys (actors[].color_width, frame_jitter_ms, ...) are parsed into the
+  // SimStudio's RigConfig by the config; the video block itself has no keys of its own yet.
+  Backend rig;
+  rig.name = "sim";
+  rig.role = BackendRole::kRig;
+  rig.make_devices = [](const BackendContext& c) -> absl::StatusOr<std::vector<std::unique_ptr<Device>>> {
+    const SimStudio* studio = StudioOf(c);
+    if (studio == nullptr || c.actor_index < 0 || static_cast<size_t>(c.actor_index) >= studio->rigs.size()) {
+      return absl::FailedPreconditionError(absl::StrCat(c.where, ": sim head rig without a simulated studio"));
+    }
+    RigConfig config = studio->rigs[static_cast<size_t>(c.actor_index)];
+    config.audio = c.rig_carries_mics;
+    std::vector<std::unique_ptr<Device>> out;
+    out.push_back(MakeSimHeadRig(studio->world, std::move(config), c.actor_index));
+    return out;
+  };
+  (void)registry->Register(std::move(rig));
+
+  // A simulated Tracker and the real receiver it sends to over loopback UDP.
+  Backend mocap;
+  mocap.name = "sim";
+  mocap.role = BackendRole::kMocap;
+  mocap.keys = {"host", "port", "latency_ms", "packet_jitter_ms"};
+  mocap.validate = [](const nlohmann::json& b, const std::string& w) -> absl::Status {
+    if (auto at = ViconEndpointFrom(b, w); !at.ok()) return at.status();
+    if (absl::Status s = CheckNumber(b, w, "latency_ms", 0, 50); !s.ok()) return s;
+    return CheckNumber(b, w, "packet_jitter_ms", 0, 50);
+  };
+  mocap.make_devices = [](const BackendContext& c) -> absl::StatusOr<std::vector<std::unique_ptr<Device>>> {
+    const SimStudio* studio = StudioOf(c);
+    if (studio == nullptr) return absl::FailedPreconditionError("sim mocap without a simulated studio");
+    auto at = ViconEndpointFrom(c.block, c.where);
+    if (!at.ok()) return at.status();
+    auto rx = MakeViconDevice("mocap", at->first, at->second, c.rate, c.mocap_objects, c.clock);
+    if (!rx.ok()) return rx.status();
+    ViconDevice* receiver = rx->get();
+    MocapConfig config = studio->mocap;
+    config.rate = c.rate;
+    config.actors = c.actors;
+    std::vector<std::unique_ptr<Device>> out;
+    out.push_back(std::move(*rx));
+    // Started after the receiver (devices start in order), so its port is bound by then.
+    out.push_back(MakeSimMocapServer(studio->world, std::move(config), [receiver] { return receiver->port(); }));
+    return out;
+  };
+  (void)registry->Register(std::move(mocap));
 }
 
 }  // namespace duet::sim

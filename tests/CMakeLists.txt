@@ -23,32 +23,33 @@ duet_test_tier(duet_unit_tests
           unit/motion_test.cc unit/mel_test.cc unit/sim_clock_test.cc
           unit/timecode_parsers_test.cc unit/house_clock_test.cc unit/live_mic_test.cc
           unit/frame_index_test.cc unit/cut_test.cc unit/ltc_output_test.cc
-  LIBS duet_core duet_generator
+          unit/studio_wiring_test.cc
+  LIBS duet_config duet_generator
   LABELS unit)
 
 duet_test_tier(duet_sim_tests
   SOURCES sim/take_test.cc sim/daemon_test.cc
-  LIBS duet_core duet_motion
+  LIBS duet_config duet_motion
   LABELS sim)
 
 # Real alsa-lib: the file plugin (fast) and jackd's dummy driver (real time, alone so that other
 # tests do not load the CPU under its timing).
 duet_test_tier(duet_alsa_tests SERIAL
   SOURCES sim/alsa_ltc_test.cc sim/alsa_jack_test.cc
-  LIBS duet_core
+  LIBS duet_config
   LABELS sim)
 add_dependencies(duet_alsa_tests duet_ltc_gen duetd)
 
 # The post-take preview against the committed default model (links LibTorch, so apart).
 duet_test_tier(duet_preview_tests SERIAL
   SOURCES sim/preview_test.cc
-  LIBS duet_preview
+  LIBS duet_preview duet_config
   LABELS sim)
 add_dependencies(duet_sim_tests duetd duetctl)
 
 duet_test_tier(duet_api_tests
   SOURCES api/studio_service_test.cc
-  LIBS duet_service
+  LIBS duet_service duet_config
   LABELS api)
 
 # Health and reflection seen from outside, with Debian's python3-grpcio (see ./duet's packages).
@@ -65,7 +66,7 @@ set_tests_properties(sim.LtcTakeOnJackDummy PROPERTIES LABELS sim TIMEOUT 180 RU
 
 # Benchmarks: run by hand (./duet bench), never as tests.
 add_executable(duet_bench_sync bench/sync_bench.cc)
-target_link_libraries(duet_bench_sync PRIVATE duet_core CLI11::CLI11)
+target_link_libraries(duet_bench_sync PRIVATE duet_config CLI11::CLI11)
 duet_warnings(duet_bench_sync)
 
 # LibTorch pieces of the generator in an executable of their own (slow headers stay there).

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "spdlog/spdlog.h"
+
 namespace duet {
 namespace {
 
@@ -92,6 +94,29 @@ void CaptureStream::NotifyRegained(bool regained) {
   if (regained && on_fault_) on_fault_(descriptor_.device_id, descriptor_.name, "stream resumed", false);
 }
 
+bool CaptureStream::Accepts(StreamKind kind, const char* pushed) {
+  const bool ok = descriptor_.kind == kind || (kind == StreamKind::kColor && descriptor_.kind == StreamKind::kDepth);
+  if (ok) return true;
+  std::lock_guard<std::mutex> lock(mu_);
+  if (stats_.wrong_kind++ == 0) {
+    spdlog::error("{}: {} device pushed a {} frame into a {} stream; dropped", descriptor_.name,
+                  descriptor_.device_id, pushed, StreamKindName(descriptor_.kind));
+  }
+  return false;
+}
+
+void CaptureStream::PushImage(std::shared_ptr<const ImageFrame> frame) {
+  if (Accepts(StreamKind::kColor, "image")) PushFrame(std::move(frame));
+}
+
+void CaptureStream::PushMocap(std::shared_ptr<const MocapObjectsFrame> frame) {
+  if (Accepts(StreamKind::kMocap, "mocap")) PushFrame(std::move(frame));
+}
+
+void CaptureStream::PushFace(std::shared_ptr<const FaceFrame> frame) {
+  if (Accepts(StreamKind::kFace, "face")) PushFrame(std::move(frame));
+}
+
 void CaptureStream::PushFrame(std::shared_ptr<const CapturedFrame> frame) {
   bool regained = false;
   {
@@ -108,6 +133,7 @@ void CaptureStream::PushFrame(std::shared_ptr<const CapturedFrame> frame) {
 }
 
 void CaptureStream::PushAudio(std::shared_ptr<const CapturedAudio> audio) {
+  if (!Accepts(StreamKind::kAudio, "audio")) return;
   bool regained = false;
   {
     std::lock_guard<std::mutex> lock(mu_);

@@ -34,6 +34,7 @@ using FaultCallback = std::function<void(const std::string& device_id, const std
 struct StreamStats {
   uint64_t received = 0;
   uint64_t evicted = 0;       // pushed out of the pre-roll ring (normal while idle)
+  uint64_t wrong_kind = 0;    // frames of another kind's type, dropped (a device bug)
   MonoNs last_arrival_ns = 0;
   bool lost = false;
   std::string fault;
@@ -52,7 +53,9 @@ class CaptureStream final : public StreamOutput {
   CaptureStream(StreamDescriptor descriptor, double preroll_s, double fit_window_s,
                 const Clock* clock, FaultCallback on_fault);
 
-  void PushFrame(std::shared_ptr<const CapturedFrame> frame) override;
+  void PushImage(std::shared_ptr<const ImageFrame> frame) override;
+  void PushMocap(std::shared_ptr<const MocapObjectsFrame> frame) override;
+  void PushFace(std::shared_ptr<const FaceFrame> frame) override;
   void PushAudio(std::shared_ptr<const CapturedAudio> audio) override;
   void ReportFault(const std::string& detail, bool lost) override;
 
@@ -65,6 +68,10 @@ class CaptureStream final : public StreamOutput {
   StreamStats stats() const;
 
  private:
+  // Rings a frame the caller checked is of this stream's kind.
+  void PushFrame(std::shared_ptr<const CapturedFrame> frame);
+  // Counts (and logs once) a push of the wrong kind; returns false for it.
+  bool Accepts(StreamKind kind, const char* pushed);
   // Feeds one timestamp to the gate; counts the arrival.
   void ObserveLocked(int64_t x, MonoNs y, bool* regained) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void NotifyRegained(bool regained);

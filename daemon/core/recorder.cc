@@ -202,6 +202,7 @@ class FrameWriter final : public StreamWriter {
 
   bool done(const TakeTiming& t) const override { return finished_; }
 
+  // `f` is of the stream's kind: CaptureStream only rings frames of the type its kind takes.
   absl::Status WriteFrame(const TakeTiming& t, const CapturedFrame& f, int64_t slot) {
     const StreamDescriptor& d = stream_->descriptor();
     const uint64_t log_time = grid_.LogTimeNs(slot);
@@ -220,7 +221,7 @@ class FrameWriter final : public StreamWriter {
       SetTimestamp(m.mutable_timestamp(), log_time);
       m.set_frame_id(d.actor + "/color");
       m.set_format(d.format);
-      m.set_data(f.data);
+      m.set_data(static_cast<const ImageFrame&>(f).data);
       bytes = timed(m);
     } else if (d.kind == StreamKind::kDepth) {
       foxglove::RawImage m;
@@ -230,17 +231,17 @@ class FrameWriter final : public StreamWriter {
       m.set_height(static_cast<uint32_t>(d.height));
       m.set_encoding(d.format);
       m.set_step(static_cast<uint32_t>(d.width * 2));
-      m.set_data(f.data);
+      m.set_data(static_cast<const ImageFrame&>(f).data);
       bytes = timed(m);
     } else if (d.kind == StreamKind::kFace) {
       duet::v1::FaceWeights m;
       SetTimestamp(m.mutable_timestamp(), log_time);
       m.set_frame_id(d.actor + "/face");
-      for (float w : f.weights) m.add_weights(w);
+      for (float w : static_cast<const FaceFrame&>(f).weights) m.add_weights(w);
       bytes = timed(m);
     } else {
       foxglove::FrameTransforms m;
-      for (const MocapObject& o : f.objects) {
+      for (const MocapObject& o : static_cast<const MocapObjectsFrame&>(f).objects) {
         foxglove::FrameTransform* tf = m.add_transforms();
         SetTimestamp(tf->mutable_timestamp(), log_time);
         tf->set_parent_frame_id("world");

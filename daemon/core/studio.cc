@@ -65,6 +65,14 @@ void Studio::SetTimecodeDevice(std::unique_ptr<TimecodeDevice> device) {
 void Studio::AddDevice(std::unique_ptr<Device> device) {
   DeviceSlot slot;
   for (const StreamDescriptor& d : device->info().streams) {
+    for (const DeviceSlot& other : devices_) {
+      for (const auto& s : other.streams) {
+        if (s->descriptor().name == d.name && setup_error_.ok()) {
+          setup_error_ = absl::InvalidArgumentError(absl::StrCat("stream ", d.name, " of ", device->info().id,
+                                                                 " is also a stream of ", other.device->info().id));
+        }
+      }
+    }
     slot.streams.push_back(std::make_unique<CaptureStream>(
         d, options_.preroll_s, options_.fit_window_s, clock_,
         [this](const std::string& dev, const std::string& stream, const std::string& detail, bool lost) {
@@ -94,10 +102,11 @@ absl::Status Studio::Start() {
     spdlog::warn("recovered unfinished take {}", dir);
     for (const std::string& n : *notes) spdlog::warn("  {}", n);
   }
+  DUET_RETURN_IF_ERROR(setup_error_);
   if (timecode_ != nullptr) DUET_RETURN_IF_ERROR(timecode_->Start(&house_));
   for (DeviceSlot& slot : devices_) {
-    std::vector<StreamOutput*> outs;
-    for (auto& s : slot.streams) outs.push_back(s.get());
+    StreamOutputs outs;
+    for (auto& s : slot.streams) outs.Bind(s->descriptor().name, s.get());
     if (absl::Status s = slot.device->Start(outs); !s.ok()) {
       return absl::Status(s.code(), absl::StrCat(slot.device->info().id, ": ", s.message()));
     }

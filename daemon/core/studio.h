@@ -129,6 +129,7 @@ class Studio {
   std::unique_ptr<TimecodeDevice> timecode_;
   std::vector<std::unique_ptr<HouseFollower>> followers_;
   std::vector<DeviceSlot> devices_;
+  absl::Status setup_error_;  // a stream name given twice by AddDevice; Start() returns it
   std::shared_ptr<WriteBudget> budget_;
 
   mutable std::mutex mu_;

@@ -10,7 +10,7 @@
 #include <thread>
 
 #include "CLI/CLI.hpp"
-#include "daemon/core/config.h"
+#include "daemon/config.h"
 #include "daemon/core/verify.h"
 
 int main(int argc, char** argv) {

@@ -36,11 +36,12 @@ class AlsaMicsImpl final : public AlsaMicsDevice {
   ~AlsaMicsImpl() override { Stop(); }
   const DeviceInfo& info() const override { return info_; }
 
-  absl::Status Start(const std::vector<StreamOutput*>& outputs) override {
-    if (outputs.size() != 1) return absl::InvalidArgumentError("ALSA mics have one stream");
+  absl::Status Start(const StreamOutputs& outputs) override {
+    auto out = outputs.For(info_.streams[0].name);
+    if (!out.ok()) return out.status();
     auto pcm = PcmCapture::Open(config_.pcm);
     if (!pcm.ok()) return pcm.status();
-    thread_.Start([this, out = outputs[0], p = std::move(*pcm)]() mutable { Loop(out, std::move(p)); });
+    thread_.Start([this, out = *out, p = std::move(*pcm)]() mutable { Loop(out, std::move(p)); });
     return absl::OkStatus();
   }
   void Stop() override { thread_.Stop(); }

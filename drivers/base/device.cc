@@ -19,4 +19,12 @@ std::string Rational::ToString() const {
   return den == 1 ? absl::StrCat(num) : absl::StrCat(num, "/", den);
 }
 
+absl::StatusOr<StreamOutput*> StreamOutputs::For(const std::string& stream) const {
+  auto it = outputs_.find(stream);
+  if (it == outputs_.end() || it->second == nullptr) {
+    return absl::NotFoundError(absl::StrCat("no output bound to stream ", stream));
+  }
+  return it->second;
+}
+
 }  // namespace duet

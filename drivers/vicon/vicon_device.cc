@@ -20,16 +20,17 @@ class ViconDeviceImpl final : public ViconDevice {
 
   const DeviceInfo& info() const override { return info_; }
 
-  absl::Status Start(const std::vector<StreamOutput*>& outputs) override {
-    if (outputs.size() != 1) return absl::InvalidArgumentError("vicon device has one stream");
-    StreamOutput* out = outputs[0];
+  absl::Status Start(const StreamOutputs& outputs) override {
+    auto bound = outputs.For(info_.streams[0].name);
+    if (!bound.ok()) return bound.status();
+    StreamOutput* out = *bound;
     auto rx = ViconObjectStreamReceiver::Start(
         host_, port_, objects_per_frame_, clock_, [out](MocapFrame f) {
-          auto frame = std::make_shared<CapturedFrame>();
+          auto frame = std::make_shared<MocapObjectsFrame>();
           frame->sequence = f.frame_number;
           frame->timestamp_ns = f.arrival_ns;
           frame->objects = std::move(f.objects);
-          out->PushFrame(std::move(frame));
+          out->PushMocap(std::move(frame));
         });
     if (!rx.ok()) return rx.status();
     receiver_ = std::move(*rx);

@@ -24,7 +24,7 @@
 #include "CLI/CLI.hpp"
 #include "daemon/bundle/bwf.h"
 #include "daemon/bundle/mcap.h"
-#include "daemon/core/config.h"
+#include "daemon/config.h"
 #include "daemon/core/cut.h"
 #include "daemon/core/manifest.h"
 #include "daemon/core/verify.h"

@@ -24,7 +24,9 @@ namespace {
 
 class AudioCollector final : public StreamOutput {
  public:
-  void PushFrame(std::shared_ptr<const CapturedFrame>) override {}
+  void PushImage(std::shared_ptr<const ImageFrame>) override {}
+  void PushMocap(std::shared_ptr<const MocapObjectsFrame>) override {}
+  void PushFace(std::shared_ptr<const FaceFrame>) override {}
   void PushAudio(std::shared_ptr<const CapturedAudio> a) override {
     std::lock_guard<std::mutex> lock(mu_);
     blocks_.push_back(std::move(a));
@@ -109,7 +111,9 @@ TEST_F(AlsaJackTest, AForcedOverrunIsAGapOfWhatWasLost) {
   config.pcm.format = SampleFormat::kFloatLe;
   auto mics = MakeAlsaMicsDevice(config);
   AudioCollector out;
-  ASSERT_TRUE(mics->Start({&out}).ok());
+  StreamOutputs outputs;
+  outputs.Bind("A/audio", &out);
+  ASSERT_TRUE(mics->Start(outputs).ok());
   std::this_thread::sleep_for(std::chrono::milliseconds(1500));
   const int64_t buffer_ms = config.pcm.periods * config.pcm.period_frames * 1000 / config.pcm.rate;
   mics->StallOnceForTest(static_cast<int>(5 * buffer_ms));  // well past the buffer

@@ -8,7 +8,7 @@
 
 #include "daemon/bundle/bwf.h"
 #include "daemon/bundle/mcap.h"
-#include "daemon/core/config.h"
+#include "daemon/config.h"
 #include "daemon/core/manifest.h"
 #include "daemon/core/verify.h"
 #include "duet/base/file.h"

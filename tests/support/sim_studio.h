@@ -5,7 +5,7 @@
 #include <memory>
 #include <thread>
 
-#include "daemon/core/config.h"
+#include "daemon/config.h"
 
 namespace duet::testing {
 

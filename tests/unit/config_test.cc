@@ -1,4 +1,4 @@
-#include "daemon/core/config.h"
+#include "daemon/config.h"
 
 #include <gtest/gtest.h>
 

@@ -11,7 +11,7 @@ constexpr double kPeriod = 1e9 / 60;  // a 60 fps camera
 constexpr MonoNs kT0 = 7'000'000'000;
 
 std::shared_ptr<const CapturedFrame> Frame(uint64_t sequence, double t_ns) {
-  auto f = std::make_shared<CapturedFrame>();
+  auto f = std::make_shared<ImageFrame>();
   f->sequence = sequence;
   f->timestamp_ns = static_cast<MonoNs>(t_ns);
   return f;

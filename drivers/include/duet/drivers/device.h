@@ -3,13 +3,16 @@
 // StreamOutputs the core hands it; it never decides anything about takes. Drivers never call
 // gRPC; the core never makes a device syscall.
 
+#include <array>
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
 #include <vector>
 
 #include "absl/status/status.h"
+#include "absl/status/statusor.h"
 #include "duet/base/clock.h"
 #include "duet/drivers/mocap.h"
 
@@ -48,13 +51,29 @@ struct StreamDescriptor {
   int counter_bits = 32;  // frame streams: the device's frame counter wraps at 2^counter_bits
 };
 
-// One video, depth or mocap frame with its native timing.
+// What every captured frame carries: the device's own frame counter and its timestamp. Each
+// stream kind has its own frame type below; a stream accepts only its kind's.
 struct CapturedFrame {
   uint64_t sequence = 0;         // the device's own frame counter
   MonoNs timestamp_ns = 0;       // the device's timestamp of the frame (monotonic domain)
-  std::string data;              // JPEG bytes, little-endian Z16 pixels, or empty for mocap
+  virtual ~CapturedFrame() = default;
+};
+
+// A color (JPEG bytes) or depth (little-endian 16-bit pixels, row-major) image.
+struct ImageFrame final : CapturedFrame {
+  std::string data;
+};
+
+// Every rigid object the mocap system tracked in one frame.
+struct MocapObjectsFrame final : CapturedFrame {
   std::vector<MocapObject> objects;
-  std::vector<float> weights;    // face: 52 ARKit blendshapes then 9 head/eye angles (radians)
+};
+
+// Face weights: the 52 ARKit blendshapes in Live Link Face order, then head yaw, pitch, roll
+// and both eyes' yaw, pitch, roll (radians).
+inline constexpr size_t kFaceValues = 61;
+struct FaceFrame final : CapturedFrame {
+  std::array<float, kFaceValues> weights{};
 };
 
 // A period of interleaved audio with its native timing.
@@ -71,7 +90,11 @@ struct CapturedAudio {
 class StreamOutput {
  public:
   virtual ~StreamOutput() = default;
-  virtual void PushFrame(std::shared_ptr<const CapturedFrame> frame) = 0;
+  // Each stream takes its kind's type (color and depth: ImageFrame); a frame of another kind
+  // is counted and dropped.
+  virtual void PushImage(std::shared_ptr<const ImageFrame> frame) = 0;
+  virtual void PushMocap(std::shared_ptr<const MocapObjectsFrame> frame) = 0;
+  virtual void PushFace(std::shared_ptr<const FaceFrame> frame) = 0;
   virtual void PushAudio(std::shared_ptr<const CapturedAudio> audio) = 0;
   // The device lost or regained its stream (unplugged, ENODEV, xrun storm).
   virtual void ReportFault(const std::string& detail, bool lost) = 0;
@@ -105,6 +128,17 @@ class HouseFollower {
   virtual void Stop() = 0;
 };
 
+// The core's outputs for the streams of one device, bound by stream name ("A/color").
+class StreamOutputs {
+ public:
+  void Bind(const std::string& stream, StreamOutput* output) { outputs_[stream] = output; }
+  // The output bound to `stream`; NOT_FOUND naming it when none is.
+  absl::StatusOr<StreamOutput*> For(const std::string& stream) const;
+
+ private:
+  std::map<std::string, StreamOutput*> outputs_;
+};
+
 struct DeviceInfo {
   std::string id;       // "A/rig", "mocap", "house-tc"
   std::string kind;     // "head_rig", "mocap", "timecode"
@@ -118,8 +152,8 @@ class Device {
  public:
   virtual ~Device() = default;
   virtual const DeviceInfo& info() const = 0;
-  // `outputs` has one entry per info().streams, borrowed until Stop() returns.
-  virtual absl::Status Start(const std::vector<StreamOutput*>& outputs) = 0;
+  // `outputs` binds each of info().streams by name; borrowed until Stop() returns.
+  virtual absl::Status Start(const StreamOutputs& outputs) = 0;
   virtual void Stop() = 0;
 };
 

@@ -18,9 +18,10 @@
 
 namespace duet {
 
-// What a backend provides. (Video, depth and face follow with the head-rig work.)
-enum class BackendRole { kHouse = 1, kMics = 2, kLtcOut = 3 };
-const char* BackendRoleName(BackendRole role);  // "house", "mics", "ltc_out"
+// What a backend provides: house timecode, an actor's microphones, the LTC output, an actor's
+// head rig (video, depth, face), the mocap system.
+enum class BackendRole { kHouse = 1, kMics = 2, kLtcOut = 3, kRig = 4, kMocap = 5 };
+const char* BackendRoleName(BackendRole role);  // "house", "mics", "ltc_out", "video", "mocap"
 
 struct BackendContext {
   const Clock* clock = nullptr;  // borrowed for the device's lifetime
@@ -29,6 +30,10 @@ struct BackendContext {
   std::string actor;             // kMics
   int actor_index = 0;
   int audio_rate = 48000;        // kMics: the actor's flat audio_rate, the default of mics.rate
+  bool rig_carries_mics = false; // kRig: the mics backend is carried by this rig
+  std::vector<std::string> actors;  // kMocap: every actor, in config order
+  Rational rate;                 // kMocap: its frame rate
+  size_t mocap_objects = 0;      // kMocap: objects in a complete frame
   nlohmann::json block;          // the device's config block ("house", "actors[i].mics")
   std::string where;             // its path in the config, for messages
   // Opaque state shared by one family of backends across devices (the simulated studio's
@@ -54,6 +59,9 @@ struct Backend {
   std::function<absl::StatusOr<std::unique_ptr<TimecodeDevice>>(const BackendContext&)> make_timecode;
   std::function<absl::StatusOr<std::unique_ptr<Device>>(const BackendContext&)> make_device;
   std::function<absl::StatusOr<std::unique_ptr<HouseFollower>>(const BackendContext&)> make_follower;
+  // kRig and kMocap: the devices that deliver the role's streams (a receiver and, in the sim,
+  // the server it receives from).
+  std::function<absl::StatusOr<std::vector<std::unique_ptr<Device>>>(const BackendContext&)> make_devices;
   // kMics: the head rig's own backend delivers these streams (make_device is not called).
   bool carried_by_rig = false;
 };
@@ -74,8 +82,14 @@ class BackendRegistry {
   std::map<std::pair<BackendRole, std::string>, Backend> backends_;
 };
 
-// The hardware backends of drivers/: house "ltc", "mtc", "hid"; mics "alsa"; ltc_out "alsa".
+// The hardware backends of drivers/: house "ltc", "mtc", "hid"; mics "alsa"; ltc_out "alsa";
+// mocap "vicon" (the Tracker's UDP Object Stream).
 void RegisterHardwareBackends(BackendRegistry* registry);
+
+// The Vicon receiver's listen address from a mocap block: `host` (default 127.0.0.1) and
+// `port` (default 0: any free port); INVALID_ARGUMENT naming a bad key.
+absl::StatusOr<std::pair<std::string, uint16_t>> ViconEndpointFrom(const nlohmann::json& block,
+                                                                   const std::string& where);
 
 // What this machine offers: ALSA cards, PCMs and rawmidi ports, V4L2 nodes with their formats,
 // hidraw devices, USB devices. Needs no config and no hardware.

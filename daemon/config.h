@@ -1,6 +1,8 @@
 #pragma once
 // duetd's configuration (JSON; docs/operator-guide.md documents every key, deploy/ has an
-// example) and the composition of a studio from it.
+// example) and the composition of a studio from it: the composition root, the one place that
+// knows the simulated studio's settings beside the registry's backends. daemon/core sees only
+// the devices the registry built.
 
 #include <memory>
 #include <string>
@@ -22,14 +24,15 @@ struct StudioConfig {
   std::vector<sim::RigConfig> rigs;    // one per actor
   std::string mocap_backend = "sim";   // "sim": sim server + the real Vicon receiver on loopback
                                        // "vicon": the Vicon receiver alone, for a real Tracker
-  std::string mocap_host = "127.0.0.1";
-  uint16_t mocap_port = 0;             // 0: any free port (sim only)
-  sim::MocapConfig mocap;
+  nlohmann::json mocap_block = nlohmann::json::object();  // host, port, ...
+  sim::MocapConfig mocap;              // the sim backend's settings (rate is everyone's)
   // Device backends by role, with their config blocks (the registry validates and builds them).
   std::string house_backend = "sim";
   nlohmann::json house_block = nlohmann::json::object();
   std::vector<std::string> mics_backends;        // per actor; "sim" when absent
   std::vector<nlohmann::json> mics_blocks;
+  std::vector<std::string> rig_backends;         // per actor (`actors[].video`); "sim" when absent
+  std::vector<nlohmann::json> rig_blocks;
   // LTC output following the house clock (`ltc_out`); empty backend: off.
   std::string ltc_out_backend;
   nlohmann::json ltc_out_block = nlohmann::json::object();

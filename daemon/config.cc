@@ -1,4 +1,4 @@
-#include "daemon/core/config.h"
+#include "daemon/config.h"
 
 #include <chrono>
 #include <ctime>
@@ -6,6 +6,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "daemon/backends.h"
+#include "sim/sim_backends.h"
 #include "duet/base/status_macros.h"
 #include "generator/motion/bvh.h"
 #include "nlohmann/json.hpp"
@@ -166,9 +167,6 @@ absl::Status ValidateStudioConfig(const StudioConfig& c) {
   DUET_RETURN_IF_ERROR(CheckRange("mocap.latency_ms", c.mocap.latency_ms, 0, 50));
   DUET_RETURN_IF_ERROR(CheckRange("mocap.packet_jitter_ms", c.mocap.packet_jitter_ms, 0, 50));
   DUET_RETURN_IF_ERROR(CheckRatio("mocap", c.mocap.rate, house));
-  if (c.mocap_backend != "sim" && c.mocap_backend != "vicon") {
-    return absl::InvalidArgumentError(absl::StrCat("mocap.backend '", c.mocap_backend, "' (use sim or vicon)"));
-  }
   if (c.options.preroll_s < 1 || c.options.preroll_s > 60) return absl::InvalidArgumentError("preroll_s must be 1-60");
   if (!(c.options.fit_window_s >= 2 && c.options.fit_window_s <= 600)) {
     return absl::InvalidArgumentError("fit_window_s must be 2-600");
@@ -207,7 +205,9 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
     if (!h->is_object()) return absl::InvalidArgumentError("house must be an object");
     std::string rate = c.world.house.rate.ToString();
     try {
-      rate = h->value("rate", rate);
+      // "30", "29.97df" or a plain number of frames per second.
+      if (h->contains("rate") && h->at("rate").is_number()) rate = h->at("rate").dump();
+      else rate = h->value("rate", rate);
       c.house_backend = h->value("backend", c.house_backend);
       // The simulated studio's world reads these; the registry refuses them for hardware.
       c.world.house.drift_ppm = h->value("drift_ppm", c.world.house.drift_ppm);
@@ -267,6 +267,8 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
       r.Get("skeleton_bvh", &skeleton_bvh);
       json mics = json::object();
       if (const json* m = r.Child("mics")) mics = *m;
+      json video = json::object();
+      if (const json* v = r.Child("video")) video = *v;
       DUET_RETURN_IF_ERROR(r.Finish());
       if (!mics.is_object()) return absl::InvalidArgumentError(absl::StrCat("actors[", i, "].mics must be an object"));
       std::string mics_backend = "sim";
@@ -281,6 +283,16 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
       if (mics.at("rate").is_number_integer()) rig.audio_rate = mics.at("rate").get<int>();
       c.mics_backends.push_back(mics_backend);
       c.mics_blocks.push_back(mics);
+      const std::string where = absl::StrCat("actors[", i, "].video");
+      if (!video.is_object()) return absl::InvalidArgumentError(where + " must be an object");
+      std::string video_backend = "sim";
+      if (video.contains("backend")) {
+        if (!video.at("backend").is_string()) return absl::InvalidArgumentError(where + ".backend must be a string");
+        video_backend = video.at("backend").get<std::string>();
+      }
+      DUET_RETURN_IF_ERROR(backends.Validate(BackendRole::kRig, video_backend, video, where, {"backend"}));
+      c.rig_backends.push_back(video_backend);
+      c.rig_blocks.push_back(video);
       if (!skeleton_bvh.empty()) {
         auto bvh = motion::ReadBvhFile(skeleton_bvh);
         if (!bvh.ok()) return absl::InvalidArgumentError(absl::StrCat("actors[", i, "].skeleton_bvh: ", bvh.status().message()));
@@ -294,17 +306,20 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
     }
   }
   if (const json* m = top.Child("mocap")) {
+    if (!m->is_object()) return absl::InvalidArgumentError("mocap must be an object");
+    if (m->contains("backend")) {
+      if (!m->at("backend").is_string()) return absl::InvalidArgumentError("mocap.backend must be a string");
+      c.mocap_backend = m->at("backend").get<std::string>();
+    }
+    DUET_RETURN_IF_ERROR(backends.Validate(BackendRole::kMocap, c.mocap_backend, *m, "mocap", {"backend", "rate"}));
     Reader r(*m, "mocap");
-    r.Get("backend", &c.mocap_backend);
-    r.Get("host", &c.mocap_host);
-    int port = c.mocap_port;
-    r.Get("port", &port);
-    if (port < 0 || port > 65535) return absl::InvalidArgumentError("mocap.port out of range");
-    c.mocap_port = static_cast<uint16_t>(port);
     r.GetRate("rate", &c.mocap.rate);
+    // The sim backend's own keys (the registry refuses them for vicon).
     r.Get("latency_ms", &c.mocap.latency_ms);
     r.Get("packet_jitter_ms", &c.mocap.packet_jitter_ms);
+    for (const char* k : {"backend", "host", "port"}) r.Child(k);  // the registry checked these
     DUET_RETURN_IF_ERROR(r.Finish());
+    c.mocap_block = *m;
   }
   if (const json* o = top.Child("ltc_out")) {
     if (!o->is_object()) return absl::InvalidArgumentError("ltc_out must be an object");
@@ -347,62 +362,71 @@ absl::StatusOr<std::unique_ptr<Studio>> BuildStudio(const StudioConfig& config, 
     DUET_ASSIGN_OR_RETURN(const Timecode tc, Timecode::Parse(config.world.start_timecode, rate));
     start_frame = tc.frames();
   }
-  auto world = std::make_shared<sim::SimWorld>(clock, config.world, start_frame);
-  if (world_out != nullptr) *world_out = world;
-  BackendContext house;
-  house.clock = clock;
-  house.house_rate = rate;
-  house.device_id = "house-tc";
-  house.block = config.house_block;
-  house.where = "house";
-  house.shared = world;
+  // The simulated studio's shared state, for whichever roles the config gives to "sim".
+  auto sim_studio = std::make_shared<sim::SimStudio>();
+  sim_studio->world = std::make_shared<sim::SimWorld>(clock, config.world, start_frame);
+  sim_studio->rigs = config.rigs;
+  sim_studio->mocap = config.mocap;
+  if (world_out != nullptr) *world_out = sim_studio->world;
+  auto context = [&](const std::string& id, const json& block, const std::string& where) {
+    BackendContext c;
+    c.clock = clock;
+    c.house_rate = rate;
+    c.device_id = id;
+    c.block = block;
+    c.where = where;
+    c.shared = sim_studio;
+    return c;
+  };
   DUET_ASSIGN_OR_RETURN(const Backend* hb, backends.Find(BackendRole::kHouse, config.house_backend));
   if (!hb->make_timecode) return absl::InvalidArgumentError(absl::StrCat("house.backend ", hb->name, " makes no timecode"));
-  DUET_ASSIGN_OR_RETURN(std::unique_ptr<TimecodeDevice> tc, hb->make_timecode(house));
+  DUET_ASSIGN_OR_RETURN(std::unique_ptr<TimecodeDevice> tc, hb->make_timecode(context("house-tc", config.house_block, "house")));
   studio->SetTimecodeDevice(std::move(tc));
   for (size_t i = 0; i < config.rigs.size(); ++i) {
+    const sim::RigConfig& rig = config.rigs[i];
     const std::string mics_name = i < config.mics_backends.size() ? config.mics_backends[i] : "sim";
+    const std::string rig_name = i < config.rig_backends.size() ? config.rig_backends[i] : "sim";
     DUET_ASSIGN_OR_RETURN(const Backend* mb, backends.Find(BackendRole::kMics, mics_name));
-    sim::RigConfig rig = config.rigs[i];
-    rig.audio = mb->carried_by_rig;
-    studio->AddDevice(sim::MakeSimHeadRig(world, rig, static_cast<int>(i)));
+    DUET_ASSIGN_OR_RETURN(const Backend* rb, backends.Find(BackendRole::kRig, rig_name));
+    if (mb->carried_by_rig && mics_name != rig_name) {
+      return absl::InvalidArgumentError(absl::StrCat("actors[", i, "].mics.backend ", mics_name,
+                                                     " is carried by a ", mics_name, " head rig, not ", rig_name));
+    }
+    BackendContext rc = context(rig.actor + "/rig", i < config.rig_blocks.size() ? config.rig_blocks[i] : json::object(),
+                                absl::StrCat("actors[", i, "].video"));
+    rc.actor = rig.actor;
+    rc.actor_index = static_cast<int>(i);
+    rc.rig_carries_mics = mb->carried_by_rig;
+    if (!rb->make_devices) return absl::InvalidArgumentError(absl::StrCat(rc.where, ".backend ", rb->name, " makes no rig"));
+    DUET_ASSIGN_OR_RETURN(auto rig_devices, rb->make_devices(rc));
+    for (auto& d : rig_devices) studio->AddDevice(std::move(d));
     if (!mb->carried_by_rig) {
-      BackendContext mc;
-      mc.clock = clock;
-      mc.house_rate = rate;
+      BackendContext mc = context(rig.actor + "/mics", i < config.mics_blocks.size() ? config.mics_blocks[i] : json::object(),
+                                  absl::StrCat("actors[", i, "].mics"));
       mc.actor = rig.actor;
       mc.actor_index = static_cast<int>(i);
-      mc.device_id = rig.actor + "/mics";
       mc.audio_rate = rig.audio_rate;
-      mc.block = i < config.mics_blocks.size() ? config.mics_blocks[i] : json::object();
-      mc.where = absl::StrCat("actors[", i, "].mics");
-      mc.shared = world;
+      if (!mb->make_device) return absl::InvalidArgumentError(absl::StrCat(mc.where, ".backend ", mb->name, " makes no microphones"));
       DUET_ASSIGN_OR_RETURN(std::unique_ptr<Device> dev, mb->make_device(mc));
       studio->AddDevice(std::move(dev));
     }
   }
   if (!config.ltc_out_backend.empty()) {
-    BackendContext oc;
-    oc.clock = clock;
-    oc.house_rate = rate;
-    oc.device_id = "ltc-out";
-    oc.block = config.ltc_out_block;
-    oc.where = "ltc_out";
     DUET_ASSIGN_OR_RETURN(const Backend* ob, backends.Find(BackendRole::kLtcOut, config.ltc_out_backend));
     if (!ob->make_follower) return absl::InvalidArgumentError(absl::StrCat("ltc_out.backend ", ob->name, " makes no output"));
-    DUET_ASSIGN_OR_RETURN(std::unique_ptr<HouseFollower> follower, ob->make_follower(oc));
+    DUET_ASSIGN_OR_RETURN(std::unique_ptr<HouseFollower> follower,
+                          ob->make_follower(context("ltc-out", config.ltc_out_block, "ltc_out")));
     studio->AddHouseFollower(std::move(follower));
   }
-  sim::MocapConfig mc = config.mocap;
-  mc.actors = opts.actors;
-  const size_t objects = sim::SkeletonSegments().size() * mc.actors.size();
-  DUET_ASSIGN_OR_RETURN(std::unique_ptr<ViconDevice> vicon,
-                        MakeViconDevice("mocap", config.mocap_host, config.mocap_port, mc.rate, objects, clock));
-  ViconDevice* receiver = vicon.get();
-  studio->AddDevice(std::move(vicon));
-  if (config.mocap_backend == "sim") {
-    studio->AddDevice(sim::MakeSimMocapServer(world, mc, [receiver] { return receiver->port(); }));
-  }
+  DUET_ASSIGN_OR_RETURN(const Backend* mob, backends.Find(BackendRole::kMocap, config.mocap_backend));
+  if (!mob->make_devices) return absl::InvalidArgumentError(absl::StrCat("mocap.backend ", mob->name, " makes no mocap"));
+  BackendContext moc = context("mocap", config.mocap_block, "mocap");
+  moc.actors = opts.actors;
+  moc.rate = config.mocap.rate;
+  // The studio skeleton's segments, one object each per actor (a Tracker's subjects).
+  moc.mocap_objects = sim::SkeletonSegments().size() * opts.actors.size();
+  DUET_ASSIGN_OR_RETURN(auto mocap_devices, mob->make_devices(moc));
+  for (auto& d : mocap_devices) studio->AddDevice(std::move(d));
   return studio;
 }
 

@@ -1,0 +1,205 @@
+// How devices are wired into the core: streams bound by name, one frame type per stream kind,
+// and a studio composed only through the backend registry.
+
+#include <gtest/gtest.h>
+
+#include <set>
+
+#include "daemon/backends.h"
+#include "daemon/config.h"
+#include "daemon/core/capture.h"
+#include "daemon/core/studio.h"
+#include "tests/support/temp_dir.h"
+
+namespace duet {
+namespace {
+
+StreamDescriptor Descriptor(const std::string& name, StreamKind kind) {
+  StreamDescriptor d;
+  d.name = name;
+  d.kind = kind;
+  d.actor = "A";
+  d.device_id = "A/test";
+  d.rate = kind == StreamKind::kAudio ? Rational{48000, 1} : Rational{30, 1};
+  d.timestamps = TimestampKind::kStamped;
+  return d;
+}
+
+TEST(StreamOutputsTest, BindsByNameAndNamesWhatIsMissing) {
+  SystemClock clock;
+  CaptureStream color(Descriptor("A/color", StreamKind::kColor), 2, 10, &clock, nullptr);
+  StreamOutputs outputs;
+  outputs.Bind("A/color", &color);
+  auto found = outputs.For("A/color");
+  ASSERT_TRUE(found.ok());
+  EXPECT_EQ(*found, &color);
+  auto missing = outputs.For("A/mic/main");
+  EXPECT_EQ(missing.status().code(), absl::StatusCode::kNotFound);
+  EXPECT_NE(missing.status().message().find("A/mic/main"), std::string::npos);
+}
+
+TEST(CaptureStreamTest, EachStreamTakesOnlyItsKindsFrames) {
+  SystemClock clock;
+  CaptureStream color(Descriptor("A/color", StreamKind::kColor), 2, 10, &clock, nullptr);
+  CaptureStream depth(Descriptor("A/depth", StreamKind::kDepth), 2, 10, &clock, nullptr);
+  CaptureStream face(Descriptor("A/face", StreamKind::kFace), 2, 10, &clock, nullptr);
+  CaptureStream mocap(Descriptor("mocap", StreamKind::kMocap), 2, 10, &clock, nullptr);
+  CaptureStream audio(Descriptor("A/audio", StreamKind::kAudio), 2, 10, &clock, nullptr);
+  const MonoNs t0 = clock.Now();
+  for (int i = 0; i < 3; ++i) {
+    auto image = std::make_shared<ImageFrame>();
+    image->sequence = static_cast<uint64_t>(i);
+    image->timestamp_ns = t0 + i * 33'333'333;
+    image->data = "jpeg";
+    color.PushImage(image);
+    depth.PushImage(image);
+    // Wrong kinds: an image into face and mocap, face weights into color, mocap into audio.
+    face.PushImage(image);
+    mocap.PushImage(image);
+    auto weights = std::make_shared<FaceFrame>();
+    weights->sequence = static_cast<uint64_t>(i);
+    weights->timestamp_ns = image->timestamp_ns;
+    color.PushFace(weights);
+    face.PushFace(weights);
+    auto objects = std::make_shared<MocapObjectsFrame>();
+    objects->sequence = static_cast<uint64_t>(i);
+    objects->timestamp_ns = image->timestamp_ns;
+    objects->objects.resize(2);
+    mocap.PushMocap(objects);
+    auto period = std::make_shared<CapturedAudio>();
+    period->channels = 2;
+    period->samples.resize(960);
+    period->first_sample = i * 480;
+    period->timestamp_ns = t0 + i * 10'000'000;
+    audio.PushAudio(period);
+    color.PushAudio(period);
+  }
+  EXPECT_EQ(color.stats().received, 3u);
+  EXPECT_EQ(color.stats().wrong_kind, 6u);
+  EXPECT_EQ(depth.stats().received, 3u);
+  EXPECT_EQ(depth.stats().wrong_kind, 0u);
+  EXPECT_EQ(face.stats().received, 3u);
+  EXPECT_EQ(face.stats().wrong_kind, 3u);
+  EXPECT_EQ(mocap.stats().received, 3u);
+  EXPECT_EQ(mocap.stats().wrong_kind, 3u);
+  EXPECT_EQ(audio.stats().received, 3u);
+  // What a ring holds is of its stream's type.
+  uint64_t cursor = color.frames().oldest_seq();
+  uint64_t missed = 0;
+  auto rung = color.frames().ReadFrom(&cursor, &missed);
+  ASSERT_EQ(rung.size(), 3u);
+  for (const auto& f : rung) EXPECT_NE(dynamic_cast<const ImageFrame*>(f->frame.get()), nullptr);
+  cursor = mocap.frames().oldest_seq();
+  auto objects = mocap.frames().ReadFrom(&cursor, &missed);
+  ASSERT_EQ(objects.size(), 3u);
+  EXPECT_EQ(dynamic_cast<const MocapObjectsFrame&>(*objects[0]->frame).objects.size(), 2u);
+}
+
+// A device that declares streams and records which outputs it was handed.
+class DeclaredDevice final : public Device {
+ public:
+  DeclaredDevice(std::string id, std::vector<std::string> streams) {
+    info_.id = std::move(id);
+    info_.kind = "test";
+    for (const std::string& s : streams) info_.streams.push_back(Descriptor(s, StreamKind::kColor));
+  }
+  const DeviceInfo& info() const override { return info_; }
+  absl::Status Start(const StreamOutputs& outputs) override {
+    for (const StreamDescriptor& d : info_.streams) {
+      auto o = outputs.For(d.name);
+      if (!o.ok()) return o.status();
+      bound_.insert(d.name);
+    }
+    return absl::OkStatus();
+  }
+  void Stop() override {}
+  const std::set<std::string>& bound() const { return bound_; }
+
+ private:
+  DeviceInfo info_;
+  std::set<std::string> bound_;
+};
+
+TEST(StudioWiringTest, AStreamNameGivenTwiceIsRefusedAtStart) {
+  testing::TempDir dir;
+  SystemClock clock;
+  StudioOptions o;
+  o.root = dir.path();
+  o.house_rate = FrameRate::Parse("30").value();
+  o.actors = {"A"};
+  Studio studio(o, &clock);
+  auto first = std::make_unique<DeclaredDevice>("A/rig", std::vector<std::string>{"A/color", "A/depth"});
+  const DeclaredDevice* rig = first.get();
+  studio.AddDevice(std::move(first));
+  studio.AddDevice(std::make_unique<DeclaredDevice>("A/phone", std::vector<std::string>{"A/color"}));
+  absl::Status s = studio.Start();
+  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(s.message().find("A/color"), std::string::npos);
+  EXPECT_NE(s.message().find("A/phone"), std::string::npos);
+  EXPECT_TRUE(rig->bound().empty());
+}
+
+// A registry with the studio's backends plus a "bench" head rig, to show that BuildStudio
+// builds whatever the config names, through the registry alone.
+TEST(StudioWiringTest, BuildStudioAsksTheRegistryForEveryRole) {
+  BackendRegistry registry = StudioBackends();
+  std::vector<std::string> asked;
+  Backend bench;
+  bench.name = "bench";
+  bench.role = BackendRole::kRig;
+  bench.keys = {"serial"};
+  bench.make_devices = [&asked](const BackendContext& c) -> absl::StatusOr<std::vector<std::unique_ptr<Device>>> {
+    asked.push_back(c.actor + " " + c.block.value("serial", "") + (c.rig_carries_mics ? " with mics" : ""));
+    std::vector<std::unique_ptr<Device>> out;
+    out.push_back(std::make_unique<DeclaredDevice>(c.actor + "/rig", std::vector<std::string>{c.actor + "/color"}));
+    return out;
+  };
+  ASSERT_TRUE(registry.Register(bench).ok());
+  EXPECT_EQ(registry.Register(bench).code(), absl::StatusCode::kAlreadyExists);
+
+  testing::TempDir dir;
+  auto config = ParseStudioConfig(R"({"actors": [
+      {"name": "A", "video": {"backend": "bench", "serial": "R1"}, "mics": {"backend": "alsa", "pcm": "null"}},
+      {"name": "B"}]})", registry);
+  ASSERT_TRUE(config.ok()) << config.status();
+  config->root = dir.path();
+  SystemClock clock;
+  auto studio = BuildStudio(*config, &clock, registry, nullptr);
+  ASSERT_TRUE(studio.ok()) << studio.status();
+  EXPECT_EQ(asked, std::vector<std::string>{"A R1"});
+  std::set<std::string> devices;
+  for (const DeviceStatus& d : (*studio)->Snapshot().devices) devices.insert(d.info.id + ":" + d.info.backend);
+  EXPECT_EQ(devices, (std::set<std::string>{"house-tc:sim", "A/rig:", "A/mics:alsa", "B/rig:sim", "mocap:vicon-udp", "mocap-sim:sim"}));
+
+  // The sim's microphones ride on the sim's head rig; another rig cannot carry them.
+  auto carried = ParseStudioConfig(R"({"actors": [{"name": "A", "video": {"backend": "bench"}}]})", registry);
+  ASSERT_TRUE(carried.ok()) << carried.status();
+  carried->root = dir.path();
+  auto refused = BuildStudio(*carried, &clock, registry, nullptr);
+  EXPECT_EQ(refused.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(refused.status().message().find("actors[0].mics.backend"), std::string::npos);
+}
+
+TEST(StudioWiringTest, VideoAndMocapBlocksAreCheckedByTheirBackend) {
+  auto msg = [](const std::string& json) { return std::string(ParseStudioConfig(json).status().message()); };
+  EXPECT_NE(msg(R"({"actors": [{"name": "A", "video": {"backend": "uvc"}}]})").find("actors[0].video.backend"),
+            std::string::npos);
+  EXPECT_NE(msg(R"({"actors": [{"name": "A", "video": {"serial": "x"}}]})").find("actors[0].video.serial"),
+            std::string::npos);
+  EXPECT_NE(msg(R"({"mocap": {"backend": "qualisys"}})").find("mocap.backend"), std::string::npos);
+  EXPECT_NE(msg(R"({"mocap": {"port": 70000}})").find("mocap.port"), std::string::npos);
+  EXPECT_NE(msg(R"({"mocap": {"host": ""}})").find("mocap.host"), std::string::npos);
+  // The sim Tracker's latency is not a key of a real one.
+  EXPECT_NE(msg(R"({"mocap": {"backend": "vicon", "port": 51001, "latency_ms": 2}})").find("mocap.latency_ms"),
+            std::string::npos);
+  EXPECT_NE(msg(R"({"mocap": {"latency_ms": 90}})").find("mocap.latency_ms"), std::string::npos);
+  auto vicon = ParseStudioConfig(R"({"mocap": {"backend": "vicon", "host": "0.0.0.0", "port": 51001, "rate": 100},
+                                     "house": {"rate": 25}, "actors": [{"name": "A", "color_rate": 50, "depth_rate": 25}]})");
+  ASSERT_TRUE(vicon.ok()) << vicon.status();
+  EXPECT_EQ(vicon->mocap_block.at("port"), 51001);
+  EXPECT_EQ(vicon->mocap.rate, (Rational{100, 1}));
+  EXPECT_EQ(vicon->world.house.rate.ToString(), "25");
+}
+
+}  // namespace
+}  // namespace duet
