@@ -22,6 +22,10 @@ pkg_check_modules(V4L2 REQUIRED IMPORTED_TARGET libv4l2)
 pkg_check_modules(LTC REQUIRED IMPORTED_TARGET ltc)
 pkg_check_modules(SOXR REQUIRED IMPORTED_TARGET soxr)
 pkg_check_modules(TURBOJPEG REQUIRED IMPORTED_TARGET libturbojpeg)
+# Checksums and chunk compression: zlib's CRC-32, OpenSSL's SHA-256, zstd and lz4 (frames).
+pkg_check_modules(CRYPTO REQUIRED IMPORTED_TARGET libcrypto)
+pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
+pkg_check_modules(LZ4 REQUIRED IMPORTED_TARGET liblz4)
 
 # Asio is header-only (Debian libasio-dev); standalone mode, no Boost.
 find_path(ASIO_INCLUDE_DIR asio.hpp REQUIRED)

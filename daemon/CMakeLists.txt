@@ -1,8 +1,9 @@
 add_library(duet_bundle STATIC
   bundle/bwf.cc
+  bundle/compression.cc
   bundle/mcap.cc)
 target_include_directories(duet_bundle PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(duet_bundle PUBLIC duet_base PkgConfig::SNDFILE)
+target_link_libraries(duet_bundle PUBLIC duet_base PkgConfig::SNDFILE PRIVATE PkgConfig::ZSTD PkgConfig::LZ4)
 duet_warnings(duet_bundle)
 
 # The composition root of device backends (sim + hardware); the core only sees the registry.

@@ -11,7 +11,8 @@ add_library(duet_base STATIC
   base/timeline.cc)
 target_include_directories(duet_base PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(duet_base PUBLIC absl::status absl::statusor absl::strings
-                                       absl::str_format Threads::Threads)
+                                       absl::str_format Threads::Threads
+                              PRIVATE ZLIB::ZLIB PkgConfig::CRYPTO)
 duet_warnings(duet_base)
 
 add_library(duet_drivers STATIC

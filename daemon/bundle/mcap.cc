@@ -149,7 +149,7 @@ absl::StatusOr<std::unique_ptr<Writer>> Writer::Open(std::unique_ptr<WritableFil
                                                      WriterOptions options) {
   std::unique_ptr<Writer> w(new Writer(std::move(file), std::move(options)));
   std::string head(reinterpret_cast<const char*>(kMagic), sizeof kMagic);
-  DUET_RETURN_IF_ERROR(w->AppendBytes(head, true));
+  DUET_RETURN_IF_ERROR(w->AppendBytes({head}, true));
   std::string body;
   PutStr(&body, w->options_.profile);
   PutStr(&body, w->options_.library);
@@ -159,13 +159,15 @@ absl::StatusOr<std::unique_ptr<Writer>> Writer::Open(std::unique_ptr<WritableFil
 
 Writer::~Writer() = default;
 
-absl::Status Writer::AppendBytes(std::string_view bytes, bool in_data_section) {
-  if (absl::Status s = file_->Append(bytes.data(), bytes.size()); !s.ok()) {
+absl::Status Writer::AppendBytes(std::initializer_list<std::string_view> pieces, bool in_data_section) {
+  if (absl::Status s = file_->AppendV(pieces); !s.ok()) {
     // Cut back whatever part of it reached the disk, so the file still ends on a record.
     (void)file_->Truncate(good_size_);
     return s;
   }
-  if (in_data_section) data_crc_ = Crc32Update(data_crc_, bytes.data(), bytes.size());
+  if (in_data_section) {
+    for (std::string_view p : pieces) data_crc_ = Crc32Update(data_crc_, p.data(), p.size());
+  }
   good_size_ = file_->size();
   return absl::OkStatus();
 }
@@ -173,7 +175,7 @@ absl::Status Writer::AppendBytes(std::string_view bytes, bool in_data_section) {
 absl::Status Writer::AppendRecord(uint8_t opcode, std::string_view body) {
   std::string rec;
   PutRecord(&rec, opcode, body);
-  return AppendBytes(rec, true);
+  return AppendBytes({rec}, true);
 }
 
 absl::StatusOr<uint16_t> Writer::AddSchema(std::string name, std::string encoding,
@@ -198,8 +200,8 @@ absl::StatusOr<uint16_t> Writer::AddChannel(uint16_t schema_id, std::string topi
   return channels_.back().id;
 }
 
-absl::Status Writer::Write(uint16_t channel_id, uint32_t sequence, uint64_t log_time,
-                           uint64_t publish_time, std::string_view data) {
+absl::Status Writer::WriteParts(uint16_t channel_id, uint32_t sequence, uint64_t log_time,
+                                uint64_t publish_time, std::initializer_list<std::string_view> parts) {
   if (closed_) return absl::FailedPreconditionError("mcap writer is closed");
   if (channel_id == 0 || channel_id > channels_.size()) {
     return absl::InvalidArgumentError("unknown mcap channel id");
@@ -211,14 +213,17 @@ absl::Status Writer::Write(uint16_t channel_id, uint32_t sequence, uint64_t log_
   chunk_start_ = std::min(chunk_start_, log_time);
   chunk_end_ = std::max(chunk_end_, log_time);
   chunk_index_[channel_id].emplace_back(log_time, chunk_.size());
-  std::string body;
-  body.reserve(22 + data.size());
-  PutU16(&body, channel_id);
-  PutU32(&body, sequence);
-  PutU64(&body, log_time);
-  PutU64(&body, publish_time);
-  body.append(data);
-  PutRecord(&chunk_, kMessage, body);
+  size_t data_size = 0;
+  for (std::string_view p : parts) data_size += p.size();
+  // The record goes straight into the chunk: opcode, length, the message fields, the data.
+  if (chunk_.capacity() < options_.chunk_size + 64) chunk_.reserve(options_.chunk_size + (1 << 20));
+  chunk_.push_back(static_cast<char>(kMessage));
+  PutU64(&chunk_, 22 + data_size);
+  PutU16(&chunk_, channel_id);
+  PutU32(&chunk_, sequence);
+  PutU64(&chunk_, log_time);
+  PutU64(&chunk_, publish_time);
+  for (std::string_view p : parts) chunk_.append(p);
   ++message_count_;
   ++channel_counts_[channel_id];
   first_time_ = std::min(first_time_, log_time);
@@ -234,21 +239,29 @@ absl::Status Writer::FlushChunk() {
   entry.end_time = chunk_end_;
   entry.offset = static_cast<uint64_t>(file_->size());
   entry.uncompressed_size = chunk_.size();
-  std::string body;
-  body.reserve(chunk_.size() + 64);
-  PutU64(&body, chunk_start_);
-  PutU64(&body, chunk_end_);
-  PutU64(&body, chunk_.size());
-  PutU32(&body, Crc32Update(0, chunk_.data(), chunk_.size()));
-  PutStr(&body, "");  // no compression
-  PutU64(&body, chunk_.size());
-  body.append(chunk_);
-  // The chunk and its message indexes go out in one write: a crash leaves a prefix of it.
-  std::string out;
-  PutRecord(&out, kChunk, body);
-  entry.length = out.size();
+  entry.compression = compressor_.codec();
+  // The CRC covers the uncompressed records (MCAP's uncompressed_crc).
+  const uint32_t crc = Crc32Update(0, chunk_.data(), chunk_.size());
+  std::string_view records = chunk_;
+  if (entry.compression != Compression::kNone) {
+    DUET_RETURN_IF_ERROR(compressor_.Compress(chunk_, &compressed_));
+    records = compressed_;
+  }
+  entry.compressed_size = records.size();
+  const std::string_view compression = CompressionRecordName(entry.compression);
+  std::string head;
+  head.push_back(static_cast<char>(kChunk));
+  PutU64(&head, 8 + 8 + 8 + 4 + 4 + compression.size() + 8 + records.size());
+  PutU64(&head, chunk_start_);
+  PutU64(&head, chunk_end_);
+  PutU64(&head, chunk_.size());
+  PutU32(&head, crc);
+  PutStr(&head, compression);
+  PutU64(&head, records.size());
+  entry.length = head.size() + records.size();
+  std::string indexes;
   for (const auto& [channel, entries] : chunk_index_) {
-    entry.index_offsets[channel] = entry.offset + out.size();
+    entry.index_offsets[channel] = entry.offset + entry.length + indexes.size();
     std::string mi;
     PutU16(&mi, channel);
     PutU32(&mi, static_cast<uint32_t>(entries.size() * 16));
@@ -256,11 +269,15 @@ absl::Status Writer::FlushChunk() {
       PutU64(&mi, t);
       PutU64(&mi, off);
     }
-    PutRecord(&out, kMessageIndex, mi);
+    PutRecord(&indexes, kMessageIndex, mi);
   }
-  entry.index_length = out.size() - entry.length;
-  // On failure the chunk stays buffered, so a later Close() (after space is freed) writes it.
-  DUET_RETURN_IF_ERROR(AppendBytes(out, true));
+  entry.index_length = indexes.size();
+  // The chunk and its message indexes go out in one write (the records straight from their
+  // buffer): a crash leaves a prefix of it. On failure the chunk stays buffered, so a later
+  // Close() (after space is freed) writes it.
+  DUET_RETURN_IF_ERROR(AppendBytes({head, records, indexes}, true));
+  records_bytes_ += chunk_.size();
+  stored_bytes_ += records.size();
   chunk_.clear();
   chunk_index_.clear();
   chunk_indexes_.push_back(std::move(entry));
@@ -318,8 +335,8 @@ absl::Status Writer::Close() {
       }
       PutStr(&ci, offs);
       PutU64(&ci, e.index_length);
-      PutStr(&ci, "");
-      PutU64(&ci, e.uncompressed_size);  // compressed size equals it: no compression
+      PutStr(&ci, CompressionRecordName(e.compression));
+      PutU64(&ci, e.compressed_size);
       PutU64(&ci, e.uncompressed_size);
       PutRecord(&summary, kChunkIndex, ci);
     }
@@ -344,8 +361,9 @@ absl::Status Writer::Close() {
   tail += summary;
   tail += footer;
   tail.append(reinterpret_cast<const char*>(kMagic), sizeof kMagic);
-  DUET_RETURN_IF_ERROR(AppendBytes(tail, false));
+  DUET_RETURN_IF_ERROR(AppendBytes({tail}, false));
   closed_ = true;
+  sha256_ = file_->ContentSha256();
   return file_->Sync();
 }
 
@@ -414,7 +432,15 @@ absl::StatusOr<ScanResult> Scan(std::string_view bytes) {
         break;
       }
       if (!compression.empty()) {
-        return absl::UnimplementedError(absl::StrCat("MCAP compression '", compression, "'"));
+        auto plain = std::make_shared<std::string>();
+        if (absl::Status d = Decompress(compression, records, usize, plain.get()); !d.ok()) {
+          if (d.code() == absl::StatusCode::kUnimplemented) return d;
+          stop(absl::StrCat("chunk at ", pos, ": ", d.message()));
+          break;
+        }
+        records = *plain;
+        r.chunk_buffers.push_back(std::move(plain));
+        ++r.compressed_chunks;
       }
       if (records.size() != usize || (crc != 0 && Crc32Update(0, records.data(), records.size()) != crc)) {
         stop(absl::StrCat("chunk at ", pos, " fails its CRC"));

@@ -1,12 +1,14 @@
 #pragma once
 // MCAP (https://mcap.dev/spec, major version 0) written from the public specification:
-// uncompressed chunks with CRC-32, a Message Index per channel after each chunk, a Data End
+// chunks (uncompressed, zstd or lz4) with the CRC-32 of their uncompressed records, a Message Index per channel after each chunk, a Data End
 // record with the data-section CRC, and a summary (schemas, channels, statistics, chunk indexes)
 // with summary offsets and the footer CRC. Schemas and channels are written before the first
 // chunk that uses them, so a file cut short by a crash stays readable linearly up to its last
 // complete chunk, and RebuildMcap() turns it into an indexed file again.
 
 #include <cstdint>
+#include <initializer_list>
+#include <optional>
 #include <map>
 #include <memory>
 #include <string>
@@ -15,6 +17,7 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "daemon/bundle/compression.h"
 #include "duet/base/file.h"
 
 namespace duet::mcap {
@@ -54,6 +57,8 @@ struct WriterOptions {
   std::string profile;             // "" or e.g. "duet"
   std::string library = "duet";
   uint64_t chunk_size = 4 << 20;   // a chunk is closed once its records reach this many bytes
+  Compression compression = Compression::kNone;
+  int zstd_level = 1;
 };
 
 // Not thread-safe: one writer thread owns it.
@@ -71,7 +76,13 @@ class Writer {
                                       std::map<std::string, std::string> metadata = {});
   // log_time and publish_time are nanoseconds (Duet: house time since midnight, device time).
   absl::Status Write(uint16_t channel_id, uint32_t sequence, uint64_t log_time,
-                     uint64_t publish_time, std::string_view data);
+                     uint64_t publish_time, std::string_view data) {
+    return WriteParts(channel_id, sequence, log_time, publish_time, {data});
+  }
+  // A message whose data is the concatenation of `parts` (a serialized header and the payload
+  // it frames), copied once, into the chunk.
+  absl::Status WriteParts(uint16_t channel_id, uint32_t sequence, uint64_t log_time,
+                          uint64_t publish_time, std::initializer_list<std::string_view> parts);
   // Closes the open chunk (if any) so everything written so far is on disk as a complete chunk.
   absl::Status FlushChunk();
   // Writes the tail (data end, summary, footer). The writer is unusable afterwards. After a
@@ -79,17 +90,26 @@ class Writer {
   absl::Status Close();
 
   const std::string& path() const { return file_->path(); }
+  // The closed file's SHA-256 (lowercase hex), hashed while it was written; nullopt before
+  // Close() succeeded.
+  std::optional<std::string> sha256() const { return closed_ ? sha256_ : std::nullopt; }
+  // Bytes of message records written so far, before and after compression (closed chunks).
+  uint64_t records_bytes() const { return records_bytes_; }
+  uint64_t stored_bytes() const { return stored_bytes_; }
 
  private:
   struct ChunkIndexEntry {
-    uint64_t start_time, end_time, offset, length, index_length, uncompressed_size;
+    uint64_t start_time, end_time, offset, length, index_length, uncompressed_size, compressed_size;
+    Compression compression;
     std::map<uint16_t, uint64_t> index_offsets;
   };
   Writer(std::unique_ptr<WritableFile> file, WriterOptions options)
-      : file_(std::move(file)), options_(std::move(options)) {}
+      : file_(std::move(file)), options_(std::move(options)),
+        compressor_(options_.compression, options_.zstd_level) {}
   absl::Status AppendRecord(uint8_t opcode, std::string_view body);
-  // Appends, or leaves the file as it was (truncating a partial write) and says why.
-  absl::Status AppendBytes(std::string_view bytes, bool in_data_section);
+  // Appends the pieces as one write, or leaves the file as it was (truncating a partial
+  // write) and says why.
+  absl::Status AppendBytes(std::initializer_list<std::string_view> pieces, bool in_data_section);
 
   std::unique_ptr<WritableFile> file_;
   WriterOptions options_;
@@ -97,8 +117,12 @@ class Writer {
   int64_t good_size_ = 0;  // the file ends on a whole record here
   std::vector<Schema> schemas_;
   std::vector<Channel> channels_;
+  Compressor compressor_;
   std::string chunk_;
+  std::string compressed_;  // the last chunk's records compressed (kept: its capacity is reused)
   uint64_t chunk_start_ = 0, chunk_end_ = 0;
+  uint64_t records_bytes_ = 0, stored_bytes_ = 0;
+  std::optional<std::string> sha256_;
   std::map<uint16_t, std::vector<std::pair<uint64_t, uint64_t>>> chunk_index_;
   std::vector<ChunkIndexEntry> chunk_indexes_;
   std::map<uint16_t, uint64_t> channel_counts_;
@@ -120,6 +144,9 @@ struct ScanResult {
   std::map<uint16_t, Schema> schemas;
   std::map<uint16_t, Channel> channels;
   std::vector<Message> messages;   // file order
+  // Decompressed chunks the messages of compressed chunks point into.
+  std::vector<std::shared_ptr<const std::string>> chunk_buffers;
+  uint64_t compressed_chunks = 0;
   bool has_footer = false;         // the file was closed properly
   bool summary_present = false;
   uint64_t summary_message_count = 0;  // from the Statistics record, when present

@@ -3,16 +3,32 @@
 #include <fcntl.h>
 #include <sys/mman.h>
 #include <sys/stat.h>
+#include <sys/uio.h>
 #include <unistd.h>
 
 #include <cerrno>
+#include <chrono>
 #include <filesystem>
+#include <thread>
+#include <vector>
 
 #include "absl/strings/str_cat.h"
 
 namespace duet {
 
 bool WriteBudget::Take(int64_t n) {
+  if (bytes_per_s_ > 0) {
+    // One queue for the whole "disk": reserve this write's slot, then wait for it.
+    int64_t until = 0;
+    {
+      std::lock_guard<std::mutex> lock(rate_mu_);
+      const int64_t now = std::chrono::duration_cast<std::chrono::nanoseconds>(
+                              std::chrono::steady_clock::now().time_since_epoch()).count();
+      next_free_ns_ = std::max(next_free_ns_, now) + static_cast<int64_t>(static_cast<double>(n) * 1e9 / bytes_per_s_);
+      until = next_free_ns_;
+    }
+    std::this_thread::sleep_until(std::chrono::steady_clock::time_point(std::chrono::nanoseconds(until)));
+  }
   int64_t cur = remaining_.load();
   while (true) {
     if (cur < 0) return true;
@@ -38,11 +54,36 @@ absl::Status FileError(int error_number, std::string_view call, std::string_view
   return absl::ErrnoToStatus(error_number, what);
 }
 
+WritableFile::WritableFile(UniqueFd fd, std::string path, std::shared_ptr<WriteBudget> budget, int64_t size,
+                           bool hash)
+    : fd_(std::move(fd)), path_(std::move(path)), budget_(std::move(budget)), size_(size),
+      sha_(hash ? std::make_unique<Sha256>() : nullptr) {}
+
 absl::StatusOr<std::unique_ptr<WritableFile>> WritableFile::Create(
     const std::string& path, std::shared_ptr<WriteBudget> budget) {
   UniqueFd fd(::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644));
   if (!fd.valid()) return FileError(errno, "open", path);
-  return std::unique_ptr<WritableFile>(new WritableFile(std::move(fd), path, std::move(budget), 0));
+  return std::unique_ptr<WritableFile>(new WritableFile(std::move(fd), path, std::move(budget), 0, true));
+}
+
+void WritableFile::Hash(int64_t offset, std::initializer_list<std::string_view> pieces) {
+  if (sha_ == nullptr) return;
+  if (digest_ || offset != hashed_) {
+    // Rewriting what the hash covers, or writing past a hole: no longer append-only.
+    sha_.reset();
+    return;
+  }
+  for (std::string_view p : pieces) {
+    sha_->Update(p.data(), p.size());
+    hashed_ += static_cast<int64_t>(p.size());
+  }
+}
+
+std::optional<std::string> WritableFile::ContentSha256() {
+  if (digest_) return digest_;
+  if (sha_ == nullptr || hashed_ != size_) return std::nullopt;
+  digest_ = sha_->FinishHex();
+  return digest_;
 }
 
 absl::StatusOr<std::unique_ptr<WritableFile>> WritableFile::OpenExisting(const std::string& path) {
@@ -50,7 +91,7 @@ absl::StatusOr<std::unique_ptr<WritableFile>> WritableFile::OpenExisting(const s
   if (!fd.valid()) return FileError(errno, "open", path);
   struct stat st {};
   if (::fstat(fd.get(), &st) != 0) return FileError(errno, "fstat", path);
-  return std::unique_ptr<WritableFile>(new WritableFile(std::move(fd), path, nullptr, st.st_size));
+  return std::unique_ptr<WritableFile>(new WritableFile(std::move(fd), path, nullptr, st.st_size, false));
 }
 
 absl::Status WritableFile::WriteAt(int64_t offset, const void* data, size_t size) {
@@ -70,11 +111,46 @@ absl::Status WritableFile::WriteAt(int64_t offset, const void* data, size_t size
     done += static_cast<size_t>(n);
   }
   size_ = std::max<int64_t>(size_, offset + static_cast<int64_t>(size));
+  Hash(offset, {std::string_view(static_cast<const char*>(data), size)});
   return absl::OkStatus();
 }
 
 absl::Status WritableFile::Append(const void* data, size_t size) {
   return WriteAt(size_, data, size);
+}
+
+absl::Status WritableFile::AppendV(std::initializer_list<std::string_view> pieces) {
+  size_t total = 0;
+  for (std::string_view p : pieces) total += p.size();
+  if (budget_ != nullptr && total > 0 && !budget_->Take(static_cast<int64_t>(total))) {
+    return FileError(ENOSPC, "write", path_);
+  }
+  const int64_t offset = size_;
+  std::vector<iovec> iov;
+  for (std::string_view p : pieces) {
+    if (!p.empty()) iov.push_back({const_cast<char*>(p.data()), p.size()});
+  }
+  size_t done = 0, first = 0;
+  while (done < total) {
+    const ssize_t n = ::pwritev(fd_.get(), iov.data() + first, static_cast<int>(iov.size() - first),
+                                offset + static_cast<off_t>(done));
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      size_ = std::max<int64_t>(size_, offset + static_cast<int64_t>(done));
+      return FileError(errno, "write", path_);
+    }
+    done += static_cast<size_t>(n);
+    // Skip the pieces written whole; trim the one written in part.
+    size_t left = static_cast<size_t>(n);
+    while (first < iov.size() && left >= iov[first].iov_len) left -= iov[first++].iov_len;
+    if (first < iov.size() && left > 0) {
+      iov[first].iov_base = static_cast<char*>(iov[first].iov_base) + left;
+      iov[first].iov_len -= left;
+    }
+  }
+  size_ = offset + static_cast<int64_t>(total);
+  Hash(offset, pieces);
+  return absl::OkStatus();
 }
 
 absl::StatusOr<size_t> WritableFile::ReadAt(int64_t offset, void* data, size_t size) const {
@@ -93,6 +169,7 @@ absl::Status WritableFile::Sync() {
 absl::Status WritableFile::Truncate(int64_t size) {
   if (::ftruncate(fd_.get(), size) != 0) return FileError(errno, "ftruncate", path_);
   size_ = size;
+  if (size < hashed_) sha_.reset();  // cut into what the hash covers
   return absl::OkStatus();
 }
 

@@ -4,6 +4,9 @@
 
 #include <string>
 
+#include "duet/base/file.h"
+#include "tests/support/temp_dir.h"
+
 namespace duet {
 namespace {
 
@@ -30,6 +33,30 @@ TEST(ChecksumTest, Sha256MatchesFipsVectors) {
   const std::string a(1000, 'a');
   for (int i = 0; i < 1000; ++i) million.Update(a.data(), a.size());
   EXPECT_EQ(million.FinishHex(), "cdc76e5c9914fb9281a1c7e284d73e67f1809a48a497200e046d39ccc7112cd0");
+}
+
+}  // namespace
+}  // namespace duet
+
+namespace duet {
+namespace {
+
+TEST(WritableFileHashTest, HashesAppendsAndGivesUpOnRewrites) {
+  testing::TempDir dir;
+  auto f = WritableFile::Create(dir.File("a")).value();
+  ASSERT_TRUE(f->Append("hello ").ok());
+  ASSERT_TRUE(f->AppendV({"wor", "", "ld"}).ok());
+  EXPECT_EQ(f->ContentSha256().value(), Sha256File(dir.File("a")).value());
+  // A header rewritten in place: the file is no longer what was hashed.
+  auto g = WritableFile::Create(dir.File("b")).value();
+  ASSERT_TRUE(g->Append("RIFF....data").ok());
+  ASSERT_TRUE(g->WriteAt(4, "1234", 4).ok());
+  EXPECT_FALSE(g->ContentSha256().has_value());
+  // A partial record cut back off leaves the hash valid.
+  auto h = WritableFile::Create(dir.File("c")).value();
+  ASSERT_TRUE(h->Append("record1").ok());
+  ASSERT_TRUE(h->Truncate(7).ok());
+  EXPECT_EQ(h->ContentSha256().value(), Sha256File(dir.File("c")).value());
 }
 
 }  // namespace

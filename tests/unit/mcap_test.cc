@@ -144,3 +144,90 @@ TEST(McapTest, NotMcapIsDataLoss) {
 
 }  // namespace
 }  // namespace duet::mcap
+
+namespace duet::mcap {
+namespace {
+
+// Depth-like payloads: smooth 16-bit ramps that compress well, and noise that does not.
+std::string Payload(int i, bool noisy) {
+  std::string p(4096, '\0');
+  uint32_t x = 2463534242u + static_cast<uint32_t>(i);
+  for (size_t k = 0; k < p.size(); k += 2) {
+    x ^= x << 13, x ^= x >> 17, x ^= x << 5;
+    const uint16_t v = noisy ? static_cast<uint16_t>(x) : static_cast<uint16_t>(1500 + (k / 2 + i) % 1000);
+    p[k] = static_cast<char>(v & 0xff);
+    p[k + 1] = static_cast<char>(v >> 8);
+  }
+  return p;
+}
+
+class McapCompressionTest : public ::testing::TestWithParam<Compression> {};
+
+TEST_P(McapCompressionTest, RoundTripsEveryMessageWithItsCrcChecked) {
+  testing::TempDir dir;
+  const std::string path = dir.File("c.mcap");
+  WriterOptions o{"duet", "duet-test", 64 << 10};
+  o.compression = GetParam();
+  auto w = Writer::Open(WritableFile::Create(path).value(), o).value();
+  const uint16_t sc = w->AddSchema("test.Msg", "protobuf", "SCHEMA").value();
+  const uint16_t ch = w->AddChannel(sc, "/depth", "protobuf").value();
+  for (int i = 0; i < 300; ++i) {
+    // Header and payload as two parts, as the recorder writes them.
+    const std::string head = "head" + std::to_string(i);
+    ASSERT_TRUE(w->WriteParts(ch, static_cast<uint32_t>(i), 1000 + i, 2000 + i, {head, Payload(i, i % 7 == 0)}).ok());
+  }
+  ASSERT_TRUE(w->Close().ok());
+  // The hash kept while writing is the file's.
+  ASSERT_TRUE(w->sha256().has_value());
+  EXPECT_EQ(*w->sha256(), Sha256File(path).value());
+  const std::string bytes = ReadAll(path);
+  auto scan = Scan(bytes);
+  ASSERT_TRUE(scan.ok()) << scan.status();
+  EXPECT_TRUE(scan->tail_problem.empty()) << scan->tail_problem;
+  ASSERT_EQ(scan->messages.size(), 300u);
+  for (int i = 0; i < 300; ++i) {
+    EXPECT_EQ(scan->messages[static_cast<size_t>(i)].data, "head" + std::to_string(i) + Payload(i, i % 7 == 0)) << i;
+  }
+  if (GetParam() == Compression::kNone) {
+    EXPECT_EQ(scan->compressed_chunks, 0u);
+    EXPECT_EQ(w->stored_bytes(), w->records_bytes());
+  } else {
+    EXPECT_EQ(scan->compressed_chunks, scan->chunk_count);
+    EXPECT_LT(w->stored_bytes(), w->records_bytes() / 2);
+    // The chunk records name their codec as the specification spells it.
+    EXPECT_NE(bytes.find(Str(CompressionRecordName(GetParam()))), std::string::npos);
+  }
+}
+
+TEST_P(McapCompressionTest, ACorruptCompressedChunkIsCaught) {
+  if (GetParam() == Compression::kNone) GTEST_SKIP() << "covered by CorruptChunkIsDetected";
+  testing::TempDir dir;
+  const std::string path = dir.File("c.mcap");
+  WriterOptions o{"duet", "duet-test", 1 << 20};
+  o.compression = GetParam();
+  auto w = Writer::Open(WritableFile::Create(path).value(), o).value();
+  const uint16_t ch = w->AddChannel(w->AddSchema("m", "protobuf", "S").value(), "/d", "protobuf").value();
+  for (int i = 0; i < 50; ++i) ASSERT_TRUE(w->Write(ch, static_cast<uint32_t>(i), i, i, Payload(i, false)).ok());
+  ASSERT_TRUE(w->Close().ok());
+  std::string bytes = ReadAll(path);
+  // Flip a byte in the middle of the compressed records.
+  const size_t chunk = bytes.find(Str(CompressionRecordName(GetParam())));
+  ASSERT_NE(chunk, std::string::npos);
+  bytes[chunk + 200] = static_cast<char>(bytes[chunk + 200] ^ 0x5a);
+  auto scan = Scan(bytes);
+  EXPECT_FALSE(scan.ok() && scan->tail_problem.empty());
+}
+
+INSTANTIATE_TEST_SUITE_P(Codecs, McapCompressionTest,
+                         ::testing::Values(Compression::kNone, Compression::kZstd, Compression::kLz4),
+                         [](const auto& info) { return std::string(CompressionConfigName(info.param)); });
+
+TEST(McapCompressionNames, ParseTheConfigNames) {
+  EXPECT_EQ(ParseCompression("zstd").value(), Compression::kZstd);
+  EXPECT_EQ(ParseCompression("lz4").value(), Compression::kLz4);
+  EXPECT_EQ(ParseCompression("none").value(), Compression::kNone);
+  EXPECT_EQ(ParseCompression("gzip").status().code(), absl::StatusCode::kInvalidArgument);
+}
+
+}  // namespace
+}  // namespace duet::mcap

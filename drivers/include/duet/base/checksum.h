@@ -1,9 +1,11 @@
 #pragma once
-// CRC-32 (ISO-HDLC, as zlib and MCAP use) and SHA-256, incremental.
+// CRC-32 (ISO-HDLC, as zlib and MCAP use; zlib's table-driven implementation) and SHA-256
+// (OpenSSL's libcrypto), incremental.
 
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <string_view>
 
@@ -14,19 +16,20 @@ namespace duet {
 // Continue a CRC-32: Crc32Update(0, data) for a fresh one.
 uint32_t Crc32Update(uint32_t crc, const void* data, size_t size);
 
+// Thread-compatible. Movable; Finish() ends it (a finished hash hashes nothing more).
 class Sha256 {
  public:
   Sha256();
+  ~Sha256();
+  Sha256(Sha256&&) noexcept;
+  Sha256& operator=(Sha256&&) noexcept;
   void Update(const void* data, size_t size);
   std::array<uint8_t, 32> Finish();
   std::string FinishHex();
 
  private:
-  void Block(const uint8_t* p);
-  std::array<uint32_t, 8> h_;
-  std::array<uint8_t, 64> buf_{};
-  size_t buf_len_ = 0;
-  uint64_t total_ = 0;
+  struct State;
+  std::unique_ptr<State> state_;
 };
 
 // SHA-256 of a whole file, lowercase hex.

@@ -7,28 +7,40 @@
 
 #include <atomic>
 #include <cstdint>
+#include <initializer_list>
+#include <mutex>
+#include <optional>
 #include <memory>
 #include <string>
 #include <string_view>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "duet/base/checksum.h"
 #include "duet/base/unique_fd.h"
 
 namespace duet {
 
 // Bytes that may still be written before writes fail with ENOSPC. Shared by every file of a
 // take; thread-safe. A budget of -1 is unlimited.
+//
+// It can also stand in for a slow disk: with `bytes_per_s` > 0 every write waits its turn at that
+// rate (one queue for all files, as on one disk), so a test can feed a stream faster than the
+// "disk" takes it.
 class WriteBudget {
  public:
-  explicit WriteBudget(int64_t bytes = -1) : remaining_(bytes) {}
-  // True when `n` bytes may be written (and takes them).
+  explicit WriteBudget(int64_t bytes = -1, double bytes_per_s = 0)
+      : remaining_(bytes), bytes_per_s_(bytes_per_s) {}
+  // True when `n` bytes may be written (and takes them); waits for the rate limit first.
   bool Take(int64_t n);
   // Gives `n` bytes back (the take's space reserve being released).
   void Grant(int64_t n);
 
  private:
   std::atomic<int64_t> remaining_;
+  const double bytes_per_s_;
+  std::mutex rate_mu_;
+  int64_t next_free_ns_ = 0;  // steady-clock time the "disk" is free again (rate limit)
 };
 
 // A file opened for writing. Errors are absl::Status: ENOSPC and EDQUOT become
@@ -43,6 +55,8 @@ class WritableFile {
 
   absl::Status Append(const void* data, size_t size);
   absl::Status Append(std::string_view data) { return Append(data.data(), data.size()); }
+  // Appends the pieces in order with one system call (pwritev), as one write.
+  absl::Status AppendV(std::initializer_list<std::string_view> pieces);
   absl::Status WriteAt(int64_t offset, const void* data, size_t size);
   absl::StatusOr<size_t> ReadAt(int64_t offset, void* data, size_t size) const;
   absl::Status Sync();
@@ -50,13 +64,23 @@ class WritableFile {
   int64_t size() const { return size_; }
   const std::string& path() const { return path_; }
 
+  // SHA-256 of the file's content, hashed as it was appended, so nobody reads the file back:
+  // available for a file made by Create() whose every write was an append (or a rewrite that
+  // was truncated away again); nullopt otherwise (a header rewritten in place), and for any
+  // file once this was called and more was written. Lowercase hex.
+  std::optional<std::string> ContentSha256();
+
  private:
-  WritableFile(UniqueFd fd, std::string path, std::shared_ptr<WriteBudget> budget, int64_t size)
-      : fd_(std::move(fd)), path_(std::move(path)), budget_(std::move(budget)), size_(size) {}
+  WritableFile(UniqueFd fd, std::string path, std::shared_ptr<WriteBudget> budget, int64_t size, bool hash);
+  // Extends the running hash with bytes just written at `offset`, or gives it up.
+  void Hash(int64_t offset, std::initializer_list<std::string_view> pieces);
   UniqueFd fd_;
   std::string path_;
   std::shared_ptr<WriteBudget> budget_;
   int64_t size_;
+  std::unique_ptr<Sha256> sha_;  // null once the content stopped being append-only
+  int64_t hashed_ = 0;           // bytes the hash covers, from offset 0
+  std::optional<std::string> digest_;
 };
 
 // Writes `content` to `path` by temp file, fsync, rename and fsync of the folder, so a reader
