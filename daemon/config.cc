@@ -201,6 +201,28 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
   top.Get("default_lead_ms", &c.options.default_lead_ms);
   top.Get("reserve_bytes", &c.options.reserve_bytes);
   top.Get("fault_write_budget_bytes", &c.options.write_budget_bytes);
+  double fault_write_mb_s = 0;
+  top.Get("fault_write_mb_s", &fault_write_mb_s);
+  if (!(fault_write_mb_s >= 0 && fault_write_mb_s <= 1e5)) {
+    return absl::InvalidArgumentError("fault_write_mb_s must be 0 (off) to 100000");
+  }
+  c.options.write_rate_bytes_s = fault_write_mb_s * 1e6;
+  if (const json* z = top.Child("compression")) {
+    Reader r(*z, "compression");
+    BundleCompression& bc = c.options.compression;
+    std::pair<const char*, mcap::Compression*> kinds[] = {
+        {"color", &bc.color}, {"depth", &bc.depth}, {"face", &bc.face}, {"mocap", &bc.mocap}};
+    for (auto& [key, out] : kinds) {
+      std::string name = mcap::CompressionConfigName(*out);
+      r.Get(key, &name);
+      auto codec = mcap::ParseCompression(name);
+      if (!codec.ok()) return absl::InvalidArgumentError(absl::StrCat("compression.", key, ": ", codec.status().message()));
+      *out = *codec;
+    }
+    r.Get("zstd_level", &bc.zstd_level);
+    DUET_RETURN_IF_ERROR(r.Finish());
+    if (bc.zstd_level < 1 || bc.zstd_level > 19) return absl::InvalidArgumentError("compression.zstd_level must be 1-19");
+  }
   if (const json* h = top.Child("house")) {
     if (!h->is_object()) return absl::InvalidArgumentError("house must be an object");
     std::string rate = c.world.house.rate.ToString();

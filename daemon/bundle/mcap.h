@@ -85,6 +85,8 @@ class Writer {
                           uint64_t publish_time, std::initializer_list<std::string_view> parts);
   // Closes the open chunk (if any) so everything written so far is on disk as a complete chunk.
   absl::Status FlushChunk();
+  // fdatasync: what was written so far survives a power cut.
+  absl::Status Sync() { return file_->Sync(); }
   // Writes the tail (data end, summary, footer). The writer is unusable afterwards. After a
   // failed write it may be called again once there is room: nothing is written twice.
   absl::Status Close();

@@ -21,7 +21,7 @@ NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(LiveMicRecord, actor, mic, at_sa
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(StreamRecord, name, kind, actor, device_id, file,
                                                 rate, first_frame_timecode, first_frame, count,
                                                 expected_count, first_device_index, time_reference, sample_format,
-                                                gaps, drops, clock_fit, sha256, free_running,
+                                                compression, stored_bytes, gaps, drops, clock_fit, sha256, free_running,
                                                 counter_jumps, counter_wraps)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(ExportRecord, kind, file, actor, source, count,
                                                 sample_rate, note, sha256)

@@ -65,6 +65,8 @@ struct StreamRecord {
   int64_t first_device_index = 0;  // device sequence / sample index of the first frame or sample
   int64_t time_reference = 0;    // audio: BWF TimeReference (samples since midnight)
   std::string sample_format;     // audio: what the BWF keeps, the device's own: s16, s24, s32, f32
+  std::string compression;       // MCAP streams: the chunks' codec, "none", "zstd" or "lz4"
+  int64_t stored_bytes = 0;      // MCAP streams: message bytes as stored (compressed), 0 before close
   std::vector<GapRecord> gaps;
   std::map<std::string, int64_t> drops;  // by cause: "duplicate", "ring_overrun", "late"
   ClockFitRecord clock_fit;

@@ -66,7 +66,42 @@ void EulerXyzToQuaternion(const double e[3], foxglove::Quaternion* q) {
   q->set_z(sz * cy * cx - cz * sy * sx);
 }
 
+// Appends the key and length of a length-delimited protobuf field (wire type 2), so its bytes
+// can follow straight from their own buffer: protobuf readers take fields in any order.
+void AppendBytesFieldHeader(int field_number, size_t size, std::string* out) {
+  auto varint = [out](uint64_t v) {
+    while (v >= 0x80) {
+      out->push_back(static_cast<char>((v & 0x7f) | 0x80));
+      v >>= 7;
+    }
+    out->push_back(static_cast<char>(v));
+  };
+  varint((static_cast<uint64_t>(field_number) << 3) | 2);
+  varint(size);
+}
+
 }  // namespace
+
+mcap::Compression BundleCompression::For(StreamKind kind) const {
+  switch (kind) {
+    case StreamKind::kColor: return color;
+    case StreamKind::kDepth: return depth;
+    case StreamKind::kFace: return face;
+    case StreamKind::kMocap: return mocap;
+    case StreamKind::kAudio: return mcap::Compression::kNone;
+  }
+  return mcap::Compression::kNone;
+}
+
+// One stream's writer and its thread. `mu` guards the writer: its thread polls under it, the
+// take's thread fills the manifest under it.
+struct WriterSlot {
+  std::unique_ptr<StreamWriter> writer;
+  std::thread thread;
+  std::mutex mu;
+  absl::Status status;    // guarded by mu: the first error
+  bool finished = false;  // guarded by mu: done or failed
+};
 
 // Shared by all writers of one take. Read-mostly; the stop frame is set once.
 struct TakeTiming {
@@ -98,6 +133,9 @@ class StreamWriter {
   // Live-microphone switches so far (audio writers only).
   virtual void FillLiveMic(std::vector<LiveMicRecord>* out) const {}
   virtual std::vector<std::string> files() const = 0;
+  // The SHA-256 of `rel_file` as hashed while it was written, once closed; nullopt when it must
+  // be read back (a BWF, whose header is rewritten in place).
+  virtual std::optional<std::string> WrittenSha256(const std::string& rel_file) const { return std::nullopt; }
 
  protected:
   // Called after each ring read with how many items it brought. A stream counts as lost once
@@ -129,8 +167,10 @@ namespace {
 // Color, depth and mocap: one MCAP file each.
 class FrameWriter final : public StreamWriter {
  public:
-  FrameWriter(CaptureStream* stream, std::string dir, std::string rel_file)
-      : StreamWriter(stream), dir_(std::move(dir)), rel_file_(std::move(rel_file)) {}
+  FrameWriter(CaptureStream* stream, std::string dir, std::string rel_file, mcap::Compression compression,
+              int zstd_level)
+      : StreamWriter(stream), dir_(std::move(dir)), rel_file_(std::move(rel_file)),
+        compression_(compression), zstd_level_(zstd_level) {}
 
   absl::Status Open(const TakeTiming& t, std::shared_ptr<WriteBudget> budget) {
     const StreamDescriptor& d = stream_->descriptor();
@@ -139,7 +179,10 @@ class FrameWriter final : public StreamWriter {
     next_slot_ = start_slot_;
     cursor_ = stream_->frames().oldest_seq();
     DUET_ASSIGN_OR_RETURN(auto file, WritableFile::Create(dir_ + "/" + rel_file_, std::move(budget)));
-    DUET_ASSIGN_OR_RETURN(mcap_, mcap::Writer::Open(std::move(file), mcap::WriterOptions{"", "duet"}));
+    mcap::WriterOptions options{"", "duet"};
+    options.compression = compression_;
+    options.zstd_level = zstd_level_;
+    DUET_ASSIGN_OR_RETURN(mcap_, mcap::Writer::Open(std::move(file), options));
     const google::protobuf::Descriptor* desc =
         d.kind == StreamKind::kColor   ? foxglove::CompressedImage::descriptor()
         : d.kind == StreamKind::kDepth ? foxglove::RawImage::descriptor()
@@ -216,13 +259,15 @@ class FrameWriter final : public StreamWriter {
       return m.SerializeAsString();
     };
     std::string bytes;
+    std::string_view payload;  // image bytes, framed as the message's `data` field after `bytes`
     if (d.kind == StreamKind::kColor) {
       foxglove::CompressedImage m;
       SetTimestamp(m.mutable_timestamp(), log_time);
       m.set_frame_id(d.actor + "/color");
       m.set_format(d.format);
-      m.set_data(static_cast<const ImageFrame&>(f).data);
+      payload = static_cast<const ImageFrame&>(f).data;
       bytes = timed(m);
+      AppendBytesFieldHeader(foxglove::CompressedImage::kDataFieldNumber, payload.size(), &bytes);
     } else if (d.kind == StreamKind::kDepth) {
       foxglove::RawImage m;
       SetTimestamp(m.mutable_timestamp(), log_time);
@@ -231,8 +276,9 @@ class FrameWriter final : public StreamWriter {
       m.set_height(static_cast<uint32_t>(d.height));
       m.set_encoding(d.format);
       m.set_step(static_cast<uint32_t>(d.width * 2));
-      m.set_data(static_cast<const ImageFrame&>(f).data);
+      payload = static_cast<const ImageFrame&>(f).data;
       bytes = timed(m);
+      AppendBytesFieldHeader(foxglove::RawImage::kDataFieldNumber, payload.size(), &bytes);
     } else if (d.kind == StreamKind::kFace) {
       duet::v1::FaceWeights m;
       SetTimestamp(m.mutable_timestamp(), log_time);
@@ -258,16 +304,26 @@ class FrameWriter final : public StreamWriter {
       first_sequence_ = static_cast<int64_t>(f.sequence);
     }
     ++count_;
-    return mcap_->Write(channel_, static_cast<uint32_t>(count_ - 1), log_time,
-                        static_cast<uint64_t>(f.timestamp_ns), bytes);
+    return mcap_->WriteParts(channel_, static_cast<uint32_t>(count_ - 1), log_time,
+                             static_cast<uint64_t>(f.timestamp_ns), {bytes, payload});
   }
 
-  absl::Status Flush() override { return mcap_ ? mcap_->FlushChunk() : absl::OkStatus(); }
+  // Closes the open chunk and makes the file durable (fdatasync), as production does.
+  absl::Status Flush() override {
+    if (!mcap_) return absl::OkStatus();
+    DUET_RETURN_IF_ERROR(mcap_->FlushChunk());
+    return mcap_->Sync();
+  }
   absl::Status Close() override {
     if (!mcap_) return absl::OkStatus();
     absl::Status s = mcap_->Close();
+    if (s.ok()) sha256_ = mcap_->sha256();
+    stored_bytes_ = static_cast<int64_t>(mcap_->stored_bytes());
     mcap_.reset();
     return s;
+  }
+  std::optional<std::string> WrittenSha256(const std::string& rel_file) const override {
+    return rel_file == rel_file_ ? sha256_ : std::nullopt;
   }
   void Salvage() override {
     // A failed close leaves the file linearly readable up to its last complete chunk.
@@ -291,6 +347,8 @@ class FrameWriter final : public StreamWriter {
     const auto stop_frame = t.stop_frame();
     r.expected_count = stop_frame ? StopSlot(*stop_frame) - start_slot_ : 0;
     r.first_device_index = first_sequence_;
+    r.compression = mcap::CompressionConfigName(compression_);
+    r.stored_bytes = stored_bytes_;
     r.gaps = gaps_;
     r.drops = drops_;
     FillFit(&r);
@@ -300,6 +358,10 @@ class FrameWriter final : public StreamWriter {
 
  private:
   std::string dir_, rel_file_;
+  const mcap::Compression compression_;
+  const int zstd_level_;
+  std::optional<std::string> sha256_;
+  int64_t stored_bytes_ = 0;
   std::unique_ptr<mcap::Writer> mcap_;
   uint16_t channel_ = 0;
   SlotGrid grid_;
@@ -595,12 +657,15 @@ absl::StatusOr<std::unique_ptr<TakeRecorder>> TakeRecorder::Start(RecorderParams
       }
       auto w = std::make_unique<AudioWriter>(s, dir, files, names, r->params_.on_live_mic);
       DUET_RETURN_IF_ERROR(w->Open(t, r->params_.info, r->params_.budget));
-      r->writers_.push_back(std::move(w));
+      r->slots_.push_back(std::make_unique<WriterSlot>());
+      r->slots_.back()->writer = std::move(w);
     } else {
       const std::string leaf = d.name.substr(d.name.rfind('/') + 1);
-      auto w = std::make_unique<FrameWriter>(s, dir, actor_dir + leaf + ".mcap");
+      auto w = std::make_unique<FrameWriter>(s, dir, actor_dir + leaf + ".mcap", r->params_.compression.For(d.kind),
+                                             r->params_.compression.zstd_level);
       DUET_RETURN_IF_ERROR(w->Open(t, r->params_.budget));
-      r->writers_.push_back(std::move(w));
+      r->slots_.push_back(std::make_unique<WriterSlot>());
+      r->slots_.back()->writer = std::move(w);
     }
   }
   DUET_RETURN_IF_ERROR(WriteManifest(dir, r->Snapshot(TakeState::kRecording)));
@@ -611,6 +676,9 @@ absl::StatusOr<std::unique_ptr<TakeRecorder>> TakeRecorder::Start(RecorderParams
 TakeRecorder::~TakeRecorder() {
   Abort();
   if (thread_.joinable()) thread_.join();
+  for (auto& slot : slots_) {
+    if (slot->thread.joinable()) slot->thread.join();
+  }
 }
 
 absl::Status TakeRecorder::SetStop(int64_t stop_frame) {
@@ -696,9 +764,10 @@ TakeManifest TakeRecorder::Snapshot(TakeState state) const {
   }
   m.streams.clear();
   m.live_mic.clear();
-  for (const auto& w : writers_) {
-    w->Fill(t, &m.streams);
-    w->FillLiveMic(&m.live_mic);
+  for (const auto& slot : slots_) {
+    std::lock_guard<std::mutex> lock(slot->mu);
+    slot->writer->Fill(t, &m.streams);
+    slot->writer->FillLiveMic(&m.live_mic);
   }
   if (free_ran) {
     for (StreamRecord& s : m.streams) s.free_running = true;
@@ -717,52 +786,82 @@ TakeTiming TakeRecorder::Timing() const {
   return t;
 }
 
-void TakeRecorder::Run() {
-  const TakeTiming t = Timing();
+void TakeRecorder::Drive(WriterSlot* slot, const TakeTiming& t) {
   MonoNs last_flush = params_.clock->Now();
   for (;;) {
     {
       std::unique_lock<std::mutex> lock(mu_);
-      cv_.wait_for(lock, std::chrono::milliseconds(20), [&] { return abort_; });
-      if (abort_) break;
+      cv_.wait_for(lock, std::chrono::milliseconds(20), [&] { return abort_ || stop_writers_; });
+      if (abort_ || stop_writers_) return;
     }
     const MonoNs now = params_.clock->Now();
-    absl::Status status = absl::OkStatus();
-    for (auto& w : writers_) {
-      status = w->Poll(t, now);
-      if (!status.ok()) break;
-    }
-    if (status.ok() && now - last_flush >= kFlushPeriodNs) {
-      last_flush = now;
-      for (auto& w : writers_) {
-        status = w->Flush();
-        if (!status.ok()) break;
+    bool finished = false;
+    {
+      std::lock_guard<std::mutex> lock(slot->mu);
+      absl::Status status = slot->writer->Poll(t, now);
+      if (status.ok() && now - last_flush >= kFlushPeriodNs) {
+        last_flush = now;
+        status = slot->writer->Flush();
       }
-      if (status.ok()) {
-        TakeState s;
-        {
-          std::lock_guard<std::mutex> lock(mu_);
-          s = info_.state;
-        }
-        // The periodic manifest is best effort: a failure here is reported by the files.
-        (void)WriteManifest(params_.info.path, Snapshot(s));
-      }
+      if (!status.ok()) slot->status = status;
+      finished = slot->finished = !status.ok() || slot->writer->done(t);
     }
-    if (!status.ok()) {
-      Fail(status);
+    if (finished) {
+      {
+        std::lock_guard<std::mutex> lock(mu_);
+        writer_event_ = true;
+      }
+      cv_.notify_all();
       return;
     }
-    bool all_done = t.stop_frame().has_value();
-    for (auto& w : writers_) all_done = all_done && w->done(t);
-    if (all_done) break;
   }
-  bool aborted;
+}
+
+void TakeRecorder::Run() {
+  const TakeTiming t = Timing();
+  for (auto& slot : slots_) {
+    WriterSlot* raw = slot.get();
+    raw->thread = std::thread([this, raw, t] { Drive(raw, t); });
+  }
+  MonoNs last_manifest = params_.clock->Now();
+  absl::Status failure = absl::OkStatus();
+  bool aborted = false;
+  for (;;) {
+    TakeState state;
+    {
+      std::unique_lock<std::mutex> lock(mu_);
+      cv_.wait_for(lock, std::chrono::milliseconds(100), [&] { return abort_ || writer_event_; });
+      writer_event_ = false;
+      aborted = abort_;
+      state = info_.state;
+    }
+    if (aborted) break;
+    bool all_done = t.stop_frame().has_value();
+    for (auto& slot : slots_) {
+      std::lock_guard<std::mutex> lock(slot->mu);
+      if (!slot->status.ok() && failure.ok()) failure = slot->status;
+      all_done = all_done && slot->finished;
+    }
+    if (!failure.ok() || all_done) break;
+    const MonoNs now = params_.clock->Now();
+    if (now - last_manifest >= kFlushPeriodNs) {
+      last_manifest = now;
+      // The periodic manifest is best effort: a failure here is reported by the files.
+      (void)WriteManifest(params_.info.path, Snapshot(state));
+    }
+  }
   {
     std::lock_guard<std::mutex> lock(mu_);
-    aborted = abort_;
+    stop_writers_ = true;
+  }
+  cv_.notify_all();
+  for (auto& slot : slots_) slot->thread.join();
+  if (!failure.ok()) {
+    Fail(failure);
+    return;
   }
   if (aborted) {
-    for (auto& w : writers_) (void)w->Close();
+    for (auto& slot : slots_) (void)slot->writer->Close();
     ::unlink(reserve_path_.c_str());
     (void)WriteManifest(params_.info.path, Snapshot(TakeState::kAborted));
     SetState(TakeState::kAborted);
@@ -780,7 +879,7 @@ void TakeRecorder::Fail(const absl::Status& status) {
   spdlog::error("take {} failed: {}", params_.info.id, std::string(status.message()));
   ::unlink(reserve_path_.c_str());  // room to close the files and write the manifest
   if (params_.budget != nullptr) params_.budget->Grant(params_.reserve_bytes);
-  for (auto& w : writers_) w->Salvage();
+  for (auto& slot : slots_) slot->writer->Salvage();
   {
     std::lock_guard<std::mutex> lock(mu_);
     info_.failure = std::string(status.message());
@@ -803,12 +902,29 @@ void TakeRecorder::Fail(const absl::Status& status) {
 }
 
 absl::Status TakeRecorder::Finalize() {
-  for (auto& w : writers_) DUET_RETURN_IF_ERROR(w->Close());
+  // Each writer closes its files (the last chunk, the summary, fdatasync) on its own thread.
+  std::vector<absl::Status> closed(slots_.size());
+  {
+    std::vector<std::thread> closers;
+    for (size_t i = 0; i < slots_.size(); ++i) {
+      closers.emplace_back([this, i, &closed] { closed[i] = slots_[i]->writer->Close(); });
+    }
+    for (auto& c : closers) c.join();
+  }
+  for (const absl::Status& s : closed) DUET_RETURN_IF_ERROR(s);
   TakeManifest m = Snapshot(TakeState::kFinalizing);
   DUET_RETURN_IF_ERROR(WriteExports(&m));
   DUET_RETURN_IF_ERROR(WriteInteractExport(params_.info.path, &m, params_.budget, params_.skeletons));
   for (StreamRecord& r : m.streams) {
-    DUET_ASSIGN_OR_RETURN(r.sha256, Sha256File(params_.info.path + "/" + r.file));
+    std::optional<std::string> sha;
+    for (const auto& slot : slots_) {
+      if (!sha) sha = slot->writer->WrittenSha256(r.file);
+    }
+    if (sha) {
+      r.sha256 = *sha;
+    } else {
+      DUET_ASSIGN_OR_RETURN(r.sha256, Sha256File(params_.info.path + "/" + r.file));
+    }
   }
   ::unlink(reserve_path_.c_str());
   m.state = TakeStateName(TakeState::kComplete);

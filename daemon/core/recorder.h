@@ -1,7 +1,9 @@
 #pragma once
-// Records one take: a writer thread cuts every stream out of its pre-roll ring at exactly the
-// start frame and ends it at the exclusive stop frame, writes MCAP and BWF files, refreshes the
-// manifest every half second, and finalizes the bundle (indexes, conformed exports, checksums).
+// Records one take: one writer thread per stream cuts it out of its pre-roll ring at exactly
+// the start frame and ends it at the exclusive stop frame, writing its MCAP or BWF files (so a
+// heavy stream, or a slow write, never holds up a light one); the take's own thread refreshes
+// the manifest every half second and finalizes the bundle (indexes, conformed exports,
+// checksums, most of them kept while writing).
 //
 // Exactness: a frame belongs to house position house(fit(sequence)); its slot at the stream's
 // rate r is round(position * r / R). Frames are written for slots in [ceil(start*r/R),
@@ -21,6 +23,7 @@
 
 #include "absl/base/thread_annotations.h"
 #include "absl/status/statusor.h"
+#include "daemon/bundle/compression.h"
 #include "daemon/core/capture.h"
 #include "daemon/core/house_clock.h"
 #include "daemon/core/manifest.h"
@@ -29,6 +32,17 @@
 #include "generator/motion/bvh.h"
 
 namespace duet {
+
+// MCAP chunk compression per stream kind (`compression` in the config). Compression runs on the
+// stream's writer thread, never on a capture thread.
+struct BundleCompression {
+  mcap::Compression color = mcap::Compression::kNone;  // JPEG: already compressed
+  mcap::Compression depth = mcap::Compression::kZstd;
+  mcap::Compression face = mcap::Compression::kNone;
+  mcap::Compression mocap = mcap::Compression::kZstd;
+  int zstd_level = 1;
+  mcap::Compression For(StreamKind kind) const;
+};
 
 struct RecorderParams {
   TakeInfo info;                 // id, slate, number, path, start_frame set
@@ -40,6 +54,7 @@ struct RecorderParams {
   int64_t reserve_bytes = 8 << 20;      // released on a full disk to close the bundle
   double device_timeout_s = 2.0;        // a stream silent this long past stop ends with a gap
   int export_sample_rate = 48000;
+  BundleCompression compression;
   std::map<std::string, motion::Skeleton> skeletons;  // per actor for export/; absent: the studio skeleton
   std::function<void(const TakeInfo&)> on_change;  // called from the writer thread
   std::function<void(const LiveMicRecord&)> on_live_mic;  // likewise, at each live-mic switch
@@ -47,6 +62,7 @@ struct RecorderParams {
 
 class StreamWriter;
 struct TakeTiming;
+struct WriterSlot;
 
 // Thread-safe. The destructor aborts a take still recording and joins the writer thread.
 class TakeRecorder {
@@ -66,6 +82,9 @@ class TakeRecorder {
  private:
   explicit TakeRecorder(RecorderParams params);
   void Run();
+  // A stream writer's thread: polls its ring every 20 ms, flushes every 0.5 s, until the stream
+  // is done, fails, or the take ends.
+  void Drive(WriterSlot* slot, const TakeTiming& t);
   void SetState(TakeState s, const std::string& failure = "");
   TakeManifest Snapshot(TakeState state) const;
   void Fail(const absl::Status& status);
@@ -76,12 +95,14 @@ class TakeRecorder {
   RecorderParams params_;
   const MonoNs started_ns_;          // house-clock events from here on go into take.json
   const int64_t outliers_at_start_;
-  std::vector<std::unique_ptr<StreamWriter>> writers_;
+  std::vector<std::unique_ptr<WriterSlot>> slots_;
   std::string reserve_path_;
   mutable std::mutex mu_;
   std::condition_variable cv_;
   TakeInfo info_ ABSL_GUARDED_BY(mu_);
   bool abort_ ABSL_GUARDED_BY(mu_) = false;
+  bool stop_writers_ ABSL_GUARDED_BY(mu_) = false;  // the take's thread ends the writers' loops
+  bool writer_event_ ABSL_GUARDED_BY(mu_) = false;  // a writer finished or failed
   std::atomic<int64_t> stop_frame_{-1};  // mirrors info_.stop_frame for the writers, lock-free
   std::thread thread_;
 };

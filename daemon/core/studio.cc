@@ -52,7 +52,9 @@ HouseClockOptions HouseOptions(const StudioOptions& o) {
 
 Studio::Studio(StudioOptions options, const Clock* clock)
     : options_(std::move(options)), clock_(clock), house_(options_.house_rate, clock, HouseOptions(options_)) {
-  if (options_.write_budget_bytes >= 0) budget_ = std::make_shared<WriteBudget>(options_.write_budget_bytes);
+  if (options_.write_budget_bytes >= 0 || options_.write_rate_bytes_s > 0) {
+    budget_ = std::make_shared<WriteBudget>(options_.write_budget_bytes, options_.write_rate_bytes_s);
+  }
 }
 
 Studio::~Studio() { Shutdown(); }
@@ -348,6 +350,7 @@ absl::StatusOr<TakeInfo> Studio::StartTake(const std::optional<std::string>& at_
   p.clock = clock_;
   p.budget = budget_;
   p.reserve_bytes = options_.reserve_bytes;
+  p.compression = options_.compression;
   p.skeletons = options_.skeletons;
   p.device_timeout_s = options_.device_timeout_s;
   p.on_change = [this](const TakeInfo& t) { PublishTake(t); };

@@ -33,6 +33,8 @@ struct StudioOptions {
   int default_lead_ms = 500;
   int64_t reserve_bytes = 8 << 20;   // per take, released on a full disk
   int64_t write_budget_bytes = -1;   // fault injection: bytes until ENOSPC (-1: off)
+  double write_rate_bytes_s = 0;     // fault injection: a disk this slow (0: off)
+  BundleCompression compression;     // MCAP chunk codecs per stream kind
   std::vector<std::string> actors;
   // Per actor, the skeleton export/<actor>.bvh is written on (hierarchy, offsets, channels;
   // joint names are the mocap objects' after "<actor>_"). Absent: the studio skeleton.
