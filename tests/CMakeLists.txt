@@ -40,6 +40,12 @@ duet_test_tier(duet_alsa_tests SERIAL
   LABELS sim)
 add_dependencies(duet_alsa_tests duet_ltc_gen duetd)
 
+# Capture under load (both cores busy): alone.
+duet_test_tier(duet_throughput_tests SERIAL
+  SOURCES sim/throughput_test.cc
+  LIBS duet_config
+  LABELS sim)
+
 # The post-take preview against the committed default model (links LibTorch, so apart).
 duet_test_tier(duet_preview_tests SERIAL
   SOURCES sim/preview_test.cc

@@ -210,7 +210,10 @@ class FrameWriter final : public StreamWriter {
     uint64_t missed = 0;
     auto fresh = stream_->frames().ReadFrom(&cursor_, &missed);
     for (auto& f : fresh) pending_.push_back(std::move(f));
-    if (missed > 0 && primed_) drops_["ring_overrun"] += static_cast<int64_t>(missed);
+    if (missed > 0 && primed_) {
+      drops_["ring_overrun"] += static_cast<int64_t>(missed);
+      overrun_ = true;  // the next gap is what the ring lost
+    }
     primed_ = true;  // before the first read, evictions only trim the pre-roll
     const std::optional<int64_t> stop_frame = t.stop_frame();
     const bool lost = LostAfterStop(t, stop_frame, now, fresh.size());
@@ -223,13 +226,18 @@ class FrameWriter final : public StreamWriter {
       const SlotDecision decision = DecideSlot(
           slot, start_slot_, next_slot_, stop_frame ? std::optional<int64_t>(StopSlot(*stop_frame)) : std::nullopt);
       if (decision.action == SlotAction::kPastStop) {
+        // Frames lost before the stop (a ring that overran at the end) are a gap too.
+        const int64_t end = StopSlot(*stop_frame);
+        if (next_slot_ < end) gaps_.push_back({next_slot_, end - next_slot_, GapCause()});
+        next_slot_ = std::max(next_slot_, end);
         finished_ = true;
         break;
       }
       if (decision.action == SlotAction::kDuplicate) {
         ++drops_["duplicate"];
       } else if (decision.action == SlotAction::kWrite) {
-        if (decision.missing > 0) gaps_.push_back({next_slot_, decision.missing, "missing"});
+        if (decision.missing > 0) gaps_.push_back({next_slot_, decision.missing, GapCause()});
+        overrun_ = false;
         DUET_RETURN_IF_ERROR(WriteFrame(t, *frame.frame, slot));
         next_slot_ = slot + 1;
       }
@@ -244,6 +252,10 @@ class FrameWriter final : public StreamWriter {
   }
 
   bool done(const TakeTiming& t) const override { return finished_; }
+
+  // Why the frames before the next one written are missing: the ring overran (this writer fell
+  // behind), or the device never delivered them.
+  const char* GapCause() const { return overrun_ ? "ring_overrun" : "missing"; }
 
   // `f` is of the stream's kind: CaptureStream only rings frames of the type its kind takes.
   absl::Status WriteFrame(const TakeTiming& t, const CapturedFrame& f, int64_t slot) {
@@ -372,6 +384,7 @@ class FrameWriter final : public StreamWriter {
   std::map<std::string, int64_t> drops_;
   bool finished_ = false;
   bool primed_ = false;
+  bool overrun_ = false;
 };
 
 // A two-channel head-rig capture: one BWF per microphone.
@@ -431,7 +444,10 @@ class AudioWriter final : public StreamWriter {
       newest_end_ = std::max(newest_end_, b->first_sample + b->frames());
       pending_.push_back(std::move(b));
     }
-    if (missed > 0 && primed_) drops_["ring_overrun"] += static_cast<int64_t>(missed);
+    if (missed > 0 && primed_) {
+      drops_["ring_overrun"] += static_cast<int64_t>(missed);
+      overrun_ = true;
+    }
     primed_ = true;
     const std::optional<int64_t> stop_frame = t.stop_frame();
     const bool lost = LostAfterStop(t, stop_frame, now, fresh.size());
@@ -462,7 +478,8 @@ class AudioWriter final : public StreamWriter {
       if (end > next_sample_ && b.first_sample > next_sample_) {
         const int64_t gap = std::min(b.first_sample, limit) - next_sample_;
         if (gap > 0) {
-          gaps_.push_back({next_sample_ - *start_sample_, gap, "missing"});
+          gaps_.push_back({next_sample_ - *start_sample_, gap, overrun_ ? "ring_overrun" : "missing"});
+          overrun_ = false;
           DUET_RETURN_IF_ERROR(WriteSilence(gap));
           next_sample_ += gap;
         }
@@ -594,6 +611,7 @@ class AudioWriter final : public StreamWriter {
   std::map<std::string, int64_t> drops_;
   bool finished_ = false;
   bool primed_ = false;
+  bool overrun_ = false;
 };
 
 }  // namespace

@@ -16,6 +16,10 @@
 
 namespace duet {
 
+namespace {
+constexpr int64_t kSmallWrite = 64 << 10;
+}  // namespace
+
 bool WriteBudget::Take(int64_t n) {
   if (bytes_per_s_ > 0) {
     // One queue for the whole "disk": reserve this write's slot, then wait for it.
@@ -27,7 +31,11 @@ bool WriteBudget::Take(int64_t n) {
       next_free_ns_ = std::max(next_free_ns_, now) + static_cast<int64_t>(static_cast<double>(n) * 1e9 / bytes_per_s_);
       until = next_free_ns_;
     }
-    std::this_thread::sleep_until(std::chrono::steady_clock::time_point(std::chrono::nanoseconds(until)));
+    // Like the kernel's dirty-page throttling, the heavy writer waits: a small write takes its
+    // share of the bandwidth without waiting for the big ones queued before it.
+    if (n >= kSmallWrite) {
+      std::this_thread::sleep_until(std::chrono::steady_clock::time_point(std::chrono::nanoseconds(until)));
+    }
   }
   int64_t cur = remaining_.load();
   while (true) {

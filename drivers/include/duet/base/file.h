@@ -24,9 +24,10 @@ namespace duet {
 // Bytes that may still be written before writes fail with ENOSPC. Shared by every file of a
 // take; thread-safe. A budget of -1 is unlimited.
 //
-// It can also stand in for a slow disk: with `bytes_per_s` > 0 every write waits its turn at that
-// rate (one queue for all files, as on one disk), so a test can feed a stream faster than the
-// "disk" takes it.
+// It can also stand in for a slow disk: with `bytes_per_s` > 0 every write of 64 KiB or more
+// waits its turn at that rate (one queue for all files, as on one disk); smaller writes take
+// their share without waiting, as the kernel throttles the process dirtying pages fastest. A
+// test can so feed a stream faster than the "disk" takes it.
 class WriteBudget {
  public:
   explicit WriteBudget(int64_t bytes = -1, double bytes_per_s = 0)
