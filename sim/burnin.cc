@@ -47,6 +47,28 @@ BurntNumbers ReadBurnIn(const uint8_t* luma, int width, int stride) {
   return {ReadRow(luma, stride, 0), ReadRow(luma, stride, 1)};
 }
 
+struct GreyJpegEncoder::Handle {
+  TjHandle h{tjInitCompress()};
+};
+
+GreyJpegEncoder::GreyJpegEncoder() : handle_(std::make_unique<Handle>()) {}
+GreyJpegEncoder::~GreyJpegEncoder() = default;
+
+absl::Status GreyJpegEncoder::Encode(const uint8_t* luma, int width, int height, int quality, std::string* out) {
+  if (!handle_->h) return absl::InternalError("tjInitCompress failed");
+  // Into the frame's own buffer (sized for the worst case once, then reused): no allocation.
+  const unsigned long bound = tjBufSize(width, height, TJSAMP_GRAY);
+  if (out->size() < bound) out->resize(bound);
+  auto* dst = reinterpret_cast<unsigned char*>(out->data());
+  unsigned long size = bound;
+  if (tjCompress2(handle_->h.get(), luma, width, width, height, TJPF_GRAY, &dst, &size, TJSAMP_GRAY, quality,
+                  TJFLAG_FASTDCT | TJFLAG_NOREALLOC) != 0) {
+    return absl::InternalError(absl::StrCat("tjCompress2: ", tjGetErrorStr2(handle_->h.get())));
+  }
+  out->resize(size);
+  return absl::OkStatus();
+}
+
 absl::StatusOr<std::string> EncodeGreyJpeg(const std::vector<uint8_t>& luma, int width, int height,
                                            int quality) {
   TjHandle h(tjInitCompress());

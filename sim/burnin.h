@@ -5,6 +5,7 @@
 // enough to survive JPEG compression.
 
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -24,6 +25,20 @@ struct BurntNumbers {
 BurntNumbers ReadBurnIn(const uint8_t* luma, int width, int stride);
 
 // JPEG helpers over libturbojpeg (RAII around its handles).
+// A reusable greyscale JPEG encoder writing into a caller's buffer. Thread-compatible.
+class GreyJpegEncoder {
+ public:
+  GreyJpegEncoder();
+  ~GreyJpegEncoder();
+  // Replaces `out` with the JPEG of `luma` (width x height, one byte a pixel), reusing its
+  // capacity.
+  absl::Status Encode(const uint8_t* luma, int width, int height, int quality, std::string* out);
+
+ private:
+  struct Handle;
+  std::unique_ptr<Handle> handle_;
+};
+
 absl::StatusOr<std::string> EncodeGreyJpeg(const std::vector<uint8_t>& luma, int width, int height,
                                            int quality);
 absl::StatusOr<std::vector<uint8_t>> DecodeJpegToGrey(const std::string& jpeg, int* width,

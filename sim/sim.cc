@@ -8,6 +8,7 @@
 #include "absl/strings/str_cat.h"
 #include "asio.hpp"
 #include "duet/base/arkit.h"
+#include "duet/drivers/frame_pool.h"
 #include "generator/motion/studio_skeleton.h"
 #include "sim/burnin.h"
 #include "sim/sim_thread.h"
@@ -220,13 +221,13 @@ class SimHeadRig final : public Device {
         }
         continue;
       }
-      auto frame = std::make_shared<ImageFrame>();
+      std::shared_ptr<ImageFrame> frame = color_next ? color_pool_.Acquire() : depth_pool_.Acquire();
       frame->timestamp_ns = stamp;
       if (color_next) {
         const double t_true = world_->TrueTimeOfHouseFrame(kc / rc);
         frame->sequence = cc.Next(t_true);
-        std::vector<uint8_t> luma = base_;
-        BurnIn(luma.data(), config_.color_width, config_.color_height, config_.color_width,
+        luma_ = base_;  // same size: a copy into the kept buffer, no allocation
+        BurnIn(luma_.data(), config_.color_width, config_.color_height, config_.color_width,
                static_cast<uint32_t>(kc), static_cast<uint32_t>(std::floor(kc / rc + 1e-9)));
         auto face = std::make_shared<FaceFrame>();
         face->sequence = cf.Next(t_true);
@@ -234,18 +235,17 @@ class SimHeadRig final : public Device {
         const std::vector<float> weights = FaceWeights(*world_, actor_index_, config_.voice_pitch_hz, t_true);
         std::copy_n(weights.begin(), std::min(weights.size(), kFaceValues), face->weights.begin());
         face_out->PushFace(std::move(face));
-        auto jpeg = EncodeGreyJpeg(luma, config_.color_width, config_.color_height, 80);
-        if (!jpeg.ok()) {
-          color_out->ReportFault(std::string(jpeg.status().message()), false);
+        if (absl::Status jpeg = jpeg_.Encode(luma_.data(), config_.color_width, config_.color_height, 80, &frame->data);
+            !jpeg.ok()) {
+          color_out->ReportFault(std::string(jpeg.message()), false);
         } else {
-          frame->data = std::move(*jpeg);
           color_out->PushImage(std::move(frame));
         }
         ++kc;
         next_c_stamp = -1;
       } else {
         frame->sequence = cd.Next(world_->TrueTimeOfHouseFrame(kd / rd));
-        frame->data = DepthFrame(kd);
+        FillDepthFrame(kd, &frame->data);
         depth_out->PushImage(std::move(frame));
         ++kd;
         next_d_stamp = -1;
@@ -255,10 +255,10 @@ class SimHeadRig final : public Device {
 
   // Z16 in millimetres: a slanted plane 1.5-2.5 m away; the first two pixels hold the frame
   // index (low, high 16 bits) so a reader can check which frame it has.
-  std::string DepthFrame(int64_t k) const {
+  void FillDepthFrame(int64_t k, std::string* d) const {
     const int w = config_.depth_width, h = config_.depth_height;
-    std::string d(static_cast<size_t>(w) * h * 2, '\0');
-    auto* px = reinterpret_cast<uint16_t*>(d.data());
+    d->resize(static_cast<size_t>(w) * h * 2);  // a recycled frame already has the size
+    auto* px = reinterpret_cast<uint16_t*>(d->data());
     for (int y = 0; y < h; ++y) {
       for (int x = 0; x < w; ++x) {
         px[static_cast<size_t>(y) * w + x] = static_cast<uint16_t>(1500 + (x + y + k) % 1000);
@@ -266,7 +266,6 @@ class SimHeadRig final : public Device {
     }
     px[0] = static_cast<uint16_t>(k & 0xFFFF);
     px[1] = static_cast<uint16_t>((k >> 16) & 0xFFFF);
-    return d;
   }
 
   // The audio clock is free-running: sample i is captured at dev_epoch + i / (rate * (1+ppm)).
@@ -295,12 +294,13 @@ class SimHeadRig final : public Device {
       const MonoNs stamp = static_cast<MonoNs>(t_first) + jitter.Next();
       if (!audio_thread_.SleepUntil(std::max<MonoNs>(stamp, static_cast<MonoNs>(t_end)))) return;
       if (Unplugged(t_first, out)) continue;
-      auto block = std::make_shared<CapturedAudio>();
+      std::shared_ptr<CapturedAudio> block = audio_pool_.Acquire();
       block->first_sample = counter_start + first;
       block->timestamp_ns = stamp;
       block->channels = 2;
       block->samples.resize(static_cast<size_t>(period) * 2);
-      std::vector<double> clap(static_cast<size_t>(period), 0.0);
+      clap_.assign(static_cast<size_t>(period), 0.0);
+      std::vector<double>& clap = clap_;
       // Claps land on the sample nearest their true time, at full amplitude, then decay.
       for (double tc : world_->ClapsBetween(t_first - 30e6, t_end)) {
         const int64_t ic = std::llround((tc - dev_epoch) / ns_per_sample);
@@ -347,6 +347,13 @@ class SimHeadRig final : public Device {
   int actor_index_;
   DeviceInfo info_;
   std::vector<uint8_t> base_;
+  // The video thread's buffers, reused frame after frame (only it touches them).
+  std::vector<uint8_t> luma_;
+  GreyJpegEncoder jpeg_;
+  FramePool<ImageFrame> color_pool_, depth_pool_;
+  // The audio thread's.
+  std::vector<double> clap_;
+  FramePool<CapturedAudio> audio_pool_;
   std::atomic<bool> unplugged_{false};
   SimThread video_thread_;
   SimThread audio_thread_;

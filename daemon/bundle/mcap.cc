@@ -166,6 +166,7 @@ absl::Status Writer::AppendBytes(std::initializer_list<std::string_view> pieces,
     return s;
   }
   if (in_data_section) {
+    ProfileScope timed(&ProcessWriteProfile().hash_ns);
     for (std::string_view p : pieces) data_crc_ = Crc32Update(data_crc_, p.data(), p.size());
   }
   good_size_ = file_->size();
@@ -216,6 +217,7 @@ absl::Status Writer::WriteParts(uint16_t channel_id, uint32_t sequence, uint64_t
   size_t data_size = 0;
   for (std::string_view p : parts) data_size += p.size();
   // The record goes straight into the chunk: opcode, length, the message fields, the data.
+  ProfileScope timed(&ProcessWriteProfile().copy_ns);
   if (chunk_.capacity() < options_.chunk_size + 64) chunk_.reserve(options_.chunk_size + (1 << 20));
   chunk_.push_back(static_cast<char>(kMessage));
   PutU64(&chunk_, 22 + data_size);
@@ -241,9 +243,14 @@ absl::Status Writer::FlushChunk() {
   entry.uncompressed_size = chunk_.size();
   entry.compression = compressor_.codec();
   // The CRC covers the uncompressed records (MCAP's uncompressed_crc).
-  const uint32_t crc = Crc32Update(0, chunk_.data(), chunk_.size());
+  uint32_t crc = 0;
+  {
+    ProfileScope timed(&ProcessWriteProfile().hash_ns);
+    crc = Crc32Update(0, chunk_.data(), chunk_.size());
+  }
   std::string_view records = chunk_;
   if (entry.compression != Compression::kNone) {
+    ProfileScope timed(&ProcessWriteProfile().compress_ns);
     DUET_RETURN_IF_ERROR(compressor_.Compress(chunk_, &compressed_));
     records = compressed_;
   }

@@ -4,6 +4,7 @@
 #include <thread>
 
 #include "absl/strings/str_cat.h"
+#include "duet/drivers/frame_pool.h"
 #include "duet/drivers/device_thread.h"
 #include "duet/drivers/hardware.h"
 #include "spdlog/spdlog.h"
@@ -82,7 +83,7 @@ class AlsaMicsImpl final : public AlsaMicsDevice {
         base = next + gap - period->first_sample;
         reanchor_ = false;
       }
-      auto block = std::make_shared<CapturedAudio>();
+      std::shared_ptr<CapturedAudio> block = pool_.Acquire();
       block->first_sample = base + period->first_sample;
       block->timestamp_ns = period->timestamp_ns;
       block->channels = 2;
@@ -108,6 +109,7 @@ class AlsaMicsImpl final : public AlsaMicsDevice {
 
   const AlsaMicsConfig config_;
   DeviceInfo info_;
+  FramePool<CapturedAudio> pool_;  // periods recycled once the core lets go of them
   std::atomic<int> stall_ms_{0};
   bool reanchor_ = false;
   DeviceThread thread_;

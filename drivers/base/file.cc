@@ -18,7 +18,20 @@ namespace duet {
 
 namespace {
 constexpr int64_t kSmallWrite = 64 << 10;
+
+int64_t SteadyNs() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
 }  // namespace
+
+WriteProfile& ProcessWriteProfile() {
+  static WriteProfile profile;
+  return profile;
+}
+
+ProfileScope::ProfileScope(std::atomic<int64_t>* counter) : counter_(counter), start_ns_(SteadyNs()) {}
+ProfileScope::~ProfileScope() { counter_->fetch_add(SteadyNs() - start_ns_, std::memory_order_relaxed); }
 
 bool WriteBudget::Take(int64_t n) {
   if (bytes_per_s_ > 0) {
@@ -81,6 +94,7 @@ void WritableFile::Hash(int64_t offset, std::initializer_list<std::string_view> 
     sha_.reset();
     return;
   }
+  ProfileScope timed(&ProcessWriteProfile().hash_ns);
   for (std::string_view p : pieces) {
     sha_->Update(p.data(), p.size());
     hashed_ += static_cast<int64_t>(p.size());
@@ -109,6 +123,8 @@ absl::Status WritableFile::WriteAt(int64_t offset, const void* data, size_t size
   }
   const auto* p = static_cast<const uint8_t*>(data);
   size_t done = 0;
+  ProfileScope timed(&ProcessWriteProfile().write_ns);
+  ProcessWriteProfile().bytes.fetch_add(static_cast<int64_t>(size), std::memory_order_relaxed);
   while (done < size) {
     const ssize_t n = ::pwrite(fd_.get(), p + done, size - done, offset + static_cast<off_t>(done));
     if (n < 0) {
@@ -139,6 +155,8 @@ absl::Status WritableFile::AppendV(std::initializer_list<std::string_view> piece
     if (!p.empty()) iov.push_back({const_cast<char*>(p.data()), p.size()});
   }
   size_t done = 0, first = 0;
+  ProfileScope timed(&ProcessWriteProfile().write_ns);
+  ProcessWriteProfile().bytes.fetch_add(static_cast<int64_t>(total), std::memory_order_relaxed);
   while (done < total) {
     const ssize_t n = ::pwritev(fd_.get(), iov.data() + first, static_cast<int>(iov.size() - first),
                                 offset + static_cast<off_t>(done));
@@ -170,6 +188,7 @@ absl::StatusOr<size_t> WritableFile::ReadAt(int64_t offset, void* data, size_t s
 }
 
 absl::Status WritableFile::Sync() {
+  ProfileScope timed(&ProcessWriteProfile().sync_ns);
   if (::fdatasync(fd_.get()) != 0) return FileError(errno, "fdatasync", path_);
   return absl::OkStatus();
 }

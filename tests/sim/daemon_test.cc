@@ -162,12 +162,11 @@ TEST_P(FullDiskTest, FailsTheTakeLoudlyAndLeavesAValidPartialBundle) {
     mounted = ::geteuid() == 0 && ::mount("tmpfs", root_.c_str(), "tmpfs", 0, "size=40m") == 0;
     if (!mounted) GTEST_SKIP() << "cannot mount a tmpfs here (not root?); the write-budget variant covers this";
   }
-  std::vector<std::string> extra;
-  if (!mounted) {
-    const std::string cfg = dir_.File("budget.json");
-    std::ofstream(cfg) << R"({"fault_write_budget_bytes": 30000000})";
-    extra = {"--config", cfg};
-  }
+  // Uncompressed depth fills the disk in seconds (the sim's smooth depth compresses 20-fold).
+  const std::string cfg = dir_.File("disk.json");
+  std::ofstream(cfg) << (mounted ? R"({"compression": {"depth": "none"}})"
+                                 : R"({"compression": {"depth": "none"}, "fault_write_budget_bytes": 30000000})");
+  std::vector<std::string> extra = {"--config", cfg};
   {
     auto daemon = StartDaemon(extra);
     Child events({kDuetctl, "--server", Addr(), "events"}, dir_.File("events.log"));

@@ -44,6 +44,31 @@ class WriteBudget {
   int64_t next_free_ns_ = 0;  // steady-clock time the "disk" is free again (rate limit)
 };
 
+// Where the process's writers spend their time, summed over every file (nanoseconds of thread
+// time measured around each step): what `duet bench throughput` prints as the writer's profile.
+struct WriteProfile {
+  std::atomic<int64_t> hash_ns{0};      // CRC-32 and SHA-256
+  std::atomic<int64_t> compress_ns{0};  // chunk compression
+  std::atomic<int64_t> copy_ns{0};      // payloads into chunk buffers
+  std::atomic<int64_t> write_ns{0};     // write/pwritev system calls
+  std::atomic<int64_t> sync_ns{0};      // fdatasync
+  std::atomic<int64_t> bytes{0};        // bytes written to files
+};
+WriteProfile& ProcessWriteProfile();
+
+// Adds the steady-clock time from its construction to its destruction to a profile counter.
+class ProfileScope {
+ public:
+  explicit ProfileScope(std::atomic<int64_t>* counter);
+  ~ProfileScope();
+  ProfileScope(const ProfileScope&) = delete;
+  ProfileScope& operator=(const ProfileScope&) = delete;
+
+ private:
+  std::atomic<int64_t>* counter_;
+  int64_t start_ns_;
+};
+
 // A file opened for writing. Errors are absl::Status: ENOSPC and EDQUOT become
 // RESOURCE_EXHAUSTED, others follow absl::ErrnoToStatusCode. Thread-compatible.
 class WritableFile {
