@@ -76,9 +76,9 @@ class Reader {
   absl::Status status_;
 };
 
-// Actor `index`'s simulated rig. Its audio interface drifts its own way: +85 and -70 ppm for
-// the first two actors in the hostile studio, +50 and -30 in the calm one.
-sim::RigConfig DefaultRig(size_t index, bool calm) {
+}  // namespace
+
+sim::RigConfig DefaultRigConfig(size_t index, bool calm) {
   sim::RigConfig r;
   r.actor = index == 0 ? "A" : index == 1 ? "B" : absl::StrCat("P", index);
   r.voice_pitch_hz = index % 2 ? 200 : 130;
@@ -86,6 +86,8 @@ sim::RigConfig DefaultRig(size_t index, bool calm) {
   if (calm) sim::Calm(&r);
   return r;
 }
+
+namespace {
 
 absl::Status CheckRange(const std::string& key, double v, double lo, double hi) {
   if (!(v >= lo && v <= hi)) {
@@ -111,7 +113,7 @@ absl::Status CheckRatio(const std::string& what, const Rational& r, const FrameR
 StudioConfig DefaultStudioConfig() {
   StudioConfig c;
   c.world.house.rate = FrameRate::Parse("30").value();
-  c.rigs = {DefaultRig(0, false), DefaultRig(1, false)};
+  c.rigs = {DefaultRigConfig(0, false), DefaultRigConfig(1, false)};
   return c;
 }
 
@@ -124,7 +126,7 @@ StudioConfig CalmStudioConfig() {
 void MakeCalm(StudioConfig* c) {
   sim::Calm(&c->world);
   for (size_t i = 0; i < c->rigs.size(); ++i) {
-    const sim::RigConfig calm = DefaultRig(i, true);
+    const sim::RigConfig calm = DefaultRigConfig(i, true);
     c->rigs[i].audio_drift_ppm = calm.audio_drift_ppm;
     sim::Calm(&c->rigs[i]);
   }
@@ -270,7 +272,7 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
     if (!a->is_array()) return absl::InvalidArgumentError("actors must be an array");
     c.rigs.clear();
     for (size_t i = 0; i < a->size(); ++i) {
-      sim::RigConfig rig = DefaultRig(i, calm);
+      sim::RigConfig rig = DefaultRigConfig(i, calm);
       Reader r((*a)[i], absl::StrCat("actors[", i, "]"));
       r.Get("name", &rig.actor);
       r.Get("color_width", &rig.color_width);

@@ -41,6 +41,9 @@ struct StudioConfig {
 // The built-in studio: 30 fps NDF house clock, actors A and B, mocap at 120 Hz, every simulated
 // device as hostile as sim/sim.h describes.
 StudioConfig DefaultStudioConfig();
+// Actor `index`'s simulated rig ("A", "B", then "P2", ...). Its audio interface drifts its own
+// way: +85 and -70 ppm for the first two actors in the hostile studio, +50 and -30 in the calm one.
+sim::RigConfig DefaultRigConfig(size_t index, bool calm);
 // The same studio with calm simulated devices (`"sim": {"calm": true}`), for comparison.
 StudioConfig CalmStudioConfig();
 void MakeCalm(StudioConfig* config);

@@ -259,9 +259,14 @@ class SimHeadRig final : public Device {
     const int w = config_.depth_width, h = config_.depth_height;
     d->resize(static_cast<size_t>(w) * h * 2);  // a recycled frame already has the size
     auto* px = reinterpret_cast<uint16_t*>(d->data());
+    // A sensor's noise on top: a few millimetres either way, different in every frame, so the
+    // files compress the way real depth does rather than like a synthetic ramp.
+    uint32_t noise = 0x9e3779b9u ^ static_cast<uint32_t>(k * 2654435761u) ^ static_cast<uint32_t>(actor_index_);
     for (int y = 0; y < h; ++y) {
       for (int x = 0; x < w; ++x) {
-        px[static_cast<size_t>(y) * w + x] = static_cast<uint16_t>(1500 + (x + y + k) % 1000);
+        noise ^= noise << 13, noise ^= noise >> 17, noise ^= noise << 5;
+        const int jitter = static_cast<int>(noise & 7) - 3;
+        px[static_cast<size_t>(y) * w + x] = static_cast<uint16_t>(1500 + (x + y + k) % 1000 + jitter);
       }
     }
     px[0] = static_cast<uint16_t>(k & 0xFFFF);

@@ -74,6 +74,9 @@ set_tests_properties(sim.LtcTakeOnJackDummy PROPERTIES LABELS sim TIMEOUT 180 RU
 add_executable(duet_bench_sync bench/sync_bench.cc)
 target_link_libraries(duet_bench_sync PRIVATE duet_config CLI11::CLI11)
 duet_warnings(duet_bench_sync)
+add_executable(duet_bench_throughput bench/throughput_bench.cc)
+target_link_libraries(duet_bench_throughput PRIVATE duet_config CLI11::CLI11)
+duet_warnings(duet_bench_throughput)
 
 # LibTorch pieces of the generator in an executable of their own (slow headers stay there).
 duet_test_tier(duet_generator_tests

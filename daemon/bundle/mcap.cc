@@ -217,15 +217,19 @@ absl::Status Writer::WriteParts(uint16_t channel_id, uint32_t sequence, uint64_t
   size_t data_size = 0;
   for (std::string_view p : parts) data_size += p.size();
   // The record goes straight into the chunk: opcode, length, the message fields, the data.
-  ProfileScope timed(&ProcessWriteProfile().copy_ns);
-  if (chunk_.capacity() < options_.chunk_size + 64) chunk_.reserve(options_.chunk_size + (1 << 20));
-  chunk_.push_back(static_cast<char>(kMessage));
-  PutU64(&chunk_, 22 + data_size);
-  PutU16(&chunk_, channel_id);
-  PutU32(&chunk_, sequence);
-  PutU64(&chunk_, log_time);
-  PutU64(&chunk_, publish_time);
-  for (std::string_view p : parts) chunk_.append(p);
+  {
+    ProfileScope timed(&ProcessWriteProfile().copy_ns);
+    // Room for a whole chunk plus one message, once: the buffer is reused chunk after chunk.
+    const size_t need = chunk_.size() + 31 + data_size;
+    if (chunk_.capacity() < need) chunk_.reserve(std::max<size_t>(need, options_.chunk_size + data_size + 64));
+    chunk_.push_back(static_cast<char>(kMessage));
+    PutU64(&chunk_, 22 + data_size);
+    PutU16(&chunk_, channel_id);
+    PutU32(&chunk_, sequence);
+    PutU64(&chunk_, log_time);
+    PutU64(&chunk_, publish_time);
+    for (std::string_view p : parts) chunk_.append(p);
+  }
   ++message_count_;
   ++channel_counts_[channel_id];
   first_time_ = std::min(first_time_, log_time);

@@ -1,0 +1,296 @@
+// duet_bench_throughput: how much studio the take writer sustains on this machine and disk.
+//
+// The simulated studio is scaled up step by step (depth size and rate, then more rigs). Each
+// step records one take (30 s by default) with depth and mocap uncompressed, and one with the
+// default compression (zstd on depth and mocap), in real time, to real files on the filesystem
+// of --root, with the writers' periodic fdatasync as in production. A step passes when every
+// stream of its take has zero drops and no gaps. Beside it, `dd if=/dev/zero bs=1M count=1024
+// conv=fdatasync` on the same filesystem gives the disk's sequential write rate.
+//
+// The studio data rate is what the devices delivered, before compression: the bytes of every
+// frame's payload and every sample in the take's files, per second of take. It prints the
+// largest rate sustained with zero drops (and that as a fraction of dd and a multiple of the
+// default studio's rate), the CPU left over (idle cores during the take), the time from stop
+// frame to complete bundle, and where the writers spent their time (hashing, compression,
+// copies into chunks, write and fdatasync calls; seconds of thread time per second of take).
+//
+// Usage: duet_bench_throughput [--seconds S] [--root DIR] [--json] [--max-step N]
+
+#include <sys/statvfs.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "CLI/CLI.hpp"
+#include "daemon/bundle/mcap.h"
+#include "daemon/config.h"
+#include "daemon/core/manifest.h"
+#include "duet/base/file.h"
+#include "nlohmann/json.hpp"
+#include "spdlog/spdlog.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+using duet::StreamRecord;
+
+struct Step {
+  std::string name;
+  int rigs = 2;
+  int depth_w = 640, depth_h = 480, depth_fps = 30;
+};
+
+const std::vector<Step> kSteps = {
+    {"default studio (2 rigs, depth 640x480@30)", 2, 640, 480, 30},
+    {"2 rigs, depth 1280x720@30", 2, 1280, 720, 30},
+    {"2 rigs, depth 1280x720@60", 2, 1280, 720, 60},
+    {"3 rigs, depth 1280x720@60", 3, 1280, 720, 60},
+    {"4 rigs, depth 1280x720@60", 4, 1280, 720, 60},
+    {"4 rigs, depth 1280x800@90", 4, 1280, 800, 90},
+};
+
+// Busy and total jiffies of all CPUs.
+std::pair<uint64_t, uint64_t> CpuTimes() {
+  std::ifstream f("/proc/stat");
+  std::string cpu;
+  uint64_t v[10] = {};
+  f >> cpu;
+  for (uint64_t& x : v) f >> x;
+  uint64_t total = 0;
+  for (uint64_t x : v) total += x;
+  const uint64_t idle = v[3] + v[4];
+  return {total - idle, total};
+}
+
+struct ProfileSnapshot {
+  int64_t hash = 0, compress = 0, copy = 0, write = 0, sync = 0, bytes = 0;
+  static ProfileSnapshot Now() {
+    const duet::WriteProfile& p = duet::ProcessWriteProfile();
+    return {p.hash_ns.load(), p.compress_ns.load(), p.copy_ns.load(), p.write_ns.load(), p.sync_ns.load(),
+            p.bytes.load()};
+  }
+};
+
+struct TakeResult {
+  bool complete = false;
+  std::string failure;
+  int64_t drops = 0, gaps = 0;
+  std::string first_drop;
+  double seconds = 0;
+  double delivered_mb_s = 0;  // before compression
+  double stored_mb_s = 0;     // bytes that reached the files, per second
+  double stop_to_complete_s = 0;
+  double cpu_idle_cores = 0;
+  ProfileSnapshot profile;    // seconds of thread time, per second of take (in ns per s)
+};
+
+// Payload bytes the devices delivered into the take's files.
+int64_t DeliveredBytes(const std::string& dir, const duet::TakeManifest& m) {
+  int64_t total = 0;
+  for (const StreamRecord& s : m.streams) {
+    const std::string path = dir + "/" + s.file;
+    if (s.kind == "audio") {
+      const int64_t bytes_per_sample = s.sample_format == "s16" ? 2 : s.sample_format == "s24" ? 3 : 4;
+      total += s.count * bytes_per_sample;
+      continue;
+    }
+    auto map = duet::MappedFile::Open(path);
+    if (!map.ok()) continue;
+    auto scan = duet::mcap::Scan(map->view());
+    if (!scan.ok()) continue;
+    for (const auto& msg : scan->messages) total += static_cast<int64_t>(msg.data.size());
+  }
+  return total;
+}
+
+void SleepUntilMono(double t_ns) {
+  const double wait = t_ns - static_cast<double>(duet::SystemClock::Get()->Now());
+  if (wait > 0) std::this_thread::sleep_for(std::chrono::nanoseconds(static_cast<int64_t>(wait)));
+}
+
+TakeResult RecordOne(duet::Studio* studio, const std::string& slate, double seconds) {
+  TakeResult r;
+  if (!studio->Arm({.slate = slate}).ok()) return r;
+  auto started = studio->StartTake(std::nullopt, 300);
+  if (!started.ok()) {
+    r.failure = std::string(started.status().message());
+    return r;
+  }
+  // CPU and writer time over the take's recording (start to stop).
+  const auto start_ns = studio->house().MonoOfFrame(static_cast<double>(*started->start_frame));
+  if (start_ns) SleepUntilMono(*start_ns);
+  const auto cpu0 = CpuTimes();
+  const ProfileSnapshot p0 = ProfileSnapshot::Now();
+  auto stopping = studio->StopTake({.after_seconds = seconds});
+  if (!stopping.ok()) {
+    r.failure = std::string(stopping.status().message());
+    return r;
+  }
+  const auto stop_ns = studio->house().MonoOfFrame(static_cast<double>(*stopping->stop_frame));
+  if (stop_ns) SleepUntilMono(*stop_ns);
+  const auto cpu1 = CpuTimes();
+  const ProfileSnapshot p1 = ProfileSnapshot::Now();
+  auto done = studio->WaitForTake(started->id, 600000);
+  const auto end = duet::SystemClock::Get()->Now();
+  if (!done.ok()) {
+    r.failure = std::string(done.status().message());
+    return r;
+  }
+  if (stop_ns) r.stop_to_complete_s = static_cast<double>(end - static_cast<duet::MonoNs>(*stop_ns)) / 1e9;
+  r.complete = done->state == duet::TakeState::kComplete;
+  r.failure = done->failure;
+  const double cores = static_cast<double>(std::thread::hardware_concurrency());
+  r.cpu_idle_cores = cores * (1.0 - static_cast<double>(cpu1.first - cpu0.first) /
+                                        static_cast<double>(std::max<uint64_t>(1, cpu1.second - cpu0.second)));
+  r.seconds = seconds;
+  r.profile = {p1.hash - p0.hash, p1.compress - p0.compress, p1.copy - p0.copy, p1.write - p0.write,
+               p1.sync - p0.sync, p1.bytes - p0.bytes};
+  auto m = duet::ReadManifest(done->path);
+  if (!m.ok()) return r;
+  for (const StreamRecord& s : m->streams) {
+    for (const auto& [cause, n] : s.drops) {
+      if (n > 0 && r.first_drop.empty()) r.first_drop = s.name + " " + cause;
+      r.drops += n;
+    }
+    r.gaps += static_cast<int64_t>(s.gaps.size());
+    if (!s.gaps.empty() && r.first_drop.empty()) r.first_drop = s.name + " gap " + s.gaps[0].cause;
+  }
+  const double take_s = static_cast<double>(m->stop_frame - m->start_frame) / studio->house().rate().fps();
+  r.delivered_mb_s = static_cast<double>(DeliveredBytes(done->path, *m)) / take_s / 1e6;
+  int64_t stored = 0;
+  for (const StreamRecord& s : m->streams) {
+    std::error_code ec;
+    stored += static_cast<int64_t>(fs::file_size(done->path + "/" + s.file, ec));
+  }
+  r.stored_mb_s = static_cast<double>(stored) / take_s / 1e6;
+  fs::remove_all(done->path);  // the next step needs the room
+  return r;
+}
+
+double DdMbPerS(const std::string& root) {
+  const std::string file = root + "/dd-bench.bin";
+  const std::string cmd = "dd if=/dev/zero of='" + file + "' bs=1M count=1024 conv=fdatasync status=none";
+  const auto t0 = std::chrono::steady_clock::now();
+  const int rc = std::system(cmd.c_str());
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  fs::remove(file);
+  return rc == 0 ? 1024.0 * 1024 * 1024 / s / 1e6 : 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"duet_bench_throughput: the largest simulated studio the take writer sustains"};
+  double seconds = 30;
+  std::string root;
+  bool json_out = false;
+  int max_step = static_cast<int>(kSteps.size());
+  app.add_option("--seconds", seconds, "seconds per take (at least 30 for a figure to quote)")->check(CLI::Range(2.0, 600.0));
+  app.add_option("--root", root, "take root (default: a temporary folder under /var/tmp)");
+  app.add_flag("--json", json_out, "print one JSON object");
+  app.add_option("--max-step", max_step, "stop after this many steps")->check(CLI::Range(1, static_cast<int>(kSteps.size())));
+  CLI11_PARSE(app, argc, argv);
+  spdlog::set_level(spdlog::level::warn);
+  bool own_root = false;
+  if (root.empty()) {
+    char tmpl[] = "/var/tmp/duet-bench.XXXXXX";
+    if (::mkdtemp(tmpl) == nullptr) return 1;
+    root = tmpl;
+    own_root = true;
+  }
+  fs::create_directories(root);
+  auto say = [&](const std::string& line) {
+    if (!json_out) std::printf("%s\n", line.c_str()), std::fflush(stdout);
+  };
+  const double dd = DdMbPerS(root);
+  char line[512];
+  std::snprintf(line, sizeof line, "dd bs=1M count=1024 conv=fdatasync on %s: %.0f MB/s", root.c_str(), dd);
+  say(line);
+  nlohmann::json steps = nlohmann::json::array();
+  double sustained[2] = {0, 0};  // uncompressed, compressed
+  double default_rate = 0;
+  bool failed[2] = {false, false};
+  for (int i = 0; i < max_step && !(failed[0] && failed[1]); ++i) {
+    const Step& step = kSteps[static_cast<size_t>(i)];
+    for (int compressed = 0; compressed < 2; ++compressed) {
+      if (failed[compressed]) continue;
+      duet::StudioConfig c = duet::DefaultStudioConfig();
+      c.root = root;
+      c.rigs.clear();
+      for (int k = 0; k < step.rigs; ++k) {
+        duet::sim::RigConfig rig = duet::DefaultRigConfig(static_cast<size_t>(k), false);
+        rig.depth_width = step.depth_w;
+        rig.depth_height = step.depth_h;
+        rig.depth_rate = duet::Rational{step.depth_fps, 1};
+        c.rigs.push_back(rig);
+      }
+      if (!compressed) {
+        c.options.compression.depth = duet::mcap::Compression::kNone;
+        c.options.compression.mocap = duet::mcap::Compression::kNone;
+      }
+      auto studio = duet::BuildStudio(c, duet::SystemClock::Get());
+      if (!studio.ok() || !(*studio)->Start().ok() || !(*studio)->WaitForLock(10000).ok()) {
+        std::fprintf(stderr, "%s: the studio did not start\n", step.name.c_str());
+        return 1;
+      }
+      std::this_thread::sleep_for(std::chrono::seconds(2));  // clock-fit history
+      const TakeResult r = RecordOne(studio->get(), compressed ? "zstd" : "raw", seconds);
+      (*studio)->Shutdown();
+      const bool clean = r.complete && r.drops == 0 && r.gaps == 0;
+      if (clean) sustained[compressed] = std::max(sustained[compressed], r.delivered_mb_s);
+      if (i == 0 && compressed == 1) default_rate = r.delivered_mb_s;
+      if (!clean) failed[compressed] = true;
+      const double per_s = 1e9 * r.seconds;
+      std::snprintf(line, sizeof line,
+                    "%-44s %-12s delivered %6.1f MB/s  stored %6.1f MB/s  %s  stop->complete %.2f s  "
+                    "idle %.2f cores  writer s/s: hash %.3f compress %.3f copy %.3f write %.3f fdatasync %.3f",
+                    step.name.c_str(), compressed ? "zstd" : "uncompressed", r.delivered_mb_s, r.stored_mb_s,
+                    clean ? "zero drops" : ("DROPS: " + (r.failure.empty() ? r.first_drop : r.failure)).c_str(),
+                    r.stop_to_complete_s, r.cpu_idle_cores, r.profile.hash / per_s, r.profile.compress / per_s,
+                    r.profile.copy / per_s, r.profile.write / per_s, r.profile.sync / per_s);
+      say(line);
+      steps.push_back({{"step", step.name},
+                       {"compression", compressed ? "default" : "none"},
+                       {"delivered_mb_s", r.delivered_mb_s},
+                       {"stored_mb_s", r.stored_mb_s},
+                       {"zero_drops", clean},
+                       {"drops", r.drops},
+                       {"first_drop", r.first_drop},
+                       {"stop_to_complete_s", r.stop_to_complete_s},
+                       {"cpu_idle_cores", r.cpu_idle_cores},
+                       {"writer_s_per_s",
+                        {{"hash", r.profile.hash / per_s},
+                         {"compress", r.profile.compress / per_s},
+                         {"copy", r.profile.copy / per_s},
+                         {"write", r.profile.write / per_s},
+                         {"fdatasync", r.profile.sync / per_s}}}});
+    }
+  }
+  if (own_root) fs::remove_all(root);
+  const double fraction = dd > 0 ? sustained[0] / dd : 0;
+  std::snprintf(line, sizeof line,
+                "sustained with zero drops: %.1f MB/s uncompressed (%.0f %% of dd), %.1f MB/s with compression; "
+                "%.1fx the default studio's %.1f MB/s%s",
+                sustained[0], 100 * fraction, sustained[1], default_rate > 0 ? sustained[1] / default_rate : 0,
+                default_rate, failed[0] && failed[1] ? "" : " (the largest step passed: the limit is further)");
+  say(line);
+  if (json_out) {
+    nlohmann::json out{{"sustained_mb_s", sustained[0]},
+                       {"compressed_sustained_mb_s", sustained[1]},
+                       {"dd_mb_s", dd},
+                       {"fraction_of_dd", fraction},
+                       {"default_studio_mb_s", default_rate},
+                       {"seconds_per_take", seconds},
+                       {"root", root},
+                       {"steps", steps}};
+    std::printf("%s\n", out.dump(2).c_str());
+  }
+  return 0;
+}
