@@ -88,9 +88,10 @@ TEST(ThroughputTest, TwoRigsAt1280x720DepthRecordEveryFrame) {
       if (s.kind == "depth") {
         EXPECT_EQ(s.count, 300) << s.name;
         EXPECT_EQ(s.compression, "zstd");
-        // 1280 x 720 x 2 bytes a frame before compression; the sim's smooth depth compresses.
+        // 1280 x 720 x 2 bytes a frame before compression; the sim's noisy depth compresses
+        // about 1.45-fold (3 bits of noise in 16).
         EXPECT_GT(s.stored_bytes, 0);
-        EXPECT_LT(s.stored_bytes, 300LL * 1280 * 720 * 2 / 2);
+        EXPECT_LT(s.stored_bytes, 300LL * 1280 * 720 * 2 * 8 / 10);
       }
     }
     auto report = VerifyBundle(r.path);
