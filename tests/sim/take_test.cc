@@ -405,3 +405,52 @@ TEST(SimActionTest, ScriptedSitAndWalkAreLabelled) {
 
 }  // namespace
 }  // namespace duet
+
+namespace duet {
+namespace {
+
+// The MCAP reference reader (@mcap/core, TypeScript) opens every stream's file, zstd and lz4
+// chunks included, and reads the counts the manifest lists. Needs node and
+// `npm ci --prefix tools/mcap-check` (./duet deps does it where npm's registry is reachable).
+TEST(SimBundleTest, TheReferenceReaderOpensCompressedFiles) {
+  const std::string tool = std::string(DUET_SOURCE_DIR) + "/tools/mcap-check";
+  if (std::system("node --version > /dev/null 2>&1") != 0 || !std::filesystem::exists(tool + "/node_modules/@mcap/core")) {
+    GTEST_SKIP() << "node or tools/mcap-check/node_modules missing (npm ci --prefix tools/mcap-check)";
+  }
+  testing::TempDir dir;
+  StudioConfig c = testing::SmallStudioConfig(dir.path());
+  c.options.compression.depth = mcap::Compression::kZstd;
+  c.options.compression.face = mcap::Compression::kZstd;
+  c.options.compression.mocap = mcap::Compression::kLz4;
+  auto studio = testing::StartLockedStudio(c, 1.0);
+  ASSERT_NE(studio, nullptr);
+  ASSERT_TRUE(studio->Arm({.slate = "ref"}).ok());
+  auto started = studio->StartTake(std::nullopt, 200);
+  ASSERT_TRUE(started.ok());
+  ASSERT_TRUE(studio->StopTake({.after_seconds = 2.0}).ok());
+  auto done = studio->WaitForTake(started->id, 30000);
+  ASSERT_TRUE(done.ok());
+  ASSERT_EQ(done->state, TakeState::kComplete) << done->failure;
+  const TakeManifest m = ReadManifest(done->path).value();
+  std::string files;
+  std::map<std::string, int64_t> counts;
+  for (const StreamRecord& s : m.streams) {
+    if (s.kind == "audio") continue;
+    files += " '" + done->path + "/" + s.file + "'";
+    counts["/" + s.name] = s.count;
+  }
+  const std::string out = dir.File("reader.txt");
+  const int rc = std::system(("node '" + tool + "/check.js'" + files + " > '" + out + "' 2>&1").c_str());
+  const std::string text = ReadFileToString(out).value_or("");
+  ASSERT_EQ(rc, 0) << text;
+  for (const auto& [topic, n] : counts) {
+    EXPECT_NE(text.find(topic + " " + std::to_string(n) + " messages"), std::string::npos) << topic << "\n" << text;
+  }
+  EXPECT_NE(text.find("chunks zstd"), std::string::npos) << text;
+  EXPECT_NE(text.find("chunks lz4"), std::string::npos) << text;
+  EXPECT_NE(text.find("chunks none"), std::string::npos) << text;  // color
+  studio->Shutdown();
+}
+
+}  // namespace
+}  // namespace duet
