@@ -265,9 +265,9 @@ void RegisterHardwareBackends(BackendRegistry* registry) {
     if (!at.ok()) return at.status();
     auto rx = MakeViconDevice("mocap", at->first, at->second, c.rate, c.mocap_objects, c.clock);
     if (!rx.ok()) return rx.status();
-    std::vector<std::unique_ptr<Device>> out;
-    out.push_back(std::move(*rx));
-    return out;
+    std::vector<std::unique_ptr<Device>> devices;
+    devices.push_back(std::move(*rx));
+    return devices;
   };
   (void)registry->Register(std::move(vicon));
 }

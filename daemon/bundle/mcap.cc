@@ -173,6 +173,25 @@ absl::Status Writer::AppendBytes(std::initializer_list<std::string_view> pieces,
   return absl::OkStatus();
 }
 
+absl::Status Writer::AppendChunk(std::string_view head, std::string_view records, std::optional<uint32_t> records_crc,
+                                 std::string_view indexes) {
+  if (absl::Status s = file_->AppendV({head, records, indexes}); !s.ok()) {
+    (void)file_->Truncate(good_size_);
+    return s;
+  }
+  {
+    // The data-section CRC continues over the chunk; the records' CRC, when known already,
+    // is combined in rather than computed over the same bytes again.
+    ProfileScope timed(&ProcessWriteProfile().hash_ns);
+    data_crc_ = Crc32Update(data_crc_, head.data(), head.size());
+    data_crc_ = records_crc ? Crc32Combine(data_crc_, *records_crc, records.size())
+                            : Crc32Update(data_crc_, records.data(), records.size());
+    data_crc_ = Crc32Update(data_crc_, indexes.data(), indexes.size());
+  }
+  good_size_ = file_->size();
+  return absl::OkStatus();
+}
+
 absl::Status Writer::AppendRecord(uint8_t opcode, std::string_view body) {
   std::string rec;
   PutRecord(&rec, opcode, body);
@@ -286,7 +305,10 @@ absl::Status Writer::FlushChunk() {
   // The chunk and its message indexes go out in one write (the records straight from their
   // buffer): a crash leaves a prefix of it. On failure the chunk stays buffered, so a later
   // Close() (after space is freed) writes it.
-  DUET_RETURN_IF_ERROR(AppendBytes({head, records, indexes}, true));
+  // Uncompressed, the records are what the chunk CRC covered.
+  DUET_RETURN_IF_ERROR(AppendChunk(head, records,
+                                   entry.compression == Compression::kNone ? std::optional<uint32_t>(crc) : std::nullopt,
+                                   indexes));
   records_bytes_ += chunk_.size();
   stored_bytes_ += records.size();
   chunk_.clear();

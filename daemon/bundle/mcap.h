@@ -112,6 +112,9 @@ class Writer {
   // Appends the pieces as one write, or leaves the file as it was (truncating a partial
   // write) and says why.
   absl::Status AppendBytes(std::initializer_list<std::string_view> pieces, bool in_data_section);
+  // A chunk record, its records and its message indexes, in the data section, as one write.
+  absl::Status AppendChunk(std::string_view head, std::string_view records, std::optional<uint32_t> records_crc,
+                           std::string_view indexes);
 
   std::unique_ptr<WritableFile> file_;
   WriterOptions options_;

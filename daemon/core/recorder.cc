@@ -324,12 +324,17 @@ class FrameWriter final : public StreamWriter {
   absl::Status Flush() override {
     if (!mcap_) return absl::OkStatus();
     DUET_RETURN_IF_ERROR(mcap_->FlushChunk());
-    return mcap_->Sync();
+    DUET_RETURN_IF_ERROR(mcap_->Sync());
+    on_disk_ = count_;
+    return absl::OkStatus();
   }
   absl::Status Close() override {
     if (!mcap_) return absl::OkStatus();
     absl::Status s = mcap_->Close();
-    if (s.ok()) sha256_ = mcap_->sha256();
+    if (s.ok()) {
+      sha256_ = mcap_->sha256();
+      on_disk_ = count_;
+    }
     stored_bytes_ = static_cast<int64_t>(mcap_->stored_bytes());
     mcap_.reset();
     return s;
@@ -355,7 +360,9 @@ class FrameWriter final : public StreamWriter {
     r.first_frame = count_ > 0 ? first_slot_ : start_slot_;
     const int64_t house_first = grid_.HouseFrameOf(r.first_frame);
     r.first_frame_timecode = Timecode::OfFrameCount(house_first, t.house).ToString();
-    r.count = count_;
+    // What is in the file: frames still in the open chunk are not, until the next flush (a
+    // manifest written meanwhile must not promise what a crash would lose).
+    r.count = on_disk_;
     const auto stop_frame = t.stop_frame();
     r.expected_count = stop_frame ? StopSlot(*stop_frame) - start_slot_ : 0;
     r.first_device_index = first_sequence_;
@@ -374,6 +381,7 @@ class FrameWriter final : public StreamWriter {
   const int zstd_level_;
   std::optional<std::string> sha256_;
   int64_t stored_bytes_ = 0;
+  int64_t on_disk_ = 0;  // frames in complete, synced chunks
   std::unique_ptr<mcap::Writer> mcap_;
   uint16_t channel_ = 0;
   SlotGrid grid_;

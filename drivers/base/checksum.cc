@@ -29,6 +29,10 @@ uint32_t Crc32Update(uint32_t crc, const void* data, size_t size) {
   return crc;
 }
 
+uint32_t Crc32Combine(uint32_t crc_a, uint32_t crc_b, size_t size_b) {
+  return static_cast<uint32_t>(::crc32_combine64(crc_a, crc_b, static_cast<z_off64_t>(size_b)));
+}
+
 struct Sha256::State {
   EVP_MD_CTX* ctx = nullptr;
   ~State() { EVP_MD_CTX_free(ctx); }

@@ -41,6 +41,12 @@ TEST(ChecksumTest, Sha256MatchesFipsVectors) {
 namespace duet {
 namespace {
 
+TEST(ChecksumTest, Crc32CombineEqualsTheCrcOfTheConcatenation) {
+  const std::string a = "chunk header", b(100000, 'z');
+  const uint32_t whole = Crc32Update(Crc32Update(0, a.data(), a.size()), b.data(), b.size());
+  EXPECT_EQ(Crc32Combine(Crc32Update(0, a.data(), a.size()), Crc32Update(0, b.data(), b.size()), b.size()), whole);
+}
+
 TEST(WritableFileHashTest, HashesAppendsAndGivesUpOnRewrites) {
   testing::TempDir dir;
   auto f = WritableFile::Create(dir.File("a")).value();

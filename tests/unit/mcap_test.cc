@@ -220,7 +220,7 @@ TEST_P(McapCompressionTest, ACorruptCompressedChunkIsCaught) {
 
 INSTANTIATE_TEST_SUITE_P(Codecs, McapCompressionTest,
                          ::testing::Values(Compression::kNone, Compression::kZstd, Compression::kLz4),
-                         [](const auto& info) { return std::string(CompressionConfigName(info.param)); });
+                         [](const auto& param_info) { return std::string(CompressionConfigName(param_info.param)); });
 
 TEST(McapCompressionNames, ParseTheConfigNames) {
   EXPECT_EQ(ParseCompression("zstd").value(), Compression::kZstd);

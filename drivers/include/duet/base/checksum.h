@@ -15,6 +15,8 @@ namespace duet {
 
 // Continue a CRC-32: Crc32Update(0, data) for a fresh one.
 uint32_t Crc32Update(uint32_t crc, const void* data, size_t size);
+// The CRC-32 of A followed by B from crc(A), crc(B) and B's length, without reading either.
+uint32_t Crc32Combine(uint32_t crc_a, uint32_t crc_b, size_t size_b);
 
 // Thread-compatible. Movable; Finish() ends it (a finished hash hashes nothing more).
 class Sha256 {
