@@ -14,7 +14,7 @@
 // frame to complete bundle, and where the writers spent their time (hashing, compression,
 // copies into chunks, write and fdatasync calls; seconds of thread time per second of take).
 //
-// Usage: duet_bench_throughput [--seconds S] [--root DIR] [--json] [--max-step N]
+// Usage: duet_bench_throughput [--seconds S] [--root DIR] [--json] [--first-step N] [--max-step N]
 
 #include <sys/statvfs.h>
 #include <unistd.h>
@@ -52,6 +52,7 @@ const std::vector<Step> kSteps = {
     {"2 rigs, depth 1280x720@30", 2, 1280, 720, 30},
     {"2 rigs, depth 1280x720@60", 2, 1280, 720, 60},
     {"3 rigs, depth 1280x720@60", 3, 1280, 720, 60},
+    {"3 rigs, depth 1280x800@60", 3, 1280, 800, 60},
     {"4 rigs, depth 1280x720@60", 4, 1280, 720, 60},
     {"4 rigs, depth 1280x800@90", 4, 1280, 800, 90},
 };
@@ -192,10 +193,13 @@ int main(int argc, char** argv) {
   std::string root;
   bool json_out = false;
   int max_step = static_cast<int>(kSteps.size());
+  int first_step = 1;
   app.add_option("--seconds", seconds, "seconds per take (at least 30 for a figure to quote)")->check(CLI::Range(2.0, 600.0));
   app.add_option("--root", root, "take root (default: a temporary folder under /var/tmp)");
   app.add_flag("--json", json_out, "print one JSON object");
   app.add_option("--max-step", max_step, "stop after this many steps")->check(CLI::Range(1, static_cast<int>(kSteps.size())));
+  app.add_option("--first-step", first_step, "start at this step (1: the default studio)")
+      ->check(CLI::Range(1, static_cast<int>(kSteps.size())));
   CLI11_PARSE(app, argc, argv);
   spdlog::set_level(spdlog::level::warn);
   bool own_root = false;
@@ -217,7 +221,7 @@ int main(int argc, char** argv) {
   double sustained[2] = {0, 0};  // uncompressed, compressed
   double default_rate = 0;
   bool failed[2] = {false, false};
-  for (int i = 0; i < max_step && !(failed[0] && failed[1]); ++i) {
+  for (int i = first_step - 1; i < max_step && !(failed[0] && failed[1]); ++i) {
     const Step& step = kSteps[static_cast<size_t>(i)];
     for (int compressed = 0; compressed < 2; ++compressed) {
       if (failed[compressed]) continue;
