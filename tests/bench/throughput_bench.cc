@@ -279,11 +279,19 @@ int main(int argc, char** argv) {
   }
   if (own_root) fs::remove_all(root);
   const double fraction = dd > 0 ? sustained[0] / dd : 0;
-  std::snprintf(line, sizeof line,
-                "sustained with zero drops: %.1f MB/s uncompressed (%.0f %% of dd), %.1f MB/s with compression; "
-                "%.1fx the default studio's %.1f MB/s%s",
-                sustained[0], 100 * fraction, sustained[1], default_rate > 0 ? sustained[1] / default_rate : 0,
-                default_rate, failed[0] && failed[1] ? "" : " (the largest step passed: the limit is further)");
+  auto rate = [](double v) {
+    if (v <= 0) return std::string("none of the steps run");
+    char b[32];
+    std::snprintf(b, sizeof b, "%.1f MB/s", v);
+    return std::string(b);
+  };
+  char ratio[96] = "the default studio was not run";
+  if (default_rate > 0) {
+    std::snprintf(ratio, sizeof ratio, "%.1fx the default studio's %.1f MB/s", sustained[1] / default_rate, default_rate);
+  }
+  std::snprintf(line, sizeof line, "sustained with zero drops: %s uncompressed (%.0f %% of dd), %s with compression; %s%s",
+                rate(sustained[0]).c_str(), 100 * fraction, rate(sustained[1]).c_str(), ratio,
+                failed[0] && failed[1] ? "" : " (the largest step passed: the limit is further)");
   say(line);
   if (json_out) {
     nlohmann::json out{{"sustained_mb_s", sustained[0]},
