@@ -63,6 +63,11 @@ TimelineOptions StreamTimelineOptions(const StreamDescriptor& d, double fit_wind
     o.late_tolerance = o.tolerance;
   }
   o.confirm = 5;
+  // A run of late arrivals is a reader kept waiting (the CPU busy, then a burst): a second of it
+  // before the line moves, or frames would be mapped twice onto a slot when it moves back.
+  if (d.timestamps == TimestampKind::kArrival) {
+    o.late_confirm = static_cast<int>(std::max(10.0, std::ceil(ItemsPerSecond(d))));
+  }
   o.trust_after = 8;
   o.max_points = static_cast<size_t>(std::ceil(fit_window_s * ItemsPerSecond(d))) + 2;
   o.refit_every = 8;

@@ -85,8 +85,12 @@ TimelineVerdict TimelineTracker::Add(int64_t x, int64_t y) {
     return TimelineVerdict::kDeferred;
   }
   if (!candidates_.empty() && !Agrees(candidates_.back(), x, y)) candidates_.clear();
+  if (candidates_.empty()) {
+    candidates_late_ = predicted && x > last_->first && static_cast<double>(y) > *predicted;
+  }
   candidates_.emplace_back(x, y);
-  if (static_cast<int>(candidates_.size()) < options_.confirm) {
+  const int needed = candidates_late_ && options_.late_confirm >= 0 ? options_.late_confirm : options_.confirm;
+  if (static_cast<int>(candidates_.size()) < needed) {
     if (candidates_.size() == 1) {
       ++stats_.outliers;
       return TimelineVerdict::kOutlier;

@@ -159,5 +159,32 @@ TEST(TimelineTrackerTest, SkipsTheFirstPointsAfterLockAndAfterReset) {
   EXPECT_EQ(t.stats().outliers, 1);
 }
 
+// A 120 Hz receiver kept off the CPU for 60 ms, then handed the waiting frames in a burst:
+// arrival times late by 60, 52, 43 ... ms, each agreeing with the one before. With the
+// arrival streams' late_confirm that is no jump, and the line stays on the true one.
+TEST(TimelineTrackerTest, AStalledReadersBurstIsNoJumpForArrivalTimes) {
+  const double period = 1e9 / 120;
+  auto run = [&](int late_confirm) {
+    TimelineOptions o;
+    o.nominal_slope = period;
+    o.tolerance = 20e6;
+    o.confirm = 5;
+    o.late_confirm = late_confirm;
+    o.method = FitMethod::kLowerEnvelope;
+    TimelineTracker t(o);
+    int64_t x = 0;
+    for (; x < 240; ++x) t.Add(x, static_cast<int64_t>(x * period + 2e6 + (x % 7) * 1e5));
+    const double stall_end = x * period + 60e6;  // the next 8 frames arrive together after this
+    for (int k = 0; k < 8; ++k, ++x) t.Add(x, static_cast<int64_t>(stall_end + k * 1e5));
+    for (; x < 480; ++x) t.Add(x, static_cast<int64_t>(x * period + 2e6 + (x % 7) * 1e5));
+    return std::make_pair(t.stats().discontinuities, t.map()->Map(480.0) - (480 * period + 2e6));
+  };
+  const auto [relocks_default, error_default] = run(-1);
+  EXPECT_GE(relocks_default, 1);  // confirm=5 alone takes the burst for a jump
+  const auto [relocks, error_ns] = run(120);
+  EXPECT_EQ(relocks, 0);
+  EXPECT_LT(std::abs(error_ns), 1e6);
+}
+
 }  // namespace
 }  // namespace duet

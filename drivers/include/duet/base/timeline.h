@@ -33,6 +33,10 @@ struct TimelineOptions {
   double tolerance = 0;        // largest |y - predicted| accepted, in y units
   double late_tolerance = -1;  // largest y - predicted accepted; < 0: the same as tolerance
   int confirm = 4;             // agreeing off-line points that make a discontinuity
+  // Agreeing points that make a discontinuity when they lie later than the line while their x
+  // moved forward; < 0: `confirm`. Arrival times set it high: such a run is a reader that was
+  // kept waiting (a stall, then a burst), not a jump, unless it lasts.
+  int late_confirm = -1;
   int skip_after_lock = 0;     // points dropped after each (re)lock
   int trust_after = 8;         // accepted points before the fit (not the last point) predicts
   size_t max_points = 4096;    // fit window
@@ -90,6 +94,7 @@ class TimelineTracker {
   ClockFit fit_;
   std::optional<std::pair<int64_t, int64_t>> last_;
   std::vector<std::pair<int64_t, int64_t>> candidates_;
+  bool candidates_late_ = false;  // the run began later than the line, x moving forward
   std::vector<std::pair<int64_t, int64_t>> deferred_;
   int to_skip_ = 0;
   bool hold_ = false;
