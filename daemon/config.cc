@@ -89,6 +89,14 @@ sim::RigConfig DefaultRigConfig(size_t index, bool calm) {
 
 namespace {
 
+// A backend block's `backend` name, `fallback` when absent.
+absl::StatusOr<std::string> BackendOf(const json& block, const std::string& where, const std::string& fallback) {
+  if (!block.is_object()) return absl::InvalidArgumentError(where + " must be an object");
+  if (!block.contains("backend")) return fallback;
+  if (!block.at("backend").is_string()) return absl::InvalidArgumentError(where + ".backend must be a string");
+  return block.at("backend").get<std::string>();
+}
+
 absl::Status CheckRange(const std::string& key, double v, double lo, double hi) {
   if (!(v >= lo && v <= hi)) {
     return absl::InvalidArgumentError(absl::StrCat(key, " must be ", lo, "-", hi, " (got ", v, ")"));
@@ -294,12 +302,7 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
       json video = json::object();
       if (const json* v = r.Child("video")) video = *v;
       DUET_RETURN_IF_ERROR(r.Finish());
-      if (!mics.is_object()) return absl::InvalidArgumentError(absl::StrCat("actors[", i, "].mics must be an object"));
-      std::string mics_backend = "sim";
-      if (mics.contains("backend")) {
-        if (!mics.at("backend").is_string()) return absl::InvalidArgumentError(absl::StrCat("actors[", i, "].mics.backend must be a string"));
-        mics_backend = mics.at("backend").get<std::string>();
-      }
+      DUET_ASSIGN_OR_RETURN(const std::string mics_backend, BackendOf(mics, absl::StrCat("actors[", i, "].mics"), "sim"));
       // mics.rate defaults to the actor's audio_rate.
       if (!mics.contains("rate")) mics["rate"] = rig.audio_rate;
       DUET_RETURN_IF_ERROR(backends.Validate(BackendRole::kMics, mics_backend, mics,
@@ -308,12 +311,7 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
       c.mics_backends.push_back(mics_backend);
       c.mics_blocks.push_back(mics);
       const std::string where = absl::StrCat("actors[", i, "].video");
-      if (!video.is_object()) return absl::InvalidArgumentError(where + " must be an object");
-      std::string video_backend = "sim";
-      if (video.contains("backend")) {
-        if (!video.at("backend").is_string()) return absl::InvalidArgumentError(where + ".backend must be a string");
-        video_backend = video.at("backend").get<std::string>();
-      }
+      DUET_ASSIGN_OR_RETURN(const std::string video_backend, BackendOf(video, where, "sim"));
       DUET_RETURN_IF_ERROR(backends.Validate(BackendRole::kRig, video_backend, video, where, {"backend"}));
       c.rig_backends.push_back(video_backend);
       c.rig_blocks.push_back(video);
@@ -330,11 +328,7 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
     }
   }
   if (const json* m = top.Child("mocap")) {
-    if (!m->is_object()) return absl::InvalidArgumentError("mocap must be an object");
-    if (m->contains("backend")) {
-      if (!m->at("backend").is_string()) return absl::InvalidArgumentError("mocap.backend must be a string");
-      c.mocap_backend = m->at("backend").get<std::string>();
-    }
+    DUET_ASSIGN_OR_RETURN(c.mocap_backend, BackendOf(*m, "mocap", c.mocap_backend));
     DUET_RETURN_IF_ERROR(backends.Validate(BackendRole::kMocap, c.mocap_backend, *m, "mocap", {"backend", "rate"}));
     Reader r(*m, "mocap");
     r.GetRate("rate", &c.mocap.rate);
@@ -346,12 +340,7 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
     c.mocap_block = *m;
   }
   if (const json* o = top.Child("ltc_out")) {
-    if (!o->is_object()) return absl::InvalidArgumentError("ltc_out must be an object");
-    c.ltc_out_backend = "alsa";
-    if (o->contains("backend")) {
-      if (!o->at("backend").is_string()) return absl::InvalidArgumentError("ltc_out.backend must be a string");
-      c.ltc_out_backend = o->at("backend").get<std::string>();
-    }
+    DUET_ASSIGN_OR_RETURN(c.ltc_out_backend, BackendOf(*o, "ltc_out", "alsa"));
     DUET_RETURN_IF_ERROR(backends.Validate(BackendRole::kLtcOut, c.ltc_out_backend, *o, "ltc_out", {"backend"}));
     c.ltc_out_block = *o;
   }

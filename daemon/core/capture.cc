@@ -99,9 +99,8 @@ void CaptureStream::NotifyRegained(bool regained) {
   if (regained && on_fault_) on_fault_(descriptor_.device_id, descriptor_.name, "stream resumed", false);
 }
 
-bool CaptureStream::Accepts(StreamKind kind, const char* pushed) {
-  const bool ok = descriptor_.kind == kind || (kind == StreamKind::kColor && descriptor_.kind == StreamKind::kDepth);
-  if (ok) return true;
+bool CaptureStream::Accepts(bool kind_matches, const char* pushed) {
+  if (kind_matches) return true;
   std::lock_guard<std::mutex> lock(mu_);
   if (stats_.wrong_kind++ == 0) {
     spdlog::error("{}: {} device pushed a {} frame into a {} stream; dropped", descriptor_.name,
@@ -111,15 +110,16 @@ bool CaptureStream::Accepts(StreamKind kind, const char* pushed) {
 }
 
 void CaptureStream::PushImage(std::shared_ptr<const ImageFrame> frame) {
-  if (Accepts(StreamKind::kColor, "image")) PushFrame(std::move(frame));
+  const StreamKind k = descriptor_.kind;
+  if (Accepts(k == StreamKind::kColor || k == StreamKind::kDepth, "image")) PushFrame(std::move(frame));
 }
 
 void CaptureStream::PushMocap(std::shared_ptr<const MocapObjectsFrame> frame) {
-  if (Accepts(StreamKind::kMocap, "mocap")) PushFrame(std::move(frame));
+  if (Accepts(descriptor_.kind == StreamKind::kMocap, "mocap")) PushFrame(std::move(frame));
 }
 
 void CaptureStream::PushFace(std::shared_ptr<const FaceFrame> frame) {
-  if (Accepts(StreamKind::kFace, "face")) PushFrame(std::move(frame));
+  if (Accepts(descriptor_.kind == StreamKind::kFace, "face")) PushFrame(std::move(frame));
 }
 
 void CaptureStream::PushFrame(std::shared_ptr<const CapturedFrame> frame) {
@@ -138,7 +138,7 @@ void CaptureStream::PushFrame(std::shared_ptr<const CapturedFrame> frame) {
 }
 
 void CaptureStream::PushAudio(std::shared_ptr<const CapturedAudio> audio) {
-  if (!Accepts(StreamKind::kAudio, "audio")) return;
+  if (!Accepts(descriptor_.kind == StreamKind::kAudio, "audio")) return;
   bool regained = false;
   {
     std::lock_guard<std::mutex> lock(mu_);

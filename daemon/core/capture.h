@@ -70,8 +70,9 @@ class CaptureStream final : public StreamOutput {
  private:
   // Rings a frame the caller checked is of this stream's kind.
   void PushFrame(std::shared_ptr<const CapturedFrame> frame);
-  // Counts (and logs once) a push of the wrong kind; returns false for it.
-  bool Accepts(StreamKind kind, const char* pushed);
+  // Counts (and logs once) a push whose type is not this stream's kind's; returns whether the
+  // push may go on.
+  bool Accepts(bool kind_matches, const char* pushed);
   // Feeds one timestamp to the gate; counts the arrival.
   void ObserveLocked(int64_t x, MonoNs y, bool* regained) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void NotifyRegained(bool regained);
