@@ -401,7 +401,10 @@ absl::StatusOr<std::unique_ptr<Studio>> BuildStudio(const StudioConfig& config, 
     const std::string rig_name = i < config.rig_backends.size() ? config.rig_backends[i] : "sim";
     DUET_ASSIGN_OR_RETURN(const Backend* mb, backends.Find(BackendRole::kMics, mics_name));
     DUET_ASSIGN_OR_RETURN(const Backend* rb, backends.Find(BackendRole::kRig, rig_name));
-    if (mb->carried_by_rig && mics_name != rig_name) {
+    // Microphones a rig of their own backend carries come with it; beside another rig they
+    // are a device of their own, where the backend can make one.
+    const bool carried = mb->carried_by_rig && mics_name == rig_name;
+    if (mb->carried_by_rig && !carried && !mb->make_device) {
       return absl::InvalidArgumentError(absl::StrCat("actors[", i, "].mics.backend ", mics_name,
                                                      " is carried by a ", mics_name, " head rig, not ", rig_name));
     }
@@ -409,11 +412,13 @@ absl::StatusOr<std::unique_ptr<Studio>> BuildStudio(const StudioConfig& config, 
                                 absl::StrCat("actors[", i, "].video"));
     rc.actor = rig.actor;
     rc.actor_index = static_cast<int>(i);
-    rc.rig_carries_mics = mb->carried_by_rig;
+    rc.rig_carries_mics = carried;
+    rc.color = ImageMode{rig.color_width, rig.color_height, rig.color_rate};
+    rc.depth = ImageMode{rig.depth_width, rig.depth_height, rig.depth_rate};
     if (!rb->make_devices) return absl::InvalidArgumentError(absl::StrCat(rc.where, ".backend ", rb->name, " makes no rig"));
     DUET_ASSIGN_OR_RETURN(auto rig_devices, rb->make_devices(rc));
     for (auto& d : rig_devices) studio->AddDevice(std::move(d));
-    if (!mb->carried_by_rig) {
+    if (!carried) {
       BackendContext mc = context(rig.actor + "/mics", i < config.mics_blocks.size() ? config.mics_blocks[i] : json::object(),
                                   absl::StrCat("actors[", i, "].mics"));
       mc.actor = rig.actor;

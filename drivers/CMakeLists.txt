@@ -33,7 +33,14 @@ add_library(duet_drivers STATIC
   timecode/mtc_parser.cc
   vicon/object_stream.cc
   vicon/object_stream_receiver.cc
-  vicon/vicon_device.cc)
+  vicon/vicon_device.cc
+  v4l2/backend.cc
+  v4l2/jpeg.cc
+  v4l2/node.cc
+  v4l2/nodes.cc
+  v4l2/rig_device.cc
+  v4l2/syscalls.cc
+  v4l2/uvc_meta.cc)
 target_link_libraries(duet_drivers PUBLIC duet_base duet_asio spdlog::spdlog nlohmann_json::nlohmann_json
-                                   PRIVATE PkgConfig::ALSA PkgConfig::LTC PkgConfig::HIDAPI PkgConfig::LIBUSB)
+                                   PRIVATE PkgConfig::ALSA PkgConfig::LTC PkgConfig::HIDAPI PkgConfig::LIBUSB PkgConfig::TURBOJPEG)
 duet_warnings(duet_drivers)

@@ -6,6 +6,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "duet/drivers/hardware.h"
+#include "duet/drivers/v4l2.h"
 
 namespace duet {
 namespace {
@@ -270,6 +271,8 @@ void RegisterHardwareBackends(BackendRegistry* registry) {
     return devices;
   };
   (void)registry->Register(std::move(vicon));
+
+  RegisterV4l2Backend(registry, v4l2::SystemSyscalls());
 }
 
 absl::StatusOr<std::pair<std::string, uint16_t>> ViconEndpointFrom(const json& block, const std::string& where) {

@@ -127,8 +127,8 @@ class SimHeadRig final : public Device {
   SimHeadRig(std::shared_ptr<const SimWorld> world, RigConfig config, int actor_index)
       : world_(std::move(world)), config_(std::move(config)), actor_index_(actor_index),
         video_thread_(world_->clock()), audio_thread_(world_->clock()) {
-    info_.id = config_.actor + "/rig";
-    info_.kind = "head_rig";
+    info_.id = config_.actor + (config_.video ? "/rig" : "/mics");
+    info_.kind = config_.video ? "head_rig" : "mics";
     info_.backend = "sim";
     StreamDescriptor color{config_.actor + "/color", StreamKind::kColor, config_.actor, info_.id,
                            config_.color_rate, config_.color_width, config_.color_height, "jpeg", {}};
@@ -142,7 +142,7 @@ class SimHeadRig final : public Device {
     color.timestamps = depth.timestamps = audio.timestamps = face.timestamps = TimestampKind::kStamped;
     depth.counter_bits = 16;  // some depth cameras count frames in 16 bits
     face.counter_bits = 8;    // the face tracker's one-byte frame counter
-    info_.streams = {color, depth, face};
+    if (config_.video) info_.streams = {color, depth, face};
     if (config_.audio) info_.streams.push_back(audio);
     // The base picture: a grey ramp with the actor's index as a tint band.
     base_.resize(static_cast<size_t>(config_.color_width) * config_.color_height);
@@ -164,9 +164,9 @@ class SimHeadRig final : public Device {
       if (!o.ok()) return o.status();
       out.push_back(*o);
     }
-    // info_.streams is color, depth, face, then audio when the rig carries the microphones.
-    video_thread_.Start([this, color = out[0], depth = out[1], face = out[2]] { VideoLoop(color, depth, face); });
-    if (config_.audio) audio_thread_.Start([this, audio = out[3]] { AudioLoop(audio); });
+    // info_.streams is color, depth, face (with video), then audio (with the microphones).
+    if (config_.video) video_thread_.Start([this, color = out[0], depth = out[1], face = out[2]] { VideoLoop(color, depth, face); });
+    if (config_.audio) audio_thread_.Start([this, audio = out.back()] { AudioLoop(audio); });
     return absl::OkStatus();
   }
   void Stop() override {

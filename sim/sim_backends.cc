@@ -39,11 +39,22 @@ void RegisterSimBackends(BackendRegistry* registry) {
   };
   (void)registry->Register(std::move(house));
 
-  // The simulated head rig carries its own two microphones (RigConfig::audio).
+  // The simulated head rig carries its own two microphones (RigConfig::audio); beside another
+  // backend's rig they are a device of their own.
   Backend mics;
   mics.name = "sim";
   mics.role = BackendRole::kMics;
   mics.carried_by_rig = true;
+  mics.make_device = [](const BackendContext& c) -> absl::StatusOr<std::unique_ptr<Device>> {
+    const SimStudio* studio = StudioOf(c);
+    if (studio == nullptr || c.actor_index < 0 || static_cast<size_t>(c.actor_index) >= studio->rigs.size()) {
+      return absl::FailedPreconditionError(absl::StrCat(c.where, ": sim microphones without a simulated studio"));
+    }
+    RigConfig config = studio->rigs[static_cast<size_t>(c.actor_index)];
+    config.video = false;
+    config.audio = true;
+    return MakeSimHeadRig(studio->world, std::move(config), c.actor_index);
+  };
   (void)registry->Register(std::move(mics));
 
   // The head rig: its flat keys (actors[].color_width, frame_jitter_ms, ...) are parsed into the

@@ -23,8 +23,8 @@ duet_test_tier(duet_unit_tests
           unit/motion_test.cc unit/mel_test.cc unit/sim_clock_test.cc
           unit/timecode_parsers_test.cc unit/house_clock_test.cc unit/live_mic_test.cc
           unit/frame_index_test.cc unit/cut_test.cc unit/ltc_output_test.cc
-          unit/studio_wiring_test.cc
-  LIBS duet_config duet_generator
+          unit/studio_wiring_test.cc unit/v4l2_test.cc support/fake_v4l2.cc
+  LIBS duet_config duet_generator PkgConfig::TURBOJPEG
   LABELS unit)
 
 duet_test_tier(duet_sim_tests

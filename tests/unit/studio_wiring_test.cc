@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <map>
 #include <set>
 
 #include "daemon/backends.h"
@@ -171,13 +172,21 @@ TEST(StudioWiringTest, BuildStudioAsksTheRegistryForEveryRole) {
   for (const DeviceStatus& d : (*studio)->Snapshot().devices) devices.insert(d.info.id + ":" + d.info.backend);
   EXPECT_EQ(devices, (std::set<std::string>{"house-tc:sim", "A/rig:", "A/mics:alsa", "B/rig:sim", "mocap:vicon-udp", "mocap-sim:sim"}));
 
-  // The sim's microphones ride on the sim's head rig; another rig cannot carry them.
-  auto carried = ParseStudioConfig(R"({"actors": [{"name": "A", "video": {"backend": "bench"}}]})", registry);
-  ASSERT_TRUE(carried.ok()) << carried.status();
-  carried->root = dir.path();
-  auto refused = BuildStudio(*carried, &clock, registry, nullptr);
-  EXPECT_EQ(refused.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_NE(refused.status().message().find("actors[0].mics.backend"), std::string::npos);
+  // The sim's microphones ride on the sim's head rig; beside another rig they are a device of
+  // their own, with only the audio stream.
+  asked.clear();
+  auto alone = ParseStudioConfig(R"({"actors": [{"name": "A", "video": {"backend": "bench"}}]})", registry);
+  ASSERT_TRUE(alone.ok()) << alone.status();
+  alone->root = dir.path();
+  auto mixed = BuildStudio(*alone, &clock, registry, nullptr);
+  ASSERT_TRUE(mixed.ok()) << mixed.status();
+  EXPECT_EQ(asked, std::vector<std::string>{"A "});
+  std::map<std::string, std::vector<std::string>> streams;
+  for (const DeviceStatus& d : (*mixed)->Snapshot().devices) {
+    for (const StreamDescriptor& s : d.info.streams) streams[d.info.id].push_back(s.name);
+  }
+  EXPECT_EQ(streams["A/mics"], std::vector<std::string>{"A/audio"});
+  EXPECT_EQ(streams["A/rig"], std::vector<std::string>{"A/color"});
 }
 
 TEST(StudioWiringTest, VideoAndMocapBlocksAreCheckedByTheirBackend) {

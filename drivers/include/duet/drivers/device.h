@@ -59,9 +59,27 @@ struct CapturedFrame {
   virtual ~CapturedFrame() = default;
 };
 
+// What a camera says about its own clocks beside a frame (UVC metadata): the driver's receive
+// time of the payload, the USB frame number, the camera's clocks from the payload header; D4XX
+// cameras add their firmware frame counter and optical timestamp.
+struct HardwareClock {
+  MonoNs host_ns = 0;          // the driver's reception time of the (last) payload header
+  uint16_t usb_sof = 0;        // USB frame number at that time
+  bool has_pts = false;
+  uint32_t pts = 0;            // presentation time, camera clock ticks
+  bool has_scr = false;
+  uint32_t scr_stc = 0;        // source clock at the time of the SCR
+  uint16_t scr_sof = 0;        // the 11-bit USB SOF counter with it
+  bool has_frame_counter = false;
+  uint32_t frame_counter = 0;  // D4XX capture timing: the camera's frame counter
+  uint32_t optical_us = 0;     // D4XX capture timing: optical timestamp, us
+  int headers = 0;             // payload headers the metadata buffer held
+};
+
 // A color (JPEG bytes) or depth (little-endian 16-bit pixels, row-major) image.
 struct ImageFrame final : CapturedFrame {
   std::string data;
+  std::optional<HardwareClock> hardware_clock;  // where the camera has a metadata node
 };
 
 // Every rigid object the mocap system tracked in one frame.

@@ -23,6 +23,13 @@ namespace duet {
 enum class BackendRole { kHouse = 1, kMics = 2, kLtcOut = 3, kRig = 4, kMocap = 5 };
 const char* BackendRoleName(BackendRole role);  // "house", "mics", "ltc_out", "video", "mocap"
 
+// A camera stream's size and rate, from the actor's flat keys (color_width, depth_rate...).
+struct ImageMode {
+  int width = 0;
+  int height = 0;
+  Rational rate;
+};
+
 struct BackendContext {
   const Clock* clock = nullptr;  // borrowed for the device's lifetime
   FrameRate house_rate;
@@ -31,6 +38,7 @@ struct BackendContext {
   int actor_index = 0;
   int audio_rate = 48000;        // kMics: the actor's flat audio_rate, the default of mics.rate
   bool rig_carries_mics = false; // kRig: the mics backend is carried by this rig
+  ImageMode color, depth;        // kRig: the actor's color and depth modes
   std::vector<std::string> actors;  // kMocap: every actor, in config order
   Rational rate;                 // kMocap: its frame rate
   size_t mocap_objects = 0;      // kMocap: objects in a complete frame
@@ -85,6 +93,16 @@ class BackendRegistry {
 // The hardware backends of drivers/: house "ltc", "mtc", "hid"; mics "alsa"; ltc_out "alsa";
 // mocap "vicon" (the Tracker's UDP Object Stream).
 void RegisterHardwareBackends(BackendRegistry* registry);
+
+namespace v4l2 {
+class Syscalls;
+}  // namespace v4l2
+
+// Head rig "v4l2": color and depth through `sys` (the kernel's, or a test's fake device), the
+// rig's nodes found under `sysfs_root` and `dev_root`. RegisterHardwareBackends registers it on
+// the kernel.
+void RegisterV4l2Backend(BackendRegistry* registry, v4l2::Syscalls* sys, std::string sysfs_root = "/sys",
+                         std::string dev_root = "/dev");
 
 // The Vicon receiver's listen address from a mocap block: `host` (default 127.0.0.1) and
 // `port` (default 0: any free port); INVALID_ARGUMENT naming a bad key.
