@@ -145,7 +145,9 @@ absl::Status ValidateStudioConfig(const StudioConfig& c) {
   const FrameRate& house = c.world.house.rate;
   if (c.rigs.empty()) return absl::InvalidArgumentError("no actors configured");
   std::set<std::string> names;
-  for (const sim::RigConfig& r : c.rigs) {
+  for (size_t i = 0; i < c.rigs.size(); ++i) {
+    const sim::RigConfig& r = c.rigs[i];
+    const bool sim_video = i >= c.rig_backends.size() || c.rig_backends[i] == "sim";
     if (absl::Status s = ValidateSlate(r.actor); !s.ok() || r.actor.find(' ') != std::string::npos) {
       return absl::InvalidArgumentError(absl::StrCat("bad actor name '", r.actor, "'"));
     }
@@ -157,8 +159,13 @@ absl::Status ValidateStudioConfig(const StudioConfig& c) {
     if (r.audio_rate < 8000 || r.audio_rate > 192000) {
       return absl::InvalidArgumentError(absl::StrCat(r.actor, ": audio_rate must be 8000-192000"));
     }
-    if (r.color_width < 512 || r.color_height < 32 || r.depth_width < 2 || r.depth_height < 1) {
+    // The simulated rig burns numbers into its pictures; a camera only needs a picture.
+    if (sim_video && (r.color_width < 512 || r.color_height < 32 || r.depth_width < 2 || r.depth_height < 1)) {
       return absl::InvalidArgumentError(absl::StrCat(r.actor, ": color must be >= 512x32 (burnt-in numbers), depth >= 2x1"));
+    }
+    if (r.color_width < 2 || r.color_height < 2 || r.depth_width < 2 || r.depth_height < 1 || r.color_width > 8192 ||
+        r.color_height > 8192 || r.depth_width > 8192 || r.depth_height > 8192) {
+      return absl::InvalidArgumentError(absl::StrCat(r.actor, ": color and depth sizes must be 2x2 to 8192x8192"));
     }
     if (std::abs(r.audio_drift_ppm) > 1000) return absl::InvalidArgumentError("audio drift beyond 1000 ppm");
     DUET_RETURN_IF_ERROR(CheckRange(r.actor + ": audio_jitter_ms", r.audio_jitter_ms, 0, 50));

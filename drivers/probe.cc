@@ -4,16 +4,17 @@
 #include <fcntl.h>
 #include <hidapi/hidapi.h>
 #include <libusb-1.0/libusb.h>
-#include <linux/videodev2.h>
-#include <sys/ioctl.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <filesystem>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
 #include "duet/base/unique_fd.h"
 #include "duet/drivers/registry.h"
+#include "duet/drivers/v4l2.h"
 
 namespace duet {
 namespace {
@@ -49,24 +50,31 @@ void ProbeAlsa(std::vector<ProbeEntry>* out) {
 }
 
 void ProbeV4l2(std::vector<ProbeEntry>* out) {
-  std::error_code ec;
-  for (const auto& e : std::filesystem::directory_iterator("/dev", ec)) {
-    const std::string path = e.path().string();
-    if (e.path().filename().string().rfind("video", 0) != 0) continue;
-    UniqueFd fd(::open(path.c_str(), O_RDWR | O_NONBLOCK | O_CLOEXEC));
-    if (!fd.valid()) continue;
-    v4l2_capability cap{};
-    if (ioctl(fd.get(), VIDIOC_QUERYCAP, &cap) < 0) continue;
-    std::string formats;
-    v4l2_fmtdesc fmt{};
-    fmt.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
-    for (fmt.index = 0; ioctl(fd.get(), VIDIOC_ENUM_FMT, &fmt) == 0; ++fmt.index) {
-      const uint32_t f = fmt.pixelformat;
-      absl::StrAppend(&formats, formats.empty() ? "" : ",", std::string{static_cast<char>(f & 0xFF), static_cast<char>((f >> 8) & 0xFF),
-                                                                        static_cast<char>((f >> 16) & 0xFF), static_cast<char>((f >> 24) & 0xFF)});
+  for (const v4l2::NodeInfo& n : v4l2::ListNodes()) {
+    auto node = v4l2::Node::Open(v4l2::SystemSyscalls(), n.dev_path);
+    if (!node.ok()) continue;
+    std::string what;
+    if ((*node)->meta_capture()) {
+      auto f = (*node)->MetaFormat();
+      what = absl::StrCat("metadata ", f.ok() ? v4l2::FourCcName(*f) : "?");
+    } else if ((*node)->video_capture()) {
+      std::vector<std::string> fourccs;
+      if (auto modes = (*node)->Modes(); modes.ok()) {
+        for (const v4l2::Mode& m : *modes) {
+          const std::string f = v4l2::FourCcName(m.fourcc);
+          if (std::find(fourccs.begin(), fourccs.end(), f) == fourccs.end()) fourccs.push_back(f);
+        }
+      }
+      what = absl::StrCat("video ", absl::StrJoin(fourccs, ","));
+    } else {
+      continue;
     }
-    out->push_back({"v4l2", path, absl::StrCat(reinterpret_cast<const char*>(cap.card), " (", reinterpret_cast<const char*>(cap.bus_info), ") ", formats),
-                    "video backends come with the head-rig work"});
+    const std::string usb = n.usb_path.empty() ? "not USB"
+                                               : absl::StrCat("USB ", n.usb_path, " ", n.vid, ":", n.pid,
+                                                              n.serial.empty() ? "" : " serial " + n.serial);
+    const std::string device = n.serial.empty() ? n.usb_path : n.serial;
+    out->push_back({"v4l2", n.dev_path, absl::StrCat((*node)->card(), " (", usb, ") ", what),
+                    device.empty() ? "" : absl::StrFormat(R"("video": {"backend": "v4l2", "device": "%s"})", device)});
   }
 }
 

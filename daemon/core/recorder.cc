@@ -270,6 +270,21 @@ class FrameWriter final : public StreamWriter {
       m.set_stream_frame(slot);
       return m.SerializeAsString();
     };
+    // The camera's own clocks, where a metadata node gave them.
+    auto hardware = [&](duet::v1::HardwareClock* h) {
+      const auto& hw = static_cast<const ImageFrame&>(f).hardware_clock;
+      if (!hw) return;
+      h->set_host_ns(hw->host_ns);
+      h->set_usb_sof(hw->usb_sof);
+      h->set_has_pts(hw->has_pts);
+      h->set_pts(hw->pts);
+      h->set_has_scr(hw->has_scr);
+      h->set_scr_stc(hw->scr_stc);
+      h->set_scr_sof(hw->scr_sof);
+      h->set_has_frame_counter(hw->has_frame_counter);
+      h->set_frame_counter(hw->frame_counter);
+      h->set_optical_us(hw->optical_us);
+    };
     std::string bytes;
     std::string_view payload;  // image bytes, framed as the message's `data` field after `bytes`
     if (d.kind == StreamKind::kColor) {
@@ -277,6 +292,7 @@ class FrameWriter final : public StreamWriter {
       SetTimestamp(m.mutable_timestamp(), log_time);
       m.set_frame_id(d.actor + "/color");
       m.set_format(d.format);
+      if (static_cast<const ImageFrame&>(f).hardware_clock) hardware(m.mutable_hardware_clock());
       payload = static_cast<const ImageFrame&>(f).data;
       bytes = timed(m);
       AppendBytesFieldHeader(foxglove::CompressedImage::kDataFieldNumber, payload.size(), &bytes);
@@ -288,6 +304,7 @@ class FrameWriter final : public StreamWriter {
       m.set_height(static_cast<uint32_t>(d.height));
       m.set_encoding(d.format);
       m.set_step(static_cast<uint32_t>(d.width * 2));
+      if (static_cast<const ImageFrame&>(f).hardware_clock) hardware(m.mutable_hardware_clock());
       payload = static_cast<const ImageFrame&>(f).data;
       bytes = timed(m);
       AppendBytesFieldHeader(foxglove::RawImage::kDataFieldNumber, payload.size(), &bytes);
