@@ -346,6 +346,39 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
     DUET_RETURN_IF_ERROR(r.Finish());
     c.mocap_block = *m;
   }
+  if (const json* t = top.Child("triggers")) {
+    if (!t->is_object()) return absl::InvalidArgumentError("triggers must be an object");
+    for (auto it = t->begin(); it != t->end(); ++it) {
+      if (it.key() != "vicon") return absl::InvalidArgumentError(absl::StrCat("unknown config key triggers.", it.key()));
+    }
+    if (t->contains("vicon")) {
+      const json& v = t->at("vicon");
+      if (!v.is_object()) return absl::InvalidArgumentError("triggers.vicon must be an object");
+      for (auto it = v.begin(); it != v.end(); ++it) {
+        const std::string& k = it.key();
+        if (k == "send") {
+          if (!it->is_array()) return absl::InvalidArgumentError("triggers.vicon.send must be a list of \"host:port\"");
+          for (size_t n = 0; n < it->size(); ++n) {
+            const json& peer = (*it)[n];
+            if (!peer.is_string() || !ParseHostPort(peer.get<std::string>(), false).ok()) {
+              return absl::InvalidArgumentError(absl::StrCat("triggers.vicon.send[", n, "]: must be \"host:port\" (Vicon's default port is 30)"));
+            }
+            c.vicon_triggers.send.push_back(peer.get<std::string>());
+          }
+        } else if (k == "listen") {
+          if (!it->is_string() || !ParseHostPort(it->get<std::string>(), true).ok()) {
+            return absl::InvalidArgumentError("triggers.vicon.listen: must be \"host:port\", e.g. \"0.0.0.0:30\"");
+          }
+          c.vicon_triggers.listen = it->get<std::string>();
+        } else if (k == "database_path") {
+          if (!it->is_string()) return absl::InvalidArgumentError("triggers.vicon.database_path: must be a string");
+          c.vicon_triggers.database_path = it->get<std::string>();
+        } else {
+          return absl::InvalidArgumentError(absl::StrCat("unknown config key triggers.vicon.", k));
+        }
+      }
+    }
+  }
   if (const json* o = top.Child("ltc_out")) {
     DUET_ASSIGN_OR_RETURN(c.ltc_out_backend, BackendOf(*o, "ltc_out", "alsa"));
     DUET_RETURN_IF_ERROR(backends.Validate(BackendRole::kLtcOut, c.ltc_out_backend, *o, "ltc_out", {"backend"}));

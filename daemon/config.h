@@ -11,6 +11,7 @@
 #include "absl/status/statusor.h"
 #include "daemon/core/studio.h"
 #include "duet/drivers/registry.h"
+#include "duet/drivers/vicon_trigger.h"
 #include "nlohmann/json.hpp"
 #include "sim/sim.h"
 
@@ -36,6 +37,8 @@ struct StudioConfig {
   // LTC output following the house clock (`ltc_out`); empty backend: off.
   std::string ltc_out_backend;
   nlohmann::json ltc_out_block = nlohmann::json::object();
+  // Capture triggers (`triggers.vicon`): off unless configured.
+  ViconTriggerConfig vicon_triggers;
 };
 
 // The built-in studio: 30 fps NDF house clock, actors A and B, mocap at 120 Hz, every simulated

@@ -12,6 +12,7 @@
 #include "daemon/config.h"
 #include "daemon/preview/preview_worker.h"
 #include "daemon/service/server.h"
+#include "daemon/service/vicon_triggers.h"
 #include "duet/base/file.h"
 #include "spdlog/spdlog.h"
 
@@ -119,12 +120,26 @@ int main(int argc, char** argv) {
     (*studio)->Shutdown();
     return 1;
   }
+  std::unique_ptr<duet::ViconTriggers> vicon;
+  if (config.vicon_triggers.enabled()) {
+    auto v = duet::ViconTriggers::Start(studio->get(), config.vicon_triggers, duet::SystemClock::Get());
+    if (!v.ok()) {
+      std::fprintf(stderr, "duetd: triggers.vicon: %s\n", std::string(v.status().message()).c_str());
+      previews.Shutdown();
+      (*studio)->Shutdown();
+      return 1;
+    }
+    vicon = std::move(*v);
+    spdlog::info("Vicon capture trigger: sending to {} peer(s){}", config.vicon_triggers.send.size(),
+                 config.vicon_triggers.listen.empty() ? "" : ", listening on " + config.vicon_triggers.listen);
+  }
   const int port = (*server)->port();
   spdlog::info("duetd listening on {} (port {}), bundles in {}", config.listen, port, config.root);
 
   int sig = 0;
   sigwait(&signals, &sig);
   spdlog::info("signal {}: finishing the current take and shutting down", sig);
+  vicon.reset();
   previews.Shutdown();
   (*studio)->Shutdown();
   (*server)->Shutdown(2000);

@@ -31,6 +31,7 @@ add_library(duet_drivers STATIC
   timecode/ltc_output.cc
   timecode/ltc_output_planner.cc
   timecode/mtc_parser.cc
+  vicon/capture_trigger.cc
   vicon/object_stream.cc
   vicon/object_stream_receiver.cc
   vicon/vicon_device.cc
@@ -42,5 +43,5 @@ add_library(duet_drivers STATIC
   v4l2/syscalls.cc
   v4l2/uvc_meta.cc)
 target_link_libraries(duet_drivers PUBLIC duet_base duet_asio spdlog::spdlog nlohmann_json::nlohmann_json
-                                   PRIVATE PkgConfig::ALSA PkgConfig::LTC PkgConfig::HIDAPI PkgConfig::LIBUSB PkgConfig::TURBOJPEG)
+                                   PRIVATE PkgConfig::ALSA PkgConfig::LTC PkgConfig::HIDAPI PkgConfig::LIBUSB PkgConfig::TURBOJPEG PkgConfig::EXPAT)
 duet_warnings(duet_drivers)

@@ -23,7 +23,7 @@ duet_test_tier(duet_unit_tests
           unit/motion_test.cc unit/mel_test.cc unit/sim_clock_test.cc
           unit/timecode_parsers_test.cc unit/house_clock_test.cc unit/live_mic_test.cc
           unit/frame_index_test.cc unit/cut_test.cc unit/ltc_output_test.cc
-          unit/studio_wiring_test.cc unit/v4l2_test.cc support/fake_v4l2.cc
+          unit/studio_wiring_test.cc unit/v4l2_test.cc support/fake_v4l2.cc unit/vicon_trigger_test.cc
   LIBS duet_config duet_generator PkgConfig::TURBOJPEG
   LABELS unit)
 
@@ -54,7 +54,7 @@ duet_test_tier(duet_preview_tests SERIAL
 add_dependencies(duet_sim_tests duetd duetctl)
 
 duet_test_tier(duet_api_tests
-  SOURCES api/studio_service_test.cc
+  SOURCES api/studio_service_test.cc api/vicon_triggers_test.cc
   LIBS duet_service duet_config
   LABELS api)
 

@@ -1,5 +1,7 @@
 #include "daemon/core/events.h"
 
+#include <algorithm>
+
 #include <chrono>
 
 namespace duet {
@@ -63,6 +65,18 @@ void EventBus::Publish(const StudioEvent& e) {
     }
   }
   for (auto& s : live) s->Offer(e);
+}
+
+void EventBus::Unsubscribe(const std::shared_ptr<Subscription>& sub) {
+  if (sub == nullptr) return;
+  sub->Close();
+  std::lock_guard<std::mutex> lock(mu_);
+  subs_.erase(std::remove_if(subs_.begin(), subs_.end(),
+                             [&](const std::weak_ptr<Subscription>& w) {
+                               auto s = w.lock();
+                               return s == nullptr || s == sub;
+                             }),
+              subs_.end());
 }
 
 void EventBus::CloseAll() {

@@ -53,6 +53,8 @@ class EventBus {
 
   std::shared_ptr<Subscription> Subscribe(size_t capacity = 256);
   void Publish(const StudioEvent& e);
+  // Ends one subscription: its Next() drains what is queued, then returns nullopt.
+  void Unsubscribe(const std::shared_ptr<Subscription>& sub);
   // Wakes and ends every subscription (daemon shutdown).
   void CloseAll();
 

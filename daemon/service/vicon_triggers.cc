@@ -1,0 +1,163 @@
+#include "daemon/service/vicon_triggers.h"
+
+#include <cmath>
+
+#include "absl/strings/str_cat.h"
+#include "spdlog/spdlog.h"
+
+namespace duet {
+
+std::string SlateFromViconName(const std::string& name) {
+  std::string s;
+  for (const char c : name) {
+    const bool ok = (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_' || c == '-' ||
+                    c == '.' || c == ' ';
+    s += ok ? c : '_';
+    if (s.size() == 64) break;
+  }
+  while (!s.empty() && (s.front() == '.' || s.front() == ' ')) s.erase(s.begin());
+  while (!s.empty() && s.back() == ' ') s.pop_back();
+  return s.empty() ? std::string("vicon") : s;
+}
+
+absl::StatusOr<std::unique_ptr<ViconTriggers>> ViconTriggers::Start(Studio* studio, ViconTriggerConfig config,
+                                                                    const Clock* clock) {
+  std::unique_ptr<ViconTriggers> t(new ViconTriggers(studio, std::move(config), clock));
+  ViconTriggers* self = t.get();
+  auto endpoint = ViconTriggerEndpoint::Start(
+      t->config_.send, t->config_.listen, clock,
+      [self](const ViconTrigger& trig, const std::string& source, MonoNs arrival) { self->OnTrigger(trig, source, arrival); });
+  if (!endpoint.ok()) return endpoint.status();
+  t->endpoint_ = std::move(*endpoint);
+  if (!t->config_.send.empty()) {
+    t->events_ = studio->events().Subscribe(256);
+    t->watcher_ = std::thread([self] { self->WatchTakes(); });
+  }
+  return t;
+}
+
+ViconTriggers::~ViconTriggers() {
+  if (events_) {
+    studio_->events().Unsubscribe(events_);
+  }
+  if (watcher_.joinable()) watcher_.join();
+  endpoint_.reset();  // joins the receive thread before the members it calls go
+}
+
+ViconTriggerCounts ViconTriggers::counts() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return counts_;
+}
+
+absl::StatusOr<std::string> ViconTriggers::LabelAt(MonoNs t) const {
+  const auto frame = studio_->house().FrameAt(t);
+  if (!frame) return absl::UnavailableError("house timecode is not locked");
+  const FrameRate rate = studio_->house().rate();
+  auto tc = Timecode::FromFrames(static_cast<int64_t>(std::ceil(*frame - 1e-6)), rate);
+  if (!tc.ok()) return tc.status();
+  return tc->ToString();
+}
+
+int64_t ViconTriggers::DelayMsUntil(int64_t house_frame) const {
+  const auto at = studio_->house().MonoOfFrame(static_cast<double>(house_frame));
+  if (!at) return 0;
+  return std::max<int64_t>(0, (*at - clock_->Now()) / 1'000'000);
+}
+
+void ViconTriggers::OnTrigger(const ViconTrigger& t, const std::string& source, MonoNs arrival) {
+  const MonoNs at = arrival + static_cast<MonoNs>(t.delay_ms) * 1'000'000;
+  auto refuse = [&](const absl::Status& s) {
+    spdlog::warn("Vicon {} \"{}\" from {} refused: {}", ViconTriggerTypeName(t.type), t.name, source, std::string(s.message()));
+    std::lock_guard<std::mutex> lock(mu_);
+    ++counts_.refused;
+  };
+  if (t.type == ViconTrigger::Type::kStart) {
+    const StudioSnapshot snap = studio_->Snapshot();
+    if (!snap.current_take || snap.current_take->state != TakeState::kArmed) {
+      ArmRequest arm;
+      arm.slate = SlateFromViconName(t.name);
+      arm.notes = t.notes;
+      if (!t.description.empty()) arm.scenario["vicon_description"] = t.description;
+      if (auto armed = studio_->Arm(arm); !armed.ok()) return refuse(armed.status());
+    }
+    auto label = LabelAt(at);
+    if (!label.ok()) return refuse(label.status());
+    auto started = studio_->StartTake(*label, 0);
+    if (!started.ok()) return refuse(started.status());
+    spdlog::info("Vicon CaptureStart \"{}\" from {}: take {} starts at {}", t.name, source, started->id, *label);
+    std::lock_guard<std::mutex> lock(mu_);
+    started_by_[started->id] = source;
+    ++counts_.takes_started;
+    return;
+  }
+  if (t.type == ViconTrigger::Type::kStop) {
+    if (t.result == "CANCEL") {
+      auto aborted = studio_->AbortTake();
+      if (!aborted.ok()) return refuse(aborted.status());
+      std::lock_guard<std::mutex> lock(mu_);
+      ++counts_.takes_aborted;
+      started_by_[aborted->id] = source;  // nothing goes back to the peer that cancelled
+      return;
+    }
+    auto label = LabelAt(at);
+    if (!label.ok()) return refuse(label.status());
+    StopRequest stop;
+    stop.at_label = *label;
+    auto stopped = studio_->StopTake(stop);
+    if (!stopped.ok()) return refuse(stopped.status());
+    std::lock_guard<std::mutex> lock(mu_);
+    ++counts_.takes_stopped;
+    return;
+  }
+  // CaptureComplete: the peer finished writing; nothing for the studio to do.
+}
+
+void ViconTriggers::WatchTakes() {
+  while (true) {
+    auto e = events_->Next(500, nullptr);
+    if (!e) {
+      if (events_->closed()) return;
+      continue;
+    }
+    if (e->type != StudioEvent::Type::kTakeChanged) continue;
+    const TakeInfo& take = e->take;
+    ViconTrigger t;
+    t.name = take.id;
+    t.database_path = config_.database_path;
+    std::string except;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      if (auto it = started_by_.find(take.id); it != started_by_.end()) except = it->second;
+      const bool started = start_sent_.count(take.id) > 0;
+      const bool stopped = stop_sent_.count(take.id) > 0;
+      if (take.state == TakeState::kRecording && take.start_frame && !started) {
+        t.type = ViconTrigger::Type::kStart;
+        t.notes = take.notes;
+        for (const auto& [k, v] : take.scenario) absl::StrAppend(&t.description, t.description.empty() ? "" : "; ", k, "=", v);
+        t.delay_ms = DelayMsUntil(*take.start_frame);
+        start_sent_.insert(take.id);
+      } else if (started && !stopped &&
+                 ((take.state == TakeState::kStopping && take.stop_frame) || take.state == TakeState::kFinalizing ||
+                  take.state == TakeState::kComplete)) {
+        t.type = ViconTrigger::Type::kStop;
+        t.result = "SUCCESS";
+        t.delay_ms = take.stop_frame ? DelayMsUntil(*take.stop_frame) : 0;
+        stop_sent_.insert(take.id);
+      } else if (started && !stopped && (take.state == TakeState::kAborted || take.state == TakeState::kFailed)) {
+        t.type = ViconTrigger::Type::kStop;
+        t.result = "CANCEL";
+        stop_sent_.insert(take.id);
+      } else {
+        continue;
+      }
+    }
+    auto sent = endpoint_->Send(t, except);
+    if (!sent.ok()) {
+      spdlog::warn("Vicon {} for {}: {}", ViconTriggerTypeName(t.type), take.id, std::string(sent.status().message()));
+    } else {
+      spdlog::info("Vicon {} sent for {} (packet {}, delay {} ms)", ViconTriggerTypeName(t.type), take.id, *sent, t.delay_ms);
+    }
+  }
+}
+
+}  // namespace duet
