@@ -17,6 +17,7 @@ add_library(duet_core STATIC
   core/cut.cc
   core/events.cc
   core/frame_index.cc
+  core/health.cc
   core/house_clock.cc
   core/interact_export.cc
   core/live_mic.cc

@@ -342,7 +342,7 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
     // The sim backend's own keys (the registry refuses them for vicon).
     r.Get("latency_ms", &c.mocap.latency_ms);
     r.Get("packet_jitter_ms", &c.mocap.packet_jitter_ms);
-    for (const char* k : {"backend", "host", "port"}) r.Child(k);  // the registry checked these
+    for (const char* k : {"backend", "host", "port", "source"}) r.Child(k);  // the registry checked these
     DUET_RETURN_IF_ERROR(r.Finish());
     c.mocap_block = *m;
   }

@@ -5,6 +5,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "asio.hpp"
 #include "duet/drivers/hardware.h"
 #include "duet/drivers/v4l2.h"
 
@@ -259,12 +260,21 @@ void RegisterHardwareBackends(BackendRegistry* registry) {
   Backend vicon;
   vicon.name = "vicon";
   vicon.role = BackendRole::kMocap;
-  vicon.keys = {"host", "port"};
-  vicon.validate = [](const json& b, const std::string& w) -> absl::Status { return ViconEndpointFrom(b, w).status(); };
+  vicon.keys = {"host", "port", "source"};
+  vicon.validate = [](const json& b, const std::string& w) -> absl::Status {
+    if (auto at = ViconEndpointFrom(b, w); !at.ok()) return at.status();
+    auto source = Get<std::string>(b, w, "source", "");
+    if (!source.ok()) return source.status();
+    asio::error_code ec;
+    if (!source->empty() && (asio::ip::make_address(*source, ec), ec)) {
+      return KeyError(w, "source", "must be the Tracker's IP address (datagrams from any other are ignored)");
+    }
+    return absl::OkStatus();
+  };
   vicon.make_devices = [](const BackendContext& c) -> absl::StatusOr<std::vector<std::unique_ptr<Device>>> {
     auto at = ViconEndpointFrom(c.block, c.where);
     if (!at.ok()) return at.status();
-    auto rx = MakeViconDevice("mocap", at->first, at->second, c.rate, c.mocap_objects, c.clock);
+    auto rx = MakeViconDevice("mocap", at->first, at->second, c.rate, c.mocap_objects, c.clock, c.block.value("source", ""));
     if (!rx.ok()) return rx.status();
     std::vector<std::unique_ptr<Device>> devices;
     devices.push_back(std::move(*rx));

@@ -28,7 +28,7 @@ duet_test_tier(duet_unit_tests
   LABELS unit)
 
 duet_test_tier(duet_sim_tests
-  SOURCES sim/take_test.cc sim/daemon_test.cc sim/v4l2_take_test.cc support/fake_v4l2.cc
+  SOURCES sim/take_test.cc sim/daemon_test.cc sim/v4l2_take_test.cc support/fake_v4l2.cc sim/mocap_flood_test.cc
   LIBS duet_config duet_motion PkgConfig::TURBOJPEG
   LABELS sim)
 

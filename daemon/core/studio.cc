@@ -8,6 +8,7 @@
 #include <regex>
 
 #include "absl/strings/str_cat.h"
+#include "daemon/core/health.h"
 #include "absl/strings/str_format.h"
 #include "daemon/core/recovery.h"
 #include "duet/base/status_macros.h"
@@ -470,6 +471,9 @@ StudioSnapshot Studio::Snapshot() const {
         ds.detail = absl::StrCat(s->descriptor().name, ": no data");
       } else if (!ss.stats.fault.empty()) {
         ds.detail = ss.stats.fault;
+      } else if (const HealthVerdict v = JudgeStreamTiming(ss.descriptor, ss.fit); v.degraded && !ds.degraded) {
+        ds.degraded = true;
+        ds.detail = v.reason;
       }
       ds.streams.push_back(std::move(ss));
     }

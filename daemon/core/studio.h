@@ -50,6 +50,7 @@ struct StreamStatus {
 struct DeviceStatus {
   DeviceInfo info;
   bool lost = false;
+  bool degraded = false;  // streaming, but a stream's timing is off (daemon/core/health.h)
   std::string detail;
   std::vector<StreamStatus> streams;
 };

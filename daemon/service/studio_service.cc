@@ -49,7 +49,7 @@ void ToProto(const DeviceStatus& d, v1::Device* out) {
   out->set_id(d.info.id);
   out->set_kind(d.info.kind);
   out->set_backend(d.info.backend);
-  out->set_health(d.lost ? v1::DEVICE_HEALTH_LOST : v1::DEVICE_HEALTH_OK);
+  out->set_health(d.lost ? v1::DEVICE_HEALTH_LOST : d.degraded ? v1::DEVICE_HEALTH_DEGRADED : v1::DEVICE_HEALTH_OK);
   out->set_detail(d.detail);
   for (const StreamStatus& s : d.streams) {
     v1::Stream* ps = out->add_streams();

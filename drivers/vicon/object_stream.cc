@@ -1,3 +1,4 @@
+#include <cmath>
 #include <cstring>
 
 #include "absl/strings/str_cat.h"
@@ -35,13 +36,20 @@ absl::StatusOr<MocapDatagram> ParseViconObjectStream(std::string_view bytes) {
     if (bytes.size() - pos < 3) {
       return absl::InvalidArgumentError(absl::StrCat("vicon item ", i, " header cut at ", pos));
     }
+    const uint8_t id = static_cast<uint8_t>(bytes[pos]);
     const uint16_t size = ReadLe<uint16_t>(bytes.data() + pos + 1);
+    if (bytes.size() - pos - 3 < size) {
+      return absl::InvalidArgumentError(absl::StrCat("vicon item ", i, " at ", pos, " of ", size, " bytes runs past the datagram"));
+    }
+    if (id != 0) {
+      // An item type this receiver does not know: its size says how far to skip.
+      ++d.unknown_items;
+      pos += 3u + size;
+      continue;
+    }
     if (size != kViconItemSize - 3) {
       return absl::InvalidArgumentError(
           absl::StrCat("vicon item ", i, " at ", pos, " has size ", size, ", expected 72"));
-    }
-    if (bytes.size() - pos < kViconItemSize) {
-      return absl::InvalidArgumentError(absl::StrCat("vicon item ", i, " cut at ", pos));
     }
     MocapObject o;
     const char* name = bytes.data() + pos + 3;
@@ -54,6 +62,9 @@ absl::StatusOr<MocapDatagram> ParseViconObjectStream(std::string_view bytes) {
     for (int k = 0; k < 3; ++k) {
       o.translation_mm[k] = ReadLe<double>(bytes.data() + pos + 27 + 8 * k);
       o.rotation_rad[k] = ReadLe<double>(bytes.data() + pos + 51 + 8 * k);
+      if (!std::isfinite(o.translation_mm[k]) || !std::isfinite(o.rotation_rad[k])) {
+        return absl::InvalidArgumentError(absl::StrCat("vicon item ", i, " (", o.name, ") has a value that is not finite"));
+      }
     }
     d.objects.push_back(std::move(o));
     pos += kViconItemSize;

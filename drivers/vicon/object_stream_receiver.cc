@@ -2,6 +2,7 @@
 #include <atomic>
 #include <mutex>
 #include <thread>
+#include <vector>
 
 #include "absl/strings/str_cat.h"
 #include "asio.hpp"
@@ -14,6 +15,10 @@ namespace {
 // How far behind the last delivered frame a datagram may be and still count as late (UDP
 // reorders by a few frames at most).
 constexpr int32_t kLateWindowFrames = 16;
+// Frame numbers further ahead than this (30 s at 120 Hz) are a jump to be confirmed.
+constexpr uint32_t kJumpWindowFrames = 3600;
+// Consecutive frame numbers that confirm a jump.
+constexpr size_t kConfirmFrames = 3;
 
 class ReceiverImpl final : public ViconObjectStreamReceiver {
  public:
@@ -25,8 +30,13 @@ class ReceiverImpl final : public ViconObjectStreamReceiver {
     if (thread_.joinable()) thread_.join();
   }
 
-  absl::Status Bind(const std::string& host, uint16_t port) {
+  absl::Status Bind(const std::string& host, uint16_t port, const std::string& source) {
     asio::error_code ec;
+    if (!source.empty()) {
+      source_ = asio::ip::make_address(source, ec);
+      if (ec) return absl::InvalidArgumentError(absl::StrCat("bad mocap source address ", source));
+      filter_ = true;
+    }
     const auto addr = asio::ip::make_address(host, ec);
     if (ec) return absl::InvalidArgumentError(absl::StrCat("bad mocap address ", host));
     const asio::ip::udp::endpoint ep(addr, port);
@@ -52,9 +62,16 @@ class ReceiverImpl final : public ViconObjectStreamReceiver {
 
  private:
   void Receive() {
-    socket_.async_receive(asio::buffer(buf_), [this](const asio::error_code& ec, size_t n) {
+    socket_.async_receive_from(asio::buffer(buf_), from_, [this](const asio::error_code& ec, size_t n) {
       if (ec == asio::error::operation_aborted) return;
-      if (!ec) OnDatagram(std::string_view(buf_.data(), n));
+      if (!ec) {
+        if (filter_ && from_.address() != source_) {
+          std::lock_guard<std::mutex> lock(mu_);
+          if (stats_.foreign++ % 1000 == 0) spdlog::warn("mocap: ignored a datagram from {}", from_.address().to_string());
+        } else {
+          OnDatagram(std::string_view(buf_.data(), n));
+        }
+      }
       Receive();
     });
   }
@@ -82,21 +99,53 @@ class ReceiverImpl final : public ViconObjectStreamReceiver {
       pending_ = MocapFrame{parsed->frame_number, now, {}};
       have_pending_ = true;
     }
+    stats_.unknown_items += static_cast<uint64_t>(parsed->unknown_items);
     for (auto& o : parsed->objects) pending_.objects.push_back(std::move(o));
     if (objects_per_frame_ > 0 && pending_.objects.size() >= objects_per_frame_) Deliver();
   }
 
   void Deliver() {
     have_pending_ = false;
-    delivered_any_ = true;
-    last_delivered_ = pending_.frame_number;
-    ++stats_.frames;
-    cb_(std::move(pending_));
+    MocapFrame f = std::move(pending_);
     pending_ = MocapFrame{};
+    const uint32_t ahead = f.frame_number - last_delivered_;
+    if (!delivered_any_ || (ahead >= 1 && ahead <= kJumpWindowFrames)) {
+      // The next frame, or one a few frames on: the skipped numbers are frames the Tracker lost.
+      if (delivered_any_) stats_.frame_gaps += ahead - 1;
+      stats_.rejected += candidates_.size();
+      candidates_.clear();
+      Emit(std::move(f));
+      return;
+    }
+    // A jump: a Tracker that restarted (its next frames count on from the new number) or a
+    // datagram that lies (whose successors do not). Held until kConfirmFrames consecutive
+    // numbers confirm it, then delivered with their arrival times.
+    if (!candidates_.empty() && f.frame_number == candidates_.back().frame_number + 1) {
+      candidates_.push_back(std::move(f));
+    } else {
+      stats_.rejected += candidates_.size();
+      candidates_.clear();
+      candidates_.push_back(std::move(f));
+    }
+    if (candidates_.size() >= kConfirmFrames) {
+      ++stats_.restarts;
+      for (MocapFrame& c : candidates_) Emit(std::move(c));
+      candidates_.clear();
+    }
+  }
+
+  void Emit(MocapFrame f) {
+    delivered_any_ = true;
+    last_delivered_ = f.frame_number;
+    ++stats_.frames;
+    cb_(std::move(f));
   }
 
   asio::io_context io_;
   asio::ip::udp::socket socket_;
+  asio::ip::udp::endpoint from_;
+  asio::ip::address source_;
+  bool filter_ = false;
   std::array<char, 65536> buf_{};
   const size_t objects_per_frame_;
   const Clock* clock_;
@@ -107,6 +156,7 @@ class ReceiverImpl final : public ViconObjectStreamReceiver {
   MocapReceiverStats stats_;
   MocapFrame pending_;
   bool have_pending_ = false;
+  std::vector<MocapFrame> candidates_;  // frames after a jump, waiting for confirmation
   bool delivered_any_ = false;
   uint32_t last_delivered_ = 0;
 };
@@ -115,9 +165,9 @@ class ReceiverImpl final : public ViconObjectStreamReceiver {
 
 absl::StatusOr<std::unique_ptr<ViconObjectStreamReceiver>> ViconObjectStreamReceiver::Start(
     const std::string& host, uint16_t port, size_t objects_per_frame, const Clock* clock,
-    FrameCallback callback) {
+    FrameCallback callback, const std::string& source) {
   auto r = std::make_unique<ReceiverImpl>(objects_per_frame, clock, std::move(callback));
-  if (absl::Status s = r->Bind(host, port); !s.ok()) return s;
+  if (absl::Status s = r->Bind(host, port, source); !s.ok()) return s;
   return r;
 }
 

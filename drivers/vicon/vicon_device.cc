@@ -11,9 +11,9 @@ namespace {
 class ViconDeviceImpl final : public ViconDevice {
  public:
   ViconDeviceImpl(DeviceInfo info, std::string host, uint16_t port, size_t objects_per_frame,
-              const Clock* clock)
+              const Clock* clock, std::string source)
       : info_(std::move(info)), host_(std::move(host)), port_(port),
-        objects_per_frame_(objects_per_frame), clock_(clock) {}
+        objects_per_frame_(objects_per_frame), clock_(clock), source_(std::move(source)) {}
   ~ViconDeviceImpl() override { Stop(); }
   uint16_t port() const override { return receiver_ ? receiver_->port() : 0; }
   MocapReceiverStats stats() const override { return receiver_ ? receiver_->stats() : MocapReceiverStats{}; }
@@ -31,7 +31,7 @@ class ViconDeviceImpl final : public ViconDevice {
           frame->timestamp_ns = f.arrival_ns;
           frame->objects = std::move(f.objects);
           out->PushMocap(std::move(frame));
-        });
+        }, source_);
     if (!rx.ok()) return rx.status();
     receiver_ = std::move(*rx);
     return absl::OkStatus();
@@ -45,6 +45,7 @@ class ViconDeviceImpl final : public ViconDevice {
   uint16_t port_;
   size_t objects_per_frame_;
   const Clock* clock_;
+  const std::string source_;
   std::unique_ptr<ViconObjectStreamReceiver> receiver_;
 };
 
@@ -53,7 +54,7 @@ class ViconDeviceImpl final : public ViconDevice {
 absl::StatusOr<std::unique_ptr<ViconDevice>> MakeViconDevice(const std::string& id,
                                                         const std::string& host, uint16_t port,
                                                         Rational rate, size_t objects_per_frame,
-                                                        const Clock* clock) {
+                                                        const Clock* clock, const std::string& source) {
   DeviceInfo info;
   info.id = id;
   info.kind = "mocap";
@@ -66,7 +67,7 @@ absl::StatusOr<std::unique_ptr<ViconDevice>> MakeViconDevice(const std::string& 
   s.format = "vicon-objects";
   info.streams.push_back(s);
   return std::unique_ptr<ViconDevice>(
-      new ViconDeviceImpl(std::move(info), host, port, objects_per_frame, clock));
+      new ViconDeviceImpl(std::move(info), host, port, objects_per_frame, clock, source));
 }
 
 }  // namespace duet

@@ -82,13 +82,18 @@ TEST(V4l2TakeTest, AnUnpluggedCameraLeavesAGapOfItsAbsenceAndTheFramesMatchTheTr
   auto done = studio->WaitForTake(take->id, 30000);
   ASSERT_TRUE(done.ok());
   ASSERT_EQ(done->state, TakeState::kComplete) << done->failure;
+  // The house clock's view of time is the timecode readings' (their latency included), which
+  // is what every stream is placed by: the truth is compared through the same offset.
+  const MonoNs probe = SystemClock::Get()->Now();
+  const double house_offset = *studio->house().FrameAt(probe) - world->HouseFrameAtTrueTime(static_cast<double>(probe));
   studio->Shutdown();
   auto m = ReadManifest(done->path).value();
   const int64_t frames = m.stop_frame - start;
   ASSERT_EQ(frames, 150);
 
   // The house position of a true time, from the simulated generator's truth.
-  auto position = [&](MonoNs t) { return world->HouseFrameAtTrueTime(static_cast<double>(t)); };
+  auto position = [&](MonoNs t) { return world->HouseFrameAtTrueTime(static_cast<double>(t)) + house_offset; };
+  EXPECT_LT(std::abs(house_offset), 0.5);
   const auto truth = cam.delivered();
   for (const char* name : {"A/color", "A/depth"}) {
     SCOPED_TRACE(name);

@@ -118,3 +118,48 @@ TEST(FrameIndexerTest, ArrivalTimesVoteByTheEarliest) {
 
 }  // namespace
 }  // namespace duet
+
+#include "daemon/core/health.h"
+#include "daemon/core/manifest.h"
+
+namespace duet {
+namespace {
+
+TEST(StreamHealthTest, ARateFarFromNominalOrJitterPastItsBoundIsDegraded) {
+  StreamDescriptor mocap;
+  mocap.name = "mocap";
+  mocap.kind = StreamKind::kMocap;
+  mocap.rate = Rational{120, 1};
+  ClockFitRecord fit;
+  fit.points = 500;
+  fit.fitted_rate_hz = 120.01;
+  fit.residual_rms_ns = 0.4e6;
+  EXPECT_FALSE(JudgeStreamTiming(mocap, fit).degraded);
+  fit.fitted_rate_hz = -1.6e10;
+  auto v = JudgeStreamTiming(mocap, fit);
+  EXPECT_TRUE(v.degraded);
+  EXPECT_NE(v.reason.find("mocap: fitted rate -1.6e+10 Hz"), std::string::npos) << v.reason;
+  fit.fitted_rate_hz = 120;
+  fit.residual_rms_ns = 8.2e9;
+  v = JudgeStreamTiming(mocap, fit);
+  EXPECT_TRUE(v.degraded);
+  EXPECT_NE(v.reason.find("jitter"), std::string::npos);
+  fit.residual_rms_ns = std::nan("");
+  EXPECT_TRUE(JudgeStreamTiming(mocap, fit).degraded);
+  fit.points = 3;  // too few points to judge
+  EXPECT_FALSE(JudgeStreamTiming(mocap, fit).degraded);
+  StreamDescriptor audio;
+  audio.name = "A/audio";
+  audio.kind = StreamKind::kAudio;
+  audio.rate = Rational{48000, 1};
+  ClockFitRecord a;
+  a.points = 100;
+  a.fitted_rate_hz = 48000 * (1 + 85e-6);  // a drifting sound card is healthy
+  a.residual_rms_ns = 1e6;
+  EXPECT_FALSE(JudgeStreamTiming(audio, a).degraded);
+  a.residual_rms_ns = 6e6;
+  EXPECT_TRUE(JudgeStreamTiming(audio, a).degraded);
+}
+
+}  // namespace
+}  // namespace duet

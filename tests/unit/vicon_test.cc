@@ -4,6 +4,8 @@
 #include <chrono>
 #include <condition_variable>
 #include <mutex>
+#include <cmath>
+#include <limits>
 #include <thread>
 
 #include "duet/drivers/mocap.h"
@@ -107,6 +109,97 @@ TEST(ViconTest, ReceiverReassemblesFramesFromRealUdp) {
   EXPECT_EQ(frames[2].objects[41].name, "A_Seg41");
   l.unlock();
   EXPECT_EQ((*rx)->stats().malformed, 1u);
+}
+
+}  // namespace
+}  // namespace duet
+
+namespace duet {
+namespace {
+
+TEST(ViconTest, UnknownItemTypesAreSkippedAndNonFiniteValuesRefused) {
+  std::string d = EncodeViconObjectStream(7, Objects(2)).value()[0];
+  // A third item of type 5 with 4 bytes of its own, between the two objects' bytes and the end.
+  d[4] = 3;
+  d += std::string("\x05\x04\x00" "abcd", 7);
+  auto parsed = ParseViconObjectStream(d);
+  ASSERT_TRUE(parsed.ok()) << parsed.status();
+  EXPECT_EQ(parsed->objects.size(), 2u);
+  EXPECT_EQ(parsed->unknown_items, 1);
+  // An unknown item whose size runs past the datagram is still an error.
+  std::string past = d;
+  past[past.size() - 6] = 40;
+  EXPECT_FALSE(ParseViconObjectStream(past).ok());
+  for (double bad : {std::nan(""), std::numeric_limits<double>::infinity()}) {
+    std::vector<MocapObject> objects = Objects(1);
+    objects[0].translation_mm[1] = bad;
+    auto nan = ParseViconObjectStream(EncodeViconObjectStream(1, objects).value()[0]);
+    EXPECT_EQ(nan.status().code(), absl::StatusCode::kInvalidArgument);
+    EXPECT_NE(nan.status().message().find("not finite"), std::string::npos);
+  }
+}
+
+TEST(ViconTest, ReceiverCountsGapsAndDuplicatesAndIgnoresOtherSources) {
+  std::mutex mu;
+  std::vector<uint32_t> frames;
+  auto rx = ViconObjectStreamReceiver::Start(
+      "127.0.0.1", 0, 2, SystemClock::Get(),
+      [&](MocapFrame f) {
+        std::lock_guard<std::mutex> l(mu);
+        frames.push_back(f.frame_number);
+      },
+      "127.0.0.1");
+  ASSERT_TRUE(rx.ok()) << rx.status();
+  asio::io_context io;
+  asio::ip::udp::socket tracker(io, asio::ip::udp::endpoint(asio::ip::make_address("127.0.0.1"), 0));
+  asio::ip::udp::socket stranger(io, asio::ip::udp::endpoint(asio::ip::make_address("127.0.0.2"), 0));
+  const asio::ip::udp::endpoint to(asio::ip::make_address("127.0.0.1"), (*rx)->port());
+  auto send = [&](asio::ip::udp::socket& s, uint32_t f) { s.send_to(asio::buffer(EncodeViconObjectStream(f, Objects(2)).value()[0]), to); };
+  send(tracker, 100);
+  send(tracker, 101);
+  send(tracker, 101);       // a duplicate
+  send(stranger, 102);      // not the Tracker
+  send(tracker, 105);       // 102-104 skipped
+  send(tracker, 103);       // reordered far behind: late
+  send(tracker, 106);
+  for (int i = 0; i < 200 && (*rx)->stats().datagrams + (*rx)->stats().foreign < 7; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  const MocapReceiverStats s = (*rx)->stats();
+  EXPECT_EQ(s.foreign, 1u);
+  EXPECT_EQ(s.late, 2u);
+  EXPECT_EQ(s.frame_gaps, 3u);
+  std::lock_guard<std::mutex> l(mu);
+  EXPECT_EQ(frames, (std::vector<uint32_t>{100, 101, 105, 106}));
+  EXPECT_FALSE(ViconObjectStreamReceiver::Start("127.0.0.1", 0, 2, SystemClock::Get(), nullptr, "tracker").ok());
+}
+
+}  // namespace
+}  // namespace duet
+
+namespace duet {
+namespace {
+
+TEST(ViconTest, AJumpInFrameNumbersCountsOnlyWhenTheNextFramesConfirmIt) {
+  std::mutex mu;
+  std::vector<uint32_t> frames;
+  auto rx = ViconObjectStreamReceiver::Start("127.0.0.1", 0, 1, SystemClock::Get(), [&](MocapFrame f) {
+    std::lock_guard<std::mutex> l(mu);
+    frames.push_back(f.frame_number);
+  });
+  ASSERT_TRUE(rx.ok());
+  asio::io_context io;
+  asio::ip::udp::socket tx(io, asio::ip::udp::v4());
+  const asio::ip::udp::endpoint to(asio::ip::make_address("127.0.0.1"), (*rx)->port());
+  // A spoofed frame number in the middle, then a real restart of the Tracker's count.
+  const std::vector<uint32_t> sent = {10, 11, 12, 5'000'000, 13, 14, 100'000, 100'001, 100'002, 100'003};
+  for (uint32_t f : sent) tx.send_to(asio::buffer(EncodeViconObjectStream(f, Objects(1)).value()[0]), to);
+  for (int i = 0; i < 200 && (*rx)->stats().datagrams < sent.size(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  std::lock_guard<std::mutex> l(mu);
+  EXPECT_EQ(frames, (std::vector<uint32_t>{10, 11, 12, 13, 14, 100'000, 100'001, 100'002, 100'003}));
+  EXPECT_EQ((*rx)->stats().rejected, 1u);
+  EXPECT_EQ((*rx)->stats().restarts, 1u);
 }
 
 }  // namespace

@@ -194,6 +194,6 @@ class ViconDevice : public Device {
 absl::StatusOr<std::unique_ptr<ViconDevice>> MakeViconDevice(const std::string& id,
                                                         const std::string& host, uint16_t port,
                                                         Rational rate, size_t objects_per_frame,
-                                                        const Clock* clock);
+                                                        const Clock* clock, const std::string& source = "");
 
 }  // namespace duet

@@ -27,13 +27,15 @@ struct MocapObject {
 struct MocapDatagram {
   uint32_t frame_number = 0;
   std::vector<MocapObject> objects;
+  int unknown_items = 0;  // items of a type other than 0 (object), skipped by their size
 };
 
 inline constexpr size_t kViconItemSize = 75;
 inline constexpr size_t kViconHeaderSize = 5;
 inline constexpr size_t kViconMaxDatagram = 1024;
 
-// INVALID_ARGUMENT, naming the offset, for any datagram that does not follow the layout.
+// INVALID_ARGUMENT, naming the offset, for any datagram that does not follow the layout or
+// carries a NaN or infinite value. Items of an unknown type are skipped by their size.
 absl::StatusOr<MocapDatagram> ParseViconObjectStream(std::string_view bytes);
 // Encodes a frame into as many datagrams as needed (each <= kViconMaxDatagram bytes).
 // INVALID_ARGUMENT for a name longer than 24 bytes.
@@ -51,8 +53,13 @@ struct MocapFrame {
 struct MocapReceiverStats {
   uint64_t datagrams = 0;
   uint64_t malformed = 0;      // rejected by the parser
-  uint64_t late = 0;           // datagrams for a frame already delivered
+  uint64_t late = 0;           // datagrams for a frame already delivered (duplicates, reordering)
   uint64_t frames = 0;
+  uint64_t frame_gaps = 0;     // frame numbers skipped between delivered frames
+  uint64_t unknown_items = 0;  // items of an unknown type, skipped
+  uint64_t foreign = 0;        // datagrams from another address than the configured source, ignored
+  uint64_t rejected = 0;       // frames whose number jumped and was not confirmed by the next ones
+  uint64_t restarts = 0;       // jumps confirmed by consecutive frame numbers (a Tracker restart)
 };
 
 // Receives the Object Stream on a UDP port and reassembles frames. Owns one I/O thread, stopped
@@ -62,10 +69,11 @@ class ViconObjectStreamReceiver {
   using FrameCallback = std::function<void(MocapFrame)>;
   // Binds `host:port` (port 0 picks a free one; see port()). `objects_per_frame` completes a
   // frame as soon as that many objects arrived; a frame is otherwise completed by the next frame
-  // number.
+  // number. `source`: the Tracker's address; datagrams from any other are ignored and counted
+  // ("" takes any).
   static absl::StatusOr<std::unique_ptr<ViconObjectStreamReceiver>> Start(
       const std::string& host, uint16_t port, size_t objects_per_frame, const Clock* clock,
-      FrameCallback callback);
+      FrameCallback callback, const std::string& source = "");
   virtual ~ViconObjectStreamReceiver() = default;
   virtual uint16_t port() const = 0;
   virtual MocapReceiverStats stats() const = 0;
