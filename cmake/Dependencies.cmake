@@ -27,6 +27,7 @@ pkg_check_modules(CRYPTO REQUIRED IMPORTED_TARGET libcrypto)
 pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
 pkg_check_modules(LZ4 REQUIRED IMPORTED_TARGET liblz4)
 pkg_check_modules(EXPAT REQUIRED IMPORTED_TARGET expat)
+pkg_check_modules(LIBLO REQUIRED IMPORTED_TARGET liblo)
 
 # Asio is header-only (Debian libasio-dev); standalone mode, no Boost.
 find_path(ASIO_INCLUDE_DIR asio.hpp REQUIRED)

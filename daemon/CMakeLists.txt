@@ -43,7 +43,7 @@ target_link_libraries(duet_preview PUBLIC duet_core duet_generator_torch)
 duet_warnings(duet_preview)
 
 add_library(duet_service STATIC service/server.cc service/studio_service.cc service/generator_service.cc
-                                 service/vicon_triggers.cc)
+                                 service/phones.cc service/vicon_triggers.cc)
 target_link_libraries(duet_service PUBLIC duet_core duet_preview duet_studio_proto gRPC::grpc++_reflection)
 duet_warnings(duet_service)
 

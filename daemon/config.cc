@@ -308,6 +308,14 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
       if (const json* m = r.Child("mics")) mics = *m;
       json video = json::object();
       if (const json* v = r.Child("video")) video = *v;
+      std::string phone_backend;
+      json phone = json::object();
+      if (const json* p = r.Child("phone")) {
+        phone = *p;
+        const std::string pwhere = absl::StrCat("actors[", i, "].phone");
+        DUET_ASSIGN_OR_RETURN(phone_backend, BackendOf(phone, pwhere, "livelink"));
+        DUET_RETURN_IF_ERROR(backends.Validate(BackendRole::kPhone, phone_backend, phone, pwhere, {"backend"}));
+      }
       DUET_RETURN_IF_ERROR(r.Finish());
       DUET_ASSIGN_OR_RETURN(const std::string mics_backend, BackendOf(mics, absl::StrCat("actors[", i, "].mics"), "sim"));
       // mics.rate defaults to the actor's audio_rate.
@@ -322,6 +330,8 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
       DUET_RETURN_IF_ERROR(backends.Validate(BackendRole::kRig, video_backend, video, where, {"backend"}));
       c.rig_backends.push_back(video_backend);
       c.rig_blocks.push_back(video);
+      c.phone_backends.push_back(phone_backend);
+      c.phone_blocks.push_back(phone);
       if (!skeleton_bvh.empty()) {
         auto bvh = motion::ReadBvhFile(skeleton_bvh);
         if (!bvh.ok()) return absl::InvalidArgumentError(absl::StrCat("actors[", i, "].skeleton_bvh: ", bvh.status().message()));
@@ -453,11 +463,22 @@ absl::StatusOr<std::unique_ptr<Studio>> BuildStudio(const StudioConfig& config, 
     rc.actor = rig.actor;
     rc.actor_index = static_cast<int>(i);
     rc.rig_carries_mics = carried;
+    const bool has_phone = i < config.phone_backends.size() && !config.phone_backends[i].empty();
+    rc.rig_has_phone = has_phone;
     rc.color = ImageMode{rig.color_width, rig.color_height, rig.color_rate};
     rc.depth = ImageMode{rig.depth_width, rig.depth_height, rig.depth_rate};
     if (!rb->make_devices) return absl::InvalidArgumentError(absl::StrCat(rc.where, ".backend ", rb->name, " makes no rig"));
     DUET_ASSIGN_OR_RETURN(auto rig_devices, rb->make_devices(rc));
     for (auto& d : rig_devices) studio->AddDevice(std::move(d));
+    if (has_phone) {
+      DUET_ASSIGN_OR_RETURN(const Backend* pb, backends.Find(BackendRole::kPhone, config.phone_backends[i]));
+      BackendContext pc = context(rig.actor + "/phone", config.phone_blocks[i], absl::StrCat("actors[", i, "].phone"));
+      pc.actor = rig.actor;
+      pc.actor_index = static_cast<int>(i);
+      if (!pb->make_device) return absl::InvalidArgumentError(absl::StrCat(pc.where, ".backend ", pb->name, " makes no phone"));
+      DUET_ASSIGN_OR_RETURN(std::unique_ptr<Device> phone, pb->make_device(pc));
+      studio->AddDevice(std::move(phone));
+    }
     if (!carried) {
       BackendContext mc = context(rig.actor + "/mics", i < config.mics_blocks.size() ? config.mics_blocks[i] : json::object(),
                                   absl::StrCat("actors[", i, "].mics"));

@@ -11,6 +11,7 @@
 #include "CLI/CLI.hpp"
 #include "daemon/config.h"
 #include "daemon/preview/preview_worker.h"
+#include "daemon/service/phones.h"
 #include "daemon/service/server.h"
 #include "daemon/service/vicon_triggers.h"
 #include "duet/base/file.h"
@@ -133,6 +134,9 @@ int main(int argc, char** argv) {
     spdlog::info("Vicon capture trigger: sending to {} peer(s){}", config.vicon_triggers.send.size(),
                  config.vicon_triggers.listen.empty() ? "" : ", listening on " + config.vicon_triggers.listen);
   }
+  // The actors' phones follow the takes (record, stop, hand over their files).
+  std::unique_ptr<duet::PhoneTakes> phones = duet::PhoneTakes::Start(studio->get());
+  if (phones->phones() > 0) spdlog::info("{} phone(s) record with each take", phones->phones());
   const int port = (*server)->port();
   spdlog::info("duetd listening on {} (port {}), bundles in {}", config.listen, port, config.root);
 
@@ -140,6 +144,7 @@ int main(int argc, char** argv) {
   sigwait(&signals, &sig);
   spdlog::info("signal {}: finishing the current take and shutting down", sig);
   vicon.reset();
+  phones.reset();
   previews.Shutdown();
   (*studio)->Shutdown();
   (*server)->Shutdown(2000);

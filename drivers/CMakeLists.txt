@@ -18,6 +18,9 @@ duet_warnings(duet_base)
 add_library(duet_drivers STATIC
   alsa/mics_device.cc
   alsa/pcm_capture.cc
+  livelink/csv.cc
+  livelink/packet.cc
+  livelink/phone_device.cc
   probe.cc
   registry.cc
   timecode/fields.cc
@@ -43,5 +46,5 @@ add_library(duet_drivers STATIC
   v4l2/syscalls.cc
   v4l2/uvc_meta.cc)
 target_link_libraries(duet_drivers PUBLIC duet_base duet_asio spdlog::spdlog nlohmann_json::nlohmann_json
-                                   PRIVATE PkgConfig::ALSA PkgConfig::LTC PkgConfig::HIDAPI PkgConfig::LIBUSB PkgConfig::TURBOJPEG PkgConfig::EXPAT)
+                                   PRIVATE PkgConfig::ALSA PkgConfig::LTC PkgConfig::HIDAPI PkgConfig::LIBUSB PkgConfig::TURBOJPEG PkgConfig::EXPAT PkgConfig::LIBLO)
 duet_warnings(duet_drivers)

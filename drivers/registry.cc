@@ -2,12 +2,15 @@
 
 #include <algorithm>
 #include <set>
+#include <tuple>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "asio.hpp"
 #include "duet/drivers/hardware.h"
+#include "duet/drivers/livelink.h"
 #include "duet/drivers/v4l2.h"
+#include "duet/drivers/vicon_trigger.h"
 
 namespace duet {
 namespace {
@@ -84,6 +87,7 @@ const char* BackendRoleName(BackendRole role) {
     case BackendRole::kLtcOut: return "ltc_out";
     case BackendRole::kRig: return "video";
     case BackendRole::kMocap: return "mocap";
+    case BackendRole::kPhone: return "phone";
   }
   return "?";
 }
@@ -283,6 +287,51 @@ void RegisterHardwareBackends(BackendRegistry* registry) {
   (void)registry->Register(std::move(vicon));
 
   RegisterV4l2Backend(registry, v4l2::SystemSyscalls());
+
+  Backend phone;
+  phone.name = "livelink";
+  phone.role = BackendRole::kPhone;
+  phone.keys = {"osc", "reply_port", "livelink_port", "udid", "battery_floor", "confirm_timeout_ms", "retries"};
+  phone.validate = [](const json& b, const std::string& w) -> absl::Status { return PhoneConfigFrom(b, w).status(); };
+  phone.make_device = [](const BackendContext& c) -> absl::StatusOr<std::unique_ptr<Device>> {
+    auto p = PhoneConfigFrom(c.block, c.where);
+    if (!p.ok()) return p.status();
+    p->actor = c.actor;
+    return std::unique_ptr<Device>(MakeLiveLinkPhone(*p, c.clock));
+  };
+  (void)registry->Register(std::move(phone));
+}
+
+absl::StatusOr<PhoneConfig> PhoneConfigFrom(const json& b, const std::string& w) {
+  PhoneConfig p;
+  auto osc = Get<std::string>(b, w, "osc", "");
+  if (!osc.ok()) return osc.status();
+  auto hp = ParseHostPort(*osc, false);
+  if (!hp.ok()) return KeyError(w, "osc", "required: the app's OSC listener as \"ip:port\" (Live Link Face, OSC settings)");
+  p.osc_host = hp->first;
+  p.osc_port = hp->second;
+  for (const auto& [key, field, fallback] : {std::tuple{"reply_port", &p.reply_port, 0}, std::tuple{"livelink_port", &p.livelink_port, 11111}}) {
+    auto v = Get<int>(b, w, key, fallback);
+    if (!v.ok()) return v.status();
+    if (*v < 0 || *v > 65535) return KeyError(w, key, "must be 0-65535");
+    *field = static_cast<uint16_t>(*v);
+  }
+  auto udid = Get<std::string>(b, w, "udid", "");
+  if (!udid.ok()) return udid.status();
+  p.udid = *udid;
+  auto floor = Get<double>(b, w, "battery_floor", 0.2);
+  if (!floor.ok()) return floor.status();
+  if (*floor < 0 || *floor > 1) return KeyError(w, "battery_floor", "must be 0-1 (a fraction of full charge)");
+  p.battery_floor = *floor;
+  auto timeout = Get<int>(b, w, "confirm_timeout_ms", 1000);
+  if (!timeout.ok()) return timeout.status();
+  if (*timeout < 50 || *timeout > 30000) return KeyError(w, "confirm_timeout_ms", "must be 50-30000");
+  p.confirm_timeout_ms = *timeout;
+  auto retries = Get<int>(b, w, "retries", 3);
+  if (!retries.ok()) return retries.status();
+  if (*retries < 1 || *retries > 20) return KeyError(w, "retries", "must be 1-20");
+  p.retries = *retries;
+  return p;
 }
 
 absl::StatusOr<std::pair<std::string, uint16_t>> ViconEndpointFrom(const json& block, const std::string& where) {

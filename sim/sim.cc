@@ -143,6 +143,7 @@ class SimHeadRig final : public Device {
     depth.counter_bits = 16;  // some depth cameras count frames in 16 bits
     face.counter_bits = 8;    // the face tracker's one-byte frame counter
     if (config_.video) info_.streams = {color, depth, face};
+    if (config_.video && !config_.face) info_.streams = {color, depth};
     if (config_.audio) info_.streams.push_back(audio);
     // The base picture: a grey ramp with the actor's index as a tint band.
     base_.resize(static_cast<size_t>(config_.color_width) * config_.color_height);
@@ -165,7 +166,10 @@ class SimHeadRig final : public Device {
       out.push_back(*o);
     }
     // info_.streams is color, depth, face (with video), then audio (with the microphones).
-    if (config_.video) video_thread_.Start([this, color = out[0], depth = out[1], face = out[2]] { VideoLoop(color, depth, face); });
+    if (config_.video) {
+      StreamOutput* face = config_.face ? out[2] : nullptr;
+      video_thread_.Start([this, color = out[0], depth = out[1], face] { VideoLoop(color, depth, face); });
+    }
     if (config_.audio) audio_thread_.Start([this, audio = out.back()] { AudioLoop(audio); });
     return absl::OkStatus();
   }
@@ -232,9 +236,11 @@ class SimHeadRig final : public Device {
         auto face = std::make_shared<FaceFrame>();
         face->sequence = cf.Next(t_true);
         face->timestamp_ns = static_cast<MonoNs>(t_true) + jf.Next();
-        const std::vector<float> weights = FaceWeights(*world_, actor_index_, config_.voice_pitch_hz, t_true);
-        std::copy_n(weights.begin(), std::min(weights.size(), kFaceValues), face->weights.begin());
-        face_out->PushFace(std::move(face));
+        if (face_out != nullptr) {
+          const std::vector<float> weights = FaceWeights(*world_, actor_index_, config_.voice_pitch_hz, t_true);
+          std::copy_n(weights.begin(), std::min(weights.size(), kFaceValues), face->weights.begin());
+          face_out->PushFace(std::move(face));
+        }
         if (absl::Status jpeg = jpeg_.Encode(luma_.data(), config_.color_width, config_.color_height, 80, &frame->data);
             !jpeg.ok()) {
           color_out->ReportFault(std::string(jpeg.message()), false);

@@ -51,6 +51,7 @@ struct RigConfig {
   std::string actor;              // "A"
   bool audio = true;              // the rig carries the microphones (false: another backend does)
   bool video = true;              // color, depth and face (false: the microphones alone)
+  bool face = true;               // the simulated face tracker (false: a phone gives the face)
   int color_width = 640, color_height = 480;
   Rational color_rate{60, 1};
   int depth_width = 640, depth_height = 480;

@@ -69,6 +69,7 @@ void RegisterSimBackends(BackendRegistry* registry) {
     }
     RigConfig config = studio->rigs[static_cast<size_t>(c.actor_index)];
     config.audio = c.rig_carries_mics;
+    config.face = !c.rig_has_phone;
     std::vector<std::unique_ptr<Device>> out;
     out.push_back(MakeSimHeadRig(studio->world, std::move(config), c.actor_index));
     return out;

@@ -54,8 +54,8 @@ duet_test_tier(duet_preview_tests SERIAL
 add_dependencies(duet_sim_tests duetd duetctl)
 
 duet_test_tier(duet_api_tests
-  SOURCES api/studio_service_test.cc api/vicon_triggers_test.cc
-  LIBS duet_service duet_config
+  SOURCES api/studio_service_test.cc api/vicon_triggers_test.cc api/phone_test.cc
+  LIBS duet_service duet_config PkgConfig::LIBLO
   LABELS api)
 
 # Health and reflection seen from outside, with Debian's python3-grpcio (see ./duet's packages).

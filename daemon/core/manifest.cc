@@ -25,13 +25,16 @@ NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(StreamRecord, name, kind, actor,
                                                 counter_jumps, counter_wraps)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(ExportRecord, kind, file, actor, source, count,
                                                 sample_rate, note, sha256)
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(PhoneFileRecord, kind, file, phone_path, bytes, sha256)
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(PhoneRecord, actor, state, detail, start_timecode, stop_timecode,
+                                                files, warnings, csv_phone_path, mov_phone_path)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(TakeManifest, schema_version, id, slate,
                                                 take_number, state, scenario, notes, actors,
                                                 house_rate, house_rate_num, house_rate_den,
                                                 drop_frame, house_clock_fit, house_source,
                                                 timecode_events, timecode_outliers, live_mic, start_frame,
                                                 stop_frame, start_timecode, stop_timecode, streams,
-                                                exports, failure, recovered, recovery_notes,
+                                                exports, phones, failure, recovered, recovery_notes,
                                                 created_utc, updated_utc, software)
 
 std::string ManifestToJson(const TakeManifest& m) {

@@ -88,6 +88,28 @@ struct ExportRecord {
   std::string sha256;
 };
 
+// A file the actor's phone recorded, fetched into `<actor>/phone/` after the take.
+struct PhoneFileRecord {
+  std::string kind;        // "blendshapes_csv", "reference_mov"
+  std::string file;        // "A/phone/slate_3_iPhone.csv", relative to the bundle
+  std::string phone_path;  // where it was on the phone
+  int64_t bytes = 0;
+  std::string sha256;
+};
+
+// What the actor's phone did in the take (Live Link Face).
+struct PhoneRecord {
+  std::string actor;
+  std::string state;            // "fetched", "not_fetched" (try `duetctl take fetch-phone`), "failed"
+  std::string detail;           // why, when not fetched
+  std::string start_timecode;   // from the phone's confirms
+  std::string stop_timecode;
+  std::vector<PhoneFileRecord> files;
+  std::vector<std::string> warnings;  // e.g. the CSV's timecodes not covering the take
+  std::string csv_phone_path;   // from /RecordStopConfirm, for a later fetch
+  std::string mov_phone_path;
+};
+
 struct TakeManifest {
   int schema_version = kManifestSchemaVersion;
   std::string id;                // "<session-date>/<slate>_<take>"
@@ -113,6 +135,7 @@ struct TakeManifest {
   std::string stop_timecode;
   std::vector<StreamRecord> streams;
   std::vector<ExportRecord> exports;
+  std::vector<PhoneRecord> phones;  // one per actor with a phone, once the take has ended
   std::string failure;           // why the take failed
   bool recovered = false;
   std::vector<std::string> recovery_notes;  // what a restart found and what was lost

@@ -441,6 +441,12 @@ absl::StatusOr<TakeInfo> Studio::AbortTake() {
   return t;
 }
 
+std::vector<Device*> Studio::devices() const {
+  std::vector<Device*> out;
+  for (const DeviceSlot& slot : devices_) out.push_back(slot.device.get());
+  return out;
+}
+
 StudioSnapshot Studio::Snapshot() const {
   StudioSnapshot snap;
   const MonoNs now = clock_->Now();
@@ -476,6 +482,10 @@ StudioSnapshot Studio::Snapshot() const {
         ds.detail = v.reason;
       }
       ds.streams.push_back(std::move(ss));
+    }
+    if (const std::string problem = slot.device->HealthProblem(); !problem.empty() && !ds.lost) {
+      ds.detail = ds.degraded ? absl::StrCat(problem, "; ", ds.detail) : problem;
+      ds.degraded = true;
     }
     if (ds.detail.empty()) ds.detail = "streaming";
     snap.devices.push_back(std::move(ds));

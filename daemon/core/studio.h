@@ -112,6 +112,9 @@ class Studio {
   absl::StatusOr<TakeInfo> WaitForTake(const std::string& id, int timeout_ms) const;
 
   EventBus& events() { return events_; }
+  // The capture devices, in start order (for services that drive a device's own protocol, such as
+  // a phone's recording commands). Borrowed for the studio's lifetime.
+  std::vector<Device*> devices() const;
   const HouseClock& house() const { return house_; }
 
  private:

@@ -19,6 +19,20 @@
 namespace duet {
 namespace {
 
+// A manifest's file name that stays inside the bundle: relative, no "..", no empty parts.
+bool SafeRelativePath(const std::string& f) {
+  if (f.empty() || f[0] == '/') return false;
+  size_t start = 0;
+  while (start <= f.size()) {
+    const size_t end = f.find('/', start);
+    const std::string part = f.substr(start, end == std::string::npos ? std::string::npos : end - start);
+    if (part.empty() || part == "." || part == "..") return false;
+    if (end == std::string::npos) break;
+    start = end + 1;
+  }
+  return true;
+}
+
 struct Timing {
   int64_t house_frame = 0;
   int64_t stream_frame = 0;
@@ -132,6 +146,26 @@ absl::StatusOr<VerifyReport> VerifyBundle(const std::string& dir) {
     }
     rep.checked.push_back(absl::StrCat(s.file, ": ", scan->messages.size(), " frames in ",
                                        scan->chunk_count, " chunks, first at ", s.first_frame_timecode));
+  }
+  for (const PhoneRecord& p : m.phones) {
+    for (const PhoneFileRecord& f : p.files) {
+      if (!SafeRelativePath(f.file)) {
+        problem(absl::StrCat(f.file, ": not a path inside the bundle"));
+        continue;
+      }
+      const std::string path = dir + "/" + f.file;
+      std::error_code ec;
+      const auto size = std::filesystem::file_size(path, ec);
+      if (ec || static_cast<int64_t>(size) != f.bytes) {
+        problem(absl::StrCat(f.file, ": missing or not ", f.bytes, " bytes"));
+        continue;
+      }
+      if (auto sha = Sha256File(path); !sha.ok() || *sha != f.sha256) {
+        problem(absl::StrCat(f.file, ": sha256 mismatch"));
+        continue;
+      }
+      rep.checked.push_back(absl::StrCat(f.file, ": ", f.bytes, " bytes from ", p.actor, "'s phone"));
+    }
   }
   const int64_t take_frames = m.stop_frame - m.start_frame;
   int audio_exports = 0;

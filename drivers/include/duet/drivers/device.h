@@ -173,6 +173,9 @@ class Device {
   // `outputs` binds each of info().streams by name; borrowed until Stop() returns.
   virtual absl::Status Start(const StreamOutputs& outputs) = 0;
   virtual void Stop() = 0;
+  // What keeps a device that is streaming from being fully usable, in words ("battery low");
+  // empty when nothing does. The studio shows it as the device's degraded health.
+  virtual std::string HealthProblem() const { return {}; }
 };
 
 class TimecodeDevice {

@@ -20,8 +20,8 @@ namespace duet {
 
 // What a backend provides: house timecode, an actor's microphones, the LTC output, an actor's
 // head rig (video, depth, face), the mocap system.
-enum class BackendRole { kHouse = 1, kMics = 2, kLtcOut = 3, kRig = 4, kMocap = 5 };
-const char* BackendRoleName(BackendRole role);  // "house", "mics", "ltc_out", "video", "mocap"
+enum class BackendRole { kHouse = 1, kMics = 2, kLtcOut = 3, kRig = 4, kMocap = 5, kPhone = 6 };
+const char* BackendRoleName(BackendRole role);  // "house", "mics", "ltc_out", "video", "mocap", "phone"
 
 // A camera stream's size and rate, from the actor's flat keys (color_width, depth_rate...).
 struct ImageMode {
@@ -39,6 +39,7 @@ struct BackendContext {
   int audio_rate = 48000;        // kMics: the actor's flat audio_rate, the default of mics.rate
   bool rig_carries_mics = false; // kRig: the mics backend is carried by this rig
   ImageMode color, depth;        // kRig: the actor's color and depth modes
+  bool rig_has_phone = false;    // kRig: the actor's phone gives the face stream
   std::vector<std::string> actors;  // kMocap: every actor, in config order
   Rational rate;                 // kMocap: its frame rate
   size_t mocap_objects = 0;      // kMocap: objects in a complete frame
@@ -103,6 +104,10 @@ class Syscalls;
 // the kernel.
 void RegisterV4l2Backend(BackendRegistry* registry, v4l2::Syscalls* sys, std::string sysfs_root = "/sys",
                          std::string dev_root = "/dev");
+
+struct PhoneConfig;
+// An actor's phone block (`actors[].phone`, backend "livelink"); INVALID_ARGUMENT naming a bad key.
+absl::StatusOr<PhoneConfig> PhoneConfigFrom(const nlohmann::json& block, const std::string& where);
 
 // The Vicon receiver's listen address from a mocap block: `host` (default 127.0.0.1) and
 // `port` (default 0: any free port); INVALID_ARGUMENT naming a bad key.

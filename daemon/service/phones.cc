@@ -1,0 +1,239 @@
+#include "daemon/service/phones.h"
+
+#include <cmath>
+#include <filesystem>
+#include <future>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "absl/strings/str_split.h"
+#include "duet/base/checksum.h"
+#include "duet/base/status_macros.h"
+#include "spdlog/spdlog.h"
+
+namespace duet {
+namespace {
+
+// Seconds since midnight of a Live Link Face CSV timecode "hh:mm:ss:ff.fff" at `fps` frames.
+std::optional<double> CsvSeconds(const std::string& tc, double fps) {
+  const std::vector<std::string> p = absl::StrSplit(tc, ':');
+  if (p.size() != 4) return std::nullopt;
+  try {
+    return std::stod(p[0]) * 3600 + std::stod(p[1]) * 60 + std::stod(p[2]) + std::stod(p[3]) / fps;
+  } catch (...) {
+    return std::nullopt;
+  }
+}
+
+std::string BaseName(const std::string& path) {
+  const size_t slash = path.find_last_of("/\\");
+  std::string b = slash == std::string::npos ? path : path.substr(slash + 1);
+  for (char& c : b) {
+    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '_' || c == '-')) c = '_';
+  }
+  if (b.empty() || b[0] == '.') b = "file" + b;
+  return b;
+}
+
+}  // namespace
+
+std::unique_ptr<PhoneTakes> PhoneTakes::Start(Studio* studio) {
+  std::unique_ptr<PhoneTakes> p(new PhoneTakes(studio));
+  for (Device* d : studio->devices()) {
+    if (auto* phone = dynamic_cast<PhoneDevice*>(d)) p->phones_.push_back(phone);
+  }
+  if (!p->phones_.empty()) {
+    p->events_ = studio->events().Subscribe(256);
+    PhoneTakes* self = p.get();
+    p->watcher_ = std::thread([self] { self->Watch(); });
+  }
+  return p;
+}
+
+PhoneTakes::~PhoneTakes() {
+  if (events_) studio_->events().Unsubscribe(events_);
+  if (watcher_.joinable()) watcher_.join();
+}
+
+void PhoneTakes::Watch() {
+  while (true) {
+    auto e = events_->Next(500, nullptr);
+    if (!e) {
+      if (events_->closed()) return;
+      continue;
+    }
+    if (e->type == StudioEvent::Type::kTakeChanged) OnTake(e->take);
+  }
+}
+
+void PhoneTakes::OnTake(const TakeInfo& take) {
+  PhoneTake* t;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    t = &takes_[take.id];
+    if (takes_.size() > 64) takes_.erase(takes_.begin());  // the oldest ids sort first within a day
+    t = &takes_[take.id];
+  }
+  if (take.state == TakeState::kRecording && !t->start_sent) {
+    t->start_sent = true;
+    std::vector<std::future<absl::Status>> starts;
+    for (PhoneDevice* phone : phones_) {
+      starts.push_back(std::async(std::launch::async, [phone, &take] { return phone->RecordStart(take.slate, take.take_number); }));
+    }
+    for (size_t i = 0; i < phones_.size(); ++i) {
+      PhoneRecord& r = t->records[phones_[i]->config().actor];
+      r.actor = phones_[i]->config().actor;
+      if (absl::Status s = starts[i].get(); !s.ok()) {
+        r.state = "failed";
+        r.detail = std::string(s.message());
+        spdlog::warn("take {}: {}", take.id, r.detail);
+      } else {
+        r.start_timecode = phones_[i]->state().last_timecode;
+      }
+    }
+    return;
+  }
+  const bool ended = take.state == TakeState::kFinalizing || take.state == TakeState::kComplete ||
+                     take.state == TakeState::kFailed || take.state == TakeState::kAborted;
+  if (ended && t->start_sent && !t->stop_sent) {
+    t->stop_sent = true;
+    std::vector<std::future<absl::StatusOr<RecordStopResult>>> stops;
+    for (PhoneDevice* phone : phones_) stops.push_back(std::async(std::launch::async, [phone] { return phone->RecordStop(); }));
+    for (size_t i = 0; i < phones_.size(); ++i) {
+      PhoneRecord& r = t->records[phones_[i]->config().actor];
+      auto stop = stops[i].get();
+      if (!stop.ok()) {
+        if (r.state.empty()) {
+          r.state = "failed";
+          r.detail = std::string(stop.status().message());
+        }
+        continue;
+      }
+      r.stop_timecode = stop->timecode;
+      r.csv_phone_path = stop->csv_path;
+      r.mov_phone_path = stop->mov_path;
+      if (r.state.empty()) r.state = "not_fetched";
+    }
+  }
+  if (take.state == TakeState::kComplete && t->stop_sent && !t->fetched) {
+    t->fetched = true;
+    std::vector<PhoneRecord> records;
+    for (PhoneDevice* phone : phones_) {
+      PhoneRecord& r = t->records[phone->config().actor];
+      if (r.state == "not_fetched") FetchInto(phone, take, &r);
+      records.push_back(r);
+    }
+    if (absl::Status s = SaveRecords(take.path, records); !s.ok()) spdlog::warn("take {}: phone records: {}", take.id, std::string(s.message()));
+  }
+}
+
+void PhoneTakes::FetchInto(PhoneDevice* phone, const TakeInfo& take, PhoneRecord* r) {
+  const std::string actor = phone->config().actor;
+  const std::string rel_dir = actor + "/phone";
+  std::error_code ec;
+  std::filesystem::create_directories(take.path + "/" + rel_dir, ec);
+  r->files.clear();
+  r->warnings.clear();
+  std::string failure;
+  for (const auto& [kind, phone_path] : {std::pair<std::string, std::string>{"blendshapes_csv", r->csv_phone_path},
+                                          std::pair<std::string, std::string>{"reference_mov", r->mov_phone_path}}) {
+    if (phone_path.empty()) continue;
+    PhoneFileRecord f;
+    f.kind = kind;
+    f.phone_path = phone_path;
+    f.file = rel_dir + "/" + BaseName(phone_path);
+    const std::string dest = take.path + "/" + f.file;
+    auto got = phone->Fetch(phone_path, dest);
+    if (!got.ok()) {
+      std::filesystem::remove(dest, ec);
+      failure = absl::StrCat(kind, ": ", got.status().message());
+      continue;
+    }
+    f.bytes = *got;
+    auto sha = Sha256File(dest);
+    if (!sha.ok()) {
+      failure = std::string(sha.status().message());
+      continue;
+    }
+    f.sha256 = *sha;
+    if (kind == "blendshapes_csv") {
+      // The CSV's timecodes against the take's (same clock when the phone is jammed to house).
+      auto csv = ReadPhoneCsv(dest);
+      auto m = ReadManifest(take.path);
+      if (!csv.ok()) {
+        r->warnings.push_back(std::string(csv.status().message()));
+      } else if (m.ok()) {
+        const double fps = phone->config().face_rate.value();
+        const double house_fps = static_cast<double>(m->house_rate_num) / static_cast<double>(m->house_rate_den);
+        const double start_s = static_cast<double>(m->start_frame % static_cast<int64_t>(std::llround(house_fps * 86400))) / house_fps;
+        const double stop_s = static_cast<double>(m->stop_frame % static_cast<int64_t>(std::llround(house_fps * 86400))) / house_fps;
+        const auto first = CsvSeconds(csv->first_timecode, fps);
+        const auto last = CsvSeconds(csv->last_timecode, fps);
+        const double slack = 1.0 / house_fps;
+        if (!first || !last) {
+          r->warnings.push_back("phone CSV: unreadable timecodes");
+        } else {
+          if (*first > start_s + slack) {
+            r->warnings.push_back(absl::StrFormat("phone CSV starts at %s, %.3f s after the take's start %s", csv->first_timecode,
+                                                  *first - start_s, m->start_timecode));
+          }
+          if (*last < stop_s - 2 * slack) {
+            r->warnings.push_back(absl::StrFormat("phone CSV ends at %s, %.3f s before the take's stop %s", csv->last_timecode,
+                                                  stop_s - *last, m->stop_timecode));
+          }
+          if (*first < start_s - 60 || *first > stop_s + 60) {
+            r->warnings.push_back("phone CSV timecodes are nowhere near the take's: is the phone on house timecode?");
+          }
+        }
+      }
+    }
+    r->files.push_back(f);
+  }
+  for (const std::string& w : r->warnings) spdlog::warn("take {}: {}: {}", take.id, actor, w);
+  if (failure.empty()) {
+    r->state = "fetched";
+    r->detail.clear();
+  } else {
+    r->state = "not_fetched";
+    r->detail = failure;
+    spdlog::warn("take {}: {}'s phone files not fetched: {} (duetctl take fetch-phone {})", take.id, actor, failure, take.id);
+  }
+}
+
+absl::Status PhoneTakes::SaveRecords(const std::string& dir, const std::vector<PhoneRecord>& records) {
+  std::lock_guard<std::mutex> lock(mu_);
+  auto m = ReadManifest(dir);
+  if (!m.ok()) return m.status();
+  for (const PhoneRecord& r : records) {
+    bool replaced = false;
+    for (PhoneRecord& old : m->phones) {
+      if (old.actor == r.actor) {
+        old = r;
+        replaced = true;
+      }
+    }
+    if (!replaced) m->phones.push_back(r);
+  }
+  m->updated_utc = UtcNow();
+  return WriteManifest(dir, *m);
+}
+
+absl::StatusOr<std::vector<PhoneRecord>> PhoneTakes::FetchPhoneFiles(const std::string& take_id) {
+  auto take = studio_->GetTake(take_id);
+  if (!take.ok()) return take.status();
+  auto m = ReadManifest(take->first.path);
+  if (!m.ok()) return m.status();
+  if (m->state != "complete") return absl::FailedPreconditionError(absl::StrCat("take ", take_id, " is ", m->state));
+  std::vector<PhoneRecord> records = m->phones;
+  for (PhoneRecord& r : records) {
+    if (r.state == "fetched") continue;
+    if (r.csv_phone_path.empty() && r.mov_phone_path.empty()) continue;  // the phone never named its files
+    for (PhoneDevice* phone : phones_) {
+      if (phone->config().actor == r.actor) FetchInto(phone, take->first, &r);
+    }
+  }
+  DUET_RETURN_IF_ERROR(SaveRecords(take->first.path, records));
+  return records;
+}
+
+}  // namespace duet

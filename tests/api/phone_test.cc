@@ -1,0 +1,372 @@
+// Live Link Face phones against a fake app on loopback: its OSC control through liblo (confirms,
+// confirms late, never answers), /Transport file hand-over over TCP (also cut short), golden Live
+// Link packets, and a take whose face stream comes from Live Link UDP packets.
+
+#include <gtest/gtest.h>
+#include <lo/lo.h>
+
+#include <atomic>
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <mutex>
+#include <thread>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "asio.hpp"
+#include "daemon/config.h"
+#include "daemon/core/verify.h"
+#include "daemon/service/phones.h"
+#include "duet/base/arkit.h"
+#include "duet/drivers/livelink.h"
+#include "tests/support/temp_dir.h"
+
+namespace duet {
+namespace {
+
+// The app: an OSC server that answers the way Live Link Face does, and sends files when asked.
+class FakeLiveLinkApp {
+ public:
+  enum class Confirm { kAlways, kLate, kNever };
+  FakeLiveLinkApp() {
+    server_ = lo_server_thread_new(nullptr, nullptr);
+    lo_server_thread_add_method(server_, nullptr, nullptr, &FakeLiveLinkApp::OnOsc, this);
+    lo_server_thread_start(server_);
+  }
+  ~FakeLiveLinkApp() {
+    lo_server_thread_stop(server_);
+    lo_server_thread_free(server_);
+    for (auto& t : senders_) t.join();
+  }
+  int port() const { return lo_server_thread_get_port(server_); }
+  void set_confirm(Confirm c) { confirm_ = c; }
+  void set_cut_next_transfer(bool cut) { cut_next_ = cut; }
+  void set_files(std::string csv, std::string mov) {
+    std::lock_guard<std::mutex> lock(mu_);
+    csv_ = std::move(csv);
+    mov_ = std::move(mov);
+  }
+  int transfers() const { return transfers_; }
+  std::vector<std::string> received() {
+    std::lock_guard<std::mutex> lock(mu_);
+    return received_;
+  }
+
+ private:
+  static int OnOsc(const char* path, const char* types, lo_arg** argv, int argc, lo_message, void* user) {
+    auto* self = static_cast<FakeLiveLinkApp*>(user);
+    std::string p = path;
+    std::vector<std::string> s;
+    for (int i = 0; i < argc; ++i) {
+      if (types[i] == 's') s.emplace_back(&argv[i]->s);
+    }
+    {
+      std::lock_guard<std::mutex> lock(self->mu_);
+      self->received_.push_back(p);
+      if (p == "/OSCSetSendTarget" && argc == 2 && types[1] == 'i') {
+        if (self->target_ != nullptr) lo_address_free(self->target_);
+        self->target_ = lo_address_new(s[0].c_str(), std::to_string(argv[1]->i).c_str());
+      }
+    }
+    if (p == "/OSCSetSendTarget") self->Reply("/OSCSetSendTargetConfirm", {});
+    if (p == "/BatteryQuery") self->ReplyBattery(0.81f);
+    if (p == "/RecordStart" && self->confirm_ != Confirm::kNever) {
+      if (self->confirm_ == Confirm::kLate) {
+        // Past the first try's timeout: the retry's confirm is the one that counts.
+        if (self->late_once_.exchange(true)) self->Reply("/RecordStartConfirm", {"00:00:00.000"});
+      } else {
+        self->Reply("/RecordStartConfirm", {"00:00:00.000"});
+      }
+    }
+    if (p == "/RecordStop" && self->confirm_ != Confirm::kNever) {
+      self->Reply("/RecordStopConfirm", {"10:00:05:00.000", "/var/mobile/takes/scene_3/scene_3_iPhone.csv",
+                                         "/var/mobile/takes/scene_3/scene_3_iPhone.mov"});
+    }
+    if (p == "/Transport" && s.size() == 2) self->Send(s[0], s[1]);
+    return 0;
+  }
+  void Reply(const char* path, const std::vector<std::string>& args) {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (target_ == nullptr) return;
+    lo_message m = lo_message_new();
+    for (const auto& a : args) lo_message_add_string(m, a.c_str());
+    lo_send_message_from(target_, lo_server_thread_get_server(server_), path, m);
+    lo_message_free(m);
+  }
+  void ReplyBattery(float level) {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (target_ == nullptr) return;
+    lo_message m = lo_message_new();
+    lo_message_add_float(m, level);
+    lo_send_message_from(target_, lo_server_thread_get_server(server_), "/Battery", m);
+    lo_message_free(m);
+  }
+  // Connects to "ip:port" and sends a big-endian size, then the file (half of it when cut).
+  void Send(const std::string& where, const std::string& path) {
+    std::string bytes;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      bytes = path.size() > 4 && path.substr(path.size() - 4) == ".csv" ? csv_ : mov_;
+    }
+    const bool cut = cut_next_.exchange(false);
+    ++transfers_;
+    senders_.emplace_back([where, bytes, cut] {
+      asio::io_context io;
+      asio::ip::tcp::socket sock(io);
+      const size_t colon = where.rfind(':');
+      asio::error_code ec;
+      sock.connect(asio::ip::tcp::endpoint(asio::ip::make_address(where.substr(0, colon)),
+                                           static_cast<uint16_t>(std::stoi(where.substr(colon + 1)))), ec);
+      if (ec) return;
+      const uint32_t n = static_cast<uint32_t>(bytes.size());
+      const unsigned char size[4] = {static_cast<unsigned char>(n >> 24), static_cast<unsigned char>(n >> 16),
+                                     static_cast<unsigned char>(n >> 8), static_cast<unsigned char>(n)};
+      asio::write(sock, asio::buffer(size, 4), ec);
+      asio::write(sock, asio::buffer(bytes.data(), cut ? bytes.size() / 2 : bytes.size()), ec);
+    });
+  }
+
+  lo_server_thread server_ = nullptr;
+  std::mutex mu_;
+  lo_address target_ = nullptr;
+  std::atomic<Confirm> confirm_{Confirm::kAlways};
+  std::atomic<bool> late_once_{false};
+  std::atomic<bool> cut_next_{false};
+  std::atomic<int> transfers_{0};
+  std::string csv_, mov_;
+  std::vector<std::string> received_;
+  std::vector<std::thread> senders_;
+};
+
+LiveLinkPacket Packet(uint32_t frame) {
+  LiveLinkPacket p;
+  p.device_id = "4F2D0C1A-5B6E-4E7F-8A9B-0C1D2E3F4A5B";
+  p.subject = "A";
+  p.frame = frame;
+  p.values.assign(kFaceValues, 0.f);
+  for (size_t i = 0; i < kFaceValues; ++i) p.values[i] = static_cast<float>(i) / 100.f;
+  return p;
+}
+
+TEST(LiveLinkPacketTest, AGoldenPacketParsesAndMapsByName) {
+  const std::string bytes = EncodeLiveLinkPacket(Packet(0x01020304));
+  EXPECT_EQ(bytes.size(), 307u);  // 1 + 4+36 + 4+1 + 16 + 1 + 244
+  // Big-endian throughout: the frame number's bytes as sent.
+  EXPECT_EQ(bytes.substr(46, 4), std::string("\x01\x02\x03\x04", 4));
+  auto p = ParseLiveLinkPacket(bytes);
+  ASSERT_TRUE(p.ok()) << p.status();
+  EXPECT_EQ(p->version, 6);
+  EXPECT_EQ(p->subject, "A");
+  EXPECT_EQ(p->frame, 0x01020304u);
+  EXPECT_EQ(p->rate_num, 60u);
+  ASSERT_EQ(p->values.size(), 61u);
+  auto w = FaceWeightsFromLiveLink(p->values);
+  ASSERT_TRUE(w.ok());
+  // Live Link sends JawLeft (15) before JawRight (16); the CSV order has JawRight first.
+  EXPECT_STREQ(LiveLinkValueName(15), "JawLeft");
+  EXPECT_FLOAT_EQ((*w)[ArkitIndex("JawLeft")], 0.15f);
+  EXPECT_FLOAT_EQ((*w)[ArkitIndex("JawRight")], 0.16f);
+  EXPECT_FLOAT_EQ((*w)[ArkitIndex("MouthLeft")], 0.21f);
+  EXPECT_FLOAT_EQ((*w)[ArkitIndex("TongueOut")], 0.51f);
+  EXPECT_FLOAT_EQ((*w)[52], 0.52f);  // HeadYaw
+}
+
+TEST(LiveLinkPacketTest, MalformedPacketsAreRefused) {
+  const std::string good = EncodeLiveLinkPacket(Packet(1));
+  for (size_t cut = 0; cut < good.size(); cut += 7) EXPECT_FALSE(ParseLiveLinkPacket(good.substr(0, cut)).ok()) << cut;
+  EXPECT_FALSE(ParseLiveLinkPacket(good + "x").ok());
+  std::string huge = good;
+  huge[1] = '\x7F';  // a device id of 2 GB
+  EXPECT_FALSE(ParseLiveLinkPacket(huge).ok());
+  LiveLinkPacket nan = Packet(1);
+  nan.values[3] = std::nanf("");
+  EXPECT_FALSE(ParseLiveLinkPacket(EncodeLiveLinkPacket(nan)).ok());
+  LiveLinkPacket zero = Packet(1);
+  zero.rate_den = 0;
+  EXPECT_FALSE(ParseLiveLinkPacket(EncodeLiveLinkPacket(zero)).ok());
+  LiveLinkPacket few = Packet(1);
+  few.values.resize(52);
+  auto p = ParseLiveLinkPacket(EncodeLiveLinkPacket(few));
+  ASSERT_TRUE(p.ok());
+  EXPECT_FALSE(FaceWeightsFromLiveLink(p->values).ok());
+}
+
+class PhoneTest : public ::testing::Test {
+ protected:
+  void Build(int confirm_timeout_ms = 300) {
+    const std::string json = absl::StrCat(
+        R"({"actors": [{"name": "A", "color_width": 512, "color_height": 64, "depth_width": 64, "depth_height": 48,
+                        "phone": {"osc": "127.0.0.1:)", app_.port(), R"(", "reply_port": 0, "livelink_port": 0,
+                                  "confirm_timeout_ms": )", confirm_timeout_ms, R"(, "retries": 2}},
+                       {"name": "B", "color_width": 512, "color_height": 64, "depth_width": 64, "depth_height": 48}]})");
+    auto config = ParseStudioConfig(json);
+    ASSERT_TRUE(config.ok()) << config.status();
+    config->root = dir_.path();
+    auto studio = BuildStudio(*config, SystemClock::Get());
+    ASSERT_TRUE(studio.ok()) << studio.status();
+    studio_ = std::move(*studio);
+    ASSERT_TRUE(studio_->Start().ok());
+    ASSERT_TRUE(studio_->WaitForLock(5000).ok());
+    for (Device* d : studio_->devices()) {
+      if (auto* p = dynamic_cast<PhoneDevice*>(d)) phone_ = p;
+    }
+    ASSERT_NE(phone_, nullptr);
+    phones_ = PhoneTakes::Start(studio_.get());
+    // The phone streams its face at 60 fps, its frame numbers the house timecode's count at 60.
+    streaming_ = true;
+    streamer_ = std::thread([this] {
+      asio::io_context io;
+      asio::ip::udp::socket tx(io, asio::ip::udp::v4());
+      const asio::ip::udp::endpoint to(asio::ip::make_address("127.0.0.1"), phone_->livelink_port());
+      const auto first = studio_->house().FrameAt(SystemClock::Get()->Now());
+      uint32_t frame = static_cast<uint32_t>(first.value_or(0) * 2);
+      auto next = std::chrono::steady_clock::now();
+      while (streaming_) {
+        const std::string bytes = EncodeLiveLinkPacket(Packet(frame++));
+        tx.send_to(asio::buffer(bytes), to);
+        tx.send_to(asio::buffer(std::string("not a packet")), to);
+        next += std::chrono::microseconds(16667);
+        std::this_thread::sleep_until(next);
+      }
+    });
+    std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  }
+  void TearDown() override {
+    streaming_ = false;
+    if (streamer_.joinable()) streamer_.join();
+    phones_.reset();
+    if (studio_) studio_->Shutdown();
+  }
+  // A CSV covering house frames [from, to) at 60 rows a second.
+  std::string Csv(int64_t from, int64_t to) const {
+    std::string csv = "Timecode,BlendShapeCount";
+    for (const char* n : kArkitBlendshapes) csv += std::string(",") + n;
+    for (const char* n : kLiveLinkHeadColumns) csv += std::string(",") + n;
+    csv += "\n";
+    for (int64_t f = from * 2; f < to * 2; ++f) {
+      const int64_t s = f / 60;
+      csv += absl::StrFormat("%02d:%02d:%02d:%02d.000,61", s / 3600 % 24, s / 60 % 60, s % 60, f % 60);
+      for (size_t i = 0; i < kFaceValues; ++i) csv += ",0.1";
+      csv += "\n";
+    }
+    return csv;
+  }
+  TakeInfo RunTake(double seconds) {
+    EXPECT_TRUE(studio_->Arm({.slate = "scene", .take_number = 3, .overwrite = false, .scenario = {}, .notes = ""}).ok());
+    auto take = studio_->StartTake(std::nullopt, 300);
+    EXPECT_TRUE(take.ok());
+    app_.set_files(Csv(*take->start_frame - 10, *take->start_frame + static_cast<int64_t>(seconds * 30) + 5),
+                   std::string(100000, 'm'));
+    EXPECT_TRUE(studio_->StopTake({.at_label = std::nullopt, .after_seconds = seconds}).ok());
+    auto done = studio_->WaitForTake(take->id, 30000);
+    EXPECT_TRUE(done.ok());
+    return *done;
+  }
+  // take.json once the phone records are in (written after the take completes).
+  TakeManifest WaitForPhones(const std::string& path) {
+    for (int i = 0; i < 300; ++i) {
+      auto m = ReadManifest(path);
+      if (m.ok() && !m->phones.empty()) return *m;
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    return ReadManifest(path).value();
+  }
+
+  testing::TempDir dir_;
+  FakeLiveLinkApp app_;
+  std::unique_ptr<Studio> studio_;
+  PhoneDevice* phone_ = nullptr;
+  std::unique_ptr<PhoneTakes> phones_;
+  std::atomic<bool> streaming_{false};
+  std::thread streamer_;
+};
+
+TEST_F(PhoneTest, ATakeRecordsOnThePhoneFetchesItsFilesAndTakesTheFaceFromLiveLink) {
+  Build();
+  const PhoneState s = phone_->state();
+  EXPECT_TRUE(s.reachable);
+  EXPECT_NEAR(s.battery, 0.81, 1e-6);
+  EXPECT_EQ(s.health, "ok");
+  EXPECT_GT(s.packets, 50u);
+  EXPECT_GT(s.malformed, 50u);
+  const TakeInfo done = RunTake(2.0);
+  ASSERT_EQ(done.state, TakeState::kComplete) << done.failure;
+  const TakeManifest m = WaitForPhones(done.path);
+  ASSERT_EQ(m.phones.size(), 1u);
+  const PhoneRecord& r = m.phones[0];
+  EXPECT_EQ(r.actor, "A");
+  EXPECT_EQ(r.state, "fetched") << r.detail;
+  EXPECT_EQ(r.stop_timecode, "10:00:05:00.000");
+  ASSERT_EQ(r.files.size(), 2u);
+  EXPECT_EQ(r.files[0].file, "A/phone/scene_3_iPhone.csv");
+  EXPECT_EQ(r.files[1].bytes, 100000);
+  EXPECT_TRUE(r.warnings.empty()) << r.warnings[0];
+  EXPECT_TRUE(std::filesystem::exists(done.path + "/A/phone/scene_3_iPhone.mov"));
+  // The app was told the slate and take, and where to answer.
+  const auto got = app_.received();
+  for (const char* cmd : {"/OSCSetSendTarget", "/Slate", "/Take", "/RecordStart", "/RecordStop", "/Transport", "/BatteryQuery"}) {
+    EXPECT_NE(std::find(got.begin(), got.end(), cmd), got.end()) << cmd;
+  }
+  // A's face came from the phone: one frame per house frame slot, its counter the phone's.
+  const StreamRecord* face = nullptr;
+  for (const StreamRecord& sr : m.streams) {
+    if (sr.name == "A/face") face = &sr;
+  }
+  ASSERT_NE(face, nullptr);
+  EXPECT_EQ(face->device_id, "A/phone");
+  EXPECT_EQ(face->count + [&] { int64_t g = 0; for (const auto& gr : face->gaps) g += gr.count; return g; }(), 120);
+  EXPECT_GE(face->count, 117);
+  auto verified = VerifyBundle(done.path);
+  ASSERT_TRUE(verified.ok());
+  EXPECT_TRUE(verified->ok) << (verified->problems.empty() ? "" : verified->problems[0]);
+  // A file changed after the fact fails verification.
+  std::ofstream(done.path + "/A/phone/scene_3_iPhone.csv", std::ios::app) << "x";
+  EXPECT_FALSE(VerifyBundle(done.path)->ok);
+}
+
+TEST_F(PhoneTest, ALateConfirmIsRetriedACutTransferIsRetriedAndACsvOffTheTakeIsAWarning) {
+  Build();
+  app_.set_confirm(FakeLiveLinkApp::Confirm::kLate);
+  app_.set_cut_next_transfer(true);
+  EXPECT_TRUE(studio_->Arm({.slate = "scene", .take_number = 3, .overwrite = false, .scenario = {}, .notes = ""}).ok());
+  auto take = studio_->StartTake(std::nullopt, 300);
+  ASSERT_TRUE(take.ok());
+  // The CSV starts 3 s after the take: the phone was not recording at its start.
+  app_.set_files(Csv(*take->start_frame + 90, *take->start_frame + 150), "mov");
+  ASSERT_TRUE(studio_->StopTake({.at_label = std::nullopt, .after_seconds = 1.5}).ok());
+  auto done = studio_->WaitForTake(take->id, 30000);
+  ASSERT_TRUE(done.ok());
+  const TakeManifest m = WaitForPhones(done->path);
+  ASSERT_EQ(m.phones.size(), 1u);
+  EXPECT_EQ(m.phones[0].state, "fetched") << m.phones[0].detail;
+  EXPECT_EQ(app_.transfers(), 3);  // the cut transfer, its retry, the MOV
+  ASSERT_FALSE(m.phones[0].warnings.empty());
+  EXPECT_NE(m.phones[0].warnings[0].find("after the take's start"), std::string::npos) << m.phones[0].warnings[0];
+}
+
+TEST_F(PhoneTest, APhoneThatNeverConfirmsIsAFaultOnTheTakeNotABlockedTake) {
+  Build();
+  app_.set_confirm(FakeLiveLinkApp::Confirm::kNever);
+  const auto t0 = std::chrono::steady_clock::now();
+  const TakeInfo done = RunTake(1.0);
+  EXPECT_EQ(done.state, TakeState::kComplete) << done.failure;
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(15));
+  const TakeManifest m = WaitForPhones(done.path);
+  ASSERT_EQ(m.phones.size(), 1u);
+  EXPECT_EQ(m.phones[0].state, "failed");
+  EXPECT_NE(m.phones[0].detail.find("did not confirm /RecordStart"), std::string::npos) << m.phones[0].detail;
+  EXPECT_EQ(phone_->state().health, "not recording after a start");
+  bool degraded = false;
+  std::string detail;
+  for (const DeviceStatus& d : studio_->Snapshot().devices) {
+    if (d.info.id != "A/phone") continue;
+    degraded = d.degraded;
+    detail = d.detail;
+  }
+  EXPECT_TRUE(degraded) << detail;
+  EXPECT_NE(detail.find("not recording after a start"), std::string::npos) << detail;
+}
+
+}  // namespace
+}  // namespace duet
