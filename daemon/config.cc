@@ -8,6 +8,7 @@
 #include "daemon/backends.h"
 #include "sim/sim_backends.h"
 #include "duet/base/status_macros.h"
+#include "duet/drivers/usb.h"
 #include "generator/motion/bvh.h"
 #include "nlohmann/json.hpp"
 
@@ -304,6 +305,13 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
       r.Get("voice_pitch_hz", &rig.voice_pitch_hz);
       std::string skeleton_bvh;
       r.Get("skeleton_bvh", &skeleton_bvh);
+      std::string rig_usb;
+      r.Get("rig_usb", &rig_usb);
+      if (!rig_usb.empty()) {
+        if (auto u = ParseRigUsb(rig_usb); !u.ok()) {
+          return absl::InvalidArgumentError(absl::StrCat("actors[", i, "].rig_usb: ", u.status().message()));
+        }
+      }
       json mics = json::object();
       if (const json* m = r.Child("mics")) mics = *m;
       json video = json::object();
@@ -330,6 +338,7 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
       DUET_RETURN_IF_ERROR(backends.Validate(BackendRole::kRig, video_backend, video, where, {"backend"}));
       c.rig_backends.push_back(video_backend);
       c.rig_blocks.push_back(video);
+      c.rig_usbs.push_back(rig_usb);
       c.phone_backends.push_back(phone_backend);
       c.phone_blocks.push_back(phone);
       if (!skeleton_bvh.empty()) {
@@ -465,6 +474,7 @@ absl::StatusOr<std::unique_ptr<Studio>> BuildStudio(const StudioConfig& config, 
     rc.rig_carries_mics = carried;
     const bool has_phone = i < config.phone_backends.size() && !config.phone_backends[i].empty();
     rc.rig_has_phone = has_phone;
+    rc.rig_usb = i < config.rig_usbs.size() ? config.rig_usbs[i] : "";
     rc.color = ImageMode{rig.color_width, rig.color_height, rig.color_rate};
     rc.depth = ImageMode{rig.depth_width, rig.depth_height, rig.depth_rate};
     if (!rb->make_devices) return absl::InvalidArgumentError(absl::StrCat(rc.where, ".backend ", rb->name, " makes no rig"));

@@ -34,6 +34,7 @@ struct StudioConfig {
   std::vector<nlohmann::json> mics_blocks;
   std::vector<std::string> rig_backends;         // per actor (`actors[].video`); "sim" when absent
   std::vector<nlohmann::json> rig_blocks;
+  std::vector<std::string> rig_usbs;             // per actor (`actors[].rig_usb`); "" when none
   std::vector<std::string> phone_backends;       // per actor (`actors[].phone`); "" when none
   std::vector<nlohmann::json> phone_blocks;
   // LTC output following the house clock (`ltc_out`); empty backend: off.

@@ -34,6 +34,7 @@ add_library(duet_drivers STATIC
   timecode/ltc_output.cc
   timecode/ltc_output_planner.cc
   timecode/mtc_parser.cc
+  usb/usb.cc
   vicon/capture_trigger.cc
   vicon/object_stream.cc
   vicon/object_stream_receiver.cc

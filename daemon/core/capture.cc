@@ -153,6 +153,13 @@ void CaptureStream::PushAudio(std::shared_ptr<const CapturedAudio> audio) {
 void CaptureStream::ReportFault(const std::string& detail, bool lost) {
   {
     std::lock_guard<std::mutex> lock(mu_);
+    // A frame device that went away and came back (a re-plugged camera) restarts with a phase of
+    // its own: its stamps are learnt afresh rather than bent onto the line from before. Audio
+    // keeps its line: its sample counter is re-anchored by the device.
+    if (stats_.lost && !lost && descriptor_.kind != StreamKind::kAudio && descriptor_.timestamps == TimestampKind::kStamped) {
+      timeline_.Reset();
+      ++stats_.relearned;
+    }
     stats_.fault = detail;
     stats_.lost = lost;
   }

@@ -40,6 +40,7 @@ struct StreamStats {
   std::string fault;
   TimelineStats timeline;     // the clock fit's gate
   FrameIndexStats counter;    // frame streams: counter wraps and jumps renumbered
+  uint64_t relearned = 0;     // stamped frame streams: clock fits started afresh after the device came back
 };
 
 // The gate and fit a stream of this kind gets.

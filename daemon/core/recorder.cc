@@ -729,7 +729,11 @@ absl::Status TakeRecorder::SetStop(int64_t stop_frame) {
   {
     std::lock_guard<std::mutex> lock(mu_);
     if (IsTerminal(info_.state)) return absl::FailedPreconditionError("take already ended");
-    if (info_.stop_frame) return absl::FailedPreconditionError("take already has a stop frame");
+    // A stop may be brought forward (never pushed back): the caller keeps it at or after now, so
+    // no writer has passed it.
+    if (info_.stop_frame && stop_frame >= *info_.stop_frame) {
+      return absl::FailedPreconditionError("take already has a stop frame at or before that one");
+    }
     if (stop_frame <= *info_.start_frame) {
       return absl::InvalidArgumentError("stop frame must be after the start frame");
     }

@@ -143,7 +143,14 @@ void Studio::Shutdown() {
     active = recorder_.get();
   }
   if (active != nullptr) {
-    if (!active->info().stop_frame) (void)StopTake(StopRequest{});
+    // Stop now, also when the scheduled stop lies further ahead; a take whose start has not come
+    // yet is aborted.
+    const auto now_frame = house_.FrameAt(clock_->Now());
+    if (active->info().start_frame && now_frame && static_cast<double>(*active->info().start_frame) > *now_frame) {
+      (void)AbortTake();
+    } else {
+      (void)StopTake(StopRequest{});
+    }
     active->Wait();
   }
   {
@@ -332,6 +339,12 @@ absl::StatusOr<TakeInfo> Studio::StartTake(const std::optional<std::string>& at_
     if (static_cast<double>(start) < earliest) {
       return absl::InvalidArgumentError(absl::StrCat("start ", *at_label, " is before the pre-roll"));
     }
+    // A label more than ten minutes ahead is a mistake (or yesterday's time said after noon),
+    // not a take to hold the studio for.
+    if (static_cast<double>(start) > now_frame + kMaxStartAheadS * options_.house_rate.fps()) {
+      return absl::InvalidArgumentError(absl::StrCat("start ", *at_label, " is more than ", kMaxStartAheadS / 60,
+                                                     " minutes ahead (or long past)"));
+    }
   } else {
     const int lead = lead_ms > 0 ? lead_ms : options_.default_lead_ms;
     start = static_cast<int64_t>(std::ceil(now_frame + lead * options_.house_rate.fps() / 1000.0));
@@ -396,7 +409,8 @@ absl::StatusOr<TakeInfo> Studio::StopTake(const StopRequest& request) {
                                              : std::string("no take is recording"));
   }
   const TakeInfo info = recorder_->info();
-  if (info.state != TakeState::kRecording) {
+  // A stopping take may have its stop brought forward (to now at the earliest).
+  if (info.state != TakeState::kRecording && info.state != TakeState::kStopping) {
     return absl::FailedPreconditionError(absl::StrCat("take ", info.id, " is ", TakeStateName(info.state)));
   }
   int64_t stop = 0;
@@ -413,6 +427,17 @@ absl::StatusOr<TakeInfo> Studio::StopTake(const StopRequest& request) {
     const auto now_frame = house_.FrameAt(clock_->Now());
     if (!now_frame) return absl::UnavailableError("house timecode is not locked");
     stop = std::max<int64_t>(static_cast<int64_t>(std::ceil(*now_frame)), *info.start_frame + 1);
+  }
+  if (info.stop_frame) {
+    const auto now_frame = house_.FrameAt(clock_->Now());
+    if (!now_frame) return absl::UnavailableError("house timecode is not locked");
+    const int64_t earliest = std::max<int64_t>(static_cast<int64_t>(std::ceil(*now_frame)), *info.start_frame + 1);
+    if (stop >= *info.stop_frame) {
+      return absl::FailedPreconditionError(absl::StrCat("take ", info.id, " already stops at ",
+                                                        Timecode::OfFrameCount(*info.stop_frame, options_.house_rate).ToString()));
+    }
+    stop = std::max(stop, earliest);
+    if (stop >= *info.stop_frame) return recorder_->info();  // its stop is already upon us
   }
   DUET_RETURN_IF_ERROR(recorder_->SetStop(stop));
   return recorder_->info();

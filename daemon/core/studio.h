@@ -80,6 +80,9 @@ struct StopRequest {
   // neither: now
 };
 
+// The furthest ahead a take's start label may lie.
+inline constexpr int kMaxStartAheadS = 600;
+
 // Thread-safe.
 class Studio {
  public:

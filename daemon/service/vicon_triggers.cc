@@ -49,11 +49,11 @@ ViconTriggerCounts ViconTriggers::counts() const {
   return counts_;
 }
 
-absl::StatusOr<std::string> ViconTriggers::LabelAt(MonoNs t) const {
+absl::StatusOr<std::string> ViconTriggers::LabelAt(MonoNs t, int64_t not_before) const {
   const auto frame = studio_->house().FrameAt(t);
   if (!frame) return absl::UnavailableError("house timecode is not locked");
   const FrameRate rate = studio_->house().rate();
-  auto tc = Timecode::FromFrames(static_cast<int64_t>(std::ceil(*frame - 1e-6)), rate);
+  auto tc = Timecode::FromFrames(std::max(static_cast<int64_t>(std::ceil(*frame - 1e-6)), not_before), rate);
   if (!tc.ok()) return tc.status();
   return tc->ToString();
 }
@@ -66,9 +66,11 @@ int64_t ViconTriggers::DelayMsUntil(int64_t house_frame) const {
 
 void ViconTriggers::OnTrigger(const ViconTrigger& t, const std::string& source, MonoNs arrival) {
   const MonoNs at = arrival + static_cast<MonoNs>(t.delay_ms) * 1'000'000;
+  // Held while the studio acts on the trigger, so that the take watcher, which announces takes
+  // to the peers, knows which peer started (or ended) a take before it sees the take change.
+  std::unique_lock<std::mutex> lock(mu_);
   auto refuse = [&](const absl::Status& s) {
     spdlog::warn("Vicon {} \"{}\" from {} refused: {}", ViconTriggerTypeName(t.type), t.name, source, std::string(s.message()));
-    std::lock_guard<std::mutex> lock(mu_);
     ++counts_.refused;
   };
   if (t.type == ViconTrigger::Type::kStart) {
@@ -82,30 +84,34 @@ void ViconTriggers::OnTrigger(const ViconTrigger& t, const std::string& source, 
     }
     auto label = LabelAt(at);
     if (!label.ok()) return refuse(label.status());
+    // Recorded first: the take's change reaches the watcher as soon as it starts.
+    pending_source_ = source;
     auto started = studio_->StartTake(*label, 0);
+    pending_source_.clear();
     if (!started.ok()) return refuse(started.status());
     spdlog::info("Vicon CaptureStart \"{}\" from {}: take {} starts at {}", t.name, source, started->id, *label);
-    std::lock_guard<std::mutex> lock(mu_);
     started_by_[started->id] = source;
     ++counts_.takes_started;
     return;
   }
   if (t.type == ViconTrigger::Type::kStop) {
+    const StudioSnapshot snap = studio_->Snapshot();
+    if (snap.current_take) started_by_.emplace(snap.current_take->id, source);  // nothing goes back to the peer that stopped it
     if (t.result == "CANCEL") {
       auto aborted = studio_->AbortTake();
       if (!aborted.ok()) return refuse(aborted.status());
-      std::lock_guard<std::mutex> lock(mu_);
       ++counts_.takes_aborted;
-      started_by_[aborted->id] = source;  // nothing goes back to the peer that cancelled
       return;
     }
-    auto label = LabelAt(at);
+    // A stop that arrives before the start frame has come ends the take on its first frame.
+    const int64_t after_start =
+        snap.current_take && snap.current_take->start_frame ? *snap.current_take->start_frame + 1 : 0;
+    auto label = LabelAt(at, after_start);
     if (!label.ok()) return refuse(label.status());
     StopRequest stop;
     stop.at_label = *label;
     auto stopped = studio_->StopTake(stop);
     if (!stopped.ok()) return refuse(stopped.status());
-    std::lock_guard<std::mutex> lock(mu_);
     ++counts_.takes_stopped;
     return;
   }
@@ -128,6 +134,7 @@ void ViconTriggers::WatchTakes() {
     {
       std::lock_guard<std::mutex> lock(mu_);
       if (auto it = started_by_.find(take.id); it != started_by_.end()) except = it->second;
+      if (except.empty() && !pending_source_.empty() && take.state == TakeState::kRecording) except = pending_source_;
       const bool started = start_sent_.count(take.id) > 0;
       const bool stopped = stop_sent_.count(take.id) > 0;
       if (take.state == TakeState::kRecording && take.start_frame && !started) {

@@ -49,8 +49,8 @@ class ViconTriggers {
       : studio_(studio), config_(std::move(config)), clock_(clock) {}
   void OnTrigger(const ViconTrigger& t, const std::string& source, MonoNs arrival);
   void WatchTakes();
-  // The label of the first house frame at or after `t`.
-  absl::StatusOr<std::string> LabelAt(MonoNs t) const;
+  // The label of the first house frame at or after `t`, and not before `not_before`.
+  absl::StatusOr<std::string> LabelAt(MonoNs t, int64_t not_before = 0) const;
   int64_t DelayMsUntil(int64_t house_frame) const;
 
   Studio* const studio_;
@@ -62,6 +62,7 @@ class ViconTriggers {
 
   mutable std::mutex mu_;
   std::map<std::string, std::string> started_by_;  // take id -> the peer whose trigger started it
+  std::string pending_source_;                     // the peer whose start the studio is acting on
   std::set<std::string> start_sent_, stop_sent_;
   ViconTriggerCounts counts_;
 };

@@ -9,6 +9,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "duet/drivers/registry.h"
+#include "duet/drivers/usb.h"
 #include "duet/drivers/v4l2.h"
 
 namespace duet {
@@ -39,7 +40,9 @@ absl::StatusOr<v4l2::RigConfig> RigFrom(const json& b, const std::string& w, con
   v4l2::RigConfig r;
   auto device = StringOf(b, w, "device", "");
   if (!device.ok()) return device.status();
-  if (device->empty()) return KeyError(w, "device", "required: the rig camera's USB serial, USB path (1-2) or sysfs path");
+  if (device->empty()) {
+    return KeyError(w, "device", "required (or the actor's rig_usb): the rig camera's USB serial, USB path (1-2) or sysfs path");
+  }
   r.device = *device;
   auto cf = StringOf(b, w, "color_format", "MJPG");
   if (!cf.ok()) return cf.status();
@@ -80,17 +83,31 @@ absl::StatusOr<v4l2::RigConfig> RigFrom(const json& b, const std::string& w, con
 
 }  // namespace
 
-void RegisterV4l2Backend(BackendRegistry* registry, v4l2::Syscalls* sys, std::string sysfs_root, std::string dev_root) {
+void RegisterV4l2Backend(BackendRegistry* registry, v4l2::Syscalls* sys, std::string sysfs_root, std::string dev_root,
+                         std::function<std::unique_ptr<UsbContext>()> usb) {
   Backend rig;
   rig.name = "v4l2";
   rig.role = BackendRole::kRig;
   rig.keys = {"device", "color_format", "depth_format", "buffers", "watchdog_periods", "jpeg_quality"};
   rig.validate = [](const json& b, const std::string& w) -> absl::Status {
-    return RigFrom(b, w, ImageMode{640, 480, {30, 1}}, ImageMode{640, 480, {30, 1}}).status();
+    // The camera may be named by the actor's rig_usb instead (checked when the rig is made).
+    json with_device = b;
+    if (!with_device.contains("device")) with_device["device"] = "(rig_usb)";
+    return RigFrom(with_device, w, ImageMode{640, 480, {30, 1}}, ImageMode{640, 480, {30, 1}}).status();
   };
-  rig.make_devices = [sys, sysfs_root, dev_root](const BackendContext& c) -> absl::StatusOr<std::vector<std::unique_ptr<Device>>> {
-    auto r = RigFrom(c.block, c.where, c.color, c.depth);
+  rig.make_devices = [sys, sysfs_root, dev_root, usb](const BackendContext& c) -> absl::StatusOr<std::vector<std::unique_ptr<Device>>> {
+    json block = c.block;
+    std::optional<RigUsb> rig_usb;
+    if (!c.rig_usb.empty()) {
+      auto parsed = ParseRigUsb(c.rig_usb);
+      if (!parsed.ok()) return parsed.status();
+      rig_usb = *parsed;
+      if (!block.contains("device")) block["device"] = parsed->serial;  // the camera's own serial
+    }
+    auto r = RigFrom(block, c.where, c.color, c.depth);
     if (!r.ok()) return r.status();
+    r->rig_usb = rig_usb;
+    r->usb_context = usb;
     r->actor = c.actor;
     r->sysfs_root = sysfs_root;
     r->dev_root = dev_root;

@@ -144,6 +144,11 @@ class StreamCapture {
     std::lock_guard<std::mutex> lock(mu_);
     return stats_;
   }
+  // The rig's USB device arrived: try the nodes now instead of at the end of the backoff.
+  void Nudge() { thread_.Wake(); }
+  void ReportFault(const std::string& detail, bool lost) {
+    if (out_ != nullptr) out_->ReportFault(detail, lost);
+  }
 
  private:
   absl::StatusOr<OpenedNodes> OpenNodes() {
@@ -368,11 +373,35 @@ class RigImpl final : public RigDevice {
         return s;
       }
     }
+    if (config_.rig_usb) {
+      presence_ = std::make_unique<RigPresence>(*config_.rig_usb, [this](bool present, const std::string& path) {
+        const std::string what = absl::StrCat("USB rig ", config_.rig_usb->ToString(), present ? " arrived at " : " left ", path);
+        for (auto& c : captures_) {
+          if (present) {
+            c->Nudge();
+          } else {
+            c->ReportFault(what, true);
+          }
+        }
+      });
+      usb_ = config_.usb_context ? config_.usb_context() : MakeLibusbContext();
+      RigPresence* presence = presence_.get();
+      if (absl::Status s = usb_->Watch([presence](bool arrived, const UsbDeviceId& d) { presence->OnEvent(arrived, d); });
+          !s.ok()) {
+        // The rig still works without hotplug: re-opens then wait for their backoff.
+        spdlog::warn("{}: no USB hotplug: {}", info_.id, std::string(s.message()));
+        usb_.reset();
+      }
+    }
     return absl::OkStatus();
   }
   void Stop() override {
+    if (usb_) usb_->Stop();
+    usb_.reset();
     for (auto& c : captures_) c->Stop();
   }
+  uint64_t usb_arrivals() const override { return presence_ ? presence_->arrivals() : 0; }
+  uint64_t usb_departures() const override { return presence_ ? presence_->departures() : 0; }
   std::vector<NodeStats> node_stats() const override {
     std::vector<NodeStats> out;
     for (const auto& c : captures_) out.push_back(c->stats());
@@ -383,6 +412,8 @@ class RigImpl final : public RigDevice {
   const RigConfig config_;
   DeviceInfo info_;
   std::vector<std::unique_ptr<StreamCapture>> captures_;
+  std::unique_ptr<RigPresence> presence_;
+  std::unique_ptr<UsbContext> usb_;
 };
 
 }  // namespace

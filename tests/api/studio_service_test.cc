@@ -122,8 +122,18 @@ TEST_F(StudioServiceTest, BadTimecodesAreInvalidArgument) {
   EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_NE(s.error_message().find("25:61:00:00"), std::string::npos);
   grpc::ClientContext ctx2;
-  req.mutable_at()->set_label("00:00:01:00");  // long before the pre-roll
+  // Six hours ago: long before the pre-roll (whatever the time of day the test runs at).
+  const int64_t now = static_cast<int64_t>(*studio_->house().FrameAt(SystemClock::Get()->Now()));
+  const int64_t day = studio_->house().rate().frames_per_day();
+  const int64_t six_hours_ago = ((now - 6 * 3600 * 30) % day + day) % day;
+  req.mutable_at()->set_label(Timecode::FromFrames(six_hours_ago, studio_->house().rate()).value().ToString());
   EXPECT_EQ(stub_->StartTake(&ctx2, req, &out).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  // Six hours ahead: refused too, rather than holding the studio until then.
+  grpc::ClientContext ctx3;
+  req.mutable_at()->set_label(Timecode::FromFrames((now + 6 * 3600 * 30) % day, studio_->house().rate()).value().ToString());
+  const grpc::Status ahead = stub_->StartTake(&ctx3, req, &out);
+  EXPECT_EQ(ahead.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(ahead.error_message().find("minutes ahead"), std::string::npos) << ahead.error_message();
 }
 
 TEST_F(StudioServiceTest, RecordVerifyAndWatchATake) {

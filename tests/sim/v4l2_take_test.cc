@@ -7,6 +7,7 @@
 #include <cmath>
 #include <thread>
 
+#include "absl/strings/str_cat.h"
 #include "daemon/bundle/mcap.h"
 #include "daemon/config.h"
 #include "daemon/core/manifest.h"
@@ -18,6 +19,7 @@
 #include "foxglove/RawImage.pb.h"
 #include "sim/sim.h"
 #include "sim/sim_backends.h"
+#include "tests/support/fake_usb.h"
 #include "tests/support/fake_v4l2.h"
 #include "tests/support/temp_dir.h"
 
@@ -117,7 +119,11 @@ TEST(V4l2TakeTest, AnUnpluggedCameraLeavesAGapOfItsAbsenceAndTheFramesMatchTheTr
       if (p > lo + 0.1 && p < hi - 0.1) ++surely;
       if (p > lo - 0.1 && p < hi + 0.1) ++maybe;
     }
-    EXPECT_GE(r->count, surely);
+    // A free-running camera whose phase sits near a slot edge may slip one frame (a duplicate
+    // dropped, a one-frame gap) while its line is learnt again after the re-open.
+    const int64_t slips = r->drops.count("duplicate") ? r->drops.at("duplicate") : 0;
+    EXPECT_LE(slips, 1);
+    EXPECT_GE(r->count + slips, surely);
     EXPECT_LE(r->count, maybe);
     auto map = MappedFile::Open(done->path + "/" + r->file).value();
     auto scan = mcap::Scan(map.view()).value();
@@ -172,6 +178,84 @@ TEST(V4l2TakeTest, AnUnpluggedCameraLeavesAGapOfItsAbsenceAndTheFramesMatchTheTr
   auto verified = VerifyBundle(done->path);
   ASSERT_TRUE(verified.ok());
   EXPECT_TRUE(verified->ok);
+}
+
+// With the rig's USB identity configured, hotplug re-opens the camera the moment it is back: a
+// rig unplugged for 2 s leaves a gap of 2 s on each of its streams, give or take the frame the
+// driver needs to start streaming.
+TEST(UsbHotplugTakeTest, ARigUnpluggedForTwoSecondsLeavesATwoSecondGapOnEveryStream) {
+  testing::TempDir dir;
+  FakeV4l2 cam(dir.path() + "/fake");
+  const Rational k30{30, 1};
+  cam.AddUsbDevice("1-2", "8086", "0b07", "RS-A",
+                   {{"video0", "1-2:1.0", false, {{FourCc("Z16 "), 320, 240, k30}}},
+                    {"video2", "1-2:1.3", false, {{FourCc("MJPG"), 320, 240, k30}}}});
+  testing::FakeUsbBus bus;
+  const UsbDeviceId rig{0x8086, 0x0b07, "RS-A", "1-2"};
+  bus.Plug(rig);
+  BackendRegistry registry;
+  sim::RegisterSimBackends(&registry);
+  RegisterV4l2Backend(&registry, &cam, cam.sysfs_root(), cam.dev_root(), [&bus] { return bus.NewContext(); });
+  auto config = ParseStudioConfig(R"({"actors": [
+      {"name": "A", "rig_usb": "8086:0b07:RS-A", "color_width": 320, "color_height": 240, "color_rate": 30,
+       "depth_width": 320, "depth_height": 240, "depth_rate": 30, "video": {"backend": "v4l2", "watchdog_periods": 6}},
+      {"name": "B", "color_width": 512, "color_height": 64, "depth_width": 64, "depth_height": 48}]})", registry);
+  ASSERT_TRUE(config.ok()) << config.status();
+  config->root = dir.path() + "/takes";
+  auto built = BuildStudio(*config, SystemClock::Get(), registry, nullptr);
+  ASSERT_TRUE(built.ok()) << built.status();
+  std::unique_ptr<Studio> studio = std::move(*built);
+  ASSERT_TRUE(studio->Start().ok());
+  ASSERT_TRUE(studio->WaitForLock(5000).ok());
+  auto events = studio->events().Subscribe(1024);
+  std::this_thread::sleep_for(std::chrono::seconds(2));
+  ASSERT_TRUE(studio->Arm({.slate = "usb", .take_number = 0, .overwrite = false, .scenario = {}, .notes = ""}).ok());
+  auto take = studio->StartTake(std::nullopt, 0);
+  ASSERT_TRUE(take.ok());
+  const int64_t start = *take->start_frame;
+  while (*studio->house().FrameAt(SystemClock::Get()->Now()) < static_cast<double>(start) + 30) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  cam.Unplug("1-2");
+  bus.Unplug("1-2");
+  std::this_thread::sleep_for(std::chrono::milliseconds(2000));
+  cam.Replug("1-2");
+  bus.Plug(rig);
+  ASSERT_TRUE(studio->StopTake({.at_label = std::nullopt, .after_seconds = 5.0}).ok());
+  auto done = studio->WaitForTake(take->id, 30000);
+  ASSERT_TRUE(done.ok());
+  ASSERT_EQ(done->state, TakeState::kComplete) << done->failure;
+  studio->Shutdown();
+  auto m = ReadManifest(done->path).value();
+  for (const char* name : {"A/color", "A/depth"}) {
+    const StreamRecord* r = Find(m, name);
+    ASSERT_NE(r, nullptr) << name;
+    EXPECT_EQ(r->count + GapTotal(*r), 150) << name;
+    // 2 s is 60 frames; the re-open follows the arrival at once (no backoff), plus a frame for
+    // the first buffer and one for the slot edges.
+    EXPECT_GE(GapTotal(*r), 59) << name;
+    EXPECT_LE(GapTotal(*r), 64) << name;
+    std::string gaps;
+    for (const GapRecord& g : r->gaps) gaps += absl::StrCat(" ", g.at - start, "+", g.count, " ", g.cause);
+    ASSERT_FALSE(r->gaps.empty()) << name;
+    // Besides the unplug's gap, at most a one-frame slip (with its duplicate) while the re-opened
+    // camera's line is learnt again.
+    const int64_t slips = r->drops.count("duplicate") ? r->drops.at("duplicate") : 0;
+    EXPECT_LE(r->gaps.size(), 1u + static_cast<size_t>(slips)) << name << gaps;
+    EXPECT_LE(slips, 1) << name;
+    EXPECT_LE(r->gaps[0].count, 63) << name << gaps;
+    EXPECT_GE(r->gaps[0].count, 59) << name << gaps;
+    EXPECT_NEAR(static_cast<double>(r->gaps[0].at), static_cast<double>(start + 30), 2.0) << name;
+  }
+  bool left = false, back = false;
+  while (auto e = events->Next(0, nullptr)) {
+    if (e->type != StudioEvent::Type::kDeviceFault || e->device_id != "A/rig") continue;
+    if (e->lost && e->detail.find("USB rig 8086:0b07:RS-A left 1-2") != std::string::npos) left = true;
+    if (left && !e->lost) back = true;
+  }
+  EXPECT_TRUE(left);
+  EXPECT_TRUE(back);
+  EXPECT_TRUE(VerifyBundle(done->path)->ok);
 }
 
 }  // namespace

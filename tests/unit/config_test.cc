@@ -121,6 +121,15 @@ TEST(ConfigTest, TheSeedStudioConfigNamesItsHardwareBackends) {
   EXPECT_EQ(c->mics_backends[0], "alsa");
   EXPECT_EQ(c->mics_blocks[1].at("pcm"), "hw:CARD=RigB,DEV=0");
   EXPECT_EQ(c->mocap_backend, "vicon");
+  EXPECT_EQ(c->mocap_block.at("source"), "192.168.10.2");
+  ASSERT_EQ(c->rig_backends.size(), 2u);
+  EXPECT_EQ(c->rig_backends[1], "v4l2");
+  EXPECT_EQ(c->rig_blocks[0].at("device"), "RIG-A-SERIAL");
+  ASSERT_EQ(c->phone_backends.size(), 2u);
+  EXPECT_EQ(c->phone_backends[0], "livelink");
+  EXPECT_EQ(c->phone_blocks[1].at("osc"), "192.168.20.12:8000");
+  EXPECT_EQ(c->vicon_triggers.send, std::vector<std::string>{"192.168.10.2:30"});
+  EXPECT_EQ(c->vicon_triggers.listen, "0.0.0.0:30");
 }
 
 TEST(ConfigTest, BackendKeysAreCheckedByTheNamedBackend) {

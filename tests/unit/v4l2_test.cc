@@ -405,3 +405,36 @@ TEST(V4l2BackendTest, TheVideoBlockIsCheckedKeyByKey) {
 
 }  // namespace
 }  // namespace duet
+
+#include "duet/drivers/usb.h"
+
+namespace duet {
+namespace {
+
+TEST(UsbRigTest, ARigIsItsVidPidAndSerialAndHotplugIsIdempotent) {
+  auto rig = ParseRigUsb("8086:0b07:123456789012");
+  ASSERT_TRUE(rig.ok()) << rig.status();
+  EXPECT_EQ(rig->vid, 0x8086);
+  EXPECT_EQ(rig->pid, 0x0b07);
+  EXPECT_EQ(rig->ToString(), "8086:0b07:123456789012");
+  for (const char* bad : {"8086:0b07", "808:0b07:x", "zzzz:0b07:x", "8086:0b07:"}) EXPECT_FALSE(ParseRigUsb(bad).ok()) << bad;
+  std::vector<std::string> changes;
+  RigPresence p(*rig, [&](bool present, const std::string& path) { changes.push_back((present ? "+" : "-") + path); });
+  const UsbDeviceId other{0x8086, 0x0b07, "999", "1-3"};
+  const UsbDeviceId mine{0x8086, 0x0b07, "123456789012", "1-2"};
+  p.OnEvent(false, {0x8086, 0x0b07, "", "1-2"});  // a departure without an arrival
+  p.OnEvent(true, other);                          // another camera of the same model
+  p.OnEvent(true, mine);
+  p.OnEvent(true, mine);                           // reported twice (ENUMERATE and the event)
+  EXPECT_TRUE(p.present());
+  p.OnEvent(false, {0x8086, 0x0b07, "", "1-3"});  // the other one leaves
+  EXPECT_TRUE(p.present());
+  p.OnEvent(false, {0x8086, 0x0b07, "", "1-2"});
+  p.OnEvent(true, {0x8086, 0x0b07, "123456789012", "2-1.4"});  // back on another port
+  EXPECT_EQ(changes, (std::vector<std::string>{"+1-2", "-1-2", "+2-1.4"}));
+  EXPECT_EQ(p.arrivals(), 2u);
+  EXPECT_EQ(p.departures(), 1u);
+}
+
+}  // namespace
+}  // namespace duet

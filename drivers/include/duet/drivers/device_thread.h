@@ -40,17 +40,28 @@ class DeviceThread {
     std::lock_guard<std::mutex> lock(mu_);
     return stop_;
   }
-  // Sleeps `ms` or until Stop(); false once stopping.
+  // Sleeps `ms` or until Stop() or Wake(); false once stopping.
   bool SleepFor(int ms) {
     std::unique_lock<std::mutex> lock(mu_);
-    cv_.wait_for(lock, std::chrono::milliseconds(ms), [this] { return stop_; });
+    cv_.wait_for(lock, std::chrono::milliseconds(ms), [this] { return stop_ || wake_; });
+    wake_ = false;
     return !stop_;
+  }
+  // Ends the current (or next) SleepFor early: something the thread waits for happened (a
+  // device came back).
+  void Wake() {
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      wake_ = true;
+    }
+    cv_.notify_all();
   }
 
  private:
   mutable std::mutex mu_;
   std::condition_variable cv_;
   bool stop_ = false;
+  bool wake_ = false;
   std::thread thread_;
 };
 

@@ -40,6 +40,7 @@ struct BackendContext {
   bool rig_carries_mics = false; // kRig: the mics backend is carried by this rig
   ImageMode color, depth;        // kRig: the actor's color and depth modes
   bool rig_has_phone = false;    // kRig: the actor's phone gives the face stream
+  std::string rig_usb;           // kRig: the actor's `rig_usb` ("vid:pid:serial"), "" when none
   std::vector<std::string> actors;  // kMocap: every actor, in config order
   Rational rate;                 // kMocap: its frame rate
   size_t mocap_objects = 0;      // kMocap: objects in a complete frame
@@ -98,12 +99,13 @@ void RegisterHardwareBackends(BackendRegistry* registry);
 namespace v4l2 {
 class Syscalls;
 }  // namespace v4l2
+class UsbContext;
 
 // Head rig "v4l2": color and depth through `sys` (the kernel's, or a test's fake device), the
 // rig's nodes found under `sysfs_root` and `dev_root`. RegisterHardwareBackends registers it on
 // the kernel.
 void RegisterV4l2Backend(BackendRegistry* registry, v4l2::Syscalls* sys, std::string sysfs_root = "/sys",
-                         std::string dev_root = "/dev");
+                         std::string dev_root = "/dev", std::function<std::unique_ptr<UsbContext>()> usb = nullptr);
 
 struct PhoneConfig;
 // An actor's phone block (`actors[].phone`, backend "livelink"); INVALID_ARGUMENT naming a bad key.

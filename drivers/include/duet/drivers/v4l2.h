@@ -19,6 +19,7 @@
 #include "absl/status/statusor.h"
 #include "duet/base/clock.h"
 #include "duet/drivers/device.h"
+#include "duet/drivers/usb.h"
 
 namespace duet::v4l2 {
 
@@ -186,6 +187,10 @@ struct RigConfig {
   int jpeg_queue = 8;              // raw frames waiting for the encoder; more are dropped, counted
   std::string sysfs_root = "/sys";
   std::string dev_root = "/dev";
+  // The rig's USB identity (`actors[].rig_usb`): its arrivals re-open the nodes at once, its
+  // departures are reported on every stream. Absent: no hotplug watch.
+  std::optional<RigUsb> rig_usb;
+  UsbContextFactory usb_context;   // MakeLibusbContext when empty
 };
 
 struct NodeStats {
@@ -204,6 +209,8 @@ struct NodeStats {
 class RigDevice : public Device {
  public:
   virtual std::vector<NodeStats> node_stats() const = 0;
+  virtual uint64_t usb_arrivals() const = 0;    // hotplug arrivals of the rig's USB device
+  virtual uint64_t usb_departures() const = 0;
 };
 
 // A head rig's color and depth over V4L2. The nodes are found through sysfs by the rig's USB
