@@ -1,5 +1,6 @@
 #include "daemon/config.h"
 
+#include <algorithm>
 #include <chrono>
 #include <ctime>
 #include <set>
@@ -335,6 +336,13 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
       c.mics_blocks.push_back(mics);
       const std::string where = absl::StrCat("actors[", i, "].video");
       DUET_ASSIGN_OR_RETURN(const std::string video_backend, BackendOf(video, where, "sim"));
+      // A rig backend that names its camera by `device` takes the rig_usb serial as its default.
+      if (!rig_usb.empty() && !video.contains("device")) {
+        if (auto rb = backends.Find(BackendRole::kRig, video_backend); rb.ok() &&
+            std::find((*rb)->keys.begin(), (*rb)->keys.end(), "device") != (*rb)->keys.end()) {
+          video["device"] = ParseRigUsb(rig_usb)->serial;
+        }
+      }
       DUET_RETURN_IF_ERROR(backends.Validate(BackendRole::kRig, video_backend, video, where, {"backend"}));
       c.rig_backends.push_back(video_backend);
       c.rig_blocks.push_back(video);

@@ -90,10 +90,7 @@ void RegisterV4l2Backend(BackendRegistry* registry, v4l2::Syscalls* sys, std::st
   rig.role = BackendRole::kRig;
   rig.keys = {"device", "color_format", "depth_format", "buffers", "watchdog_periods", "jpeg_quality"};
   rig.validate = [](const json& b, const std::string& w) -> absl::Status {
-    // The camera may be named by the actor's rig_usb instead (checked when the rig is made).
-    json with_device = b;
-    if (!with_device.contains("device")) with_device["device"] = "(rig_usb)";
-    return RigFrom(with_device, w, ImageMode{640, 480, {30, 1}}, ImageMode{640, 480, {30, 1}}).status();
+    return RigFrom(b, w, ImageMode{640, 480, {30, 1}}, ImageMode{640, 480, {30, 1}}).status();
   };
   rig.make_devices = [sys, sysfs_root, dev_root, usb](const BackendContext& c) -> absl::StatusOr<std::vector<std::unique_ptr<Device>>> {
     json block = c.block;
