@@ -11,7 +11,10 @@ namespace duet {
 double JitterBoundNs(const StreamDescriptor& stream) {
   if (stream.kind == StreamKind::kAudio) return 5e6;
   const double period_ns = 1e9 / std::max(stream.rate.value(), 1e-9);
-  return std::max(0.25 * period_ns, 2e6);
+  // Arrival times spread with the host's scheduling (the lower envelope places them all the
+  // same); stamped times should not.
+  const double share = stream.timestamps == TimestampKind::kArrival ? 0.4 : 0.25;
+  return std::max(share * period_ns, 2e6);
 }
 
 HealthVerdict JudgeStreamTiming(const StreamDescriptor& stream, const ClockFitRecord& fit) {

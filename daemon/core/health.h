@@ -6,7 +6,8 @@
 //   - degraded when its fitted rate strays more than kRateTolerance from its nominal rate (a
 //     device whose counter or clock does not mean what it says: spoofed frame numbers, a wrong
 //     mode), or when its timing jitter (the fit's residual RMS) passes its bound: a quarter of a
-//     frame period for frame streams, at least 2 ms, and 5 ms for audio periods.
+//     frame period for stamped frame streams, 0.4 of one for arrival times, at least 2 ms, and
+//     5 ms for audio periods.
 
 #include <string>
 

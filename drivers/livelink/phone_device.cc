@@ -233,12 +233,9 @@ class LiveLinkPhone final : public PhoneDevice {
   absl::StatusOr<std::vector<std::string>> Command(const char* path, const std::vector<std::string>& strings,
                                                    const std::vector<int>& ints, const std::string& confirm) {
     for (int attempt = 0; attempt < std::max(1, config_.retries); ++attempt) {
-      size_t seen;
       {
         std::lock_guard<std::mutex> lock(mu_);
-        seen = replies_.size();
-        replies_.clear();
-        (void)seen;
+        replies_.clear();  // a confirm counts only when it answers this try
       }
       Send(path, strings, ints);
       std::unique_lock<std::mutex> lock(mu_);
