@@ -6,6 +6,8 @@
 #include <set>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
 #include "daemon/backends.h"
 #include "sim/sim_backends.h"
 #include "duet/base/status_macros.h"
@@ -414,6 +416,33 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
   DUET_RETURN_IF_ERROR(top.Finish());
   DUET_RETURN_IF_ERROR(ValidateStudioConfig(c));
   return c;
+}
+
+std::vector<ProbeEntry> ConfiguredRigs(const StudioConfig& config, const std::vector<ProbeEntry>& found) {
+  std::vector<ProbeEntry> out;
+  for (size_t i = 0; i < config.rigs.size(); ++i) {
+    const std::string& actor = config.rigs[i].actor;
+    const std::string rig_usb = i < config.rig_usbs.size() ? config.rig_usbs[i] : "";
+    const json block = i < config.rig_blocks.size() ? config.rig_blocks[i] : json::object();
+    std::string serial = block.is_object() ? block.value("device", "") : "";
+    std::string usb_id;
+    if (auto u = ParseRigUsb(rig_usb); u.ok()) {
+      serial = u->serial;
+      usb_id = absl::StrFormat("%04x:%04x", u->vid, u->pid);
+    }
+    if (serial.empty()) continue;  // a simulated rig
+    std::vector<std::string> where;
+    for (const ProbeEntry& e : found) {
+      const bool named = e.description.find("serial " + serial) != std::string::npos || e.name == serial;
+      if (!named || (!usb_id.empty() && e.kind == "usb" && e.name != usb_id)) continue;
+      where.push_back(absl::StrCat(e.kind, " ", e.name));
+    }
+    const std::string what = rig_usb.empty() ? absl::StrCat("video device ", serial) : absl::StrCat("rig_usb ", rig_usb);
+    out.push_back({"rig", actor,
+                   where.empty() ? absl::StrCat(actor, "'s ", what, ": not found") : absl::StrCat(actor, "'s ", what, ": ", absl::StrJoin(where, ", ")),
+                   ""});
+  }
+  return out;
 }
 
 absl::StatusOr<std::unique_ptr<Studio>> BuildStudio(const StudioConfig& config, const Clock* clock,

@@ -60,6 +60,11 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& json,
 absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& json);  // StudioBackends()
 absl::Status ValidateStudioConfig(const StudioConfig& config);
 
+// duetd --probe with a config: each actor's configured rig (its rig_usb, or its video.device)
+// against what the probe found, as entries of kind "rig" named by actor: where it is, or that
+// it is missing.
+std::vector<ProbeEntry> ConfiguredRigs(const StudioConfig& config, const std::vector<ProbeEntry>& found);
+
 // Builds the studio and its devices (not started). `world`, when given, receives the simulated
 // studio's ground truth, for tests that script it.
 absl::StatusOr<std::unique_ptr<Studio>> BuildStudio(const StudioConfig& config, const Clock* clock,

@@ -19,8 +19,12 @@
 
 namespace {
 
-int PrintProbe(bool as_json) {
-  const std::vector<duet::ProbeEntry> found = duet::ProbeMachine();
+// `config`, when given, adds each actor's configured rig and where it was found.
+int PrintProbe(bool as_json, const duet::StudioConfig* config) {
+  std::vector<duet::ProbeEntry> found = duet::ProbeMachine();
+  if (config != nullptr) {
+    for (duet::ProbeEntry& e : duet::ConfiguredRigs(*config, found)) found.push_back(std::move(e));
+  }
   if (as_json) {
     nlohmann::ordered_json j = nlohmann::ordered_json::array();
     for (const auto& e : found) {
@@ -65,7 +69,7 @@ int main(int argc, char** argv) {
     return app.exit(e) == 0 ? 0 : 2;
   }
   spdlog::set_level(spdlog::level::from_str(log_level));
-  if (probe) return PrintProbe(probe_json);
+  if (probe && config_path.empty()) return PrintProbe(probe_json, nullptr);
 
   // Signals are taken by sigwait below; block them before any thread exists.
   sigset_t signals;
@@ -88,6 +92,7 @@ int main(int argc, char** argv) {
     }
     config = *parsed;
   }
+  if (probe) return PrintProbe(probe_json, &config);
   if (!listen.empty()) config.listen = listen;
   if (!root.empty()) config.root = root;
 

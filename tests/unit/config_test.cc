@@ -151,3 +151,27 @@ TEST(ConfigTest, BackendKeysAreCheckedByTheNamedBackend) {
 
 }  // namespace
 }  // namespace duet
+
+namespace duet {
+namespace {
+
+TEST(ConfigTest, ProbeShowsEachConfiguredRigByActor) {
+  auto c = ParseStudioConfig(R"({"actors": [
+      {"name": "A", "rig_usb": "8086:0b07:RS-A", "video": {"backend": "v4l2"}},
+      {"name": "B", "video": {"backend": "v4l2", "device": "RS-B"}},
+      {"name": "C"}]})");
+  ASSERT_TRUE(c.ok()) << c.status();
+  const std::vector<ProbeEntry> found = {
+      {"usb", "8086:0b07", "path 1-2 serial RS-A", ""},
+      {"v4l2", "/dev/video0", "Intel RealSense (USB 1-2 8086:0b07 serial RS-A) video Z16", ""},
+      {"usb", "046d:0825", "path 3-1 serial RS-A", ""}};  // another maker's device with that serial
+  const std::vector<ProbeEntry> rigs = ConfiguredRigs(*c, found);
+  ASSERT_EQ(rigs.size(), 2u);  // C's rig is simulated
+  EXPECT_EQ(rigs[0].kind, "rig");
+  EXPECT_EQ(rigs[0].name, "A");
+  EXPECT_EQ(rigs[0].description, "A's rig_usb 8086:0b07:RS-A: usb 8086:0b07, v4l2 /dev/video0");
+  EXPECT_EQ(rigs[1].description, "B's video device RS-B: not found");
+}
+
+}  // namespace
+}  // namespace duet
