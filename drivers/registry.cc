@@ -7,6 +7,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "asio.hpp"
+#include "config_block.h"
 #include "duet/drivers/hardware.h"
 #include "duet/drivers/livelink.h"
 #include "duet/drivers/v4l2.h"
@@ -17,19 +18,8 @@ namespace {
 
 using nlohmann::json;
 
-absl::Status KeyError(const std::string& where, const std::string& key, const std::string& why) {
-  return absl::InvalidArgumentError(absl::StrCat(where, ".", key, ": ", why));
-}
-
-template <typename T>
-absl::StatusOr<T> Get(const json& block, const std::string& where, const std::string& key, T fallback) {
-  if (!block.contains(key)) return fallback;
-  try {
-    return block.at(key).get<T>();
-  } catch (const json::exception& e) {
-    return KeyError(where, key, e.what());
-  }
-}
+using config_block::Get;
+using config_block::KeyError;
 
 absl::StatusOr<PcmConfig> PcmFrom(const json& block, const std::string& where, int default_rate,
                                    const char* default_format) {

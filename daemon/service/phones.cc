@@ -71,8 +71,6 @@ void PhoneTakes::OnTake(const TakeInfo& take) {
   {
     std::lock_guard<std::mutex> lock(mu_);
     t = &takes_[take.id];
-    if (takes_.size() > 64) takes_.erase(takes_.begin());  // the oldest ids sort first within a day
-    t = &takes_[take.id];
   }
   if (take.state == TakeState::kRecording && !t->start_sent) {
     t->start_sent = true;
@@ -124,6 +122,11 @@ void PhoneTakes::OnTake(const TakeInfo& take) {
       records.push_back(r);
     }
     if (absl::Status s = SaveRecords(take.path, records); !s.ok()) spdlog::warn("take {}: phone records: {}", take.id, std::string(s.message()));
+  }
+  // A take that has ended needs nothing more from the watcher (a later fetch reads take.json).
+  if (IsTerminal(take.state)) {
+    std::lock_guard<std::mutex> lock(mu_);
+    takes_.erase(take.id);
   }
 }
 

@@ -8,6 +8,7 @@
 // Sizes and rates are the actor's flat color_* and depth_* keys.
 
 #include "absl/strings/str_cat.h"
+#include "../config_block.h"
 #include "duet/drivers/registry.h"
 #include "duet/drivers/usb.h"
 #include "duet/drivers/v4l2.h"
@@ -17,23 +18,9 @@ namespace {
 
 using nlohmann::json;
 
-absl::Status KeyError(const std::string& where, const std::string& key, const std::string& why) {
-  return absl::InvalidArgumentError(absl::StrCat(where, ".", key, ": ", why));
-}
-
-absl::StatusOr<int> IntIn(const json& b, const std::string& w, const char* key, int fallback, int lo, int hi) {
-  if (!b.contains(key)) return fallback;
-  if (!b.at(key).is_number_integer()) return KeyError(w, key, "must be an integer");
-  const int64_t v = b.at(key).get<int64_t>();
-  if (v < lo || v > hi) return KeyError(w, key, absl::StrCat("must be ", lo, "-", hi));
-  return static_cast<int>(v);
-}
-
-absl::StatusOr<std::string> StringOf(const json& b, const std::string& w, const char* key, const char* fallback) {
-  if (!b.contains(key)) return std::string(fallback);
-  if (!b.at(key).is_string()) return KeyError(w, key, "must be a string");
-  return b.at(key).get<std::string>();
-}
+using config_block::IntIn;
+using config_block::KeyError;
+using config_block::StringOf;
 
 // The rig's config from its block; `color` and `depth` carry the flat sizes and rates.
 absl::StatusOr<v4l2::RigConfig> RigFrom(const json& b, const std::string& w, const ImageMode& color, const ImageMode& depth) {

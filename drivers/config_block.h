@@ -1,0 +1,48 @@
+#pragma once
+// Reading a backend's config block, for the backends in drivers/ (not a public header): every
+// error names the key as `where.key`.
+
+#include <cstdint>
+#include <string>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "absl/strings/str_cat.h"
+#include "nlohmann/json.hpp"
+
+namespace duet::config_block {
+
+inline absl::Status KeyError(const std::string& where, const std::string& key, const std::string& why) {
+  return absl::InvalidArgumentError(absl::StrCat(where, ".", key, ": ", why));
+}
+
+// `key` as T, or `fallback` when absent; the JSON library's reason when it is not a T.
+template <typename T>
+absl::StatusOr<T> Get(const nlohmann::json& block, const std::string& where, const std::string& key, T fallback) {
+  if (!block.contains(key)) return fallback;
+  try {
+    return block.at(key).get<T>();
+  } catch (const nlohmann::json::exception& e) {
+    return KeyError(where, key, e.what());
+  }
+}
+
+// An integer in [lo, hi], or `fallback` when absent.
+inline absl::StatusOr<int> IntIn(const nlohmann::json& b, const std::string& w, const char* key, int fallback, int lo,
+                                 int hi) {
+  if (!b.contains(key)) return fallback;
+  if (!b.at(key).is_number_integer()) return KeyError(w, key, "must be an integer");
+  const int64_t v = b.at(key).get<int64_t>();
+  if (v < lo || v > hi) return KeyError(w, key, absl::StrCat("must be ", lo, "-", hi));
+  return static_cast<int>(v);
+}
+
+// A string, or `fallback` when absent.
+inline absl::StatusOr<std::string> StringOf(const nlohmann::json& b, const std::string& w, const char* key,
+                                            const char* fallback) {
+  if (!b.contains(key)) return std::string(fallback);
+  if (!b.at(key).is_string()) return KeyError(w, key, "must be a string");
+  return b.at(key).get<std::string>();
+}
+
+}  // namespace duet::config_block
