@@ -18,6 +18,8 @@ add_library(duet_core STATIC
   core/events.cc
   core/frame_index.cc
   core/health.cc
+  core/readiness.cc
+  core/request_log.cc
   core/house_clock.cc
   core/interact_export.cc
   core/live_mic.cc

@@ -532,6 +532,10 @@ absl::StatusOr<std::unique_ptr<Studio>> BuildStudio(const StudioConfig& config, 
       mc.actor = rig.actor;
       mc.actor_index = static_cast<int>(i);
       mc.audio_rate = rig.audio_rate;
+      mc.rig_usb = i < config.rig_usbs.size() ? config.rig_usbs[i] : "";
+      if (i < config.rig_blocks.size() && config.rig_blocks[i].is_object()) {
+        mc.rig_device = config.rig_blocks[i].value("device", "");
+      }
       if (!mb->make_device) return absl::InvalidArgumentError(absl::StrCat(mc.where, ".backend ", mb->name, " makes no microphones"));
       DUET_ASSIGN_OR_RETURN(std::unique_ptr<Device> dev, mb->make_device(mc));
       studio->AddDevice(std::move(dev));

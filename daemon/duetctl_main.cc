@@ -77,6 +77,27 @@ void PrintTake(const v1::Take& t) {
   std::cout << "\n";
 }
 
+// After a take's line: the devices an arm found not ready, and where each device's data began.
+void PrintTakeDevices(const v1::Take& t) {
+  for (const v1::DeviceReadiness& r : t.not_ready()) {
+    std::printf("  not ready  %-14s %s\n", r.device_id().c_str(), r.reason().c_str());
+  }
+  for (const v1::DeviceStart& d : t.device_starts()) {
+    if (!d.has_first()) {
+      std::string missing;
+      for (const v1::StreamStart& s : d.streams()) {
+        if (!s.has_first()) missing += (missing.empty() ? "" : ", ") + s.stream();
+      }
+      std::printf("  first      %-14s no data yet from %s\n", d.device_id().c_str(), missing.c_str());
+    } else if (d.late_frames() == 0) {
+      std::printf("  first      %-14s %s  on the start frame\n", d.device_id().c_str(), d.first().label().c_str());
+    } else {
+      std::printf("  first      %-14s %s  %lld frames late\n", d.device_id().c_str(), d.first().label().c_str(),
+                  static_cast<long long>(d.late_frames()));
+    }
+  }
+}
+
 void PrintDevice(const v1::Device& d) {
   const char* health = d.health() == v1::DEVICE_HEALTH_OK ? "ok" : d.health() == v1::DEVICE_HEALTH_LOST ? "LOST" : "degraded";
   std::printf("  %-10s %-9s %-10s %-5s %s\n", d.id().c_str(), d.kind().c_str(), d.backend().c_str(), health,
@@ -302,6 +323,7 @@ int main(int argc, char** argv) {
 
   auto* status = app.add_subcommand("status", "house timecode, lock, devices, disk, current take");
   auto* devices = app.add_subcommand("devices", "devices and their streams");
+  auto* ready = app.add_subcommand("ready", "whether every device can record now (exit 1 when one cannot)");
   int max_events = 0;
   auto* events = app.add_subcommand("events", "take state changes and device faults as they happen");
   events->add_option("--max", max_events, "exit after this many events");
@@ -321,12 +343,21 @@ int main(int argc, char** argv) {
   arm->add_flag("--overwrite", overwrite, "replace an existing take of that name");
   arm->add_option("--scenario", scenario, "scenario field key=value (relationship, emotion, ...)");
   arm->add_option("--notes", notes, "free text");
+  std::string request_id;
+  arm->add_option("--request-id", request_id, "a repeat with the same id answers what the first did");
 
   std::string at;
   unsigned lead_ms = 0;
   auto* start = take->add_subcommand("start", "start the armed take");
   start->add_option("--at", at, "start timecode hh:mm:ss:ff (default: next frame after the lead)");
   start->add_option("--lead-ms", lead_ms, "lead time in ms when --at is not given (default 500)");
+  bool when_ready = false, start_no_wait = false;
+  double ready_timeout = 60;
+  start->add_flag("--when-ready", when_ready, "wait until every device is ready, then start after the lead");
+  start->add_option("--ready-timeout", ready_timeout, "seconds --when-ready waits before giving up")
+      ->capture_default_str()->check(CLI::Range(0.1, 3600.0));
+  start->add_flag("--no-wait", start_no_wait, "reply at once, before each device's first frame is known");
+  start->add_option("--request-id", request_id, "a repeat with the same id answers what the first did");
 
   double after = 0;
   bool no_wait = false;
@@ -334,11 +365,14 @@ int main(int argc, char** argv) {
   auto* stop_at = stop->add_option("--at", at, "exclusive stop timecode hh:mm:ss:ff");
   stop->add_option("--after", after, "seconds after the take's start frame")->excludes(stop_at);
   stop->add_flag("--no-wait", no_wait, "return once the stop is scheduled");
+  stop->add_option("--request-id", request_id, "a repeat with the same id answers what the first did");
 
   auto* abort = take->add_subcommand("abort", "abort the armed or recording take");
   std::string id;
   auto* show = take->add_subcommand("show", "a take's streams and files");
   show->add_option("id", id, "take id (YYYY-MM-DD/slate_NNN)")->required();
+  auto* fetch_phone = take->add_subcommand("fetch-phone", "fetch a take's phone files the phone did not hand over");
+  fetch_phone->add_option("id", id, "take id (YYYY-MM-DD/slate_NNN)")->required();
   auto* verify = take->add_subcommand("verify", "re-read every file of a take and check it");
   verify->add_option("id", id, "take id or bundle folder")->required();
 
@@ -362,6 +396,20 @@ int main(int argc, char** argv) {
 
   if (status->parsed()) return Status(c);
   if (devices->parsed()) return Devices(c);
+  if (ready->parsed()) {
+    v1::ReadinessResponse r;
+    auto ctx = Call();
+    if (auto s = c.stub->GetReadiness(ctx.get(), {}, &r); !s.ok()) return Fail(s, c);
+    if (c.json) {
+      PrintJson(r);
+    } else {
+      for (const v1::DeviceReadiness& d : r.devices()) {
+        std::printf("  %-14s %-9s %s\n", d.device_id().c_str(), d.ready() ? "ready" : "NOT READY", d.reason().c_str());
+      }
+      std::printf(r.ready() ? "ready to roll\n" : "not ready\n");
+    }
+    return r.ready() ? 0 : 1;
+  }
   if (events->parsed()) return Events(c, max_events);
   if (takes->parsed()) {
     v1::ListTakesResponse r;
@@ -384,22 +432,36 @@ int main(int argc, char** argv) {
       }
       (*arm_req.mutable_scenario())[kv.substr(0, eq)] = kv.substr(eq + 1);
     }
+    arm_req.set_request_id(request_id);
     v1::Take t;
     auto ctx = Call();
     if (auto s = c.stub->ArmTake(ctx.get(), arm_req, &t); !s.ok()) return Fail(s, c);
-    if (c.json) PrintJson(t);
-    else PrintTake(t);
+    if (c.json) {
+      PrintJson(t);
+    } else {
+      PrintTake(t);
+      PrintTakeDevices(t);
+    }
     return 0;
   }
   if (start->parsed()) {
     v1::StartTakeRequest req;
     if (!at.empty()) req.mutable_at()->set_label(at);
     req.set_lead_ms(lead_ms);
+    req.set_when_ready(when_ready);
+    req.set_ready_timeout_ms(static_cast<uint32_t>(ready_timeout * 1000));
+    req.set_wait_first_frames(!start_no_wait);
+    req.set_request_id(request_id);
     v1::Take t;
-    auto ctx = Call();
+    // Long enough for the readiness wait and a start up to 10 s ahead plus the device timeout.
+    auto ctx = Call(static_cast<int>((when_ready ? ready_timeout : 0) + 30));
     if (auto s = c.stub->StartTake(ctx.get(), req, &t); !s.ok()) return Fail(s, c);
-    if (c.json) PrintJson(t);
-    else PrintTake(t);
+    if (c.json) {
+      PrintJson(t);
+    } else {
+      PrintTake(t);
+      PrintTakeDevices(t);
+    }
     return 0;
   }
   if (stop->parsed()) {
@@ -407,6 +469,7 @@ int main(int argc, char** argv) {
     if (!at.empty()) req.mutable_at()->set_label(at);
     else if (after > 0) req.set_after_seconds(after);
     else req.set_now(true);
+    req.set_request_id(request_id);
     v1::Take t;
     auto ctx = Call();
     if (auto s = c.stub->StopTake(ctx.get(), req, &t); !s.ok()) return Fail(s, c);
@@ -426,6 +489,31 @@ int main(int argc, char** argv) {
     return 0;
   }
   if (show->parsed()) return ShowTake(c, id, false);
+  if (fetch_phone->parsed()) {
+    v1::FetchPhoneFilesRequest req;
+    req.set_id(id);
+    v1::FetchPhoneFilesResponse r;
+    // A transfer may take its 30 s timeout, per file and retry.
+    auto ctx = Call(300);
+    if (auto s = c.stub->FetchPhoneFiles(ctx.get(), req, &r); !s.ok()) return Fail(s, c);
+    if (c.json) {
+      PrintJson(r);
+    } else {
+      for (const v1::PhoneTake& p : r.phones()) {
+        std::printf("%s  %s%s%s\n", p.actor().c_str(), p.state().c_str(), p.detail().empty() ? "" : ": ",
+                    p.detail().c_str());
+        for (const v1::PhoneFile& f : p.files()) {
+          std::printf("  %-40s %12llu bytes  from %s\n", f.file().c_str(), static_cast<unsigned long long>(f.bytes()),
+                      f.phone_path().c_str());
+        }
+        for (const std::string& w : p.warnings()) std::printf("  warning: %s\n", w.c_str());
+      }
+    }
+    for (const v1::PhoneTake& p : r.phones()) {
+      if (p.state() != "fetched") return 1;
+    }
+    return 0;
+  }
   if (verify->parsed()) {
     v1::VerifyTakeRequest req;
     std::error_code ec;

@@ -140,8 +140,9 @@ int main(int argc, char** argv) {
                  config.vicon_triggers.listen.empty() ? "" : ", listening on " + config.vicon_triggers.listen);
   }
   // The actors' phones follow the takes (record, stop, hand over their files).
-  std::unique_ptr<duet::PhoneTakes> phones = duet::PhoneTakes::Start(studio->get());
+  std::shared_ptr<duet::PhoneTakes> phones = duet::PhoneTakes::Start(studio->get());
   if (phones->phones() > 0) spdlog::info("{} phone(s) record with each take", phones->phones());
+  (*server)->studio_service()->SetPhones(phones);
   const int port = (*server)->port();
   spdlog::info("duetd listening on {} (port {}), bundles in {}", config.listen, port, config.root);
 
@@ -149,6 +150,7 @@ int main(int argc, char** argv) {
   sigwait(&signals, &sig);
   spdlog::info("signal {}: finishing the current take and shutting down", sig);
   vicon.reset();
+  (*server)->studio_service()->SetPhones(nullptr);
   phones.reset();
   previews.Shutdown();
   (*studio)->Shutdown();

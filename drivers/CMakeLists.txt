@@ -16,6 +16,7 @@ target_link_libraries(duet_base PUBLIC absl::status absl::statusor absl::strings
 duet_warnings(duet_base)
 
 add_library(duet_drivers STATIC
+  alsa/cards.cc
   alsa/mics_device.cc
   alsa/pcm_capture.cc
   livelink/csv.cc
@@ -34,6 +35,7 @@ add_library(duet_drivers STATIC
   timecode/ltc_output.cc
   timecode/ltc_output_planner.cc
   timecode/mtc_parser.cc
+  usb/sysfs.cc
   usb/usb.cc
   vicon/capture_trigger.cc
   vicon/object_stream.cc

@@ -13,6 +13,7 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "duet/base/unique_fd.h"
+#include "duet/drivers/alsa_cards.h"
 #include "duet/drivers/registry.h"
 #include "duet/drivers/v4l2.h"
 
@@ -20,12 +21,21 @@ namespace duet {
 namespace {
 
 void ProbeAlsa(std::vector<ProbeEntry>* out) {
+  const std::vector<SoundCard> sysfs_cards = ListSoundCards();
   int card = -1;
   while (snd_card_next(&card) == 0 && card >= 0) {
     char* name = nullptr;
     snd_card_get_longname(card, &name);
     const std::string hw = absl::StrCat("hw:", card);
-    out->push_back({"alsa-card", hw, name ? name : "", ""});
+    std::string description = name ? name : "";
+    for (const SoundCard& c : sysfs_cards) {
+      // A rig's card: named by its USB device, which `mics.pcm: "rig"` finds again after a re-plug.
+      if (c.index == card && !c.usb_path.empty()) {
+        absl::StrAppend(&description, "; usb ", c.vid, ":", c.pid, " on ", c.usb_path,
+                        c.serial.empty() ? "" : " serial " + c.serial);
+      }
+    }
+    out->push_back({"alsa-card", hw, description, ""});
     free(name);
     snd_ctl_t* ctl = nullptr;
     if (snd_ctl_open(&ctl, hw.c_str(), 0) < 0) continue;

@@ -10,6 +10,7 @@
 #include "config_block.h"
 #include "duet/drivers/hardware.h"
 #include "duet/drivers/livelink.h"
+#include "duet/drivers/usb.h"
 #include "duet/drivers/v4l2.h"
 #include "duet/drivers/vicon_trigger.h"
 
@@ -210,6 +211,14 @@ void RegisterHardwareBackends(BackendRegistry* registry) {
     auto m = mics(c.block, c.where, c.audio_rate);
     if (!m.ok()) return m.status();
     m->actor = c.actor;
+    if (m->pcm.pcm == "rig") {
+      // The sound card on the rig's own USB device: by the rig_usb serial, else the camera's name.
+      if (auto u = ParseRigUsb(c.rig_usb); u.ok() && !u->serial.empty()) m->rig_device = u->serial;
+      if (m->rig_device.empty()) m->rig_device = c.rig_device;
+      if (m->rig_device.empty()) {
+        return KeyError(c.where, "pcm", "\"rig\" needs the actor's rig_usb (with a serial) or video.device to find the card");
+      }
+    }
     return std::unique_ptr<Device>(MakeAlsaMicsDevice(*m));
   };
   (void)registry->Register(std::move(alsa));

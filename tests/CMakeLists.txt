@@ -24,11 +24,13 @@ duet_test_tier(duet_unit_tests
           unit/timecode_parsers_test.cc unit/house_clock_test.cc unit/live_mic_test.cc
           unit/frame_index_test.cc unit/cut_test.cc unit/ltc_output_test.cc
           unit/studio_wiring_test.cc unit/v4l2_test.cc support/fake_v4l2.cc unit/vicon_trigger_test.cc
+          unit/readiness_test.cc unit/usb_sound_card_test.cc
   LIBS duet_config duet_generator PkgConfig::TURBOJPEG
   LABELS unit)
 
 duet_test_tier(duet_sim_tests
   SOURCES sim/take_test.cc sim/daemon_test.cc sim/v4l2_take_test.cc support/fake_v4l2.cc sim/mocap_flood_test.cc
+          sim/ready_to_roll_test.cc
   LIBS duet_config duet_motion PkgConfig::TURBOJPEG
   LABELS sim)
 

@@ -23,6 +23,9 @@ NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(StreamRecord, name, kind, actor,
                                                 expected_count, first_device_index, time_reference, sample_format,
                                                 compression, stored_bytes, gaps, drops, clock_fit, sha256, free_running,
                                                 counter_jumps, counter_wraps)
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(StreamStartRecord, stream, first_frame, first_timecode, late_frames)
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(DeviceStartRecord, device_id, first_frame, first_timecode, late_frames,
+                                                streams)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(ExportRecord, kind, file, actor, source, count,
                                                 sample_rate, note, sha256)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(PhoneFileRecord, kind, file, phone_path, bytes, sha256)
@@ -34,7 +37,7 @@ NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(TakeManifest, schema_version, id
                                                 drop_frame, house_clock_fit, house_source,
                                                 timecode_events, timecode_outliers, live_mic, start_frame,
                                                 stop_frame, start_timecode, stop_timecode, streams,
-                                                exports, phones, failure, recovered, recovery_notes,
+                                                device_starts, exports, phones, failure, recovered, recovery_notes,
                                                 created_utc, updated_utc, software)
 
 std::string ManifestToJson(const TakeManifest& m) {

@@ -76,6 +76,24 @@ struct StreamRecord {
   int64_t counter_wraps = 0;     // frame streams: device counter wraps during the take
 };
 
+// Where one stream's own data began in the take: its first frame or sample from the device (a
+// device that started late leaves a late_start gap before it).
+struct StreamStartRecord {
+  std::string stream;          // "A/color"; audio: "A/mics"
+  int64_t first_frame = -1;    // house frames since midnight; -1: no data (yet)
+  std::string first_timecode;  // "" while first_frame is -1
+  int64_t late_frames = 0;     // first_frame - the take's start frame
+};
+
+// Where a device's data began: the house frame from which every one of its streams had data.
+struct DeviceStartRecord {
+  std::string device_id;
+  int64_t first_frame = -1;    // the latest of its streams' first frames; -1 while one has none
+  std::string first_timecode;
+  int64_t late_frames = 0;
+  std::vector<StreamStartRecord> streams;
+};
+
 struct ExportRecord {
   std::string kind = "audio";    // audio, bvh, actions, scenario
   std::string file;              // "export/A.wav"
@@ -134,6 +152,7 @@ struct TakeManifest {
   std::string start_timecode;
   std::string stop_timecode;
   std::vector<StreamRecord> streams;
+  std::vector<DeviceStartRecord> device_starts;  // each device's actual first frame
   std::vector<ExportRecord> exports;
   std::vector<PhoneRecord> phones;  // one per actor with a phone, once the take has ended
   std::string failure;           // why the take failed

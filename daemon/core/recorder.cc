@@ -5,6 +5,7 @@
 #include <soxr.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <deque>
 #include <filesystem>
@@ -130,6 +131,8 @@ class StreamWriter {
   // Recovery after a write error: make what is on disk as readable as possible.
   virtual void Salvage() = 0;
   virtual void Fill(const TakeTiming& t, std::vector<StreamRecord>* out) const = 0;
+  // Where the device's own data began in the take (first_frame -1 while none has come).
+  virtual StreamStartRecord StartRecord(const TakeTiming& t) const = 0;
   // Live-microphone switches so far (audio writers only).
   virtual void FillLiveMic(std::vector<LiveMicRecord>* out) const {}
   virtual std::vector<std::string> files() const = 0;
@@ -157,6 +160,11 @@ class StreamWriter {
     r->counter_wraps = now.counter.wraps - stats_at_open_.counter.wraps;
   }
 
+
+ public:
+  const StreamDescriptor& stream_descriptor() const { return stream_->descriptor(); }
+
+ protected:
   CaptureStream* stream_;
   const StreamStats stats_at_open_ = stream_->stats();
   MonoNs last_data_ns_ = 0;
@@ -390,6 +398,12 @@ class FrameWriter final : public StreamWriter {
     FillFit(&r);
     out->push_back(std::move(r));
   }
+  StreamStartRecord StartRecord(const TakeTiming& t) const override {
+    StreamStartRecord r;
+    r.stream = stream_->descriptor().name;
+    if (count_ > 0) r.first_frame = grid_.HouseFrameOf(first_slot_);
+    return r;
+  }
   std::vector<std::string> files() const override { return {rel_file_}; }
 
  private:
@@ -512,6 +526,7 @@ class AudioWriter final : public StreamWriter {
       const int64_t from = std::max(b.first_sample, next_sample_);
       const int64_t to = std::min(end, limit);
       if (to > from) {
+        if (!first_data_offset_) first_data_offset_ = from - *start_sample_;
         DUET_RETURN_IF_ERROR(WriteRange(b, from, to));
         next_sample_ = to;
       }
@@ -611,6 +626,15 @@ class AudioWriter final : public StreamWriter {
       out->push_back(std::move(r));
     }
   }
+  StreamStartRecord StartRecord(const TakeTiming& t) const override {
+    StreamStartRecord r;
+    r.stream = stream_->descriptor().name;
+    if (first_data_offset_) {
+      r.first_frame = start_frame_ + static_cast<int64_t>(static_cast<__int128>(*first_data_offset_) * house_.num() /
+                                                          (static_cast<__int128>(house_.den()) * rate_));
+    }
+    return r;
+  }
   std::vector<std::string> files() const override { return rel_files_; }
   void FillLiveMic(std::vector<LiveMicRecord>* out) const override {
     out->insert(out->end(), live_mic_.begin(), live_mic_.end());
@@ -631,6 +655,7 @@ class AudioWriter final : public StreamWriter {
   std::deque<std::shared_ptr<const CapturedAudio>> pending_;
   int64_t newest_end_ = 0;
   std::optional<int64_t> start_sample_, stop_sample_;
+  std::optional<int64_t> first_data_offset_;  // samples from the start to the device's first
   int64_t next_sample_ = 0;
   std::vector<GapRecord> gaps_;
   std::map<std::string, int64_t> drops_;
@@ -761,6 +786,46 @@ TakeInfo TakeRecorder::info() const {
   return info_;
 }
 
+std::vector<DeviceStartRecord> TakeRecorder::DeviceStarts() const {
+  const TakeTiming t = Timing();
+  std::vector<std::pair<std::string, StreamStartRecord>> streams;
+  for (const auto& slot : slots_) {
+    std::lock_guard<std::mutex> lock(slot->mu);
+    streams.emplace_back(slot->writer->stream_descriptor().device_id, slot->writer->StartRecord(t));
+  }
+  return GroupDeviceStarts(t.start_frame, t.house, std::move(streams));
+}
+
+std::vector<DeviceStartRecord> GroupDeviceStarts(int64_t start_frame, const FrameRate& house,
+                                                 std::vector<std::pair<std::string, StreamStartRecord>> streams) {
+  std::vector<DeviceStartRecord> out;
+  for (auto& [device_id, s] : streams) {
+    if (s.first_frame >= 0) {
+      s.late_frames = s.first_frame - start_frame;
+      s.first_timecode = Timecode::OfFrameCount(s.first_frame, house).ToString();
+    }
+    auto it = std::find_if(out.begin(), out.end(), [&](const DeviceStartRecord& d) { return d.device_id == device_id; });
+    if (it == out.end()) {
+      out.push_back(DeviceStartRecord{device_id});
+      it = out.end() - 1;
+    }
+    it->streams.push_back(std::move(s));
+  }
+  for (DeviceStartRecord& d : out) {
+    bool all = true;
+    int64_t latest = start_frame;
+    for (const StreamStartRecord& s : d.streams) {
+      all = all && s.first_frame >= 0;
+      latest = std::max(latest, s.first_frame);
+    }
+    if (!all) continue;
+    d.first_frame = latest;
+    d.late_frames = latest - start_frame;
+    d.first_timecode = Timecode::OfFrameCount(latest, house).ToString();
+  }
+  return out;
+}
+
 void TakeRecorder::Wait() {
   std::unique_lock<std::mutex> lock(mu_);
   cv_.wait(lock, [&] { return IsTerminal(info_.state); });
@@ -816,6 +881,7 @@ TakeManifest TakeRecorder::Snapshot(TakeState state) const {
     slot->writer->Fill(t, &m.streams);
     slot->writer->FillLiveMic(&m.live_mic);
   }
+  m.device_starts = DeviceStarts();
   if (free_ran) {
     for (StreamRecord& s : m.streams) s.free_running = true;
   }

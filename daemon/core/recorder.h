@@ -76,6 +76,9 @@ class TakeRecorder {
   absl::Status SetStop(int64_t stop_frame);
   void Abort();
   TakeInfo info() const;
+  // Where each device's data began so far (take.json's device_starts); a stream with no frame
+  // in the take yet has first_frame -1.
+  std::vector<DeviceStartRecord> DeviceStarts() const;
   // Blocks until the take reached a terminal state.
   void Wait();
 
@@ -106,6 +109,12 @@ class TakeRecorder {
   std::atomic<int64_t> stop_frame_{-1};  // mirrors info_.stop_frame for the writers, lock-free
   std::thread thread_;
 };
+
+// Groups streams' start records (paired with their device id, in order) by device: each
+// stream's late_frames and timecode filled, and the device's first frame the latest of its
+// streams' (-1 while one of them has none).
+std::vector<DeviceStartRecord> GroupDeviceStarts(int64_t start_frame, const FrameRate& house,
+                                                 std::vector<std::pair<std::string, StreamStartRecord>> streams);
 
 // Resamples `in` (mono, full-scale int32) to exactly `out_count` samples with libsoxr.
 absl::StatusOr<std::vector<int32_t>> ConformAudio(const std::vector<int32_t>& in,

@@ -39,6 +39,7 @@ TakeInfo InfoFromManifest(const TakeManifest& m, const std::string& dir) {
   t.failure = m.failure;
   t.scenario = m.scenario;
   t.notes = m.notes;
+  t.device_starts = m.device_starts;
   return t;
 }
 
@@ -128,6 +129,11 @@ void Studio::AddHouseFollower(std::unique_ptr<HouseFollower> follower) { followe
 
 void Studio::Shutdown() {
   if (!started_) return;
+  {
+    std::lock_guard<std::mutex> lock(pause_mu_);
+    closing_ = true;
+  }
+  pause_cv_.notify_all();
   // Finish what is recording: stop at the next frame, finalize, wait.
   TakeRecorder* active = nullptr;
   {
@@ -170,6 +176,10 @@ void Studio::Shutdown() {
   if (timecode_ != nullptr) timecode_->Stop();
   events_.CloseAll();
   started_ = false;
+  {
+    std::lock_guard<std::mutex> lock(pause_mu_);
+    closing_ = false;
+  }
 }
 
 void Studio::Watchdog() {
@@ -259,6 +269,17 @@ std::optional<TakeInfo> Studio::CurrentLocked() const {
 }
 
 absl::StatusOr<TakeInfo> Studio::Arm(const ArmRequest& request) {
+  return requests_.Run(request.request_id, "arm", [&]() -> absl::StatusOr<TakeInfo> {
+    DUET_ASSIGN_OR_RETURN(TakeInfo t, ArmNow(request));
+    for (DeviceReadiness& r : Readiness()) {
+      if (!r.ready) t.not_ready.push_back(std::move(r));
+    }
+    if (!t.not_ready.empty()) spdlog::warn("armed {}; not ready: {}", t.id, NotReadySummary(t.not_ready));
+    return t;
+  });
+}
+
+absl::StatusOr<TakeInfo> Studio::ArmNow(const ArmRequest& request) {
   DUET_RETURN_IF_ERROR(ValidateSlate(request.slate));
   std::lock_guard<std::mutex> lock(mu_);
   ReapFinished();
@@ -322,11 +343,120 @@ absl::StatusOr<TakeInfo> Studio::Arm(const ArmRequest& request) {
 }
 
 absl::StatusOr<TakeInfo> Studio::StartTake(const std::optional<std::string>& at_label, int lead_ms) {
+  StartRequest r;
+  r.at_label = at_label;
+  r.lead_ms = lead_ms;
+  return StartTake(r);
+}
+
+absl::StatusOr<TakeInfo> Studio::StartTake(const StartRequest& request) {
+  return requests_.Run(request.request_id, "start", [&] { return StartNow(request); });
+}
+
+absl::StatusOr<TakeInfo> Studio::StartNow(const StartRequest& request) {
+  std::string id;
+  if (request.when_ready) {
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      if (!armed_) {
+        auto cur = CurrentLocked();
+        return absl::FailedPreconditionError(cur ? absl::StrCat("take ", cur->id, " is ", TakeStateName(cur->state))
+                                                 : std::string("no take is armed"));
+      }
+      id = armed_->id;
+    }
+    DUET_RETURN_IF_ERROR(WaitUntilReady(id, request.ready_timeout_ms > 0 ? request.ready_timeout_ms
+                                                                          : kDefaultReadyTimeoutMs));
+  }
+  DUET_ASSIGN_OR_RETURN(TakeInfo t, StartArmed(request.at_label, request.lead_ms, id));
+  if (request.wait_first_frames) t.device_starts = WaitForDeviceStarts(t);
+  return t;
+}
+
+bool Studio::Pause(MonoNs deadline) {
+  std::unique_lock<std::mutex> lock(pause_mu_);
+  while (!closing_ && clock_->Now() < deadline) clock_->WaitUntil(lock, pause_cv_, deadline);
+  return !closing_;
+}
+
+absl::Status Studio::WaitUntilReady(const std::string& id, int timeout_ms) {
+  const MonoNs deadline = clock_->Now() + int64_t{timeout_ms} * kNsPerMs;
+  for (;;) {
+    const std::vector<DeviceReadiness> readiness = Readiness();
+    const std::string problems = NotReadySummary(readiness);
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      if (!armed_ || armed_->id != id) {
+        return absl::AbortedError(absl::StrCat("take ", id, " is no longer armed (aborted while waiting for devices)"));
+      }
+    }
+    if (problems.empty()) return absl::OkStatus();
+    const MonoNs now = clock_->Now();
+    if (now >= deadline) {
+      return absl::DeadlineExceededError(absl::StrCat("not ready after ", timeout_ms / 1000.0, " s: ", problems));
+    }
+    if (!Pause(std::min(deadline, now + 100 * kNsPerMs))) return absl::AbortedError("the studio is shutting down");
+  }
+}
+
+std::shared_ptr<TakeRecorder> Studio::FindRecorder(const std::string& id) const {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (recorder_ != nullptr && recorder_->info().id == id) return recorder_;
+  for (const auto& r : finishing_) {
+    if (r->info().id == id) return r;
+  }
+  return nullptr;
+}
+
+std::vector<DeviceStartRecord> Studio::WaitForDeviceStarts(const TakeInfo& take) {
+  const std::shared_ptr<TakeRecorder> rec = FindRecorder(take.id);
+  if (rec == nullptr || !take.start_frame) return {};
+  const auto start_ns = house_.MonoOfFrame(static_cast<double>(*take.start_frame));
+  if (!start_ns || *start_ns - clock_->Now() > int64_t{kMaxFirstFrameWaitS} * kNsPerSecond) return {};
+  // An audio stream's cut settles only once half a second past the start has arrived; a second
+  // beyond the device timeout covers that.
+  const MonoNs deadline = *start_ns + static_cast<int64_t>((options_.device_timeout_s + 1.0) * 1e9);
+  for (;;) {
+    std::vector<DeviceStartRecord> starts = rec->DeviceStarts();
+    const bool all = std::all_of(starts.begin(), starts.end(), [](const DeviceStartRecord& d) { return d.first_frame >= 0; });
+    const MonoNs now = clock_->Now();
+    if (all || now >= deadline || IsTerminal(rec->info().state) || !Pause(std::min(deadline, now + 20 * kNsPerMs))) {
+      return starts;
+    }
+  }
+}
+
+std::vector<DeviceReadiness> Studio::Readiness() const {
+  const StudioSnapshot snap = Snapshot();
+  std::vector<ReadinessCheck> checks;
+  {
+    std::lock_guard<std::mutex> lock(checks_mu_);
+    checks = checks_;
+  }
+  return JudgeReadiness(snap.lock, snap.devices, checks);
+}
+
+void Studio::AddReadinessCheck(ReadinessCheck check) {
+  std::lock_guard<std::mutex> lock(checks_mu_);
+  checks_.push_back(std::move(check));
+}
+
+void Studio::RemoveReadinessCheck(const std::string& id) {
+  std::lock_guard<std::mutex> lock(checks_mu_);
+  checks_.erase(std::remove_if(checks_.begin(), checks_.end(), [&](const ReadinessCheck& c) { return c.id == id; }),
+                checks_.end());
+}
+
+absl::StatusOr<TakeInfo> Studio::StartArmed(const std::optional<std::string>& at_label, int lead_ms,
+                                            const std::string& expected_id) {
   std::lock_guard<std::mutex> lock(mu_);
   if (!armed_) {
     auto cur = CurrentLocked();
     return absl::FailedPreconditionError(cur ? absl::StrCat("take ", cur->id, " is ", TakeStateName(cur->state))
                                              : std::string("no take is armed"));
+  }
+  if (!expected_id.empty() && armed_->id != expected_id) {
+    return absl::AbortedError(absl::StrCat("take ", expected_id, " is no longer armed (", armed_->id, " is)"));
   }
   if (house_.lock() != LockState::kLocked) return absl::UnavailableError("house timecode is not locked");
   const double now_frame = house_.FrameAt(clock_->Now()).value();
@@ -401,7 +531,13 @@ absl::StatusOr<TakeInfo> Studio::StartTake(const std::optional<std::string>& at_
 }
 
 absl::StatusOr<TakeInfo> Studio::StopTake(const StopRequest& request) {
-  std::lock_guard<std::mutex> lock(mu_);
+  return requests_.Run(request.request_id, "stop", [&]() -> absl::StatusOr<TakeInfo> {
+    std::lock_guard<std::mutex> lock(mu_);
+    return StopLocked(request);
+  });
+}
+
+absl::StatusOr<TakeInfo> Studio::StopLocked(const StopRequest& request) {
   ReapFinished();
   if (recorder_ == nullptr) {
     auto cur = CurrentLocked();
@@ -455,6 +591,8 @@ absl::StatusOr<TakeInfo> Studio::AbortTake() {
     }
     armed_.reset();
     PublishTake(t);
+    lock.unlock();
+    pause_cv_.notify_all();  // a start waiting for this take's devices sees it gone
     return t;
   }
   if (recorder_ == nullptr) return absl::FailedPreconditionError("no take to abort");
@@ -585,6 +723,7 @@ absl::StatusOr<std::pair<TakeInfo, std::string>> Studio::GetTake(const std::stri
       if (r->info().path == dir) info = r->info();
     }
   }
+  info.device_starts = m.device_starts;
   return std::make_pair(info, json);
 }
 

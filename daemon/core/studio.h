@@ -13,9 +13,12 @@
 #include "absl/base/thread_annotations.h"
 #include "absl/status/statusor.h"
 #include "daemon/core/capture.h"
+#include "daemon/core/device_status.h"
 #include "daemon/core/events.h"
 #include "daemon/core/house_clock.h"
+#include "daemon/core/readiness.h"
 #include "daemon/core/recorder.h"
+#include "daemon/core/request_log.h"
 #include "daemon/core/take.h"
 #include "daemon/core/verify.h"
 #include "duet/base/clock.h"
@@ -41,20 +44,6 @@ struct StudioOptions {
   std::map<std::string, motion::Skeleton> skeletons;
 };
 
-struct StreamStatus {
-  StreamDescriptor descriptor;
-  StreamStats stats;
-  ClockFitRecord fit;
-};
-
-struct DeviceStatus {
-  DeviceInfo info;
-  bool lost = false;
-  bool degraded = false;  // streaming, but a stream's timing is off (daemon/core/health.h)
-  std::string detail;
-  std::vector<StreamStatus> streams;
-};
-
 struct StudioSnapshot {
   std::optional<Timecode> now;
   LockState lock = LockState::kNoSignal;
@@ -72,16 +61,35 @@ struct ArmRequest {
   bool overwrite = false;
   std::map<std::string, std::string> scenario;
   std::string notes;
+  std::string request_id;  // a repeat with the same id answers what the first did (request_log.h)
+};
+
+struct StartRequest {
+  std::optional<std::string> at_label;  // timecode label at house rate; absent: after the lead
+  int lead_ms = 0;                      // 0: the studio's default lead
+  // Wait until every device is ready (readiness.h), then start on the next frame after the lead
+  // (or at `at_label`); DEADLINE_EXCEEDED naming what is not ready after `ready_timeout_ms`
+  // (0: kDefaultReadyTimeoutMs), ABORTED when the take is aborted meanwhile.
+  bool when_ready = false;
+  int ready_timeout_ms = 0;
+  // Answer once each device's first frame in the take is known (TakeInfo::device_starts), or
+  // the device timeout plus a second after the start frame has passed. Not for a start more than
+  // kMaxFirstFrameWaitS ahead: that reply comes at once, without them.
+  bool wait_first_frames = false;
+  std::string request_id;
 };
 
 struct StopRequest {
   std::optional<std::string> at_label;  // timecode label at house rate
   std::optional<double> after_seconds;
   // neither: now
+  std::string request_id;
 };
 
 // The furthest ahead a take's start label may lie.
 inline constexpr int kMaxStartAheadS = 600;
+inline constexpr int kDefaultReadyTimeoutMs = 60'000;
+inline constexpr int kMaxFirstFrameWaitS = 10;
 
 // Thread-safe.
 class Studio {
@@ -100,10 +108,18 @@ class Studio {
   // Finishes the current take (stop now, finalize) or aborts an armed one, then stops devices.
   void Shutdown();
 
+  // The armed take; its `not_ready` lists the devices not ready to record at that moment.
   absl::StatusOr<TakeInfo> Arm(const ArmRequest& request);
+  absl::StatusOr<TakeInfo> StartTake(const StartRequest& request);
   absl::StatusOr<TakeInfo> StartTake(const std::optional<std::string>& at_label, int lead_ms);
   absl::StatusOr<TakeInfo> StopTake(const StopRequest& request);
   absl::StatusOr<TakeInfo> AbortTake();
+
+  // Every device's readiness to record now, and that of the registered checks.
+  std::vector<DeviceReadiness> Readiness() const;
+  // A readiness condition of a control peer (the Vicon trigger); removed by id.
+  void AddReadinessCheck(ReadinessCheck check);
+  void RemoveReadinessCheck(const std::string& id);
 
   StudioSnapshot Snapshot() const;
   std::vector<TakeInfo> ListTakes() const;
@@ -126,6 +142,18 @@ class Studio {
     std::vector<std::unique_ptr<CaptureStream>> streams;
   };
   absl::StatusOr<std::string> ResolveTakeDir(const std::string& id) const;
+  absl::StatusOr<TakeInfo> ArmNow(const ArmRequest& request);
+  absl::StatusOr<TakeInfo> StartNow(const StartRequest& request);
+  // Starts the armed take (`expected_id`, when not empty, must be the one armed).
+  absl::StatusOr<TakeInfo> StartArmed(const std::optional<std::string>& at_label, int lead_ms,
+                                      const std::string& expected_id);
+  // Until every device is ready, the armed take `id` is gone, or the timeout.
+  absl::Status WaitUntilReady(const std::string& id, int timeout_ms);
+  std::vector<DeviceStartRecord> WaitForDeviceStarts(const TakeInfo& take);
+  absl::StatusOr<TakeInfo> StopLocked(const StopRequest& request) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // Sleeps on the studio's clock until `deadline` or shutdown; false once shutting down.
+  bool Pause(MonoNs deadline);
+  std::shared_ptr<TakeRecorder> FindRecorder(const std::string& id) const;
   void Watchdog();
   void PublishTake(const TakeInfo& info);
   void ReapFinished() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
@@ -143,8 +171,18 @@ class Studio {
 
   mutable std::mutex mu_;
   std::optional<TakeInfo> armed_ ABSL_GUARDED_BY(mu_);
-  std::unique_ptr<TakeRecorder> recorder_ ABSL_GUARDED_BY(mu_);        // recording/stopping
-  std::vector<std::unique_ptr<TakeRecorder>> finishing_ ABSL_GUARDED_BY(mu_);
+  // Shared so that a command can read a take's progress without holding mu_.
+  std::shared_ptr<TakeRecorder> recorder_ ABSL_GUARDED_BY(mu_);        // recording/stopping
+  std::vector<std::shared_ptr<TakeRecorder>> finishing_ ABSL_GUARDED_BY(mu_);
+  RequestLog requests_;
+
+  mutable std::mutex checks_mu_;
+  std::vector<ReadinessCheck> checks_ ABSL_GUARDED_BY(checks_mu_);
+
+  // Waits of commands (a start waiting for its devices); woken by aborts and shutdown.
+  std::mutex pause_mu_;
+  std::condition_variable pause_cv_;
+  bool closing_ ABSL_GUARDED_BY(pause_mu_) = false;
 
   mutable std::mutex last_mu_;
   std::optional<TakeInfo> last_ended_ ABSL_GUARDED_BY(last_mu_);

@@ -5,8 +5,10 @@
 #include <map>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "absl/status/status.h"
+#include "daemon/core/manifest.h"
 
 namespace duet {
 
@@ -27,6 +29,13 @@ const char* TakeStateName(TakeState s);
 std::optional<TakeState> TakeStateFromName(const std::string& name);
 bool IsTerminal(TakeState s);
 
+// Whether a device can record a take now, and why not (daemon/core/readiness.h decides).
+struct DeviceReadiness {
+  std::string device_id;
+  bool ready = false;
+  std::string reason;  // "A/color: clock fit settling (5 of 16 points)"; "" when ready
+};
+
 struct TakeInfo {
   std::string id;            // "<session-date>/<slate>_<NNN>"
   std::string slate;
@@ -38,6 +47,10 @@ struct TakeInfo {
   std::string failure;
   std::map<std::string, std::string> scenario;
   std::string notes;
+  // In an arm's reply: the devices that were not ready to record when it was armed.
+  std::vector<DeviceReadiness> not_ready;
+  // From the start frame on: where each device's data actually began (also in take.json).
+  std::vector<DeviceStartRecord> device_starts;
 };
 
 // OK for a slate usable as part of a folder name: 1-64 bytes of [A-Za-z0-9_.-] and spaces, not

@@ -23,6 +23,7 @@ class StudioServer {
   ~StudioServer();
 
   int port() const { return port_; }
+  StudioService* studio_service() { return service_.get(); }
   grpc::Server* server() { return server_.get(); }
   // Marks the services not serving and stops accepting calls, waiting up to `grace_ms`.
   void Shutdown(int grace_ms);

@@ -1,5 +1,7 @@
 #include "daemon/service/studio_service.h"
 
+#include <algorithm>
+
 #include "absl/strings/str_cat.h"
 
 namespace duet {
@@ -32,6 +34,12 @@ v1::TakeState ToProto(TakeState s) {
   return v1::TAKE_STATE_UNSPECIFIED;
 }
 
+void ToProto(const DeviceReadiness& r, v1::DeviceReadiness* out) {
+  out->set_device_id(r.device_id);
+  out->set_ready(r.ready);
+  out->set_reason(r.reason);
+}
+
 void ToProto(const TakeInfo& t, const FrameRate& rate, v1::Take* out) {
   out->set_id(t.id);
   out->set_slate(t.slate);
@@ -43,6 +51,19 @@ void ToProto(const TakeInfo& t, const FrameRate& rate, v1::Take* out) {
   out->set_failure(t.failure);
   for (const auto& [k, v] : t.scenario) (*out->mutable_scenario())[k] = v;
   out->set_notes(t.notes);
+  for (const DeviceReadiness& r : t.not_ready) ToProto(r, out->add_not_ready());
+  for (const DeviceStartRecord& d : t.device_starts) {
+    v1::DeviceStart* pd = out->add_device_starts();
+    pd->set_device_id(d.device_id);
+    if (d.first_frame >= 0) ToProto(d.first_frame, rate, pd->mutable_first());
+    pd->set_late_frames(d.late_frames);
+    for (const StreamStartRecord& st : d.streams) {
+      v1::StreamStart* ps = pd->add_streams();
+      ps->set_stream(st.stream);
+      if (st.first_frame >= 0) ToProto(st.first_frame, rate, ps->mutable_first());
+      ps->set_late_frames(st.late_frames);
+    }
+  }
 }
 
 void ToProto(const DeviceStatus& d, v1::Device* out) {
@@ -97,6 +118,17 @@ grpc::Status StudioService::ListDevices(grpc::ServerContext*, const v1::ListDevi
   return grpc::Status::OK;
 }
 
+grpc::Status StudioService::GetReadiness(grpc::ServerContext*, const v1::GetReadinessRequest*,
+                                         v1::ReadinessResponse* out) {
+  bool all = true;
+  for (const DeviceReadiness& r : studio_->Readiness()) {
+    ToProto(r, out->add_devices());
+    all = all && r.ready;
+  }
+  out->set_ready(all);
+  return grpc::Status::OK;
+}
+
 grpc::Status StudioService::ArmTake(grpc::ServerContext*, const v1::ArmTakeRequest* req, v1::Take* out) {
   ArmRequest a;
   a.slate = req->slate();
@@ -104,6 +136,7 @@ grpc::Status StudioService::ArmTake(grpc::ServerContext*, const v1::ArmTakeReque
   a.overwrite = req->overwrite();
   a.scenario = {req->scenario().begin(), req->scenario().end()};
   a.notes = req->notes();
+  a.request_id = req->request_id();
   auto t = studio_->Arm(a);
   if (!t.ok()) return ToGrpcStatus(t.status());
   ToProto(*t, studio_->house().rate(), out);
@@ -120,7 +153,14 @@ grpc::Status StudioService::StartTake(grpc::ServerContext*, const v1::StartTakeR
       at = Timecode::OfFrameCount(req->at().frame(), studio_->house().rate()).ToString();
     }
   }
-  auto t = studio_->StartTake(at, static_cast<int>(req->lead_ms()));
+  StartRequest r;
+  r.at_label = at;
+  r.lead_ms = static_cast<int>(req->lead_ms());
+  r.when_ready = req->when_ready();
+  r.ready_timeout_ms = static_cast<int>(std::min<uint32_t>(req->ready_timeout_ms(), 3'600'000));
+  r.wait_first_frames = req->wait_first_frames();
+  r.request_id = req->request_id();
+  auto t = studio_->StartTake(r);
   if (!t.ok()) return ToGrpcStatus(t.status());
   ToProto(*t, studio_->house().rate(), out);
   return grpc::Status::OK;
@@ -138,6 +178,7 @@ grpc::Status StudioService::StopTake(grpc::ServerContext*, const v1::StopTakeReq
   } else if (req->after_seconds() != 0) {
     s.after_seconds = req->after_seconds();
   }
+  s.request_id = req->request_id();
   auto t = studio_->StopTake(s);
   if (!t.ok()) return ToGrpcStatus(t.status());
   ToProto(*t, studio_->house().rate(), out);
@@ -172,6 +213,41 @@ grpc::Status StudioService::VerifyTake(grpc::ServerContext*, const v1::VerifyTak
   out->set_ok(r->ok);
   for (const auto& p : r->problems) out->add_problems(p);
   for (const auto& c : r->checked) out->add_checked(c);
+  return grpc::Status::OK;
+}
+
+void StudioService::SetPhones(std::shared_ptr<PhoneTakes> phones) {
+  std::lock_guard<std::mutex> lock(phones_mu_);
+  phones_ = std::move(phones);
+}
+
+grpc::Status StudioService::FetchPhoneFiles(grpc::ServerContext*, const v1::FetchPhoneFilesRequest* req,
+                                            v1::FetchPhoneFilesResponse* out) {
+  std::shared_ptr<PhoneTakes> phones;
+  {
+    std::lock_guard<std::mutex> lock(phones_mu_);
+    phones = phones_;
+  }
+  if (phones == nullptr || phones->phones() == 0) {
+    return ToGrpcStatus(absl::FailedPreconditionError("no phone is configured (actors[].phone)"));
+  }
+  auto records = phones->FetchPhoneFiles(req->id());
+  if (!records.ok()) return ToGrpcStatus(records.status());
+  for (const PhoneRecord& r : *records) {
+    v1::PhoneTake* p = out->add_phones();
+    p->set_actor(r.actor);
+    p->set_state(r.state);
+    p->set_detail(r.detail);
+    for (const PhoneFileRecord& f : r.files) {
+      v1::PhoneFile* pf = p->add_files();
+      pf->set_kind(f.kind);
+      pf->set_file(f.file);
+      pf->set_phone_path(f.phone_path);
+      pf->set_bytes(static_cast<uint64_t>(f.bytes));
+      pf->set_sha256(f.sha256);
+    }
+    for (const std::string& w : r.warnings) p->add_warnings(w);
+  }
   return grpc::Status::OK;
 }
 

@@ -4,7 +4,11 @@
 
 #include <grpcpp/grpcpp.h>
 
+#include <memory>
+#include <mutex>
+
 #include "daemon/core/studio.h"
+#include "daemon/service/phones.h"
 #include "duet/v1/studio.grpc.pb.h"
 
 namespace duet {
@@ -15,9 +19,12 @@ class StudioService final : public duet::v1::Studio::Service {
  public:
   // `studio` is borrowed and must outlive the service.
   explicit StudioService(Studio* studio) : studio_(studio) {}
+  // The phones' take driver (null: none). A call in flight keeps the one it started with.
+  void SetPhones(std::shared_ptr<PhoneTakes> phones);
 
   grpc::Status GetStatus(grpc::ServerContext*, const v1::GetStatusRequest*, v1::StudioStatus*) override;
   grpc::Status ListDevices(grpc::ServerContext*, const v1::ListDevicesRequest*, v1::ListDevicesResponse*) override;
+  grpc::Status GetReadiness(grpc::ServerContext*, const v1::GetReadinessRequest*, v1::ReadinessResponse*) override;
   grpc::Status ArmTake(grpc::ServerContext*, const v1::ArmTakeRequest*, v1::Take*) override;
   grpc::Status StartTake(grpc::ServerContext*, const v1::StartTakeRequest*, v1::Take*) override;
   grpc::Status StopTake(grpc::ServerContext*, const v1::StopTakeRequest*, v1::Take*) override;
@@ -25,11 +32,15 @@ class StudioService final : public duet::v1::Studio::Service {
   grpc::Status ListTakes(grpc::ServerContext*, const v1::ListTakesRequest*, v1::ListTakesResponse*) override;
   grpc::Status GetTake(grpc::ServerContext*, const v1::GetTakeRequest*, v1::TakeDetail*) override;
   grpc::Status VerifyTake(grpc::ServerContext*, const v1::VerifyTakeRequest*, v1::VerifyTakeResponse*) override;
+  grpc::Status FetchPhoneFiles(grpc::ServerContext*, const v1::FetchPhoneFilesRequest*,
+                               v1::FetchPhoneFilesResponse*) override;
   grpc::Status WatchEvents(grpc::ServerContext*, const v1::WatchEventsRequest*,
                            grpc::ServerWriter<v1::Event>*) override;
 
  private:
   Studio* studio_;
+  std::mutex phones_mu_;
+  std::shared_ptr<PhoneTakes> phones_;
 };
 
 }  // namespace duet

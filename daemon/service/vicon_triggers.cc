@@ -32,16 +32,23 @@ absl::StatusOr<std::unique_ptr<ViconTriggers>> ViconTriggers::Start(Studio* stud
   if (!t->config_.send.empty()) {
     t->events_ = studio->events().Subscribe(256);
     t->watcher_ = std::thread([self] { self->WatchTakes(); });
+    studio->AddReadinessCheck({std::string(kReadinessId), [self] { return self->ReadinessProblem(); }});
   }
   return t;
 }
 
 ViconTriggers::~ViconTriggers() {
+  studio_->RemoveReadinessCheck(std::string(kReadinessId));
   if (events_) {
     studio_->events().Unsubscribe(events_);
   }
   if (watcher_.joinable()) watcher_.join();
   endpoint_.reset();  // joins the receive thread before the members it calls go
+}
+
+std::string ViconTriggers::ReadinessProblem() const {
+  std::lock_guard<std::mutex> lock(error_mu_);
+  return last_send_error_;
 }
 
 ViconTriggerCounts ViconTriggers::counts() const {
@@ -159,6 +166,12 @@ void ViconTriggers::WatchTakes() {
       }
     }
     auto sent = endpoint_->Send(t, except);
+    {
+      std::lock_guard<std::mutex> lock(error_mu_);
+      last_send_error_ = sent.ok() ? std::string()
+                                   : absl::StrCat("the last ", ViconTriggerTypeName(t.type), " reached no Vicon system: ",
+                                                  std::string(sent.status().message()));
+    }
     if (!sent.ok()) {
       spdlog::warn("Vicon {} for {}: {}", ViconTriggerTypeName(t.type), take.id, std::string(sent.status().message()));
     } else {

@@ -35,6 +35,10 @@ struct ViconTriggerCounts {
 
 class ViconTriggers {
  public:
+  // With peers to send to, the studio's readiness has this entry: not ready while the last
+  // trigger sent reached none of them.
+  static constexpr const char* kReadinessId = "vicon-trigger";
+
   // Thread-safe after Start; `studio` is borrowed until destruction.
   static absl::StatusOr<std::unique_ptr<ViconTriggers>> Start(Studio* studio, ViconTriggerConfig config,
                                                               const Clock* clock);
@@ -43,6 +47,7 @@ class ViconTriggers {
   uint16_t listen_port() const { return endpoint_->listen_port(); }
   ViconTriggerStats stats() const { return endpoint_->stats(); }
   ViconTriggerCounts counts() const;
+  std::string ReadinessProblem() const;
 
  private:
   ViconTriggers(Studio* studio, ViconTriggerConfig config, const Clock* clock)
@@ -65,6 +70,10 @@ class ViconTriggers {
   std::string pending_source_;                     // the peer whose start the studio is acting on
   std::set<std::string> start_sent_, stop_sent_;
   ViconTriggerCounts counts_;
+
+  // Its own lock: the studio asks for readiness while OnTrigger holds mu_ (arming a take).
+  mutable std::mutex error_mu_;
+  std::string last_send_error_;  // "" after a send that reached a peer
 };
 
 // A Vicon Name as a slate: characters a slate cannot hold become '_', at most 64 bytes; "vicon"

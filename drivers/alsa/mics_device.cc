@@ -4,13 +4,31 @@
 #include <thread>
 
 #include "absl/strings/str_cat.h"
+#include "duet/drivers/alsa_cards.h"
 #include "duet/drivers/frame_pool.h"
 #include "duet/drivers/device_thread.h"
 #include "duet/drivers/hardware.h"
 #include "spdlog/spdlog.h"
 
 namespace duet {
+
+absl::StatusOr<PcmConfig> ResolveMicsPcm(const AlsaMicsConfig& config) {
+  if (config.rig_device.empty()) return config.pcm;
+  auto name = PcmOfUsbDevice(ListSoundCards(config.sysfs_root), config.rig_device);
+  if (!name.ok()) return absl::Status(name.status().code(), absl::StrCat(config.actor, "/mics: ", name.status().message()));
+  PcmConfig pcm = config.pcm;
+  pcm.pcm = *name;
+  return pcm;
+}
+
 namespace {
+
+// Opens the microphones' PCM, found afresh for a rig's card.
+absl::StatusOr<std::unique_ptr<PcmCapture>> OpenMics(const AlsaMicsConfig& config) {
+  auto pcm = ResolveMicsPcm(config);
+  if (!pcm.ok()) return pcm.status();
+  return PcmCapture::Open(*pcm);
+}
 
 // The PCM opened with at least both microphones' channels.
 AlsaMicsConfig WithChannels(AlsaMicsConfig c) {
@@ -40,8 +58,9 @@ class AlsaMicsImpl final : public AlsaMicsDevice {
   absl::Status Start(const StreamOutputs& outputs) override {
     auto out = outputs.For(info_.streams[0].name);
     if (!out.ok()) return out.status();
-    auto pcm = PcmCapture::Open(config_.pcm);
+    auto pcm = OpenMics(config_);
     if (!pcm.ok()) return pcm.status();
+    if (!config_.rig_device.empty()) spdlog::info("{}: the rig's sound card is {}", info_.id, (*pcm)->config().pcm);
     thread_.Start([this, out = *out, p = std::move(*pcm)]() mutable { Loop(out, std::move(p)); });
     return absl::OkStatus();
   }
@@ -62,7 +81,7 @@ class AlsaMicsImpl final : public AlsaMicsDevice {
     while (!thread_.stopping()) {
       if (pcm == nullptr) {
         if (!thread_.SleepFor(backoff.NextMs())) break;
-        auto p = PcmCapture::Open(config_.pcm);
+        auto p = OpenMics(config_);
         if (!p.ok()) continue;
         pcm = std::move(*p);
         backoff.Reset();

@@ -3,26 +3,16 @@
 
 #include <algorithm>
 #include <filesystem>
-#include <fstream>
 
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "duet/drivers/usb_sysfs.h"
 #include "duet/drivers/v4l2.h"
 
 namespace duet::v4l2 {
-namespace {
 
 namespace fs = std::filesystem;
-
-std::string ReadLine(const fs::path& p) {
-  std::ifstream in(p);
-  std::string line;
-  std::getline(in, line);
-  return std::string(absl::StripAsciiWhitespace(line));
-}
-
-}  // namespace
 
 std::vector<NodeInfo> ListNodes(const std::string& sysfs_root, const std::string& dev_root) {
   std::vector<NodeInfo> out;
@@ -33,22 +23,14 @@ std::vector<NodeInfo> ListNodes(const std::string& sysfs_root, const std::string
     if (node.rfind("video", 0) != 0) continue;
     NodeInfo n;
     n.dev_path = (fs::path(dev_root) / node).string();
-    n.name = ReadLine(e.path() / "name");
-    std::error_code ec2;
-    const fs::path iface = fs::canonical(e.path() / "device", ec2);
-    if (!ec2) {
-      // A USB interface directory is named "<usb path>:<config>.<interface>".
-      const std::string iname = iface.filename().string();
-      const size_t colon = iname.find(':');
-      if (colon != std::string::npos) {
-        n.interface = iname;
-        const fs::path dev = iface.parent_path();
-        n.usb_path = dev.filename().string();
-        n.sysfs_device = dev.string();
-        n.serial = ReadLine(dev / "serial");
-        n.vid = ReadLine(dev / "idVendor");
-        n.pid = ReadLine(dev / "idProduct");
-      }
+    n.name = ReadSysfsLine((e.path() / "name").string());
+    if (auto usb = UsbDeviceOfClassEntry(e.path().string())) {
+      n.interface = usb->interface;
+      n.usb_path = usb->usb_path;
+      n.sysfs_device = usb->sysfs_device;
+      n.serial = usb->serial;
+      n.vid = usb->vid;
+      n.pid = usb->pid;
     }
     out.push_back(std::move(n));
   }

@@ -2,6 +2,7 @@
 // confirms late, never answers), /Transport file hand-over over TCP (also cut short), golden Live
 // Link packets, and a take whose face stream comes from Live Link UDP packets.
 
+#include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 #include <lo/lo.h>
 
@@ -18,6 +19,7 @@
 #include "daemon/config.h"
 #include "daemon/core/verify.h"
 #include "daemon/service/phones.h"
+#include "daemon/service/studio_service.h"
 #include "duet/base/arkit.h"
 #include "duet/drivers/livelink.h"
 #include "tests/support/temp_dir.h"
@@ -41,7 +43,9 @@ class FakeLiveLinkApp {
   }
   int port() const { return lo_server_thread_get_port(server_); }
   void set_confirm(Confirm c) { confirm_ = c; }
-  void set_cut_next_transfer(bool cut) { cut_next_ = cut; }
+  void set_battery(float level) { battery_ = level; }
+  // The next `n` transfers send half their file and hang up.
+  void set_cut_transfers(int n) { cut_next_ = n; }
   void set_files(std::string csv, std::string mov) {
     std::lock_guard<std::mutex> lock(mu_);
     csv_ = std::move(csv);
@@ -70,7 +74,7 @@ class FakeLiveLinkApp {
       }
     }
     if (p == "/OSCSetSendTarget") self->Reply("/OSCSetSendTargetConfirm", {});
-    if (p == "/BatteryQuery") self->ReplyBattery(0.81f);
+    if (p == "/BatteryQuery") self->ReplyBattery(self->battery_);
     if (p == "/RecordStart" && self->confirm_ != Confirm::kNever) {
       if (self->confirm_ == Confirm::kLate) {
         // Past the first try's timeout: the retry's confirm is the one that counts.
@@ -109,7 +113,7 @@ class FakeLiveLinkApp {
       std::lock_guard<std::mutex> lock(mu_);
       bytes = path.size() > 4 && path.substr(path.size() - 4) == ".csv" ? csv_ : mov_;
     }
-    const bool cut = cut_next_.exchange(false);
+    const bool cut = cut_next_.fetch_sub(1) > 0;
     ++transfers_;
     senders_.emplace_back([where, bytes, cut] {
       asio::io_context io;
@@ -132,7 +136,8 @@ class FakeLiveLinkApp {
   lo_address target_ = nullptr;
   std::atomic<Confirm> confirm_{Confirm::kAlways};
   std::atomic<bool> late_once_{false};
-  std::atomic<bool> cut_next_{false};
+  std::atomic<float> battery_{0.81f};
+  std::atomic<int> cut_next_{0};
   std::atomic<int> transfers_{0};
   std::string csv_, mov_;
   std::vector<std::string> received_;
@@ -277,7 +282,7 @@ class PhoneTest : public ::testing::Test {
   FakeLiveLinkApp app_;
   std::unique_ptr<Studio> studio_;
   PhoneDevice* phone_ = nullptr;
-  std::unique_ptr<PhoneTakes> phones_;
+  std::shared_ptr<PhoneTakes> phones_;
   std::atomic<bool> streaming_{false};
   std::thread streamer_;
 };
@@ -328,7 +333,7 @@ TEST_F(PhoneTest, ATakeRecordsOnThePhoneFetchesItsFilesAndTakesTheFaceFromLiveLi
 TEST_F(PhoneTest, ALateConfirmIsRetriedACutTransferIsRetriedAndACsvOffTheTakeIsAWarning) {
   Build();
   app_.set_confirm(FakeLiveLinkApp::Confirm::kLate);
-  app_.set_cut_next_transfer(true);
+  app_.set_cut_transfers(1);
   EXPECT_TRUE(studio_->Arm({.slate = "scene", .take_number = 3, .overwrite = false, .scenario = {}, .notes = ""}).ok());
   auto take = studio_->StartTake(std::nullopt, 300);
   ASSERT_TRUE(take.ok());
@@ -366,6 +371,68 @@ TEST_F(PhoneTest, APhoneThatNeverConfirmsIsAFaultOnTheTakeNotABlockedTake) {
   }
   EXPECT_TRUE(degraded) << detail;
   EXPECT_NE(detail.find("not recording after a start"), std::string::npos) << detail;
+}
+
+// A phone below its battery floor streams, but is not ready: the arm says so, and a start that
+// waits for readiness gives up naming it (the floor is 0.2 by default).
+TEST_F(PhoneTest, APhoneWithALowBatteryIsNotReadyToRoll) {
+  app_.set_battery(0.12f);
+  Build();
+  EXPECT_EQ(phone_->state().health, "battery low");
+  auto armed = studio_->Arm({.slate = "low"});
+  ASSERT_TRUE(armed.ok()) << armed.status();
+  ASSERT_EQ(armed->not_ready.size(), 1u) << NotReadySummary(armed->not_ready);
+  EXPECT_EQ(armed->not_ready[0].device_id, "A/phone");
+  EXPECT_EQ(armed->not_ready[0].reason, "battery low (battery 12 %)");
+  auto start = studio_->StartTake(StartRequest{.when_ready = true, .ready_timeout_ms = 500});
+  EXPECT_EQ(start.status().code(), absl::StatusCode::kDeadlineExceeded);
+  EXPECT_NE(start.status().message().find("A/phone: battery low"), std::string::npos) << start.status();
+  ASSERT_TRUE(studio_->AbortTake().ok());
+}
+
+// Files the phone could not hand over when the take ended are fetched later through the API
+// (`duetctl take fetch-phone ID`), and take.json's record is rewritten.
+TEST_F(PhoneTest, FilesNotFetchedAtTheEndOfATakeAreFetchedLaterThroughTheApi) {
+  Build();
+  app_.set_cut_transfers(1000);  // every transfer ends short, its retries too
+  const TakeInfo done = RunTake(1.0);
+  ASSERT_EQ(done.state, TakeState::kComplete) << done.failure;
+  const TakeManifest before = WaitForPhones(done.path);
+  ASSERT_EQ(before.phones.size(), 1u);
+  EXPECT_NE(before.phones[0].state, "fetched");
+
+  StudioService service(studio_.get());
+  grpc::ServerBuilder builder;
+  builder.RegisterService(&service);
+  auto server = builder.BuildAndStart();
+  auto stub = v1::Studio::NewStub(server->InProcessChannel({}));
+  v1::FetchPhoneFilesRequest req;
+  req.set_id(done.id);
+  {
+    grpc::ClientContext ctx;
+    v1::FetchPhoneFilesResponse r;
+    EXPECT_EQ(stub->FetchPhoneFiles(&ctx, req, &r).error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+  }
+  service.SetPhones(phones_);
+  app_.set_cut_transfers(0);
+  grpc::ClientContext ctx;
+  v1::FetchPhoneFilesResponse r;
+  ASSERT_TRUE(stub->FetchPhoneFiles(&ctx, req, &r).ok());
+  ASSERT_EQ(r.phones_size(), 1);
+  EXPECT_EQ(r.phones(0).actor(), "A");
+  EXPECT_EQ(r.phones(0).state(), "fetched") << r.phones(0).detail();
+  ASSERT_EQ(r.phones(0).files_size(), 2);
+  for (const v1::PhoneFile& f : r.phones(0).files()) {
+    EXPECT_TRUE(std::filesystem::exists(done.path + "/" + f.file())) << f.file();
+    EXPECT_EQ(f.sha256().size(), 64u);
+  }
+  const TakeManifest after = ReadManifest(done.path).value();
+  EXPECT_EQ(after.phones[0].state, "fetched");
+  EXPECT_TRUE(VerifyBundle(done.path).value().ok);
+  grpc::ClientContext unknown_ctx;
+  req.set_id("2026-01-01/none_001");
+  EXPECT_EQ(stub->FetchPhoneFiles(&unknown_ctx, req, &r).error_code(), grpc::StatusCode::NOT_FOUND);
+  server->Shutdown();
 }
 
 }  // namespace

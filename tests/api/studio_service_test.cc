@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <set>
 
 #include "daemon/service/studio_service.h"
 #include "tests/support/sim_studio.h"
@@ -192,6 +193,71 @@ TEST_F(StudioServiceTest, RecordVerifyAndWatchATake) {
     v1::TakeDetail d;
     EXPECT_EQ(stub_->GetTake(&ctx, req, &d).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   }
+}
+
+// Ready to roll over the API: readiness, a start that waits for its devices and answers with
+// each device's first frame, and a repeated request id answered, not acted on twice.
+TEST_F(StudioServiceTest, ReadinessRequestIdsAndFirstFramesOverTheApi) {
+  {
+    grpc::ClientContext ctx;
+    v1::ReadinessResponse r;
+    ASSERT_TRUE(stub_->GetReadiness(&ctx, {}, &r).ok());
+    EXPECT_TRUE(r.ready());
+    std::set<std::string> ids;
+    for (const auto& d : r.devices()) {
+      ids.insert(d.device_id());
+      EXPECT_TRUE(d.ready()) << d.device_id() << ": " << d.reason();
+    }
+    // mocap-sim: the simulated Vicon system sending the mocap stream (a device without streams).
+    EXPECT_EQ(ids, (std::set<std::string>{"house-tc", "A/rig", "B/rig", "mocap", "mocap-sim"}));
+  }
+  v1::Take armed, again;
+  {
+    grpc::ClientContext ctx;
+    v1::ArmTakeRequest req;
+    req.set_slate("auto");
+    req.set_request_id("ci-run-7/arm");
+    ASSERT_TRUE(stub_->ArmTake(&ctx, req, &armed).ok());
+    EXPECT_EQ(armed.not_ready_size(), 0);
+    grpc::ClientContext ctx2;
+    ASSERT_TRUE(stub_->ArmTake(&ctx2, req, &again).ok());
+    EXPECT_EQ(again.id(), armed.id());
+  }
+  v1::Take started;
+  {
+    grpc::ClientContext ctx;
+    v1::StartTakeRequest req;
+    req.set_lead_ms(300);
+    req.set_when_ready(true);
+    req.set_wait_first_frames(true);
+    req.set_request_id("ci-run-7/start");
+    ASSERT_TRUE(stub_->StartTake(&ctx, req, &started).ok());
+    ASSERT_EQ(started.device_starts_size(), 3);
+    for (const auto& d : started.device_starts()) {
+      ASSERT_TRUE(d.has_first()) << d.device_id();
+      EXPECT_EQ(d.first().frame(), started.start().frame()) << d.device_id();
+      EXPECT_EQ(d.first().label(), started.start().label());
+      EXPECT_EQ(d.late_frames(), 0);
+      EXPECT_GE(d.streams_size(), 1);
+    }
+    grpc::ClientContext ctx2;
+    v1::Take repeat;
+    ASSERT_TRUE(stub_->StartTake(&ctx2, req, &repeat).ok());
+    EXPECT_EQ(repeat.start().frame(), started.start().frame());
+    EXPECT_EQ(repeat.device_starts_size(), 3);
+  }
+  {
+    grpc::ClientContext ctx;
+    v1::StopTakeRequest req;
+    req.set_after_seconds(1.0);
+    req.set_request_id("ci-run-7/arm");  // an id already used for another command
+    v1::Take t;
+    EXPECT_EQ(stub_->StopTake(&ctx, req, &t).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    grpc::ClientContext ctx2;
+    req.set_request_id("ci-run-7/stop");
+    ASSERT_TRUE(stub_->StopTake(&ctx2, req, &t).ok());
+  }
+  ASSERT_EQ(studio_->WaitForTake(armed.id(), 30000)->state, TakeState::kComplete);
 }
 
 }  // namespace

@@ -170,5 +170,42 @@ TEST_F(ViconTriggersTest, AStartWhileATakeRecordsIsRefusedAndCounted) {
   EXPECT_EQ(Current()->state, TakeState::kRecording);
 }
 
+// A trigger that reached no Vicon system makes the studio not ready. Here the endpoint listens on
+// loopback while its peer is on another network (a real misconfiguration): the kernel refuses
+// every datagram to the peer (EINVAL), so the send fails for real.
+TEST(ViconTriggerReadinessTest, ATriggerThatReachedNoPeerIsNotReady) {
+  testing::TempDir dir;
+  auto studio = testing::StartLockedStudio(testing::SmallStudioConfig(dir.path()));
+  ASSERT_NE(studio, nullptr);
+  ViconTriggerConfig config;
+  config.send = {"198.51.100.7:30"};
+  config.listen = "127.0.0.1:0";
+  auto triggers = ViconTriggers::Start(studio.get(), config, SystemClock::Get());
+  ASSERT_TRUE(triggers.ok()) << triggers.status();
+  auto entry = [&]() -> std::optional<DeviceReadiness> {
+    for (const DeviceReadiness& r : studio->Readiness()) {
+      if (r.device_id == ViconTriggers::kReadinessId) return r;
+    }
+    return std::nullopt;
+  };
+  ASSERT_TRUE(entry().has_value());
+  EXPECT_TRUE(entry()->ready) << entry()->reason;
+  ASSERT_TRUE(studio->Arm({.slate = "unreached"}).ok());
+  auto take = studio->StartTake(std::nullopt, 300);
+  ASSERT_TRUE(take.ok());
+  bool refused = false;
+  for (int i = 0; i < 200 && !refused; ++i) {
+    refused = !entry()->ready;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  ASSERT_TRUE(refused);
+  EXPECT_NE(entry()->reason.find("reached no Vicon system"), std::string::npos) << entry()->reason;
+  ASSERT_TRUE(studio->AbortTake().ok());
+  triggers->reset();
+  // Gone with the triggers.
+  EXPECT_FALSE(entry().has_value());
+  studio->Shutdown();
+}
+
 }  // namespace
 }  // namespace duet

@@ -90,6 +90,38 @@ TEST_F(DaemonTest, ConsoleFailsWithOneLineReasons) {
   EXPECT_EQ(Ctl("take nonsense").exit_code, 2);
 }
 
+// The console's ready-to-roll commands against the real daemon: `ready`, `take start
+// --when-ready` printing each device's first frame, and a repeated --request-id.
+TEST_F(DaemonTest, ConsoleRollsWhenReadyAndRepeatsAreAnswered) {
+  auto daemon = StartDaemon();
+  auto ready = Ctl("ready");
+  for (int i = 0; i < 50 && ready.exit_code != 0; ++i) {  // fits settle within a second or two
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    ready = Ctl("ready");
+  }
+  ASSERT_EQ(ready.exit_code, 0) << ready.output;
+  EXPECT_NE(ready.output.find("A/rig"), std::string::npos) << ready.output;
+  EXPECT_NE(ready.output.find("ready to roll"), std::string::npos) << ready.output;
+  auto arm = Ctl("take arm --slate roll --request-id job-1");
+  ASSERT_EQ(arm.exit_code, 0) << arm.output;
+  auto arm_again = Ctl("take arm --slate roll --request-id job-1");
+  ASSERT_EQ(arm_again.exit_code, 0) << arm_again.output;
+  EXPECT_EQ(arm_again.output, arm.output);
+  auto start = Ctl("take start --when-ready --ready-timeout 10 --lead-ms 300 --request-id job-2");
+  ASSERT_EQ(start.exit_code, 0) << start.output;
+  for (const char* device : {"A/rig", "B/rig", "mocap"}) {
+    EXPECT_NE(start.output.find(std::string("first      ") + device), std::string::npos) << start.output;
+  }
+  EXPECT_NE(start.output.find("on the start frame"), std::string::npos) << start.output;
+  EXPECT_EQ(Ctl("take start --request-id job-2").output, start.output);
+  auto stop = Ctl("take stop --after 1 --request-id job-3");
+  ASSERT_EQ(stop.exit_code, 0) << stop.output;
+  auto m = ReadManifest(OnlyTakeDir());
+  ASSERT_TRUE(m.ok());
+  EXPECT_EQ(m->state, "complete");
+  EXPECT_EQ(m->device_starts.size(), 3u);
+}
+
 TEST_F(DaemonTest, SigtermFinishesTheTakeAndExitsZero) {
   auto daemon = StartDaemon();
   std::this_thread::sleep_for(std::chrono::seconds(2));

@@ -73,7 +73,14 @@ struct AlsaMicsConfig {
   PcmConfig pcm;
   int main_channel = 0;
   int backup_channel = 1;
+  // `mics.pcm: "rig"`: the card on the rig's USB device (its serial or USB path), looked up in
+  // sysfs (alsa_cards.h) at every open, so a re-plugged rig is found wherever it lands.
+  std::string rig_device;
+  std::string sysfs_root = "/sys";
 };
+
+// The PCM the microphones open now: `config.pcm`, or for a rig's card the one sysfs names.
+absl::StatusOr<PcmConfig> ResolveMicsPcm(const AlsaMicsConfig& config);
 
 // An actor's main and backup microphones from one ALSA capture PCM: stream "<actor>/audio" with
 // channels main, backup. Overruns become gaps in the sample counter (the recorder writes them

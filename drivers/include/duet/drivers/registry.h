@@ -40,7 +40,8 @@ struct BackendContext {
   bool rig_carries_mics = false; // kRig: the mics backend is carried by this rig
   ImageMode color, depth;        // kRig: the actor's color and depth modes
   bool rig_has_phone = false;    // kRig: the actor's phone gives the face stream
-  std::string rig_usb;           // kRig: the actor's `rig_usb` ("vid:pid:serial"), "" when none
+  std::string rig_usb;           // kRig, kMics: the actor's `rig_usb` ("vid:pid:serial"), "" when none
+  std::string rig_device;        // kMics: the actor's `video.device` (USB serial or path), "" when none
   std::vector<std::string> actors;  // kMocap: every actor, in config order
   Rational rate;                 // kMocap: its frame rate
   size_t mocap_objects = 0;      // kMocap: objects in a complete frame
