@@ -290,7 +290,7 @@ void RegisterHardwareBackends(BackendRegistry* registry) {
   Backend phone;
   phone.name = "livelink";
   phone.role = BackendRole::kPhone;
-  phone.keys = {"osc", "reply_port", "livelink_port", "udid", "battery_floor", "confirm_timeout_ms", "retries"};
+  phone.keys = {"osc", "reply_port", "livelink_port", "udid", "app_id", "battery_floor", "confirm_timeout_ms", "retries"};
   phone.validate = [](const json& b, const std::string& w) -> absl::Status { return PhoneConfigFrom(b, w).status(); };
   phone.make_device = [](const BackendContext& c) -> absl::StatusOr<std::unique_ptr<Device>> {
     auto p = PhoneConfigFrom(c.block, c.where);
@@ -318,6 +318,10 @@ absl::StatusOr<PhoneConfig> PhoneConfigFrom(const json& b, const std::string& w)
   auto udid = Get<std::string>(b, w, "udid", "");
   if (!udid.ok()) return udid.status();
   p.udid = *udid;
+  auto app_id = Get<std::string>(b, w, "app_id", p.app_id);
+  if (!app_id.ok()) return app_id.status();
+  if (app_id->empty()) return KeyError(w, "app_id", "must name the app's bundle id");
+  p.app_id = *app_id;
   auto floor = Get<double>(b, w, "battery_floor", 0.2);
   if (!floor.ok()) return floor.status();
   if (*floor < 0 || *floor > 1) return KeyError(w, "battery_floor", "must be 0-1 (a fraction of full charge)");

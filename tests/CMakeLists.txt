@@ -29,8 +29,15 @@ duet_test_tier(duet_unit_tests
   LABELS unit)
 
 duet_test_tier(duet_sim_tests
-  SOURCES sim/take_test.cc sim/daemon_test.cc sim/v4l2_take_test.cc support/fake_v4l2.cc sim/mocap_flood_test.cc
-          sim/ready_to_roll_test.cc
+  SOURCES sim/take_test.cc sim/daemon_test.cc sim/mocap_flood_test.cc sim/ready_to_roll_test.cc
+  LIBS duet_config duet_motion PkgConfig::TURBOJPEG
+  LABELS sim)
+
+# A fake camera re-plugged mid-take: its re-learnt clock line may slip more than the one frame
+# the test allows when the generator's training tests load both cores beside it (seen once in
+# 211 tests under ctest -j2), so alone.
+duet_test_tier(duet_v4l2_take_tests SERIAL
+  SOURCES sim/v4l2_take_test.cc support/fake_v4l2.cc
   LIBS duet_config duet_motion PkgConfig::TURBOJPEG
   LABELS sim)
 

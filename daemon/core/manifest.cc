@@ -22,13 +22,13 @@ NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(StreamRecord, name, kind, actor,
                                                 rate, first_frame_timecode, first_frame, count,
                                                 expected_count, first_device_index, time_reference, sample_format,
                                                 compression, stored_bytes, gaps, drops, clock_fit, sha256, free_running,
-                                                counter_jumps, counter_wraps)
+                                                counter_jumps, counter_wraps, timecode_placed, timecode_refused)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(StreamStartRecord, stream, first_frame, first_timecode, late_frames)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(DeviceStartRecord, device_id, first_frame, first_timecode, late_frames,
                                                 streams)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(ExportRecord, kind, file, actor, source, count,
                                                 sample_rate, note, sha256)
-NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(PhoneFileRecord, kind, file, phone_path, bytes, sha256)
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(PhoneFileRecord, kind, file, phone_path, bytes, sha256, via)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(PhoneRecord, actor, state, detail, start_timecode, stop_timecode,
                                                 files, warnings, csv_phone_path, mov_phone_path)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(TakeManifest, schema_version, id, slate,

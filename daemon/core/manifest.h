@@ -74,6 +74,10 @@ struct StreamRecord {
   bool free_running = false;     // some of it was written while house timecode free-ran
   int64_t counter_jumps = 0;     // frame streams: device counter restarts renumbered during the take
   int64_t counter_wraps = 0;     // frame streams: device counter wraps during the take
+  // Streams whose frames carry the device's timecode (a phone's face): frames placed by it, and
+  // frames whose timecode lay more than half a second from the clock fit (placed by the fit).
+  int64_t timecode_placed = 0;
+  int64_t timecode_refused = 0;
 };
 
 // Where one stream's own data began in the take: its first frame or sample from the device (a
@@ -113,6 +117,7 @@ struct PhoneFileRecord {
   std::string phone_path;  // where it was on the phone
   int64_t bytes = 0;
   std::string sha256;
+  std::string via;         // "usb" (AFC, the phone configured by udid) or "network" (/Transport)
 };
 
 // What the actor's phone did in the take (Live Link Face).

@@ -230,7 +230,8 @@ class FrameWriter final : public StreamWriter {
       const IndexedFrame& frame = *pending_.front();
       const auto pos = t.clock_map->FrameAt(static_cast<MonoNs>(fit->Map(static_cast<double>(frame.index))));
       if (!pos) break;
-      const int64_t slot = grid_.SlotAt(*pos);
+      const Placement placed = Place(t, *frame.frame, *pos);
+      const int64_t slot = grid_.SlotAt(placed.position);
       const SlotDecision decision = DecideSlot(
           slot, start_slot_, next_slot_, stop_frame ? std::optional<int64_t>(StopSlot(*stop_frame)) : std::nullopt);
       if (decision.action == SlotAction::kPastStop) {
@@ -248,6 +249,8 @@ class FrameWriter final : public StreamWriter {
         overrun_ = false;
         DUET_RETURN_IF_ERROR(WriteFrame(t, *frame.frame, slot));
         next_slot_ = slot + 1;
+        if (placed.by_timecode) ++timecode_placed_;
+        if (placed.timecode_refused) ++timecode_refused_;
       }
       pending_.pop_front();
     }
@@ -260,6 +263,25 @@ class FrameWriter final : public StreamWriter {
   }
 
   bool done(const TakeTiming& t) const override { return finished_; }
+
+  // A frame's house position: by the device's own timecode where the stream carries one that
+  // agrees with the fit's position `fitted` within half a second (a jammed phone: its timecode
+  // is the house's, exact where arrival times jitter), else the fit's.
+  struct Placement {
+    double position = 0;
+    bool by_timecode = false;
+    bool timecode_refused = false;
+  };
+  Placement Place(const TakeTiming& t, const CapturedFrame& f, double fitted) const {
+    const StreamDescriptor& d = stream_->descriptor();
+    if (!d.timecode_placed || f.timecode_frame < 0) return {fitted};
+    const double house_per_frame = t.house.fps() * static_cast<double>(d.rate.den) / static_cast<double>(d.rate.num);
+    const double day = static_cast<double>(t.house.frames_per_day());
+    double pos = static_cast<double>(f.timecode_frame) * house_per_frame;
+    pos += std::round((fitted - pos) / day) * day;  // the day the fit says it is
+    if (std::abs(pos - fitted) > 0.5 * t.house.fps()) return {fitted, false, true};
+    return {pos, true, false};
+  }
 
   // Why the frames before the next one written are missing: the ring overran (this writer fell
   // behind), or the device never delivered them.
@@ -395,6 +417,8 @@ class FrameWriter final : public StreamWriter {
     r.stored_bytes = stored_bytes_;
     r.gaps = gaps_;
     r.drops = drops_;
+    r.timecode_placed = timecode_placed_;
+    r.timecode_refused = timecode_refused_;
     FillFit(&r);
     out->push_back(std::move(r));
   }
@@ -417,6 +441,7 @@ class FrameWriter final : public StreamWriter {
   uint16_t channel_ = 0;
   SlotGrid grid_;
   int64_t start_slot_ = 0, next_slot_ = 0, first_slot_ = 0, first_sequence_ = 0, count_ = 0;
+  int64_t timecode_placed_ = 0, timecode_refused_ = 0;  // frames placed by their timecode, or not
   uint64_t cursor_ = 0;
   std::deque<std::shared_ptr<const IndexedFrame>> pending_;
   std::vector<GapRecord> gaps_;

@@ -37,8 +37,8 @@ std::string BaseName(const std::string& path) {
 
 }  // namespace
 
-std::unique_ptr<PhoneTakes> PhoneTakes::Start(Studio* studio) {
-  std::unique_ptr<PhoneTakes> p(new PhoneTakes(studio));
+std::unique_ptr<PhoneTakes> PhoneTakes::Start(Studio* studio, AfcOpener afc) {
+  std::unique_ptr<PhoneTakes> p(new PhoneTakes(studio, std::move(afc)));
   for (Device* d : studio->devices()) {
     if (auto* phone = dynamic_cast<PhoneDevice*>(d)) p->phones_.push_back(phone);
   }
@@ -138,6 +138,18 @@ void PhoneTakes::FetchInto(PhoneDevice* phone, const TakeInfo& take, PhoneRecord
   r->files.clear();
   r->warnings.clear();
   std::string failure;
+  // A phone configured by UDID hands its files over USB; when it is not on USB (or not trusted),
+  // over the network, and the take says why.
+  std::unique_ptr<AfcSession> usb;
+  if (!phone->config().udid.empty() && afc_) {
+    auto s = afc_(phone->config().udid, phone->config().app_id);
+    if (s.ok()) {
+      usb = std::move(*s);
+    } else {
+      r->warnings.push_back(absl::StrCat("USB: ", s.status().message(), "; fetched over the network"));
+      spdlog::warn("{}/phone: {}; fetching over the network", actor, std::string(s.status().message()));
+    }
+  }
   for (const auto& [kind, phone_path] : {std::pair<std::string, std::string>{"blendshapes_csv", r->csv_phone_path},
                                           std::pair<std::string, std::string>{"reference_mov", r->mov_phone_path}}) {
     if (phone_path.empty()) continue;
@@ -146,7 +158,8 @@ void PhoneTakes::FetchInto(PhoneDevice* phone, const TakeInfo& take, PhoneRecord
     f.phone_path = phone_path;
     f.file = rel_dir + "/" + BaseName(phone_path);
     const std::string dest = take.path + "/" + f.file;
-    auto got = phone->Fetch(phone_path, dest);
+    auto got = FetchFile(phone, usb.get(), phone_path, dest);
+    f.via = usb != nullptr ? "usb" : "network";
     if (!got.ok()) {
       std::filesystem::remove(dest, ec);
       failure = absl::StrCat(kind, ": ", got.status().message());
@@ -219,6 +232,23 @@ absl::Status PhoneTakes::SaveRecords(const std::string& dir, const std::vector<P
   }
   m->updated_utc = UtcNow();
   return WriteManifest(dir, *m);
+}
+
+absl::StatusOr<int64_t> PhoneTakes::FetchFile(PhoneDevice* phone, AfcSession* usb, const std::string& phone_path,
+                                              const std::string& dest) {
+  if (usb == nullptr) return phone->Fetch(phone_path, dest);
+  absl::StatusOr<int64_t> got = absl::UnknownError("not tried");
+  const int tries = std::max(1, phone->config().retries);
+  for (int attempt = 0; attempt < tries; ++attempt) {
+    got = FetchOverAfc(usb, phone_path, dest);
+    if (got.ok() || got.status().code() == absl::StatusCode::kNotFound ||
+        got.status().code() == absl::StatusCode::kInvalidArgument) {
+      break;
+    }
+    spdlog::warn("{}/phone: {} over USB (try {} of {}): {}", phone->config().actor, phone_path, attempt + 1, tries,
+                 std::string(got.status().message()));
+  }
+  return got;
 }
 
 absl::StatusOr<std::vector<PhoneRecord>> PhoneTakes::FetchPhoneFiles(const std::string& take_id) {

@@ -19,13 +19,16 @@
 #include "daemon/core/manifest.h"
 #include "daemon/core/studio.h"
 #include "duet/drivers/livelink.h"
+#include "duet/drivers/livelink_afc.h"
 
 namespace duet {
 
 class PhoneTakes {
  public:
   // Drives every PhoneDevice among the studio's devices; `studio` is borrowed until destruction.
-  static std::unique_ptr<PhoneTakes> Start(Studio* studio);
+  // A phone configured by UDID hands its files over USB through `afc` (the network's /Transport
+  // when the phone is not on USB).
+  static std::unique_ptr<PhoneTakes> Start(Studio* studio, AfcOpener afc = OpenAppDocumentsOverUsb);
   ~PhoneTakes();
 
   // Fetches the files of a finished take's phones whose files are not in the bundle yet, and
@@ -38,7 +41,10 @@ class PhoneTakes {
     bool start_sent = false, stop_sent = false, fetched = false;
     std::map<std::string, PhoneRecord> records;  // by actor
   };
-  explicit PhoneTakes(Studio* studio) : studio_(studio) {}
+  PhoneTakes(Studio* studio, AfcOpener afc) : studio_(studio), afc_(std::move(afc)) {}
+  // One file into `dest`: over USB when the phone has a UDID and is there, else /Transport.
+  absl::StatusOr<int64_t> FetchFile(PhoneDevice* phone, AfcSession* usb, const std::string& phone_path,
+                                    const std::string& dest);
   void Watch();
   void OnTake(const TakeInfo& take);
   // Fetches `r`'s files into the bundle at `dir`; updates `r`.
@@ -46,6 +52,7 @@ class PhoneTakes {
   absl::Status SaveRecords(const std::string& dir, const std::vector<PhoneRecord>& records);
 
   Studio* const studio_;
+  const AfcOpener afc_;
   std::vector<PhoneDevice*> phones_;
   std::shared_ptr<EventBus::Subscription> events_;
   std::thread watcher_;

@@ -60,6 +60,7 @@ class LiveLinkPhone final : public PhoneDevice {
     face.format = "arkit-61";
     face.timestamps = TimestampKind::kArrival;
     face.counter_bits = 32;
+    face.timecode_placed = true;  // each packet carries the phone's timecode
     info_.streams = {face};
   }
   ~LiveLinkPhone() override { Stop(); }
@@ -345,6 +346,10 @@ class LiveLinkPhone final : public PhoneDevice {
     std::shared_ptr<FaceFrame> f = pool_.Acquire();
     f->sequence = p->frame;
     f->timestamp_ns = now;
+    // The packet's frame time at its own rate, as a frame count at the stream's.
+    const Rational rate = config_.face_rate;
+    f->timecode_frame = static_cast<int64_t>(static_cast<__int128>(p->frame) * rate.num * p->rate_den /
+                                             (static_cast<__int128>(rate.den) * p->rate_num));
     f->weights = *w;
     out_->PushFace(std::move(f));
   }

@@ -16,18 +16,24 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "asio.hpp"
+#include "daemon/bundle/mcap.h"
 #include "daemon/config.h"
 #include "daemon/core/verify.h"
 #include "daemon/service/phones.h"
 #include "daemon/service/studio_service.h"
 #include "duet/base/arkit.h"
 #include "duet/drivers/livelink.h"
+#include "duet/v1/face.pb.h"
+#include "tests/support/fake_afc.h"
 #include "tests/support/temp_dir.h"
 
 namespace duet {
 namespace {
 
 // The app: an OSC server that answers the way Live Link Face does, and sends files when asked.
+// Where the app's sandbox keeps its Documents, as its confirms name paths.
+const std::string kAppDocuments = "/var/mobile/Containers/Data/Application/4B1C2D3E-0000-4000-8000-00000000F00D/Documents";
+
 class FakeLiveLinkApp {
  public:
   enum class Confirm { kAlways, kLate, kNever };
@@ -84,8 +90,8 @@ class FakeLiveLinkApp {
       }
     }
     if (p == "/RecordStop" && self->confirm_ != Confirm::kNever) {
-      self->Reply("/RecordStopConfirm", {"10:00:05:00.000", "/var/mobile/takes/scene_3/scene_3_iPhone.csv",
-                                         "/var/mobile/takes/scene_3/scene_3_iPhone.mov"});
+      self->Reply("/RecordStopConfirm", {"10:00:05:00.000", kAppDocuments + "/scene_3/scene_3_iPhone.csv",
+                                         kAppDocuments + "/scene_3/scene_3_iPhone.mov"});
     }
     if (p == "/Transport" && s.size() == 2) self->Send(s[0], s[1]);
     return 0;
@@ -199,11 +205,13 @@ TEST(LiveLinkPacketTest, MalformedPacketsAreRefused) {
 
 class PhoneTest : public ::testing::Test {
  protected:
-  void Build(int confirm_timeout_ms = 300) {
+  // `tc_offset_frames`: how far the phone's timecode is from the house's (0: jammed), at 60 fps.
+  void Build(int confirm_timeout_ms = 300, const std::string& udid = "", int64_t tc_offset_frames = 0) {
     const std::string json = absl::StrCat(
         R"({"actors": [{"name": "A", "color_width": 512, "color_height": 64, "depth_width": 64, "depth_height": 48,
                         "phone": {"osc": "127.0.0.1:)", app_.port(), R"(", "reply_port": 0, "livelink_port": 0,
-                                  "confirm_timeout_ms": )", confirm_timeout_ms, R"(, "retries": 2}},
+                                  )", udid.empty() ? "" : absl::StrCat(R"("udid": ")", udid, R"(", )"),
+        R"("confirm_timeout_ms": )", confirm_timeout_ms, R"(, "retries": 2}},
                        {"name": "B", "color_width": 512, "color_height": 64, "depth_width": 64, "depth_height": 48}]})");
     auto config = ParseStudioConfig(json);
     ASSERT_TRUE(config.ok()) << config.status();
@@ -217,15 +225,15 @@ class PhoneTest : public ::testing::Test {
       if (auto* p = dynamic_cast<PhoneDevice*>(d)) phone_ = p;
     }
     ASSERT_NE(phone_, nullptr);
-    phones_ = PhoneTakes::Start(studio_.get());
+    phones_ = afc_ ? PhoneTakes::Start(studio_.get(), afc_) : PhoneTakes::Start(studio_.get());
     // The phone streams its face at 60 fps, its frame numbers the house timecode's count at 60.
     streaming_ = true;
-    streamer_ = std::thread([this] {
+    streamer_ = std::thread([this, tc_offset_frames] {
       asio::io_context io;
       asio::ip::udp::socket tx(io, asio::ip::udp::v4());
       const asio::ip::udp::endpoint to(asio::ip::make_address("127.0.0.1"), phone_->livelink_port());
       const auto first = studio_->house().FrameAt(SystemClock::Get()->Now());
-      uint32_t frame = static_cast<uint32_t>(first.value_or(0) * 2);
+      uint32_t frame = static_cast<uint32_t>(first.value_or(0) * 2 + static_cast<double>(tc_offset_frames));
       auto next = std::chrono::steady_clock::now();
       while (streaming_) {
         const std::string bytes = EncodeLiveLinkPacket(Packet(frame++));
@@ -283,6 +291,7 @@ class PhoneTest : public ::testing::Test {
   std::unique_ptr<Studio> studio_;
   PhoneDevice* phone_ = nullptr;
   std::shared_ptr<PhoneTakes> phones_;
+  AfcOpener afc_;  // set before Build for a phone on USB
   std::atomic<bool> streaming_{false};
   std::thread streamer_;
 };
@@ -322,6 +331,21 @@ TEST_F(PhoneTest, ATakeRecordsOnThePhoneFetchesItsFilesAndTakesTheFaceFromLiveLi
   EXPECT_EQ(face->device_id, "A/phone");
   EXPECT_EQ(face->count + [&] { int64_t g = 0; for (const auto& gr : face->gaps) g += gr.count; return g; }(), 120);
   EXPECT_GE(face->count, 117);
+  // Placed by the phone's timecode (it is jammed), not by when the packets came.
+  EXPECT_EQ(face->timecode_placed, face->count);
+  EXPECT_EQ(face->timecode_refused, 0);
+  {
+    // Each frame sits on the slot its timecode names: the phone's frame number is the slot.
+    const std::string bytes = ReadFileToString(done.path + "/" + face->file).value();
+    auto scan = mcap::Scan(bytes);
+    ASSERT_TRUE(scan.ok()) << scan.status();
+    ASSERT_EQ(static_cast<int64_t>(scan->messages.size()), face->count);
+    for (const mcap::Message& msg : scan->messages) {
+      v1::FaceWeights w;
+      ASSERT_TRUE(w.ParseFromString(std::string(msg.data)));
+      EXPECT_EQ(static_cast<int64_t>(w.device_sequence()), w.stream_frame());
+    }
+  }
   auto verified = VerifyBundle(done.path);
   ASSERT_TRUE(verified.ok());
   EXPECT_TRUE(verified->ok) << (verified->problems.empty() ? "" : verified->problems[0]);
@@ -433,6 +457,97 @@ TEST_F(PhoneTest, FilesNotFetchedAtTheEndOfATakeAreFetchedLaterThroughTheApi) {
   req.set_id("2026-01-01/none_001");
   EXPECT_EQ(stub->FetchPhoneFiles(&unknown_ctx, req, &r).error_code(), grpc::StatusCode::NOT_FOUND);
   server->Shutdown();
+}
+
+// A phone configured by UDID hands its files over USB (house_arrest + AFC, here a fake AFC tree):
+// a read cut short is retried, nothing goes over /Transport, and take.json says how they came.
+TEST_F(PhoneTest, APhoneOnUsbHandsItsFilesOverAfcAndACutReadIsRetried) {
+  testing::TempDir docs;
+  testing::FakeAfcTree tree(docs.path());
+  afc_ = tree.Opener("00008101-000A1B2C3D4E", "com.epicgames.LiveLinkFace");
+  Build(300, "00008101-000A1B2C3D4E");
+  tree.CutNextReads(1);
+  EXPECT_TRUE(studio_->Arm({.slate = "scene", .take_number = 3}).ok());
+  auto take = studio_->StartTake(std::nullopt, 300);
+  ASSERT_TRUE(take.ok());
+  const std::string csv = Csv(*take->start_frame - 10, *take->start_frame + 40);
+  tree.Put("scene_3/scene_3_iPhone.csv", csv);
+  tree.Put("scene_3/scene_3_iPhone.mov", std::string(300000, 'v'));
+  ASSERT_TRUE(studio_->StopTake({.after_seconds = 1.0}).ok());
+  const TakeInfo done = studio_->WaitForTake(take->id, 30000).value();
+  ASSERT_EQ(done.state, TakeState::kComplete) << done.failure;
+  const TakeManifest m = WaitForPhones(done.path);
+  ASSERT_EQ(m.phones.size(), 1u);
+  const PhoneRecord& r = m.phones[0];
+  EXPECT_EQ(r.state, "fetched") << r.detail;
+  ASSERT_EQ(r.files.size(), 2u);
+  for (const PhoneFileRecord& f : r.files) EXPECT_EQ(f.via, "usb") << f.file;
+  EXPECT_EQ(r.files[0].bytes, static_cast<int64_t>(csv.size()));
+  EXPECT_EQ(r.files[1].bytes, 300000);
+  EXPECT_EQ(ReadFileToString(done.path + "/" + r.files[0].file).value(), csv);
+  EXPECT_EQ(tree.opens(), 3);        // the cut CSV, its retry, the MOV
+  EXPECT_EQ(app_.transfers(), 0);    // nothing over the network
+  EXPECT_FALSE(std::filesystem::exists(done.path + "/" + r.files[0].file + ".part"));
+  EXPECT_TRUE(VerifyBundle(done.path).value().ok);
+}
+
+// A phone configured by UDID that is not on USB (unplugged, not trusted) still hands its files
+// over the network, and the take says why they did not come over USB.
+TEST_F(PhoneTest, APhoneOffUsbFallsBackToTheNetworkAndSaysSo) {
+  testing::TempDir docs;
+  testing::FakeAfcTree tree(docs.path());
+  afc_ = tree.Opener("another-phone", "com.epicgames.LiveLinkFace");
+  Build(300, "00008101-000A1B2C3D4E");
+  const TakeInfo done = RunTake(1.0);
+  ASSERT_EQ(done.state, TakeState::kComplete) << done.failure;
+  const TakeManifest m = WaitForPhones(done.path);
+  ASSERT_EQ(m.phones.size(), 1u);
+  EXPECT_EQ(m.phones[0].state, "fetched") << m.phones[0].detail;
+  for (const PhoneFileRecord& f : m.phones[0].files) EXPECT_EQ(f.via, "network") << f.file;
+  ASSERT_FALSE(m.phones[0].warnings.empty());
+  EXPECT_NE(m.phones[0].warnings[0].find("USB: phone 00008101-000A1B2C3D4E is not attached"), std::string::npos)
+      << m.phones[0].warnings[0];
+  EXPECT_EQ(app_.transfers(), 2);
+}
+
+TEST(LiveLinkAfcTest, PathsMapIntoTheAppsDocumentsAndNeverOutOfThem) {
+  EXPECT_EQ(DocumentsPathOf(kAppDocuments + "/scene_3/a.csv"), "/scene_3/a.csv");
+  EXPECT_EQ(DocumentsPathOf("scene_3/a.csv"), "/scene_3/a.csv");
+  EXPECT_EQ(DocumentsPathOf("/scene_3/a.csv"), "/scene_3/a.csv");
+  testing::TempDir docs, out;
+  testing::FakeAfcTree tree(docs.path());
+  tree.Put("a.csv", "abc");
+  auto session = tree.Opener("u", "app")("u", "app");
+  ASSERT_TRUE(session.ok());
+  EXPECT_EQ(FetchOverAfc(session->get(), kAppDocuments + "/../../etc/passwd", out.File("x")).status().code(),
+            absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(FetchOverAfc(session->get(), "/missing.csv", out.File("x")).status().code(), absl::StatusCode::kNotFound);
+  tree.CutNextReads(1);
+  auto cut = FetchOverAfc(session->get(), "/a.csv", out.File("a"));
+  EXPECT_EQ(cut.status().code(), absl::StatusCode::kDataLoss);
+  EXPECT_NE(cut.status().message().find("1 of 3 bytes"), std::string::npos) << cut.status();
+  EXPECT_FALSE(std::filesystem::exists(out.File("a")));
+  EXPECT_FALSE(std::filesystem::exists(out.File("a") + ".part"));
+  EXPECT_EQ(FetchOverAfc(session->get(), "/a.csv", out.File("a")).value(), 3);
+  EXPECT_EQ(ReadFileToString(out.File("a")).value(), "abc");
+}
+
+// A phone whose timecode is not the house's (not jammed: an hour off) is placed by its clock fit
+// instead, and take.json counts the frames whose timecode was refused.
+TEST_F(PhoneTest, AFaceOffHouseTimecodeIsPlacedByArrivalAndCounted) {
+  Build(300, "", 60 * 3600);
+  const TakeInfo done = RunTake(2.0);
+  ASSERT_EQ(done.state, TakeState::kComplete) << done.failure;
+  const TakeManifest m = ReadManifest(done.path).value();
+  const StreamRecord* face = nullptr;
+  for (const StreamRecord& sr : m.streams) {
+    if (sr.name == "A/face") face = &sr;
+  }
+  ASSERT_NE(face, nullptr);
+  EXPECT_GE(face->count, 117);
+  EXPECT_EQ(face->count + [&] { int64_t g = 0; for (const auto& gr : face->gaps) g += gr.count; return g; }(), 120);
+  EXPECT_EQ(face->timecode_placed, 0);
+  EXPECT_EQ(face->timecode_refused, face->count);
 }
 
 }  // namespace

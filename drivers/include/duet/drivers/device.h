@@ -49,6 +49,9 @@ struct StreamDescriptor {
   std::vector<std::string> channel_names;  // audio: one per interleaved channel
   TimestampKind timestamps = TimestampKind::kArrival;
   int counter_bits = 32;  // frame streams: the device's frame counter wraps at 2^counter_bits
+  // Frame streams whose frames carry the device's own timecode (a phone jammed to house
+  // timecode): the recorder places a frame by it where it agrees with the clock fit.
+  bool timecode_placed = false;
 };
 
 // What every captured frame carries: the device's own frame counter and its timestamp. Each
@@ -56,6 +59,8 @@ struct StreamDescriptor {
 struct CapturedFrame {
   uint64_t sequence = 0;         // the device's own frame counter
   MonoNs timestamp_ns = 0;       // the device's timestamp of the frame (monotonic domain)
+  int64_t timecode_frame = -1;   // the device's timecode of it: frames since midnight at the
+                                 // stream's rate; -1 when it has none
   virtual ~CapturedFrame() = default;
 };
 

@@ -49,6 +49,7 @@ struct PhoneConfig {
   uint16_t reply_port = 0;         // where Duet listens for the app's replies (0: any)
   uint16_t livelink_port = 11111;  // where Duet listens for the Live Link stream (0: any)
   std::string udid;                // optional: fetch files over USB (AFC) instead of /Transport
+  std::string app_id = "com.epicgames.LiveLinkFace";  // the app whose Documents AFC reads
   double battery_floor = 0.2;      // below this the phone is not ready
   Rational face_rate{60, 1};       // the app streams at 60 fps
   int confirm_timeout_ms = 1000;   // per try of a command that expects a confirmation
