@@ -1,5 +1,7 @@
 # Applied to Duet's own targets only (generated code is built without them).
 function(duet_warnings target)
-  target_compile_options(${target} PRIVATE -Wall -Wextra -Wno-unused-parameter
+  # Designated initializers ({.slate = "x"}) leave the other fields at their defaults on
+  # purpose; -Wextra's missing-field-initializers would flag every one of them.
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wno-unused-parameter -Wno-missing-field-initializers
                                            -Wshadow=local -Wnon-virtual-dtor)
 endfunction()

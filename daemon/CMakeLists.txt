@@ -18,6 +18,8 @@ add_library(duet_core STATIC
   core/events.cc
   core/frame_index.cc
   core/health.cc
+  core/meters.cc
+  core/monitor.cc
   core/readiness.cc
   core/request_log.cc
   core/house_clock.cc
@@ -45,7 +47,7 @@ target_link_libraries(duet_preview PUBLIC duet_core duet_generator_torch)
 duet_warnings(duet_preview)
 
 add_library(duet_service STATIC service/server.cc service/studio_service.cc service/generator_service.cc
-                                 service/phones.cc service/vicon_triggers.cc)
+                                 service/phones.cc service/vicon_triggers.cc service/monitor_service.cc)
 target_link_libraries(duet_service PUBLIC duet_core duet_preview duet_studio_proto gRPC::grpc++_reflection)
 duet_warnings(duet_service)
 

@@ -3,4 +3,4 @@ duet_proto_library(NAME duet_foxglove_proto ROOT ${CMAKE_CURRENT_SOURCE_DIR}
   PROTOS foxglove/CompressedImage.proto foxglove/RawImage.proto foxglove/FrameTransforms.proto
          duet/v1/face.proto duet/v1/hardware_clock.proto)
 duet_proto_library(NAME duet_studio_proto ROOT ${CMAKE_CURRENT_SOURCE_DIR} GRPC
-  PROTOS duet/v1/studio.proto duet/v1/generator.proto)
+  PROTOS duet/v1/studio.proto duet/v1/generator.proto duet/v1/monitor.proto)

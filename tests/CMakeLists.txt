@@ -24,7 +24,7 @@ duet_test_tier(duet_unit_tests
           unit/timecode_parsers_test.cc unit/house_clock_test.cc unit/live_mic_test.cc
           unit/frame_index_test.cc unit/cut_test.cc unit/ltc_output_test.cc
           unit/studio_wiring_test.cc unit/v4l2_test.cc support/fake_v4l2.cc unit/vicon_trigger_test.cc
-          unit/readiness_test.cc unit/usb_sound_card_test.cc
+          unit/readiness_test.cc unit/usb_sound_card_test.cc unit/monitor_test.cc
   LIBS duet_config duet_generator PkgConfig::TURBOJPEG
   LABELS unit)
 
@@ -63,7 +63,7 @@ duet_test_tier(duet_preview_tests SERIAL
 add_dependencies(duet_sim_tests duetd duetctl)
 
 duet_test_tier(duet_api_tests
-  SOURCES api/studio_service_test.cc api/vicon_triggers_test.cc api/phone_test.cc
+  SOURCES api/studio_service_test.cc api/vicon_triggers_test.cc api/phone_test.cc api/monitor_test.cc
   LIBS duet_service duet_config PkgConfig::LIBLO
   LABELS api)
 

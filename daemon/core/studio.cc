@@ -120,6 +120,13 @@ absl::Status Studio::Start() {
       return absl::Status(s.code(), absl::StrCat(f->id(), ": ", s.message()));
     }
   }
+  std::vector<CaptureStream*> audio;
+  for (DeviceSlot& slot : devices_) {
+    for (auto& s : slot.streams) {
+      if (s->descriptor().kind == StreamKind::kAudio) audio.push_back(s.get());
+    }
+  }
+  monitor_ = std::make_unique<LiveMonitor>(std::move(audio), &house_, clock_);
   started_ = true;
   watchdog_ = std::thread([this] { Watchdog(); });
   return absl::OkStatus();

@@ -16,6 +16,7 @@
 #include "daemon/core/device_status.h"
 #include "daemon/core/events.h"
 #include "daemon/core/house_clock.h"
+#include "daemon/core/monitor.h"
 #include "daemon/core/readiness.h"
 #include "daemon/core/recorder.h"
 #include "daemon/core/request_log.h"
@@ -135,6 +136,9 @@ class Studio {
   // a phone's recording commands). Borrowed for the studio's lifetime.
   std::vector<Device*> devices() const;
   const HouseClock& house() const { return house_; }
+  // Live meters and timecode for watchers (daemon/core/monitor.h); null before Start(). It lives
+  // as long as the studio (servers watching it go first).
+  LiveMonitor* monitor() { return monitor_.get(); }
 
  private:
   struct DeviceSlot {
@@ -168,6 +172,7 @@ class Studio {
   std::vector<DeviceSlot> devices_;
   absl::Status setup_error_;  // a stream name given twice by AddDevice; Start() returns it
   std::shared_ptr<WriteBudget> budget_;
+  std::unique_ptr<LiveMonitor> monitor_;
 
   mutable std::mutex mu_;
   std::optional<TakeInfo> armed_ ABSL_GUARDED_BY(mu_);

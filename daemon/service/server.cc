@@ -17,6 +17,8 @@ absl::StatusOr<std::unique_ptr<StudioServer>> StudioServer::Start(Studio* studio
   builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);  // a second duetd must not share the port
   builder.AddListeningPort(address, grpc::InsecureServerCredentials(), &s->port_);
   builder.RegisterService(s->service_.get());
+  s->monitor_ = std::make_unique<MonitorService>(studio);
+  builder.RegisterService(s->monitor_.get());
   if (previews != nullptr) {
     s->generator_ = std::make_unique<GeneratorService>(studio, previews);
     builder.RegisterService(s->generator_.get());
@@ -27,6 +29,7 @@ absl::StatusOr<std::unique_ptr<StudioServer>> StudioServer::Start(Studio* studio
   }
   if (auto* health = s->server_->GetHealthCheckService()) {
     health->SetServingStatus(v1::Studio::service_full_name(), true);
+    health->SetServingStatus(v1::Monitor::service_full_name(), true);
     if (previews != nullptr) health->SetServingStatus(v1::Generator::service_full_name(), previews->available());
   }
   return s;

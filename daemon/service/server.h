@@ -1,5 +1,5 @@
 #pragma once
-// The gRPC server of duetd: the Studio and Generator services, grpc.health.v1 and server
+// The gRPC server of duetd: the Studio, Monitor and Generator services, grpc.health.v1 and server
 // reflection.
 
 #include <grpcpp/grpcpp.h>
@@ -10,6 +10,7 @@
 #include "absl/status/statusor.h"
 #include "daemon/core/studio.h"
 #include "daemon/service/generator_service.h"
+#include "daemon/service/monitor_service.h"
 #include "daemon/service/studio_service.h"
 
 namespace duet {
@@ -32,6 +33,7 @@ class StudioServer {
   StudioServer() = default;
   std::unique_ptr<StudioService> service_;
   std::unique_ptr<GeneratorService> generator_;
+  std::unique_ptr<MonitorService> monitor_;
   std::unique_ptr<grpc::Server> server_;
   int port_ = 0;
 };
