@@ -25,17 +25,22 @@ namespace v1 = duet::v1;
 struct Context {
   std::string server = "127.0.0.1:50051";
   bool json = false;
+  std::shared_ptr<grpc::Channel> channel;
   std::unique_ptr<v1::Studio::Stub> stub;
   std::unique_ptr<v1::Generator::Stub> generator;
 };
 
+// 3 when duetd could not be reached (the channel never connected), 1 when it answered with a
+// refusal (an UNAVAILABLE from duetd itself, such as no house lock, is a refusal).
 int Fail(const grpc::Status& s, const Context& c) {
-  if (s.error_code() == grpc::StatusCode::UNAVAILABLE && s.error_message().find("connect") != std::string::npos) {
+  const bool unreachable = s.error_code() == grpc::StatusCode::UNAVAILABLE &&
+                           (c.channel == nullptr || c.channel->GetState(false) != GRPC_CHANNEL_READY);
+  if (unreachable) {
     std::fprintf(stderr, "duetctl: cannot reach duetd at %s: %s\n", c.server.c_str(), s.error_message().c_str());
     return 3;
   }
   std::fprintf(stderr, "duetctl: %s\n", s.error_message().c_str());
-  return s.error_code() == grpc::StatusCode::UNAVAILABLE ? 3 : 1;
+  return 1;
 }
 
 std::unique_ptr<grpc::ClientContext> Call(int timeout_s = 10) {
@@ -320,6 +325,9 @@ int main(int argc, char** argv) {
   app.add_option("--server", c.server, "duetd address")->capture_default_str();
   app.add_flag("--json", c.json, "machine-readable output");
   app.require_subcommand(1);
+  // `duetctl status --json` as well as `duetctl --json status`: a subcommand hands options it
+  // does not know to the app.
+  app.fallthrough();
 
   auto* status = app.add_subcommand("status", "house timecode, lock, devices, disk, current take");
   auto* devices = app.add_subcommand("devices", "devices and their streams");
@@ -328,7 +336,6 @@ int main(int argc, char** argv) {
   auto* events = app.add_subcommand("events", "take state changes and device faults as they happen");
   events->add_option("--max", max_events, "exit after this many events");
   auto* takes = app.add_subcommand("takes", "every take under the root");
-  takes->add_flag("--json", c.json, "machine-readable output");
   auto* take = app.add_subcommand("take", "arm, start, stop, abort, show, verify a take");
   take->require_subcommand(1);
 
@@ -389,9 +396,9 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : 2;
   }
-  auto channel = grpc::CreateChannel(c.server, grpc::InsecureChannelCredentials());
-  c.stub = v1::Studio::NewStub(channel);
-  c.generator = v1::Generator::NewStub(channel);
+  c.channel = grpc::CreateChannel(c.server, grpc::InsecureChannelCredentials());
+  c.stub = v1::Studio::NewStub(c.channel);
+  c.generator = v1::Generator::NewStub(c.channel);
   if (preview->parsed()) return Preview(c, id, regenerate, preview_seed, cancel_preview);
 
   if (status->parsed()) return Status(c);

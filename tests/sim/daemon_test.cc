@@ -73,6 +73,10 @@ TEST_F(DaemonTest, ConsoleFailsWithOneLineReasons) {
   EXPECT_EQ(Lines(unreachable.output), 1);
 
   auto daemon = StartDaemon();
+  // Global flags after the subcommand as well as before it.
+  auto json_after = Ctl("status --json");
+  EXPECT_EQ(json_after.exit_code, 0) << json_after.output;
+  EXPECT_NE(json_after.output.find("LOCK_STATE_LOCKED"), std::string::npos) << json_after.output;
   auto not_armed = Ctl("take start");
   EXPECT_EQ(not_armed.exit_code, 1);
   EXPECT_NE(not_armed.output.find("no take is armed"), std::string::npos) << not_armed.output;
@@ -94,8 +98,12 @@ TEST_F(DaemonTest, ConsoleFailsWithOneLineReasons) {
 // --when-ready` printing each device's first frame, and a repeated --request-id.
 TEST_F(DaemonTest, ConsoleRollsWhenReadyAndRepeatsAreAnswered) {
   auto daemon = StartDaemon();
+  // Fits settle within a second or two; on a loaded machine the mocap's arrival jitter may keep
+  // it degraded (not ready) for longer, which `ready` must then say.
   auto ready = Ctl("ready");
-  for (int i = 0; i < 50 && ready.exit_code != 0; ++i) {  // fits settle within a second or two
+  for (int i = 0; i < 150 && ready.exit_code != 0; ++i) {
+    EXPECT_EQ(ready.exit_code, 1) << ready.output;
+    EXPECT_NE(ready.output.find("NOT READY"), std::string::npos) << ready.output;
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
     ready = Ctl("ready");
   }
@@ -107,7 +115,7 @@ TEST_F(DaemonTest, ConsoleRollsWhenReadyAndRepeatsAreAnswered) {
   auto arm_again = Ctl("take arm --slate roll --request-id job-1");
   ASSERT_EQ(arm_again.exit_code, 0) << arm_again.output;
   EXPECT_EQ(arm_again.output, arm.output);
-  auto start = Ctl("take start --when-ready --ready-timeout 10 --lead-ms 300 --request-id job-2");
+  auto start = Ctl("take start --when-ready --ready-timeout 30 --lead-ms 300 --request-id job-2");
   ASSERT_EQ(start.exit_code, 0) << start.output;
   for (const char* device : {"A/rig", "B/rig", "mocap"}) {
     EXPECT_NE(start.output.find(std::string("first      ") + device), std::string::npos) << start.output;
