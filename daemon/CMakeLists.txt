@@ -56,7 +56,7 @@ target_link_libraries(duetd PRIVATE duet_service duet_config CLI11::CLI11)
 target_compile_definitions(duetd PRIVATE DUET_DEFAULT_MODEL_DIR="${PROJECT_SOURCE_DIR}/generator/models/default")
 duet_warnings(duetd)
 
-add_executable(duetctl duetctl_main.cc)
+add_executable(duetctl duetctl_main.cc duetctl_monitor.cc)
 target_link_libraries(duetctl PRIVATE duet_studio_proto duet_base CLI11::CLI11 nlohmann_json::nlohmann_json)
 duet_warnings(duetctl)
 

@@ -15,6 +15,7 @@
 
 #include "CLI/CLI.hpp"
 #include "duet/v1/generator.grpc.pb.h"
+#include "duetctl_monitor.h"
 #include "duet/v1/studio.grpc.pb.h"
 #include "nlohmann/json.hpp"
 
@@ -331,6 +332,10 @@ int main(int argc, char** argv) {
 
   auto* status = app.add_subcommand("status", "house timecode, lock, devices, disk, current take");
   auto* devices = app.add_subcommand("devices", "devices and their streams");
+  duet::ctl::MonitorArgs monitor_args;
+  auto* monitor = app.add_subcommand("monitor", "live view: meters, timecode, take, devices (Ctrl-C ends it)");
+  monitor->add_option("--actor", monitor_args.actor, "only this actor's microphones");
+  monitor->add_option("--refreshes", monitor_args.refreshes, "stop after this many screens (for scripts)");
   auto* ready = app.add_subcommand("ready", "whether every device can record now (exit 1 when one cannot)");
   int max_events = 0;
   auto* events = app.add_subcommand("events", "take state changes and device faults as they happen");
@@ -401,6 +406,7 @@ int main(int argc, char** argv) {
   c.generator = v1::Generator::NewStub(c.channel);
   if (preview->parsed()) return Preview(c, id, regenerate, preview_seed, cancel_preview);
 
+  if (monitor->parsed()) return duet::ctl::RunMonitor(c.channel, monitor_args);
   if (status->parsed()) return Status(c);
   if (devices->parsed()) return Devices(c);
   if (ready->parsed()) {

@@ -130,6 +130,27 @@ TEST_F(DaemonTest, ConsoleRollsWhenReadyAndRepeatsAreAnswered) {
   EXPECT_EQ(m->device_starts.size(), 3u);
 }
 
+// `duetctl monitor` on a pipe: plain text (no escapes), 80 columns, every microphone with its
+// level and the live one marked, the house timecode, the take and each device.
+TEST_F(DaemonTest, ConsoleMonitorDrawsMetersTimecodeTakeAndDevices) {
+  auto daemon = StartDaemon();
+  ASSERT_EQ(Ctl("take arm --slate watched").exit_code, 0);
+  ASSERT_EQ(Ctl("take start --no-wait").exit_code, 0);
+  auto view = Ctl("monitor --refreshes 3");
+  ASSERT_EQ(view.exit_code, 0) << view.output;
+  EXPECT_EQ(view.output.find('\033'), std::string::npos) << "escape codes on a pipe";
+  for (const char* want : {"house ", "LOCKED", "watched_001", "RECORDING", "A  main", "A  backup", "B  main",
+                           "B  backup", " dB", "LIVE", "A/rig", "mocap", "missed 0 meter updates"}) {
+    EXPECT_NE(view.output.find(want), std::string::npos) << want << "\n" << view.output;
+  }
+  size_t widest = 0, from = 0;
+  for (size_t nl; (nl = view.output.find('\n', from)) != std::string::npos; from = nl + 1) widest = std::max(widest, nl - from);
+  EXPECT_LE(widest, 80u) << view.output;
+  auto only_a = Ctl("monitor --actor A --refreshes 2");
+  EXPECT_EQ(only_a.output.find("B  main"), std::string::npos) << only_a.output;
+  EXPECT_EQ(Ctl("take abort").exit_code, 0);
+}
+
 TEST_F(DaemonTest, SigtermFinishesTheTakeAndExitsZero) {
   auto daemon = StartDaemon();
   std::this_thread::sleep_for(std::chrono::seconds(2));

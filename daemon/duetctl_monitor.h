@@ -1,0 +1,31 @@
+#pragma once
+// `duetctl monitor`: the live terminal view (meters, timecode, take, devices), refreshed in place.
+
+#include <grpcpp/grpcpp.h>
+
+#include <memory>
+#include <string>
+
+#include "duet/v1/monitor.grpc.pb.h"
+#include "duet/v1/studio.grpc.pb.h"
+
+namespace duet::ctl {
+
+struct MonitorArgs {
+  std::string actor;  // "" for every actor
+  int refreshes = 0;  // stop after this many screens (0: until interrupted)
+};
+
+// Returns the process exit code (0; 3 when duetd cannot be reached).
+int RunMonitor(const std::shared_ptr<grpc::Channel>& channel, const MonitorArgs& args);
+
+// The screen for one refresh, `width` x `height`, with ANSI colours when `color`. Exposed for
+// tests through `duetctl monitor` itself; pure.
+struct MicView {
+  std::string actor, mic;
+  double rms_dbfs = -120, peak_dbfs = -120, peak_hold_dbfs = -120;
+  bool live = false, clipping = false;
+  unsigned long long clips = 0;
+};
+
+}  // namespace duet::ctl
