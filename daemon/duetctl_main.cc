@@ -6,6 +6,7 @@
 #include <grpcpp/grpcpp.h>
 
 #include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -16,6 +17,7 @@
 #include "CLI/CLI.hpp"
 #include "duet/v1/generator.grpc.pb.h"
 #include "duetctl_monitor.h"
+#include "duet/v1/monitor.grpc.pb.h"
 #include "duet/v1/studio.grpc.pb.h"
 #include "nlohmann/json.hpp"
 
@@ -336,6 +338,10 @@ int main(int argc, char** argv) {
   auto* monitor = app.add_subcommand("monitor", "live view: meters, timecode, take, devices (Ctrl-C ends it)");
   monitor->add_option("--actor", monitor_args.actor, "only this actor's microphones");
   monitor->add_option("--refreshes", monitor_args.refreshes, "stop after this many screens (for scripts)");
+  std::string listen_actor, listen_mic;
+  auto* listen = app.add_subcommand("listen", "an actor's live microphone as 16 kHz s16le PCM on stdout (| aplay -f S16_LE -r 16000)");
+  listen->add_option("--actor", listen_actor, "actor")->required();
+  listen->add_option("--mic", listen_mic, "main or backup (default: the live microphone)");
   auto* ready = app.add_subcommand("ready", "whether every device can record now (exit 1 when one cannot)");
   int max_events = 0;
   auto* events = app.add_subcommand("events", "take state changes and device faults as they happen");
@@ -407,6 +413,25 @@ int main(int argc, char** argv) {
   if (preview->parsed()) return Preview(c, id, regenerate, preview_seed, cancel_preview);
 
   if (monitor->parsed()) return duet::ctl::RunMonitor(c.channel, monitor_args);
+  if (listen->parsed()) {
+    std::signal(SIGPIPE, SIG_IGN);  // a reader that goes away is an ending, not a crash
+    auto stub = v1::Monitor::NewStub(c.channel);
+    grpc::ClientContext ctx;
+    v1::WatchAudioRequest req;
+    req.set_actor(listen_actor);
+    req.set_mic(listen_mic);
+    auto reader = stub->WatchAudio(&ctx, req);
+    v1::AudioChunk chunk;
+    while (reader->Read(&chunk)) {
+      if (std::fwrite(chunk.pcm_s16le().data(), 1, chunk.pcm_s16le().size(), stdout) != chunk.pcm_s16le().size() ||
+          std::fflush(stdout) != 0) {
+        ctx.TryCancel();  // the reader went away (aplay ended)
+        break;
+      }
+    }
+    const grpc::Status s = reader->Finish();
+    return s.ok() || s.error_code() == grpc::StatusCode::CANCELLED ? 0 : Fail(s, c);
+  }
   if (status->parsed()) return Status(c);
   if (devices->parsed()) return Devices(c);
   if (ready->parsed()) {

@@ -40,6 +40,8 @@ class MeterAccumulator {
   // `first_sample`. A jump in first_sample (a gap) closes the open window. Returns the windows
   // these samples completed.
   std::vector<MeterWindow> Feed(const int32_t* samples, int channels, int64_t n, int64_t first_sample);
+  // The live microphone's name after the samples fed so far.
+  std::string live() const { return has_selector_ ? selector_.live() : (names_.empty() ? "" : names_[0]); }
 
  private:
   MeterWindow Close();

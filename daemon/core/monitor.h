@@ -7,6 +7,8 @@
 // - meters: per actor, every 50 ms of audio, each microphone's peak and RMS (dBFS), clips and
 //   the live flag, stamped with the capture time (the stream's clock fit at the window's first
 //   sample) and the house frame it falls on;
+// - audio: each microphone as 16 kHz s16 chunks of 50 ms for listening, with the house
+//   position of each chunk's first sample;
 // - timecode: ten times a second, the house timecode, lock state and drift.
 
 #include <atomic>
@@ -34,6 +36,17 @@ struct MeterUpdate {
   std::vector<MicMeterReading> mics;
 };
 
+// A chunk of one microphone for listening: 16 kHz mono s16 (resampled with libsoxr), at most
+// 50 ms, with the house position of its first sample.
+struct AudioChunk {
+  std::string actor;
+  std::string mic;                     // "main", "backup"
+  bool live = false;                   // the live microphone when the chunk was cut
+  MonoNs capture_ns = 0;               // when its first sample was captured
+  std::optional<double> house_position;  // house frame position (fractional) of its first sample
+  std::vector<int16_t> pcm;
+};
+
 struct TimecodeUpdate {
   MonoNs capture_ns = 0;
   std::optional<int64_t> house_frame;  // the frame now (floor)
@@ -55,15 +68,23 @@ class LiveMonitor {
 
   FanOut<MeterUpdate>& meters() { return meters_; }
   FanOut<TimecodeUpdate>& timecode() { return timecode_; }
+  FanOut<AudioChunk>& audio() { return audio_; }
+  static constexpr int kListenRate = 16000;
 
  private:
+  struct Resampler;  // one libsoxr stream, 48 kHz (the stream's rate) to 16 kHz
   struct AudioTap {
     CaptureStream* stream = nullptr;
     uint64_t cursor = 0;
     std::unique_ptr<MeterAccumulator> meters;
+    std::vector<std::shared_ptr<Resampler>> listen;  // per channel, while someone listens
+    int64_t listen_origin = 0;  // the device sample the resamplers started at
+    int64_t listen_next = -1;   // the device sample they expect next
+    bool started = false;
   };
   void Run();
-  void PollMeters();
+  void PollAudio(bool meters, bool listen);
+  void Listen(AudioTap& t, const CapturedAudio& b, const std::optional<LinearMap>& fit);
 
   const HouseClock* house_;
   const Clock* clock_;
@@ -71,6 +92,7 @@ class LiveMonitor {
   std::vector<AudioTap> taps_;
   FanOut<MeterUpdate> meters_;
   FanOut<TimecodeUpdate> timecode_;
+  FanOut<AudioChunk> audio_;
   MonoNs next_timecode_ns_ = 0;
   bool meters_running_ = false;
 

@@ -1,5 +1,7 @@
 #include "daemon/service/monitor_service.h"
 
+#include <algorithm>
+#include <cmath>
 #include <functional>
 #include <mutex>
 
@@ -37,9 +39,11 @@ template <typename Item, typename Msg>
 class HubWriter final : public grpc::ServerWriteReactor<Msg> {
  public:
   using Convert = std::function<void(const Item&, uint64_t dropped_before, Msg*)>;
+  // Items this watcher does not want (another actor's audio) are skipped; null: all.
+  using Filter = std::function<bool(const Item&)>;
 
-  HubWriter(grpc::CallbackServerContext* ctx, FanOut<Item>* hub, size_t queue, Convert convert)
-      : ctx_(ctx), hub_(hub), convert_(std::move(convert)) {
+  HubWriter(grpc::CallbackServerContext* ctx, FanOut<Item>* hub, size_t queue, Convert convert, Filter filter = nullptr)
+      : ctx_(ctx), hub_(hub), convert_(std::move(convert)), filter_(std::move(filter)) {
     sub_ = hub_->Subscribe(queue, [this] { Pump(); });
     Pump();
   }
@@ -85,6 +89,11 @@ class HubWriter final : public grpc::ServerWriteReactor<Msg> {
     if (writing_) return;
     uint64_t dropped = 0;
     std::optional<Item> item = sub_->Pop(&dropped);
+    while (item && filter_ && !filter_(*item)) {
+      uint64_t more = 0;
+      item = sub_->Pop(&more);
+      dropped += more;
+    }
     if (!item) return;
     msg_.Clear();
     convert_(*item, dropped, &msg_);
@@ -100,17 +109,20 @@ class HubWriter final : public grpc::ServerWriteReactor<Msg> {
   grpc::CallbackServerContext* const ctx_;
   FanOut<Item>* const hub_;
   const Convert convert_;
+  const Filter filter_;
   std::shared_ptr<typename FanOut<Item>::Subscription> sub_;
   std::mutex mu_;
   Msg msg_;
   bool writing_ = false, finished_ = false, cancelled_ = false;
 };
 
-// For a studio not started yet.
+// A call refused before it streams anything.
 template <typename Msg>
 class Refuse final : public grpc::ServerWriteReactor<Msg> {
  public:
-  Refuse() { this->Finish(grpc::Status(grpc::StatusCode::UNAVAILABLE, "the studio has not started")); }
+  explicit Refuse(grpc::Status s = grpc::Status(grpc::StatusCode::UNAVAILABLE, "the studio has not started")) {
+    this->Finish(s);
+  }
   void OnDone() override { delete this; }
 };
 
@@ -136,6 +148,47 @@ grpc::ServerWriteReactor<v1::Meters>* MonitorService::WatchMeters(grpc::Callback
         }
         out->set_dropped_before(dropped);
       });
+}
+
+grpc::ServerWriteReactor<v1::AudioChunk>* MonitorService::WatchAudio(grpc::CallbackServerContext* ctx,
+                                                                     const v1::WatchAudioRequest* req) {
+  if (studio_->monitor() == nullptr) return new Refuse<v1::AudioChunk>();
+  const std::string actor = req->actor(), mic = req->mic();
+  bool known = false;
+  for (Device* d : studio_->devices()) {
+    for (const StreamDescriptor& s : d->info().streams) {
+      if (s.kind != StreamKind::kAudio || s.actor != actor) continue;
+      known = known || mic.empty() || std::find(s.channel_names.begin(), s.channel_names.end(), mic) != s.channel_names.end();
+    }
+  }
+  if (!known) {
+    return new Refuse<v1::AudioChunk>(grpc::Status(grpc::StatusCode::INVALID_ARGUMENT,
+                                                   absl::StrCat("no microphone \"", mic.empty() ? "live" : mic,
+                                                                "\" for actor \"", actor, "\"")));
+  }
+  const FrameRate rate = studio_->house().rate();
+  return new HubWriter<AudioChunk, v1::AudioChunk>(
+      ctx, &studio_->monitor()->audio(), queue_,
+      [rate](const AudioChunk& a, uint64_t dropped, v1::AudioChunk* out) {
+        out->set_actor(a.actor);
+        out->set_mic(a.mic);
+        out->set_live(a.live);
+        if (a.house_position) {
+          SetTimecode(static_cast<int64_t>(std::floor(*a.house_position)), rate, out->mutable_timecode());
+          out->set_house_frame_position(*a.house_position);
+        }
+        out->set_capture_monotonic_ns(a.capture_ns);
+        out->set_sample_rate(LiveMonitor::kListenRate);
+        std::string* pcm = out->mutable_pcm_s16le();
+        pcm->resize(a.pcm.size() * 2);
+        for (size_t i = 0; i < a.pcm.size(); ++i) {
+          const auto v = static_cast<uint16_t>(a.pcm[i]);
+          (*pcm)[2 * i] = static_cast<char>(v & 0xff);
+          (*pcm)[2 * i + 1] = static_cast<char>(v >> 8);
+        }
+        out->set_dropped_before(dropped);
+      },
+      [actor, mic](const AudioChunk& a) { return a.actor == actor && (mic.empty() ? a.live : a.mic == mic); });
 }
 
 grpc::ServerWriteReactor<v1::TimecodeStatus>* MonitorService::WatchTimecode(grpc::CallbackServerContext* ctx,

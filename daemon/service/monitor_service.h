@@ -17,6 +17,8 @@ class MonitorService final : public v1::Monitor::CallbackService {
 
   grpc::ServerWriteReactor<v1::Meters>* WatchMeters(grpc::CallbackServerContext* ctx,
                                                     const v1::WatchMetersRequest* req) override;
+  grpc::ServerWriteReactor<v1::AudioChunk>* WatchAudio(grpc::CallbackServerContext* ctx,
+                                                      const v1::WatchAudioRequest* req) override;
   grpc::ServerWriteReactor<v1::TimecodeStatus>* WatchTimecode(grpc::CallbackServerContext* ctx,
                                                              const v1::WatchTimecodeRequest* req) override;
 

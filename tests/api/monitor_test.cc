@@ -9,6 +9,8 @@
 #include <map>
 #include <thread>
 
+#include "daemon/bundle/bwf.h"
+#include "daemon/core/recorder.h"
 #include "daemon/service/monitor_service.h"
 #include "daemon/service/studio_service.h"
 #include "duet/v1/monitor.grpc.pb.h"
@@ -117,6 +119,104 @@ TEST_F(MonitorTest, NothingIsComputedForNobodyAndAWatcherThatLeavesIsForgotten) 
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
   EXPECT_EQ(monitor->meters().subscribers(), 0u);
+}
+
+// What a console hears is what the take recorded: A's main microphone from WatchAudio, placed by
+// its chunks' house positions, against the BWF resampled to 16 kHz over the same house range.
+TEST_F(MonitorTest, ListenedAudioIsTheRecordedAudioAtTheSameTimecode) {
+  grpc::ClientContext ctx;
+  v1::WatchAudioRequest req;
+  req.set_actor("A");
+  req.set_mic("main");
+  auto reader = stub_->WatchAudio(&ctx, req);
+  std::vector<v1::AudioChunk> chunks;
+  std::thread collect([&] {
+    v1::AudioChunk c;
+    while (reader->Read(&c)) chunks.push_back(c);
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  ASSERT_TRUE(studio_->Arm({.slate = "listen"}).ok());
+  auto take = studio_->StartTake(std::nullopt, 300);
+  ASSERT_TRUE(take.ok());
+  ASSERT_TRUE(studio_->StopTake({.after_seconds = 2.0}).ok());
+  const TakeInfo done = studio_->WaitForTake(take->id, 30000).value();
+  ASSERT_EQ(done.state, TakeState::kComplete) << done.failure;
+  ctx.TryCancel();
+  collect.join();
+  reader->Finish();
+  ASSERT_GT(chunks.size(), 40u);
+
+  // The listened stream, one sample per 16 kHz tick on the house line (chunks are contiguous).
+  const double fps = studio_->house().rate().fps();
+  const double first_pos = chunks.front().house_frame_position();
+  std::vector<double> heard;
+  for (const v1::AudioChunk& c : chunks) {
+    EXPECT_EQ(c.sample_rate(), 16000u);
+    EXPECT_LE(c.pcm_s16le().size(), 1600u);  // at most 50 ms
+    const double expect_pos = first_pos + static_cast<double>(heard.size()) * fps / 16000;
+    ASSERT_NEAR(c.house_frame_position(), expect_pos, 0.01) << "chunks not contiguous";
+    for (size_t i = 0; i + 1 < c.pcm_s16le().size(); i += 2) {
+      heard.push_back(static_cast<int16_t>(static_cast<uint8_t>(c.pcm_s16le()[i]) |
+                                           static_cast<uint8_t>(c.pcm_s16le()[i + 1]) << 8));
+    }
+  }
+  // The recording: 2 s of the microphone's own samples from the start frame, resampled by 3:1
+  // as the monitor does. Both then run on the microphone's own clock (the sim's microphones
+  // drift), so they are aligned by device sample index: the WAV's first sample is
+  // first_device_index, and the first chunk's capture time maps back through the stream's clock
+  // fit to the device sample it began at.
+  const TakeManifest m = ReadManifest(done.path).value();
+  const StreamRecord* mic = nullptr;
+  for (const StreamRecord& r : m.streams) {
+    if (r.name == "A/mic/main") mic = &r;
+  }
+  ASSERT_NE(mic, nullptr);
+  const ClockFitRecord& fit = mic->clock_fit;
+  const double heard_device0 =
+      fit.x0 + (static_cast<double>(chunks.front().capture_monotonic_ns()) - fit.y0_ns) / fit.slope_ns;
+  std::vector<int32_t> wav = ReadWavSamples(done.path + "/A/main.wav", nullptr).value();
+  // On the listener's 16 kHz grid: skip the 0-2 samples that put the WAV's first kept sample on
+  // one of its 3:1 phases (the comparison is at whole 16 kHz samples).
+  const int64_t skip = (((std::llround(heard_device0) - mic->first_device_index) % 3) + 3) % 3;
+  wav.erase(wav.begin(), wav.begin() + skip);
+  wav.resize(wav.size() - wav.size() % 3);
+  auto recorded = ConformAudio(wav, static_cast<int64_t>(wav.size() / 3)).value();
+  const double offset = (static_cast<double>(mic->first_device_index + skip) - heard_device0) / 3;  // into `heard`
+  auto correlation = [&](int lag) {
+    double sxy = 0, sxx = 0, syy = 0;
+    for (size_t j = 1600; j + 1600 < recorded.size(); ++j) {
+      const auto h = static_cast<int64_t>(std::llround(offset + static_cast<double>(j))) + lag;
+      if (h < 0 || h >= static_cast<int64_t>(heard.size())) continue;
+      const double x = heard[static_cast<size_t>(h)], y = static_cast<double>(recorded[j]) / 65536.0;
+      sxy += x * y;
+      sxx += x * x;
+      syy += y * y;
+    }
+    return sxx > 0 && syy > 0 ? sxy / std::sqrt(sxx * syy) : 0.0;
+  };
+  int best = -99;
+  double best_r = -1;
+  for (int lag = -8; lag <= 8; ++lag) {
+    if (const double r = correlation(lag); r > best_r) {
+      best_r = r;
+      best = lag;
+    }
+  }
+  std::string around;
+  for (int lag = -3; lag <= 3; ++lag) around += " " + std::to_string(lag) + ":" + std::to_string(correlation(lag));
+  std::fprintf(stderr, "listen: offset %.3f%s\n", offset, around.c_str());
+  EXPECT_EQ(best, 0) << "correlation " << best_r << " offset " << offset << around;
+  EXPECT_GT(best_r, 0.99);
+}
+
+TEST_F(MonitorTest, ListeningToAnUnknownMicrophoneIsRefused) {
+  grpc::ClientContext ctx;
+  v1::WatchAudioRequest req;
+  req.set_actor("C");
+  auto reader = stub_->WatchAudio(&ctx, req);
+  v1::AudioChunk c;
+  EXPECT_FALSE(reader->Read(&c));
+  EXPECT_EQ(reader->Finish().error_code(), grpc::StatusCode::INVALID_ARGUMENT);
 }
 
 }  // namespace

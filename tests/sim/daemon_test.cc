@@ -146,6 +146,13 @@ TEST_F(DaemonTest, ConsoleMonitorDrawsMetersTimecodeTakeAndDevices) {
   size_t widest = 0, from = 0;
   for (size_t nl; (nl = view.output.find('\n', from)) != std::string::npos; from = nl + 1) widest = std::max(widest, nl - from);
   EXPECT_LE(widest, 80u) << view.output;
+  // `listen` streams raw 16 kHz s16le until its reader goes away (head takes 1 s of it).
+  auto heard = testing::Run(kDuetctl + " --server " + Addr() + " listen --actor A | head -c 32000 | wc -c");
+  EXPECT_EQ(heard.exit_code, 0) << heard.output;
+  EXPECT_NE(heard.output.find("32000"), std::string::npos) << heard.output;
+  auto unknown = Ctl("listen --actor Z");
+  EXPECT_EQ(unknown.exit_code, 1) << unknown.output;
+  EXPECT_NE(unknown.output.find("no microphone"), std::string::npos) << unknown.output;
   auto only_a = Ctl("monitor --actor A --refreshes 2");
   EXPECT_EQ(only_a.output.find("B  main"), std::string::npos) << only_a.output;
   EXPECT_EQ(Ctl("take abort").exit_code, 0);
