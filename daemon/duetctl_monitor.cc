@@ -12,6 +12,7 @@
 #include <deque>
 #include <map>
 #include <mutex>
+#include <string>
 #include <thread>
 #include <tuple>
 #include <vector>
@@ -21,6 +22,14 @@ namespace {
 
 namespace v1 = duet::v1;
 using Clock = std::chrono::steady_clock;
+
+// One microphone as the screen shows it.
+struct MicView {
+  std::string actor, mic;
+  double rms_dbfs = -120, peak_dbfs = -120, peak_hold_dbfs = -120;
+  bool live = false, clipping = false;
+  unsigned long long clips = 0;
+};
 
 constexpr double kBarFloorDbfs = -60.0;
 constexpr auto kPeakHold = std::chrono::milliseconds(1500);

@@ -19,13 +19,4 @@ struct MonitorArgs {
 // Returns the process exit code (0; 3 when duetd cannot be reached).
 int RunMonitor(const std::shared_ptr<grpc::Channel>& channel, const MonitorArgs& args);
 
-// The screen for one refresh, `width` x `height`, with ANSI colours when `color`. Exposed for
-// tests through `duetctl monitor` itself; pure.
-struct MicView {
-  std::string actor, mic;
-  double rms_dbfs = -120, peak_dbfs = -120, peak_hold_dbfs = -120;
-  bool live = false, clipping = false;
-  unsigned long long clips = 0;
-};
-
 }  // namespace duet::ctl

@@ -360,16 +360,18 @@ absl::StatusOr<TakeInfo> Studio::StartTake(const StartRequest& request) {
   return requests_.Run(request.request_id, "start", [&] { return StartNow(request); });
 }
 
+absl::Status Studio::NotArmedLocked() const {
+  auto cur = CurrentLocked();
+  return absl::FailedPreconditionError(cur ? absl::StrCat("take ", cur->id, " is ", TakeStateName(cur->state))
+                                           : std::string("no take is armed"));
+}
+
 absl::StatusOr<TakeInfo> Studio::StartNow(const StartRequest& request) {
   std::string id;
   if (request.when_ready) {
     {
       std::lock_guard<std::mutex> lock(mu_);
-      if (!armed_) {
-        auto cur = CurrentLocked();
-        return absl::FailedPreconditionError(cur ? absl::StrCat("take ", cur->id, " is ", TakeStateName(cur->state))
-                                                 : std::string("no take is armed"));
-      }
+      if (!armed_) return NotArmedLocked();
       id = armed_->id;
     }
     DUET_RETURN_IF_ERROR(WaitUntilReady(id, request.ready_timeout_ms > 0 ? request.ready_timeout_ms
@@ -457,11 +459,7 @@ void Studio::RemoveReadinessCheck(const std::string& id) {
 absl::StatusOr<TakeInfo> Studio::StartArmed(const std::optional<std::string>& at_label, int lead_ms,
                                             const std::string& expected_id) {
   std::lock_guard<std::mutex> lock(mu_);
-  if (!armed_) {
-    auto cur = CurrentLocked();
-    return absl::FailedPreconditionError(cur ? absl::StrCat("take ", cur->id, " is ", TakeStateName(cur->state))
-                                             : std::string("no take is armed"));
-  }
+  if (!armed_) return NotArmedLocked();
   if (!expected_id.empty() && armed_->id != expected_id) {
     return absl::AbortedError(absl::StrCat("take ", expected_id, " is no longer armed (", armed_->id, " is)"));
   }

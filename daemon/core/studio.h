@@ -162,6 +162,8 @@ class Studio {
   void PublishTake(const TakeInfo& info);
   void ReapFinished() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   std::optional<TakeInfo> CurrentLocked() const ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // FAILED_PRECONDITION for a start with nothing armed: what the current take is doing, if any.
+  absl::Status NotArmedLocked() const ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
 
   const StudioOptions options_;
   const Clock* clock_;
