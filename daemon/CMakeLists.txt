@@ -20,6 +20,7 @@ add_library(duet_core STATIC
   core/health.cc
   core/meters.cc
   core/monitor.cc
+  core/preview_image.cc
   core/readiness.cc
   core/request_log.cc
   core/house_clock.cc
@@ -32,7 +33,7 @@ add_library(duet_core STATIC
   core/take.cc
   core/verify.cc)
 target_link_libraries(duet_core PUBLIC duet_bundle duet_drivers duet_motion duet_foxglove_proto
-                                       nlohmann_json::nlohmann_json PkgConfig::SOXR spdlog::spdlog)
+                                       nlohmann_json::nlohmann_json PkgConfig::SOXR PkgConfig::TURBOJPEG spdlog::spdlog)
 duet_warnings(duet_core)
 
 # The studio's composition: the config file, and the studio built from it through the registry.

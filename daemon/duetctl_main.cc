@@ -7,7 +7,9 @@
 
 #include <chrono>
 #include <csignal>
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <iostream>
 #include <thread>
@@ -320,6 +322,69 @@ int Preview(Context& c, const std::string& id, bool regenerate, uint64_t seed, b
   return PrintPreview(c, id);
 }
 
+// Saves an actor's next color (or depth) preview as a JPEG, written beside `out` and renamed into
+// place so a reader never sees half a picture.
+int Snapshot(Context& c, const std::string& actor, const std::string& out, bool depth, int timeout_s) {
+  auto stub = v1::Monitor::NewStub(c.channel);
+  auto ctx = Call(timeout_s);
+  v1::WatchFaceRequest req;
+  req.set_actor(actor);
+  auto reader = stub->WatchFace(ctx.get(), req);
+  v1::FaceUpdate u;
+  bool got = false;
+  while (reader->Read(&u)) {
+    if ((depth && u.has_depth()) || (!depth && u.has_color())) {
+      got = true;
+      ctx->TryCancel();
+      break;
+    }
+  }
+  const grpc::Status s = reader->Finish();
+  if (!got) {
+    if (s.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED) {
+      std::fprintf(stderr, "duetctl: no %s preview of actor %s within %d s\n", depth ? "depth" : "color",
+                   actor.c_str(), timeout_s);
+      return 1;
+    }
+    return Fail(s, c);
+  }
+  const v1::PreviewImage& img = depth ? u.depth() : u.color();
+  const std::string tmp = out + ".part";
+  FILE* f = std::fopen(tmp.c_str(), "wb");
+  if (f == nullptr) {
+    std::fprintf(stderr, "duetctl: cannot write %s: %s\n", tmp.c_str(), std::strerror(errno));
+    return 1;
+  }
+  const bool written = std::fwrite(img.jpeg().data(), 1, img.jpeg().size(), f) == img.jpeg().size();
+  if (std::fclose(f) != 0 || !written || std::rename(tmp.c_str(), out.c_str()) != 0) {
+    std::fprintf(stderr, "duetctl: cannot write %s: %s\n", out.c_str(), std::strerror(errno));
+    std::remove(tmp.c_str());
+    return 1;
+  }
+  if (c.json) {
+    nlohmann::json j = {{"file", out},
+                        {"actor", actor},
+                        {"kind", depth ? "depth" : "color"},
+                        {"stream_frame", u.stream_frame()},
+                        {"capture_monotonic_ns", u.capture_monotonic_ns()},
+                        {"width", img.width()},
+                        {"height", img.height()},
+                        {"source_width", img.source_width()},
+                        {"source_height", img.source_height()}};
+    if (u.has_timecode()) j["timecode"] = {{"label", u.timecode().label()}, {"frame", u.timecode().frame()}};
+    if (depth) j["legend_mm"] = {img.legend_min_mm(), img.legend_max_mm()};
+    std::printf("%s\n", j.dump(2).c_str());
+  } else {
+    std::printf("%s: actor %s %s frame %lld at %s, %ux%u (of %ux%u)", out.c_str(), actor.c_str(),
+                depth ? "depth" : "color", static_cast<long long>(u.stream_frame()),
+                u.has_timecode() ? u.timecode().label().c_str() : "no timecode", img.width(), img.height(),
+                img.source_width(), img.source_height());
+    if (depth) std::printf(", legend %u-%u mm", img.legend_min_mm(), img.legend_max_mm());
+    std::printf("\n");
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -342,6 +407,14 @@ int main(int argc, char** argv) {
   auto* listen = app.add_subcommand("listen", "an actor's live microphone as 16 kHz s16le PCM on stdout (| aplay -f S16_LE -r 16000)");
   listen->add_option("--actor", listen_actor, "actor")->required();
   listen->add_option("--mic", listen_mic, "main or backup (default: the live microphone)");
+  std::string snapshot_actor, snapshot_out;
+  bool snapshot_depth = false;
+  int snapshot_timeout = 5;
+  auto* snapshot = app.add_subcommand("snapshot", "save an actor's live face preview as a JPEG");
+  snapshot->add_option("--actor", snapshot_actor, "actor")->required();
+  snapshot->add_option("--out", snapshot_out, "file to write (face.jpg)")->required();
+  snapshot->add_flag("--depth", snapshot_depth, "the false-coloured depth preview instead of color");
+  snapshot->add_option("--timeout", snapshot_timeout, "seconds to wait for a frame")->capture_default_str()->check(CLI::Range(1, 600));
   auto* ready = app.add_subcommand("ready", "whether every device can record now (exit 1 when one cannot)");
   int max_events = 0;
   auto* events = app.add_subcommand("events", "take state changes and device faults as they happen");
@@ -432,6 +505,7 @@ int main(int argc, char** argv) {
     const grpc::Status s = reader->Finish();
     return s.ok() || s.error_code() == grpc::StatusCode::CANCELLED ? 0 : Fail(s, c);
   }
+  if (snapshot->parsed()) return Snapshot(c, snapshot_actor, snapshot_out, snapshot_depth, snapshot_timeout);
   if (status->parsed()) return Status(c);
   if (devices->parsed()) return Devices(c);
   if (ready->parsed()) {

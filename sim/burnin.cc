@@ -24,12 +24,12 @@ void Row(uint8_t* luma, int stride, int row, uint32_t value) {
   }
 }
 
-uint32_t ReadRow(const uint8_t* luma, int stride, int row) {
+uint32_t ReadRow(const uint8_t* luma, int stride, int row, double block) {
   uint32_t v = 0;
-  const int y = row * kBurnBlock + kBurnBlock / 2;
+  const auto y = static_cast<size_t>((row + 0.5) * block);
   for (int bit = 0; bit < 32; ++bit) {
-    const int x = bit * kBurnBlock + kBurnBlock / 2;
-    v = (v << 1) | (luma[static_cast<size_t>(y) * stride + x] > 127 ? 1u : 0u);
+    const auto x = static_cast<size_t>((bit + 0.5) * block);
+    v = (v << 1) | (luma[y * static_cast<size_t>(stride) + x] > 127 ? 1u : 0u);
   }
   return v;
 }
@@ -44,7 +44,11 @@ void BurnIn(uint8_t* luma, int width, int height, int stride, uint32_t stream_fr
 }
 
 BurntNumbers ReadBurnIn(const uint8_t* luma, int width, int stride) {
-  return {ReadRow(luma, stride, 0), ReadRow(luma, stride, 1)};
+  return ReadBurnIn(luma, width, stride, kBurnBlock);
+}
+
+BurntNumbers ReadBurnIn(const uint8_t* luma, int /*width*/, int stride, double block) {
+  return {ReadRow(luma, stride, 0, block), ReadRow(luma, stride, 1, block)};
 }
 
 struct GreyJpegEncoder::Handle {

@@ -23,6 +23,8 @@ struct BurntNumbers {
   uint32_t house_frame;
 };
 BurntNumbers ReadBurnIn(const uint8_t* luma, int width, int stride);
+// The same from a picture scaled down so that a block is `block` pixels wide (a preview).
+BurntNumbers ReadBurnIn(const uint8_t* luma, int width, int stride, double block);
 
 // JPEG helpers over libturbojpeg (RAII around its handles).
 // A reusable greyscale JPEG encoder writing into a caller's buffer. Thread-compatible.

@@ -54,7 +54,11 @@ class FanOut {
     bool Offer(const T& item, MonoNs now, int64_t slow_limit_ns) {
       {
         std::lock_guard<std::mutex> lock(mu_);
-        if (ended_) return false;
+        if (ended_) {
+          // Still told, so whoever serves it can give up on a write the client never takes.
+          if (notify_) notify_();
+          return false;
+        }
         if (queue_.size() >= capacity_) {
           queue_.pop_front();
           ++dropped_since_pop_;
@@ -83,7 +87,7 @@ class FanOut {
   FanOut(const Clock* clock, int64_t slow_limit_ns) : clock_(clock), slow_limit_ns_(slow_limit_ns) {}
 
   // `notify` is called (on the publisher's thread, without the hub's lock) after each item is
-  // queued for this subscriber, and once when it is ended; it must not block.
+  // queued for this subscriber, and on every publish once it is ended; it must not block.
   std::shared_ptr<Subscription> Subscribe(size_t capacity, std::function<void()> notify = nullptr) {
     std::shared_ptr<Subscription> s(new Subscription(capacity, std::move(notify)));
     std::lock_guard<std::mutex> lock(mu_);
@@ -96,6 +100,8 @@ class FanOut {
     std::lock_guard<std::mutex> lock(mu_);
     std::erase(subs_, s);
   }
+  const Clock* clock() const { return clock_; }
+  int64_t slow_limit_ns() const { return slow_limit_ns_; }
   size_t subscribers() const {
     std::lock_guard<std::mutex> lock(mu_);
     return subs_.size();

@@ -9,9 +9,20 @@
 //   sample) and the house frame it falls on;
 // - audio: each microphone as 16 kHz s16 chunks of 50 ms for listening, with the house
 //   position of each chunk's first sample;
-// - timecode: ten times a second, the house timecode, lock state and drift.
+// - timecode: ten times a second, the house timecode, lock state and drift, and the LTC level
+//   where LTC is the source;
+// - face: per actor, color and depth previews (downscaled JPEG, depth false-coloured) and the
+//   face weights, at most 15 a second each, encoded once for every watcher of that actor and
+//   only while someone watches it;
+// - mocap: per actor, the root's position and heading and how many segments are visible, with
+//   the mocap stream's achieved rate, at most 30 a second.
+//
+// Audio runs on one thread, pictures and mocap on another, so encoding a JPEG never delays a
+// meter.
 
+#include <array>
 #include <atomic>
+#include <deque>
 #include <condition_variable>
 #include <map>
 #include <memory>
@@ -25,6 +36,7 @@
 #include "daemon/core/fanout.h"
 #include "daemon/core/house_clock.h"
 #include "daemon/core/meters.h"
+#include "daemon/core/preview_image.h"
 
 namespace duet {
 
@@ -52,23 +64,67 @@ struct TimecodeUpdate {
   std::optional<int64_t> house_frame;  // the frame now (floor)
   LockState lock = LockState::kNoSignal;
   double drift_ppm = 0;
+  std::string source;                       // the timecode backend ("sim", "ltc"); "" without one
+  std::optional<double> source_level_dbfs;  // LTC: the level of the last decoded frame
+};
+
+// One of a face's previews, or its weights. Shared by every watcher (encoded once).
+struct FaceUpdate {
+  enum class Kind { kColor, kDepth, kWeights };
+  Kind kind = Kind::kColor;
+  std::string actor;
+  MonoNs capture_ns = 0;
+  std::optional<int64_t> house_frame;  // the house frame the frame falls on, as a take places it
+  int64_t stream_frame = 0;            // its frame number at its own rate, as a take numbers it
+  PreviewImage image;                  // color, depth
+  std::array<float, kFaceValues> weights{};  // weights: ARKit order, then head and eye pose
+};
+using FaceItem = std::shared_ptr<const FaceUpdate>;
+
+struct ActorRoot {
+  std::string actor;
+  bool tracked = false;            // its root object ("<actor>_Hips") was in the frame
+  double position_mm[3] = {};      // Vicon world (Z up)
+  double heading_deg = 0;          // the root's turn about the vertical; 0 faces +Y, +90 faces -X
+  int segments_visible = 0;        // "<actor>_*" objects in this frame
+  int segments_expected = 0;       // the most seen in one frame since monitoring began
+};
+
+struct MocapUpdate {
+  MonoNs capture_ns = 0;
+  std::optional<int64_t> house_frame;
+  int64_t stream_frame = 0;
+  double achieved_hz = 0;          // frames the stream delivered over the last second
+  double nominal_hz = 0;
+  std::vector<ActorRoot> actors;
 };
 
 struct MonitorOptions {
   int64_t slow_limit_ns = 5 * kNsPerSecond;  // a watcher whose queue stays full this long is ended
   int poll_ms = 20;                          // how often the rings are read
+  double max_preview_fps = 15;               // per face stream
+  double max_mocap_hz = 30;
+  int preview_width = 320;                   // at most
 };
 
-// Thread-safe. The streams and house clock are borrowed for the monitor's lifetime.
+// Thread-safe. The streams, house clock and timecode source (null: none) are borrowed for the
+// monitor's lifetime.
 class LiveMonitor {
  public:
-  LiveMonitor(std::vector<CaptureStream*> audio_streams, const HouseClock* house, const Clock* clock,
-              MonitorOptions options = {});
+  LiveMonitor(std::vector<CaptureStream*> streams, const HouseClock* house, const TimecodeDevice* source,
+              const Clock* clock, MonitorOptions options = {});
   ~LiveMonitor();
 
   FanOut<MeterUpdate>& meters() { return meters_; }
   FanOut<TimecodeUpdate>& timecode() { return timecode_; }
   FanOut<AudioChunk>& audio() { return audio_; }
+  FanOut<MocapUpdate>& mocap() { return mocap_; }
+  bool has_mocap() const { return mocap_tap_.has_value(); }
+  // An actor's face hub; null for an actor without a color, depth or face stream.
+  FanOut<FaceItem>* face(const std::string& actor);
+  // The actors with a face hub.
+  std::vector<std::string> face_actors() const;
+  const MonitorOptions& options() const { return options_; }
   static constexpr int kListenRate = 16000;
 
  private:
@@ -82,24 +138,52 @@ class LiveMonitor {
     int64_t listen_next = -1;   // the device sample they expect next
     bool started = false;
   };
+  // A frame stream the pictures thread reads while someone watches.
+  struct FrameTap {
+    CaptureStream* stream = nullptr;
+    uint64_t cursor = 0;
+    bool started = false;
+    MonoNs next_due_ns = 0;  // the next frame taken is the first captured at or after this
+    std::deque<MonoNs> recent;  // mocap: capture times over the last second
+    bool warned = false;        // a frame could not be previewed (said once)
+  };
   void Run();
+  void RunPictures();
   void PollAudio(bool meters, bool listen);
   void Listen(AudioTap& t, const CapturedAudio& b, const std::optional<LinearMap>& fit);
+  void PollFace(FrameTap& t, FanOut<FaceItem>& hub);
+  void PollMocap(FrameTap& t);
+  // Reads what arrived since the last call; the first call only moves the cursor to the newest.
+  std::vector<std::shared_ptr<const IndexedFrame>> Fresh(FrameTap& t);
+  // The capture time, stream frame and house frame of a frame, as a take would place it.
+  void Place(const FrameTap& t, const IndexedFrame& f, const std::optional<LinearMap>& fit, MonoNs* capture,
+             int64_t* stream_frame, std::optional<int64_t>* house_frame) const;
 
   const HouseClock* house_;
+  const TimecodeDevice* source_;
   const Clock* clock_;
   const MonitorOptions options_;
   std::vector<AudioTap> taps_;
   FanOut<MeterUpdate> meters_;
   FanOut<TimecodeUpdate> timecode_;
   FanOut<AudioChunk> audio_;
+  FanOut<MocapUpdate> mocap_;
+  std::map<std::string, std::unique_ptr<FanOut<FaceItem>>> face_;
   MonoNs next_timecode_ns_ = 0;
   bool meters_running_ = false;
+
+  // The pictures thread's own.
+  std::map<std::string, std::vector<FrameTap>> face_taps_;  // per actor
+  std::optional<FrameTap> mocap_tap_;
+  std::vector<std::string> actors_;
+  std::map<std::string, int> segments_expected_;
+  PreviewEncoder encoder_;
 
   std::mutex mu_;
   std::condition_variable cv_;
   bool stopping_ = false;
   std::thread thread_;
+  std::thread pictures_;
 };
 
 }  // namespace duet

@@ -120,13 +120,11 @@ absl::Status Studio::Start() {
       return absl::Status(s.code(), absl::StrCat(f->id(), ": ", s.message()));
     }
   }
-  std::vector<CaptureStream*> audio;
+  std::vector<CaptureStream*> streams;
   for (DeviceSlot& slot : devices_) {
-    for (auto& s : slot.streams) {
-      if (s->descriptor().kind == StreamKind::kAudio) audio.push_back(s.get());
-    }
+    for (auto& s : slot.streams) streams.push_back(s.get());
   }
-  monitor_ = std::make_unique<LiveMonitor>(std::move(audio), &house_, clock_);
+  monitor_ = std::make_unique<LiveMonitor>(std::move(streams), &house_, timecode_.get(), clock_);
   started_ = true;
   watchdog_ = std::thread([this] { Watchdog(); });
   return absl::OkStatus();

@@ -33,8 +33,8 @@ v1::LockState ToProto(LockState s) {
 // Writes a FanOut subscription's items to one client, one write in flight at a time. The hub
 // signals (on its publisher's thread) when something is queued; the reactor pops and writes,
 // and pops again when the write is done. A subscription the hub ended (queue full for too long)
-// finishes the call with RESOURCE_EXHAUSTED; while a write is stuck in a client that stopped
-// reading, the call is cancelled instead (a Finish may not overtake a write).
+// finishes the call with RESOURCE_EXHAUSTED once the write in flight is done (a Finish may not
+// overtake a write); a client stuck on that write for as long again is cancelled.
 template <typename Item, typename Msg>
 class HubWriter final : public grpc::ServerWriteReactor<Msg> {
  public:
@@ -78,11 +78,18 @@ class HubWriter final : public grpc::ServerWriteReactor<Msg> {
       return;
     }
     if (sub_->ended()) {
-      if (writing_) {
-        ctx_->TryCancel();
-      } else {
+      if (!writing_) {
         FinishLocked(grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
                                   absl::StrCat("this client fell too far behind (", sub_->dropped(), " messages dropped)")));
+        return;
+      }
+      // The write in flight must complete before the status can follow it: a client that reads
+      // again gets RESOURCE_EXHAUSTED after it; one that stays stuck as long again is cancelled.
+      const MonoNs now = hub_->clock()->Now();
+      if (ended_seen_ns_ == 0) ended_seen_ns_ = now;
+      if (now - ended_seen_ns_ > hub_->slow_limit_ns() && !cancel_sent_) {
+        cancel_sent_ = true;
+        ctx_->TryCancel();
       }
       return;
     }
@@ -113,7 +120,8 @@ class HubWriter final : public grpc::ServerWriteReactor<Msg> {
   std::shared_ptr<typename FanOut<Item>::Subscription> sub_;
   std::mutex mu_;
   Msg msg_;
-  bool writing_ = false, finished_ = false, cancelled_ = false;
+  bool writing_ = false, finished_ = false, cancelled_ = false, cancel_sent_ = false;
+  MonoNs ended_seen_ns_ = 0;  // when the hub's end was first seen with a write in flight
 };
 
 // A call refused before it streams anything.
@@ -202,6 +210,107 @@ grpc::ServerWriteReactor<v1::TimecodeStatus>* MonitorService::WatchTimecode(grpc
         out->set_lock(ToProto(u.lock));
         out->set_drift_ppm(u.drift_ppm);
         out->set_capture_monotonic_ns(u.capture_ns);
+        out->set_dropped_before(dropped);
+        out->set_source(u.source);
+        out->set_has_source_level(u.source_level_dbfs.has_value());
+        if (u.source_level_dbfs) out->set_source_level_dbfs(*u.source_level_dbfs);
+      });
+}
+
+namespace {
+
+void ToProto(const PreviewImage& p, v1::PreviewImage* out) {
+  out->set_jpeg(p.jpeg);
+  out->set_width(static_cast<uint32_t>(p.width));
+  out->set_height(static_cast<uint32_t>(p.height));
+  out->set_source_width(static_cast<uint32_t>(p.source_width));
+  out->set_source_height(static_cast<uint32_t>(p.source_height));
+  out->set_legend_min_mm(p.legend_min_mm);
+  out->set_legend_max_mm(p.legend_max_mm);
+}
+
+}  // namespace
+
+grpc::ServerWriteReactor<v1::FaceUpdate>* MonitorService::WatchFace(grpc::CallbackServerContext* ctx,
+                                                                    const v1::WatchFaceRequest* req) {
+  if (studio_->monitor() == nullptr) return new Refuse<v1::FaceUpdate>();
+  FanOut<FaceItem>* hub = studio_->monitor()->face(req->actor());
+  if (hub == nullptr) {
+    return new Refuse<v1::FaceUpdate>(grpc::Status(
+        grpc::StatusCode::INVALID_ARGUMENT, absl::StrCat("actor \"", req->actor(), "\" has no head rig or phone")));
+  }
+  const double max_fps = studio_->monitor()->options().max_preview_fps;
+  if (!(req->fps() >= 0) || !std::isfinite(req->fps())) {
+    return new Refuse<v1::FaceUpdate>(grpc::Status(grpc::StatusCode::INVALID_ARGUMENT,
+                                                   absl::StrCat("fps must be 0 (", max_fps, ") up to ", max_fps)));
+  }
+  const double fps = req->fps() == 0 ? max_fps : std::min(req->fps(), max_fps);
+  const FrameRate rate = studio_->house().rate();
+  // This watcher's own rate: a frame of each kind once its period has passed (the hub samples
+  // at the fastest rate anyone may ask for). Called only under the writer's lock.
+  struct Pacer {
+    MonoNs next_due[3] = {0, 0, 0};
+  };
+  auto pacer = std::make_shared<Pacer>();
+  const auto period = static_cast<MonoNs>(1e9 / fps);
+  const auto slack = static_cast<MonoNs>(0.5e9 / max_fps);
+  return new HubWriter<FaceItem, v1::FaceUpdate>(
+      ctx, hub, queue_,
+      [rate](const FaceItem& u, uint64_t dropped, v1::FaceUpdate* out) {
+        out->set_actor(u->actor);
+        if (u->house_frame) SetTimecode(*u->house_frame, rate, out->mutable_timecode());
+        out->set_capture_monotonic_ns(u->capture_ns);
+        out->set_stream_frame(u->stream_frame);
+        out->set_dropped_before(dropped);
+        switch (u->kind) {
+          case FaceUpdate::Kind::kColor: ToProto(u->image, out->mutable_color()); break;
+          case FaceUpdate::Kind::kDepth: ToProto(u->image, out->mutable_depth()); break;
+          case FaceUpdate::Kind::kWeights: {
+            v1::FaceValues* w = out->mutable_weights();
+            for (size_t i = 0; i < 52; ++i) w->add_blendshapes(u->weights[i]);
+            w->set_head_yaw(u->weights[52]);
+            w->set_head_pitch(u->weights[53]);
+            w->set_head_roll(u->weights[54]);
+            for (size_t i = 55; i < 58; ++i) w->add_left_eye(u->weights[i]);
+            for (size_t i = 58; i < 61; ++i) w->add_right_eye(u->weights[i]);
+            break;
+          }
+        }
+      },
+      [pacer, period, slack](const FaceItem& u) {
+        MonoNs& due = pacer->next_due[static_cast<int>(u->kind)];
+        if (u->capture_ns + slack < due) return false;
+        due = std::max(due, u->capture_ns - slack) + period;
+        return true;
+      });
+}
+
+grpc::ServerWriteReactor<v1::MocapStatus>* MonitorService::WatchMocap(grpc::CallbackServerContext* ctx,
+                                                                     const v1::WatchMocapRequest*) {
+  if (studio_->monitor() == nullptr) return new Refuse<v1::MocapStatus>();
+  if (!studio_->monitor()->has_mocap()) {
+    return new Refuse<v1::MocapStatus>(
+        grpc::Status(grpc::StatusCode::FAILED_PRECONDITION, "this studio has no mocap stream"));
+  }
+  const FrameRate rate = studio_->house().rate();
+  return new HubWriter<MocapUpdate, v1::MocapStatus>(
+      ctx, &studio_->monitor()->mocap(), queue_, [rate](const MocapUpdate& u, uint64_t dropped, v1::MocapStatus* out) {
+        if (u.house_frame) SetTimecode(*u.house_frame, rate, out->mutable_timecode());
+        out->set_capture_monotonic_ns(u.capture_ns);
+        out->set_stream_frame(u.stream_frame);
+        out->set_achieved_hz(u.achieved_hz);
+        out->set_nominal_hz(u.nominal_hz);
+        for (const ActorRoot& r : u.actors) {
+          v1::ActorRoot* a = out->add_actors();
+          a->set_actor(r.actor);
+          a->set_tracked(r.tracked);
+          a->set_x_mm(r.position_mm[0]);
+          a->set_y_mm(r.position_mm[1]);
+          a->set_z_mm(r.position_mm[2]);
+          a->set_heading_deg(r.heading_deg);
+          a->set_segments_visible(static_cast<uint32_t>(r.segments_visible));
+          a->set_segments_expected(static_cast<uint32_t>(r.segments_expected));
+        }
         out->set_dropped_before(dropped);
       });
 }

@@ -21,6 +21,10 @@ class MonitorService final : public v1::Monitor::CallbackService {
                                                       const v1::WatchAudioRequest* req) override;
   grpc::ServerWriteReactor<v1::TimecodeStatus>* WatchTimecode(grpc::CallbackServerContext* ctx,
                                                              const v1::WatchTimecodeRequest* req) override;
+  grpc::ServerWriteReactor<v1::FaceUpdate>* WatchFace(grpc::CallbackServerContext* ctx,
+                                                      const v1::WatchFaceRequest* req) override;
+  grpc::ServerWriteReactor<v1::MocapStatus>* WatchMocap(grpc::CallbackServerContext* ctx,
+                                                       const v1::WatchMocapRequest* req) override;
 
  private:
   Studio* studio_;

@@ -39,6 +39,11 @@ class LtcDeviceImpl final : public LtcTimecodeDevice {
     return absl::OkStatus();
   }
   void Stop() override { thread_.Stop(); }
+  std::optional<double> SignalLevelDbfs() const override {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (!stats_.signal) return std::nullopt;
+    return stats_.volume_dbfs;
+  }
   LtcInputStats stats() const override {
     std::lock_guard<std::mutex> lock(mu_);
     LtcInputStats s = stats_;

@@ -7,6 +7,7 @@
 
 #include <chrono>
 #include <map>
+#include <numbers>
 #include <thread>
 
 #include "daemon/bundle/bwf.h"
@@ -14,6 +15,7 @@
 #include "daemon/service/monitor_service.h"
 #include "daemon/service/studio_service.h"
 #include "duet/v1/monitor.grpc.pb.h"
+#include "sim/burnin.h"
 #include "tests/support/sim_studio.h"
 #include "tests/support/temp_dir.h"
 
@@ -217,6 +219,139 @@ TEST_F(MonitorTest, ListeningToAnUnknownMicrophoneIsRefused) {
   v1::AudioChunk c;
   EXPECT_FALSE(reader->Read(&c));
   EXPECT_EQ(reader->Finish().error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+}
+
+// Every color preview shows the frame its numbers say: the camera's burnt-in frame number and
+// house frame, read off the downscaled JPEG, equal the update's stream frame and timecode.
+TEST_F(MonitorTest, FacePreviewsShowTheFrameTheirTimecodeNames) {
+  grpc::ClientContext ctx;
+  v1::WatchFaceRequest req;
+  req.set_actor("A");
+  auto reader = stub_->WatchFace(&ctx, req);
+  std::map<std::string, int> kinds;
+  std::map<std::string, int64_t> last_capture;
+  int64_t min_spacing_ns = kNsPerSecond;
+  v1::FaceUpdate u;
+  const int64_t day = studio_->house().rate().frames_per_day();
+  const auto t0 = std::chrono::steady_clock::now();
+  while (std::chrono::steady_clock::now() - t0 < std::chrono::seconds(2) && reader->Read(&u)) {
+    EXPECT_EQ(u.actor(), "A");
+    ASSERT_TRUE(u.has_timecode());
+    const std::string kind = u.has_color() ? "color" : u.has_depth() ? "depth" : "weights";
+    if (kinds[kind]++ > 0) min_spacing_ns = std::min(min_spacing_ns, u.capture_monotonic_ns() - last_capture[kind]);
+    last_capture[kind] = u.capture_monotonic_ns();
+    if (u.has_color()) {
+      const v1::PreviewImage& img = u.color();
+      EXPECT_EQ(img.source_width(), 512u);
+      EXPECT_LE(img.width(), 320u);
+      int w = 0, h = 0;
+      auto luma = sim::DecodeJpegToGrey(img.jpeg(), &w, &h);
+      ASSERT_TRUE(luma.ok()) << luma.status();
+      ASSERT_EQ(static_cast<uint32_t>(w), img.width());
+      const sim::BurntNumbers burnt =
+          sim::ReadBurnIn(luma->data(), w, w, sim::kBurnBlock * static_cast<double>(w) / img.source_width());
+      EXPECT_EQ(burnt.stream_frame, static_cast<uint32_t>(u.stream_frame()));
+      EXPECT_EQ(static_cast<int64_t>(burnt.house_frame) % day, u.timecode().frame());
+    } else if (u.has_depth()) {
+      EXPECT_EQ(u.depth().source_width(), 64u);
+      EXPECT_LT(u.depth().legend_min_mm(), u.depth().legend_max_mm());
+      int w = 0, h = 0;
+      ASSERT_TRUE(sim::DecodeJpegToGrey(u.depth().jpeg(), &w, &h).ok());
+      EXPECT_EQ(h, 48);
+    } else {
+      ASSERT_TRUE(u.has_weights());
+      EXPECT_EQ(u.weights().blendshapes_size(), 52);
+      EXPECT_EQ(u.weights().left_eye_size(), 3);
+      for (float b : u.weights().blendshapes()) {
+        EXPECT_GE(b, 0.0f);
+        EXPECT_LE(b, 1.0f);
+      }
+    }
+    EXPECT_EQ(u.dropped_before(), 0u);
+  }
+  ctx.TryCancel();
+  reader->Finish();
+  // 15 a second of each (less the first one's wait).
+  for (const char* k : {"color", "depth", "weights"}) {
+    EXPECT_GE(kinds[k], 26) << k;
+    EXPECT_LE(kinds[k], 31) << k;
+  }
+  EXPECT_GE(min_spacing_ns, 50 * kNsPerMs);
+}
+
+TEST_F(MonitorTest, AFaceWatcherGetsTheRateItAsksFor) {
+  grpc::ClientContext ctx;
+  v1::WatchFaceRequest req;
+  req.set_actor("B");
+  req.set_fps(5);
+  auto reader = stub_->WatchFace(&ctx, req);
+  int colors = 0;
+  v1::FaceUpdate u;
+  const auto t0 = std::chrono::steady_clock::now();
+  while (std::chrono::steady_clock::now() - t0 < std::chrono::seconds(2) && reader->Read(&u)) {
+    if (u.has_color()) ++colors;
+  }
+  ctx.TryCancel();
+  reader->Finish();
+  EXPECT_GE(colors, 8);
+  EXPECT_LE(colors, 11);
+}
+
+TEST_F(MonitorTest, FaceRequestsForNobodyOrANegativeRateAreRefused) {
+  for (const auto& [actor, fps] : std::vector<std::pair<std::string, double>>{{"C", 0}, {"A", -1}}) {
+    grpc::ClientContext ctx;
+    v1::WatchFaceRequest req;
+    req.set_actor(actor);
+    req.set_fps(fps);
+    auto reader = stub_->WatchFace(&ctx, req);
+    v1::FaceUpdate u;
+    EXPECT_FALSE(reader->Read(&u));
+    EXPECT_EQ(reader->Finish().error_code(), grpc::StatusCode::INVALID_ARGUMENT) << actor << " " << fps;
+  }
+}
+
+// The roots where the simulated actors stand: A at x_bvh = -100 cm (Vicon +1000 mm), B at +100 cm
+// (Vicon -1000 mm), hips about 93 cm up, facing each other (A's heading +90 with up to 12 degrees
+// of turning while it speaks, B's -90).
+TEST_F(MonitorTest, MocapRootsAreWhereTheActorsStand) {
+  grpc::ClientContext ctx;
+  auto reader = stub_->WatchMocap(&ctx, {});
+  v1::MocapStatus m;
+  int n = 0;
+  double achieved = 0;
+  const auto t0 = std::chrono::steady_clock::now();
+  while (std::chrono::steady_clock::now() - t0 < std::chrono::seconds(2) && reader->Read(&m)) {
+    ++n;
+    ASSERT_TRUE(m.has_timecode());
+    EXPECT_EQ(m.nominal_hz(), 120);
+    achieved = m.achieved_hz();
+    ASSERT_EQ(m.actors_size(), 2);
+    for (const v1::ActorRoot& r : m.actors()) {
+      ASSERT_TRUE(r.tracked()) << r.actor();
+      const double side = r.actor() == "A" ? 1 : -1;
+      EXPECT_NEAR(r.x_mm(), side * 1000, 20) << r.actor();
+      EXPECT_NEAR(r.z_mm(), 930, 10) << r.actor();
+      EXPECT_NEAR(r.heading_deg(), side * 90, 15) << r.actor();
+      EXPECT_EQ(r.segments_visible(), 19u);
+      EXPECT_EQ(r.segments_expected(), 19u);
+    }
+  }
+  ctx.TryCancel();
+  reader->Finish();
+  EXPECT_GE(n, 50);  // 30 a second
+  EXPECT_LE(n, 62);
+  EXPECT_NEAR(achieved, 120, 12);
+}
+
+TEST_F(MonitorTest, TimecodeNamesItsSource) {
+  grpc::ClientContext ctx;
+  auto reader = stub_->WatchTimecode(&ctx, {});
+  v1::TimecodeStatus s;
+  ASSERT_TRUE(reader->Read(&s));
+  EXPECT_EQ(s.source(), "sim");
+  EXPECT_FALSE(s.has_source_level());  // only LTC has a level
+  ctx.TryCancel();
+  reader->Finish();
 }
 
 }  // namespace

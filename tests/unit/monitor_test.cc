@@ -1,5 +1,5 @@
-// Live monitoring's pure parts: microphone meters on known signals, and the fan-out that keeps a
-// slow watcher from ever holding up the publisher.
+// Live monitoring's pure parts: microphone meters on known signals, the fan-out that keeps a
+// slow watcher from ever holding up the publisher, and the face previews' pictures.
 
 #include <gtest/gtest.h>
 
@@ -9,6 +9,8 @@
 
 #include "daemon/core/fanout.h"
 #include "daemon/core/meters.h"
+#include "daemon/core/preview_image.h"
+#include "sim/burnin.h"
 
 namespace duet {
 namespace {
@@ -118,6 +120,84 @@ TEST(FanOutTest, ASlowSubscriberLosesTheOldestAndIsEndedOthersSeeEverything) {
   EXPECT_FALSE(fast->ended());
   hub.Unsubscribe(slow);
   EXPECT_EQ(hub.subscribers(), 1u);
+}
+
+TEST(FanOutTest, AnEndedSubscriberIsStillToldOfEachPublish) {
+  // Whoever serves it may be stuck on a write: it learns of every publish so it can give up.
+  ManualClock clock(1'000'000'000);
+  FanOut<int> hub(&clock, kNsPerSecond);
+  int notified = 0;
+  auto slow = hub.Subscribe(1, [&] { ++notified; });
+  for (int i = 0; i < 30; ++i) {
+    hub.Publish(i);
+    clock.Advance(100 * kNsPerMs);
+  }
+  EXPECT_TRUE(slow->ended());
+  EXPECT_EQ(notified, 30);
+}
+
+TEST(PreviewImageTest, FalseColourRunsFromRedNearToBlueFar) {
+  uint8_t c[3];
+  PreviewEncoder::FalseColour(0, c);
+  EXPECT_EQ((std::vector<int>{c[0], c[1], c[2]}), (std::vector<int>{255, 0, 0}));
+  PreviewEncoder::FalseColour(0.5, c);
+  EXPECT_EQ((std::vector<int>{c[0], c[1], c[2]}), (std::vector<int>{0, 255, 0}));
+  PreviewEncoder::FalseColour(1, c);
+  EXPECT_EQ((std::vector<int>{c[0], c[1], c[2]}), (std::vector<int>{0, 0, 255}));
+  PreviewEncoder::FalseColour(7, c);  // beyond the legend: its far colour
+  EXPECT_EQ(c[2], 255);
+}
+
+// A 640x480 depth ramp from 500 mm (left) to 1500 mm (right), its left tenth without readings.
+std::string DepthRamp() {
+  std::string d(640 * 480 * 2, '\0');
+  for (int y = 0; y < 480; ++y) {
+    for (int x = 64; x < 640; ++x) {
+      const auto mm = static_cast<uint16_t>(500 + x * 1000 / 639);
+      d[static_cast<size_t>((y * 640 + x) * 2)] = static_cast<char>(mm & 0xff);
+      d[static_cast<size_t>((y * 640 + x) * 2 + 1)] = static_cast<char>(mm >> 8);
+    }
+  }
+  return d;
+}
+
+TEST(PreviewImageTest, DepthIsDownscaledAndColouredOverItsReadingsWithALegend) {
+  PreviewEncoder enc(320);
+  PreviewImage p;
+  ASSERT_TRUE(enc.Depth(DepthRamp(), 640, 480, &p).ok());
+  EXPECT_EQ(p.width, 320);
+  EXPECT_EQ(p.height, 240);
+  EXPECT_EQ(p.source_width, 640);
+  // The readings span 600-1500 mm; the 2nd-98th percentile widened to 50 mm steps.
+  EXPECT_EQ(p.legend_min_mm, 600);
+  EXPECT_EQ(p.legend_max_mm, 1500);
+  int w = 0, h = 0;
+  auto grey = sim::DecodeJpegToGrey(p.jpeg, &w, &h);
+  ASSERT_TRUE(grey.ok()) << grey.status();
+  EXPECT_EQ(w, 320);
+  EXPECT_EQ(h, 240);
+  // No reading is black; a reading is not.
+  EXPECT_LT((*grey)[120 * 320 + 10], 20);
+  EXPECT_GT((*grey)[120 * 320 + 200], 60);
+  EXPECT_EQ(enc.Depth("short", 640, 480, &p).code(), absl::StatusCode::kInvalidArgument);
+}
+
+TEST(PreviewImageTest, AColorFrameIsDecodedSmallerAndKeepsItsBurntInNumbers) {
+  std::vector<uint8_t> luma(1280 * 720, 90);
+  sim::BurnIn(luma.data(), 1280, 720, 1280, 123456, 98765);
+  const std::string jpeg = sim::EncodeGreyJpeg(luma, 1280, 720, 90).value();
+  PreviewEncoder enc(320);
+  PreviewImage p;
+  ASSERT_TRUE(enc.Color("jpeg", jpeg, &p).ok());
+  EXPECT_EQ(p.width, 320);
+  EXPECT_EQ(p.height, 180);
+  int w = 0, h = 0;
+  auto small = sim::DecodeJpegToGrey(p.jpeg, &w, &h).value();
+  const sim::BurntNumbers n = sim::ReadBurnIn(small.data(), w, w, sim::kBurnBlock * 320.0 / 1280);
+  EXPECT_EQ(n.stream_frame, 123456u);
+  EXPECT_EQ(n.house_frame, 98765u);
+  EXPECT_EQ(enc.Color("yuyv", jpeg, &p).code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(enc.Color("jpeg", "not a jpeg", &p).code(), absl::StatusCode::kDataLoss);
 }
 
 }  // namespace

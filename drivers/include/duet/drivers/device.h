@@ -189,6 +189,9 @@ class TimecodeDevice {
   virtual const DeviceInfo& info() const = 0;
   virtual absl::Status Start(TimecodeOutput* output) = 0;
   virtual void Stop() = 0;
+  // The level of the signal timecode is read from (LTC: of the last decoded frame), for
+  // monitoring; nullopt for a source without one, or while nothing decodes.
+  virtual std::optional<double> SignalLevelDbfs() const { return std::nullopt; }
 };
 
 // The Vicon Object Stream receiver as a mocap device with one stream carrying every object.
