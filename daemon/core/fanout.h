@@ -6,6 +6,7 @@
 // only appends and signals; whoever serves the subscriber (a gRPC reactor) pops on its own
 // thread when told something is there.
 
+#include <atomic>
 #include <cstdint>
 #include <deque>
 #include <functional>
@@ -51,11 +52,13 @@ class FanOut {
     friend class FanOut;
     Subscription(size_t capacity, std::function<void()> notify) : capacity_(capacity), notify_(std::move(notify)) {}
     // Appends; false when this subscriber has been ended (now or before).
-    bool Offer(const T& item, MonoNs now, int64_t slow_limit_ns) {
+    bool Offer(const T& item, MonoNs now, int64_t slow_limit_ns, bool* ended_now) {
+      bool just_ended = false;
       {
-        std::lock_guard<std::mutex> lock(mu_);
+        std::unique_lock<std::mutex> lock(mu_);
         if (ended_) {
           // Still told, so whoever serves it can give up on a write the client never takes.
+          lock.unlock();
           if (notify_) notify_();
           return false;
         }
@@ -67,10 +70,12 @@ class FanOut {
           if (now - full_since_ns_ > slow_limit_ns) {
             ended_ = true;
             queue_.clear();
+            just_ended = true;
           }
         }
         if (!ended_) queue_.push_back(item);
       }
+      *ended_now = just_ended;
       if (notify_) notify_();
       return true;
     }
@@ -102,6 +107,8 @@ class FanOut {
   }
   const Clock* clock() const { return clock_; }
   int64_t slow_limit_ns() const { return slow_limit_ns_; }
+  // Subscribers ended for being too slow, since the hub was made.
+  uint64_t ended_total() const { return ended_total_.load(std::memory_order_relaxed); }
   size_t subscribers() const {
     std::lock_guard<std::mutex> lock(mu_);
     return subs_.size();
@@ -117,7 +124,11 @@ class FanOut {
       subs = subs_;
     }
     const MonoNs now = clock_->Now();
-    for (const auto& s : subs) (void)s->Offer(item, now, slow_limit_ns_);
+    for (const auto& s : subs) {
+      bool ended_now = false;
+      (void)s->Offer(item, now, slow_limit_ns_, &ended_now);
+      if (ended_now) ended_total_.fetch_add(1, std::memory_order_relaxed);
+    }
   }
 
  private:
@@ -126,6 +137,7 @@ class FanOut {
   std::mutex publish_mu_;
   mutable std::mutex mu_;
   std::vector<std::shared_ptr<Subscription>> subs_;
+  std::atomic<uint64_t> ended_total_{0};
 };
 
 }  // namespace duet

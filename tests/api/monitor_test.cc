@@ -6,11 +6,14 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <functional>
 #include <map>
 #include <numbers>
 #include <thread>
 
+#include "absl/strings/str_cat.h"
 #include "daemon/bundle/bwf.h"
+#include "daemon/config.h"
 #include "daemon/core/recorder.h"
 #include "daemon/service/monitor_service.h"
 #include "daemon/service/studio_service.h"
@@ -352,6 +355,192 @@ TEST_F(MonitorTest, TimecodeNamesItsSource) {
   EXPECT_FALSE(s.has_source_level());  // only LTC has a level
   ctx.TryCancel();
   reader->Finish();
+}
+
+// One console's stream in the crowd test: what it saw and how it ended.
+struct Watcher {
+  std::string what;
+  grpc::ClientContext ctx;
+  std::thread thread;
+  int64_t messages = 0, dropped = 0, gaps = 0;
+  std::string first_gap;
+  grpc::Status status;
+};
+
+// Reads until the stream ends; `gap` says what is wrong with a message after `previous` (empty:
+// it follows on).
+template <typename Msg>
+void Follow(Watcher* w, std::unique_ptr<grpc::ClientReader<Msg>> reader,
+            std::function<std::string(const Msg& previous, const Msg& m)> gap) {
+  Msg previous, m;
+  while (reader->Read(&m)) {
+    w->dropped += static_cast<int64_t>(m.dropped_before());
+    if (w->messages++ > 0) {
+      if (std::string g = gap(previous, m); !g.empty()) {
+        if (w->gaps++ == 0) w->first_gap = g;
+      }
+    }
+    previous = m;
+  }
+  w->status = reader->Finish();
+}
+
+std::string Spacing(int64_t previous_ns, int64_t ns, int64_t most_ns) {
+  if (ns <= previous_ns || ns - previous_ns > most_ns) {
+    return absl::StrCat((ns - previous_ns) / 1000000, " ms after the one before");
+  }
+  return "";
+}
+
+// Sixteen consoles over TCP while a take records, one of which never reads: the take loses
+// nothing, the fifteen readers see no gap, and the stalled one is ended with RESOURCE_EXHAUSTED
+// after it has stayed full for the slow limit (5 s), its queue dropped.
+TEST(MonitorCrowdTest, SixteenWatchersOneStalledNeverTouchCapture) {
+  testing::TempDir dir;
+  StudioConfig config = testing::SmallStudioConfig(dir.path());
+  MakeCalm(&config);  // so that every frame and sample is there to count
+  auto studio = testing::StartLockedStudio(config);
+  ASSERT_NE(studio, nullptr);
+  MonitorService service(studio.get());
+  grpc::ServerBuilder builder;
+  int port = 0;
+  builder.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(), &port);
+  builder.RegisterService(&service);
+  auto server = builder.BuildAndStart();
+  ASSERT_NE(server, nullptr);
+  int console = 0;
+  auto stub = [&] {
+    grpc::ChannelArguments args;
+    args.SetInt("duet.console", ++console);  // a connection of its own, as separate consoles have
+    return v1::Monitor::NewStub(
+        grpc::CreateCustomChannel(absl::StrCat("127.0.0.1:", port), grpc::InsecureChannelCredentials(), args));
+  };
+  std::vector<std::unique_ptr<v1::Monitor::Stub>> stubs;
+  std::vector<std::unique_ptr<Watcher>> watchers;
+  auto add = [&](const std::string& what, auto body) {
+    stubs.push_back(stub());
+    watchers.push_back(std::make_unique<Watcher>());
+    Watcher* w = watchers.back().get();
+    w->what = what;
+    w->thread = std::thread([w, s = stubs.back().get(), body] { body(w, s); });
+  };
+  for (int i = 0; i < 5; ++i) {
+    add("meters", [](Watcher* w, v1::Monitor::Stub* s) {
+      // Per actor, one 50 ms window after the other.
+      std::map<std::string, int64_t> last;
+      Follow<v1::Meters>(w, s->WatchMeters(&w->ctx, {}), [&last](const v1::Meters&, const v1::Meters& m) {
+        int64_t& l = last[m.actor()];
+        const std::string g = l == 0 ? "" : Spacing(l, m.capture_monotonic_ns(), 60 * kNsPerMs);
+        l = m.capture_monotonic_ns();
+        return g;
+      });
+    });
+  }
+  for (const char* actor : {"A", "B", "A"}) {
+    add(absl::StrCat("audio ", actor), [actor](Watcher* w, v1::Monitor::Stub* s) {
+      v1::WatchAudioRequest req;
+      req.set_actor(actor);
+      req.set_mic("main");
+      const double fps = 30;
+      Follow<v1::AudioChunk>(w, s->WatchAudio(&w->ctx, req), [fps](const v1::AudioChunk& p, const v1::AudioChunk& m) {
+        const double expect = p.house_frame_position() + static_cast<double>(p.pcm_s16le().size() / 2) * fps / 16000;
+        return std::abs(m.house_frame_position() - expect) < 0.01 ? "" : absl::StrCat("at ", m.house_frame_position(), " not ", expect);
+      });
+    });
+  }
+  for (const char* actor : {"A", "B", "A", "B"}) {
+    add(absl::StrCat("face ", actor), [actor](Watcher* w, v1::Monitor::Stub* s) {
+      v1::WatchFaceRequest req;
+      req.set_actor(actor);
+      std::map<int, int64_t> last;
+      Follow<v1::FaceUpdate>(w, s->WatchFace(&w->ctx, req), [&last](const v1::FaceUpdate&, const v1::FaceUpdate& m) {
+        int64_t& l = last[static_cast<int>(m.content_case())];
+        const std::string g = l == 0 ? "" : Spacing(l, m.capture_monotonic_ns(), 2 * kNsPerSecond / 15);
+        l = m.capture_monotonic_ns();
+        return g;
+      });
+    });
+  }
+  for (int i = 0; i < 2; ++i) {
+    add("mocap", [](Watcher* w, v1::Monitor::Stub* s) {
+      Follow<v1::MocapStatus>(w, s->WatchMocap(&w->ctx, {}), [](const v1::MocapStatus& p, const v1::MocapStatus& m) {
+        return Spacing(p.capture_monotonic_ns(), m.capture_monotonic_ns(), 2 * kNsPerSecond / 30);
+      });
+    });
+  }
+  add("timecode", [](Watcher* w, v1::Monitor::Stub* s) {
+    Follow<v1::TimecodeStatus>(w, s->WatchTimecode(&w->ctx, {}), [](const v1::TimecodeStatus& p, const v1::TimecodeStatus& m) {
+      return Spacing(p.capture_monotonic_ns(), m.capture_monotonic_ns(), 250 * kNsPerMs);
+    });
+  });
+  ASSERT_EQ(watchers.size(), 15u);
+  // However an assertion below ends the test, the readers are stopped and joined.
+  struct JoinAll {
+    std::vector<std::unique_ptr<Watcher>>* watchers;
+    ~JoinAll() {
+      for (auto& w : *watchers) {
+        if (!w->thread.joinable()) continue;
+        w->ctx.TryCancel();
+        w->thread.join();
+      }
+    }
+  } join_all{&watchers};
+  // The sixteenth asks for A's face and never reads. Its channel does not grow its flow-control
+  // window (no BDP probing), so its 64 KiB fill in a second or two, as a slow link's would.
+  grpc::ChannelArguments stalled_args;
+  stalled_args.SetInt(GRPC_ARG_HTTP2_BDP_PROBE, 0);
+  auto stalled_stub = v1::Monitor::NewStub(
+      grpc::CreateCustomChannel(absl::StrCat("127.0.0.1:", port), grpc::InsecureChannelCredentials(), stalled_args));
+  grpc::ClientContext stalled_ctx;
+  v1::WatchFaceRequest stalled_req;
+  stalled_req.set_actor("A");
+  auto stalled = stalled_stub->WatchFace(&stalled_ctx, stalled_req);
+
+  std::this_thread::sleep_for(std::chrono::seconds(1));
+  ASSERT_TRUE(studio->Arm({.slate = "crowd"}).ok());
+  auto take = studio->StartTake(std::nullopt, 300);
+  ASSERT_TRUE(take.ok()) << take.status();
+  ASSERT_TRUE(studio->StopTake({.after_seconds = 4.0}).ok());
+  const TakeInfo done = studio->WaitForTake(take->id, 30000).value();
+  ASSERT_EQ(done.state, TakeState::kComplete) << done.failure;
+  // Every stream exact: nothing lost, nothing duplicated, nothing in a gap.
+  const TakeManifest m = ReadManifest(done.path).value();
+  ASSERT_FALSE(m.streams.empty());
+  for (const StreamRecord& r : m.streams) {
+    if (r.kind == "audio") {
+      // Each microphone in its own samples: the expected count at the nominal rate, off by its
+      // clock's drift (50 ppm at most in the calm studio).
+      EXPECT_NEAR(static_cast<double>(r.count), static_cast<double>(r.expected_count), r.expected_count * 60e-6 + 1) << r.name;
+    } else {
+      EXPECT_EQ(r.count, r.expected_count) << r.name;
+    }
+    EXPECT_TRUE(r.gaps.empty()) << r.name << ": " << r.gaps.size() << " gaps";
+    for (const auto& [cause, n] : r.drops) EXPECT_EQ(n, 0) << r.name << " " << cause;
+  }
+
+  // The stalled console is ended for being slow, and then learns why.
+  FanOut<FaceItem>* face_a = studio->monitor()->face("A");
+  for (int i = 0; i < 200 && face_a->ended_total() == 0; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  ASSERT_EQ(face_a->ended_total(), 1u);
+  v1::FaceUpdate u;
+  int64_t drained = 0;
+  while (stalled->Read(&u)) ++drained;
+  const grpc::Status stalled_status = stalled->Finish();
+  EXPECT_EQ(stalled_status.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << stalled_status.error_message();
+  std::fprintf(stderr, "stalled console: %lld messages held in transit, then: %s\n", static_cast<long long>(drained),
+               stalled_status.error_message().c_str());
+
+  for (auto& w : watchers) w->ctx.TryCancel();
+  for (auto& w : watchers) {
+    w->thread.join();
+    std::fprintf(stderr, "%-8s %lld messages\n", w->what.c_str(), static_cast<long long>(w->messages));
+    EXPECT_EQ(w->status.error_code(), grpc::StatusCode::CANCELLED) << w->what << ": " << w->status.error_message();
+    EXPECT_EQ(w->dropped, 0) << w->what;
+    EXPECT_EQ(w->gaps, 0) << w->what << ": " << w->first_gap;
+    EXPECT_GT(w->messages, 50) << w->what;
+  }
+  server->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(1));
+  studio->Shutdown();
 }
 
 }  // namespace

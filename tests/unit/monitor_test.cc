@@ -134,6 +134,7 @@ TEST(FanOutTest, AnEndedSubscriberIsStillToldOfEachPublish) {
   }
   EXPECT_TRUE(slow->ended());
   EXPECT_EQ(notified, 30);
+  EXPECT_EQ(hub.ended_total(), 1u);
 }
 
 TEST(PreviewImageTest, FalseColourRunsFromRedNearToBlueFar) {
