@@ -32,6 +32,8 @@ pkg_check_modules(IMOBILEDEVICE REQUIRED IMPORTED_TARGET libimobiledevice-1.0 li
 
 # Asio is header-only (Debian libasio-dev); standalone mode, no Boost.
 find_path(ASIO_INCLUDE_DIR asio.hpp REQUIRED)
+# websocketpp is header-only too (Debian libwebsocketpp-dev), used on standalone Asio.
+find_path(WEBSOCKETPP_INCLUDE_DIR websocketpp/server.hpp REQUIRED)
 add_library(duet_asio INTERFACE)
 target_include_directories(duet_asio SYSTEM INTERFACE ${ASIO_INCLUDE_DIR})
 target_compile_definitions(duet_asio INTERFACE ASIO_STANDALONE ASIO_NO_DEPRECATED)

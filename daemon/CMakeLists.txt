@@ -16,6 +16,7 @@ add_library(duet_core STATIC
   core/capture.cc
   core/cut.cc
   core/events.cc
+  core/foxglove_convert.cc
   core/frame_index.cc
   core/health.cc
   core/meters.cc
@@ -48,9 +49,22 @@ target_link_libraries(duet_preview PUBLIC duet_core duet_generator_torch)
 duet_warnings(duet_preview)
 
 add_library(duet_service STATIC service/server.cc service/studio_service.cc service/generator_service.cc
-                                 service/phones.cc service/vicon_triggers.cc service/monitor_service.cc)
+                                 service/phones.cc service/vicon_triggers.cc service/monitor_service.cc
+                                 service/foxglove_bridge.cc)
 target_link_libraries(duet_service PUBLIC duet_core duet_preview duet_studio_proto gRPC::grpc++_reflection)
 duet_warnings(duet_service)
+
+# The WebSocket transport of the Foxglove bridge: websocketpp 0.8 does not compile as C++20, so
+# its one file is C++17 and its header holds only the standard library.
+add_library(duet_websocket STATIC service/websocket_server.cc)
+set_target_properties(duet_websocket PROPERTIES CXX_STANDARD 17)
+target_include_directories(duet_websocket PRIVATE ${PROJECT_SOURCE_DIR})
+target_include_directories(duet_websocket SYSTEM PRIVATE ${ASIO_INCLUDE_DIR} ${WEBSOCKETPP_INCLUDE_DIR})
+target_compile_definitions(duet_websocket PRIVATE ASIO_STANDALONE _WEBSOCKETPP_CPP11_STL_)
+find_package(Threads REQUIRED)
+target_link_libraries(duet_websocket PRIVATE Threads::Threads)
+duet_warnings(duet_websocket)
+target_link_libraries(duet_service PRIVATE duet_websocket)
 
 add_executable(duetd duetd_main.cc)
 target_link_libraries(duetd PRIVATE duet_service duet_config CLI11::CLI11)

@@ -11,6 +11,7 @@
 #include "CLI/CLI.hpp"
 #include "daemon/config.h"
 #include "daemon/preview/preview_worker.h"
+#include "daemon/service/foxglove_bridge.h"
 #include "daemon/service/phones.h"
 #include "daemon/service/server.h"
 #include "daemon/service/vicon_triggers.h"
@@ -52,6 +53,9 @@ int main(int argc, char** argv) {
   app.add_option("--config", config_path, "JSON config (default: the built-in simulated studio)");
   app.add_option("--listen", listen, "gRPC address (default 127.0.0.1:50051)");
   app.add_option("--root", root, "folder for take bundles");
+  std::string foxglove;
+  app.add_option("--foxglove", foxglove,
+                 "serve the live studio to Foxglove (WebSocket protocol v1, read-only) on host:port; off by default");
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error");
   std::string model_dir = DUET_DEFAULT_MODEL_DIR;
   bool no_preview = false;
@@ -139,6 +143,19 @@ int main(int argc, char** argv) {
     spdlog::info("Vicon capture trigger: sending to {} peer(s){}", config.vicon_triggers.send.size(),
                  config.vicon_triggers.listen.empty() ? "" : ", listening on " + config.vicon_triggers.listen);
   }
+  std::unique_ptr<duet::FoxgloveBridge> foxglove_bridge;
+  if (!foxglove.empty()) {
+    auto f = duet::FoxgloveBridge::Start(studio->get(), foxglove);
+    if (!f.ok()) {
+      std::fprintf(stderr, "duetd: %s\n", std::string(f.status().message()).c_str());
+      vicon.reset();
+      previews.Shutdown();
+      (*studio)->Shutdown();
+      return 1;
+    }
+    foxglove_bridge = std::move(*f);
+    spdlog::info("Foxglove live view on ws://{} (port {})", foxglove, foxglove_bridge->port());
+  }
   // The actors' phones follow the takes (record, stop, hand over their files).
   std::shared_ptr<duet::PhoneTakes> phones = duet::PhoneTakes::Start(studio->get());
   if (phones->phones() > 0) spdlog::info("{} phone(s) record with each take", phones->phones());
@@ -149,6 +166,7 @@ int main(int argc, char** argv) {
   int sig = 0;
   sigwait(&signals, &sig);
   spdlog::info("signal {}: finishing the current take and shutting down", sig);
+  foxglove_bridge.reset();
   vicon.reset();
   (*server)->studio_service()->SetPhones(nullptr);
   phones.reset();

@@ -72,6 +72,11 @@ add_test(NAME api.IntrospectionFromPython
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/api/introspection_test.py ${PROJECT_BINARY_DIR})
 set_tests_properties(api.IntrospectionFromPython PROPERTIES LABELS api TIMEOUT 60)
 
+# The live studio in Foxglove, seen by a real WebSocket client (Debian's python3-websockets).
+add_test(NAME api.FoxgloveLiveFromPython
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/api/foxglove_test.py ${PROJECT_BINARY_DIR})
+set_tests_properties(api.FoxgloveLiveFromPython PROPERTIES LABELS api TIMEOUT 120)
+
 # A take on LTC and ALSA microphones in real time: jackd's dummy driver, the ALSA jack plugin,
 # one JACK client (python3-jack-client) writing LTC and speech sample-synchronously.
 add_test(NAME sim.LtcTakeOnJackDummy

@@ -380,6 +380,7 @@ void LiveMonitor::PollMocap(FrameTap& t) {
       r.segments_expected = expected;
       u.actors.push_back(std::move(r));
     }
+    u.objects = frame->objects;
     mocap_.Publish(u);
   }
 }

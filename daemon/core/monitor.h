@@ -97,6 +97,7 @@ struct MocapUpdate {
   double achieved_hz = 0;          // frames the stream delivered over the last second
   double nominal_hz = 0;
   std::vector<ActorRoot> actors;
+  std::vector<MocapObject> objects;  // every object of the frame, as the stream delivered them
 };
 
 struct MonitorOptions {

@@ -81,6 +81,7 @@ absl::Status PreviewEncoder::Color(const std::string& format, const std::string&
   out->source_width = w;
   out->source_height = h;
   out->legend_min_mm = out->legend_max_mm = 0;
+  out->depth16.clear();
   return h_->Encode(h_->pixels.data(), pw, ph, grey, quality_, &out->jpeg);
 }
 
@@ -159,6 +160,11 @@ absl::Status PreviewEncoder::Depth(const std::string& data, int width, int heigh
   out->source_height = height;
   out->legend_min_mm = lo;
   out->legend_max_mm = hi;
+  out->depth16.resize(d.size() * 2);
+  for (size_t i = 0; i < d.size(); ++i) {
+    out->depth16[2 * i] = static_cast<char>(d[i] & 0xff);
+    out->depth16[2 * i + 1] = static_cast<char>(d[i] >> 8);
+  }
   return h_->Encode(h_->pixels.data(), pw, ph, false, quality_, &out->jpeg);
 }
 

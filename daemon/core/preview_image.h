@@ -17,6 +17,7 @@ struct PreviewImage {
   int width = 0, height = 0;            // of the preview
   int source_width = 0, source_height = 0;
   uint16_t legend_min_mm = 0, legend_max_mm = 0;  // depth: the range the colours span
+  std::string depth16;  // depth: the downscaled millimetres themselves (16UC1, little-endian)
 };
 
 // Thread-compatible (one per thread); keeps its turbojpeg handles and buffers between frames.

@@ -22,6 +22,7 @@
 #include "duet/base/arkit.h"
 #include "duet/v1/face.pb.h"
 #include "foxglove/CompressedImage.pb.h"
+#include "daemon/core/foxglove_convert.h"
 #include "foxglove/FrameTransforms.pb.h"
 #include "foxglove/RawImage.pb.h"
 #include "google/protobuf/descriptor.pb.h"
@@ -35,37 +36,6 @@ namespace fs = std::filesystem;
 // Chunks, WAV headers and the manifest reach the disk this often: a crash loses less than this
 // plus one writer poll.
 constexpr int64_t kFlushPeriodNs = 500 * kNsPerMs;
-
-// A serialized FileDescriptorSet holding `d`'s file and everything it imports: the MCAP
-// "protobuf" schema encoding.
-std::string DescriptorSet(const google::protobuf::Descriptor* d) {
-  google::protobuf::FileDescriptorSet set;
-  std::set<std::string> seen;
-  std::function<void(const google::protobuf::FileDescriptor*)> add =
-      [&](const google::protobuf::FileDescriptor* f) {
-        if (!seen.insert(f->name()).second) return;
-        for (int i = 0; i < f->dependency_count(); ++i) add(f->dependency(i));
-        f->CopyTo(set.add_file());
-      };
-  add(d->file());
-  return set.SerializeAsString();
-}
-
-void SetTimestamp(google::protobuf::Timestamp* ts, uint64_t ns) {
-  ts->set_seconds(static_cast<int64_t>(ns / 1'000'000'000));
-  ts->set_nanos(static_cast<int32_t>(ns % 1'000'000'000));
-}
-
-// Euler XYZ (Vicon Tracker: rotate about x, then y, then z; R = Rz * Ry * Rx) to a quaternion.
-void EulerXyzToQuaternion(const double e[3], foxglove::Quaternion* q) {
-  const double cx = std::cos(e[0] / 2), sx = std::sin(e[0] / 2);
-  const double cy = std::cos(e[1] / 2), sy = std::sin(e[1] / 2);
-  const double cz = std::cos(e[2] / 2), sz = std::sin(e[2] / 2);
-  q->set_w(cz * cy * cx + sz * sy * sx);
-  q->set_x(cz * cy * sx - sz * sy * cx);
-  q->set_y(cz * sy * cx + sz * cy * sx);
-  q->set_z(sz * cy * cx - cz * sy * sx);
-}
 
 // Appends the key and length of a length-delimited protobuf field (wire type 2), so its bytes
 // can follow straight from their own buffer: protobuf readers take fields in any order.
@@ -346,16 +316,7 @@ class FrameWriter final : public StreamWriter {
       bytes = timed(m);
     } else {
       foxglove::FrameTransforms m;
-      for (const MocapObject& o : static_cast<const MocapObjectsFrame&>(f).objects) {
-        foxglove::FrameTransform* tf = m.add_transforms();
-        SetTimestamp(tf->mutable_timestamp(), log_time);
-        tf->set_parent_frame_id("world");
-        tf->set_child_frame_id(o.name);
-        tf->mutable_translation()->set_x(o.translation_mm[0] / 1000);
-        tf->mutable_translation()->set_y(o.translation_mm[1] / 1000);
-        tf->mutable_translation()->set_z(o.translation_mm[2] / 1000);
-        EulerXyzToQuaternion(o.rotation_rad, tf->mutable_rotation());
-      }
+      FillFrameTransforms(static_cast<const MocapObjectsFrame&>(f).objects, log_time, &m);
       bytes = timed(m);
     }
     if (count_ == 0) {
