@@ -91,6 +91,9 @@ duet_warnings(duet_bench_sync)
 add_executable(duet_bench_throughput bench/throughput_bench.cc)
 target_link_libraries(duet_bench_throughput PRIVATE duet_config CLI11::CLI11)
 duet_warnings(duet_bench_throughput)
+add_executable(duet_bench_monitor bench/monitor_bench.cc)
+target_link_libraries(duet_bench_monitor PRIVATE duet_service duet_config CLI11::CLI11)
+duet_warnings(duet_bench_monitor)
 
 # LibTorch pieces of the generator in an executable of their own (slow headers stay there).
 duet_test_tier(duet_generator_tests

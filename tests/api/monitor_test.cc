@@ -5,7 +5,9 @@
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <chrono>
+#include <cmath>
 #include <functional>
 #include <map>
 #include <numbers>
@@ -355,6 +357,135 @@ TEST_F(MonitorTest, TimecodeNamesItsSource) {
   EXPECT_FALSE(s.has_source_level());  // only LTC has a level
   ctx.TryCancel();
   reader->Finish();
+}
+
+// A microphone pair that plays a known script, paced like an interface (10 ms periods on the
+// system clock, each stamped when it was captured): main a 1 kHz sine at -17 dBFS peak (-20 dBFS
+// RMS) and backup one at -30 dBFS until 8 s, then main a full-scale square for 0.2 s (every
+// sample clips), then main muted.
+class ToneMics final : public Device {
+ public:
+  static constexpr int kRate = 48000;
+  static constexpr int64_t kClipAt = 8 * kRate, kMuteAt = kClipAt + kRate / 5;
+  ToneMics() {
+    info_.id = "T/mics";
+    info_.kind = "microphones";
+    info_.backend = "test-tone";
+    StreamDescriptor d;
+    d.name = "T/mic";
+    d.kind = StreamKind::kAudio;
+    d.actor = "T";
+    d.device_id = info_.id;
+    d.rate = {kRate, 1};
+    d.format = "s32";
+    d.channel_names = {"main", "backup"};
+    info_.streams.push_back(d);
+  }
+  ~ToneMics() override { Stop(); }
+  const DeviceInfo& info() const override { return info_; }
+  absl::Status Start(const StreamOutputs& outputs) override {
+    auto out = outputs.For("T/mic");
+    if (!out.ok()) return out.status();
+    t0_ = SystemClock::Get()->Now();
+    thread_ = std::thread([this, o = *out] { Run(o); });
+    return absl::OkStatus();
+  }
+  void Stop() override {
+    stop_ = true;
+    if (thread_.joinable()) thread_.join();
+  }
+  MonoNs t0() const { return t0_; }
+
+ private:
+  void Run(StreamOutput* out) {
+    const double main_amp = std::pow(10.0, -17.0 / 20) * 2147483647.0, backup_amp = std::pow(10.0, -30.0 / 20) * 2147483647.0;
+    for (int64_t k = 0; !stop_; ++k) {
+      const MonoNs at = t0_ + k * 10 * kNsPerMs;
+      std::this_thread::sleep_until(std::chrono::steady_clock::time_point(std::chrono::nanoseconds(at + 10 * kNsPerMs)));
+      auto a = std::make_shared<CapturedAudio>();
+      a->first_sample = k * kRate / 100;
+      a->timestamp_ns = at;
+      a->channels = 2;
+      a->samples.resize(2 * kRate / 100);
+      for (int64_t i = 0; i < kRate / 100; ++i) {
+        const int64_t n = a->first_sample + i;
+        const double phase = 2 * std::numbers::pi * 1000.0 * static_cast<double>(n) / kRate;
+        int32_t main = 0;
+        if (n < kClipAt) {
+          main = static_cast<int32_t>(std::lround(main_amp * std::sin(phase)));
+        } else if (n < kMuteAt) {
+          main = (n / 24) % 2 == 0 ? 2147483647 : -2147483647;
+        }
+        a->samples[static_cast<size_t>(2 * i)] = main;
+        a->samples[static_cast<size_t>(2 * i + 1)] = static_cast<int32_t>(std::lround(backup_amp * std::sin(phase)));
+      }
+      out->PushAudio(std::move(a));
+    }
+  }
+  DeviceInfo info_;
+  MonoNs t0_ = 0;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
+// Meters end to end, through the studio's capture ring, the monitor and gRPC: the sine reads
+// -20 dBFS RMS and -17 dBFS peak, the burst counts its clipped samples, and the live flag moves
+// to the backup once main has been silent for the live-mic rule's 0.5 s.
+TEST(MonitorMetersTest, MetersFollowAKnownSignalThroughTheWholePath) {
+  testing::TempDir dir;
+  auto built = BuildStudio(testing::SmallStudioConfig(dir.path()), SystemClock::Get());
+  ASSERT_TRUE(built.ok()) << built.status();
+  std::unique_ptr<Studio> studio = std::move(*built);
+  auto tone = std::make_unique<ToneMics>();
+  ToneMics* mics = tone.get();
+  studio->AddDevice(std::move(tone));
+  ASSERT_TRUE(studio->Start().ok());
+  ASSERT_TRUE(studio->WaitForLock(5000).ok());
+  MonitorService service(studio.get());
+  grpc::ServerBuilder builder;
+  builder.RegisterService(&service);
+  auto server = builder.BuildAndStart();
+  auto stub = v1::Monitor::NewStub(server->InProcessChannel({}));
+  grpc::ClientContext ctx;
+  auto reader = stub->WatchMeters(&ctx, {});
+  v1::Meters m;
+  int sine = 0, after_mute = 0;
+  uint64_t clips_before = 0, clips_after = 0;
+  while (reader->Read(&m)) {
+    if (m.actor() != "T") continue;
+    ASSERT_EQ(m.mics_size(), 2);
+    // Where in the script the window lies, by its capture time (the clock fit is within a
+    // millisecond or so of the stamps: the windows near a change are left out).
+    const double t = static_cast<double>(m.capture_monotonic_ns() - mics->t0()) / 1e9;
+    const v1::MicMeter& main = m.mics(0);
+    if (t > 1.0 && t < 7.9) {
+      ++sine;
+      EXPECT_NEAR(main.rms_dbfs(), -20, 0.5) << t;
+      EXPECT_NEAR(main.peak_dbfs(), -17, 0.5) << t;
+      EXPECT_NEAR(m.mics(1).rms_dbfs(), -33, 0.5) << t;
+      EXPECT_TRUE(main.live()) << t;
+      EXPECT_EQ(main.clips(), 0u) << t;
+      clips_before = main.clips();
+    }
+    if (t > 8.3) clips_after = main.clips();
+    if (t > 8.9) {
+      ++after_mute;
+      EXPECT_LE(main.rms_dbfs(), -100) << t;
+      EXPECT_FALSE(main.live()) << t;
+      EXPECT_TRUE(m.mics(1).live()) << t;
+    }
+    if (t > 10) break;
+  }
+  ctx.TryCancel();
+  while (reader->Read(&m)) {
+  }
+  reader->Finish();
+  EXPECT_GT(sine, 60);         // 20 a second
+  EXPECT_GT(after_mute, 15);
+  // Every sample of the 0.2 s burst clips.
+  EXPECT_EQ(clips_after - clips_before, static_cast<uint64_t>(ToneMics::kMuteAt - ToneMics::kClipAt));
+  server->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(1));
+  studio->Shutdown();
 }
 
 // One console's stream in the crowd test: what it saw and how it ended.
