@@ -205,12 +205,16 @@ TEST_F(AlsaJackTest, LtcOutputJamsAReceiverWithHouseTime) {
   const auto ours = house.FrameAt(t);
   const auto theirs = jammed.FrameAt(t);
   const LtcOutputStats stats = output->stats();
+  // The level WatchTimecode shows while LTC decodes, as the receiver heard it.
+  const std::optional<double> level = receiver->SignalLevelDbfs();
   receiver->Stop();
   output->Stop();
   generator->Stop();
   ASSERT_TRUE(ours.has_value());
   ASSERT_TRUE(theirs.has_value()) << "the LTC output was never decoded";
   EXPECT_EQ(jammed.lock(), LockState::kLocked);
+  ASSERT_TRUE(level.has_value());
+  EXPECT_NEAR(*level, oc.volume_dbfs, 3);
   const double offset_ms = (*theirs - *ours) * 1000.0 / 30.0;
   std::printf("LTC output: the jammed clock reads %+.2f ms from the house clock (%lld frames, %lld nudges, %lld re-jams)\n",
               offset_ms, static_cast<long long>(stats.frames), static_cast<long long>(stats.nudges),

@@ -15,6 +15,7 @@
 #include "daemon/core/verify.h"
 #include "duet/base/file.h"
 #include "nlohmann/json.hpp"
+#include "sim/burnin.h"
 #include "tests/support/process.h"
 #include "tests/support/temp_dir.h"
 
@@ -153,6 +154,26 @@ TEST_F(DaemonTest, ConsoleMonitorDrawsMetersTimecodeTakeAndDevices) {
   auto unknown = Ctl("listen --actor Z");
   EXPECT_EQ(unknown.exit_code, 1) << unknown.output;
   EXPECT_NE(unknown.output.find("no microphone"), std::string::npos) << unknown.output;
+  // `snapshot` saves the face preview whole: a JPEG of at most 320 pixels across, and says what
+  // frame it is.
+  auto snap = Ctl("snapshot --actor B --out " + dir_.File("face.jpg"));
+  ASSERT_EQ(snap.exit_code, 0) << snap.output;
+  EXPECT_NE(snap.output.find("actor B color frame"), std::string::npos) << snap.output;
+  {
+    std::ifstream jpeg(dir_.File("face.jpg"), std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(jpeg)), std::istreambuf_iterator<char>());
+    int w = 0, h = 0;
+    auto luma = sim::DecodeJpegToGrey(bytes, &w, &h);
+    ASSERT_TRUE(luma.ok()) << luma.status();
+    EXPECT_EQ(w, 320);
+    EXPECT_EQ(h, 240);
+  }
+  auto depth = Ctl("--json snapshot --actor A --depth --out " + dir_.File("depth.jpg"));
+  ASSERT_EQ(depth.exit_code, 0) << depth.output;
+  EXPECT_NE(depth.output.find("\"legend_mm\""), std::string::npos) << depth.output;
+  EXPECT_FALSE(std::filesystem::exists(dir_.File("depth.jpg.part")));
+  auto nobody = Ctl("snapshot --actor Z --out " + dir_.File("z.jpg"));
+  EXPECT_EQ(nobody.exit_code, 1) << nobody.output;
   auto only_a = Ctl("monitor --actor A --refreshes 2");
   EXPECT_EQ(only_a.output.find("B  main"), std::string::npos) << only_a.output;
   EXPECT_EQ(Ctl("take abort").exit_code, 0);
