@@ -10,6 +10,18 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 
 option(DUET_BUILD_TESTS "Build the test suites" ON)
+# libFuzzer builds (clang): every target instrumented with ASan and UBSan, the fuzz targets
+# linked with libFuzzer (tests/fuzz/README in docs/fuzzing.md). Off: the same targets link a plain
+# driver that runs them over their corpus, as ctest's Fuzz* regression tests.
+option(DUET_FUZZ "Build the fuzz targets with libFuzzer, ASan and UBSan (clang)" OFF)
+if(DUET_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "DUET_FUZZ needs clang: -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++")
+  endif()
+  add_compile_options(-fsanitize=address,undefined -fsanitize=fuzzer-no-link -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)

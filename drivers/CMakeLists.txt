@@ -21,6 +21,7 @@ add_library(duet_drivers STATIC
   alsa/pcm_capture.cc
   livelink/afc.cc
   livelink/csv.cc
+  livelink/osc_reply.cc
   livelink/packet.cc
   livelink/phone_device.cc
   probe.cc

@@ -109,3 +109,5 @@ add_test(NAME sim.SimTakesToolRecordsVerifiedTakes
 # (The tool exits non-zero when a take does not complete or verify.)
 set_tests_properties(sim.SimTakesToolRecordsVerifiedTakes PROPERTIES LABELS sim TIMEOUT 120
                      FAIL_REGULAR_EXPRESSION "FAILED")
+
+add_subdirectory(fuzz)

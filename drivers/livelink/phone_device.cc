@@ -19,6 +19,7 @@
 #include "duet/drivers/device_thread.h"
 #include "duet/drivers/frame_pool.h"
 #include "duet/drivers/livelink.h"
+#include "osc_reply.h"
 #include "spdlog/spdlog.h"
 
 namespace duet {
@@ -193,27 +194,13 @@ class LiveLinkPhone final : public PhoneDevice {
   // OSC from the app: every reply proves it reachable; confirms wake the command waiting.
   static int OnOsc(const char* path, const char* types, lo_arg** argv, int argc, lo_message, void* user) {
     auto* self = static_cast<LiveLinkPhone*>(user);
-    std::vector<std::string> strings;
-    float battery = -1;
-    bool bad = false;
-    for (int i = 0; i < argc; ++i) {
-      if (types[i] == 's') {
-        strings.emplace_back(&argv[i]->s);
-      } else if (types[i] == 'f') {
-        battery = argv[i]->f;
-      } else if (types[i] == 'd') {
-        battery = static_cast<float>(argv[i]->d);
-      } else if (types[i] != 'i') {
-        bad = true;
-      }
-    }
+    OscReply r = ReadOscReply(path, types, argv, argc);
     {
       std::lock_guard<std::mutex> lock(self->mu_);
       self->last_reply_ = self->clock_->Now();
-      if (bad) ++self->state_.osc_malformed;
-      const std::string p = path;
-      if (p == "/Battery" && battery >= 0 && battery <= 1.0001f) self->state_.battery = battery;
-      self->replies_.push_back({p, strings});
+      if (r.malformed) ++self->state_.osc_malformed;
+      if (r.path == "/Battery" && r.number && *r.number >= 0 && *r.number <= 1.0001f) self->state_.battery = *r.number;
+      self->replies_.push_back({r.path, std::move(r.strings)});
       if (self->replies_.size() > 32) self->replies_.erase(self->replies_.begin());
     }
     self->cv_.notify_all();

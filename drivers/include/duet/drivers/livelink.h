@@ -6,6 +6,7 @@
 #include <array>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -33,6 +34,18 @@ struct LiveLinkPacket {
 // bytes, a zero rate, more than 255 values, or a value that is not finite.
 absl::StatusOr<LiveLinkPacket> ParseLiveLinkPacket(std::string_view bytes);
 std::string EncodeLiveLinkPacket(const LiveLinkPacket& p);
+
+// An OSC message from Live Link Face (its replies: /RecordStartConfirm, /Battery, ...) as Duet
+// reads it: the address, the string arguments, a float or double as a number (the battery
+// level), and whether an argument had a type the app never sends (other than s, f, d, i).
+struct OscReply {
+  std::string path;
+  std::vector<std::string> strings;
+  std::optional<float> number;  // the last float or double argument
+  bool malformed = false;
+};
+// One datagram, decoded by liblo; INVALID_ARGUMENT when it is not an OSC message.
+absl::StatusOr<OscReply> DecodeOscReply(const void* data, size_t n);
 
 // The name of value i of a Live Link packet ("EyeBlinkLeft", ..., "JawLeft" at 15, ...,
 // "HeadYaw" at 52); "" past the 61.

@@ -1,0 +1,42 @@
+# Fuzz targets (docs/fuzzing.md). In the default build each links the plain corpus driver and
+# ctest runs it over its seed corpus as Fuzz.<target> (a regression pass of seconds); with
+# -DDUET_FUZZ=ON (clang) each is a libFuzzer binary, instrumented with ASan and UBSan.
+
+add_custom_target(duet_fuzz_targets)
+function(duet_fuzz_target name)
+  cmake_parse_arguments(ARG "" "" "LIBS" ${ARGN})
+  add_executable(fuzz_${name} ${name}_fuzz.cc)
+  target_include_directories(fuzz_${name} PRIVATE ${PROJECT_SOURCE_DIR})
+  target_link_libraries(fuzz_${name} PRIVATE ${ARG_LIBS})
+  if(DUET_FUZZ)
+    target_link_options(fuzz_${name} PRIVATE -fsanitize=fuzzer)
+  else()
+    target_sources(fuzz_${name} PRIVATE corpus_driver.cc)
+  endif()
+  duet_warnings(fuzz_${name})
+  add_dependencies(duet_fuzz_targets fuzz_${name})
+  add_test(NAME Fuzz.${name} COMMAND fuzz_${name} ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${name})
+  set_tests_properties(Fuzz.${name} PROPERTIES LABELS unit TIMEOUT 120)
+endfunction()
+
+duet_fuzz_target(vicon_stream LIBS duet_drivers)
+duet_fuzz_target(vicon_trigger LIBS duet_drivers)
+duet_fuzz_target(livelink_packet LIBS duet_drivers)
+duet_fuzz_target(osc_reply LIBS duet_drivers)
+duet_fuzz_target(mtc LIBS duet_drivers)
+duet_fuzz_target(hid_report LIBS duet_drivers)
+duet_fuzz_target(ltc_audio LIBS duet_drivers)
+duet_fuzz_target(config LIBS duet_config)
+duet_fuzz_target(manifest LIBS duet_core)
+duet_fuzz_target(mcap LIBS duet_bundle)
+duet_fuzz_target(wav LIBS duet_bundle)
+duet_fuzz_target(bvh LIBS duet_motion)
+duet_fuzz_target(livelink_csv LIBS duet_drivers duet_generator)
+duet_fuzz_target(interact LIBS duet_generator)
+
+# The seed corpora's maker (run by hand when a format changes).
+add_executable(duet_fuzz_seeds make_seeds.cc)
+target_include_directories(duet_fuzz_seeds PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(duet_fuzz_seeds PRIVATE duet_core duet_generator duet_drivers PkgConfig::LIBLO)
+target_compile_definitions(duet_fuzz_seeds PRIVATE DUET_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+duet_warnings(duet_fuzz_seeds)
