@@ -5,6 +5,7 @@
 #include <ctime>
 #include <set>
 
+#include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
@@ -21,20 +22,30 @@ namespace {
 using nlohmann::json;
 
 absl::StatusOr<Rational> ParseRate(const json& v) {
-  if (v.is_number_integer()) return Rational{v.get<int64_t>(), 1};
+  // Positive, and small enough that products of two rates stay in 64 bits.
+  constexpr int64_t kMax = 10'000'000;
+  auto checked = [&v](int64_t num, int64_t den) -> absl::StatusOr<Rational> {
+    if (num <= 0 || den <= 0 || num > kMax || den > kMax) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("bad rate ", v.dump(), ": numerator and denominator must be 1-", kMax));
+    }
+    return Rational{num, den};
+  };
+  if (v.is_number_integer()) return checked(v.get<int64_t>(), 1);
   if (v.is_string()) {
     const std::string s = v.get<std::string>();
     if (s == "59.94") return Rational{60000, 1001};
     if (s == "29.97") return Rational{30000, 1001};
     if (s == "23.976") return Rational{24000, 1001};
     const size_t slash = s.find('/');
-    try {
-      if (slash == std::string::npos) return Rational{std::stoll(s), 1};
-      return Rational{std::stoll(s.substr(0, slash)), std::stoll(s.substr(slash + 1))};
-    } catch (const std::exception&) {
+    int64_t num = 0, den = 1;
+    if (slash == std::string::npos ? absl::SimpleAtoi(s, &num)
+                                   : absl::SimpleAtoi(s.substr(0, slash), &num) &&
+                                         absl::SimpleAtoi(s.substr(slash + 1), &den)) {
+      return checked(num, den);
     }
   }
-  return absl::InvalidArgumentError(absl::StrCat("bad rate ", v.dump()));
+  return absl::InvalidArgumentError(absl::StrCat("bad rate ", v.dump(), ": a positive integer or \"num/den\""));
 }
 
 // Reads known keys from `obj` and refuses the others, so a typo is an error, not a default.

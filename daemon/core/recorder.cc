@@ -790,7 +790,8 @@ std::vector<DeviceStartRecord> GroupDeviceStarts(int64_t start_frame, const Fram
       s.late_frames = s.first_frame - start_frame;
       s.first_timecode = Timecode::OfFrameCount(s.first_frame, house).ToString();
     }
-    auto it = std::find_if(out.begin(), out.end(), [&](const DeviceStartRecord& d) { return d.device_id == device_id; });
+    const std::string& id = device_id;  // clang before 16 cannot capture a structured binding
+    auto it = std::find_if(out.begin(), out.end(), [&id](const DeviceStartRecord& d) { return d.device_id == id; });
     if (it == out.end()) {
       out.push_back(DeviceStartRecord{device_id});
       it = out.end() - 1;

@@ -1,5 +1,6 @@
 #include "osc_reply.h"
 
+#include <cstring>
 #include <memory>
 
 #include "absl/strings/str_cat.h"
@@ -14,12 +15,19 @@ OscReply ReadOscReply(const char* path, const char* types, lo_arg** argv, int ar
       r.malformed = true;
       break;
     }
+    // liblo's arguments sit in the message buffer on 4-byte boundaries, where its lo_arg union
+    // (8-byte aligned) must not be accessed: read them as the bytes they are (UBSan found it).
+    const char* raw = reinterpret_cast<const char*>(argv[i]);
     if (types[i] == 's') {
-      r.strings.emplace_back(&argv[i]->s);
+      r.strings.emplace_back(raw);
     } else if (types[i] == 'f') {
-      r.number = argv[i]->f;
+      float f = 0;
+      std::memcpy(&f, raw, sizeof f);
+      r.number = f;
     } else if (types[i] == 'd') {
-      r.number = static_cast<float>(argv[i]->d);
+      double d = 0;
+      std::memcpy(&d, raw, sizeof d);
+      r.number = static_cast<float>(d);
     } else if (types[i] != 'i') {
       r.malformed = true;
     }

@@ -33,6 +33,19 @@ TEST(ConfigTest, UnknownKeysAndBadValuesAreErrors) {
             absl::StatusCode::kInvalidArgument);
 }
 
+// Found by the config fuzzer: a zero denominator divided by zero (SIGFPE) instead of an error.
+TEST(ConfigTest, ARateMustBePositiveWithAPositiveDenominator) {
+  for (const char* bad : {R"({"mocap": {"rate": "60/0"}})", R"({"mocap": {"rate": "01/0"}})", R"({"mocap": {"rate": 0}})",
+                          R"({"mocap": {"rate": "-120"}})", R"({"mocap": {"rate": "120x"}})", R"({"mocap": {"rate": "/"}})",
+                          R"({"mocap": {"rate": "99999999999"}})"}) {
+    auto c = ParseStudioConfig(bad);
+    ASSERT_FALSE(c.ok()) << bad;
+    EXPECT_EQ(c.status().code(), absl::StatusCode::kInvalidArgument) << bad;
+    EXPECT_NE(std::string(c.status().message()).find("rate"), std::string::npos) << c.status();
+  }
+  EXPECT_TRUE(ParseStudioConfig(R"({"mocap": {"rate": "120/1"}})").ok());
+}
+
 TEST(ConfigTest, TheSimulatedStudioIsHostileUnlessToldToBeCalm) {
   const StudioConfig hostile = ParseStudioConfig("{}").value();
   EXPECT_TRUE(hostile.world.hostility.two_sided);
