@@ -62,6 +62,20 @@ absl::Status Compressor::Compress(std::string_view in, std::string* out) {
 
 absl::Status Decompress(std::string_view record_name, std::string_view in, size_t uncompressed_size,
                         std::string* out) {
+  // The record's size is read from the file: check it before allocating it (found by the MCAP
+  // fuzzer: a chunk claiming exabytes).
+  constexpr size_t kMaxChunkBytes = size_t{256} << 20;
+  if (uncompressed_size > kMaxChunkBytes) {
+    return absl::DataLossError(absl::StrCat("a chunk of ", uncompressed_size, " bytes uncompressed, more than the ",
+                                            kMaxChunkBytes, " any reader here takes"));
+  }
+  if (record_name == "zstd") {
+    const unsigned long long framed = ZSTD_getFrameContentSize(in.data(), in.size());
+    if (framed == ZSTD_CONTENTSIZE_ERROR) return absl::DataLossError("zstd chunk: not a zstd frame");
+    if (framed != ZSTD_CONTENTSIZE_UNKNOWN && framed != uncompressed_size) {
+      return absl::DataLossError(absl::StrCat("zstd chunk holds ", framed, " bytes, its record says ", uncompressed_size));
+    }
+  }
   out->resize(uncompressed_size);
   if (record_name == "zstd") {
     const size_t n = ZSTD_decompress(out->data(), out->size(), in.data(), in.size());

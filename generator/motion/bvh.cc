@@ -69,10 +69,16 @@ absl::StatusOr<Bvh> ParseBvh(std::string_view text) {
   int pending = -1;  // joint whose '{' is expected next
   bool pending_end = false;
   while (t.Next(&tok)) {
+    // A joint's name, or End Site, opens its block at once (found by the BVH fuzzer: a ROOT
+    // without its '{' was taken as a joint of its own).
+    if ((pending >= 0 || pending_end) && tok != "{") return Error(t, absl::StrCat("expected '{', not '", std::string(tok), "'"));
     if (tok == "ROOT" || tok == "JOINT") {
       if ((tok == "ROOT") != stack.empty()) return Error(t, "ROOT must be the outermost joint");
       Joint j;
       if (!t.Next(&tok)) return Error(t, "joint without a name");
+      for (const char c : tok) {
+        if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) return Error(t, "a joint name with a control character");
+      }
       j.name = std::string(tok);
       j.parent = stack.empty() ? -1 : stack.back();
       if (j.parent == -2) return Error(t, "a joint inside an End Site");

@@ -14,15 +14,20 @@
 
 namespace duet::fuzz {
 
-// A private folder for this process, made once and removed at exit.
+// A private folder for this process, made once and removed at exit. (The path lives on the
+// heap, never freed, so the exit handler can still read it.)
 inline const std::string& ScratchDir() {
-  static const std::string dir = [] {
+  static const std::string* dir = [] {
     std::string tmpl = (std::filesystem::temp_directory_path() / "duet-fuzz.XXXXXX").string();
     if (::mkdtemp(tmpl.data()) == nullptr) std::abort();
-    std::atexit([] { std::filesystem::remove_all(ScratchDir()); });
-    return tmpl;
+    auto* kept = new std::string(tmpl);
+    std::atexit([] {
+      std::error_code ec;
+      std::filesystem::remove_all(ScratchDir(), ec);
+    });
+    return kept;
   }();
-  return dir;
+  return *dir;
 }
 
 // Writes `bytes` to ScratchDir()/name (creating its folders) and returns the path.

@@ -87,6 +87,18 @@ TEST(BvhTest, MalformedFilesNameTheLine) {
   EXPECT_NE(r.status().message().find("line 4"), std::string::npos) << r.status();
 }
 
+// Found by the BVH fuzzer: a ROOT whose name ran on without its '{' became a joint of its own,
+// and the file read back differently once written.
+TEST(BvhTest, AJointOpensItsBlockAtOnceAndItsNameIsPrintable) {
+  const std::string tail = "{\n OFFSET 0 0 0\n CHANNELS 3 Xposition Yposition Zposition\n}\nMOTION\nFrames: 1\nFrame Time: 0.1\n0 0 0\n";
+  EXPECT_TRUE(ParseBvh("HIERARCHY\nROOT a\n" + tail).ok());
+  auto no_brace = ParseBvh("HIERARCHY\nROOT a junk\nROOT b\n" + tail);
+  EXPECT_EQ(no_brace.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(no_brace.status().message().find("expected '{'"), std::string::npos) << no_brace.status();
+  auto control = ParseBvh(std::string("HIERARCHY\nROOT a\0b\n", 19) + tail);
+  EXPECT_EQ(control.status().code(), absl::StatusCode::kInvalidArgument);
+}
+
 // The shared real-mocap clips (Bandai Namco Research Motion Dataset 1, CC BY-NC 4.0).
 std::vector<std::string> SharedClips() {
   std::vector<std::string> out;
