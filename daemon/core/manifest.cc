@@ -1,5 +1,6 @@
 #include "daemon/core/manifest.h"
 
+#include <cmath>
 #include <ctime>
 
 #include "absl/strings/str_cat.h"
@@ -44,9 +45,26 @@ std::string ManifestToJson(const TakeManifest& m) {
   return nlohmann::ordered_json(nlohmann::json(m)).dump(2) + "\n";
 }
 
+namespace {
+
+// A float beyond int64's range converts to an integer field with undefined behaviour (found by
+// the manifest fuzzer): no number Duet writes comes near 2^62, so such a file is damaged.
+bool HasHugeFloat(const nlohmann::json& j) {
+  if (j.is_number_float()) return !(std::fabs(j.get<double>()) < 4.6e18);
+  if (j.is_structured()) {
+    for (const auto& v : j) {
+      if (HasHugeFloat(v)) return true;
+    }
+  }
+  return false;
+}
+
+}  // namespace
+
 absl::StatusOr<TakeManifest> ManifestFromJson(const std::string& json) {
   try {
     const nlohmann::json j = nlohmann::json::parse(json);
+    if (HasHugeFloat(j)) return absl::DataLossError("take.json: a number out of range");
     TakeManifest m = j.get<TakeManifest>();
     if (m.schema_version > kManifestSchemaVersion) {
       return absl::FailedPreconditionError(
