@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cstring>
+#include <filesystem>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
@@ -225,7 +226,16 @@ absl::StatusOr<WavSummary> ReadWavSummary(const std::string& path) {
   std::strcpy(ci.id, "iXML");
   ci.id_size = 4;
   if (SF_CHUNK_ITERATOR* it = sf_get_chunk_iterator(sf, &ci)) {
+    // The size is what the chunk's header claims: no more than the file holds (found by the
+    // WAV fuzzer: a claim of gigabytes was allocated).
+    std::error_code ec;
+    const uintmax_t file_size = std::filesystem::file_size(path, ec);
     if (sf_get_chunk_size(it, &ci) == SF_ERR_NO_ERROR && ci.datalen > 0) {
+      if (ec || ci.datalen > file_size) {
+        sf_close(sf);
+        return absl::DataLossError(
+            absl::StrCat(path, ": its iXML chunk claims ", ci.datalen, " bytes, the file holds ", file_size));
+      }
       std::string buf(ci.datalen, '\0');
       ci.data = buf.data();
       if (sf_get_chunk_data(it, &ci) == SF_ERR_NO_ERROR) s.ixml = buf;

@@ -141,3 +141,18 @@ TEST(BwfTest, FullDiskIsResourceExhausted) {
 
 }  // namespace
 }  // namespace duet
+
+namespace duet {
+namespace {
+
+// Found by the WAV fuzzer (its input is in the corpus): an iXML chunk whose header claims more
+// than the file holds was allocated at the claimed size; now it is damage, said with the sizes.
+TEST(BwfTest, AnIxmlChunkClaimingMoreThanTheFileIsDamage) {
+  const std::string path = std::string(DUET_SOURCE_DIR) + "/tests/fuzz/corpus/wav/oom-huge-ixml-claim";
+  auto s = ReadWavSummary(path);
+  EXPECT_EQ(s.status().code(), absl::StatusCode::kDataLoss) << s.status();
+  EXPECT_NE(s.status().message().find("iXML chunk claims"), std::string::npos) << s.status();
+}
+
+}  // namespace
+}  // namespace duet
