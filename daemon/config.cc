@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <ctime>
+#include <limits>
 #include <set>
 
 #include "absl/strings/numbers.h"
@@ -10,6 +11,7 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "daemon/backends.h"
+#include "drivers/config_block.h"
 #include "sim/sim_backends.h"
 #include "duet/base/status_macros.h"
 #include "duet/drivers/usb.h"
@@ -56,6 +58,12 @@ class Reader {
   void Get(const char* key, T* out) {
     seen_.insert(key);
     if (!status_.ok() || !obj_.contains(key)) return;
+    if (!config_block::FitsIntegral<T>(obj_.at(key))) {
+      status_ = absl::InvalidArgumentError(absl::StrCat(where_, ".", key, ": must be an integer from ",
+                                                        std::numeric_limits<T>::min(), " to ",
+                                                        std::numeric_limits<T>::max()));
+      return;
+    }
     try {
       *out = obj_.at(key).get<T>();
     } catch (const json::exception& e) {

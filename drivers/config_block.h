@@ -3,7 +3,9 @@
 // error names the key as `where.key`.
 
 #include <cstdint>
+#include <limits>
 #include <string>
+#include <type_traits>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
@@ -17,9 +19,27 @@ inline absl::Status KeyError(const std::string& where, const std::string& key, c
 }
 
 // `key` as T, or `fallback` when absent; the JSON library's reason when it is not a T.
+// An integral value must be a JSON integer within T's range: nlohmann converts a float to an
+// integer with undefined behaviour when it does not fit (found by the config fuzzer).
+template <typename T>
+bool FitsIntegral(const nlohmann::json& v) {
+  if constexpr (std::is_integral_v<T> && !std::is_same_v<T, bool>) {
+    if (v.is_number_unsigned()) return v.get<uint64_t>() <= static_cast<uint64_t>(std::numeric_limits<T>::max());
+    if (!v.is_number_integer()) return false;
+    const int64_t i = v.get<int64_t>();
+    return i >= static_cast<int64_t>(std::numeric_limits<T>::min()) &&
+           (i < 0 || static_cast<uint64_t>(i) <= static_cast<uint64_t>(std::numeric_limits<T>::max()));
+  }
+  return true;
+}
+
 template <typename T>
 absl::StatusOr<T> Get(const nlohmann::json& block, const std::string& where, const std::string& key, T fallback) {
   if (!block.contains(key)) return fallback;
+  if (!FitsIntegral<T>(block.at(key))) {
+    return KeyError(where, key, absl::StrCat("must be an integer from ", std::numeric_limits<T>::min(), " to ",
+                                             std::numeric_limits<T>::max()));
+  }
   try {
     return block.at(key).get<T>();
   } catch (const nlohmann::json::exception& e) {

@@ -1,6 +1,7 @@
 #include "generator/motion/bvh.h"
 
 #include <charconv>
+#include <cmath>
 #include <functional>
 #include <cstdio>
 
@@ -149,8 +150,11 @@ absl::StatusOr<Bvh> ParseBvh(std::string_view text) {
   if (!stack.empty() || bvh.skeleton.joints.empty()) return Error(t, "hierarchy is not closed");
   if (!t.Next(&tok) || tok != "MOTION") return Error(t, "expected MOTION");
   double frames = 0;
-  if (!t.Next(&tok) || tok != "Frames:" || !t.Next(&tok) || !ToDouble(tok, &frames) || frames < 0) {
-    return Error(t, "expected 'Frames: N'");
+  // A whole number of frames, and few enough to hold (found by the BVH fuzzer: 3.4e37 frames).
+  constexpr double kMaxFrames = 1e7;  // 23 hours at 120 fps
+  if (!t.Next(&tok) || tok != "Frames:" || !t.Next(&tok) || !ToDouble(tok, &frames) || !(frames >= 0) ||
+      frames > kMaxFrames || frames != std::floor(frames)) {
+    return Error(t, "expected 'Frames: N' (a whole number up to 10000000)");
   }
   if (!t.Next(&tok) || tok != "Frame" || !t.Next(&tok) || tok != "Time:" || !t.Next(&tok) ||
       !ToDouble(tok, &bvh.frame_time) || bvh.frame_time <= 0) {

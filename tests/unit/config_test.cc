@@ -46,6 +46,18 @@ TEST(ConfigTest, ARateMustBePositiveWithAPositiveDenominator) {
   EXPECT_TRUE(ParseStudioConfig(R"({"mocap": {"rate": "120/1"}})").ok());
 }
 
+// Found by the config fuzzer: a float too large for an integer key was converted with undefined
+// behaviour; an integer key takes integers in its type's range only.
+TEST(ConfigTest, AnIntegerKeyTakesOnlyIntegersThatFit) {
+  for (const char* bad : {R"({"default_lead_ms": 4.7e83})", R"({"default_lead_ms": 1.5})", R"({"default_lead_ms": 99999999999})",
+                          R"({"actors": [{"name": "A", "color_width": 1e300}]})"}) {
+    auto c = ParseStudioConfig(bad);
+    ASSERT_FALSE(c.ok()) << bad;
+    EXPECT_NE(std::string(c.status().message()).find("must be an integer"), std::string::npos) << c.status();
+  }
+  EXPECT_TRUE(ParseStudioConfig(R"({"default_lead_ms": 700})").ok());
+}
+
 TEST(ConfigTest, TheSimulatedStudioIsHostileUnlessToldToBeCalm) {
   const StudioConfig hostile = ParseStudioConfig("{}").value();
   EXPECT_TRUE(hostile.world.hostility.two_sided);

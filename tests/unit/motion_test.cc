@@ -97,6 +97,12 @@ TEST(BvhTest, AJointOpensItsBlockAtOnceAndItsNameIsPrintable) {
   EXPECT_NE(no_brace.status().message().find("expected '{'"), std::string::npos) << no_brace.status();
   auto control = ParseBvh(std::string("HIERARCHY\nROOT a\0b\n", 19) + tail);
   EXPECT_EQ(control.status().code(), absl::StatusCode::kInvalidArgument);
+  // And a frame count that is whole and can be held (the fuzzer gave 3.4e37).
+  const std::string head = "HIERARCHY\nROOT a\n{\n OFFSET 0 0 0\n CHANNELS 3 Xposition Yposition Zposition\n}\nMOTION\n";
+  for (const char* frames : {"Frames: 3.4e37\n", "Frames: 1.5\n", "Frames: nan\n"}) {
+    EXPECT_EQ(ParseBvh(head + frames + "Frame Time: 0.1\n0 0 0\n").status().code(), absl::StatusCode::kInvalidArgument)
+        << frames;
+  }
 }
 
 // The shared real-mocap clips (Bandai Namco Research Motion Dataset 1, CC BY-NC 4.0).
