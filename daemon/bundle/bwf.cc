@@ -302,7 +302,9 @@ absl::StatusOr<int64_t> RepairWavHeader(const std::string& path) {
       DUET_RETURN_IF_ERROR(f->Sync());
       return bytes / block_align;
     }
-    pos += 8 + size + (size & 1);
+    // In 64 bits: a chunk size near 2^32 wrapped to a step of 0 in 32 and looped for ever
+    // (found by the WAV fuzzer).
+    pos += 8 + int64_t{size} + (size & 1);
   }
   return absl::DataLossError(absl::StrCat(path, ": no data chunk"));
 }
