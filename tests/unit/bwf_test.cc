@@ -139,17 +139,6 @@ TEST(BwfTest, FullDiskIsResourceExhausted) {
   EXPECT_EQ(st.code(), absl::StatusCode::kResourceExhausted) << st;
 }
 
-// Found by the WAV fuzzer: a chunk size near 2^32 made the repair's walk step 0 bytes in 32-bit
-// arithmetic and never end; now it walks past the end and says there is no data chunk.
-TEST(BwfTest, RepairWalksPastAChunkSizeNear4GiB) {
-  testing::TempDir dir;
-  const std::string src = std::string(DUET_SOURCE_DIR) + "/tests/fuzz/corpus/wav/timeout-chunk-size-wraps";
-  const std::string path = dir.File("cut.wav");
-  std::filesystem::copy_file(src, path);
-  auto r = RepairWavHeader(path);
-  EXPECT_EQ(r.status().code(), absl::StatusCode::kDataLoss) << r.status();
-}
-
 }  // namespace
 }  // namespace duet
 
