@@ -123,20 +123,31 @@ absl::Status BackendRegistry::Validate(BackendRole role, const std::string& name
   return (*b)->validate ? (*b)->validate(block, where) : absl::OkStatus();
 }
 
+// The house block's PCM keys as PcmFrom reads them (its `sample_rate` is PcmFrom's `rate`), the
+// values passed as they are so PcmFrom checks their types (json::value() would convert a float
+// to int with undefined behaviour, or throw for a string: found by the config fuzzer).
+namespace {
+json LtcPcmBlock(const json& b) {
+  json out = json::object();
+  if (b.contains("pcm")) out["pcm"] = b.at("pcm");
+  if (b.contains("sample_rate")) out["rate"] = b.at("sample_rate");
+  if (b.contains("format")) out["format"] = b.at("format");
+  return out;
+}
+}  // namespace
+
 void RegisterHardwareBackends(BackendRegistry* registry) {
   Backend ltc;
   ltc.name = "ltc";
   ltc.role = BackendRole::kHouse;
   ltc.keys = {"pcm", "channel", "sample_rate", "format"};
   ltc.validate = [](const json& b, const std::string& w) -> absl::Status {
-    auto p = PcmFrom(json{{"pcm", b.value("pcm", "")}, {"rate", b.value("sample_rate", 48000)},
-                          {"format", b.value("format", "S24_3LE")}}, w, 48000, "S24_3LE");
+    auto p = PcmFrom(LtcPcmBlock(b), w, 48000, "S24_3LE");
     if (!p.ok()) return p.status();
     return ChannelFrom(b, w, "channel", 0).status();
   };
   ltc.make_timecode = [](const BackendContext& c) -> absl::StatusOr<std::unique_ptr<TimecodeDevice>> {
-    auto p = PcmFrom(json{{"pcm", c.block.value("pcm", "")}, {"rate", c.block.value("sample_rate", 48000)},
-                          {"format", c.block.value("format", "S24_3LE")}}, c.where, 48000, "S24_3LE");
+    auto p = PcmFrom(LtcPcmBlock(c.block), c.where, 48000, "S24_3LE");
     if (!p.ok()) return p.status();
     auto ch = ChannelFrom(c.block, c.where, "channel", 0);
     if (!ch.ok()) return ch.status();

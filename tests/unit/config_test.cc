@@ -50,7 +50,8 @@ TEST(ConfigTest, ARateMustBePositiveWithAPositiveDenominator) {
 // behaviour; an integer key takes integers in its type's range only.
 TEST(ConfigTest, AnIntegerKeyTakesOnlyIntegersThatFit) {
   for (const char* bad : {R"({"default_lead_ms": 4.7e83})", R"({"default_lead_ms": 1.5})", R"({"default_lead_ms": 99999999999})",
-                          R"({"actors": [{"name": "A", "color_width": 1e300}]})"}) {
+                          R"({"actors": [{"name": "A", "color_width": 1e300}]})",
+                          R"({"house": {"backend": "ltc", "pcm": "hw:1", "sample_rate": 9.5e114}})"}) {
     auto c = ParseStudioConfig(bad);
     ASSERT_FALSE(c.ok()) << bad;
     EXPECT_NE(std::string(c.status().message()).find("must be an integer"), std::string::npos) << c.status();
