@@ -6,29 +6,10 @@
 #include <mutex>
 
 #include "absl/strings/str_cat.h"
+#include "daemon/service/proto_convert.h"
 
 namespace duet {
 namespace {
-
-void SetTimecode(int64_t frame, const FrameRate& rate, v1::Timecode* out) {
-  const int64_t day = rate.frames_per_day();
-  const int64_t f = ((frame % day) + day) % day;
-  out->set_frame(f);
-  out->set_label(Timecode::OfFrameCount(f, rate).ToString());
-  out->mutable_rate()->set_num(rate.num());
-  out->mutable_rate()->set_den(rate.den());
-  out->mutable_rate()->set_drop_frame(rate.drop_frame());
-}
-
-v1::LockState ToProto(LockState s) {
-  switch (s) {
-    case LockState::kLocked: return v1::LOCK_STATE_LOCKED;
-    case LockState::kAcquiring: return v1::LOCK_STATE_ACQUIRING;
-    case LockState::kFreeRunning: return v1::LOCK_STATE_FREE_RUNNING;
-    case LockState::kNoSignal: return v1::LOCK_STATE_NO_SIGNAL;
-  }
-  return v1::LOCK_STATE_UNSPECIFIED;
-}
 
 // Writes a FanOut subscription's items to one client, one write in flight at a time. The hub
 // signals (on its publisher's thread) when something is queued; the reactor pops and writes,
@@ -143,7 +124,7 @@ grpc::ServerWriteReactor<v1::Meters>* MonitorService::WatchMeters(grpc::Callback
   return new HubWriter<MeterUpdate, v1::Meters>(
       ctx, &studio_->monitor()->meters(), queue_, [rate](const MeterUpdate& u, uint64_t dropped, v1::Meters* out) {
         out->set_actor(u.actor);
-        if (u.house_frame) SetTimecode(*u.house_frame, rate, out->mutable_timecode());
+        if (u.house_frame) ToProto(*u.house_frame, rate, out->mutable_timecode());
         out->set_capture_monotonic_ns(u.capture_ns);
         out->set_window_samples(static_cast<uint32_t>(u.samples));
         for (const MicMeterReading& r : u.mics) {
@@ -182,7 +163,7 @@ grpc::ServerWriteReactor<v1::AudioChunk>* MonitorService::WatchAudio(grpc::Callb
         out->set_mic(a.mic);
         out->set_live(a.live);
         if (a.house_position) {
-          SetTimecode(static_cast<int64_t>(std::floor(*a.house_position)), rate, out->mutable_timecode());
+          ToProto(static_cast<int64_t>(std::floor(*a.house_position)), rate, out->mutable_timecode());
           out->set_house_frame_position(*a.house_position);
         }
         out->set_capture_monotonic_ns(a.capture_ns);
@@ -206,7 +187,7 @@ grpc::ServerWriteReactor<v1::TimecodeStatus>* MonitorService::WatchTimecode(grpc
   return new HubWriter<TimecodeUpdate, v1::TimecodeStatus>(
       ctx, &studio_->monitor()->timecode(), queue_,
       [rate](const TimecodeUpdate& u, uint64_t dropped, v1::TimecodeStatus* out) {
-        if (u.house_frame) SetTimecode(*u.house_frame, rate, out->mutable_timecode());
+        if (u.house_frame) ToProto(*u.house_frame, rate, out->mutable_timecode());
         out->set_lock(ToProto(u.lock));
         out->set_drift_ppm(u.drift_ppm);
         out->set_capture_monotonic_ns(u.capture_ns);
@@ -258,7 +239,7 @@ grpc::ServerWriteReactor<v1::FaceUpdate>* MonitorService::WatchFace(grpc::Callba
       ctx, hub, queue_,
       [rate](const FaceItem& u, uint64_t dropped, v1::FaceUpdate* out) {
         out->set_actor(u->actor);
-        if (u->house_frame) SetTimecode(*u->house_frame, rate, out->mutable_timecode());
+        if (u->house_frame) ToProto(*u->house_frame, rate, out->mutable_timecode());
         out->set_capture_monotonic_ns(u->capture_ns);
         out->set_stream_frame(u->stream_frame);
         out->set_dropped_before(dropped);
@@ -295,7 +276,7 @@ grpc::ServerWriteReactor<v1::MocapStatus>* MonitorService::WatchMocap(grpc::Call
   const FrameRate rate = studio_->house().rate();
   return new HubWriter<MocapUpdate, v1::MocapStatus>(
       ctx, &studio_->monitor()->mocap(), queue_, [rate](const MocapUpdate& u, uint64_t dropped, v1::MocapStatus* out) {
-        if (u.house_frame) SetTimecode(*u.house_frame, rate, out->mutable_timecode());
+        if (u.house_frame) ToProto(*u.house_frame, rate, out->mutable_timecode());
         out->set_capture_monotonic_ns(u.capture_ns);
         out->set_stream_frame(u.stream_frame);
         out->set_achieved_hz(u.achieved_hz);

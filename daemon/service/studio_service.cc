@@ -3,21 +3,10 @@
 #include <algorithm>
 
 #include "absl/strings/str_cat.h"
+#include "daemon/service/proto_convert.h"
 
 namespace duet {
 namespace {
-
-void ToProto(const FrameRate& r, v1::FrameRate* out) {
-  out->set_num(r.num());
-  out->set_den(r.den());
-  out->set_drop_frame(r.drop_frame());
-}
-
-void ToProto(int64_t frame, const FrameRate& rate, v1::Timecode* out) {
-  out->set_frame(frame);
-  out->set_label(Timecode::OfFrameCount(frame, rate).ToString());
-  ToProto(rate, out->mutable_rate());
-}
 
 v1::TakeState ToProto(TakeState s) {
   switch (s) {
@@ -97,10 +86,7 @@ grpc::Status StudioService::GetStatus(grpc::ServerContext*, const v1::GetStatusR
   const StudioSnapshot s = studio_->Snapshot();
   const FrameRate& rate = studio_->house().rate();
   if (s.now) ToProto(s.now->frames(), rate, out->mutable_house_timecode());
-  out->set_lock(s.lock == LockState::kLocked        ? v1::LOCK_STATE_LOCKED
-                : s.lock == LockState::kAcquiring   ? v1::LOCK_STATE_ACQUIRING
-                : s.lock == LockState::kFreeRunning ? v1::LOCK_STATE_FREE_RUNNING
-                                                    : v1::LOCK_STATE_NO_SIGNAL);
+  out->set_lock(ToProto(s.lock));
   out->set_house_drift_ppm(s.house_drift_ppm);
   for (const DeviceStatus& d : s.devices) ToProto(d, out->add_devices());
   out->mutable_disk()->set_path(s.disk_path);
