@@ -15,6 +15,7 @@ duet_warnings(duet_backends)
 add_library(duet_core STATIC
   core/capture.cc
   core/cut.cc
+  core/device_log.cc
   core/events.cc
   core/foxglove_convert.cc
   core/frame_index.cc

@@ -263,6 +263,32 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
     DUET_RETURN_IF_ERROR(r.Finish());
     if (bc.zstd_level < 1 || bc.zstd_level > 19) return absl::InvalidArgumentError("compression.zstd_level must be 1-19");
   }
+  // Device logs: `true`, or an object with `enabled` and how much pre-roll to keep.
+  DeviceLogOptions& dl = c.options.device_log;
+  dl.preroll_s = std::max(c.options.preroll_s, c.options.fit_window_s);  // enough for the clock fits
+  if (const json* d = top.Child("device_log")) {
+    if (d->is_boolean()) {
+      dl.always = d->get<bool>();
+    } else if (d->is_object()) {
+      Reader r(*d, "device_log");
+      r.Get("enabled", &dl.always);
+      r.Get("preroll_s", &dl.preroll_s);
+      int64_t mb = dl.max_preroll_bytes >> 20;
+      r.Get("max_preroll_mb", &mb);
+      std::string codec = mcap::CompressionConfigName(dl.compression);
+      r.Get("compression", &codec);
+      DUET_RETURN_IF_ERROR(r.Finish());
+      if (!(dl.preroll_s >= 0 && dl.preroll_s <= 600)) return absl::InvalidArgumentError("device_log.preroll_s must be 0-600");
+      if (mb < 1 || mb > 65536) return absl::InvalidArgumentError("device_log.max_preroll_mb must be 1-65536");
+      dl.max_preroll_bytes = mb << 20;
+      auto parsed = mcap::ParseCompression(codec);
+      if (!parsed.ok()) return absl::InvalidArgumentError(absl::StrCat("device_log.compression: ", parsed.status().message()));
+      dl.compression = *parsed;
+    } else {
+      return absl::InvalidArgumentError("device_log must be true, false or an object");
+    }
+  }
+  dl.zstd_level = c.options.compression.zstd_level;
   if (const json* h = top.Child("house")) {
     if (!h->is_object()) return absl::InvalidArgumentError("house must be an object");
     std::string rate = c.world.house.rate.ToString();
@@ -503,6 +529,7 @@ absl::StatusOr<std::unique_ptr<Studio>> BuildStudio(const StudioConfig& config, 
     c.device_id = id;
     c.block = block;
     c.where = where;
+    c.log = studio->device_log();
     c.shared = sim_studio;
     return c;
   };

@@ -432,6 +432,8 @@ int main(int argc, char** argv) {
   arm->add_option("--slate", slate, "slate (scene) name")->required();
   arm->add_option("--take", take_number, "take number (default: next free)");
   arm->add_flag("--overwrite", overwrite, "replace an existing take of that name");
+  bool device_log = false;
+  arm->add_flag("--device-log", device_log, "write what every device read (devicelog/), for replay");
   arm->add_option("--scenario", scenario, "scenario field key=value (relationship, emotion, ...)");
   arm->add_option("--notes", notes, "free text");
   std::string request_id;
@@ -535,6 +537,7 @@ int main(int argc, char** argv) {
     arm_req.set_slate(slate);
     arm_req.set_take_number(take_number);
     arm_req.set_overwrite(overwrite);
+    arm_req.set_device_log(device_log);
     arm_req.set_notes(notes);
     for (const std::string& kv : scenario) {
       const size_t eq = kv.find('=');

@@ -19,6 +19,7 @@ add_library(duet_drivers STATIC
   alsa/cards.cc
   alsa/mics_device.cc
   alsa/pcm_capture.cc
+  base/device_log.cc
   livelink/afc.cc
   livelink/csv.cc
   livelink/osc_reply.cc
@@ -50,7 +51,7 @@ add_library(duet_drivers STATIC
   v4l2/rig_device.cc
   v4l2/syscalls.cc
   v4l2/uvc_meta.cc)
-target_link_libraries(duet_drivers PUBLIC duet_base duet_asio spdlog::spdlog nlohmann_json::nlohmann_json
+target_link_libraries(duet_drivers PUBLIC duet_base duet_devicelog_proto duet_asio spdlog::spdlog nlohmann_json::nlohmann_json
                                    PRIVATE PkgConfig::ALSA PkgConfig::LTC PkgConfig::HIDAPI PkgConfig::LIBUSB PkgConfig::TURBOJPEG PkgConfig::EXPAT PkgConfig::LIBLO
                                            PkgConfig::IMOBILEDEVICE)
 duet_warnings(duet_drivers)

@@ -152,6 +152,7 @@ void RegisterHardwareBackends(BackendRegistry* registry) {
     auto ch = ChannelFrom(c.block, c.where, "channel", 0);
     if (!ch.ok()) return ch.status();
     p->channels = *ch + 1;
+    p->log = SeamOf(c.log, c.device_id, "pcm", kPcmReadSchema);
     return std::unique_ptr<TimecodeDevice>(MakeLtcTimecodeDevice(c.device_id, *p, *ch, c.house_rate));
   };
   (void)registry->Register(std::move(ltc));
@@ -222,6 +223,7 @@ void RegisterHardwareBackends(BackendRegistry* registry) {
     auto m = mics(c.block, c.where, c.audio_rate);
     if (!m.ok()) return m.status();
     m->actor = c.actor;
+    m->pcm.log = SeamOf(c.log, c.device_id, "pcm", kPcmReadSchema);
     if (m->pcm.pcm == "rig") {
       // The sound card on the rig's own USB device: by the rig_usb serial, else the camera's name.
       if (auto u = ParseRigUsb(c.rig_usb); u.ok() && !u->serial.empty()) m->rig_device = u->serial;
@@ -288,7 +290,8 @@ void RegisterHardwareBackends(BackendRegistry* registry) {
   vicon.make_devices = [](const BackendContext& c) -> absl::StatusOr<std::vector<std::unique_ptr<Device>>> {
     auto at = ViconEndpointFrom(c.block, c.where);
     if (!at.ok()) return at.status();
-    auto rx = MakeViconDevice("mocap", at->first, at->second, c.rate, c.mocap_objects, c.clock, c.block.value("source", ""));
+    auto rx = MakeViconDevice("mocap", at->first, at->second, c.rate, c.mocap_objects, c.clock, c.block.value("source", ""),
+                              SeamOf(c.log, "mocap", "udp", kDatagramSchema));
     if (!rx.ok()) return rx.status();
     std::vector<std::unique_ptr<Device>> devices;
     devices.push_back(std::move(*rx));

@@ -2,6 +2,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "sim/sim.h"
+#include "sim/sim_seams.h"
 
 namespace duet::sim {
 namespace {
@@ -35,7 +36,7 @@ void RegisterSimBackends(BackendRegistry* registry) {
   house.make_timecode = [](const BackendContext& c) -> absl::StatusOr<std::unique_ptr<TimecodeDevice>> {
     const SimStudio* studio = StudioOf(c);
     if (studio == nullptr) return absl::FailedPreconditionError("sim house timecode without a simulated studio");
-    return MakeSimTimecodeGenerator(studio->world);
+    return WithSeamLog(MakeSimTimecodeGenerator(studio->world), c.log, c.clock);
   };
   (void)registry->Register(std::move(house));
 
@@ -53,7 +54,7 @@ void RegisterSimBackends(BackendRegistry* registry) {
     RigConfig config = studio->rigs[static_cast<size_t>(c.actor_index)];
     config.video = false;
     config.audio = true;
-    return MakeSimHeadRig(studio->world, std::move(config), c.actor_index);
+    return WithSeamLog(MakeSimHeadRig(studio->world, std::move(config), c.actor_index), c.log, c.clock);
   };
   (void)registry->Register(std::move(mics));
 
@@ -71,7 +72,7 @@ void RegisterSimBackends(BackendRegistry* registry) {
     config.audio = c.rig_carries_mics;
     config.face = !c.rig_has_phone;
     std::vector<std::unique_ptr<Device>> out;
-    out.push_back(MakeSimHeadRig(studio->world, std::move(config), c.actor_index));
+    out.push_back(WithSeamLog(MakeSimHeadRig(studio->world, std::move(config), c.actor_index), c.log, c.clock));
     return out;
   };
   (void)registry->Register(std::move(rig));
@@ -91,7 +92,8 @@ void RegisterSimBackends(BackendRegistry* registry) {
     if (studio == nullptr) return absl::FailedPreconditionError("sim mocap without a simulated studio");
     auto at = ViconEndpointFrom(c.block, c.where);
     if (!at.ok()) return at.status();
-    auto rx = MakeViconDevice("mocap", at->first, at->second, c.rate, c.mocap_objects, c.clock);
+    auto rx = MakeViconDevice("mocap", at->first, at->second, c.rate, c.mocap_objects, c.clock, "",
+                              SeamOf(c.log, "mocap", "udp", kDatagramSchema));
     if (!rx.ok()) return rx.status();
     ViconDevice* receiver = rx->get();
     MocapConfig config = studio->mocap;

@@ -20,6 +20,18 @@ std::string DescriptorSet(const google::protobuf::Descriptor* d) {
   return set.SerializeAsString();
 }
 
+void AppendBytesFieldHeader(int field_number, size_t size, std::string* out) {
+  auto varint = [out](uint64_t v) {
+    while (v >= 0x80) {
+      out->push_back(static_cast<char>((v & 0x7f) | 0x80));
+      v >>= 7;
+    }
+    out->push_back(static_cast<char>(v));
+  };
+  varint((static_cast<uint64_t>(field_number) << 3) | 2);
+  varint(size);
+}
+
 void SetTimestamp(google::protobuf::Timestamp* ts, uint64_t ns) {
   ts->set_seconds(static_cast<int64_t>(ns / 1'000'000'000));
   ts->set_nanos(static_cast<int32_t>(ns % 1'000'000'000));

@@ -20,6 +20,10 @@ std::string DescriptorSet(const google::protobuf::Descriptor* d);
 
 void SetTimestamp(google::protobuf::Timestamp* ts, uint64_t ns);
 
+// Appends the key and length of a length-delimited protobuf field (wire type 2), so its bytes
+// can follow straight from their own buffer: protobuf readers take fields in any order.
+void AppendBytesFieldHeader(int field_number, size_t size, std::string* out);
+
 // Euler XYZ (Vicon Tracker: rotate about x, then y, then z; R = Rz * Ry * Rx) to a quaternion.
 void EulerXyzToQuaternion(const double e[3], foxglove::Quaternion* q);
 

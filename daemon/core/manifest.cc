@@ -32,13 +32,15 @@ NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(ExportRecord, kind, file, actor,
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(PhoneFileRecord, kind, file, phone_path, bytes, sha256, via)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(PhoneRecord, actor, state, detail, start_timecode, stop_timecode,
                                                 files, warnings, csv_phone_path, mov_phone_path)
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(DeviceLogRecord, device_id, file, messages, seams, dropped, first_ns,
+                                                last_ns, compression, sha256)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(TakeManifest, schema_version, id, slate,
                                                 take_number, state, scenario, notes, actors,
                                                 house_rate, house_rate_num, house_rate_den,
                                                 drop_frame, house_clock_fit, house_source,
                                                 timecode_events, timecode_outliers, live_mic, start_frame,
                                                 stop_frame, start_timecode, stop_timecode, streams,
-                                                device_starts, exports, phones, failure, recovered, recovery_notes,
+                                                device_starts, exports, phones, device_logs, failure, recovered, recovery_notes,
                                                 created_utc, updated_utc, software)
 
 std::string ManifestToJson(const TakeManifest& m) {

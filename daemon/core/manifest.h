@@ -98,6 +98,19 @@ struct DeviceStartRecord {
   std::vector<StreamStartRecord> streams;
 };
 
+// One device's log of what it read at its seams (devicelog/<device>.mcap), for replay.
+struct DeviceLogRecord {
+  std::string device_id;                   // "A/mics", "mocap", "console"
+  std::string file;                        // "devicelog/A/mics.mcap"
+  int64_t messages = 0;
+  std::map<std::string, int64_t> seams;    // messages per seam ("pcm", "udp")
+  std::map<std::string, int64_t> dropped;  // per seam: records the log had no room for
+  int64_t first_ns = 0;                    // the first and last record's arrival (monotonic ns)
+  int64_t last_ns = 0;
+  std::string compression;                 // the chunks' codec
+  std::string sha256;
+};
+
 struct ExportRecord {
   std::string kind = "audio";    // audio, bvh, actions, scenario
   std::string file;              // "export/A.wav"
@@ -160,6 +173,7 @@ struct TakeManifest {
   std::vector<DeviceStartRecord> device_starts;  // each device's actual first frame
   std::vector<ExportRecord> exports;
   std::vector<PhoneRecord> phones;  // one per actor with a phone, once the take has ended
+  std::vector<DeviceLogRecord> device_logs;  // with `device_log` on: one per device that said anything
   std::string failure;           // why the take failed
   bool recovered = false;
   std::vector<std::string> recovery_notes;  // what a restart found and what was lost

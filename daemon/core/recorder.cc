@@ -37,20 +37,6 @@ namespace fs = std::filesystem;
 // plus one writer poll.
 constexpr int64_t kFlushPeriodNs = 500 * kNsPerMs;
 
-// Appends the key and length of a length-delimited protobuf field (wire type 2), so its bytes
-// can follow straight from their own buffer: protobuf readers take fields in any order.
-void AppendBytesFieldHeader(int field_number, size_t size, std::string* out) {
-  auto varint = [out](uint64_t v) {
-    while (v >= 0x80) {
-      out->push_back(static_cast<char>((v & 0x7f) | 0x80));
-      v >>= 7;
-    }
-    out->push_back(static_cast<char>(v));
-  };
-  varint((static_cast<uint64_t>(field_number) << 3) | 2);
-  varint(size);
-}
-
 }  // namespace
 
 mcap::Compression BundleCompression::For(StreamKind kind) const {
@@ -837,6 +823,7 @@ TakeManifest TakeRecorder::Snapshot(TakeState state) const {
   {
     std::lock_guard<std::mutex> lock(mu_);
     info = info_;
+    m.device_logs = device_logs_;
   }
   m.state = TakeStateName(state);
   m.start_frame = t.start_frame;
@@ -956,6 +943,7 @@ void TakeRecorder::Run() {
   }
   cv_.notify_all();
   for (auto& slot : slots_) slot->thread.join();
+  FinishDeviceLog();
   if (!failure.ok()) {
     Fail(failure);
     return;
@@ -973,6 +961,19 @@ void TakeRecorder::Run() {
     return;
   }
   SetState(TakeState::kComplete);
+}
+
+void TakeRecorder::FinishDeviceLog() {
+  if (params_.device_log == nullptr) return;
+  std::vector<DeviceLogRecord> logs;
+  if (absl::Status s = params_.device_log->Finish(params_.clock->Now(), &logs); !s.ok()) {
+    // The log is a diagnostic beside the take: its failure (a full disk fails the take's own
+    // files too) is said, and what it holds stays listed.
+    spdlog::error("take {}: device log: {}", params_.info.id, std::string(s.message()));
+  }
+  params_.device_log.reset();
+  std::lock_guard<std::mutex> lock(mu_);
+  device_logs_ = std::move(logs);
 }
 
 void TakeRecorder::Fail(const absl::Status& status) {

@@ -25,6 +25,7 @@
 #include "absl/status/statusor.h"
 #include "daemon/bundle/compression.h"
 #include "daemon/core/capture.h"
+#include "daemon/core/device_log.h"
 #include "daemon/core/house_clock.h"
 #include "daemon/core/manifest.h"
 #include "daemon/core/take.h"
@@ -56,6 +57,9 @@ struct RecorderParams {
   int export_sample_rate = 48000;
   BundleCompression compression;
   std::map<std::string, motion::Skeleton> skeletons;  // per actor for export/; absent: the studio skeleton
+  // The take's device logs (devicelog/), begun by the studio; finished with the take's data
+  // and listed in take.json. Null: no device log.
+  std::unique_ptr<DeviceLogTake> device_log;
   std::function<void(const TakeInfo&)> on_change;  // called from the writer thread
   std::function<void(const LiveMicRecord&)> on_live_mic;  // likewise, at each live-mic switch
 };
@@ -91,6 +95,8 @@ class TakeRecorder {
   void SetState(TakeState s, const std::string& failure = "");
   TakeManifest Snapshot(TakeState state) const;
   void Fail(const absl::Status& status);
+  // Ends the device log (when there is one) and keeps what it wrote for take.json.
+  void FinishDeviceLog();
   absl::Status Finalize();
   absl::Status WriteExports(TakeManifest* m);
   TakeTiming Timing() const;
@@ -103,6 +109,7 @@ class TakeRecorder {
   mutable std::mutex mu_;
   std::condition_variable cv_;
   TakeInfo info_ ABSL_GUARDED_BY(mu_);
+  std::vector<DeviceLogRecord> device_logs_ ABSL_GUARDED_BY(mu_);
   bool abort_ ABSL_GUARDED_BY(mu_) = false;
   bool stop_writers_ ABSL_GUARDED_BY(mu_) = false;  // the take's thread ends the writers' loops
   bool writer_event_ ABSL_GUARDED_BY(mu_) = false;  // a writer finished or failed

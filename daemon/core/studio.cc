@@ -53,7 +53,8 @@ HouseClockOptions HouseOptions(const StudioOptions& o) {
 }  // namespace
 
 Studio::Studio(StudioOptions options, const Clock* clock)
-    : options_(std::move(options)), clock_(clock), house_(options_.house_rate, clock, HouseOptions(options_)) {
+    : options_(std::move(options)), clock_(clock), house_(options_.house_rate, clock, HouseOptions(options_)),
+      device_log_(std::make_unique<DeviceLogHub>(clock, options_.device_log)) {
   if (options_.write_budget_bytes >= 0 || options_.write_rate_bytes_s > 0) {
     budget_ = std::make_shared<WriteBudget>(options_.write_budget_bytes, options_.write_rate_bytes_s);
   }
@@ -150,6 +151,7 @@ void Studio::Shutdown() {
         (void)WriteManifest(armed_->path, *m);
       }
       armed_.reset();
+      DropArmedLogLocked();
     }
     active = recorder_.get();
   }
@@ -343,6 +345,9 @@ absl::StatusOr<TakeInfo> Studio::ArmNow(const ArmRequest& request) {
   m.created_utc = m.updated_utc = UtcNow();
   DUET_RETURN_IF_ERROR(WriteManifest(t.path, m));
   armed_ = t;
+  armed_log_ = options_.device_log.always || request.device_log;
+  armed_retained_ = !options_.device_log.always && request.device_log;
+  if (armed_retained_) device_log_->Retain();
   PublishTake(t);
   return t;
 }
@@ -500,6 +505,13 @@ absl::StatusOr<TakeInfo> Studio::StartArmed(const std::optional<std::string>& at
   p.compression = options_.compression;
   p.skeletons = options_.skeletons;
   p.device_timeout_s = options_.device_timeout_s;
+  if (armed_log_) {
+    // Everything the rolling window still holds: the log's pre-roll.
+    auto log = device_log_->BeginTake(info.path, INT64_MIN, armed_retained_);
+    armed_log_ = armed_retained_ = false;  // the take's log owns the Retain() now
+    if (!log.ok()) return log.status();
+    p.device_log = std::move(*log);
+  }
   p.on_change = [this](const TakeInfo& t) { PublishTake(t); };
   p.on_live_mic = [this](const LiveMicRecord& r) {
     spdlog::warn("{}: live mic is now {} from {} ({})", r.actor, r.mic, r.timecode, r.reason);
@@ -582,6 +594,11 @@ absl::StatusOr<TakeInfo> Studio::StopLocked(const StopRequest& request) {
   return recorder_->info();
 }
 
+void Studio::DropArmedLogLocked() {
+  if (armed_retained_) device_log_->Release();
+  armed_log_ = armed_retained_ = false;
+}
+
 absl::StatusOr<TakeInfo> Studio::AbortTake() {
   std::unique_lock<std::mutex> lock(mu_);
   if (armed_) {
@@ -593,6 +610,7 @@ absl::StatusOr<TakeInfo> Studio::AbortTake() {
       DUET_RETURN_IF_ERROR(WriteManifest(t.path, *m));
     }
     armed_.reset();
+    DropArmedLogLocked();
     PublishTake(t);
     lock.unlock();
     pause_cv_.notify_all();  // a start waiting for this take's devices sees it gone

@@ -13,6 +13,7 @@
 #include "absl/base/thread_annotations.h"
 #include "absl/status/statusor.h"
 #include "daemon/core/capture.h"
+#include "daemon/core/device_log.h"
 #include "daemon/core/device_status.h"
 #include "daemon/core/events.h"
 #include "daemon/core/house_clock.h"
@@ -39,6 +40,7 @@ struct StudioOptions {
   int64_t write_budget_bytes = -1;   // fault injection: bytes until ENOSPC (-1: off)
   double write_rate_bytes_s = 0;     // fault injection: a disk this slow (0: off)
   BundleCompression compression;     // MCAP chunk codecs per stream kind
+  DeviceLogOptions device_log;       // what devices read at their seams (`device_log`)
   std::vector<std::string> actors;
   // Per actor, the skeleton export/<actor>.bvh is written on (hierarchy, offsets, channels;
   // joint names are the mocap objects' after "<actor>_"). Absent: the studio skeleton.
@@ -62,6 +64,9 @@ struct ArmRequest {
   bool overwrite = false;
   std::map<std::string, std::string> scenario;
   std::string notes;
+  // Log what the devices read (devicelog/) for this take, also when the config's `device_log` is
+  // off: logging starts at the arm, so the log's pre-roll reaches back to it only.
+  bool device_log = false;
   std::string request_id;  // a repeat with the same id answers what the first did (request_log.h)
 };
 
@@ -136,9 +141,13 @@ class Studio {
   // a phone's recording commands). Borrowed for the studio's lifetime.
   std::vector<Device*> devices() const;
   const HouseClock& house() const { return house_; }
+  const Clock* clock() const { return clock_; }
   // Live meters and timecode for watchers (daemon/core/monitor.h); null before Start(). It lives
   // as long as the studio (servers watching it go first).
   LiveMonitor* monitor() { return monitor_.get(); }
+  // Where backends log what they read at their seams (give it to BackendContext::log); lives as
+  // long as the studio.
+  DeviceLogHub* device_log() { return device_log_.get(); }
 
  private:
   struct DeviceSlot {
@@ -158,6 +167,8 @@ class Studio {
   // Sleeps on the studio's clock until `deadline` or shutdown; false once shutting down.
   bool Pause(MonoNs deadline);
   std::shared_ptr<TakeRecorder> FindRecorder(const std::string& id) const;
+  // The armed take is gone without starting: its device log is not wanted any more.
+  void DropArmedLogLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void Watchdog();
   void PublishTake(const TakeInfo& info);
   void ReapFinished() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
@@ -168,6 +179,8 @@ class Studio {
   const StudioOptions options_;
   const Clock* clock_;
   HouseClock house_;
+  // Before the devices, whose seams point into it: destroyed after them.
+  std::unique_ptr<DeviceLogHub> device_log_;
   EventBus events_;
   std::unique_ptr<TimecodeDevice> timecode_;
   std::vector<std::unique_ptr<HouseFollower>> followers_;
@@ -178,6 +191,8 @@ class Studio {
 
   mutable std::mutex mu_;
   std::optional<TakeInfo> armed_ ABSL_GUARDED_BY(mu_);
+  bool armed_log_ ABSL_GUARDED_BY(mu_) = false;       // the armed take gets a device log
+  bool armed_retained_ ABSL_GUARDED_BY(mu_) = false;  // and holds a DeviceLogHub::Retain() for it
   // Shared so that a command can read a take's progress without holding mu_.
   std::shared_ptr<TakeRecorder> recorder_ ABSL_GUARDED_BY(mu_);        // recording/stopping
   std::vector<std::shared_ptr<TakeRecorder>> finishing_ ABSL_GUARDED_BY(mu_);

@@ -167,6 +167,33 @@ absl::StatusOr<VerifyReport> VerifyBundle(const std::string& dir) {
       rep.checked.push_back(absl::StrCat(f.file, ": ", f.bytes, " bytes from ", p.actor, "'s phone"));
     }
   }
+  for (const DeviceLogRecord& d : m.device_logs) {
+    if (d.file.empty()) continue;  // a device whose records were all dropped: no file
+    if (!SafeRelativePath(d.file) || !d.file.starts_with("devicelog/")) {
+      problem(absl::StrCat(d.file, ": not a device log inside the bundle"));
+      continue;
+    }
+    const std::string path = dir + "/" + d.file;
+    if (auto sha = Sha256File(path); !sha.ok() || *sha != d.sha256) {
+      problem(absl::StrCat(d.file, ": missing or sha256 mismatch"));
+      continue;
+    }
+    auto map = MappedFile::Open(path);
+    if (!map.ok()) {
+      problem(absl::StrCat(d.file, ": ", map.status().message()));
+      continue;
+    }
+    auto scan = mcap::Scan(map->view());  // every chunk's CRC, decompressed
+    if (!scan.ok() || !scan->has_footer || !scan->tail_problem.empty()) {
+      problem(absl::StrCat(d.file, ": ", scan.ok() ? scan->tail_problem : std::string(scan.status().message())));
+      continue;
+    }
+    if (static_cast<int64_t>(scan->messages.size()) != d.messages) {
+      problem(absl::StrCat(d.file, ": ", scan->messages.size(), " records, take.json says ", d.messages));
+      continue;
+    }
+    rep.checked.push_back(absl::StrCat(d.file, ": ", d.messages, " records of ", d.device_id));
+  }
   const int64_t take_frames = m.stop_frame - m.start_frame;
   int audio_exports = 0;
   for (const ExportRecord& e : m.exports) {

@@ -4,6 +4,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "daemon/service/proto_convert.h"
+#include "duet/devicelog/v1/devicelog.pb.h"
 
 namespace duet {
 namespace {
@@ -115,7 +116,21 @@ grpc::Status StudioService::GetReadiness(grpc::ServerContext*, const v1::GetRead
   return grpc::Status::OK;
 }
 
-grpc::Status StudioService::ArmTake(grpc::ServerContext*, const v1::ArmTakeRequest* req, v1::Take* out) {
+StudioService::StudioService(Studio* studio)
+    : studio_(studio), commands_(studio->device_log()->Seam("console", "commands", kCommandSchema)) {}
+
+void StudioService::LogCommand(MonoNs arrival_ns, const char* method, const grpc::ServerContext* ctx,
+                               const google::protobuf::MessageLite& request) {
+  if (!commands_->enabled()) return;
+  devicelog::v1::Command c;
+  c.set_method(method);
+  if (ctx != nullptr) c.set_peer(ctx->peer());
+  RecordSeam(commands_, arrival_ns, 0, c, std::make_shared<const std::string>(request.SerializeAsString()));
+}
+
+grpc::Status StudioService::ArmTake(grpc::ServerContext* ctx, const v1::ArmTakeRequest* req, v1::Take* out) {
+  // Logged once armed, with its arrival time: an arm that turns logging on is in its own log.
+  const MonoNs arrival = studio_->clock()->Now();
   ArmRequest a;
   a.slate = req->slate();
   a.take_number = static_cast<int>(req->take_number());
@@ -123,13 +138,16 @@ grpc::Status StudioService::ArmTake(grpc::ServerContext*, const v1::ArmTakeReque
   a.scenario = {req->scenario().begin(), req->scenario().end()};
   a.notes = req->notes();
   a.request_id = req->request_id();
+  a.device_log = req->device_log();
   auto t = studio_->Arm(a);
+  LogCommand(arrival, "/duet.v1.Studio/ArmTake", ctx, *req);
   if (!t.ok()) return ToGrpcStatus(t.status());
   ToProto(*t, studio_->house().rate(), out);
   return grpc::Status::OK;
 }
 
-grpc::Status StudioService::StartTake(grpc::ServerContext*, const v1::StartTakeRequest* req, v1::Take* out) {
+grpc::Status StudioService::StartTake(grpc::ServerContext* ctx, const v1::StartTakeRequest* req, v1::Take* out) {
+  LogCommand(studio_->clock()->Now(), "/duet.v1.Studio/StartTake", ctx, *req);
   std::optional<std::string> at;
   if (req->has_at()) {
     if (!req->at().label().empty()) {
@@ -152,7 +170,8 @@ grpc::Status StudioService::StartTake(grpc::ServerContext*, const v1::StartTakeR
   return grpc::Status::OK;
 }
 
-grpc::Status StudioService::StopTake(grpc::ServerContext*, const v1::StopTakeRequest* req, v1::Take* out) {
+grpc::Status StudioService::StopTake(grpc::ServerContext* ctx, const v1::StopTakeRequest* req, v1::Take* out) {
+  LogCommand(studio_->clock()->Now(), "/duet.v1.Studio/StopTake", ctx, *req);
   StopRequest s;
   if (req->has_at()) {
     if (!req->at().label().empty()) {
@@ -171,7 +190,8 @@ grpc::Status StudioService::StopTake(grpc::ServerContext*, const v1::StopTakeReq
   return grpc::Status::OK;
 }
 
-grpc::Status StudioService::AbortTake(grpc::ServerContext*, const v1::AbortTakeRequest*, v1::Take* out) {
+grpc::Status StudioService::AbortTake(grpc::ServerContext* ctx, const v1::AbortTakeRequest* req, v1::Take* out) {
+  LogCommand(studio_->clock()->Now(), "/duet.v1.Studio/AbortTake", ctx, *req);
   auto t = studio_->AbortTake();
   if (!t.ok()) return ToGrpcStatus(t.status());
   ToProto(*t, studio_->house().rate(), out);

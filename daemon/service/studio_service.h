@@ -18,7 +18,7 @@ grpc::Status ToGrpcStatus(const absl::Status& status);
 class StudioService final : public duet::v1::Studio::Service {
  public:
   // `studio` is borrowed and must outlive the service.
-  explicit StudioService(Studio* studio) : studio_(studio) {}
+  explicit StudioService(Studio* studio);
   // The phones' take driver (null: none). A call in flight keeps the one it started with.
   void SetPhones(std::shared_ptr<PhoneTakes> phones);
 
@@ -38,7 +38,12 @@ class StudioService final : public duet::v1::Studio::Service {
                            grpc::ServerWriter<v1::Event>*) override;
 
  private:
+  // Logs a command as it arrived at `arrival_ns` (device log "console", seam "commands").
+  void LogCommand(MonoNs arrival_ns, const char* method, const grpc::ServerContext* ctx,
+                  const google::protobuf::MessageLite& request);
+
   Studio* studio_;
+  SeamLog* commands_;
   std::mutex phones_mu_;
   std::shared_ptr<PhoneTakes> phones_;
 };

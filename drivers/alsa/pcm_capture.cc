@@ -8,6 +8,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "duet/drivers/alsa_pcm.h"
+#include "duet/devicelog/v1/devicelog.pb.h"
 
 namespace duet {
 namespace {
@@ -128,7 +129,7 @@ struct PcmCapture::Handle {
 };
 
 PcmCapture::PcmCapture(PcmConfig config, std::unique_ptr<Handle> handle, int channels)
-    : config_(std::move(config)), handle_(std::move(handle)), channels_(channels) {}
+    : config_(std::move(config)), handle_(std::move(handle)), channels_(channels), log_(config_.log) {}
 
 PcmCapture::~PcmCapture() = default;
 
@@ -223,10 +224,12 @@ absl::StatusOr<PcmPeriod> PcmCapture::ReadPeriod(int timeout_ms) {
   const size_t bytes = BytesPerSample(config_.format) * static_cast<size_t>(channels_) * period;
   raw_.resize(bytes);
   const snd_pcm_sframes_t got = snd_pcm_readi(pcm, raw_.data(), period);
+  const MonoNs arrival_ns = log_ != nullptr ? MonotonicNow() : 0;
   if (got < 0) {
     if (absl::Status s = Recover(static_cast<int>(got)); !s.ok()) return s;
     return ReadPeriod(timeout_ms);
   }
+  devicelog::v1::PcmRead read;
   PcmPeriod p;
   p.channels = channels_;
   p.samples.resize(static_cast<size_t>(got) * static_cast<size_t>(channels_));
@@ -247,6 +250,25 @@ absl::StatusOr<PcmPeriod> PcmCapture::ReadPeriod(int timeout_ms) {
     const snd_pcm_sframes_t queued = std::max<snd_pcm_sframes_t>(0, snd_pcm_avail_update(pcm));
     const MonoNs counted_ns = MonotonicNow();
     p.timestamp_ns = counted_ns - static_cast<MonoNs>(std::llround(static_cast<double>(queued + got) * ns_per_sample));
+    if (log_ != nullptr && log_->enabled()) {
+      read.set_queued(queued);
+      read.set_counted_ns(counted_ns);
+    }
+  }
+  if (log_ != nullptr && log_->enabled()) {
+    read.set_pcm(config_.pcm);
+    read.set_format(SampleFormatName(config_.format));
+    read.set_rate(static_cast<uint32_t>(config_.rate));
+    read.set_channels(static_cast<uint32_t>(channels_));
+    read.set_frames(got);
+    if (have_ts) {
+      read.set_htimestamp_ns(ToNs(ts));
+      read.set_htimestamp_avail(static_cast<int64_t>(avail_after));
+    }
+    read.set_xruns(static_cast<uint64_t>(stats_.xruns));
+    const size_t used = BytesPerSample(config_.format) * static_cast<size_t>(channels_) * static_cast<size_t>(got);
+    auto payload = std::make_shared<const std::string>(reinterpret_cast<const char*>(raw_.data()), used);
+    RecordSeam(log_, arrival_ns, have_ts ? ToNs(ts) : 0, read, std::move(payload));
   }
   return p;
 }

@@ -7,6 +7,7 @@
 #include "absl/strings/str_cat.h"
 #include "asio.hpp"
 #include "duet/drivers/mocap.h"
+#include "duet/devicelog/v1/devicelog.pb.h"
 #include "spdlog/spdlog.h"
 
 namespace duet {
@@ -22,8 +23,9 @@ constexpr size_t kConfirmFrames = 3;
 
 class ReceiverImpl final : public ViconObjectStreamReceiver {
  public:
-  ReceiverImpl(size_t objects_per_frame, const Clock* clock, FrameCallback cb)
-      : socket_(io_), objects_per_frame_(objects_per_frame), clock_(clock), cb_(std::move(cb)) {}
+  ReceiverImpl(size_t objects_per_frame, const Clock* clock, FrameCallback cb, SeamLog* log)
+      : socket_(io_), objects_per_frame_(objects_per_frame), clock_(clock), cb_(std::move(cb)),
+        log_(log != nullptr ? log : NullSeamLog()) {}
 
   ~ReceiverImpl() override {
     io_.stop();
@@ -49,6 +51,7 @@ class ReceiverImpl final : public ViconObjectStreamReceiver {
           absl::StrCat("mocap bind ", host, ":", port, ": ", ec.message()));
     }
     port_ = socket_.local_endpoint().port();
+    local_ = absl::StrCat(host, ":", port_);
     Receive();
     thread_ = std::thread([this] { io_.run(); });
     return absl::OkStatus();
@@ -65,19 +68,25 @@ class ReceiverImpl final : public ViconObjectStreamReceiver {
     socket_.async_receive_from(asio::buffer(buf_), from_, [this](const asio::error_code& ec, size_t n) {
       if (ec == asio::error::operation_aborted) return;
       if (!ec) {
+        const MonoNs now = clock_->Now();
+        if (log_->enabled()) {
+          devicelog::v1::Datagram d;
+          d.set_source(absl::StrCat(from_.address().to_string(), ":", from_.port()));
+          d.set_local(local_);
+          RecordSeam(log_, now, 0, d, std::make_shared<const std::string>(buf_.data(), n));
+        }
         if (filter_ && from_.address() != source_) {
           std::lock_guard<std::mutex> lock(mu_);
           if (stats_.foreign++ % 1000 == 0) spdlog::warn("mocap: ignored a datagram from {}", from_.address().to_string());
         } else {
-          OnDatagram(std::string_view(buf_.data(), n));
+          OnDatagram(std::string_view(buf_.data(), n), now);
         }
       }
       Receive();
     });
   }
 
-  void OnDatagram(std::string_view bytes) {
-    const MonoNs now = clock_->Now();
+  void OnDatagram(std::string_view bytes, MonoNs now) {
     auto parsed = ParseViconObjectStream(bytes);
     std::lock_guard<std::mutex> lock(mu_);
     ++stats_.datagrams;
@@ -150,6 +159,8 @@ class ReceiverImpl final : public ViconObjectStreamReceiver {
   const size_t objects_per_frame_;
   const Clock* clock_;
   FrameCallback cb_;
+  SeamLog* const log_;
+  std::string local_;
   uint16_t port_ = 0;
   std::thread thread_;
   mutable std::mutex mu_;
@@ -165,8 +176,8 @@ class ReceiverImpl final : public ViconObjectStreamReceiver {
 
 absl::StatusOr<std::unique_ptr<ViconObjectStreamReceiver>> ViconObjectStreamReceiver::Start(
     const std::string& host, uint16_t port, size_t objects_per_frame, const Clock* clock,
-    FrameCallback callback, const std::string& source) {
-  auto r = std::make_unique<ReceiverImpl>(objects_per_frame, clock, std::move(callback));
+    FrameCallback callback, const std::string& source, SeamLog* log) {
+  auto r = std::make_unique<ReceiverImpl>(objects_per_frame, clock, std::move(callback), log);
   if (absl::Status s = r->Bind(host, port, source); !s.ok()) return s;
   return r;
 }

@@ -11,9 +11,9 @@ namespace {
 class ViconDeviceImpl final : public ViconDevice {
  public:
   ViconDeviceImpl(DeviceInfo info, std::string host, uint16_t port, size_t objects_per_frame,
-              const Clock* clock, std::string source)
+              const Clock* clock, std::string source, SeamLog* log)
       : info_(std::move(info)), host_(std::move(host)), port_(port),
-        objects_per_frame_(objects_per_frame), clock_(clock), source_(std::move(source)) {}
+        objects_per_frame_(objects_per_frame), clock_(clock), source_(std::move(source)), log_(log) {}
   ~ViconDeviceImpl() override { Stop(); }
   uint16_t port() const override { return receiver_ ? receiver_->port() : 0; }
   MocapReceiverStats stats() const override { return receiver_ ? receiver_->stats() : MocapReceiverStats{}; }
@@ -31,7 +31,7 @@ class ViconDeviceImpl final : public ViconDevice {
           frame->timestamp_ns = f.arrival_ns;
           frame->objects = std::move(f.objects);
           out->PushMocap(std::move(frame));
-        }, source_);
+        }, source_, log_);
     if (!rx.ok()) return rx.status();
     receiver_ = std::move(*rx);
     return absl::OkStatus();
@@ -46,6 +46,7 @@ class ViconDeviceImpl final : public ViconDevice {
   size_t objects_per_frame_;
   const Clock* clock_;
   const std::string source_;
+  SeamLog* const log_;
   std::unique_ptr<ViconObjectStreamReceiver> receiver_;
 };
 
@@ -54,7 +55,8 @@ class ViconDeviceImpl final : public ViconDevice {
 absl::StatusOr<std::unique_ptr<ViconDevice>> MakeViconDevice(const std::string& id,
                                                         const std::string& host, uint16_t port,
                                                         Rational rate, size_t objects_per_frame,
-                                                        const Clock* clock, const std::string& source) {
+                                                        const Clock* clock, const std::string& source,
+                                                        SeamLog* log) {
   DeviceInfo info;
   info.id = id;
   info.kind = "mocap";
@@ -67,7 +69,7 @@ absl::StatusOr<std::unique_ptr<ViconDevice>> MakeViconDevice(const std::string& 
   s.format = "vicon-objects";
   info.streams.push_back(s);
   return std::unique_ptr<ViconDevice>(
-      new ViconDeviceImpl(std::move(info), host, port, objects_per_frame, clock, source));
+      new ViconDeviceImpl(std::move(info), host, port, objects_per_frame, clock, source, log));
 }
 
 }  // namespace duet

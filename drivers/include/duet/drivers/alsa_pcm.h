@@ -24,6 +24,7 @@
 
 #include "absl/status/statusor.h"
 #include "duet/base/clock.h"
+#include "duet/drivers/device_log.h"
 
 namespace duet {
 
@@ -40,6 +41,9 @@ struct PcmConfig {
   SampleFormat format = SampleFormat::kS24_3Le;
   int period_frames = 480;
   int periods = 8;           // buffer = periods * period_frames
+  // Each snd_pcm_readi() with its timing goes here (a devicelog PcmRead), before any
+  // conversion; borrowed; null: not logged.
+  SeamLog* log = nullptr;
 };
 
 struct PcmPeriod {
@@ -100,6 +104,7 @@ class PcmCapture {
   std::vector<uint8_t> raw_;
   PcmStats stats_;
   std::function<void()> before_read_;
+  SeamLog* log_;
 };
 
 // ALSA playback of float samples (LTC output, duet ltc-gen). Owned by one thread.

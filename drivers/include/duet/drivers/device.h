@@ -14,6 +14,7 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "duet/base/clock.h"
+#include "duet/drivers/device_log.h"
 #include "duet/drivers/mocap.h"
 
 namespace duet {
@@ -205,6 +206,7 @@ class ViconDevice : public Device {
 absl::StatusOr<std::unique_ptr<ViconDevice>> MakeViconDevice(const std::string& id,
                                                         const std::string& host, uint16_t port,
                                                         Rational rate, size_t objects_per_frame,
-                                                        const Clock* clock, const std::string& source = "");
+                                                        const Clock* clock, const std::string& source = "",
+                                                        SeamLog* log = nullptr);
 
 }  // namespace duet

@@ -15,6 +15,7 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "duet/base/clock.h"
+#include "duet/drivers/device_log.h"
 
 namespace duet {
 
@@ -70,10 +71,11 @@ class ViconObjectStreamReceiver {
   // Binds `host:port` (port 0 picks a free one; see port()). `objects_per_frame` completes a
   // frame as soon as that many objects arrived; a frame is otherwise completed by the next frame
   // number. `source`: the Tracker's address; datagrams from any other are ignored and counted
-  // ("" takes any).
+  // ("" takes any). Every datagram received, from any source, goes to `log` (a devicelog
+  // Datagram) before it is parsed; null: not logged.
   static absl::StatusOr<std::unique_ptr<ViconObjectStreamReceiver>> Start(
       const std::string& host, uint16_t port, size_t objects_per_frame, const Clock* clock,
-      FrameCallback callback, const std::string& source = "");
+      FrameCallback callback, const std::string& source = "", SeamLog* log = nullptr);
   virtual ~ViconObjectStreamReceiver() = default;
   virtual uint16_t port() const = 0;
   virtual MocapReceiverStats stats() const = 0;

@@ -14,6 +14,7 @@
 #include "duet/base/clock.h"
 #include "duet/base/timecode.h"
 #include "duet/drivers/device.h"
+#include "duet/drivers/device_log.h"
 #include "nlohmann/json.hpp"
 
 namespace duet {
@@ -47,6 +48,9 @@ struct BackendContext {
   size_t mocap_objects = 0;      // kMocap: objects in a complete frame
   nlohmann::json block;          // the device's config block ("house", "actors[i].mics")
   std::string where;             // its path in the config, for messages
+  // Where the device logs what it reads at its seams (device_log.h); null: nowhere. Borrowed
+  // for the device's lifetime.
+  DeviceLogSink* log = nullptr;
   // Opaque state shared by one family of backends across devices (the simulated studio's
   // ground truth); null for hardware.
   std::shared_ptr<void> shared;
