@@ -168,7 +168,8 @@ void RegisterHardwareBackends(BackendRegistry* registry) {
     return absl::OkStatus();
   };
   mtc.make_timecode = [](const BackendContext& c) -> absl::StatusOr<std::unique_ptr<TimecodeDevice>> {
-    return MakeMtcTimecodeDevice(c.device_id, c.block.value("rawmidi", ""), c.house_rate);
+    return MakeMtcTimecodeDevice(c.device_id, c.block.value("rawmidi", ""), c.house_rate,
+                                 SeamOf(c.log, c.device_id, "rawmidi", kMidiReadSchema));
   };
   (void)registry->Register(std::move(mtc));
 
@@ -187,7 +188,8 @@ void RegisterHardwareBackends(BackendRegistry* registry) {
     if (!id.ok()) return id.status();
     auto layout = LayoutFrom(c.block, c.where);
     if (!layout.ok()) return layout.status();
-    return MakeHidTimecodeDevice(c.device_id, *id, *layout, c.house_rate);
+    return MakeHidTimecodeDevice(c.device_id, *id, *layout, c.house_rate,
+                                 SeamOf(c.log, c.device_id, "hid", kHidReportSchema));
   };
   (void)registry->Register(std::move(hid));
 
@@ -310,6 +312,8 @@ void RegisterHardwareBackends(BackendRegistry* registry) {
     auto p = PhoneConfigFrom(c.block, c.where);
     if (!p.ok()) return p.status();
     p->actor = c.actor;
+    p->livelink_log = SeamOf(c.log, c.device_id, "livelink", kDatagramSchema);
+    p->osc_log = SeamOf(c.log, c.device_id, "osc", kDatagramSchema);
     return std::unique_ptr<Device>(MakeLiveLinkPhone(*p, c.clock));
   };
   (void)registry->Register(std::move(phone));

@@ -1,5 +1,6 @@
 #include "daemon/core/recovery.h"
 
+#include <algorithm>
 #include <filesystem>
 
 #include "absl/strings/str_cat.h"
@@ -31,6 +32,59 @@ std::vector<std::string> FindUnfinishedTakes(const std::string& root) {
   }
   return out;
 }
+
+namespace {
+
+// The take's device logs, listed only once a take ends: each devicelog/**.mcap closed (its
+// index rebuilt when the daemon died while writing it) and listed as it now is.
+void RecoverDeviceLogs(const std::string& dir, TakeManifest* m, std::vector<std::string>* notes) {
+  const fs::path logs = fs::path(dir) / "devicelog";
+  std::error_code ec;
+  if (!fs::is_directory(logs, ec)) return;
+  std::vector<fs::path> files;
+  for (auto it = fs::recursive_directory_iterator(logs, ec); !ec && it != fs::recursive_directory_iterator(); it.increment(ec)) {
+    if (it->is_regular_file() && !it->is_symlink() && it->path().extension() == ".mcap") files.push_back(it->path());
+  }
+  std::sort(files.begin(), files.end());
+  m->device_logs.clear();
+  for (const fs::path& p : files) {
+    DeviceLogRecord r;
+    r.file = fs::relative(p, dir).string();
+    r.device_id = fs::relative(p, logs).replace_extension().string();
+    auto map = MappedFile::Open(p.string());
+    if (!map.ok()) continue;
+    auto scan = mcap::Scan(map->view());
+    if (!scan.ok()) {
+      notes->push_back(absl::StrCat(r.file, ": unreadable: ", scan.status().message()));
+      continue;
+    }
+    if (scan->has_footer) {
+      r.messages = static_cast<int64_t>(scan->messages.size());
+    } else {
+      auto kept = mcap::RebuildMcap(p.string());
+      if (!kept.ok()) {
+        notes->push_back(absl::StrCat(r.file, ": rebuild failed: ", kept.status().message()));
+        continue;
+      }
+      r.messages = static_cast<int64_t>(*kept);
+      notes->push_back(absl::StrCat(r.file, ": index rebuilt, ", *kept, " records kept"));
+    }
+    if (auto again = MappedFile::Open(p.string()); again.ok()) {
+      if (auto rescan = mcap::Scan(again->view()); rescan.ok()) {
+        for (const mcap::Message& msg : rescan->messages) {
+          const auto ch = rescan->channels.find(msg.channel_id);
+          if (ch != rescan->channels.end()) ++r.seams[ch->second.topic.substr(1)];
+          if (r.first_ns == 0) r.first_ns = static_cast<int64_t>(msg.log_time);
+          r.last_ns = std::max(r.last_ns, static_cast<int64_t>(msg.log_time));
+        }
+      }
+    }
+    if (auto sha = Sha256File(p.string()); sha.ok()) r.sha256 = *sha;
+    m->device_logs.push_back(std::move(r));
+  }
+}
+
+}  // namespace
 
 absl::StatusOr<std::vector<std::string>> RecoverTake(const std::string& dir) {
   DUET_ASSIGN_OR_RETURN(TakeManifest m, ReadManifest(dir));
@@ -80,6 +134,7 @@ absl::StatusOr<std::vector<std::string>> RecoverTake(const std::string& dir) {
                                    " on disk (the last manifest listed ", listed, ")"));
       if (auto sha = Sha256File(path); sha.ok()) s.sha256 = *sha;
     }
+    RecoverDeviceLogs(dir, &m, &notes);
     if (m.stop_frame < 0) notes.push_back("no stop frame had been set; streams end where their data ends; no export/ conform");
     m.state = "recovered";
   }

@@ -26,7 +26,8 @@ absl::StatusOr<std::unique_ptr<ViconTriggers>> ViconTriggers::Start(Studio* stud
   ViconTriggers* self = t.get();
   auto endpoint = ViconTriggerEndpoint::Start(
       t->config_.send, t->config_.listen, clock,
-      [self](const ViconTrigger& trig, const std::string& source, MonoNs arrival) { self->OnTrigger(trig, source, arrival); });
+      [self](const ViconTrigger& trig, const std::string& source, MonoNs arrival) { self->OnTrigger(trig, source, arrival); },
+      studio->device_log()->Seam("vicon-trigger", "udp", kDatagramSchema));
   if (!endpoint.ok()) return endpoint.status();
   t->endpoint_ = std::move(*endpoint);
   if (!t->config_.send.empty()) {

@@ -20,6 +20,7 @@
 #include "duet/drivers/frame_pool.h"
 #include "duet/drivers/livelink.h"
 #include "osc_reply.h"
+#include "duet/devicelog/v1/devicelog.pb.h"
 #include "spdlog/spdlog.h"
 
 namespace duet {
@@ -192,8 +193,21 @@ class LiveLinkPhone final : public PhoneDevice {
 
  private:
   // OSC from the app: every reply proves it reachable; confirms wake the command waiting.
-  static int OnOsc(const char* path, const char* types, lo_arg** argv, int argc, lo_message, void* user) {
+  static int OnOsc(const char* path, const char* types, lo_arg** argv, int argc, lo_message msg, void* user) {
     auto* self = static_cast<LiveLinkPhone*>(user);
+    if (SeamLog* log = self->config_.osc_log; log != nullptr && log->enabled()) {
+      devicelog::v1::Datagram d;
+      if (lo_address from = lo_message_get_source(msg)) {
+        d.set_source(absl::StrCat(lo_address_get_hostname(from), ":", lo_address_get_port(from)));
+      }
+      d.set_local(absl::StrCat("udp:", self->bound_reply_));
+      size_t size = 0;
+      void* bytes = lo_message_serialise(msg, path, nullptr, &size);
+      if (bytes != nullptr) {
+        RecordSeam(log, self->clock_->Now(), 0, d, std::make_shared<const std::string>(static_cast<const char*>(bytes), size));
+        free(bytes);
+      }
+    }
     OscReply r = ReadOscReply(path, types, argv, argc);
     {
       std::lock_guard<std::mutex> lock(self->mu_);
@@ -312,13 +326,20 @@ class LiveLinkPhone final : public PhoneDevice {
   void Receive() {
     udp_.async_receive(asio::buffer(buf_), [this](const asio::error_code& ec, size_t n) {
       if (ec == asio::error::operation_aborted) return;
-      if (!ec) OnPacket(std::string_view(buf_.data(), n));
+      if (!ec) {
+        const MonoNs now = clock_->Now();
+        if (SeamLog* log = config_.livelink_log; log != nullptr && log->enabled()) {
+          devicelog::v1::Datagram d;
+          d.set_local(absl::StrCat("udp:", bound_livelink_));
+          RecordSeam(log, now, 0, d, std::make_shared<const std::string>(buf_.data(), n));
+        }
+        OnPacket(std::string_view(buf_.data(), n), now);
+      }
       Receive();
     });
   }
 
-  void OnPacket(std::string_view bytes) {
-    const MonoNs now = clock_->Now();
+  void OnPacket(std::string_view bytes, MonoNs now) {
     auto p = ParseLiveLinkPacket(bytes);
     absl::StatusOr<std::array<float, kFaceValues>> w = p.ok() ? FaceWeightsFromLiveLink(p->values) : p.status();
     {

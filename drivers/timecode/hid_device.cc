@@ -8,6 +8,7 @@
 #include "absl/strings/str_split.h"
 #include "duet/drivers/device_thread.h"
 #include "duet/drivers/hardware.h"
+#include "duet/devicelog/v1/devicelog.pb.h"
 #include "spdlog/spdlog.h"
 
 namespace duet {
@@ -30,8 +31,8 @@ std::unique_ptr<HidHandle> OpenHid(const HidDeviceId& id) {
 
 class HidDeviceImpl final : public TimecodeDevice {
  public:
-  HidDeviceImpl(std::string id, HidDeviceId device, HidReportLayout layout, FrameRate house)
-      : device_(std::move(device)), layout_(layout), house_(house) {
+  HidDeviceImpl(std::string id, HidDeviceId device, HidReportLayout layout, FrameRate house, SeamLog* log)
+      : device_(std::move(device)), layout_(layout), house_(house), log_(log != nullptr ? log : NullSeamLog()) {
     info_.id = std::move(id);
     info_.kind = "timecode";
     info_.backend = "hid";
@@ -65,6 +66,11 @@ class HidDeviceImpl final : public TimecodeDevice {
       const int n = hid_read_timeout(h->dev, buf, sizeof buf, 200);
       const MonoNs arrival = SystemClock::Get()->Now();
       if (n == 0) continue;
+      if (n > 0 && log_->enabled()) {
+        devicelog::v1::HidReport rep;
+        rep.set_path(absl::StrCat(absl::Hex(device_.vendor, absl::kZeroPad4), ":", absl::Hex(device_.product, absl::kZeroPad4)));
+        RecordSeam(log_, arrival, 0, rep, std::make_shared<const std::string>(reinterpret_cast<const char*>(buf), static_cast<size_t>(n)));
+      }
       if (n < 0) {
         spdlog::warn("{}: HID read failed; reopening", info_.id);
         h.reset();
@@ -85,6 +91,7 @@ class HidDeviceImpl final : public TimecodeDevice {
   const HidDeviceId device_;
   const HidReportLayout layout_;
   const FrameRate house_;
+  SeamLog* const log_;
   DeviceThread thread_;
 };
 
@@ -105,8 +112,8 @@ absl::StatusOr<HidDeviceId> ParseHidDeviceId(const std::string& text) {
 }
 
 std::unique_ptr<TimecodeDevice> MakeHidTimecodeDevice(std::string id, HidDeviceId device,
-                                                      HidReportLayout layout, FrameRate house) {
-  return std::make_unique<HidDeviceImpl>(std::move(id), std::move(device), layout, house);
+                                                      HidReportLayout layout, FrameRate house, SeamLog* log) {
+  return std::make_unique<HidDeviceImpl>(std::move(id), std::move(device), layout, house, log);
 }
 
 }  // namespace duet

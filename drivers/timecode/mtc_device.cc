@@ -6,6 +6,7 @@
 #include "absl/strings/str_cat.h"
 #include "duet/drivers/device_thread.h"
 #include "duet/drivers/hardware.h"
+#include "duet/devicelog/v1/devicelog.pb.h"
 #include "spdlog/spdlog.h"
 
 namespace duet {
@@ -30,7 +31,8 @@ absl::StatusOr<std::unique_ptr<RawMidi>> OpenRawMidi(const std::string& port) {
 
 class MtcDeviceImpl final : public TimecodeDevice {
  public:
-  MtcDeviceImpl(std::string id, std::string port, FrameRate house) : port_(std::move(port)), house_(house) {
+  MtcDeviceImpl(std::string id, std::string port, FrameRate house, SeamLog* log)
+      : port_(std::move(port)), house_(house), log_(log != nullptr ? log : NullSeamLog()) {
     info_.id = std::move(id);
     info_.kind = "timecode";
     info_.backend = "mtc";
@@ -69,6 +71,11 @@ class MtcDeviceImpl final : public TimecodeDevice {
         midi.reset();
         continue;
       }
+      if (log_->enabled()) {
+        devicelog::v1::MidiRead read;
+        read.set_port(port_);
+        RecordSeam(log_, arrival, 0, read, std::make_shared<const std::string>(reinterpret_cast<const char*>(buf), static_cast<size_t>(n)));
+      }
       for (const MtcReading& r : parser.Feed(buf, static_cast<size_t>(n), arrival)) {
         if (r.reverse) continue;
         auto frame = HouseFrameOf(r.fields, house_);
@@ -84,13 +91,15 @@ class MtcDeviceImpl final : public TimecodeDevice {
   DeviceInfo info_;
   const std::string port_;
   const FrameRate house_;
+  SeamLog* const log_;
   DeviceThread thread_;
 };
 
 }  // namespace
 
-std::unique_ptr<TimecodeDevice> MakeMtcTimecodeDevice(std::string id, std::string rawmidi, FrameRate house) {
-  return std::make_unique<MtcDeviceImpl>(std::move(id), std::move(rawmidi), house);
+std::unique_ptr<TimecodeDevice> MakeMtcTimecodeDevice(std::string id, std::string rawmidi, FrameRate house,
+                                                      SeamLog* log) {
+  return std::make_unique<MtcDeviceImpl>(std::move(id), std::move(rawmidi), house, log);
 }
 
 }  // namespace duet

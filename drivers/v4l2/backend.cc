@@ -95,6 +95,7 @@ void RegisterV4l2Backend(BackendRegistry* registry, v4l2::Syscalls* sys, std::st
     r->actor = c.actor;
     r->sysfs_root = sysfs_root;
     r->dev_root = dev_root;
+    r->log = c.log;
     std::vector<std::unique_ptr<Device>> out;
     out.push_back(v4l2::MakeRigDevice(std::move(*r), sys, c.clock));
     return out;

@@ -10,6 +10,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "duet/drivers/v4l2.h"
+#include "duet/devicelog/v1/devicelog.pb.h"
 
 namespace duet::v4l2 {
 namespace {
@@ -126,6 +127,7 @@ absl::Status Node::SetMode(const Mode& want) {
     return absl::InvalidArgumentError(absl::StrCat(path_, ": asked for ", want.ToString(), ", the driver set ",
                                                    got.denominator, "/", got.numerator, " fps"));
   }
+  mode_ = want;
   return absl::OkStatus();
 }
 
@@ -218,6 +220,22 @@ absl::StatusOr<Buffer> Node::Dequeue(int timeout_ms) {
   out.flags = b.flags;
   out.timestamp_ns = static_cast<MonoNs>(b.timestamp.tv_sec) * 1'000'000'000 + static_cast<MonoNs>(b.timestamp.tv_usec) * 1000;
   out.sequence = b.sequence;
+  if (log_ != nullptr && log_->enabled()) {
+    devicelog::v1::V4l2Buffer r;
+    r.set_node(path_);
+    r.set_index(out.index);
+    r.set_sequence(out.sequence);
+    r.set_flags(out.flags);
+    r.set_timestamp_ns(out.timestamp_ns);
+    r.set_bytesused(static_cast<uint32_t>(used));
+    if (mode_.fourcc != 0) {
+      r.set_pixelformat(FourCcName(mode_.fourcc));
+      r.set_width(static_cast<uint32_t>(mode_.width));
+      r.set_height(static_cast<uint32_t>(mode_.height));
+    }
+    RecordSeam(log_, log_clock_->Now(), out.timestamp_ns, r,
+               std::make_shared<const std::string>(reinterpret_cast<const char*>(out.data.data()), out.data.size()));
+  }
   return out;
 }
 

@@ -15,6 +15,7 @@
 #include "duet/drivers/device_thread.h"
 #include "duet/drivers/frame_pool.h"
 #include "duet/drivers/v4l2.h"
+#include "duet/devicelog/v1/devicelog.pb.h"
 #include "spdlog/spdlog.h"
 
 namespace duet::v4l2 {
@@ -151,6 +152,9 @@ class StreamCapture {
   }
 
  private:
+  // "color" or "depth": the part of the stream's name after the actor.
+  std::string Suffix() const { return name_.substr(name_.rfind('/') + 1); }
+
   absl::StatusOr<OpenedNodes> OpenNodes() {
     auto nodes = NodesOf(ListNodes(rig_.sysfs_root, rig_.dev_root), rig_.device);
     if (!nodes.ok()) return absl::UnavailableError(absl::StrCat(name_, ": ", nodes.status().message()));
@@ -172,6 +176,7 @@ class StreamCapture {
       }
       interface = n.interface;
       out.video = std::move(*node);
+      out.video->set_seam_log(SeamOf(rig_.log, rig_.actor + "/rig", Suffix(), kV4l2BufferSchema), clock_);
       break;
     }
     if (out.video == nullptr) {
@@ -187,6 +192,7 @@ class StreamCapture {
       if (!format.ok() || (*format != FourCc("UVCH") && *format != FourCc("D4XX"))) continue;
       if (!(*node)->StartStreaming(rig_.buffers).ok()) continue;
       out.meta = std::move(*node);
+      out.meta->set_seam_log(SeamOf(rig_.log, rig_.actor + "/rig", Suffix() + "_meta", kV4l2BufferSchema), clock_);
       break;
     }
     {
@@ -338,7 +344,7 @@ class StreamCapture {
 
 class RigImpl final : public RigDevice {
  public:
-  RigImpl(RigConfig config, Syscalls* sys, const Clock* clock) : config_(std::move(config)) {
+  RigImpl(RigConfig config, Syscalls* sys, const Clock* clock) : config_(std::move(config)), clock_(clock) {
     info_.id = config_.actor + "/rig";
     info_.kind = "head_rig";
     info_.backend = "v4l2";
@@ -386,7 +392,19 @@ class RigImpl final : public RigDevice {
       });
       usb_ = config_.usb_context ? config_.usb_context() : MakeLibusbContext();
       RigPresence* presence = presence_.get();
-      if (absl::Status s = usb_->Watch([presence](bool arrived, const UsbDeviceId& d) { presence->OnEvent(arrived, d); });
+      SeamLog* log = SeamOf(config_.log, info_.id, "hotplug", kHotplugSchema);
+      if (absl::Status s = usb_->Watch([presence, log, clock = clock_](bool arrived, const UsbDeviceId& d) {
+            if (log->enabled()) {
+              devicelog::v1::Hotplug h;
+              h.set_arrived(arrived);
+              h.set_vid(d.vid);
+              h.set_pid(d.pid);
+              h.set_serial(d.serial);
+              h.set_path(d.path);
+              RecordSeam(log, clock->Now(), 0, h);
+            }
+            presence->OnEvent(arrived, d);
+          });
           !s.ok()) {
         // The rig still works without hotplug: re-opens then wait for their backoff.
         spdlog::warn("{}: no USB hotplug: {}", info_.id, std::string(s.message()));
@@ -410,6 +428,7 @@ class RigImpl final : public RigDevice {
 
  private:
   const RigConfig config_;
+  const Clock* const clock_;
   DeviceInfo info_;
   std::vector<std::unique_ptr<StreamCapture>> captures_;
   std::unique_ptr<RigPresence> presence_;

@@ -15,6 +15,7 @@
 #include "absl/strings/str_cat.h"
 #include "asio.hpp"
 #include "duet/drivers/vicon_trigger.h"
+#include "duet/devicelog/v1/devicelog.pb.h"
 #include "spdlog/spdlog.h"
 
 namespace duet {
@@ -193,7 +194,8 @@ namespace {
 
 class EndpointImpl final : public ViconTriggerEndpoint {
  public:
-  EndpointImpl(const Clock* clock, Callback cb) : socket_(io_), clock_(clock), cb_(std::move(cb)) {
+  EndpointImpl(const Clock* clock, Callback cb, SeamLog* log)
+      : socket_(io_), clock_(clock), cb_(std::move(cb)), log_(log != nullptr ? log : NullSeamLog()) {
     std::random_device rd;
     next_id_ = static_cast<int64_t>(rd() % 1'000'000) + 1;
   }
@@ -268,13 +270,21 @@ class EndpointImpl final : public ViconTriggerEndpoint {
   void Receive() {
     socket_.async_receive_from(asio::buffer(buf_), from_, [this](const asio::error_code& ec, size_t n) {
       if (ec == asio::error::operation_aborted) return;
-      if (!ec && listening_) OnDatagram(std::string_view(buf_.data(), n));
+      if (!ec && listening_) {
+        const MonoNs now = clock_->Now();
+        if (log_->enabled()) {
+          devicelog::v1::Datagram d;
+          d.set_source(Name(from_));
+          d.set_local(absl::StrCat("udp:", port_));
+          RecordSeam(log_, now, 0, d, std::make_shared<const std::string>(buf_.data(), n));
+        }
+        OnDatagram(std::string_view(buf_.data(), n), now);
+      }
       Receive();
     });
   }
 
-  void OnDatagram(std::string_view bytes) {
-    const MonoNs now = clock_->Now();
+  void OnDatagram(std::string_view bytes, MonoNs now) {
     const std::string source = Name(from_);
     auto t = ParseViconTrigger(bytes);
     {
@@ -305,6 +315,7 @@ class EndpointImpl final : public ViconTriggerEndpoint {
   std::vector<asio::ip::udp::endpoint> peers_;
   const Clock* clock_;
   Callback cb_;
+  SeamLog* const log_;
   uint16_t port_ = 0;
   bool listening_ = false;
   std::thread thread_;
@@ -319,8 +330,9 @@ class EndpointImpl final : public ViconTriggerEndpoint {
 
 absl::StatusOr<std::unique_ptr<ViconTriggerEndpoint>> ViconTriggerEndpoint::Start(const std::vector<std::string>& send_to,
                                                                                  const std::string& listen,
-                                                                                 const Clock* clock, Callback callback) {
-  auto e = std::make_unique<EndpointImpl>(clock, std::move(callback));
+                                                                                 const Clock* clock, Callback callback,
+                                                                                 SeamLog* log) {
+  auto e = std::make_unique<EndpointImpl>(clock, std::move(callback), log);
   if (absl::Status s = e->Open(send_to, listen); !s.ok()) return s;
   return e;
 }

@@ -13,7 +13,11 @@
 #include <thread>
 
 #include "duet/base/clock_fit.h"
+#include "daemon/bundle/mcap.h"
+#include "daemon/core/device_log.h"
 #include "daemon/core/house_clock.h"
+#include "duet/base/file.h"
+#include "duet/devicelog/v1/devicelog.pb.h"
 #include "duet/drivers/hardware.h"
 #include "sim/sim.h"
 #include "tests/support/process.h"
@@ -163,6 +167,67 @@ TEST_F(AlsaJackTest, AForcedOverrunIsAGapOfWhatWasLost) {
   // 64 periods before and 32 after: 1.4-14.6 samples off were measured here (docs/backend-alsa.md).
   // A gap off by a period would be 480.
   EXPECT_LE(worst, 24);
+}
+
+// Device logs at the ALSA seam: every snd_pcm_readi() is logged as the PCM gave it (raw bytes in
+// its own format, before conversion or channel picking), so the samples the device handed the
+// core are exactly what the logged reads hold.
+TEST_F(AlsaJackTest, EveryPcmReadIsLoggedAsTheHardwareGaveIt) {
+  if (!Installed("jackd") || !Installed("jack_lsp")) GTEST_SKIP() << "jackd2 not installed";
+  ASSERT_EQ(StartRig({"--seconds", "30"}, "duet_studio:ltc"), "");
+  DeviceLogOptions o;
+  o.always = true;
+  o.preroll_s = 100;
+  DeviceLogHub hub(SystemClock::Get(), o);
+  AlsaMicsConfig config;
+  config.actor = "A";
+  config.pcm.pcm = "duet_mics";
+  config.pcm.format = SampleFormat::kFloatLe;
+  config.main_channel = 1;  // the LTC channel as main: samples that differ from period to period
+  config.backup_channel = 0;
+  config.pcm.log = hub.Seam("A/mics", "pcm", kPcmReadSchema);
+  auto mics = MakeAlsaMicsDevice(config);
+  AudioCollector out;
+  StreamOutputs outputs;
+  outputs.Bind("A/audio", &out);
+  ASSERT_TRUE(mics->Start(outputs).ok());
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  mics->Stop();
+  auto take = hub.BeginTake(dir_.path(), INT64_MIN).value();
+  std::vector<DeviceLogRecord> logs;
+  ASSERT_TRUE(take->Finish(INT64_MAX, &logs).ok());
+  ASSERT_EQ(logs.size(), 1u);
+  EXPECT_EQ(logs[0].file, "devicelog/A/mics.mcap");
+
+  auto map = MappedFile::Open(dir_.File("devicelog/A/mics.mcap")).value();
+  auto scan = mcap::Scan(map.view()).value();
+  std::vector<int32_t> logged_main;
+  int64_t frames = 0;
+  for (const mcap::Message& m : scan.messages) {
+    devicelog::v1::PcmRead r;
+    ASSERT_TRUE(r.ParseFromArray(m.data.data(), static_cast<int>(m.data.size())));
+    EXPECT_EQ(r.pcm(), "duet_mics");
+    EXPECT_EQ(r.format(), "FLOAT_LE");
+    EXPECT_EQ(r.rate(), 48000u);
+    ASSERT_GE(r.channels(), 2u);
+    ASSERT_EQ(r.payload().size(), static_cast<size_t>(r.frames()) * r.channels() * 4);
+    // The jack plugin gives no htimestamp: the read's own count and time stand in.
+    if (r.htimestamp_ns() == 0) EXPECT_GT(r.counted_ns(), 0);
+    std::vector<int32_t> all(static_cast<size_t>(r.frames()) * r.channels());
+    ConvertToInt32(SampleFormat::kFloatLe, reinterpret_cast<const uint8_t*>(r.payload().data()), all.size(), all.data());
+    for (int64_t i = 0; i < r.frames(); ++i) logged_main.push_back(all[static_cast<size_t>(i) * r.channels() + 1]);
+    frames += r.frames();
+  }
+  std::vector<int32_t> pushed_main;
+  for (const auto& b : out.blocks()) {
+    for (int64_t i = 0; i < b->frames(); ++i) pushed_main.push_back(b->samples[static_cast<size_t>(2 * i)]);
+  }
+  ASSERT_GT(pushed_main.size(), 48000u);
+  EXPECT_EQ(static_cast<int64_t>(pushed_main.size()), frames);
+  EXPECT_TRUE(logged_main == pushed_main) << "the pushed samples are not the logged reads'";
+  int64_t distinct = 0;
+  for (size_t i = 1; i < pushed_main.size(); ++i) distinct += pushed_main[i] != pushed_main[i - 1];
+  EXPECT_GT(distinct, 1000) << "LTC on the channel";
 }
 
 // LTC output through real alsa-lib in real time: duet plays house timecode (a simulated

@@ -7,6 +7,8 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <set>
 #include <thread>
 
 #include "daemon/bundle/bwf.h"
@@ -200,7 +202,7 @@ TEST_F(DaemonTest, SigkillMidTakeIsRecoveredOnRestart) {
   {
     auto daemon = StartDaemon();
     std::this_thread::sleep_for(std::chrono::seconds(2));
-    ASSERT_EQ(Ctl("take arm --slate crash").exit_code, 0);
+    ASSERT_EQ(Ctl("take arm --slate crash --device-log").exit_code, 0);
     ASSERT_EQ(Ctl("take start --lead-ms 200").exit_code, 0);
     std::this_thread::sleep_for(std::chrono::milliseconds(3200));
     daemon->Signal(SIGKILL);
@@ -233,6 +235,20 @@ TEST_F(DaemonTest, SigkillMidTakeIsRecoveredOnRestart) {
     // lost at most is a benchmark figure: it depends on the machine keeping up.)
     EXPECT_GT(s.count, 0) << s.name;
     EXPECT_GE(s.count, listed[s.name]) << s.name;
+  }
+  // The device logs, cut short by the kill, are closed and listed, the console's commands in them.
+  std::set<std::string> logged;
+  for (const DeviceLogRecord& d : m.device_logs) {
+    logged.insert(d.device_id);
+    auto map = MappedFile::Open(dir + "/" + d.file).value();
+    auto scan = mcap::Scan(map.view()).value();
+    EXPECT_TRUE(scan.has_footer) << d.file;
+    EXPECT_EQ(static_cast<int64_t>(scan.messages.size()), d.messages) << d.file;
+    EXPECT_GT(d.messages, 0) << d.file;
+  }
+  EXPECT_EQ(logged, (std::set<std::string>{"console", "house-tc", "A/rig", "B/rig", "mocap"}));
+  for (const DeviceLogRecord& d : m.device_logs) {
+    if (d.device_id == "console") EXPECT_EQ(d.seams.at("commands"), 2) << "arm and start";
   }
   auto takes = Ctl("takes");
   EXPECT_NE(takes.output.find("recovered"), std::string::npos) << takes.output;

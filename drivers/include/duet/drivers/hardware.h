@@ -10,6 +10,7 @@
 
 #include "duet/drivers/alsa_pcm.h"
 #include "duet/drivers/device.h"
+#include "duet/drivers/device_log.h"
 #include "duet/drivers/timecode_parsers.h"
 
 namespace duet {
@@ -36,8 +37,9 @@ std::unique_ptr<LtcTimecodeDevice> MakeLtcTimecodeDevice(std::string id, PcmConf
                                                          FrameRate house);
 
 // House timecode from MIDI timecode on an ALSA rawmidi port ("hw:2,0,0").
+// Every rawmidi read goes to `log` (a devicelog MidiRead) before it is parsed; null: not logged.
 std::unique_ptr<TimecodeDevice> MakeMtcTimecodeDevice(std::string id, std::string rawmidi,
-                                                      FrameRate house);
+                                                      FrameRate house, SeamLog* log = nullptr);
 
 struct HidDeviceId {
   uint16_t vendor = 0, product = 0;
@@ -45,8 +47,10 @@ struct HidDeviceId {
 };
 absl::StatusOr<HidDeviceId> ParseHidDeviceId(const std::string& text);  // "vid:pid[:serial]", hex
 // House timecode from a HID device's input reports (hidapi, hid_read_timeout).
+// Every report read goes to `log` (a devicelog HidReport) before it is parsed; null: not logged.
 std::unique_ptr<TimecodeDevice> MakeHidTimecodeDevice(std::string id, HidDeviceId device,
-                                                      HidReportLayout layout, FrameRate house);
+                                                      HidReportLayout layout, FrameRate house,
+                                                      SeamLog* log = nullptr);
 
 struct LtcOutputConfig {
   std::string id = "ltc-out";

@@ -14,6 +14,7 @@
 #include "absl/status/statusor.h"
 #include "duet/base/clock.h"
 #include "duet/drivers/device.h"
+#include "duet/drivers/device_log.h"
 
 namespace duet {
 
@@ -69,6 +70,11 @@ struct PhoneConfig {
   int retries = 3;
   int battery_poll_ms = 10000;
   int transfer_timeout_ms = 30000; // per file
+  // Device logs (borrowed; null: not logged): each Live Link datagram before it is parsed, and
+  // each OSC reply as liblo decoded it, serialised again (a datagram liblo refuses never reaches
+  // Duet).
+  SeamLog* livelink_log = nullptr;
+  SeamLog* osc_log = nullptr;
 };
 
 // What Duet knows of the phone. `health` is one of "ok", "not on the network" (nothing was ever

@@ -19,6 +19,7 @@
 #include "absl/status/statusor.h"
 #include "duet/base/clock.h"
 #include "duet/drivers/device.h"
+#include "duet/drivers/device_log.h"
 #include "duet/drivers/usb.h"
 
 namespace duet::v4l2 {
@@ -120,6 +121,12 @@ class Node {
   // Gives the buffer back to the driver; do it promptly or the driver drops frames.
   absl::Status Requeue(const Buffer& buffer);
   int buffers() const { return static_cast<int>(maps_.size()); }
+  // Every dequeued buffer, its bytes copied, goes to `log` (a devicelog V4l2Buffer) stamped with
+  // `clock`; both borrowed.
+  void set_seam_log(SeamLog* log, const Clock* clock) {
+    log_ = log;
+    log_clock_ = clock;
+  }
 
  private:
   Node(Syscalls* sys, int fd, std::string path) : sys_(sys), fd_(fd), path_(std::move(path)) {}
@@ -137,6 +144,9 @@ class Node {
   uint32_t caps_ = 0;
   bool streaming_ = false;
   std::vector<Map> maps_;
+  Mode mode_;
+  SeamLog* log_ = nullptr;
+  const Clock* log_clock_ = nullptr;
 };
 
 // What a UVC metadata buffer says about its frame (device.h's HardwareClock).
@@ -191,6 +201,9 @@ struct RigConfig {
   // departures are reported on every stream. Absent: no hotplug watch.
   std::optional<RigUsb> rig_usb;
   UsbContextFactory usb_context;   // MakeLibusbContext when empty
+  // Device logs (borrowed; null: none): each dequeued buffer of each node (seams "color",
+  // "depth", "color_meta", "depth_meta") and each USB arrival or departure ("hotplug").
+  DeviceLogSink* log = nullptr;
 };
 
 struct NodeStats {

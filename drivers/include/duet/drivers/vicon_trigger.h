@@ -13,6 +13,7 @@
 
 #include "absl/status/statusor.h"
 #include "duet/base/clock.h"
+#include "duet/drivers/device_log.h"
 
 namespace duet {
 
@@ -61,10 +62,11 @@ class ViconTriggerEndpoint {
  public:
   // source: "ip:port" of the sender.
   using Callback = std::function<void(const ViconTrigger&, const std::string& source, MonoNs arrival)>;
-  // `send_to`: "host:port" each; `listen`: "host:port" or "" for send-only (port 0: any).
+  // `send_to`: "host:port" each; `listen`: "host:port" or "" for send-only (port 0: any). Each
+  // datagram received goes to `log` (a devicelog Datagram) before it is parsed; null: not logged.
   static absl::StatusOr<std::unique_ptr<ViconTriggerEndpoint>> Start(const std::vector<std::string>& send_to,
                                                                      const std::string& listen, const Clock* clock,
-                                                                     Callback callback);
+                                                                     Callback callback, SeamLog* log = nullptr);
   virtual ~ViconTriggerEndpoint() = default;
   // Gives `t` a fresh PacketID and sends it to every peer but `except` ("ip:port", or "").
   // The PacketID used, or an error when no peer could be reached.
