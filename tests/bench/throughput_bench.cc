@@ -29,6 +29,7 @@
 #include <vector>
 
 #include "CLI/CLI.hpp"
+#include "absl/strings/str_format.h"
 #include "daemon/bundle/mcap.h"
 #include "daemon/config.h"
 #include "daemon/core/manifest.h"
@@ -89,6 +90,8 @@ struct TakeResult {
   double stored_mb_s = 0;     // bytes that reached the files, per second
   double stop_to_complete_s = 0;
   double cpu_idle_cores = 0;
+  double device_log_mb_s = 0;  // devicelog/ bytes per second of take (with --device-log)
+  int64_t device_log_dropped = 0;
   ProfileSnapshot profile;    // seconds of thread time, per second of take (in ns per s)
 };
 
@@ -171,6 +174,13 @@ TakeResult RecordOne(duet::Studio* studio, const std::string& slate, double seco
     stored += static_cast<int64_t>(fs::file_size(done->path + "/" + s.file, ec));
   }
   r.stored_mb_s = static_cast<double>(stored) / take_s / 1e6;
+  int64_t logged = 0;
+  for (const duet::DeviceLogRecord& d : m->device_logs) {
+    std::error_code ec;
+    if (!d.file.empty()) logged += static_cast<int64_t>(fs::file_size(done->path + "/" + d.file, ec));
+    for (const auto& [seam, n] : d.dropped) r.device_log_dropped += n;
+  }
+  r.device_log_mb_s = static_cast<double>(logged) / take_s / 1e6;
   fs::remove_all(done->path);  // the next step needs the room
   return r;
 }
@@ -197,6 +207,8 @@ int main(int argc, char** argv) {
   app.add_option("--seconds", seconds, "seconds per take (at least 30 for a figure to quote)")->check(CLI::Range(2.0, 600.0));
   app.add_option("--root", root, "take root (default: a temporary folder under /var/tmp)");
   app.add_flag("--json", json_out, "print one JSON object");
+  bool device_log = false;
+  app.add_flag("--device-log", device_log, "every take with device logs (devicelog/): what logging costs");
   app.add_option("--max-step", max_step, "stop after this many steps")->check(CLI::Range(1, static_cast<int>(kSteps.size())));
   app.add_option("--first-step", first_step, "start at this step (1: the default studio)")
       ->check(CLI::Range(1, static_cast<int>(kSteps.size())));
@@ -235,6 +247,7 @@ int main(int argc, char** argv) {
         rig.depth_rate = duet::Rational{step.depth_fps, 1};
         c.rigs.push_back(rig);
       }
+      c.options.device_log.always = device_log;
       if (!compressed) {
         c.options.compression.depth = duet::mcap::Compression::kNone;
         c.options.compression.mocap = duet::mcap::Compression::kNone;
@@ -247,18 +260,21 @@ int main(int argc, char** argv) {
       std::this_thread::sleep_for(std::chrono::seconds(2));  // clock-fit history
       const TakeResult r = RecordOne(studio->get(), compressed ? "zstd" : "raw", seconds);
       (*studio)->Shutdown();
-      const bool clean = r.complete && r.drops == 0 && r.gaps == 0;
+      const bool clean = r.complete && r.drops == 0 && r.gaps == 0 && r.device_log_dropped == 0;
       if (clean) sustained[compressed] = std::max(sustained[compressed], r.delivered_mb_s);
       if (i == 0 && compressed == 1) default_rate = r.delivered_mb_s;
       if (!clean) failed[compressed] = true;
       const double per_s = 1e9 * r.seconds;
       std::snprintf(line, sizeof line,
                     "%-44s %-12s delivered %6.1f MB/s  stored %6.1f MB/s  %s  stop->complete %.2f s  "
-                    "idle %.2f cores  writer s/s: hash %.3f compress %.3f copy %.3f write %.3f fdatasync %.3f",
+                    "idle %.2f cores  writer s/s: hash %.3f compress %.3f copy %.3f write %.3f fdatasync %.3f%s",
                     step.name.c_str(), compressed ? "zstd" : "uncompressed", r.delivered_mb_s, r.stored_mb_s,
                     clean ? "zero drops" : ("DROPS: " + (r.failure.empty() ? r.first_drop : r.failure)).c_str(),
                     r.stop_to_complete_s, r.cpu_idle_cores, r.profile.hash / per_s, r.profile.compress / per_s,
-                    r.profile.copy / per_s, r.profile.write / per_s, r.profile.sync / per_s);
+                    r.profile.copy / per_s, r.profile.write / per_s, r.profile.sync / per_s,
+                    device_log ? absl::StrFormat("  device log %.1f MB/s, %d records dropped", r.device_log_mb_s,
+                                                 r.device_log_dropped).c_str()
+                               : "");
       say(line);
       steps.push_back({{"step", step.name},
                        {"compression", compressed ? "default" : "none"},
@@ -269,6 +285,8 @@ int main(int argc, char** argv) {
                        {"first_drop", r.first_drop},
                        {"stop_to_complete_s", r.stop_to_complete_s},
                        {"cpu_idle_cores", r.cpu_idle_cores},
+                       {"device_log_mb_s", r.device_log_mb_s},
+                       {"device_log_dropped", r.device_log_dropped},
                        {"writer_s_per_s",
                         {{"hash", r.profile.hash / per_s},
                          {"compress", r.profile.compress / per_s},
