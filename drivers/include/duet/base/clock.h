@@ -2,10 +2,12 @@
 // The one internal clock domain: int64 nanoseconds of CLOCK_MONOTONIC, behind an interface so
 // that tests and the simulated studio can inject their own time.
 
+#include <atomic>
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
 #include <mutex>
+#include <vector>
 
 namespace duet {
 
@@ -22,6 +24,9 @@ class Clock {
   // caller checks). Returns with `lock` held.
   virtual void WaitUntil(std::unique_lock<std::mutex>& lock, std::condition_variable& cv,
                          MonoNs deadline) const = 0;
+  // Wakes whoever waits on `cv` in WaitUntil. Code that waits through a clock notifies through it
+  // too, so that a virtual clock knows the woken threads run again before it moves time.
+  virtual void NotifyAll(std::condition_variable& cv) const { cv.notify_all(); }
 };
 
 // CLOCK_MONOTONIC (std::chrono::steady_clock on Linux).
@@ -46,6 +51,58 @@ class ManualClock final : public Clock {
  private:
   mutable std::mutex mu_;
   MonoNs now_;
+};
+
+// Virtual time for replay: it moves only when every participating thread is waiting in
+// WaitUntil, and then straight to the earliest deadline any of them waits for, so a replay runs as
+// fast as the CPU allows and the order of its events does not depend on the machine's load.
+//
+// The rules for code that runs on it: each thread that takes part holds a Participant while it
+// runs; it waits only through WaitUntil and wakes others only through NotifyAll (a plain
+// cv.notify does not wake a WaitUntil here). A thread that is not a participant may wait too; it
+// is woken by time or NotifyAll, but time does not wait for it. A participant that starts
+// another must see it registered before it waits itself (else time may run past the newcomer's
+// first deadline). Not yet wired into duetd: replay (issue 11) is what will run on it. Thread-safe.
+class VirtualClock final : public Clock {
+ public:
+  explicit VirtualClock(MonoNs start = 0) : now_(start) {}
+  MonoNs Now() const override { return now_.load(std::memory_order_acquire); }
+  void WaitUntil(std::unique_lock<std::mutex>& lock, std::condition_variable& cv,
+                 MonoNs deadline) const override;
+  void NotifyAll(std::condition_variable& cv) const override;
+
+  // Registers the calling thread for its lifetime: time does not move while it runs.
+  class Participant {
+   public:
+    explicit Participant(const VirtualClock* clock);
+    ~Participant();
+    Participant(const Participant&) = delete;
+    Participant& operator=(const Participant&) = delete;
+
+   private:
+    const VirtualClock* clock_;
+  };
+
+  // Participants, and those of them waiting now (for tests and diagnostics).
+  int participants() const;
+  int waiting() const;
+
+ private:
+  struct Waiter {
+    MonoNs deadline;
+    const std::condition_variable* cv;
+    bool participant;
+    bool woken = false;
+  };
+  // Moves time to the earliest deadline once every participant waits, and wakes what is due.
+  void MaybeAdvanceLocked() const;
+
+  mutable std::atomic<MonoNs> now_;
+  mutable std::mutex mu_;
+  mutable std::condition_variable wake_;
+  mutable std::vector<Waiter*> waiters_;
+  mutable int participants_ = 0;
+  mutable int participants_waiting_ = 0;  // in WaitUntil and not yet woken
 };
 
 }  // namespace duet
