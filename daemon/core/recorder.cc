@@ -739,7 +739,7 @@ absl::Status TakeRecorder::SetStop(int64_t stop_frame) {
     stop_frame_.store(stop_frame, std::memory_order_release);
     changed = info_;
   }
-  cv_.notify_all();
+  params_.clock->NotifyAll(cv_);
   if (params_.on_change) params_.on_change(changed);
   return absl::OkStatus();
 }
@@ -750,7 +750,7 @@ void TakeRecorder::Abort() {
     if (IsTerminal(info_.state) || info_.state == TakeState::kFinalizing) return;
     abort_ = true;
   }
-  cv_.notify_all();
+  params_.clock->NotifyAll(cv_);
 }
 
 TakeInfo TakeRecorder::info() const {
@@ -812,7 +812,7 @@ void TakeRecorder::SetState(TakeState s, const std::string& failure) {
     if (!failure.empty()) info_.failure = failure;
     changed = info_;
   }
-  cv_.notify_all();
+  params_.clock->NotifyAll(cv_);
   if (params_.on_change) params_.on_change(changed);
 }
 
@@ -878,7 +878,7 @@ void TakeRecorder::Drive(WriterSlot* slot, const TakeTiming& t) {
   for (;;) {
     {
       std::unique_lock<std::mutex> lock(mu_);
-      cv_.wait_for(lock, std::chrono::milliseconds(20), [&] { return abort_ || stop_writers_; });
+      WaitUntilOr(*params_.clock, lock, cv_, params_.clock->Now() + 20 * kNsPerMs, [&] { return abort_ || stop_writers_; });
       if (abort_ || stop_writers_) return;
     }
     const MonoNs now = params_.clock->Now();
@@ -898,7 +898,7 @@ void TakeRecorder::Drive(WriterSlot* slot, const TakeTiming& t) {
         std::lock_guard<std::mutex> lock(mu_);
         writer_event_ = true;
       }
-      cv_.notify_all();
+      params_.clock->NotifyAll(cv_);
       return;
     }
   }
@@ -917,7 +917,7 @@ void TakeRecorder::Run() {
     TakeState state;
     {
       std::unique_lock<std::mutex> lock(mu_);
-      cv_.wait_for(lock, std::chrono::milliseconds(100), [&] { return abort_ || writer_event_; });
+      WaitUntilOr(*params_.clock, lock, cv_, params_.clock->Now() + 100 * kNsPerMs, [&] { return abort_ || writer_event_; });
       writer_event_ = false;
       aborted = abort_;
       state = info_.state;
@@ -941,7 +941,7 @@ void TakeRecorder::Run() {
     std::lock_guard<std::mutex> lock(mu_);
     stop_writers_ = true;
   }
-  cv_.notify_all();
+  params_.clock->NotifyAll(cv_);
   for (auto& slot : slots_) slot->thread.join();
   FinishDeviceLog();
   if (!failure.ok()) {

@@ -139,7 +139,7 @@ void Studio::Shutdown() {
     std::lock_guard<std::mutex> lock(pause_mu_);
     closing_ = true;
   }
-  pause_cv_.notify_all();
+  clock_->NotifyAll(pause_cv_);
   // Finish what is recording: stop at the next frame, finalize, wait.
   TakeRecorder* active = nullptr;
   {
@@ -176,7 +176,7 @@ void Studio::Shutdown() {
     std::lock_guard<std::mutex> lock(watchdog_mu_);
     stopping_ = true;
   }
-  watchdog_cv_.notify_all();
+  clock_->NotifyAll(watchdog_cv_);
   if (watchdog_.joinable()) watchdog_.join();
   for (auto& f : followers_) f->Stop();
   for (auto it = devices_.rbegin(); it != devices_.rend(); ++it) it->device->Stop();
@@ -194,7 +194,7 @@ void Studio::Watchdog() {
   uint64_t timecode_cursor = 0;
   std::unique_lock<std::mutex> lock(watchdog_mu_);
   while (!stopping_) {
-    watchdog_cv_.wait_for(lock, std::chrono::milliseconds(250));
+    clock_->WaitUntil(lock, watchdog_cv_, clock_->Now() + 250 * kNsPerMs);
     const MonoNs now = clock_->Now();
     {
       // A jump of the generator waits until no take records on the current line.
@@ -613,7 +613,7 @@ absl::StatusOr<TakeInfo> Studio::AbortTake() {
     DropArmedLogLocked();
     PublishTake(t);
     lock.unlock();
-    pause_cv_.notify_all();  // a start waiting for this take's devices sees it gone
+    clock_->NotifyAll(pause_cv_);  // a start waiting for this take's devices sees it gone
     return t;
   }
   if (recorder_ == nullptr) return absl::FailedPreconditionError("no take to abort");
@@ -757,7 +757,7 @@ absl::Status Studio::WaitForLock(int timeout_ms) const {
   const MonoNs deadline = clock_->Now() + int64_t{timeout_ms} * kNsPerMs;
   while (house_.lock() != LockState::kLocked) {
     if (clock_->Now() >= deadline) return absl::UnavailableError("house timecode did not lock");
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    SleepUntil(*clock_, std::min(deadline, clock_->Now() + 20 * kNsPerMs));
   }
   return absl::OkStatus();
 }
@@ -767,7 +767,7 @@ absl::StatusOr<TakeInfo> Studio::WaitForTake(const std::string& id, int timeout_
   for (;;) {
     DUET_ASSIGN_OR_RETURN(auto t, GetTake(id));
     if (IsTerminal(t.first.state) || clock_->Now() >= deadline) return t.first;
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    SleepUntil(*clock_, std::min(deadline, clock_->Now() + 50 * kNsPerMs));
   }
 }
 

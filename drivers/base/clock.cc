@@ -4,6 +4,13 @@
 
 namespace duet {
 
+void SleepUntil(const Clock& clock, MonoNs deadline) {
+  std::mutex mu;
+  std::condition_variable cv;
+  std::unique_lock<std::mutex> lock(mu);
+  while (clock.Now() < deadline) clock.WaitUntil(lock, cv, deadline);
+}
+
 MonoNs SystemClock::Now() const {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(
              std::chrono::steady_clock::now().time_since_epoch())

@@ -160,12 +160,18 @@ absl::StatusOr<Bvh> ParseBvh(std::string_view text) {
       !ToDouble(tok, &bvh.frame_time) || bvh.frame_time <= 0) {
     return Error(t, "expected 'Frame Time: seconds'");
   }
-  bvh.frames.resize(static_cast<size_t>(frames));
-  for (auto& f : bvh.frames) {
-    f.resize(static_cast<size_t>(bvh.skeleton.channel_count));
+  const auto want = static_cast<size_t>(frames);
+  const auto channels = static_cast<size_t>(bvh.skeleton.channel_count);
+  if (want > 0 && channels == 0) return Error(t, "motion frames, but no joint has channels");
+  // Room for what the text can hold, not for what it claims: a value takes at least two bytes
+  // (found by the BVH fuzzer: 4.5 million frames claimed by 127 bytes took seconds to allocate).
+  bvh.frames.reserve(std::min(want, text.size() / (2 * std::max<size_t>(channels, 1)) + 1));
+  for (size_t i = 0; i < want; ++i) {
+    std::vector<double> f(channels);
     for (double& v : f) {
       if (!t.Next(&tok) || !ToDouble(tok, &v)) return Error(t, "motion data ends early or is not a number");
     }
+    bvh.frames.push_back(std::move(f));
   }
   return bvh;
 }

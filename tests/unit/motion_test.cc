@@ -103,6 +103,14 @@ TEST(BvhTest, AJointOpensItsBlockAtOnceAndItsNameIsPrintable) {
     EXPECT_EQ(ParseBvh(head + frames + "Frame Time: 0.1\n0 0 0\n").status().code(), absl::StatusCode::kInvalidArgument)
         << frames;
   }
+  // A claim the text cannot hold is an error when the data runs out, not an allocation of its
+  // claim (the fuzzer gave 4.5 million frames in 127 bytes), and frames need channels.
+  auto claims = ParseBvh(head + "Frames: 10000000\nFrame Time: 0.1\n0 0 0\n");
+  EXPECT_EQ(claims.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(claims.status().message().find("ends early"), std::string::npos) << claims.status();
+  auto no_channels = ParseBvh("HIERARCHY\nROOT a\n{\n OFFSET 0 0 0\n}\nMOTION\nFrames: 4504400\nFrame Time: 4\n");
+  EXPECT_EQ(no_channels.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(no_channels.status().message().find("no joint has channels"), std::string::npos) << no_channels.status();
 }
 
 // The shared real-mocap clips (Bandai Namco Research Motion Dataset 1, CC BY-NC 4.0).

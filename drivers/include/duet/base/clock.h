@@ -29,6 +29,21 @@ class Clock {
   virtual void NotifyAll(std::condition_variable& cv) const { cv.notify_all(); }
 };
 
+// Waits on `clock` until `pred()` holds (true) or `deadline` passes (false); `lock` held around
+// each check, as std::condition_variable::wait_until with a predicate.
+template <typename Pred>
+bool WaitUntilOr(const Clock& clock, std::unique_lock<std::mutex>& lock, std::condition_variable& cv,
+                 MonoNs deadline, Pred pred) {
+  while (!pred()) {
+    if (clock.Now() >= deadline) return false;
+    clock.WaitUntil(lock, cv, deadline);
+  }
+  return true;
+}
+
+// Sleeps on `clock` until `deadline`.
+void SleepUntil(const Clock& clock, MonoNs deadline);
+
 // CLOCK_MONOTONIC (std::chrono::steady_clock on Linux).
 class SystemClock final : public Clock {
  public:
