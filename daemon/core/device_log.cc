@@ -126,10 +126,7 @@ absl::StatusOr<std::unique_ptr<DeviceLogTake>> DeviceLogHub::BeginTake(const std
   const std::string dir = take_dir + "/devicelog";
   std::error_code ec;
   fs::create_directories(dir, ec);
-  if (ec) {
-    if (release) Release();
-    return absl::InternalError(absl::StrCat("cannot create ", dir, ": ", ec.message()));
-  }
+  if (ec) return absl::InternalError(absl::StrCat("cannot create ", dir, ": ", ec.message()));
   std::unique_ptr<DeviceLogTake> take(new DeviceLogTake(this, dir, from_ns, UtcMinusMonotonicNs(clock_), release));
   {
     std::lock_guard<std::mutex> lock(mu_);

@@ -101,7 +101,8 @@ class DeviceLogHub final : public DeviceLogSink {
   bool logging() const { return logging_.load(std::memory_order_relaxed); }
 
   // Starts a take's logs in `<take_dir>/devicelog/`: the records still held from `from_ns` on,
-  // then every new one until Finish(). `release` hands back one Retain() when it finishes.
+  // then every new one until Finish(). `release`: the take hands back one Retain() when it
+  // finishes (on an error here the caller still holds it).
   absl::StatusOr<std::unique_ptr<DeviceLogTake>> BeginTake(const std::string& take_dir, MonoNs from_ns,
                                                            bool release = false);
 

@@ -508,8 +508,8 @@ absl::StatusOr<TakeInfo> Studio::StartArmed(const std::optional<std::string>& at
   if (armed_log_) {
     // Everything the rolling window still holds: the log's pre-roll.
     auto log = device_log_->BeginTake(info.path, INT64_MIN, armed_retained_);
+    if (!log.ok()) return log.status();  // still armed, still logging: a retry may start it
     armed_log_ = armed_retained_ = false;  // the take's log owns the Retain() now
-    if (!log.ok()) return log.status();
     p.device_log = std::move(*log);
   }
   p.on_change = [this](const TakeInfo& t) { PublishTake(t); };
