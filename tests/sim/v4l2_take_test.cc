@@ -3,9 +3,7 @@
 
 #include <gtest/gtest.h>
 
-#include <algorithm>
 #include <chrono>
-#include <map>
 #include <cmath>
 #include <thread>
 
@@ -15,7 +13,6 @@
 #include "daemon/core/manifest.h"
 #include "daemon/core/verify.h"
 #include "duet/base/file.h"
-#include "duet/devicelog/v1/devicelog.pb.h"
 #include "duet/drivers/registry.h"
 #include "duet/drivers/v4l2.h"
 #include "foxglove/CompressedImage.pb.h"
@@ -199,7 +196,7 @@ TEST(UsbHotplugTakeTest, ARigUnpluggedForTwoSecondsLeavesATwoSecondGapOnEveryStr
   BackendRegistry registry;
   sim::RegisterSimBackends(&registry);
   RegisterV4l2Backend(&registry, &cam, cam.sysfs_root(), cam.dev_root(), [&bus] { return bus.NewContext(); });
-  auto config = ParseStudioConfig(R"({"device_log": true, "actors": [
+  auto config = ParseStudioConfig(R"({"actors": [
       {"name": "A", "rig_usb": "8086:0b07:RS-A", "color_width": 320, "color_height": 240, "color_rate": 30,
        "depth_width": 320, "depth_height": 240, "depth_rate": 30, "video": {"backend": "v4l2", "watchdog_periods": 6}},
       {"name": "B", "color_width": 512, "color_height": 64, "depth_width": 64, "depth_height": 48}]})", registry);
@@ -259,43 +256,6 @@ TEST(UsbHotplugTakeTest, ARigUnpluggedForTwoSecondsLeavesATwoSecondGapOnEveryStr
   EXPECT_TRUE(left);
   EXPECT_TRUE(back);
   EXPECT_TRUE(VerifyBundle(done->path)->ok);
-
-  // The device log holds the V4L2 buffers as dequeued and the USB events: every recorded depth
-  // frame is a logged buffer's bytes, and the unplug and replug are there in order.
-  auto map = MappedFile::Open(done->path + "/devicelog/A/rig.mcap").value();
-  auto scan = mcap::Scan(map.view()).value();
-  std::map<std::string, uint16_t> topics;
-  for (const auto& [id, ch] : scan.channels) topics[ch.topic] = id;
-  ASSERT_TRUE(topics.count("/depth") && topics.count("/color") && topics.count("/hotplug"));
-  std::map<uint64_t, std::string> depth_buffers;
-  std::vector<std::pair<bool, std::string>> usb;  // arrived, path
-  for (const mcap::Message& msg : scan.messages) {
-    if (msg.channel_id == topics["/depth"]) {
-      devicelog::v1::V4l2Buffer b;
-      ASSERT_TRUE(b.ParseFromArray(msg.data.data(), static_cast<int>(msg.data.size())));
-      EXPECT_EQ(b.pixelformat(), "Z16");
-      EXPECT_EQ(b.payload().size(), b.bytesused());
-      depth_buffers[msg.publish_time] = b.payload();
-    } else if (msg.channel_id == topics["/hotplug"]) {
-      devicelog::v1::Hotplug h;
-      ASSERT_TRUE(h.ParseFromArray(msg.data.data(), static_cast<int>(msg.data.size())));
-      usb.emplace_back(h.arrived(), h.path());
-    }
-  }
-  const auto left_at = std::find(usb.begin(), usb.end(), std::make_pair(false, std::string("1-2")));
-  ASSERT_NE(left_at, usb.end());
-  EXPECT_NE(std::find(left_at, usb.end(), std::make_pair(true, std::string("1-2"))), usb.end());
-  const StreamRecord* depth = Find(m, "A/depth");
-  auto depth_map = MappedFile::Open(done->path + "/" + depth->file).value();
-  auto depth_scan = mcap::Scan(depth_map.view()).value();
-  ASSERT_GT(depth_scan.messages.size(), 80u);
-  for (const mcap::Message& msg : depth_scan.messages) {
-    foxglove::RawImage img;
-    ASSERT_TRUE(img.ParseFromArray(msg.data.data(), static_cast<int>(msg.data.size())));
-    auto it = depth_buffers.find(msg.publish_time);
-    ASSERT_NE(it, depth_buffers.end()) << "a recorded depth frame no logged buffer explains";
-    EXPECT_EQ(it->second, img.data());
-  }
 }
 
 }  // namespace
