@@ -67,8 +67,13 @@ target_link_libraries(duet_websocket PRIVATE Threads::Threads)
 duet_warnings(duet_websocket)
 target_link_libraries(duet_service PRIVATE duet_websocket)
 
+# Replay of device logs on a virtual clock (duetd --replay).
+add_library(duet_replay STATIC replay/device_log_set.cc replay/replay.cc)
+target_link_libraries(duet_replay PUBLIC duet_service duet_config)
+duet_warnings(duet_replay)
+
 add_executable(duetd duetd_main.cc)
-target_link_libraries(duetd PRIVATE duet_service duet_config CLI11::CLI11)
+target_link_libraries(duetd PRIVATE duet_service duet_config duet_replay CLI11::CLI11)
 target_compile_definitions(duetd PRIVATE DUET_DEFAULT_MODEL_DIR="${PROJECT_SOURCE_DIR}/generator/models/default")
 duet_warnings(duetd)
 

@@ -145,12 +145,14 @@ StudioConfig DefaultStudioConfig() {
   StudioConfig c;
   c.world.house.rate = FrameRate::Parse("30").value();
   c.rigs = {DefaultRigConfig(0, false), DefaultRigConfig(1, false)};
+  c.options.device_log.config_json = "{}";
   return c;
 }
 
 StudioConfig CalmStudioConfig() {
   StudioConfig c = DefaultStudioConfig();
   MakeCalm(&c);
+  c.options.device_log.config_json = R"({"sim": {"calm": true}})";
   return c;
 }
 
@@ -460,6 +462,7 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
   }
   DUET_RETURN_IF_ERROR(top.Finish());
   DUET_RETURN_IF_ERROR(ValidateStudioConfig(c));
+  c.options.device_log.config_json = text;
   return c;
 }
 
@@ -492,12 +495,13 @@ std::vector<ProbeEntry> ConfiguredRigs(const StudioConfig& config, const std::ve
 
 absl::StatusOr<std::unique_ptr<Studio>> BuildStudio(const StudioConfig& config, const Clock* clock,
                                                     std::shared_ptr<sim::SimWorld>* world_out) {
-  return BuildStudio(config, clock, StudioBackends(), world_out);
+  return BuildStudio(config, clock, StudioBackends(), world_out, nullptr);
 }
 
 absl::StatusOr<std::unique_ptr<Studio>> BuildStudio(const StudioConfig& config, const Clock* clock,
                                                     const BackendRegistry& backends,
-                                                    std::shared_ptr<sim::SimWorld>* world_out) {
+                                                    std::shared_ptr<sim::SimWorld>* world_out,
+                                                    const ReplaySource* replay) {
   DUET_RETURN_IF_ERROR(ValidateStudioConfig(config));
   StudioOptions opts = config.options;
   opts.root = config.root;
@@ -531,9 +535,16 @@ absl::StatusOr<std::unique_ptr<Studio>> BuildStudio(const StudioConfig& config, 
     c.where = where;
     c.log = studio->device_log();
     c.shared = sim_studio;
+    c.replay = replay;
     return c;
   };
+  // A replay builds only backends that can read their device's log instead of the hardware.
+  auto replayable = [&](const Backend* b, const std::string& where) -> absl::Status {
+    if (replay == nullptr || b->replays) return absl::OkStatus();
+    return absl::UnimplementedError(absl::StrCat(where, ".backend ", b->name, " cannot be replayed yet"));
+  };
   DUET_ASSIGN_OR_RETURN(const Backend* hb, backends.Find(BackendRole::kHouse, config.house_backend));
+  DUET_RETURN_IF_ERROR(replayable(hb, "house"));
   if (!hb->make_timecode) return absl::InvalidArgumentError(absl::StrCat("house.backend ", hb->name, " makes no timecode"));
   DUET_ASSIGN_OR_RETURN(std::unique_ptr<TimecodeDevice> tc, hb->make_timecode(context("house-tc", config.house_block, "house")));
   studio->SetTimecodeDevice(std::move(tc));
@@ -543,6 +554,7 @@ absl::StatusOr<std::unique_ptr<Studio>> BuildStudio(const StudioConfig& config, 
     const std::string rig_name = i < config.rig_backends.size() ? config.rig_backends[i] : "sim";
     DUET_ASSIGN_OR_RETURN(const Backend* mb, backends.Find(BackendRole::kMics, mics_name));
     DUET_ASSIGN_OR_RETURN(const Backend* rb, backends.Find(BackendRole::kRig, rig_name));
+    DUET_RETURN_IF_ERROR(replayable(rb, absl::StrCat("actors[", i, "].video")));
     // Microphones a rig of their own backend carries come with it; beside another rig they
     // are a device of their own, where the backend can make one.
     const bool carried = mb->carried_by_rig && mics_name == rig_name;
@@ -565,6 +577,7 @@ absl::StatusOr<std::unique_ptr<Studio>> BuildStudio(const StudioConfig& config, 
     for (auto& d : rig_devices) studio->AddDevice(std::move(d));
     if (has_phone) {
       DUET_ASSIGN_OR_RETURN(const Backend* pb, backends.Find(BackendRole::kPhone, config.phone_backends[i]));
+      DUET_RETURN_IF_ERROR(replayable(pb, absl::StrCat("actors[", i, "].phone")));
       BackendContext pc = context(rig.actor + "/phone", config.phone_blocks[i], absl::StrCat("actors[", i, "].phone"));
       pc.actor = rig.actor;
       pc.actor_index = static_cast<int>(i);
@@ -573,6 +586,7 @@ absl::StatusOr<std::unique_ptr<Studio>> BuildStudio(const StudioConfig& config, 
       studio->AddDevice(std::move(phone));
     }
     if (!carried) {
+      DUET_RETURN_IF_ERROR(replayable(mb, absl::StrCat("actors[", i, "].mics")));
       BackendContext mc = context(rig.actor + "/mics", i < config.mics_blocks.size() ? config.mics_blocks[i] : json::object(),
                                   absl::StrCat("actors[", i, "].mics"));
       mc.actor = rig.actor;
@@ -589,12 +603,14 @@ absl::StatusOr<std::unique_ptr<Studio>> BuildStudio(const StudioConfig& config, 
   }
   if (!config.ltc_out_backend.empty()) {
     DUET_ASSIGN_OR_RETURN(const Backend* ob, backends.Find(BackendRole::kLtcOut, config.ltc_out_backend));
+    DUET_RETURN_IF_ERROR(replayable(ob, "ltc_out"));
     if (!ob->make_follower) return absl::InvalidArgumentError(absl::StrCat("ltc_out.backend ", ob->name, " makes no output"));
     DUET_ASSIGN_OR_RETURN(std::unique_ptr<HouseFollower> follower,
                           ob->make_follower(context("ltc-out", config.ltc_out_block, "ltc_out")));
     studio->AddHouseFollower(std::move(follower));
   }
   DUET_ASSIGN_OR_RETURN(const Backend* mob, backends.Find(BackendRole::kMocap, config.mocap_backend));
+  DUET_RETURN_IF_ERROR(replayable(mob, "mocap"));
   if (!mob->make_devices) return absl::InvalidArgumentError(absl::StrCat("mocap.backend ", mob->name, " makes no mocap"));
   BackendContext moc = context("mocap", config.mocap_block, "mocap");
   moc.actors = opts.actors;

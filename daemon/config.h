@@ -69,8 +69,11 @@ std::vector<ProbeEntry> ConfiguredRigs(const StudioConfig& config, const std::ve
 // studio's ground truth, for tests that script it.
 absl::StatusOr<std::unique_ptr<Studio>> BuildStudio(const StudioConfig& config, const Clock* clock,
                                                     std::shared_ptr<sim::SimWorld>* world = nullptr);
+// With `replay`, every device is built on its log (duet/drivers/replay.h) instead of its hardware;
+// UNIMPLEMENTED naming a backend that cannot be replayed.
 absl::StatusOr<std::unique_ptr<Studio>> BuildStudio(const StudioConfig& config, const Clock* clock,
                                                     const BackendRegistry& backends,
-                                                    std::shared_ptr<sim::SimWorld>* world);
+                                                    std::shared_ptr<sim::SimWorld>* world,
+                                                    const ReplaySource* replay = nullptr);
 
 }  // namespace duet

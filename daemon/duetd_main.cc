@@ -11,6 +11,7 @@
 #include "CLI/CLI.hpp"
 #include "daemon/config.h"
 #include "daemon/preview/preview_worker.h"
+#include "daemon/replay/replay.h"
 #include "daemon/service/foxglove_bridge.h"
 #include "daemon/service/phones.h"
 #include "daemon/service/server.h"
@@ -45,6 +46,40 @@ int PrintProbe(bool as_json, const duet::StudioConfig* config) {
   return 0;
 }
 
+// duetd --replay: 0 when every replayed take completed, 1 when the replay could not run or a take
+// did not complete.
+int Replay(const std::string& dir, const std::string& root, const std::string& config_path, bool device_log) {
+  if (root.empty()) {
+    std::fprintf(stderr, "duetd: --replay needs --root, the folder the replayed takes go to\n");
+    return 2;
+  }
+  duet::ReplayOptions o;
+  o.log_dir = dir;
+  o.root = root;
+  o.device_log = device_log;
+  if (!config_path.empty()) {
+    auto text = duet::ReadFileToString(config_path);
+    if (!text.ok()) {
+      std::fprintf(stderr, "duetd: %s\n", std::string(text.status().message()).c_str());
+      return 1;
+    }
+    o.config_json = *text;
+  }
+  auto r = duet::RunReplay(o);
+  if (!r.ok()) {
+    std::fprintf(stderr, "duetd: replay %s: %s\n", dir.c_str(), std::string(r.status().message()).c_str());
+    return 1;
+  }
+  bool all_complete = !r->takes.empty();
+  for (const auto& t : r->takes) {
+    std::printf("%s %s %s\n", t.id.c_str(), t.state.c_str(), t.path.c_str());
+    all_complete = all_complete && t.state == "complete";
+  }
+  std::printf("replayed %zu records and %zu commands: %.2f s of studio time in %.2f s\n", r->records, r->commands,
+              static_cast<double>(r->virtual_ns) / 1e9, r->wall_s);
+  return all_complete ? 0 : 1;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -67,6 +102,11 @@ int main(int argc, char** argv) {
   bool probe = false, probe_json = false;
   app.add_flag("--probe", probe, "print the ALSA, MIDI, V4L2, HID and USB devices this machine offers, with config lines, and exit");
   app.add_flag("--json", probe_json, "with --probe: one JSON document");
+  std::string replay_dir;
+  bool replay_log = false;
+  app.add_option("--replay", replay_dir,
+                 "replay a take's device logs (the take folder or its devicelog/) into --root on virtual time, and exit");
+  app.add_flag("--replay-device-log", replay_log, "with --replay: log the replay's own seams into the replayed takes");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -74,6 +114,7 @@ int main(int argc, char** argv) {
   }
   spdlog::set_level(spdlog::level::from_str(log_level));
   if (probe && config_path.empty()) return PrintProbe(probe_json, nullptr);
+  if (!replay_dir.empty()) return Replay(replay_dir, root, config_path, replay_log);
 
   // Signals are taken by sigwait below; block them before any thread exists.
   sigset_t signals;

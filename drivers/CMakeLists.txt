@@ -20,6 +20,7 @@ add_library(duet_drivers STATIC
   alsa/mics_device.cc
   alsa/pcm_capture.cc
   base/device_log.cc
+  base/replay.cc
   livelink/afc.cc
   livelink/csv.cc
   livelink/osc_reply.cc

@@ -289,11 +289,13 @@ void RegisterHardwareBackends(BackendRegistry* registry) {
     }
     return absl::OkStatus();
   };
+  vicon.replays = true;
   vicon.make_devices = [](const BackendContext& c) -> absl::StatusOr<std::vector<std::unique_ptr<Device>>> {
     auto at = ViconEndpointFrom(c.block, c.where);
     if (!at.ok()) return at.status();
     auto rx = MakeViconDevice("mocap", at->first, at->second, c.rate, c.mocap_objects, c.clock, c.block.value("source", ""),
-                              SeamOf(c.log, "mocap", "udp", kDatagramSchema));
+                              SeamOf(c.log, "mocap", "udp", kDatagramSchema),
+                              c.replay != nullptr ? c.replay->For("mocap") : nullptr);
     if (!rx.ok()) return rx.status();
     std::vector<std::unique_ptr<Device>> devices;
     devices.push_back(std::move(*rx));

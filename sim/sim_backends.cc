@@ -9,6 +9,13 @@ namespace {
 
 const SimStudio* StudioOf(const BackendContext& c) { return static_cast<const SimStudio*>(c.shared.get()); }
 
+// The device `live` would be, live or (with c.replay) replayed from its log; its seams logged
+// either way. `live` is only built for its streams when replaying, never started.
+std::unique_ptr<Device> LiveOrReplayed(const BackendContext& c, std::unique_ptr<Device> live) {
+  if (c.replay != nullptr) live = ReplayedSimDevice(live->info(), c.replay->For(live->info().id), c.clock);
+  return WithSeamLog(std::move(live), c.log, c.clock);
+}
+
 absl::Status CheckNumber(const nlohmann::json& b, const std::string& w, const char* key, double lo, double hi) {
   if (!b.contains(key)) return absl::OkStatus();
   if (!b.at(key).is_number()) return absl::InvalidArgumentError(absl::StrCat(w, ".", key, ": must be a number"));
@@ -24,6 +31,7 @@ void RegisterSimBackends(BackendRegistry* registry) {
   house.name = "sim";
   house.role = BackendRole::kHouse;
   house.keys = {"drift_ppm", "jitter_ms"};
+  house.replays = true;
   house.validate = [](const nlohmann::json& b, const std::string& w) -> absl::Status {
     for (const char* k : {"drift_ppm", "jitter_ms"}) {
       if (b.contains(k) && !b.at(k).is_number()) return absl::InvalidArgumentError(absl::StrCat(w, ".", k, ": must be a number"));
@@ -36,7 +44,9 @@ void RegisterSimBackends(BackendRegistry* registry) {
   house.make_timecode = [](const BackendContext& c) -> absl::StatusOr<std::unique_ptr<TimecodeDevice>> {
     const SimStudio* studio = StudioOf(c);
     if (studio == nullptr) return absl::FailedPreconditionError("sim house timecode without a simulated studio");
-    return WithSeamLog(MakeSimTimecodeGenerator(studio->world), c.log, c.clock);
+    std::unique_ptr<TimecodeDevice> tc = MakeSimTimecodeGenerator(studio->world);
+    if (c.replay != nullptr) tc = ReplayedSimTimecode(tc->info(), c.replay->For(tc->info().id), c.clock);
+    return WithSeamLog(std::move(tc), c.log, c.clock);
   };
   (void)registry->Register(std::move(house));
 
@@ -46,6 +56,7 @@ void RegisterSimBackends(BackendRegistry* registry) {
   mics.name = "sim";
   mics.role = BackendRole::kMics;
   mics.carried_by_rig = true;
+  mics.replays = true;
   mics.make_device = [](const BackendContext& c) -> absl::StatusOr<std::unique_ptr<Device>> {
     const SimStudio* studio = StudioOf(c);
     if (studio == nullptr || c.actor_index < 0 || static_cast<size_t>(c.actor_index) >= studio->rigs.size()) {
@@ -54,7 +65,7 @@ void RegisterSimBackends(BackendRegistry* registry) {
     RigConfig config = studio->rigs[static_cast<size_t>(c.actor_index)];
     config.video = false;
     config.audio = true;
-    return WithSeamLog(MakeSimHeadRig(studio->world, std::move(config), c.actor_index), c.log, c.clock);
+    return LiveOrReplayed(c, MakeSimHeadRig(studio->world, std::move(config), c.actor_index));
   };
   (void)registry->Register(std::move(mics));
 
@@ -63,6 +74,7 @@ void RegisterSimBackends(BackendRegistry* registry) {
   Backend rig;
   rig.name = "sim";
   rig.role = BackendRole::kRig;
+  rig.replays = true;
   rig.make_devices = [](const BackendContext& c) -> absl::StatusOr<std::vector<std::unique_ptr<Device>>> {
     const SimStudio* studio = StudioOf(c);
     if (studio == nullptr || c.actor_index < 0 || static_cast<size_t>(c.actor_index) >= studio->rigs.size()) {
@@ -72,7 +84,7 @@ void RegisterSimBackends(BackendRegistry* registry) {
     config.audio = c.rig_carries_mics;
     config.face = !c.rig_has_phone;
     std::vector<std::unique_ptr<Device>> out;
-    out.push_back(WithSeamLog(MakeSimHeadRig(studio->world, std::move(config), c.actor_index), c.log, c.clock));
+    out.push_back(LiveOrReplayed(c, MakeSimHeadRig(studio->world, std::move(config), c.actor_index)));
     return out;
   };
   (void)registry->Register(std::move(rig));
@@ -82,6 +94,7 @@ void RegisterSimBackends(BackendRegistry* registry) {
   mocap.name = "sim";
   mocap.role = BackendRole::kMocap;
   mocap.keys = {"host", "port", "latency_ms", "packet_jitter_ms"};
+  mocap.replays = true;
   mocap.validate = [](const nlohmann::json& b, const std::string& w) -> absl::Status {
     if (auto at = ViconEndpointFrom(b, w); !at.ok()) return at.status();
     if (absl::Status s = CheckNumber(b, w, "latency_ms", 0, 50); !s.ok()) return s;
@@ -93,8 +106,14 @@ void RegisterSimBackends(BackendRegistry* registry) {
     auto at = ViconEndpointFrom(c.block, c.where);
     if (!at.ok()) return at.status();
     auto rx = MakeViconDevice("mocap", at->first, at->second, c.rate, c.mocap_objects, c.clock, "",
-                              SeamOf(c.log, "mocap", "udp", kDatagramSchema));
+                              SeamOf(c.log, "mocap", "udp", kDatagramSchema),
+                              c.replay != nullptr ? c.replay->For("mocap") : nullptr);
     if (!rx.ok()) return rx.status();
+    if (c.replay != nullptr) {  // the logged datagrams stand in for the simulated Tracker
+      std::vector<std::unique_ptr<Device>> out;
+      out.push_back(std::move(*rx));
+      return out;
+    }
     ViconDevice* receiver = rx->get();
     MocapConfig config = studio->mocap;
     config.rate = c.rate;

@@ -150,7 +150,121 @@ class LoggedTimecode final : public TimecodeDevice {
   std::unique_ptr<LoggedTimecodeOutput> output_;
 };
 
+// A logged simulated device, pushing what its seams logged.
+class ReplayedDevice final : public Device {
+ public:
+  ReplayedDevice(DeviceInfo info, const DeviceReplay* replay, const Clock* clock)
+      : info_(std::move(info)), replay_(replay), clock_(clock) {}
+  ~ReplayedDevice() override { Stop(); }
+  const DeviceInfo& info() const override { return info_; }
+  absl::Status Start(const StreamOutputs& outputs) override {
+    outputs_.clear();
+    for (const StreamDescriptor& d : info_.streams) {
+      auto out = outputs.For(d.name);
+      if (!out.ok()) return out.status();
+      outputs_[d.name] = {*out, d.kind};
+    }
+    feeder_.Start(clock_, replay_, [this](const ReplayRecord& r) { Feed(r); });
+    return absl::OkStatus();
+  }
+  void Stop() override { feeder_.Stop(); }
+
+ private:
+  struct Bound {
+    StreamOutput* output;
+    StreamKind kind;
+  };
+
+  void Feed(const ReplayRecord& r) {
+    if (r.seam == "frames") {
+      dl::SimFrame m;
+      if (!m.ParseFromString(r.data)) return;
+      auto it = outputs_.find(m.stream());
+      if (it == outputs_.end()) return;
+      auto fill = [&](CapturedFrame& f) {
+        f.sequence = m.sequence();
+        f.timestamp_ns = m.timestamp_ns();
+        f.timecode_frame = m.timecode_frame();
+      };
+      if (it->second.kind == StreamKind::kFace) {
+        auto f = std::make_shared<FaceFrame>();
+        fill(*f);
+        for (size_t i = 0; i < f->weights.size() && i < static_cast<size_t>(m.weights_size()); ++i) f->weights[i] = m.weights(static_cast<int>(i));
+        it->second.output->PushFace(std::move(f));
+      } else {
+        auto f = std::make_shared<ImageFrame>();
+        fill(*f);
+        f->data = std::move(*m.mutable_payload());
+        it->second.output->PushImage(std::move(f));
+      }
+    } else if (r.seam == "audio") {
+      dl::SimAudio m;
+      if (!m.ParseFromString(r.data)) return;
+      auto it = outputs_.find(m.stream());
+      if (it == outputs_.end()) return;
+      auto a = std::make_shared<CapturedAudio>();
+      a->first_sample = m.first_sample();
+      a->timestamp_ns = m.timestamp_ns();
+      a->channels = static_cast<int>(m.channels());
+      const std::string& b = m.payload();
+      a->samples.resize(b.size() / 4);
+      for (size_t i = 0; i < a->samples.size(); ++i) {
+        const auto* p = reinterpret_cast<const unsigned char*>(b.data() + 4 * i);
+        a->samples[i] = static_cast<int32_t>(static_cast<uint32_t>(p[0]) | static_cast<uint32_t>(p[1]) << 8 |
+                                             static_cast<uint32_t>(p[2]) << 16 | static_cast<uint32_t>(p[3]) << 24);
+      }
+      it->second.output->PushAudio(std::move(a));
+    } else if (r.seam == "events") {
+      dl::SeamEvent m;
+      if (!m.ParseFromString(r.data)) return;
+      // Logged as "<stream>: <detail>".
+      const size_t colon = m.detail().find(": ");
+      if (colon == std::string::npos) return;
+      auto it = outputs_.find(m.detail().substr(0, colon));
+      if (it == outputs_.end()) return;
+      it->second.output->ReportFault(m.detail().substr(colon + 2), m.what() == "lost");
+    }
+  }
+
+  const DeviceInfo info_;
+  const DeviceReplay* const replay_;
+  const Clock* const clock_;
+  std::map<std::string, Bound> outputs_;
+  ReplayFeeder feeder_;
+};
+
+class ReplayedTimecode final : public TimecodeDevice {
+ public:
+  ReplayedTimecode(DeviceInfo info, const DeviceReplay* replay, const Clock* clock)
+      : info_(std::move(info)), replay_(replay), clock_(clock) {}
+  ~ReplayedTimecode() override { Stop(); }
+  const DeviceInfo& info() const override { return info_; }
+  absl::Status Start(TimecodeOutput* output) override {
+    feeder_.Start(clock_, replay_, [output](const ReplayRecord& r) {
+      dl::SimTimecode m;
+      if (r.seam != "timecode" || !m.ParseFromString(r.data)) return;
+      output->PushTimecode(m.house_frame(), m.timestamp_ns());
+    });
+    return absl::OkStatus();
+  }
+  void Stop() override { feeder_.Stop(); }
+
+ private:
+  const DeviceInfo info_;
+  const DeviceReplay* const replay_;
+  const Clock* const clock_;
+  ReplayFeeder feeder_;
+};
+
 }  // namespace
+
+std::unique_ptr<Device> ReplayedSimDevice(DeviceInfo info, const DeviceReplay* replay, const Clock* clock) {
+  return std::make_unique<ReplayedDevice>(std::move(info), replay, clock);
+}
+
+std::unique_ptr<TimecodeDevice> ReplayedSimTimecode(DeviceInfo info, const DeviceReplay* replay, const Clock* clock) {
+  return std::make_unique<ReplayedTimecode>(std::move(info), replay, clock);
+}
 
 std::unique_ptr<Device> WithSeamLog(std::unique_ptr<Device> device, DeviceLogSink* sink, const Clock* clock) {
   if (sink == nullptr) return device;

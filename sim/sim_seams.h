@@ -8,6 +8,7 @@
 #include "duet/base/clock.h"
 #include "duet/drivers/device.h"
 #include "duet/drivers/device_log.h"
+#include "duet/drivers/replay.h"
 
 namespace duet::sim {
 
@@ -16,5 +17,11 @@ std::unique_ptr<Device> WithSeamLog(std::unique_ptr<Device> device, DeviceLogSin
 // `device`'s readings logged to `sink` (seam "timecode").
 std::unique_ptr<TimecodeDevice> WithSeamLog(std::unique_ptr<TimecodeDevice> device, DeviceLogSink* sink,
                                             const Clock* clock);
+
+// Replay: a device of `info`'s streams (the simulated device the log was made of) that pushes
+// the logged frames, periods and faults of `replay` at their arrival times.
+std::unique_ptr<Device> ReplayedSimDevice(DeviceInfo info, const DeviceReplay* replay, const Clock* clock);
+// Likewise for the house timecode generator's readings.
+std::unique_ptr<TimecodeDevice> ReplayedSimTimecode(DeviceInfo info, const DeviceReplay* replay, const Clock* clock);
 
 }  // namespace duet::sim

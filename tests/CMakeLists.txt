@@ -49,6 +49,12 @@ duet_test_tier(duet_alsa_tests SERIAL
   LABELS sim)
 add_dependencies(duet_alsa_tests duet_ltc_gen duetd)
 
+# Replay of device logs on virtual time: the live take it records first keeps real time, alone.
+duet_test_tier(duet_replay_tests SERIAL
+  SOURCES sim/replay_test.cc
+  LIBS duet_replay
+  LABELS replay)
+
 # Capture under load (both cores busy): alone.
 duet_test_tier(duet_throughput_tests SERIAL
   SOURCES sim/throughput_test.cc

@@ -138,7 +138,8 @@ absl::StatusOr<std::unique_ptr<BwfWriter>> BwfWriter::Create(const std::string& 
   CopyField(bext.description, sizeof bext.description, info.description);
   CopyField(bext.originator, sizeof bext.originator, info.originator);
   CopyField(bext.originator_reference, sizeof bext.originator_reference, info.originator_reference);
-  const std::time_t now = std::time(nullptr);
+  const std::time_t now = info.origination_utc_ns != 0 ? static_cast<std::time_t>(info.origination_utc_ns / 1000000000)
+                                                      : std::time(nullptr);
   std::tm tm{};
   localtime_r(&now, &tm);
   CopyField(bext.origination_date, sizeof bext.origination_date,

@@ -38,6 +38,8 @@ struct BwfInfo {
   std::string take;
   std::string track_name;
   std::string note;
+  // The origination date and time (local), ns since the epoch; 0: when the file is created.
+  int64_t origination_utc_ns = 0;
 };
 
 // Not thread-safe: owned by one writer thread.

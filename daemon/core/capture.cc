@@ -84,7 +84,8 @@ CaptureStream::CaptureStream(StreamDescriptor descriptor, double preroll_s, doub
       frames_(descriptor_.kind == StreamKind::kAudio ? 1 : RingCapacity(descriptor_, preroll_s)),
       audio_(descriptor_.kind == StreamKind::kAudio ? RingCapacity(descriptor_, preroll_s) : 1),
       timeline_(StreamTimelineOptions(descriptor_, fit_window_s)),
-      indexer_(descriptor_.counter_bits, 1e9 / std::max(descriptor_.rate.value(), 1e-9), descriptor_.timestamps) {}
+      indexer_(descriptor_.counter_bits, 1e9 / std::max(descriptor_.rate.value(), 1e-9), descriptor_.timestamps),
+      history_(RingCapacity(descriptor_, preroll_s)) {}
 
 void CaptureStream::ObserveLocked(int64_t x, MonoNs y, bool* regained) {
   timeline_.Add(x, y);
@@ -93,6 +94,14 @@ void CaptureStream::ObserveLocked(int64_t x, MonoNs y, bool* regained) {
     stats_.fault.clear();
     *regained = true;
   }
+}
+
+FitSnapshot CaptureStream::SnapshotLocked() const {
+  FitSnapshot s;
+  if (timeline_.map()) s.fit = ToRecord(*timeline_.map(), timeline_.quality(), method_);
+  s.timeline = timeline_.stats();
+  s.counter = indexer_.stats();
+  return s;
 }
 
 void CaptureStream::NotifyRegained(bool regained) {
@@ -131,6 +140,7 @@ void CaptureStream::PushFrame(std::shared_ptr<const CapturedFrame> frame) {
     // Pushed under the lock so the ring holds frames in index order.
     for (IndexedFrame& f : indexer_.Add(std::move(frame), timeline_.map())) {
       ObserveLocked(f.index, f.frame->timestamp_ns, &regained);
+      history_.Add(f.index, SnapshotLocked());
       frames_.Push(std::make_shared<const IndexedFrame>(std::move(f)));
     }
   }
@@ -145,6 +155,7 @@ void CaptureStream::PushAudio(std::shared_ptr<const CapturedAudio> audio) {
     ++stats_.received;
     stats_.last_arrival_ns = clock_->Now();
     ObserveLocked(audio->first_sample, audio->timestamp_ns, &regained);
+    history_.Add(audio->first_sample, SnapshotLocked());
   }
   audio_.Push(std::move(audio));
   NotifyRegained(regained);
@@ -175,6 +186,11 @@ ClockFitRecord CaptureStream::fit_record() const {
   std::lock_guard<std::mutex> lock(mu_);
   if (!timeline_.map()) return {};
   return ToRecord(*timeline_.map(), timeline_.quality(), method_);
+}
+
+std::optional<FitSnapshot> CaptureStream::FitAt(int64_t index) const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return history_.At(index);
 }
 
 StreamStats CaptureStream::stats() const {

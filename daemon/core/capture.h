@@ -14,6 +14,7 @@
 #include <string>
 
 #include "absl/base/thread_annotations.h"
+#include "daemon/core/fit_history.h"
 #include "daemon/core/frame_index.h"
 #include "daemon/core/manifest.h"
 #include "duet/base/clock.h"
@@ -66,6 +67,9 @@ class CaptureStream final : public StreamOutput {
   // Stream index (continuous frame index, or sample index) -> monotonic ns.
   std::optional<LinearMap> fit() const;
   ClockFitRecord fit_record() const;
+  // The fit, the gate's and the counter's counts as the item of stream index `index` left them
+  // (FitHistory::At); nullopt once that item is older than the ring.
+  std::optional<FitSnapshot> FitAt(int64_t index) const;
   StreamStats stats() const;
 
  private:
@@ -76,6 +80,7 @@ class CaptureStream final : public StreamOutput {
   bool Accepts(bool kind_matches, const char* pushed);
   // Feeds one timestamp to the gate; counts the arrival.
   void ObserveLocked(int64_t x, MonoNs y, bool* regained) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  FitSnapshot SnapshotLocked() const ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void NotifyRegained(bool regained);
 
   const StreamDescriptor descriptor_;
@@ -88,6 +93,7 @@ class CaptureStream final : public StreamOutput {
   TimelineTracker timeline_ ABSL_GUARDED_BY(mu_);
   FrameIndexer indexer_ ABSL_GUARDED_BY(mu_);
   StreamStats stats_ ABSL_GUARDED_BY(mu_);
+  FitHistory history_ ABSL_GUARDED_BY(mu_);
 };
 
 }  // namespace duet

@@ -8,6 +8,7 @@
 #include "absl/strings/str_cat.h"
 #include "daemon/bundle/mcap.h"
 #include "daemon/core/foxglove_convert.h"
+#include "duet/base/file.h"
 #include "duet/base/status_macros.h"
 #include "duet/devicelog/v1/devicelog.pb.h"
 #include "spdlog/spdlog.h"
@@ -19,12 +20,6 @@ namespace fs = std::filesystem;
 
 // A log's open chunk reaches the disk this often, so a crash loses at most this much of it.
 constexpr int64_t kLogFlushNs = 1000 * kNsPerMs;
-
-int64_t UtcMinusMonotonicNs(const Clock* clock) {
-  const int64_t utc = std::chrono::duration_cast<std::chrono::nanoseconds>(
-                          std::chrono::system_clock::now().time_since_epoch()).count();
-  return utc - clock->Now();
-}
 
 }  // namespace
 
@@ -61,7 +56,7 @@ class DeviceLogHub::HubSeam final : public SeamLog {
 };
 
 DeviceLogHub::DeviceLogHub(const Clock* clock, DeviceLogOptions options)
-    : clock_(clock), options_(std::move(options)) {
+    : clock_(clock), utc_minus_mono_ns_(clock->UtcNs() - clock->Now()), options_(std::move(options)) {
   logging_.store(options_.always);
 }
 
@@ -127,7 +122,10 @@ absl::StatusOr<std::unique_ptr<DeviceLogTake>> DeviceLogHub::BeginTake(const std
   std::error_code ec;
   fs::create_directories(dir, ec);
   if (ec) return absl::InternalError(absl::StrCat("cannot create ", dir, ": ", ec.message()));
-  std::unique_ptr<DeviceLogTake> take(new DeviceLogTake(this, dir, from_ns, UtcMinusMonotonicNs(clock_), release));
+  if (!options_.config_json.empty()) {
+    DUET_RETURN_IF_ERROR(WriteFileAtomically(dir + "/config.json", options_.config_json));
+  }
+  std::unique_ptr<DeviceLogTake> take(new DeviceLogTake(this, dir, from_ns, utc_minus_mono_ns_, release));
   {
     std::lock_guard<std::mutex> lock(mu_);
     for (const auto& item : preroll_) {
@@ -136,7 +134,7 @@ absl::StatusOr<std::unique_ptr<DeviceLogTake>> DeviceLogHub::BeginTake(const std
     takes_.push_back(take.get());
     stats_.takes_open = static_cast<int>(takes_.size());
   }
-  take->thread_ = std::thread([t = take.get()] { t->Run(); });
+  take->thread_ = StartClockThread(clock_, [t = take.get()] { t->Run(); });
   return take;
 }
 
@@ -170,7 +168,7 @@ void DeviceLogTake::Push(std::shared_ptr<const Item> item) {
   }
   queued_bytes_ += bytes;
   queue_.push_back(std::move(item));
-  cv_.notify_one();
+  hub_->clock_->NotifyAll(cv_);
 }
 
 void DeviceLogTake::Run() {
@@ -180,7 +178,8 @@ void DeviceLogTake::Run() {
     bool finishing = false;
     {
       std::unique_lock<std::mutex> lock(mu_);
-      cv_.wait_for(lock, std::chrono::milliseconds(200), [&] { return !queue_.empty() || finishing_; });
+      WaitUntilOr(*hub_->clock_, lock, cv_, hub_->clock_->Now() + 200 * kNsPerMs,
+                  [&] { return !queue_.empty() || finishing_; });
       batch.swap(queue_);
       queued_bytes_ = 0;
       until = until_ns_;
@@ -204,7 +203,7 @@ void DeviceLogTake::Run() {
       std::lock_guard<std::mutex> lock(mu_);
       if (queue_.empty()) {
         done_ = true;
-        cv_.notify_all();
+        hub_->clock_->NotifyAll(cv_);
         return;
       }
     }
@@ -295,7 +294,7 @@ absl::Status DeviceLogTake::Finish(MonoNs until_ns, std::vector<DeviceLogRecord>
     std::unique_lock<std::mutex> lock(mu_);
     until_ns_ = until_ns;
     finishing_ = true;
-    cv_.notify_all();
+    hub_->clock_->NotifyAll(cv_);
     cv_.wait(lock, [&] { return done_; });
     dropped = dropped_;
   }

@@ -31,6 +31,9 @@ struct DeviceLogOptions {
   int64_t max_queue_bytes = 256 << 20;    // per take log: records waiting for its writer
   mcap::Compression compression = mcap::Compression::kZstd;
   int zstd_level = 1;
+  // The config the studio was built from (JSON), written beside each take's logs as
+  // devicelog/config.json, so that a replay builds the same studio. Empty: none written.
+  std::string config_json;
 };
 
 struct DeviceLogStats {
@@ -107,6 +110,10 @@ class DeviceLogHub final : public DeviceLogSink {
                                                            bool release = false);
 
   DeviceLogStats stats() const;
+  // Wall time minus the clock's monotonic time, read once when the hub was made: the offset the
+  // logs record and every wall-clock field of the studio's takes uses, so a replay on a virtual
+  // clock carrying it dates its takes as the original did.
+  int64_t utc_minus_mono_ns() const { return utc_minus_mono_ns_; }
   const DeviceLogOptions& options() const { return options_; }
 
  private:
@@ -122,6 +129,7 @@ class DeviceLogHub final : public DeviceLogSink {
   void UpdateLogging() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
 
   const Clock* clock_;
+  const int64_t utc_minus_mono_ns_;
   const DeviceLogOptions options_;
   std::atomic<bool> logging_{false};
   mutable std::mutex mu_;

@@ -47,7 +47,8 @@ const char* HouseClockEventName(HouseClockEvent::Type t) {
 }
 
 HouseClock::HouseClock(FrameRate rate, const Clock* clock, HouseClockOptions options)
-    : rate_(rate), clock_(clock), options_(options), tracker_(TrackerOptions(rate, options)) {}
+    : rate_(rate), clock_(clock), options_(options), tracker_(TrackerOptions(rate, options)),
+      history_(static_cast<size_t>(std::ceil(options.window_s * rate.fps())) + 16) {}
 
 void HouseClock::SetTimestampKind(TimestampKind kind) {
   std::lock_guard<std::mutex> lock(mu_);
@@ -80,6 +81,10 @@ void HouseClock::PushTimecode(int64_t house_frame, MonoNs timestamp_ns) {
   }
   const bool was_held_jump = tracker_.jump_deferred();
   const TimelineVerdict v = tracker_.Add(house_frame, timestamp_ns);
+  FitSnapshot snapshot;
+  snapshot.fit = FitRecordLocked();
+  snapshot.timeline = tracker_.stats();
+  history_.Add(house_frame, std::move(snapshot));
   if (v == TimelineVerdict::kDiscontinuity) {
     Record(HouseClockEvent::Type::kDiscontinuity, timestamp_ns,
            absl::StrCat("timecode jumped to frame ", house_frame, "; re-locked"));
@@ -124,6 +129,15 @@ double HouseClock::drift_ppm() const {
 
 ClockFitRecord HouseClock::fit_record() const {
   std::lock_guard<std::mutex> lock(mu_);
+  return FitRecordLocked();
+}
+
+std::optional<FitSnapshot> HouseClock::FitAt(int64_t frame) const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return history_.At(frame);
+}
+
+ClockFitRecord HouseClock::FitRecordLocked() const {
   if (!tracker_.map()) return {};
   return ToRecord(*tracker_.map(), tracker_.quality(),
                   options_.timestamps == TimestampKind::kStamped ? FitMethod::kRobust : FitMethod::kLowerEnvelope);

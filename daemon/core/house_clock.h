@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "absl/base/thread_annotations.h"
+#include "daemon/core/fit_history.h"
 #include "daemon/core/manifest.h"
 #include "duet/base/clock.h"
 #include "duet/base/timecode.h"
@@ -72,6 +73,9 @@ class HouseClock final : public TimecodeOutput, public HouseTime {
   std::optional<double> MonoOfFrame(double frame) const override;
   double drift_ppm() const;
   ClockFitRecord fit_record() const;
+  // The fit as the reading of house frame `frame` left it (FitHistory::At); nullopt until a
+  // later reading came, and once it is older than the fit window.
+  std::optional<FitSnapshot> FitAt(int64_t frame) const;
   HouseClockStats stats() const;
 
   // While held (a take is recording), a confirmed jump does not replace the line.
@@ -84,6 +88,7 @@ class HouseClock final : public TimecodeOutput, public HouseTime {
 
  private:
   LockState LockLocked(MonoNs now) const ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  ClockFitRecord FitRecordLocked() const ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void Record(HouseClockEvent::Type type, MonoNs at, std::string detail)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
 
@@ -92,6 +97,7 @@ class HouseClock final : public TimecodeOutput, public HouseTime {
   HouseClockOptions options_ ABSL_GUARDED_BY(mu_);
   mutable std::mutex mu_;
   TimelineTracker tracker_ ABSL_GUARDED_BY(mu_);
+  FitHistory history_ ABSL_GUARDED_BY(mu_);
   MonoNs last_reading_ns_ ABSL_GUARDED_BY(mu_) = 0;
   int64_t readings_ ABSL_GUARDED_BY(mu_) = 0;
   LockState reported_ ABSL_GUARDED_BY(mu_) = LockState::kNoSignal;

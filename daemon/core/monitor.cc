@@ -102,7 +102,7 @@ LiveMonitor::~LiveMonitor() {
     std::lock_guard<std::mutex> lock(mu_);
     stopping_ = true;
   }
-  cv_.notify_all();
+  clock_->NotifyAll(cv_);
   if (thread_.joinable()) thread_.join();
   if (pictures_.joinable()) pictures_.join();
 }

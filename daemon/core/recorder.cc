@@ -65,6 +65,7 @@ struct TakeTiming {
   FrameRate house;
   HouseClock* clock_map = nullptr;
   int64_t start_frame = 0;
+  int64_t start_utc_ns = 0;
   // Set once by SetStop. Writers read it after draining their ring: whatever they drained
   // arrived before the stop was decided, so none of it can lie past the stop frame.
   const std::atomic<int64_t>* stop = nullptr;
@@ -106,8 +107,26 @@ class StreamWriter {
     return StreamLost(t.clock_map->MonoOfFrame(static_cast<double>(*stop_frame)), now, last_data_ns_, t.timeout_ns);
   }
 
-  // The clock fit's record, with what its gate and the counter did since the take opened.
+  // Called for each item written (stream index `index`): the fit as the take's items left it.
+  void NoteFit(int64_t index) {
+    std::optional<FitSnapshot> s = stream_->FitAt(index);
+    if (!s) return;
+    if (!first_fit_) first_fit_ = s;
+    last_fit_ = std::move(s);
+  }
+
+  // The clock fit's record, with what its gate and the counter did during the take: as the
+  // last item written left them, so the record follows from the items alone (replay); the fit as
+  // it stands now for a stream that wrote nothing.
   void FillFit(StreamRecord* r) const {
+    if (first_fit_ && last_fit_) {
+      r->clock_fit = last_fit_->fit;
+      r->clock_fit.outliers = last_fit_->timeline.outliers - first_fit_->timeline.outliers;
+      r->clock_fit.refits = last_fit_->timeline.discontinuities - first_fit_->timeline.discontinuities;
+      r->counter_jumps = last_fit_->counter.jumps - first_fit_->counter.jumps;
+      r->counter_wraps = last_fit_->counter.wraps - first_fit_->counter.wraps;
+      return;
+    }
     r->clock_fit = stream_->fit_record();
     const StreamStats now = stream_->stats();
     r->clock_fit.outliers = now.timeline.outliers - stats_at_open_.timeline.outliers;
@@ -124,6 +143,7 @@ class StreamWriter {
   CaptureStream* stream_;
   const StreamStats stats_at_open_ = stream_->stats();
   MonoNs last_data_ns_ = 0;
+  std::optional<FitSnapshot> first_fit_, last_fit_;  // after the first and the last item written
 };
 
 namespace {
@@ -141,6 +161,7 @@ class FrameWriter final : public StreamWriter {
     grid_ = SlotGrid(d.rate, t.house);
     start_slot_ = grid_.FirstSlot(t.start_frame);
     next_slot_ = start_slot_;
+    chunk_slots_ = std::max<int64_t>(1, std::llround(d.rate.value() * kFlushPeriodNs / 1e9));
     cursor_ = stream_->frames().oldest_seq();
     DUET_ASSIGN_OR_RETURN(auto file, WritableFile::Create(dir_ + "/" + rel_file_, std::move(budget)));
     mcap::WriterOptions options{"", "duet"};
@@ -204,6 +225,7 @@ class FrameWriter final : public StreamWriter {
         if (decision.missing > 0) gaps_.push_back({next_slot_, decision.missing, GapCause()});
         overrun_ = false;
         DUET_RETURN_IF_ERROR(WriteFrame(t, *frame.frame, slot));
+        NoteFit(frame.index);
         next_slot_ = slot + 1;
         if (placed.by_timecode) ++timecode_placed_;
         if (placed.timecode_refused) ++timecode_refused_;
@@ -309,17 +331,24 @@ class FrameWriter final : public StreamWriter {
       first_slot_ = slot;
       first_sequence_ = static_cast<int64_t>(f.sequence);
     }
+    // A chunk holds the slots of one half second of the take: its bounds follow from the frames,
+    // not from when the writer ran, so the same frames make the same file (replay, docs/replay.md).
+    const int64_t period = (slot - start_slot_) / chunk_slots_;
+    if (period != chunk_period_) {
+      DUET_RETURN_IF_ERROR(mcap_->FlushChunk());
+      in_closed_chunks_ = count_;
+      chunk_period_ = period;
+    }
     ++count_;
     return mcap_->WriteParts(channel_, static_cast<uint32_t>(count_ - 1), log_time,
                              static_cast<uint64_t>(f.timestamp_ns), {bytes, payload});
   }
 
-  // Closes the open chunk and makes the file durable (fdatasync), as production does.
+  // Makes the closed chunks durable (fdatasync). The open one closes at its half second's end.
   absl::Status Flush() override {
     if (!mcap_) return absl::OkStatus();
-    DUET_RETURN_IF_ERROR(mcap_->FlushChunk());
     DUET_RETURN_IF_ERROR(mcap_->Sync());
-    on_disk_ = count_;
+    on_disk_ = in_closed_chunks_;
     return absl::OkStatus();
   }
   absl::Status Close() override {
@@ -384,6 +413,9 @@ class FrameWriter final : public StreamWriter {
   std::optional<std::string> sha256_;
   int64_t stored_bytes_ = 0;
   int64_t on_disk_ = 0;  // frames in complete, synced chunks
+  int64_t in_closed_chunks_ = 0;  // frames in complete chunks
+  int64_t chunk_slots_ = 1;       // slots per chunk: half a second
+  int64_t chunk_period_ = 0;      // the half second the open chunk holds
   std::unique_ptr<mcap::Writer> mcap_;
   uint16_t channel_ = 0;
   SlotGrid grid_;
@@ -431,6 +463,7 @@ class AudioWriter final : public StreamWriter {
       bi.take = absl::StrCat(info.take_number);
       bi.track_name = names_[c];
       bi.note = info.notes;
+      bi.origination_utc_ns = t.start_utc_ns;
       DUET_ASSIGN_OR_RETURN(auto w, BwfWriter::Create(dir_ + "/" + rel_files_[c], bi, budget));
       bwf_.push_back(std::move(w));
     }
@@ -500,6 +533,7 @@ class AudioWriter final : public StreamWriter {
       if (to > from) {
         if (!first_data_offset_) first_data_offset_ = from - *start_sample_;
         DUET_RETURN_IF_ERROR(WriteRange(b, from, to));
+        NoteFit(b.first_sample);
         next_sample_ = to;
       }
       if (stop_sample_ && next_sample_ >= *stop_sample_) {
@@ -709,7 +743,7 @@ absl::StatusOr<std::unique_ptr<TakeRecorder>> TakeRecorder::Start(RecorderParams
     }
   }
   DUET_RETURN_IF_ERROR(WriteManifest(dir, r->Snapshot(TakeState::kRecording)));
-  r->thread_ = std::thread([raw = r.get()] { raw->Run(); });
+  r->thread_ = StartClockThread(r->params_.clock, [raw = r.get()] { raw->Run(); });
   return r;
 }
 
@@ -833,8 +867,20 @@ TakeManifest TakeRecorder::Snapshot(TakeState state) const {
     m.stop_timecode = Timecode::OfFrameCount(*info.stop_frame, t.house).ToString();
   }
   m.failure = info.failure;
-  m.house_clock_fit = params_.house->fit_record();
-  m.timecode_outliers = params_.house->stats().timeline.outliers - outliers_at_start_;
+  // The house fit as the take's own readings left it (its stop frame's), once that has come.
+  std::optional<FitSnapshot> at_start, at_stop;
+  {
+    std::lock_guard<std::mutex> lock(fit_mu_);
+    at_start = house_at_start_;
+  }
+  if (info.stop_frame) at_stop = params_.house->FitAt(*info.stop_frame);
+  if (at_start && at_stop) {
+    m.house_clock_fit = at_stop->fit;
+    m.timecode_outliers = at_stop->timeline.outliers - at_start->timeline.outliers;
+  } else {
+    m.house_clock_fit = params_.house->fit_record();
+    m.timecode_outliers = params_.house->stats().timeline.outliers - outliers_at_start_;
+  }
   m.house_clock_fit.outliers = m.timecode_outliers;
   m.timecode_events.clear();
   bool free_ran = params_.house->lock() == LockState::kFreeRunning;
@@ -863,11 +909,17 @@ TakeManifest TakeRecorder::Snapshot(TakeState state) const {
   return m;
 }
 
+void TakeRecorder::NoteHouseAtStart() {
+  std::lock_guard<std::mutex> lock(fit_mu_);
+  if (!house_at_start_) house_at_start_ = params_.house->FitAt(*params_.info.start_frame);
+}
+
 TakeTiming TakeRecorder::Timing() const {
   TakeTiming t;
   t.house = params_.house->rate();
   t.clock_map = params_.house;
   t.start_frame = *params_.info.start_frame;
+  t.start_utc_ns = params_.start_utc_ns;
   t.stop = &stop_frame_;
   t.timeout_ns = params_.device_timeout_s * 1e9;
   return t;
@@ -908,7 +960,7 @@ void TakeRecorder::Run() {
   const TakeTiming t = Timing();
   for (auto& slot : slots_) {
     WriterSlot* raw = slot.get();
-    raw->thread = std::thread([this, raw, t] { Drive(raw, t); });
+    raw->thread = StartClockThread(params_.clock, [this, raw, t] { Drive(raw, t); });
   }
   MonoNs last_manifest = params_.clock->Now();
   absl::Status failure = absl::OkStatus();
@@ -930,6 +982,7 @@ void TakeRecorder::Run() {
       all_done = all_done && slot->finished;
     }
     if (!failure.ok() || all_done) break;
+    NoteHouseAtStart();
     const MonoNs now = params_.clock->Now();
     if (now - last_manifest >= kFlushPeriodNs) {
       last_manifest = now;

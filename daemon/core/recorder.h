@@ -55,6 +55,7 @@ struct RecorderParams {
   int64_t reserve_bytes = 8 << 20;      // released on a full disk to close the bundle
   double device_timeout_s = 2.0;        // a stream silent this long past stop ends with a gap
   int export_sample_rate = 48000;
+  int64_t start_utc_ns = 0;             // wall time of the start frame: the BWF origination date and time
   BundleCompression compression;
   std::map<std::string, motion::Skeleton> skeletons;  // per actor for export/; absent: the studio skeleton
   // The take's device logs (devicelog/), begun by the studio; finished with the take's data
@@ -104,6 +105,10 @@ class TakeRecorder {
   RecorderParams params_;
   const MonoNs started_ns_;          // house-clock events from here on go into take.json
   const int64_t outliers_at_start_;
+  // The house fit as the start frame's reading left it, once it came (the take's thread notes it).
+  void NoteHouseAtStart();
+  mutable std::mutex fit_mu_;
+  std::optional<FitSnapshot> house_at_start_ ABSL_GUARDED_BY(fit_mu_);
   std::vector<std::unique_ptr<WriterSlot>> slots_;
   std::string reserve_path_;
   mutable std::mutex mu_;

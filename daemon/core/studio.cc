@@ -20,8 +20,8 @@ namespace fs = std::filesystem;
 
 namespace {
 
-std::string SessionDate() {
-  const std::time_t t = std::time(nullptr);
+std::string SessionDate(const Clock* clock, int64_t utc_minus_mono_ns) {
+  const std::time_t t = static_cast<std::time_t>((clock->Now() + utc_minus_mono_ns) / kNsPerSecond);
   std::tm tm{};
   localtime_r(&t, &tm);
   return absl::StrFormat("%04d-%02d-%02d", tm.tm_year + 1900, tm.tm_mon + 1, tm.tm_mday);
@@ -127,7 +127,7 @@ absl::Status Studio::Start() {
   }
   monitor_ = std::make_unique<LiveMonitor>(std::move(streams), &house_, timecode_.get(), clock_);
   started_ = true;
-  watchdog_ = std::thread([this] { Watchdog(); });
+  watchdog_ = StartClockThread(clock_, [this] { Watchdog(); });
   return absl::OkStatus();
 }
 
@@ -293,7 +293,7 @@ absl::StatusOr<TakeInfo> Studio::ArmNow(const ArmRequest& request) {
   if (auto cur = CurrentLocked()) {
     return absl::FailedPreconditionError(absl::StrCat("take ", cur->id, " is ", TakeStateName(cur->state)));
   }
-  const std::string date = SessionDate();
+  const std::string date = SessionDate(clock_, device_log_->utc_minus_mono_ns());
   const fs::path day = fs::path(options_.root) / date;
   int number = request.take_number;
   if (number < 0 || number > 999) return absl::InvalidArgumentError("take number must be 1-999");
@@ -505,6 +505,9 @@ absl::StatusOr<TakeInfo> Studio::StartArmed(const std::optional<std::string>& at
   p.compression = options_.compression;
   p.skeletons = options_.skeletons;
   p.device_timeout_s = options_.device_timeout_s;
+  if (auto start_ns = house_.MonoOfFrame(static_cast<double>(start))) {
+    p.start_utc_ns = static_cast<int64_t>(*start_ns) + device_log_->utc_minus_mono_ns();
+  }
   if (armed_log_) {
     // Everything the rolling window still holds: the log's pre-roll.
     auto log = device_log_->BeginTake(info.path, INT64_MIN, armed_retained_);

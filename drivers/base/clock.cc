@@ -11,6 +11,11 @@ void SleepUntil(const Clock& clock, MonoNs deadline) {
   while (clock.Now() < deadline) clock.WaitUntil(lock, cv, deadline);
 }
 
+int64_t Clock::UtcNs() const {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
 MonoNs SystemClock::Now() const {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(
              std::chrono::steady_clock::now().time_since_epoch())
@@ -61,6 +66,20 @@ VirtualClock::Participant::~Participant() {
   --clock_->participants_;
   --participant_depth;
   clock_->MaybeAdvanceLocked();
+}
+
+void VirtualClock::ThreadStarting() const {
+  std::lock_guard<std::mutex> g(mu_);
+  ++participants_;
+}
+
+void VirtualClock::ThreadBegins() const { ++participant_depth; }
+
+void VirtualClock::ThreadEnds() const {
+  std::lock_guard<std::mutex> g(mu_);
+  --participants_;
+  --participant_depth;
+  MaybeAdvanceLocked();
 }
 
 int VirtualClock::participants() const {

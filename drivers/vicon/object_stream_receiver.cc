@@ -63,27 +63,50 @@ class ReceiverImpl final : public ViconObjectStreamReceiver {
     return stats_;
   }
 
+  // Replay: no socket; datagrams come through Feed().
+  absl::Status Fed(const std::string& local, const std::string& source) {
+    if (!source.empty()) {
+      asio::error_code ec;
+      source_ = asio::ip::make_address(source, ec);
+      if (ec) return absl::InvalidArgumentError(absl::StrCat("bad mocap source address ", source));
+      filter_ = true;
+    }
+    local_ = local;
+    return absl::OkStatus();
+  }
+
+  void Feed(std::string_view bytes, const std::string& source, MonoNs arrival_ns) override {
+    asio::error_code ec;
+    const asio::ip::address from = asio::ip::make_address(source.substr(0, source.rfind(':')), ec);
+    Handle(bytes, from, source, arrival_ns);
+  }
+
  private:
   void Receive() {
     socket_.async_receive_from(asio::buffer(buf_), from_, [this](const asio::error_code& ec, size_t n) {
       if (ec == asio::error::operation_aborted) return;
       if (!ec) {
-        const MonoNs now = clock_->Now();
-        if (log_->enabled()) {
-          devicelog::v1::Datagram d;
-          d.set_source(absl::StrCat(from_.address().to_string(), ":", from_.port()));
-          d.set_local(local_);
-          RecordSeam(log_, now, 0, d, std::make_shared<const std::string>(buf_.data(), n));
-        }
-        if (filter_ && from_.address() != source_) {
-          std::lock_guard<std::mutex> lock(mu_);
-          if (stats_.foreign++ % 1000 == 0) spdlog::warn("mocap: ignored a datagram from {}", from_.address().to_string());
-        } else {
-          OnDatagram(std::string_view(buf_.data(), n), now);
-        }
+        Handle(std::string_view(buf_.data(), n), from_.address(),
+               absl::StrCat(from_.address().to_string(), ":", from_.port()), clock_->Now());
       }
       Receive();
     });
+  }
+
+  // Every datagram, received or replayed: logged as it came, then filtered and parsed.
+  void Handle(std::string_view bytes, const asio::ip::address& from, const std::string& source, MonoNs now) {
+    if (log_->enabled()) {
+      devicelog::v1::Datagram d;
+      d.set_source(source);
+      d.set_local(local_);
+      RecordSeam(log_, now, 0, d, std::make_shared<const std::string>(bytes));
+    }
+    if (filter_ && from != source_) {
+      std::lock_guard<std::mutex> lock(mu_);
+      if (stats_.foreign++ % 1000 == 0) spdlog::warn("mocap: ignored a datagram from {}", source);
+    } else {
+      OnDatagram(bytes, now);
+    }
   }
 
   void OnDatagram(std::string_view bytes, MonoNs now) {
@@ -179,6 +202,14 @@ absl::StatusOr<std::unique_ptr<ViconObjectStreamReceiver>> ViconObjectStreamRece
     FrameCallback callback, const std::string& source, SeamLog* log) {
   auto r = std::make_unique<ReceiverImpl>(objects_per_frame, clock, std::move(callback), log);
   if (absl::Status s = r->Bind(host, port, source); !s.ok()) return s;
+  return r;
+}
+
+absl::StatusOr<std::unique_ptr<ViconObjectStreamReceiver>> ViconObjectStreamReceiver::Replay(
+    const std::string& local, size_t objects_per_frame, const Clock* clock, FrameCallback callback,
+    const std::string& source, SeamLog* log) {
+  auto r = std::make_unique<ReceiverImpl>(objects_per_frame, clock, std::move(callback), log);
+  if (absl::Status s = r->Fed(local, source); !s.ok()) return s;
   return r;
 }
 

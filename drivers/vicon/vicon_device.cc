@@ -2,7 +2,9 @@
 #include <mutex>
 
 #include "absl/strings/str_cat.h"
+#include "duet/devicelog/v1/devicelog.pb.h"
 #include "duet/drivers/device.h"
+#include "duet/drivers/replay.h"
 
 namespace duet {
 namespace {
@@ -11,9 +13,10 @@ namespace {
 class ViconDeviceImpl final : public ViconDevice {
  public:
   ViconDeviceImpl(DeviceInfo info, std::string host, uint16_t port, size_t objects_per_frame,
-              const Clock* clock, std::string source, SeamLog* log)
+              const Clock* clock, std::string source, SeamLog* log, const DeviceReplay* replay)
       : info_(std::move(info)), host_(std::move(host)), port_(port),
-        objects_per_frame_(objects_per_frame), clock_(clock), source_(std::move(source)), log_(log) {}
+        objects_per_frame_(objects_per_frame), clock_(clock), source_(std::move(source)), log_(log),
+        replay_(replay) {}
   ~ViconDeviceImpl() override { Stop(); }
   uint16_t port() const override { return receiver_ ? receiver_->port() : 0; }
   MocapReceiverStats stats() const override { return receiver_ ? receiver_->stats() : MocapReceiverStats{}; }
@@ -24,20 +27,36 @@ class ViconDeviceImpl final : public ViconDevice {
     auto bound = outputs.For(info_.streams[0].name);
     if (!bound.ok()) return bound.status();
     StreamOutput* out = *bound;
-    auto rx = ViconObjectStreamReceiver::Start(
-        host_, port_, objects_per_frame_, clock_, [out](MocapFrame f) {
-          auto frame = std::make_shared<MocapObjectsFrame>();
-          frame->sequence = f.frame_number;
-          frame->timestamp_ns = f.arrival_ns;
-          frame->objects = std::move(f.objects);
-          out->PushMocap(std::move(frame));
-        }, source_, log_);
+    auto deliver = [out](MocapFrame f) {
+      auto frame = std::make_shared<MocapObjectsFrame>();
+      frame->sequence = f.frame_number;
+      frame->timestamp_ns = f.arrival_ns;
+      frame->objects = std::move(f.objects);
+      out->PushMocap(std::move(frame));
+    };
+    if (replay_ != nullptr) {
+      auto rx = ViconObjectStreamReceiver::Replay(absl::StrCat(host_, ":", port_), objects_per_frame_, clock_,
+                                                  deliver, source_, log_);
+      if (!rx.ok()) return rx.status();
+      receiver_ = std::move(*rx);
+      ViconObjectStreamReceiver* r = receiver_.get();
+      feeder_.Start(clock_, replay_, [r](const ReplayRecord& rec) {
+        devicelog::v1::Datagram d;
+        if (rec.seam != "udp" || !d.ParseFromString(rec.data)) return;
+        r->Feed(d.payload(), d.source(), rec.arrival_ns);
+      });
+      return absl::OkStatus();
+    }
+    auto rx = ViconObjectStreamReceiver::Start(host_, port_, objects_per_frame_, clock_, deliver, source_, log_);
     if (!rx.ok()) return rx.status();
     receiver_ = std::move(*rx);
     return absl::OkStatus();
   }
 
-  void Stop() override { receiver_.reset(); }
+  void Stop() override {
+    feeder_.Stop();
+    receiver_.reset();
+  }
 
  private:
   DeviceInfo info_;
@@ -47,7 +66,9 @@ class ViconDeviceImpl final : public ViconDevice {
   const Clock* clock_;
   const std::string source_;
   SeamLog* const log_;
+  const DeviceReplay* const replay_;
   std::unique_ptr<ViconObjectStreamReceiver> receiver_;
+  ReplayFeeder feeder_;
 };
 
 }  // namespace
@@ -56,7 +77,7 @@ absl::StatusOr<std::unique_ptr<ViconDevice>> MakeViconDevice(const std::string& 
                                                         const std::string& host, uint16_t port,
                                                         Rational rate, size_t objects_per_frame,
                                                         const Clock* clock, const std::string& source,
-                                                        SeamLog* log) {
+                                                        SeamLog* log, const DeviceReplay* replay) {
   DeviceInfo info;
   info.id = id;
   info.kind = "mocap";
@@ -69,7 +90,7 @@ absl::StatusOr<std::unique_ptr<ViconDevice>> MakeViconDevice(const std::string& 
   s.format = "vicon-objects";
   info.streams.push_back(s);
   return std::unique_ptr<ViconDevice>(
-      new ViconDeviceImpl(std::move(info), host, port, objects_per_frame, clock, source, log));
+      new ViconDeviceImpl(std::move(info), host, port, objects_per_frame, clock, source, log, replay));
 }
 
 }  // namespace duet

@@ -7,6 +7,7 @@
 #include <condition_variable>
 #include <cstdint>
 #include <mutex>
+#include <thread>
 #include <vector>
 
 namespace duet {
@@ -27,7 +28,33 @@ class Clock {
   // Wakes whoever waits on `cv` in WaitUntil. Code that waits through a clock notifies through it
   // too, so that a virtual clock knows the woken threads run again before it moves time.
   virtual void NotifyAll(std::condition_variable& cv) const { cv.notify_all(); }
+  // Wall time, ns since the Unix epoch, for metadata only (take dates, BWF origination): never
+  // for timing. A virtual clock carries the wall time of the run it replays.
+  virtual int64_t UtcNs() const;
+
+  // Threads that wait on the clock, for clocks that must know them (VirtualClock; a no-op
+  // elsewhere). Use StartClockThread rather than these.
+  // In the starting thread, before the new one exists: time waits for it from now on.
+  virtual void ThreadStarting() const {}
+  // First and last thing in the new thread.
+  virtual void ThreadBegins() const {}
+  virtual void ThreadEnds() const {}
 };
+
+// A thread running `body` that `clock` knows of from before it starts (so a virtual clock does
+// not move past the new thread's first wait).
+template <typename Body>
+std::thread StartClockThread(const Clock* clock, Body body) {
+  clock->ThreadStarting();
+  return std::thread([clock, body = std::move(body)]() mutable {
+    clock->ThreadBegins();
+    struct End {
+      const Clock* c;
+      ~End() { c->ThreadEnds(); }
+    } end{clock};
+    body();
+  });
+}
 
 // Waits on `clock` until `pred()` holds (true) or `deadline` passes (false); `lock` held around
 // each check, as std::condition_variable::wait_until with a predicate.
@@ -77,14 +104,21 @@ class ManualClock final : public Clock {
 // cv.notify does not wake a WaitUntil here). A thread that is not a participant may wait too; it
 // is woken by time or NotifyAll, but time does not wait for it. A participant that starts
 // another must see it registered before it waits itself (else time may run past the newcomer's
-// first deadline). Not yet wired into duetd: replay (issue 11) is what will run on it. Thread-safe.
+// first deadline): StartClockThread does that. `duetd --replay` runs the studio on it.
+// Thread-safe.
 class VirtualClock final : public Clock {
  public:
-  explicit VirtualClock(MonoNs start = 0) : now_(start) {}
+  // `utc_minus_mono_ns`: wall time minus Now(), the offset of the run being replayed.
+  explicit VirtualClock(MonoNs start = 0, int64_t utc_minus_mono_ns = 0)
+      : now_(start), utc_minus_mono_ns_(utc_minus_mono_ns) {}
   MonoNs Now() const override { return now_.load(std::memory_order_acquire); }
   void WaitUntil(std::unique_lock<std::mutex>& lock, std::condition_variable& cv,
                  MonoNs deadline) const override;
   void NotifyAll(std::condition_variable& cv) const override;
+  int64_t UtcNs() const override { return Now() + utc_minus_mono_ns_; }
+  void ThreadStarting() const override;
+  void ThreadBegins() const override;
+  void ThreadEnds() const override;
 
   // Registers the calling thread for its lifetime: time does not move while it runs.
   class Participant {
@@ -113,6 +147,7 @@ class VirtualClock final : public Clock {
   void MaybeAdvanceLocked() const;
 
   mutable std::atomic<MonoNs> now_;
+  const int64_t utc_minus_mono_ns_;
   mutable std::mutex mu_;
   mutable std::condition_variable wake_;
   mutable std::vector<Waiter*> waiters_;

@@ -195,7 +195,11 @@ class TimecodeDevice {
   virtual std::optional<double> SignalLevelDbfs() const { return std::nullopt; }
 };
 
-// The Vicon Object Stream receiver as a mocap device with one stream carrying every object.
+class DeviceReplay;
+
+// The Vicon Object Stream receiver as a mocap device with one stream carrying every object. With
+// `replay` (MakeViconDevice), it binds no socket: the logged datagrams are fed to the same
+// receiver at their arrival times.
 class ViconDevice : public Device {
  public:
   // The UDP port bound by Start() (useful when configured as 0); 0 before Start().
@@ -207,6 +211,7 @@ absl::StatusOr<std::unique_ptr<ViconDevice>> MakeViconDevice(const std::string& 
                                                         const std::string& host, uint16_t port,
                                                         Rational rate, size_t objects_per_frame,
                                                         const Clock* clock, const std::string& source = "",
-                                                        SeamLog* log = nullptr);
+                                                        SeamLog* log = nullptr,
+                                                        const DeviceReplay* replay = nullptr);
 
 }  // namespace duet

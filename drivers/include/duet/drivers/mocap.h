@@ -76,7 +76,15 @@ class ViconObjectStreamReceiver {
   static absl::StatusOr<std::unique_ptr<ViconObjectStreamReceiver>> Start(
       const std::string& host, uint16_t port, size_t objects_per_frame, const Clock* clock,
       FrameCallback callback, const std::string& source = "", SeamLog* log = nullptr);
+  // Replay: a receiver without a socket, fed by Feed() (`local` is the address the live one
+  // was bound to, for its log).
+  static absl::StatusOr<std::unique_ptr<ViconObjectStreamReceiver>> Replay(
+      const std::string& local, size_t objects_per_frame, const Clock* clock, FrameCallback callback,
+      const std::string& source = "", SeamLog* log = nullptr);
   virtual ~ViconObjectStreamReceiver() = default;
+  // One datagram from `source` ("ip:port") that arrived at `arrival_ns`, as if received: logged,
+  // filtered and parsed on the caller's thread (the callback runs there).
+  virtual void Feed(std::string_view bytes, const std::string& source, MonoNs arrival_ns) = 0;
   virtual uint16_t port() const = 0;
   virtual MocapReceiverStats stats() const = 0;
 };

@@ -15,6 +15,7 @@
 #include "duet/base/timecode.h"
 #include "duet/drivers/device.h"
 #include "duet/drivers/device_log.h"
+#include "duet/drivers/replay.h"
 #include "nlohmann/json.hpp"
 
 namespace duet {
@@ -51,6 +52,9 @@ struct BackendContext {
   // Where the device logs what it reads at its seams (device_log.h); null: nowhere. Borrowed
   // for the device's lifetime.
   DeviceLogSink* log = nullptr;
+  // Replay (replay.h): the backend reads its device's log from here instead of the hardware, and
+  // feeds it to the same parsing code. Null: live. Only backends with `replays` are given one.
+  const ReplaySource* replay = nullptr;
   // Opaque state shared by one family of backends across devices (the simulated studio's
   // ground truth); null for hardware.
   std::shared_ptr<void> shared;
@@ -69,6 +73,8 @@ struct Backend {
   BackendRole role = BackendRole::kHouse;
   // The keys of the block this backend reads, besides "backend" (and "rate" for house).
   std::vector<std::string> keys;
+  // It can be built on a device log instead of its hardware (BackendContext::replay).
+  bool replays = false;
   // Checks values (keys are checked against `keys` by the registry).
   std::function<absl::Status(const nlohmann::json& block, const std::string& where)> validate;
   std::function<absl::StatusOr<std::unique_ptr<TimecodeDevice>>(const BackendContext&)> make_timecode;

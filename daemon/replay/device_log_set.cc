@@ -1,0 +1,112 @@
+#include "daemon/replay/device_log_set.h"
+
+#include <algorithm>
+#include <filesystem>
+#include <limits>
+
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
+#include "daemon/bundle/mcap.h"
+#include "duet/base/file.h"
+
+namespace duet {
+
+namespace fs = std::filesystem;
+
+class DeviceLogSet::Device final : public DeviceReplay {
+ public:
+  explicit Device(std::string id) : id_(std::move(id)) {}
+  const std::string& device_id() const override { return id_; }
+  const std::vector<ReplayRecord>& records() const override { return records_; }
+  std::vector<ReplayRecord>& mutable_records() { return records_; }
+
+ private:
+  std::string id_;
+  std::vector<ReplayRecord> records_;
+};
+
+DeviceLogSet::~DeviceLogSet() = default;
+
+absl::StatusOr<std::unique_ptr<DeviceLogSet>> DeviceLogSet::Load(const std::string& dir) {
+  fs::path logs = dir;
+  if (fs::is_directory(logs / "devicelog")) logs /= "devicelog";
+  std::vector<fs::path> files;
+  std::error_code ec;
+  for (const auto& e : fs::recursive_directory_iterator(logs, ec)) {
+    if (e.is_regular_file() && e.path().extension() == ".mcap") files.push_back(e.path());
+  }
+  if (ec) return absl::NotFoundError(absl::StrCat("cannot read ", logs.string(), ": ", ec.message()));
+  if (files.empty()) return absl::NotFoundError(absl::StrCat("no device log (*.mcap) in ", logs.string()));
+  std::sort(files.begin(), files.end());
+  std::unique_ptr<DeviceLogSet> set(new DeviceLogSet());
+  set->dir_ = logs.string();
+  set->empty_ = std::make_unique<Device>("");
+  set->first_ns_ = std::numeric_limits<MonoNs>::max();
+  set->last_ns_ = std::numeric_limits<MonoNs>::min();
+  bool have_offset = false;
+  for (const fs::path& path : files) {
+    auto bytes = ReadFileToString(path.string());
+    if (!bytes.ok()) return bytes.status();
+    auto scan = mcap::Scan(*bytes);
+    if (!scan.ok()) return absl::DataLossError(absl::StrCat(path.string(), ": ", scan.status().message()));
+    // A log cut short by a crash (tail_problem) is replayed as far as it goes.
+    for (const mcap::Message& m : scan->messages) {
+      auto ch = scan->channels.find(m.channel_id);
+      if (ch == scan->channels.end()) return absl::DataLossError(absl::StrCat(path.string(), ": a message of no channel"));
+      const auto& meta = ch->second.metadata;
+      auto device = meta.find("device");
+      auto seam = meta.find("seam");
+      auto schema = scan->schemas.find(ch->second.schema_id);
+      if (device == meta.end() || seam == meta.end() || schema == scan->schemas.end()) {
+        return absl::DataLossError(absl::StrCat(path.string(), ": channel ", ch->second.topic, " names no device, seam or schema"));
+      }
+      if (!have_offset) {
+        if (auto off = meta.find("utc_minus_monotonic_ns"); off != meta.end()) {
+          have_offset = absl::SimpleAtoi(off->second, &set->utc_minus_mono_ns_);
+        }
+      }
+      std::unique_ptr<Device>& d = set->devices_[device->second];
+      if (!d) d = std::make_unique<Device>(device->second);
+      ReplayRecord r;
+      r.seam = seam->second;
+      r.schema = schema->second.name;
+      r.arrival_ns = static_cast<MonoNs>(m.log_time);
+      r.sequence = m.sequence;
+      r.data.assign(m.data);
+      set->first_ns_ = std::min(set->first_ns_, r.arrival_ns);
+      set->last_ns_ = std::max(set->last_ns_, r.arrival_ns);
+      d->mutable_records().push_back(std::move(r));
+    }
+  }
+  for (auto& [id, d] : set->devices_) {
+    std::stable_sort(d->mutable_records().begin(), d->mutable_records().end(), [](const ReplayRecord& a, const ReplayRecord& b) {
+      return a.arrival_ns != b.arrival_ns ? a.arrival_ns < b.arrival_ns : a.sequence < b.sequence;
+    });
+  }
+  if (set->devices_.empty()) return absl::NotFoundError(absl::StrCat("the device logs in ", logs.string(), " hold no records"));
+  if (fs::exists(logs / "config.json")) {
+    auto config = ReadFileToString((logs / "config.json").string());
+    if (!config.ok()) return config.status();
+    set->config_json_ = *config;
+  }
+  return set;
+}
+
+const DeviceReplay* DeviceLogSet::For(const std::string& device_id) const {
+  auto it = devices_.find(device_id);
+  return it == devices_.end() ? empty_.get() : it->second.get();
+}
+
+std::vector<std::string> DeviceLogSet::devices() const {
+  std::vector<std::string> out;
+  for (const auto& [id, d] : devices_) out.push_back(id);
+  return out;
+}
+
+size_t DeviceLogSet::records() const {
+  size_t n = 0;
+  for (const auto& [id, d] : devices_) n += d->records().size();
+  return n;
+}
+
+}  // namespace duet

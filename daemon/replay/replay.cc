@@ -1,0 +1,125 @@
+#include "daemon/replay/replay.h"
+
+#include <chrono>
+#include <memory>
+
+#include "absl/strings/str_cat.h"
+#include "daemon/backends.h"
+#include "daemon/config.h"
+#include "daemon/replay/device_log_set.h"
+#include "daemon/service/studio_service.h"
+#include "duet/base/status_macros.h"
+#include "duet/devicelog/v1/devicelog.pb.h"
+#include "spdlog/spdlog.h"
+
+namespace duet {
+namespace {
+
+// How long, in virtual time, a replayed take may take to end once the commands are done.
+constexpr int kTakeEndTimeoutMs = 10 * 60 * 1000;
+
+// Replays one logged console command through the service, as the gRPC server would have called
+// it. Returns the id of the take it answered with ("" on an error, which is logged: the
+// original answered the same).
+std::string ReplayCommand(StudioService* service, const devicelog::v1::Command& c, bool keep_device_log) {
+  v1::Take out;
+  grpc::Status s;
+  const std::string& m = c.method();
+  if (m == "/duet.v1.Studio/ArmTake") {
+    v1::ArmTakeRequest r;
+    if (!r.ParseFromString(c.payload())) return "";
+    if (!keep_device_log) r.set_device_log(false);
+    s = service->ArmTake(nullptr, &r, &out);
+  } else if (m == "/duet.v1.Studio/StartTake") {
+    v1::StartTakeRequest r;
+    if (!r.ParseFromString(c.payload())) return "";
+    s = service->StartTake(nullptr, &r, &out);
+  } else if (m == "/duet.v1.Studio/StopTake") {
+    v1::StopTakeRequest r;
+    if (!r.ParseFromString(c.payload())) return "";
+    s = service->StopTake(nullptr, &r, &out);
+  } else if (m == "/duet.v1.Studio/AbortTake") {
+    v1::AbortTakeRequest r;
+    if (!r.ParseFromString(c.payload())) return "";
+    s = service->AbortTake(nullptr, &r, &out);
+  } else {
+    spdlog::warn("replay: skipped a logged command of unknown method {}", m);
+    return "";
+  }
+  if (!s.ok()) {
+    spdlog::info("replay: {} answered {}", m, s.error_message());
+    return "";
+  }
+  spdlog::info("replay: {} -> take {} {}", m, out.id(), out.state());
+  return out.id();
+}
+
+}  // namespace
+
+absl::StatusOr<ReplayResult> RunReplay(const ReplayOptions& options) {
+  const auto wall_start = std::chrono::steady_clock::now();
+  DUET_ASSIGN_OR_RETURN(std::unique_ptr<DeviceLogSet> logs, DeviceLogSet::Load(options.log_dir));
+  const std::string text = options.config_json.empty() ? logs->config_json() : options.config_json;
+  if (text.empty()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(logs->dir(), " has no config.json (the studio's config); give the config to replay with"));
+  }
+  auto parsed = ParseStudioConfig(text);
+  if (!parsed.ok()) return absl::InvalidArgumentError(absl::StrCat("the logged config: ", parsed.status().message()));
+  StudioConfig config = *std::move(parsed);
+  config.root = options.root;
+  config.options.device_log.always = options.device_log;
+
+  // Time starts at the first record: every device's log begins at or after it.
+  VirtualClock clock(logs->first_arrival_ns(), logs->utc_minus_mono_ns());
+  const DeviceReplay* console = logs->For("console");
+  std::unique_ptr<Studio> studio;
+  std::unique_ptr<StudioService> service;
+  std::vector<std::string> ids;
+  std::mutex ids_mu;
+  ReplayFeeder commands;
+  {
+    // Nothing moves until every device and the console are in place.
+    VirtualClock::Participant setup(&clock);
+    auto built = BuildStudio(config, &clock, StudioBackends(), nullptr, logs.get());
+    if (!built.ok()) return built.status();
+    studio = std::move(*built);
+    if (absl::Status s = studio->Start(); !s.ok()) return s;
+    service = std::make_unique<StudioService>(studio.get());
+    commands.Start(&clock, console, [&](const ReplayRecord& r) {
+      devicelog::v1::Command c;
+      if (r.seam != "commands" || !c.ParseFromString(r.data)) return;
+      const std::string id = ReplayCommand(service.get(), c, options.device_log);
+      std::lock_guard<std::mutex> lock(ids_mu);
+      if (!id.empty() && std::find(ids.begin(), ids.end(), id) == ids.end()) ids.push_back(id);
+    });
+  }
+  // This thread takes no part in virtual time: it watches from outside until the commands are
+  // replayed and their takes have ended.
+  while (commands.fed() < console->records().size()) SleepUntil(clock, clock.Now() + 100 * kNsPerMs);
+  commands.Stop();
+  ReplayResult result;
+  result.records = logs->records();
+  result.commands = console->records().size();
+  std::vector<std::string> taken;
+  {
+    std::lock_guard<std::mutex> lock(ids_mu);
+    taken = ids;
+  }
+  for (const std::string& id : taken) {
+    auto t = studio->WaitForTake(id, kTakeEndTimeoutMs);
+    if (!t.ok()) spdlog::warn("replay: take {} did not end: {}", id, std::string(t.status().message()));
+  }
+  result.virtual_ns = clock.Now() - logs->first_arrival_ns();
+  for (const TakeInfo& t : studio->ListTakes()) {
+    if (std::find(taken.begin(), taken.end(), t.id) == taken.end()) continue;
+    result.takes.push_back({t.id, t.path, TakeStateName(t.state)});
+  }
+  service.reset();
+  studio->Shutdown();
+  studio.reset();
+  result.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
+  return result;
+}
+
+}  // namespace duet

@@ -1,0 +1,121 @@
+// Replay: a take recorded on the simulated studio with its device logs, replayed on virtual time
+// through the same parsing code, gives the same files (MCAP, WAV, exports) and the same take.json
+// but for the fields that say when and by what it was written.
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <map>
+#include <set>
+
+#include "daemon/config.h"
+#include "daemon/core/manifest.h"
+#include "daemon/core/verify.h"
+#include "daemon/replay/device_log_set.h"
+#include "daemon/replay/replay.h"
+#include "daemon/service/studio_service.h"
+#include "duet/base/file.h"
+#include "nlohmann/json.hpp"
+#include "tests/support/temp_dir.h"
+
+namespace duet {
+namespace {
+
+namespace fs = std::filesystem;
+
+// A small simulated studio that logs every seam from start-up, so the log reaches back past
+// every clock fit's window.
+constexpr char kConfig[] = R"({
+  "device_log": {"enabled": true, "preroll_s": 60},
+  "actors": [
+    {"name": "A", "color_width": 512, "color_height": 32, "depth_width": 64, "depth_height": 48},
+    {"name": "B", "color_width": 512, "color_height": 32, "depth_width": 64, "depth_height": 48}
+  ]
+})";
+
+// Records one take through the Studio service (so the console commands are logged as the gRPC
+// server logs them): armed, started 300 ms ahead, stopped after `seconds`.
+TakeInfo RecordTake(const std::string& root, double seconds) {
+  auto config = ParseStudioConfig(kConfig);
+  EXPECT_TRUE(config.ok()) << config.status();
+  config->root = root;
+  auto studio = BuildStudio(*config, SystemClock::Get());
+  EXPECT_TRUE(studio.ok()) << studio.status();
+  EXPECT_TRUE((*studio)->Start().ok());
+  EXPECT_TRUE((*studio)->WaitForLock(5000).ok());
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  StudioService service(studio->get());
+  v1::Take armed, started, stopped;
+  v1::ArmTakeRequest arm;
+  arm.set_slate("replayed");
+  EXPECT_TRUE(service.ArmTake(nullptr, &arm, &armed).ok());
+  v1::StartTakeRequest start;
+  start.set_lead_ms(300);
+  EXPECT_TRUE(service.StartTake(nullptr, &start, &started).ok());
+  v1::StopTakeRequest stop;
+  stop.set_after_seconds(seconds);
+  EXPECT_TRUE(service.StopTake(nullptr, &stop, &stopped).ok());
+  auto done = (*studio)->WaitForTake(armed.id(), 30000);
+  EXPECT_TRUE(done.ok()) << done.status();
+  (*studio)->Shutdown();
+  return *done;
+}
+
+// Every file of a take folder but take.json and the device logs, by path relative to it.
+std::map<std::string, std::string> DataFiles(const std::string& dir) {
+  std::map<std::string, std::string> out;
+  for (const auto& e : fs::recursive_directory_iterator(dir)) {
+    if (!e.is_regular_file()) continue;
+    const std::string rel = fs::relative(e.path(), dir).string();
+    if (rel == "take.json" || rel.starts_with("devicelog/")) continue;
+    out[rel] = ReadFileToString(e.path().string()).value();
+  }
+  return out;
+}
+
+// take.json without what a replay may change: when and by what it was written, and the device
+// logs (a replay does not log its seams unless asked).
+nlohmann::json Comparable(const std::string& dir) {
+  nlohmann::json j = nlohmann::json::parse(ReadFileToString(dir + "/take.json").value());
+  for (const char* k : {"created_utc", "updated_utc", "software", "device_logs"}) j.erase(k);
+  return j;
+}
+
+TEST(ReplayTest, ASimTakeReplaysToTheSameFiles) {
+  testing::TempDir original, replayed;
+  const TakeInfo take = RecordTake(original.path(), 2.0);
+  ASSERT_EQ(take.state, TakeState::kComplete) << take.failure;
+
+  ReplayOptions o;
+  o.log_dir = take.path;
+  o.root = replayed.path();
+  auto r = RunReplay(o);
+  ASSERT_TRUE(r.ok()) << r.status();
+  ASSERT_EQ(r->takes.size(), 1u);
+  EXPECT_EQ(r->takes[0].id, take.id);  // the logged wall time dates it as the original
+  EXPECT_EQ(r->takes[0].state, "complete");
+  EXPECT_EQ(r->commands, 3u);
+  const std::string again = r->takes[0].path;
+  EXPECT_FALSE(fs::exists(again + "/devicelog"));
+
+  const auto want = DataFiles(take.path);
+  const auto got = DataFiles(again);
+  std::set<std::string> want_names, got_names;
+  for (const auto& [n, b] : want) want_names.insert(n);
+  for (const auto& [n, b] : got) got_names.insert(n);
+  EXPECT_EQ(got_names, want_names);
+  for (const auto& [name, bytes] : want) {
+    auto it = got.find(name);
+    if (it == got.end()) continue;
+    EXPECT_TRUE(it->second == bytes) << name << " differs (" << it->second.size() << " bytes, the original "
+                                     << bytes.size() << ")";
+  }
+  const nlohmann::json a = Comparable(take.path), b = Comparable(again);
+  EXPECT_EQ(a, b) << nlohmann::json::diff(a, b).dump(1);
+  auto report = VerifyBundle(again);
+  ASSERT_TRUE(report.ok()) << report.status();
+  EXPECT_TRUE(report->ok) << (report->problems.empty() ? "" : report->problems[0]);
+}
+
+}  // namespace
+}  // namespace duet
