@@ -55,6 +55,12 @@ duet_test_tier(duet_replay_tests SERIAL
   LIBS duet_replay
   LABELS replay)
 
+# Records the checked-in logs of tests/replay/ (README.md there).
+add_executable(duet_record_replay_log replay/record_log.cc)
+target_link_libraries(duet_record_replay_log PRIVATE duet_service duet_config CLI11::CLI11)
+target_compile_definitions(duet_record_replay_log PRIVATE DUET_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+duet_warnings(duet_record_replay_log)
+
 # Capture under load (both cores busy): alone.
 duet_test_tier(duet_throughput_tests SERIAL
   SOURCES sim/throughput_test.cc

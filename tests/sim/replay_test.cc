@@ -4,7 +4,10 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <filesystem>
+#include <thread>
+#include <vector>
 #include <map>
 #include <set>
 
@@ -16,6 +19,7 @@
 #include "daemon/service/studio_service.h"
 #include "duet/base/file.h"
 #include "nlohmann/json.hpp"
+#include "tests/replay/replay_digest.h"
 #include "tests/support/temp_dir.h"
 
 namespace duet {
@@ -116,6 +120,64 @@ TEST(ReplayTest, ASimTakeReplaysToTheSameFiles) {
   ASSERT_TRUE(report.ok()) << report.status();
   EXPECT_TRUE(report->ok) << (report->problems.empty() ? "" : report->problems[0]);
 }
+
+// The logs checked into tests/replay/<name>/ (README.md there): each replayed, its bundle's digest
+// against expected.txt, which the recording wrote from the original take. DUET_REPLAY_BLESS=1
+// rewrites expected.txt from the replay instead (a change meant to alter what Duet writes).
+class ReplayCheckedInTest : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(ReplayCheckedInTest, ReplaysToItsCheckedInChecksums) {
+  const std::string dir = std::string(DUET_SOURCE_DIR) + "/tests/replay/" + GetParam();
+  testing::TempDir out;
+  ReplayOptions o;
+  o.log_dir = dir;
+  o.root = out.path();
+  auto r = RunReplay(o);
+  ASSERT_TRUE(r.ok()) << r.status();
+  ASSERT_EQ(r->takes.size(), 1u);
+  auto digest = testing::ReplayDigest(r->takes[0].path);
+  ASSERT_TRUE(digest.ok()) << digest.status();
+  if (const char* bless = std::getenv("DUET_REPLAY_BLESS"); bless != nullptr && std::string(bless) == "1") {
+    ASSERT_TRUE(WriteFileAtomically(dir + "/expected.txt", *digest).ok());
+    GTEST_SKIP() << "blessed " << dir << "/expected.txt";
+  }
+  const std::string want = ReadFileToString(dir + "/expected.txt").value();
+  EXPECT_EQ(*digest, want) << "the replay of " << dir << " no longer writes what expected.txt says; if that is meant, "
+                           << "re-bless (tests/replay/README.md). Its take.json:\n"
+                           << testing::ComparableManifest(r->takes[0].path).value_or("?");
+  EXPECT_LT(r->wall_s, static_cast<double>(r->virtual_ns) / 1e9) << "slower than real time";
+}
+
+// Virtual time does not depend on the machine: the same log replayed twice, the second time with
+// both cores kept busy (as a parallel build would), writes the same take.
+TEST(ReplayTest, TheSameLogReplaysTheSameUnderLoad) {
+  const std::string dir = std::string(DUET_SOURCE_DIR) + "/tests/replay/sim_dropout";
+  auto replay = [&](const std::string& root) -> std::string {
+    ReplayOptions o;
+    o.log_dir = dir;
+    o.root = root;
+    auto r = RunReplay(o);
+    if (!r.ok() || r->takes.size() != 1) return "replay failed: " + std::string(r.status().message());
+    return testing::ReplayDigest(r->takes[0].path).value_or("no digest");
+  };
+  testing::TempDir quiet, loaded;
+  const std::string first = replay(quiet.path());
+  std::atomic<bool> stop{false};
+  std::vector<std::thread> load;
+  for (unsigned i = 0; i < std::max(2u, std::thread::hardware_concurrency()); ++i) {
+    load.emplace_back([&stop, i] {
+      volatile uint64_t x = i;
+      while (!stop.load(std::memory_order_relaxed)) x = x * 6364136223846793005ULL + 1442695040888963407ULL;
+    });
+  }
+  const std::string second = replay(loaded.path());
+  stop = true;
+  for (auto& t : load) t.join();
+  EXPECT_EQ(first, second);
+}
+
+INSTANTIATE_TEST_SUITE_P(Replay, ReplayCheckedInTest, ::testing::Values("sim", "sim_dropout"),
+                         [](const ::testing::TestParamInfo<std::string>& p) { return p.param; });
 
 }  // namespace
 }  // namespace duet

@@ -1,0 +1,84 @@
+// Records a take on the simulated studio with every seam logged and keeps what a replay test
+// needs: the take's devicelog/ (with its config.json) and expected.txt, the SHA-256 of every data
+// file and of take.json's comparable part, as the original take wrote them. tests/replay/README.md.
+//
+//   duet_record_replay_log --config tests/replay/sim/config.json --out tests/replay/sim
+//       [--seconds 2] [--dropout A:0.8:1.4]   (actor, seconds after the start frame, seconds)
+
+#include <filesystem>
+#include <iostream>
+#include <string>
+#include <thread>
+
+#include "CLI/CLI.hpp"
+#include "daemon/config.h"
+#include "daemon/service/studio_service.h"
+#include "duet/base/file.h"
+#include "sim/sim.h"
+#include "tests/replay/replay_digest.h"
+
+namespace fs = std::filesystem;
+
+int main(int argc, char** argv) {
+  CLI::App app{"record a checked-in replay log"};
+  std::string config_path, out, dropout;
+  double seconds = 2.0;
+  app.add_option("--config", config_path)->required();
+  app.add_option("--out", out)->required();
+  app.add_option("--seconds", seconds);
+  app.add_option("--dropout", dropout, "ACTOR:FROM_S:FOR_S after the start frame");
+  CLI11_PARSE(app, argc, argv);
+
+  auto text = duet::ReadFileToString(config_path);
+  if (!text.ok()) return std::cerr << text.status() << "\n", 1;
+  auto config = duet::ParseStudioConfig(*text);
+  if (!config.ok()) return std::cerr << config.status() << "\n", 1;
+  const fs::path work = fs::temp_directory_path() / "duet-record-replay-log";
+  fs::remove_all(work);
+  config->root = work.string();
+  std::shared_ptr<duet::sim::SimWorld> world;
+  auto studio = duet::BuildStudio(*config, duet::SystemClock::Get(), &world);
+  if (!studio.ok()) return std::cerr << studio.status() << "\n", 1;
+  if (auto s = (*studio)->Start(); !s.ok()) return std::cerr << s << "\n", 1;
+  if (auto s = (*studio)->WaitForLock(5000); !s.ok()) return std::cerr << s << "\n", 1;
+  std::this_thread::sleep_for(std::chrono::milliseconds(1000));
+
+  duet::StudioService service(studio->get());
+  duet::v1::Take armed, started, stopped;
+  duet::v1::ArmTakeRequest arm;
+  arm.set_slate("replay");
+  if (auto s = service.ArmTake(nullptr, &arm, &armed); !s.ok()) return std::cerr << s.error_message() << "\n", 1;
+  duet::v1::StartTakeRequest start;
+  start.set_lead_ms(300);
+  if (auto s = service.StartTake(nullptr, &start, &started); !s.ok()) return std::cerr << s.error_message() << "\n", 1;
+  if (!dropout.empty()) {
+    const auto a = dropout.find(':'), b = dropout.rfind(':');
+    const std::string actor = dropout.substr(0, a);
+    const double from_s = std::stod(dropout.substr(a + 1, b - a - 1)), for_s = std::stod(dropout.substr(b + 1));
+    int index = -1;
+    for (size_t i = 0; i < config->rigs.size(); ++i) {
+      if (config->rigs[i].actor == actor) index = static_cast<int>(i);
+    }
+    if (index < 0) return std::cerr << "no actor " << actor << "\n", 1;
+    const double t0 = world->TrueTimeOfHouseFrame(static_cast<double>(started.start().frame())) + from_s * 1e9;
+    world->ScheduleDropout(index, t0, t0 + for_s * 1e9);
+  }
+  duet::v1::StopTakeRequest stop;
+  stop.set_after_seconds(seconds);
+  if (auto s = service.StopTake(nullptr, &stop, &stopped); !s.ok()) return std::cerr << s.error_message() << "\n", 1;
+  auto done = (*studio)->WaitForTake(armed.id(), 30000);
+  (*studio)->Shutdown();
+  if (!done.ok()) return std::cerr << done.status() << "\n", 1;
+  std::cout << done->id << " " << duet::TakeStateName(done->state) << " " << done->path << "\n";
+
+  fs::remove_all(fs::path(out) / "devicelog");
+  fs::create_directories(out);
+  fs::copy(fs::path(done->path) / "devicelog", fs::path(out) / "devicelog", fs::copy_options::recursive);
+  auto digest = duet::testing::ReplayDigest(done->path);
+  if (!digest.ok()) return std::cerr << digest.status() << "\n", 1;
+  if (auto s = duet::WriteFileAtomically((fs::path(out) / "expected.txt").string(), *digest); !s.ok()) {
+    return std::cerr << s << "\n", 1;
+  }
+  fs::remove_all(work);
+  return 0;
+}
