@@ -141,6 +141,7 @@ void RegisterHardwareBackends(BackendRegistry* registry) {
   ltc.name = "ltc";
   ltc.role = BackendRole::kHouse;
   ltc.keys = {"pcm", "channel", "sample_rate", "format"};
+  ltc.replays = true;
   ltc.validate = [](const json& b, const std::string& w) -> absl::Status {
     auto p = PcmFrom(LtcPcmBlock(b), w, 48000, "S24_3LE");
     if (!p.ok()) return p.status();
@@ -153,6 +154,10 @@ void RegisterHardwareBackends(BackendRegistry* registry) {
     if (!ch.ok()) return ch.status();
     p->channels = *ch + 1;
     p->log = SeamOf(c.log, c.device_id, "pcm", kPcmReadSchema);
+    if (c.replay != nullptr) {
+      p->replay = c.replay->For(c.device_id);
+      p->clock = c.clock;
+    }
     return std::unique_ptr<TimecodeDevice>(MakeLtcTimecodeDevice(c.device_id, *p, *ch, c.house_rate));
   };
   (void)registry->Register(std::move(ltc));
@@ -197,6 +202,7 @@ void RegisterHardwareBackends(BackendRegistry* registry) {
   alsa.name = "alsa";
   alsa.role = BackendRole::kMics;
   alsa.keys = {"pcm", "channels", "rate", "format"};
+  alsa.replays = true;
   auto mics = [](const json& b, const std::string& w, int default_rate) -> absl::StatusOr<AlsaMicsConfig> {
     AlsaMicsConfig m;
     auto p = PcmFrom(b, w, default_rate, "S24_3LE");
@@ -226,7 +232,10 @@ void RegisterHardwareBackends(BackendRegistry* registry) {
     if (!m.ok()) return m.status();
     m->actor = c.actor;
     m->pcm.log = SeamOf(c.log, c.device_id, "pcm", kPcmReadSchema);
-    if (m->pcm.pcm == "rig") {
+    if (c.replay != nullptr) {
+      m->pcm.replay = c.replay->For(c.device_id);
+      m->pcm.clock = c.clock;
+    } else if (m->pcm.pcm == "rig") {
       // The sound card on the rig's own USB device: by the rig_usb serial, else the camera's name.
       if (auto u = ParseRigUsb(c.rig_usb); u.ok() && !u->serial.empty()) m->rig_device = u->serial;
       if (m->rig_device.empty()) m->rig_device = c.rig_device;

@@ -178,7 +178,7 @@ class ReplayedDevice final : public Device {
   void Feed(const ReplayRecord& r) {
     if (r.seam == "frames") {
       dl::SimFrame m;
-      if (!m.ParseFromString(r.data)) return;
+      if (!ParseRecord(r, &m)) return;
       auto it = outputs_.find(m.stream());
       if (it == outputs_.end()) return;
       auto fill = [&](CapturedFrame& f) {
@@ -199,7 +199,7 @@ class ReplayedDevice final : public Device {
       }
     } else if (r.seam == "audio") {
       dl::SimAudio m;
-      if (!m.ParseFromString(r.data)) return;
+      if (!ParseRecord(r, &m)) return;
       auto it = outputs_.find(m.stream());
       if (it == outputs_.end()) return;
       auto a = std::make_shared<CapturedAudio>();
@@ -216,7 +216,7 @@ class ReplayedDevice final : public Device {
       it->second.output->PushAudio(std::move(a));
     } else if (r.seam == "events") {
       dl::SeamEvent m;
-      if (!m.ParseFromString(r.data)) return;
+      if (!ParseRecord(r, &m)) return;
       // Logged as "<stream>: <detail>".
       const size_t colon = m.detail().find(": ");
       if (colon == std::string::npos) return;
@@ -242,7 +242,7 @@ class ReplayedTimecode final : public TimecodeDevice {
   absl::Status Start(TimecodeOutput* output) override {
     feeder_.Start(clock_, replay_, [output](const ReplayRecord& r) {
       dl::SimTimecode m;
-      if (r.seam != "timecode" || !m.ParseFromString(r.data)) return;
+      if (r.seam != "timecode" || !ParseRecord(r, &m)) return;
       output->PushTimecode(m.house_frame(), m.timestamp_ns());
     });
     return absl::OkStatus();

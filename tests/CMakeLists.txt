@@ -45,7 +45,7 @@ duet_test_tier(duet_v4l2_take_tests SERIAL
 # tests do not load the CPU under its timing).
 duet_test_tier(duet_alsa_tests SERIAL
   SOURCES sim/alsa_ltc_test.cc sim/alsa_jack_test.cc
-  LIBS duet_config
+  LIBS duet_config duet_replay
   LABELS sim)
 add_dependencies(duet_alsa_tests duet_ltc_gen duetd)
 

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <future>
 #include <limits>
 
 #include "absl/strings/numbers.h"
@@ -44,10 +45,26 @@ absl::StatusOr<std::unique_ptr<DeviceLogSet>> DeviceLogSet::Load(const std::stri
   set->first_ns_ = std::numeric_limits<MonoNs>::max();
   set->last_ns_ = std::numeric_limits<MonoNs>::min();
   bool have_offset = false;
+  // Each file is read (and its chunks decompressed) on a thread of its own: the bulk of a load.
+  struct Read {
+    absl::StatusOr<MappedFile> map = absl::UnknownError("not read");
+    absl::StatusOr<mcap::ScanResult> scan = absl::UnknownError("not read");
+  };
+  std::vector<std::future<Read>> reads;
   for (const fs::path& path : files) {
-    auto bytes = ReadFileToString(path.string());
-    if (!bytes.ok()) return bytes.status();
-    auto scan = mcap::Scan(*bytes);
+    reads.push_back(std::async(std::launch::async, [path] {
+      Read r;
+      r.map = MappedFile::Open(path.string());
+      if (r.map.ok()) r.scan = mcap::Scan(r.map->view());
+      return r;
+    }));
+  }
+  for (size_t i = 0; i < files.size(); ++i) {
+    const fs::path& path = files[i];
+    Read read = reads[i].get();
+    auto& map = read.map;
+    if (!map.ok()) return map.status();
+    auto& scan = read.scan;
     if (!scan.ok()) return absl::DataLossError(absl::StrCat(path.string(), ": ", scan.status().message()));
     // A log cut short by a crash (tail_problem) is replayed as far as it goes.
     for (const mcap::Message& m : scan->messages) {
@@ -72,11 +89,13 @@ absl::StatusOr<std::unique_ptr<DeviceLogSet>> DeviceLogSet::Load(const std::stri
       r.schema = schema->second.name;
       r.arrival_ns = static_cast<MonoNs>(m.log_time);
       r.sequence = m.sequence;
-      r.data.assign(m.data);
+      r.data = m.data;  // into the mapping or a decompressed chunk, both kept
       set->first_ns_ = std::min(set->first_ns_, r.arrival_ns);
       set->last_ns_ = std::max(set->last_ns_, r.arrival_ns);
       d->mutable_records().push_back(std::move(r));
     }
+    for (auto& chunk : scan->chunk_buffers) set->chunks_.push_back(std::move(chunk));
+    set->maps_.push_back(std::make_unique<MappedFile>(std::move(*map)));
   }
   for (auto& [id, d] : set->devices_) {
     std::stable_sort(d->mutable_records().begin(), d->mutable_records().end(), [](const ReplayRecord& a, const ReplayRecord& b) {

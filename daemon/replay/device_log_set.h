@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "duet/base/file.h"
 #include "duet/drivers/replay.h"
 
 namespace duet {
@@ -41,6 +42,9 @@ class DeviceLogSet final : public ReplaySource {
   MonoNs first_ns_ = 0, last_ns_ = 0;
   int64_t utc_minus_mono_ns_ = 0;
   std::string config_json_;
+  // What the records' bytes point into.
+  std::vector<std::unique_ptr<MappedFile>> maps_;
+  std::vector<std::shared_ptr<const std::string>> chunks_;
 };
 
 }  // namespace duet

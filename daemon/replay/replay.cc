@@ -59,6 +59,8 @@ std::string ReplayCommand(StudioService* service, const devicelog::v1::Command& 
 absl::StatusOr<ReplayResult> RunReplay(const ReplayOptions& options) {
   const auto wall_start = std::chrono::steady_clock::now();
   DUET_ASSIGN_OR_RETURN(std::unique_ptr<DeviceLogSet> logs, DeviceLogSet::Load(options.log_dir));
+  spdlog::info("replay: {} records of {} devices loaded in {:.2f} s", logs->records(), logs->devices().size(),
+               std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count());
   const std::string text = options.config_json.empty() ? logs->config_json() : options.config_json;
   if (text.empty()) {
     return absl::InvalidArgumentError(
@@ -88,7 +90,7 @@ absl::StatusOr<ReplayResult> RunReplay(const ReplayOptions& options) {
     service = std::make_unique<StudioService>(studio.get());
     commands.Start(&clock, console, [&](const ReplayRecord& r) {
       devicelog::v1::Command c;
-      if (r.seam != "commands" || !c.ParseFromString(r.data)) return;
+      if (r.seam != "commands" || !ParseRecord(r, &c)) return;
       const std::string id = ReplayCommand(service.get(), c, options.device_log);
       std::lock_guard<std::mutex> lock(ids_mu);
       if (!id.empty() && std::find(ids.begin(), ids.end(), id) == ids.end()) ids.push_back(id);

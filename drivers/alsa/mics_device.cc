@@ -25,6 +25,7 @@ namespace {
 
 // Opens the microphones' PCM, found afresh for a rig's card.
 absl::StatusOr<std::unique_ptr<PcmCapture>> OpenMics(const AlsaMicsConfig& config) {
+  if (config.pcm.replay != nullptr) return PcmCapture::Open(config.pcm);  // the logged card's reads
   auto pcm = ResolveMicsPcm(config);
   if (!pcm.ok()) return pcm.status();
   return PcmCapture::Open(*pcm);
@@ -61,7 +62,8 @@ class AlsaMicsImpl final : public AlsaMicsDevice {
     auto pcm = OpenMics(config_);
     if (!pcm.ok()) return pcm.status();
     if (!config_.rig_device.empty()) spdlog::info("{}: the rig's sound card is {}", info_.id, (*pcm)->config().pcm);
-    thread_.Start([this, out = *out, p = std::move(*pcm)]() mutable { Loop(out, std::move(p)); });
+    thread_.Start([this, out = *out, p = std::move(*pcm)]() mutable { Loop(out, std::move(p)); },
+                  config_.pcm.replay != nullptr ? config_.pcm.clock : nullptr);
     return absl::OkStatus();
   }
   void Stop() override { thread_.Stop(); }

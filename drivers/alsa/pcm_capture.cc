@@ -134,6 +134,21 @@ PcmCapture::PcmCapture(PcmConfig config, std::unique_ptr<Handle> handle, int cha
 PcmCapture::~PcmCapture() = default;
 
 absl::StatusOr<std::unique_ptr<PcmCapture>> PcmCapture::Open(const PcmConfig& config) {
+  if (config.replay != nullptr) {
+    if (config.clock == nullptr) return absl::InvalidArgumentError(absl::StrCat(config.pcm, ": a replay needs its clock"));
+    // The PCM as the logged reads show it was opened: its channel count and period.
+    PcmConfig actual = config;
+    int channels = config.channels;
+    for (const ReplayRecord& r : config.replay->records()) {
+      devicelog::v1::PcmRead read;
+      if (r.seam != "pcm" || !ParseRecord(r, &read)) continue;
+      channels = static_cast<int>(read.channels());
+      actual.period_frames = static_cast<int>(read.frames());
+      actual.pcm = read.pcm();
+      break;
+    }
+    return std::unique_ptr<PcmCapture>(new PcmCapture(actual, nullptr, channels));
+  }
   auto h = std::make_unique<Handle>();
   int err = snd_pcm_open(&h->pcm, config.pcm.c_str(), SND_PCM_STREAM_CAPTURE, SND_PCM_NONBLOCK);
   if (err < 0) {
@@ -204,6 +219,7 @@ absl::Status PcmCapture::Recover(int err) {
 }
 
 absl::StatusOr<PcmPeriod> PcmCapture::ReadPeriod(int timeout_ms) {
+  if (config_.replay != nullptr) return ReplayPeriod(timeout_ms);
   snd_pcm_t* pcm = handle_->pcm;
   const snd_pcm_uframes_t period = static_cast<snd_pcm_uframes_t>(config_.period_frames);
   const MonoNs deadline = MonotonicNow() + int64_t{timeout_ms} * kNsPerMs;
@@ -224,51 +240,100 @@ absl::StatusOr<PcmPeriod> PcmCapture::ReadPeriod(int timeout_ms) {
   const size_t bytes = BytesPerSample(config_.format) * static_cast<size_t>(channels_) * period;
   raw_.resize(bytes);
   const snd_pcm_sframes_t got = snd_pcm_readi(pcm, raw_.data(), period);
-  const MonoNs arrival_ns = log_ != nullptr ? MonotonicNow() : 0;
+  RawRead r;
+  r.arrival_ns = log_ != nullptr ? MonotonicNow() : 0;
   if (got < 0) {
     if (absl::Status s = Recover(static_cast<int>(got)); !s.ok()) return s;
     return ReadPeriod(timeout_ms);
   }
-  devicelog::v1::PcmRead read;
-  PcmPeriod p;
-  p.channels = channels_;
-  p.samples.resize(static_cast<size_t>(got) * static_cast<size_t>(channels_));
-  ConvertToInt32(config_.format, raw_.data(), p.samples.size(), p.samples.data());
+  r.raw = raw_.data();
+  r.frames = got;
   snd_pcm_uframes_t avail_after = 0;
   snd_htimestamp_t ts{};
-  const bool have_ts = snd_pcm_htimestamp(pcm, &avail_after, &ts) == 0 && (ts.tv_sec != 0 || ts.tv_nsec != 0);
-  const double ns_per_sample = 1e9 / config_.rate;
-  if (have_ts) {
-    p.timestamp_ns = ToNs(ts) - static_cast<MonoNs>(std::llround(static_cast<double>(avail_after + static_cast<snd_pcm_uframes_t>(got)) * ns_per_sample));
+  r.have_ts = snd_pcm_htimestamp(pcm, &avail_after, &ts) == 0 && (ts.tv_sec != 0 || ts.tv_nsec != 0);
+  if (r.have_ts) {
+    r.ts_ns = ToNs(ts);
+    r.avail_after = static_cast<int64_t>(avail_after);
   } else {
     // The time stands in for the hardware pointer's: what is still queued after this period is
     // newer than it, so count it too. The clock is read after the queue is counted: a period
     // that lands between the read and the count then makes the timestamp late, as every read
     // time is, never a period early (which a lower-envelope fit would latch onto).
+    r.queued = std::max<snd_pcm_sframes_t>(0, snd_pcm_avail_update(pcm));
+    r.counted_ns = MonotonicNow();
+  }
+  return FromRead(r);
+}
+
+absl::StatusOr<PcmPeriod> PcmCapture::ReplayPeriod(int timeout_ms) {
+  const Clock& clock = *config_.clock;
+  const auto& records = config_.replay->records();
+  while (replay_next_ < records.size() && records[replay_next_].seam != "pcm") ++replay_next_;
+  const MonoNs deadline = clock.Now() + int64_t{timeout_ms} * kNsPerMs;
+  const MonoNs arrival = replay_next_ < records.size() ? records[replay_next_].arrival_ns : INT64_MAX;
+  {
+    // Nothing logged before the timeout is a PCM that gave nothing for that long; after the last
+    // record the device stays silent.
+    std::unique_lock<std::mutex> lock(replay_mu_);
+    WaitUntilOr(clock, lock, replay_cv_, std::min(arrival, deadline), [] { return false; });
+  }
+  if (arrival > deadline) return absl::DeadlineExceededError(absl::StrCat(config_.pcm, ": no audio for ", timeout_ms, " ms"));
+  const ReplayRecord& rec = records[replay_next_++];
+  devicelog::v1::PcmRead read;
+  if (!ParseRecord(rec, &read)) return absl::DataLossError(absl::StrCat(config_.pcm, ": a logged read that does not parse"));
+  const size_t frame_bytes = BytesPerSample(config_.format) * static_cast<size_t>(channels_);
+  if (read.channels() != static_cast<uint32_t>(channels_) || read.payload().size() != frame_bytes * static_cast<size_t>(read.frames())) {
+    return absl::DataLossError(absl::StrCat(config_.pcm, ": a logged read of another shape than the PCM's"));
+  }
+  // An overrun the live capture recovered before this read: the same accounting follows.
+  if (read.xruns() > static_cast<uint64_t>(stats_.xruns)) {
+    stats_.xruns = static_cast<int64_t>(read.xruns());
+    after_xrun_ = true;
+  }
+  replay_raw_ = std::move(*read.mutable_payload());
+  RawRead r;
+  r.raw = reinterpret_cast<const uint8_t*>(replay_raw_.data());
+  r.frames = read.frames();
+  r.have_ts = read.htimestamp_ns() != 0;
+  r.ts_ns = read.htimestamp_ns();
+  r.avail_after = read.htimestamp_avail();
+  r.queued = read.queued();
+  r.counted_ns = read.counted_ns();
+  r.arrival_ns = rec.arrival_ns;
+  return FromRead(r);
+}
+
+PcmPeriod PcmCapture::FromRead(const RawRead& r) {
+  PcmPeriod p;
+  p.channels = channels_;
+  p.samples.resize(static_cast<size_t>(r.frames) * static_cast<size_t>(channels_));
+  ConvertToInt32(config_.format, r.raw, p.samples.size(), p.samples.data());
+  const double ns_per_sample = 1e9 / config_.rate;
+  if (r.have_ts) {
+    p.timestamp_ns = r.ts_ns - static_cast<MonoNs>(std::llround(static_cast<double>(r.avail_after + r.frames) * ns_per_sample));
+  } else {
     p.timestamp_from_read = true;
     ++stats_.read_timestamps;
-    const snd_pcm_sframes_t queued = std::max<snd_pcm_sframes_t>(0, snd_pcm_avail_update(pcm));
-    const MonoNs counted_ns = MonotonicNow();
-    p.timestamp_ns = counted_ns - static_cast<MonoNs>(std::llround(static_cast<double>(queued + got) * ns_per_sample));
-    if (log_ != nullptr && log_->enabled()) {
-      read.set_queued(queued);
-      read.set_counted_ns(counted_ns);
-    }
+    p.timestamp_ns = r.counted_ns - static_cast<MonoNs>(std::llround(static_cast<double>(r.queued + r.frames) * ns_per_sample));
   }
   if (log_ != nullptr && log_->enabled()) {
+    devicelog::v1::PcmRead read;
     read.set_pcm(config_.pcm);
     read.set_format(SampleFormatName(config_.format));
     read.set_rate(static_cast<uint32_t>(config_.rate));
     read.set_channels(static_cast<uint32_t>(channels_));
-    read.set_frames(got);
-    if (have_ts) {
-      read.set_htimestamp_ns(ToNs(ts));
-      read.set_htimestamp_avail(static_cast<int64_t>(avail_after));
+    read.set_frames(r.frames);
+    if (r.have_ts) {
+      read.set_htimestamp_ns(r.ts_ns);
+      read.set_htimestamp_avail(r.avail_after);
+    } else {
+      read.set_queued(r.queued);
+      read.set_counted_ns(r.counted_ns);
     }
     read.set_xruns(static_cast<uint64_t>(stats_.xruns));
-    const size_t used = BytesPerSample(config_.format) * static_cast<size_t>(channels_) * static_cast<size_t>(got);
-    auto payload = std::make_shared<const std::string>(reinterpret_cast<const char*>(raw_.data()), used);
-    RecordSeam(log_, arrival_ns, have_ts ? ToNs(ts) : 0, read, std::move(payload));
+    const size_t used = BytesPerSample(config_.format) * static_cast<size_t>(channels_) * static_cast<size_t>(r.frames);
+    auto payload = std::make_shared<const std::string>(reinterpret_cast<const char*>(r.raw), used);
+    RecordSeam(log_, r.arrival_ns, r.have_ts ? r.ts_ns : 0, read, std::move(payload));
   }
   return p;
 }

@@ -35,7 +35,8 @@ class LtcDeviceImpl final : public LtcTimecodeDevice {
     // Open once here so a wrong PCM name is an error at start, not a log line.
     auto pcm = PcmCapture::Open(pcm_);
     if (!pcm.ok()) return pcm.status();
-    thread_.Start([this, out, p = std::move(*pcm)]() mutable { Loop(out, std::move(p)); });
+    thread_.Start([this, out, p = std::move(*pcm)]() mutable { Loop(out, std::move(p)); },
+                  pcm_.replay != nullptr ? pcm_.clock : nullptr);
     return absl::OkStatus();
   }
   void Stop() override { thread_.Stop(); }

@@ -42,7 +42,7 @@ class ViconDeviceImpl final : public ViconDevice {
       ViconObjectStreamReceiver* r = receiver_.get();
       feeder_.Start(clock_, replay_, [r](const ReplayRecord& rec) {
         devicelog::v1::Datagram d;
-        if (rec.seam != "udp" || !d.ParseFromString(rec.data)) return;
+        if (rec.seam != "udp" || !ParseRecord(rec, &d)) return;
         r->Feed(d.payload(), d.source(), rec.arrival_ns);
       });
       return absl::OkStatus();

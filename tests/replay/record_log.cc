@@ -12,10 +12,10 @@
 
 #include "CLI/CLI.hpp"
 #include "daemon/config.h"
-#include "daemon/service/studio_service.h"
 #include "duet/base/file.h"
 #include "sim/sim.h"
 #include "tests/replay/replay_digest.h"
+#include "tests/support/service_take.h"
 
 namespace fs = std::filesystem;
 
@@ -43,30 +43,23 @@ int main(int argc, char** argv) {
   if (auto s = (*studio)->WaitForLock(5000); !s.ok()) return std::cerr << s << "\n", 1;
   std::this_thread::sleep_for(std::chrono::milliseconds(1000));
 
-  duet::StudioService service(studio->get());
-  duet::v1::Take armed, started, stopped;
-  duet::v1::ArmTakeRequest arm;
-  arm.set_slate("replay");
-  if (auto s = service.ArmTake(nullptr, &arm, &armed); !s.ok()) return std::cerr << s.error_message() << "\n", 1;
-  duet::v1::StartTakeRequest start;
-  start.set_lead_ms(300);
-  if (auto s = service.StartTake(nullptr, &start, &started); !s.ok()) return std::cerr << s.error_message() << "\n", 1;
+  int dropout_rig = -1;
+  double from_s = 0, for_s = 0;
   if (!dropout.empty()) {
     const auto a = dropout.find(':'), b = dropout.rfind(':');
-    const std::string actor = dropout.substr(0, a);
-    const double from_s = std::stod(dropout.substr(a + 1, b - a - 1)), for_s = std::stod(dropout.substr(b + 1));
-    int index = -1;
+    if (a == std::string::npos || a == b) return std::cerr << "--dropout is ACTOR:FROM_S:FOR_S\n", 2;
     for (size_t i = 0; i < config->rigs.size(); ++i) {
-      if (config->rigs[i].actor == actor) index = static_cast<int>(i);
+      if (config->rigs[i].actor == dropout.substr(0, a)) dropout_rig = static_cast<int>(i);
     }
-    if (index < 0) return std::cerr << "no actor " << actor << "\n", 1;
-    const double t0 = world->TrueTimeOfHouseFrame(static_cast<double>(started.start().frame())) + from_s * 1e9;
-    world->ScheduleDropout(index, t0, t0 + for_s * 1e9);
+    if (dropout_rig < 0) return std::cerr << "--dropout: no actor " << dropout.substr(0, a) << "\n", 2;
+    from_s = std::stod(dropout.substr(a + 1, b - a - 1));
+    for_s = std::stod(dropout.substr(b + 1));
   }
-  duet::v1::StopTakeRequest stop;
-  stop.set_after_seconds(seconds);
-  if (auto s = service.StopTake(nullptr, &stop, &stopped); !s.ok()) return std::cerr << s.error_message() << "\n", 1;
-  auto done = (*studio)->WaitForTake(armed.id(), 30000);
+  auto done = duet::testing::RecordServiceTake(studio->get(), seconds, "replay", [&](const duet::v1::Take& started) {
+    if (dropout_rig < 0) return;
+    const double t0 = world->TrueTimeOfHouseFrame(static_cast<double>(started.start().frame())) + from_s * 1e9;
+    world->ScheduleDropout(dropout_rig, t0, t0 + for_s * 1e9);
+  });
   (*studio)->Shutdown();
   if (!done.ok()) return std::cerr << done.status() << "\n", 1;
   std::cout << done->id << " " << duet::TakeStateName(done->state) << " " << done->path << "\n";

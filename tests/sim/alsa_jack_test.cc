@@ -19,7 +19,11 @@
 #include "duet/base/file.h"
 #include "duet/devicelog/v1/devicelog.pb.h"
 #include "duet/drivers/hardware.h"
+#include "daemon/config.h"
+#include "daemon/replay/replay.h"
 #include "sim/sim.h"
+#include "tests/replay/replay_digest.h"
+#include "tests/support/service_take.h"
 #include "tests/support/process.h"
 #include "tests/support/temp_dir.h"
 
@@ -228,6 +232,48 @@ TEST_F(AlsaJackTest, EveryPcmReadIsLoggedAsTheHardwareGaveIt) {
   int64_t distinct = 0;
   for (size_t i = 1; i < pushed_main.size(); ++i) distinct += pushed_main[i] != pushed_main[i - 1];
   EXPECT_GT(distinct, 1000) << "LTC on the channel";
+}
+
+// Replay of a take whose microphones were read through real alsa-lib on jackd: the logged
+// snd_pcm_readi() periods go back through the same capture code (conversion, read-time timing,
+// the clock fit) and give the same files and take.json as the take that read them.
+TEST_F(AlsaJackTest, ReplayOfATakeThroughAlsaGivesTheSameBundle) {
+  if (!Installed("jackd") || !Installed("jack_lsp")) GTEST_SKIP() << "jackd2 not installed";
+  ASSERT_EQ(StartRig({"--seconds", "60"}, "duet_studio:ltc"), "");
+  const std::string text = R"({
+    "device_log": true,
+    "actors": [
+      {"name": "A", "color_width": 512, "color_height": 32, "depth_width": 64, "depth_height": 48,
+       "mics": {"backend": "alsa", "pcm": "duet_mics", "format": "FLOAT_LE", "channels": {"main": 1, "backup": 0}}},
+      {"name": "B", "color_width": 512, "color_height": 32, "depth_width": 64, "depth_height": 48}
+    ]
+  })";
+  auto config = ParseStudioConfig(text);
+  ASSERT_TRUE(config.ok()) << config.status();
+  testing::TempDir original, replayed;
+  config->root = original.path();
+  auto studio = BuildStudio(*config, SystemClock::Get());
+  ASSERT_TRUE(studio.ok()) << studio.status();
+  ASSERT_TRUE((*studio)->Start().ok());
+  ASSERT_TRUE((*studio)->WaitForLock(5000).ok());
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  auto take = testing::RecordServiceTake(studio->get(), 2.0, "jack");
+  (*studio)->Shutdown();
+  ASSERT_TRUE(take.ok()) << take.status();
+  ASSERT_EQ(take->state, TakeState::kComplete) << take->failure;
+  ASSERT_TRUE(std::filesystem::exists(take->path + "/devicelog/A/mics.mcap"));
+
+  ReplayOptions o;
+  o.log_dir = take->path;
+  o.root = replayed.path();
+  auto r = RunReplay(o);
+  ASSERT_TRUE(r.ok()) << r.status();
+  ASSERT_EQ(r->takes.size(), 1u);
+  EXPECT_EQ(r->takes[0].state, "complete");
+  const std::string want = testing::ReplayDigest(take->path).value();
+  const std::string got = testing::ReplayDigest(r->takes[0].path).value();
+  EXPECT_EQ(got, want) << "original take.json:\n" << testing::ComparableManifest(take->path).value_or("?")
+                       << "replayed:\n" << testing::ComparableManifest(r->takes[0].path).value_or("?");
 }
 
 // LTC output through real alsa-lib in real time: duet plays house timecode (a simulated

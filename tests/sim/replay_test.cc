@@ -20,6 +20,7 @@
 #include "duet/base/file.h"
 #include "nlohmann/json.hpp"
 #include "tests/replay/replay_digest.h"
+#include "tests/support/service_take.h"
 #include "tests/support/temp_dir.h"
 
 namespace duet {
@@ -48,18 +49,7 @@ TakeInfo RecordTake(const std::string& root, double seconds) {
   EXPECT_TRUE((*studio)->Start().ok());
   EXPECT_TRUE((*studio)->WaitForLock(5000).ok());
   std::this_thread::sleep_for(std::chrono::milliseconds(1500));
-  StudioService service(studio->get());
-  v1::Take armed, started, stopped;
-  v1::ArmTakeRequest arm;
-  arm.set_slate("replayed");
-  EXPECT_TRUE(service.ArmTake(nullptr, &arm, &armed).ok());
-  v1::StartTakeRequest start;
-  start.set_lead_ms(300);
-  EXPECT_TRUE(service.StartTake(nullptr, &start, &started).ok());
-  v1::StopTakeRequest stop;
-  stop.set_after_seconds(seconds);
-  EXPECT_TRUE(service.StopTake(nullptr, &stop, &stopped).ok());
-  auto done = (*studio)->WaitForTake(armed.id(), 30000);
+  auto done = testing::RecordServiceTake(studio->get(), seconds, "replayed");
   EXPECT_TRUE(done.ok()) << done.status();
   (*studio)->Shutdown();
   return *done;

@@ -13,11 +13,13 @@
 // a timestamp) and reported as `gap_before` of the next period, so the stream's sample counter
 // keeps counting device samples.
 
+#include <condition_variable>
 #include <cstdint>
 #include <deque>
 #include <utility>
 #include <functional>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -25,6 +27,7 @@
 #include "absl/status/statusor.h"
 #include "duet/base/clock.h"
 #include "duet/drivers/device_log.h"
+#include "duet/drivers/replay.h"
 
 namespace duet {
 
@@ -44,6 +47,11 @@ struct PcmConfig {
   // Each snd_pcm_readi() with its timing goes here (a devicelog PcmRead), before any
   // conversion; borrowed; null: not logged.
   SeamLog* log = nullptr;
+  // Replay (duet/drivers/replay.h): the reads are the log's `pcm` records, each returned at its
+  // arrival on `clock`, instead of alsa-lib's; everything after the read (conversion, timing,
+  // overrun accounting, the seam's own log) is the same code. Both borrowed; null: live.
+  const DeviceReplay* replay = nullptr;
+  const Clock* clock = nullptr;
 };
 
 struct PcmPeriod {
@@ -84,10 +92,25 @@ class PcmCapture {
 
  private:
   struct Handle;
+  // What one snd_pcm_readi() gave, with the timing read beside it.
+  struct RawRead {
+    const uint8_t* raw = nullptr;
+    int64_t frames = 0;
+    bool have_ts = false;      // snd_pcm_htimestamp() gave a time
+    MonoNs ts_ns = 0;
+    int64_t avail_after = 0;
+    int64_t queued = 0;        // without a timestamp: frames still queued, and when counted
+    MonoNs counted_ns = 0;
+    MonoNs arrival_ns = 0;     // when the read returned (for the log)
+  };
   PcmCapture(PcmConfig config, std::unique_ptr<Handle> handle, int channels);
   absl::Status Recover(int err);
   // One period with its timestamp, not yet numbered.
   absl::StatusOr<PcmPeriod> ReadPeriod(int timeout_ms);
+  // Replay: the next logged read, at its arrival.
+  absl::StatusOr<PcmPeriod> ReplayPeriod(int timeout_ms);
+  // A read made a period: converted, timed, logged.
+  PcmPeriod FromRead(const RawRead& r);
   // Gives the period its place in the sample counter.
   void Number(PcmPeriod* p);
 
@@ -105,6 +128,10 @@ class PcmCapture {
   PcmStats stats_;
   std::function<void()> before_read_;
   SeamLog* log_;
+  size_t replay_next_ = 0;  // replay: the next record to hand back
+  std::string replay_raw_;
+  std::mutex replay_mu_;    // for waiting on the replay clock
+  std::condition_variable replay_cv_;
 };
 
 // ALSA playback of float samples (LTC output, duet ltc-gen). Owned by one thread.

@@ -10,6 +10,8 @@
 #include <mutex>
 #include <thread>
 
+#include "duet/base/clock.h"
+
 namespace duet {
 
 class DeviceThread {
@@ -19,14 +21,15 @@ class DeviceThread {
   DeviceThread(const DeviceThread&) = delete;
   DeviceThread& operator=(const DeviceThread&) = delete;
 
-  // `body` may be move-only (it usually owns the opened device).
+  // `body` may be move-only (it usually owns the opened device). With `clock`, the thread is one
+  // of the clock's (StartClockThread): a replayed device, whose reads wait on virtual time.
   template <typename Body>
-  void Start(Body&& body) {
+  void Start(Body&& body, const Clock* clock = nullptr) {
     {
       std::lock_guard<std::mutex> lock(mu_);
       stop_ = false;
     }
-    thread_ = std::thread(std::forward<Body>(body));
+    thread_ = clock != nullptr ? StartClockThread(clock, std::forward<Body>(body)) : std::thread(std::forward<Body>(body));
   }
   void Stop() {
     {

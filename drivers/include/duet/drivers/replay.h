@@ -9,6 +9,7 @@
 #include <functional>
 #include <mutex>
 #include <string>
+#include <string_view>
 #include <thread>
 #include <vector>
 
@@ -16,14 +17,21 @@
 
 namespace duet {
 
-// One logged read of one seam: the devicelog message serialized whole (payload included).
+// One logged read of one seam: the devicelog message serialized whole (payload included), in
+// the log's own memory (it lives as long as the DeviceReplay).
 struct ReplayRecord {
   std::string seam;    // "udp", "pcm", "frames"
   std::string schema;  // "duet.devicelog.v1.Datagram"
   MonoNs arrival_ns = 0;
   uint64_t sequence = 0;  // the log's own order among records of equal arrival
-  std::string data;
+  std::string_view data;
 };
+
+// Parses `r` as the devicelog message `M`; false when it is not one.
+template <typename M>
+bool ParseRecord(const ReplayRecord& r, M* m) {
+  return m->ParseFromArray(r.data.data(), static_cast<int>(r.data.size()));
+}
 
 // The records of one device, in arrival order. Immutable once built.
 class DeviceReplay {
