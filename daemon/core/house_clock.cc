@@ -56,6 +56,11 @@ void HouseClock::SetTimestampKind(TimestampKind kind) {
   tracker_ = TimelineTracker(TrackerOptions(rate_, options_));
 }
 
+namespace {
+constexpr char kLockedDetail[] = "house timecode locked";
+constexpr char kLostDetail[] = "house timecode lost; free-running on the last fit";
+}  // namespace
+
 void HouseClock::Record(HouseClockEvent::Type type, MonoNs at, std::string detail) {
   HouseClockEvent e;
   e.type = type;
@@ -73,6 +78,22 @@ void HouseClock::PushTimecode(int64_t house_frame, MonoNs timestamp_ns) {
   std::lock_guard<std::mutex> lock(mu_);
   ++readings_;
   last_reading_ns_ = clock_->Now();
+  // A signal that comes back after more than the timeout (by the readings' own timestamps): its
+  // loss and return go into the events at the times the readings say, whenever the watchdog
+  // noticed them, so a take records the same events from the same readings (replay).
+  const int64_t timeout_ns = static_cast<int64_t>(options_.signal_timeout_s * 1e9);
+  const bool resumed = readings_ > 1 && tracker_.map() && timestamp_ns - last_timestamp_ns_ > timeout_ns;
+  if (resumed) {
+    const MonoNs lost_at = last_timestamp_ns_ + timeout_ns;
+    if (reported_ == LockState::kFreeRunning && !events_.empty() &&
+        events_.back().type == HouseClockEvent::Type::kFreeRunning) {
+      events_.back().monotonic_ns = lost_at;
+      events_.back().house_frame = static_cast<int64_t>(std::floor(tracker_.map()->Inverse(static_cast<double>(lost_at))));
+    } else {
+      Record(HouseClockEvent::Type::kFreeRunning, lost_at, kLostDetail);
+    }
+  }
+  last_timestamp_ns_ = timestamp_ns;
   // Sources whose labels wrap at midnight (MTC, HID) keep counting on the house clock's line:
   // 00:00:00:00 after 23:59:59:29 is the next day's frame, not a jump back by a day.
   if (tracker_.map() && tracker_.map()->slope > 0) {
@@ -92,6 +113,11 @@ void HouseClock::PushTimecode(int64_t house_frame, MonoNs timestamp_ns) {
     Record(HouseClockEvent::Type::kJumpHeld, timestamp_ns,
            absl::StrCat("timecode jumped to frame ", house_frame,
                         " during a take; free-running until the take ends"));
+  }
+  if (resumed && !tracker_.jump_deferred() && v != TimelineVerdict::kDiscontinuity) {
+    Record(HouseClockEvent::Type::kLocked, timestamp_ns, kLockedDetail);
+    events_.back().house_frame = house_frame;  // the reading's own label
+    reported_ = LockState::kLocked;
   }
 }
 
@@ -165,8 +191,8 @@ std::vector<HouseClockEvent> HouseClock::Poll(uint64_t* cursor) {
     const HouseClockEvent::Type type = s == LockState::kLocked        ? HouseClockEvent::Type::kLocked
                                        : s == LockState::kFreeRunning ? HouseClockEvent::Type::kFreeRunning
                                                                       : HouseClockEvent::Type::kNoSignal;
-    Record(type, now, s == LockState::kLocked ? "house timecode locked"
-                      : s == LockState::kFreeRunning ? "house timecode lost; free-running on the last fit"
+    Record(type, now, s == LockState::kLocked ? kLockedDetail
+                      : s == LockState::kFreeRunning ? kLostDetail
                                                      : "no house timecode");
   }
   if (s != LockState::kAcquiring) reported_ = s;

@@ -98,7 +98,8 @@ class HouseClock final : public TimecodeOutput, public HouseTime {
   mutable std::mutex mu_;
   TimelineTracker tracker_ ABSL_GUARDED_BY(mu_);
   FitHistory history_ ABSL_GUARDED_BY(mu_);
-  MonoNs last_reading_ns_ ABSL_GUARDED_BY(mu_) = 0;
+  MonoNs last_reading_ns_ ABSL_GUARDED_BY(mu_) = 0;    // its arrival
+  MonoNs last_timestamp_ns_ ABSL_GUARDED_BY(mu_) = 0;  // its own timestamp
   int64_t readings_ ABSL_GUARDED_BY(mu_) = 0;
   LockState reported_ ABSL_GUARDED_BY(mu_) = LockState::kNoSignal;
   std::deque<HouseClockEvent> events_ ABSL_GUARDED_BY(mu_);

@@ -125,6 +125,7 @@ class JackStudio:
         self.first_frame = first_frame
         self.ppm = ppm
         self.muted_mics = set()
+        self.ltc_muted = False  # LTC lost: the ltc port writes silence meanwhile
         self.muted_from = {}  # port -> the first JACK sample written silent
         self.lock = threading.Lock()
         self.client.set_process_callback(self._process)
@@ -135,7 +136,7 @@ class JackStudio:
             if self.ltc is None:
                 # LTC starts 0.3 s after the first cycle, on a fractional sample.
                 self.ltc = LtcSource(self.first_frame, t0 + 0.3 * RATE + 0.37, self.ppm)
-            self.ports["ltc"].get_array()[:] = self.ltc.render(t0, frames)
+            self.ports["ltc"].get_array()[:] = 0 if self.ltc_muted else self.ltc.render(t0, frames)
             for p, seed in MIC_SEEDS.items():
                 if p in self.muted_mics:
                     self.muted_from.setdefault(p, t0)
@@ -177,10 +178,19 @@ def main():
     ap.add_argument("--seconds", type=float, default=10)
     ap.add_argument("--first-frame", type=int, default=10 * 3600 * HOUSE_FPS)
     ap.add_argument("--loop", action="store_true", help="be a loop cable instead of the studio")
+    ap.add_argument("--ltc-off", help="FROM_S:FOR_S: LTC silent for FOR_S seconds from FROM_S after the start")
     a = ap.parse_args()
     client = JackLoop() if a.loop else JackStudio(a.first_frame)
     client.start()
-    time.sleep(a.seconds)
+    if a.ltc_off and not a.loop:
+        off_from, off_for = (float(x) for x in a.ltc_off.split(":"))
+        time.sleep(off_from)
+        client.ltc_muted = True
+        time.sleep(off_for)
+        client.ltc_muted = False
+        time.sleep(max(0.0, a.seconds - off_from - off_for))
+    else:
+        time.sleep(a.seconds)
     client.close()
 
 

@@ -166,7 +166,7 @@ TEST(ReplayTest, TheSameLogReplaysTheSameUnderLoad) {
   EXPECT_EQ(first, second);
 }
 
-INSTANTIATE_TEST_SUITE_P(Replay, ReplayCheckedInTest, ::testing::Values("sim", "sim_dropout"),
+INSTANTIATE_TEST_SUITE_P(Replay, ReplayCheckedInTest, ::testing::Values("sim", "sim_dropout", "jack", "jack_ltc_lost"),
                          [](const ::testing::TestParamInfo<std::string>& p) { return p.param; });
 
 }  // namespace
