@@ -3,6 +3,7 @@
 
 #include "nlohmann/json.hpp"
 #include "duet/drivers/registry.h"
+#include <malloc.h>
 #include <signal.h>
 
 #include <cstdio>
@@ -53,6 +54,10 @@ int Replay(const std::string& dir, const std::string& root, const std::string& c
     std::fprintf(stderr, "duetd: --replay needs --root, the folder the replayed takes go to\n");
     return 2;
   }
+  // A replay moves a whole log's frames through memory at once: freed frame buffers stay in the
+  // heap for the next ones instead of going back to the kernel and faulting in again.
+  mallopt(M_MMAP_THRESHOLD, 64 << 20);
+  mallopt(M_TRIM_THRESHOLD, 256 << 20);
   duet::ReplayOptions o;
   o.log_dir = dir;
   o.root = root;
