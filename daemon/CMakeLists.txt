@@ -68,7 +68,7 @@ duet_warnings(duet_websocket)
 target_link_libraries(duet_service PRIVATE duet_websocket)
 
 # Replay of device logs on a virtual clock (duetd --replay).
-add_library(duet_replay STATIC replay/device_log_set.cc replay/replay.cc)
+add_library(duet_replay STATIC replay/device_log_set.cc replay/faults.cc replay/replay.cc)
 target_link_libraries(duet_replay PUBLIC duet_service duet_config)
 duet_warnings(duet_replay)
 

@@ -49,7 +49,8 @@ int PrintProbe(bool as_json, const duet::StudioConfig* config) {
 
 // duetd --replay: 0 when every replayed take completed, 1 when the replay could not run or a take
 // did not complete.
-int Replay(const std::string& dir, const std::string& root, const std::string& config_path, bool device_log) {
+int Replay(const std::string& dir, const std::string& root, const std::string& config_path, bool device_log,
+           const std::vector<std::string>& faults, uint64_t fault_seed) {
   if (root.empty()) {
     std::fprintf(stderr, "duetd: --replay needs --root, the folder the replayed takes go to\n");
     return 2;
@@ -62,6 +63,8 @@ int Replay(const std::string& dir, const std::string& root, const std::string& c
   o.log_dir = dir;
   o.root = root;
   o.device_log = device_log;
+  o.faults = faults;
+  o.fault_seed = fault_seed;
   if (!config_path.empty()) {
     auto text = duet::ReadFileToString(config_path);
     if (!text.ok()) {
@@ -112,6 +115,10 @@ int main(int argc, char** argv) {
   app.add_option("--replay", replay_dir,
                  "replay a take's device logs (the take folder or its devicelog/) into --root on virtual time, and exit");
   app.add_flag("--replay-device-log", replay_log, "with --replay: log the replay's own seams into the replayed takes");
+  std::vector<std::string> faults;
+  uint64_t fault_seed = 1;
+  app.add_option("--fault", faults, "with --replay: a fault to inject (docs/replay.md#faults), repeatable");
+  app.add_option("--fault-seed", fault_seed, "with --replay: the seed of the faults' random choices")->capture_default_str();
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -119,7 +126,7 @@ int main(int argc, char** argv) {
   }
   spdlog::set_level(spdlog::level::from_str(log_level));
   if (probe && config_path.empty()) return PrintProbe(probe_json, nullptr);
-  if (!replay_dir.empty()) return Replay(replay_dir, root, config_path, replay_log);
+  if (!replay_dir.empty()) return Replay(replay_dir, root, config_path, replay_log, faults, fault_seed);
 
   // Signals are taken by sigwait below; block them before any thread exists.
   sigset_t signals;

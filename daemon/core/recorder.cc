@@ -58,6 +58,7 @@ struct WriterSlot {
   std::mutex mu;
   absl::Status status;    // guarded by mu: the first error
   bool finished = false;  // guarded by mu: done or failed
+  std::atomic<bool> done{false};  // `finished` once set, readable without mu
 };
 
 // Shared by all writers of one take. Read-mostly; the stop frame is set once.
@@ -792,11 +793,18 @@ TakeInfo TakeRecorder::info() const {
   return info_;
 }
 
-std::vector<DeviceStartRecord> TakeRecorder::DeviceStarts() const {
+std::vector<DeviceStartRecord> TakeRecorder::DeviceStarts() const { return *DeviceStartsIf(true); }
+
+std::optional<std::vector<DeviceStartRecord>> TakeRecorder::DeviceStartsIf(bool wait) const {
   const TakeTiming t = Timing();
   std::vector<std::pair<std::string, StreamStartRecord>> streams;
   for (const auto& slot : slots_) {
-    std::lock_guard<std::mutex> lock(slot->mu);
+    std::unique_lock<std::mutex> lock(slot->mu, std::defer_lock);
+    if (wait) {
+      lock.lock();
+    } else if (!lock.try_lock()) {
+      return std::nullopt;
+    }
     streams.emplace_back(slot->writer->stream_descriptor().device_id, slot->writer->StartRecord(t));
   }
   return GroupDeviceStarts(t.start_frame, t.house, std::move(streams));
@@ -850,7 +858,9 @@ void TakeRecorder::SetState(TakeState s, const std::string& failure) {
   if (params_.on_change) params_.on_change(changed);
 }
 
-TakeManifest TakeRecorder::Snapshot(TakeState state) const {
+TakeManifest TakeRecorder::Snapshot(TakeState state) const { return *SnapshotIf(state, true); }
+
+std::optional<TakeManifest> TakeRecorder::SnapshotIf(TakeState state, bool wait) const {
   TakeManifest m = params_.manifest;
   const TakeTiming t = Timing();
   TakeInfo info;
@@ -897,11 +907,18 @@ TakeManifest TakeRecorder::Snapshot(TakeState state) const {
   m.streams.clear();
   m.live_mic.clear();
   for (const auto& slot : slots_) {
-    std::lock_guard<std::mutex> lock(slot->mu);
+    std::unique_lock<std::mutex> lock(slot->mu, std::defer_lock);
+    if (wait) {
+      lock.lock();
+    } else if (!lock.try_lock()) {
+      return std::nullopt;
+    }
     slot->writer->Fill(t, &m.streams);
     slot->writer->FillLiveMic(&m.live_mic);
   }
-  m.device_starts = DeviceStarts();
+  auto starts = DeviceStartsIf(wait);
+  if (!starts) return std::nullopt;
+  m.device_starts = std::move(*starts);
   if (free_ran) {
     for (StreamRecord& s : m.streams) s.free_running = true;
   }
@@ -945,6 +962,7 @@ void TakeRecorder::Drive(WriterSlot* slot, const TakeTiming& t) {
       if (!status.ok()) slot->status = status;
       finished = slot->finished = !status.ok() || slot->writer->done(t);
     }
+    if (finished) slot->done.store(true, std::memory_order_release);
     if (finished) {
       {
         std::lock_guard<std::mutex> lock(mu_);
@@ -976,18 +994,24 @@ void TakeRecorder::Run() {
     }
     if (aborted) break;
     bool all_done = t.stop_frame().has_value();
+    // Only a writer that is done is asked for its status: one busy writing (on a slow disk) is
+    // not waited for here, so the take's thread never blocks behind a write.
     for (auto& slot : slots_) {
+      if (!slot->done.load(std::memory_order_acquire)) {
+        all_done = false;
+        continue;
+      }
       std::lock_guard<std::mutex> lock(slot->mu);
       if (!slot->status.ok() && failure.ok()) failure = slot->status;
-      all_done = all_done && slot->finished;
     }
     if (!failure.ok() || all_done) break;
     NoteHouseAtStart();
     const MonoNs now = params_.clock->Now();
     if (now - last_manifest >= kFlushPeriodNs) {
       last_manifest = now;
-      // The periodic manifest is best effort: a failure here is reported by the files.
-      (void)WriteManifest(params_.info.path, Snapshot(state));
+      // The periodic manifest is best effort: a failure here is reported by the files. A writer
+      // in the middle of a write is not waited for: the manifest is refreshed next time.
+      if (auto m = SnapshotIf(state, false)) (void)WriteManifest(params_.info.path, *m);
     }
   }
   {

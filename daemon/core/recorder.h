@@ -95,6 +95,9 @@ class TakeRecorder {
   void Drive(WriterSlot* slot, const TakeTiming& t);
   void SetState(TakeState s, const std::string& failure = "");
   TakeManifest Snapshot(TakeState state) const;
+  // Without `wait`, nullopt when a writer is busy (holds its slot) rather than waiting for it.
+  std::optional<TakeManifest> SnapshotIf(TakeState state, bool wait) const;
+  std::optional<std::vector<DeviceStartRecord>> DeviceStartsIf(bool wait) const;
   void Fail(const absl::Status& status);
   // Ends the device log (when there is one) and keeps what it wrote for take.json.
   void FinishDeviceLog();

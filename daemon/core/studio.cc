@@ -55,8 +55,9 @@ HouseClockOptions HouseOptions(const StudioOptions& o) {
 Studio::Studio(StudioOptions options, const Clock* clock)
     : options_(std::move(options)), clock_(clock), house_(options_.house_rate, clock, HouseOptions(options_)),
       device_log_(std::make_unique<DeviceLogHub>(clock, options_.device_log)) {
-  if (options_.write_budget_bytes >= 0 || options_.write_rate_bytes_s > 0) {
-    budget_ = std::make_shared<WriteBudget>(options_.write_budget_bytes, options_.write_rate_bytes_s);
+  if (options_.write_budget_bytes >= 0 || options_.write_rate_bytes_s > 0 || options_.write_latency_ns > 0) {
+    budget_ = std::make_shared<WriteBudget>(options_.write_budget_bytes, options_.write_rate_bytes_s,
+                                            options_.write_latency_ns, clock_);
   }
 }
 

@@ -39,6 +39,7 @@ struct StudioOptions {
   int64_t reserve_bytes = 8 << 20;   // per take, released on a full disk
   int64_t write_budget_bytes = -1;   // fault injection: bytes until ENOSPC (-1: off)
   double write_rate_bytes_s = 0;     // fault injection: a disk this slow (0: off)
+  int64_t write_latency_ns = 0;      // fault injection: each large write takes this long (0: off)
   BundleCompression compression;     // MCAP chunk codecs per stream kind
   DeviceLogOptions device_log;       // what devices read at their seams (`device_log`)
   std::vector<std::string> actors;

@@ -2,6 +2,7 @@
 // A take's device logs (devicelog/<device>.mcap, docs/bundle-format.md) read back for replay:
 // every record of every seam, per device, in arrival order, with the config the studio ran.
 
+#include <deque>
 #include <map>
 #include <memory>
 #include <string>
@@ -9,6 +10,7 @@
 
 #include "absl/status/statusor.h"
 #include "duet/base/file.h"
+#include "daemon/replay/faults.h"
 #include "duet/drivers/replay.h"
 
 namespace duet {
@@ -21,6 +23,10 @@ class DeviceLogSet final : public ReplaySource {
   ~DeviceLogSet() override;
 
   const DeviceReplay* For(const std::string& device_id) const override;
+
+  // Alters the records as `faults` say (faults.h; disk faults are the replay's, not the log's),
+  // deterministically for one `seed`. INVALID_ARGUMENT for a fault naming no logged device.
+  absl::Status ApplyFaults(const std::vector<ReplayFault>& faults, uint64_t seed);
 
   std::vector<std::string> devices() const;
   size_t records() const;
@@ -45,6 +51,7 @@ class DeviceLogSet final : public ReplaySource {
   // What the records' bytes point into.
   std::vector<std::unique_ptr<MappedFile>> maps_;
   std::vector<std::shared_ptr<const std::string>> chunks_;
+  std::deque<std::string> rewritten_;  // records a fault changed
 };
 
 }  // namespace duet

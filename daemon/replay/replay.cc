@@ -7,6 +7,7 @@
 #include "daemon/backends.h"
 #include "daemon/config.h"
 #include "daemon/replay/device_log_set.h"
+#include "daemon/replay/faults.h"
 #include "daemon/service/studio_service.h"
 #include "duet/base/status_macros.h"
 #include "duet/devicelog/v1/devicelog.pb.h"
@@ -61,6 +62,12 @@ absl::StatusOr<ReplayResult> RunReplay(const ReplayOptions& options) {
   DUET_ASSIGN_OR_RETURN(std::unique_ptr<DeviceLogSet> logs, DeviceLogSet::Load(options.log_dir));
   spdlog::info("replay: {} records of {} devices loaded in {:.2f} s", logs->records(), logs->devices().size(),
                std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count());
+  std::vector<ReplayFault> faults;
+  for (const std::string& spec : options.faults) {
+    DUET_ASSIGN_OR_RETURN(ReplayFault f, ParseReplayFault(spec));
+    faults.push_back(std::move(f));
+  }
+  DUET_RETURN_IF_ERROR(logs->ApplyFaults(faults, options.fault_seed));
   const std::string text = options.config_json.empty() ? logs->config_json() : options.config_json;
   if (text.empty()) {
     return absl::InvalidArgumentError(
@@ -71,6 +78,10 @@ absl::StatusOr<ReplayResult> RunReplay(const ReplayOptions& options) {
   StudioConfig config = *std::move(parsed);
   config.root = options.root;
   config.options.device_log.always = options.device_log;
+  for (const ReplayFault& f : faults) {
+    if (f.kind == ReplayFault::Kind::kDiskFull) config.options.write_budget_bytes = f.bytes;
+    if (f.kind == ReplayFault::Kind::kSlowDisk) config.options.write_latency_ns = static_cast<int64_t>(f.ms * 1e6);
+  }
 
   // Time starts at the first record: every device's log begins at or after it.
   VirtualClock clock(logs->first_arrival_ns(), logs->utc_minus_mono_ns());

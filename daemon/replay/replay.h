@@ -19,6 +19,10 @@ struct ReplayOptions {
   // Log the replay's own seams (devicelog/ in the replayed takes, as a `device_log: true` studio
   // or an arm with --device-log logged them). Off: replayed takes have no devicelog/.
   bool device_log = false;
+  // Faults to inject (faults.h: "drop:mocap@udp:5", "unplug:A/rig:0.5:0.5", "disk-full:200000"),
+  // the same for the same `fault_seed`.
+  std::vector<std::string> faults;
+  uint64_t fault_seed = 1;
 };
 
 struct ReplayedTake {

@@ -34,21 +34,22 @@ ProfileScope::ProfileScope(std::atomic<int64_t>* counter) : counter_(counter), s
 ProfileScope::~ProfileScope() { counter_->fetch_add(SteadyNs() - start_ns_, std::memory_order_relaxed); }
 
 bool WriteBudget::Take(int64_t n) {
-  if (bytes_per_s_ > 0) {
+  const bool big = n >= kSmallWrite;
+  if (bytes_per_s_ > 0 || (latency_ns_ > 0 && big)) {
+    const Clock& clock = clock_ != nullptr ? *clock_ : *SystemClock::Get();
     // One queue for the whole "disk": reserve this write's slot, then wait for it.
     int64_t until = 0;
     {
       std::lock_guard<std::mutex> lock(rate_mu_);
-      const int64_t now = std::chrono::duration_cast<std::chrono::nanoseconds>(
-                              std::chrono::steady_clock::now().time_since_epoch()).count();
-      next_free_ns_ = std::max(next_free_ns_, now) + static_cast<int64_t>(static_cast<double>(n) * 1e9 / bytes_per_s_);
+      const int64_t now = clock.Now();
+      int64_t takes = bytes_per_s_ > 0 ? static_cast<int64_t>(static_cast<double>(n) * 1e9 / bytes_per_s_) : 0;
+      if (big) takes += latency_ns_;
+      next_free_ns_ = std::max(next_free_ns_, now) + takes;
       until = next_free_ns_;
     }
     // Like the kernel's dirty-page throttling, the heavy writer waits: a small write takes its
     // share of the bandwidth without waiting for the big ones queued before it.
-    if (n >= kSmallWrite) {
-      std::this_thread::sleep_until(std::chrono::steady_clock::time_point(std::chrono::nanoseconds(until)));
-    }
+    if (big) SleepUntil(clock, until);
   }
   int64_t cur = remaining_.load();
   while (true) {

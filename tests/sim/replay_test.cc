@@ -138,6 +138,180 @@ TEST_P(ReplayCheckedInTest, ReplaysToItsCheckedInChecksums) {
   EXPECT_LT(r->wall_s, static_cast<double>(r->virtual_ns) / 1e9) << "slower than real time";
 }
 
+// Faults on replay (docs/replay.md#faults): each replays a checked-in log with one fault and
+// checks what the take must then be.
+struct Faulted {
+  std::string path;
+  TakeManifest manifest;
+  // What `take verify` finds in the faulted take that it does not find in the same log's take
+  // without the fault (a short JACK take's read-time audio clock can already be a few hundred
+  // ppm off nominal, issue 7).
+  std::vector<std::string> new_problems;
+};
+
+std::vector<std::string> VerifyProblems(const std::string& log, const std::vector<std::string>& faults,
+                                        const std::string& root, std::string* path, TakeManifest* manifest) {
+  ReplayOptions o;
+  o.log_dir = std::string(DUET_SOURCE_DIR) + "/tests/replay/" + log;
+  o.root = root;
+  o.faults = faults;
+  auto r = RunReplay(o);
+  EXPECT_TRUE(r.ok()) << r.status();
+  if (!r.ok() || r->takes.size() != 1) return {"no replayed take"};
+  if (path != nullptr) *path = r->takes[0].path;
+  if (manifest != nullptr) *manifest = ReadManifest(r->takes[0].path).value();
+  return VerifyBundle(r->takes[0].path).value().problems;
+}
+
+Faulted ReplayWithFaults(const std::string& log, std::vector<std::string> faults, const testing::TempDir& out) {
+  Faulted f;
+  const std::vector<std::string> problems = VerifyProblems(log, faults, out.path() + "/faulted", &f.path, &f.manifest);
+  const std::vector<std::string> baseline = VerifyProblems(log, {}, out.path() + "/plain", nullptr, nullptr);
+  for (const std::string& p : problems) {
+    if (std::find(baseline.begin(), baseline.end(), p) == baseline.end()) f.new_problems.push_back(p);
+  }
+  return f;
+}
+
+const StreamRecord* StreamOf(const TakeManifest& m, const std::string& name) {
+  for (const StreamRecord& s : m.streams) {
+    if (s.name == name) return &s;
+  }
+  return nullptr;
+}
+
+int64_t GapTotal(const StreamRecord& s, const std::string& cause = "") {
+  int64_t n = 0;
+  for (const GapRecord& g : s.gaps) {
+    if (cause.empty() || g.cause == cause) n += g.count;
+  }
+  return n;
+}
+
+// Every stream but `except` (a prefix: "A/") as it would be without the fault: nothing missing.
+void ExpectUntouched(const TakeManifest& m, const std::string& except) {
+  for (const StreamRecord& s : m.streams) {
+    if (s.name.starts_with(except) || s.kind == "audio") continue;
+    EXPECT_EQ(s.count, s.expected_count) << s.name;
+    EXPECT_TRUE(s.gaps.empty()) << s.name;
+  }
+}
+
+TEST(ReplayFaultTest, DroppedFramesAreGapsOfWhatWasLost) {
+  testing::TempDir out;
+  Faulted f = ReplayWithFaults("sim", {"drop:A/rig@frames:10"}, out);
+  ASSERT_EQ(f.manifest.state, "complete") << f.manifest.failure;
+  EXPECT_TRUE(f.new_problems.empty()) << f.new_problems[0];
+  const StreamRecord* color = StreamOf(f.manifest, "A/color");
+  ASSERT_NE(color, nullptr);
+  EXPECT_GT(GapTotal(*color, "missing"), 0);
+  EXPECT_EQ(color->count + GapTotal(*color), color->expected_count);
+  ExpectUntouched(f.manifest, "A/");
+}
+
+TEST(ReplayFaultTest, DuplicatedFramesAreWrittenOnce) {
+  testing::TempDir out;
+  Faulted f = ReplayWithFaults("sim", {"dup:A/rig@frames:10"}, out);
+  ASSERT_EQ(f.manifest.state, "complete") << f.manifest.failure;
+  EXPECT_TRUE(f.new_problems.empty()) << f.new_problems[0];
+  const StreamRecord* color = StreamOf(f.manifest, "A/color");
+  ASSERT_NE(color, nullptr);
+  EXPECT_EQ(color->count, color->expected_count);
+  EXPECT_TRUE(color->gaps.empty());
+  ExpectUntouched(f.manifest, "A/");
+}
+
+TEST(ReplayFaultTest, ReorderedDatagramsStillMakeEveryMocapFrame) {
+  testing::TempDir out;
+  Faulted f = ReplayWithFaults("sim", {"reorder:mocap@udp:5"}, out);
+  ASSERT_EQ(f.manifest.state, "complete") << f.manifest.failure;
+  EXPECT_TRUE(f.new_problems.empty()) << f.new_problems[0];
+  const StreamRecord* mocap = StreamOf(f.manifest, "mocap");
+  ASSERT_NE(mocap, nullptr);
+  EXPECT_EQ(mocap->count + GapTotal(*mocap), mocap->expected_count);
+}
+
+TEST(ReplayFaultTest, TimestampJitterWithinTheGateLosesNothing) {
+  testing::TempDir out;
+  Faulted f = ReplayWithFaults("sim", {"jitter:A/rig@frames:1"}, out);
+  ASSERT_EQ(f.manifest.state, "complete") << f.manifest.failure;
+  EXPECT_TRUE(f.new_problems.empty()) << f.new_problems[0];
+  ExpectUntouched(f.manifest, "");
+}
+
+TEST(ReplayFaultTest, AClockStepKeepsTheTakeWhole) {
+  testing::TempDir out;
+  Faulted f = ReplayWithFaults("sim", {"step:A/rig:0.5:50"}, out);
+  ASSERT_EQ(f.manifest.state, "complete") << f.manifest.failure;
+  EXPECT_TRUE(f.new_problems.empty()) << f.new_problems[0];
+  for (const char* name : {"A/color", "A/depth", "A/face"}) {
+    const StreamRecord* s = StreamOf(f.manifest, name);
+    ASSERT_NE(s, nullptr);
+    EXPECT_EQ(s->count + GapTotal(*s), s->expected_count) << name;
+  }
+  ExpectUntouched(f.manifest, "A/");
+}
+
+TEST(ReplayFaultTest, AnUnpluggedRigIsAGapOfItsAbsence) {
+  testing::TempDir out;
+  Faulted f = ReplayWithFaults("sim", {"unplug:A/rig:0.5:0.5"}, out);
+  ASSERT_EQ(f.manifest.state, "complete") << f.manifest.failure;
+  EXPECT_TRUE(f.new_problems.empty()) << f.new_problems[0];
+  const StreamRecord* color = StreamOf(f.manifest, "A/color");  // 30 fps
+  ASSERT_NE(color, nullptr);
+  EXPECT_NEAR(static_cast<double>(GapTotal(*color)), 15, 2);
+  EXPECT_EQ(color->count + GapTotal(*color), color->expected_count);
+  const StreamRecord* mic = StreamOf(f.manifest, "A/mic/main");  // 16 kHz
+  ASSERT_NE(mic, nullptr);
+  EXPECT_NEAR(static_cast<double>(GapTotal(*mic)), 8000, 800);
+  ExpectUntouched(f.manifest, "A/");
+}
+
+TEST(ReplayFaultTest, AnOverrunIsAGapOfWhatWasLost) {
+  testing::TempDir out;
+  Faulted f = ReplayWithFaults("jack", {"xrun:A/mics:0.4"}, out);
+  ASSERT_EQ(f.manifest.state, "complete") << f.manifest.failure;
+  EXPECT_TRUE(f.new_problems.empty()) << f.new_problems[0];
+  const StreamRecord* mic = StreamOf(f.manifest, "A/mic/main");
+  ASSERT_NE(mic, nullptr);
+  EXPECT_NEAR(static_cast<double>(GapTotal(*mic)), 4800, 960);  // 100 ms at 48 kHz
+  const StreamRecord* other = StreamOf(f.manifest, "B/mic/main");
+  ASSERT_NE(other, nullptr);
+  EXPECT_TRUE(other->gaps.empty());
+}
+
+TEST(ReplayFaultTest, LtcLostMidTakeFreeRunsAndRelocks) {
+  testing::TempDir out;
+  Faulted f = ReplayWithFaults("jack", {"ltc-loss:house-tc:0.2:0.7"}, out);
+  ASSERT_EQ(f.manifest.state, "complete") << f.manifest.failure;
+  EXPECT_TRUE(f.new_problems.empty()) << f.new_problems[0];
+  std::vector<std::string> types;
+  for (const auto& e : f.manifest.timecode_events) types.push_back(e.type);
+  EXPECT_EQ(types, (std::vector<std::string>{"free_running", "locked"}));
+  ExpectUntouched(f.manifest, "");
+}
+
+TEST(ReplayFaultTest, AFullDiskFailsTheTakeAndKeepsWhatWasWritten) {
+  testing::TempDir out;
+  Faulted f = ReplayWithFaults("sim", {"disk-full:400000"}, out);
+  EXPECT_EQ(f.manifest.state, "failed");
+  EXPECT_FALSE(f.manifest.failure.empty());
+  EXPECT_TRUE(f.new_problems.empty()) << f.new_problems[0];
+}
+
+TEST(ReplayFaultTest, AFaultNamingNoDeviceIsRefused) {
+  testing::TempDir out;
+  ReplayOptions o;
+  o.log_dir = std::string(DUET_SOURCE_DIR) + "/tests/replay/sim";
+  o.root = out.path();
+  o.faults = {"unplug:C/rig:0.5:0.5"};
+  auto r = RunReplay(o);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(std::string(r.status().message()).find("no device C/rig"), std::string::npos) << r.status();
+  o.faults = {"explode:A/rig"};
+  EXPECT_EQ(RunReplay(o).status().code(), absl::StatusCode::kInvalidArgument);
+}
+
 // Virtual time does not depend on the machine: the same log replayed twice, the second time with
 // both cores kept busy (as a parallel build would), writes the same take.
 TEST(ReplayTest, TheSameLogReplaysTheSameUnderLoad) {

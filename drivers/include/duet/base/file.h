@@ -16,6 +16,7 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "duet/base/clock.h"
 #include "duet/base/checksum.h"
 #include "duet/base/unique_fd.h"
 
@@ -27,11 +28,14 @@ namespace duet {
 // It can also stand in for a slow disk: with `bytes_per_s` > 0 every write of 64 KiB or more
 // waits its turn at that rate (one queue for all files, as on one disk); smaller writes take
 // their share without waiting, as the kernel throttles the process dirtying pages fastest. A
-// test can so feed a stream faster than the "disk" takes it.
+// test can so feed a stream faster than the "disk" takes it. With `latency_ns` every such large
+// write waits that long more, in the same queue (a disk that stalls). The waits are on `clock` (the studio's; a
+// replay's virtual one), the steady clock when null.
 class WriteBudget {
  public:
-  explicit WriteBudget(int64_t bytes = -1, double bytes_per_s = 0)
-      : remaining_(bytes), bytes_per_s_(bytes_per_s) {}
+  explicit WriteBudget(int64_t bytes = -1, double bytes_per_s = 0, int64_t latency_ns = 0,
+                       const Clock* clock = nullptr)
+      : remaining_(bytes), bytes_per_s_(bytes_per_s), latency_ns_(latency_ns), clock_(clock) {}
   // True when `n` bytes may be written (and takes them); waits for the rate limit first.
   bool Take(int64_t n);
   // Gives `n` bytes back (the take's space reserve being released).
@@ -40,6 +44,8 @@ class WriteBudget {
  private:
   std::atomic<int64_t> remaining_;
   const double bytes_per_s_;
+  const int64_t latency_ns_;
+  const Clock* const clock_;
   std::mutex rate_mu_;
   int64_t next_free_ns_ = 0;  // steady-clock time the "disk" is free again (rate limit)
 };
