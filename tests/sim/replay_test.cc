@@ -8,8 +8,6 @@
 #include <filesystem>
 #include <thread>
 #include <vector>
-#include <map>
-#include <set>
 
 #include "daemon/config.h"
 #include "daemon/core/manifest.h"
@@ -55,26 +53,6 @@ TakeInfo RecordTake(const std::string& root, double seconds) {
   return *done;
 }
 
-// Every file of a take folder but take.json and the device logs, by path relative to it.
-std::map<std::string, std::string> DataFiles(const std::string& dir) {
-  std::map<std::string, std::string> out;
-  for (const auto& e : fs::recursive_directory_iterator(dir)) {
-    if (!e.is_regular_file()) continue;
-    const std::string rel = fs::relative(e.path(), dir).string();
-    if (rel == "take.json" || rel.starts_with("devicelog/")) continue;
-    out[rel] = ReadFileToString(e.path().string()).value();
-  }
-  return out;
-}
-
-// take.json without what a replay may change: when and by what it was written, and the device
-// logs (a replay does not log its seams unless asked).
-nlohmann::json Comparable(const std::string& dir) {
-  nlohmann::json j = nlohmann::json::parse(ReadFileToString(dir + "/take.json").value());
-  for (const char* k : {"created_utc", "updated_utc", "software", "device_logs"}) j.erase(k);
-  return j;
-}
-
 TEST(ReplayTest, ASimTakeReplaysToTheSameFiles) {
   testing::TempDir original, replayed;
   const TakeInfo take = RecordTake(original.path(), 2.0);
@@ -92,20 +70,12 @@ TEST(ReplayTest, ASimTakeReplaysToTheSameFiles) {
   const std::string again = r->takes[0].path;
   EXPECT_FALSE(fs::exists(again + "/devicelog"));
 
-  const auto want = DataFiles(take.path);
-  const auto got = DataFiles(again);
-  std::set<std::string> want_names, got_names;
-  for (const auto& [n, b] : want) want_names.insert(n);
-  for (const auto& [n, b] : got) got_names.insert(n);
-  EXPECT_EQ(got_names, want_names);
-  for (const auto& [name, bytes] : want) {
-    auto it = got.find(name);
-    if (it == got.end()) continue;
-    EXPECT_TRUE(it->second == bytes) << name << " differs (" << it->second.size() << " bytes, the original "
-                                     << bytes.size() << ")";
-  }
-  const nlohmann::json a = Comparable(take.path), b = Comparable(again);
-  EXPECT_EQ(a, b) << nlohmann::json::diff(a, b).dump(1);
+  // Every data file byte for byte (by its SHA-256, path by path) and take.json but for the fields
+  // a replay may change.
+  EXPECT_EQ(testing::ReplayDigest(again).value(), testing::ReplayDigest(take.path).value())
+      << nlohmann::json::diff(nlohmann::json::parse(testing::ComparableManifest(take.path).value()),
+                              nlohmann::json::parse(testing::ComparableManifest(again).value()))
+             .dump(1);
   auto report = VerifyBundle(again);
   ASSERT_TRUE(report.ok()) << report.status();
   EXPECT_TRUE(report->ok) << (report->problems.empty() ? "" : report->problems[0]);
