@@ -98,10 +98,20 @@ async def session(url):
     await ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": 99, "channelId": 9999}]}))
     await ws.send(json.dumps({"op": "setParameters", "parameters": []}))
 
+    # Rates are counted over 3 s of the messages' own log times, not of this client's wall
+    # clock: a loaded machine can starve this reader for a while without the server having sent
+    # less. Reading goes on until every counted topic spans 3 s (or 30 s of wall time pass).
     got = {t: [] for t in subs.values()}
     statuses, times, other = [], [], []
-    end = time.monotonic() + 3
-    while time.monotonic() < end:
+    span = 3 * 10**9
+
+    def spanned():
+        return all(got[t] and got[t][-1][0] - got[t][0][0] >= span
+                   for t in ("/A/face", "/A/depth", "/A/audio", "/mocap", "/meters", "/timecode")) \
+            and times and times[-1] - times[0] >= span
+
+    end = time.monotonic() + 30
+    while time.monotonic() < end and not spanned():
         m = await asyncio.wait_for(ws.recv(), 5)
         if isinstance(m, str):
             j = json.loads(m)
@@ -117,6 +127,10 @@ async def session(url):
             other.append(sid)
             continue
         got[subs[sid]].append((log_time, m[13:]))
+    check(spanned(), "30 s of reading did not bring 3 s of every subscribed topic")
+    for t in got:
+        got[t] = [m for m in got[t] if m[0] < got[t][0][0] + span] if got[t] else []
+    times = [t for t in times if t < times[0] + span] if times else []
     check(not other, f"messages for subscriptions never made: {set(other)}")
     check(len(statuses) >= 2, f"{len(statuses)} status messages, want the refused subscription and setParameters")
     check(any("9999" in s.get("message", "") for s in statuses), f"no status naming channel 9999: {statuses}")
@@ -166,16 +180,23 @@ async def session(url):
     if times and faces:
         check(abs(faces[-1][0] - times[-1]) < 10**9, f"face time {faces[-1][0]} far from the clock {times[-1]}")
 
-    # Unsubscribed: no more faces.
+    # Unsubscribed: the faces stop while the other topics go on. What the server sent before it
+    # read the unsubscribe may still be in this client's socket, so the check is that after the
+    # last face another 1.5 s of mocap arrives with no face among it.
     await ws.send(json.dumps({"op": "unsubscribe", "subscriptionIds": [11]}))
-    await asyncio.sleep(0.3)
-    late = 0
-    end = time.monotonic() + 1
-    while time.monotonic() < end:
+    last_face, mocap_after = None, []
+    end = time.monotonic() + 20
+    while time.monotonic() < end and not (mocap_after and mocap_after[-1] - mocap_after[0] >= 1.5 * 10**9):
         m = await asyncio.wait_for(ws.recv(), 5)
-        if isinstance(m, bytes) and m[0] == 0x01 and struct.unpack("<I", m[1:5])[0] == 11:
-            late += 1
-    check(late <= 1, f"{late} face messages after unsubscribing")
+        if not isinstance(m, bytes) or m[0] != 0x01:
+            continue
+        sid, log_time = struct.unpack("<IQ", m[1:13])
+        if sid == 11:
+            last_face, mocap_after = log_time, []
+        elif sid == 14:
+            mocap_after.append(log_time)
+    check(mocap_after and mocap_after[-1] - mocap_after[0] >= 1.5 * 10**9,
+          f"faces still arrive after unsubscribing (last at {last_face})")
     await ws.close()
 
 
