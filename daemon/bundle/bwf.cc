@@ -13,14 +13,16 @@ namespace {
 
 using Io = BwfWriter::Io;
 
-sf_count_t VioLength(void* user) { return static_cast<Io*>(user)->file->size(); }
+constexpr size_t kMaxPending = 1 << 20;
+
+sf_count_t VioLength(void* user) { return static_cast<Io*>(user)->length(); }
 
 sf_count_t VioSeek(sf_count_t offset, int whence, void* user) {
   Io* io = static_cast<Io*>(user);
   switch (whence) {
     case SEEK_SET: io->pos = offset; break;
     case SEEK_CUR: io->pos += offset; break;
-    case SEEK_END: io->pos = io->file->size() + offset; break;
+    case SEEK_END: io->pos = io->length() + offset; break;
     default: return -1;
   }
   return io->pos;
@@ -28,6 +30,7 @@ sf_count_t VioSeek(sf_count_t offset, int whence, void* user) {
 
 sf_count_t VioRead(void* ptr, sf_count_t count, void* user) {
   Io* io = static_cast<Io*>(user);
+  if (!io->FlushPending()) return 0;
   auto n = io->file->ReadAt(io->pos, ptr, static_cast<size_t>(count));
   if (!n.ok()) {
     io->error = n.status();
@@ -40,12 +43,15 @@ sf_count_t VioRead(void* ptr, sf_count_t count, void* user) {
 sf_count_t VioWrite(const void* ptr, sf_count_t count, void* user) {
   Io* io = static_cast<Io*>(user);
   if (!io->error.ok()) return 0;
-  absl::Status s = io->file->WriteAt(io->pos, ptr, static_cast<size_t>(count));
-  if (!s.ok()) {
-    io->error = s;
-    return 0;
+  // A write that does not continue what is pending (a header rewritten at the front) sends that
+  // first.
+  if (!io->pending.empty() && io->pos != io->pending_at + static_cast<int64_t>(io->pending.size())) {
+    if (!io->FlushPending()) return 0;
   }
+  if (io->pending.empty()) io->pending_at = io->pos;
+  io->pending.append(static_cast<const char*>(ptr), static_cast<size_t>(count));
   io->pos += count;
+  if (io->pending.size() >= kMaxPending && !io->FlushPending()) return 0;
   return count;
 }
 
@@ -105,6 +111,18 @@ int SfSubtype(BwfSampleFormat f) {
 }
 
 }  // namespace
+
+bool BwfWriter::Io::FlushPending() {
+  if (pending.empty()) return error.ok();
+  absl::Status s = file->WriteAt(pending_at, pending.data(), pending.size());
+  pending.clear();
+  if (!s.ok() && error.ok()) error = s;
+  return error.ok();
+}
+
+int64_t BwfWriter::Io::length() const {
+  return std::max<int64_t>(file->size(), pending_at + static_cast<int64_t>(pending.size()));
+}
 
 absl::StatusOr<BwfSampleFormat> BwfSampleFormatFor(std::string_view stream_format) {
   if (stream_format == "s16") return BwfSampleFormat::kPcm16;
@@ -169,11 +187,13 @@ absl::StatusOr<std::unique_ptr<BwfWriter>> BwfWriter::Create(const std::string& 
   if (sf_set_chunk(w->sf_, &chunk) != SF_ERR_NO_ERROR) {
     return SfError(w->sf_, *w->io_, "sf_set_chunk(iXML)");
   }
+  if (!w->io_->FlushPending()) return w->io_->error;  // the header on disk from the start
   return w;
 }
 
 BwfWriter::~BwfWriter() {
   if (sf_ != nullptr) sf_close(sf_);
+  if (io_ != nullptr) io_->FlushPending();
 }
 
 absl::Status BwfWriter::Write(const int32_t* samples, int64_t frames) {
@@ -182,12 +202,14 @@ absl::Status BwfWriter::Write(const int32_t* samples, int64_t frames) {
   const sf_count_t n = sf_writef_int(sf_, samples, frames);
   if (n > 0) frames_ += n;
   if (n != frames) return SfError(sf_, *io_, "sf_writef_int");
+  if (!io_->FlushPending()) return io_->error;
   return absl::OkStatus();
 }
 
 absl::Status BwfWriter::RefreshHeader() {
   if (sf_ == nullptr) return absl::OkStatus();
   sf_command(sf_, SFC_UPDATE_HEADER_NOW, nullptr, 0);
+  io_->FlushPending();
   return io_->error;
 }
 
@@ -195,7 +217,7 @@ absl::Status BwfWriter::Close() {
   if (sf_ == nullptr) return absl::OkStatus();
   const int rc = sf_close(sf_);
   sf_ = nullptr;
-  if (!io_->error.ok()) return io_->error;
+  if (!io_->FlushPending()) return io_->error;
   if (rc != 0) return absl::InternalError(absl::StrCat("sf_close: ", sf_error_number(rc)));
   return io_->file->Sync();
 }
@@ -324,7 +346,7 @@ absl::Status WriteWav(const std::string& path, int sample_rate, int channels,
   const sf_count_t n = sf_writef_int(sf, samples.data(), frames);
   absl::Status status = n == frames ? absl::OkStatus() : SfError(sf, io, "sf_writef_int");
   sf_close(sf);
-  if (!io.error.ok()) return io.error;
+  if (!io.FlushPending()) return io.error;
   DUET_RETURN_IF_ERROR(status);
   return io.file->Sync();
 }

@@ -60,10 +60,17 @@ class BwfWriter {
   int64_t frames_written() const { return frames_; }
 
   // libsndfile virtual I/O callbacks reach these.
+  // libsndfile writes in pieces of 8 KiB; they are gathered here and reach the file as one write
+  // per Write() (or per MiB), so a disk whose every write is slow costs time, not samples.
   struct Io {
     std::unique_ptr<WritableFile> file;
     int64_t pos = 0;
     absl::Status error;
+    std::string pending;     // bytes written at `pending_at`, not yet in the file
+    int64_t pending_at = 0;
+    // Writes `pending` to the file; false (and `error` set) when that failed.
+    bool FlushPending();
+    int64_t length() const;  // the file's size with what is pending
   };
 
  private:

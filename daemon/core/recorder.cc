@@ -6,6 +6,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <limits>
 #include <cmath>
 #include <deque>
 #include <filesystem>
@@ -468,6 +469,7 @@ class AudioWriter final : public StreamWriter {
       DUET_ASSIGN_OR_RETURN(auto w, BwfWriter::Create(dir_ + "/" + rel_files_[c], bi, budget));
       bwf_.push_back(std::move(w));
     }
+    out_.resize(bwf_.size());
     return absl::OkStatus();
   }
 
@@ -482,7 +484,15 @@ class AudioWriter final : public StreamWriter {
     return CutSample(*fit, *mono, newest_end, settle_samples);
   }
 
+  // What one poll brings goes to each file in one write (a disk whose every write is slow then
+  // costs latency, not samples).
   absl::Status Poll(const TakeTiming& t, MonoNs now) override {
+    absl::Status s = Place(t, now);
+    absl::Status w = WriteOut();
+    return s.ok() ? w : s;
+  }
+
+  absl::Status Place(const TakeTiming& t, MonoNs now) {
     uint64_t missed = 0;
     auto fresh = stream_->audio().ReadFrom(&cursor_, &missed);
     for (auto& b : fresh) {
@@ -561,12 +571,11 @@ class AudioWriter final : public StreamWriter {
   absl::Status WriteRange(const CapturedAudio& b, int64_t from, int64_t to) {
     const int64_t n = to - from;
     const size_t off = static_cast<size_t>(from - b.first_sample);
-    std::vector<int32_t> ch(static_cast<size_t>(n));
     for (size_t c = 0; c < bwf_.size(); ++c) {
+      std::vector<int32_t>& ch = out_[c];
       for (int64_t i = 0; i < n; ++i) {
-        ch[static_cast<size_t>(i)] = b.samples[(off + static_cast<size_t>(i)) * static_cast<size_t>(b.channels) + c];
+        ch.push_back(b.samples[(off + static_cast<size_t>(i)) * static_cast<size_t>(b.channels) + c]);
       }
-      DUET_RETURN_IF_ERROR(bwf_[c]->Write(ch.data(), n));
     }
     if (selector_) {
       for (const LiveMicSwitch& sw : selector_->Feed(b.samples.data() + off * static_cast<size_t>(b.channels),
@@ -587,18 +596,29 @@ class AudioWriter final : public StreamWriter {
   }
 
   absl::Status WriteSilence(int64_t n) {
-    std::vector<int32_t> zeros(static_cast<size_t>(n), 0);
-    for (auto& w : bwf_) DUET_RETURN_IF_ERROR(w->Write(zeros.data(), n));
+    for (std::vector<int32_t>& ch : out_) ch.insert(ch.end(), static_cast<size_t>(n), 0);
+    return absl::OkStatus();
+  }
+
+  // The samples placed since the last call, into the files.
+  absl::Status WriteOut() {
+    for (size_t c = 0; c < bwf_.size(); ++c) {
+      if (out_[c].empty()) continue;
+      absl::Status s = bwf_[c]->Write(out_[c].data(), static_cast<int64_t>(out_[c].size()));
+      out_[c].clear();
+      DUET_RETURN_IF_ERROR(s);
+    }
     return absl::OkStatus();
   }
 
   bool done(const TakeTiming& t) const override { return finished_; }
   absl::Status Flush() override {
+    DUET_RETURN_IF_ERROR(WriteOut());
     for (auto& w : bwf_) DUET_RETURN_IF_ERROR(w->RefreshHeader());
     return absl::OkStatus();
   }
   absl::Status Close() override {
-    absl::Status first = absl::OkStatus();
+    absl::Status first = WriteOut();
     for (auto& w : bwf_) {
       absl::Status s = w->Close();
       if (first.ok() && !s.ok()) first = s;
@@ -656,6 +676,7 @@ class AudioWriter final : public StreamWriter {
   FrameRate house_;
   int64_t start_frame_ = 0;
   std::vector<std::unique_ptr<BwfWriter>> bwf_;
+  std::vector<std::vector<int32_t>> out_;  // per file: samples placed, not yet written
   int rate_ = 48000;
   int64_t time_reference_ = 0;
   uint64_t cursor_ = 0;
@@ -843,7 +864,8 @@ std::vector<DeviceStartRecord> GroupDeviceStarts(int64_t start_frame, const Fram
 
 void TakeRecorder::Wait() {
   std::unique_lock<std::mutex> lock(mu_);
-  cv_.wait(lock, [&] { return IsTerminal(info_.state); });
+  // On the clock: a replay's virtual time goes on while a command waits for the take to end.
+  WaitUntilOr(*params_.clock, lock, cv_, std::numeric_limits<MonoNs>::max(), [&] { return IsTerminal(info_.state); });
 }
 
 void TakeRecorder::SetState(TakeState s, const std::string& failure) {
@@ -976,9 +998,18 @@ void TakeRecorder::Drive(WriterSlot* slot, const TakeTiming& t) {
 
 void TakeRecorder::Run() {
   const TakeTiming t = Timing();
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    writers_running_ = slots_.size();
+  }
   for (auto& slot : slots_) {
     WriterSlot* raw = slot.get();
-    raw->thread = StartClockThread(params_.clock, [this, raw, t] { Drive(raw, t); });
+    raw->thread = StartClockThread(params_.clock, [this, raw, t] {
+      Drive(raw, t);
+      std::lock_guard<std::mutex> lock(mu_);
+      --writers_running_;
+      params_.clock->NotifyAll(cv_);
+    });
   }
   MonoNs last_manifest = params_.clock->Now();
   absl::Status failure = absl::OkStatus();
@@ -1019,6 +1050,12 @@ void TakeRecorder::Run() {
     stop_writers_ = true;
   }
   params_.clock->NotifyAll(cv_);
+  {
+    // Waited for on the clock, not in join(): a writer in the middle of a (slow, virtual-time)
+    // write needs the clock to move on.
+    std::unique_lock<std::mutex> lock(mu_);
+    WaitUntilOr(*params_.clock, lock, cv_, std::numeric_limits<MonoNs>::max(), [&] { return writers_running_ == 0; });
+  }
   for (auto& slot : slots_) slot->thread.join();
   FinishDeviceLog();
   if (!failure.ok()) {
@@ -1083,9 +1120,22 @@ absl::Status TakeRecorder::Finalize() {
   // Each writer closes its files (the last chunk, the summary, fdatasync) on its own thread.
   std::vector<absl::Status> closed(slots_.size());
   {
+    std::mutex mu;
+    std::condition_variable cv;
+    size_t left = slots_.size();
     std::vector<std::thread> closers;
     for (size_t i = 0; i < slots_.size(); ++i) {
-      closers.emplace_back([this, i, &closed] { closed[i] = slots_[i]->writer->Close(); });
+      closers.push_back(StartClockThread(params_.clock, [&, i] {
+        closed[i] = slots_[i]->writer->Close();
+        std::lock_guard<std::mutex> lock(mu);
+        --left;
+        params_.clock->NotifyAll(cv);
+      }));
+    }
+    {
+      // On the clock, as for the writers above.
+      std::unique_lock<std::mutex> lock(mu);
+      WaitUntilOr(*params_.clock, lock, cv, std::numeric_limits<MonoNs>::max(), [&] { return left == 0; });
     }
     for (auto& c : closers) c.join();
   }

@@ -121,6 +121,7 @@ class TakeRecorder {
   bool abort_ ABSL_GUARDED_BY(mu_) = false;
   bool stop_writers_ ABSL_GUARDED_BY(mu_) = false;  // the take's thread ends the writers' loops
   bool writer_event_ ABSL_GUARDED_BY(mu_) = false;  // a writer finished or failed
+  size_t writers_running_ ABSL_GUARDED_BY(mu_) = 0;  // writer threads not yet returned
   std::atomic<int64_t> stop_frame_{-1};  // mirrors info_.stop_frame for the writers, lock-free
   std::thread thread_;
 };

@@ -142,19 +142,23 @@ void Studio::Shutdown() {
   }
   clock_->NotifyAll(pause_cv_);
   // Finish what is recording: stop at the next frame, finalize, wait.
-  TakeRecorder* active = nullptr;
+  std::shared_ptr<TakeRecorder> active;
   {
-    std::lock_guard<std::mutex> lock(mu_);
-    if (armed_) {
-      armed_->state = TakeState::kAborted;
-      if (auto m = ReadManifest(armed_->path); m.ok()) {
-        m->state = "aborted";
-        (void)WriteManifest(armed_->path, *m);
-      }
+    std::lock_guard<std::mutex> command(command_mu_);
+    std::optional<TakeInfo> armed;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      armed = armed_;
       armed_.reset();
-      DropArmedLogLocked();
+      if (armed) DropArmedLogLocked();
+      active = recorder_;
     }
-    active = recorder_.get();
+    if (armed) {
+      if (auto m = ReadManifest(armed->path); m.ok()) {
+        m->state = "aborted";
+        (void)WriteManifest(armed->path, *m);
+      }
+    }
   }
   if (active != nullptr) {
     // Stop now, also when the scheduled stop lies further ahead; a take whose start has not come
@@ -167,12 +171,13 @@ void Studio::Shutdown() {
     }
     active->Wait();
   }
+  std::vector<std::shared_ptr<TakeRecorder>> finishing;
   {
     std::lock_guard<std::mutex> lock(mu_);
-    for (auto& r : finishing_) r->Wait();
-    finishing_.clear();
-    recorder_.reset();
+    finishing.swap(finishing_);
+    if (recorder_ != nullptr) finishing.push_back(std::move(recorder_));
   }
+  for (auto& r : finishing) r->Wait();
   {
     std::lock_guard<std::mutex> lock(watchdog_mu_);
     stopping_ = true;
@@ -289,15 +294,24 @@ absl::StatusOr<TakeInfo> Studio::Arm(const ArmRequest& request) {
 
 absl::StatusOr<TakeInfo> Studio::ArmNow(const ArmRequest& request) {
   DUET_RETURN_IF_ERROR(ValidateSlate(request.slate));
-  std::lock_guard<std::mutex> lock(mu_);
-  ReapFinished();
-  if (auto cur = CurrentLocked()) {
-    return absl::FailedPreconditionError(absl::StrCat("take ", cur->id, " is ", TakeStateName(cur->state)));
+  if (request.take_number < 0 || request.take_number > 999) {
+    return absl::InvalidArgumentError("take number must be 1-999");
+  }
+  // The folder and manifest are written under command_mu_ alone: a slow disk holds up the next
+  // command, never status or the watchdog.
+  std::lock_guard<std::mutex> command(command_mu_);
+  std::vector<std::string> finishing_paths;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    ReapFinished();
+    if (auto cur = CurrentLocked()) {
+      return absl::FailedPreconditionError(absl::StrCat("take ", cur->id, " is ", TakeStateName(cur->state)));
+    }
+    for (const auto& r : finishing_) finishing_paths.push_back(r->info().path);
   }
   const std::string date = SessionDate(clock_, device_log_->utc_minus_mono_ns());
   const fs::path day = fs::path(options_.root) / date;
   int number = request.take_number;
-  if (number < 0 || number > 999) return absl::InvalidArgumentError("take number must be 1-999");
   if (number == 0) {
     number = 1;
     std::error_code ec;
@@ -315,8 +329,8 @@ absl::StatusOr<TakeInfo> Studio::ArmNow(const ArmRequest& request) {
     if (!request.overwrite) {
       return absl::AlreadyExistsError(absl::StrCat("take ", date, "/", name, " exists (use overwrite)"));
     }
-    for (const auto& r : finishing_) {
-      if (r->info().path == dir.string()) return absl::FailedPreconditionError("that take is still finalizing");
+    if (std::find(finishing_paths.begin(), finishing_paths.end(), dir.string()) != finishing_paths.end()) {
+      return absl::FailedPreconditionError("that take is still finalizing");
     }
     fs::remove_all(dir, ec);
   }
@@ -345,10 +359,13 @@ absl::StatusOr<TakeInfo> Studio::ArmNow(const ArmRequest& request) {
   m.house_source = timecode_ != nullptr ? timecode_->info().backend : "";
   m.created_utc = m.updated_utc = UtcNow();
   DUET_RETURN_IF_ERROR(WriteManifest(t.path, m));
-  armed_ = t;
-  armed_log_ = options_.device_log.always || request.device_log;
-  armed_retained_ = !options_.device_log.always && request.device_log;
-  if (armed_retained_) device_log_->Retain();
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    armed_ = t;
+    armed_log_ = options_.device_log.always || request.device_log;
+    armed_retained_ = !options_.device_log.always && request.device_log;
+    if (armed_retained_) device_log_->Retain();
+  }
   PublishTake(t);
   return t;
 }
@@ -462,37 +479,50 @@ void Studio::RemoveReadinessCheck(const std::string& id) {
 
 absl::StatusOr<TakeInfo> Studio::StartArmed(const std::optional<std::string>& at_label, int lead_ms,
                                             const std::string& expected_id) {
-  std::lock_guard<std::mutex> lock(mu_);
-  if (!armed_) return NotArmedLocked();
-  if (!expected_id.empty() && armed_->id != expected_id) {
-    return absl::AbortedError(absl::StrCat("take ", expected_id, " is no longer armed (", armed_->id, " is)"));
-  }
-  if (house_.lock() != LockState::kLocked) return absl::UnavailableError("house timecode is not locked");
-  const double now_frame = house_.FrameAt(clock_->Now()).value();
-  int64_t start = 0;
-  if (at_label) {
-    DUET_ASSIGN_OR_RETURN(Timecode tc, Timecode::Parse(*at_label, options_.house_rate));
-    // The label's frame count nearest now: 00:00:01:00 said at 23:59:59:00 is tomorrow's.
-    start = Timecode::NearestFrameCount(tc.frames(), now_frame, options_.house_rate);
-    const double earliest = now_frame - options_.preroll_s * options_.house_rate.fps() + 2;
-    if (static_cast<double>(start) < earliest) {
-      return absl::InvalidArgumentError(absl::StrCat("start ", *at_label, " is before the pre-roll"));
-    }
-    // A label more than ten minutes ahead is a mistake (or yesterday's time said after noon),
-    // not a take to hold the studio for.
-    if (static_cast<double>(start) > now_frame + kMaxStartAheadS * options_.house_rate.fps()) {
-      return absl::InvalidArgumentError(absl::StrCat("start ", *at_label, " is more than ", kMaxStartAheadS / 60,
-                                                     " minutes ahead (or long past)"));
-    }
-  } else {
-    const int lead = lead_ms > 0 ? lead_ms : options_.default_lead_ms;
-    start = static_cast<int64_t>(std::ceil(now_frame + lead * options_.house_rate.fps() / 1000.0));
-  }
-  TakeInfo info = *armed_;
-  info.start_frame = start;
-  info.state = TakeState::kRecording;
+  // Decided under mu_; the files opened under command_mu_ alone (a slow disk delays the start's
+  // answer, not status, the watchdog or the devices); the recorder installed under mu_ again.
+  // While the files open the take still reads as armed, and no other command can run.
+  std::lock_guard<std::mutex> command(command_mu_);
   RecorderParams p;
-  p.info = info;
+  bool log_wanted = false, log_retained = false;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (!armed_) return NotArmedLocked();
+    if (!expected_id.empty() && armed_->id != expected_id) {
+      return absl::AbortedError(absl::StrCat("take ", expected_id, " is no longer armed (", armed_->id, " is)"));
+    }
+    if (house_.lock() != LockState::kLocked) return absl::UnavailableError("house timecode is not locked");
+    const double now_frame = house_.FrameAt(clock_->Now()).value();
+    int64_t start = 0;
+    if (at_label) {
+      DUET_ASSIGN_OR_RETURN(Timecode tc, Timecode::Parse(*at_label, options_.house_rate));
+      // The label's frame count nearest now: 00:00:01:00 said at 23:59:59:00 is tomorrow's.
+      start = Timecode::NearestFrameCount(tc.frames(), now_frame, options_.house_rate);
+      const double earliest = now_frame - options_.preroll_s * options_.house_rate.fps() + 2;
+      if (static_cast<double>(start) < earliest) {
+        return absl::InvalidArgumentError(absl::StrCat("start ", *at_label, " is before the pre-roll"));
+      }
+      // A label more than ten minutes ahead is a mistake (or yesterday's time said after noon),
+      // not a take to hold the studio for.
+      if (static_cast<double>(start) > now_frame + kMaxStartAheadS * options_.house_rate.fps()) {
+        return absl::InvalidArgumentError(absl::StrCat("start ", *at_label, " is more than ", kMaxStartAheadS / 60,
+                                                       " minutes ahead (or long past)"));
+      }
+    } else {
+      const int lead = lead_ms > 0 ? lead_ms : options_.default_lead_ms;
+      start = static_cast<int64_t>(std::ceil(now_frame + lead * options_.house_rate.fps() / 1000.0));
+    }
+    p.info = *armed_;
+    p.info.start_frame = start;
+    p.info.state = TakeState::kRecording;
+    if (auto start_ns = house_.MonoOfFrame(static_cast<double>(start))) {
+      p.start_utc_ns = static_cast<int64_t>(*start_ns) + device_log_->utc_minus_mono_ns();
+    }
+    log_wanted = armed_log_;
+    log_retained = armed_retained_;
+  }
+  const TakeInfo info = p.info;
+  // Failing before the recorder exists leaves the take armed: a retry may start it.
   auto m = ReadManifest(info.path);
   if (!m.ok()) return m.status();
   p.manifest = *m;
@@ -506,14 +536,14 @@ absl::StatusOr<TakeInfo> Studio::StartArmed(const std::optional<std::string>& at
   p.compression = options_.compression;
   p.skeletons = options_.skeletons;
   p.device_timeout_s = options_.device_timeout_s;
-  if (auto start_ns = house_.MonoOfFrame(static_cast<double>(start))) {
-    p.start_utc_ns = static_cast<int64_t>(*start_ns) + device_log_->utc_minus_mono_ns();
-  }
-  if (armed_log_) {
+  if (log_wanted) {
     // Everything the rolling window still holds: the log's pre-roll.
-    auto log = device_log_->BeginTake(info.path, INT64_MIN, armed_retained_);
+    auto log = device_log_->BeginTake(info.path, INT64_MIN, log_retained);
     if (!log.ok()) return log.status();  // still armed, still logging: a retry may start it
-    armed_log_ = armed_retained_ = false;  // the take's log owns the Retain() now
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      armed_log_ = armed_retained_ = false;  // the take's log owns the Retain() now
+    }
     p.device_log = std::move(*log);
   }
   p.on_change = [this](const TakeInfo& t) { PublishTake(t); };
@@ -531,26 +561,35 @@ absl::StatusOr<TakeInfo> Studio::StartArmed(const std::optional<std::string>& at
   };
   auto rec = TakeRecorder::Start(std::move(p));
   if (!rec.ok()) {
-    armed_->state = TakeState::kFailed;
-    armed_->failure = std::string(rec.status().message());
+    TakeInfo failed;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      armed_->state = TakeState::kFailed;
+      armed_->failure = std::string(rec.status().message());
+      failed = *armed_;
+      armed_.reset();
+    }
     if (auto mm = ReadManifest(info.path); mm.ok()) {
       mm->state = "failed";
-      mm->failure = armed_->failure;
+      mm->failure = failed.failure;
       (void)WriteManifest(info.path, *mm);
     }
-    PublishTake(*armed_);
-    armed_.reset();
+    PublishTake(failed);
     return rec.status();
   }
-  recorder_ = std::move(*rec);
-  house_.SetHold(true);
-  armed_.reset();
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    recorder_ = std::move(*rec);
+    house_.SetHold(true);
+    armed_.reset();
+  }
   PublishTake(info);
   return info;
 }
 
 absl::StatusOr<TakeInfo> Studio::StopTake(const StopRequest& request) {
   return requests_.Run(request.request_id, "stop", [&]() -> absl::StatusOr<TakeInfo> {
+    std::lock_guard<std::mutex> command(command_mu_);  // after a start still opening its files
     std::lock_guard<std::mutex> lock(mu_);
     return StopLocked(request);
   });
@@ -604,27 +643,34 @@ void Studio::DropArmedLogLocked() {
 }
 
 absl::StatusOr<TakeInfo> Studio::AbortTake() {
+  std::lock_guard<std::mutex> command(command_mu_);
   std::unique_lock<std::mutex> lock(mu_);
   if (armed_) {
     TakeInfo t = *armed_;
     t.state = TakeState::kAborted;
+    lock.unlock();
     if (auto m = ReadManifest(t.path); m.ok()) {
       m->state = "aborted";
       m->updated_utc = UtcNow();
-      DUET_RETURN_IF_ERROR(WriteManifest(t.path, *m));
+      DUET_RETURN_IF_ERROR(WriteManifest(t.path, *m));  // still armed when it cannot be written
     }
+    lock.lock();
     armed_.reset();
     DropArmedLogLocked();
-    PublishTake(t);
     lock.unlock();
+    PublishTake(t);
     clock_->NotifyAll(pause_cv_);  // a start waiting for this take's devices sees it gone
     return t;
   }
   if (recorder_ == nullptr) return absl::FailedPreconditionError("no take to abort");
-  recorder_->Abort();
-  recorder_->Wait();
-  TakeInfo t = recorder_->info();
-  finishing_.push_back(std::move(recorder_));
+  std::shared_ptr<TakeRecorder> rec = recorder_;
+  lock.unlock();
+  rec->Abort();
+  rec->Wait();  // its files closed: not under mu_
+  lock.lock();
+  TakeInfo t = rec->info();
+  if (recorder_ == rec) finishing_.push_back(std::move(recorder_));
+  recorder_.reset();
   ReapFinished();
   return t;
 }

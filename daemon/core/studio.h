@@ -39,7 +39,7 @@ struct StudioOptions {
   int64_t reserve_bytes = 8 << 20;   // per take, released on a full disk
   int64_t write_budget_bytes = -1;   // fault injection: bytes until ENOSPC (-1: off)
   double write_rate_bytes_s = 0;     // fault injection: a disk this slow (0: off)
-  int64_t write_latency_ns = 0;      // fault injection: each large write takes this long (0: off)
+  int64_t write_latency_ns = 0;      // fault injection: each write takes this long (0: off)
   BundleCompression compression;     // MCAP chunk codecs per stream kind
   DeviceLogOptions device_log;       // what devices read at their seams (`device_log`)
   std::vector<std::string> actors;
@@ -190,6 +190,10 @@ class Studio {
   std::shared_ptr<WriteBudget> budget_;
   std::unique_ptr<LiveMonitor> monitor_;
 
+  // Serializes the commands that change the take (arm, start, stop, abort, shutdown's finish)
+  // and is held across their file I/O, which mu_ never is: a slow disk holds up the next
+  // command, not status, the watchdog or the monitor. Taken before mu_.
+  std::mutex command_mu_;
   mutable std::mutex mu_;
   std::optional<TakeInfo> armed_ ABSL_GUARDED_BY(mu_);
   bool armed_log_ ABSL_GUARDED_BY(mu_) = false;       // the armed take gets a device log

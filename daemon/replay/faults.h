@@ -14,7 +14,7 @@
 //   xrun:DEVICE:AT_S                  an ALSA overrun at AT_S: the reads of 100 ms are lost
 //   ltc-loss:DEVICE:AT_S:FOR_S        the LTC signal silent (its PCM reads all zeros)
 //   disk-full:BYTES                   the disk fills after BYTES of the take
-//   slow-disk:MS                      every large write takes MS
+//   slow-disk:MS                      every write to the take's files takes MS
 
 #include <cstdint>
 #include <string>

@@ -35,15 +35,15 @@ ProfileScope::~ProfileScope() { counter_->fetch_add(SteadyNs() - start_ns_, std:
 
 bool WriteBudget::Take(int64_t n) {
   const bool big = n >= kSmallWrite;
-  if (bytes_per_s_ > 0 || (latency_ns_ > 0 && big)) {
-    const Clock& clock = clock_ != nullptr ? *clock_ : *SystemClock::Get();
+  const Clock& clock = clock_ != nullptr ? *clock_ : *SystemClock::Get();
+  if (latency_ns_ > 0) SleepUntil(clock, clock.Now() + latency_ns_);
+  if (bytes_per_s_ > 0) {
     // One queue for the whole "disk": reserve this write's slot, then wait for it.
     int64_t until = 0;
     {
       std::lock_guard<std::mutex> lock(rate_mu_);
       const int64_t now = clock.Now();
-      int64_t takes = bytes_per_s_ > 0 ? static_cast<int64_t>(static_cast<double>(n) * 1e9 / bytes_per_s_) : 0;
-      if (big) takes += latency_ns_;
+      const int64_t takes = static_cast<int64_t>(static_cast<double>(n) * 1e9 / bytes_per_s_);
       next_free_ns_ = std::max(next_free_ns_, now) + takes;
       until = next_free_ns_;
     }

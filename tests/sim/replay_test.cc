@@ -9,6 +9,8 @@
 #include <thread>
 #include <vector>
 
+#include "daemon/bundle/bwf.h"
+#include "daemon/bundle/mcap.h"
 #include "daemon/config.h"
 #include "daemon/core/manifest.h"
 #include "daemon/core/verify.h"
@@ -112,6 +114,7 @@ TEST_P(ReplayCheckedInTest, ReplaysToItsCheckedInChecksums) {
 // checks what the take must then be.
 struct Faulted {
   std::string path;
+  std::string plain_path;  // the same log's take without the fault
   TakeManifest manifest;
   // What `take verify` finds in the faulted take that it does not find in the same log's take
   // without the fault (a short JACK take's read-time audio clock can already be a few hundred
@@ -136,7 +139,7 @@ std::vector<std::string> VerifyProblems(const std::string& log, const std::vecto
 Faulted ReplayWithFaults(const std::string& log, std::vector<std::string> faults, const testing::TempDir& out) {
   Faulted f;
   const std::vector<std::string> problems = VerifyProblems(log, faults, out.path() + "/faulted", &f.path, &f.manifest);
-  const std::vector<std::string> baseline = VerifyProblems(log, {}, out.path() + "/plain", nullptr, nullptr);
+  const std::vector<std::string> baseline = VerifyProblems(log, {}, out.path() + "/plain", &f.plain_path, nullptr);
   for (const std::string& p : problems) {
     if (std::find(baseline.begin(), baseline.end(), p) == baseline.end()) f.new_problems.push_back(p);
   }
@@ -165,6 +168,51 @@ void ExpectUntouched(const TakeManifest& m, const std::string& except) {
     EXPECT_EQ(s.count, s.expected_count) << s.name;
     EXPECT_TRUE(s.gaps.empty()) << s.name;
   }
+}
+
+// Nothing that reached the writers before a fault is lost: in every MCAP of the faulted take the
+// messages of its first `before_s` seconds (from each file's first message) are the unfaulted
+// take's, byte for byte, and each WAV's first `before_s` seconds of samples too. Times are
+// seconds after the start: the checked-in logs' StartTake asked for a 300 ms lead
+// (tests/support/service_take.h), so a fault at AT_S after it lies AT_S - 0.3 s into the take;
+// the tests pass AT_S - 0.35.
+void ExpectKeptBefore(const Faulted& f, double before_s, bool audio = true) {
+  ASSERT_FALSE(f.plain_path.empty());
+  int files = 0;
+  for (const auto& e : fs::recursive_directory_iterator(f.plain_path)) {
+    const std::string rel = fs::relative(e.path(), f.plain_path).string();
+    if (!e.is_regular_file() || rel.starts_with("export/")) continue;
+    const std::string faulted = f.path + "/" + rel;
+    if (rel.ends_with(".mcap")) {
+      auto plain_map = MappedFile::Open(e.path().string());
+      auto faulted_map = MappedFile::Open(faulted);
+      ASSERT_TRUE(plain_map.ok() && faulted_map.ok()) << rel;
+      auto plain = mcap::Scan(plain_map->view());
+      auto got = mcap::Scan(faulted_map->view());
+      ASSERT_TRUE(plain.ok() && got.ok()) << rel;
+      if (plain->messages.empty()) continue;
+      const uint64_t until = plain->messages[0].log_time + static_cast<uint64_t>(before_s * 1e9);
+      size_t i = 0;
+      for (; i < plain->messages.size() && plain->messages[i].log_time < until; ++i) {
+        ASSERT_LT(i, got->messages.size()) << rel << ": message " << i << " lost";
+        EXPECT_EQ(got->messages[i].log_time, plain->messages[i].log_time) << rel << " message " << i;
+        EXPECT_EQ(got->messages[i].data, plain->messages[i].data) << rel << " message " << i;
+      }
+      EXPECT_GT(i, 0u) << rel;
+      ++files;
+    } else if (rel.ends_with(".wav") && audio) {
+      WavSummary ps, gs;
+      auto plain = ReadWavSamples(e.path().string(), &ps);
+      auto got = ReadWavSamples(faulted, &gs);
+      ASSERT_TRUE(plain.ok() && got.ok()) << rel;
+      const size_t n = std::min(plain->size(), static_cast<size_t>(before_s * ps.sample_rate) * ps.channels);
+      ASSERT_GE(got->size(), n) << rel;
+      EXPECT_TRUE(std::equal(plain->begin(), plain->begin() + static_cast<std::ptrdiff_t>(n), got->begin()))
+          << rel << ": its first " << before_s << " s differ";
+      ++files;
+    }
+  }
+  EXPECT_GT(files, 0);
 }
 
 TEST(ReplayFaultTest, DroppedFramesAreGapsOfWhatWasLost) {
@@ -211,6 +259,8 @@ TEST(ReplayFaultTest, TimestampJitterWithinTheGateLosesNothing) {
 
 TEST(ReplayFaultTest, AClockStepKeepsTheTakeWhole) {
   testing::TempDir out;
+  // 0.2 s into the take, before its audio start cut has settled (docs/replay.md: a step after it
+  // leaves the rig's audio short).
   Faulted f = ReplayWithFaults("sim", {"step:A/rig:0.5:50"}, out);
   ASSERT_EQ(f.manifest.state, "complete") << f.manifest.failure;
   EXPECT_TRUE(f.new_problems.empty()) << f.new_problems[0];
@@ -220,11 +270,14 @@ TEST(ReplayFaultTest, AClockStepKeepsTheTakeWhole) {
     EXPECT_EQ(s->count + GapTotal(*s), s->expected_count) << name;
   }
   ExpectUntouched(f.manifest, "A/");
+  // Not the audio: the step moves the rig's audio cut by the step (the stream's fit follows the
+  // stepped timestamps, though its samples ran on), an open defect (docs/replay.md, issue 11).
+  ExpectKeptBefore(f, 0.15, /*audio=*/false);
 }
 
 TEST(ReplayFaultTest, AnUnpluggedRigIsAGapOfItsAbsence) {
   testing::TempDir out;
-  Faulted f = ReplayWithFaults("sim", {"unplug:A/rig:0.5:0.5"}, out);
+  Faulted f = ReplayWithFaults("sim", {"unplug:A/rig:1.0:0.5"}, out);
   ASSERT_EQ(f.manifest.state, "complete") << f.manifest.failure;
   EXPECT_TRUE(f.new_problems.empty()) << f.new_problems[0];
   const StreamRecord* color = StreamOf(f.manifest, "A/color");  // 30 fps
@@ -235,6 +288,7 @@ TEST(ReplayFaultTest, AnUnpluggedRigIsAGapOfItsAbsence) {
   ASSERT_NE(mic, nullptr);
   EXPECT_NEAR(static_cast<double>(GapTotal(*mic)), 8000, 800);
   ExpectUntouched(f.manifest, "A/");
+  ExpectKeptBefore(f, 0.65);
 }
 
 TEST(ReplayFaultTest, AnOverrunIsAGapOfWhatWasLost) {
@@ -248,6 +302,7 @@ TEST(ReplayFaultTest, AnOverrunIsAGapOfWhatWasLost) {
   const StreamRecord* other = StreamOf(f.manifest, "B/mic/main");
   ASSERT_NE(other, nullptr);
   EXPECT_TRUE(other->gaps.empty());
+  ExpectKeptBefore(f, 0.05);
 }
 
 TEST(ReplayFaultTest, LtcLostMidTakeFreeRunsAndRelocks) {
@@ -267,6 +322,25 @@ TEST(ReplayFaultTest, AFullDiskFailsTheTakeAndKeepsWhatWasWritten) {
   EXPECT_EQ(f.manifest.state, "failed");
   EXPECT_FALSE(f.manifest.failure.empty());
   EXPECT_TRUE(f.new_problems.empty()) << f.new_problems[0];
+}
+
+// A disk whose every write takes 200 ms (of virtual time) costs time, not data: each writer
+// waits for its own writes while its ring holds what comes meanwhile, and writes it in one go.
+TEST(ReplayFaultTest, ASlowDiskCostsTimeNotData) {
+  testing::TempDir out;
+  Faulted f = ReplayWithFaults("sim", {"slow-disk:200"}, out);
+  ASSERT_EQ(f.manifest.state, "complete") << f.manifest.failure;
+  EXPECT_TRUE(f.new_problems.empty()) << f.new_problems[0];
+  ExpectUntouched(f.manifest, "");
+  auto data_lines = [](const std::string& dir) {
+    std::string digest = testing::ReplayDigest(dir).value();
+    digest.pop_back();
+    return digest.substr(0, digest.rfind('\n'));  // sorted: take.json's line comes last
+  };
+  EXPECT_EQ(data_lines(f.path), data_lines(f.plain_path));
+  for (const StreamRecord& s : f.manifest.streams) {
+    for (const auto& [cause, n] : s.drops) EXPECT_EQ(n, 0) << s.name << " dropped " << n << " (" << cause << ")";
+  }
 }
 
 TEST(ReplayFaultTest, AFaultNamingNoDeviceIsRefused) {

@@ -28,9 +28,10 @@ namespace duet {
 // It can also stand in for a slow disk: with `bytes_per_s` > 0 every write of 64 KiB or more
 // waits its turn at that rate (one queue for all files, as on one disk); smaller writes take
 // their share without waiting, as the kernel throttles the process dirtying pages fastest. A
-// test can so feed a stream faster than the "disk" takes it. With `latency_ns` every such large
-// write waits that long more, in the same queue (a disk that stalls). The waits are on `clock` (the studio's; a
-// replay's virtual one), the steady clock when null.
+// test can so feed a stream faster than the "disk" takes it. With `latency_ns` every write, of
+// any size, takes that long more in the thread that makes it (a stalling or distant disk with
+// room for many requests at once). The waits are on `clock` (the studio's; a replay's virtual
+// one), the steady clock when null.
 class WriteBudget {
  public:
   explicit WriteBudget(int64_t bytes = -1, double bytes_per_s = 0, int64_t latency_ns = 0,
