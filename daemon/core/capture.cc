@@ -177,6 +177,12 @@ void CaptureStream::ReportFault(const std::string& detail, bool lost) {
   if (on_fault_) on_fault_(descriptor_.device_id, descriptor_.name, detail, lost);
 }
 
+void CaptureStream::HoldLine(bool hold) {
+  std::lock_guard<std::mutex> lock(mu_);
+  holds_ = std::max(0, holds_ + (hold ? 1 : -1));
+  timeline_.set_hold(holds_ > 0);
+}
+
 std::optional<LinearMap> CaptureStream::fit() const {
   std::lock_guard<std::mutex> lock(mu_);
   return timeline_.map();

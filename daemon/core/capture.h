@@ -71,6 +71,11 @@ class CaptureStream final : public StreamOutput {
   // (FitHistory::At); nullopt once that item is older than the ring.
   std::optional<FitSnapshot> FitAt(int64_t index) const;
   StreamStats stats() const;
+  // While any take holds it, a jump of the stream's stamps is deferred and its line stays (the
+  // TimelineTracker's hold). Recorders hold their audio streams: a sample counter runs on
+  // through a step of its timestamps (the device re-anchors it after a real interruption), so
+  // a line moved mid-take would shift the cut of the take's end against its start.
+  void HoldLine(bool hold);
 
  private:
   // Rings a frame the caller checked is of this stream's kind.
@@ -91,6 +96,7 @@ class CaptureStream final : public StreamOutput {
   SharedRing<CapturedAudio> audio_;
   mutable std::mutex mu_;
   TimelineTracker timeline_ ABSL_GUARDED_BY(mu_);
+  int holds_ ABSL_GUARDED_BY(mu_) = 0;
   FrameIndexer indexer_ ABSL_GUARDED_BY(mu_);
   StreamStats stats_ ABSL_GUARDED_BY(mu_);
   FitHistory history_ ABSL_GUARDED_BY(mu_);

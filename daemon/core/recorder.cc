@@ -765,6 +765,9 @@ absl::StatusOr<std::unique_ptr<TakeRecorder>> TakeRecorder::Start(RecorderParams
     }
   }
   DUET_RETURN_IF_ERROR(WriteManifest(dir, r->Snapshot(TakeState::kRecording)));
+  for (CaptureStream* s : r->params_.streams) {
+    if (s->descriptor().kind == StreamKind::kAudio) s->HoldLine(true);  // released when the writers end
+  }
   r->thread_ = StartClockThread(r->params_.clock, [raw = r.get()] { raw->Run(); });
   return r;
 }
@@ -1057,6 +1060,9 @@ void TakeRecorder::Run() {
     WaitUntilOr(*params_.clock, lock, cv_, std::numeric_limits<MonoNs>::max(), [&] { return writers_running_ == 0; });
   }
   for (auto& slot : slots_) slot->thread.join();
+  for (CaptureStream* s : params_.streams) {
+    if (s->descriptor().kind == StreamKind::kAudio) s->HoldLine(false);
+  }
   FinishDeviceLog();
   if (!failure.ok()) {
     Fail(failure);
