@@ -121,6 +121,36 @@ class DeclaredDevice final : public Device {
   std::set<std::string> bound_;
 };
 
+// A held audio line stays through a step of the stamps (the samples ran on); released, the
+// confirmed jump applies.
+TEST(CaptureStreamTest, AHeldAudioLineStaysThroughAStepOfItsStamps) {
+  SystemClock clock;
+  CaptureStream audio(Descriptor("A/audio", StreamKind::kAudio), 2, 10, &clock, nullptr);
+  const int64_t period = 480;                      // 10 ms at 48 kHz
+  const int64_t period_ns = 10'000'000;
+  int64_t sample = 0;
+  auto push = [&](int n, int64_t step_ns) {
+    for (int i = 0; i < n; ++i, sample += period) {
+      auto a = std::make_shared<CapturedAudio>();
+      a->first_sample = sample;
+      a->timestamp_ns = 1'000'000'000 + sample / period * period_ns + step_ns;
+      a->channels = 1;
+      a->samples.assign(static_cast<size_t>(period), 0);
+      audio.PushAudio(a);
+    }
+  };
+  push(100, 0);
+  ASSERT_TRUE(audio.fit().has_value());
+  const double before = audio.fit()->Map(static_cast<double>(sample));
+  audio.HoldLine(true);
+  push(50, 50'000'000);  // the stamps 50 ms late from here on
+  EXPECT_NEAR(audio.fit()->Map(static_cast<double>(sample)), before + 50 * period_ns, 1e5);
+  EXPECT_EQ(audio.stats().timeline.discontinuities, 0);
+  audio.HoldLine(false);
+  EXPECT_EQ(audio.stats().timeline.discontinuities, 1);
+  EXPECT_NEAR(audio.fit()->Map(static_cast<double>(sample)), before + 50 * period_ns + 50'000'000, 1e6);
+}
+
 TEST(StudioWiringTest, AStreamNameGivenTwiceIsRefusedAtStart) {
   testing::TempDir dir;
   SystemClock clock;
