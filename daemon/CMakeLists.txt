@@ -43,10 +43,10 @@ add_library(duet_config STATIC config.cc)
 target_link_libraries(duet_config PUBLIC duet_core duet_backends)
 duet_warnings(duet_config)
 
-# duet_preview: the post-take preview jobs (links the generator, hence LibTorch, but sees only
-# generator/generator.h).
+# duet_preview: the post-take preview jobs. The generator they run comes from its shared module
+# (generator/loader.h): nothing here links LibTorch.
 add_library(duet_preview STATIC preview/preview_worker.cc)
-target_link_libraries(duet_preview PUBLIC duet_core duet_generator_torch)
+target_link_libraries(duet_preview PUBLIC duet_core duet_generator_loader)
 duet_warnings(duet_preview)
 
 add_library(duet_service STATIC service/server.cc service/studio_service.cc service/generator_service.cc

@@ -17,6 +17,7 @@
 #include "daemon/service/phones.h"
 #include "daemon/service/server.h"
 #include "daemon/service/vicon_triggers.h"
+#include "generator/loader.h"
 #include "duet/base/file.h"
 #include "spdlog/spdlog.h"
 
@@ -167,7 +168,7 @@ int main(int argc, char** argv) {
   preview.automatic = !no_preview;
   std::unique_ptr<duet::gen::Generator> generator;
   std::string unavailable;
-  if (auto g = duet::gen::Generator::Load(model_dir + "/body.pt", model_dir + "/face.pt"); g.ok()) {
+  if (auto g = duet::gen::LoadGeneratorFromModule(model_dir + "/body.pt", model_dir + "/face.pt"); g.ok()) {
     generator = std::move(*g);
     spdlog::info("preview generator: {}; {}", generator->Info().body_summary, generator->Info().face_summary);
   } else {

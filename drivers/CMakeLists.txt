@@ -13,6 +13,8 @@ target_include_directories(duet_base PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(duet_base PUBLIC absl::status absl::statusor absl::strings
                                        absl::str_format Threads::Threads
                               PRIVATE ZLIB::ZLIB PkgConfig::CRYPTO)
+# Position-independent: the generator's shared module links it (generator/CMakeLists.txt).
+set_target_properties(duet_base PROPERTIES POSITION_INDEPENDENT_CODE ON)
 duet_warnings(duet_base)
 
 add_library(duet_drivers STATIC

@@ -11,7 +11,8 @@ target_include_directories(duet_motion PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(duet_motion PUBLIC duet_base)
 duet_warnings(duet_motion)
 
-add_library(duet_generator STATIC features/mel.cc data/dataset.cc data/pose_vector.cc render/png.cc)
+add_library(duet_generator STATIC features/mel.cc data/dataset.cc data/pose_vector.cc placement.cc render/png.cc
+                                  render/preview.cc)
 target_link_libraries(duet_generator PUBLIC duet_motion PkgConfig::SNDFILE nlohmann_json::nlohmann_json ZLIB::ZLIB)
 duet_warnings(duet_generator)
 
@@ -24,12 +25,25 @@ add_library(duet_generator_torch STATIC
   torch/eval.cc
   torch/generator.cc
   torch/models.cc
-  render/preview.cc
   torch/train.cc
   torch/training_data.cc)
 target_include_directories(duet_generator_torch PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(duet_generator_torch PUBLIC duet_generator ${TORCH_LIBRARIES})
 target_compile_options(duet_generator_torch PRIVATE -Wno-unused-parameter)
+# The static pieces the shared module below is made of are position-independent.
+set_target_properties(duet_motion duet_generator duet_generator_torch PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
+# libduet_generator_module.so: the LibTorch generator as a module duetd opens only to make
+# previews (generator/loader.h), so that nothing else in the daemon, its tests or a replay pays
+# LibTorch's start-up. duet_generator_loader opens it; it never sees LibTorch.
+add_library(duet_generator_module MODULE torch/module.cc)
+target_link_libraries(duet_generator_module PRIVATE duet_generator_torch)
+set_target_properties(duet_generator_module PROPERTIES CXX_VISIBILITY_PRESET hidden)
+add_library(duet_generator_loader STATIC loader.cc)
+target_link_libraries(duet_generator_loader PUBLIC duet_generator PRIVATE ${CMAKE_DL_LIBS})
+target_compile_definitions(duet_generator_loader PRIVATE DUET_GENERATOR_MODULE_PATH="$<TARGET_FILE:duet_generator_module>")
+add_dependencies(duet_generator_loader duet_generator_module)
+duet_warnings(duet_generator_loader)
 
 # duet_gen: train, generate, eval and bench from the command line (./duet train|generate|...).
 add_executable(duet_gen tools/duet_gen_main.cc)

@@ -66,6 +66,8 @@ class Generator {
   static absl::StatusOr<std::unique_ptr<Generator>> Load(const std::string& body_path, const std::string& face_path);
   virtual ~Generator() = default;
   virtual ModelInfo Info() const = 0;
+  // The intra-op threads of the LibTorch this generator runs on (process-wide).
+  virtual void SetThreads(int threads) = 0;
   // `input` needs frames and per actor mel (and text/action, else zeros/STAND); `placement`
   // where each actor starts. Thread-compatible: one Generate at a time per Generator.
   virtual absl::StatusOr<GenerateResult> Generate(const Example& input, const std::array<Placement, 2>& placement,

@@ -179,7 +179,7 @@ void PreviewWorker::Update(const std::string& take_id, const std::function<void(
 void PreviewWorker::Run() {
   // Below capture: a higher nice value for this thread, and one LibTorch thread.
   setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), options_.nice);
-  gen::SetGeneratorThreads(1);
+  if (generator_ != nullptr) generator_->SetThreads(1);
   while (true) {
     PreviewJob job;
     {

@@ -75,6 +75,7 @@ class TorchGenerator final : public Generator {
   }
 
   ModelInfo Info() const override { return info_; }
+  void SetThreads(int threads) override { SetGeneratorThreads(threads); }
 
   absl::StatusOr<GenerateResult> Generate(const Example& in, const std::array<Placement, 2>& place,
                                           const GenerateOptions& o) override {
@@ -265,15 +266,6 @@ class TorchGenerator final : public Generator {
 
 void SetGeneratorThreads(int threads) {
   if (threads > 0) torch::set_num_threads(threads);
-}
-
-std::array<Placement, 2> DefaultPlacement() {
-  return {Placement{-100, 0, std::numbers::pi / 2}, Placement{100, 0, -std::numbers::pi / 2}};
-}
-
-Placement PlacementFromFrame(const motion::Skeleton& s, const std::vector<double>& frame) {
-  const motion::Pose p = motion::PoseFromFrame(s, frame);
-  return {p.translation[0][0], p.translation[0][2], motion::HeadingYaw(p.rotation[0])};
 }
 
 absl::StatusOr<std::unique_ptr<Generator>> Generator::Load(const std::string& body_path, const std::string& face_path) {

@@ -10,6 +10,7 @@
 #include "daemon/core/verify.h"
 #include "daemon/preview/preview_worker.h"
 #include "generator/data/dataset.h"
+#include "generator/loader.h"
 #include "tests/support/sim_studio.h"
 #include "tests/support/temp_dir.h"
 
@@ -21,7 +22,8 @@ TEST(PreviewTest, FinishedTakeGetsAPreviewWhileTheNextTakeRecords) {
   auto studio = duet::testing::StartLockedStudio(duet::testing::SmallStudioConfig(dir.path()));
   ASSERT_NE(studio, nullptr);
   const std::string models = std::string(DUET_SOURCE_DIR) + "/generator/models/default";
-  auto generator = gen::Generator::Load(models + "/body.pt", models + "/face.pt");
+  // Through the shared module, as duetd loads it.
+  auto generator = gen::LoadGeneratorFromModule(models + "/body.pt", models + "/face.pt");
   ASSERT_TRUE(generator.ok()) << generator.status();
   // Full-length sampling so the job is still running when the second take starts.
   PreviewWorker previews(studio.get(), std::move(*generator), {.body_steps = 150, .face_steps = 150});
