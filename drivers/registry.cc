@@ -134,6 +134,12 @@ json LtcPcmBlock(const json& b) {
   if (b.contains("format")) out["format"] = b.at("format");
   return out;
 }
+// A timecode device's log on replay (BackendContext::replay); empty live.
+TimecodeReplay ReplayOf(const BackendContext& c) {
+  if (c.replay == nullptr) return {};
+  return {c.replay->For(c.device_id), c.clock};
+}
+
 }  // namespace
 
 void RegisterHardwareBackends(BackendRegistry* registry) {
@@ -166,6 +172,7 @@ void RegisterHardwareBackends(BackendRegistry* registry) {
   mtc.name = "mtc";
   mtc.role = BackendRole::kHouse;
   mtc.keys = {"rawmidi"};
+  mtc.replays = true;
   mtc.validate = [](const json& b, const std::string& w) -> absl::Status {
     auto port = Get<std::string>(b, w, "rawmidi", "");
     if (!port.ok()) return port.status();
@@ -174,7 +181,7 @@ void RegisterHardwareBackends(BackendRegistry* registry) {
   };
   mtc.make_timecode = [](const BackendContext& c) -> absl::StatusOr<std::unique_ptr<TimecodeDevice>> {
     return MakeMtcTimecodeDevice(c.device_id, c.block.value("rawmidi", ""), c.house_rate,
-                                 SeamOf(c.log, c.device_id, "rawmidi", kMidiReadSchema));
+                                 SeamOf(c.log, c.device_id, "rawmidi", kMidiReadSchema), ReplayOf(c));
   };
   (void)registry->Register(std::move(mtc));
 
@@ -182,6 +189,7 @@ void RegisterHardwareBackends(BackendRegistry* registry) {
   hid.name = "hid";
   hid.role = BackendRole::kHouse;
   hid.keys = {"hid", "hid_report"};
+  hid.replays = true;
   hid.validate = [](const json& b, const std::string& w) -> absl::Status {
     auto id = Get<std::string>(b, w, "hid", "");
     if (!id.ok()) return id.status();
@@ -194,7 +202,7 @@ void RegisterHardwareBackends(BackendRegistry* registry) {
     auto layout = LayoutFrom(c.block, c.where);
     if (!layout.ok()) return layout.status();
     return MakeHidTimecodeDevice(c.device_id, *id, *layout, c.house_rate,
-                                 SeamOf(c.log, c.device_id, "hid", kHidReportSchema));
+                                 SeamOf(c.log, c.device_id, "hid", kHidReportSchema), ReplayOf(c));
   };
   (void)registry->Register(std::move(hid));
 

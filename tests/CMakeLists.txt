@@ -25,7 +25,8 @@ duet_test_tier(duet_unit_tests
           unit/frame_index_test.cc unit/cut_test.cc unit/ltc_output_test.cc
           unit/studio_wiring_test.cc unit/v4l2_test.cc support/fake_v4l2.cc unit/vicon_trigger_test.cc
           unit/readiness_test.cc unit/usb_sound_card_test.cc unit/monitor_test.cc unit/manifest_test.cc unit/device_log_test.cc unit/virtual_clock_test.cc
-  LIBS duet_config duet_generator PkgConfig::TURBOJPEG
+          unit/generator_loader_test.cc unit/timecode_replay_test.cc
+  LIBS duet_config duet_generator duet_generator_loader PkgConfig::TURBOJPEG
   LABELS unit)
 
 duet_test_tier(duet_sim_tests
@@ -67,7 +68,7 @@ duet_test_tier(duet_throughput_tests SERIAL
   LIBS duet_config
   LABELS sim)
 
-# The post-take preview against the committed default model (links LibTorch, so apart).
+# The post-take preview against the committed default model (opens the LibTorch module, so apart).
 duet_test_tier(duet_preview_tests SERIAL
   SOURCES sim/preview_test.cc
   LIBS duet_preview duet_config

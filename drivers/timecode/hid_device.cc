@@ -8,6 +8,7 @@
 #include "absl/strings/str_split.h"
 #include "duet/drivers/device_thread.h"
 #include "duet/drivers/hardware.h"
+#include "duet/drivers/replay.h"
 #include "duet/devicelog/v1/devicelog.pb.h"
 #include "spdlog/spdlog.h"
 
@@ -31,8 +32,10 @@ std::unique_ptr<HidHandle> OpenHid(const HidDeviceId& id) {
 
 class HidDeviceImpl final : public TimecodeDevice {
  public:
-  HidDeviceImpl(std::string id, HidDeviceId device, HidReportLayout layout, FrameRate house, SeamLog* log)
-      : device_(std::move(device)), layout_(layout), house_(house), log_(log != nullptr ? log : NullSeamLog()) {
+  HidDeviceImpl(std::string id, HidDeviceId device, HidReportLayout layout, FrameRate house, SeamLog* log,
+                TimecodeReplay replay)
+      : device_(std::move(device)), layout_(layout), house_(house), log_(log != nullptr ? log : NullSeamLog()),
+        replay_(replay) {
     info_.id = std::move(id);
     info_.kind = "timecode";
     info_.backend = "hid";
@@ -40,6 +43,16 @@ class HidDeviceImpl final : public TimecodeDevice {
   ~HidDeviceImpl() override { Stop(); }
   const DeviceInfo& info() const override { return info_; }
   absl::Status Start(TimecodeOutput* out) override {
+    if (replay_.log != nullptr) {
+      // Each logged report, at its arrival, through the same parsing as a live one.
+      feeder_.Start(replay_.clock, replay_.log, [this, out](const ReplayRecord& r) {
+        devicelog::v1::HidReport rep;
+        if (!ParseRecord(r, &rep)) return;
+        const std::string& bytes = rep.payload();
+        Report(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size(), r.arrival_ns, out);
+      });
+      return absl::OkStatus();
+    }
     hid_init();
     auto h = OpenHid(device_);
     if (h == nullptr) {
@@ -49,11 +62,30 @@ class HidDeviceImpl final : public TimecodeDevice {
     thread_.Start([this, out, hh = std::move(h)]() mutable { Loop(out, std::move(hh)); });
     return absl::OkStatus();
   }
-  void Stop() override { thread_.Stop(); }
+  void Stop() override {
+    feeder_.Stop();
+    thread_.Stop();
+  }
 
  private:
+  // One input report: logged as read, then parsed into a house frame.
+  void Report(const uint8_t* buf, size_t n, MonoNs arrival, TimecodeOutput* out) {
+    if (log_->enabled()) {
+      devicelog::v1::HidReport rep;
+      rep.set_path(absl::StrCat(absl::Hex(device_.vendor, absl::kZeroPad4), ":", absl::Hex(device_.product, absl::kZeroPad4)));
+      RecordSeam(log_, arrival, 0, rep, std::make_shared<const std::string>(reinterpret_cast<const char*>(buf), n));
+    }
+    auto r = ParseHidTimecodeReport(layout_, buf, n, &stats_);
+    if (!r.ok()) {
+      spdlog::warn("{}: {} ({} wrong length, {} wrong id, {} malformed)", info_.id, std::string(r.status().message()),
+                   stats_.wrong_length, stats_.wrong_id, stats_.malformed);
+      return;
+    }
+    auto frame = HouseFrameOf(r->fields, house_);
+    if (frame.ok()) out->PushTimecode(*frame, arrival);
+  }
+
   void Loop(TimecodeOutput* out, std::unique_ptr<HidHandle> h) {
-    HidStats stats;
     uint8_t buf[65];
     ReopenBackoff backoff;
     while (!thread_.stopping()) {
@@ -66,24 +98,12 @@ class HidDeviceImpl final : public TimecodeDevice {
       const int n = hid_read_timeout(h->dev, buf, sizeof buf, 200);
       const MonoNs arrival = SystemClock::Get()->Now();
       if (n == 0) continue;
-      if (n > 0 && log_->enabled()) {
-        devicelog::v1::HidReport rep;
-        rep.set_path(absl::StrCat(absl::Hex(device_.vendor, absl::kZeroPad4), ":", absl::Hex(device_.product, absl::kZeroPad4)));
-        RecordSeam(log_, arrival, 0, rep, std::make_shared<const std::string>(reinterpret_cast<const char*>(buf), static_cast<size_t>(n)));
-      }
       if (n < 0) {
         spdlog::warn("{}: HID read failed; reopening", info_.id);
         h.reset();
         continue;
       }
-      auto r = ParseHidTimecodeReport(layout_, buf, static_cast<size_t>(n), &stats);
-      if (!r.ok()) {
-        spdlog::warn("{}: {} ({} wrong length, {} wrong id, {} malformed)", info_.id,
-                     std::string(r.status().message()), stats.wrong_length, stats.wrong_id, stats.malformed);
-        continue;
-      }
-      auto frame = HouseFrameOf(r->fields, house_);
-      if (frame.ok()) out->PushTimecode(*frame, arrival);
+      Report(buf, static_cast<size_t>(n), arrival, out);
     }
   }
 
@@ -92,7 +112,10 @@ class HidDeviceImpl final : public TimecodeDevice {
   const HidReportLayout layout_;
   const FrameRate house_;
   SeamLog* const log_;
+  const TimecodeReplay replay_;
+  HidStats stats_;  // used by one thread: the live loop or the replay feeder
   DeviceThread thread_;
+  ReplayFeeder feeder_;
 };
 
 }  // namespace
@@ -112,8 +135,9 @@ absl::StatusOr<HidDeviceId> ParseHidDeviceId(const std::string& text) {
 }
 
 std::unique_ptr<TimecodeDevice> MakeHidTimecodeDevice(std::string id, HidDeviceId device,
-                                                      HidReportLayout layout, FrameRate house, SeamLog* log) {
-  return std::make_unique<HidDeviceImpl>(std::move(id), std::move(device), layout, house, log);
+                                                      HidReportLayout layout, FrameRate house, SeamLog* log,
+                                                      TimecodeReplay replay) {
+  return std::make_unique<HidDeviceImpl>(std::move(id), std::move(device), layout, house, log, replay);
 }
 
 }  // namespace duet

@@ -36,10 +36,19 @@ class LtcTimecodeDevice : public TimecodeDevice {
 std::unique_ptr<LtcTimecodeDevice> MakeLtcTimecodeDevice(std::string id, PcmConfig pcm, int channel,
                                                          FrameRate house);
 
+// A timecode device replaying its log (replay.h) instead of reading its port: `log` null is live.
+// Both borrowed for the device's life.
+struct TimecodeReplay {
+  const DeviceReplay* log = nullptr;
+  const Clock* clock = nullptr;
+};
+
 // House timecode from MIDI timecode on an ALSA rawmidi port ("hw:2,0,0").
 // Every rawmidi read goes to `log` (a devicelog MidiRead) before it is parsed; null: not logged.
+// With `replay`, the logged reads are parsed instead, at their arrival times.
 std::unique_ptr<TimecodeDevice> MakeMtcTimecodeDevice(std::string id, std::string rawmidi,
-                                                      FrameRate house, SeamLog* log = nullptr);
+                                                      FrameRate house, SeamLog* log = nullptr,
+                                                      TimecodeReplay replay = {});
 
 struct HidDeviceId {
   uint16_t vendor = 0, product = 0;
@@ -48,9 +57,10 @@ struct HidDeviceId {
 absl::StatusOr<HidDeviceId> ParseHidDeviceId(const std::string& text);  // "vid:pid[:serial]", hex
 // House timecode from a HID device's input reports (hidapi, hid_read_timeout).
 // Every report read goes to `log` (a devicelog HidReport) before it is parsed; null: not logged.
+// With `replay`, the logged reports are parsed instead, at their arrival times.
 std::unique_ptr<TimecodeDevice> MakeHidTimecodeDevice(std::string id, HidDeviceId device,
                                                       HidReportLayout layout, FrameRate house,
-                                                      SeamLog* log = nullptr);
+                                                      SeamLog* log = nullptr, TimecodeReplay replay = {});
 
 struct LtcOutputConfig {
   std::string id = "ltc-out";
