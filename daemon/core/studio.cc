@@ -669,8 +669,7 @@ absl::StatusOr<TakeInfo> Studio::AbortTake() {
   rec->Wait();  // its files closed: not under mu_
   lock.lock();
   TakeInfo t = rec->info();
-  if (recorder_ == rec) finishing_.push_back(std::move(recorder_));
-  recorder_.reset();
+  if (recorder_ == rec) finishing_.push_back(std::move(recorder_));  // not moved on meanwhile: command_mu_
   ReapFinished();
   return t;
 }
