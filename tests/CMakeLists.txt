@@ -52,8 +52,8 @@ add_dependencies(duet_alsa_tests duet_ltc_gen duetd)
 
 # Replay of device logs on virtual time: the live take it records first keeps real time, alone.
 duet_test_tier(duet_replay_tests SERIAL
-  SOURCES sim/replay_test.cc
-  LIBS duet_replay
+  SOURCES sim/replay_test.cc sim/v4l2_replay_test.cc support/fake_v4l2.cc
+  LIBS duet_replay PkgConfig::TURBOJPEG
   LABELS replay)
 
 # Records the checked-in logs of tests/replay/ (README.md there).

@@ -76,6 +76,7 @@ void RegisterV4l2Backend(BackendRegistry* registry, v4l2::Syscalls* sys, std::st
   rig.name = "v4l2";
   rig.role = BackendRole::kRig;
   rig.keys = {"device", "color_format", "depth_format", "buffers", "watchdog_periods", "jpeg_quality"};
+  rig.replays = true;
   rig.validate = [](const json& b, const std::string& w) -> absl::Status {
     return RigFrom(b, w, ImageMode{640, 480, {30, 1}}, ImageMode{640, 480, {30, 1}}).status();
   };
@@ -96,6 +97,7 @@ void RegisterV4l2Backend(BackendRegistry* registry, v4l2::Syscalls* sys, std::st
     r->sysfs_root = sysfs_root;
     r->dev_root = dev_root;
     r->log = c.log;
+    if (c.replay != nullptr) r->replay = c.replay->For(absl::StrCat(c.actor, "/rig"));
     std::vector<std::unique_ptr<Device>> out;
     out.push_back(v4l2::MakeRigDevice(std::move(*r), sys, c.clock));
     return out;

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <condition_variable>
 #include <deque>
+#include <map>
 #include <mutex>
 #include <thread>
 
@@ -14,6 +15,7 @@
 #include "duet/base/status_macros.h"
 #include "duet/drivers/device_thread.h"
 #include "duet/drivers/frame_pool.h"
+#include "duet/drivers/replay.h"
 #include "duet/drivers/v4l2.h"
 #include "duet/devicelog/v1/devicelog.pb.h"
 #include "spdlog/spdlog.h"
@@ -125,8 +127,52 @@ class StreamCapture {
                                            static_cast<size_t>(std::max(1, rig_.jpeg_queue)));
     }
     period_ns_ = 1e9 * static_cast<double>(stream_.fps.den) / static_cast<double>(stream_.fps.num);
+    events_ = SeamOf(rig_.log, rig_.actor + "/rig", "events", kSeamEventSchema);
   }
   ~StreamCapture() { Stop(); }
+
+  const std::string& name() const { return name_; }
+  // "color" or "depth": the part of the stream's name after the actor (the seam's name).
+  std::string Suffix() const { return name_.substr(name_.rfind('/') + 1); }
+
+  // Replay (RigConfig::replay): no node is opened; the rig hands over the logged reads.
+  void StartReplay(StreamOutput* out) {
+    out_ = out;
+    video_log_ = SeamOf(rig_.log, rig_.actor + "/rig", Suffix(), kV4l2BufferSchema);
+    meta_log_ = SeamOf(rig_.log, rig_.actor + "/rig", Suffix() + "_meta", kV4l2BufferSchema);
+    if (jpeg_) inline_encoder_ = std::make_unique<JpegEncoder>();
+  }
+  // A logged buffer of the video node, after the metadata buffers the live loop drained before
+  // it handled that buffer (`metas`): through the same checks, pairing and conversion as live.
+  void ReplayBuffer(const ReplayRecord& video, const std::vector<const ReplayRecord*>& metas) {
+    for (const ReplayRecord* m : metas) {
+      devicelog::v1::V4l2Buffer r;
+      if (!ParseRecord(*m, &r)) continue;
+      if (meta_log_->enabled()) Relog(meta_log_, *m, r);
+      KeepMeta(r.sequence(), std::span<const uint8_t>(reinterpret_cast<const uint8_t*>(r.payload().data()), r.payload().size()));
+    }
+    devicelog::v1::V4l2Buffer r;
+    if (!ParseRecord(video, &r)) return;
+    if (video_log_->enabled()) Relog(video_log_, video, r);
+    Buffer b;
+    b.index = r.index();
+    b.data = std::span<const uint8_t>(reinterpret_cast<const uint8_t*>(r.payload().data()), r.payload().size());
+    b.flags = r.flags();
+    b.timestamp_ns = r.timestamp_ns();
+    b.sequence = r.sequence();
+    Handle(b, &replay_reanchor_, &replay_warned_clock_, true);
+  }
+  // A logged loss or return of the stream (the "events" seam): what the live loop reported, and,
+  // for a return, what its re-open did to the counter.
+  void ReplayEvent(const std::string& detail, bool lost) {
+    if (!lost) {
+      replay_reanchor_ = true;
+      last_sequence_.reset();
+      meta_.clear();
+      Count(&NodeStats::reopens);
+    }
+    Fault(detail, lost);
+  }
 
   // Opens the nodes now: a rig that is absent or cannot do the mode fails the start.
   absl::Status Start(StreamOutput* out) {
@@ -148,12 +194,36 @@ class StreamCapture {
   // The rig's USB device arrived: try the nodes now instead of at the end of the backoff.
   void Nudge() { thread_.Wake(); }
   void ReportFault(const std::string& detail, bool lost) {
-    if (out_ != nullptr) out_->ReportFault(detail, lost);
+    if (out_ != nullptr) Fault(detail, lost);
   }
 
  private:
-  // "color" or "depth": the part of the stream's name after the actor.
-  std::string Suffix() const { return name_.substr(name_.rfind('/') + 1); }
+  // A loss or return, logged on the rig's "events" seam ("<stream>: <detail>") and reported.
+  void Fault(const std::string& detail, bool lost) {
+    if (events_->enabled()) {
+      devicelog::v1::SeamEvent e;
+      e.set_what(lost ? "lost" : "regained");
+      e.set_detail(absl::StrCat(name_, ": ", detail));
+      RecordSeam(events_, clock_->Now(), 0, e);
+    }
+    out_->ReportFault(detail, lost);
+  }
+
+  // A replayed buffer logged again (a replay that logs its own seams), as Node logs it.
+  static void Relog(SeamLog* log, const ReplayRecord& rec, const devicelog::v1::V4l2Buffer& r) {
+    devicelog::v1::V4l2Buffer head = r;
+    head.clear_payload();
+    RecordSeam(log, rec.arrival_ns, r.timestamp_ns(), head, std::make_shared<const std::string>(r.payload()));
+  }
+
+  void KeepMeta(uint32_t sequence, std::span<const uint8_t> data) {
+    if (auto m = ParseUvcMeta(data); m.ok()) {
+      meta_.emplace_back(sequence, *m);
+      if (meta_.size() > 16) meta_.pop_front();
+    } else {
+      spdlog::debug("{}: {}", name_, std::string(m.status().message()));
+    }
+  }
 
   absl::StatusOr<OpenedNodes> OpenNodes() {
     auto nodes = NodesOf(ListNodes(rig_.sysfs_root, rig_.dev_root), rig_.device);
@@ -212,12 +282,7 @@ class StreamCapture {
     while (true) {
       auto b = meta->Dequeue(0);
       if (!b.ok()) return;
-      if (auto m = ParseUvcMeta(b->data); m.ok()) {
-        meta_.emplace_back(b->sequence, *m);
-        if (meta_.size() > 16) meta_.pop_front();
-      } else {
-        spdlog::debug("{}: {}", name_, std::string(m.status().message()));
-      }
+      KeepMeta(b->sequence, b->data);
       if (!meta->Requeue(*b).ok()) return;
     }
   }
@@ -244,16 +309,16 @@ class StreamCapture {
         last_sequence_.reset();
         meta_.clear();
         Count(&NodeStats::reopens);
-        out_->ReportFault(absl::StrCat(nodes.video->path(), " streaming again"), false);
+        Fault(absl::StrCat(nodes.video->path(), " streaming again"), false);
         continue;
       }
       auto b = nodes.video->Dequeue(watchdog_ms);
       if (!b.ok()) {
         if (b.status().code() == absl::StatusCode::kDeadlineExceeded) {
           Count(&NodeStats::watchdog);
-          out_->ReportFault(absl::StrCat(nodes.video->path(), ": no frame for ", rig_.watchdog_periods, " periods; re-opening"), true);
+          Fault(absl::StrCat(nodes.video->path(), ": no frame for ", rig_.watchdog_periods, " periods; re-opening"), true);
         } else {
-          out_->ReportFault(std::string(b.status().message()), true);
+          Fault(std::string(b.status().message()), true);
         }
         nodes = OpenedNodes{};
         continue;
@@ -261,7 +326,7 @@ class StreamCapture {
       if (nodes.meta) DrainMeta(nodes.meta.get());
       Handle(*b, &reanchor, &warned_clock, nodes.meta != nullptr);
       if (absl::Status s = nodes.video->Requeue(*b); !s.ok()) {
-        out_->ReportFault(std::string(s.message()), true);
+        Fault(std::string(s.message()), true);
         nodes = OpenedNodes{};
       }
     }
@@ -301,7 +366,20 @@ class StreamCapture {
     next_ns_ = ts + static_cast<MonoNs>(std::llround(period_ns_));
     std::optional<HardwareClock> hw = has_meta ? MetaFor(b.sequence) : std::nullopt;
     if (hw) Count(&NodeStats::metadata);
-    if (jpeg_) {
+    if (inline_encoder_) {
+      // On replay the frame is encoded here, on the replay's clock, not by a worker racing it.
+      std::shared_ptr<ImageFrame> img = pool_.Acquire();
+      img->sequence = counter;
+      img->timestamp_ns = ts;
+      img->hardware_clock = hw;
+      if (absl::Status s = inline_encoder_->Encode(stream_.fourcc, stream_.width, stream_.height, b.data, rig_.jpeg_quality,
+                                                   &img->data);
+          !s.ok()) {
+        spdlog::warn("JPEG encoder: {}", std::string(s.message()));
+        return;
+      }
+      out_->PushImage(std::move(img));
+    } else if (jpeg_) {
       std::shared_ptr<RawFrame> raw = jpeg_->AcquireRaw();
       raw->sequence = counter;
       raw->timestamp_ns = ts;
@@ -337,6 +415,12 @@ class StreamCapture {
   int64_t next_counter_ = 0;
   MonoNs next_ns_ = 0;
   std::deque<std::pair<uint32_t, HardwareClock>> meta_;
+  SeamLog* events_ = nullptr;
+  // Replay only (the rig's feeder thread).
+  bool replay_reanchor_ = false, replay_warned_clock_ = false;
+  SeamLog* video_log_ = nullptr;
+  SeamLog* meta_log_ = nullptr;
+  std::unique_ptr<JpegEncoder> inline_encoder_;
   DeviceThread thread_;
   mutable std::mutex mu_;
   NodeStats stats_;
@@ -371,6 +455,7 @@ class RigImpl final : public RigDevice {
   const DeviceInfo& info() const override { return info_; }
 
   absl::Status Start(const StreamOutputs& outputs) override {
+    if (config_.replay != nullptr) return StartReplay(outputs);
     for (size_t i = 0; i < captures_.size(); ++i) {
       auto out = outputs.For(info_.streams[i].name);
       if (!out.ok()) return out.status();
@@ -414,6 +499,7 @@ class RigImpl final : public RigDevice {
     return absl::OkStatus();
   }
   void Stop() override {
+    feeder_.Stop();
     if (usb_) usb_->Stop();
     usb_.reset();
     for (auto& c : captures_) c->Stop();
@@ -431,8 +517,55 @@ class RigImpl final : public RigDevice {
   const Clock* const clock_;
   DeviceInfo info_;
   std::vector<std::unique_ptr<StreamCapture>> captures_;
+  // The rig on its log: one feeder hands each logged buffer to its stream's capture (with the
+  // metadata buffers read after it, which the live loop drained before handling it), each
+  // logged loss or return to the stream it names, and the USB events to the presence count.
+  absl::Status StartReplay(const StreamOutputs& outputs) {
+    std::map<std::string, StreamCapture*> by_seam, by_name;
+    for (size_t i = 0; i < captures_.size(); ++i) {
+      auto out = outputs.For(info_.streams[i].name);
+      if (!out.ok()) return out.status();
+      captures_[i]->StartReplay(*out);
+      by_seam[captures_[i]->Suffix()] = captures_[i].get();
+      by_name[captures_[i]->name()] = captures_[i].get();
+    }
+    std::map<std::string, const ReplayRecord*> last_video;
+    for (const ReplayRecord& r : config_.replay->records()) {
+      if (by_seam.count(r.seam)) {
+        last_video[r.seam] = &r;
+      } else if (r.seam.ends_with("_meta")) {
+        auto it = last_video.find(r.seam.substr(0, r.seam.size() - 5));
+        if (it != last_video.end()) metas_after_[it->second].push_back(&r);
+      }
+    }
+    if (config_.rig_usb) presence_ = std::make_unique<RigPresence>(*config_.rig_usb, [](bool, const std::string&) {});
+    SeamLog* hotplug = SeamOf(config_.log, info_.id, "hotplug", kHotplugSchema);
+    feeder_.Start(clock_, config_.replay, [this, by_seam, by_name, hotplug](const ReplayRecord& r) {
+      if (auto it = by_seam.find(r.seam); it != by_seam.end()) {
+        auto m = metas_after_.find(&r);
+        it->second->ReplayBuffer(r, m != metas_after_.end() ? m->second : std::vector<const ReplayRecord*>{});
+      } else if (r.seam == "events") {
+        devicelog::v1::SeamEvent e;
+        if (!ParseRecord(r, &e)) return;
+        const size_t colon = e.detail().find(": ");
+        if (colon == std::string::npos) return;
+        auto c = by_name.find(e.detail().substr(0, colon));
+        if (c != by_name.end()) c->second->ReplayEvent(e.detail().substr(colon + 2), e.what() == "lost");
+      } else if (r.seam == "hotplug") {
+        devicelog::v1::Hotplug h;
+        if (!ParseRecord(r, &h)) return;
+        if (hotplug->enabled()) RecordSeam(hotplug, r.arrival_ns, 0, h);
+        // The losses it caused are on the events seam; here it is only counted.
+        if (presence_) presence_->OnEvent(h.arrived(), UsbDeviceId{static_cast<uint16_t>(h.vid()), static_cast<uint16_t>(h.pid()), h.serial(), h.path()});
+      }
+    });
+    return absl::OkStatus();
+  }
+
   std::unique_ptr<RigPresence> presence_;
   std::unique_ptr<UsbContext> usb_;
+  std::map<const ReplayRecord*, std::vector<const ReplayRecord*>> metas_after_;
+  ReplayFeeder feeder_;
 };
 
 }  // namespace

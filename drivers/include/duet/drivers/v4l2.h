@@ -20,6 +20,7 @@
 #include "duet/base/clock.h"
 #include "duet/drivers/device.h"
 #include "duet/drivers/device_log.h"
+#include "duet/drivers/replay.h"
 #include "duet/drivers/usb.h"
 
 namespace duet::v4l2 {
@@ -204,6 +205,10 @@ struct RigConfig {
   // Device logs (borrowed; null: none): each dequeued buffer of each node (seams "color",
   // "depth", "color_meta", "depth_meta") and each USB arrival or departure ("hotplug").
   DeviceLogSink* log = nullptr;
+  // Replay (duet/drivers/replay.h; borrowed): the rig's logged buffers, losses and USB events
+  // are handed to the same buffer path at their arrivals on the studio's clock, and no node is
+  // opened. Null: live.
+  const DeviceReplay* replay = nullptr;
 };
 
 struct NodeStats {
