@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <memory>
+#include <set>
 
 #include "absl/strings/str_cat.h"
 #include "daemon/backends.h"
@@ -9,6 +10,7 @@
 #include "daemon/replay/device_log_set.h"
 #include "daemon/replay/faults.h"
 #include "daemon/service/studio_service.h"
+#include "daemon/service/vicon_triggers.h"
 #include "duet/base/status_macros.h"
 #include "duet/devicelog/v1/devicelog.pb.h"
 #include "spdlog/spdlog.h"
@@ -88,6 +90,9 @@ absl::StatusOr<ReplayResult> RunReplay(const ReplayOptions& options) {
   const DeviceReplay* console = logs->For("console");
   std::unique_ptr<Studio> studio;
   std::unique_ptr<StudioService> service;
+  std::unique_ptr<ViconTriggers> triggers;
+  const DeviceReplay* trigger_log = logs->For(ViconTriggers::kDeviceId);
+  std::set<std::string> before;  // takes already under the root
   std::vector<std::string> ids;
   std::mutex ids_mu;
   ReplayFeeder commands;
@@ -99,6 +104,14 @@ absl::StatusOr<ReplayResult> RunReplay(const ReplayOptions& options) {
     studio = std::move(*built);
     if (absl::Status s = studio->Start(); !s.ok()) return s;
     service = std::make_unique<StudioService>(studio.get());
+    for (const TakeInfo& t : studio->ListTakes()) before.insert(t.id);
+    if (config.vicon_triggers.enabled() && !trigger_log->records().empty()) {
+      // The Vicon capture triggers that came in, through the same parsing and the same studio
+      // calls; a take they started is replayed like one the console started.
+      auto t = ViconTriggers::Start(studio.get(), config.vicon_triggers, &clock, trigger_log);
+      if (!t.ok()) return t.status();
+      triggers = std::move(*t);
+    }
     commands.Start(&clock, console, [&](const ReplayRecord& r) {
       devicelog::v1::Command c;
       if (r.seam != "commands" || !ParseRecord(r, &c)) return;
@@ -111,6 +124,11 @@ absl::StatusOr<ReplayResult> RunReplay(const ReplayOptions& options) {
   // replayed and their takes have ended.
   while (commands.fed() < console->records().size()) SleepUntil(clock, clock.Now() + 100 * kNsPerMs);
   commands.Stop();
+  if (triggers != nullptr) {
+    // Each trigger is handed over at its arrival: once time has passed the last, all were.
+    const MonoNs last = trigger_log->records().back().arrival_ns;
+    while (clock.Now() <= last + 100 * kNsPerMs) SleepUntil(clock, clock.Now() + 100 * kNsPerMs);
+  }
   ReplayResult result;
   result.records = logs->records();
   result.commands = console->records().size();
@@ -118,6 +136,9 @@ absl::StatusOr<ReplayResult> RunReplay(const ReplayOptions& options) {
   {
     std::lock_guard<std::mutex> lock(ids_mu);
     taken = ids;
+  }
+  for (const TakeInfo& t : studio->ListTakes()) {  // the triggers' takes too
+    if (!before.count(t.id) && std::find(taken.begin(), taken.end(), t.id) == taken.end()) taken.push_back(t.id);
   }
   for (const std::string& id : taken) {
     auto t = studio->WaitForTake(id, kTakeEndTimeoutMs);
@@ -128,6 +149,7 @@ absl::StatusOr<ReplayResult> RunReplay(const ReplayOptions& options) {
     if (std::find(taken.begin(), taken.end(), t.id) == taken.end()) continue;
     result.takes.push_back({t.id, t.path, TakeStateName(t.state)});
   }
+  triggers.reset();
   service.reset();
   studio->Shutdown();
   studio.reset();

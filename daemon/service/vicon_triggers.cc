@@ -21,13 +21,13 @@ std::string SlateFromViconName(const std::string& name) {
 }
 
 absl::StatusOr<std::unique_ptr<ViconTriggers>> ViconTriggers::Start(Studio* studio, ViconTriggerConfig config,
-                                                                    const Clock* clock) {
+                                                                    const Clock* clock, const DeviceReplay* replay) {
   std::unique_ptr<ViconTriggers> t(new ViconTriggers(studio, std::move(config), clock));
   ViconTriggers* self = t.get();
   auto endpoint = ViconTriggerEndpoint::Start(
       t->config_.send, t->config_.listen, clock,
       [self](const ViconTrigger& trig, const std::string& source, MonoNs arrival) { self->OnTrigger(trig, source, arrival); },
-      studio->device_log()->Seam("vicon-trigger", "udp", kDatagramSchema));
+      studio->device_log()->Seam(kDeviceId, "udp", kDatagramSchema), replay);
   if (!endpoint.ok()) return endpoint.status();
   t->endpoint_ = std::move(*endpoint);
   if (!t->config_.send.empty()) {

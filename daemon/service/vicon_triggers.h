@@ -38,10 +38,14 @@ class ViconTriggers {
   // With peers to send to, the studio's readiness has this entry: not ready while the last
   // trigger sent reached none of them.
   static constexpr const char* kReadinessId = "vicon-trigger";
+  // Its device id in the device logs.
+  static constexpr const char* kDeviceId = "vicon-trigger";
 
   // Thread-safe after Start; `studio` is borrowed until destruction.
+  // With `replay` (the "vicon-trigger" device's log), the triggers received are the logged ones
+  // and nothing is sent (ViconTriggerEndpoint::Start).
   static absl::StatusOr<std::unique_ptr<ViconTriggers>> Start(Studio* studio, ViconTriggerConfig config,
-                                                              const Clock* clock);
+                                                              const Clock* clock, const DeviceReplay* replay = nullptr);
   ~ViconTriggers();
 
   uint16_t listen_port() const { return endpoint_->listen_port(); }

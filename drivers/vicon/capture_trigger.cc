@@ -15,6 +15,7 @@
 #include "absl/strings/str_cat.h"
 #include "asio.hpp"
 #include "duet/drivers/vicon_trigger.h"
+#include "duet/drivers/replay.h"
 #include "duet/devicelog/v1/devicelog.pb.h"
 #include "spdlog/spdlog.h"
 
@@ -200,6 +201,7 @@ class EndpointImpl final : public ViconTriggerEndpoint {
     next_id_ = static_cast<int64_t>(rd() % 1'000'000) + 1;
   }
   ~EndpointImpl() override {
+    feeder_.Stop();
     io_.stop();
     if (thread_.joinable()) thread_.join();
   }
@@ -234,11 +236,34 @@ class EndpointImpl final : public ViconTriggerEndpoint {
     return absl::OkStatus();
   }
 
+  // Replay: the logged datagrams, each at its arrival, through the same parsing; nothing is
+  // bound and nothing is sent (Send formats and counts, a replay must not trigger a real Vicon).
+  void StartReplay(const DeviceReplay* replay) {
+    replaying_ = true;
+    listening_ = true;
+    feeder_.Start(clock_, replay, [this](const ReplayRecord& r) {
+      devicelog::v1::Datagram d;
+      if (!ParseRecord(r, &d)) return;
+      if (log_->enabled()) {
+        devicelog::v1::Datagram head = d;
+        head.clear_payload();
+        RecordSeam(log_, r.arrival_ns, 0, head, std::make_shared<const std::string>(d.payload()));
+      }
+      OnDatagram(d.payload(), d.source(), r.arrival_ns);
+    });
+  }
+  void StopReplay() { feeder_.Stop(); }
+
   absl::StatusOr<int64_t> Send(ViconTrigger t, const std::string& except) override {
     std::lock_guard<std::mutex> lock(send_mu_);
     t.packet_id = next_id_++;
     auto bytes = FormatViconTrigger(t);
     if (!bytes.ok()) return bytes.status();
+    if (replaying_) {
+      std::lock_guard<std::mutex> slock(mu_);
+      ++stats_.sent;
+      return t.packet_id;
+    }
     int ok = 0;
     std::string last_error;
     for (const auto& peer : peers_) {
@@ -278,14 +303,13 @@ class EndpointImpl final : public ViconTriggerEndpoint {
           d.set_local(absl::StrCat("udp:", port_));
           RecordSeam(log_, now, 0, d, std::make_shared<const std::string>(buf_.data(), n));
         }
-        OnDatagram(std::string_view(buf_.data(), n), now);
+        OnDatagram(std::string_view(buf_.data(), n), Name(from_), now);
       }
       Receive();
     });
   }
 
-  void OnDatagram(std::string_view bytes, MonoNs now) {
-    const std::string source = Name(from_);
+  void OnDatagram(std::string_view bytes, const std::string& source, MonoNs now) {
     auto t = ParseViconTrigger(bytes);
     {
       std::lock_guard<std::mutex> lock(mu_);
@@ -324,6 +348,8 @@ class EndpointImpl final : public ViconTriggerEndpoint {
   mutable std::mutex mu_;
   ViconTriggerStats stats_;
   std::deque<int64_t> recent_;
+  bool replaying_ = false;
+  ReplayFeeder feeder_;
 };
 
 }  // namespace
@@ -331,8 +357,12 @@ class EndpointImpl final : public ViconTriggerEndpoint {
 absl::StatusOr<std::unique_ptr<ViconTriggerEndpoint>> ViconTriggerEndpoint::Start(const std::vector<std::string>& send_to,
                                                                                  const std::string& listen,
                                                                                  const Clock* clock, Callback callback,
-                                                                                 SeamLog* log) {
+                                                                                 SeamLog* log, const DeviceReplay* replay) {
   auto e = std::make_unique<EndpointImpl>(clock, std::move(callback), log);
+  if (replay != nullptr) {
+    e->StartReplay(replay);
+    return e;
+  }
   if (absl::Status s = e->Open(send_to, listen); !s.ok()) return s;
   return e;
 }

@@ -2,7 +2,11 @@
 // through the same parsing code, gives the same files (MCAP, WAV, exports) and the same take.json
 // but for the fields that say when and by what it was written.
 
+#include <arpa/inet.h>
 #include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
 
 #include <atomic>
 #include <filesystem>
@@ -17,6 +21,7 @@
 #include "daemon/replay/device_log_set.h"
 #include "daemon/replay/replay.h"
 #include "daemon/service/studio_service.h"
+#include "daemon/service/vicon_triggers.h"
 #include "duet/base/file.h"
 #include "nlohmann/json.hpp"
 #include "tests/replay/replay_digest.h"
@@ -81,6 +86,77 @@ TEST(ReplayTest, ASimTakeReplaysToTheSameFiles) {
   auto report = VerifyBundle(again);
   ASSERT_TRUE(report.ok()) << report.status();
   EXPECT_TRUE(report->ok) << (report->problems.empty() ? "" : report->problems[0]);
+}
+
+// A take that Vicon started and stopped (capture triggers, XML over UDP) replays from the
+// logged datagrams through the same parsing and the same studio calls, to the same files.
+TEST(ReplayTest, AViconTriggeredTakeReplaysToTheSameFiles) {
+  testing::TempDir original, replayed;
+  auto config = ParseStudioConfig(R"({
+    "device_log": {"enabled": true, "preroll_s": 60},
+    "triggers": {"vicon": {"listen": "127.0.0.1:0"}},
+    "actors": [
+      {"name": "A", "color_width": 512, "color_height": 32, "depth_width": 64, "depth_height": 48},
+      {"name": "B", "color_width": 512, "color_height": 32, "depth_width": 64, "depth_height": 48}]})");
+  ASSERT_TRUE(config.ok()) << config.status();
+  config->root = original.path();
+  auto studio = BuildStudio(*config, SystemClock::Get());
+  ASSERT_TRUE(studio.ok()) << studio.status();
+  ASSERT_TRUE((*studio)->Start().ok());
+  ASSERT_TRUE((*studio)->WaitForLock(5000).ok());
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  auto triggers = ViconTriggers::Start(studio->get(), config->vicon_triggers, SystemClock::Get());
+  ASSERT_TRUE(triggers.ok()) << triggers.status();
+  const int fd = ::socket(AF_INET, SOCK_DGRAM, 0);
+  ASSERT_GE(fd, 0);
+  auto send = [&](const ViconTrigger& t) {
+    sockaddr_in to{};
+    to.sin_family = AF_INET;
+    to.sin_port = htons((*triggers)->listen_port());
+    to.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    const std::string bytes = FormatViconTrigger(t).value();
+    ASSERT_EQ(::sendto(fd, bytes.data(), bytes.size(), 0, reinterpret_cast<const sockaddr*>(&to), sizeof to),
+              static_cast<ssize_t>(bytes.size()));
+  };
+  ViconTrigger start;
+  start.name = "ROM A/01";
+  start.delay_ms = 300;
+  start.packet_id = 41;
+  send(start);
+  std::optional<TakeInfo> take;
+  for (int i = 0; i < 300 && !take; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    if (auto c = (*studio)->Snapshot().current_take; c && c->state == TakeState::kRecording) take = c;
+  }
+  ASSERT_TRUE(take.has_value()) << "the CaptureStart started no take";
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  ViconTrigger stop;
+  stop.type = ViconTrigger::Type::kStop;
+  stop.result = "SUCCESS";
+  stop.name = start.name;
+  stop.delay_ms = 100;
+  stop.packet_id = 42;
+  send(stop);
+  auto done = (*studio)->WaitForTake(take->id, 20000);
+  ::close(fd);
+  ASSERT_TRUE(done.ok()) << done.status();
+  ASSERT_EQ(done->state, TakeState::kComplete) << done->failure;
+  triggers->reset();
+  (*studio)->Shutdown();
+  ASSERT_TRUE(fs::exists(done->path + "/devicelog/vicon-trigger.mcap"));
+
+  ReplayOptions o;
+  o.log_dir = done->path;
+  o.root = replayed.path();
+  auto r = RunReplay(o);  // no socket is bound, nothing is sent
+  ASSERT_TRUE(r.ok()) << r.status();
+  ASSERT_EQ(r->takes.size(), 1u);
+  EXPECT_EQ(r->takes[0].id, done->id);
+  EXPECT_EQ(r->takes[0].state, "complete");
+  EXPECT_EQ(testing::ReplayDigest(r->takes[0].path).value(), testing::ReplayDigest(done->path).value())
+      << nlohmann::json::diff(nlohmann::json::parse(testing::ComparableManifest(done->path).value()),
+                              nlohmann::json::parse(testing::ComparableManifest(r->takes[0].path).value()))
+             .dump(1);
 }
 
 // The logs checked into tests/replay/<name>/ (README.md there): each replayed, its bundle's digest

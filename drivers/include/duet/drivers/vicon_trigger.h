@@ -14,6 +14,7 @@
 #include "absl/status/statusor.h"
 #include "duet/base/clock.h"
 #include "duet/drivers/device_log.h"
+#include "duet/drivers/replay.h"
 
 namespace duet {
 
@@ -64,9 +65,12 @@ class ViconTriggerEndpoint {
   using Callback = std::function<void(const ViconTrigger&, const std::string& source, MonoNs arrival)>;
   // `send_to`: "host:port" each; `listen`: "host:port" or "" for send-only (port 0: any). Each
   // datagram received goes to `log` (a devicelog Datagram) before it is parsed; null: not logged.
+  // With `replay` (replay.h; borrowed) no socket is opened: the logged datagrams are parsed at
+  // their arrivals on `clock`, and Send sends nothing.
   static absl::StatusOr<std::unique_ptr<ViconTriggerEndpoint>> Start(const std::vector<std::string>& send_to,
                                                                      const std::string& listen, const Clock* clock,
-                                                                     Callback callback, SeamLog* log = nullptr);
+                                                                     Callback callback, SeamLog* log = nullptr,
+                                                                     const DeviceReplay* replay = nullptr);
   virtual ~ViconTriggerEndpoint() = default;
   // Gives `t` a fresh PacketID and sends it to every peer but `except` ("ip:port", or "").
   // The PacketID used, or an error when no peer could be reached.
