@@ -45,4 +45,13 @@ inline absl::StatusOr<std::string> ReplayDigest(const std::string& take_dir) {
   return out;
 }
 
+// What differs between two takes' comparable take.json (a JSON patch from `a` to `b`), for the
+// message of a failed digest comparison.
+inline std::string ManifestDiff(const std::string& a_dir, const std::string& b_dir) {
+  auto a = ComparableManifest(a_dir);
+  auto b = ComparableManifest(b_dir);
+  if (!a.ok() || !b.ok()) return "(a take.json is unreadable)";
+  return nlohmann::json::diff(nlohmann::json::parse(*a), nlohmann::json::parse(*b)).dump(1);
+}
+
 }  // namespace duet::testing

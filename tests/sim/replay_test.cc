@@ -23,7 +23,6 @@
 #include "daemon/service/studio_service.h"
 #include "daemon/service/vicon_triggers.h"
 #include "duet/base/file.h"
-#include "nlohmann/json.hpp"
 #include "tests/replay/replay_digest.h"
 #include "tests/support/service_take.h"
 #include "tests/support/temp_dir.h"
@@ -80,9 +79,7 @@ TEST(ReplayTest, ASimTakeReplaysToTheSameFiles) {
   // Every data file byte for byte (by its SHA-256, path by path) and take.json but for the fields
   // a replay may change.
   EXPECT_EQ(testing::ReplayDigest(again).value(), testing::ReplayDigest(take.path).value())
-      << nlohmann::json::diff(nlohmann::json::parse(testing::ComparableManifest(take.path).value()),
-                              nlohmann::json::parse(testing::ComparableManifest(again).value()))
-             .dump(1);
+      << testing::ManifestDiff(take.path, again);
   auto report = VerifyBundle(again);
   ASSERT_TRUE(report.ok()) << report.status();
   EXPECT_TRUE(report->ok) << (report->problems.empty() ? "" : report->problems[0]);
@@ -154,9 +151,7 @@ TEST(ReplayTest, AViconTriggeredTakeReplaysToTheSameFiles) {
   EXPECT_EQ(r->takes[0].id, done->id);
   EXPECT_EQ(r->takes[0].state, "complete");
   EXPECT_EQ(testing::ReplayDigest(r->takes[0].path).value(), testing::ReplayDigest(done->path).value())
-      << nlohmann::json::diff(nlohmann::json::parse(testing::ComparableManifest(done->path).value()),
-                              nlohmann::json::parse(testing::ComparableManifest(r->takes[0].path).value()))
-             .dump(1);
+      << testing::ManifestDiff(done->path, r->takes[0].path);
 }
 
 // The logs checked into tests/replay/<name>/ (README.md there): each replayed, its bundle's digest

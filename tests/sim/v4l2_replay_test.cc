@@ -15,7 +15,6 @@
 #include "daemon/replay/replay.h"
 #include "duet/drivers/registry.h"
 #include "duet/drivers/v4l2.h"
-#include "nlohmann/json.hpp"
 #include "sim/sim_backends.h"
 #include "tests/replay/replay_digest.h"
 #include "tests/support/fake_v4l2.h"
@@ -83,9 +82,7 @@ void RecordAndReplay(bool unplug) {
   ASSERT_EQ(r->takes.size(), 1u);
   EXPECT_EQ(r->takes[0].state, "complete");
   EXPECT_EQ(testing::ReplayDigest(r->takes[0].path).value(), testing::ReplayDigest(take->path).value())
-      << nlohmann::json::diff(nlohmann::json::parse(testing::ComparableManifest(take->path).value()),
-                              nlohmann::json::parse(testing::ComparableManifest(r->takes[0].path).value()))
-             .dump(1);
+      << testing::ManifestDiff(take->path, r->takes[0].path);
   auto report = VerifyBundle(r->takes[0].path);
   ASSERT_TRUE(report.ok()) << report.status();
   EXPECT_TRUE(report->ok) << (report->problems.empty() ? "" : report->problems[0]);
