@@ -12,7 +12,14 @@ target_include_directories(duet_backends PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(duet_backends PUBLIC duet_drivers duet_sim)
 duet_warnings(duet_backends)
 
+# Tokens and roles (daemon/core/access.h): the daemon's policy and duetctl's `token new`.
+add_library(duet_access STATIC core/access.cc)
+target_include_directories(duet_access PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(duet_access PUBLIC duet_base)
+duet_warnings(duet_access)
+
 add_library(duet_core STATIC
+  core/paths.cc
   core/capture.cc
   core/cut.cc
   core/device_log.cc
@@ -34,7 +41,7 @@ add_library(duet_core STATIC
   core/studio.cc
   core/take.cc
   core/verify.cc)
-target_link_libraries(duet_core PUBLIC duet_bundle duet_drivers duet_motion duet_foxglove_proto
+target_link_libraries(duet_core PUBLIC duet_access duet_bundle duet_drivers duet_motion duet_foxglove_proto
                                        nlohmann_json::nlohmann_json PkgConfig::SOXR PkgConfig::TURBOJPEG spdlog::spdlog)
 duet_warnings(duet_core)
 
@@ -50,9 +57,9 @@ target_link_libraries(duet_preview PUBLIC duet_core duet_generator_loader)
 duet_warnings(duet_preview)
 
 add_library(duet_service STATIC service/server.cc service/studio_service.cc service/generator_service.cc
-                                 service/phones.cc service/vicon_triggers.cc service/monitor_service.cc
+                                 service/phones.cc service/vicon_triggers.cc service/monitor_service.cc service/access_check.cc
                                  service/foxglove_bridge.cc)
-target_link_libraries(duet_service PUBLIC duet_core duet_preview duet_studio_proto gRPC::grpc++_reflection)
+target_link_libraries(duet_service PUBLIC duet_core duet_preview duet_studio_proto gRPC::grpc++_reflection PRIVATE PkgConfig::CRYPTO)
 duet_warnings(duet_service)
 
 # The WebSocket transport of the Foxglove bridge: websocketpp 0.8 does not compile as C++20, so
@@ -68,7 +75,7 @@ duet_warnings(duet_websocket)
 target_link_libraries(duet_service PRIVATE duet_websocket)
 
 # Replay of device logs on a virtual clock (duetd --replay).
-add_library(duet_replay STATIC replay/device_log_set.cc replay/faults.cc replay/replay.cc)
+add_library(duet_replay STATIC replay/device_log_set.cc replay/faults.cc replay/original_phone_files.cc replay/replay.cc)
 target_link_libraries(duet_replay PUBLIC duet_service duet_config)
 duet_warnings(duet_replay)
 
@@ -77,8 +84,8 @@ target_link_libraries(duetd PRIVATE duet_service duet_config duet_replay CLI11::
 target_compile_definitions(duetd PRIVATE DUET_DEFAULT_MODEL_DIR="${PROJECT_SOURCE_DIR}/generator/models/default")
 duet_warnings(duetd)
 
-add_executable(duetctl duetctl_main.cc duetctl_monitor.cc)
-target_link_libraries(duetctl PRIVATE duet_studio_proto duet_base CLI11::CLI11 nlohmann_json::nlohmann_json)
+add_executable(duetctl duetctl_main.cc duetctl_monitor.cc duetctl_channel.cc)
+target_link_libraries(duetctl PRIVATE duet_studio_proto duet_access CLI11::CLI11 nlohmann_json::nlohmann_json)
 duet_warnings(duetctl)
 
 # Tools.

@@ -210,6 +210,19 @@ absl::Status ValidateStudioConfig(const StudioConfig& c) {
   DUET_RETURN_IF_ERROR(CheckRange("mocap.packet_jitter_ms", c.mocap.packet_jitter_ms, 0, 50));
   DUET_RETURN_IF_ERROR(CheckRatio("mocap", c.mocap.rate, house));
   if (c.options.preroll_s < 1 || c.options.preroll_s > 60) return absl::InvalidArgumentError("preroll_s must be 1-60");
+  DUET_RETURN_IF_ERROR(CheckRange("device_timeout_s", c.options.device_timeout_s, 0.1, 60));
+  DUET_RETURN_IF_ERROR(CheckRange("default_lead_ms", c.options.default_lead_ms, 1, 60'000));
+  DUET_RETURN_IF_ERROR(CheckRange("reserve_bytes", static_cast<double>(c.options.reserve_bytes), 0, 16.0 * (1LL << 30)));
+  DUET_RETURN_IF_ERROR(CheckRange("fault_write_budget_bytes", static_cast<double>(c.options.write_budget_bytes), -1, 1e15));
+  DUET_RETURN_IF_ERROR(CheckRange("sim.clap_period_frames", c.world.clap_period_frames, 1, 1e6));
+  DUET_RETURN_IF_ERROR(CheckRange("sim.clap_phase_frames", c.world.clap_phase_frames, 0, c.world.clap_period_frames - 1));
+  DUET_RETURN_IF_ERROR(CheckRange("sim.turn_seconds", c.world.turn_seconds, 0.1, 3600));
+  for (const sim::RigConfig& r : c.rigs) {
+    DUET_RETURN_IF_ERROR(CheckRange(r.actor + ": voice_pitch_hz", r.voice_pitch_hz, 40, 2000));
+  }
+  if (c.mocap.rate.value() < 1 || c.mocap.rate.value() > 2000) {
+    return absl::InvalidArgumentError(absl::StrCat("mocap.rate must be 1-2000 Hz (got ", c.mocap.rate.ToString(), ")"));
+  }
   if (!(c.options.fit_window_s >= 2 && c.options.fit_window_s <= 600)) {
     return absl::InvalidArgumentError("fit_window_s must be 2-600");
   }
@@ -453,6 +466,27 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
           return absl::InvalidArgumentError(absl::StrCat("unknown config key triggers.vicon.", k));
         }
       }
+    }
+  }
+  if (const json* t = top.Child("tls")) {
+    Reader r(*t, "tls");
+    r.Get("cert", &c.access.tls_cert);
+    r.Get("key", &c.access.tls_key);
+    r.Get("client_ca", &c.access.tls_client_ca);
+    DUET_RETURN_IF_ERROR(r.Finish());
+    if (c.access.tls_cert.empty() != c.access.tls_key.empty()) {
+      return absl::InvalidArgumentError("tls.cert and tls.key: give both (PEM files) or neither");
+    }
+    if (!c.access.tls_client_ca.empty() && c.access.tls_cert.empty()) {
+      return absl::InvalidArgumentError("tls.client_ca: needs tls.cert and tls.key (client certificates only over TLS)");
+    }
+  }
+  if (const json* a = top.Child("auth")) {
+    Reader r(*a, "auth");
+    r.Get("tokens", &c.access.tokens);
+    DUET_RETURN_IF_ERROR(r.Finish());
+    if (a->contains("tokens") && c.access.tokens.empty()) {
+      return absl::InvalidArgumentError("auth.tokens: must name the token file (duetctl token new --file FILE writes it)");
     }
   }
   if (const json* o = top.Child("ltc_out")) {

@@ -42,6 +42,12 @@ struct StudioConfig {
   nlohmann::json ltc_out_block = nlohmann::json::object();
   // Capture triggers (`triggers.vicon`): off unless configured.
   ViconTriggerConfig vicon_triggers;
+  // Access to the gRPC port (`tls`, `auth`; daemon/core/access.h, docs/security.md).
+  struct Access {
+    std::string tls_cert, tls_key;  // PEM files: both or neither
+    std::string tls_client_ca;      // PEM: clients must present a certificate it signed
+    std::string tokens;             // the token file; empty: no token asked (loopback only)
+  } access;
 };
 
 // The built-in studio: 30 fps NDF house clock, actors A and B, mocap at 120 Hz, every simulated

@@ -18,7 +18,9 @@
 
 #include "CLI/CLI.hpp"
 #include "duet/v1/generator.grpc.pb.h"
+#include "duetctl_channel.h"
 #include "duetctl_monitor.h"
+#include "daemon/core/access.h"
 #include "duet/v1/monitor.grpc.pb.h"
 #include "duet/v1/studio.grpc.pb.h"
 #include "nlohmann/json.hpp"
@@ -385,6 +387,26 @@ int Snapshot(Context& c, const std::string& actor, const std::string& out, bool 
   return 0;
 }
 
+int NewToken(const std::string& role_name, const std::string& file, const std::string& name) {
+  auto role = duet::ParseRole(role_name);
+  if (!role.ok()) {
+    std::fprintf(stderr, "duetctl: %s\n", std::string(role.status().message()).c_str());
+    return 2;
+  }
+  auto t = duet::MakeToken(*role, name);
+  if (!t.ok()) {
+    std::fprintf(stderr, "duetctl: %s\n", std::string(t.status().message()).c_str());
+    return 2;
+  }
+  if (absl::Status s = duet::AppendTokenLine(file, t->line); !s.ok()) {
+    std::fprintf(stderr, "duetctl: %s\n", std::string(s.message()).c_str());
+    return 1;
+  }
+  std::printf("added a %s token to %s (only its hash is kept there; keep the token itself secret):\n%s\n",
+              role_name.c_str(), file.c_str(), t->token.c_str());
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -392,6 +414,21 @@ int main(int argc, char** argv) {
   CLI::App app{"duetctl - console for duetd"};
   app.add_option("--server", c.server, "duetd address")->capture_default_str();
   app.add_flag("--json", c.json, "machine-readable output");
+  duet::ctl::ChannelOptions channel;
+  app.add_option("--tls-ca", channel.tls_ca, "talk TLS to duetd: the PEM file of the CA that signed its certificate");
+  app.add_option("--tls-cert", channel.tls_cert, "with --tls-ca: this console's certificate (duetd with tls.client_ca)");
+  app.add_option("--tls-key", channel.tls_key, "with --tls-cert: its private key");
+  app.add_option("--tls-server-name", channel.tls_server_name, "the name on duetd's certificate, when not the --server host");
+  app.add_option("--token-file", channel.token_file, "file whose first line is this console's token (else DUET_TOKEN)");
+
+  // `duetctl token new`: no daemon needed.
+  auto* token = app.add_subcommand("token", "access tokens for a duetd with auth.tokens");
+  token->require_subcommand(1);
+  std::string token_role, token_file, token_name;
+  auto* token_new = token->add_subcommand("new", "make a token: its hash and role go into FILE, the token is printed last");
+  token_new->add_option("--role", token_role, "observer, operator or admin")->required();
+  token_new->add_option("--file", token_file, "the token file (config auth.tokens); created 0600")->required();
+  token_new->add_option("--name", token_name, "who holds it, for the logs (default: role and hash prefix)");
   app.require_subcommand(1);
   // `duetctl status --json` as well as `duetctl --json status`: a subcommand hands options it
   // does not know to the app.
@@ -482,7 +519,14 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : 2;
   }
-  c.channel = grpc::CreateChannel(c.server, grpc::InsecureChannelCredentials());
+  if (token_new->parsed()) return NewToken(token_role, token_file, token_name);
+  channel.server = c.server;
+  std::string channel_error;
+  c.channel = duet::ctl::MakeChannel(channel, &channel_error);
+  if (c.channel == nullptr) {
+    std::fprintf(stderr, "duetctl: %s\n", channel_error.c_str());
+    return 2;
+  }
   c.stub = v1::Studio::NewStub(c.channel);
   c.generator = v1::Generator::NewStub(c.channel);
   if (preview->parsed()) return Preview(c, id, regenerate, preview_seed, cancel_preview);

@@ -17,6 +17,7 @@
 #include "daemon/service/phones.h"
 #include "daemon/service/server.h"
 #include "daemon/service/vicon_triggers.h"
+#include "generator/install_paths.h"
 #include "generator/loader.h"
 #include "duet/base/file.h"
 #include "spdlog/spdlog.h"
@@ -101,7 +102,10 @@ int main(int argc, char** argv) {
   app.add_option("--foxglove", foxglove,
                  "serve the live studio to Foxglove (WebSocket protocol v1, read-only) on host:port; off by default");
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error");
-  std::string model_dir = DUET_DEFAULT_MODEL_DIR;
+  bool insecure = false;
+  app.add_flag("--insecure", insecure,
+               "allow plain-text gRPC (and Foxglove) on an address other than loopback: tokens then cross the network in the clear");
+  std::string model_dir = duet::gen::InstalledOr("share/duet/models/default", DUET_DEFAULT_MODEL_DIR);
   bool no_preview = false;
   duet::PreviewOptions preview;
   app.add_option("--model-dir", model_dir, "preview generator models (body.pt, face.pt)")->capture_default_str();
@@ -154,6 +158,33 @@ int main(int argc, char** argv) {
   if (!listen.empty()) config.listen = listen;
   if (!root.empty()) config.root = root;
 
+  // Who may reach the daemon: checked before any device is opened, each refusal one line.
+  duet::ServerSecurity security;
+  security.tls_cert = config.access.tls_cert;
+  security.tls_key = config.access.tls_key;
+  security.tls_client_ca = config.access.tls_client_ca;
+  if (!config.access.tokens.empty()) {
+    auto policy = duet::AccessPolicy::FromTokenFile(config.access.tokens);
+    if (!policy.ok()) {
+      std::fprintf(stderr, "duetd: %s\n", std::string(policy.status().message()).c_str());
+      return 1;
+    }
+    security.access = std::move(*policy);
+  }
+  const bool tls = !security.tls_cert.empty();
+  // The Foxglove view is read-only and asks no token, but it is plain WebSocket: off loopback
+  // only with --insecure.
+  absl::Status rule = duet::CheckListenRule("gRPC", config.listen, tls, security.access != nullptr, insecure);
+  if (rule.ok() && !foxglove.empty()) rule = duet::CheckListenRule("Foxglove", foxglove, false, true, insecure);
+  if (!rule.ok()) {
+    std::fprintf(stderr, "duetd: refusing to listen: %s\n", std::string(rule.message()).c_str());
+    return 1;
+  }
+  if (absl::Status s = duet::CheckTlsFiles(security); !s.ok()) {
+    std::fprintf(stderr, "duetd: %s\n", std::string(s.message()).c_str());
+    return 1;
+  }
+
   auto studio = duet::BuildStudio(config, duet::SystemClock::Get());
   if (!studio.ok()) {
     std::fprintf(stderr, "duetd: %s\n", std::string(studio.status().message()).c_str());
@@ -177,7 +208,7 @@ int main(int argc, char** argv) {
   }
   duet::PreviewWorker previews(studio->get(), std::move(generator), preview, unavailable);
 
-  auto server = duet::StudioServer::Start(studio->get(), config.listen, &previews);
+  auto server = duet::StudioServer::Start(studio->get(), config.listen, &previews, security);
   if (!server.ok()) {
     std::fprintf(stderr, "duetd: %s\n", std::string(server.status().message()).c_str());
     previews.Shutdown();
@@ -215,7 +246,13 @@ int main(int argc, char** argv) {
   if (phones->phones() > 0) spdlog::info("{} phone(s) record with each take", phones->phones());
   (*server)->studio_service()->SetPhones(phones);
   const int port = (*server)->port();
-  spdlog::info("duetd listening on {} (port {}), bundles in {}", config.listen, port, config.root);
+  spdlog::info("duetd listening on {} (port {}, {}, {}), bundles in {}", config.listen, port,
+               tls ? (security.tls_client_ca.empty() ? "TLS" : "TLS with client certificates") : "plain text",
+               security.access != nullptr ? "tokens from " + config.access.tokens : "no token asked",
+               config.root);
+  if (!tls && !duet::IsLoopbackAddress(config.listen)) {
+    spdlog::warn("plain-text gRPC on {} (--insecure): tokens and commands cross the network unencrypted", config.listen);
+  }
 
   int sig = 0;
   sigwait(&signals, &sig);

@@ -327,12 +327,14 @@ void RegisterHardwareBackends(BackendRegistry* registry) {
   phone.role = BackendRole::kPhone;
   phone.keys = {"osc", "reply_port", "livelink_port", "udid", "app_id", "battery_floor", "confirm_timeout_ms", "retries"};
   phone.validate = [](const json& b, const std::string& w) -> absl::Status { return PhoneConfigFrom(b, w).status(); };
+  phone.replays = true;
   phone.make_device = [](const BackendContext& c) -> absl::StatusOr<std::unique_ptr<Device>> {
     auto p = PhoneConfigFrom(c.block, c.where);
     if (!p.ok()) return p.status();
     p->actor = c.actor;
     p->livelink_log = SeamOf(c.log, c.device_id, "livelink", kDatagramSchema);
     p->osc_log = SeamOf(c.log, c.device_id, "osc", kDatagramSchema);
+    p->replay = c.replay != nullptr ? c.replay->For(c.device_id) : nullptr;
     return std::unique_ptr<Device>(MakeLiveLinkPhone(*p, c.clock));
   };
   (void)registry->Register(std::move(phone));

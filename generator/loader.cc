@@ -7,20 +7,22 @@
 #include <mutex>
 
 #include "absl/strings/str_cat.h"
+#include "generator/install_paths.h"
 
 namespace duet::gen {
 namespace {
 
 using LoadFn = Generator* (*)(const char*, const char*, absl::Status*);
 
+// DUET_GENERATOR_MODULE, else the installed module beside the executable (/usr/lib/duet for
+// /usr/bin/duetd), else the build tree's.
 std::string ModulePath() {
   if (const char* env = std::getenv("DUET_GENERATOR_MODULE"); env != nullptr && *env != '\0') return env;
-  std::error_code ec;
 #ifdef DUET_GENERATOR_MODULE_PATH
-  if (std::filesystem::exists(DUET_GENERATOR_MODULE_PATH, ec)) return DUET_GENERATOR_MODULE_PATH;
+  return InstalledOr("lib/duet/libduet_generator_module.so", DUET_GENERATOR_MODULE_PATH);
+#else
+  return BesideInstall("lib/duet/libduet_generator_module.so");
 #endif
-  const std::filesystem::path exe = std::filesystem::read_symlink("/proc/self/exe", ec);
-  return (exe.parent_path().parent_path() / "lib/duet/libduet_generator_module.so").string();
 }
 
 // The module stays open for the life of the process: generators it made may live that long.

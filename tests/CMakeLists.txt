@@ -25,7 +25,7 @@ duet_test_tier(duet_unit_tests
           unit/frame_index_test.cc unit/cut_test.cc unit/ltc_output_test.cc
           unit/studio_wiring_test.cc unit/v4l2_test.cc support/fake_v4l2.cc unit/vicon_trigger_test.cc
           unit/readiness_test.cc unit/usb_sound_card_test.cc unit/monitor_test.cc unit/manifest_test.cc unit/device_log_test.cc unit/virtual_clock_test.cc
-          unit/generator_loader_test.cc unit/timecode_replay_test.cc
+          unit/generator_loader_test.cc unit/timecode_replay_test.cc unit/access_test.cc
   LIBS duet_config duet_generator duet_generator_loader PkgConfig::TURBOJPEG
   LABELS unit)
 
@@ -52,8 +52,8 @@ add_dependencies(duet_alsa_tests duet_ltc_gen duetd)
 
 # Replay of device logs on virtual time: the live take it records first keeps real time, alone.
 duet_test_tier(duet_replay_tests SERIAL
-  SOURCES sim/replay_test.cc sim/v4l2_replay_test.cc support/fake_v4l2.cc
-  LIBS duet_replay PkgConfig::TURBOJPEG
+  SOURCES sim/replay_test.cc sim/v4l2_replay_test.cc sim/phone_replay_test.cc support/fake_v4l2.cc
+  LIBS duet_replay PkgConfig::TURBOJPEG PkgConfig::LIBLO
   LABELS replay)
 
 # Records the checked-in logs of tests/replay/ (README.md there).
@@ -76,7 +76,7 @@ duet_test_tier(duet_preview_tests SERIAL
 add_dependencies(duet_sim_tests duetd duetctl)
 
 duet_test_tier(duet_api_tests
-  SOURCES api/studio_service_test.cc api/vicon_triggers_test.cc api/phone_test.cc api/monitor_test.cc
+  SOURCES api/studio_service_test.cc api/vicon_triggers_test.cc api/phone_test.cc api/monitor_test.cc api/security_test.cc
   LIBS duet_service duet_config PkgConfig::LIBLO
   LABELS api)
 
@@ -96,6 +96,11 @@ add_test(NAME sim.LtcTakeOnJackDummy
          COMMAND /usr/bin/python3 -W ignore ${CMAKE_CURRENT_SOURCE_DIR}/sim/ltc_take_test.py ${PROJECT_BINARY_DIR})
 set_tests_properties(sim.LtcTakeOnJackDummy PROPERTIES LABELS sim TIMEOUT 180 RUN_SERIAL TRUE
                      SKIP_RETURN_CODE 77)
+
+# The Debian package installed, run as its unit runs duetd, used, removed (root only: CI is).
+add_test(NAME package.InstallRunRemove
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/package/package_test.sh ${PROJECT_BINARY_DIR})
+set_tests_properties(package.InstallRunRemove PROPERTIES LABELS package TIMEOUT 900 RUN_SERIAL TRUE SKIP_RETURN_CODE 77)
 
 # Benchmarks: run by hand (./duet bench), never as tests.
 add_executable(duet_bench_sync bench/sync_bench.cc)

@@ -327,4 +327,24 @@ DeviceLogHub::SeamInfo DeviceLogHub::seam_info(uint32_t index) const {
   return seams_[index];
 }
 
+std::shared_ptr<void> DeviceLogHolds::Acquire() {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    ++held_;
+  }
+  std::shared_ptr<DeviceLogHolds> self = shared_from_this();
+  return std::shared_ptr<void>(nullptr, [self](void*) {
+    {
+      std::lock_guard<std::mutex> lock(self->mu_);
+      --self->held_;
+    }
+    self->clock_->NotifyAll(self->cv_);
+  });
+}
+
+bool DeviceLogHolds::WaitReleased(MonoNs deadline) {
+  std::unique_lock<std::mutex> lock(mu_);
+  return WaitUntilOr(*clock_, lock, cv_, deadline, [&] { return held_ == 0; });
+}
+
 }  // namespace duet

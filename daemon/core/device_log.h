@@ -45,6 +45,24 @@ struct DeviceLogStats {
 
 class DeviceLogHub;
 
+// What talks to a take's devices outside its recorder (the phones' record and stop commands)
+// holds the take's device log open until its exchange is in the log: the recorder waits for the
+// holds (bounded) before it finishes the log. Thread-safe.
+class DeviceLogHolds : public std::enable_shared_from_this<DeviceLogHolds> {
+ public:
+  explicit DeviceLogHolds(const Clock* clock) : clock_(clock) {}
+  // Held until the handle (and every copy of it) is gone.
+  std::shared_ptr<void> Acquire();
+  // Waits on the clock until no hold is left (true) or `deadline` (false).
+  bool WaitReleased(MonoNs deadline);
+
+ private:
+  const Clock* const clock_;
+  std::mutex mu_;
+  std::condition_variable cv_;
+  int held_ ABSL_GUARDED_BY(mu_) = 0;
+};
+
 // One take's device logs, from BeginTake() until Finish() or destruction (which closes what was
 // written, as a take that is aborted keeps its logs). Thread-safe.
 class DeviceLogTake {

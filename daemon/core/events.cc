@@ -8,8 +8,12 @@ namespace duet {
 
 std::optional<StudioEvent> EventBus::Subscription::Next(int timeout_ms, uint64_t* dropped_before) {
   std::unique_lock<std::mutex> lock(mu_);
-  cv_.wait_for(lock, std::chrono::milliseconds(timeout_ms),
-               [&] { return !queue_.empty() || closed_; });
+  auto ready = [&] { return !queue_.empty() || closed_; };
+  if (clock_ != nullptr) {
+    WaitUntilOr(*clock_, lock, cv_, clock_->Now() + static_cast<MonoNs>(timeout_ms) * kNsPerMs, ready);
+  } else {
+    cv_.wait_for(lock, std::chrono::milliseconds(timeout_ms), ready);
+  }
   if (queue_.empty()) return std::nullopt;
   StudioEvent e = std::move(queue_.front());
   queue_.pop_front();
@@ -33,7 +37,11 @@ void EventBus::Subscription::Offer(const StudioEvent& e) {
       ++dropped_;
     }
   }
-  cv_.notify_one();
+  if (clock_ != nullptr) {
+    clock_->NotifyAll(cv_);
+  } else {
+    cv_.notify_one();
+  }
 }
 
 void EventBus::Subscription::Close() {
@@ -41,11 +49,12 @@ void EventBus::Subscription::Close() {
     std::lock_guard<std::mutex> lock(mu_);
     closed_ = true;
   }
+  if (clock_ != nullptr) clock_->NotifyAll(cv_);
   cv_.notify_all();
 }
 
-std::shared_ptr<EventBus::Subscription> EventBus::Subscribe(size_t capacity) {
-  auto s = std::make_shared<Subscription>(capacity);
+std::shared_ptr<EventBus::Subscription> EventBus::Subscribe(size_t capacity, const Clock* clock) {
+  auto s = std::make_shared<Subscription>(capacity, clock);
   std::lock_guard<std::mutex> lock(mu_);
   subs_.push_back(s);
   return s;

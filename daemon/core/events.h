@@ -34,7 +34,9 @@ class EventBus {
  public:
   class Subscription {
    public:
-    explicit Subscription(size_t capacity) : capacity_(capacity) {}
+    // With `clock`, Next() waits on it (a watcher that takes part in a replay's virtual time);
+    // without, on the system's.
+    explicit Subscription(size_t capacity, const Clock* clock = nullptr) : capacity_(capacity), clock_(clock) {}
     // Waits up to `timeout_ms`; nullopt on timeout or once closed and drained.
     std::optional<StudioEvent> Next(int timeout_ms, uint64_t* dropped_before);
     bool closed() const;
@@ -44,6 +46,7 @@ class EventBus {
     void Offer(const StudioEvent& e);
     void Close();
     const size_t capacity_;
+    const Clock* const clock_;
     mutable std::mutex mu_;
     std::condition_variable cv_;
     std::deque<StudioEvent> queue_;
@@ -51,7 +54,7 @@ class EventBus {
     bool closed_ = false;
   };
 
-  std::shared_ptr<Subscription> Subscribe(size_t capacity = 256);
+  std::shared_ptr<Subscription> Subscribe(size_t capacity = 256, const Clock* clock = nullptr);
   void Publish(const StudioEvent& e);
   // Ends one subscription: its Next() drains what is queued, then returns nullopt.
   void Unsubscribe(const std::shared_ptr<Subscription>& sub);

@@ -34,6 +34,7 @@ NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(PhoneRecord, actor, state, detai
                                                 files, warnings, csv_phone_path, mov_phone_path)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(DeviceLogRecord, device_id, file, messages, seams, dropped, first_ns,
                                                 last_ns, compression, sha256)
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(CommandRecord, utc, who, command, detail)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(TakeManifest, schema_version, id, slate,
                                                 take_number, state, scenario, notes, actors,
                                                 house_rate, house_rate_num, house_rate_den,
@@ -41,7 +42,7 @@ NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(TakeManifest, schema_version, id
                                                 timecode_events, timecode_outliers, live_mic, start_frame,
                                                 stop_frame, start_timecode, stop_timecode, streams,
                                                 device_starts, exports, phones, device_logs, failure, recovered, recovery_notes,
-                                                created_utc, updated_utc, software)
+                                                history, created_utc, updated_utc, software)
 
 std::string ManifestToJson(const TakeManifest& m) {
   return nlohmann::ordered_json(nlohmann::json(m)).dump(2) + "\n";
@@ -93,6 +94,14 @@ std::string UtcNow() {
   gmtime_r(&t, &tm);
   return absl::StrFormat("%04d-%02d-%02dT%02d:%02d:%02dZ", tm.tm_year + 1900, tm.tm_mon + 1,
                          tm.tm_mday, tm.tm_hour, tm.tm_min, tm.tm_sec);
+}
+
+std::string UtcAt(int64_t utc_ns) {
+  const std::time_t t = static_cast<std::time_t>(utc_ns / 1'000'000'000);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  return absl::StrFormat("%04d-%02d-%02dT%02d:%02d:%02d.%03dZ", tm.tm_year + 1900, tm.tm_mon + 1, tm.tm_mday, tm.tm_hour,
+                         tm.tm_min, tm.tm_sec, static_cast<int>(utc_ns / 1'000'000 % 1000));
 }
 
 }  // namespace duet

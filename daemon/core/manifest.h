@@ -146,6 +146,14 @@ struct PhoneRecord {
   std::string mov_phone_path;
 };
 
+// A command that changed the take, as accepted: who gave it and when (the audit trail).
+struct CommandRecord {
+  std::string utc;      // when it was accepted (wall clock, ISO 8601)
+  std::string who;      // the caller's token name; "local" without tokens or in-process
+  std::string command;  // "arm", "start", "stop", "abort", "fetch-phone"
+  std::string detail;   // what it asked: "overwrite", "at 10:00:05:00", ...
+};
+
 struct TakeManifest {
   int schema_version = kManifestSchemaVersion;
   std::string id;                // "<session-date>/<slate>_<take>"
@@ -177,6 +185,7 @@ struct TakeManifest {
   std::string failure;           // why the take failed
   bool recovered = false;
   std::vector<std::string> recovery_notes;  // what a restart found and what was lost
+  std::vector<CommandRecord> history;  // every command that changed the take, in order
   std::string created_utc;       // wall clock, metadata only
   std::string updated_utc;
   std::string software = "duet 0.1.0";
@@ -187,5 +196,7 @@ absl::StatusOr<TakeManifest> ManifestFromJson(const std::string& json);
 absl::StatusOr<TakeManifest> ReadManifest(const std::string& bundle_dir);
 absl::Status WriteManifest(const std::string& bundle_dir, const TakeManifest& m);
 std::string UtcNow();
+// `utc_ns` (ns since the Unix epoch) as ISO 8601 with milliseconds: "2026-12-17T05:31:02.123Z".
+std::string UtcAt(int64_t utc_ns);
 
 }  // namespace duet

@@ -883,6 +883,11 @@ void TakeRecorder::SetState(TakeState s, const std::string& failure) {
   if (params_.on_change) params_.on_change(changed);
 }
 
+void TakeRecorder::AddHistory(CommandRecord entry) {
+  std::lock_guard<std::mutex> lock(mu_);
+  history_.push_back(std::move(entry));
+}
+
 TakeManifest TakeRecorder::Snapshot(TakeState state) const { return *SnapshotIf(state, true); }
 
 std::optional<TakeManifest> TakeRecorder::SnapshotIf(TakeState state, bool wait) const {
@@ -893,6 +898,7 @@ std::optional<TakeManifest> TakeRecorder::SnapshotIf(TakeState state, bool wait)
     std::lock_guard<std::mutex> lock(mu_);
     info = info_;
     m.device_logs = device_logs_;
+    m.history.insert(m.history.end(), history_.begin(), history_.end());
   }
   m.state = TakeStateName(state);
   m.start_frame = t.start_frame;
@@ -1062,6 +1068,11 @@ void TakeRecorder::Run() {
   for (auto& slot : slots_) slot->thread.join();
   for (CaptureStream* s : params_.streams) {
     if (s->descriptor().kind == StreamKind::kAudio) s->HoldLine(false);
+  }
+  if (failure.ok() && !aborted && params_.device_log != nullptr && params_.log_holds != nullptr &&
+      !params_.log_holds->WaitReleased(params_.clock->Now() + int64_t{kDeviceLogHoldMaxMs} * kNsPerMs)) {
+    spdlog::warn("take {}: the device log closes with a device exchange still open after {} ms", params_.info.id,
+                 kDeviceLogHoldMaxMs);
   }
   FinishDeviceLog();
   if (!failure.ok()) {

@@ -61,9 +61,14 @@ struct RecorderParams {
   // The take's device logs (devicelog/), begun by the studio; finished with the take's data
   // and listed in take.json. Null: no device log.
   std::unique_ptr<DeviceLogTake> device_log;
+  // Holds on it (device_log.h): a normal end waits up to kDeviceLogHoldMaxMs for them.
+  std::shared_ptr<DeviceLogHolds> log_holds;
   std::function<void(const TakeInfo&)> on_change;  // called from the writer thread
   std::function<void(const LiveMicRecord&)> on_live_mic;  // likewise, at each live-mic switch
 };
+
+// The longest a take's end waits for its device log's holds (a phone's stop and its tries).
+inline constexpr int kDeviceLogHoldMaxMs = 10'000;
 
 class StreamWriter;
 struct TakeTiming;
@@ -80,6 +85,8 @@ class TakeRecorder {
   // FAILED_PRECONDITION when a stop is already set; INVALID_ARGUMENT for stop <= start.
   absl::Status SetStop(int64_t stop_frame);
   void Abort();
+  // Appends to take.json's history from the next manifest written on.
+  void AddHistory(CommandRecord entry);
   TakeInfo info() const;
   // Where each device's data began so far (take.json's device_starts); a stream with no frame
   // in the take yet has first_frame -1.
@@ -118,6 +125,7 @@ class TakeRecorder {
   std::condition_variable cv_;
   TakeInfo info_ ABSL_GUARDED_BY(mu_);
   std::vector<DeviceLogRecord> device_logs_ ABSL_GUARDED_BY(mu_);
+  std::vector<CommandRecord> history_ ABSL_GUARDED_BY(mu_);  // after params_.manifest's
   bool abort_ ABSL_GUARDED_BY(mu_) = false;
   bool stop_writers_ ABSL_GUARDED_BY(mu_) = false;  // the take's thread ends the writers' loops
   bool writer_event_ ABSL_GUARDED_BY(mu_) = false;  // a writer finished or failed

@@ -7,6 +7,7 @@
 #include "daemon/bundle/bwf.h"
 #include "daemon/bundle/mcap.h"
 #include "daemon/core/manifest.h"
+#include "daemon/core/paths.h"
 #include "daemon/core/take.h"
 #include "duet/base/checksum.h"
 #include "duet/base/file.h"
@@ -97,12 +98,14 @@ absl::StatusOr<std::vector<std::string>> RecoverTake(const std::string& dir) {
     notes.push_back("the take had not started; nothing was recorded");
   } else {
     for (StreamRecord& s : m.streams) {
-      const std::string path = dir + "/" + s.file;
-      if (!fs::exists(path)) {
-        notes.push_back(absl::StrCat(s.name, ": file missing, stream lost"));
+      auto file = BundleFile(dir, s.file);
+      if (!file.ok()) {
+        // Missing, or a name that leaves the bundle: nothing outside it is opened or repaired.
+        notes.push_back(absl::StrCat(s.name, ": ", file.status().message(), ", stream lost"));
         s.count = 0;
         continue;
       }
+      const std::string& path = *file;
       const int64_t listed = s.count;
       if (s.kind == "audio") {
         auto frames = RepairWavHeader(path);

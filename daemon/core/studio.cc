@@ -10,6 +10,7 @@
 #include "absl/strings/str_cat.h"
 #include "daemon/core/health.h"
 #include "absl/strings/str_format.h"
+#include "daemon/core/paths.h"
 #include "daemon/core/recovery.h"
 #include "duet/base/status_macros.h"
 #include "spdlog/spdlog.h"
@@ -358,6 +359,9 @@ absl::StatusOr<TakeInfo> Studio::ArmNow(const ArmRequest& request) {
   m.drop_frame = options_.house_rate.drop_frame();
   m.house_source = timecode_ != nullptr ? timecode_->info().backend : "";
   m.created_utc = m.updated_utc = UtcNow();
+  m.history.push_back(Accepted(request.who, "arm", absl::StrCat("slate \"", request.slate, "\" take ", number,
+                                                                 request.overwrite ? ", overwrite" : "",
+                                                                 request.device_log ? ", device log" : "")));
   DUET_RETURN_IF_ERROR(WriteManifest(t.path, m));
   {
     std::lock_guard<std::mutex> lock(mu_);
@@ -398,7 +402,7 @@ absl::StatusOr<TakeInfo> Studio::StartNow(const StartRequest& request) {
     DUET_RETURN_IF_ERROR(WaitUntilReady(id, request.ready_timeout_ms > 0 ? request.ready_timeout_ms
                                                                           : kDefaultReadyTimeoutMs));
   }
-  DUET_ASSIGN_OR_RETURN(TakeInfo t, StartArmed(request.at_label, request.lead_ms, id));
+  DUET_ASSIGN_OR_RETURN(TakeInfo t, StartArmed(request.at_label, request.lead_ms, id, request.who));
   if (request.wait_first_frames) t.device_starts = WaitForDeviceStarts(t);
   return t;
 }
@@ -477,8 +481,12 @@ void Studio::RemoveReadinessCheck(const std::string& id) {
                 checks_.end());
 }
 
+CommandRecord Studio::Accepted(const std::string& who, const std::string& command, const std::string& detail) const {
+  return CommandRecord{UtcAt(clock_->UtcNs()), who.empty() ? "local" : who, command, detail};
+}
+
 absl::StatusOr<TakeInfo> Studio::StartArmed(const std::optional<std::string>& at_label, int lead_ms,
-                                            const std::string& expected_id) {
+                                            const std::string& expected_id, const std::string& who) {
   // Decided under mu_; the files opened under command_mu_ alone (a slow disk delays the start's
   // answer, not status, the watchdog or the devices); the recorder installed under mu_ again.
   // While the files open the take still reads as armed, and no other command can run.
@@ -526,6 +534,8 @@ absl::StatusOr<TakeInfo> Studio::StartArmed(const std::optional<std::string>& at
   auto m = ReadManifest(info.path);
   if (!m.ok()) return m.status();
   p.manifest = *m;
+  p.manifest.history.push_back(
+      Accepted(who, "start", absl::StrCat("at ", Timecode::OfFrameCount(*info.start_frame, options_.house_rate).ToString())));
   p.house = &house_;
   for (DeviceSlot& slot : devices_) {
     for (auto& s : slot.streams) p.streams.push_back(s.get());
@@ -545,7 +555,9 @@ absl::StatusOr<TakeInfo> Studio::StartArmed(const std::optional<std::string>& at
       armed_log_ = armed_retained_ = false;  // the take's log owns the Retain() now
     }
     p.device_log = std::move(*log);
+    p.log_holds = std::make_shared<DeviceLogHolds>(clock_);
   }
+  std::shared_ptr<DeviceLogHolds> holds = p.log_holds;
   p.on_change = [this](const TakeInfo& t) { PublishTake(t); };
   p.on_live_mic = [this](const LiveMicRecord& r) {
     spdlog::warn("{}: live mic is now {} from {} ({})", r.actor, r.mic, r.timecode, r.reason);
@@ -580,6 +592,7 @@ absl::StatusOr<TakeInfo> Studio::StartArmed(const std::optional<std::string>& at
   {
     std::lock_guard<std::mutex> lock(mu_);
     recorder_ = std::move(*rec);
+    log_holds_ = std::move(holds);
     house_.SetHold(true);
     armed_.reset();
   }
@@ -622,18 +635,25 @@ absl::StatusOr<TakeInfo> Studio::StopLocked(const StopRequest& request) {
     if (!now_frame) return absl::UnavailableError("house timecode is not locked");
     stop = std::max<int64_t>(static_cast<int64_t>(std::ceil(*now_frame)), *info.start_frame + 1);
   }
-  if (info.stop_frame) {
+  // A stop whose frame has passed would cut what was already recorded: refused, saying the
+  // earliest stop still possible.
+  if (request.at_label || request.after_seconds) {
     const auto now_frame = house_.FrameAt(clock_->Now());
     if (!now_frame) return absl::UnavailableError("house timecode is not locked");
     const int64_t earliest = std::max<int64_t>(static_cast<int64_t>(std::ceil(*now_frame)), *info.start_frame + 1);
-    if (stop >= *info.stop_frame) {
-      return absl::FailedPreconditionError(absl::StrCat("take ", info.id, " already stops at ",
-                                                        Timecode::OfFrameCount(*info.stop_frame, options_.house_rate).ToString()));
+    if (stop < earliest) {
+      return absl::OutOfRangeError(absl::StrCat("stop ", Timecode::OfFrameCount(stop, options_.house_rate).ToString(),
+                                                " has passed; the earliest stop still possible is ",
+                                                Timecode::OfFrameCount(earliest, options_.house_rate).ToString()));
     }
-    stop = std::max(stop, earliest);
-    if (stop >= *info.stop_frame) return recorder_->info();  // its stop is already upon us
+  }
+  if (info.stop_frame && stop >= *info.stop_frame) {
+    if (!request.at_label && !request.after_seconds) return recorder_->info();  // its stop is already upon us
+    return absl::FailedPreconditionError(absl::StrCat("take ", info.id, " already stops at ",
+                                                      Timecode::OfFrameCount(*info.stop_frame, options_.house_rate).ToString()));
   }
   DUET_RETURN_IF_ERROR(recorder_->SetStop(stop));
+  recorder_->AddHistory(Accepted(request.who, "stop", absl::StrCat("at ", Timecode::OfFrameCount(stop, options_.house_rate).ToString())));
   return recorder_->info();
 }
 
@@ -642,7 +662,7 @@ void Studio::DropArmedLogLocked() {
   armed_log_ = armed_retained_ = false;
 }
 
-absl::StatusOr<TakeInfo> Studio::AbortTake() {
+absl::StatusOr<TakeInfo> Studio::AbortTake(const std::string& who) {
   std::lock_guard<std::mutex> command(command_mu_);
   std::unique_lock<std::mutex> lock(mu_);
   if (armed_) {
@@ -652,6 +672,7 @@ absl::StatusOr<TakeInfo> Studio::AbortTake() {
     if (auto m = ReadManifest(t.path); m.ok()) {
       m->state = "aborted";
       m->updated_utc = UtcNow();
+      m->history.push_back(Accepted(who, "abort", "while armed"));
       DUET_RETURN_IF_ERROR(WriteManifest(t.path, *m));  // still armed when it cannot be written
     }
     lock.lock();
@@ -665,6 +686,7 @@ absl::StatusOr<TakeInfo> Studio::AbortTake() {
   if (recorder_ == nullptr) return absl::FailedPreconditionError("no take to abort");
   std::shared_ptr<TakeRecorder> rec = recorder_;
   lock.unlock();
+  rec->AddHistory(Accepted(who, "abort", "while recording"));
   rec->Abort();
   rec->Wait();  // its files closed: not under mu_
   lock.lock();
@@ -768,16 +790,18 @@ std::vector<TakeInfo> Studio::ListTakes() const {
 }
 
 absl::StatusOr<std::string> Studio::ResolveTakeDir(const std::string& id) const {
-  if (!id.empty() && id[0] == '/') {
-    if (!fs::exists(fs::path(id) / "take.json")) return absl::NotFoundError(absl::StrCat("no take.json in ", id));
-    return id;
+  // A take id, or a folder inside the root (absolute, as `take verify DIR` gives it); never a
+  // folder outside the root or one reached through a symlink (paths.h).
+  if (id.empty() || id[0] != '/') {
+    static const std::regex kId(R"(^\d{4}-\d{2}-\d{2}/[A-Za-z0-9_. -]{1,64}_\d{3}$)");
+    if (!std::regex_match(id, kId) || id.find("..") != std::string::npos) {
+      return absl::InvalidArgumentError(absl::StrCat("bad take id '", id, "' (expected YYYY-MM-DD/slate_NNN)"));
+    }
   }
-  static const std::regex kId(R"(^\d{4}-\d{2}-\d{2}/[A-Za-z0-9_. -]{1,64}_\d{3}$)");
-  if (!std::regex_match(id, kId) || id.find("..") != std::string::npos) {
-    return absl::InvalidArgumentError(absl::StrCat("bad take id '", id, "' (expected YYYY-MM-DD/slate_NNN)"));
+  DUET_ASSIGN_OR_RETURN(std::string dir, ResolveInsideRoot(options_.root, id));
+  if (!fs::is_regular_file(fs::symlink_status(fs::path(dir) / "take.json"))) {
+    return absl::NotFoundError(id[0] == '/' ? absl::StrCat("no take.json in ", id) : absl::StrCat("no take ", id));
   }
-  const std::string dir = (fs::path(options_.root) / id).string();
-  if (!fs::exists(fs::path(dir) / "take.json")) return absl::NotFoundError(absl::StrCat("no take ", id));
   return dir;
 }
 
@@ -795,6 +819,12 @@ absl::StatusOr<std::pair<TakeInfo, std::string>> Studio::GetTake(const std::stri
   }
   info.device_starts = m.device_starts;
   return std::make_pair(info, json);
+}
+
+std::shared_ptr<void> Studio::HoldDeviceLog(const std::string& take_id) {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (recorder_ == nullptr || recorder_->info().id != take_id || log_holds_ == nullptr) return nullptr;
+  return log_holds_->Acquire();
 }
 
 absl::StatusOr<VerifyReport> Studio::Verify(const std::string& id_or_path) const {

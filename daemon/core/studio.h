@@ -69,6 +69,7 @@ struct ArmRequest {
   // off: logging starts at the arm, so the log's pre-roll reaches back to it only.
   bool device_log = false;
   std::string request_id;  // a repeat with the same id answers what the first did (request_log.h)
+  std::string who;         // the caller, for take.json's history ("": "local")
 };
 
 struct StartRequest {
@@ -84,6 +85,7 @@ struct StartRequest {
   // kMaxFirstFrameWaitS ahead: that reply comes at once, without them.
   bool wait_first_frames = false;
   std::string request_id;
+  std::string who;
 };
 
 struct StopRequest {
@@ -91,6 +93,7 @@ struct StopRequest {
   std::optional<double> after_seconds;
   // neither: now
   std::string request_id;
+  std::string who;
 };
 
 // The furthest ahead a take's start label may lie.
@@ -120,7 +123,7 @@ class Studio {
   absl::StatusOr<TakeInfo> StartTake(const StartRequest& request);
   absl::StatusOr<TakeInfo> StartTake(const std::optional<std::string>& at_label, int lead_ms);
   absl::StatusOr<TakeInfo> StopTake(const StopRequest& request);
-  absl::StatusOr<TakeInfo> AbortTake();
+  absl::StatusOr<TakeInfo> AbortTake(const std::string& who = "");
 
   // Every device's readiness to record now, and that of the registered checks.
   std::vector<DeviceReadiness> Readiness() const;
@@ -132,6 +135,9 @@ class Studio {
   std::vector<TakeInfo> ListTakes() const;
   absl::StatusOr<std::pair<TakeInfo, std::string>> GetTake(const std::string& id) const;
   absl::StatusOr<VerifyReport> Verify(const std::string& id_or_path) const;
+  // Keeps the recording take `take_id`'s device log open until the handle goes (device_log.h);
+  // null when that take is not recording or logs nothing.
+  std::shared_ptr<void> HoldDeviceLog(const std::string& take_id);
   // Blocks until house timecode is locked; UNAVAILABLE after `timeout_ms`.
   absl::Status WaitForLock(int timeout_ms) const;
   // Blocks until the take `id` reached a terminal state or `timeout_ms` passed.
@@ -160,7 +166,9 @@ class Studio {
   absl::StatusOr<TakeInfo> StartNow(const StartRequest& request);
   // Starts the armed take (`expected_id`, when not empty, must be the one armed).
   absl::StatusOr<TakeInfo> StartArmed(const std::optional<std::string>& at_label, int lead_ms,
-                                      const std::string& expected_id);
+                                      const std::string& expected_id, const std::string& who);
+  // A history entry (take.json) for a command accepted now.
+  CommandRecord Accepted(const std::string& who, const std::string& command, const std::string& detail) const;
   // Until every device is ready, the armed take `id` is gone, or the timeout.
   absl::Status WaitUntilReady(const std::string& id, int timeout_ms);
   std::vector<DeviceStartRecord> WaitForDeviceStarts(const TakeInfo& take);
@@ -186,6 +194,7 @@ class Studio {
   std::unique_ptr<TimecodeDevice> timecode_;
   std::vector<std::unique_ptr<HouseFollower>> followers_;
   std::vector<DeviceSlot> devices_;
+  std::shared_ptr<DeviceLogHolds> log_holds_;  // the recording take's, when it logs
   absl::Status setup_error_;  // a stream name given twice by AddDevice; Start() returns it
   std::shared_ptr<WriteBudget> budget_;
   std::unique_ptr<LiveMonitor> monitor_;

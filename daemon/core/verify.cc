@@ -6,6 +6,7 @@
 #include "daemon/bundle/bwf.h"
 #include "daemon/bundle/mcap.h"
 #include "daemon/core/manifest.h"
+#include "daemon/core/paths.h"
 #include "duet/base/checksum.h"
 #include "duet/base/file.h"
 #include "duet/base/status_macros.h"
@@ -18,20 +19,6 @@
 
 namespace duet {
 namespace {
-
-// A manifest's file name that stays inside the bundle: relative, no "..", no empty parts.
-bool SafeRelativePath(const std::string& f) {
-  if (f.empty() || f[0] == '/') return false;
-  size_t start = 0;
-  while (start <= f.size()) {
-    const size_t end = f.find('/', start);
-    const std::string part = f.substr(start, end == std::string::npos ? std::string::npos : end - start);
-    if (part.empty() || part == "." || part == "..") return false;
-    if (end == std::string::npos) break;
-    start = end + 1;
-  }
-  return true;
-}
 
 struct Timing {
   int64_t house_frame = 0;
@@ -70,11 +57,12 @@ absl::StatusOr<VerifyReport> VerifyBundle(const std::string& dir) {
     problem("start_timecode does not match start_frame");
   }
   for (const StreamRecord& s : m.streams) {
-    const std::string path = dir + "/" + s.file;
-    if (!std::filesystem::exists(path)) {
-      problem(absl::StrCat(s.name, ": ", s.file, " is missing"));
+    auto file = BundleFile(dir, s.file);
+    if (!file.ok()) {
+      problem(absl::StrCat(s.name, ": ", file.status().message()));
       continue;
     }
+    const std::string& path = *file;
     if (auto sha = Sha256File(path); !sha.ok() || *sha != s.sha256) {
       problem(absl::StrCat(s.name, ": sha256 mismatch"));
     }
@@ -149,11 +137,12 @@ absl::StatusOr<VerifyReport> VerifyBundle(const std::string& dir) {
   }
   for (const PhoneRecord& p : m.phones) {
     for (const PhoneFileRecord& f : p.files) {
-      if (!SafeRelativePath(f.file)) {
-        problem(absl::StrCat(f.file, ": not a path inside the bundle"));
+      auto file = BundleFile(dir, f.file);
+      if (!file.ok()) {
+        problem(absl::StrCat(p.actor, "'s phone: ", file.status().message()));
         continue;
       }
-      const std::string path = dir + "/" + f.file;
+      const std::string& path = *file;
       std::error_code ec;
       const auto size = std::filesystem::file_size(path, ec);
       if (ec || static_cast<int64_t>(size) != f.bytes) {
@@ -169,11 +158,12 @@ absl::StatusOr<VerifyReport> VerifyBundle(const std::string& dir) {
   }
   for (const DeviceLogRecord& d : m.device_logs) {
     if (d.file.empty()) continue;  // a device whose records were all dropped: no file
-    if (!SafeRelativePath(d.file) || !d.file.starts_with("devicelog/")) {
-      problem(absl::StrCat(d.file, ": not a device log inside the bundle"));
+    auto file = BundleFile(dir, d.file);
+    if (!file.ok() || !d.file.starts_with("devicelog/")) {
+      problem(absl::StrCat(d.file, ": ", file.ok() ? "not a device log inside the bundle" : file.status().message()));
       continue;
     }
-    const std::string path = dir + "/" + d.file;
+    const std::string& path = *file;
     if (auto sha = Sha256File(path); !sha.ok() || *sha != d.sha256) {
       problem(absl::StrCat(d.file, ": missing or sha256 mismatch"));
       continue;
@@ -197,7 +187,12 @@ absl::StatusOr<VerifyReport> VerifyBundle(const std::string& dir) {
   const int64_t take_frames = m.stop_frame - m.start_frame;
   int audio_exports = 0;
   for (const ExportRecord& e : m.exports) {
-    const std::string path = dir + "/" + e.file;
+    auto file = BundleFile(dir, e.file);
+    if (!file.ok()) {
+      problem(absl::StrCat("export ", file.status().message()));
+      continue;
+    }
+    const std::string& path = *file;
     if (auto sha = Sha256File(path); !sha.ok() || *sha != e.sha256) {
       problem(absl::StrCat(e.file, ": missing or sha256 mismatch"));
       continue;

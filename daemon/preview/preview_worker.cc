@@ -75,6 +75,11 @@ void PreviewWorker::Watch() {
   }
 }
 
+bool PreviewWorker::HasPreviewOf(const std::string& take_id) const {
+  auto take = studio_->GetTake(take_id);
+  return take.ok() && HasPreview(take->first.path);
+}
+
 absl::StatusOr<PreviewJob> PreviewWorker::Enqueue(const std::string& take_id, bool regenerate, uint64_t seed,
                                                   int body_steps, int face_steps) {
   if (generator_ == nullptr) return absl::FailedPreconditionError(absl::StrCat("no preview generator: ", unavailable_));

@@ -62,6 +62,8 @@ class PreviewWorker {
 
   // Queues a job for a finished take. ALREADY_EXISTS when it has a preview (unless
   // `regenerate`) or a job queued or running; FAILED_PRECONDITION when no generator.
+  // Whether the take already has a preview (regenerating over it deletes it).
+  bool HasPreviewOf(const std::string& take_id) const;
   absl::StatusOr<PreviewJob> Enqueue(const std::string& take_id, bool regenerate, uint64_t seed = 0,
                                      int body_steps = 0, int face_steps = 0);
   absl::StatusOr<PreviewJob> Cancel(const std::string& take_id);

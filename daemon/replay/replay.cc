@@ -9,6 +9,8 @@
 #include "daemon/config.h"
 #include "daemon/replay/device_log_set.h"
 #include "daemon/replay/faults.h"
+#include "daemon/replay/original_phone_files.h"
+#include "daemon/service/phones.h"
 #include "daemon/service/studio_service.h"
 #include "daemon/service/vicon_triggers.h"
 #include "duet/base/status_macros.h"
@@ -91,6 +93,7 @@ absl::StatusOr<ReplayResult> RunReplay(const ReplayOptions& options) {
   std::unique_ptr<Studio> studio;
   std::unique_ptr<StudioService> service;
   std::unique_ptr<ViconTriggers> triggers;
+  std::unique_ptr<PhoneTakes> phones;
   const DeviceReplay* trigger_log = logs->For(ViconTriggers::kDeviceId);
   std::set<std::string> before;  // takes already under the root
   std::vector<std::string> ids;
@@ -112,6 +115,9 @@ absl::StatusOr<ReplayResult> RunReplay(const ReplayOptions& options) {
       if (!t.ok()) return t.status();
       triggers = std::move(*t);
     }
+    // The phones get the take's commands as they did (their confirms come from the log), and
+    // their files come from the original take's bundle.
+    phones = PhoneTakes::Start(studio.get(), nullptr, std::make_shared<OriginalPhoneFiles>(TakeFolderOfLog(options.log_dir)));
     commands.Start(&clock, console, [&](const ReplayRecord& r) {
       devicelog::v1::Command c;
       if (r.seam != "commands" || !ParseRecord(r, &c)) return;
@@ -143,6 +149,11 @@ absl::StatusOr<ReplayResult> RunReplay(const ReplayOptions& options) {
   for (const std::string& id : taken) {
     auto t = studio->WaitForTake(id, kTakeEndTimeoutMs);
     if (!t.ok()) spdlog::warn("replay: take {} did not end: {}", id, std::string(t.status().message()));
+    // The phones' records are written once the take has ended.
+    const MonoNs give_up = clock.Now() + 60 * kNsPerSecond;
+    while (phones->phones() > 0 && !phones->Settled(id) && clock.Now() < give_up) {
+      SleepUntil(clock, clock.Now() + 100 * kNsPerMs);
+    }
   }
   result.virtual_ns = clock.Now() - logs->first_arrival_ns();
   for (const TakeInfo& t : studio->ListTakes()) {
@@ -150,6 +161,7 @@ absl::StatusOr<ReplayResult> RunReplay(const ReplayOptions& options) {
     result.takes.push_back({t.id, t.path, TakeStateName(t.state)});
   }
   triggers.reset();
+  phones.reset();
   service.reset();
   studio->Shutdown();
   studio.reset();

@@ -3,9 +3,11 @@
 #include <filesystem>
 
 #include "absl/strings/str_cat.h"
+#include "daemon/service/access_check.h"
 #include "daemon/service/studio_service.h"
 #include "duet/base/file.h"
 #include "nlohmann/json.hpp"
+#include "spdlog/spdlog.h"
 
 namespace duet {
 namespace {
@@ -24,7 +26,16 @@ void ToProto(const PreviewJob& j, v1::PreviewJob* p) {
 
 }  // namespace
 
-grpc::Status GeneratorService::Generate(grpc::ServerContext*, const v1::GenerateRequest* req, v1::PreviewJob* resp) {
+grpc::Status GeneratorService::Generate(grpc::ServerContext* ctx, const v1::GenerateRequest* req, v1::PreviewJob* resp) {
+  // Regenerating deletes the preview there is: an admin's call.
+  const bool replaces = req->regenerate() && worker_->HasPreviewOf(req->take_id());
+  Caller caller;
+  if (grpc::Status a = CheckAccess(*access_, ctx, replaces ? Role::kAdmin : Role::kOperator,
+                                   replaces ? "Generate over an existing preview" : "Generate", &caller);
+      !a.ok()) {
+    return a;
+  }
+  spdlog::info("{}: preview of {}{}", Describe(caller, ctx), req->take_id(), replaces ? " (replacing the one there)" : "");
   auto job = worker_->Enqueue(req->take_id(), req->regenerate(), req->seed(), req->body_steps(), req->face_steps());
   if (!job.ok()) return ToGrpcStatus(job.status());
   ToProto(*job, resp);
@@ -33,6 +44,8 @@ grpc::Status GeneratorService::Generate(grpc::ServerContext*, const v1::Generate
 
 grpc::Status GeneratorService::WatchJob(grpc::ServerContext* ctx, const v1::WatchJobRequest* req,
                                         grpc::ServerWriter<v1::PreviewJob>* writer) {
+  Caller caller;
+  if (grpc::Status a = CheckAccess(*access_, ctx, Role::kObserver, "WatchJob", &caller); !a.ok()) return a;
   std::optional<PreviewJob> j = worker_->Job(req->take_id());
   if (!j) return ToGrpcStatus(absl::NotFoundError(absl::StrCat("no preview job for ", req->take_id())));
   uint64_t version = 0;
@@ -49,14 +62,18 @@ grpc::Status GeneratorService::WatchJob(grpc::ServerContext* ctx, const v1::Watc
   return grpc::Status::OK;
 }
 
-grpc::Status GeneratorService::CancelJob(grpc::ServerContext*, const v1::CancelJobRequest* req, v1::PreviewJob* resp) {
+grpc::Status GeneratorService::CancelJob(grpc::ServerContext* ctx, const v1::CancelJobRequest* req, v1::PreviewJob* resp) {
+  Caller caller;
+  if (grpc::Status a = CheckAccess(*access_, ctx, Role::kOperator, "CancelJob", &caller); !a.ok()) return a;
   auto job = worker_->Cancel(req->take_id());
   if (!job.ok()) return ToGrpcStatus(job.status());
   ToProto(*job, resp);
   return grpc::Status::OK;
 }
 
-grpc::Status GeneratorService::GetPreview(grpc::ServerContext*, const v1::GetPreviewRequest* req, v1::Preview* resp) {
+grpc::Status GeneratorService::GetPreview(grpc::ServerContext* ctx, const v1::GetPreviewRequest* req, v1::Preview* resp) {
+  Caller caller;
+  if (grpc::Status a = CheckAccess(*access_, ctx, Role::kObserver, "GetPreview", &caller); !a.ok()) return a;
   auto take = studio_->GetTake(req->take_id());
   if (!take.ok()) return ToGrpcStatus(take.status());
   const std::string folder = take->first.path + "/preview";

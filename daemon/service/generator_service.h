@@ -3,6 +3,9 @@
 
 #include <grpcpp/grpcpp.h>
 
+#include <memory>
+
+#include "daemon/core/access.h"
 #include "daemon/preview/preview_worker.h"
 #include "duet/v1/generator.grpc.pb.h"
 
@@ -10,8 +13,11 @@ namespace duet {
 
 class GeneratorService final : public duet::v1::Generator::Service {
  public:
-  // Both borrowed; they must outlive the service.
-  GeneratorService(Studio* studio, PreviewWorker* worker) : studio_(studio), worker_(worker) {}
+  // Both borrowed; they must outlive the service. `access`: null is anyone.
+  GeneratorService(Studio* studio, PreviewWorker* worker, std::shared_ptr<const AccessPolicy> access = nullptr)
+      : studio_(studio),
+        worker_(worker),
+        access_(access != nullptr ? std::move(access) : std::make_shared<const AccessPolicy>()) {}
 
   grpc::Status Generate(grpc::ServerContext*, const v1::GenerateRequest*, v1::PreviewJob*) override;
   grpc::Status WatchJob(grpc::ServerContext*, const v1::WatchJobRequest*, grpc::ServerWriter<v1::PreviewJob>*) override;
@@ -21,6 +27,7 @@ class GeneratorService final : public duet::v1::Generator::Service {
  private:
   Studio* studio_;
   PreviewWorker* worker_;
+  const std::shared_ptr<const AccessPolicy> access_;
 };
 
 }  // namespace duet

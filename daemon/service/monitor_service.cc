@@ -6,6 +6,7 @@
 #include <mutex>
 
 #include "absl/strings/str_cat.h"
+#include "daemon/service/access_check.h"
 #include "daemon/service/proto_convert.h"
 
 namespace duet {
@@ -119,6 +120,8 @@ class Refuse final : public grpc::ServerWriteReactor<Msg> {
 
 grpc::ServerWriteReactor<v1::Meters>* MonitorService::WatchMeters(grpc::CallbackServerContext* ctx,
                                                                   const v1::WatchMetersRequest*) {
+  Caller caller;
+  if (grpc::Status a = CheckAccess(*access_, ctx, Role::kObserver, "WatchMeters", &caller); !a.ok()) return new Refuse<v1::Meters>(a);
   if (studio_->monitor() == nullptr) return new Refuse<v1::Meters>();
   const FrameRate rate = studio_->house().rate();
   return new HubWriter<MeterUpdate, v1::Meters>(
@@ -141,6 +144,8 @@ grpc::ServerWriteReactor<v1::Meters>* MonitorService::WatchMeters(grpc::Callback
 
 grpc::ServerWriteReactor<v1::AudioChunk>* MonitorService::WatchAudio(grpc::CallbackServerContext* ctx,
                                                                      const v1::WatchAudioRequest* req) {
+  Caller caller;
+  if (grpc::Status a = CheckAccess(*access_, ctx, Role::kObserver, "WatchAudio", &caller); !a.ok()) return new Refuse<v1::AudioChunk>(a);
   if (studio_->monitor() == nullptr) return new Refuse<v1::AudioChunk>();
   const std::string actor = req->actor(), mic = req->mic();
   bool known = false;
@@ -182,6 +187,8 @@ grpc::ServerWriteReactor<v1::AudioChunk>* MonitorService::WatchAudio(grpc::Callb
 
 grpc::ServerWriteReactor<v1::TimecodeStatus>* MonitorService::WatchTimecode(grpc::CallbackServerContext* ctx,
                                                                             const v1::WatchTimecodeRequest*) {
+  Caller caller;
+  if (grpc::Status a = CheckAccess(*access_, ctx, Role::kObserver, "WatchTimecode", &caller); !a.ok()) return new Refuse<v1::TimecodeStatus>(a);
   if (studio_->monitor() == nullptr) return new Refuse<v1::TimecodeStatus>();
   const FrameRate rate = studio_->house().rate();
   return new HubWriter<TimecodeUpdate, v1::TimecodeStatus>(
@@ -214,6 +221,8 @@ void ToProto(const PreviewImage& p, v1::PreviewImage* out) {
 
 grpc::ServerWriteReactor<v1::FaceUpdate>* MonitorService::WatchFace(grpc::CallbackServerContext* ctx,
                                                                     const v1::WatchFaceRequest* req) {
+  Caller caller;
+  if (grpc::Status a = CheckAccess(*access_, ctx, Role::kObserver, "WatchFace", &caller); !a.ok()) return new Refuse<v1::FaceUpdate>(a);
   if (studio_->monitor() == nullptr) return new Refuse<v1::FaceUpdate>();
   FanOut<FaceItem>* hub = studio_->monitor()->face(req->actor());
   if (hub == nullptr) {
@@ -268,6 +277,8 @@ grpc::ServerWriteReactor<v1::FaceUpdate>* MonitorService::WatchFace(grpc::Callba
 
 grpc::ServerWriteReactor<v1::MocapStatus>* MonitorService::WatchMocap(grpc::CallbackServerContext* ctx,
                                                                      const v1::WatchMocapRequest*) {
+  Caller caller;
+  if (grpc::Status a = CheckAccess(*access_, ctx, Role::kObserver, "WatchMocap", &caller); !a.ok()) return new Refuse<v1::MocapStatus>(a);
   if (studio_->monitor() == nullptr) return new Refuse<v1::MocapStatus>();
   if (!studio_->monitor()->has_mocap()) {
     return new Refuse<v1::MocapStatus>(

@@ -4,6 +4,9 @@
 
 #include <grpcpp/grpcpp.h>
 
+#include <memory>
+
+#include "daemon/core/access.h"
 #include "daemon/core/studio.h"
 #include "duet/v1/monitor.grpc.pb.h"
 
@@ -12,8 +15,12 @@ namespace duet {
 class MonitorService final : public v1::Monitor::CallbackService {
  public:
   // `studio` is borrowed, started, and outlives the service. `queue`: messages a watcher may
-  // have waiting before the oldest is dropped.
-  explicit MonitorService(Studio* studio, size_t queue = 64) : studio_(studio), queue_(queue) {}
+  // have waiting before the oldest is dropped. Every watch is an observer's (`access`: null is
+  // anyone).
+  explicit MonitorService(Studio* studio, std::shared_ptr<const AccessPolicy> access = nullptr, size_t queue = 64)
+      : studio_(studio),
+        access_(access != nullptr ? std::move(access) : std::make_shared<const AccessPolicy>()),
+        queue_(queue) {}
 
   grpc::ServerWriteReactor<v1::Meters>* WatchMeters(grpc::CallbackServerContext* ctx,
                                                     const v1::WatchMetersRequest* req) override;
@@ -28,6 +35,7 @@ class MonitorService final : public v1::Monitor::CallbackService {
 
  private:
   Studio* studio_;
+  const std::shared_ptr<const AccessPolicy> access_;
   const size_t queue_;
 };
 

@@ -2,7 +2,7 @@
 
 #include <cmath>
 #include <filesystem>
-#include <future>
+#include <functional>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
@@ -35,19 +35,52 @@ std::string BaseName(const std::string& path) {
   return b;
 }
 
+// Runs each job on a thread of its own, all at once, and waits on `clock` until every one is
+// done: a watcher that takes part in virtual time never blocks outside the clock.
+void RunAllOnClock(const Clock* clock, std::vector<std::function<void()>> jobs) {
+  std::mutex mu;
+  std::condition_variable cv;
+  size_t left = jobs.size();
+  std::vector<std::thread> threads;
+  for (std::function<void()>& job : jobs) {
+    threads.push_back(StartClockThread(clock, [&, job = std::move(job)] {
+      job();
+      {
+        std::lock_guard<std::mutex> lock(mu);
+        --left;
+      }
+      clock->NotifyAll(cv);
+    }));
+  }
+  {
+    std::unique_lock<std::mutex> lock(mu);
+    while (!WaitUntilOr(*clock, lock, cv, clock->Now() + kNsPerSecond, [&] { return left == 0; })) {
+    }
+  }
+  for (std::thread& t : threads) t.join();
+}
+
+constexpr size_t kSettledKept = 256;
+
 }  // namespace
 
-std::unique_ptr<PhoneTakes> PhoneTakes::Start(Studio* studio, AfcOpener afc) {
-  std::unique_ptr<PhoneTakes> p(new PhoneTakes(studio, std::move(afc)));
+std::unique_ptr<PhoneTakes> PhoneTakes::Start(Studio* studio, AfcOpener afc,
+                                              std::shared_ptr<const PhoneFileSource> originals) {
+  std::unique_ptr<PhoneTakes> p(new PhoneTakes(studio, std::move(afc), std::move(originals)));
   for (Device* d : studio->devices()) {
     if (auto* phone = dynamic_cast<PhoneDevice*>(d)) p->phones_.push_back(phone);
   }
   if (!p->phones_.empty()) {
-    p->events_ = studio->events().Subscribe(256);
+    p->events_ = studio->events().Subscribe(256, studio->clock());
     PhoneTakes* self = p.get();
-    p->watcher_ = std::thread([self] { self->Watch(); });
+    p->watcher_ = StartClockThread(studio->clock(), [self] { self->Watch(); });
   }
   return p;
+}
+
+bool PhoneTakes::Settled(const std::string& take_id) const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return settled_.count(take_id) > 0;
 }
 
 PhoneTakes::~PhoneTakes() {
@@ -57,13 +90,65 @@ PhoneTakes::~PhoneTakes() {
 
 void PhoneTakes::Watch() {
   while (true) {
-    auto e = events_->Next(500, nullptr);
+    std::optional<StudioEvent> e;
+    if (!deferred_.empty()) {
+      e = std::move(deferred_.front());
+      deferred_.pop_front();
+    } else {
+      e = events_->Next(500, nullptr);
+    }
     if (!e) {
       if (events_->closed()) return;
       continue;
     }
     if (e->type == StudioEvent::Type::kTakeChanged) OnTake(e->take);
   }
+}
+
+void PhoneTakes::WaitForStopFrame(const TakeInfo& take) {
+  const std::optional<double> at = studio_->house().MonoOfFrame(static_cast<double>(*take.stop_frame));
+  if (!at) return;
+  const Clock* clock = studio_->clock();
+  const MonoNs stop_ns = static_cast<MonoNs>(std::ceil(*at));
+  while (clock->Now() < stop_ns) {
+    const int64_t left_ms = (stop_ns - clock->Now() + kNsPerMs - 1) / kNsPerMs;
+    auto e = events_->Next(static_cast<int>(std::min<int64_t>(left_ms, 500)), nullptr);
+    if (!e) {
+      if (events_->closed()) return;
+      continue;
+    }
+    deferred_.push_back(*e);  // handled once the stop is sent
+    // A take that ended before its stop frame (aborted, failed) stops its phones now.
+    if (e->type == StudioEvent::Type::kTakeChanged && e->take.id == take.id &&
+        (e->take.state == TakeState::kAborted || e->take.state == TakeState::kFailed)) {
+      return;
+    }
+  }
+}
+
+void PhoneTakes::SendStops(const TakeInfo& take, PhoneTake* t) {
+  t->stop_sent = true;
+  std::vector<absl::StatusOr<RecordStopResult>> stops(phones_.size(), absl::UnknownError("not sent"));
+  std::vector<std::function<void()>> jobs;
+  for (size_t i = 0; i < phones_.size(); ++i) jobs.push_back([&, i] { stops[i] = phones_[i]->RecordStop(); });
+  RunAllOnClock(studio_->clock(), std::move(jobs));
+  for (size_t i = 0; i < phones_.size(); ++i) {
+    PhoneRecord& r = t->records[phones_[i]->config().actor];
+    const absl::StatusOr<RecordStopResult>& stop = stops[i];
+    if (!stop.ok()) {
+      if (r.state.empty()) {
+        r.state = "failed";
+        r.detail = std::string(stop.status().message());
+      }
+      continue;
+    }
+    r.stop_timecode = stop->timecode;
+    r.csv_phone_path = stop->csv_path;
+    r.mov_phone_path = stop->mov_path;
+    if (r.state.empty()) r.state = "not_fetched";
+  }
+  spdlog::debug("take {}: phones stopped", take.id);
+  t->log_hold.reset();  // the stop's confirms are in the take's device log
 }
 
 void PhoneTakes::OnTake(const TakeInfo& take) {
@@ -74,14 +159,18 @@ void PhoneTakes::OnTake(const TakeInfo& take) {
   }
   if (take.state == TakeState::kRecording && !t->start_sent) {
     t->start_sent = true;
-    std::vector<std::future<absl::Status>> starts;
-    for (PhoneDevice* phone : phones_) {
-      starts.push_back(std::async(std::launch::async, [phone, &take] { return phone->RecordStart(take.slate, take.take_number); }));
+    // What the phones answer belongs in the take's device log: it stays open until they stopped.
+    t->log_hold = studio_->HoldDeviceLog(take.id);
+    std::vector<absl::Status> starts(phones_.size());
+    std::vector<std::function<void()>> jobs;
+    for (size_t i = 0; i < phones_.size(); ++i) {
+      jobs.push_back([&, i] { starts[i] = phones_[i]->RecordStart(take.slate, take.take_number); });
     }
+    RunAllOnClock(studio_->clock(), std::move(jobs));
     for (size_t i = 0; i < phones_.size(); ++i) {
       PhoneRecord& r = t->records[phones_[i]->config().actor];
       r.actor = phones_[i]->config().actor;
-      if (absl::Status s = starts[i].get(); !s.ok()) {
+      if (const absl::Status& s = starts[i]; !s.ok()) {
         r.state = "failed";
         r.detail = std::string(s.message());
         spdlog::warn("take {}: {}", take.id, r.detail);
@@ -91,28 +180,16 @@ void PhoneTakes::OnTake(const TakeInfo& take) {
     }
     return;
   }
+  // The phones stop at the take's stop frame, while its device log is still open; a take that
+  // ended otherwise stops them when it ends.
+  if (take.state == TakeState::kStopping && take.stop_frame && t->start_sent && !t->stop_sent) {
+    if (t->log_hold == nullptr) t->log_hold = studio_->HoldDeviceLog(take.id);
+    WaitForStopFrame(take);
+    SendStops(take, t);
+  }
   const bool ended = take.state == TakeState::kFinalizing || take.state == TakeState::kComplete ||
                      take.state == TakeState::kFailed || take.state == TakeState::kAborted;
-  if (ended && t->start_sent && !t->stop_sent) {
-    t->stop_sent = true;
-    std::vector<std::future<absl::StatusOr<RecordStopResult>>> stops;
-    for (PhoneDevice* phone : phones_) stops.push_back(std::async(std::launch::async, [phone] { return phone->RecordStop(); }));
-    for (size_t i = 0; i < phones_.size(); ++i) {
-      PhoneRecord& r = t->records[phones_[i]->config().actor];
-      auto stop = stops[i].get();
-      if (!stop.ok()) {
-        if (r.state.empty()) {
-          r.state = "failed";
-          r.detail = std::string(stop.status().message());
-        }
-        continue;
-      }
-      r.stop_timecode = stop->timecode;
-      r.csv_phone_path = stop->csv_path;
-      r.mov_phone_path = stop->mov_path;
-      if (r.state.empty()) r.state = "not_fetched";
-    }
-  }
+  if (ended && t->start_sent && !t->stop_sent) SendStops(take, t);
   if (take.state == TakeState::kComplete && t->stop_sent && !t->fetched) {
     t->fetched = true;
     std::vector<PhoneRecord> records;
@@ -127,6 +204,8 @@ void PhoneTakes::OnTake(const TakeInfo& take) {
   if (IsTerminal(take.state)) {
     std::lock_guard<std::mutex> lock(mu_);
     takes_.erase(take.id);
+    if (settled_.size() >= kSettledKept) settled_.clear();
+    settled_.insert(take.id);
   }
 }
 
@@ -141,7 +220,16 @@ void PhoneTakes::FetchInto(PhoneDevice* phone, const TakeInfo& take, PhoneRecord
   // A phone configured by UDID hands its files over USB; when it is not on USB (or not trusted),
   // over the network, and the take says why.
   std::unique_ptr<AfcSession> usb;
-  if (!phone->config().udid.empty() && afc_) {
+  absl::StatusOr<PhoneRecord> original = absl::NotFoundError("not a replay");
+  if (originals_ != nullptr) {
+    // A replay: the original's record stands for the phone (and says how its files came).
+    original = originals_->Original(take.id, actor);
+    if (original.ok()) {
+      for (const std::string& w : original->warnings) {
+        if (w.starts_with("USB: ")) r->warnings.push_back(w);
+      }
+    }
+  } else if (!phone->config().udid.empty() && afc_) {
     auto s = afc_(phone->config().udid, phone->config().app_id);
     if (s.ok()) {
       usb = std::move(*s);
@@ -158,14 +246,14 @@ void PhoneTakes::FetchInto(PhoneDevice* phone, const TakeInfo& take, PhoneRecord
     f.phone_path = phone_path;
     f.file = rel_dir + "/" + BaseName(phone_path);
     const std::string dest = take.path + "/" + f.file;
-    auto got = FetchFile(phone, usb.get(), phone_path, dest);
-    f.via = usb != nullptr ? "usb" : "network";
+    auto got = FetchFile(phone, usb.get(), originals_ != nullptr ? &original : nullptr, phone_path, dest);
     if (!got.ok()) {
       std::filesystem::remove(dest, ec);
       failure = absl::StrCat(kind, ": ", got.status().message());
       continue;
     }
-    f.bytes = *got;
+    f.bytes = got->bytes;
+    f.via = got->via;
     auto sha = Sha256File(dest);
     if (!sha.ok()) {
       failure = std::string(sha.status().message());
@@ -216,7 +304,8 @@ void PhoneTakes::FetchInto(PhoneDevice* phone, const TakeInfo& take, PhoneRecord
   }
 }
 
-absl::Status PhoneTakes::SaveRecords(const std::string& dir, const std::vector<PhoneRecord>& records) {
+absl::Status PhoneTakes::SaveRecords(const std::string& dir, const std::vector<PhoneRecord>& records,
+                                     const CommandRecord* command) {
   std::lock_guard<std::mutex> lock(mu_);
   auto m = ReadManifest(dir);
   if (!m.ok()) return m.status();
@@ -230,13 +319,27 @@ absl::Status PhoneTakes::SaveRecords(const std::string& dir, const std::vector<P
     }
     if (!replaced) m->phones.push_back(r);
   }
+  if (command != nullptr) m->history.push_back(*command);
   m->updated_utc = UtcNow();
   return WriteManifest(dir, *m);
 }
 
-absl::StatusOr<int64_t> PhoneTakes::FetchFile(PhoneDevice* phone, AfcSession* usb, const std::string& phone_path,
-                                              const std::string& dest) {
-  if (usb == nullptr) return phone->Fetch(phone_path, dest);
+absl::StatusOr<PhoneTakes::Fetched> PhoneTakes::FetchFile(PhoneDevice* phone, AfcSession* usb,
+                                                          const absl::StatusOr<PhoneRecord>* original,
+                                                          const std::string& phone_path, const std::string& dest) {
+  if (original != nullptr) {
+    if (!original->ok()) return original->status();
+    for (const PhoneFileRecord& f : (*original)->files) {
+      if (f.phone_path != phone_path) continue;
+      DUET_ASSIGN_OR_RETURN(const int64_t bytes, originals_->Copy(f, dest));
+      return Fetched{bytes, f.via};
+    }
+    return absl::NotFoundError(absl::StrCat("the original take has no copy of ", phone_path));
+  }
+  if (usb == nullptr) {
+    DUET_ASSIGN_OR_RETURN(const int64_t bytes, phone->Fetch(phone_path, dest));
+    return Fetched{bytes, "network"};
+  }
   absl::StatusOr<int64_t> got = absl::UnknownError("not tried");
   const int tries = std::max(1, phone->config().retries);
   for (int attempt = 0; attempt < tries; ++attempt) {
@@ -248,10 +351,11 @@ absl::StatusOr<int64_t> PhoneTakes::FetchFile(PhoneDevice* phone, AfcSession* us
     spdlog::warn("{}/phone: {} over USB (try {} of {}): {}", phone->config().actor, phone_path, attempt + 1, tries,
                  std::string(got.status().message()));
   }
-  return got;
+  if (!got.ok()) return got.status();
+  return Fetched{*got, "usb"};
 }
 
-absl::StatusOr<std::vector<PhoneRecord>> PhoneTakes::FetchPhoneFiles(const std::string& take_id) {
+absl::StatusOr<std::vector<PhoneRecord>> PhoneTakes::FetchPhoneFiles(const std::string& take_id, const std::string& who) {
   auto take = studio_->GetTake(take_id);
   if (!take.ok()) return take.status();
   auto m = ReadManifest(take->first.path);
@@ -265,7 +369,8 @@ absl::StatusOr<std::vector<PhoneRecord>> PhoneTakes::FetchPhoneFiles(const std::
       if (phone->config().actor == r.actor) FetchInto(phone, take->first, &r);
     }
   }
-  DUET_RETURN_IF_ERROR(SaveRecords(take->first.path, records));
+  const CommandRecord command{UtcAt(studio_->clock()->UtcNs()), who.empty() ? "local" : who, "fetch-phone", ""};
+  DUET_RETURN_IF_ERROR(SaveRecords(take->first.path, records, &command));
   return records;
 }
 

@@ -3,24 +3,126 @@
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/health_check_service_interface.h>
 
+#include <arpa/inet.h>
+#include <openssl/pem.h>
+#include <openssl/x509.h>
+
+#include <memory>
+
 #include "absl/strings/str_cat.h"
+#include "duet/base/file.h"
 
 namespace duet {
+namespace {
+
+struct BioFree {
+  void operator()(BIO* b) const { BIO_free(b); }
+};
+struct X509Free {
+  void operator()(X509* x) const { X509_free(x); }
+};
+struct KeyFree {
+  void operator()(EVP_PKEY* k) const { EVP_PKEY_free(k); }
+};
+
+absl::StatusOr<std::string> ReadPem(const std::string& key, const std::string& path) {
+  auto text = ReadFileToString(path);
+  if (!text.ok()) return absl::InvalidArgumentError(absl::StrCat(key, ": cannot read ", path));
+  return *text;
+}
+
+std::unique_ptr<X509, X509Free> FirstCertificate(const std::string& pem) {
+  std::unique_ptr<BIO, BioFree> bio(BIO_new_mem_buf(pem.data(), static_cast<int>(pem.size())));
+  return std::unique_ptr<X509, X509Free>(bio ? PEM_read_bio_X509(bio.get(), nullptr, nullptr, nullptr) : nullptr);
+}
+
+}  // namespace
+
+bool IsLoopbackAddress(const std::string& address) {
+  if (address.rfind("unix:", 0) == 0) return true;  // a socket file: the file's permissions decide
+  std::string host = address;
+  if (!host.empty() && host[0] == '[') {
+    const size_t close = host.find(']');
+    host = close == std::string::npos ? "" : host.substr(1, close - 1);
+  } else if (const size_t colon = host.rfind(':'); colon != std::string::npos) {
+    host = host.substr(0, colon);
+  }
+  if (host == "localhost") return true;
+  in_addr v4{};
+  if (::inet_pton(AF_INET, host.c_str(), &v4) == 1) return (ntohl(v4.s_addr) >> 24) == 127;
+  in6_addr v6{};
+  if (::inet_pton(AF_INET6, host.c_str(), &v6) == 1) return IN6_IS_ADDR_LOOPBACK(&v6);
+  return false;  // another name, or 0.0.0.0 / [::]: reachable from the network
+}
+
+absl::Status CheckListenRule(const std::string& what, const std::string& address, bool tls, bool tokens,
+                             bool insecure) {
+  if (IsLoopbackAddress(address)) return absl::OkStatus();
+  if (!tokens) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        what, " on ", address, " is reachable from the network: set auth.tokens (duetctl token new) or listen on 127.0.0.1"));
+  }
+  if (!tls && !insecure) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        what, " on ", address, " without TLS would send tokens in the clear: set tls.cert and tls.key, or pass --insecure"));
+  }
+  return absl::OkStatus();
+}
+
+absl::Status CheckTlsFiles(const ServerSecurity& sec) {
+  if (sec.tls_cert.empty()) return absl::OkStatus();
+  auto cert_pem = ReadPem("tls.cert", sec.tls_cert);
+  if (!cert_pem.ok()) return cert_pem.status();
+  auto key_pem = ReadPem("tls.key", sec.tls_key);
+  if (!key_pem.ok()) return key_pem.status();
+  auto cert = FirstCertificate(*cert_pem);
+  if (cert == nullptr) return absl::InvalidArgumentError(absl::StrCat("tls.cert: ", sec.tls_cert, " holds no PEM certificate"));
+  std::unique_ptr<BIO, BioFree> bio(BIO_new_mem_buf(key_pem->data(), static_cast<int>(key_pem->size())));
+  std::unique_ptr<EVP_PKEY, KeyFree> key(bio ? PEM_read_bio_PrivateKey(bio.get(), nullptr, nullptr, nullptr) : nullptr);
+  if (key == nullptr) return absl::InvalidArgumentError(absl::StrCat("tls.key: ", sec.tls_key, " holds no PEM private key"));
+  if (X509_check_private_key(cert.get(), key.get()) != 1) {
+    return absl::InvalidArgumentError(absl::StrCat("tls.key: ", sec.tls_key, " is not the key of tls.cert ", sec.tls_cert));
+  }
+  if (!sec.tls_client_ca.empty()) {
+    auto ca = ReadPem("tls.client_ca", sec.tls_client_ca);
+    if (!ca.ok()) return ca.status();
+    if (FirstCertificate(*ca) == nullptr) {
+      return absl::InvalidArgumentError(absl::StrCat("tls.client_ca: ", sec.tls_client_ca, " holds no PEM certificate"));
+    }
+  }
+  return absl::OkStatus();
+}
 
 absl::StatusOr<std::unique_ptr<StudioServer>> StudioServer::Start(Studio* studio, const std::string& address,
-                                                                  PreviewWorker* previews) {
+                                                                  PreviewWorker* previews, const ServerSecurity& security) {
+  std::shared_ptr<grpc::ServerCredentials> creds = grpc::InsecureServerCredentials();
+  if (!security.tls_cert.empty()) {
+    if (absl::Status ok = CheckTlsFiles(security); !ok.ok()) return ok;
+    grpc::SslServerCredentialsOptions tls(security.tls_client_ca.empty()
+                                              ? GRPC_SSL_DONT_REQUEST_CLIENT_CERTIFICATE
+                                              : GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY);
+    grpc::SslServerCredentialsOptions::PemKeyCertPair pair;
+    pair.private_key = ReadFileToString(security.tls_key).value_or("");
+    pair.cert_chain = ReadFileToString(security.tls_cert).value_or("");
+    tls.pem_key_cert_pairs.push_back(std::move(pair));
+    if (!security.tls_client_ca.empty()) tls.pem_root_certs = ReadFileToString(security.tls_client_ca).value_or("");
+    creds = grpc::SslServerCredentials(tls);
+  }
+  const std::shared_ptr<const AccessPolicy> access =
+      security.access != nullptr ? security.access : std::make_shared<const AccessPolicy>();
   std::unique_ptr<StudioServer> s(new StudioServer());
-  s->service_ = std::make_unique<StudioService>(studio);
+  s->tls_ = !security.tls_cert.empty();
+  s->service_ = std::make_unique<StudioService>(studio, access);
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
   builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);  // a second duetd must not share the port
-  builder.AddListeningPort(address, grpc::InsecureServerCredentials(), &s->port_);
+  builder.AddListeningPort(address, creds, &s->port_);
   builder.RegisterService(s->service_.get());
-  s->monitor_ = std::make_unique<MonitorService>(studio);
+  s->monitor_ = std::make_unique<MonitorService>(studio, access);
   builder.RegisterService(s->monitor_.get());
   if (previews != nullptr) {
-    s->generator_ = std::make_unique<GeneratorService>(studio, previews);
+    s->generator_ = std::make_unique<GeneratorService>(studio, previews, access);
     builder.RegisterService(s->generator_.get());
   }
   s->server_ = builder.BuildAndStart();

@@ -3,8 +3,10 @@
 #include <algorithm>
 
 #include "absl/strings/str_cat.h"
+#include "daemon/service/access_check.h"
 #include "daemon/service/proto_convert.h"
 #include "duet/devicelog/v1/devicelog.pb.h"
+#include "spdlog/spdlog.h"
 
 namespace duet {
 namespace {
@@ -82,8 +84,10 @@ grpc::Status ToGrpcStatus(const absl::Status& status) {
   return grpc::Status(static_cast<grpc::StatusCode>(status.code()), std::string(status.message()));
 }
 
-grpc::Status StudioService::GetStatus(grpc::ServerContext*, const v1::GetStatusRequest*,
+grpc::Status StudioService::GetStatus(grpc::ServerContext* ctx, const v1::GetStatusRequest*,
                                       v1::StudioStatus* out) {
+  Caller caller;
+  if (grpc::Status a = Allow(ctx, Role::kObserver, "GetStatus", &caller); !a.ok()) return a;
   const StudioSnapshot s = studio_->Snapshot();
   const FrameRate& rate = studio_->house().rate();
   if (s.now) ToProto(s.now->frames(), rate, out->mutable_house_timecode());
@@ -99,14 +103,18 @@ grpc::Status StudioService::GetStatus(grpc::ServerContext*, const v1::GetStatusR
   return grpc::Status::OK;
 }
 
-grpc::Status StudioService::ListDevices(grpc::ServerContext*, const v1::ListDevicesRequest*,
+grpc::Status StudioService::ListDevices(grpc::ServerContext* ctx, const v1::ListDevicesRequest*,
                                         v1::ListDevicesResponse* out) {
+  Caller caller;
+  if (grpc::Status a = Allow(ctx, Role::kObserver, "ListDevices", &caller); !a.ok()) return a;
   for (const DeviceStatus& d : studio_->Snapshot().devices) ToProto(d, out->add_devices());
   return grpc::Status::OK;
 }
 
-grpc::Status StudioService::GetReadiness(grpc::ServerContext*, const v1::GetReadinessRequest*,
+grpc::Status StudioService::GetReadiness(grpc::ServerContext* ctx, const v1::GetReadinessRequest*,
                                          v1::ReadinessResponse* out) {
+  Caller caller;
+  if (grpc::Status a = Allow(ctx, Role::kObserver, "GetReadiness", &caller); !a.ok()) return a;
   bool all = true;
   for (const DeviceReadiness& r : studio_->Readiness()) {
     ToProto(r, out->add_devices());
@@ -116,8 +124,23 @@ grpc::Status StudioService::GetReadiness(grpc::ServerContext*, const v1::GetRead
   return grpc::Status::OK;
 }
 
-StudioService::StudioService(Studio* studio)
-    : studio_(studio), commands_(studio->device_log()->Seam("console", "commands", kCommandSchema)) {}
+StudioService::StudioService(Studio* studio, std::shared_ptr<const AccessPolicy> access)
+    : studio_(studio),
+      access_(access != nullptr ? std::move(access) : std::make_shared<const AccessPolicy>()),
+      commands_(studio->device_log()->Seam("console", "commands", kCommandSchema)) {}
+
+void StudioService::Audit(const Caller& caller, const grpc::ServerContext* ctx, const char* command,
+                          const std::string& detail, const absl::StatusOr<TakeInfo>& result) const {
+  if (result.ok()) {
+    spdlog::info("{}: {} {} -> take {} {}", Describe(caller, ctx), command, detail, result->id, TakeStateName(result->state));
+  } else {
+    spdlog::info("{}: {} {} refused: {}", Describe(caller, ctx), command, detail, std::string(result.status().message()));
+  }
+}
+
+grpc::Status StudioService::Allow(const grpc::ServerContext* ctx, Role needed, const char* what, Caller* caller) const {
+  return CheckAccess(*access_, ctx, needed, what, caller);
+}
 
 void StudioService::LogCommand(MonoNs arrival_ns, const char* method, const grpc::ServerContext* ctx,
                                const google::protobuf::MessageLite& request) {
@@ -129,6 +152,13 @@ void StudioService::LogCommand(MonoNs arrival_ns, const char* method, const grpc
 }
 
 grpc::Status StudioService::ArmTake(grpc::ServerContext* ctx, const v1::ArmTakeRequest* req, v1::Take* out) {
+  // Arming over an existing take deletes it: an admin's call.
+  Caller caller;
+  if (grpc::Status a = Allow(ctx, req->overwrite() ? Role::kAdmin : Role::kOperator,
+                             req->overwrite() ? "ArmTake with overwrite" : "ArmTake", &caller);
+      !a.ok()) {
+    return a;
+  }
   // Logged once armed, with its arrival time: an arm that turns logging on is in its own log.
   const MonoNs arrival = studio_->clock()->Now();
   ArmRequest a;
@@ -139,7 +169,9 @@ grpc::Status StudioService::ArmTake(grpc::ServerContext* ctx, const v1::ArmTakeR
   a.notes = req->notes();
   a.request_id = req->request_id();
   a.device_log = req->device_log();
+  a.who = caller.who;
   auto t = studio_->Arm(a);
+  Audit(caller, ctx, "arm", absl::StrCat("slate \"", a.slate, "\"", a.overwrite ? " overwrite" : ""), t);
   LogCommand(arrival, "/duet.v1.Studio/ArmTake", ctx, *req);
   if (!t.ok()) return ToGrpcStatus(t.status());
   ToProto(*t, studio_->house().rate(), out);
@@ -147,6 +179,8 @@ grpc::Status StudioService::ArmTake(grpc::ServerContext* ctx, const v1::ArmTakeR
 }
 
 grpc::Status StudioService::StartTake(grpc::ServerContext* ctx, const v1::StartTakeRequest* req, v1::Take* out) {
+  Caller caller;
+  if (grpc::Status a = Allow(ctx, Role::kOperator, "StartTake", &caller); !a.ok()) return a;
   LogCommand(studio_->clock()->Now(), "/duet.v1.Studio/StartTake", ctx, *req);
   std::optional<std::string> at;
   if (req->has_at()) {
@@ -164,13 +198,17 @@ grpc::Status StudioService::StartTake(grpc::ServerContext* ctx, const v1::StartT
   r.ready_timeout_ms = static_cast<int>(std::min<uint32_t>(req->ready_timeout_ms(), 3'600'000));
   r.wait_first_frames = req->wait_first_frames();
   r.request_id = req->request_id();
+  r.who = caller.who;
   auto t = studio_->StartTake(r);
+  Audit(caller, ctx, "start", at ? absl::StrCat("at ", *at) : "after the lead", t);
   if (!t.ok()) return ToGrpcStatus(t.status());
   ToProto(*t, studio_->house().rate(), out);
   return grpc::Status::OK;
 }
 
 grpc::Status StudioService::StopTake(grpc::ServerContext* ctx, const v1::StopTakeRequest* req, v1::Take* out) {
+  Caller caller;
+  if (grpc::Status a = Allow(ctx, Role::kOperator, "StopTake", &caller); !a.ok()) return a;
   LogCommand(studio_->clock()->Now(), "/duet.v1.Studio/StopTake", ctx, *req);
   StopRequest s;
   if (req->has_at()) {
@@ -184,27 +222,36 @@ grpc::Status StudioService::StopTake(grpc::ServerContext* ctx, const v1::StopTak
     s.after_seconds = req->after_seconds();
   }
   s.request_id = req->request_id();
+  s.who = caller.who;
   auto t = studio_->StopTake(s);
+  Audit(caller, ctx, "stop", s.at_label ? absl::StrCat("at ", *s.at_label) : s.after_seconds ? absl::StrCat("after ", *s.after_seconds, " s") : "now", t);
   if (!t.ok()) return ToGrpcStatus(t.status());
   ToProto(*t, studio_->house().rate(), out);
   return grpc::Status::OK;
 }
 
 grpc::Status StudioService::AbortTake(grpc::ServerContext* ctx, const v1::AbortTakeRequest* req, v1::Take* out) {
+  Caller caller;
+  if (grpc::Status a = Allow(ctx, Role::kOperator, "AbortTake", &caller); !a.ok()) return a;
   LogCommand(studio_->clock()->Now(), "/duet.v1.Studio/AbortTake", ctx, *req);
-  auto t = studio_->AbortTake();
+  auto t = studio_->AbortTake(caller.who);
+  Audit(caller, ctx, "abort", "", t);
   if (!t.ok()) return ToGrpcStatus(t.status());
   ToProto(*t, studio_->house().rate(), out);
   return grpc::Status::OK;
 }
 
-grpc::Status StudioService::ListTakes(grpc::ServerContext*, const v1::ListTakesRequest*,
+grpc::Status StudioService::ListTakes(grpc::ServerContext* ctx, const v1::ListTakesRequest*,
                                       v1::ListTakesResponse* out) {
+  Caller caller;
+  if (grpc::Status a = Allow(ctx, Role::kObserver, "ListTakes", &caller); !a.ok()) return a;
   for (const TakeInfo& t : studio_->ListTakes()) ToProto(t, studio_->house().rate(), out->add_takes());
   return grpc::Status::OK;
 }
 
-grpc::Status StudioService::GetTake(grpc::ServerContext*, const v1::GetTakeRequest* req, v1::TakeDetail* out) {
+grpc::Status StudioService::GetTake(grpc::ServerContext* ctx, const v1::GetTakeRequest* req, v1::TakeDetail* out) {
+  Caller caller;
+  if (grpc::Status a = Allow(ctx, Role::kObserver, "GetTake", &caller); !a.ok()) return a;
   auto t = studio_->GetTake(req->id());
   if (!t.ok()) return ToGrpcStatus(t.status());
   ToProto(t->first, studio_->house().rate(), out->mutable_take());
@@ -212,8 +259,10 @@ grpc::Status StudioService::GetTake(grpc::ServerContext*, const v1::GetTakeReque
   return grpc::Status::OK;
 }
 
-grpc::Status StudioService::VerifyTake(grpc::ServerContext*, const v1::VerifyTakeRequest* req,
+grpc::Status StudioService::VerifyTake(grpc::ServerContext* ctx, const v1::VerifyTakeRequest* req,
                                        v1::VerifyTakeResponse* out) {
+  Caller caller;
+  if (grpc::Status a = Allow(ctx, Role::kObserver, "VerifyTake", &caller); !a.ok()) return a;
   auto r = studio_->Verify(req->id());
   if (!r.ok()) return ToGrpcStatus(r.status());
   out->set_ok(r->ok);
@@ -227,8 +276,10 @@ void StudioService::SetPhones(std::shared_ptr<PhoneTakes> phones) {
   phones_ = std::move(phones);
 }
 
-grpc::Status StudioService::FetchPhoneFiles(grpc::ServerContext*, const v1::FetchPhoneFilesRequest* req,
+grpc::Status StudioService::FetchPhoneFiles(grpc::ServerContext* ctx, const v1::FetchPhoneFilesRequest* req,
                                             v1::FetchPhoneFilesResponse* out) {
+  Caller caller;
+  if (grpc::Status a = Allow(ctx, Role::kOperator, "FetchPhoneFiles", &caller); !a.ok()) return a;
   std::shared_ptr<PhoneTakes> phones;
   {
     std::lock_guard<std::mutex> lock(phones_mu_);
@@ -237,7 +288,8 @@ grpc::Status StudioService::FetchPhoneFiles(grpc::ServerContext*, const v1::Fetc
   if (phones == nullptr || phones->phones() == 0) {
     return ToGrpcStatus(absl::FailedPreconditionError("no phone is configured (actors[].phone)"));
   }
-  auto records = phones->FetchPhoneFiles(req->id());
+  auto records = phones->FetchPhoneFiles(req->id(), caller.who);
+  spdlog::info("{}: fetch-phone {}{}", Describe(caller, ctx), req->id(), records.ok() ? "" : absl::StrCat(" refused: ", records.status().message()));
   if (!records.ok()) return ToGrpcStatus(records.status());
   for (const PhoneRecord& r : *records) {
     v1::PhoneTake* p = out->add_phones();
@@ -259,6 +311,8 @@ grpc::Status StudioService::FetchPhoneFiles(grpc::ServerContext*, const v1::Fetc
 
 grpc::Status StudioService::WatchEvents(grpc::ServerContext* ctx, const v1::WatchEventsRequest*,
                                         grpc::ServerWriter<v1::Event>* writer) {
+  Caller caller;
+  if (grpc::Status a = Allow(ctx, Role::kObserver, "WatchEvents", &caller); !a.ok()) return a;
   auto sub = studio_->events().Subscribe();
   while (!ctx->IsCancelled()) {
     uint64_t dropped = 0;

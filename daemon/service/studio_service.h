@@ -7,6 +7,7 @@
 #include <memory>
 #include <mutex>
 
+#include "daemon/core/access.h"
 #include "daemon/core/studio.h"
 #include "daemon/service/phones.h"
 #include "duet/v1/studio.grpc.pb.h"
@@ -17,8 +18,9 @@ grpc::Status ToGrpcStatus(const absl::Status& status);
 
 class StudioService final : public duet::v1::Studio::Service {
  public:
-  // `studio` is borrowed and must outlive the service.
-  explicit StudioService(Studio* studio);
+  // `studio` is borrowed and must outlive the service. `access` decides who may call what (null:
+  // anyone, as without auth.tokens).
+  explicit StudioService(Studio* studio, std::shared_ptr<const AccessPolicy> access = nullptr);
   // The phones' take driver (null: none). A call in flight keeps the one it started with.
   void SetPhones(std::shared_ptr<PhoneTakes> phones);
 
@@ -42,7 +44,14 @@ class StudioService final : public duet::v1::Studio::Service {
   void LogCommand(MonoNs arrival_ns, const char* method, const grpc::ServerContext* ctx,
                   const google::protobuf::MessageLite& request);
 
+  // The daemon's log line for a command that changes state: who, what, and how it ended.
+  void Audit(const Caller& caller, const grpc::ServerContext* ctx, const char* command, const std::string& detail,
+             const absl::StatusOr<TakeInfo>& result) const;
+  // OK when the call's token has `needed`; `*caller` says who it is.
+  grpc::Status Allow(const grpc::ServerContext* ctx, Role needed, const char* what, Caller* caller) const;
+
   Studio* studio_;
+  const std::shared_ptr<const AccessPolicy> access_;
   SeamLog* commands_;
   std::mutex phones_mu_;
   std::shared_ptr<PhoneTakes> phones_;

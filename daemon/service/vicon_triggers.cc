@@ -88,13 +88,17 @@ void ViconTriggers::OnTrigger(const ViconTrigger& t, const std::string& source, 
       arm.slate = SlateFromViconName(t.name);
       arm.notes = t.notes;
       if (!t.description.empty()) arm.scenario["vicon_description"] = t.description;
+      arm.who = absl::StrCat("vicon ", source);
       if (auto armed = studio_->Arm(arm); !armed.ok()) return refuse(armed.status());
     }
     auto label = LabelAt(at);
     if (!label.ok()) return refuse(label.status());
     // Recorded first: the take's change reaches the watcher as soon as it starts.
     pending_source_ = source;
-    auto started = studio_->StartTake(*label, 0);
+    StartRequest start;
+    start.at_label = *label;
+    start.who = absl::StrCat("vicon ", source);
+    auto started = studio_->StartTake(start);
     pending_source_.clear();
     if (!started.ok()) return refuse(started.status());
     spdlog::info("Vicon CaptureStart \"{}\" from {}: take {} starts at {}", t.name, source, started->id, *label);
@@ -106,7 +110,7 @@ void ViconTriggers::OnTrigger(const ViconTrigger& t, const std::string& source, 
     const StudioSnapshot snap = studio_->Snapshot();
     if (snap.current_take) started_by_.emplace(snap.current_take->id, source);  // nothing goes back to the peer that stopped it
     if (t.result == "CANCEL") {
-      auto aborted = studio_->AbortTake();
+      auto aborted = studio_->AbortTake(absl::StrCat("vicon ", source));
       if (!aborted.ok()) return refuse(aborted.status());
       ++counts_.takes_aborted;
       return;
@@ -118,7 +122,13 @@ void ViconTriggers::OnTrigger(const ViconTrigger& t, const std::string& source, 
     if (!label.ok()) return refuse(label.status());
     StopRequest stop;
     stop.at_label = *label;
+    stop.who = absl::StrCat("vicon ", source);
     auto stopped = studio_->StopTake(stop);
+    if (stopped.status().code() == absl::StatusCode::kOutOfRange) {
+      // Its moment passed while it was on its way: Vicon has stopped, so the take stops now.
+      stop.at_label.reset();
+      stopped = studio_->StopTake(stop);
+    }
     if (!stopped.ok()) return refuse(stopped.status());
     ++counts_.takes_stopped;
     return;

@@ -83,7 +83,8 @@ WritableFile::WritableFile(UniqueFd fd, std::string path, std::shared_ptr<WriteB
 
 absl::StatusOr<std::unique_ptr<WritableFile>> WritableFile::Create(
     const std::string& path, std::shared_ptr<WriteBudget> budget) {
-  UniqueFd fd(::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644));
+  // O_NOFOLLOW: a symlink planted where a bundle file goes is an error, never a way out of it.
+  UniqueFd fd(::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC | O_NOFOLLOW, 0644));
   if (!fd.valid()) return FileError(errno, "open", path);
   return std::unique_ptr<WritableFile>(new WritableFile(std::move(fd), path, std::move(budget), 0, true));
 }
@@ -110,7 +111,7 @@ std::optional<std::string> WritableFile::ContentSha256() {
 }
 
 absl::StatusOr<std::unique_ptr<WritableFile>> WritableFile::OpenExisting(const std::string& path) {
-  UniqueFd fd(::open(path.c_str(), O_RDWR | O_CLOEXEC));
+  UniqueFd fd(::open(path.c_str(), O_RDWR | O_CLOEXEC | O_NOFOLLOW));
   if (!fd.valid()) return FileError(errno, "open", path);
   struct stat st {};
   if (::fstat(fd.get(), &st) != 0) return FileError(errno, "fstat", path);
@@ -204,7 +205,7 @@ absl::Status WritableFile::Truncate(int64_t size) {
 absl::Status WriteFileAtomically(const std::string& path, std::string_view content) {
   const std::string tmp = path + ".tmp";
   {
-    UniqueFd fd(::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644));
+    UniqueFd fd(::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC | O_NOFOLLOW, 0644));
     if (!fd.valid()) return FileError(errno, "open", tmp);
     size_t done = 0;
     while (done < content.size()) {

@@ -76,6 +76,22 @@ class LiveLinkPhone final : public PhoneDevice {
     auto out = outputs.For(info_.streams[0].name);
     if (!out.ok()) return out.status();
     out_ = *out;
+    if (config_.replay != nullptr) {
+      // The logged datagrams, each at its arrival, through the same parsing; nothing is sent.
+      feeder_.Start(clock_, config_.replay, [this](const ReplayRecord& rec) {
+        devicelog::v1::Datagram d;
+        if (!ParseRecord(rec, &d)) return;
+        if (rec.seam == "livelink") {
+          OnDatagram(d.payload(), rec.arrival_ns);
+        } else if (rec.seam == "osc") {
+          auto reply = DecodeOscReply(d.payload().data(), d.payload().size());
+          if (!reply.ok()) return;  // liblo refused it live too: it never reached Duet
+          LogOsc(d.payload(), d.source(), rec.arrival_ns);
+          OnReply(*std::move(reply), rec.arrival_ns);
+        }
+      });
+      return absl::OkStatus();
+    }
     // The face stream.
     asio::error_code ec;
     udp_.open(asio::ip::udp::v4(), ec);
@@ -109,6 +125,7 @@ class LiveLinkPhone final : public PhoneDevice {
   }
 
   void Stop() override {
+    feeder_.Stop();
     poll_.Stop();
     io_.stop();
     if (io_thread_.joinable()) io_thread_.join();
@@ -195,30 +212,44 @@ class LiveLinkPhone final : public PhoneDevice {
   // OSC from the app: every reply proves it reachable; confirms wake the command waiting.
   static int OnOsc(const char* path, const char* types, lo_arg** argv, int argc, lo_message msg, void* user) {
     auto* self = static_cast<LiveLinkPhone*>(user);
+    const MonoNs now = self->clock_->Now();
     if (SeamLog* log = self->config_.osc_log; log != nullptr && log->enabled()) {
-      devicelog::v1::Datagram d;
+      std::string source;
       if (lo_address from = lo_message_get_source(msg)) {
-        d.set_source(absl::StrCat(lo_address_get_hostname(from), ":", lo_address_get_port(from)));
+        source = absl::StrCat(lo_address_get_hostname(from), ":", lo_address_get_port(from));
       }
-      d.set_local(absl::StrCat("udp:", self->bound_reply_));
       size_t size = 0;
       void* bytes = lo_message_serialise(msg, path, nullptr, &size);
       if (bytes != nullptr) {
-        RecordSeam(log, self->clock_->Now(), 0, d, std::make_shared<const std::string>(static_cast<const char*>(bytes), size));
+        self->LogOsc(std::string_view(static_cast<const char*>(bytes), size), source, now);
         free(bytes);
       }
     }
-    OscReply r = ReadOscReply(path, types, argv, argc);
-    {
-      std::lock_guard<std::mutex> lock(self->mu_);
-      self->last_reply_ = self->clock_->Now();
-      if (r.malformed) ++self->state_.osc_malformed;
-      if (r.path == "/Battery" && r.number && *r.number >= 0 && *r.number <= 1.0001f) self->state_.battery = *r.number;
-      self->replies_.push_back({r.path, std::move(r.strings)});
-      if (self->replies_.size() > 32) self->replies_.erase(self->replies_.begin());
-    }
-    self->cv_.notify_all();
+    self->OnReply(ReadOscReply(path, types, argv, argc), now);
     return 0;
+  }
+
+  // Each OSC reply (liblo's message, serialised again) on the device log's "osc" seam.
+  void LogOsc(std::string_view bytes, const std::string& source, MonoNs arrival) {
+    SeamLog* log = config_.osc_log;
+    if (log == nullptr || !log->enabled()) return;
+    devicelog::v1::Datagram d;
+    d.set_source(source);
+    d.set_local(absl::StrCat("udp:", bound_reply_));
+    RecordSeam(log, arrival, 0, d, std::make_shared<const std::string>(bytes));
+  }
+
+  // Every reply proves the app reachable; a confirm wakes the command waiting for it.
+  void OnReply(OscReply r, MonoNs arrival) {
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      last_reply_ = arrival;
+      if (r.malformed) ++state_.osc_malformed;
+      if (r.path == "/Battery" && r.number && *r.number >= 0 && *r.number <= 1.0001f) state_.battery = *r.number;
+      replies_.push_back({r.path, std::move(r.strings), arrival});
+      if (replies_.size() > 32) replies_.erase(replies_.begin());
+    }
+    clock_->NotifyAll(cv_);
   }
 
   void Send(const char* path, const std::vector<std::string>& strings, const std::vector<int>& ints) {
@@ -234,18 +265,20 @@ class LiveLinkPhone final : public PhoneDevice {
   // Sends `path` until `confirm` arrives; its string arguments.
   absl::StatusOr<std::vector<std::string>> Command(const char* path, const std::vector<std::string>& strings,
                                                    const std::vector<int>& ints, const std::string& confirm) {
+    // A confirm counts when it answers this try: it came after the try was sent (in a replay, up
+    // to the slack before, livelink.h).
+    const MonoNs slack = config_.replay != nullptr ? static_cast<MonoNs>(kReplayConfirmSlackMs) * kNsPerMs : 0;
     for (int attempt = 0; attempt < std::max(1, config_.retries); ++attempt) {
-      {
-        std::lock_guard<std::mutex> lock(mu_);
-        replies_.clear();  // a confirm counts only when it answers this try
-      }
+      const MonoNs sent = clock_->Now();
       Send(path, strings, ints);
       std::unique_lock<std::mutex> lock(mu_);
       std::vector<std::string> args;
-      const bool got = cv_.wait_for(lock, std::chrono::milliseconds(config_.confirm_timeout_ms), [&] {
-        for (const auto& [p, a] : replies_) {
-          if (p == confirm) {
-            args = a;
+      const MonoNs deadline = sent + static_cast<MonoNs>(config_.confirm_timeout_ms) * kNsPerMs;
+      const bool got = WaitUntilOr(*clock_, lock, cv_, deadline, [&] {
+        for (auto it = replies_.begin(); it != replies_.end(); ++it) {
+          if (it->path == confirm && it->arrival >= sent - slack) {
+            args = std::move(it->strings);
+            replies_.erase(it);  // a confirm answers one command
             return true;
           }
         }
@@ -326,17 +359,19 @@ class LiveLinkPhone final : public PhoneDevice {
   void Receive() {
     udp_.async_receive(asio::buffer(buf_), [this](const asio::error_code& ec, size_t n) {
       if (ec == asio::error::operation_aborted) return;
-      if (!ec) {
-        const MonoNs now = clock_->Now();
-        if (SeamLog* log = config_.livelink_log; log != nullptr && log->enabled()) {
-          devicelog::v1::Datagram d;
-          d.set_local(absl::StrCat("udp:", bound_livelink_));
-          RecordSeam(log, now, 0, d, std::make_shared<const std::string>(buf_.data(), n));
-        }
-        OnPacket(std::string_view(buf_.data(), n), now);
-      }
+      if (!ec) OnDatagram(std::string_view(buf_.data(), n), clock_->Now());
       Receive();
     });
+  }
+
+  // One Live Link datagram: logged before it is parsed.
+  void OnDatagram(std::string_view bytes, MonoNs now) {
+    if (SeamLog* log = config_.livelink_log; log != nullptr && log->enabled()) {
+      devicelog::v1::Datagram d;
+      d.set_local(absl::StrCat("udp:", bound_livelink_));
+      RecordSeam(log, now, 0, d, std::make_shared<const std::string>(bytes));
+    }
+    OnPacket(bytes, now);
   }
 
   void OnPacket(std::string_view bytes, MonoNs now) {
@@ -378,7 +413,13 @@ class LiveLinkPhone final : public PhoneDevice {
   DeviceThread poll_;
   mutable std::mutex mu_;
   std::condition_variable cv_;
-  std::vector<std::pair<std::string, std::vector<std::string>>> replies_;
+  struct Reply {
+    std::string path;
+    std::vector<std::string> strings;
+    MonoNs arrival;
+  };
+  std::vector<Reply> replies_;
+  ReplayFeeder feeder_;
   PhoneState state_;
   MonoNs last_reply_ = 0, last_packet_ = 0;
   bool start_failed_ = false;

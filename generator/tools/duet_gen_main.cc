@@ -15,6 +15,7 @@
 
 #include "CLI/CLI.hpp"
 #include "generator/generator.h"
+#include "generator/install_paths.h"
 #include "generator/motion/studio_skeleton.h"
 #include "generator/render/preview.h"
 
@@ -128,7 +129,7 @@ int main(int argc, char** argv) {
   t->add_option("--config", train.config_json, "model config overrides as JSON, e.g. '{\"channels\":128}'");
   t->add_flag("--resume", train.resume, "continue from --out and its .state file");
 
-  std::string model_dir = DUET_DEFAULT_MODEL_DIR, body_model, face_model;
+  std::string model_dir = duet::gen::InstalledOr("share/duet/models/default", DUET_DEFAULT_MODEL_DIR), body_model, face_model;
   auto add_model_options = [&](CLI::App* c) {
     c->add_option("--model-dir", model_dir, "folder with body.pt and face.pt")->capture_default_str();
     c->add_option("--body", body_model, "body model (default: <model-dir>/body.pt)");

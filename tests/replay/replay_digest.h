@@ -1,7 +1,8 @@
 #pragma once
 // What a replay test compares: the SHA-256 of every data file of a take (each MCAP, WAV and
 // export/ file, by path) and of take.json without the fields a replay may change (when and by
-// what it was written, and its device logs), one "sha256  path" line each, sorted.
+// what it was written, its device logs, and its command history: who gave the commands), one
+// "sha256  path" line each, sorted.
 
 #include <filesystem>
 #include <map>
@@ -20,7 +21,7 @@ inline absl::StatusOr<std::string> ComparableManifest(const std::string& take_di
   if (!text.ok()) return text.status();
   nlohmann::json j = nlohmann::json::parse(*text, nullptr, false);
   if (j.is_discarded()) return absl::DataLossError(absl::StrCat(take_dir, "/take.json is not JSON"));
-  for (const char* k : {"created_utc", "updated_utc", "software", "device_logs"}) j.erase(k);
+  for (const char* k : {"created_utc", "updated_utc", "software", "device_logs", "history"}) j.erase(k);
   return j.dump(1) + "\n";
 }
 
@@ -39,7 +40,7 @@ inline absl::StatusOr<std::string> ReplayDigest(const std::string& take_dir) {
   if (!manifest.ok()) return manifest.status();
   Sha256 h;
   h.Update(manifest->data(), manifest->size());
-  lines["take.json (without created_utc, updated_utc, software, device_logs)"] = h.FinishHex();
+  lines["take.json (without created_utc, updated_utc, software, device_logs)"] = h.FinishHex();  // label kept: expected.txt files name it
   std::string out;
   for (const auto& [path, sha] : lines) out += sha + "  " + path + "\n";
   return out;

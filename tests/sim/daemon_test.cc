@@ -181,6 +181,68 @@ TEST_F(DaemonTest, ConsoleMonitorDrawsMetersTimecodeTakeAndDevices) {
   EXPECT_EQ(Ctl("take abort").exit_code, 0);
 }
 
+// What duetd refuses at start, each in one line and exit status 1, before it opens a device.
+TEST_F(DaemonTest, ARefusedListenOrABadConfigEndsDuetdAtOnceInOneLine) {
+  const std::string port = std::to_string(port_);
+  auto lan = testing::Run(kDuetd + " --listen 0.0.0.0:" + port + " --root " + root_);
+  EXPECT_EQ(lan.exit_code, 1) << lan.output;
+  EXPECT_EQ(Lines(lan.output), 1) << lan.output;
+  EXPECT_NE(lan.output.find("refusing to listen"), std::string::npos) << lan.output;
+  EXPECT_NE(lan.output.find("auth.tokens"), std::string::npos) << lan.output;
+  // Tokens but no TLS: refused unless told --insecure.
+  const std::string tokens = dir_.File("tokens");
+  auto made = testing::Run(kDuetctl + " token new --role operator --name op --file " + tokens);
+  ASSERT_EQ(made.exit_code, 0) << made.output;
+  const std::string config = dir_.File("duetd.json");
+  std::ofstream(config) << R"({"auth": {"tokens": ")" << tokens << R"("}})";
+  auto plain = testing::Run(kDuetd + " --config " + config + " --listen 0.0.0.0:" + port + " --root " + root_);
+  EXPECT_EQ(plain.exit_code, 1) << plain.output;
+  EXPECT_EQ(Lines(plain.output), 1) << plain.output;
+  EXPECT_NE(plain.output.find("--insecure"), std::string::npos) << plain.output;
+  auto fox = testing::Run(kDuetd + " --foxglove 0.0.0.0:0 --root " + root_ + " --listen " + Addr());
+  EXPECT_EQ(fox.exit_code, 1) << fox.output;
+  EXPECT_NE(fox.output.find("Foxglove"), std::string::npos) << fox.output;
+  // Bad configs: a rate dividing by zero, a token file that is not there, TLS half given.
+  for (const std::string& bad : {std::string(R"({"mocap": {"rate": "60/0"}})"),
+                                 std::string(R"({"auth": {"tokens": "/nonexistent/tokens"}})"),
+                                 std::string(R"({"tls": {"cert": "/etc/hostname"}})")}) {
+    std::ofstream(config, std::ios::trunc) << bad;
+    auto r = testing::Run(kDuetd + " --config " + config + " --listen " + Addr() + " --root " + root_);
+    EXPECT_EQ(r.exit_code, 1) << bad << ": " << r.output;
+    EXPECT_EQ(Lines(r.output), 1) << bad << ": " << r.output;
+  }
+  EXPECT_FALSE(fs::exists(root_));  // no take root made: nothing was started
+}
+
+// A loopback duetd with tokens: duetctl sends its token from --token-file or DUET_TOKEN.
+TEST_F(DaemonTest, ALoopbackDaemonWithTokensAsksDuetctlForOne) {
+  const std::string tokens = dir_.File("tokens");
+  auto made = testing::Run(kDuetctl + " token new --role observer --name screen --file " + tokens);
+  ASSERT_EQ(made.exit_code, 0) << made.output;
+  const std::string observer = made.output.substr(made.output.rfind('\n', made.output.size() - 2) + 1);
+  const std::string token_file = dir_.File("observer.token");
+  std::ofstream(token_file) << observer;
+  const std::string config = dir_.File("duetd.json");
+  std::ofstream(config) << R"({"auth": {"tokens": ")" << tokens << R"("}})";
+  Child daemon({kDuetd, "--config", config, "--listen", Addr(), "--root", root_}, dir_.File("duetd.log"));
+  testing::RunResult st;
+  for (int i = 0; i < 150; ++i) {
+    st = Ctl("--token-file " + token_file + " --json status");
+    if (st.output.find("LOCK_STATE_LOCKED") != std::string::npos) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  ASSERT_NE(st.output.find("LOCK_STATE_LOCKED"), std::string::npos) << st.output << Log();
+  auto none = Ctl("status");
+  EXPECT_EQ(none.exit_code, 1) << none.output;
+  EXPECT_NE(none.output.find("token"), std::string::npos) << none.output;
+  auto env = testing::Run("DUET_TOKEN=" + observer.substr(0, observer.size() - 1) + " " + kDuetctl + " --server " + Addr() +
+                          " take arm --slate x");
+  EXPECT_EQ(env.exit_code, 1) << env.output;
+  EXPECT_NE(env.output.find("needs operator"), std::string::npos) << env.output;
+  EXPECT_NE(Log().find("refused ArmTake"), std::string::npos) << Log();
+  daemon.Terminate();
+}
+
 TEST_F(DaemonTest, SigtermFinishesTheTakeAndExitsZero) {
   auto daemon = StartDaemon();
   std::this_thread::sleep_for(std::chrono::seconds(2));

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <filesystem>
 #include <iostream>
+#include <thread>
 
 #include "daemon/bundle/bwf.h"
 #include "daemon/bundle/mcap.h"
@@ -315,6 +316,31 @@ TEST(SimDropoutTest, UnpluggedRigLeavesGapsNotAShorterTake) {
   EXPECT_TRUE(lost);
   EXPECT_TRUE(resumed);
   studio->Shutdown();
+}
+
+// A stop whose frame has already passed would cut what was recorded: refused with the earliest
+// stop still possible, and the take goes on to a stop that is still ahead.
+TEST(SimStopTest, AStopInThePastIsRefusedWithTheEarliestPossible) {
+  testing::TempDir dir;
+  StudioConfig config = TestConfig(dir.path(), HouseCase{"30", 0, {60, 1}, {30, 1}, {120, 1}});
+  std::unique_ptr<Studio> studio = testing::StartLockedStudio(config, 3.0, nullptr);
+  ASSERT_NE(studio, nullptr);
+  ASSERT_TRUE(studio->Arm({.slate = "late"}).ok());
+  auto take = studio->StartTake(std::nullopt, 200);
+  ASSERT_TRUE(take.ok());
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  const FrameRate rate = studio->house().rate();
+  const std::string past = Timecode::OfFrameCount(*take->start_frame + 5, rate).ToString();
+  auto by_label = studio->StopTake({.at_label = past});
+  ASSERT_EQ(by_label.status().code(), absl::StatusCode::kOutOfRange) << by_label.status();
+  EXPECT_NE(by_label.status().message().find("earliest stop still possible is"), std::string::npos) << by_label.status();
+  EXPECT_EQ(studio->StopTake({.after_seconds = 0.5}).status().code(), absl::StatusCode::kOutOfRange);
+  ASSERT_TRUE(studio->StopTake({.after_seconds = 2.5}).ok());
+  auto done = studio->WaitForTake(take->id, 30000).value();
+  ASSERT_EQ(done.state, TakeState::kComplete) << done.failure;
+  EXPECT_EQ(*done.stop_frame - *done.start_frame, 75);
+  auto report = VerifyBundle(done.path).value();
+  EXPECT_TRUE(report.ok) << (report.problems.empty() ? "" : report.problems[0]);
 }
 
 // A take across midnight: the house frame count runs on past 23:59:59:29, labels wrap, and the

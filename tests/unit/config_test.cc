@@ -46,6 +46,52 @@ TEST(ConfigTest, ARateMustBePositiveWithAPositiveDenominator) {
   EXPECT_TRUE(ParseStudioConfig(R"({"mocap": {"rate": "120/1"}})").ok());
 }
 
+// Every numeric key is range-checked, its error naming it (issue: a bad config must end duetd
+// with one line, never a crash or a studio that misbehaves later).
+TEST(ConfigTest, EveryNumberOutOfRangeIsAnErrorNamingItsKey) {
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {R"({"preroll_s": 0})", "preroll_s"},
+      {R"({"device_timeout_s": -1})", "device_timeout_s"},
+      {R"({"default_lead_ms": 0})", "default_lead_ms"},
+      {R"({"reserve_bytes": -5})", "reserve_bytes"},
+      {R"({"reserve_bytes": 1099511627776})", "reserve_bytes"},
+      {R"({"fit_window_s": 1})", "fit_window_s"},
+      {R"({"house": {"jitter_ms": -0.1}})", "house.jitter_ms"},
+      {R"({"house": {"drift_ppm": 5000}})", "house.drift_ppm"},
+      {R"({"sim": {"turn_seconds": 0}})", "sim.turn_seconds"},
+      {R"({"sim": {"clap_period_frames": 0}})", "sim.clap_period_frames"},
+      {R"({"sim": {"clap_period_frames": 10, "clap_phase_frames": 10}})", "sim.clap_phase_frames"},
+      {R"({"sim": {"outlier_rate": 2}})", "sim.outlier_rate"},
+      {R"({"actors": [{"name": "A", "audio_jitter_ms": -1}]})", "audio_jitter_ms"},
+      {R"({"actors": [{"name": "A", "frame_latency_ms": 1000}]})", "frame_latency_ms"},
+      {R"({"actors": [{"name": "A", "voice_pitch_hz": 0}]})", "voice_pitch_hz"},
+      {R"({"actors": [{"name": "A", "color_width": 100000}]})", "color"},
+      {R"({"actors": [{"name": "A", "audio_rate": 1}]})", "audio_rate"},
+      {R"({"mocap": {"rate": 100000}})", "mocap"},
+      {R"({"mocap": {"latency_ms": -3}})", "mocap.latency_ms"},
+      {R"({"compression": {"zstd_level": 99}})", "zstd_level"},
+      {R"({"device_log": {"preroll_s": -1}})", "device_log.preroll_s"},
+      {R"({"device_log": {"max_preroll_mb": 0}})", "device_log.max_preroll_mb"},
+      {R"({"fault_write_mb_s": -1})", "fault_write_mb_s"},
+      {R"({"tls": {"cert": "/x.pem"}})", "tls.key"},
+      {R"({"tls": {"client_ca": "/x.pem"}})", "tls.client_ca"},
+      {R"({"tls": {"certificate": "/x.pem"}})", "tls.certificate"},
+      {R"({"auth": {"tokens": ""}})", "auth.tokens"},
+      {R"({"auth": {"token": "/x"}})", "auth.token"},
+  };
+  for (const auto& [json, key] : cases) {
+    auto c = ParseStudioConfig(json);
+    ASSERT_FALSE(c.ok()) << json;
+    EXPECT_EQ(c.status().code(), absl::StatusCode::kInvalidArgument) << json;
+    EXPECT_NE(std::string(c.status().message()).find(key), std::string::npos) << json << ": " << c.status();
+  }
+  auto tls = ParseStudioConfig(R"({"tls": {"cert": "/c.pem", "key": "/k.pem", "client_ca": "/ca.pem"}, "auth": {"tokens": "/t"}})");
+  ASSERT_TRUE(tls.ok()) << tls.status();
+  EXPECT_EQ(tls->access.tls_cert, "/c.pem");
+  EXPECT_EQ(tls->access.tls_client_ca, "/ca.pem");
+  EXPECT_EQ(tls->access.tokens, "/t");
+}
+
 // Found by the config fuzzer: a float too large for an integer key was converted with undefined
 // behaviour; an integer key takes integers in its type's range only.
 TEST(ConfigTest, AnIntegerKeyTakesOnlyIntegersThatFit) {

@@ -15,6 +15,7 @@
 #include "duet/base/clock.h"
 #include "duet/drivers/device.h"
 #include "duet/drivers/device_log.h"
+#include "duet/drivers/replay.h"
 
 namespace duet {
 
@@ -75,7 +76,15 @@ struct PhoneConfig {
   // Duet).
   SeamLog* livelink_log = nullptr;
   SeamLog* osc_log = nullptr;
+  // Replay (borrowed; null: the network): the phone's logged Live Link datagrams and OSC replies
+  // are fed, at their logged arrivals, to the same parsing (the packet parser, liblo's decoder),
+  // no socket is opened and nothing is sent. A command then counts a confirm that came up to
+  // kReplayConfirmSlackMs before it (the replayed command may run a little later than the
+  // original did); /Transport has nothing to fetch from (a replay takes the phone's files from
+  // the original take: daemon/service/phones.h).
+  const DeviceReplay* replay = nullptr;
 };
+inline constexpr int kReplayConfirmSlackMs = 250;
 
 // What Duet knows of the phone. `health` is one of "ok", "not on the network" (nothing was ever
 // heard from it and the Live Link stream is silent), "app not answering" (its stream may run, its
