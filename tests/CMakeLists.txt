@@ -71,7 +71,7 @@ duet_test_tier(duet_throughput_tests SERIAL
 # The post-take preview against the committed default model (opens the LibTorch module, so apart).
 duet_test_tier(duet_preview_tests SERIAL
   SOURCES sim/preview_test.cc
-  LIBS duet_preview duet_config
+  LIBS duet_preview duet_config duet_service
   LABELS sim)
 add_dependencies(duet_sim_tests duetd duetctl)
 

@@ -96,6 +96,19 @@ std::string UtcNow() {
                          tm.tm_mday, tm.tm_hour, tm.tm_min, tm.tm_sec);
 }
 
+std::mutex& ManifestEditMutex() {
+  static std::mutex mu;
+  return mu;
+}
+
+absl::Status AppendTakeHistory(const std::string& bundle_dir, const CommandRecord& entry) {
+  std::lock_guard<std::mutex> lock(ManifestEditMutex());
+  DUET_ASSIGN_OR_RETURN(TakeManifest m, ReadManifest(bundle_dir));
+  m.history.push_back(entry);
+  m.updated_utc = UtcNow();
+  return WriteManifest(bundle_dir, m);
+}
+
 std::string UtcAt(int64_t utc_ns) {
   const std::time_t t = static_cast<std::time_t>(utc_ns / 1'000'000'000);
   std::tm tm{};

@@ -3,6 +3,7 @@
 
 #include <cstdint>
 #include <map>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -150,7 +151,7 @@ struct PhoneRecord {
 struct CommandRecord {
   std::string utc;      // when it was accepted (wall clock, ISO 8601)
   std::string who;      // the caller's token name; "local" without tokens or in-process
-  std::string command;  // "arm", "start", "stop", "abort", "fetch-phone"
+  std::string command;  // "arm", "start", "stop", "abort", "fetch-phone", "preview"
   std::string detail;   // what it asked: "overwrite", "at 10:00:05:00", ...
 };
 
@@ -196,6 +197,11 @@ absl::StatusOr<TakeManifest> ManifestFromJson(const std::string& json);
 absl::StatusOr<TakeManifest> ReadManifest(const std::string& bundle_dir);
 absl::Status WriteManifest(const std::string& bundle_dir, const TakeManifest& m);
 std::string UtcNow();
+// Held around a read-modify-write of a finished take's take.json by anything but its recorder
+// (the phones' records, history entries), so that two such edits do not lose one another.
+std::mutex& ManifestEditMutex();
+// Appends `entry` to the take.json at `bundle_dir` (under ManifestEditMutex).
+absl::Status AppendTakeHistory(const std::string& bundle_dir, const CommandRecord& entry);
 // `utc_ns` (ns since the Unix epoch) as ISO 8601 with milliseconds: "2026-12-17T05:31:02.123Z".
 std::string UtcAt(int64_t utc_ns);
 

@@ -78,6 +78,23 @@ struct TakeTiming {
   }
 };
 
+// The smallest house frame >= `from` where `ok` (monotonic: false, then true from some frame on).
+template <typename Pred>
+int64_t FirstFrameWhere(int64_t from, Pred ok) {
+  if (ok(from)) return from;
+  int64_t step = 1;
+  while (!ok(from + step)) {
+    if (step > (int64_t{1} << 40)) return from + step;
+    step *= 2;
+  }
+  int64_t lo = from + step / 2, hi = from + step;  // ok(hi), !ok(lo)
+  while (hi - lo > 1) {
+    const int64_t mid = lo + (hi - lo) / 2;
+    (ok(mid) ? hi : lo) = mid;
+  }
+  return hi;
+}
+
 class StreamWriter {
  public:
   explicit StreamWriter(CaptureStream* stream) : stream_(stream) {}
@@ -85,6 +102,8 @@ class StreamWriter {
   // Moves newly captured data into the files.
   virtual absl::Status Poll(const TakeTiming& t, MonoNs now) = 0;
   virtual bool done(const TakeTiming& t) const = 0;
+  // The first house frame a stop may still be set at: nothing at or after it is written yet.
+  virtual int64_t EarliestStop(const TakeTiming& t) const = 0;
   virtual absl::Status Flush() = 0;
   virtual absl::Status Close() = 0;
   // Recovery after a write error: make what is on disk as readable as possible.
@@ -192,6 +211,10 @@ class FrameWriter final : public StreamWriter {
   }
 
   int64_t StopSlot(int64_t stop_frame) const { return grid_.FirstSlot(stop_frame); }
+
+  int64_t EarliestStop(const TakeTiming& t) const override {
+    return FirstFrameWhere(t.start_frame + 1, [&](int64_t h) { return StopSlot(h) >= next_slot_; });
+  }
 
   absl::Status Poll(const TakeTiming& t, MonoNs now) override {
     uint64_t missed = 0;
@@ -492,6 +515,14 @@ class AudioWriter final : public StreamWriter {
     return s.ok() ? w : s;
   }
 
+  int64_t EarliestStop(const TakeTiming& t) const override {
+    if (!start_sample_) return t.start_frame + 1;  // nothing written yet
+    return FirstFrameWhere(t.start_frame + 1, [&](int64_t h) {
+      const std::optional<int64_t> s = SampleOf(t, h, INT64_MAX, 0);
+      return !s || *s >= next_sample_;
+    });
+  }
+
   absl::Status Place(const TakeTiming& t, MonoNs now) {
     uint64_t missed = 0;
     auto fresh = stream_->audio().ReadFrom(&cursor_, &missed);
@@ -780,13 +811,43 @@ TakeRecorder::~TakeRecorder() {
   }
 }
 
-absl::Status TakeRecorder::SetStop(int64_t stop_frame) {
+std::vector<std::unique_lock<std::mutex>> TakeRecorder::PauseWriters() const {
+  for (;;) {
+    std::vector<std::unique_lock<std::mutex>> held;
+    for (const auto& slot : slots_) {
+      std::unique_lock<std::mutex> lock(slot->mu, std::try_to_lock);
+      if (!lock.owns_lock()) break;
+      held.push_back(std::move(lock));
+    }
+    if (held.size() == slots_.size()) return held;
+    held.clear();
+    // On the clock: the writer holding its lock may be in a (virtual-time) slow write.
+    SleepUntil(*params_.clock, params_.clock->Now() + kNsPerMs);
+  }
+}
+
+absl::StatusOr<int64_t> TakeRecorder::SetStop(int64_t stop_frame, bool or_earliest) {
+  // Between two polls of every writer: what they wrote so far decides whether the stop can
+  // still be exact, and each one's next poll sees it.
+  std::vector<std::unique_lock<std::mutex>> paused = PauseWriters();
+  const TakeTiming t = Timing();
+  int64_t earliest = t.start_frame + 1;
+  for (const auto& slot : slots_) {
+    if (!slot->finished) earliest = std::max(earliest, slot->writer->EarliestStop(t));
+  }
+  if (stop_frame < earliest) {
+    if (!or_earliest) {
+      return absl::OutOfRangeError(absl::StrCat("stop ", Timecode::OfFrameCount(stop_frame, t.house).ToString(),
+                                                " has passed; the earliest stop still possible is ",
+                                                Timecode::OfFrameCount(earliest, t.house).ToString()));
+    }
+    stop_frame = earliest;
+  }
   TakeInfo changed;
   {
     std::lock_guard<std::mutex> lock(mu_);
     if (IsTerminal(info_.state)) return absl::FailedPreconditionError("take already ended");
-    // A stop may be brought forward (never pushed back): the caller keeps it at or after now, so
-    // no writer has passed it.
+    // A stop may be brought forward (never pushed back).
     if (info_.stop_frame && stop_frame >= *info_.stop_frame) {
       return absl::FailedPreconditionError("take already has a stop frame at or before that one");
     }
@@ -798,9 +859,10 @@ absl::Status TakeRecorder::SetStop(int64_t stop_frame) {
     stop_frame_.store(stop_frame, std::memory_order_release);
     changed = info_;
   }
+  paused.clear();
   params_.clock->NotifyAll(cv_);
   if (params_.on_change) params_.on_change(changed);
-  return absl::OkStatus();
+  return stop_frame;
 }
 
 void TakeRecorder::Abort() {

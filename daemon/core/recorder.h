@@ -82,8 +82,11 @@ class TakeRecorder {
   static absl::StatusOr<std::unique_ptr<TakeRecorder>> Start(RecorderParams params);
   ~TakeRecorder();
 
-  // FAILED_PRECONDITION when a stop is already set; INVALID_ARGUMENT for stop <= start.
-  absl::Status SetStop(int64_t stop_frame);
+  // Sets the exclusive stop frame; returns it. OUT_OF_RANGE, naming the earliest stop still
+  // possible, when a writer has already written at or past it (`or_earliest`: stop there
+  // instead). FAILED_PRECONDITION when an earlier stop is already set; INVALID_ARGUMENT for
+  // stop <= start.
+  absl::StatusOr<int64_t> SetStop(int64_t stop_frame, bool or_earliest = false);
   void Abort();
   // Appends to take.json's history from the next manifest written on.
   void AddHistory(CommandRecord entry);
@@ -96,6 +99,8 @@ class TakeRecorder {
 
  private:
   explicit TakeRecorder(RecorderParams params);
+  // Every writer's lock, taken between its polls (waiting on the clock until all are free).
+  std::vector<std::unique_lock<std::mutex>> PauseWriters() const;
   void Run();
   // A stream writer's thread: polls its ring every 20 ms, flushes every 0.5 s, until the stream
   // is done, fails, or the take ends.

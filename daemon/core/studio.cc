@@ -603,12 +603,12 @@ absl::StatusOr<TakeInfo> Studio::StartArmed(const std::optional<std::string>& at
 absl::StatusOr<TakeInfo> Studio::StopTake(const StopRequest& request) {
   return requests_.Run(request.request_id, "stop", [&]() -> absl::StatusOr<TakeInfo> {
     std::lock_guard<std::mutex> command(command_mu_);  // after a start still opening its files
-    std::lock_guard<std::mutex> lock(mu_);
-    return StopLocked(request);
+    std::unique_lock<std::mutex> lock(mu_);
+    return StopLocked(request, lock);
   });
 }
 
-absl::StatusOr<TakeInfo> Studio::StopLocked(const StopRequest& request) {
+absl::StatusOr<TakeInfo> Studio::StopLocked(const StopRequest& request, std::unique_lock<std::mutex>& lock) {
   ReapFinished();
   if (recorder_ == nullptr) {
     auto cur = CurrentLocked();
@@ -635,26 +635,24 @@ absl::StatusOr<TakeInfo> Studio::StopLocked(const StopRequest& request) {
     if (!now_frame) return absl::UnavailableError("house timecode is not locked");
     stop = std::max<int64_t>(static_cast<int64_t>(std::ceil(*now_frame)), *info.start_frame + 1);
   }
-  // A stop whose frame has passed would cut what was already recorded: refused, saying the
-  // earliest stop still possible.
-  if (request.at_label || request.after_seconds) {
-    const auto now_frame = house_.FrameAt(clock_->Now());
-    if (!now_frame) return absl::UnavailableError("house timecode is not locked");
-    const int64_t earliest = std::max<int64_t>(static_cast<int64_t>(std::ceil(*now_frame)), *info.start_frame + 1);
-    if (stop < earliest) {
-      return absl::OutOfRangeError(absl::StrCat("stop ", Timecode::OfFrameCount(stop, options_.house_rate).ToString(),
-                                                " has passed; the earliest stop still possible is ",
-                                                Timecode::OfFrameCount(earliest, options_.house_rate).ToString()));
-    }
-  }
   if (info.stop_frame && stop >= *info.stop_frame) {
     if (!request.at_label && !request.after_seconds) return recorder_->info();  // its stop is already upon us
     return absl::FailedPreconditionError(absl::StrCat("take ", info.id, " already stops at ",
                                                       Timecode::OfFrameCount(*info.stop_frame, options_.house_rate).ToString()));
   }
-  DUET_RETURN_IF_ERROR(recorder_->SetStop(stop));
-  recorder_->AddHistory(Accepted(request.who, "stop", absl::StrCat("at ", Timecode::OfFrameCount(stop, options_.house_rate).ToString())));
-  return recorder_->info();
+  // A stop whose frame a writer has already passed would cut what was recorded: refused with
+  // the earliest stop still possible (a stop "now" takes that one). The recorder waits for its
+  // writers on the clock: not under mu_ (command_mu_ keeps the recorder this take's).
+  const bool now_request = !request.at_label && !request.after_seconds;
+  std::shared_ptr<TakeRecorder> rec = recorder_;
+  lock.unlock();
+  absl::StatusOr<int64_t> set = rec->SetStop(stop, now_request);
+  if (!set.ok() && now_request && info.stop_frame && set.status().code() == absl::StatusCode::kFailedPrecondition) {
+    return rec->info();  // its stop is already upon us
+  }
+  DUET_RETURN_IF_ERROR(set.status());
+  rec->AddHistory(Accepted(request.who, "stop", absl::StrCat("at ", Timecode::OfFrameCount(*set, options_.house_rate).ToString())));
+  return rec->info();
 }
 
 void Studio::DropArmedLogLocked() {

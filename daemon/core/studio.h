@@ -172,7 +172,8 @@ class Studio {
   // Until every device is ready, the armed take `id` is gone, or the timeout.
   absl::Status WaitUntilReady(const std::string& id, int timeout_ms);
   std::vector<DeviceStartRecord> WaitForDeviceStarts(const TakeInfo& take);
-  absl::StatusOr<TakeInfo> StopLocked(const StopRequest& request) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // Called with `lock` (on mu_) held; gives it up while the recorder sets the stop.
+  absl::StatusOr<TakeInfo> StopLocked(const StopRequest& request, std::unique_lock<std::mutex>& lock);
   // Sleeps on the studio's clock until `deadline` or shutdown; false once shutting down.
   bool Pause(MonoNs deadline);
   std::shared_ptr<TakeRecorder> FindRecorder(const std::string& id) const;

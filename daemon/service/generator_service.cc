@@ -3,6 +3,7 @@
 #include <filesystem>
 
 #include "absl/strings/str_cat.h"
+#include "daemon/core/manifest.h"
 #include "daemon/service/access_check.h"
 #include "daemon/service/studio_service.h"
 #include "duet/base/file.h"
@@ -35,9 +36,21 @@ grpc::Status GeneratorService::Generate(grpc::ServerContext* ctx, const v1::Gene
       !a.ok()) {
     return a;
   }
-  spdlog::info("{}: preview of {}{}", Describe(caller, ctx), req->take_id(), replaces ? " (replacing the one there)" : "");
   auto job = worker_->Enqueue(req->take_id(), req->regenerate(), req->seed(), req->body_steps(), req->face_steps());
-  if (!job.ok()) return ToGrpcStatus(job.status());
+  if (!job.ok()) {
+    spdlog::info("{}: preview of {} refused: {}", Describe(caller, ctx), req->take_id(), std::string(job.status().message()));
+    return ToGrpcStatus(job.status());
+  }
+  spdlog::info("{}: preview of {}{}", Describe(caller, ctx), req->take_id(), replaces ? " (replacing the one there)" : "");
+  // The take's own history says who asked for its preview.
+  const CommandRecord entry{UtcAt(studio_->clock()->UtcNs()), caller.who, "preview",
+                            absl::StrCat(replaces ? "regenerate over the existing one" : req->regenerate() ? "regenerate" : "new",
+                                         req->seed() != 0 ? absl::StrCat(", seed ", req->seed()) : "")};
+  if (!job->take_dir.empty()) {
+    if (absl::Status s = AppendTakeHistory(job->take_dir, entry); !s.ok()) {
+      spdlog::warn("take {}: history: {}", req->take_id(), std::string(s.message()));
+    }
+  }
   ToProto(*job, resp);
   return grpc::Status::OK;
 }

@@ -117,6 +117,7 @@ void PhoneTakes::WaitForStopFrame(const TakeInfo& take) {
       if (events_->closed()) return;
       continue;
     }
+    if (e->type != StudioEvent::Type::kTakeChanged) continue;  // the only events the watcher acts on
     deferred_.push_back(*e);  // handled once the stop is sent
     // A take that ended before its stop frame (aborted, failed) stops its phones now.
     if (e->type == StudioEvent::Type::kTakeChanged && e->take.id == take.id &&
@@ -307,6 +308,7 @@ void PhoneTakes::FetchInto(PhoneDevice* phone, const TakeInfo& take, PhoneRecord
 absl::Status PhoneTakes::SaveRecords(const std::string& dir, const std::vector<PhoneRecord>& records,
                                      const CommandRecord* command) {
   std::lock_guard<std::mutex> lock(mu_);
+  std::lock_guard<std::mutex> edit(ManifestEditMutex());
   auto m = ReadManifest(dir);
   if (!m.ok()) return m.status();
   for (const PhoneRecord& r : records) {

@@ -92,7 +92,7 @@ class PhoneTakes {
   std::vector<PhoneDevice*> phones_;
   std::shared_ptr<EventBus::Subscription> events_;
   std::thread watcher_;
-  std::deque<StudioEvent> deferred_;  // the watcher's own
+  std::deque<StudioEvent> deferred_;  // the watcher's own: take changes only, a handful per take
   mutable std::mutex mu_;  // takes_, settled_ and take.json rewrites
   std::map<std::string, PhoneTake> takes_;
   std::set<std::string> settled_;  // takes that ended, their records written

@@ -2,13 +2,16 @@
 // default model, while the next take is armed, started and recorded during the generation
 // without losing a frame or a sample.
 
+#include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 
 #include <filesystem>
 
+#include "absl/strings/str_cat.h"
 #include "daemon/core/manifest.h"
 #include "daemon/core/verify.h"
 #include "daemon/preview/preview_worker.h"
+#include "daemon/service/server.h"
 #include "generator/data/dataset.h"
 #include "generator/loader.h"
 #include "tests/support/sim_studio.h"
@@ -84,7 +87,35 @@ TEST(PreviewTest, FinishedTakeGetsAPreviewWhileTheNextTakeRecords) {
 
   // Asking again is refused while a preview exists, and a regenerate can be cancelled.
   EXPECT_EQ(previews.Enqueue(first->id, false).status().code(), absl::StatusCode::kAlreadyExists);
-  ASSERT_TRUE(previews.Enqueue(first->id, true).ok());
+  {
+    // Through the API, regenerating over a preview is an admin's call, and the take says who.
+    const std::string tokens = dir.path() + "/tokens";
+    auto op = MakeToken(Role::kOperator, "op");
+    auto boss = MakeToken(Role::kAdmin, "boss");
+    ASSERT_TRUE(AppendTokenLine(tokens, op->line).ok() && AppendTokenLine(tokens, boss->line).ok());
+    ServerSecurity sec;
+    sec.access = AccessPolicy::FromTokenFile(tokens).value();
+    auto server = StudioServer::Start(studio.get(), "127.0.0.1:0", &previews, sec);
+    ASSERT_TRUE(server.ok()) << server.status();
+    auto stub = v1::Generator::NewStub(
+        grpc::CreateChannel(absl::StrCat("127.0.0.1:", (*server)->port()), grpc::InsecureChannelCredentials()));
+    v1::GenerateRequest r;
+    r.set_take_id(first->id);
+    r.set_regenerate(true);
+    v1::PreviewJob job;
+    for (const auto& [token, code] : {std::pair{op->token, grpc::StatusCode::PERMISSION_DENIED}, std::pair{boss->token, grpc::StatusCode::OK}}) {
+      grpc::ClientContext ctx;
+      ctx.AddMetadata("authorization", "Bearer " + token);
+      grpc::Status st = stub->Generate(&ctx, r, &job);
+      EXPECT_EQ(st.error_code(), code) << st.error_message();
+    }
+    const TakeManifest m = ReadManifest(done->path).value();
+    ASSERT_FALSE(m.history.empty());
+    EXPECT_EQ(m.history.back().command, "preview");
+    EXPECT_EQ(m.history.back().who, "boss");
+    EXPECT_NE(m.history.back().detail.find("over the existing"), std::string::npos) << m.history.back().detail;
+    (*server)->Shutdown(0);
+  }
   ASSERT_TRUE(previews.Cancel(first->id).ok());
   auto cancelled = previews.WaitForJob(first->id, 60000);
   ASSERT_TRUE(cancelled.has_value());
