@@ -81,6 +81,9 @@ void SetGeneratorThreads(int threads);
 // or the export/actions.csv layout); frames follow the audio (the longer one).
 absl::StatusOr<Example> InputsFromAudio(const std::string& wav_a, const std::string& wav_b,
                                         const std::string& actions_csv, int text_dims);
+// The same from one two-channel recording: actor A on the left, B on the right. INVALID_ARGUMENT
+// for another channel count.
+absl::StatusOr<Example> InputsFromStereo(const std::string& wav, const std::string& actions_csv, int text_dims);
 
 struct TrainOptions {
   std::string model = "body";   // "body", "body-solo" (no partner inputs) or "face"

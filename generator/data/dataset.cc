@@ -13,12 +13,16 @@
 #include "duet/base/arkit.h"
 #include "duet/base/file.h"
 #include "duet/base/status_macros.h"
+#include "duet/base/timecode.h"
 #include "generator/features/mel.h"
 #include "generator/motion/studio_skeleton.h"
 #include "nlohmann/json.hpp"
 
 namespace duet::gen {
 namespace {
+
+// The model's frame rate: every input is brought to it.
+constexpr double kModelFps = 30;
 
 namespace fs = std::filesystem;
 using motion::Vec3;
@@ -35,6 +39,19 @@ int HeadJoint(const motion::Skeleton& s) {
 }
 
 // Mel frames matched to the motion's frame count: extra frames dropped, missing ones silent.
+// Per-frame values at `from_fps` as `n` frames at the model's 30 fps, each the nearest.
+template <typename T>
+std::vector<T> NearestFrames(const std::vector<T>& v, double from_fps, int n) {
+  if (v.empty()) return v;
+  std::vector<T> out;
+  out.reserve(static_cast<size_t>(n));
+  for (int k = 0; k < n; ++k) {
+    const size_t i = static_cast<size_t>(std::llround(k * from_fps / kModelFps));
+    out.push_back(v[std::min(i, v.size() - 1)]);
+  }
+  return out;
+}
+
 absl::StatusOr<std::vector<std::vector<float>>> MelFor(const std::string& wav, int frames) {
   DUET_ASSIGN_OR_RETURN(auto mel, features::LogMelFromWav(wav));
   const std::vector<float> silence(kMelBands, static_cast<float>(std::log(features::MelConfig{}.floor)));
@@ -99,8 +116,9 @@ absl::Status LoadInteractFolder(const fs::path& root, const LoadOptions& options
       ActorTrack& a = e.actors[static_cast<size_t>(i)];
       const std::string& stem = members[static_cast<size_t>(i)].second;
       a.name = members[static_cast<size_t>(i)].first;
-      DUET_ASSIGN_OR_RETURN(motion::Bvh bvh, motion::ReadBvhFile((root / "bvhs" / (stem + ".bvh")).string()));
-      if (std::abs(bvh.frame_time - 1.0 / 30) > 1e-4) return absl::InvalidArgumentError(absl::StrCat(stem, ".bvh: not 30 fps"));
+      DUET_ASSIGN_OR_RETURN(motion::Bvh read, motion::ReadBvhFile((root / "bvhs" / (stem + ".bvh")).string()));
+      // Any frame time: resampled to the model's 30 fps (slerp on rotations, linear on positions).
+      DUET_ASSIGN_OR_RETURN(motion::Bvh bvh, motion::ResampleBvh(read, 1.0 / kModelFps));
       if (i == 0) {
         e.skeleton = bvh.skeleton;
         e.frames = static_cast<int>(bvh.frames.size());
@@ -292,24 +310,34 @@ absl::StatusOr<Example> LoadBundle(const std::string& dir, const LoadOptions& op
   }
   Example e;
   e.name = dir;
-  e.frames = scen.value("frames", 0);
+  // export/ is at the take's house rate; the model runs at 30 fps: a 25, 29.97 or 60 fps take is
+  // conformed (the motion resampled, per-frame labels and faces by the nearest frame).
+  const auto house = FrameRate::Parse(scen.value("house_rate", "30"));
+  if (!house.ok()) return absl::InvalidArgumentError(absl::StrCat(dir, "/export/scenario.json: house_rate: ", house.status().message()));
+  const double fps = house->fps();
+  const int house_frames = scen.value("frames", 0);
+  e.frames = house_frames <= 0 ? 0 : static_cast<int>(std::floor((house_frames - 1) * kModelFps / fps + 1e-9)) + 1;
   for (size_t i = 0; i < 2; ++i) {
     ActorTrack& a = e.actors[i];
     a.name = scen["actors"][i].get<std::string>();
     const std::string base = dir + "/export/" + a.name;
-    DUET_ASSIGN_OR_RETURN(motion::Bvh bvh, motion::ReadBvhFile(base + ".bvh"));
+    DUET_ASSIGN_OR_RETURN(motion::Bvh read, motion::ReadBvhFile(base + ".bvh"));
+    DUET_ASSIGN_OR_RETURN(motion::Bvh bvh, motion::ResampleBvh(read, 1.0 / kModelFps));
     if (i == 0) e.skeleton = bvh.skeleton;
     e.frames = std::min<int>(e.frames, static_cast<int>(bvh.frames.size()));
     a.bvh = std::move(bvh.frames);
     DUET_ASSIGN_OR_RETURN(a.mel, MelFor(base + ".wav", e.frames));
     if (fs::exists(base + "_face.csv")) {
-      DUET_ASSIGN_OR_RETURN(a.face, ReadLiveLinkCsv(base + "_face.csv"));
+      DUET_ASSIGN_OR_RETURN(auto face, ReadLiveLinkCsv(base + "_face.csv"));
+      a.face = NearestFrames(face, fps, e.frames);
     }
     if (fs::exists(dir + "/export/actions.csv")) {
-      DUET_ASSIGN_OR_RETURN(a.action, ReadActionsCsv(dir + "/export/actions.csv", a.name));
+      DUET_ASSIGN_OR_RETURN(auto action, ReadActionsCsv(dir + "/export/actions.csv", a.name));
+      a.action = NearestFrames(action, fps, e.frames);
     }
     if (fs::exists(base + "_text.csv")) {
-      DUET_ASSIGN_OR_RETURN(a.text, ReadTextSidecar(base + "_text.csv", e.frames, options.text_dims));
+      DUET_ASSIGN_OR_RETURN(auto text, ReadTextSidecar(base + "_text.csv", house_frames, options.text_dims));
+      a.text = NearestFrames(text, fps, e.frames);
     }
   }
   for (ActorTrack& a : e.actors) a.mel.resize(static_cast<size_t>(e.frames));

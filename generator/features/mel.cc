@@ -1,14 +1,13 @@
 #include "generator/features/mel.h"
 
-#include <sndfile.h>
-
 #include <algorithm>
-
 #include <cmath>
 #include <complex>
 #include <numbers>
 
 #include "absl/strings/str_cat.h"
+#include "duet/base/status_macros.h"
+#include "generator/features/audio_io.h"
 
 namespace duet::features {
 namespace {
@@ -84,9 +83,19 @@ std::vector<std::vector<double>> MelFilters(int sample_rate, const MelConfig& c)
   return w;
 }
 
-absl::StatusOr<std::vector<std::vector<float>>> LogMel(const std::vector<float>& x, int sample_rate,
+absl::StatusOr<std::vector<std::vector<float>>> LogMel(const std::vector<float>& input, int input_rate,
                                                        const MelConfig& c) {
-  if (sample_rate <= 0 || c.fps <= 0) return absl::InvalidArgumentError("sample rate and fps must be positive");
+  if (input_rate <= 0 || c.fps <= 0) return absl::InvalidArgumentError("sample rate and fps must be positive");
+  // Every input at the one analysis rate: n_fft is then the same 43 ms window whatever the file.
+  std::vector<float> resampled;
+  const std::vector<float>* in = &input;
+  int sample_rate = input_rate;
+  if (c.analysis_rate > 0 && input_rate != c.analysis_rate) {
+    DUET_ASSIGN_OR_RETURN(resampled, Resample(input, input_rate, c.analysis_rate));
+    in = &resampled;
+    sample_rate = c.analysis_rate;
+  }
+  const std::vector<float>& x = *in;
   if (c.n_fft < 16 || (c.n_fft & (c.n_fft - 1)) != 0) return absl::InvalidArgumentError("n_fft must be a power of two");
   if (c.fmax_hz > sample_rate / 2.0 + 1e-9) {
     return absl::InvalidArgumentError(absl::StrCat("fmax ", c.fmax_hz, " Hz is above Nyquist at ", sample_rate, " Hz"));
@@ -118,20 +127,9 @@ absl::StatusOr<std::vector<std::vector<float>>> LogMel(const std::vector<float>&
 }
 
 absl::StatusOr<std::vector<std::vector<float>>> LogMelFromWav(const std::string& path, const MelConfig& c) {
-  SF_INFO info{};
-  SNDFILE* sf = sf_open(path.c_str(), SFM_READ, &info);
-  if (sf == nullptr) return absl::NotFoundError(absl::StrCat("cannot read ", path, ": ", sf_strerror(nullptr)));
-  std::vector<float> inter(static_cast<size_t>(info.frames * info.channels));
-  const sf_count_t got = sf_readf_float(sf, inter.data(), info.frames);
-  sf_close(sf);
-  if (got != info.frames) return absl::DataLossError(absl::StrCat(path, ": short read"));
-  std::vector<float> mono(static_cast<size_t>(info.frames));
-  for (sf_count_t i = 0; i < info.frames; ++i) {
-    double s = 0;
-    for (int ch = 0; ch < info.channels; ++ch) s += inter[static_cast<size_t>(i * info.channels + ch)];
-    mono[static_cast<size_t>(i)] = static_cast<float>(s / info.channels);
-  }
-  return LogMel(mono, info.samplerate, c);
+  DUET_ASSIGN_OR_RETURN(const Audio audio, ReadAudio(path));
+  DUET_ASSIGN_OR_RETURN(const std::vector<float> mono, Mixdown(audio));
+  return LogMel(mono, audio.sample_rate, c);
 }
 
 }  // namespace duet::features

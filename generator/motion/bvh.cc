@@ -1,5 +1,6 @@
 #include "generator/motion/bvh.h"
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <functional>
@@ -281,6 +282,43 @@ std::vector<Vec3> ForwardKinematics(const Skeleton& s, const Pose& pose) {
     }
   }
   return global_pos;
+}
+
+absl::StatusOr<Bvh> ResampleBvh(const Bvh& in, double frame_time) {
+  if (!(frame_time > 0) || !(in.frame_time > 0)) {
+    return absl::InvalidArgumentError(absl::StrCat("BVH frame times must be positive (", in.frame_time, " to ", frame_time, ")"));
+  }
+  Bvh out;
+  out.skeleton = in.skeleton;
+  out.frame_time = frame_time;
+  if (std::abs(in.frame_time - frame_time) < 1e-9 || in.frames.size() < 2) {
+    out.frames = in.frames;
+    return out;
+  }
+  const Skeleton& sk = in.skeleton;
+  std::vector<Pose> poses;
+  poses.reserve(in.frames.size());
+  for (const auto& f : in.frames) poses.push_back(PoseFromFrame(sk, f));
+  const double duration = static_cast<double>(in.frames.size() - 1) * in.frame_time;
+  const int64_t n = static_cast<int64_t>(std::floor(duration / frame_time + 1e-9)) + 1;
+  out.frames.reserve(static_cast<size_t>(n));
+  for (int64_t k = 0; k < n; ++k) {
+    const double s = static_cast<double>(k) * frame_time / in.frame_time;
+    const size_t i0 = std::min(static_cast<size_t>(std::floor(s + 1e-9)), in.frames.size() - 2);
+    const double u = std::clamp(s - static_cast<double>(i0), 0.0, 1.0);
+    const Pose& a = poses[i0];
+    const Pose& b = poses[i0 + 1];
+    Pose p;
+    p.rotation.resize(sk.joints.size());
+    p.translation.resize(sk.joints.size());
+    for (size_t j = 0; j < sk.joints.size(); ++j) {
+      const Vec3 w = LogMap(Transpose(a.rotation[j]) * b.rotation[j]);
+      p.rotation[j] = a.rotation[j] * ExpMap(Vec3{w[0] * u, w[1] * u, w[2] * u});
+      for (int c = 0; c < 3; ++c) p.translation[j][c] = a.translation[j][c] * (1 - u) + b.translation[j][c] * u;
+    }
+    out.frames.push_back(FrameFromPose(sk, p, out.frames.empty() ? nullptr : &out.frames.back()));
+  }
+  return out;
 }
 
 }  // namespace duet::motion

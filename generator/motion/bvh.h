@@ -46,6 +46,12 @@ absl::StatusOr<Bvh> ReadBvhFile(const std::string& path);
 // Writes with enough digits that parsing it back returns the same doubles to 1e-9.
 std::string WriteBvh(const Bvh& bvh);
 
+// `in` at another frame time: frame k is at k * frame_time, rotations slerped (along the
+// geodesic between the two nearest frames' joint rotations), positions linear; the last output
+// frame is the last at or before the input's end. INVALID_ARGUMENT for a frame time that is not
+// positive.
+absl::StatusOr<Bvh> ResampleBvh(const Bvh& in, double frame_time);
+
 // One frame as joint-local transforms.
 struct Pose {
   std::vector<Mat3> rotation;          // parent-relative rotation of each joint

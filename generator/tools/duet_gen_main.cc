@@ -1,6 +1,6 @@
 // duet_gen: the generator's command line (./duet train | generate | eval | bench generate).
 //   duet_gen train body|body-solo|face --data DIR... --out FILE [--steps N] [--resume] ...
-//   duet_gen generate --audio-a A.wav --audio-b B.wav [--actions FILE] --out DIR [--seed N]
+//   duet_gen generate (--audio-a A.wav --audio-b B.wav | --stereo AB.wav) [--actions FILE] --out DIR [--seed N]
 //   duet_gen eval --data HELDOUT --reference TRAIN [--model-dir DIR]
 //   duet_gen bench [--seconds 60]
 
@@ -144,10 +144,13 @@ int main(int argc, char** argv) {
     c->add_option("--window", gen_options.window, "frames per window")->capture_default_str();
     c->add_option("--overlap", gen_options.overlap, "frames each window in-paints from the last")->capture_default_str();
   };
-  std::string audio_a, audio_b, actions, out_dir;
+  std::string audio_a, audio_b, stereo, actions, out_dir;
   CLI::App* g = app.add_subcommand("generate", "both actors' body and face from their audio, any length");
-  g->add_option("--audio-a", audio_a, "actor A's WAV")->required();
-  g->add_option("--audio-b", audio_b, "actor B's WAV")->required();
+  auto* opt_a = g->add_option("--audio-a", audio_a, "actor A's WAV (any rate and channel count)");
+  auto* opt_b = g->add_option("--audio-b", audio_b, "actor B's WAV");
+  auto* opt_stereo = g->add_option("--stereo", stereo, "one two-channel recording instead: actor A left, B right");
+  opt_a->needs(opt_b)->excludes(opt_stereo);
+  opt_b->needs(opt_a)->excludes(opt_stereo);
   g->add_option("--actions", actions, "per-frame SIT/WALK/STAND CSV (columns A and B, as export/actions.csv)");
   g->add_option("--out", out_dir, "folder for A.bvh, B.bvh, *_face.csv, preview.png, generation.json")->required();
   add_model_options(g);
@@ -177,7 +180,12 @@ int main(int argc, char** argv) {
   if (g->parsed()) {
     auto generator = duet::gen::Generator::Load(body_model, face_model);
     if (!generator.ok()) return Fail(generator.status());
-    auto input = duet::gen::InputsFromAudio(audio_a, audio_b, actions, 8);
+    if (stereo.empty() && audio_a.empty()) {
+      std::fprintf(stderr, "duet_gen generate: give --audio-a and --audio-b, or --stereo\n");
+      return 2;
+    }
+    auto input = stereo.empty() ? duet::gen::InputsFromAudio(audio_a, audio_b, actions, 8)
+                                : duet::gen::InputsFromStereo(stereo, actions, 8);
     if (!input.ok()) return Fail(input.status());
     int last = -1;
     gen_options.progress = [&last](double f, const std::string& stage) {
@@ -196,7 +204,7 @@ int main(int argc, char** argv) {
                                  {"seed", gen_options.seed}, {"body_steps", gen_options.body_steps},
                                  {"face_steps", gen_options.face_steps}, {"eta", gen_options.eta},
                                  {"window", gen_options.window}, {"overlap", gen_options.overlap},
-                                 {"audio", {audio_a, audio_b}}};
+                                 {"audio", stereo.empty() ? nlohmann::json{audio_a, audio_b} : nlohmann::json{stereo}}};
     auto files = duet::gen::WritePreview(out_dir, *result, *input, 0, duet::FrameRate(), generation);
     if (!files.ok()) return Fail(files.status());
     std::printf("%lld frames in %.1f s (body %.1f s, %lld calls; face %.1f s, %lld calls)\n",

@@ -9,6 +9,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "duet/base/status_macros.h"
+#include "generator/features/audio_io.h"
 #include "generator/features/mel.h"
 #include "generator/motion/representation.h"
 #include "generator/torch/common.h"
@@ -274,14 +275,16 @@ absl::StatusOr<std::unique_ptr<Generator>> Generator::Load(const std::string& bo
   return std::unique_ptr<Generator>(std::move(g));
 }
 
-absl::StatusOr<Example> InputsFromAudio(const std::string& wav_a, const std::string& wav_b, const std::string& actions_csv,
-                                        int text_dims) {
+namespace {
+
+// Generation inputs from each actor's log-mel: frames follow the longer one.
+absl::StatusOr<Example> InputsFromMels(std::string name, std::array<std::vector<std::vector<float>>, 2> mels,
+                                       const std::string& actions_csv, int text_dims) {
   Example e;
-  e.name = wav_a;
-  const std::array<std::string, 2> wavs = {wav_a, wav_b};
+  e.name = std::move(name);
   for (size_t i = 0; i < 2; ++i) {
     e.actors[i].name = i == 0 ? "A" : "B";
-    DUET_ASSIGN_OR_RETURN(e.actors[i].mel, features::LogMelFromWav(wavs[i]));
+    e.actors[i].mel = std::move(mels[i]);
     e.frames = std::max(e.frames, static_cast<int>(e.actors[i].mel.size()));
   }
   const std::vector<float> silence(kMelBands, static_cast<float>(std::log(features::MelConfig{}.floor)));
@@ -294,6 +297,29 @@ absl::StatusOr<Example> InputsFromAudio(const std::string& wav_a, const std::str
     a.action.resize(static_cast<size_t>(e.frames), motion::Action::kStand);
   }
   return e;
+}
+
+}  // namespace
+
+absl::StatusOr<Example> InputsFromAudio(const std::string& wav_a, const std::string& wav_b, const std::string& actions_csv,
+                                        int text_dims) {
+  std::array<std::vector<std::vector<float>>, 2> mels;
+  DUET_ASSIGN_OR_RETURN(mels[0], features::LogMelFromWav(wav_a));
+  DUET_ASSIGN_OR_RETURN(mels[1], features::LogMelFromWav(wav_b));
+  return InputsFromMels(wav_a, std::move(mels), actions_csv, text_dims);
+}
+
+absl::StatusOr<Example> InputsFromStereo(const std::string& wav, const std::string& actions_csv, int text_dims) {
+  DUET_ASSIGN_OR_RETURN(const features::Audio audio, features::ReadAudio(wav));
+  if (audio.channels.size() != 2) {
+    return absl::InvalidArgumentError(absl::StrCat(wav, " has ", audio.channels.size(),
+                                                   " channels: --stereo takes actor A on the left and B on the right"));
+  }
+  std::array<std::vector<std::vector<float>>, 2> mels;
+  for (size_t i = 0; i < 2; ++i) {
+    DUET_ASSIGN_OR_RETURN(mels[i], features::LogMel(audio.channels[i], audio.sample_rate));
+  }
+  return InputsFromMels(wav, std::move(mels), actions_csv, text_dims);
 }
 
 }  // namespace duet::gen

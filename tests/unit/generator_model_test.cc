@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <numbers>
 
+#include "daemon/bundle/bwf.h"
 #include "generator/data/dataset.h"
 #include "generator/data/pose_vector.h"
 #include "generator/generator.h"
@@ -55,6 +56,68 @@ TEST(GeneratorDataTest, BundleAndInteractLayoutsLoadTheSameTake) {
     EXPECT_EQ(i.actors[a].face[0].size(), 52u);  // 51 columns, TongueOut appended as 0
     EXPECT_EQ(b.actors[a].text[0], std::vector<float>(8, 0.0f));  // no sidecar: zeros
   }
+}
+
+// A take recorded at 60 fps is conformed to the model's 30 on load: half the frames, each the
+// motion, face and label of the 60 fps frame at the same time.
+TEST(GeneratorDataTest, ATakeAt60FpsIsConformedToTheModels30) {
+  TempDir dir;
+  const auto take = duet::testing::MakeSyntheticTake(300);
+  const std::string bundle_dir = dir.File("roots/day/take_001");
+  duet::testing::WriteSyntheticBundle(bundle_dir, take);
+  // The same frames, told as a 60 fps take.
+  auto retime = [](const std::string& path, const std::string& from, const std::string& to) {
+    std::string text = ReadFileToString(path).value();
+    const size_t at = text.find(from);
+    ASSERT_NE(at, std::string::npos) << path;
+    text.replace(at, text.find('\n', at) - at, to);
+    ASSERT_TRUE(WriteFileAtomically(path, text).ok());
+  };
+  retime(bundle_dir + "/export/scenario.json", "\"house_rate\": \"30\"", "\"house_rate\": \"60\", \"start_timecode\": \"01:00:00:00\"}");
+  for (const char* actor : {"A", "B"}) retime(bundle_dir + "/export/" + actor + ".bvh", "Frame Time:", "Frame Time: 0.016666666666666666");
+  auto loaded = LoadExamples({dir.File("roots")}, {});
+  ASSERT_TRUE(loaded.ok()) << loaded.status();
+  const Example& e = (*loaded)[0];
+  ASSERT_EQ(e.frames, 150);  // frames 0..299 at 60 fps span 299/60 s: 0..149 at 30
+  for (size_t a = 0; a < 2; ++a) {
+    ASSERT_EQ(e.actors[a].bvh.size(), 150u);
+    ASSERT_EQ(e.actors[a].face.size(), 150u);
+    for (size_t t = 0; t < 150; t += 13) {
+      for (size_t c : {size_t{0}, size_t{1}, size_t{2}, size_t{5}}) EXPECT_NEAR(e.actors[a].bvh[t][c], take.bvh[a][2 * t][c], 1e-4) << t;
+      EXPECT_NEAR(e.actors[a].face[t][24], take.face[a][2 * t][24], 1e-5);
+    }
+  }
+}
+
+// `duet generate --stereo`: one two-channel recording, A left and B right, gives the inputs the
+// two mono files give; another channel count is refused by name.
+TEST(GeneratorDataTest, AStereoRecordingIsActorALeftAndBRight) {
+  TempDir dir;
+  const auto take = duet::testing::MakeSyntheticTake(90);
+  const auto& a = take.audio[0];
+  const auto& b = take.audio[1];
+  std::vector<int32_t> both;
+  for (size_t i = 0; i < a.size(); ++i) {
+    both.push_back(a[i]);
+    both.push_back(b[i]);
+  }
+  ASSERT_TRUE(WriteWav(dir.File("a.wav"), take.sample_rate, 1, a, nullptr).ok());
+  ASSERT_TRUE(WriteWav(dir.File("b.wav"), take.sample_rate, 1, b, nullptr).ok());
+  ASSERT_TRUE(WriteWav(dir.File("ab.wav"), take.sample_rate, 2, both, nullptr).ok());
+  auto mono = InputsFromAudio(dir.File("a.wav"), dir.File("b.wav"), "", 8);
+  auto stereo = InputsFromStereo(dir.File("ab.wav"), "", 8);
+  ASSERT_TRUE(mono.ok() && stereo.ok()) << stereo.status();
+  ASSERT_EQ(stereo->frames, mono->frames);
+  for (size_t i = 0; i < 2; ++i) {
+    for (size_t t = 0; t < static_cast<size_t>(mono->frames); t += 7) {
+      for (size_t k = 0; k < 27; ++k) EXPECT_NEAR(stereo->actors[i].mel[t][k], mono->actors[i].mel[t][k], 1e-5);
+    }
+  }
+  // The two actors' mels differ (A speaks first): the channels were not mixed.
+  EXPECT_GT(std::abs(stereo->actors[0].mel[15][5] - stereo->actors[1].mel[15][5]), 0.1);
+  auto refused = InputsFromStereo(dir.File("a.wav"), "", 8);
+  EXPECT_EQ(refused.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(refused.status().message().find("1 channels"), std::string::npos) << refused.status();
 }
 
 TEST(GeneratorDataTest, TextSidecarIsReadAndCheckedAgainstTheModelsWidth) {

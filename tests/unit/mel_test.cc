@@ -1,4 +1,5 @@
 #include "generator/features/mel.h"
+#include "generator/features/audio_io.h"
 
 #include <gtest/gtest.h>
 
@@ -27,7 +28,10 @@ TEST(MelTest, FrameCountIsCeilOfLengthOverHop) {
     }
   }
   EXPECT_TRUE(LogMel({}, 48000).value().empty());
-  EXPECT_FALSE(LogMel(std::vector<float>(100), 8000).ok());  // fmax 8 kHz above Nyquist
+  // Resampled to the analysis rate first, an 8 kHz file is fine; computed at its own rate, fmax
+  // 8 kHz would lie above its Nyquist.
+  EXPECT_TRUE(LogMel(std::vector<float>(100), 8000).ok());
+  EXPECT_FALSE(LogMel(std::vector<float>(100), 8000, {.analysis_rate = 0}).ok());
 }
 
 TEST(MelTest, SilenceGivesTheFloor) {
@@ -68,6 +72,65 @@ TEST(MelTest, PureToneLandsInItsBandAtItsLevel) {
   const double p0 = std::pow(amp * n_fft / 4, 2), p1 = std::pow(amp * n_fft / 8, 2);
   const double want = weight(expected, hz) * p0 + (weight(expected, hz - df) + weight(expected, hz + df)) * p1;
   EXPECT_NEAR(mid[static_cast<size_t>(best)], std::log(want), 0.01);
+}
+
+// One signal recorded at 16, 44.1 and 48 kHz gives the same features: each is resampled to 48 kHz
+// before the mel. Before, n_fft 2048 was 128 ms at 16 kHz and 43 ms at 48 kHz.
+TEST(MelTest, FeaturesDoNotDependOnTheFilesRate) {
+  // Speech-like: partials from 150 Hz to 6 kHz under a 4 Hz syllable envelope and a pitch glide.
+  auto signal = [](int fs) {
+    std::vector<float> x(static_cast<size_t>(fs) * 3);
+    for (size_t i = 0; i < x.size(); ++i) {
+      const double t = static_cast<double>(i) / fs;
+      // f0(t) = 150 + 40 sin(pi t): the phase is its integral.
+      const double phase = 2 * M_PI * (150 * t - 40 / M_PI * std::cos(M_PI * t));
+      const double env = 0.5 + 0.5 * std::sin(2 * M_PI * 4 * t);
+      double v = 0;
+      for (int k = 1; k <= 31; ++k) v += std::sin(k * phase) / k;  // harmonics up to 5.9 kHz
+      x[i] = static_cast<float>(0.2 * env * v);
+    }
+    return x;
+  };
+  const auto reference = LogMel(signal(48000), 48000).value();
+  for (int fs : {16000, 44100, 48000, 22050}) {
+    const auto f = LogMel(signal(fs), fs).value();
+    ASSERT_EQ(f.size(), reference.size()) << fs;
+    // Mel power, away from the ends (the resampler's and the reflect padding's edges).
+    double diff = 0, total = 0;
+    for (size_t t = 2; t + 2 < f.size(); ++t) {
+      for (size_t m = 0; m < f[t].size(); ++m) {
+        diff += std::abs(std::exp(f[t][m]) - std::exp(reference[t][m]));
+        total += std::exp(reference[t][m]);
+      }
+    }
+    EXPECT_LT(diff / total, 0.01) << fs << " Hz: " << 100 * diff / total << " % of the mel power differs";
+  }
+  // Computed at its own rate, the 16 kHz file's features were another thing altogether.
+  const auto native = LogMel(signal(16000), 16000, {.analysis_rate = 0}).value();
+  double diff = 0, total = 0;
+  for (size_t t = 2; t + 2 < native.size(); ++t) {
+    for (size_t m = 0; m < native[t].size(); ++m) {
+      diff += std::abs(std::exp(native[t][m]) - std::exp(reference[t][m]));
+      total += std::exp(reference[t][m]);
+    }
+  }
+  EXPECT_GT(diff / total, 0.05) << 100 * diff / total << " %";  // 9 % with this signal
+}
+
+TEST(MelTest, AResampledSignalKeepsItsLengthAndLevel) {
+  std::vector<float> x(16000);
+  for (size_t i = 0; i < x.size(); ++i) x[i] = static_cast<float>(0.5 * std::sin(2 * M_PI * 440 * static_cast<double>(i) / 16000));
+  const auto up = Resample(x, 16000, 48000).value();
+  ASSERT_EQ(up.size(), 48000u);
+  double peak = 0;
+  for (size_t i = 4800; i < 43200; ++i) peak = std::max(peak, std::abs(static_cast<double>(up[i])));
+  EXPECT_NEAR(peak, 0.5, 0.005);
+  // Aligned: no filter delay left in the output.
+  for (size_t i : {size_t{12000}, size_t{24003}, size_t{30001}}) {
+    EXPECT_NEAR(up[i], 0.5 * std::sin(2 * M_PI * 440 * static_cast<double>(i) / 48000), 0.01) << i;
+  }
+  EXPECT_EQ(Resample(x, 16000, 44100).value().size(), 44100u);
+  EXPECT_FALSE(Resample(x, 0, 48000).ok());
 }
 
 }  // namespace

@@ -77,6 +77,48 @@ TEST(BvhTest, ParsesTabsThreeChannelJointsAndAnyOrder) {
   EXPECT_NEAR(pos[1][2], 3, 1e-9);
 }
 
+// A 120 fps clip of smooth (1-2 Hz) motion resampled to 30 fps and back: every joint's world
+// position within 5 mm of where it was (linear interpolation of a 50 cm, 1 Hz sway sampled at
+// 30 fps is off by 50 (pi / 30)^2 / 2 = 2.7 mm at most); frame times and counts as said.
+TEST(BvhTest, ResamplingRoundTrips120To30To120) {
+  Bvh clip = ParseBvh(kSmallBvh).value();
+  clip.frame_time = 1.0 / 120;
+  clip.frames.clear();
+  for (int k = 0; k < 240; ++k) {
+    const double t = k / 120.0;
+    clip.frames.push_back({50 * std::sin(2 * M_PI * t), 90 + 5 * std::sin(2 * M_PI * 2 * t), 20 * t,
+                           30 * std::sin(2 * M_PI * t), 170 * t, 10 * std::cos(2 * M_PI * t),  // yaw through 180 degrees
+                           40 * std::sin(2 * M_PI * 1.5 * t), 20 * std::cos(2 * M_PI * t), 0});
+  }
+  auto at30 = ResampleBvh(clip, 1.0 / 30);
+  ASSERT_TRUE(at30.ok()) << at30.status();
+  EXPECT_EQ(at30->frames.size(), 60u);  // 239/120 s: frames 0..59 at 30 fps
+  EXPECT_DOUBLE_EQ(at30->frame_time, 1.0 / 30);
+  // Frames that fall on input frames are those frames.
+  for (size_t k : {size_t{0}, size_t{17}, size_t{59}}) {
+    const auto a = ForwardKinematics(clip.skeleton, PoseFromFrame(clip.skeleton, clip.frames[4 * k]));
+    const auto b = ForwardKinematics(at30->skeleton, PoseFromFrame(at30->skeleton, at30->frames[k]));
+    for (size_t j = 0; j < a.size(); ++j) {
+      for (int c = 0; c < 3; ++c) EXPECT_NEAR(a[j][c], b[j][c], 1e-6);
+    }
+  }
+  auto back = ResampleBvh(*at30, 1.0 / 120).value();
+  ASSERT_EQ(back.frames.size(), 237u);  // up to 59/30 s
+  double worst = 0, worst_root = 0;
+  for (size_t k = 0; k < back.frames.size(); ++k) {
+    const auto a = ForwardKinematics(clip.skeleton, PoseFromFrame(clip.skeleton, clip.frames[k]));
+    const auto b = ForwardKinematics(back.skeleton, PoseFromFrame(back.skeleton, back.frames[k]));
+    for (size_t j = 0; j < a.size(); ++j) {
+      const double d = std::hypot(a[j][0] - b[j][0], a[j][1] - b[j][1], a[j][2] - b[j][2]);
+      worst = std::max(worst, d);
+      if (j == 0) worst_root = std::max(worst_root, d);
+    }
+  }
+  EXPECT_LT(worst_root, 0.35) << "cm";
+  EXPECT_LT(worst, 0.5) << "cm";
+  EXPECT_FALSE(ResampleBvh(clip, 0).ok());
+}
+
 TEST(BvhTest, MalformedFilesNameTheLine) {
   for (const char* bad : {"", "HIERARCHY\nROOT a\n{\nOFFSET 0 0\n", "HIERARCHY\nROOT a\n{\nCHANNELS 1 Xposition\n}\nMOTION\nFrames: 1\nFrame Time: 0.1\n",
                           "HIERARCHY\nROOT a\n{\nCHANNELS 2 Xrotation Xrotation\n}\n"}) {
