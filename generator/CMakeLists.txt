@@ -6,6 +6,7 @@ add_library(duet_motion STATIC
   motion/bvh.cc
   motion/representation.cc
   motion/rotation.cc
+  motion/skeleton_map.cc
   motion/studio_skeleton.cc)
 target_include_directories(duet_motion PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(duet_motion PUBLIC duet_base)

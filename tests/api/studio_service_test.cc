@@ -249,7 +249,7 @@ TEST_F(StudioServiceTest, ReadinessRequestIdsAndFirstFramesOverTheApi) {
   {
     grpc::ClientContext ctx;
     v1::StopTakeRequest req;
-    req.set_after_seconds(1.0);
+    req.set_after_seconds(3.0);  // ahead of every writer after a start that waited for first frames
     req.set_request_id("ci-run-7/arm");  // an id already used for another command
     v1::Take t;
     EXPECT_EQ(stub_->StopTake(&ctx, req, &t).error_code(), grpc::StatusCode::INVALID_ARGUMENT);

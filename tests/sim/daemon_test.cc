@@ -125,7 +125,10 @@ TEST_F(DaemonTest, ConsoleRollsWhenReadyAndRepeatsAreAnswered) {
   }
   EXPECT_NE(start.output.find("on the start frame"), std::string::npos) << start.output;
   EXPECT_EQ(Ctl("take start --request-id job-2").output, start.output);
-  auto stop = Ctl("take stop --after 1 --request-id job-3");
+  // The start answers once every device's first frame is known (up to the device timeout and a
+  // second past the start frame): a stop 5 s in is still ahead of every writer. A stop a writer
+  // has already passed would be refused (SimStopTest).
+  auto stop = Ctl("take stop --after 5 --request-id job-3");
   ASSERT_EQ(stop.exit_code, 0) << stop.output;
   auto m = ReadManifest(OnlyTakeDir());
   ASSERT_TRUE(m.ok());

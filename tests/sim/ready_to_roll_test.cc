@@ -70,7 +70,7 @@ TEST(ReadyToRollTest, AStartWhenReadyWaitsForAnUnpluggedRigAndEveryDeviceBeginsO
     EXPECT_EQ(d.late_frames, 0) << d.device_id;
     for (const StreamStartRecord& s : d.streams) EXPECT_EQ(s.late_frames, 0) << s.stream;
   }
-  ASSERT_TRUE(studio->StopTake({.after_seconds = 1.0}).ok());
+  ASSERT_TRUE(studio->StopTake({.after_seconds = 3.0}).ok());
   const TakeInfo done = studio->WaitForTake(take->id, 30000).value();
   ASSERT_EQ(done.state, TakeState::kComplete) << done.failure;
   const TakeManifest m = ReadManifest(done.path).value();
@@ -111,7 +111,7 @@ TEST(ReadyToRollTest, ARigThatComesInLateIsNamedWithItsActualFirstFrame) {
   EXPECT_EQ(b->first_frame, start + b->late_frames);
   for (const StreamStartRecord& s : b->streams) EXPECT_NEAR(static_cast<double>(s.late_frames), kLate, 1.0) << s.stream;
 
-  ASSERT_TRUE(studio->StopTake({.after_seconds = 1.0}).ok());
+  ASSERT_TRUE(studio->StopTake({.after_seconds = 3.0}).ok());
   const TakeInfo done = studio->WaitForTake(take->id, 30000).value();
   ASSERT_EQ(done.state, TakeState::kComplete) << done.failure;
   const TakeManifest m = ReadManifest(done.path).value();

@@ -2,10 +2,15 @@
 
 #include <cmath>
 #include <filesystem>
+#include <map>
 #include <random>
 
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
 #include "generator/motion/bvh.h"
 #include "generator/motion/representation.h"
+#include "generator/motion/skeleton_map.h"
+#include "generator/motion/studio_skeleton.h"
 
 namespace duet::motion {
 namespace {
@@ -117,6 +122,130 @@ TEST(BvhTest, ResamplingRoundTrips120To30To120) {
   EXPECT_LT(worst_root, 0.35) << "cm";
   EXPECT_LT(worst, 0.5) << "cm";
   EXPECT_FALSE(ResampleBvh(clip, 0).ok());
+}
+
+// A small humanoid written with a convention's joint names, its offsets in cm times `scale`, Y up
+// (or Z up when `z_up`), under an extra static root joint when `static_root` names one.
+std::string Humanoid(const std::map<std::string, std::string>& n, double scale = 1, bool z_up = false,
+                     const std::string& static_root = "") {
+  auto off = [&](double x, double y, double z) {
+    return absl::StrCat("OFFSET ", x * scale, " ", (z_up ? -z : y) * scale, " ", (z_up ? y : z) * scale);
+  };
+  std::string t = "HIERARCHY\n";
+  if (!static_root.empty()) t += "ROOT " + static_root + "\n{\n" + off(0, 0, 0) + "\nCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\nJOINT ";
+  else t += "ROOT ";
+  t += n.at("hips") + "\n{\n" + off(0, 95, 0) + "\nCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n";
+  t += "JOINT " + n.at("spine") + "\n{\n" + off(0, 30, 0) + "\nCHANNELS 3 Zrotation Xrotation Yrotation\n";
+  t += "JOINT " + n.at("head") + "\n{\n" + off(0, 35, 0) + "\nCHANNELS 3 Zrotation Xrotation Yrotation\nEnd Site\n{\n" + off(0, 15, 0) + "\n}\n}\n";
+  for (const char* side : {"left", "right"}) {
+    const double x = std::string(side) == "left" ? 1 : -1;
+    t += "JOINT " + n.at(std::string(side) + "_arm") + "\n{\n" + off(15 * x, 25, 0) + "\nCHANNELS 3 Zrotation Xrotation Yrotation\n";
+    t += "JOINT " + n.at(std::string(side) + "_hand") + "\n{\n" + off(55 * x, 0, 0) + "\nCHANNELS 3 Zrotation Xrotation Yrotation\nEnd Site\n{\n" + off(10 * x, 0, 0) + "\n}\n}\n}\n";
+  }
+  t += "}\n";
+  for (const char* side : {"left", "right"}) {
+    const double x = std::string(side) == "left" ? 1 : -1;
+    t += "JOINT " + n.at(std::string(side) + "_leg") + "\n{\n" + off(10 * x, -5, 0) + "\nCHANNELS 3 Zrotation Xrotation Yrotation\n";
+    t += "JOINT " + n.at(std::string(side) + "_foot") + "\n{\n" + off(0, -85, 0) + "\nCHANNELS 3 Zrotation Xrotation Yrotation\nEnd Site\n{\n" + off(0, -5, 12) + "\n}\n}\n}\n";
+  }
+  t += "}\n";
+  if (!static_root.empty()) t += "}\n";
+  const int channels = 6 + 3 * 10 + (static_root.empty() ? 0 : 6);  // hips, then ten 3-channel joints
+  t += "MOTION\nFrames: 3\nFrame Time: 0.0333333\n";
+  for (int f = 0; f < 3; ++f) {
+    std::vector<std::string> v(static_cast<size_t>(channels), "0");
+    v[static_root.empty() ? 0 : 6] = std::to_string(f * 2.0 * scale);  // the hips walk along x
+    t += absl::StrJoin(v, " ") + "\n";
+  }
+  return t;
+}
+
+TEST(SkeletonMapTest, EachConventionsJointsUnitsAndUpAreFound) {
+  const std::map<std::string, std::string> vicon = {{"hips", "Hips"}, {"spine", "Spine"}, {"head", "Head"},
+      {"left_arm", "LeftArm"}, {"left_hand", "LeftHand"}, {"right_arm", "RightArm"}, {"right_hand", "RightHand"},
+      {"left_leg", "LeftUpLeg"}, {"left_foot", "LeftFoot"}, {"right_leg", "RightUpLeg"}, {"right_foot", "RightFoot"}};
+  const std::map<std::string, std::string> bandai = {{"hips", "Hips"}, {"spine", "Chest"}, {"head", "Head"},
+      {"left_arm", "UpperArm_L"}, {"left_hand", "Hand_L"}, {"right_arm", "UpperArm_R"}, {"right_hand", "Hand_R"},
+      {"left_leg", "UpperLeg_L"}, {"left_foot", "Foot_L"}, {"right_leg", "UpperLeg_R"}, {"right_foot", "Foot_R"}};
+  std::map<std::string, std::string> mixamo;
+  for (const auto& [k, v] : vicon) mixamo[k] = "mixamorig:" + v;
+  const std::map<std::string, std::string> cmu = {{"hips", "hip"}, {"spine", "abdomen"}, {"head", "head"},
+      {"left_arm", "lShldr"}, {"left_hand", "lHand"}, {"right_arm", "rShldr"}, {"right_hand", "rHand"},
+      {"left_leg", "lThigh"}, {"left_foot", "lFoot"}, {"right_leg", "rThigh"}, {"right_foot", "rFoot"}};
+  struct Case {
+    const char* name;
+    std::string text;
+    const char* units;
+    const char* up;
+    const char* hips;
+    const char* left_hand;
+  };
+  const std::vector<Case> cases = {
+      {"vicon/shogun in mm, Z up", Humanoid(vicon, 10, true), "mm", "+Z", "Hips", "LeftHand"},
+      {"bandai under a static joint_Root", Humanoid(bandai, 1, false, "joint_Root"), "cm", "+Y", "Hips", "Hand_L"},
+      {"mixamo in m", Humanoid(mixamo, 0.01), "m", "+Y", "mixamorig:Hips", "mixamorig:LeftHand"},
+      {"cmu in inches", Humanoid(cmu, 1 / 2.54), "in", "+Y", "hip", "lHand"},
+  };
+  for (const Case& c : cases) {
+    auto bvh = ParseBvh(c.text);
+    ASSERT_TRUE(bvh.ok()) << c.name << ": " << bvh.status();
+    auto r = ReadSkeleton(*bvh);
+    ASSERT_TRUE(r.ok()) << c.name << ": " << r.status();
+    EXPECT_EQ(r->units, c.units) << c.name;
+    EXPECT_EQ(r->UpName(), c.up) << c.name;
+    EXPECT_EQ(bvh->skeleton.joints[static_cast<size_t>(r->joint(JointRole::kHips))].name, c.hips) << c.name;
+    EXPECT_EQ(bvh->skeleton.joints[static_cast<size_t>(r->joint(JointRole::kLeftHand))].name, c.left_hand) << c.name;
+    EXPECT_NE(r->joint(JointRole::kRightFoot), r->joint(JointRole::kLeftFoot)) << c.name;
+  }
+  // The static root is said.
+  auto bandai_reading = ReadSkeleton(ParseBvh(cases[1].text).value()).value();
+  ASSERT_EQ(bandai_reading.warnings.size(), 1u);
+  EXPECT_NE(bandai_reading.warnings[0].find("joint_Root never moves"), std::string::npos);
+  // The studio skeleton reads as itself.
+  Bvh studio;
+  studio.skeleton = StudioSkeleton();
+  studio.frames.assign(2, std::vector<double>(static_cast<size_t>(studio.skeleton.channel_count), 0.0));
+  auto own = ReadSkeleton(studio);
+  ASSERT_TRUE(own.ok()) << own.status();
+  EXPECT_EQ(own->units, "cm");
+  EXPECT_EQ(own->UpName(), "+Y");
+}
+
+TEST(SkeletonMapTest, AnUnmappableSkeletonNamesWhatIsMissingAndAMapOverridesTheTable) {
+  std::map<std::string, std::string> odd = {{"hips", "Pelvis"}, {"spine", "Torso"}, {"head", "Skull"},
+      {"left_arm", "ArmL"}, {"left_hand", "PalmL"}, {"right_arm", "ArmR"}, {"right_hand", "PalmR"},
+      {"left_leg", "LegL"}, {"left_foot", "FootL"}, {"right_leg", "LegR"}, {"right_foot", "FootR"}};
+  const Bvh bvh = ParseBvh(Humanoid(odd)).value();
+  auto r = ReadSkeleton(bvh);
+  ASSERT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument);
+  const std::string msg(r.status().message());
+  EXPECT_NE(msg.find("head (looked for"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("left_hand"), std::string::npos) << msg;
+  EXPECT_EQ(msg.find("hips"), std::string::npos) << msg;    // Pelvis is in the table
+  EXPECT_EQ(msg.find("left_foot"), std::string::npos) << msg;  // FootL reads as foot_l
+  auto mapped = ReadSkeleton(bvh, {{"head", "Skull"}, {"left_hand", "PalmL"}, {"right_hand", "PalmR"}});
+  ASSERT_TRUE(mapped.ok()) << mapped.status();
+  EXPECT_EQ(bvh.skeleton.joints[static_cast<size_t>(mapped->joint(JointRole::kHead))].name, "Skull");
+  EXPECT_EQ(ReadSkeleton(bvh, {{"head", "Nope"}}).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(ReadSkeleton(bvh, {{"tail", "Skull"}}).status().code(), absl::StatusCode::kInvalidArgument);
+}
+
+TEST(SkeletonMapTest, TheRealBandaiClipsReadAsTheirOwnSkeleton) {
+  const std::string dir = std::string(DUET_SOURCE_DIR) + "/../shared/data/mocap";
+  if (!std::filesystem::exists(dir)) GTEST_SKIP() << "../shared/data/mocap is not here (a clone outside the workplace)";
+  int read = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir)) {
+    if (e.path().extension() != ".bvh") continue;
+    auto bvh = ReadBvhFile(e.path().string());
+    ASSERT_TRUE(bvh.ok()) << bvh.status();
+    auto r = ReadSkeleton(*bvh);
+    ASSERT_TRUE(r.ok()) << e.path() << ": " << r.status();
+    EXPECT_EQ(bvh->skeleton.joints[static_cast<size_t>(r->joint(JointRole::kHips))].name, "Hips") << e.path();
+    EXPECT_EQ(bvh->skeleton.joints[static_cast<size_t>(r->joint(JointRole::kLeftFoot))].name, "Foot_L") << e.path();
+    EXPECT_EQ(r->UpName(), "+Y") << e.path();
+    ++read;
+  }
+  EXPECT_EQ(read, 4);
 }
 
 TEST(BvhTest, MalformedFilesNameTheLine) {
