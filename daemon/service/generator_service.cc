@@ -79,6 +79,8 @@ grpc::Status GeneratorService::CancelJob(grpc::ServerContext* ctx, const v1::Can
   Caller caller;
   if (grpc::Status a = CheckAccess(*access_, ctx, Role::kOperator, "CancelJob", &caller); !a.ok()) return a;
   auto job = worker_->Cancel(req->take_id());
+  spdlog::info("{}: cancel preview of {}{}", Describe(caller, ctx), req->take_id(),
+               job.ok() ? "" : absl::StrCat(" refused: ", job.status().message()));
   if (!job.ok()) return ToGrpcStatus(job.status());
   ToProto(*job, resp);
   return grpc::Status::OK;

@@ -345,28 +345,34 @@ absl::StatusOr<Example> LoadBundle(const std::string& dir, const LoadOptions& op
   return e;
 }
 
+void FindDataFolders(const std::string& folder, std::vector<fs::path>* bundles, std::vector<fs::path>* interact) {
+  std::vector<fs::path> stack{folder};
+  std::error_code ec;
+  while (!stack.empty()) {
+    const fs::path p = stack.back();
+    stack.pop_back();
+    if (fs::exists(p / "take.json") && fs::exists(p / "export" / "scenario.json")) {
+      bundles->push_back(p);
+      continue;
+    }
+    if (fs::is_directory(p / "bvhs")) {
+      interact->push_back(p);
+      continue;
+    }
+    for (const auto& entry : fs::directory_iterator(p, ec)) {
+      if (entry.is_directory()) stack.push_back(entry.path());
+    }
+  }
+  std::sort(bundles->begin(), bundles->end());
+  std::sort(interact->begin(), interact->end());
+}
+
 absl::StatusOr<std::vector<Example>> LoadExamples(const std::vector<std::string>& folders, const LoadOptions& options) {
   std::vector<Example> out;
   for (const std::string& folder : folders) {
     if (!fs::is_directory(folder)) return absl::NotFoundError(absl::StrCat(folder, ": not a folder"));
-    std::vector<fs::path> stack{folder}, bundles, interact;
-    while (!stack.empty()) {
-      const fs::path p = stack.back();
-      stack.pop_back();
-      if (fs::exists(p / "take.json") && fs::exists(p / "export" / "scenario.json")) {
-        bundles.push_back(p);
-        continue;
-      }
-      if (fs::is_directory(p / "bvhs")) {
-        interact.push_back(p);
-        continue;
-      }
-      for (const auto& entry : fs::directory_iterator(p)) {
-        if (entry.is_directory()) stack.push_back(entry.path());
-      }
-    }
-    std::sort(bundles.begin(), bundles.end());
-    std::sort(interact.begin(), interact.end());
+    std::vector<fs::path> bundles, interact;
+    FindDataFolders(folder, &bundles, &interact);
     for (const fs::path& b : bundles) {
       DUET_ASSIGN_OR_RETURN(Example e, LoadBundle(b.string(), options));
       out.push_back(std::move(e));

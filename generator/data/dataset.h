@@ -5,6 +5,7 @@
 
 #include <array>
 #include <cstdint>
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -55,6 +56,11 @@ std::vector<uint8_t> FacingFlags(const motion::Skeleton& s, const std::vector<st
 
 // Text sidecar: CSV "frame,t0,...,t{n-1}" (header first), one row per 30 fps frame; missing
 // frames are zeros, extra columns are an error.
+// The take bundles (a folder with take.json and export/scenario.json) and InterAct-layout folders
+// (with bvhs/) under `folder`, recursively, each sorted.
+void FindDataFolders(const std::string& folder, std::vector<std::filesystem::path>* bundles,
+                     std::vector<std::filesystem::path>* interact);
+
 absl::StatusOr<std::vector<std::vector<float>>> ReadTextSidecar(const std::string& path, int frames, int dims);
 // Per-frame action labels from a CSV: the column named `column` (or "action"), else a file of
 // one label per line.

@@ -291,7 +291,9 @@ absl::StatusOr<Bvh> ResampleBvh(const Bvh& in, double frame_time) {
   Bvh out;
   out.skeleton = in.skeleton;
   out.frame_time = frame_time;
-  if (std::abs(in.frame_time - frame_time) < 1e-9 || in.frames.size() < 2) {
+  // BVH files print the frame time to about 7 digits (0.0333333 for 30 fps): within 10 ppm it is
+  // the same rate, not a resampling.
+  if (std::abs(in.frame_time - frame_time) <= 1e-5 * frame_time || in.frames.size() < 2) {
     out.frames = in.frames;
     return out;
   }

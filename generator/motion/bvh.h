@@ -48,8 +48,9 @@ std::string WriteBvh(const Bvh& bvh);
 
 // `in` at another frame time: frame k is at k * frame_time, rotations slerped (along the
 // geodesic between the two nearest frames' joint rotations), positions linear; the last output
-// frame is the last at or before the input's end. INVALID_ARGUMENT for a frame time that is not
-// positive.
+// frame is the last at or before the input's end; a frame time within 10 ppm of `frame_time` (a
+// file's 0.0333333 for 1/30) is taken as equal, the frames kept. INVALID_ARGUMENT for a frame time
+// that is not positive.
 absl::StatusOr<Bvh> ResampleBvh(const Bvh& in, double frame_time);
 
 // One frame as joint-local transforms.

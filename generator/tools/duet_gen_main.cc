@@ -14,6 +14,7 @@
 #include <string>
 
 #include "CLI/CLI.hpp"
+#include "generator/data/inspect.h"
 #include "generator/generator.h"
 #include "generator/install_paths.h"
 #include "generator/motion/studio_skeleton.h"
@@ -165,6 +166,12 @@ int main(int argc, char** argv) {
   add_model_options(e);
   add_sampling_options(e);
 
+  std::vector<std::string> inspect_data;
+  bool inspect_json = false;
+  CLI::App* in = app.add_subcommand("inspect", "what the loader makes of DATA: skeleton joints, units, up, rates, audio, actions");
+  in->add_option("data", inspect_data, "take bundles, a Duet root above them, or InterAct-layout folders")->required();
+  in->add_flag("--json", inspect_json, "one JSON document");
+
   double bench_seconds = 60;
   std::string shared = DUET_SHARED_DATA_DIR;
   CLI::App* b = app.add_subcommand("bench", "preview cost of a two-person take on this machine");
@@ -176,6 +183,14 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
   if (body_model.empty()) body_model = model_dir + "/body.pt";
   if (face_model.empty()) face_model = model_dir + "/face.pt";
+
+  if (in->parsed()) {
+    auto inspection = duet::gen::InspectData(inspect_data);
+    if (!inspection.ok()) return Fail(inspection.status());
+    std::printf("%s", inspect_json ? (duet::gen::InspectionJson(*inspection).dump(2) + "\n").c_str()
+                                   : duet::gen::InspectionText(*inspection).c_str());
+    return 0;
+  }
 
   if (g->parsed()) {
     auto generator = duet::gen::Generator::Load(body_model, face_model);

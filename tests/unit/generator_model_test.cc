@@ -11,6 +11,7 @@
 
 #include "daemon/bundle/bwf.h"
 #include "generator/data/dataset.h"
+#include "generator/data/inspect.h"
 #include "generator/data/pose_vector.h"
 #include "generator/generator.h"
 #include "generator/motion/studio_skeleton.h"
@@ -118,6 +119,43 @@ TEST(GeneratorDataTest, AStereoRecordingIsActorALeftAndBRight) {
   auto refused = InputsFromStereo(dir.File("a.wav"), "", 8);
   EXPECT_EQ(refused.status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_NE(refused.status().message().find("1 channels"), std::string::npos) << refused.status();
+}
+
+// `duet inspect`: per take and actor, the joints, units, rates, audio and action counts the
+// loader sees; a file off the layout and a take without its partner are reported, not fatal.
+TEST(GeneratorDataTest, InspectSaysWhatTheLoaderUnderstands) {
+  TempDir dir;
+  const auto take = duet::testing::MakeSyntheticTake(150);
+  duet::testing::WriteSyntheticBundle(dir.File("data/roots/day/take_001"), take);
+  duet::testing::WriteSyntheticInteract(dir.File("data/interact"), take, "007");
+  duet::testing::WriteText(dir.File("data/interact/bvhs/notes.bvh"), "not a take");
+  std::filesystem::copy_file(dir.File("data/interact/bvhs/20231119_001_007.bvh"), dir.File("data/interact/bvhs/20231120_003_009.bvh"));
+  auto in = InspectData({dir.File("data")});
+  ASSERT_TRUE(in.ok()) << in.status();
+  const nlohmann::json j = InspectionJson(*in);
+  ASSERT_EQ(j["takes"].size(), 3u);  // the bundle, the InterAct take, the one without a partner
+  const nlohmann::json& bundle = j["takes"][0];
+  EXPECT_EQ(bundle["layout"], "bundle");
+  ASSERT_EQ(bundle["actors"].size(), 2u);
+  const nlohmann::json& a = bundle["actors"][0];
+  EXPECT_EQ(a["joints"]["hips"], "Hips");
+  EXPECT_EQ(a["joints"]["left_foot"], "LeftFoot");
+  EXPECT_EQ(a["units"], "cm");
+  EXPECT_EQ(a["up"], "+Y");
+  EXPECT_EQ(a["source_frames"], 150);
+  EXPECT_EQ(a["audio_rate"], take.sample_rate);
+  EXPECT_EQ(a["actions_from"], "labels");
+  EXPECT_EQ(a["actions"]["SIT"].get<int64_t>() + a["actions"]["WALK"].get<int64_t>() + a["actions"]["STAND"].get<int64_t>(), 150);
+  EXPECT_EQ(a["actions"]["STAND"], 150);
+  bool partner_missing = false;
+  for (const auto& t : j["takes"]) {
+    for (const auto& w : t["warnings"]) partner_missing |= w.get<std::string>().find("partner is missing") != std::string::npos;
+  }
+  EXPECT_TRUE(partner_missing) << j.dump(1);
+  ASSERT_EQ(j["skipped"].size(), 1u);
+  EXPECT_NE(j["skipped"][0].get<std::string>().find("notes.bvh"), std::string::npos);
+  EXPECT_NE(InspectionText(*in).find("1 files skipped"), std::string::npos);
+  EXPECT_EQ(InspectData({dir.File("none")}).status().code(), absl::StatusCode::kNotFound);
 }
 
 TEST(GeneratorDataTest, TextSidecarIsReadAndCheckedAgainstTheModelsWidth) {
