@@ -4,6 +4,7 @@
 add_library(duet_motion STATIC
   motion/actions.cc
   motion/bvh.cc
+  motion/conform.cc
   motion/representation.cc
   motion/rotation.cc
   motion/skeleton_map.cc

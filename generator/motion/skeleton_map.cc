@@ -138,7 +138,7 @@ absl::StatusOr<SkeletonReading> ReadSkeleton(const Bvh& bvh, const std::map<std:
     return absl::InvalidArgumentError(absl::StrCat("the skeleton has no joint for ", absl::StrJoin(missing, "; "),
                                                    ": name them in the skeleton map"));
   }
-  // Units from the rest pose's feet-to-head length (bone lengths do not move); up from the
+  // Units from the bones' length head to foot; up from the
   // motion (a rest pose need not stand upright: Bandai's lies along X), the mean over the frames
   // of feet to head, the rest pose's when there is no frame.
   const size_t head_j = static_cast<size_t>(r.joint(JointRole::kHead));
@@ -162,9 +162,18 @@ absl::StatusOr<SkeletonReading> ReadSkeleton(const Bvh& bvh, const std::map<std:
   }
   r.up_axis = axis;
   r.up_sign = up[static_cast<size_t>(axis)] >= 0 ? 1 : -1;
-  up = rest_vec;
-  const double length = std::sqrt(up[0] * up[0] + up[1] * up[1] + up[2] * up[2]);
-  // Head to feet of an adult at rest: about 1.0-2.5 m.
+  // The length of the bones from the head down to the hips and on to a foot does not depend on
+  // the pose (a rest pose need not stand: Bandai's joints carry their orientation in the motion).
+  const std::vector<double> first = bvh.frames.empty() ? std::vector<double>(static_cast<size_t>(s.channel_count), 0.0) : bvh.frames[0];
+  const Pose pose = PoseFromFrame(s, first);
+  auto bone = [&](size_t j) { const Vec3& t = pose.translation[j]; return std::sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2]); };
+  auto chain_to = [&](size_t from, size_t to) {  // bone lengths from `from` up to its ancestor `to`
+    double sum = 0;
+    for (size_t j = from; j != to && s.joints[j].parent >= 0; j = static_cast<size_t>(s.joints[j].parent)) sum += bone(j);
+    return sum;
+  };
+  const auto hips_j = static_cast<size_t>(hips);
+  const double length = chain_to(head_j, hips_j) + (chain_to(lf_j, hips_j) + chain_to(rf_j, hips_j)) / 2;
   if (length >= 0.8 && length <= 2.5) {
     r.units = "m";
     r.cm_per_unit = 100;
@@ -178,8 +187,8 @@ absl::StatusOr<SkeletonReading> ReadSkeleton(const Bvh& bvh, const std::map<std:
     r.units = "mm";
     r.cm_per_unit = 0.1;
   } else {
-    return absl::InvalidArgumentError(absl::StrCat("head to feet is ", length,
-                                                   " units at rest: no unit (m, cm, mm, in) makes that a person"));
+    return absl::InvalidArgumentError(absl::StrCat("the bones from head to foot are ", length,
+                                                   " units long: no unit (m, cm, mm, in) makes that a person"));
   }
   return r;
 }

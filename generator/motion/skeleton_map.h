@@ -32,7 +32,7 @@ struct SkeletonReading {
 
 // Reads `bvh`'s skeleton. `overrides` maps a role name ("hips", ...) to a joint name, over the
 // table. The hips: the joint the table names, else the first joint with position channels whose
-// position moves. Units from the rest pose's head-to-feet length (an adult is 1-2.5 m), up from
+// position moves. Units from the bones' length from the head through the hips to a foot (an adult's is 1-2.5 m), up from
 // the direction feet to head in the motion (the rest pose's without frames). INVALID_ARGUMENT naming every role no joint was found for (and
 // the names looked for), an override naming no joint, or a length no unit explains.
 absl::StatusOr<SkeletonReading> ReadSkeleton(const Bvh& bvh, const std::map<std::string, std::string>& overrides = {});

@@ -8,6 +8,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "generator/motion/bvh.h"
+#include "generator/motion/conform.h"
 #include "generator/motion/representation.h"
 #include "generator/motion/skeleton_map.h"
 #include "generator/motion/studio_skeleton.h"
@@ -243,9 +244,154 @@ TEST(SkeletonMapTest, TheRealBandaiClipsReadAsTheirOwnSkeleton) {
     EXPECT_EQ(bvh->skeleton.joints[static_cast<size_t>(r->joint(JointRole::kHips))].name, "Hips") << e.path();
     EXPECT_EQ(bvh->skeleton.joints[static_cast<size_t>(r->joint(JointRole::kLeftFoot))].name, "Foot_L") << e.path();
     EXPECT_EQ(r->UpName(), "+Y") << e.path();
+    EXPECT_EQ(r->units, "cm") << e.path();
     ++read;
   }
   EXPECT_EQ(read, 4);
+}
+
+// World positions of every joint per frame, in centimetres (`cm_per_unit` of the file).
+std::vector<std::vector<Vec3>> WorldCm(const Skeleton& s, const std::vector<std::vector<double>>& frames, double cm_per_unit = 1) {
+  std::vector<std::vector<Vec3>> out;
+  for (const auto& f : frames) {
+    auto p = ForwardKinematics(s, PoseFromFrame(s, f));
+    for (auto& v : p) v = {v[0] * cm_per_unit, v[1] * cm_per_unit, v[2] * cm_per_unit};
+    out.push_back(std::move(p));
+  }
+  return out;
+}
+
+// Frames of `bvh` with every rotation channel set at random (within `degrees`) and the hips'
+// (or the only moving joint's) position kept.
+std::vector<std::vector<double>> Jiggled(const Bvh& bvh, int frames, uint32_t seed, double degrees = 60) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> angle(-degrees, degrees);
+  std::vector<std::vector<double>> out;
+  for (int f = 0; f < frames; ++f) {
+    std::vector<double> v = bvh.frames[static_cast<size_t>(f) % bvh.frames.size()];
+    for (const Joint& j : bvh.skeleton.joints) {
+      if (j.parent < 0 && j.name == "joint_Root") continue;  // the static root stays static
+      for (int r = 0; r < j.rotation_count; ++r) v[static_cast<size_t>(j.first_channel + j.rotation_channel[static_cast<size_t>(r)])] = angle(rng);
+    }
+    out.push_back(std::move(v));
+  }
+  return out;
+}
+
+TEST(SkeletonConformerTest, TheStudioSkeletonIsTheIdentity) {
+  Bvh studio;
+  studio.skeleton = StudioSkeleton();
+  studio.frames.assign(1, std::vector<double>(static_cast<size_t>(studio.skeleton.channel_count), 0.0));
+  studio.frames[0][1] = 93;
+  studio.frames = Jiggled(studio, 20, 5);
+  auto c = SkeletonConformer::Make(studio, ReadSkeleton(studio).value());
+  ASSERT_TRUE(c.ok()) << c.status();
+  EXPECT_TRUE(c->identity());
+  EXPECT_EQ(c->ToModel(studio.frames), studio.frames);
+  EXPECT_EQ(c->ToSource(studio.frames), studio.frames);
+  EXPECT_EQ(c->model().joints[static_cast<size_t>(c->model_joint(JointRole::kHead))].name, "Head");
+  // Over poses near the rest pose, the head faces the body's forward, +Z.
+  studio.frames = Jiggled(studio, 20, 5, 10);
+  EXPECT_EQ(SkeletonConformer::Make(studio, ReadSkeleton(studio).value())->head_forward(), (Vec3{0, 0, 1}));
+}
+
+TEST(SkeletonConformerTest, EveryConventionComesToCentimetresYUpHipsFirstAndGoesBackUnchanged) {
+  const std::map<std::string, std::string> names = {{"hips", "Hips"}, {"spine", "Spine"}, {"head", "Head"},
+      {"left_arm", "LeftArm"}, {"left_hand", "LeftHand"}, {"right_arm", "RightArm"}, {"right_hand", "RightHand"},
+      {"left_leg", "LeftUpLeg"}, {"left_foot", "LeftFoot"}, {"right_leg", "RightUpLeg"}, {"right_foot", "RightFoot"}};
+  // The reference: the same humanoid in centimetres, Y up, hips at the root.
+  const Bvh plain = ParseBvh(Humanoid(names)).value();
+  struct Case {
+    const char* name;
+    double scale;
+    bool z_up;
+    const char* root;
+  };
+  for (const Case& k : {Case{"mm, Z up", 10, true, ""}, Case{"m, Y up", 0.01, false, ""}, Case{"in, Z up, static root", 1 / 2.54, true, "joint_Root"},
+                        Case{"cm, static root", 1, false, "joint_Root"}}) {
+    const Bvh src = ParseBvh(Humanoid(names, k.scale, k.z_up, k.root)).value();
+    const SkeletonReading reading = ReadSkeleton(src).value();
+    auto c = SkeletonConformer::Make(src, reading);
+    ASSERT_TRUE(c.ok()) << k.name << ": " << c.status();
+    EXPECT_FALSE(c->identity()) << k.name;
+    const Skeleton& m = c->model();
+    EXPECT_EQ(m.joints[0].name, "Hips") << k.name;
+    EXPECT_EQ(m.joints.size(), plain.skeleton.joints.size()) << k.name;
+    // The file's own frames (no rotation, the hips walking along x) land where the plain
+    // humanoid's do, joint for joint (to the file's six printed digits).
+    const auto model = WorldCm(m, c->ToModel(src.frames));
+    const auto want = WorldCm(plain.skeleton, plain.frames);
+    for (size_t f = 0; f < want.size(); ++f) {
+      for (size_t j = 0; j < want[f].size(); ++j) {
+        for (size_t a = 0; a < 3; ++a) EXPECT_NEAR(model[f][j][a], want[f][j][a], 1e-3) << k.name << " frame " << f << " joint " << j;
+      }
+    }
+    // Any pose goes there and back to the same joint positions, the static root untouched.
+    const auto frames = Jiggled(src, 30, 9);
+    const auto back = c->ToSource(c->ToModel(frames));
+    const auto a = WorldCm(src.skeleton, frames), b = WorldCm(src.skeleton, back);
+    double worst = 0;
+    for (size_t f = 0; f < a.size(); ++f) {
+      for (size_t j = 0; j < a[f].size(); ++j) {
+        for (size_t x = 0; x < 3; ++x) worst = std::max(worst, std::abs(a[f][j][x] - b[f][j][x]));
+      }
+    }
+    EXPECT_LT(worst, 1e-6) << k.name;
+    if (std::string(k.root) == "joint_Root") {
+      for (const auto& f : back) {
+        for (int ch = 0; ch < 6; ++ch) EXPECT_EQ(f[static_cast<size_t>(ch)], 0.0) << k.name;
+      }
+    }
+    // Saved and rebuilt, it converts the same way.
+    auto again = SkeletonConformer::FromSaved(c->Save());
+    ASSERT_TRUE(again.ok()) << again.status();
+    EXPECT_EQ(again->ToModel(frames), c->ToModel(frames)) << k.name;
+  }
+}
+
+TEST(SkeletonConformerTest, TheRealBandaiClipsStandUpInTheModelFrame) {
+  const std::string dir = std::string(DUET_SOURCE_DIR) + "/../shared/data/mocap";
+  if (!std::filesystem::exists(dir)) GTEST_SKIP() << "../shared/data/mocap is not here (a clone outside the workplace)";
+  for (const char* clip : {"bandai1_walk_normal_001", "bandai1_call_normal_001"}) {
+    const Bvh bvh = ReadBvhFile(dir + "/" + clip + ".bvh").value();
+    auto c = SkeletonConformer::Make(bvh, ReadSkeleton(bvh).value());
+    ASSERT_TRUE(c.ok()) << c.status();
+    const Skeleton& m = c->model();
+    EXPECT_EQ(m.joints[0].name, "Hips");
+    EXPECT_EQ(m.Find("joint_Root"), -1);
+    const auto frames = c->ToModel(bvh.frames);
+    const size_t head = static_cast<size_t>(c->model_joint(JointRole::kHead));
+    const size_t lf = static_cast<size_t>(c->model_joint(JointRole::kLeftFoot));
+    const size_t lh = static_cast<size_t>(c->model_joint(JointRole::kLeftHand));
+    const size_t rh = static_cast<size_t>(c->model_joint(JointRole::kRightHand));
+    double hips_lo = 1e9, hips_hi = -1e9;
+    int facing_right_way = 0;
+    for (const auto& f : frames) {
+      const Pose p = PoseFromFrame(m, f);
+      const auto w = ForwardKinematics(m, p);
+      hips_lo = std::min(hips_lo, w[0][1]);
+      hips_hi = std::max(hips_hi, w[0][1]);
+      EXPECT_GT(w[head][1], w[0][1] + 15) << clip;  // the head above the hips (the call clip bows)
+      EXPECT_LT(w[lf][1], w[0][1] - 50) << clip;    // the feet well below
+      // The root's axes: +X to the actor's left, so the left hand lies on the root's +X side.
+      const Vec3 side = Transpose(p.rotation[0]) * (w[lh] - w[rh]);
+      if (side[0] > 0) ++facing_right_way;
+    }
+    EXPECT_GT(hips_lo, 70) << clip;
+    EXPECT_LT(hips_hi, 110) << clip;
+    EXPECT_GT(facing_right_way, static_cast<int>(frames.size()) * 9 / 10) << clip;
+    // And back: joint_Root at its zeros, every joint where the file had it.
+    const auto back = c->ToSource(frames);
+    const auto a = WorldCm(bvh.skeleton, bvh.frames), b = WorldCm(bvh.skeleton, back);
+    double worst = 0;
+    for (size_t f = 0; f < a.size(); ++f) {
+      for (size_t j = 0; j < a[f].size(); ++j) {
+        for (size_t x = 0; x < 3; ++x) worst = std::max(worst, std::abs(a[f][j][x] - b[f][j][x]));
+      }
+      for (size_t ch = 0; ch < 6; ++ch) EXPECT_NEAR(back[f][ch], bvh.frames[f][ch], 1e-9);
+    }
+    EXPECT_LT(worst, 1e-6) << clip;
+  }
 }
 
 TEST(BvhTest, MalformedFilesNameTheLine) {
