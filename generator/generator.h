@@ -9,6 +9,7 @@
 #include <atomic>
 #include <cstdint>
 #include <functional>
+#include <map>
 #include <memory>
 #include <string>
 #include <vector>
@@ -47,8 +48,11 @@ struct GenerateStats {
 };
 
 struct GenerateResult {
-  motion::Skeleton skeleton;
-  std::array<std::vector<std::vector<double>>, 2> bvh;   // [T][channels] per actor
+  motion::Skeleton skeleton;                             // the model frame (motion/conform.h)
+  std::array<std::vector<std::vector<double>>, 2> bvh;   // [T][channels] per actor, on `skeleton`
+  // Each actor's own skeleton and the way onto it: the input's when it has one that fits the
+  // model, else the model's skeleton for an actor of that name, else its first.
+  std::array<std::shared_ptr<const motion::SkeletonConformer>, 2> source;
   std::array<std::vector<std::vector<float>>, 2> face;   // [T][52] per actor
   GenerateStats stats;
 };
@@ -73,6 +77,9 @@ class Generator {
   virtual absl::StatusOr<GenerateResult> Generate(const Example& input, const std::array<Placement, 2>& placement,
                                                   const GenerateOptions& options) = 0;
 };
+
+// An actor's generated motion on their own skeleton (GenerateResult::source), at 30 fps.
+motion::Bvh SourceBvh(const GenerateResult& result, size_t actor);
 
 // LibTorch's intra-op threads for this process (duetd's worker uses 1 so capture keeps a core).
 void SetGeneratorThreads(int threads);
@@ -100,6 +107,7 @@ struct TrainOptions {
   uint64_t seed = 1;
   int threads = 0;              // 0: leave LibTorch's default
   std::string config_json;      // overrides of the model config ({"channels": 128, ...})
+  std::map<std::string, std::string> skeleton_map;  // role -> joint name over the table (LoadOptions)
   bool progress = true;         // progress bar on stderr
 };
 struct TrainReport {
@@ -123,6 +131,7 @@ struct EvalOptions {
   std::string body, face, solo;  // checkpoints (solo optional)
   std::vector<std::string> data;  // held-out folders
   std::vector<std::string> reference;  // training folders for the random-clip and mean-pose baselines
+  std::map<std::string, std::string> skeleton_map;
   GenerateOptions generate;
 };
 absl::StatusOr<std::vector<MetricRow>> Evaluate(const EvalOptions& options);

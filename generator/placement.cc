@@ -1,5 +1,5 @@
-// Where the actors start: plain maths on the skeleton, outside the LibTorch module so that the
-// daemon's preview jobs can place actors without loading it.
+// Where the actors start and what they are written on: plain maths on the skeleton, outside the
+// LibTorch module so that the daemon's preview jobs can use it without loading the module.
 
 #include <numbers>
 
@@ -11,6 +11,19 @@ namespace duet::gen {
 
 std::array<Placement, 2> DefaultPlacement() {
   return {Placement{-100, 0, std::numbers::pi / 2}, Placement{100, 0, -std::numbers::pi / 2}};
+}
+
+motion::Bvh SourceBvh(const GenerateResult& r, size_t actor) {
+  motion::Bvh bvh;
+  bvh.frame_time = 1.0 / 30;
+  if (r.source[actor]) {
+    bvh.skeleton = r.source[actor]->source();
+    bvh.frames = r.source[actor]->ToSource(r.bvh[actor]);
+  } else {
+    bvh.skeleton = r.skeleton;
+    bvh.frames = r.bvh[actor];
+  }
+  return bvh;
 }
 
 Placement PlacementFromFrame(const motion::Skeleton& s, const std::vector<double>& frame) {

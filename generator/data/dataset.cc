@@ -9,6 +9,7 @@
 #include <numbers>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
 #include "duet/base/arkit.h"
 #include "duet/base/file.h"
@@ -78,8 +79,28 @@ absl::Status Complete(Example* e, const LoadOptions& options) {
       return absl::NotFoundError(absl::StrCat(e->name, ": ", a.name, " has no face weights"));
     }
   }
-  e->actors[0].facing = FacingFlags(e->skeleton, e->actors[0].bvh, e->actors[1].bvh);
-  e->actors[1].facing = FacingFlags(e->skeleton, e->actors[1].bvh, e->actors[0].bvh);
+  for (size_t i = 0; i < 2; ++i) {
+    const ActorTrack& me = e->actors[i];
+    const int head = me.source ? me.source->model_joint(motion::JointRole::kHead) : -1;
+    const motion::Vec3 forward = me.source ? me.source->head_forward() : motion::Vec3{0, 0, 1};
+    e->actors[i].facing = FacingFlags(e->skeleton, me.bvh, e->actors[1 - i].bvh, head, forward);
+  }
+  return absl::OkStatus();
+}
+
+// The actor's motion on the model frame, checked against the example's skeleton (the first
+// actor's): one model learns one skeleton's joints and channels.
+absl::Status SetMotion(Example* e, size_t i, motion::Bvh bvh, std::shared_ptr<const motion::SkeletonConformer> source) {
+  ActorTrack& a = e->actors[i];
+  if (i == 0) {
+    e->skeleton = bvh.skeleton;
+  } else if (bvh.skeleton.channel_count != e->skeleton.channel_count || bvh.skeleton.joints.size() != e->skeleton.joints.size()) {
+    return absl::InvalidArgumentError(absl::StrCat(e->name, ": ", a.name, "'s skeleton has ", bvh.skeleton.joints.size(), " joints and ",
+                                                   bvh.skeleton.channel_count, " channels below the hips, ", e->actors[0].name, "'s ",
+                                                   e->skeleton.joints.size(), " and ", e->skeleton.channel_count));
+  }
+  a.bvh = std::move(bvh.frames);
+  a.source = std::move(source);
   return absl::OkStatus();
 }
 
@@ -97,34 +118,49 @@ absl::StatusOr<std::vector<std::vector<float>>> ReadFaceFile(const std::string& 
 }
 
 // InterAct layout: bvhs/<date>_<actor>_<scenario>.bvh with wav/, face_arkit/, actions/ and
-// text/ files of the same stem; the two actors of a take share date and scenario.
-absl::Status LoadInteractFolder(const fs::path& root, const LoadOptions& options, std::vector<Example>* out) {
+// text/ files of the same stem; the two actors of a take share date and scenario. A file named
+// otherwise, and a take without exactly two actors, is skipped and reported.
+absl::Status LoadInteractFolder(const fs::path& root, const LoadOptions& options, std::vector<Example>* out, LoadReport* report) {
   std::map<std::string, std::vector<std::pair<std::string, std::string>>> takes;  // date_scenario -> (actor, stem)
-  for (const auto& entry : fs::directory_iterator(root / "bvhs")) {
-    if (entry.path().extension() != ".bvh") continue;
-    const std::string stem = entry.path().stem().string();
+  std::vector<fs::path> entries;
+  for (const auto& entry : fs::directory_iterator(root / "bvhs")) entries.push_back(entry.path());
+  std::sort(entries.begin(), entries.end());
+  for (const fs::path& path : entries) {
+    const std::string stem = path.stem().string();
     std::vector<std::string> parts = absl::StrSplit(stem, '_');
-    if (parts.size() != 3) return absl::InvalidArgumentError(absl::StrCat(entry.path().string(), ": expected <date>_<actor>_<scenario>.bvh"));
+    if (path.extension() != ".bvh" || parts.size() != 3 || parts[0].empty() || parts[1].empty() || parts[2].empty()) {
+      report->skipped.push_back(absl::StrCat(path.string(), ": not <date>_<actor>_<scenario>.bvh"));
+      continue;
+    }
+    if (!fs::exists(root / "wav" / (stem + ".wav"))) {
+      report->skipped.push_back(absl::StrCat(path.string(), ": no wav/", stem, ".wav"));
+      continue;
+    }
     takes[parts[0] + "_" + parts[2]].emplace_back(parts[1], stem);
   }
   for (auto& [key, members] : takes) {
-    if (members.size() != 2) return absl::InvalidArgumentError(absl::StrCat(root.string(), ": take ", key, " has ", members.size(), " actors, expected 2"));
+    if (members.size() != 2) {
+      std::vector<std::string> who;
+      for (const auto& m : members) who.push_back(m.first);
+      report->skipped.push_back(absl::StrCat((root / key).string(), ": ", members.size(), " actors (", absl::StrJoin(who, ", "),
+                                             "), a take needs two: ", members.size() < 2 ? "its partner is missing" : "too many"));
+      continue;
+    }
     std::sort(members.begin(), members.end());
     Example e;
     e.name = (root / key).string();
-    for (int i = 0; i < 2; ++i) {
-      ActorTrack& a = e.actors[static_cast<size_t>(i)];
-      const std::string& stem = members[static_cast<size_t>(i)].second;
-      a.name = members[static_cast<size_t>(i)].first;
-      DUET_ASSIGN_OR_RETURN(motion::Bvh read, motion::ReadBvhFile((root / "bvhs" / (stem + ".bvh")).string()));
-      // Any frame time: resampled to the model's 30 fps (slerp on rotations, linear on positions).
-      DUET_ASSIGN_OR_RETURN(motion::Bvh bvh, motion::ResampleBvh(read, 1.0 / kModelFps));
-      if (i == 0) {
-        e.skeleton = bvh.skeleton;
-        e.frames = static_cast<int>(bvh.frames.size());
-      }
-      e.frames = std::min(e.frames, static_cast<int>(bvh.frames.size()));
-      a.bvh = std::move(bvh.frames);
+    for (size_t i = 0; i < 2; ++i) {
+      ActorTrack& a = e.actors[i];
+      const std::string& stem = members[i].second;
+      a.name = members[i].first;
+      std::shared_ptr<const motion::SkeletonConformer> source;
+      DUET_ASSIGN_OR_RETURN(motion::Bvh bvh, LoadModelMotion((root / "bvhs" / (stem + ".bvh")).string(), options, &source));
+      e.frames = i == 0 ? static_cast<int>(bvh.frames.size()) : std::min(e.frames, static_cast<int>(bvh.frames.size()));
+      DUET_RETURN_IF_ERROR(SetMotion(&e, i, std::move(bvh), std::move(source)));
+    }
+    for (size_t i = 0; i < 2; ++i) {
+      ActorTrack& a = e.actors[i];
+      const std::string& stem = members[i].second;
       DUET_ASSIGN_OR_RETURN(a.mel, MelFor((root / "wav" / (stem + ".wav")).string(), e.frames));
       for (const char* ext : {".npy", ".csv"}) {
         const fs::path p = root / "face_arkit" / (stem + ext);
@@ -178,14 +214,14 @@ absl::StatusOr<std::vector<motion::Action>> ReadActionsCsv(const std::string& pa
 }
 
 std::vector<uint8_t> FacingFlags(const motion::Skeleton& s, const std::vector<std::vector<double>>& self,
-                                 const std::vector<std::vector<double>>& other) {
-  const int head = HeadJoint(s);
+                                 const std::vector<std::vector<double>>& other, int head, motion::Vec3 head_forward) {
+  if (head < 0 || static_cast<size_t>(head) >= s.joints.size()) head = HeadJoint(s);
   const double cos_arc = std::cos(kFacingHalfArcDeg * std::numbers::pi / 180);
   std::vector<uint8_t> out;
   for (size_t t = 0; t < self.size() && t < other.size(); ++t) {
     const motion::WorldPose me = motion::ForwardKinematicsWorld(s, motion::PoseFromFrame(s, self[t]));
     const motion::WorldPose them = motion::ForwardKinematicsWorld(s, motion::PoseFromFrame(s, other[t]));
-    const Vec3 fwd = me.rotation[static_cast<size_t>(head)] * Vec3{0, 0, 1};
+    const Vec3 fwd = me.rotation[static_cast<size_t>(head)] * head_forward;
     const Vec3 to = them.position[static_cast<size_t>(head)] - me.position[static_cast<size_t>(head)];
     const double n = std::sqrt(to[0] * to[0] + to[1] * to[1] + to[2] * to[2]);
     const double c = n > 0 ? (fwd[0] * to[0] + fwd[1] * to[1] + fwd[2] * to[2]) / n : 0;
@@ -321,11 +357,10 @@ absl::StatusOr<Example> LoadBundle(const std::string& dir, const LoadOptions& op
     ActorTrack& a = e.actors[i];
     a.name = scen["actors"][i].get<std::string>();
     const std::string base = dir + "/export/" + a.name;
-    DUET_ASSIGN_OR_RETURN(motion::Bvh read, motion::ReadBvhFile(base + ".bvh"));
-    DUET_ASSIGN_OR_RETURN(motion::Bvh bvh, motion::ResampleBvh(read, 1.0 / kModelFps));
-    if (i == 0) e.skeleton = bvh.skeleton;
+    std::shared_ptr<const motion::SkeletonConformer> source;
+    DUET_ASSIGN_OR_RETURN(motion::Bvh bvh, LoadModelMotion(base + ".bvh", options, &source));
     e.frames = std::min<int>(e.frames, static_cast<int>(bvh.frames.size()));
-    a.bvh = std::move(bvh.frames);
+    DUET_RETURN_IF_ERROR(SetMotion(&e, i, std::move(bvh), std::move(source)));
     DUET_ASSIGN_OR_RETURN(a.mel, MelFor(base + ".wav", e.frames));
     if (fs::exists(base + "_face.csv")) {
       DUET_ASSIGN_OR_RETURN(auto face, ReadLiveLinkCsv(base + "_face.csv"));
@@ -367,8 +402,52 @@ void FindDataFolders(const std::string& folder, std::vector<fs::path>* bundles, 
   std::sort(interact->begin(), interact->end());
 }
 
-absl::StatusOr<std::vector<Example>> LoadExamples(const std::vector<std::string>& folders, const LoadOptions& options) {
+nlohmann::json SkeletonToJson(const motion::SkeletonConformer& c) {
+  const motion::SkeletonConformer::Saved s = c.Save();
+  return {{"bvh", s.source_bvh}, {"joints", s.joints}, {"units", s.units}, {"cm_per_unit", s.cm_per_unit},
+          {"up_axis", s.up_axis}, {"up_sign", s.up_sign}, {"basis", s.basis}, {"head_forward", s.head_forward}};
+}
+
+absl::StatusOr<motion::SkeletonConformer> SkeletonFromJson(const nlohmann::json& j) {
+  motion::SkeletonConformer::Saved s;
+  try {
+    s.source_bvh = j.at("bvh").get<std::string>();
+    s.joints = j.at("joints").get<std::map<std::string, std::string>>();
+    s.units = j.at("units").get<std::string>();
+    s.cm_per_unit = j.at("cm_per_unit").get<double>();
+    s.up_axis = j.at("up_axis").get<int>();
+    s.up_sign = j.at("up_sign").get<int>();
+    s.basis = j.at("basis").get<std::array<double, 9>>();
+    s.head_forward = j.at("head_forward").get<std::array<double, 3>>();
+  } catch (const nlohmann::json::exception& e) {
+    return absl::InvalidArgumentError(absl::StrCat("a saved skeleton: ", e.what()));
+  }
+  return motion::SkeletonConformer::FromSaved(s);
+}
+
+absl::StatusOr<motion::Bvh> LoadModelMotion(const std::string& path, const LoadOptions& options,
+                                            std::shared_ptr<const motion::SkeletonConformer>* source) {
+  DUET_ASSIGN_OR_RETURN(motion::Bvh read, motion::ReadBvhFile(path));
+  // Any frame time: resampled to the model's 30 fps (slerp on rotations, linear on positions).
+  DUET_ASSIGN_OR_RETURN(motion::Bvh bvh, motion::ResampleBvh(read, 1.0 / kModelFps));
+  auto reading = motion::ReadSkeleton(bvh, options.skeleton_map);
+  if (!reading.ok()) return absl::InvalidArgumentError(absl::StrCat(path, ": ", reading.status().message()));
+  auto conformer = motion::SkeletonConformer::Make(bvh, *reading);
+  if (!conformer.ok()) return absl::InvalidArgumentError(absl::StrCat(path, ": ", conformer.status().message()));
+  motion::Bvh model;
+  model.skeleton = conformer->model();
+  model.frame_time = bvh.frame_time;
+  model.frames = conformer->ToModel(bvh.frames);
+  *source = std::make_shared<const motion::SkeletonConformer>(*std::move(conformer));
+  return model;
+}
+
+absl::StatusOr<std::vector<Example>> LoadExamples(const std::vector<std::string>& folders, const LoadOptions& options,
+                                                  LoadReport* report) {
+  LoadReport local;
+  if (report == nullptr) report = &local;
   std::vector<Example> out;
+  int loose_bvh = 0;
   for (const std::string& folder : folders) {
     if (!fs::is_directory(folder)) return absl::NotFoundError(absl::StrCat(folder, ": not a folder"));
     std::vector<fs::path> bundles, interact;
@@ -377,10 +456,23 @@ absl::StatusOr<std::vector<Example>> LoadExamples(const std::vector<std::string>
       DUET_ASSIGN_OR_RETURN(Example e, LoadBundle(b.string(), options));
       out.push_back(std::move(e));
     }
-    for (const fs::path& p : interact) DUET_RETURN_IF_ERROR(LoadInteractFolder(p, options, &out));
+    for (const fs::path& p : interact) DUET_RETURN_IF_ERROR(LoadInteractFolder(p, options, &out, report));
+    if (bundles.empty() && interact.empty()) {
+      std::error_code ec;
+      for (const auto& entry : fs::recursive_directory_iterator(folder, ec)) loose_bvh += entry.path().extension() == ".bvh" ? 1 : 0;
+    }
   }
-  std::erase_if(out, [](const Example& e) { return e.frames < 30; });
-  if (out.empty()) return absl::NotFoundError("no take bundles or InterAct folders with at least a second of motion");
+  std::erase_if(out, [report](const Example& e) {
+    if (e.frames >= 30) return false;
+    report->skipped.push_back(absl::StrCat(e.name, ": ", e.frames, " frames, shorter than a second"));
+    return true;
+  });
+  if (out.empty()) {
+    std::string why = "no take bundles or InterAct folders with at least a second of motion";
+    if (loose_bvh > 0) absl::StrAppend(&why, " (", loose_bvh, " loose .bvh files are not a layout: put each take's two actors in bvhs/<date>_<actor>_<scenario>.bvh with wav/ beside it, docs/generator.md \"Data\")");
+    if (!report->skipped.empty()) absl::StrAppend(&why, "; skipped: ", absl::StrJoin(report->skipped, "; "));
+    return absl::NotFoundError(why);
+  }
   for (const Example& e : out) {
     if (e.skeleton.channel_count != out[0].skeleton.channel_count || e.skeleton.joints.size() != out[0].skeleton.joints.size()) {
       return absl::InvalidArgumentError(absl::StrCat(e.name, ": a different skeleton from ", out[0].name, "; one model learns one skeleton"));

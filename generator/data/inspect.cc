@@ -36,7 +36,7 @@ void InspectAudio(const std::string& path, InspectedActor* a) {
 
 // The motion, its skeleton and its action counts; `labels` (may be empty) the labelled actions
 // at the file's rate.
-void InspectMotion(const std::string& path, const std::vector<motion::Action>& labels, InspectedActor* a) {
+void InspectMotion(const std::string& path, const std::vector<motion::Action>& labels, const LoadOptions& options, InspectedActor* a) {
   a->bvh = path;
   auto bvh = motion::ReadBvhFile(path);
   if (!bvh.ok()) {
@@ -52,39 +52,34 @@ void InspectMotion(const std::string& path, const std::vector<motion::Action>& l
   if (!same_rate) {
     a->warnings.push_back(absl::StrFormat("motion at %.3f fps: resampled to 30 fps on load", a->source_fps));
   }
-  auto reading = motion::ReadSkeleton(*bvh);
-  if (!reading.ok()) {
-    a->warnings.push_back(std::string(reading.status().message()));
+  // What the loader makes of it: the skeleton read and brought to the model frame.
+  std::shared_ptr<const motion::SkeletonConformer> source;
+  auto model = LoadModelMotion(path, options, &source);
+  if (!model.ok()) {
+    a->warnings.push_back(std::string(model.status().message()));
     return;
   }
+  const motion::SkeletonReading& reading = source->reading();
   for (size_t k = 0; k < motion::kJointRoles; ++k) {
-    a->joints[motion::JointRoleName(static_cast<motion::JointRole>(k))] =
-        bvh->skeleton.joints[static_cast<size_t>(reading->joints[k])].name;
+    a->joints[motion::JointRoleName(static_cast<motion::JointRole>(k))] = bvh->skeleton.joints[static_cast<size_t>(reading.joints[k])].name;
   }
-  a->units = reading->units;
-  a->up = reading->UpName();
-  for (const std::string& w : reading->warnings) a->warnings.push_back(w);
-  if (a->up != "+Y") a->warnings.push_back(absl::StrCat("up is ", a->up, ", not +Y"));
+  a->units = reading.units;
+  a->up = reading.UpName();
+  for (const std::string& w : reading.warnings) a->warnings.push_back(w);
+  if (a->up != "+Y") a->warnings.push_back(absl::StrCat("up is ", a->up, ": turned to +Y on load"));
+  if (reading.units != "cm") a->warnings.push_back(absl::StrCat("units are ", reading.units, ": converted to cm on load"));
   for (const char* n : {"SIT", "WALK", "STAND"}) a->actions[n] = 0;
-  std::vector<motion::Action> actions = labels;
-  if (!actions.empty()) {
+  if (!labels.empty()) {
     a->actions_from = "labels";
   } else {
-    // From the hips the skeleton names, in cm with Y up.
-    const size_t hips = static_cast<size_t>(reading->joint(motion::JointRole::kHips));
+    // From the hips in the model frame (cm, Y up) at 30 fps, as the loader labels them.
     std::vector<motion::Vec3> hips_cm;
-    for (const auto& f : bvh->frames) {
-      const motion::Vec3 p = motion::ForwardKinematics(bvh->skeleton, motion::PoseFromFrame(bvh->skeleton, f))[hips];
-      motion::Vec3 yup{};
-      const int up = reading->up_axis;
-      yup[1] = reading->up_sign * p[static_cast<size_t>(up)] * reading->cm_per_unit;
-      yup[0] = p[static_cast<size_t>((up + 1) % 3)] * reading->cm_per_unit;
-      yup[2] = p[static_cast<size_t>((up + 2) % 3)] * reading->cm_per_unit;
-      hips_cm.push_back(yup);
-    }
-    actions = motion::LabelActions(hips_cm, a->source_fps > 0 ? a->source_fps : kModelFps);
+    for (const auto& f : model->frames) hips_cm.push_back(motion::PoseFromFrame(model->skeleton, f).translation[0]);
+    for (motion::Action x : motion::LabelActions(hips_cm, kModelFps)) ++a->actions[motion::ActionName(x)];
     a->actions_from = "hips";
+    return;
   }
+  const std::vector<motion::Action>& actions = labels;
   // Counted at the model's rate: each 30 fps frame takes the label of the source frame nearest it.
   for (int64_t k = 0; k < a->model_frames && !actions.empty(); ++k) {
     const size_t i = std::min(actions.size() - 1, static_cast<size_t>(std::llround(k * a->source_fps / kModelFps)));
@@ -92,7 +87,7 @@ void InspectMotion(const std::string& path, const std::vector<motion::Action>& l
   }
 }
 
-void InspectBundle(const fs::path& dir, Inspection* out) {
+void InspectBundle(const fs::path& dir, const LoadOptions& options, Inspection* out) {
   InspectedTake t;
   t.path = dir.string();
   t.layout = "bundle";
@@ -114,14 +109,14 @@ void InspectBundle(const fs::path& dir, Inspection* out) {
       if (l.ok()) labels = *l;
       else a.warnings.push_back(std::string(l.status().message()));
     }
-    InspectMotion(base.string() + ".bvh", labels, &a);
+    InspectMotion(base.string() + ".bvh", labels, options, &a);
     InspectAudio(base.string() + ".wav", &a);
     t.actors.push_back(std::move(a));
   }
   out->takes.push_back(std::move(t));
 }
 
-void InspectInteract(const fs::path& root, Inspection* out) {
+void InspectInteract(const fs::path& root, const LoadOptions& options, Inspection* out) {
   std::map<std::string, std::vector<std::pair<std::string, std::string>>> takes;  // date_scenario -> (actor, stem)
   for (const auto& entry : fs::directory_iterator(root / "bvhs")) {
     const std::string stem = entry.path().stem().string();
@@ -147,7 +142,7 @@ void InspectInteract(const fs::path& root, Inspection* out) {
         if (l.ok()) labels = *l;
         else a.warnings.push_back(std::string(l.status().message()));
       }
-      InspectMotion((root / "bvhs" / (stem + ".bvh")).string(), labels, &a);
+      InspectMotion((root / "bvhs" / (stem + ".bvh")).string(), labels, options, &a);
       InspectAudio((root / "wav" / (stem + ".wav")).string(), &a);
       t.actors.push_back(std::move(a));
     }
@@ -157,14 +152,14 @@ void InspectInteract(const fs::path& root, Inspection* out) {
 
 }  // namespace
 
-absl::StatusOr<Inspection> InspectData(const std::vector<std::string>& folders) {
+absl::StatusOr<Inspection> InspectData(const std::vector<std::string>& folders, const LoadOptions& options) {
   Inspection out;
   for (const std::string& folder : folders) {
     if (!fs::is_directory(folder)) return absl::NotFoundError(absl::StrCat(folder, ": not a folder"));
     std::vector<fs::path> bundles, interact;
     FindDataFolders(folder, &bundles, &interact);
-    for (const fs::path& b : bundles) InspectBundle(b, &out);
-    for (const fs::path& p : interact) InspectInteract(p, &out);
+    for (const fs::path& b : bundles) InspectBundle(b, options, &out);
+    for (const fs::path& p : interact) InspectInteract(p, options, &out);
   }
   return out;
 }

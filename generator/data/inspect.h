@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "generator/data/dataset.h"
 #include "nlohmann/json.hpp"
 
 namespace duet::gen {
@@ -42,7 +43,7 @@ struct Inspection {
 };
 
 // NOT_FOUND for a folder that is not there.
-absl::StatusOr<Inspection> InspectData(const std::vector<std::string>& folders);
+absl::StatusOr<Inspection> InspectData(const std::vector<std::string>& folders, const LoadOptions& options = {});
 nlohmann::json InspectionJson(const Inspection& in);
 std::string InspectionText(const Inspection& in);
 

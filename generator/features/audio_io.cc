@@ -64,4 +64,17 @@ absl::StatusOr<std::vector<float>> Resample(const std::vector<float>& x, int fro
   return out;
 }
 
+absl::Status WriteMonoWav(const std::string& path, int sample_rate, const std::vector<float>& samples) {
+  SF_INFO info{};
+  info.samplerate = sample_rate;
+  info.channels = 1;
+  info.format = SF_FORMAT_WAV | SF_FORMAT_PCM_16;
+  SNDFILE* f = sf_open(path.c_str(), SFM_WRITE, &info);
+  if (f == nullptr) return absl::InternalError(absl::StrCat(path, ": ", sf_strerror(nullptr)));
+  const sf_count_t n = sf_writef_float(f, samples.data(), static_cast<sf_count_t>(samples.size()));
+  const int closed = sf_close(f);
+  if (n != static_cast<sf_count_t>(samples.size()) || closed != 0) return absl::InternalError(absl::StrCat(path, ": short write"));
+  return absl::OkStatus();
+}
+
 }  // namespace duet::features

@@ -20,6 +20,9 @@ struct Audio {
 
 // NOT_FOUND for a file libsndfile cannot open, DATA_LOSS for a short read.
 absl::StatusOr<Audio> ReadAudio(const std::string& path);
+// A mono 16-bit WAV (the tools' and tests' output: speaker tracks, pairs). INTERNAL naming the
+// path when it cannot be written.
+absl::Status WriteMonoWav(const std::string& path, int sample_rate, const std::vector<float>& samples);
 // The mean of the channels. INVALID_ARGUMENT for no channel.
 absl::StatusOr<std::vector<float>> Mixdown(const Audio& audio);
 

@@ -106,17 +106,15 @@ absl::StatusOr<std::vector<std::string>> WritePreview(const std::string& dir, co
   if (ec) return absl::InternalError(absl::StrCat(dir, ": ", ec.message()));
   std::vector<std::string> files;
   const motion::Skeleton& s = r.skeleton;
-  int head = 0;
-  for (size_t j = 0; j < s.joints.size(); ++j) {
-    if (s.joints[j].name == "Head") head = static_cast<int>(j);
-  }
   for (size_t i = 0; i < 2; ++i) {
     const std::string name = in.actors[i].name.empty() ? (i == 0 ? "A" : "B") : in.actors[i].name;
-    motion::Bvh bvh;
-    bvh.skeleton = s;
-    bvh.frame_time = 1.0 / 30;
-    bvh.frames = r.bvh[i];
-    DUET_RETURN_IF_ERROR(WriteFileAtomically(dir + "/" + name + ".bvh", motion::WriteBvh(bvh)));
+    int head = r.source[i] ? r.source[i]->model_joint(motion::JointRole::kHead) : -1;
+    for (size_t j = 0; head < 0 && j < s.joints.size(); ++j) {
+      if (s.joints[j].name == "Head") head = static_cast<int>(j);
+    }
+    head = std::max(head, 0);
+    // On the actor's own skeleton: its hierarchy, units and up axis as the source had them.
+    DUET_RETURN_IF_ERROR(WriteFileAtomically(dir + "/" + name + ".bvh", motion::WriteBvh(SourceBvh(r, i))));
     files.push_back(name + ".bvh");
     if (!r.face[i].empty()) {
       std::vector<std::array<float, 3>> ypr;

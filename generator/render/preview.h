@@ -1,6 +1,6 @@
 #pragma once
 // A take's preview/ folder from a generation result:
-//   A.bvh, B.bvh        both actors at 30 fps on the model's skeleton
+//   A.bvh, B.bvh        both actors at 30 fps, each on their own skeleton (GenerateResult::source)
 //   A_face.csv, ...     face weights in the Live Link Face CSV layout, timecodes from the
 //                       take's start; head yaw/pitch/roll from the generated head joint
 //   preview.png         both skeletons from above and from the front at six instants, the two

@@ -2,19 +2,20 @@
 //   duet_gen train body|body-solo|face --data DIR... --out FILE [--steps N] [--resume] ...
 //   duet_gen generate (--audio-a A.wav --audio-b B.wav | --stereo AB.wav) [--actions FILE] --out DIR [--seed N]
 //   duet_gen eval --data HELDOUT --reference TRAIN [--model-dir DIR]
+//   duet_gen pair-clips --mocap DIR --audio WAV --rttm RTTM --out DIR
 //   duet_gen bench [--seconds 60]
 
-#include <sndfile.h>
 
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <sstream>
 #include <string>
 
 #include "CLI/CLI.hpp"
+#include "generator/data/conversation.h"
 #include "generator/data/inspect.h"
+#include "generator/features/audio_io.h"
 #include "generator/generator.h"
 #include "generator/install_paths.h"
 #include "generator/motion/studio_skeleton.h"
@@ -26,6 +27,18 @@
 
 namespace {
 
+// --skeleton-map '{"head": "Skull", ...}': roles to joint names over the mapping table.
+bool ParseSkeletonMap(const std::string& text, std::map<std::string, std::string>* out) {
+  if (text.empty()) return true;
+  const nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
+  if (j.is_discarded() || !j.is_object()) return false;
+  for (const auto& [role, joint] : j.items()) {
+    if (!joint.is_string()) return false;
+    (*out)[role] = joint.get<std::string>();
+  }
+  return true;
+}
+
 int Fail(const absl::Status& s) {
   std::fprintf(stderr, "duet: %s\n", std::string(s.message()).c_str());
   return s.code() == absl::StatusCode::kInvalidArgument || s.code() == absl::StatusCode::kNotFound ? 2 : 1;
@@ -35,44 +48,17 @@ int Fail(const absl::Status& s) {
 // `seconds`: the benchmark's input (real speech, real turn-taking).
 absl::Status WriteBenchAudio(const std::string& wav, const std::string& rttm, double seconds, const std::string& out_a,
                              const std::string& out_b) {
-  SF_INFO info{};
-  SNDFILE* f = sf_open(wav.c_str(), SFM_READ, &info);
-  if (f == nullptr) return absl::NotFoundError(wav + ": " + sf_strerror(nullptr));
-  std::vector<float> x(static_cast<size_t>(info.frames * info.channels));
-  sf_readf_float(f, x.data(), info.frames);
-  sf_close(f);
-  std::ifstream in(rttm);
-  if (!in) return absl::NotFoundError(rttm + ": cannot open");
-  std::vector<std::tuple<double, double, std::string>> turns;
-  std::string line;
-  while (std::getline(in, line)) {
-    std::istringstream ls(line);
-    std::string type, file, chan, na1, na2, who;
-    double start = 0, dur = 0;
-    if (ls >> type >> file >> chan >> start >> dur >> na1 >> na2 >> who) turns.emplace_back(start, dur, who);
-  }
-  if (turns.empty()) return absl::InvalidArgumentError(rttm + ": no SPEAKER lines");
-  const std::string first = std::get<2>(turns[0]);
-  const auto n = static_cast<size_t>(seconds * info.samplerate);
-  std::vector<float> a(n, 0.0f), b(n, 0.0f);
-  const size_t len = static_cast<size_t>(info.frames);
-  for (const auto& [start, dur, who] : turns) {
-    for (size_t rep = 0; rep * len < n; ++rep) {
-      const auto s0 = static_cast<size_t>(start * info.samplerate), s1 = static_cast<size_t>((start + dur) * info.samplerate);
-      for (size_t i = s0; i < s1 && i < len && rep * len + i < n; ++i) {
-        (who == first ? a : b)[rep * len + i] = x[i * static_cast<size_t>(info.channels)];
-      }
-    }
-  }
-  for (const auto& [path, data] : {std::pair{out_a, &a}, std::pair{out_b, &b}}) {
-    SF_INFO o{};
-    o.samplerate = info.samplerate;
-    o.channels = 1;
-    o.format = SF_FORMAT_WAV | SF_FORMAT_PCM_16;
-    SNDFILE* w = sf_open(path.c_str(), SFM_WRITE, &o);
-    if (w == nullptr) return absl::InternalError(path + ": cannot write");
-    sf_writef_float(w, data->data(), static_cast<sf_count_t>(data->size()));
-    sf_close(w);
+  auto audio = duet::features::ReadAudio(wav);
+  if (!audio.ok()) return audio.status();
+  auto mono = duet::features::Mixdown(*audio);
+  if (!mono.ok()) return mono.status();
+  auto turns = duet::gen::ReadRttm(rttm);
+  if (!turns.ok()) return turns.status();
+  const std::vector<std::string> speakers = duet::gen::Speakers(*turns);
+  const auto tracks = duet::gen::SplitBySpeaker(*mono, audio->sample_rate, *turns, speakers, seconds);
+  for (size_t i = 0; i < 2; ++i) {
+    const std::vector<float> silent(tracks[0].size(), 0.0f);
+    if (auto s = duet::features::WriteMonoWav(i == 0 ? out_a : out_b, audio->sample_rate, i < tracks.size() ? tracks[i] : silent); !s.ok()) return s;
   }
   return absl::OkStatus();
 }
@@ -129,6 +115,11 @@ int main(int argc, char** argv) {
   t->add_option("--threads", train.threads, "LibTorch threads (0: default)")->capture_default_str();
   t->add_option("--config", train.config_json, "model config overrides as JSON, e.g. '{\"channels\":128}'");
   t->add_flag("--resume", train.resume, "continue from --out and its .state file");
+  std::string skeleton_map;
+  auto add_skeleton_map = [&](CLI::App* c) {
+    c->add_option("--skeleton-map", skeleton_map, "joints the name table misses, as JSON: '{\"head\": \"Skull\"}' (roles: hips, head, left_hand, right_hand, left_foot, right_foot)");
+  };
+  add_skeleton_map(t);
 
   std::string model_dir = duet::gen::InstalledOr("share/duet/models/default", DUET_DEFAULT_MODEL_DIR), body_model, face_model;
   auto add_model_options = [&](CLI::App* c) {
@@ -163,6 +154,7 @@ int main(int argc, char** argv) {
   e->add_option("--data", eval.data, "held-out folders")->required();
   e->add_option("--reference", eval.reference, "training folders (the random-clip and mean-pose baselines)")->required();
   e->add_option("--solo", solo_model, "single-person ablation (default: <model-dir>/body_solo.pt if present)");
+  add_skeleton_map(e);
   add_model_options(e);
   add_sampling_options(e);
 
@@ -171,6 +163,14 @@ int main(int argc, char** argv) {
   CLI::App* in = app.add_subcommand("inspect", "what the loader makes of DATA: skeleton joints, units, up, rates, audio, actions");
   in->add_option("data", inspect_data, "take bundles, a Duet root above them, or InterAct-layout folders")->required();
   in->add_flag("--json", inspect_json, "one JSON document");
+  add_skeleton_map(in);
+
+  duet::gen::ClipPairOptions pair;
+  CLI::App* pc = app.add_subcommand("pair-clips", "an InterAct-layout folder from loose mocap clips and a diarized two-person recording");
+  pc->add_option("--mocap", pair.mocap, "folder of .bvh clips")->required();
+  pc->add_option("--audio", pair.audio, "the conversation (any rate)")->required();
+  pc->add_option("--rttm", pair.rttm, "its speaker turns (RTTM)")->required();
+  pc->add_option("--out", pair.out, "folder to write bvhs/ and wav/ into")->required();
 
   double bench_seconds = 60;
   std::string shared = DUET_SHARED_DATA_DIR;
@@ -181,14 +181,28 @@ int main(int argc, char** argv) {
   add_sampling_options(b);
 
   CLI11_PARSE(app, argc, argv);
+  std::map<std::string, std::string> roles;
+  if (!ParseSkeletonMap(skeleton_map, &roles)) {
+    std::fprintf(stderr, "duet: --skeleton-map: not a JSON object of role names to joint names\n");
+    return 2;
+  }
+  train.skeleton_map = eval.skeleton_map = roles;
   if (body_model.empty()) body_model = model_dir + "/body.pt";
   if (face_model.empty()) face_model = model_dir + "/face.pt";
 
   if (in->parsed()) {
-    auto inspection = duet::gen::InspectData(inspect_data);
+    auto inspection = duet::gen::InspectData(inspect_data, {.skeleton_map = roles});
     if (!inspection.ok()) return Fail(inspection.status());
     std::printf("%s", inspect_json ? (duet::gen::InspectionJson(*inspection).dump(2) + "\n").c_str()
                                    : duet::gen::InspectionText(*inspection).c_str());
+    return 0;
+  }
+
+  if (pc->parsed()) {
+    auto report = duet::gen::MakeClipPairs(pair);
+    if (!report.ok()) return Fail(report.status());
+    for (const std::string& t : report->takes) std::printf("%s\n", t.c_str());
+    std::printf("%zu takes in %s\n", report->takes.size(), pair.out.c_str());
     return 0;
   }
 

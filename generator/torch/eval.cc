@@ -278,8 +278,8 @@ MetricRow Score(const std::string& name, const std::vector<Example>& truth, cons
 }  // namespace
 
 absl::StatusOr<std::vector<MetricRow>> Evaluate(const EvalOptions& o) {
-  DUET_ASSIGN_OR_RETURN(std::vector<Example> held, LoadExamples(o.data, {.text_dims = 8, .require_face = true}));
-  DUET_ASSIGN_OR_RETURN(std::vector<Example> ref, LoadExamples(o.reference, {.text_dims = 8, .require_face = true}));
+  DUET_ASSIGN_OR_RETURN(std::vector<Example> held, LoadExamples(o.data, {.text_dims = 8, .require_face = true, .skeleton_map = o.skeleton_map}));
+  DUET_ASSIGN_OR_RETURN(std::vector<Example> ref, LoadExamples(o.reference, {.text_dims = 8, .require_face = true, .skeleton_map = o.skeleton_map}));
   DUET_ASSIGN_OR_RETURN(std::unique_ptr<Generator> model, Generator::Load(o.body, o.face));
   std::unique_ptr<Generator> solo;
   if (!o.solo.empty()) {

@@ -46,6 +46,19 @@ class TorchGenerator final : public Generator {
     body_->eval();
     DUET_ASSIGN_OR_RETURN(motion::Bvh sk, motion::ParseBvh(body_meta_.at("skeleton_bvh").get<std::string>()));
     codec_ = std::make_unique<PoseVectorCodec>(sk.skeleton);
+    // The actors' own skeletons (models trained before they were kept: the model's, as it is).
+    if (body_meta_.contains("skeletons")) {
+      for (const auto& [name, saved] : body_meta_["skeletons"].items()) {
+        auto c = SkeletonFromJson(saved);
+        if (!c.ok()) return absl::InvalidArgumentError(absl::StrCat(body_path, ": skeleton of ", name, ": ", c.status().message()));
+        if (!Fits(c->model())) return absl::InvalidArgumentError(absl::StrCat(body_path, ": skeleton of ", name, " does not fit the model's"));
+        skeletons_.emplace_back(name, std::make_shared<const motion::SkeletonConformer>(*std::move(c)));
+      }
+    }
+    if (skeletons_.empty()) {
+      DUET_ASSIGN_OR_RETURN(motion::SkeletonConformer own, motion::SkeletonConformer::Identity(sk.skeleton));
+      skeletons_.emplace_back("", std::make_shared<const motion::SkeletonConformer>(std::move(own)));
+    }
     pose_ = Scaler::FromJson(body_meta_["scalers"]["pose"]);
     if (static_cast<int64_t>(pose_.mean.size()) != codec_->dims() || pose_.active_dims() != body_config_.pose_dims) {
       return absl::InvalidArgumentError(absl::StrCat(body_path, ": skeleton, scalers and config disagree"));
@@ -90,6 +103,7 @@ class TorchGenerator final : public Generator {
     const auto start = Clock::now();
     GenerateResult result;
     result.skeleton = codec_->skeleton();
+    for (size_t i = 0; i < 2; ++i) result.source[i] = SourceFor(in.actors[i]);
     result.stats.frames = frames;
     at::Generator gen = at::detail::createCPUGenerator(o.seed);
 
@@ -194,11 +208,30 @@ class TorchGenerator final : public Generator {
   }
 
  private:
+  bool Fits(const motion::Skeleton& s) const {
+    const motion::Skeleton& m = codec_->skeleton();
+    if (s.channel_count != m.channel_count || s.joints.size() != m.joints.size()) return false;
+    for (size_t j = 0; j < s.joints.size(); ++j) {
+      if (s.joints[j].channels != m.joints[j].channels || s.joints[j].parent != m.joints[j].parent) return false;
+    }
+    return true;
+  }
+  std::shared_ptr<const motion::SkeletonConformer> SourceFor(const ActorTrack& a) const {
+    if (a.source && Fits(a.source->model())) return a.source;
+    for (const auto& [name, c] : skeletons_) {
+      if (name == a.name) return c;
+    }
+    return skeletons_.front().second;
+  }
+
   absl::Status GenerateFace(const Example& in, GenerateResult& result, const GenerateOptions& o, at::Generator& gen,
                             double body_share) {
     const int64_t frames = in.frames;
-    const std::array<std::vector<uint8_t>, 2> facing = {FacingFlags(result.skeleton, result.bvh[0], result.bvh[1]),
-                                                        FacingFlags(result.skeleton, result.bvh[1], result.bvh[0])};
+    std::array<std::vector<uint8_t>, 2> facing;
+    for (size_t i = 0; i < 2; ++i) {
+      const motion::SkeletonConformer& c = *result.source[i];
+      facing[i] = FacingFlags(result.skeleton, result.bvh[i], result.bvh[1 - i], c.model_joint(motion::JointRole::kHead), c.head_forward());
+    }
     std::array<torch::Tensor, 2> mel;
     for (size_t i = 0; i < 2; ++i) mel[i] = face_mel_.Apply(ToTensor(in.actors[i].mel).narrow(0, 0, frames));
     std::vector<int64_t> style;
@@ -256,6 +289,7 @@ class TorchGenerator final : public Generator {
   FaceConfig face_config_;
   BodyDenoiser body_{nullptr};
   FaceDenoiser face_{nullptr};
+  std::vector<std::pair<std::string, std::shared_ptr<const motion::SkeletonConformer>>> skeletons_;
   std::unique_ptr<PoseVectorCodec> codec_;
   Scaler pose_, mel_, face_scaler_, face_mel_;
   std::vector<std::string> styles_;

@@ -50,6 +50,7 @@ absl::StatusOr<TrainReport> Train(const TrainOptions& o) {
   LoadOptions lo;
   lo.text_dims = overrides.value("text_dims", 8);
   lo.require_face = face;
+  lo.skeleton_map = o.skeleton_map;
   DUET_ASSIGN_OR_RETURN(std::vector<Example> examples, LoadExamples(o.data, lo));
   const auto t0 = std::chrono::steady_clock::now();
   TrainingData data(std::move(examples), lo.text_dims, o.seed);

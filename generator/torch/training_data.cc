@@ -73,6 +73,14 @@ nlohmann::json TrainingData::Meta() const {
   if (!face_.mean.empty()) j["scalers"]["face"] = face_.ToJson();
   j["skeleton_bvh"] = motion::WriteBvh(skeleton);
   j["styles"] = styles_;
+  // Each actor's own skeleton as their files had it, for output on it (the first take's of each).
+  nlohmann::json skeletons = nlohmann::json::object();
+  for (const Example& e : examples_) {
+    for (const ActorTrack& a : e.actors) {
+      if (a.source && !skeletons.contains(a.name)) skeletons[a.name] = SkeletonToJson(*a.source);
+    }
+  }
+  j["skeletons"] = skeletons;
   j["text_dims"] = text_dims_;
   j["examples"] = examples_.size();
   int64_t frames = 0;

@@ -9,7 +9,9 @@
 #include <filesystem>
 #include <numbers>
 
+#include "absl/strings/str_join.h"
 #include "daemon/bundle/bwf.h"
+#include "generator/data/conversation.h"
 #include "generator/data/dataset.h"
 #include "generator/data/inspect.h"
 #include "generator/data/pose_vector.h"
@@ -156,6 +158,49 @@ TEST(GeneratorDataTest, InspectSaysWhatTheLoaderUnderstands) {
   EXPECT_NE(j["skipped"][0].get<std::string>().find("notes.bvh"), std::string::npos);
   EXPECT_NE(InspectionText(*in).find("1 files skipped"), std::string::npos);
   EXPECT_EQ(InspectData({dir.File("none")}).status().code(), absl::StatusCode::kNotFound);
+}
+
+// The loader passes over what does not fit its layout and says why, and loads the rest; loose
+// BVH files are not a layout, and the error says what one is.
+TEST(GeneratorDataTest, TheLoaderSkipsWhatDoesNotFitAndSaysWhy) {
+  TempDir dir;
+  const auto take = duet::testing::MakeSyntheticTake(150);
+  duet::testing::WriteSyntheticInteract(dir.File("data/interact"), take, "007");
+  duet::testing::WriteText(dir.File("data/interact/bvhs/notes.bvh"), "not a take");
+  duet::testing::WriteText(dir.File("data/interact/bvhs/README.txt"), "about the takes");
+  std::filesystem::copy_file(dir.File("data/interact/bvhs/20231119_001_007.bvh"), dir.File("data/interact/bvhs/20231120_003_009.bvh"));
+  std::filesystem::copy_file(dir.File("data/interact/wav/20231119_001_007.wav"), dir.File("data/interact/wav/20231120_003_009.wav"));
+  std::filesystem::copy_file(dir.File("data/interact/bvhs/20231119_001_007.bvh"), dir.File("data/interact/bvhs/20231121_004_010.bvh"));
+  LoadReport report;
+  auto loaded = LoadExamples({dir.File("data")}, {}, &report);
+  ASSERT_TRUE(loaded.ok()) << loaded.status();
+  EXPECT_EQ(loaded->size(), 1u);
+  ASSERT_EQ(report.skipped.size(), 4u) << absl::StrJoin(report.skipped, "\n");
+  auto said = [&](const std::string& what) {
+    for (const std::string& s : report.skipped) {
+      if (s.find(what) != std::string::npos) return true;
+    }
+    return false;
+  };
+  EXPECT_TRUE(said("notes.bvh: not <date>_<actor>_<scenario>.bvh"));
+  EXPECT_TRUE(said("README.txt: not <date>_<actor>_<scenario>.bvh"));
+  EXPECT_TRUE(said("20231120_009: 1 actors (003), a take needs two: its partner is missing"));
+  EXPECT_TRUE(said("20231121_004_010.bvh: no wav/20231121_004_010.wav"));
+  // A take whose file fits the layout but does not parse is an error naming the file.
+  duet::testing::WriteText(dir.File("data/interact/bvhs/20231122_005_011.bvh"), "HIERARCHY\nROOT x\n{\n");
+  std::filesystem::copy_file(dir.File("data/interact/bvhs/20231119_002_007.bvh"), dir.File("data/interact/bvhs/20231122_006_011.bvh"));
+  for (const char* stem : {"20231122_005_011", "20231122_006_011"}) {
+    std::filesystem::copy_file(dir.File("data/interact/wav/20231119_001_007.wav"), dir.File(std::string("data/interact/wav/") + stem + ".wav"));
+  }
+  auto broken = LoadExamples({dir.File("data")}, {});
+  ASSERT_FALSE(broken.ok());
+  EXPECT_NE(broken.status().message().find("20231122_005_011.bvh"), std::string::npos) << broken.status();
+  // Loose clips.
+  std::filesystem::create_directories(dir.File("loose"));
+  std::filesystem::copy_file(dir.File("data/interact/bvhs/20231119_001_007.bvh"), dir.File("loose/walk.bvh"));
+  auto loose = LoadExamples({dir.File("loose")}, {});
+  EXPECT_EQ(loose.status().code(), absl::StatusCode::kNotFound);
+  EXPECT_NE(loose.status().message().find("1 loose .bvh files are not a layout"), std::string::npos) << loose.status();
 }
 
 TEST(GeneratorDataTest, TextSidecarIsReadAndCheckedAgainstTheModelsWidth) {
@@ -383,6 +428,93 @@ TEST_F(GeneratorTrainingTest, ASeedReproducesAPreviewBitForBitAcrossWindows) {
   auto gen_json = ReadFileToString(out.File("preview/generation.json")).value();
   EXPECT_NE(gen_json.find("\"seed\": 42"), std::string::npos);
   EXPECT_NE(gen_json.find("\"start_timecode\": \"01:00:00:00\""), std::string::npos);
+}
+
+// Real data through the pipeline: the Bandai Namco clips paired with the two voices of the real
+// conversation (duet pair-clips) load as their own skeleton in the model frame, the walk labelled
+// WALK and the rest STAND; a short training run and a generation write BVH on each actor's own
+// Bandai skeleton: joint_Root static at its zeros, the hierarchy and channel orders as the clips'.
+TEST(GeneratorRealDataTest, BandaiClipsWithARealConversationTrainAndGenerateOnTheBandaiSkeleton) {
+  const std::string shared = std::string(DUET_SOURCE_DIR) + "/../shared/data";
+  if (!std::filesystem::exists(shared + "/mocap")) GTEST_SKIP() << "../shared/data is not here (a clone outside the workplace)";
+  TempDir dir;
+  auto pairs = MakeClipPairs({.mocap = shared + "/mocap", .audio = shared + "/audio/conversation_16k.wav",
+                              .rttm = shared + "/audio/conversation_16k.rttm", .out = dir.File("real")});
+  ASSERT_TRUE(pairs.ok()) << pairs.status();
+  ASSERT_EQ(pairs->takes.size(), 4u);
+  auto examples = LoadExamples({dir.File("real")}, {});
+  ASSERT_TRUE(examples.ok()) << examples.status();
+  ASSERT_EQ(examples->size(), 4u);
+  const motion::Bvh walk = motion::ReadBvhFile(shared + "/mocap/bandai1_walk_normal_001.bvh").value();
+  int walkers = 0;
+  for (const Example& e : *examples) {
+    EXPECT_EQ(e.skeleton.joints[0].name, "Hips") << e.name;
+    for (const ActorTrack& a : e.actors) {
+      ASSERT_TRUE(a.source) << e.name;
+      int walking = 0;
+      for (motion::Action x : a.action) walking += x == motion::Action::kWalk ? 1 : 0;
+      // The walk clip is the only one whose first frame walks away from its origin.
+      const bool is_walk = std::abs(a.source->source().joints[1].offset[2] - walk.skeleton.joints[1].offset[2]) < 1e-9 &&
+                           std::abs(a.source->source().joints[1].offset[0] - walk.skeleton.joints[1].offset[0]) < 1e-9;
+      if (is_walk) {
+        ++walkers;
+        EXPECT_GT(walking, e.frames * 8 / 10) << e.name << " " << a.name;
+      } else {
+        EXPECT_LT(walking, e.frames / 10) << e.name << " " << a.name;
+      }
+    }
+  }
+  EXPECT_EQ(walkers, 2);  // the walk clip is in two pairs
+
+  TrainOptions o;
+  o.model = "body";
+  o.data = {dir.File("real")};
+  o.out = dir.File("real_body.pt");
+  o.steps = 20;
+  o.batch = 4;
+  o.window = 64;
+  o.warmup = 5;
+  o.progress = false;
+  o.threads = 1;
+  o.config_json = R"({"channels": 32, "layers": 1, "heads": 2})";
+  auto trained = Train(o);
+  ASSERT_TRUE(trained.ok()) << trained.status();
+  auto g = Generator::Load(dir.File("real_body.pt"), "");
+  ASSERT_TRUE(g.ok()) << g.status();
+  const Example& in = (*examples)[0];
+  GenerateOptions go;
+  go.body_steps = 3;
+  auto r = (*g)->Generate(in, DefaultPlacement(), go);
+  ASSERT_TRUE(r.ok()) << r.status();
+  auto files = WritePreview(dir.File("preview"), *r, in, 0, FrameRate(), {});
+  ASSERT_TRUE(files.ok()) << files.status();
+  for (size_t a = 0; a < 2; ++a) {
+    auto out = motion::ReadBvhFile(dir.File("preview/" + in.actors[a].name + ".bvh"));
+    ASSERT_TRUE(out.ok()) << out.status();
+    const motion::Skeleton& own = in.actors[a].source->source();
+    ASSERT_EQ(out->skeleton.joints.size(), own.joints.size());
+    for (size_t j = 0; j < own.joints.size(); ++j) {
+      EXPECT_EQ(out->skeleton.joints[j].name, own.joints[j].name);
+      EXPECT_EQ(out->skeleton.joints[j].channels, own.joints[j].channels);
+      for (size_t c = 0; c < 3; ++c) EXPECT_NEAR(out->skeleton.joints[j].offset[c], own.joints[j].offset[c], 1e-6);  // this actor's bones
+    }
+    EXPECT_EQ(out->skeleton.joints[0].name, "joint_Root");
+    ASSERT_EQ(out->frames.size(), static_cast<size_t>(in.frames));
+    for (const auto& f : out->frames) {
+      for (size_t ch = 0; ch < 6; ++ch) ASSERT_EQ(f[ch], 0.0);
+    }
+    // Read back and brought to the model frame, it is the motion generated.
+    const auto model = in.actors[a].source->ToModel(out->frames);
+    for (size_t t = 0; t < model.size(); t += 13) {
+      const auto w = motion::ForwardKinematics(r->skeleton, motion::PoseFromFrame(r->skeleton, model[t]));
+      const auto want = motion::ForwardKinematics(r->skeleton, motion::PoseFromFrame(r->skeleton, r->bvh[a][t]));
+      for (size_t j = 0; j < w.size(); ++j) {
+        for (size_t c = 0; c < 3; ++c) EXPECT_NEAR(w[j][c], want[j][c], 1e-4) << "frame " << t << " joint " << j;
+      }
+    }
+  }
+  // The two actors of a pair keep their own clips' bones (Bandai's hips offsets differ by clip).
+  EXPECT_NE(in.actors[0].source->source().joints[1].offset, in.actors[1].source->source().joints[1].offset);
 }
 
 TEST(PngTest, DecodesBackToTheSamePixels) {
