@@ -5,6 +5,7 @@ add_library(duet_motion STATIC
   motion/actions.cc
   motion/bvh.cc
   motion/conform.cc
+  motion/constraints.cc
   motion/representation.cc
   motion/rotation.cc
   motion/skeleton_map.cc
@@ -26,6 +27,7 @@ add_library(duet_generator_torch STATIC
   torch/diffusion.cc
   torch/eval.cc
   torch/generator.cc
+  torch/metrics.cc
   torch/models.cc
   torch/train.cc
   torch/training_data.cc)

@@ -35,6 +35,9 @@ struct GenerateOptions {
   double eta = 0;
   int window = 240;             // frames per denoiser window
   int overlap = 48;             // frames each window in-paints from the previous one
+  // Hold what the action labels promise (motion/constraints.h): on STAND the actor stays near
+  // where the stretch began and the hips near their standing height. Off: the sampler's motion as is.
+  bool action_constraints = true;
   // Called from the generating thread: fraction done in [0, 1] and the stage ("body", "face").
   std::function<void(double, const std::string&)> progress;
   const std::atomic<bool>* cancel = nullptr;  // set to stop; Generate returns CANCELLED
@@ -84,6 +87,10 @@ motion::Bvh SourceBvh(const GenerateResult& result, size_t actor);
 // LibTorch's intra-op threads for this process (duetd's worker uses 1 so capture keeps a core).
 void SetGeneratorThreads(int threads);
 
+// Generation inputs from each actor's log-mel (A, B); frames follow the longer one; actions
+// from the CSV (empty: STAND).
+absl::StatusOr<Example> InputsFromMels(std::string name, std::array<std::vector<std::vector<float>>, 2> mels,
+                                       const std::string& actions_csv, int text_dims);
 // Generation inputs from two WAVs (any rate) and an optional actions CSV ("frame,A,B" labels
 // or the export/actions.csv layout); frames follow the audio (the longer one).
 absl::StatusOr<Example> InputsFromAudio(const std::string& wav_a, const std::string& wav_b,
@@ -95,6 +102,10 @@ absl::StatusOr<Example> InputsFromStereo(const std::string& wav, const std::stri
 struct TrainOptions {
   std::string model = "body";   // "body", "body-solo" (no partner inputs) or "face"
   std::vector<std::string> data;
+  // A validation split (folders apart from `data` and from any held-out test): its loss on a
+  // fixed batch at every checkpoint, for the choices made on a run (steps, sizes). Empty: none,
+  // and the report says so.
+  std::vector<std::string> validation;
   std::string out;              // model file; its training state goes beside it (.state)
   bool resume = false;
   int64_t steps = 2000;
@@ -119,21 +130,52 @@ struct TrainReport {
   double seconds = 0;
   int64_t parameters = 0;
   int examples = 0;
+  std::vector<std::pair<int64_t, double>> validation;  // (step, fixed-batch loss on the validation split)
 };
 absl::StatusOr<TrainReport> Train(const TrainOptions& options);
 
-// Metrics of docs/generator.md on held-out examples.
-struct MetricRow {
-  std::string system;           // "ground truth", "model", "mean pose", "random real clip", "single-person ablation"
-  double fd_g = 0, fd_k = 0, fd_r = 0, diversity = 0, sync = 0, foot_skate = 0, lve = 0, fdd = 0;
+// Writes into a model file what newer files keep about their training data (each actor's
+// skeleton, standing hip height and standing step: the label constraints and the output
+// skeletons read them), computed from `data`, without touching weights or scalers. For models
+// trained before those were kept; the file records the folders in "refit_from".
+// INVALID_ARGUMENT when the data's skeleton is not the model's.
+absl::Status RefitModelMeta(const std::string& model, const std::vector<std::string>& data);
+
+// Metrics of docs/generator.md on held-out examples: one column per key, in the card's order.
+struct MetricColumn {
+  const char* key;     // "fd_g", ...
+  const char* header;  // the card's column header
+  int decimals;
 };
+const std::vector<MetricColumn>& MetricColumns();
+
+struct MetricRow {
+  std::string system;  // "ground truth", "model", "single-person ablation", "mean pose", "random real clip"
+  int runs = 1;        // trained systems: one per training seed
+  std::map<std::string, double> value;   // by MetricColumn::key: the mean over runs
+  std::map<std::string, double> spread;  // the standard deviation over runs (runs > 1)
+};
+// A markdown table; "mean ± sd" where a row has several runs, "-" for a value a system has not.
+std::string MetricTable(const std::vector<MetricRow>& rows);
+
 struct EvalOptions {
-  std::string body, face, solo;  // checkpoints (solo optional)
+  std::vector<std::string> bodies;  // the model, one checkpoint per training seed
+  std::vector<std::string> solos;   // the single-person ablation, the same (optional)
+  std::string face;
   std::vector<std::string> data;  // held-out folders
   std::vector<std::string> reference;  // training folders for the random-clip and mean-pose baselines
   std::map<std::string, std::string> skeleton_map;
+  int samples = 3;                 // generations per held-out input (sampling seeds seed, seed + 1, ...)
+  // A real two-person recording with its RTTM (optional): each trained system generates it with
+  // STAND labels, scored for plausibility only (it has no motion to compare with).
+  std::string conversation_wav, conversation_rttm;
   GenerateOptions generate;
 };
-absl::StatusOr<std::vector<MetricRow>> Evaluate(const EvalOptions& options);
+struct Evaluation {
+  std::vector<MetricRow> heldout;
+  std::vector<MetricRow> conversation;  // empty without one
+};
+absl::StatusOr<Evaluation> Evaluate(const EvalOptions& options);
+
 
 }  // namespace duet::gen

@@ -124,7 +124,7 @@ duet_warnings(duet_bench_monitor)
 
 # LibTorch pieces of the generator in an executable of their own (slow headers stay there).
 duet_test_tier(duet_generator_tests
-  SOURCES unit/generator_torch_test.cc unit/generator_model_test.cc
+  SOURCES unit/generator_torch_test.cc unit/generator_model_test.cc unit/generator_metrics_test.cc
   LIBS duet_generator_torch duet_bundle
   LABELS unit)
 target_compile_options(duet_generator_tests PRIVATE -Wno-unused-parameter)

@@ -115,6 +115,7 @@ int main(int argc, char** argv) {
   t->add_option("--threads", train.threads, "LibTorch threads (0: default)")->capture_default_str();
   t->add_option("--config", train.config_json, "model config overrides as JSON, e.g. '{\"channels\":128}'");
   t->add_flag("--resume", train.resume, "continue from --out and its .state file");
+  t->add_option("--validation", train.validation, "validation folders, apart from --data: their fixed-batch loss at every checkpoint");
   std::string skeleton_map;
   auto add_skeleton_map = [&](CLI::App* c) {
     c->add_option("--skeleton-map", skeleton_map, "joints the name table misses, as JSON: '{\"head\": \"Skull\"}' (roles: hips, head, left_hand, right_hand, left_foot, right_foot)");
@@ -149,11 +150,15 @@ int main(int argc, char** argv) {
   add_sampling_options(g);
 
   duet::gen::EvalOptions eval;
-  std::string solo_model;
+  std::vector<std::string> eval_bodies, eval_solos;
+  std::string conversation = DUET_SHARED_DATA_DIR "/audio/conversation_16k";
   CLI::App* e = app.add_subcommand("eval", "metrics of the model, ground truth and baselines on held-out takes");
   e->add_option("--data", eval.data, "held-out folders")->required();
   e->add_option("--reference", eval.reference, "training folders (the random-clip and mean-pose baselines)")->required();
-  e->add_option("--solo", solo_model, "single-person ablation (default: <model-dir>/body_solo.pt if present)");
+  e->add_option("--models", eval_bodies, "body models, one per training seed (default: <model-dir>/body.pt and body_seed*.pt)");
+  e->add_option("--solo", eval_solos, "single-person ablations, one per seed (default: <model-dir>/body_solo.pt and body_solo_seed*.pt)");
+  e->add_option("--samples", eval.samples, "generations per held-out input (for per-input diversity)")->capture_default_str();
+  e->add_option("--conversation", conversation, "a real recording: <stem>.wav with <stem>.rttm, generated with STAND labels (\"\": none)")->capture_default_str();
   add_skeleton_map(e);
   add_model_options(e);
   add_sampling_options(e);
@@ -171,6 +176,12 @@ int main(int argc, char** argv) {
   pc->add_option("--audio", pair.audio, "the conversation (any rate)")->required();
   pc->add_option("--rttm", pair.rttm, "its speaker turns (RTTM)")->required();
   pc->add_option("--out", pair.out, "folder to write bvhs/ and wav/ into")->required();
+
+  std::string refit_model;
+  std::vector<std::string> refit_data;
+  CLI::App* rf = app.add_subcommand("refit-meta", "add what newer model files keep about their data (skeletons, standing height) to an older one");
+  rf->add_option("--model", refit_model, "model file, rewritten in place")->required();
+  rf->add_option("--data", refit_data, "its training folders")->required();
 
   double bench_seconds = 60;
   std::string shared = DUET_SHARED_DATA_DIR;
@@ -195,6 +206,12 @@ int main(int argc, char** argv) {
     if (!inspection.ok()) return Fail(inspection.status());
     std::printf("%s", inspect_json ? (duet::gen::InspectionJson(*inspection).dump(2) + "\n").c_str()
                                    : duet::gen::InspectionText(*inspection).c_str());
+    return 0;
+  }
+
+  if (rf->parsed()) {
+    if (auto s = duet::gen::RefitModelMeta(refit_model, refit_data); !s.ok()) return Fail(s);
+    std::printf("%s: skeletons, standing height and standing step refitted from %zu folders\n", refit_model.c_str(), refit_data.size());
     return 0;
   }
 
@@ -250,20 +267,43 @@ int main(int argc, char** argv) {
     std::printf("trained %s: %lld steps on %d examples, %lld parameters, loss %.4f -> %.4f (fixed batch %.4f -> %.4f), %.0f s\n",
                 train.out.c_str(), static_cast<long long>(r->steps), r->examples, static_cast<long long>(r->parameters),
                 r->first_loss, r->last_loss, r->fixed_loss_before, r->fixed_loss_after, r->seconds);
+    if (train.validation.empty()) {
+      std::printf("no validation split (--validation DIR): nothing in this run checks a choice against data it did not train on\n");
+    } else {
+      size_t best = 0;
+      for (size_t i = 0; i < r->validation.size(); ++i) {
+        std::printf("validation loss at step %lld: %.4f\n", static_cast<long long>(r->validation[i].first), r->validation[i].second);
+        if (r->validation[i].second < r->validation[best].second) best = i;
+      }
+      if (!r->validation.empty()) std::printf("lowest validation loss at step %lld\n", static_cast<long long>(r->validation[best].first));
+    }
     return 0;
   }
   if (e->parsed()) {
-    eval.body = body_model;
+    // The model's seeds: body.pt, then body_seed2.pt, body_seed3.pt, ... beside it.
+    auto seeds = [&](const std::string& stem) {
+      std::vector<std::string> out;
+      if (std::filesystem::exists(model_dir + "/" + stem + ".pt")) out.push_back(model_dir + "/" + stem + ".pt");
+      for (int k = 2; std::filesystem::exists(model_dir + "/" + stem + "_seed" + std::to_string(k) + ".pt"); ++k) {
+        out.push_back(model_dir + "/" + stem + "_seed" + std::to_string(k) + ".pt");
+      }
+      return out;
+    };
+    eval.bodies = !eval_bodies.empty() ? eval_bodies : !body_model.empty() && body_model != model_dir + "/body.pt" ? std::vector<std::string>{body_model} : seeds("body");
+    eval.solos = !eval_solos.empty() ? eval_solos : seeds("body_solo");
     eval.face = face_model;
-    eval.solo = !solo_model.empty() ? solo_model : std::filesystem::exists(model_dir + "/body_solo.pt") ? model_dir + "/body_solo.pt" : "";
+    if (!conversation.empty()) {
+      eval.conversation_wav = conversation + ".wav";
+      eval.conversation_rttm = conversation + ".rttm";
+    }
     eval.generate = gen_options;
-    auto rows = duet::gen::Evaluate(eval);
-    if (!rows.ok()) return Fail(rows.status());
-    std::printf("| system | FD_g | FD_k | FD_r | diversity | sync | foot skate | LVE | FDD |\n");
-    std::printf("|---|---|---|---|---|---|---|---|---|\n");
-    for (const auto& r : *rows) {
-      std::printf("| %s | %.3f | %.4f | %.4f | %.3f | %.3f | %.4f | %.5f | %+.5f |\n", r.system.c_str(), r.fd_g, r.fd_k,
-                  r.fd_r, r.diversity, r.sync, r.foot_skate, r.lve, r.fdd);
+    auto result = duet::gen::Evaluate(eval);
+    if (!result.ok()) return Fail(result.status());
+    std::printf("held-out takes (%zu samples per input for the trained systems):\n\n%s", static_cast<size_t>(eval.samples),
+                duet::gen::MetricTable(result->heldout).c_str());
+    if (!result->conversation.empty()) {
+      std::printf("\n%s.wav, STAND labels, no motion to compare with:\n\n%s", conversation.c_str(),
+                  duet::gen::MetricTable(result->conversation).c_str());
     }
     return 0;
   }

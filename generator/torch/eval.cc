@@ -1,61 +1,73 @@
 // duet eval: the model card's metrics (docs/generator.md, "Metrics") for the model, ground
-// truth and three baselines on held-out takes.
+// truth and three baselines on held-out takes, the trained systems over every training seed
+// and several samples per input; and, given a real recording, the trained systems' plausibility
+// on it.
 
 #include <algorithm>
+#include <optional>
 #include <cmath>
 #include <random>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "duet/base/arkit.h"
 #include "duet/base/status_macros.h"
+#include "generator/data/conversation.h"
+#include "generator/features/audio_io.h"
+#include "generator/features/mel.h"
 #include "generator/generator.h"
 #include "generator/motion/studio_skeleton.h"
 #include "generator/torch/common.h"
+#include "generator/torch/metrics.h"
 
 namespace duet::gen {
 namespace {
 
-using Motion = std::array<std::vector<std::vector<double>>, 2>;  // BVH frames per actor
+using Motion = std::array<std::vector<std::vector<double>>, 2>;  // BVH frames per actor, model frame
 using Faces = std::array<std::vector<std::vector<float>>, 2>;
 
-struct Sample {  // one system's output for one held-out take
+struct Sample {  // one generation (or the truth, or a baseline) for one input
   Motion bvh;
   Faces face;
 };
+using Run = std::vector<std::vector<Sample>>;  // [input][sample]
 
-// Frechet distance between Gaussians fitted to the rows of a and b ([N, D] double).
-double Frechet(const torch::Tensor& a, const torch::Tensor& b) {
-  auto stats = [](const torch::Tensor& x, torch::Tensor* mu, torch::Tensor* cov) {
-    *mu = x.mean(0);
-    const torch::Tensor c = x - *mu;
-    *cov = torch::matmul(c.t(), c) / std::max<int64_t>(1, x.size(0) - 1);
-  };
-  auto sqrtm = [](const torch::Tensor& m) {
-    auto [w, v] = torch::linalg::eigh((m + m.t()) / 2, "L");
-    return torch::matmul(v * w.clamp_min(0).sqrt().unsqueeze(0), v.t());
-  };
-  torch::Tensor m1, c1, m2, c2;
-  stats(a, &m1, &c1);
-  stats(b, &m2, &c2);
-  const torch::Tensor s1 = sqrtm(c1);
-  const torch::Tensor cross = sqrtm(torch::matmul(torch::matmul(s1, c2), s1));
-  return std::max(0.0, ((m1 - m2).pow(2).sum() + c1.trace() + c2.trace() - 2 * cross.trace()).item<double>());
-}
+// The joints the metrics read, in the model frame, from the skeleton reading's roles.
+struct MetricJoints {
+  std::vector<int> key;    // hips, head, hands, feet: the two-person distance map
+  std::vector<int> upper;  // from the hips up to the head and out to the hands, hips excluded
+  std::vector<int> feet;
+};
 
-torch::Tensor Rows(const std::vector<std::vector<double>>& rows) {
-  if (rows.empty()) return torch::zeros({0, 0}, torch::kDouble);
-  torch::Tensor t = torch::empty({static_cast<int64_t>(rows.size()), static_cast<int64_t>(rows[0].size())}, torch::kDouble);
-  double* p = t.data_ptr<double>();
-  for (const auto& r : rows) p = std::copy(r.begin(), r.end(), p);
-  return t;
+MetricJoints JointsFor(const Example& e) {
+  MetricJoints j;
+  const motion::Skeleton& s = e.skeleton;
+  std::array<int, motion::kJointRoles> roles{};
+  roles.fill(-1);
+  if (e.actors[0].source) {
+    for (size_t r = 0; r < motion::kJointRoles; ++r) roles[r] = e.actors[0].source->model_joint(static_cast<motion::JointRole>(r));
+  }
+  for (int r : roles) {
+    if (r >= 0) j.key.push_back(r);
+  }
+  auto role = [&](motion::JointRole r) { return roles[static_cast<size_t>(r)]; };
+  for (motion::JointRole end : {motion::JointRole::kHead, motion::JointRole::kLeftHand, motion::JointRole::kRightHand}) {
+    for (int k = role(end); k > 0; k = s.joints[static_cast<size_t>(k)].parent) {
+      if (std::find(j.upper.begin(), j.upper.end(), k) == j.upper.end()) j.upper.push_back(k);
+    }
+  }
+  for (motion::JointRole f : {motion::JointRole::kLeftFoot, motion::JointRole::kRightFoot}) {
+    if (role(f) >= 0) j.feet.push_back(role(f));
+  }
+  return j;
 }
 
 // Per frame: root height (m), the root's heading-free rotation and every joint's rotation as
 // exp maps: the "pose vector" of the FD_g / FD_k / diversity metrics.
-std::vector<std::vector<double>> PoseRows(const PoseVectorCodec& codec, const std::vector<std::vector<double>>& bvh) {
+metrics::Rows PoseRows(const PoseVectorCodec& codec, const std::vector<std::vector<double>>& bvh) {
   const auto v = codec.Encode(bvh);
   const motion::MotionCodec paper(codec.skeleton());
-  std::vector<std::vector<double>> out;
+  metrics::Rows out;
   for (const auto& f : v) {
     std::vector<double> r = {f[0] / 100};
     for (size_t k = static_cast<size_t>(paper.dims()); k + 1 < f.size(); ++k) r.push_back(f[k]);
@@ -64,9 +76,7 @@ std::vector<std::vector<double>> PoseRows(const PoseVectorCodec& codec, const st
   return out;
 }
 
-// Appends the rows to `rows` and their frame-to-frame differences to `differences`.
-void AppendWithDifferences(const std::vector<std::vector<double>>& in, std::vector<std::vector<double>>* rows,
-                           std::vector<std::vector<double>>* differences) {
+void AppendWithDifferences(const metrics::Rows& in, metrics::Rows* rows, metrics::Rows* differences) {
   for (size_t t = 0; t < in.size(); ++t) {
     rows->push_back(in[t]);
     if (t == 0) continue;
@@ -82,49 +92,10 @@ std::vector<std::vector<motion::Vec3>> Positions(const motion::Skeleton& s, cons
   return out;
 }
 
-std::vector<int> JointsNamed(const motion::Skeleton& s, const std::vector<std::string>& names) {
-  std::vector<int> out;
-  for (const std::string& n : names) {
-    const int j = s.Find(n);
-    if (j >= 0) out.push_back(j);
-  }
+std::vector<motion::Vec3> Hips(const std::vector<std::vector<motion::Vec3>>& pos) {
+  std::vector<motion::Vec3> out;
+  for (const auto& p : pos) out.push_back(p[0]);
   return out;
-}
-
-std::vector<double> Smooth(const std::vector<double>& x, int half) {
-  std::vector<double> out(x.size());
-  for (size_t t = 0; t < x.size(); ++t) {
-    double sum = 0;
-    int n = 0;
-    for (int d = -half; d <= half; ++d) {
-      const auto k = static_cast<int64_t>(t) + d;
-      if (k >= 0 && k < static_cast<int64_t>(x.size())) {
-        sum += x[static_cast<size_t>(k)];
-        ++n;
-      }
-    }
-    out[t] = sum / n;
-  }
-  return out;
-}
-
-double Pearson(const std::vector<double>& a, const std::vector<double>& b) {
-  const size_t n = std::min(a.size(), b.size());
-  if (n < 2) return 0;
-  double ma = 0, mb = 0;
-  for (size_t i = 0; i < n; ++i) {
-    ma += a[i];
-    mb += b[i];
-  }
-  ma /= static_cast<double>(n);
-  mb /= static_cast<double>(n);
-  double sab = 0, saa = 0, sbb = 0;
-  for (size_t i = 0; i < n; ++i) {
-    sab += (a[i] - ma) * (b[i] - mb);
-    saa += (a[i] - ma) * (a[i] - ma);
-    sbb += (b[i] - mb) * (b[i] - mb);
-  }
-  return saa > 0 && sbb > 0 ? sab / std::sqrt(saa * sbb) : 0;
 }
 
 std::vector<int> BlendshapesWithPrefix(const std::vector<std::string>& prefixes) {
@@ -141,168 +112,345 @@ std::vector<int> BlendshapesWithPrefix(const std::vector<std::string>& prefixes)
   return out;
 }
 
-MetricRow Score(const std::string& name, const std::vector<Example>& truth, const std::vector<Sample>& sys,
-                const PoseVectorCodec& codec) {
+// Blinks per minute of a face track: the mean of the two eyes'.
+double Blinks(const std::vector<std::vector<float>>& face) {
+  if (face.empty()) return 0;
+  double sum = 0;
+  for (const char* eye : {"EyeBlinkLeft", "EyeBlinkRight"}) {
+    const int k = ArkitIndex(eye);
+    std::vector<double> w;
+    for (const auto& f : face) w.push_back(f[static_cast<size_t>(k)]);
+    sum += metrics::BlinksPerMinute(w);
+  }
+  return sum / 2;
+}
+
+// Mean hip height over an actor's STAND frames (cm); NaN without one.
+double StandingHeight(const std::vector<motion::Vec3>& hips, const std::vector<motion::Action>& action) {
+  double sum = 0;
+  int n = 0;
+  for (size_t t = 0; t < hips.size() && t < action.size(); ++t) {
+    if (action[t] != motion::Action::kStand) continue;
+    sum += hips[t][1];
+    ++n;
+  }
+  return n > 0 ? sum / n : NAN;
+}
+
+std::vector<bool> Standing(const std::vector<motion::Action>& action) {
+  std::vector<bool> out;
+  for (motion::Action a : action) out.push_back(a == motion::Action::kStand);
+  return out;
+}
+
+// Accumulates a per-actor figure and gives the mean.
+struct Mean {
+  double sum = 0;
+  int n = 0;
+  void Add(double v) {
+    if (std::isnan(v)) return;
+    sum += v;
+    ++n;
+  }
+  double Get() const { return n > 0 ? sum / n : 0; }
+};
+
+std::map<std::string, double> Score(const std::vector<Example>& truth, const Run& run, const PoseVectorCodec& codec,
+                                    const MetricJoints& joints) {
   const motion::Skeleton& s = codec.skeleton();
-  MetricRow row;
-  row.system = name;
-  std::vector<std::vector<double>> gt_pose, sys_pose, gt_vel, sys_vel, gt_rel, sys_rel;
-  const std::vector<int> key = JointsNamed(s, {"Hips", "Head", "LeftHand", "RightHand", "LeftFoot", "RightFoot"});
-  const std::vector<int> upper = JointsNamed(s, {"Chest", "Head", "LeftArm", "LeftForeArm", "LeftHand", "RightArm", "RightForeArm", "RightHand"});
-  const std::vector<int> feet = JointsNamed(s, {"LeftFoot", "RightFoot"});
+  metrics::Rows gt_pose, sys_pose, gt_vel, sys_vel, gt_rel, sys_rel;
   const std::vector<int> lips = BlendshapesWithPrefix({"Jaw", "Mouth"});
   const std::vector<int> upper_face = BlendshapesWithPrefix({"Brow", "EyeBlink", "EyeSquint", "EyeWide"});
-  double sync = 0, skate = 0, lve = 0, fdd = 0;
-  int sync_n = 0, skate_n = 0, face_n = 0;
+  Mean sync, skate, travel, drift, hip_err, stand_hip, blinks, fdd, agree;
+  double lve = 0;
   int64_t lve_frames = 0;
+  std::vector<std::vector<metrics::Rows>> per_input;  // [input x actor][sample]
   for (size_t e = 0; e < truth.size(); ++e) {
     const Example& ex = truth[e];
-    std::array<std::vector<std::vector<motion::Vec3>>, 2> gpos, spos;
     for (size_t a = 0; a < 2; ++a) {
-      auto gp = PoseRows(codec, ex.actors[a].bvh), sp = PoseRows(codec, sys[e].bvh[a]);
+      const auto gp = PoseRows(codec, ex.actors[a].bvh);
+      const auto gpos = Positions(s, ex.actors[a].bvh);
+      const std::vector<motion::Vec3> ghips = Hips(gpos);
+      const double standing_height = StandingHeight(ghips, ex.actors[a].action);
       AppendWithDifferences(gp, &gt_pose, &gt_vel);
-      AppendWithDifferences(sp, &sys_pose, &sys_vel);
-      gpos[a] = Positions(s, ex.actors[a].bvh);
-      spos[a] = Positions(s, sys[e].bvh[a]);
-      // Synchrony: speech energy of the actor's own voice against their upper-body speed.
-      std::vector<double> energy, motion;
-      for (size_t t = 1; t < spos[a].size() && t < ex.actors[a].mel.size(); ++t) {
-        double p = 0;
-        for (float m : ex.actors[a].mel[t]) p += std::exp(static_cast<double>(m));
-        energy.push_back(std::log(p / kMelBands + 1e-10));
-        double speed = 0;
-        for (int j : upper) {
-          const auto& x1 = spos[a][t][static_cast<size_t>(j)];
-          const auto& x0 = spos[a][t - 1][static_cast<size_t>(j)];
-          speed += std::hypot(x1[0] - x0[0], x1[1] - x0[1], x1[2] - x0[2]);
-        }
-        motion.push_back(speed / static_cast<double>(upper.size()));
-      }
-      sync += Pearson(Smooth(energy, 7), Smooth(motion, 7));
-      ++sync_n;
-      // Foot skating: a foot within 5 cm of the floor (its lowest point in the take) moving
-      // faster than 0.5 m/s, now and over 5 frames.
-      if (!feet.empty()) {
-        double floor = 1e18;
-        for (const auto& f : spos[a]) {
-          for (int j : feet) floor = std::min(floor, f[static_cast<size_t>(j)][1]);
-        }
-        int skating = 0;
-        const size_t n = spos[a].size();
-        for (size_t t = 0; t + 1 < n; ++t) {
-          bool any = false;
-          for (int j : feet) {
-            const auto ju = static_cast<size_t>(j);
-            auto speed = [&](size_t u) {
-              return std::hypot(spos[a][u + 1][ju][0] - spos[a][u][ju][0], spos[a][u + 1][ju][2] - spos[a][u][ju][2]) * 30 / 100;
-            };
-            const bool contact = spos[a][t][ju][1] - floor < 5 && spos[a][t + 1][ju][1] - floor < 5;
-            double avg = 0;
-            int k = 0;
-            for (size_t u = t >= 2 ? t - 2 : 0; u <= t + 2 && u + 1 < n; ++u, ++k) avg += speed(u);
-            avg /= std::max(1, k);
-            if (contact && speed(t) > 0.5 && avg > 0.5) any = true;
+      std::vector<metrics::Rows> samples;
+      for (const Sample& sample : run[e]) {
+        const auto sp = PoseRows(codec, sample.bvh[a]);
+        AppendWithDifferences(sp, &sys_pose, &sys_vel);
+        samples.push_back(sp);
+        const auto spos = Positions(s, sample.bvh[a]);
+        const std::vector<motion::Vec3> ships = Hips(spos);
+        // Synchrony: the actor's own speech energy against their upper-body speed.
+        std::vector<double> energy, speed;
+        for (size_t t = 1; t < spos.size() && t < ex.actors[a].mel.size(); ++t) {
+          double p = 0;
+          for (float m : ex.actors[a].mel[t]) p += std::exp(static_cast<double>(m));
+          energy.push_back(std::log(p / kMelBands + 1e-10));
+          double v = 0;
+          for (int j : joints.upper) {
+            const auto& x1 = spos[t][static_cast<size_t>(j)];
+            const auto& x0 = spos[t - 1][static_cast<size_t>(j)];
+            v += std::hypot(x1[0] - x0[0], x1[1] - x0[1], x1[2] - x0[2]);
           }
-          skating += any;
+          speed.push_back(joints.upper.empty() ? 0 : v / static_cast<double>(joints.upper.size()));
         }
-        skate += n > 1 ? static_cast<double>(skating) / static_cast<double>(n - 1) : 0;
-        ++skate_n;
-      }
-      // Face: LVE analogue (max squared lip-weight error per frame) and FDD analogue.
-      if (!ex.actors[a].face.empty() && !sys[e].face[a].empty()) {
-        const auto& g = ex.actors[a].face;
-        const auto& p = sys[e].face[a];
-        const size_t n = std::min(g.size(), p.size());
-        for (size_t t = 0; t < n; ++t) {
-          double worst = 0;
-          for (int k : lips) worst = std::max(worst, std::pow(static_cast<double>(p[t][static_cast<size_t>(k)] - g[t][static_cast<size_t>(k)]), 2));
-          lve += worst;
-          ++lve_frames;
+        sync.Add(metrics::SmoothedPearson(energy, speed, 7));
+        if (!joints.feet.empty()) {
+          std::vector<std::vector<motion::Vec3>> feet;
+          for (const auto& p : spos) {
+            std::vector<motion::Vec3> f;
+            for (int j : joints.feet) f.push_back(p[static_cast<size_t>(j)]);
+            feet.push_back(std::move(f));
+          }
+          skate.Add(metrics::FootSkate(feet));
         }
-        auto dynamics = [&](const std::vector<std::vector<float>>& y) {
-          double d = 0;
-          for (int k : upper_face) {
-            double m = 0, m2 = 0;
-            for (size_t t = 0; t < n; ++t) {
-              const double v = std::pow(static_cast<double>(y[t][static_cast<size_t>(k)]), 2);
-              m += v;
-              m2 += v * v;
+        travel.Add(metrics::GroundTravelPerMinute(ships));
+        agree.Add(metrics::ActionAgreement(ships, ex.actors[a].action));
+        drift.Add(metrics::StandDrift(ships, Standing(ex.actors[a].action)));
+        hip_err.Add(metrics::HipHeightError(ships, ghips));
+        if (!std::isnan(standing_height)) stand_hip.Add(metrics::StandHipDeviation(ships, Standing(ex.actors[a].action), standing_height));
+        // Face: LVE analogue (max squared lip-weight error per frame) and FDD analogue.
+        if (!ex.actors[a].face.empty() && !sample.face[a].empty()) {
+          const auto& g = ex.actors[a].face;
+          const auto& p = sample.face[a];
+          const size_t n = std::min(g.size(), p.size());
+          for (size_t t = 0; t < n; ++t) {
+            double worst = 0;
+            for (int k : lips) worst = std::max(worst, std::pow(static_cast<double>(p[t][static_cast<size_t>(k)] - g[t][static_cast<size_t>(k)]), 2));
+            lve += worst;
+            ++lve_frames;
+          }
+          auto dynamics = [&](const std::vector<std::vector<float>>& y) {
+            double d = 0;
+            for (int k : upper_face) {
+              double m = 0, m2 = 0;
+              for (size_t t = 0; t < n; ++t) {
+                const double v = std::pow(static_cast<double>(y[t][static_cast<size_t>(k)]), 2);
+                m += v;
+                m2 += v * v;
+              }
+              m /= static_cast<double>(n);
+              d += std::sqrt(std::max(0.0, m2 / static_cast<double>(n) - m * m));
             }
-            m /= static_cast<double>(n);
-            d += std::sqrt(std::max(0.0, m2 / static_cast<double>(n) - m * m));
-          }
-          return d / static_cast<double>(upper_face.size());
-        };
-        fdd += dynamics(g) - dynamics(p);
-        ++face_n;
-      }
-    }
-    // The two-person joint-distance map (metres) per frame.
-    for (size_t t = 0; t < gpos[0].size() && t < spos[0].size(); ++t) {
-      std::vector<double> gr, sr;
-      for (int i : key) {
-        for (int j : key) {
-          const auto& ga = gpos[0][t][static_cast<size_t>(i)];
-          const auto& gb = gpos[1][t][static_cast<size_t>(j)];
-          const auto& sa = spos[0][t][static_cast<size_t>(i)];
-          const auto& sb = spos[1][t][static_cast<size_t>(j)];
-          gr.push_back(std::hypot(ga[0] - gb[0], ga[1] - gb[1], ga[2] - gb[2]) / 100);
-          sr.push_back(std::hypot(sa[0] - sb[0], sa[1] - sb[1], sa[2] - sb[2]) / 100);
+            return d / static_cast<double>(upper_face.size());
+          };
+          fdd.Add(dynamics(g) - dynamics(p));
+          blinks.Add(Blinks(p));
         }
       }
-      gt_rel.push_back(std::move(gr));
-      sys_rel.push_back(std::move(sr));
+      per_input.push_back(std::move(samples));
+    }
+    // The two-person joint-distance map (metres) per frame, every sample.
+    const auto g0 = Positions(s, ex.actors[0].bvh), g1 = Positions(s, ex.actors[1].bvh);
+    for (const Sample& sample : run[e]) {
+      const auto s0 = Positions(s, sample.bvh[0]), s1 = Positions(s, sample.bvh[1]);
+      for (size_t t = 0; t < g0.size() && t < s0.size(); ++t) {
+        std::vector<double> gr, sr;
+        for (int i : joints.key) {
+          for (int j : joints.key) {
+            const auto& ga = g0[t][static_cast<size_t>(i)];
+            const auto& gb = g1[t][static_cast<size_t>(j)];
+            const auto& sa = s0[t][static_cast<size_t>(i)];
+            const auto& sb = s1[t][static_cast<size_t>(j)];
+            gr.push_back(std::hypot(ga[0] - gb[0], ga[1] - gb[1], ga[2] - gb[2]) / 100);
+            sr.push_back(std::hypot(sa[0] - sb[0], sa[1] - sb[1], sa[2] - sb[2]) / 100);
+          }
+        }
+        gt_rel.push_back(std::move(gr));
+        sys_rel.push_back(std::move(sr));
+      }
     }
   }
-  row.fd_g = Frechet(Rows(gt_pose), Rows(sys_pose));
-  row.fd_k = Frechet(Rows(gt_vel), Rows(sys_vel));
-  row.fd_r = Frechet(Rows(gt_rel), Rows(sys_rel));
-  std::mt19937_64 rng(7);
-  std::uniform_int_distribution<size_t> pick(0, sys_pose.size() - 1);
-  double div = 0;
-  for (int i = 0; i < 2000; ++i) {
-    const auto& x = sys_pose[pick(rng)];
-    const auto& y = sys_pose[pick(rng)];
-    double d = 0;
-    for (size_t k = 0; k < x.size(); ++k) d += (x[k] - y[k]) * (x[k] - y[k]);
-    div += std::sqrt(d);
+  std::map<std::string, double> v;
+  v["fd_g"] = metrics::Frechet(gt_pose, sys_pose);
+  v["fd_k"] = metrics::Frechet(gt_vel, sys_vel);
+  v["fd_r"] = metrics::Frechet(gt_rel, sys_rel);
+  v["diversity"] = metrics::Diversity(sys_pose);
+  v["sample_diversity"] = metrics::PerInputDiversity(per_input);
+  v["sync"] = sync.Get();
+  v["foot_skate"] = skate.Get();
+  v["travel"] = travel.Get();
+  v["actions"] = agree.Get();
+  v["stand_drift"] = drift.Get();
+  v["hip_error"] = hip_err.Get();
+  v["stand_hips"] = stand_hip.Get();
+  v["blinks"] = blinks.Get();
+  v["lve"] = lve / static_cast<double>(std::max<int64_t>(1, lve_frames));
+  v["fdd"] = fdd.Get();
+  return v;
+}
+
+// The rows of one system over its runs: mean and standard deviation per column.
+MetricRow Aggregate(const std::string& name, const std::vector<std::map<std::string, double>>& runs) {
+  MetricRow row;
+  row.system = name;
+  row.runs = static_cast<int>(runs.size());
+  for (const auto& [key, unused] : runs.at(0)) {
+    double m = 0, m2 = 0;
+    for (const auto& r : runs) m += r.at(key);
+    m /= static_cast<double>(runs.size());
+    for (const auto& r : runs) m2 += (r.at(key) - m) * (r.at(key) - m);
+    row.value[key] = m;
+    if (runs.size() > 1) row.spread[key] = std::sqrt(m2 / static_cast<double>(runs.size() - 1));
   }
-  row.diversity = div / 2000;
-  row.sync = sync / std::max(1, sync_n);
-  row.foot_skate = skate / std::max(1, skate_n);
-  row.lve = lve / static_cast<double>(std::max<int64_t>(1, lve_frames));
-  row.fdd = fdd / std::max(1, face_n);
   return row;
+}
+
+absl::StatusOr<Run> Generated(Generator& gen, const std::vector<Example>& inputs, const EvalOptions& o) {
+  Run run;
+  for (const Example& e : inputs) {
+    std::array<Placement, 2> place = DefaultPlacement();
+    for (size_t a = 0; a < 2; ++a) {
+      if (!e.actors[a].bvh.empty()) place[a] = PlacementFromFrame(e.skeleton, e.actors[a].bvh[0]);
+    }
+    std::vector<Sample> samples;
+    for (int k = 0; k < std::max(1, o.samples); ++k) {
+      GenerateOptions g = o.generate;
+      g.seed = o.generate.seed + static_cast<uint64_t>(k);
+      DUET_ASSIGN_OR_RETURN(GenerateResult r, gen.Generate(e, place, g));
+      samples.push_back({r.bvh, r.face});
+    }
+    run.push_back(std::move(samples));
+  }
+  return run;
+}
+
+// The recording split into its two voices, as generation inputs with STAND labels.
+absl::StatusOr<Example> ConversationInput(const EvalOptions& o) {
+  DUET_ASSIGN_OR_RETURN(features::Audio audio, features::ReadAudio(o.conversation_wav));
+  DUET_ASSIGN_OR_RETURN(std::vector<float> mono, features::Mixdown(audio));
+  DUET_ASSIGN_OR_RETURN(std::vector<SpeakerTurn> turns, ReadRttm(o.conversation_rttm));
+  const std::vector<std::string> speakers = Speakers(turns);
+  if (speakers.size() < 2) return absl::InvalidArgumentError(absl::StrCat(o.conversation_rttm, ": one speaker, the model takes two"));
+  const auto voices = SplitBySpeaker(mono, audio.sample_rate, turns, {speakers[0], speakers[1]});
+  std::array<std::vector<std::vector<float>>, 2> mels;
+  for (size_t i = 0; i < 2; ++i) {
+    DUET_ASSIGN_OR_RETURN(mels[i], features::LogMel(voices[i], audio.sample_rate));
+  }
+  return InputsFromMels(o.conversation_wav, std::move(mels), "", 8);
+}
+
+// Plausibility of generations with no motion to compare with: ground travel, the hips against
+// the training data's standing height, blinks.
+std::map<std::string, double> Plausibility(const Example& input, const std::vector<Sample>& samples, const motion::Skeleton& s,
+                                           double standing_height) {
+  Mean travel, stand_hip, drift, blinks;
+  for (const Sample& sample : samples) {
+    for (size_t a = 0; a < 2; ++a) {
+      const auto hips = Hips(Positions(s, sample.bvh[a]));
+      const std::vector<bool> standing = Standing(input.actors[a].action);
+      travel.Add(metrics::GroundTravelPerMinute(hips));
+      drift.Add(metrics::StandDrift(hips, standing));
+      stand_hip.Add(metrics::StandHipDeviation(hips, standing, standing_height));
+      if (!sample.face[a].empty()) blinks.Add(Blinks(sample.face[a]));
+    }
+  }
+  return {{"travel", travel.Get()}, {"stand_drift", drift.Get()}, {"stand_hips", stand_hip.Get()}, {"blinks", blinks.Get()}};
 }
 
 }  // namespace
 
-absl::StatusOr<std::vector<MetricRow>> Evaluate(const EvalOptions& o) {
-  DUET_ASSIGN_OR_RETURN(std::vector<Example> held, LoadExamples(o.data, {.text_dims = 8, .require_face = true, .skeleton_map = o.skeleton_map}));
-  DUET_ASSIGN_OR_RETURN(std::vector<Example> ref, LoadExamples(o.reference, {.text_dims = 8, .require_face = true, .skeleton_map = o.skeleton_map}));
-  DUET_ASSIGN_OR_RETURN(std::unique_ptr<Generator> model, Generator::Load(o.body, o.face));
-  std::unique_ptr<Generator> solo;
-  if (!o.solo.empty()) {
-    DUET_ASSIGN_OR_RETURN(solo, Generator::Load(o.solo, o.face));
+const std::vector<MetricColumn>& MetricColumns() {
+  static const std::vector<MetricColumn> columns = {
+      {"fd_g", "FD_g", 3},           {"fd_k", "FD_k", 4},
+      {"fd_r", "FD_r", 3},           {"diversity", "diversity", 3},
+      {"sample_diversity", "per-input diversity", 3},
+      {"sync", "sync", 3},           {"foot_skate", "foot skate", 4},
+      {"travel", "travel m/min", 2}, {"actions", "labels kept", 3},
+      {"stand_drift", "STAND drift m", 2},
+      {"hip_error", "hip error cm", 1}, {"stand_hips", "STAND hips max cm", 1},
+      {"blinks", "blinks/min", 1},   {"lve", "LVE", 5},
+      {"fdd", "FDD", 5},
+  };
+  return columns;
+}
+
+std::string MetricTable(const std::vector<MetricRow>& rows) {
+  std::vector<const MetricColumn*> shown;
+  for (const MetricColumn& c : MetricColumns()) {
+    for (const MetricRow& r : rows) {
+      if (r.value.contains(c.key)) {
+        shown.push_back(&c);
+        break;
+      }
+    }
   }
+  std::string out = "| system |";
+  for (const MetricColumn* c : shown) absl::StrAppend(&out, " ", c->header, " |");
+  out += "\n|---|";
+  for (size_t i = 0; i < shown.size(); ++i) out += "---|";
+  out += "\n";
+  for (const MetricRow& r : rows) {
+    absl::StrAppend(&out, "| ", r.system, r.runs > 1 ? absl::StrCat(" (", r.runs, " seeds)") : "", " |");
+    for (const MetricColumn* c : shown) {
+      const auto v = r.value.find(c->key);
+      if (v == r.value.end()) {
+        out += " - |";
+        continue;
+      }
+      const auto sd = r.spread.find(c->key);
+      const bool signed_column = std::string(c->key) == "fdd";
+      absl::StrAppend(&out, " ", absl::StrFormat(signed_column ? "%+.*f" : "%.*f", c->decimals, v->second));
+      if (sd != r.spread.end()) absl::StrAppend(&out, absl::StrFormat(" ± %.*f", c->decimals, sd->second));
+      out += " |";
+    }
+    out += "\n";
+  }
+  return out;
+}
+
+absl::StatusOr<Evaluation> Evaluate(const EvalOptions& o) {
+  if (o.bodies.empty()) return absl::InvalidArgumentError("no model to evaluate");
+  const LoadOptions lo{.text_dims = 8, .require_face = true, .skeleton_map = o.skeleton_map};
+  DUET_ASSIGN_OR_RETURN(std::vector<Example> held, LoadExamples(o.data, lo));
+  DUET_ASSIGN_OR_RETURN(std::vector<Example> ref, LoadExamples(o.reference, lo));
   const PoseVectorCodec codec(held[0].skeleton);
-  std::vector<std::pair<std::string, std::vector<Sample>>> systems;
-  auto add = [&](const std::string& n) -> std::vector<Sample>& {
-    systems.emplace_back(n, std::vector<Sample>{});
-    return systems.back().second;
+  const MetricJoints joints = JointsFor(held[0]);
+  Evaluation out;
+  auto single = [&](const std::string& name, const Run& run) {
+    out.heldout.push_back(Aggregate(name, {Score(held, run, codec, joints)}));
+    out.heldout.back().value.erase("sample_diversity");  // one sample per input
   };
   // Ground truth against itself: the floor of each metric.
-  auto& gt = add("ground truth");
-  for (const Example& e : held) gt.push_back({{e.actors[0].bvh, e.actors[1].bvh}, {e.actors[0].face, e.actors[1].face}});
-  for (auto [name, gen] : {std::pair<std::string, Generator*>{"model", model.get()}, {"single-person ablation", solo.get()}}) {
-    if (gen == nullptr) continue;
-    auto& out = add(name);
-    for (const Example& e : held) {
-      std::array<Placement, 2> place;
-      for (size_t a = 0; a < 2; ++a) place[a] = PlacementFromFrame(e.skeleton, e.actors[a].bvh[0]);
-      DUET_ASSIGN_OR_RETURN(GenerateResult r, gen->Generate(e, place, o.generate));
-      out.push_back({r.bvh, r.face});
+  {
+    Run gt;
+    for (const Example& e : held) gt.push_back({Sample{{e.actors[0].bvh, e.actors[1].bvh}, {e.actors[0].face, e.actors[1].face}}});
+    single("ground truth", gt);
+  }
+  // The trained systems, every seed.
+  std::optional<Example> conversation;
+  double standing_height = 0;
+  if (!o.conversation_wav.empty()) {
+    DUET_ASSIGN_OR_RETURN(conversation, ConversationInput(o));
+    Mean h;
+    for (const Example& e : ref) {
+      for (const ActorTrack& a : e.actors) h.Add(StandingHeight(Hips(Positions(e.skeleton, a.bvh)), a.action));
     }
+    standing_height = h.Get();
+  }
+  struct Trained {
+    std::string name;
+    const std::vector<std::string>* paths;
+    bool constraints;
+  };
+  for (const Trained& sys : {Trained{"model", &o.bodies, true}, Trained{"model, no label constraints", &o.bodies, false},
+                             Trained{"single-person ablation", &o.solos, true}}) {
+    const std::string& name = sys.name;
+    if (sys.paths->empty()) continue;
+    EvalOptions with = o;
+    with.generate.action_constraints = sys.constraints;
+    std::vector<std::map<std::string, double>> runs, plausible;
+    for (const std::string& path : *sys.paths) {
+      DUET_ASSIGN_OR_RETURN(std::unique_ptr<Generator> gen, Generator::Load(path, o.face));
+      DUET_ASSIGN_OR_RETURN(Run run, Generated(*gen, held, with));
+      runs.push_back(Score(held, run, codec, joints));
+      if (conversation) {
+        DUET_ASSIGN_OR_RETURN(Run talk, Generated(*gen, {*conversation}, with));
+        plausible.push_back(Plausibility(*conversation, talk[0], codec.skeleton(), standing_height));
+      }
+    }
+    out.heldout.push_back(Aggregate(name, runs));
+    if (conversation) out.conversation.push_back(Aggregate(name, plausible));
   }
   // Mean pose: every frame the training data's mean pose vector (standing where the take starts).
   {
@@ -328,7 +476,7 @@ absl::StatusOr<std::vector<MetricRow>> Evaluate(const EvalOptions& o) {
     std::vector<float> mv(mean.data_ptr<float>(), mean.data_ptr<float>() + mean.numel());
     std::vector<float> mf;
     for (double v : mean_face) mf.push_back(static_cast<float>(v / static_cast<double>(std::max<int64_t>(1, nf))));
-    auto& out = add("mean pose");
+    Run run;
     for (const Example& e : held) {
       Sample s;
       for (size_t a = 0; a < 2; ++a) {
@@ -336,13 +484,14 @@ absl::StatusOr<std::vector<MetricRow>> Evaluate(const EvalOptions& o) {
         s.bvh[a] = codec.Decode(std::vector<std::vector<float>>(static_cast<size_t>(e.frames), mv), p.x, p.z, p.yaw);
         s.face[a].assign(static_cast<size_t>(e.frames), mf);
       }
-      out.push_back(std::move(s));
+      run.push_back({std::move(s)});
     }
+    single("mean pose", run);
   }
   // A randomly chosen real clip of the same length from the training takes (both actors).
   {
     std::mt19937_64 rng(11);
-    auto& out = add("random real clip");
+    Run run;
     for (const Example& e : held) {
       const Example& r = ref[std::uniform_int_distribution<size_t>(0, ref.size() - 1)(rng)];
       const int len = std::min(e.frames, r.frames);
@@ -354,12 +503,11 @@ absl::StatusOr<std::vector<MetricRow>> Evaluate(const EvalOptions& o) {
         while (static_cast<int>(s.bvh[a].size()) < e.frames) s.bvh[a].push_back(s.bvh[a].back());
         while (static_cast<int>(s.face[a].size()) < e.frames) s.face[a].push_back(s.face[a].back());
       }
-      out.push_back(std::move(s));
+      run.push_back({std::move(s)});
     }
+    single("random real clip", run);
   }
-  std::vector<MetricRow> rows;
-  for (const auto& [name, samples] : systems) rows.push_back(Score(name, held, samples, codec));
-  return rows;
+  return out;
 }
 
 }  // namespace duet::gen

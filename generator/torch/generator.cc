@@ -11,6 +11,7 @@
 #include "duet/base/status_macros.h"
 #include "generator/features/audio_io.h"
 #include "generator/features/mel.h"
+#include "generator/motion/constraints.h"
 #include "generator/motion/representation.h"
 #include "generator/torch/common.h"
 #include "generator/torch/diffusion.h"
@@ -19,6 +20,9 @@ namespace duet::gen {
 namespace {
 
 using Clock = std::chrono::steady_clock;
+// A standing actor's largest ground step per frame for models trained before the data's was kept
+// (the simulated studio takes' 95th percentile: 0.039 cm, docs/generator.md "Label constraints").
+constexpr double kStandingStepCm = 0.04;
 double Since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
 // Windows [a, b) of `window` frames covering [0, frames), each overlapping the last by `overlap`.
@@ -194,6 +198,13 @@ class TorchGenerator final : public Generator {
     }
     for (size_t i = 0; i < 2; ++i) {
       result.bvh[i] = codec_->Decode(FromTensor(raw[i]), place[i].x, place[i].z, place[i].yaw);
+      if (o.action_constraints) {
+        std::vector<motion::Action> actions = in.actors[i].action;
+        actions.resize(static_cast<size_t>(frames), motion::Action::kStand);
+        motion::ActionConstraints limits;
+        limits.max_step_cm = body_meta_.value("standing_step_p95_cm", kStandingStepCm);
+        motion::ConstrainToActions(codec_->skeleton(), &result.bvh[i], actions, StandingHeight(in.actors[i].name), limits);
+      }
     }
     result.stats.body_seconds = Since(body_start);
 
@@ -215,6 +226,14 @@ class TorchGenerator final : public Generator {
       if (s.joints[j].channels != m.joints[j].channels || s.joints[j].parent != m.joints[j].parent) return false;
     }
     return true;
+  }
+  // The actor's standing hip height from training (cm); 0 when the model has none (trained before
+  // it was kept): the constraints then take the generated STAND frames' median.
+  double StandingHeight(const std::string& name) const {
+    if (!body_meta_.contains("standing_hips")) return 0;
+    const nlohmann::json& s = body_meta_["standing_hips"];
+    if (s.contains(name)) return s[name].get<double>();
+    return s.contains("") ? s[""].get<double>() : 0;
   }
   std::shared_ptr<const motion::SkeletonConformer> SourceFor(const ActorTrack& a) const {
     if (a.source && Fits(a.source->model())) return a.source;
@@ -309,9 +328,6 @@ absl::StatusOr<std::unique_ptr<Generator>> Generator::Load(const std::string& bo
   return std::unique_ptr<Generator>(std::move(g));
 }
 
-namespace {
-
-// Generation inputs from each actor's log-mel: frames follow the longer one.
 absl::StatusOr<Example> InputsFromMels(std::string name, std::array<std::vector<std::vector<float>>, 2> mels,
                                        const std::string& actions_csv, int text_dims) {
   Example e;
@@ -332,8 +348,6 @@ absl::StatusOr<Example> InputsFromMels(std::string name, std::array<std::vector<
   }
   return e;
 }
-
-}  // namespace
 
 absl::StatusOr<Example> InputsFromAudio(const std::string& wav_a, const std::string& wav_b, const std::string& actions_csv,
                                         int text_dims) {

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <optional>
 #include <random>
 
 #include "absl/strings/str_cat.h"
@@ -54,6 +55,18 @@ absl::StatusOr<TrainReport> Train(const TrainOptions& o) {
   DUET_ASSIGN_OR_RETURN(std::vector<Example> examples, LoadExamples(o.data, lo));
   const auto t0 = std::chrono::steady_clock::now();
   TrainingData data(std::move(examples), lo.text_dims, o.seed);
+  std::optional<TrainingData> validation;
+  if (!o.validation.empty()) {
+    DUET_ASSIGN_OR_RETURN(std::vector<Example> held, LoadExamples(o.validation, lo));
+    for (const Example& e : held) {
+      for (const std::string& d : o.data) {
+        if (e.name.rfind(d, 0) == 0) return absl::InvalidArgumentError(absl::StrCat(e.name, ": in the training data and the validation split"));
+      }
+      if (e.frames < o.window) return absl::InvalidArgumentError(absl::StrCat(e.name, ": ", e.frames, " frames, shorter than the training window ", o.window));
+    }
+    DUET_ASSIGN_OR_RETURN(TrainingData v, TrainingData::OnScalersOf(std::move(held), data));
+    validation.emplace(std::move(v));
+  }
   for (const Example& e : data.examples()) {
     if (e.frames < o.window) return absl::InvalidArgumentError(absl::StrCat(e.name, ": ", e.frames, " frames, shorter than the training window ", o.window));
   }
@@ -108,6 +121,7 @@ absl::StatusOr<TrainReport> Train(const TrainOptions& o) {
     state.load_from(state_path);
     adam.load(state);
     start_step = saved.value("step", int64_t{0});
+    if (saved.contains("validation")) meta["validation"] = saved["validation"];
     std::fprintf(stderr, "resuming %s at step %lld\n", o.out.c_str(), static_cast<long long>(start_step));
   }
 
@@ -128,15 +142,25 @@ absl::StatusOr<TrainReport> Train(const TrainOptions& o) {
   at::Generator fixed_gen = at::detail::createCPUGenerator(o.seed ^ 0xf17edULL);
   const torch::Tensor fixed_t = torch::linspace(0, static_cast<double>(schedule.steps() - 1), 64).round().to(torch::kLong);
   const torch::Tensor fixed_eps = torch::randn(fixed.x0.sizes(), fixed_gen, torch::kFloat);
-  auto fixed_loss = [&]() {
+  auto batch_loss = [&](const TrainingBatch& batch, const torch::Tensor& eps) {
     torch::NoGradGuard no_grad;
     module->eval();
     const torch::Tensor abar = schedule.alphas_cumprod.index_select(0, fixed_t).to(torch::kFloat).view({-1, 1, 1});
-    const torch::Tensor x_t = abar.sqrt() * fixed.x0 + (1 - abar).sqrt() * fixed_eps;
-    const double l = torch::mse_loss(forward(fixed, x_t, fixed_t), face ? fixed.x0 : fixed_eps).item<double>();
+    const torch::Tensor x_t = abar.sqrt() * batch.x0 + (1 - abar).sqrt() * eps;
+    const double l = torch::mse_loss(forward(batch, x_t, fixed_t), face ? batch.x0 : eps).item<double>();
     module->train();
     return l;
   };
+  auto fixed_loss = [&]() { return batch_loss(fixed, fixed_eps); };
+  // The validation split's fixed batch: the same steps and noise draw, its own crops.
+  TrainingBatch held_batch;
+  torch::Tensor held_eps;
+  if (validation) {
+    std::mt19937_64 held_rng(o.seed ^ 0x0a11dULL);
+    held_batch = face ? validation->FaceBatch(64, o.window, held_rng) : validation->BodyBatch(64, o.window, o.model == "body", held_rng);
+    held_eps = torch::randn(held_batch.x0.sizes(), fixed_gen, torch::kFloat);
+  }
+  nlohmann::json validation_curve = meta.value("validation", nlohmann::json::array());
 
   TrainReport report;
   report.fixed_loss_before = fixed_loss();
@@ -169,7 +193,15 @@ absl::StatusOr<TrainReport> Train(const TrainOptions& o) {
     running = losses.size() == 1 ? l : 0.98 * running + 0.02 * l;
     const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - loop_start).count();
     if (o.progress && (step % 5 == 0 || step + 1 == o.steps)) ProgressBar(step + 1, o.steps, running, elapsed, start_step);
-    if ((step + 1) % o.checkpoint_every == 0 || step + 1 == o.steps) DUET_RETURN_IF_ERROR(save(step + 1, running));
+    if ((step + 1) % o.checkpoint_every == 0 || step + 1 == o.steps) {
+      if (validation) {
+        const double v = batch_loss(held_batch, held_eps);
+        report.validation.emplace_back(step + 1, v);
+        validation_curve.push_back({{"step", step + 1}, {"loss", v}});
+        meta["validation"] = validation_curve;
+      }
+      DUET_RETURN_IF_ERROR(save(step + 1, running));
+    }
   }
   if (o.progress) std::fprintf(stderr, "\n");
   report.fixed_loss_after = fixed_loss();
@@ -183,6 +215,29 @@ absl::StatusOr<TrainReport> Train(const TrainOptions& o) {
   }
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return report;
+}
+
+absl::Status RefitModelMeta(const std::string& model, const std::vector<std::string>& data) {
+  DUET_ASSIGN_OR_RETURN(nlohmann::json meta, ReadCheckpointMeta(model));
+  const std::string kind = meta.value("kind", "");
+  std::shared_ptr<torch::nn::Module> module;
+  if (kind == "face") {
+    module = std::make_shared<FaceDenoiserImpl>(FaceConfigFromJson(meta.at("config")));
+  } else if (kind == "body" || kind == "body-solo") {
+    module = std::make_shared<BodyDenoiserImpl>(BodyConfigFromJson(meta.at("config")));
+  } else {
+    return absl::InvalidArgumentError(absl::StrCat(model, ": a ", kind, " model"));
+  }
+  DUET_RETURN_IF_ERROR(LoadCheckpoint(model, module.get()).status());
+  DUET_ASSIGN_OR_RETURN(std::vector<Example> examples, LoadExamples(data, {.text_dims = meta.value("text_dims", 8)}));
+  const TrainingData fitted(std::move(examples), meta.value("text_dims", 8), 1);
+  const nlohmann::json fresh = fitted.Meta();
+  if (fresh["skeleton_bvh"] != meta["skeleton_bvh"]) return absl::InvalidArgumentError(absl::StrCat(model, ": the data's skeleton is not the model's"));
+  for (const char* key : {"skeletons", "standing_hips", "standing_step_p95_cm"}) {
+    if (fresh.contains(key)) meta[key] = fresh[key];
+  }
+  meta["refit_from"] = data;
+  return SaveCheckpoint(model, meta, *module);
 }
 
 }  // namespace duet::gen

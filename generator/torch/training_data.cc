@@ -1,8 +1,11 @@
 #include "generator/torch/training_data.h"
 
 #include <algorithm>
+#include <cmath>
+#include <map>
 #include <set>
 
+#include "absl/strings/str_cat.h"
 #include "generator/motion/bvh.h"
 
 namespace duet::gen {
@@ -24,23 +27,7 @@ TrainingData::TrainingData(std::vector<Example> examples, int text_dims, uint64_
   styles_.assign(names.begin(), names.end());
   mel_ = Scaler::Fit(mel_rows, 1e-2f);
   if (!face_rows.empty()) face_ = Scaler::Fit(face_rows, 1e-2f);
-  std::vector<std::vector<float>> pose_rows;
-  for (const Example& e : examples_) {
-    Prepared p;
-    for (size_t i = 0; i < 2; ++i) {
-      const ActorTrack& a = e.actors[i];
-      p.pose[i] = ToTensor(codec_.Encode(a.bvh, &p.track[i]));
-      p.cond[i] = ActorConditioning(a, mel_, e.frames);
-      p.mel[i] = mel_.Apply(ToTensor(a.mel));
-      if (!a.face.empty()) p.face[i] = face_.Apply(ToTensor(a.face));
-      p.style[i] = std::find(styles_.begin(), styles_.end(), a.name) - styles_.begin();
-      // The paper's flag is mutual: each actor's head inside the other's 60-degree arc.
-      std::vector<float> f;
-      for (size_t t = 0; t < a.facing.size(); ++t) f.push_back(a.facing[t] && e.actors[1 - i].facing[t] ? 1.0f : 0.0f);
-      p.facing[i] = torch::tensor(f);
-    }
-    prepared_.push_back(std::move(p));
-  }
+  Prepare();
   // Pose statistics over every frame, in 120-frame crops rebased like training crops (the
   // heading channel is relative to a crop's start). The floor keeps channels that barely move
   // in most takes (legs of standing actors) from blowing rare motion up to thousands of
@@ -64,6 +51,42 @@ TrainingData::TrainingData(std::vector<Example> examples, int text_dims, uint64_
   pose_ = Scaler::Fit(rows, kPoseStdFloor);
 }
 
+TrainingData::TrainingData(std::vector<Example> examples, const TrainingData& fitted)
+    : examples_(std::move(examples)), codec_(fitted.codec_.skeleton()), text_dims_(fitted.text_dims_), styles_(fitted.styles_),
+      mel_(fitted.mel_), pose_(fitted.pose_), face_(fitted.face_) {
+  Prepare();
+}
+
+absl::StatusOr<TrainingData> TrainingData::OnScalersOf(std::vector<Example> examples, const TrainingData& fitted) {
+  const motion::Skeleton& want = fitted.codec_.skeleton();
+  for (const Example& e : examples) {
+    if (e.skeleton.channel_count != want.channel_count || e.skeleton.joints.size() != want.joints.size()) {
+      return absl::InvalidArgumentError(absl::StrCat(e.name, ": not the training data's skeleton"));
+    }
+  }
+  return TrainingData(std::move(examples), fitted);
+}
+
+void TrainingData::Prepare() {
+  for (const Example& e : examples_) {
+    Prepared p;
+    for (size_t i = 0; i < 2; ++i) {
+      const ActorTrack& a = e.actors[i];
+      p.pose[i] = ToTensor(codec_.Encode(a.bvh, &p.track[i]));
+      p.cond[i] = ActorConditioning(a, mel_, e.frames);
+      p.mel[i] = mel_.Apply(ToTensor(a.mel));
+      if (!a.face.empty()) p.face[i] = face_.Apply(ToTensor(a.face));
+      const auto style = std::find(styles_.begin(), styles_.end(), a.name);
+      p.style[i] = style == styles_.end() ? 0 : style - styles_.begin();  // a name training never saw: the first style
+      // The paper's flag is mutual: each actor's head inside the other's 60-degree arc.
+      std::vector<float> f;
+      for (size_t t = 0; t < a.facing.size(); ++t) f.push_back(a.facing[t] && e.actors[1 - i].facing[t] ? 1.0f : 0.0f);
+      p.facing[i] = torch::tensor(f);
+    }
+    prepared_.push_back(std::move(p));
+  }
+}
+
 nlohmann::json TrainingData::Meta() const {
   motion::Bvh skeleton;
   skeleton.skeleton = codec_.skeleton();
@@ -81,6 +104,35 @@ nlohmann::json TrainingData::Meta() const {
     }
   }
   j["skeletons"] = skeletons;
+  // Each actor's standing hip height (cm, the mean over their STAND frames; "" over everyone):
+  // where the label constraints hold the hips.
+  std::map<std::string, std::pair<double, int64_t>> standing;
+  std::vector<double> steps;  // ground steps of standing actors, cm per frame
+  for (const Example& e : examples_) {
+    for (const ActorTrack& a : e.actors) {
+      for (size_t t = 0; t < a.bvh.size() && t < a.action.size(); ++t) {
+        if (a.action[t] != motion::Action::kStand) continue;
+        const motion::Vec3 hips = motion::PoseFromFrame(codec_.skeleton(), a.bvh[t]).translation[0];
+        if (t > 0 && a.action[t - 1] == motion::Action::kStand) {
+          const motion::Vec3 before = motion::PoseFromFrame(codec_.skeleton(), a.bvh[t - 1]).translation[0];
+          steps.push_back(std::hypot(hips[0] - before[0], hips[2] - before[2]));
+        }
+        const double h = hips[1];
+        for (const std::string& who : {a.name, std::string()}) {
+          standing[who].first += h;
+          ++standing[who].second;
+        }
+      }
+    }
+  }
+  nlohmann::json standing_hips = nlohmann::json::object();
+  for (const auto& [who, sum] : standing) standing_hips[who] = sum.first / static_cast<double>(sum.second);
+  j["standing_hips"] = standing_hips;
+  // The 95th percentile of those steps: the constraints' limit on a standing actor's step.
+  if (!steps.empty()) {
+    std::nth_element(steps.begin(), steps.begin() + static_cast<std::ptrdiff_t>(steps.size() * 95 / 100), steps.end());
+    j["standing_step_p95_cm"] = steps[steps.size() * 95 / 100];
+  }
   j["text_dims"] = text_dims_;
   j["examples"] = examples_.size();
   int64_t frames = 0;

@@ -25,6 +25,9 @@ struct TrainingBatch {
 class TrainingData {
  public:
   TrainingData(std::vector<Example> examples, int text_dims, uint64_t seed);
+  // Other examples (a validation split) on `fitted`'s scalers and style names, so that its losses
+  // compare with the training data's. INVALID_ARGUMENT for another skeleton.
+  static absl::StatusOr<TrainingData> OnScalersOf(std::vector<Example> examples, const TrainingData& fitted);
   const std::vector<Example>& examples() const { return examples_; }
   const PoseVectorCodec& pose_codec() const { return codec_; }
   const std::vector<std::string>& styles() const { return styles_; }
@@ -45,6 +48,8 @@ class TrainingData {
     std::array<int64_t, 2> style{};
     std::array<torch::Tensor, 2> facing; // [T] float
   };
+  TrainingData(std::vector<Example> examples, const TrainingData& fitted);
+  void Prepare();  // prepared_ from examples_ on the scalers and styles set
   std::pair<size_t, int64_t> Pick(int64_t window, std::mt19937_64& rng) const;
   torch::Tensor Crop(const Prepared& p, int actor, int64_t start, int64_t window) const;  // standardised pose
 

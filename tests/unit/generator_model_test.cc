@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <zlib.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <numbers>
@@ -428,6 +429,62 @@ TEST_F(GeneratorTrainingTest, ASeedReproducesAPreviewBitForBitAcrossWindows) {
   auto gen_json = ReadFileToString(out.File("preview/generation.json")).value();
   EXPECT_NE(gen_json.find("\"seed\": 42"), std::string::npos);
   EXPECT_NE(gen_json.find("\"start_timecode\": \"01:00:00:00\""), std::string::npos);
+}
+
+// The two-person body listens to both voices: A's motion changes when B's audio changes and when
+// A's own audio is silenced. The single-person ablation is the control: B's audio cannot reach A.
+TEST_F(GeneratorTrainingTest, TheBodyFollowsItsOwnAudioAndItsPartnersAndTheSoloModelOnlyItsOwn) {
+  ASSERT_TRUE(Train(Options("body", "dep_body.pt", 30)).ok());
+  ASSERT_TRUE(Train(Options("body-solo", "dep_solo.pt", 30)).ok());
+  Example in = LoadExamples({dir_->File("data")}, {}).value()[0];
+  Example partner = in, silent = in;
+  std::reverse(partner.actors[1].mel.begin(), partner.actors[1].mel.end());
+  const std::vector<float> quiet(kMelBands, static_cast<float>(std::log(1e-10)));
+  for (auto& row : silent.actors[0].mel) row = quiet;
+  GenerateOptions o;
+  o.seed = 5;
+  o.body_steps = 4;
+  o.action_constraints = false;  // the sampler's own output
+  auto change = [](const GenerateResult& a, const GenerateResult& b, size_t actor) {
+    double sum = 0;
+    int64_t n = 0;
+    for (size_t t = 0; t < a.bvh[actor].size(); ++t) {
+      for (size_t c = 0; c < a.bvh[actor][t].size(); ++c, ++n) sum += std::abs(a.bvh[actor][t][c] - b.bvh[actor][t][c]);
+    }
+    return sum / static_cast<double>(std::max<int64_t>(1, n));
+  };
+  auto joint = Generator::Load(dir_->File("dep_body.pt"), "").value();
+  const auto base = joint->Generate(in, DefaultPlacement(), o).value();
+  EXPECT_GT(change(base, joint->Generate(partner, DefaultPlacement(), o).value(), 0), 1e-3);
+  EXPECT_GT(change(base, joint->Generate(silent, DefaultPlacement(), o).value(), 0), 1e-3);
+  auto solo = Generator::Load(dir_->File("dep_solo.pt"), "").value();
+  const auto solo_base = solo->Generate(in, DefaultPlacement(), o).value();
+  EXPECT_EQ(change(solo_base, solo->Generate(partner, DefaultPlacement(), o).value(), 0), 0);
+  EXPECT_GT(change(solo_base, solo->Generate(silent, DefaultPlacement(), o).value(), 0), 1e-3);
+}
+
+// STAND labels hold through a real generation: with the label constraints the root stays near
+// where it stood and the hips near the training data's standing height (the model files keep
+// both). The constraints themselves: MotionTest.ConstraintsHoldAStandingRootAndLeaveWalkingAlone.
+TEST_F(GeneratorTrainingTest, LabelConstraintsKeepAStandingActorInPlace) {
+  ASSERT_TRUE(Train(Options("body", "stand_body.pt", 30)).ok());
+  auto g = Generator::Load(dir_->File("stand_body.pt"), "").value();
+  Example in = LoadExamples({dir_->File("data")}, {}).value()[0];
+  for (ActorTrack& a : in.actors) a.action.assign(static_cast<size_t>(in.frames), motion::Action::kStand);
+  GenerateOptions o;
+  o.body_steps = 4;
+  const auto held = g->Generate(in, DefaultPlacement(), o).value();
+  const auto meta = ReadCheckpointMeta(dir_->File("stand_body.pt")).value();
+  const double standing = meta["standing_hips"][""].get<double>();
+  const double step = meta["standing_step_p95_cm"].get<double>();
+  for (size_t a = 0; a < 2; ++a) {
+    const auto first = motion::PoseFromFrame(held.skeleton, held.bvh[a][0]).translation[0];
+    for (size_t t = 0; t < held.bvh[a].size(); ++t) {
+      const auto p = motion::PoseFromFrame(held.skeleton, held.bvh[a][t]).translation[0];
+      EXPECT_LE(std::hypot(p[0] - first[0], p[2] - first[2]), step * static_cast<double>(t) + 1e-9) << t;
+      EXPECT_LT(std::abs(p[1] - standing), 12 + 1e-9) << t;
+    }
+  }
 }
 
 // Real data through the pipeline: the Bandai Namco clips paired with the two voices of the real

@@ -9,6 +9,7 @@
 #include "absl/strings/str_join.h"
 #include "generator/motion/bvh.h"
 #include "generator/motion/conform.h"
+#include "generator/motion/constraints.h"
 #include "generator/motion/representation.h"
 #include "generator/motion/skeleton_map.h"
 #include "generator/motion/studio_skeleton.h"
@@ -392,6 +393,38 @@ TEST(SkeletonConformerTest, TheRealBandaiClipsStandUpInTheModelFrame) {
     }
     EXPECT_LT(worst, 1e-6) << clip;
   }
+}
+
+// A root that drifts 2 cm a frame and sinks while the labels say STAND is held near where it stood
+// and near standing height; the same motion labelled WALK or SIT is left as it was.
+TEST(MotionTest, ConstraintsHoldAStandingRootAndLeaveWalkingAlone) {
+  const Skeleton& s = StudioSkeleton();
+  std::vector<std::vector<double>> frames;
+  for (int t = 0; t < 300; ++t) {
+    std::vector<double> f(static_cast<size_t>(s.channel_count), 0.0);
+    f[0] = 2.0 * t;          // x
+    f[1] = 93 - 0.2 * t;     // y: sinks to 33 cm
+    f[2] = std::sin(t * 0.1);
+    frames.push_back(std::move(f));
+  }
+  std::vector<Action> labels(300, Action::kStand);
+  for (int t = 200; t < 300; ++t) labels[static_cast<size_t>(t)] = Action::kWalk;
+  auto held = frames;
+  ConstrainToActions(s, &held, labels, 93, {.return_per_frame = 0.05, .hip_band_cm = 12, .max_step_cm = 0.5});
+  for (int t = 0; t < 200; ++t) {
+    const auto& f = held[static_cast<size_t>(t)];
+    EXPECT_LE(std::hypot(f[0] - held[0][0], f[2] - held[0][2]), 0.5 / 0.05 + 1e-9) << t;  // the step limit over the leak
+    EXPECT_LT(std::abs(f[1] - 93), 12) << t;
+  }
+  // Walking: the sampled steps and heights from where standing left the root.
+  for (int t = 201; t < 300; ++t) {
+    EXPECT_NEAR(held[static_cast<size_t>(t)][0] - held[static_cast<size_t>(t - 1)][0], 2.0, 1e-9);
+    EXPECT_EQ(held[static_cast<size_t>(t)][1], frames[static_cast<size_t>(t)][1]);
+  }
+  // Without a standing height: the STAND frames' median as generated.
+  auto median = frames;
+  ConstrainToActions(s, &median, std::vector<Action>(300, Action::kStand), 0);
+  EXPECT_NEAR(median[149][1], frames[149][1], 1e-9);  // the median frame itself is not moved
 }
 
 TEST(BvhTest, MalformedFilesNameTheLine) {
