@@ -69,9 +69,7 @@ void InspectMotion(const std::string& path, const std::vector<motion::Action>& l
   if (a->up != "+Y") a->warnings.push_back(absl::StrCat("up is ", a->up, ": turned to +Y on load"));
   if (reading.units != "cm") a->warnings.push_back(absl::StrCat("units are ", reading.units, ": converted to cm on load"));
   for (const char* n : {"SIT", "WALK", "STAND"}) a->actions[n] = 0;
-  if (!labels.empty()) {
-    a->actions_from = "labels";
-  } else {
+  if (labels.empty()) {
     // From the hips in the model frame (cm, Y up) at 30 fps, as the loader labels them.
     std::vector<motion::Vec3> hips_cm;
     for (const auto& f : model->frames) hips_cm.push_back(motion::PoseFromFrame(model->skeleton, f).translation[0]);
@@ -79,11 +77,11 @@ void InspectMotion(const std::string& path, const std::vector<motion::Action>& l
     a->actions_from = "hips";
     return;
   }
-  const std::vector<motion::Action>& actions = labels;
   // Counted at the model's rate: each 30 fps frame takes the label of the source frame nearest it.
-  for (int64_t k = 0; k < a->model_frames && !actions.empty(); ++k) {
-    const size_t i = std::min(actions.size() - 1, static_cast<size_t>(std::llround(k * a->source_fps / kModelFps)));
-    ++a->actions[motion::ActionName(actions[i])];
+  a->actions_from = "labels";
+  for (int64_t k = 0; k < a->model_frames; ++k) {
+    const size_t i = std::min(labels.size() - 1, static_cast<size_t>(std::llround(k * a->source_fps / kModelFps)));
+    ++a->actions[motion::ActionName(labels[i])];
   }
 }
 
