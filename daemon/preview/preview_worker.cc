@@ -265,7 +265,8 @@ absl::Status PreviewWorker::Execute(PreviewJob job) {
   const std::string partial = job.take_dir + "/preview.partial", final_dir = job.take_dir + "/preview";
   std::error_code ec;
   fs::remove_all(partial, ec);
-  DUET_ASSIGN_OR_RETURN(std::vector<std::string> files, gen::WritePreview(partial, result, input, start.frames(), rate, generation));
+  DUET_ASSIGN_OR_RETURN(std::vector<std::string> files, gen::WritePreview(partial, result, input, start.frames(), rate, generation,
+                                                                                  scen.value("frames", int64_t{0})));
   fs::remove_all(final_dir, ec);
   fs::rename(partial, final_dir, ec);
   if (ec) return absl::InternalError(absl::StrCat(final_dir, ": ", ec.message()));

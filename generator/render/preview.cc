@@ -100,7 +100,8 @@ Raster RenderPreview(const GenerateResult& r, const Example& in, int instants) {
 }
 
 absl::StatusOr<std::vector<std::string>> WritePreview(const std::string& dir, const GenerateResult& r, const Example& in,
-                                                      int64_t start_frame, FrameRate rate, nlohmann::json generation) {
+                                                      int64_t start_frame, FrameRate rate, nlohmann::json generation,
+                                                      int64_t frames) {
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
   if (ec) return absl::InternalError(absl::StrCat(dir, ": ", ec.message()));
@@ -113,18 +114,26 @@ absl::StatusOr<std::vector<std::string>> WritePreview(const std::string& dir, co
       if (s.joints[j].name == "Head") head = static_cast<int>(j);
     }
     head = std::max(head, 0);
-    // On the actor's own skeleton: its hierarchy, units and up axis as the source had them.
-    DUET_RETURN_IF_ERROR(WriteFileAtomically(dir + "/" + name + ".bvh", motion::WriteBvh(SourceBvh(r, i))));
+    // On the actor's own skeleton (its hierarchy, units and up axis as the source had them), at
+    // the take's rate.
+    DUET_ASSIGN_OR_RETURN(motion::Bvh bvh, motion::ResampleBvh(SourceBvh(r, i), 1.0 / rate.fps()));
+    bvh.frame_time = 1.0 / rate.fps();
+    if (frames > 0 && !bvh.frames.empty()) bvh.frames.resize(static_cast<size_t>(frames), bvh.frames.back());
+    DUET_RETURN_IF_ERROR(WriteFileAtomically(dir + "/" + name + ".bvh", motion::WriteBvh(bvh)));
     files.push_back(name + ".bvh");
     if (!r.face[i].empty()) {
+      // Each output frame takes the generated 30 fps frame nearest it.
+      std::vector<std::vector<float>> face;
       std::vector<std::array<float, 3>> ypr;
-      for (const auto& f : r.bvh[i]) {
-        const motion::Pose p = motion::PoseFromFrame(s, f);
+      for (size_t k = 0; k < bvh.frames.size(); ++k) {
+        const size_t g = std::min(r.face[i].size() - 1, static_cast<size_t>(std::llround(static_cast<double>(k) * 30 / rate.fps())));
+        face.push_back(r.face[i][g]);
+        const motion::Pose p = motion::PoseFromFrame(s, r.bvh[i][std::min(g, r.bvh[i].size() - 1)]);
         const motion::Vec3 zxy = motion::MatrixToEuler({2, 0, 1}, p.rotation[static_cast<size_t>(head)]);
-        const double k = std::numbers::pi / 180;
-        ypr.push_back({static_cast<float>(zxy[2] * k), static_cast<float>(zxy[1] * k), static_cast<float>(zxy[0] * k)});
+        const double deg = std::numbers::pi / 180;
+        ypr.push_back({static_cast<float>(zxy[2] * deg), static_cast<float>(zxy[1] * deg), static_cast<float>(zxy[0] * deg)});
       }
-      DUET_RETURN_IF_ERROR(WriteLiveLinkCsv(dir + "/" + name + "_face.csv", r.face[i], ypr, start_frame, rate));
+      DUET_RETURN_IF_ERROR(WriteLiveLinkCsv(dir + "/" + name + "_face.csv", face, ypr, start_frame, rate));
       files.push_back(name + "_face.csv");
     }
   }
@@ -132,8 +141,9 @@ absl::StatusOr<std::vector<std::string>> WritePreview(const std::string& dir, co
   files.push_back("preview.png");
   files.push_back("generation.json");
   generation["files"] = files;
-  generation["frames"] = r.stats.frames;
-  generation["fps"] = 30;
+  generation["generated_frames"] = r.stats.frames;  // at the model's 30 fps
+  generation["frames"] = frames > 0 ? frames : static_cast<int64_t>(std::floor((r.stats.frames - 1) * rate.fps() / 30 + 1e-9)) + 1;
+  generation["fps"] = rate.ToString();
   generation["start_frame"] = start_frame;
   if (auto tc = Timecode::FromFrames(start_frame, rate); tc.ok()) generation["start_timecode"] = tc->ToString();
   generation["timings"] = {{"body_seconds", r.stats.body_seconds}, {"face_seconds", r.stats.face_seconds},

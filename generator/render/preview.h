@@ -1,8 +1,10 @@
 #pragma once
 // A take's preview/ folder from a generation result:
-//   A.bvh, B.bvh        both actors at 30 fps, each on their own skeleton (GenerateResult::source)
-//   A_face.csv, ...     face weights in the Live Link Face CSV layout, timecodes from the
-//                       take's start; head yaw/pitch/roll from the generated head joint
+//   A.bvh, B.bvh        both actors at `rate` (a take's house rate; `duet generate` 30 fps), each
+//                       on their own skeleton (GenerateResult::source)
+//   A_face.csv, ...     face weights in the Live Link Face CSV layout, one row per frame at
+//                       `rate`, timecodes from the take's start; head yaw/pitch/roll from the
+//                       generated head joint
 //   preview.png         both skeletons from above and from the front at six instants, the two
 //                       audio envelopes under them
 //   generation.json     model, seed, steps, timings (the caller's JSON, plus the file list)
@@ -20,8 +22,10 @@ namespace duet::gen {
 
 Raster RenderPreview(const GenerateResult& result, const Example& input, int instants = 6);
 
+// The generated 30 fps motion is resampled to `rate` (faces by the nearest frame); `frames`
+// (> 0) is the take's length at that rate, the last generated frame held to reach it.
 absl::StatusOr<std::vector<std::string>> WritePreview(const std::string& dir, const GenerateResult& result,
                                                       const Example& input, int64_t start_frame, FrameRate rate,
-                                                      nlohmann::json generation);
+                                                      nlohmann::json generation, int64_t frames = 0);
 
 }  // namespace duet::gen

@@ -429,6 +429,23 @@ TEST_F(GeneratorTrainingTest, ASeedReproducesAPreviewBitForBitAcrossWindows) {
   auto gen_json = ReadFileToString(out.File("preview/generation.json")).value();
   EXPECT_NE(gen_json.find("\"seed\": 42"), std::string::npos);
   EXPECT_NE(gen_json.find("\"start_timecode\": \"01:00:00:00\""), std::string::npos);
+
+  // A 25 fps take's preview is at 25 fps: 240 generated frames are 8 s, 200 house frames.
+  const FrameRate pal = FrameRate::Parse("25").value();
+  ASSERT_TRUE(WritePreview(out.File("p25"), r1, in, 90000, pal, {}, 200).ok());
+  auto bvh25 = motion::ReadBvhFile(out.File("p25/A.bvh"));
+  ASSERT_TRUE(bvh25.ok());
+  EXPECT_NEAR(bvh25->frame_time, 0.04, 1e-9);
+  ASSERT_EQ(bvh25->frames.size(), 200u);
+  // House frame 50 (2 s) is generated frame 60, resampled exactly onto it.
+  const auto own = SourceBvh(r1, 0);
+  for (size_t c = 0; c < own.frames[60].size(); ++c) EXPECT_NEAR(bvh25->frames[50][c], own.frames[60][c], 1e-6) << c;
+  auto face25 = ReadLiveLinkCsv(out.File("p25/B_face.csv"));
+  ASSERT_TRUE(face25.ok());
+  ASSERT_EQ(face25->size(), 200u);
+  EXPECT_NEAR((*face25)[50][24], r1.face[1][60][24], 1e-5);  // JawOpen
+  const std::string csv25 = ReadFileToString(out.File("p25/B_face.csv")).value();
+  EXPECT_NE(csv25.find("\n01:00:02:00.000,61,"), std::string::npos);  // row 50: 2 s in, at 25 fps
 }
 
 // The two-person body listens to both voices: A's motion changes when B's audio changes and when
