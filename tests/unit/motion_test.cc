@@ -350,6 +350,43 @@ TEST(SkeletonConformerTest, EveryConventionComesToCentimetresYUpHipsFirstAndGoes
   }
 }
 
+// Skeletons the model frame cannot take are errors that say why.
+TEST(SkeletonConformerTest, SkeletonsWithNoWayBackAreErrorsThatSayWhy) {
+  // The hips carry no position channels and a moving root above them does: the way back could
+  // not put the motion anywhere.
+  const std::string moving_root =
+      "HIERARCHY\nROOT Reference\n{\nOFFSET 0 0 0\nCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n"
+      "JOINT Hips\n{\nOFFSET 0 95 0\nCHANNELS 3 Zrotation Xrotation Yrotation\n"
+      "JOINT Spine\n{\nOFFSET 0 30 0\nCHANNELS 3 Zrotation Xrotation Yrotation\nJOINT Head\n{\nOFFSET 0 35 0\nCHANNELS 3 Zrotation Xrotation Yrotation\nEnd Site\n{\nOFFSET 0 15 0\n}\n}\n"
+      "JOINT LeftArm\n{\nOFFSET 15 25 0\nCHANNELS 3 Zrotation Xrotation Yrotation\nJOINT LeftHand\n{\nOFFSET 55 0 0\nCHANNELS 3 Zrotation Xrotation Yrotation\nEnd Site\n{\nOFFSET 10 0 0\n}\n}\n}\n"
+      "JOINT RightArm\n{\nOFFSET -15 25 0\nCHANNELS 3 Zrotation Xrotation Yrotation\nJOINT RightHand\n{\nOFFSET -55 0 0\nCHANNELS 3 Zrotation Xrotation Yrotation\nEnd Site\n{\nOFFSET -10 0 0\n}\n}\n}\n}\n"
+      "JOINT LeftUpLeg\n{\nOFFSET 10 -5 0\nCHANNELS 3 Zrotation Xrotation Yrotation\nJOINT LeftFoot\n{\nOFFSET 0 -85 0\nCHANNELS 3 Zrotation Xrotation Yrotation\nEnd Site\n{\nOFFSET 0 -5 12\n}\n}\n}\n"
+      "JOINT RightUpLeg\n{\nOFFSET -10 -5 0\nCHANNELS 3 Zrotation Xrotation Yrotation\nJOINT RightFoot\n{\nOFFSET 0 -85 0\nCHANNELS 3 Zrotation Xrotation Yrotation\nEnd Site\n{\nOFFSET 0 -5 12\n}\n}\n}\n}\n}\n"
+      "MOTION\nFrames: 2\nFrame Time: 0.0333333\n";
+  std::string frames;
+  for (int f = 0; f < 2; ++f) {
+    std::vector<std::string> v(6 + 3 * 11, "0");  // Reference, then eleven 3-channel joints
+    v[0] = std::to_string(5.0 * f);
+    frames += absl::StrJoin(v, " ") + "\n";
+  }
+  const Bvh bvh = ParseBvh(moving_root + frames).value();
+  auto reading = ReadSkeleton(bvh, {{"hips", "Hips"}});
+  ASSERT_TRUE(reading.ok()) << reading.status();
+  auto c = SkeletonConformer::Make(bvh, *reading);
+  ASSERT_EQ(c.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(c.status().message().find("the hips (Hips) have no position channels and Reference above them has"), std::string::npos)
+      << c.status();
+  // A saved skeleton that names no hips is refused.
+  SkeletonConformer::Saved saved = SkeletonConformer::Make(ParseBvh(Humanoid({{"hips", "Hips"}, {"spine", "Spine"}, {"head", "Head"},
+      {"left_arm", "LeftArm"}, {"left_hand", "LeftHand"}, {"right_arm", "RightArm"}, {"right_hand", "RightHand"},
+      {"left_leg", "LeftUpLeg"}, {"left_foot", "LeftFoot"}, {"right_leg", "RightUpLeg"}, {"right_foot", "RightFoot"}})).value(),
+      ReadSkeleton(ParseBvh(Humanoid({{"hips", "Hips"}, {"spine", "Spine"}, {"head", "Head"},
+      {"left_arm", "LeftArm"}, {"left_hand", "LeftHand"}, {"right_arm", "RightArm"}, {"right_hand", "RightHand"},
+      {"left_leg", "LeftUpLeg"}, {"left_foot", "LeftFoot"}, {"right_leg", "RightUpLeg"}, {"right_foot", "RightFoot"}})).value()).value()).value().Save();
+  saved.joints.erase("hips");
+  EXPECT_EQ(SkeletonConformer::FromSaved(saved).status().code(), absl::StatusCode::kInvalidArgument);
+}
+
 TEST(SkeletonConformerTest, TheRealBandaiClipsStandUpInTheModelFrame) {
   const std::string dir = std::string(DUET_SOURCE_DIR) + "/../shared/data/mocap";
   if (!std::filesystem::exists(dir)) GTEST_SKIP() << "../shared/data/mocap is not here (a clone outside the workplace)";
