@@ -113,15 +113,12 @@ absl::StatusOr<SkeletonConformer> SkeletonConformer::Make(const Bvh& source, con
     return absl::InvalidArgumentError(absl::StrCat("the feet (", s.joints[static_cast<size_t>(lf)].name, ", ", s.joints[static_cast<size_t>(rf)].name,
                                                    ") are not two legs below the hips (", s.joints[static_cast<size_t>(hips)].name, ")"));
   }
-  auto hips_local = [&](const std::vector<double>& frame, std::vector<Vec3>* pos, Mat3* hips_world) {
-    const WorldPose w = ForwardKinematicsWorld(s, PoseFromFrame(s, frame));
+  std::vector<Vec3> local(s.joints.size());  // every joint in the hips' frame at the reference frame
+  {
+    const WorldPose w = ForwardKinematicsWorld(s, PoseFromFrame(s, reference));
     const Mat3 rt = Transpose(w.rotation[static_cast<size_t>(hips)]);
-    pos->resize(s.joints.size());
-    for (size_t j = 0; j < s.joints.size(); ++j) (*pos)[j] = rt * (w.position[j] - w.position[static_cast<size_t>(hips)]);
-    if (hips_world != nullptr) *hips_world = w.rotation[static_cast<size_t>(hips)];
-  };
-  std::vector<Vec3> local;
-  hips_local(reference, &local, nullptr);
+    for (size_t j = 0; j < s.joints.size(); ++j) local[j] = rt * (w.position[j] - w.position[static_cast<size_t>(hips)]);
+  }
   Vec3 left = Unit(local[static_cast<size_t>(lchain[split])] - local[static_cast<size_t>(rchain[split])]);
   if (Norm(left) == 0) return absl::InvalidArgumentError("the two legs start at one point: left and right cannot be told apart");
   Vec3 world_up{0, 0, 0};
@@ -133,9 +130,7 @@ absl::StatusOr<SkeletonConformer> SkeletonConformer::Make(const Bvh& source, con
   } else {
     const size_t step = std::max<size_t>(1, source.frames.size() / 100);
     for (size_t f = 0; f < source.frames.size(); f += step) {
-      Mat3 r;
-      std::vector<Vec3> unused;
-      hips_local(source.frames[f], &unused, &r);
+      const Mat3 r = ForwardKinematicsWorld(s, PoseFromFrame(s, source.frames[f])).rotation[static_cast<size_t>(hips)];
       up = up + Transpose(r) * world_up;
     }
   }
@@ -153,10 +148,11 @@ absl::StatusOr<SkeletonConformer> SkeletonConformer::Make(const Bvh& source, con
   // averaged over the motion (a head faces where the body does, on the whole).
   const int head = c.model_joint(JointRole::kHead);
   if (!source.frames.empty() && head >= 0) {
-    const auto model_frames = c.ToModel(source.frames);
+    std::vector<std::vector<double>> sampled;  // a hundred frames suffice
+    for (size_t f = 0; f < source.frames.size(); f += std::max<size_t>(1, source.frames.size() / 100)) sampled.push_back(source.frames[f]);
+    const auto model_frames = c.ToModel(sampled);
     Vec3 fwd{0, 0, 0};
-    const size_t step = std::max<size_t>(1, model_frames.size() / 100);
-    for (size_t f = 0; f < model_frames.size(); f += step) {
+    for (size_t f = 0; f < model_frames.size(); ++f) {
       const WorldPose w = ForwardKinematicsWorld(c.model_, PoseFromFrame(c.model_, model_frames[f]));
       fwd = fwd + Transpose(w.rotation[static_cast<size_t>(head)]) * (w.rotation[0] * Vec3{0, 0, 1});
     }

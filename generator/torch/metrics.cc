@@ -23,23 +23,6 @@ double Distance(const std::vector<double>& x, const std::vector<double>& y) {
   return std::sqrt(d);
 }
 
-std::vector<double> Smooth(const std::vector<double>& x, int half) {
-  std::vector<double> out(x.size());
-  for (size_t t = 0; t < x.size(); ++t) {
-    double sum = 0;
-    int n = 0;
-    for (int d = -half; d <= half; ++d) {
-      const auto k = static_cast<int64_t>(t) + d;
-      if (k >= 0 && k < static_cast<int64_t>(x.size())) {
-        sum += x[static_cast<size_t>(k)];
-        ++n;
-      }
-    }
-    out[t] = sum / n;
-  }
-  return out;
-}
-
 // A moving average over `width` frames, [t - width / 2, t - width / 2 + width), truncated at the
 // ends: a width of one period nulls that frequency.
 std::vector<double> Box(const std::vector<double>& x, int width) {
@@ -127,7 +110,7 @@ double PerInputDiversity(const std::vector<std::vector<Rows>>& samples) {
 }
 
 double SmoothedPearson(const std::vector<double>& a, const std::vector<double>& b, int half) {
-  return Pearson(Smooth(a, half), Smooth(b, half));
+  return Pearson(Box(a, 2 * half + 1), Box(b, 2 * half + 1));  // centred: [t - half, t + half]
 }
 
 double FootSkate(const std::vector<std::vector<motion::Vec3>>& feet, double fps) {
