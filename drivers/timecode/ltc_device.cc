@@ -66,6 +66,7 @@ class LtcDeviceImpl final : public LtcTimecodeDevice {
         decoder_ = std::make_unique<LtcDecoder>(pcm_.rate, house_.fps());
         std::lock_guard<std::mutex> lock(mu_);
         line_.Reset();
+        periods_.Reset();             // a new PCM: its read times say nothing of the old one's
         sample_base_ = next_sample_;  // the new PCM counts from 0
       }
       auto period = pcm->Read(200);
@@ -108,6 +109,7 @@ class LtcDeviceImpl final : public LtcTimecodeDevice {
           static_cast<float>(p.samples[static_cast<size_t>(i * p.channels + channel_)] / 2147483648.0);
     }
     const std::vector<LtcReading> readings = decoder_->Write(mono_.data(), mono_.size(), first);
+    periods_.Add(first, p.timestamp_ns);
     std::lock_guard<std::mutex> lock(mu_);
     ++stats_.periods;
     next_sample_ = first + p.frames();
@@ -131,7 +133,9 @@ class LtcDeviceImpl final : public LtcTimecodeDevice {
       // fits both alike.
       const std::optional<double> fitted = line_.valid() ? line_.SampleOf(*frame) : std::nullopt;
       const double at = fitted ? *fitted : static_cast<double>(r.first_sample);
-      out->PushTimecode(*frame, p.timestamp_ns + static_cast<MonoNs>(std::llround((at - static_cast<double>(first)) * ns_per_sample_)));
+      // By the earliest of the last few periods' timestamps (RecentPeriodTimes says why; some
+      // plugins' htimestamps, the ALSA jack plugin's among them, are read times as well).
+      out->PushTimecode(*frame, *periods_.TimeOf(at));
     }
   }
 
@@ -139,10 +143,10 @@ class LtcDeviceImpl final : public LtcTimecodeDevice {
   const PcmConfig pcm_;
   const int channel_;
   const FrameRate house_;
-  const double ns_per_sample_ = 1e9 / pcm_.rate;
   DeviceThread thread_;
   std::unique_ptr<LtcDecoder> decoder_;  // capture thread only
   std::vector<float> mono_;              // capture thread only
+  RecentPeriodTimes periods_{pcm_.rate};  // capture thread only
   mutable std::mutex mu_;
   LtcFrameLine line_;
   int64_t sample_base_ = 0, next_sample_ = 0, last_frame_sample_ = 0;

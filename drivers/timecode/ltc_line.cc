@@ -1,3 +1,4 @@
+#include <algorithm>
 #include <cmath>
 
 #include "absl/strings/str_cat.h"
@@ -11,6 +12,23 @@ LtcFrameLine::LtcFrameLine(int sample_rate, FrameRate house, double window_s)
       samples_per_frame_(static_cast<double>(sample_rate) * static_cast<double>(house.den()) /
                          static_cast<double>(house.num())),
       line_(Options(samples_per_frame_, house, window_s)) {}
+
+RecentPeriodTimes::RecentPeriodTimes(int sample_rate, size_t periods)
+    : ns_per_sample_(1e9 / sample_rate), keep_(std::max<size_t>(periods, 1)) {}
+
+void RecentPeriodTimes::Add(int64_t first_sample, int64_t timestamp_ns) {
+  periods_.emplace_back(first_sample, timestamp_ns);
+  while (periods_.size() > keep_) periods_.pop_front();
+}
+
+std::optional<int64_t> RecentPeriodTimes::TimeOf(double sample) const {
+  if (periods_.empty()) return std::nullopt;
+  double best = 1e300;
+  for (const auto& [first, t] : periods_) {
+    best = std::min(best, static_cast<double>(t) + (sample - static_cast<double>(first)) * ns_per_sample_);
+  }
+  return static_cast<int64_t>(std::llround(best));
+}
 
 TimelineOptions LtcFrameLine::Options(double samples_per_frame, const FrameRate& house, double window_s) {
   TimelineOptions o;

@@ -8,6 +8,7 @@ Needs Debian's python3-jack-client and python3-numpy (run with /usr/bin/python3)
 """
 
 import argparse
+import os
 import threading
 import time
 
@@ -128,10 +129,22 @@ class JackStudio:
         self.ltc_muted = False  # LTC lost: the ltc port writes silence meanwhile
         self.muted_from = {}  # port -> the first JACK sample written silent
         self.lock = threading.Lock()
+        # DUET_JACK_TRUTH=FILE: one line per cycle (its first frame, CLOCK_MONOTONIC ns at the
+        # callback's entry and exit), for timing analyses (jack_timing.py).
+        self.truth_path = os.environ.get("DUET_JACK_TRUTH")
+        self.truth = []
         self.client.set_process_callback(self._process)
 
     def _process(self, frames):
+        entry = time.monotonic_ns() if self.truth_path else 0
         t0 = self.client.last_frame_time
+        try:
+            self._render(t0, frames)
+        finally:
+            if self.truth_path:
+                self.truth.append((t0, entry, time.monotonic_ns()))
+
+    def _render(self, t0, frames):
         with self.lock:
             if self.ltc is None:
                 # LTC starts 0.3 s after the first cycle, on a fractional sample.
@@ -150,6 +163,10 @@ class JackStudio:
     def close(self):
         self.client.deactivate()
         self.client.close()
+        if self.truth_path:
+            with open(self.truth_path, "w") as f:
+                for row in self.truth:
+                    f.write("%d %d %d\n" % row)
 
 
 class JackLoop:

@@ -8,15 +8,17 @@ knows which JACK sample sits under every LTC frame boundary, so it checks what i
 
 - every BWF's first sample is the microphone sample under the start frame's LTC boundary. The
   goal is 1 sample; on this rig each ALSA jack PCM is its own JACK client timed by read times
-  (the plugin gives no htimestamp), and the clients' wake-up latencies differ: 3-11 samples were
-  measured here (docs/backend-timecode.md), so the test holds it to 1 ms (48 samples), which
-  still catches a period or frame error;
+  (the plugin's htimestamp is the time of the call), and the clients' wake-up latencies differ:
+  2-12 samples were measured here (docs/backend-timecode.md), so the test holds it to 2 ms (96
+  samples), which still catches a period or frame error;
 - export/<actor>.wav holds exactly (E - S) * 48000 / 30 samples;
 - the take's start timecode is what the LTC said at that sample;
 - LTC pulled mid-take (a second take): the take completes, its streams are flagged
   free_running, and the house clock's relock is an event in take.json.
 
 Usage: /usr/bin/python3 ltc_take_test.py BUILD_DIR   (exit 0: pass; 77: skipped)
+DUET_KEEP=1 keeps the run's folder (with jackd.log and jack_truth.txt, the studio client's cycle
+times); DUET_DEVICE_LOG=1 records uncompressed device logs for tests/sim/jack_timing.py.
 """
 
 import json
@@ -38,9 +40,10 @@ import jack_studio  # noqa: E402
 
 RATE = jack_studio.RATE
 # 2 ms: far below a period (480) or a frame (1600), the errors this test is there to catch. The
-# read-time rig usually lands within 3-11 samples; once in about fifteen runs the house line sat
-# ~1.25 ms late on both actors (57 and 60 samples, 2026-12-16), not yet explained
-# (docs/backend-timecode.md).
+# read-time rig lands within 2-12 samples when the machine is idle (each ALSA jack PCM is its own
+# JACK client, and their wake-up floors differ by up to ~100 us); under CPU load jackd's dummy
+# driver re-anchors its clock and the cut moves by 100 samples and more (docs/backend-timecode.md;
+# tests/sim/jack_timing.py analyses a kept run).
 TOLERANCE_SAMPLES = 96
 FPS = jack_studio.HOUSE_FPS
 
@@ -112,8 +115,11 @@ pcm.duet_mics_b { type jack capture_ports { 0 duet_studio:b_main 1 duet_studio:b
 """)
 
     def start_jack(self):
+        # jackd's log says when the dummy driver missed a cycle ("XRun"): it then re-anchors its
+        # clock, so the sample clock steps against CLOCK_MONOTONIC (kept with DUET_KEEP).
+        self.jack_log = open(os.path.join(self.tmp, "jackd.log"), "w")
         p = subprocess.Popen(["jackd", "-n", self.server, "-r", "-d", "dummy", "-r", str(RATE), "-p", "480"],
-                             env=self.env, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+                             env=self.env, stdout=self.jack_log, stderr=subprocess.STDOUT)
         self.procs.append(p)
         for _ in range(100):
             if subprocess.run(["jack_lsp"], env=self.env, capture_output=True).returncode == 0:
@@ -136,6 +142,8 @@ pcm.duet_mics_b { type jack capture_ports { 0 duet_studio:b_main 1 duet_studio:b
                  "mics": {"backend": "alsa", "pcm": "duet_mics_b", "format": "FLOAT_LE"}},
             ],
         }
+        if os.environ.get("DUET_DEVICE_LOG"):  # for timing analyses: uncompressed, easy to read
+            config["device_log"] = {"enabled": True, "compression": "none"}
         path = os.path.join(self.tmp, "duetd.json")
         with open(path, "w") as f:
             json.dump(config, f)
@@ -253,6 +261,8 @@ def main():
             return 77
     rig = Rig(build)
     failures = []
+    if os.environ.get("DUET_KEEP"):
+        os.environ["DUET_JACK_TRUTH"] = os.path.join(rig.tmp, "jack_truth.txt")
     try:
         rig.start_jack()
         studio = jack_studio.JackStudio(first_frame=10 * 3600 * FPS, ppm=50.0)

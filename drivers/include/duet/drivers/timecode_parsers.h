@@ -5,10 +5,12 @@
 // on golden input. The backends in drivers/timecode/ own the devices and feed these.
 
 #include <cstdint>
+#include <deque>
 #include <functional>
 #include <memory>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "absl/status/statusor.h"
@@ -116,6 +118,27 @@ class LtcFrameLine {
   std::optional<int64_t> last_frame_;
   LtcLineStats stats_;
   std::string last_error_;
+};
+
+// The time of a sample position from the last few periods' timestamps: each period's timestamp
+// carried to the position at the nominal rate, the earliest kept. Read-time timestamps are late
+// by a varying latency; a frame timed by the one period it was decoded in inherits that period's,
+// so the house clock's lower envelope over 30 frames a second would rest on fewer on-time points
+// than a microphone's over every period (on jackd's dummy driver that put the house line 100-190
+// us later than the microphones'; docs/backend-timecode.md). Over four 10 ms periods, a clock
+// 100 ppm off the nominal rate moves the result by under 0.2 samples. Thread-compatible.
+class RecentPeriodTimes {
+ public:
+  explicit RecentPeriodTimes(int sample_rate, size_t periods = 4);
+  void Add(int64_t first_sample, int64_t timestamp_ns);
+  void Reset() { periods_.clear(); }
+  // Nullopt before the first period.
+  std::optional<int64_t> TimeOf(double sample) const;
+
+ private:
+  double ns_per_sample_;
+  size_t keep_;
+  std::deque<std::pair<int64_t, int64_t>> periods_;  // (first sample, timestamp), oldest first
 };
 
 // Encodes LTC with libltc (duet ltc-gen, LTC output to jam devices, tests).
