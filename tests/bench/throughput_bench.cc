@@ -55,7 +55,9 @@ const std::vector<Step> kSteps = {
     {"3 rigs, depth 1280x720@60", 3, 1280, 720, 60},
     {"3 rigs, depth 1280x800@60", 3, 1280, 800, 60},
     {"4 rigs, depth 1280x720@60", 4, 1280, 720, 60},
+    {"4 rigs, depth 1280x800@60", 4, 1280, 800, 60},
     {"4 rigs, depth 1280x800@90", 4, 1280, 800, 90},
+    {"6 rigs, depth 1280x800@90", 6, 1280, 800, 90},
 };
 
 // Busy and total jiffies of all CPUs.
