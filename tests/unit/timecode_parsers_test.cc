@@ -277,3 +277,29 @@ TEST(LtcFrameLineTest, OneBadFrameNeverBendsTheLineAndAJumpIsCounted) {
 
 }  // namespace
 }  // namespace duet
+
+namespace duet {
+namespace {
+
+// Four 480-sample periods at 48 kHz timed by read times late by 300, 50, 400 and 200 us: a frame
+// boundary inside the last one is timed by the on-time one (50 us late), carried at the nominal
+// rate; a fifth period pushes the oldest out.
+TEST(RecentPeriodTimesTest, TimesASampleByTheEarliestOfTheLastPeriods) {
+  constexpr double kNs = 1e9 / 48000;
+  RecentPeriodTimes t(48000, 4);
+  EXPECT_FALSE(t.TimeOf(0).has_value());
+  const int64_t base = 5'000'000'000;
+  auto truth = [&](double sample) { return base + sample * kNs; };
+  const int64_t late_us[] = {300, 50, 400, 200};
+  for (int i = 0; i < 4; ++i) t.Add(480 * i, static_cast<int64_t>(truth(480 * i)) + late_us[i] * 1000);
+  EXPECT_NEAR(static_cast<double>(*t.TimeOf(1700.5)), truth(1700.5) + 50e3, 1.0);
+  EXPECT_NEAR(static_cast<double>(*t.TimeOf(100)), truth(100) + 50e3, 1.0);  // before the newest period too
+  t.Add(1920, static_cast<int64_t>(truth(1920)) + 350'000);
+  t.Add(2400, static_cast<int64_t>(truth(2400)) + 350'000);  // the 50 us period is now gone
+  EXPECT_NEAR(static_cast<double>(*t.TimeOf(2500)), truth(2500) + 200e3, 1.0);
+  t.Reset();
+  EXPECT_FALSE(t.TimeOf(2500).has_value());
+}
+
+}  // namespace
+}  // namespace duet
