@@ -177,6 +177,9 @@ pcm.duet_mics_b { type jack capture_ports { 0 duet_studio:b_main 1 duet_studio:b
                 p.wait(timeout=15)
             except subprocess.TimeoutExpired:
                 p.kill()
+        for f in (getattr(self, "log", None), getattr(self, "jack_log", None)):
+            if f is not None:
+                f.close()
         if os.environ.get("DUET_KEEP"):
             print("kept", self.tmp)
         else:
