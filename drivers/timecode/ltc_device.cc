@@ -128,14 +128,13 @@ class LtcDeviceImpl final : public LtcTimecodeDevice {
       const std::optional<int64_t> frame = line_.Add(r);
       if (!frame) continue;
       // The frame's first bit, on the fitted line once it has a few frames (the reading itself
-      // before that), timed like every audio stream: by this period's timestamp, so the house
-      // clock's points carry the same kind of timing error as the microphones' and the core
-      // fits both alike.
+      // before that), timed from period timestamps like every audio stream, so the house clock's
+      // points carry the same kind of timing error as the microphones' and the core fits both
+      // alike: by the earliest of the last few periods' (RecentPeriodTimes says why; some
+      // plugins' htimestamps, the ALSA jack plugin's among them, are read times as well).
       const std::optional<double> fitted = line_.valid() ? line_.SampleOf(*frame) : std::nullopt;
       const double at = fitted ? *fitted : static_cast<double>(r.first_sample);
-      // By the earliest of the last few periods' timestamps (RecentPeriodTimes says why; some
-      // plugins' htimestamps, the ALSA jack plugin's among them, are read times as well).
-      out->PushTimecode(*frame, *periods_.TimeOf(at));
+      out->PushTimecode(*frame, *periods_.TimeOf(at));  // Add() above: never empty here
     }
   }
 

@@ -179,8 +179,9 @@ def main():
         print("\n%s: %d reads, first read's samples are JACK frames from %d (match error %.1e)"
               % (name, len(reads), jack_first, err))
         # Each read's period-first-sample timestamp the way duetd computes it, against truth.
+        ts_all = np.array(list(period_ts(reads)))
         pos, rows = jack_first, []
-        for r, ts in zip(reads, period_ts(reads)):
+        for r, ts in zip(reads, ts_all):
             rows.append((pos, ts - jack_line(pos), r["queued"], r["ht_ns"] or r["counted_ns"]))
             pos += r["frames"]
         rows = np.array(rows)
@@ -191,7 +192,7 @@ def main():
         secs = ((rows[:, 3] - rows[0, 3]) // 1e9).astype(int)
         per_s = [late[secs == s].min() for s in range(secs.max() + 1) if (secs == s).any()]
         print("  lower envelope per second (us):", " ".join("%.0f" % v for v in per_s))
-        streams[name] = {"jack": rows[:, 0], "ts": np.array(list(period_ts(reads))), "ltc": is_ltc}
+        streams[name] = {"jack": rows[:, 0], "ts": ts_all, "ltc": is_ltc}
     replay_fits(streams, ltc, m, jack_line)
 
 
@@ -204,7 +205,7 @@ def period_ts(reads):
 
 
 def lower_envelope(x, y):
-    """duet's FitLine(kLowerEnvelope): the lower hull's edge spanning the mean x -> (slope, y at x0), x0."""
+    """duet's FitLine(kLowerEnvelope): the lower hull's edge spanning the mean x, as a function of x."""
     order = np.argsort(x, kind="stable")
     x, y = x[order], y[order]
     hull = []
