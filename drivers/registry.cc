@@ -220,7 +220,7 @@ void RegisterHardwareBackends(BackendRegistry* registry) {
       const json& ch = b.at("channels");
       if (!ch.is_object()) return KeyError(w, "channels", "must be an object like {\"main\": 0, \"backup\": 1}");
       for (auto it = ch.begin(); it != ch.end(); ++it) {
-        if (it.key() != "main" && it.key() != "backup") {
+        if (it.key() != "main" && it.key() != "backup" && it.key() != "ltc") {
           return absl::InvalidArgumentError(absl::StrCat("unknown config key ", w, ".channels.", it.key()));
         }
       }
@@ -230,8 +230,16 @@ void RegisterHardwareBackends(BackendRegistry* registry) {
       if (!backup.ok()) return backup.status();
       m.main_channel = *main;
       m.backup_channel = *backup;
+      if (ch.contains("ltc")) {
+        auto ltc_in = ChannelFrom(ch, w + ".channels", "ltc", -1);
+        if (!ltc_in.ok()) return ltc_in.status();
+        if (*ltc_in == m.main_channel || *ltc_in == m.backup_channel) {
+          return KeyError(w + ".channels", "ltc", "must be an input of its own, not a microphone's");
+        }
+        m.ltc_channel = *ltc_in;
+      }
     }
-    m.pcm.channels = std::max(m.main_channel, m.backup_channel) + 1;
+    m.pcm.channels = std::max({m.main_channel, m.backup_channel, m.ltc_channel}) + 1;
     return m;
   };
   alsa.validate = [mics](const json& b, const std::string& w) -> absl::Status { return mics(b, w, 48000).status(); };
@@ -239,6 +247,7 @@ void RegisterHardwareBackends(BackendRegistry* registry) {
     auto m = mics(c.block, c.where, c.audio_rate);
     if (!m.ok()) return m.status();
     m->actor = c.actor;
+    m->house = c.house_rate;
     m->pcm.log = SeamOf(c.log, c.device_id, "pcm", kPcmReadSchema);
     if (c.replay != nullptr) {
       m->pcm.replay = c.replay->For(c.device_id);

@@ -96,6 +96,12 @@ add_test(NAME sim.LtcTakeOnJackDummy
          COMMAND /usr/bin/python3 -W ignore ${CMAKE_CURRENT_SOURCE_DIR}/sim/ltc_take_test.py ${PROJECT_BINARY_DIR})
 set_tests_properties(sim.LtcTakeOnJackDummy PROPERTIES LABELS sim TIMEOUT 180 RUN_SERIAL TRUE
                      SKIP_RETURN_CODE 77)
+# The same with the LTC also on a third input of each microphone PCM: the cut on its sample clock.
+add_test(NAME sim.LtcTakeOnJackDummyMicsLtc
+         COMMAND /usr/bin/python3 -W ignore ${CMAKE_CURRENT_SOURCE_DIR}/sim/ltc_take_test.py ${PROJECT_BINARY_DIR}
+                 --mics-ltc)
+set_tests_properties(sim.LtcTakeOnJackDummyMicsLtc PROPERTIES LABELS sim TIMEOUT 180 RUN_SERIAL TRUE
+                     SKIP_RETURN_CODE 77)
 
 # The Debian package installed, run as its unit runs duetd, used, removed (root only: CI is).
 add_test(NAME package.InstallRunRemove

@@ -53,6 +53,25 @@ std::optional<int64_t> CutSample(const LinearMap& fit, double mono_ns, int64_t n
   return std::llround(x);
 }
 
+std::optional<int64_t> CutSampleOnLine(const AudioTimecodeLine& line, int64_t frame,
+                                       int64_t newest_end, int64_t settle) {
+  if (!(line.samples_per_frame > 0)) return std::nullopt;
+  const double x = line.sample + static_cast<double>(frame - line.frame) * line.samples_per_frame;
+  if (static_cast<double>(newest_end) < x + static_cast<double>(settle)) return std::nullopt;
+  return std::llround(x);
+}
+
+std::optional<double> LineDisagreementNs(const AudioTimecodeLine& line, const LinearMap& fit,
+                                         int64_t frame, double house_mono_ns) {
+  if (!(line.samples_per_frame > 0) || !(fit.slope > 0)) return std::nullopt;
+  const double x = line.sample + static_cast<double>(frame - line.frame) * line.samples_per_frame;
+  return fit.Map(x) - house_mono_ns;
+}
+
+double TimecodeLineToleranceNs(const FrameRate& house) {
+  return 0.5e9 * static_cast<double>(house.den()) / static_cast<double>(house.num());
+}
+
 int64_t ExpectedSamples(int64_t start, int64_t stop, int rate, const FrameRate& house) {
   if (stop <= start) return 0;
   return static_cast<int64_t>(static_cast<__int128>(stop - start) * rate * house.den() / house.num());

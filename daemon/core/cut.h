@@ -60,6 +60,25 @@ SlotDecision DecideSlot(int64_t slot, int64_t start_slot, int64_t next_slot,
 std::optional<int64_t> CutSample(const LinearMap& fit, double mono_ns, int64_t newest_end,
                                  int64_t settle);
 
+// The device sample under the first bit of house frame `frame` by the stream's own timecode line
+// (LTC on an input of the microphones' interface), once samples up to `settle` past it have
+// arrived; nullopt until then. The cut is then on the interface's own sample clock: no
+// timestamp enters it.
+std::optional<int64_t> CutSampleOnLine(const AudioTimecodeLine& line, int64_t frame,
+                                       int64_t newest_end, int64_t settle);
+
+// How far (ns) the stream's timecode line puts house frame `frame` from the house clock's time
+// for it (`house_mono_ns`), read through the stream's clock fit. nullopt when `line` or `fit` is
+// degenerate.
+std::optional<double> LineDisagreementNs(const AudioTimecodeLine& line, const LinearMap& fit,
+                                         int64_t frame, double house_mono_ns);
+// The largest disagreement at which the stream's LTC is taken for the house's: half a frame. The
+// same generator on both inputs agrees within the timestamps' errors, and those can step by
+// milliseconds (a driver that re-anchors its clock) while the line, on the sample clock, does
+// not; a line half a frame off or more labels frames differently from the house: another
+// generator or a miswired input, and the cut then goes by the clock fit.
+double TimecodeLineToleranceNs(const FrameRate& house);
+
 // Samples an exact take from house frame `start` to the exclusive `stop` holds at `rate` Hz.
 int64_t ExpectedSamples(int64_t start, int64_t stop, int rate, const FrameRate& house);
 

@@ -21,8 +21,8 @@ NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(LiveMicRecord, actor, mic, at_sa
                                                 timecode, reason)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(StreamRecord, name, kind, actor, device_id, file,
                                                 rate, first_frame_timecode, first_frame, count,
-                                                expected_count, first_device_index, time_reference, sample_format,
-                                                compression, stored_bytes, gaps, drops, clock_fit, sha256, free_running,
+                                                expected_count, first_device_index, start_cut, stop_cut, time_reference,
+                                                sample_format, compression, stored_bytes, gaps, drops, clock_fit, sha256, free_running,
                                                 counter_jumps, counter_wraps, timecode_placed, timecode_refused)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(StreamStartRecord, stream, first_frame, first_timecode, late_frames)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(DeviceStartRecord, device_id, first_frame, first_timecode, late_frames,

@@ -64,6 +64,10 @@ struct StreamRecord {
   int64_t count = 0;             // frames, or samples per channel
   int64_t expected_count = 0;    // what an exact take holds at the nominal rate
   int64_t first_device_index = 0;  // device sequence / sample index of the first frame or sample
+  // Audio: what placed the first and the end sample: "ltc" (the interface's own LTC input, on its
+  // sample clock) or "clock_fit" (the house clock's time through the stream's timestamp fit).
+  std::string start_cut;
+  std::string stop_cut;
   int64_t time_reference = 0;    // audio: BWF TimeReference (samples since midnight)
   std::string sample_format;     // audio: what the BWF keeps, the device's own: s16, s24, s32, f32
   std::string compression;       // MCAP streams: the chunks' codec, "none", "zstd" or "lz4"

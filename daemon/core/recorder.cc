@@ -496,15 +496,89 @@ class AudioWriter final : public StreamWriter {
     return absl::OkStatus();
   }
 
-  // Device sample that the stream's fit maps to house frame `frame`, once half a second of data
-  // past it has arrived: the cut then sits inside the fit window, not at its newest end, where
-  // a lower-envelope fit is least certain.
-  std::optional<int64_t> SampleOf(const TakeTiming& t, int64_t frame, int64_t newest_end,
-                                  int64_t settle_samples) const {
+  struct Cut {
+    int64_t sample = 0;
+    const char* by = "";  // "ltc" or "clock_fit" (StreamRecord::start_cut)
+  };
+  // What places a cut at one house frame: the house clock's time for it, the stream's clock fit
+  // and the stream's own LTC line (when its device decodes one).
+  struct CutFits {
+    double mono_ns = 0;
+    LinearMap fit;
+    std::optional<AudioTimecodeLine> line;
+  };
+
+  // The device sample under house frame `frame` by `f`: on the stream's own LTC line when it
+  // agrees with the house clock (the interface's sample clock then places the cut, no timestamp
+  // does), else where the stream's clock fit maps the house clock's time for it.
+  Cut CutBy(const TakeTiming& t, int64_t frame, const CutFits& f) const {
+    if (f.line) {
+      const std::optional<double> off = LineDisagreementNs(*f.line, f.fit, frame, f.mono_ns);
+      if (off && std::fabs(*off) < TimecodeLineToleranceNs(t.house)) {
+        if (const auto s = CutSampleOnLine(*f.line, frame, INT64_MAX, 0)) return Cut{*s, "ltc"};
+      } else if (off && !line_refused_) {
+        line_refused_ = true;
+        spdlog::warn("{}: its LTC puts frame {} {:.1f} ms from the house clock: not the house generator, cut by the clock fit",
+                     stream_->descriptor().name, frame, *off / 1e6);
+      }
+    }
+    return Cut{CutSample(f.fit, f.mono_ns, INT64_MAX, 0).value_or(0), "clock_fit"};
+  }
+
+  // The fits as the data that settles a cut at `frame` left them: the house clock's after its
+  // reading of the frame half the settle (`settle` samples, half a second) later, the stream's
+  // after the period that holds the sample the settle past the frame's time, with that period's
+  // LTC line. The cut then follows from the inputs alone, not from when the writer
+  // polled, so a replay cuts where the take did (the fits as they stood at a poll put a JACK
+  // take's cut 3 samples from its replay's), and it sits inside the fit window instead of at its
+  // newest end, where a lower-envelope fit is least certain. nullopt until that data is here.
+  std::optional<CutFits> SettledFits(const TakeTiming& t, int64_t frame, int64_t settle) const {
+    const double settle_ns = static_cast<double>(settle) * 1e9 / rate_;
+    const int64_t settle_frames = CeilDiv(static_cast<__int128>(settle) * t.house.num(),
+                                          static_cast<__int128>(2 * rate_) * t.house.den());
+    CutFits f;
+    if (const auto h = t.clock_map->FitAt(frame + settle_frames); h && h->fit.slope_ns > 0) {
+      f.mono_ns = LinearMap{h->fit.x0, h->fit.y0_ns, h->fit.slope_ns}.Map(static_cast<double>(frame));
+    } else {
+      // No reading of a frame that late: not yet, or the house clock free-runs on a line that no
+      // longer moves; after a second of audio past the frame, its line as it stands.
+      const auto mono = t.clock_map->MonoOfFrame(static_cast<double>(frame));
+      if (!mono || arrivals_.empty() || static_cast<double>(arrivals_.back().timestamp_ns) < *mono + 2 * settle_ns) {
+        return std::nullopt;
+      }
+      f.mono_ns = *mono;
+    }
+    const double ns_per_sample = 1e9 / rate_;
+    for (const Arrival& a : arrivals_) {
+      if (static_cast<double>(a.timestamp_ns) + static_cast<double>(a.frames) * ns_per_sample < f.mono_ns + settle_ns) continue;
+      if (const auto s = stream_->FitAt(a.first_sample); s && s->fit.slope_ns > 0) {
+        f.fit = LinearMap{s->fit.x0, s->fit.y0_ns, s->fit.slope_ns};
+      } else if (const auto now = stream_->fit()) {
+        f.fit = *now;  // older than the fit history holds: the fit as it stands
+      } else {
+        return std::nullopt;
+      }
+      f.line = a.line;
+      return f;
+    }
+    return std::nullopt;
+  }
+
+  std::optional<int64_t> SettledSample(const TakeTiming& t, int64_t frame, int64_t settle, std::string* by) const {
+    const std::optional<CutFits> f = SettledFits(t, frame, settle);
+    if (!f) return std::nullopt;
+    const Cut c = CutBy(t, frame, *f);
+    *by = c.by;
+    return c.sample;
+  }
+
+  // Where a cut at `frame` would fall by the fits as they stand now (how far to write before the
+  // stop is settled, the earliest stop).
+  std::optional<int64_t> EstimatedSample(const TakeTiming& t, int64_t frame) const {
     const auto fit = stream_->fit();
     const auto mono = t.clock_map->MonoOfFrame(static_cast<double>(frame));
     if (!fit || !mono) return std::nullopt;
-    return CutSample(*fit, *mono, newest_end, settle_samples);
+    return CutBy(t, frame, CutFits{*mono, *fit, line_}).sample;
   }
 
   // What one poll brings goes to each file in one write (a disk whose every write is slow then
@@ -518,7 +592,7 @@ class AudioWriter final : public StreamWriter {
   int64_t EarliestStop(const TakeTiming& t) const override {
     if (!start_sample_) return t.start_frame + 1;  // nothing written yet
     return FirstFrameWhere(t.start_frame + 1, [&](int64_t h) {
-      const std::optional<int64_t> s = SampleOf(t, h, INT64_MAX, 0);
+      const std::optional<int64_t> s = EstimatedSample(t, h);
       return !s || *s >= next_sample_;
     });
   }
@@ -527,7 +601,9 @@ class AudioWriter final : public StreamWriter {
     uint64_t missed = 0;
     auto fresh = stream_->audio().ReadFrom(&cursor_, &missed);
     for (auto& b : fresh) {
-      newest_end_ = std::max(newest_end_, b->first_sample + b->frames());
+      if (b->timecode_line) line_ = b->timecode_line;  // the newest fit: it covers the last minute
+      arrivals_.push_back({b->first_sample, b->frames(), b->timestamp_ns, b->timecode_line});
+      while (arrivals_.size() > kArrivals) arrivals_.pop_front();
       pending_.push_back(std::move(b));
     }
     if (missed > 0 && primed_) {
@@ -539,10 +615,10 @@ class AudioWriter final : public StreamWriter {
     const bool lost = LostAfterStop(t, stop_frame, now, fresh.size());
     const int64_t settle = rate_ / 2;
     if (!start_sample_) {
-      start_sample_ = SampleOf(t, t.start_frame, newest_end_, settle);
+      start_sample_ = SettledSample(t, t.start_frame, settle, &start_cut_);
       if (start_sample_) next_sample_ = *start_sample_;
     }
-    if (stop_frame && !stop_sample_) stop_sample_ = SampleOf(t, *stop_frame, newest_end_, settle);
+    if (stop_frame && !stop_sample_) stop_sample_ = SettledSample(t, *stop_frame, settle, &stop_cut_);
     if (!start_sample_) {
       if (lost) {  // nothing around the start ever arrived
         gaps_.push_back({0, ExpectedSamples(t), "device_lost"});
@@ -555,7 +631,7 @@ class AudioWriter final : public StreamWriter {
     if (stop_sample_) {
       limit = *stop_sample_;
     } else if (stop_frame) {
-      const auto estimate = SampleOf(t, *stop_frame, INT64_MAX, 0);
+      const auto estimate = EstimatedSample(t, *stop_frame);
       limit = estimate ? *estimate - rate_ / 10 : next_sample_;
     }
     while (!pending_.empty() && !finished_) {
@@ -676,6 +752,8 @@ class AudioWriter final : public StreamWriter {
       r.count = bwf_[c]->frames_written();
       r.expected_count = ExpectedSamples(t);
       r.first_device_index = start_sample_.value_or(0);
+      r.start_cut = start_cut_;
+      r.stop_cut = stop_cut_;
       r.time_reference = time_reference_;
       r.sample_format = d.format;
       r.gaps = gaps_;
@@ -712,8 +790,18 @@ class AudioWriter final : public StreamWriter {
   int64_t time_reference_ = 0;
   uint64_t cursor_ = 0;
   std::deque<std::shared_ptr<const CapturedAudio>> pending_;
-  int64_t newest_end_ = 0;
   std::optional<int64_t> start_sample_, stop_sample_;
+  std::string start_cut_, stop_cut_;          // what placed them: "ltc" or "clock_fit"
+  std::optional<AudioTimecodeLine> line_;     // the device's own LTC line, newest
+  struct Arrival {                            // a period as it came, for settling cuts
+    int64_t first_sample = 0;
+    int64_t frames = 0;
+    MonoNs timestamp_ns = 0;
+    std::optional<AudioTimecodeLine> line;
+  };
+  static constexpr size_t kArrivals = 1000;   // periods: 10 s of 10 ms periods
+  std::deque<Arrival> arrivals_;
+  mutable bool line_refused_ = false;         // its disagreement with the house clock was logged
   std::optional<int64_t> first_data_offset_;  // samples from the start to the device's first
   int64_t next_sample_ = 0;
   std::vector<GapRecord> gaps_;

@@ -1,6 +1,7 @@
 #include <algorithm>
 #include <cmath>
 #include <mutex>
+#include <optional>
 #include <thread>
 
 #include "absl/strings/str_cat.h"
@@ -31,11 +32,81 @@ absl::StatusOr<std::unique_ptr<PcmCapture>> OpenMics(const AlsaMicsConfig& confi
   return PcmCapture::Open(*pcm);
 }
 
-// The PCM opened with at least both microphones' channels.
+// The PCM opened with at least both microphones' channels (and the LTC's).
 AlsaMicsConfig WithChannels(AlsaMicsConfig c) {
-  c.pcm.channels = std::max({c.pcm.channels, c.main_channel + 1, c.backup_channel + 1});
+  c.pcm.channels = std::max({c.pcm.channels, c.main_channel + 1, c.backup_channel + 1, c.ltc_channel + 1});
   return c;
 }
+
+// LTC on a spare input of the microphones' PCM, decoded on the capture thread: a line from house
+// frames to this PCM's samples, fitted like the house LTC's (LtcFrameLine), so frames and
+// microphone samples share one sample clock. Thread-compatible.
+class MicsTimecode {
+ public:
+  MicsTimecode(std::string id, int rate, FrameRate house, int channel)
+      : id_(std::move(id)), rate_(rate), house_(house), channel_(channel), line_(rate, house) {}
+
+  // A new PCM: its counter starts again, so the line is learnt afresh.
+  void Reset() {
+    decoder_.reset();
+    line_.Reset();
+    last_frame_.reset();
+    heard_ = false;
+  }
+
+  // Decodes one period whose first frame is sample `first` of the PCM; returns the line on the
+  // stream's counter (`base` + the PCM's), or nullopt before it is fitted.
+  std::optional<AudioTimecodeLine> Feed(const PcmPeriod& p, int64_t first, int64_t base) {
+    if (decoder_ == nullptr) decoder_ = std::make_unique<LtcDecoder>(rate_, house_.fps());
+    const int64_t n = p.frames();
+    mono_.resize(static_cast<size_t>(n));
+    for (int64_t i = 0; i < n; ++i) {
+      mono_[static_cast<size_t>(i)] =
+          static_cast<float>(p.samples[static_cast<size_t>(i * p.channels + channel_)] / 2147483648.0);
+    }
+    const std::vector<LtcReading> readings = decoder_->Write(mono_.data(), mono_.size(), first);
+    for (const LtcReading& r : readings) {
+      last_heard_ = r.last_sample;
+      heard_ = true;
+      if (const std::optional<int64_t> f = line_.Add(r)) last_frame_ = *f;
+    }
+    // Ten frames without a frame: the signal paused; the line is kept (the same sample clock),
+    // the first frame after it is dropped again.
+    if (heard_ && first + n - last_heard_ > 10 * rate_ / static_cast<int64_t>(house_.fps())) {
+      spdlog::warn("{}: LTC on input {} lost: its fitted line carries on (the same sample clock)", id_, channel_);
+      line_.Resume();
+      heard_ = false;
+    }
+    const bool locked = line_.valid() && last_frame_.has_value();
+    if (locked && !locked_) spdlog::info("{}: LTC on input {} locked: takes are cut on this PCM's sample clock", id_, channel_);
+    locked_ = locked;
+    if (!locked) return std::nullopt;
+    const std::optional<double> at = line_.SampleOf(*last_frame_);
+    const std::optional<double> later = line_.SampleOf(*last_frame_ + kSpan);
+    if (!at || !later) return std::nullopt;
+    AudioTimecodeLine l;
+    l.frame = *last_frame_;
+    l.sample = *at + static_cast<double>(base);
+    l.samples_per_frame = (*later - *at) / kSpan;
+    return l;
+  }
+
+  LtcLineStats stats() const { return line_.stats(); }
+
+ private:
+  static constexpr int64_t kSpan = 1000;  // frames: the slope read over a long stretch of the line
+  const std::string id_;
+  const int rate_;
+  const FrameRate house_;
+  const int channel_;
+  std::unique_ptr<LtcDecoder> decoder_;
+  std::vector<float> mono_;
+  LtcFrameLine line_;
+  std::optional<int64_t> last_frame_;
+  int64_t last_heard_ = 0;
+  bool heard_ = false;
+  bool locked_ = false;  // the line was valid after the last period
+};
 
 class AlsaMicsImpl final : public AlsaMicsDevice {
  public:
@@ -52,6 +123,7 @@ class AlsaMicsImpl final : public AlsaMicsDevice {
     audio.format = SampleFormatStreamName(config_.pcm.format);
     audio.channel_names = {"main", "backup"};
     info_.streams = {audio};
+    if (config_.ltc_channel >= 0) timecode_.emplace(info_.id, config_.pcm.rate, config_.house, config_.ltc_channel);
   }
   ~AlsaMicsImpl() override { Stop(); }
   const DeviceInfo& info() const override { return info_; }
@@ -88,6 +160,7 @@ class AlsaMicsImpl final : public AlsaMicsDevice {
         pcm = std::move(*p);
         backoff.Reset();
         reanchor_ = true;
+        if (timecode_) timecode_->Reset();
         out->ReportFault(absl::StrCat(config_.pcm.pcm, " open again"), false);
       }
       if (const int ms = stall_ms_.exchange(0); ms > 0) std::this_thread::sleep_for(std::chrono::milliseconds(ms));
@@ -115,6 +188,13 @@ class AlsaMicsImpl final : public AlsaMicsDevice {
         block->samples[static_cast<size_t>(2 * i)] = period->samples[at + static_cast<size_t>(config_.main_channel)];
         block->samples[static_cast<size_t>(2 * i + 1)] = period->samples[at + static_cast<size_t>(config_.backup_channel)];
       }
+      block->timecode_line.reset();  // a recycled block keeps its last line otherwise
+      if (timecode_) {
+        // Samples lost to an overrun are counted from timestamps, not exactly: the line after it
+        // is learnt on the counter as it now runs.
+        if (period->gap_before > 0) timecode_->Reset();
+        block->timecode_line = timecode_->Feed(*period, period->first_sample, base);
+      }
       if (period->gap_before > 0) {
         spdlog::warn("{}: overrun, {} samples lost", info_.id, period->gap_before);
       }
@@ -133,6 +213,7 @@ class AlsaMicsImpl final : public AlsaMicsDevice {
   FramePool<CapturedAudio> pool_;  // periods recycled once the core lets go of them
   std::atomic<int> stall_ms_{0};
   bool reanchor_ = false;
+  std::optional<MicsTimecode> timecode_;  // capture thread only
   DeviceThread thread_;
   mutable std::mutex mu_;
   PcmStats stats_;

@@ -428,6 +428,11 @@ absl::StatusOr<motion::SkeletonConformer> SkeletonFromJson(const nlohmann::json&
 absl::StatusOr<motion::Bvh> LoadModelMotion(const std::string& path, const LoadOptions& options,
                                             std::shared_ptr<const motion::SkeletonConformer>* source) {
   DUET_ASSIGN_OR_RETURN(motion::Bvh read, motion::ReadBvhFile(path));
+  return ModelMotionOf(read, path, options, source);
+}
+
+absl::StatusOr<motion::Bvh> ModelMotionOf(const motion::Bvh& read, const std::string& path, const LoadOptions& options,
+                                          std::shared_ptr<const motion::SkeletonConformer>* source) {
   // Any frame time: resampled to the model's 30 fps (slerp on rotations, linear on positions).
   DUET_ASSIGN_OR_RETURN(motion::Bvh bvh, motion::ResampleBvh(read, 1.0 / kModelFps));
   auto reading = motion::ReadSkeleton(bvh, options.skeleton_map);

@@ -71,6 +71,9 @@ absl::StatusOr<Example> LoadBundle(const std::string& bundle_dir, const LoadOpti
 // map) and brought to the model frame. `source` gets the actor's own skeleton.
 absl::StatusOr<motion::Bvh> LoadModelMotion(const std::string& path, const LoadOptions& options,
                                             std::shared_ptr<const motion::SkeletonConformer>* source);
+// The same for a BVH already read (`path` names it in errors).
+absl::StatusOr<motion::Bvh> ModelMotionOf(const motion::Bvh& read, const std::string& path, const LoadOptions& options,
+                                          std::shared_ptr<const motion::SkeletonConformer>* source);
 
 // Per frame: is the other actor's head within kFacingHalfArcDeg of this actor's head forward?
 // `head` is the head joint (-1: the joint named like "head", else the root) and `head_forward`

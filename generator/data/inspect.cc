@@ -54,7 +54,7 @@ void InspectMotion(const std::string& path, const std::vector<motion::Action>& l
   }
   // What the loader makes of it: the skeleton read and brought to the model frame.
   std::shared_ptr<const motion::SkeletonConformer> source;
-  auto model = LoadModelMotion(path, options, &source);
+  auto model = ModelMotionOf(*bvh, path, options, &source);
   if (!model.ok()) {
     a->warnings.push_back(std::string(model.status().message()));
     return;

@@ -4,6 +4,7 @@
 // on it.
 
 #include <algorithm>
+#include <array>
 #include <optional>
 #include <cmath>
 #include <random>
@@ -165,20 +166,28 @@ std::map<std::string, double> Score(const std::vector<Example>& truth, const Run
   double lve = 0;
   int64_t lve_frames = 0;
   std::vector<std::vector<metrics::Rows>> per_input;  // [input x actor][sample]
+  using Joints = std::vector<std::vector<motion::Vec3>>;  // world positions per frame, cm
   for (size_t e = 0; e < truth.size(); ++e) {
     const Example& ex = truth[e];
+    // Forward kinematics once per actor and sample: the per-actor metrics and the two-person
+    // map below share it.
+    std::array<Joints, 2> gt_positions;
+    std::vector<std::array<Joints, 2>> sample_positions(run[e].size());
     for (size_t a = 0; a < 2; ++a) {
       const auto gp = PoseRows(codec, ex.actors[a].bvh);
-      const auto gpos = Positions(s, ex.actors[a].bvh);
+      gt_positions[a] = Positions(s, ex.actors[a].bvh);
+      const Joints& gpos = gt_positions[a];
       const std::vector<motion::Vec3> ghips = Hips(gpos);
       const double standing_height = StandingHeight(ghips, ex.actors[a].action);
       AppendWithDifferences(gp, &gt_pose, &gt_vel);
       std::vector<metrics::Rows> samples;
-      for (const Sample& sample : run[e]) {
+      for (size_t k = 0; k < run[e].size(); ++k) {
+        const Sample& sample = run[e][k];
         const auto sp = PoseRows(codec, sample.bvh[a]);
         AppendWithDifferences(sp, &sys_pose, &sys_vel);
         samples.push_back(sp);
-        const auto spos = Positions(s, sample.bvh[a]);
+        sample_positions[k][a] = Positions(s, sample.bvh[a]);
+        const Joints& spos = sample_positions[k][a];
         const std::vector<motion::Vec3> ships = Hips(spos);
         // Synchrony: the actor's own speech energy against their upper-body speed.
         std::vector<double> energy, speed;
@@ -241,9 +250,11 @@ std::map<std::string, double> Score(const std::vector<Example>& truth, const Run
       per_input.push_back(std::move(samples));
     }
     // The two-person joint-distance map (metres) per frame, every sample.
-    const auto g0 = Positions(s, ex.actors[0].bvh), g1 = Positions(s, ex.actors[1].bvh);
-    for (const Sample& sample : run[e]) {
-      const auto s0 = Positions(s, sample.bvh[0]), s1 = Positions(s, sample.bvh[1]);
+    const Joints& g0 = gt_positions[0];
+    const Joints& g1 = gt_positions[1];
+    for (const std::array<Joints, 2>& sp : sample_positions) {
+      const Joints& s0 = sp[0];
+      const Joints& s1 = sp[1];
       for (size_t t = 0; t < g0.size() && t < s0.size(); ++t) {
         std::vector<double> gr, sr;
         for (int i : joints.key) {

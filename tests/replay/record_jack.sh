@@ -2,6 +2,8 @@
 # Records a checked-in replay log on jackd's dummy driver: house LTC and both actors' microphones
 # through real alsa-lib (the ALSA jack plugin), written by tests/sim/jack_studio.py.
 #   tests/replay/record_jack.sh OUT_DIR [jack_studio.py options, e.g. --ltc-off 5.5:0.8]
+# DUET_MICS_LTC=1 also wires the LTC to a third input of each actor's microphone PCM (for a
+# config with mics.channels.ltc).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
 build=${DUET_BUILD_DIR:-$root/build}
@@ -9,10 +11,12 @@ out=$1
 shift
 home=$(mktemp -d)
 export HOME=$home JACK_DEFAULT_SERVER=duet_replay_record JACK_NO_AUDIO_RESERVATION=1
-cat > "$home/.asoundrc" <<'ASOUND'
+ltc_in=""
+[ "${DUET_MICS_LTC:-0}" = 1 ] && ltc_in=" 2 duet_studio:ltc"
+cat > "$home/.asoundrc" <<ASOUND
 pcm.duet_ltc { type jack capture_ports { 0 duet_studio:ltc } }
-pcm.duet_mics_a { type jack capture_ports { 0 duet_studio:a_main 1 duet_studio:a_backup } }
-pcm.duet_mics_b { type jack capture_ports { 0 duet_studio:b_main 1 duet_studio:b_backup } }
+pcm.duet_mics_a { type jack capture_ports { 0 duet_studio:a_main 1 duet_studio:a_backup$ltc_in } }
+pcm.duet_mics_b { type jack capture_ports { 0 duet_studio:b_main 1 duet_studio:b_backup$ltc_in } }
 ASOUND
 jackd -n duet_replay_record -r -d dummy -r 48000 -p 480 > "$home/jackd.log" 2>&1 &
 jack_pid=$!

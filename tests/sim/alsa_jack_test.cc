@@ -23,6 +23,7 @@
 #include "daemon/replay/replay.h"
 #include "sim/sim.h"
 #include "tests/replay/replay_digest.h"
+#include "tests/support/audio_collector.h"
 #include "tests/support/service_take.h"
 #include "tests/support/process.h"
 #include "tests/support/temp_dir.h"
@@ -30,25 +31,7 @@
 namespace duet {
 namespace {
 
-class AudioCollector final : public StreamOutput {
- public:
-  void PushImage(std::shared_ptr<const ImageFrame>) override {}
-  void PushMocap(std::shared_ptr<const MocapObjectsFrame>) override {}
-  void PushFace(std::shared_ptr<const FaceFrame>) override {}
-  void PushAudio(std::shared_ptr<const CapturedAudio> a) override {
-    std::lock_guard<std::mutex> lock(mu_);
-    blocks_.push_back(std::move(a));
-  }
-  void ReportFault(const std::string&, bool) override {}
-  std::vector<std::shared_ptr<const CapturedAudio>> blocks() const {
-    std::lock_guard<std::mutex> lock(mu_);
-    return blocks_;
-  }
-
- private:
-  mutable std::mutex mu_;
-  std::vector<std::shared_ptr<const CapturedAudio>> blocks_;
-};
+using testing::AudioCollector;
 
 bool Installed(const char* tool) {
   return testing::Run(std::string("command -v ") + tool).exit_code == 0;

@@ -5,14 +5,17 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdlib>
 #include <fstream>
 #include <mutex>
+#include <optional>
 #include <thread>
 
 #include "daemon/bundle/bwf.h"
 #include "duet/drivers/hardware.h"
 #include "duet/drivers/registry.h"
+#include "tests/support/audio_collector.h"
 #include "tests/support/ltc_signal.h"
 #include "tests/support/process.h"
 #include "tests/support/temp_dir.h"
@@ -81,6 +84,83 @@ TEST(AlsaLtcTest, DecodesEveryFrameThroughAlsaLib) {
   EXPECT_EQ(s.line.bad_labels, 0);
   EXPECT_EQ(s.line.outliers, 0);
   EXPECT_GT(s.volume_dbfs, -10);
+}
+
+using testing::AudioCollector;
+
+// The microphones' PCM with the house LTC on a third input (`mics.channels.ltc`): each period
+// carries the line the device fitted to its own LTC, on the stream's sample counter.
+TEST(AlsaMicsLtcTest, EachPeriodCarriesTheLineOfItsOwnLtcInput) {
+  testing::TempDir dir;
+  const FrameRate rate = FrameRate::Parse("30").value();
+  const int64_t first = Timecode::Parse("10:00:00:00", rate).value().frames();
+  const int frames = 120;
+  const double t0 = 1234.25;
+  const double spf = 1600 * (1 + 50e-6);  // the generator's clock 50 ppm slow against the interface
+  const std::vector<float> ltc = testing::SynthesizeLtc(rate, first, frames, t0, spf);
+  auto main_at = [](size_t i) { return 0.25f * static_cast<float>(std::sin(2 * M_PI * 440 * static_cast<double>(i) / 48000)); };
+  auto backup_at = [](size_t i) { return 0.125f * static_cast<float>(std::sin(2 * M_PI * 660 * static_cast<double>(i) / 48000)); };
+  {
+    std::ofstream raw(dir.File("mics.raw"), std::ios::binary);
+    auto put = [&](float f) {
+      const int32_t v = static_cast<int32_t>(std::lrint(f * 8388607.0));
+      const char b[3] = {static_cast<char>(v & 0xFF), static_cast<char>((v >> 8) & 0xFF), static_cast<char>((v >> 16) & 0xFF)};
+      raw.write(b, 3);
+    };
+    for (size_t i = 0; i < ltc.size(); ++i) {
+      put(main_at(i));
+      put(backup_at(i));
+      put(ltc[i]);
+    }
+    std::ofstream rc(dir.File(".asoundrc"));
+    rc << "pcm.duet_mics3 {\n  type file\n  slave.pcm \"null\"\n  file \"/dev/null\"\n  infile \""
+       << dir.File("mics.raw") << "\"\n  format \"raw\"\n}\n";
+  }
+  setenv("HOME", dir.path().c_str(), 1);
+
+  AlsaMicsConfig config;
+  config.actor = "A";
+  config.pcm.pcm = "duet_mics3";
+  config.pcm.channels = 3;
+  config.pcm.format = SampleFormat::kS24_3Le;
+  config.ltc_channel = 2;
+  config.house = rate;
+  auto mics = MakeAlsaMicsDevice(config);
+  AudioCollector out;
+  StreamOutputs outputs;
+  outputs.Bind("A/audio", &out);
+  ASSERT_TRUE(mics->Start(outputs).ok());
+  const int64_t length = static_cast<int64_t>(ltc.size());
+  for (int i = 0; i < 300; ++i) {
+    const auto b = out.blocks();
+    if (!b.empty() && b.back()->first_sample + b.back()->frames() >= length) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  mics->Stop();
+  const auto blocks = out.blocks();
+  ASSERT_FALSE(blocks.empty());
+  // The microphones are channels 0 and 1, not the LTC.
+  const CapturedAudio& b0 = *blocks.front();
+  ASSERT_EQ(b0.channels, 2);
+  for (size_t i = 0; i < 100; ++i) {
+    const size_t at = static_cast<size_t>(b0.first_sample) + i;
+    EXPECT_NEAR(b0.samples[2 * i] / 2147483648.0, main_at(at), 1e-6) << i;
+    EXPECT_NEAR(b0.samples[2 * i + 1] / 2147483648.0, backup_at(at), 1e-6) << i;
+  }
+  // No line before the LTC has been heard; one from a few frames on, that puts every frame's
+  // first bit within a sample of where the signal has it.
+  EXPECT_FALSE(b0.timecode_line.has_value());
+  std::optional<AudioTimecodeLine> line;
+  for (const auto& b : blocks) {
+    if (b->first_sample + b->frames() < length - 2000) continue;  // the newest, over the most frames
+    if (b->timecode_line) line = b->timecode_line;
+  }
+  ASSERT_TRUE(line.has_value());
+  EXPECT_NEAR(line->samples_per_frame, spf, 0.01);
+  for (int64_t k : {int64_t{5}, int64_t{60}, int64_t{frames - 2}}) {
+    const double fitted = line->sample + static_cast<double>(first + k - line->frame) * line->samples_per_frame;
+    EXPECT_NEAR(fitted, t0 + static_cast<double>(k) * spf, 1.0) << "frame " << k;
+  }
 }
 
 TEST(AlsaLtcTest, AMissingPcmIsAnErrorAtStart) {

@@ -103,16 +103,22 @@ def noise(seed, s):
 
 def mic(seed, first_sample, n):
     """A speech-like test signal: noise and a voiced tone under a syllable envelope, a pure
-    function of the absolute sample index (so any window of it identifies its position)."""
+    function of the absolute sample index (so any window of it identifies its position). An
+    actor's main and backup microphones hear the same voice, so they share its syllables and
+    pauses (VOICE_PHASE); their tones and noise differ."""
     s = np.arange(first_sample, first_sample + n, dtype=np.int64)
     t = s / RATE
-    envelope = 0.5 + 0.5 * np.sin(2 * np.pi * 4.0 * t + seed)
+    envelope = 0.5 + 0.5 * np.sin(2 * np.pi * 4.0 * t + VOICE_PHASE[seed])
     voiced = np.sin(2 * np.pi * (120 + 40 * seed) * t)
     return (0.25 * envelope * (0.6 * voiced + 0.4 * noise(seed, s))).astype(np.float32)
 
 
 # Microphone signals by port: seeds distinguish every channel.
 MIC_SEEDS = {"a_main": 1, "a_backup": 2, "b_main": 3, "b_backup": 4}
+# The syllable envelope's phase by seed: one per actor. (With a phase per microphone, A's main
+# sat in a pause of its own four times a second while the backup spoke, which the live-mic
+# selector rightly calls main-silent: the switch then began up to a few frames before the mute.)
+VOICE_PHASE = {1: 1.0, 2: 1.0, 3: 3.0, 4: 3.0}
 
 
 class JackStudio:

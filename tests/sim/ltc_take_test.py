@@ -6,17 +6,20 @@ microphones sample-synchronously. duetd reads them through real alsa-lib with AL
 PCM plugin: house timecode from the `ltc` backend, microphones from the `alsa` backend. The test
 knows which JACK sample sits under every LTC frame boundary, so it checks what is in the files:
 
-- every BWF's first sample is the microphone sample under the start frame's LTC boundary. The
-  goal is 1 sample; on this rig each ALSA jack PCM is its own JACK client timed by read times
-  (the plugin's htimestamp is the time of the call), and the clients' wake-up latencies differ:
-  2-12 samples were measured here (docs/backend-timecode.md), so the test holds it to 2 ms (96
+- every BWF's first sample is the microphone sample under the start frame's LTC boundary.
+  With --mics-ltc the LTC is also wired to a third input of each actor's microphone PCM
+  (`mics.channels.ltc`): duetd then cuts each BWF on that interface's own sample clock, and the
+  bar is 2 samples (the goal, 1, on real interfaces). Without it the cut goes through
+  timestamps: on this rig each ALSA jack PCM is its own JACK client timed by read times (the
+  plugin's htimestamp is the time of the call), and the clients' wake-up latencies differ: 2-12
+  samples were measured here (docs/backend-timecode.md), so that run is held to 2 ms (96
   samples), which still catches a period or frame error;
 - export/<actor>.wav holds exactly (E - S) * 48000 / 30 samples;
 - the take's start timecode is what the LTC said at that sample;
 - LTC pulled mid-take (a second take): the take completes, its streams are flagged
   free_running, and the house clock's relock is an event in take.json.
 
-Usage: /usr/bin/python3 ltc_take_test.py BUILD_DIR   (exit 0: pass; 77: skipped)
+Usage: /usr/bin/python3 ltc_take_test.py BUILD_DIR [--mics-ltc]   (exit 0: pass; 77: skipped)
 DUET_KEEP=1 keeps the run's folder (with jackd.log and jack_truth.txt, the studio client's cycle
 times); DUET_DEVICE_LOG=1 records uncompressed device logs for tests/sim/jack_timing.py.
 """
@@ -45,6 +48,9 @@ RATE = jack_studio.RATE
 # driver re-anchors its clock and the cut moves by 100 samples and more (docs/backend-timecode.md;
 # tests/sim/jack_timing.py analyses a kept run).
 TOLERANCE_SAMPLES = 96
+# With the LTC on an input of each microphone PCM the cut is on that PCM's sample clock: what is
+# left is the LTC line's own fit (within a sample in ltc_alsa_test) and rounding.
+MICS_LTC_TOLERANCE_SAMPLES = 2
 FPS = jack_studio.HOUSE_FPS
 
 
@@ -96,8 +102,9 @@ def locate(samples, seed, around, reach=4000, window=2400):
 
 
 class Rig:
-    def __init__(self, build):
+    def __init__(self, build, mics_ltc):
         self.build = build
+        self.mics_ltc = mics_ltc
         self.tmp = tempfile.mkdtemp(prefix="duet-ltc-take.")
         # One fixed name: jackd keeps a registry of servers, which names that come and go would fill.
         self.server = "duet_take_test"
@@ -107,12 +114,13 @@ class Rig:
         self.procs = []
         self.port = free_port()
         self.addr = "127.0.0.1:%d" % self.port
+        ltc_in = " 2 duet_studio:ltc" if mics_ltc else ""  # the house LTC on a third input too
         with open(os.path.join(self.tmp, ".asoundrc"), "w") as f:
             f.write("""
 pcm.duet_ltc { type jack capture_ports { 0 duet_studio:ltc } }
-pcm.duet_mics_a { type jack capture_ports { 0 duet_studio:a_main 1 duet_studio:a_backup } }
-pcm.duet_mics_b { type jack capture_ports { 0 duet_studio:b_main 1 duet_studio:b_backup } }
-""")
+pcm.duet_mics_a { type jack capture_ports { 0 duet_studio:a_main 1 duet_studio:a_backup%s } }
+pcm.duet_mics_b { type jack capture_ports { 0 duet_studio:b_main 1 duet_studio:b_backup%s } }
+""" % (ltc_in, ltc_in))
 
     def start_jack(self):
         # jackd's log says when the dummy driver missed a cycle ("XRun"): it then re-anchors its
@@ -142,6 +150,9 @@ pcm.duet_mics_b { type jack capture_ports { 0 duet_studio:b_main 1 duet_studio:b
                  "mics": {"backend": "alsa", "pcm": "duet_mics_b", "format": "FLOAT_LE"}},
             ],
         }
+        if self.mics_ltc:
+            for actor in config["actors"]:
+                actor["mics"]["channels"] = {"main": 0, "backup": 1, "ltc": 2}
         if os.environ.get("DUET_DEVICE_LOG"):  # for timing analyses: uncompressed, easy to read
             config["device_log"] = {"enabled": True, "compression": "none"}
         path = os.path.join(self.tmp, "duetd.json")
@@ -195,7 +206,7 @@ def record(rig, slate, seconds):
         return path, json.load(f)
 
 
-def check_exact_take(studio, path, m, failures):
+def check_exact_take(studio, path, m, failures, mics_ltc):
     start, stop = m["start_frame"], m["stop_frame"]
     boundary = studio.ltc.boundary(start)
     print("take %s: start %s (frame %d), LTC boundary at JACK sample %.2f" % (m["id"], m["start_timecode"], start, boundary))
@@ -208,9 +219,13 @@ def check_exact_take(studio, path, m, failures):
     if not (studio.first_frame <= start):
         failures.append("start frame %d is before the LTC's first frame %d" % (start, studio.first_frame))
     worst = 0
+    tolerance = MICS_LTC_TOLERANCE_SAMPLES if mics_ltc else TOLERANCE_SAMPLES
+    want_cut = "ltc" if mics_ltc else "clock_fit"
     for st in m["streams"]:
         if st["kind"] != "audio":
             continue
+        if (st.get("start_cut"), st.get("stop_cut")) != (want_cut, want_cut):
+            failures.append("%s: cut by %s / %s, expected %s" % (st["name"], st.get("start_cut"), st.get("stop_cut"), want_cut))
         port = ("a_" if st["actor"] == "A" else "b_") + st["name"].split("/")[-1]
         samples = read_wav(os.path.join(path, st["file"]))
         found, err = locate(samples, jack_studio.MIC_SEEDS[port], boundary)
@@ -220,7 +235,7 @@ def check_exact_take(studio, path, m, failures):
               % (st["name"], found, err, off))
         if err > 1e-4:
             failures.append("%s: its first samples match no window of the source" % st["name"])
-        elif abs(off) > TOLERANCE_SAMPLES:
+        elif abs(off) > tolerance:
             failures.append("%s: first sample %+d samples from the start frame's boundary" % (st["name"], off))
     expected = (stop - start) * RATE // FPS
     for e in m["exports"]:
@@ -258,11 +273,12 @@ def check_live_mic(studio, path, m, muted_at, failures):
 
 def main():
     build = sys.argv[1]
+    mics_ltc = "--mics-ltc" in sys.argv[2:]
     for tool in ("jackd", "jack_lsp"):
         if shutil.which(tool) is None:
             print("SKIP: %s not installed" % tool)
             return 77
-    rig = Rig(build)
+    rig = Rig(build, mics_ltc)
     failures = []
     if os.environ.get("DUET_KEEP"):
         os.environ["DUET_JACK_TRUTH"] = os.path.join(rig.tmp, "jack_truth.txt")
@@ -277,7 +293,7 @@ def main():
         if m["state"] != "complete":
             failures.append("take 1 %s: %s" % (m["state"], m.get("failure", "")))
         else:
-            check_exact_take(studio, path, m, failures)
+            check_exact_take(studio, path, m, failures, mics_ltc)
 
         # LTC pulled mid-take for a second: the take completes on the free-running clock.
         rig.ctl("take", "arm", "--slate", "pulled")

@@ -11,6 +11,7 @@
 #include <atomic>
 #include <filesystem>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include "daemon/bundle/bwf.h"
@@ -179,6 +180,32 @@ TEST_P(ReplayCheckedInTest, ReplaysToItsCheckedInChecksums) {
                            << "re-bless (tests/replay/README.md). Its take.json:\n"
                            << testing::ComparableManifest(r->takes[0].path).value_or("?");
   EXPECT_LT(r->wall_s, static_cast<double>(r->virtual_ns) / 1e9) << "slower than real time";
+}
+
+// The LTC on an input of each microphone PCM: both ends of every BWF placed by it, while the
+// same rig without it (`jack`) is cut through the timestamp fits.
+TEST(ReplayMicsLtcTest, TheMicrophonesAreCutOnTheirOwnLtc) {
+  for (const auto& [log, cut] : std::vector<std::pair<std::string, std::string>>{{"jack_mics_ltc", "ltc"}, {"jack", "clock_fit"}}) {
+    testing::TempDir out;
+    ReplayOptions o;
+    o.log_dir = std::string(DUET_SOURCE_DIR) + "/tests/replay/" + log;
+    o.root = out.path();
+    auto r = RunReplay(o);
+    ASSERT_TRUE(r.ok()) << r.status();
+    ASSERT_EQ(r->takes.size(), 1u);
+    auto text = ReadFileToString(r->takes[0].path + "/take.json");
+    ASSERT_TRUE(text.ok());
+    auto m = ManifestFromJson(*text);
+    ASSERT_TRUE(m.ok()) << m.status();
+    int audio = 0;
+    for (const StreamRecord& s : m->streams) {
+      if (s.kind != "audio") continue;
+      ++audio;
+      EXPECT_EQ(s.start_cut, cut) << log << " " << s.name;
+      EXPECT_EQ(s.stop_cut, cut) << log << " " << s.name;
+    }
+    EXPECT_EQ(audio, 4) << log;
+  }
 }
 
 // Faults on replay (docs/replay.md#faults): each replays a checked-in log with one fault and
@@ -453,7 +480,8 @@ TEST(ReplayTest, TheSameLogReplaysTheSameUnderLoad) {
   EXPECT_EQ(first, second);
 }
 
-INSTANTIATE_TEST_SUITE_P(Replay, ReplayCheckedInTest, ::testing::Values("sim", "sim_dropout", "jack", "jack_ltc_lost"),
+INSTANTIATE_TEST_SUITE_P(Replay, ReplayCheckedInTest,
+                         ::testing::Values("sim", "sim_dropout", "jack", "jack_ltc_lost", "jack_mics_ltc"),
                          [](const ::testing::TestParamInfo<std::string>& p) { return p.param; });
 
 }  // namespace

@@ -215,6 +215,14 @@ TEST(ConfigTest, BackendKeysAreCheckedByTheNamedBackend) {
                 .find("actors[0].mics.format"), std::string::npos);
   EXPECT_NE(msg(R"({"actors": [{"name": "A", "mics": {"backend": "sim", "pcm": "hw:2"}}]})")
                 .find("actors[0].mics.pcm"), std::string::npos);
+  // An LTC input beside the microphones: a channel of its own.
+  EXPECT_NE(msg(R"({"actors": [{"name": "A", "mics": {"backend": "alsa", "pcm": "hw:2", "channels": {"main": 0, "backup": 1, "ltc": 1}}}]})")
+                .find("actors[0].mics.channels.ltc"), std::string::npos);
+  EXPECT_NE(msg(R"({"actors": [{"name": "A", "mics": {"backend": "alsa", "pcm": "hw:2", "channels": {"ltc": 64}}}]})")
+                .find("actors[0].mics.channels.ltc"), std::string::npos);
+  EXPECT_NE(msg(R"({"actors": [{"name": "A", "mics": {"backend": "alsa", "pcm": "hw:2", "channels": {"timecode": 2}}}]})")
+                .find("actors[0].mics.channels.timecode"), std::string::npos);
+  EXPECT_TRUE(ParseStudioConfig(R"({"actors": [{"name": "A", "mics": {"backend": "alsa", "pcm": "hw:2", "channels": {"main": 0, "backup": 1, "ltc": 2}}}]})").ok());
   // mics.rate defaults to, and sets, the actor's audio rate.
   auto c = ParseStudioConfig(R"({"actors": [{"name": "A", "audio_rate": 44100, "mics": {"backend": "alsa", "pcm": "hw:2"}}]})");
   ASSERT_TRUE(c.ok()) << c.status();

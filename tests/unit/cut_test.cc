@@ -1,5 +1,7 @@
 #include "daemon/core/cut.h"
 
+#include <cmath>
+
 #include <gtest/gtest.h>
 
 namespace duet {
@@ -57,6 +59,38 @@ TEST(CutTest, CutSampleWaitsForTheFitToSettle) {
   const double later = 1e9 + 1000.6 * (1e9 / 48000);
   EXPECT_EQ(CutSample(fit, later, 1'000'000, 0), 1001);
   EXPECT_FALSE(CutSample(LinearMap{0, 0, 0}, later, 1'000'000, 0).has_value());
+}
+
+TEST(CutTest, CutSampleOnLineIsTheFrameBoundaryOnTheInterfaceClock) {
+  // Frame 1'080'000 (10:00:00:00 at 30 fps) begins at sample 5000.4; a generator 50 ppm fast
+  // against the interface: 1600 * (1 - 50e-6) samples a frame.
+  const AudioTimecodeLine line{1'080'000, 5000.4, 1600 * (1 - 50e-6)};
+  EXPECT_EQ(CutSampleOnLine(line, 1'080'000, 1'000'000, 0), 5000);
+  // 300 frames later: 300 * 1599.92 = 479976 samples on.
+  EXPECT_EQ(CutSampleOnLine(line, 1'080'300, 1'000'000, 0), 484976);
+  // and before the line's frame (a cut decided with a newer line).
+  EXPECT_EQ(CutSampleOnLine(line, 1'079'999, 1'000'000, 0), 3400);
+  // Half a second of data past it first.
+  EXPECT_FALSE(CutSampleOnLine(line, 1'080'000, 5000 + 23999, 24000).has_value());
+  EXPECT_EQ(CutSampleOnLine(line, 1'080'000, 5001 + 24000, 24000), 5000);
+  EXPECT_FALSE(CutSampleOnLine(AudioTimecodeLine{1, 0, 0}, 1, 1'000'000, 0).has_value());
+}
+
+TEST(CutTest, LineDisagreementIsTheLinesTimeAgainstTheHouseClock) {
+  const LinearMap fit{0, 1e9, 1e9 / 48000};  // sample x at 1e9 + x * 20833.33 ns
+  const AudioTimecodeLine line{100, 48000, 1600};
+  // The house puts frame 100 at 2 s: the line's sample 48000 is at 2 s too.
+  EXPECT_NEAR(*LineDisagreementNs(line, fit, 100, 2e9), 0, 1);
+  // Frame 130 is one second on by the line; the house clock 3 ms later.
+  EXPECT_NEAR(*LineDisagreementNs(line, fit, 130, 3e9 + 3e6), -3e6, 1);
+  // Timestamps 5 ms off still take the line for the house's; a generator of its own, a frame
+  // off, does not (half a frame at 30 fps: 16.7 ms).
+  EXPECT_NEAR(TimecodeLineToleranceNs(Rate("30")), 1e9 / 60, 1);
+  EXPECT_NEAR(TimecodeLineToleranceNs(Rate("29.97df")), 0.5e9 * 1001 / 30000, 1);
+  EXPECT_LT(std::fabs(*LineDisagreementNs(line, fit, 100, 2e9 + 5e6)), TimecodeLineToleranceNs(Rate("30")));
+  EXPECT_GT(std::fabs(*LineDisagreementNs(line, fit, 100, 2e9 + 33.3e6)), TimecodeLineToleranceNs(Rate("30")));
+  EXPECT_FALSE(LineDisagreementNs(line, LinearMap{0, 0, 0}, 100, 2e9).has_value());
+  EXPECT_FALSE(LineDisagreementNs(AudioTimecodeLine{}, fit, 100, 2e9).has_value());
 }
 
 TEST(CutTest, ExpectedSamples) {

@@ -100,12 +100,24 @@ struct FaceFrame final : CapturedFrame {
   std::array<float, kFaceValues> weights{};
 };
 
+// An audio device's own timecode: LTC on a spare input of the microphones' interface, decoded
+// and fitted by the device. House frame `frame` begins at sample `sample` of the stream's counter
+// and frames lie `samples_per_frame` apart, so the core can cut the stream on its own sample clock
+// instead of through timestamps (docs/backend-alsa.md).
+struct AudioTimecodeLine {
+  int64_t frame = 0;             // house frames since midnight, unwrapped past midnight
+  double sample = 0;             // fitted position of that frame's first bit
+  double samples_per_frame = 0;
+};
+
 // A period of interleaved audio with its native timing.
 struct CapturedAudio {
   int64_t first_sample = 0;      // index of the first frame in the device's sample counter
   MonoNs timestamp_ns = 0;       // when that sample was captured (ALSA htimestamp)
   int channels = 0;
   std::vector<int32_t> samples;  // full-scale int32, `channels` interleaved
+  // Set while the device decodes LTC on its own input and its line is fitted.
+  std::optional<AudioTimecodeLine> timecode_line;
   int64_t frames() const { return channels ? static_cast<int64_t>(samples.size()) / channels : 0; }
 };
 

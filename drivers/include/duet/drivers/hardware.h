@@ -87,6 +87,11 @@ struct AlsaMicsConfig {
   PcmConfig pcm;
   int main_channel = 0;
   int backup_channel = 1;
+  // `mics.channels.ltc`: a spare input carrying the house LTC (-1: none). Decoded beside the
+  // microphones, it gives each period the stream's own timecode line (AudioTimecodeLine), so the
+  // take is cut on the interface's sample clock; `house` is the rate it is read at.
+  int ltc_channel = -1;
+  FrameRate house;  // 30 fps by default
   // `mics.pcm: "rig"`: the card on the rig's USB device (its serial or USB path), looked up in
   // sysfs (alsa_cards.h) at every open, so a re-plugged rig is found wherever it lands.
   std::string rig_device;
@@ -97,7 +102,7 @@ struct AlsaMicsConfig {
 absl::StatusOr<PcmConfig> ResolveMicsPcm(const AlsaMicsConfig& config);
 
 // An actor's main and backup microphones from one ALSA capture PCM: stream "<actor>/audio" with
-// channels main, backup. Overruns become gaps in the sample counter (the recorder writes them
+// channels main, backup (and, with `ltc_channel`, the stream's own timecode line). Overruns become gaps in the sample counter (the recorder writes them
 // as silence and records them); a PCM that goes away is re-opened and re-anchored on time.
 class AlsaMicsDevice : public Device {
  public:
