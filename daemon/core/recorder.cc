@@ -184,7 +184,8 @@ class FrameWriter final : public StreamWriter {
     next_slot_ = start_slot_;
     chunk_slots_ = std::max<int64_t>(1, std::llround(d.rate.value() * kFlushPeriodNs / 1e9));
     cursor_ = stream_->frames().oldest_seq();
-    DUET_ASSIGN_OR_RETURN(auto file, WritableFile::Create(dir_ + "/" + rel_file_, std::move(budget)));
+    // Direct: chunks go to the disk past the page cache (WritableFile::Create says why).
+    DUET_ASSIGN_OR_RETURN(auto file, WritableFile::Create(dir_ + "/" + rel_file_, std::move(budget), /*direct=*/true));
     mcap::WriterOptions options{"", "duet"};
     options.compression = compression_;
     options.zstd_level = zstd_level_;

@@ -6,13 +6,17 @@
 #include <sys/uio.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
+#include <cstdlib>
+#include <cstring>
 #include <chrono>
 #include <filesystem>
 #include <thread>
 #include <vector>
 
 #include "absl/strings/str_cat.h"
+#include "duet/base/status_macros.h"
 
 namespace duet {
 
@@ -76,17 +80,75 @@ absl::Status FileError(int error_number, std::string_view call, std::string_view
   return absl::ErrnoToStatus(error_number, what);
 }
 
+// Direct mode's buffer: the file from `offset` (a whole block) on, `size` bytes of it.
+struct WritableFile::Stage {
+  static constexpr size_t kBlock = 4096;        // O_DIRECT's alignment of memory, offset, length
+  static constexpr size_t kCapacity = 4 << 20;  // bytes staged before whole blocks go out
+  UniqueFd fd;                                  // the same file opened with O_DIRECT
+  std::unique_ptr<uint8_t, decltype(&std::free)> buffer{nullptr, &std::free};
+  int64_t offset = 0;
+  size_t size = 0;
+};
+
 WritableFile::WritableFile(UniqueFd fd, std::string path, std::shared_ptr<WriteBudget> budget, int64_t size,
                            bool hash)
     : fd_(std::move(fd)), path_(std::move(path)), budget_(std::move(budget)), size_(size),
       sha_(hash ? std::make_unique<Sha256>() : nullptr) {}
 
+WritableFile::~WritableFile() {
+  if (stage_ != nullptr) (void)FlushStage();  // its partial block is already in the kernel
+}
+
 absl::StatusOr<std::unique_ptr<WritableFile>> WritableFile::Create(
-    const std::string& path, std::shared_ptr<WriteBudget> budget) {
+    const std::string& path, std::shared_ptr<WriteBudget> budget, bool direct) {
   // O_NOFOLLOW: a symlink planted where a bundle file goes is an error, never a way out of it.
   UniqueFd fd(::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC | O_NOFOLLOW, 0644));
   if (!fd.valid()) return FileError(errno, "open", path);
-  return std::unique_ptr<WritableFile>(new WritableFile(std::move(fd), path, std::move(budget), 0, true));
+  std::unique_ptr<WritableFile> f(new WritableFile(std::move(fd), path, std::move(budget), 0, true));
+  if (direct) {
+    auto stage = std::make_unique<Stage>();
+    stage->fd = UniqueFd(::open(path.c_str(), O_WRONLY | O_DIRECT | O_CLOEXEC | O_NOFOLLOW));
+    void* buffer = nullptr;
+    if (stage->fd.valid() && ::posix_memalign(&buffer, Stage::kBlock, Stage::kCapacity) == 0) {
+      stage->buffer.reset(static_cast<uint8_t*>(buffer));
+      f->stage_ = std::move(stage);
+    }
+  }
+  return f;
+}
+
+absl::Status WritableFile::FlushStage() {
+  Stage& st = *stage_;
+  const size_t whole = st.size & ~(Stage::kBlock - 1);
+  size_t done = 0;
+  while (done < whole) {
+    const ssize_t n = ::pwrite(st.fd.get(), st.buffer.get() + done, whole - done, st.offset + static_cast<off_t>(done));
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0 && errno == EINVAL) break;  // no O_DIRECT here after all: the rest goes plainly
+    if (n < 0) return FileError(errno, "write", path_);
+    done += static_cast<size_t>(n);
+    if (done % Stage::kBlock != 0) break;  // a short write off the block grid: the rest goes plainly
+  }
+  // The rest (the partial block, or what O_DIRECT refused) through the page cache.
+  for (size_t plain = done; plain < st.size;) {
+    const ssize_t n = ::pwrite(fd_.get(), st.buffer.get() + plain, st.size - plain, st.offset + static_cast<off_t>(plain));
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0) return FileError(errno, "write", path_);
+    plain += static_cast<size_t>(n);
+  }
+  // Keep the partial block: the next flush writes it again whole.
+  const size_t keep_from = st.size & ~(Stage::kBlock - 1);
+  std::memmove(st.buffer.get(), st.buffer.get() + keep_from, st.size - keep_from);
+  st.offset += static_cast<int64_t>(keep_from);
+  st.size -= keep_from;
+  return absl::OkStatus();
+}
+
+absl::Status WritableFile::LeaveDirect() {
+  if (stage_ == nullptr) return absl::OkStatus();
+  absl::Status s = FlushStage();
+  stage_.reset();
+  return s;
 }
 
 void WritableFile::Hash(int64_t offset, std::initializer_list<std::string_view> pieces) {
@@ -119,6 +181,7 @@ absl::StatusOr<std::unique_ptr<WritableFile>> WritableFile::OpenExisting(const s
 }
 
 absl::Status WritableFile::WriteAt(int64_t offset, const void* data, size_t size) {
+  DUET_RETURN_IF_ERROR(LeaveDirect());
   const int64_t grow = std::max<int64_t>(0, offset + static_cast<int64_t>(size) - size_);
   if (budget_ != nullptr && grow > 0 && !budget_->Take(grow)) {
     return FileError(ENOSPC, "write", path_);
@@ -142,6 +205,7 @@ absl::Status WritableFile::WriteAt(int64_t offset, const void* data, size_t size
 }
 
 absl::Status WritableFile::Append(const void* data, size_t size) {
+  if (stage_ != nullptr) return AppendV({std::string_view(static_cast<const char*>(data), size)});
   return WriteAt(size_, data, size);
 }
 
@@ -152,6 +216,29 @@ absl::Status WritableFile::AppendV(std::initializer_list<std::string_view> piece
     return FileError(ENOSPC, "write", path_);
   }
   const int64_t offset = size_;
+  if (stage_ != nullptr) {
+    ProfileScope timed(&ProcessWriteProfile().write_ns);
+    ProcessWriteProfile().bytes.fetch_add(static_cast<int64_t>(total), std::memory_order_relaxed);
+    for (std::string_view p : pieces) {
+      while (!p.empty()) {
+        if (stage_->size == Stage::kCapacity) {
+          if (absl::Status s = FlushStage(); !s.ok()) {
+            size_ = stage_->offset + static_cast<int64_t>(stage_->size);
+            return s;
+          }
+        }
+        const size_t n = std::min(p.size(), Stage::kCapacity - stage_->size);
+        std::memcpy(stage_->buffer.get() + stage_->size, p.data(), n);
+        stage_->size += n;
+        size_ += static_cast<int64_t>(n);
+        p.remove_prefix(n);
+      }
+    }
+    // Out before returning, as a plain write would be: nothing appended waits in this process.
+    DUET_RETURN_IF_ERROR(FlushStage());
+    Hash(offset, pieces);
+    return absl::OkStatus();
+  }
   std::vector<iovec> iov;
   for (std::string_view p : pieces) {
     if (!p.empty()) iov.push_back({const_cast<char*>(p.data()), p.size()});
@@ -182,6 +269,7 @@ absl::Status WritableFile::AppendV(std::initializer_list<std::string_view> piece
 }
 
 absl::StatusOr<size_t> WritableFile::ReadAt(int64_t offset, void* data, size_t size) const {
+  // Direct mode: everything appended is written already (FlushStage before each append returns).
   for (;;) {
     const ssize_t n = ::pread(fd_.get(), data, size, offset);
     if (n >= 0) return static_cast<size_t>(n);
@@ -196,6 +284,7 @@ absl::Status WritableFile::Sync() {
 }
 
 absl::Status WritableFile::Truncate(int64_t size) {
+  DUET_RETURN_IF_ERROR(LeaveDirect());
   if (::ftruncate(fd_.get(), size) != 0) return FileError(errno, "ftruncate", path_);
   size_ = size;
   if (size < hashed_) sha_.reset();  // cut into what the hash covers

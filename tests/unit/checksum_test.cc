@@ -2,6 +2,10 @@
 
 #include <gtest/gtest.h>
 
+#include <stdlib.h>
+
+#include <filesystem>
+#include <random>
 #include <string>
 
 #include "duet/base/file.h"
@@ -63,6 +67,59 @@ TEST(WritableFileHashTest, HashesAppendsAndGivesUpOnRewrites) {
   ASSERT_TRUE(h->Append("record1").ok());
   ASSERT_TRUE(h->Truncate(7).ok());
   EXPECT_EQ(h->ContentSha256().value(), Sha256File(dir.File("c")).value());
+}
+
+// Direct mode: whole blocks with O_DIRECT, the partial one through the page cache; the file is
+// exactly what was appended after every append, whatever the sizes, and stays so after a
+// truncation and a write in place (which go back to plain writes).
+void CheckDirectWrites(const std::string& path) {
+  auto f = WritableFile::Create(path, nullptr, /*direct=*/true).value();
+  std::string expected;
+  std::mt19937 rng(7);
+  auto bytes = [&](size_t n) {
+    std::string b(n, '\0');
+    for (char& c : b) c = static_cast<char>(rng());
+    return b;
+  };
+  for (size_t n : {size_t{1}, size_t{4095}, size_t{1}, size_t{3 << 20}, size_t{12}, size_t{4096}, size_t{1 << 20},
+                   size_t{777}, size_t{(1 << 20) + 5}}) {
+    const std::string a = bytes(n), b = bytes(n / 3 + 1);
+    ASSERT_TRUE(f->AppendV({a, "", b}).ok());
+    expected += a + b;
+    ASSERT_EQ(f->size(), static_cast<int64_t>(expected.size()));
+    // On disk before the next append: what a killed process would leave.
+    ASSERT_EQ(ReadFileToString(path).value(), expected) << "after " << n;
+    if (n == 12) {
+      ASSERT_TRUE(f->Sync().ok());
+    }
+  }
+  ASSERT_TRUE(f->Append(std::string_view("tail")).ok());
+  expected += "tail";
+  EXPECT_EQ(f->ContentSha256().value(), Sha256File(path).value());
+  ASSERT_TRUE(f->Sync().ok());
+  ASSERT_TRUE(f->Truncate(5000).ok());
+  expected.resize(5000);
+  ASSERT_TRUE(f->AppendV({"after", " the cut"}).ok());
+  ASSERT_TRUE(f->WriteAt(0, "MCAP", 4).ok());
+  expected += "after the cut";
+  expected.replace(0, 4, "MCAP");
+  f.reset();
+  EXPECT_EQ(ReadFileToString(path).value(), expected);
+}
+
+TEST(WritableFileDirectTest, WritesExactlyWhatWasAppended) {
+  testing::TempDir dir;
+  CheckDirectWrites(dir.File("direct.mcap"));
+}
+
+TEST(WritableFileDirectTest, AFilesystemWithoutDirectIoGetsPlainWrites) {
+  // tmpfs refuses O_DIRECT on older kernels (newer ones take it): either way the same file.
+  if (!std::filesystem::is_directory("/dev/shm")) GTEST_SKIP() << "no /dev/shm";
+  char tmpl[] = "/dev/shm/duet-direct.XXXXXX";
+  ASSERT_NE(::mkdtemp(tmpl), nullptr);
+  const std::string dir = tmpl;
+  CheckDirectWrites(dir + "/direct.mcap");
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

@@ -80,9 +80,17 @@ class ProfileScope {
 // RESOURCE_EXHAUSTED, others follow absl::ErrnoToStatusCode. Thread-compatible.
 class WritableFile {
  public:
-  // Creates or truncates `path`.
+  // Creates or truncates `path`. `direct`: appends reach the disk with O_DIRECT in whole 4 KiB
+  // blocks, past the page cache, and only each append's last partial block through it (kept
+  // and rewritten whole by the next append), so what an append returned from is in the kernel
+  // as without it (a killed process loses nothing appended). For bulk streams: on this project's
+  // machines the page-cache path cost 0.4-3.3 ns of kernel CPU per byte, O_DIRECT 0.2
+  // (docs/sync-accuracy.md). A filesystem without O_DIRECT (tmpfs) gets plain writes.
   static absl::StatusOr<std::unique_ptr<WritableFile>> Create(
-      const std::string& path, std::shared_ptr<WriteBudget> budget = nullptr);
+      const std::string& path, std::shared_ptr<WriteBudget> budget = nullptr, bool direct = false);
+  ~WritableFile();
+  WritableFile(const WritableFile&) = delete;
+  WritableFile& operator=(const WritableFile&) = delete;
   // Opens an existing file for in-place repair (no truncation).
   static absl::StatusOr<std::unique_ptr<WritableFile>> OpenExisting(const std::string& path);
 
@@ -107,7 +115,14 @@ class WritableFile {
   WritableFile(UniqueFd fd, std::string path, std::shared_ptr<WriteBudget> budget, int64_t size, bool hash);
   // Extends the running hash with bytes just written at `offset`, or gives it up.
   void Hash(int64_t offset, std::initializer_list<std::string_view> pieces);
+  // Direct mode: the staged bytes from the last whole block on. Writes the whole blocks with
+  // O_DIRECT and the partial one through the page cache (it stays staged).
+  absl::Status FlushStage();
+  // Back to plain writes (before a write in place, a read, a truncation).
+  absl::Status LeaveDirect();
+  struct Stage;
   UniqueFd fd_;
+  std::unique_ptr<Stage> stage_;  // direct mode only
   std::string path_;
   std::shared_ptr<WriteBudget> budget_;
   int64_t size_;
