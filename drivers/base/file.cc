@@ -95,9 +95,8 @@ WritableFile::WritableFile(UniqueFd fd, std::string path, std::shared_ptr<WriteB
     : fd_(std::move(fd)), path_(std::move(path)), budget_(std::move(budget)), size_(size),
       sha_(hash ? std::make_unique<Sha256>() : nullptr) {}
 
-WritableFile::~WritableFile() {
-  if (stage_ != nullptr) (void)FlushStage();  // its partial block is already in the kernel
-}
+// Nothing to flush: every append that succeeded wrote all it staged.
+WritableFile::~WritableFile() = default;
 
 absl::StatusOr<std::unique_ptr<WritableFile>> WritableFile::Create(
     const std::string& path, std::shared_ptr<WriteBudget> budget, bool direct) {
@@ -145,10 +144,11 @@ absl::Status WritableFile::FlushStage() {
 }
 
 absl::Status WritableFile::LeaveDirect() {
-  if (stage_ == nullptr) return absl::OkStatus();
-  absl::Status s = FlushStage();
+  // Every append that succeeded wrote all it staged (its partial block too), so the buffer
+  // holds nothing the file lacks, except what a failed append left, which its caller cuts off
+  // (a flush here could fail again on a full disk and keep a truncation from happening).
   stage_.reset();
-  return s;
+  return absl::OkStatus();
 }
 
 void WritableFile::Hash(int64_t offset, std::initializer_list<std::string_view> pieces) {
