@@ -2,7 +2,7 @@
 
 #include <gtest/gtest.h>
 
-#include <stdlib.h>
+#include <unistd.h>
 
 #include <filesystem>
 #include <random>
@@ -115,9 +115,8 @@ TEST(WritableFileDirectTest, WritesExactlyWhatWasAppended) {
 TEST(WritableFileDirectTest, AFilesystemWithoutDirectIoGetsPlainWrites) {
   // tmpfs refuses O_DIRECT on older kernels (newer ones take it): either way the same file.
   if (!std::filesystem::is_directory("/dev/shm")) GTEST_SKIP() << "no /dev/shm";
-  char tmpl[] = "/dev/shm/duet-direct.XXXXXX";
-  ASSERT_NE(::mkdtemp(tmpl), nullptr);
-  const std::string dir = tmpl;
+  const std::string dir = "/dev/shm/duet-direct." + std::to_string(::getpid());
+  ASSERT_TRUE(std::filesystem::create_directories(dir));
   CheckDirectWrites(dir + "/direct.mcap");
   std::filesystem::remove_all(dir);
 }
