@@ -45,20 +45,14 @@ SlotDecision DecideSlot(int64_t slot, int64_t start_slot, int64_t next_slot,
   return {SlotAction::kWrite, slot - next_slot};
 }
 
-std::optional<int64_t> CutSample(const LinearMap& fit, double mono_ns, int64_t newest_end,
-                                 int64_t settle) {
-  if (fit.slope <= 0) return std::nullopt;
-  const double x = fit.Inverse(mono_ns);
-  if (static_cast<double>(newest_end) < x + static_cast<double>(settle)) return std::nullopt;
-  return std::llround(x);
+std::optional<int64_t> CutSample(const LinearMap& fit, double mono_ns) {
+  if (!(fit.slope > 0)) return std::nullopt;
+  return std::llround(fit.Inverse(mono_ns));
 }
 
-std::optional<int64_t> CutSampleOnLine(const AudioTimecodeLine& line, int64_t frame,
-                                       int64_t newest_end, int64_t settle) {
+std::optional<int64_t> CutSampleOnLine(const AudioTimecodeLine& line, int64_t frame) {
   if (!(line.samples_per_frame > 0)) return std::nullopt;
-  const double x = line.sample + static_cast<double>(frame - line.frame) * line.samples_per_frame;
-  if (static_cast<double>(newest_end) < x + static_cast<double>(settle)) return std::nullopt;
-  return std::llround(x);
+  return std::llround(line.sample + static_cast<double>(frame - line.frame) * line.samples_per_frame);
 }
 
 std::optional<double> LineDisagreementNs(const AudioTimecodeLine& line, const LinearMap& fit,

@@ -54,18 +54,15 @@ struct SlotDecision {
 SlotDecision DecideSlot(int64_t slot, int64_t start_slot, int64_t next_slot,
                         std::optional<int64_t> stop_slot);
 
-// The device sample that `fit` (sample index -> monotonic ns) puts at `mono_ns`, once samples up
-// to `settle` past it have arrived (`newest_end` is one past the newest sample): the cut then
-// sits inside the fit window instead of at its newest end. nullopt until then.
-std::optional<int64_t> CutSample(const LinearMap& fit, double mono_ns, int64_t newest_end,
-                                 int64_t settle);
+// The device sample that `fit` (sample index -> monotonic ns) puts at `mono_ns`; nullopt for a
+// degenerate fit. Which fit to use (one the data past the cut has settled) is the caller's
+// choice: the recorder's SettledFits.
+std::optional<int64_t> CutSample(const LinearMap& fit, double mono_ns);
 
 // The device sample under the first bit of house frame `frame` by the stream's own timecode line
-// (LTC on an input of the microphones' interface), once samples up to `settle` past it have
-// arrived; nullopt until then. The cut is then on the interface's own sample clock: no
-// timestamp enters it.
-std::optional<int64_t> CutSampleOnLine(const AudioTimecodeLine& line, int64_t frame,
-                                       int64_t newest_end, int64_t settle);
+// (LTC on an input of the microphones' interface); nullopt for a degenerate line. The cut is then
+// on the interface's own sample clock: no timestamp enters it.
+std::optional<int64_t> CutSampleOnLine(const AudioTimecodeLine& line, int64_t frame);
 
 // How far (ns) the stream's timecode line puts house frame `frame` from the house clock's time
 // for it (`house_mono_ns`), read through the stream's clock fit. nullopt when `line` or `fit` is

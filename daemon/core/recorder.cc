@@ -516,14 +516,14 @@ class AudioWriter final : public StreamWriter {
     if (f.line) {
       const std::optional<double> off = LineDisagreementNs(*f.line, f.fit, frame, f.mono_ns);
       if (off && std::fabs(*off) < TimecodeLineToleranceNs(t.house)) {
-        if (const auto s = CutSampleOnLine(*f.line, frame, INT64_MAX, 0)) return Cut{*s, "ltc"};
+        if (const auto s = CutSampleOnLine(*f.line, frame)) return Cut{*s, "ltc"};
       } else if (off && !line_refused_) {
         line_refused_ = true;
         spdlog::warn("{}: its LTC puts frame {} {:.1f} ms from the house clock: not the house generator, cut by the clock fit",
                      stream_->descriptor().name, frame, *off / 1e6);
       }
     }
-    return Cut{CutSample(f.fit, f.mono_ns, INT64_MAX, 0).value_or(0), "clock_fit"};
+    return Cut{CutSample(f.fit, f.mono_ns).value_or(0), "clock_fit"};
   }
 
   // The fits as the data that settles a cut at `frame` left them: the house clock's after its
@@ -573,13 +573,22 @@ class AudioWriter final : public StreamWriter {
     return c.sample;
   }
 
+  // The device's own LTC line as its newest period with one carried it (a fit over the last
+  // minute); nullopt when none of the periods kept has one.
+  std::optional<AudioTimecodeLine> NewestLine() const {
+    for (auto a = arrivals_.rbegin(); a != arrivals_.rend(); ++a) {
+      if (a->line) return a->line;
+    }
+    return std::nullopt;
+  }
+
   // Where a cut at `frame` would fall by the fits as they stand now (how far to write before the
   // stop is settled, the earliest stop).
   std::optional<int64_t> EstimatedSample(const TakeTiming& t, int64_t frame) const {
     const auto fit = stream_->fit();
     const auto mono = t.clock_map->MonoOfFrame(static_cast<double>(frame));
     if (!fit || !mono) return std::nullopt;
-    return CutBy(t, frame, CutFits{*mono, *fit, line_}).sample;
+    return CutBy(t, frame, CutFits{*mono, *fit, NewestLine()}).sample;
   }
 
   // What one poll brings goes to each file in one write (a disk whose every write is slow then
@@ -602,7 +611,6 @@ class AudioWriter final : public StreamWriter {
     uint64_t missed = 0;
     auto fresh = stream_->audio().ReadFrom(&cursor_, &missed);
     for (auto& b : fresh) {
-      if (b->timecode_line) line_ = b->timecode_line;  // the newest fit: it covers the last minute
       arrivals_.push_back({b->first_sample, b->frames(), b->timestamp_ns, b->timecode_line});
       while (arrivals_.size() > kArrivals) arrivals_.pop_front();
       pending_.push_back(std::move(b));
@@ -793,7 +801,6 @@ class AudioWriter final : public StreamWriter {
   std::deque<std::shared_ptr<const CapturedAudio>> pending_;
   std::optional<int64_t> start_sample_, stop_sample_;
   std::string start_cut_, stop_cut_;          // what placed them: "ltc" or "clock_fit"
-  std::optional<AudioTimecodeLine> line_;     // the device's own LTC line, newest
   struct Arrival {                            // a period as it came, for settling cuts
     int64_t first_sample = 0;
     int64_t frames = 0;

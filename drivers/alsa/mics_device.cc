@@ -44,41 +44,33 @@ AlsaMicsConfig WithChannels(AlsaMicsConfig c) {
 class MicsTimecode {
  public:
   MicsTimecode(std::string id, int rate, FrameRate house, int channel)
-      : id_(std::move(id)), rate_(rate), house_(house), channel_(channel), line_(rate, house) {}
+      : id_(std::move(id)), decoder_(rate, house.fps(), channel), line_(rate, house) {}
 
   // A new PCM: its counter starts again, so the line is learnt afresh.
   void Reset() {
-    decoder_.reset();
+    decoder_.Reset();
     line_.Reset();
     last_frame_.reset();
-    heard_ = false;
   }
 
   // Decodes one period whose first frame is sample `first` of the PCM; returns the line on the
   // stream's counter (`base` + the PCM's), or nullopt before it is fitted.
   std::optional<AudioTimecodeLine> Feed(const PcmPeriod& p, int64_t first, int64_t base) {
-    if (decoder_ == nullptr) decoder_ = std::make_unique<LtcDecoder>(rate_, house_.fps());
-    const int64_t n = p.frames();
-    mono_.resize(static_cast<size_t>(n));
-    for (int64_t i = 0; i < n; ++i) {
-      mono_[static_cast<size_t>(i)] =
-          static_cast<float>(p.samples[static_cast<size_t>(i * p.channels + channel_)] / 2147483648.0);
-    }
-    const std::vector<LtcReading> readings = decoder_->Write(mono_.data(), mono_.size(), first);
-    for (const LtcReading& r : readings) {
-      last_heard_ = r.last_sample;
-      heard_ = true;
+    const LtcChannelDecoder::Period heard = decoder_.Feed(p.samples.data(), p.frames(), p.channels, first);
+    for (const LtcReading& r : heard.readings) {
       if (const std::optional<int64_t> f = line_.Add(r)) last_frame_ = *f;
     }
-    // Ten frames without a frame: the signal paused; the line is kept (the same sample clock),
-    // the first frame after it is dropped again.
-    if (heard_ && first + n - last_heard_ > 10 * rate_ / static_cast<int64_t>(house_.fps())) {
-      spdlog::warn("{}: LTC on input {} lost: its fitted line carries on (the same sample clock)", id_, channel_);
+    // The signal paused: the line is kept (the same sample clock), the first frame after it is
+    // dropped again.
+    if (heard.lost) {
+      spdlog::warn("{}: LTC on input {} lost: its fitted line carries on (the same sample clock)", id_,
+                   decoder_.channel());
       line_.Resume();
-      heard_ = false;
     }
     const bool locked = line_.valid() && last_frame_.has_value();
-    if (locked && !locked_) spdlog::info("{}: LTC on input {} locked: takes are cut on this PCM's sample clock", id_, channel_);
+    if (locked && !locked_) {
+      spdlog::info("{}: LTC on input {} locked: takes are cut on this PCM's sample clock", id_, decoder_.channel());
+    }
     locked_ = locked;
     if (!locked) return std::nullopt;
     const std::optional<double> at = line_.SampleOf(*last_frame_);
@@ -96,15 +88,9 @@ class MicsTimecode {
  private:
   static constexpr int64_t kSpan = 1000;  // frames: the slope read over a long stretch of the line
   const std::string id_;
-  const int rate_;
-  const FrameRate house_;
-  const int channel_;
-  std::unique_ptr<LtcDecoder> decoder_;
-  std::vector<float> mono_;
+  LtcChannelDecoder decoder_;
   LtcFrameLine line_;
   std::optional<int64_t> last_frame_;
-  int64_t last_heard_ = 0;
-  bool heard_ = false;
   bool locked_ = false;  // the line was valid after the last period
 };
 

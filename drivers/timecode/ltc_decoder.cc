@@ -65,4 +65,35 @@ void LtcDecoder::Drain(std::vector<LtcReading>* out) {
   }
 }
 
+LtcChannelDecoder::LtcChannelDecoder(int sample_rate, double fps, int channel)
+    : sample_rate_(sample_rate), fps_(fps), channel_(channel) {}
+
+void LtcChannelDecoder::Reset() {
+  decoder_.reset();
+  heard_ = false;
+}
+
+LtcChannelDecoder::Period LtcChannelDecoder::Feed(const int32_t* interleaved, int64_t frames, int channels,
+                                                  int64_t first) {
+  Period out;
+  if (channel_ < 0 || channel_ >= channels || frames <= 0) return out;
+  if (decoder_ == nullptr) decoder_ = std::make_unique<LtcDecoder>(sample_rate_, fps_);
+  mono_.resize(static_cast<size_t>(frames));
+  for (int64_t i = 0; i < frames; ++i) {
+    mono_[static_cast<size_t>(i)] =
+        static_cast<float>(interleaved[static_cast<size_t>(i * channels + channel_)] / 2147483648.0);
+  }
+  out.readings = decoder_->Write(mono_.data(), mono_.size(), first);
+  if (!out.readings.empty()) {
+    last_heard_ = out.readings.back().last_sample;
+    heard_ = true;
+  }
+  const auto ten_frames = static_cast<int64_t>(10.0 * sample_rate_ / fps_);
+  if (heard_ && first + frames - last_heard_ > ten_frames) {
+    out.lost = true;
+    heard_ = false;
+  }
+  return out;
+}
+
 }  // namespace duet

@@ -19,7 +19,7 @@ PcmConfig WithChannel(PcmConfig c, int channel) {
 class LtcDeviceImpl final : public LtcTimecodeDevice {
  public:
   LtcDeviceImpl(std::string id, PcmConfig pcm, int channel, FrameRate house)
-      : pcm_(WithChannel(std::move(pcm), channel)), channel_(channel), house_(house),
+      : pcm_(WithChannel(std::move(pcm), channel)), house_(house), decoder_(pcm_.rate, house.fps(), channel),
         line_(pcm_.rate, house) {
     info_.id = std::move(id);
     info_.kind = "timecode";
@@ -63,7 +63,7 @@ class LtcDeviceImpl final : public LtcTimecodeDevice {
         spdlog::info("{}: {} open again", info_.id, pcm_.pcm);
         pcm = std::move(*p);
         backoff.Reset();
-        decoder_ = std::make_unique<LtcDecoder>(pcm_.rate, house_.fps());
+        decoder_.Reset();
         std::lock_guard<std::mutex> lock(mu_);
         line_.Reset();
         periods_.Reset();             // a new PCM: its read times say nothing of the old one's
@@ -101,25 +101,14 @@ class LtcDeviceImpl final : public LtcTimecodeDevice {
   }
 
   void Process(const PcmPeriod& p, TimecodeOutput* out) {
-    if (decoder_ == nullptr) decoder_ = std::make_unique<LtcDecoder>(pcm_.rate, house_.fps());
     const int64_t first = sample_base_ + p.first_sample;
-    mono_.resize(static_cast<size_t>(p.frames()));
-    for (int64_t i = 0; i < p.frames(); ++i) {
-      mono_[static_cast<size_t>(i)] =
-          static_cast<float>(p.samples[static_cast<size_t>(i * p.channels + channel_)] / 2147483648.0);
-    }
-    const std::vector<LtcReading> readings = decoder_->Write(mono_.data(), mono_.size(), first);
+    const LtcChannelDecoder::Period heard = decoder_.Feed(p.samples.data(), p.frames(), p.channels, first);
     periods_.Add(first, p.timestamp_ns);
     std::lock_guard<std::mutex> lock(mu_);
     ++stats_.periods;
     next_sample_ = first + p.frames();
-    if (readings.empty()) {
-      // No frame for ten frames' worth of samples: the signal is gone.
-      if (next_sample_ - last_frame_sample_ > 10 * pcm_.rate / static_cast<int64_t>(house_.fps())) LoseSignalLocked();
-      return;
-    }
-    for (const LtcReading& r : readings) {
-      last_frame_sample_ = r.last_sample;
+    if (heard.lost) LoseSignalLocked();  // no frame for ten frames' worth of samples
+    for (const LtcReading& r : heard.readings) {
       if (!stats_.signal) spdlog::info("{}: LTC {} at {:.1f} dBFS", info_.id, r.fields.ToString(), r.volume_dbfs);
       stats_.signal = true;
       stats_.volume_dbfs = r.volume_dbfs;
@@ -140,15 +129,13 @@ class LtcDeviceImpl final : public LtcTimecodeDevice {
 
   DeviceInfo info_;
   const PcmConfig pcm_;
-  const int channel_;
   const FrameRate house_;
   DeviceThread thread_;
-  std::unique_ptr<LtcDecoder> decoder_;  // capture thread only
-  std::vector<float> mono_;              // capture thread only
+  LtcChannelDecoder decoder_;             // capture thread only
   RecentPeriodTimes periods_{pcm_.rate};  // capture thread only
   mutable std::mutex mu_;
   LtcFrameLine line_;
-  int64_t sample_base_ = 0, next_sample_ = 0, last_frame_sample_ = 0;
+  int64_t sample_base_ = 0, next_sample_ = 0;
   LtcInputStats stats_;
 };
 

@@ -5,7 +5,15 @@
 // default compression (zstd on depth and mocap), in real time, to real files on the filesystem
 // of --root, with the writers' periodic fdatasync as in production. A step passes when every
 // stream of its take has zero drops and no gaps. Beside it, `dd if=/dev/zero bs=1M count=1024
-// conv=fdatasync` on the same filesystem gives the disk's sequential write rate.
+// conv=fdatasync` on the same filesystem gives the disk's sequential write rate: once before the
+// first step and again after every step, buffered and with oflag=direct, because on a shared or
+// virtual disk one dd can be off by several times. The fraction of dd is taken against the
+// median of the buffered runs and, per step, against the dd right after it.
+//
+// Before the steps, the bundle writer alone: four streams of 1280x800 depth frames (2 MB each)
+// from memory into MCAP files with the recorder's writer, file mode, SHA-256 and CRC-32, half-
+// second chunks and fdatasync every half second, one thread per stream and no simulated devices
+// sharing the CPU: the bundle write throughput DESIGN.md section 8 compares with dd.
 //
 // The studio data rate is what the devices delivered, before compression: the bytes of every
 // frame's payload and every sample in the take's files, per second of take. It prints the
@@ -15,11 +23,14 @@
 // copies into chunks, write and fdatasync calls; seconds of thread time per second of take).
 //
 // Usage: duet_bench_throughput [--seconds S] [--root DIR] [--json] [--first-step N] [--max-step N]
+//                              [--writer-only]
 
 #include <sys/statvfs.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cstring>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -57,6 +68,8 @@ const std::vector<Step> kSteps = {
     {"4 rigs, depth 1280x720@60", 4, 1280, 720, 60},
     {"4 rigs, depth 1280x800@60", 4, 1280, 800, 60},
     {"4 rigs, depth 1280x800@90", 4, 1280, 800, 90},
+    {"5 rigs, depth 1280x720@90", 5, 1280, 720, 90},
+    {"5 rigs, depth 1280x800@90", 5, 1280, 800, 90},
     {"6 rigs, depth 1280x800@90", 6, 1280, 800, 90},
 };
 
@@ -187,14 +200,111 @@ TakeResult RecordOne(duet::Studio* studio, const std::string& slate, double seco
   return r;
 }
 
-double DdMbPerS(const std::string& root) {
+// One `dd` of 1 GiB onto root, ending with fdatasync; `direct` adds oflag=direct (no page cache).
+double DdMbPerS(const std::string& root, bool direct) {
   const std::string file = root + "/dd-bench.bin";
-  const std::string cmd = "dd if=/dev/zero of='" + file + "' bs=1M count=1024 conv=fdatasync status=none";
+  const std::string cmd = "dd if=/dev/zero of='" + file + "' bs=1M count=1024 conv=fdatasync status=none" +
+                          (direct ? " oflag=direct" : "");
   const auto t0 = std::chrono::steady_clock::now();
   const int rc = std::system(cmd.c_str());
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   fs::remove(file);
   return rc == 0 ? 1024.0 * 1024 * 1024 / s / 1e6 : 0;
+}
+
+// The dd runs of one bench run, buffered and direct, in the order they ran.
+struct DdRuns {
+  std::vector<double> buffered, direct;
+
+  // Runs both once and returns the buffered figure.
+  double Run(const std::string& root) {
+    buffered.push_back(DdMbPerS(root, false));
+    direct.push_back(DdMbPerS(root, true));
+    return buffered.back();
+  }
+  static double Median(std::vector<double> v) {
+    std::erase(v, 0.0);  // a dd that failed
+    if (v.empty()) return 0;
+    std::sort(v.begin(), v.end());
+    const size_t n = v.size();
+    return n % 2 ? v[n / 2] : (v[n / 2 - 1] + v[n / 2]) / 2;
+  }
+  static std::string Summary(const std::vector<double>& v) {
+    std::string out = absl::StrFormat("median %.0f MB/s of", Median(v));
+    for (double x : v) out += absl::StrFormat(" %.0f", x);
+    return out;
+  }
+};
+
+// The writer alone (see the top): `streams` threads each write `bytes_per_stream` of 2 MB
+// messages; returns the payload MB/s over the wall time from the first write to the last close.
+struct WriterAlone {
+  double mb_s = 0;
+  std::string failure;
+};
+WriterAlone WriterAloneMbPerS(const std::string& root, int streams, int64_t bytes_per_stream) {
+  constexpr size_t kFrame = 1280 * 800 * 2;
+  constexpr int kFramesPerChunk = 45;  // half a second at 90 fps
+  // 24 distinct frames (48 MB, more than the caches hold), pseudo-random: nothing is all zeros.
+  std::vector<std::string> frames(24, std::string(kFrame, '\0'));
+  uint64_t x = 88172645463325252ull;
+  for (std::string& f : frames) {
+    for (size_t i = 0; i + 8 <= f.size(); i += 8) {
+      x ^= x << 13, x ^= x >> 7, x ^= x << 17;
+      std::memcpy(f.data() + i, &x, 8);
+    }
+  }
+  std::vector<std::string> failures(static_cast<size_t>(streams));
+  const auto t0 = std::chrono::steady_clock::now();
+  std::vector<std::thread> threads;
+  for (int k = 0; k < streams; ++k) {
+    threads.emplace_back([&, k] {
+      std::string& failure = failures[static_cast<size_t>(k)];
+      const std::string path = absl::StrFormat("%s/writer-alone-%d.mcap", root, k);
+      auto file = duet::WritableFile::Create(path, nullptr, /*direct=*/true);
+      if (!file.ok()) {
+        failure = std::string(file.status().message());
+        return;
+      }
+      auto w = duet::mcap::Writer::Open(std::move(*file), duet::mcap::WriterOptions{"", "duet"});
+      if (!w.ok()) {
+        failure = std::string(w.status().message());
+        return;
+      }
+      auto schema = (*w)->AddSchema("foxglove.RawImage", "protobuf", "");
+      auto channel = schema.ok() ? (*w)->AddChannel(*schema, "/bench/depth", "protobuf") : schema.status();
+      if (!channel.ok()) {
+        failure = std::string(channel.status().message());
+        return;
+      }
+      const std::string header(64, 'h');  // the serialized fields before the payload
+      auto last_sync = std::chrono::steady_clock::now();
+      absl::Status s;
+      int64_t written = 0;
+      for (uint32_t n = 0; s.ok() && written < bytes_per_stream; ++n) {
+        const std::string& f = frames[(n + static_cast<uint32_t>(k) * 5) % frames.size()];
+        s = (*w)->WriteParts(*channel, n, n, n, {header, f});
+        written += static_cast<int64_t>(f.size());
+        if (s.ok() && n % kFramesPerChunk == kFramesPerChunk - 1) s = (*w)->FlushChunk();
+        if (s.ok() && std::chrono::steady_clock::now() - last_sync >= std::chrono::milliseconds(500)) {
+          last_sync = std::chrono::steady_clock::now();
+          s = (*w)->Sync();
+        }
+      }
+      if (s.ok()) s = (*w)->Close();
+      if (!s.ok()) failure = std::string(s.message());
+      w->reset();
+      fs::remove(path);
+    });
+  }
+  for (std::thread& t : threads) t.join();
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  WriterAlone r;
+  for (const std::string& f : failures) {
+    if (!f.empty() && r.failure.empty()) r.failure = f;
+  }
+  r.mb_s = static_cast<double>(bytes_per_stream) * streams / wall / 1e6;
+  return r;
 }
 
 }  // namespace
@@ -214,6 +324,8 @@ int main(int argc, char** argv) {
   app.add_option("--max-step", max_step, "stop after this many steps")->check(CLI::Range(1, static_cast<int>(kSteps.size())));
   app.add_option("--first-step", first_step, "start at this step (1: the default studio)")
       ->check(CLI::Range(1, static_cast<int>(kSteps.size())));
+  bool writer_only = false;
+  app.add_flag("--writer-only", writer_only, "measure the bundle writer alone (and dd), no studio steps");
   CLI11_PARSE(app, argc, argv);
   spdlog::set_level(spdlog::level::warn);
   bool own_root = false;
@@ -227,15 +339,30 @@ int main(int argc, char** argv) {
   auto say = [&](const std::string& line) {
     if (!json_out) std::printf("%s\n", line.c_str()), std::fflush(stdout);
   };
-  const double dd = DdMbPerS(root);
+  DdRuns dd_runs;
+  dd_runs.Run(root);
   char line[512];
-  std::snprintf(line, sizeof line, "dd bs=1M count=1024 conv=fdatasync on %s: %.0f MB/s", root.c_str(), dd);
+  std::snprintf(line, sizeof line, "dd bs=1M count=1024 conv=fdatasync on %s: %.0f MB/s (oflag=direct: %.0f MB/s)",
+                root.c_str(), dd_runs.buffered.back(), dd_runs.direct.back());
+  say(line);
+  double sustained_dd_after = 0;  // the dd right after the step that set sustained[0]
+  // The writer alone: 4 GiB in four streams, then dd again beside it.
+  const WriterAlone alone = WriterAloneMbPerS(root, 4, int64_t{1} << 30);
+  dd_runs.Run(root);
+  if (alone.failure.empty()) {
+    std::snprintf(line, sizeof line,
+                  "bundle writer alone (4 streams of 2 MB frames, MCAP, SHA-256 + CRC-32, fdatasync every 0.5 s): "
+                  "%.0f MB/s; dd after it %.0f MB/s (direct %.0f)",
+                  alone.mb_s, dd_runs.buffered.back(), dd_runs.direct.back());
+  } else {
+    std::snprintf(line, sizeof line, "bundle writer alone failed: %s", alone.failure.c_str());
+  }
   say(line);
   nlohmann::json steps = nlohmann::json::array();
   double sustained[2] = {0, 0};  // uncompressed, compressed
   double default_rate = 0;
   bool failed[2] = {false, false};
-  for (int i = first_step - 1; i < max_step && !(failed[0] && failed[1]); ++i) {
+  for (int i = first_step - 1; !writer_only && i < max_step && !(failed[0] && failed[1]); ++i) {
     const Step& step = kSteps[static_cast<size_t>(i)];
     for (int compressed = 0; compressed < 2; ++compressed) {
       if (failed[compressed]) continue;
@@ -262,21 +389,28 @@ int main(int argc, char** argv) {
       std::this_thread::sleep_for(std::chrono::seconds(2));  // clock-fit history
       const TakeResult r = RecordOne(studio->get(), compressed ? "zstd" : "raw", seconds);
       (*studio)->Shutdown();
+      const double dd_after = compressed ? 0 : dd_runs.Run(root);
       const bool clean = r.complete && r.drops == 0 && r.gaps == 0 && r.device_log_dropped == 0;
-      if (clean) sustained[compressed] = std::max(sustained[compressed], r.delivered_mb_s);
+      if (clean && r.delivered_mb_s > sustained[compressed]) {
+        sustained[compressed] = r.delivered_mb_s;
+        if (!compressed) sustained_dd_after = dd_after;
+      }
       if (i == 0 && compressed == 1) default_rate = r.delivered_mb_s;
       if (!clean) failed[compressed] = true;
       const double per_s = 1e9 * r.seconds;
       std::snprintf(line, sizeof line,
                     "%-44s %-12s delivered %6.1f MB/s  stored %6.1f MB/s  %s  stop->complete %.2f s  "
-                    "idle %.2f cores  writer s/s: hash %.3f compress %.3f copy %.3f write %.3f fdatasync %.3f%s",
+                    "idle %.2f cores  writer s/s: hash %.3f compress %.3f copy %.3f write %.3f fdatasync %.3f%s%s",
                     step.name.c_str(), compressed ? "zstd" : "uncompressed", r.delivered_mb_s, r.stored_mb_s,
                     clean ? "zero drops" : ("DROPS: " + (r.failure.empty() ? r.first_drop : r.failure)).c_str(),
                     r.stop_to_complete_s, r.cpu_idle_cores, r.profile.hash / per_s, r.profile.compress / per_s,
                     r.profile.copy / per_s, r.profile.write / per_s, r.profile.sync / per_s,
                     device_log ? absl::StrFormat("  device log %.1f MB/s, %d records dropped", r.device_log_mb_s,
                                                  r.device_log_dropped).c_str()
-                               : "");
+                               : "",
+                    dd_after > 0 ? absl::StrFormat("  dd after: %.0f MB/s (direct %.0f)", dd_after,
+                                                   dd_runs.direct.back()).c_str()
+                                 : "");
       say(line);
       steps.push_back({{"step", step.name},
                        {"compression", compressed ? "default" : "none"},
@@ -289,6 +423,8 @@ int main(int argc, char** argv) {
                        {"cpu_idle_cores", r.cpu_idle_cores},
                        {"device_log_mb_s", r.device_log_mb_s},
                        {"device_log_dropped", r.device_log_dropped},
+                       {"dd_after_mb_s", dd_after},
+                       {"dd_direct_after_mb_s", compressed ? 0.0 : dd_runs.direct.back()},
                        {"writer_s_per_s",
                         {{"hash", r.profile.hash / per_s},
                          {"compress", r.profile.compress / per_s},
@@ -298,7 +434,11 @@ int main(int argc, char** argv) {
     }
   }
   if (own_root) fs::remove_all(root);
+  const double dd = DdRuns::Median(dd_runs.buffered);
+  const double dd_direct = DdRuns::Median(dd_runs.direct);
   const double fraction = dd > 0 ? sustained[0] / dd : 0;
+  const double fraction_direct = dd_direct > 0 ? sustained[0] / dd_direct : 0;
+  const double fraction_beside = sustained_dd_after > 0 ? sustained[0] / sustained_dd_after : 0;
   auto rate = [](double v) {
     if (v <= 0) return std::string("none of the steps run");
     char b[32];
@@ -309,15 +449,31 @@ int main(int argc, char** argv) {
   if (default_rate > 0) {
     std::snprintf(ratio, sizeof ratio, "%.1fx the default studio's %.1f MB/s", sustained[1] / default_rate, default_rate);
   }
-  std::snprintf(line, sizeof line, "sustained with zero drops: %s uncompressed (%.0f %% of dd), %s with compression; %s%s",
-                rate(sustained[0]).c_str(), 100 * fraction, rate(sustained[1]).c_str(), ratio,
-                failed[0] && failed[1] ? "" : " (the largest step passed: the limit is further)");
+  const double writer_fraction = dd > 0 ? alone.mb_s / dd : 0;
+  say("dd buffered: " + DdRuns::Summary(dd_runs.buffered));
+  say("dd oflag=direct: " + DdRuns::Summary(dd_runs.direct));
+  std::snprintf(line, sizeof line,
+                "sustained with zero drops: %s uncompressed (%.0f %% of the median dd, %.0f %% of the dd after its step, "
+                "%.0f %% of the median direct dd), %s with compression; %s%s",
+                rate(sustained[0]).c_str(), 100 * fraction, 100 * fraction_beside, 100 * fraction_direct,
+                rate(sustained[1]).c_str(), ratio, failed[0] && failed[1] ? "" : " (the largest step passed: the limit is further)");
+  if (!writer_only) say(line);
+  std::snprintf(line, sizeof line, "bundle writer alone: %.0f MB/s, %.0f %% of the median dd, %.0f %% of the median direct dd",
+                alone.mb_s, 100 * writer_fraction, dd_direct > 0 ? 100 * alone.mb_s / dd_direct : 0.0);
   say(line);
   if (json_out) {
     nlohmann::json out{{"sustained_mb_s", sustained[0]},
                        {"compressed_sustained_mb_s", sustained[1]},
                        {"dd_mb_s", dd},
                        {"fraction_of_dd", fraction},
+                       {"writer_alone_mb_s", alone.mb_s},
+                       {"writer_alone_fraction_of_dd", writer_fraction},
+                       {"dd_runs_mb_s", dd_runs.buffered},
+                       {"dd_direct_mb_s", dd_direct},
+                       {"dd_direct_runs_mb_s", dd_runs.direct},
+                       {"fraction_of_direct_dd", fraction_direct},
+                       {"dd_after_sustained_step_mb_s", sustained_dd_after},
+                       {"fraction_of_dd_after_sustained_step", fraction_beside},
                        {"default_studio_mb_s", default_rate},
                        {"seconds_per_take", seconds},
                        {"root", root},

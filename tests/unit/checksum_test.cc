@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <sys/mount.h>
 #include <unistd.h>
 
 #include <filesystem>
@@ -119,6 +120,48 @@ TEST(WritableFileDirectTest, AFilesystemWithoutDirectIoGetsPlainWrites) {
   ASSERT_TRUE(std::filesystem::create_directories(dir));
   CheckDirectWrites(dir + "/direct.mcap");
   std::filesystem::remove_all(dir);
+}
+
+// A direct-mode file on a real full disk (a 1 MiB tmpfs, which takes O_DIRECT on kernels from 6.6
+// on): the kernel's ENOSPC comes back as "disk full", and cutting the file back to the last
+// append that succeeded (what the MCAP writer does) leaves exactly those appends, writable again.
+TEST(WritableFileDirectTest, AFullDiskFailsTheAppendAndTheCutLeavesWhatSucceeded) {
+  const std::string dir = "/tmp/duet-direct-full." + std::to_string(::getpid());
+  ASSERT_TRUE(std::filesystem::create_directories(dir));
+  if (::geteuid() != 0 || ::mount("tmpfs", dir.c_str(), "tmpfs", 0, "size=1m") != 0) {
+    std::filesystem::remove_all(dir);
+    GTEST_SKIP() << "cannot mount a tmpfs here (not root?)";
+  }
+  struct Unmount {
+    std::string dir;
+    ~Unmount() {
+      ::umount2(dir.c_str(), MNT_DETACH);
+      std::filesystem::remove_all(dir);
+    }
+  } unmount{dir};
+  {
+    const std::string path = dir + "/full.mcap";
+    auto f = WritableFile::Create(path, nullptr, /*direct=*/true).value();
+    std::string expected;
+    std::mt19937 rng(11);
+    absl::Status failed;
+    for (int i = 0; i < 100 && failed.ok(); ++i) {
+      std::string piece(10000 + 997 * static_cast<size_t>(i), '\0');
+      for (char& c : piece) c = static_cast<char>(rng());
+      failed = f->Append(piece);
+      if (failed.ok()) expected += piece;
+    }
+    ASSERT_FALSE(failed.ok()) << "1 MiB never filled";
+    EXPECT_EQ(failed.code(), absl::StatusCode::kResourceExhausted) << failed;
+    EXPECT_NE(failed.message().find("disk full"), std::string::npos) << failed;
+    EXPECT_GT(expected.size(), 512u * 1024) << "failed long before the disk was full";
+    ASSERT_TRUE(f->Truncate(static_cast<int64_t>(expected.size())).ok());
+    EXPECT_EQ(ReadFileToString(path).value(), expected);
+    ASSERT_TRUE(f->Append(std::string_view("end")).ok()) << "the room the failed append took is back";
+    expected += "end";
+    f.reset();
+    EXPECT_EQ(ReadFileToString(path).value(), expected);
+  }
 }
 
 }  // namespace

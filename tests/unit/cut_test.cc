@@ -50,30 +50,25 @@ TEST(CutTest, SlotDecisions) {
   EXPECT_EQ(DecideSlot(5, 10, 10, 5).action, SlotAction::kPastStop);
 }
 
-TEST(CutTest, CutSampleWaitsForTheFitToSettle) {
+TEST(CutTest, CutSampleIsTheSampleTheFitPutsAtTheTimeRounded) {
   // Sample x at 1e9 + x * 20833.33 ns (48 kHz).
   const LinearMap fit{0, 1e9, 1e9 / 48000};
-  const double mono = 1e9 + 48000.4 * (1e9 / 48000);
-  EXPECT_FALSE(CutSample(fit, mono, 48000 + 23999, 24000).has_value());
-  EXPECT_EQ(CutSample(fit, mono, 48000 + 24001, 24000), 48000);
-  const double later = 1e9 + 1000.6 * (1e9 / 48000);
-  EXPECT_EQ(CutSample(fit, later, 1'000'000, 0), 1001);
-  EXPECT_FALSE(CutSample(LinearMap{0, 0, 0}, later, 1'000'000, 0).has_value());
+  EXPECT_EQ(CutSample(fit, 1e9 + 48000.4 * (1e9 / 48000)), 48000);
+  EXPECT_EQ(CutSample(fit, 1e9 + 1000.6 * (1e9 / 48000)), 1001);
+  EXPECT_EQ(CutSample(fit, 1e9 - 10.6 * (1e9 / 48000)), -11);  // before the fit's origin
+  EXPECT_FALSE(CutSample(LinearMap{0, 0, 0}, 2e9).has_value());
 }
 
 TEST(CutTest, CutSampleOnLineIsTheFrameBoundaryOnTheInterfaceClock) {
   // Frame 1'080'000 (10:00:00:00 at 30 fps) begins at sample 5000.4; a generator 50 ppm fast
   // against the interface: 1600 * (1 - 50e-6) samples a frame.
   const AudioTimecodeLine line{1'080'000, 5000.4, 1600 * (1 - 50e-6)};
-  EXPECT_EQ(CutSampleOnLine(line, 1'080'000, 1'000'000, 0), 5000);
+  EXPECT_EQ(CutSampleOnLine(line, 1'080'000), 5000);
   // 300 frames later: 300 * 1599.92 = 479976 samples on.
-  EXPECT_EQ(CutSampleOnLine(line, 1'080'300, 1'000'000, 0), 484976);
+  EXPECT_EQ(CutSampleOnLine(line, 1'080'300), 484976);
   // and before the line's frame (a cut decided with a newer line).
-  EXPECT_EQ(CutSampleOnLine(line, 1'079'999, 1'000'000, 0), 3400);
-  // Half a second of data past it first.
-  EXPECT_FALSE(CutSampleOnLine(line, 1'080'000, 5000 + 23999, 24000).has_value());
-  EXPECT_EQ(CutSampleOnLine(line, 1'080'000, 5001 + 24000, 24000), 5000);
-  EXPECT_FALSE(CutSampleOnLine(AudioTimecodeLine{1, 0, 0}, 1, 1'000'000, 0).has_value());
+  EXPECT_EQ(CutSampleOnLine(line, 1'079'999), 3400);
+  EXPECT_FALSE(CutSampleOnLine(AudioTimecodeLine{1, 0, 0}, 1).has_value());
 }
 
 TEST(CutTest, LineDisagreementIsTheLinesTimeAgainstTheHouseClock) {

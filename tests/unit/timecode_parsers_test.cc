@@ -251,6 +251,60 @@ INSTANTIATE_TEST_SUITE_P(
       return n;
     });
 
+// LTC on channel 2 of three interleaved 32-bit channels (two microphones of noise-free tone
+// beside it), with a half-second pause: every frame is read off its own channel, and the loss is
+// reported once, ten frames into the pause, and again after the signal came back and paused.
+TEST(LtcChannelDecoderTest, ReadsItsChannelAndReportsEachPauseOnce) {
+  const FrameRate rate = FrameRate::Parse("25").value();
+  const int sr = 48000;
+  const double spf = sr / 25.0;
+  std::vector<float> ltc = testing::SynthesizeLtc(rate, 90000, 50, 100.0, spf);  // 2 s
+  const size_t pause = sr / 2;
+  std::vector<float> signal = ltc;
+  signal.insert(signal.end(), pause, 0.0f);
+  signal.insert(signal.end(), ltc.begin(), ltc.end());  // the same frames again: only loss matters here
+  signal.insert(signal.end(), pause, 0.0f);
+  const int channels = 3;
+  std::vector<int32_t> interleaved(signal.size() * channels);
+  for (size_t i = 0; i < signal.size(); ++i) {
+    const double tone = std::sin(static_cast<double>(i) * 0.05);
+    interleaved[i * channels + 0] = static_cast<int32_t>(tone * 1e9);
+    interleaved[i * channels + 1] = static_cast<int32_t>(-tone * 1e9);
+    interleaved[i * channels + 2] = static_cast<int32_t>(signal[i] * 2e9);
+  }
+  LtcChannelDecoder dec(sr, rate.fps(), 2);
+  std::vector<LtcReading> readings;
+  std::vector<int64_t> lost_at;
+  for (size_t pos = 0; pos < signal.size(); pos += 480) {
+    const int64_t n = static_cast<int64_t>(std::min<size_t>(480, signal.size() - pos));
+    const LtcChannelDecoder::Period p =
+        dec.Feed(interleaved.data() + pos * channels, n, channels, static_cast<int64_t>(pos));
+    readings.insert(readings.end(), p.readings.begin(), p.readings.end());
+    if (p.lost) lost_at.push_back(static_cast<int64_t>(pos) + n);
+  }
+  ASSERT_GE(readings.size(), 2u * 48);
+  for (const LtcReading& r : readings) {
+    const int64_t k = std::llround((static_cast<double>(r.first_sample % static_cast<int64_t>(ltc.size() + pause)) - 100.0) / spf);
+    EXPECT_EQ(r.fields, FieldsOf(Timecode::FromFrames(90000 + k, rate).value())) << r.first_sample;
+  }
+  // Each loss is reported in the first period that ends more than ten frames after the last bit
+  // heard before it.
+  ASSERT_EQ(lost_at.size(), 2u);
+  const int64_t ten_frames = static_cast<int64_t>(10 * spf);
+  for (const int64_t at : lost_at) {
+    int64_t heard_until = -1;
+    for (const LtcReading& r : readings) {
+      if (r.last_sample < at) heard_until = std::max(heard_until, r.last_sample);
+    }
+    EXPECT_GT(at - heard_until, ten_frames);
+    EXPECT_LE(at - heard_until, ten_frames + 480);
+  }
+  EXPECT_LT(lost_at[0], static_cast<int64_t>(ltc.size() + pause));  // inside the first pause
+  // A channel the capture does not have reads nothing.
+  LtcChannelDecoder missing(sr, rate.fps(), 5);
+  EXPECT_TRUE(missing.Feed(interleaved.data(), 480, channels, 0).readings.empty());
+}
+
 TEST(LtcFrameLineTest, OneBadFrameNeverBendsTheLineAndAJumpIsCounted) {
   const FrameRate rate = FrameRate::Parse("30").value();
   LtcFrameLine line(48000, rate);

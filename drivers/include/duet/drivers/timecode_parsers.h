@@ -80,6 +80,33 @@ class LtcDecoder {
   double fps_;
 };
 
+// LTC on one channel of an interleaved 32-bit capture (the LTC input's own card, or a spare input
+// of the microphones' interface): that channel decoded by libltc, and the one rule every LTC
+// reader uses for a lost signal, no frame for ten frames' worth of samples. Thread-compatible.
+class LtcChannelDecoder {
+ public:
+  LtcChannelDecoder(int sample_rate, double fps, int channel);
+
+  struct Period {
+    std::vector<LtcReading> readings;  // the frames these samples completed, in order
+    bool lost = false;                 // true once: the period ten frames past the last frame heard
+  };
+  // `frames` interleaved frames of `channels` channels; `first` is the stream index of the first.
+  Period Feed(const int32_t* interleaved, int64_t frames, int channels, int64_t first);
+  // A new PCM: decoding starts afresh and nothing has been heard yet.
+  void Reset();
+  int channel() const { return channel_; }
+
+ private:
+  int sample_rate_;
+  double fps_;
+  int channel_;
+  std::unique_ptr<LtcDecoder> decoder_;
+  std::vector<float> mono_;
+  int64_t last_heard_ = 0;  // the last bit of the last frame heard
+  bool heard_ = false;      // a frame since the last loss or reset
+};
+
 // LTC frames -> a fitted line house frame -> sample position. libltc's first_sample jitters by
 // about ten samples; the line over many frames is as exact as the interface's sample clock.
 // Readings whose label is off the line (a misdecode, a spoofed frame) are outliers; a run of
