@@ -14,7 +14,7 @@ target_include_directories(duet_motion PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(duet_motion PUBLIC duet_base)
 duet_warnings(duet_motion)
 
-add_library(duet_generator STATIC features/audio_io.cc features/mel.cc data/conversation.cc data/dataset.cc data/inspect.cc data/pose_vector.cc placement.cc render/png.cc
+add_library(duet_generator STATIC features/audio_io.cc features/blinks.cc features/mel.cc data/conversation.cc data/dataset.cc data/inspect.cc data/pose_vector.cc placement.cc render/png.cc
                                   render/preview.cc)
 target_link_libraries(duet_generator PUBLIC duet_motion PkgConfig::SNDFILE PkgConfig::SOXR nlohmann_json::nlohmann_json ZLIB::ZLIB)
 duet_warnings(duet_generator)

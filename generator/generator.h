@@ -38,6 +38,9 @@ struct GenerateOptions {
   // Hold what the action labels promise (motion/constraints.h): on STAND the actor stays near
   // where the stretch began and the hips near their standing height. Off: the sampler's motion as is.
   bool action_constraints = true;
+  // Blinks drawn from the face model's training data (features/blinks.h) over the network's
+  // eyelids; off: the network's eyelids alone. Without a blink model in the face file: off.
+  bool data_blinks = true;
   // Called from the generating thread: fraction done in [0, 1] and the stage ("body", "face").
   std::function<void(double, const std::string&)> progress;
   const std::atomic<bool>* cancel = nullptr;  // set to stop; Generate returns CANCELLED
@@ -136,7 +139,7 @@ absl::StatusOr<TrainReport> Train(const TrainOptions& options);
 
 // Writes into a model file what newer files keep about their training data (each actor's
 // skeleton, standing hip height and standing step: the label constraints and the output
-// skeletons read them), computed from `data`, without touching weights or scalers. For models
+// skeletons read them; the face data's blink process), computed from `data`, without touching weights or scalers. For models
 // trained before those were kept; the file records the folders in "refit_from".
 // INVALID_ARGUMENT when the data's skeleton is not the model's.
 absl::Status RefitModelMeta(const std::string& model, const std::vector<std::string>& data);

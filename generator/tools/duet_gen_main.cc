@@ -129,6 +129,7 @@ int main(int argc, char** argv) {
     c->add_option("--face", face_model, "face model (default: <model-dir>/face.pt)");
   };
   duet::gen::GenerateOptions gen_options;
+  bool network_blinks = false;
   auto add_sampling_options = [&](CLI::App* c) {
     c->add_option("--seed", gen_options.seed, "sampling seed")->capture_default_str();
     c->add_option("--body-steps", gen_options.body_steps, "DDIM steps of the body model")->capture_default_str();
@@ -136,6 +137,7 @@ int main(int argc, char** argv) {
     c->add_option("--eta", gen_options.eta, "DDIM eta (0: deterministic given the seed)")->capture_default_str();
     c->add_option("--window", gen_options.window, "frames per window")->capture_default_str();
     c->add_option("--overlap", gen_options.overlap, "frames each window in-paints from the last")->capture_default_str();
+    c->add_flag("--network-blinks", network_blinks, "the face network's own eyelids, without the blinks drawn from its training data");
   };
   std::string audio_a, audio_b, stereo, actions, out_dir;
   CLI::App* g = app.add_subcommand("generate", "both actors' body and face from their audio, any length");
@@ -179,7 +181,7 @@ int main(int argc, char** argv) {
 
   std::string refit_model;
   std::vector<std::string> refit_data;
-  CLI::App* rf = app.add_subcommand("refit-meta", "add what newer model files keep about their data (skeletons, standing height) to an older one");
+  CLI::App* rf = app.add_subcommand("refit-meta", "add what newer model files keep about their data (skeletons, standing height, blinks) to an older one");
   rf->add_option("--model", refit_model, "model file, rewritten in place")->required();
   rf->add_option("--data", refit_data, "its training folders")->required();
 
@@ -192,6 +194,7 @@ int main(int argc, char** argv) {
   add_sampling_options(b);
 
   CLI11_PARSE(app, argc, argv);
+  gen_options.data_blinks = !network_blinks;
   std::map<std::string, std::string> roles;
   if (!ParseSkeletonMap(skeleton_map, &roles)) {
     std::fprintf(stderr, "duet: --skeleton-map: not a JSON object of role names to joint names\n");
@@ -211,7 +214,7 @@ int main(int argc, char** argv) {
 
   if (rf->parsed()) {
     if (auto s = duet::gen::RefitModelMeta(refit_model, refit_data); !s.ok()) return Fail(s);
-    std::printf("%s: skeletons, standing height and standing step refitted from %zu folders\n", refit_model.c_str(), refit_data.size());
+    std::printf("%s: skeletons, standing height, standing step and blinks refitted from %zu folders\n", refit_model.c_str(), refit_data.size());
     return 0;
   }
 

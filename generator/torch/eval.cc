@@ -443,13 +443,19 @@ absl::StatusOr<Evaluation> Evaluate(const EvalOptions& o) {
     std::string name;
     const std::vector<std::string>* paths;
     bool constraints;
+    bool data_blinks = true;
   };
+  // The network's own eyelids, without the blinks drawn from the data: the first seed only (the
+  // face model is the same for every seed).
+  const std::vector<std::string> first_body(o.bodies.begin(), o.bodies.begin() + 1);
   for (const Trained& sys : {Trained{"model", &o.bodies, true}, Trained{"model, no label constraints", &o.bodies, false},
+                             Trained{"model, the network's own blinks", &first_body, true, false},
                              Trained{"single-person ablation", &o.solos, true}}) {
     const std::string& name = sys.name;
     if (sys.paths->empty()) continue;
     EvalOptions with = o;
     with.generate.action_constraints = sys.constraints;
+    with.generate.data_blinks = sys.data_blinks;
     std::vector<std::map<std::string, double>> runs, plausible;
     for (const std::string& path : *sys.paths) {
       DUET_ASSIGN_OR_RETURN(std::unique_ptr<Generator> gen, Generator::Load(path, o.face));

@@ -6,10 +6,14 @@
 #include <chrono>
 #include <cmath>
 #include <numbers>
+#include <random>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "duet/base/arkit.h"
 #include "duet/base/status_macros.h"
 #include "generator/features/audio_io.h"
+#include "generator/features/blinks.h"
 #include "generator/features/mel.h"
 #include "generator/motion/constraints.h"
 #include "generator/motion/representation.h"
@@ -85,9 +89,14 @@ class TorchGenerator final : public Generator {
       face_mel_ = Scaler::FromJson(face_meta_["scalers"]["mel"]);
       styles_ = face_meta_.value("styles", std::vector<std::string>{});
       face_schedule_ = NoiseSchedule::Linear(face_config_.diffusion_steps, face_config_.beta_start, face_config_.beta_end);
+      if (face_meta_.contains("blinks")) {
+        DUET_ASSIGN_OR_RETURN(blinks_, features::BlinkModel::FromJson(face_meta_["blinks"]));
+      }
       for (const auto& p : face_->parameters()) info_.face_parameters += p.numel();
       info_.face_summary = absl::StrCat("face: ", face_config_.layers, " layers x ", face_config_.channels, " channels, ",
-                                        info_.face_parameters, " parameters, ", face_meta_.value("step", 0), " steps");
+                                        info_.face_parameters, " parameters, ", face_meta_.value("step", 0), " steps",
+                                        blinks_.empty() ? std::string()
+                                                        : absl::StrFormat(", blinks drawn from its data's (%.1f a minute)", blinks_.per_minute()));
     }
     return absl::OkStatus();
   }
@@ -299,6 +308,20 @@ class TorchGenerator final : public Generator {
     for (size_t i = 0; i < 2; ++i) {
       result.face[i] = FromTensor(face_scaler_.Invert(out[static_cast<int64_t>(i)]).clamp(0, 1));
     }
+    if (o.data_blinks && !blinks_.empty()) {
+      // The same onsets for both eyes of an actor, a stream of its own per actor and seed.
+      for (size_t i = 0; i < 2; ++i) {
+        std::mt19937_64 rng(o.seed * 2654435761ull + i + 1);
+        const std::vector<int64_t> onsets = features::DrawBlinkOnsets(blinks_, frames, rng);
+        for (const char* eye : {"EyeBlinkLeft", "EyeBlinkRight"}) {
+          const auto k = static_cast<size_t>(ArkitIndex(eye));
+          std::vector<float> w;
+          for (const auto& f : result.face[i]) w.push_back(f[k]);
+          w = features::WithBlinks(blinks_, w, onsets);
+          for (size_t t = 0; t < w.size(); ++t) result.face[i][t][k] = w[t];
+        }
+      }
+    }
     return absl::OkStatus();
   }
 
@@ -314,6 +337,7 @@ class TorchGenerator final : public Generator {
   std::vector<std::string> styles_;
   int text_dims_ = 8;
   NoiseSchedule body_schedule_, face_schedule_;
+  features::BlinkModel blinks_;  // from the face model's training data; empty: none kept
 };
 
 }  // namespace

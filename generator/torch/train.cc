@@ -233,7 +233,7 @@ absl::Status RefitModelMeta(const std::string& model, const std::vector<std::str
   const TrainingData fitted(std::move(examples), meta.value("text_dims", 8), 1);
   const nlohmann::json fresh = fitted.Meta();
   if (fresh["skeleton_bvh"] != meta["skeleton_bvh"]) return absl::InvalidArgumentError(absl::StrCat(model, ": the data's skeleton is not the model's"));
-  for (const char* key : {"skeletons", "standing_hips", "standing_step_p95_cm"}) {
+  for (const char* key : {"skeletons", "standing_hips", "standing_step_p95_cm", "blinks"}) {
     if (fresh.contains(key)) meta[key] = fresh[key];
   }
   meta["refit_from"] = data;

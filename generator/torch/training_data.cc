@@ -6,6 +6,8 @@
 #include <set>
 
 #include "absl/strings/str_cat.h"
+#include "duet/base/arkit.h"
+#include "generator/features/blinks.h"
 #include "generator/motion/bvh.h"
 
 namespace duet::gen {
@@ -133,6 +135,18 @@ nlohmann::json TrainingData::Meta() const {
     std::nth_element(steps.begin(), steps.begin() + static_cast<std::ptrdiff_t>(steps.size() * 95 / 100), steps.end());
     j["standing_step_p95_cm"] = steps[steps.size() * 95 / 100];
   }
+  // The eyes' blinks (features/blinks.h): what the generator draws blinks from.
+  std::vector<std::vector<float>> eyes;
+  for (const Example& e : examples_) {
+    for (const ActorTrack& a : e.actors) {
+      if (a.face.empty()) continue;
+      for (const char* eye : {"EyeBlinkLeft", "EyeBlinkRight"}) {
+        std::vector<float>& w = eyes.emplace_back();
+        for (const auto& f : a.face) w.push_back(f[static_cast<size_t>(ArkitIndex(eye))]);
+      }
+    }
+  }
+  if (const features::BlinkModel blinks = features::FitBlinks(eyes, 30); !blinks.empty()) j["blinks"] = blinks.ToJson();
   j["text_dims"] = text_dims_;
   j["examples"] = examples_.size();
   int64_t frames = 0;

@@ -13,6 +13,7 @@
 #include "absl/strings/str_join.h"
 #include "daemon/bundle/bwf.h"
 #include "generator/data/conversation.h"
+#include "generator/features/blinks.h"
 #include "generator/data/dataset.h"
 #include "generator/data/inspect.h"
 #include "generator/data/pose_vector.h"
@@ -446,6 +447,51 @@ TEST_F(GeneratorTrainingTest, ASeedReproducesAPreviewBitForBitAcrossWindows) {
   EXPECT_NEAR((*face25)[50][24], r1.face[1][60][24], 1e-5);  // JawOpen
   const std::string csv25 = ReadFileToString(out.File("p25/B_face.csv")).value();
   EXPECT_NE(csv25.find("\n01:00:02:00.000,61,"), std::string::npos);  // row 50: 2 s in, at 25 fps
+}
+
+// The face keeps its training data's blinks: the synthetic takes blink every 3 s (left eye), so
+// the face file carries that process and a preview blinks both eyes together, 90 frames apart;
+// without it (data_blinks off) only the eyelid channels change.
+TEST_F(GeneratorTrainingTest, TheFaceBlinksAsItsTrainingDataDid) {
+  ASSERT_TRUE(Train(Options("body", "blink_body.pt", 20)).ok());
+  ASSERT_TRUE(Train(Options("face", "blink_face.pt", 20)).ok());
+  const nlohmann::json meta = ReadCheckpointMeta(dir_->File("blink_face.pt")).value();
+  ASSERT_TRUE(meta.contains("blinks"));
+  const features::BlinkModel fitted = features::BlinkModel::FromJson(meta["blinks"]).value();
+  EXPECT_NEAR(fitted.per_minute(), 20, 0.5);
+  auto g = Generator::Load(dir_->File("blink_body.pt"), dir_->File("blink_face.pt"));
+  ASSERT_TRUE(g.ok()) << g.status();
+  EXPECT_NE((*g)->Info().face_summary.find("blinks drawn from its data's (20.0 a minute)"), std::string::npos)
+      << (*g)->Info().face_summary;
+  Example in = LoadExamples({dir_->File("data")}, {}).value()[0];
+  GenerateOptions o;
+  o.body_steps = 3;
+  o.face_steps = 3;
+  const GenerateResult with = (*g)->Generate(in, DefaultPlacement(), o).value();
+  o.data_blinks = false;
+  const GenerateResult without = (*g)->Generate(in, DefaultPlacement(), o).value();
+  const auto left = static_cast<size_t>(ArkitIndex("EyeBlinkLeft"));
+  const auto right = static_cast<size_t>(ArkitIndex("EyeBlinkRight"));
+  for (size_t a = 0; a < 2; ++a) {
+    auto eye = [&](const GenerateResult& r, size_t k) {
+      std::vector<float> w;
+      for (const auto& f : r.face[a]) w.push_back(f[k]);
+      return w;
+    };
+    const std::vector<int64_t> blinks = features::FindBlinks(eye(with, left));
+    EXPECT_EQ(blinks, features::FindBlinks(eye(with, right))) << "both eyes together";
+    // 240 frames at one blink every 90: two or three.
+    EXPECT_GE(blinks.size(), 2u) << a;
+    EXPECT_LE(blinks.size(), 3u) << a;
+    for (size_t i = 1; i < blinks.size(); ++i) EXPECT_NEAR(static_cast<double>(blinks[i] - blinks[i - 1]), 90, 1) << a;
+    for (size_t t = 0; t < with.face[a].size(); ++t) {
+      for (size_t k = 0; k < with.face[a][t].size(); ++k) {
+        if (k == left || k == right) continue;
+        ASSERT_EQ(with.face[a][t][k], without.face[a][t][k]) << a << " " << t << " " << k;
+      }
+    }
+  }
+  EXPECT_EQ(with.bvh, without.bvh);
 }
 
 // The two-person body listens to both voices: A's motion changes when B's audio changes and when
