@@ -455,7 +455,7 @@ absl::StatusOr<Evaluation> Evaluate(const EvalOptions& o) {
     if (sys.paths->empty()) continue;
     EvalOptions with = o;
     with.generate.action_constraints = sys.constraints;
-    with.generate.data_blinks = sys.data_blinks;
+    with.generate.data_blinks = sys.data_blinks && o.generate.data_blinks;  // --network-blinks: none drawn
     std::vector<std::map<std::string, double>> runs, plausible;
     for (const std::string& path : *sys.paths) {
       DUET_ASSIGN_OR_RETURN(std::unique_ptr<Generator> gen, Generator::Load(path, o.face));
