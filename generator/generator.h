@@ -177,6 +177,9 @@ struct EvalOptions {
 struct Evaluation {
   std::vector<MetricRow> heldout;
   std::vector<MetricRow> conversation;  // empty without one
+  // Held-out rows of each training seed on its own (systems with several seeds): "model,
+  // body_seed2.pt". The spread above says how far seeds disagree; these say which.
+  std::vector<MetricRow> per_seed;
 };
 absl::StatusOr<Evaluation> Evaluate(const EvalOptions& options);
 

@@ -308,6 +308,9 @@ int main(int argc, char** argv) {
       std::printf("\n%s.wav, STAND labels, no motion to compare with:\n\n%s", conversation.c_str(),
                   duet::gen::MetricTable(result->conversation).c_str());
     }
+    if (!result->per_seed.empty()) {
+      std::printf("\nheld-out takes, each training seed on its own:\n\n%s", duet::gen::MetricTable(result->per_seed).c_str());
+    }
     return 0;
   }
 

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <array>
+#include <filesystem>
 #include <optional>
 #include <cmath>
 #include <random>
@@ -461,6 +462,9 @@ absl::StatusOr<Evaluation> Evaluate(const EvalOptions& o) {
       DUET_ASSIGN_OR_RETURN(std::unique_ptr<Generator> gen, Generator::Load(path, o.face));
       DUET_ASSIGN_OR_RETURN(Run run, Generated(*gen, held, with));
       runs.push_back(Score(held, run, codec, joints));
+      if (sys.paths->size() > 1) {
+        out.per_seed.push_back(Aggregate(absl::StrCat(name, ", ", std::filesystem::path(path).filename().string()), {runs.back()}));
+      }
       if (conversation) {
         DUET_ASSIGN_OR_RETURN(Run talk, Generated(*gen, {*conversation}, with));
         plausible.push_back(Plausibility(*conversation, talk[0], codec.skeleton(), standing_height));
