@@ -553,6 +553,10 @@ TEST(MonitorCrowdTest, SixteenWatchersOneStalledNeverTouchCapture) {
     watchers.push_back(std::make_unique<Watcher>());
     Watcher* w = watchers.back().get();
     w->what = what;
+    // Sixteen channels connect at once; a connect that fails transiently (seen once in CI:
+    // UNAVAILABLE before the first byte) waits and retries, as a console would, instead of
+    // failing the watch. The end of the test cancels every context, so nothing waits forever.
+    w->ctx.set_wait_for_ready(true);
     w->thread = std::thread([w, s = stubs.back().get(), body] { body(w, s); });
   };
   for (int i = 0; i < 5; ++i) {
