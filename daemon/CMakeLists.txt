@@ -18,6 +18,13 @@ target_include_directories(duet_access PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(duet_access PUBLIC duet_base)
 duet_warnings(duet_access)
 
+# When a take may start and stop (core/take_times.h): the studio's rule, and duetctl's check of
+# what the operator typed.
+add_library(duet_take_times STATIC core/take_times.cc)
+target_include_directories(duet_take_times PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(duet_take_times PUBLIC duet_base)
+duet_warnings(duet_take_times)
+
 add_library(duet_core STATIC
   core/paths.cc
   core/capture.cc
@@ -41,6 +48,7 @@ add_library(duet_core STATIC
   core/studio.cc
   core/take.cc
   core/verify.cc)
+target_link_libraries(duet_core PUBLIC duet_take_times)
 target_link_libraries(duet_core PUBLIC duet_access duet_bundle duet_drivers duet_motion duet_foxglove_proto
                                        nlohmann_json::nlohmann_json PkgConfig::SOXR PkgConfig::TURBOJPEG spdlog::spdlog)
 duet_warnings(duet_core)
@@ -84,8 +92,8 @@ target_link_libraries(duetd PRIVATE duet_service duet_config duet_replay CLI11::
 target_compile_definitions(duetd PRIVATE DUET_DEFAULT_MODEL_DIR="${PROJECT_SOURCE_DIR}/generator/models/default")
 duet_warnings(duetd)
 
-add_executable(duetctl duetctl_main.cc duetctl_monitor.cc duetctl_channel.cc)
-target_link_libraries(duetctl PRIVATE duet_studio_proto duet_access CLI11::CLI11 nlohmann_json::nlohmann_json)
+add_executable(duetctl duetctl_main.cc duetctl_monitor.cc duetctl_channel.cc duetctl_interrupt.cc)
+target_link_libraries(duetctl PRIVATE duet_studio_proto duet_access duet_take_times CLI11::CLI11 nlohmann_json::nlohmann_json)
 duet_warnings(duetctl)
 
 # Tools.

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
+#include <numeric>
 #include <ctime>
 #include <limits>
 #include <set>
@@ -23,31 +25,62 @@ namespace {
 
 using nlohmann::json;
 
+// A stream rate as house.rate is written: 60, "60", 59.94, "59.94", 119.88, "60000/1001". A
+// decimal that is a whole rate times 1000/1001 (29.97, 59.94, 119.88, 23.976) is exactly that;
+// any other decimal must be exact in thousandths (12.5 is 25/2).
 absl::StatusOr<Rational> ParseRate(const json& v) {
   // Positive, and small enough that products of two rates stay in 64 bits.
   constexpr int64_t kMax = 10'000'000;
+  const auto bad = [&v] {
+    return absl::InvalidArgumentError(absl::StrCat("bad rate ", v.dump(), ": a positive rate such as 60, 59.94, \"29.97\" or \"60000/1001\""));
+  };
   auto checked = [&v](int64_t num, int64_t den) -> absl::StatusOr<Rational> {
     if (num <= 0 || den <= 0 || num > kMax || den > kMax) {
       return absl::InvalidArgumentError(
           absl::StrCat("bad rate ", v.dump(), ": numerator and denominator must be 1-", kMax));
     }
-    return Rational{num, den};
+    const int64_t g = std::gcd(num, den);
+    return Rational{num / g, den / g};
+  };
+  const auto decimal = [&](double x) -> absl::StatusOr<Rational> {
+    if (!std::isfinite(x) || x <= 0 || x > kMax) return bad();
+    if (x == std::floor(x)) return checked(static_cast<int64_t>(x), 1);
+    const double whole = x * 1001.0 / 1000.0;  // 59.94 -> 60.00
+    if (std::fabs(whole - std::round(whole)) < 0.005 * std::max(1.0, x / 100)) {
+      return checked(static_cast<int64_t>(std::round(whole)) * 1000, 1001);
+    }
+    const double milli = x * 1000;
+    if (std::fabs(milli - std::round(milli)) < 1e-6) return checked(static_cast<int64_t>(std::round(milli)), 1000);
+    return bad();
   };
   if (v.is_number_integer()) return checked(v.get<int64_t>(), 1);
-  if (v.is_string()) {
-    const std::string s = v.get<std::string>();
-    if (s == "59.94") return Rational{60000, 1001};
-    if (s == "29.97") return Rational{30000, 1001};
-    if (s == "23.976") return Rational{24000, 1001};
-    const size_t slash = s.find('/');
+  if (v.is_number_float()) return decimal(v.get<double>());
+  if (!v.is_string()) return bad();
+  const std::string s = v.get<std::string>();
+  if (const size_t slash = s.find('/'); slash != std::string::npos) {
     int64_t num = 0, den = 1;
-    if (slash == std::string::npos ? absl::SimpleAtoi(s, &num)
-                                   : absl::SimpleAtoi(s.substr(0, slash), &num) &&
-                                         absl::SimpleAtoi(s.substr(slash + 1), &den)) {
-      return checked(num, den);
-    }
+    if (absl::SimpleAtoi(s.substr(0, slash), &num) && absl::SimpleAtoi(s.substr(slash + 1), &den)) return checked(num, den);
+    return bad();
   }
-  return absl::InvalidArgumentError(absl::StrCat("bad rate ", v.dump(), ": a positive integer or \"num/den\""));
+  int64_t whole = 0;
+  if (absl::SimpleAtoi(s, &whole)) return checked(whole, 1);
+  double x = 0;
+  if (s.find_first_not_of("0123456789.") == std::string::npos && absl::SimpleAtod(s, &x)) return decimal(x);
+  return bad();
+}
+
+// `factor` times the house rate, in its 1000/1001 family: 2x 29.97df is 60000/1001.
+Rational HouseMultiple(const FrameRate& house, int64_t factor) {
+  const int64_t num = house.num() * factor, den = house.den();
+  const int64_t g = std::gcd(num, den);
+  return Rational{num / g, den / g};
+}
+
+// The stream rates a rig and the mocap take when the config names none: color (and the face it
+// carries) at twice the house rate, depth at the house rate, mocap at four times it.
+void DefaultRatesFromHouse(const FrameRate& house, sim::RigConfig* rig) {
+  rig->color_rate = HouseMultiple(house, 2);
+  rig->depth_rate = HouseMultiple(house, 1);
 }
 
 // Reads known keys from `obj` and refuses the others, so a typo is an error, not a default.
@@ -120,23 +153,24 @@ absl::StatusOr<std::string> BackendOf(const json& block, const std::string& wher
   return block.at("backend").get<std::string>();
 }
 
+// 17179869184, not 1.71799e+10; 0.5 as 0.5.
+std::string Number(double v) {
+  if (std::isfinite(v) && v == std::floor(v) && std::fabs(v) < 9e15) return absl::StrCat(static_cast<int64_t>(v));
+  return absl::StrFormat("%.10g", v);
+}
+
 absl::Status CheckRange(const std::string& key, double v, double lo, double hi) {
   if (!(v >= lo && v <= hi)) {
-    return absl::InvalidArgumentError(absl::StrCat(key, " must be ", lo, "-", hi, " (got ", v, ")"));
+    return absl::InvalidArgumentError(absl::StrCat(key, " must be ", Number(lo), "-", Number(hi), " (got ", Number(v), ")"));
   }
   return absl::OkStatus();
 }
 
-absl::Status CheckRatio(const std::string& what, const Rational& r, const FrameRate& house) {
-  // r / R = (r.num * R.den) / (r.den * R.num) must be an integer or the inverse of one.
+// r / R = (r.num * R.den) / (r.den * R.num) is an integer or the inverse of one.
+bool RatioOk(const Rational& r, const FrameRate& house) {
   const __int128 a = static_cast<__int128>(r.num) * house.den();
   const __int128 b = static_cast<__int128>(r.den) * house.num();
-  if (a <= 0 || (a % b != 0 && b % a != 0)) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        what, " rate ", r.ToString(), " is not an integer multiple or divisor of the house rate ",
-        house.ToString()));
-  }
-  return absl::OkStatus();
+  return a > 0 && (a % b == 0 || b % a == 0);
 }
 
 }  // namespace
@@ -169,6 +203,17 @@ void MakeCalm(StudioConfig* c) {
 absl::Status ValidateStudioConfig(const StudioConfig& c) {
   const FrameRate& house = c.world.house.rate;
   if (c.rigs.empty()) return absl::InvalidArgumentError("no actors configured");
+  // Every stream whose rate does not divide into house frames, named at once.
+  std::vector<std::string> mismatched;
+  for (const sim::RigConfig& r : c.rigs) {
+    if (!RatioOk(r.color_rate, house)) mismatched.push_back(absl::StrCat(r.actor, " color ", r.color_rate.ToString()));
+    if (!RatioOk(r.depth_rate, house)) mismatched.push_back(absl::StrCat(r.actor, " depth ", r.depth_rate.ToString()));
+  }
+  if (!RatioOk(c.mocap.rate, house)) mismatched.push_back(absl::StrCat("mocap ", c.mocap.rate.ToString()));
+  if (!mismatched.empty()) {
+    return absl::InvalidArgumentError(absl::StrCat("stream rates must be a whole multiple or divisor of the house rate ",
+                                                   house.ToString(), ": ", absl::StrJoin(mismatched, ", ")));
+  }
   std::set<std::string> names;
   for (size_t i = 0; i < c.rigs.size(); ++i) {
     const sim::RigConfig& r = c.rigs[i];
@@ -177,8 +222,7 @@ absl::Status ValidateStudioConfig(const StudioConfig& c) {
       return absl::InvalidArgumentError(absl::StrCat("bad actor name '", r.actor, "'"));
     }
     if (!names.insert(r.actor).second) return absl::InvalidArgumentError(absl::StrCat("actor ", r.actor, " twice"));
-    DUET_RETURN_IF_ERROR(CheckRatio(r.actor + " color", r.color_rate, house));
-    DUET_RETURN_IF_ERROR(CheckRatio(r.actor + " depth", r.depth_rate, house));
+
     // Audio is exempt: 48 kHz on a 29.97 house clock is 1601.6 samples a frame, and the audio
     // fit aligns it to the sample anyway.
     if (r.audio_rate < 8000 || r.audio_rate > 192000) {
@@ -208,10 +252,10 @@ absl::Status ValidateStudioConfig(const StudioConfig& c) {
   }
   DUET_RETURN_IF_ERROR(CheckRange("mocap.latency_ms", c.mocap.latency_ms, 0, 50));
   DUET_RETURN_IF_ERROR(CheckRange("mocap.packet_jitter_ms", c.mocap.packet_jitter_ms, 0, 50));
-  DUET_RETURN_IF_ERROR(CheckRatio("mocap", c.mocap.rate, house));
   if (c.options.preroll_s < 1 || c.options.preroll_s > 60) return absl::InvalidArgumentError("preroll_s must be 1-60");
   DUET_RETURN_IF_ERROR(CheckRange("device_timeout_s", c.options.device_timeout_s, 0.1, 60));
   DUET_RETURN_IF_ERROR(CheckRange("default_lead_ms", c.options.default_lead_ms, 1, 60'000));
+  DUET_RETURN_IF_ERROR(CheckRange("max_take_s", c.options.max_take_s, 1, kMaxMaxTakeS));
   DUET_RETURN_IF_ERROR(CheckRange("reserve_bytes", static_cast<double>(c.options.reserve_bytes), 0, 16.0 * (1LL << 30)));
   DUET_RETURN_IF_ERROR(CheckRange("fault_write_budget_bytes", static_cast<double>(c.options.write_budget_bytes), -1, 1e15));
   DUET_RETURN_IF_ERROR(CheckRange("sim.clap_period_frames", c.world.clap_period_frames, 1, 1e6));
@@ -254,6 +298,7 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
   top.Get("device_timeout_s", &c.options.device_timeout_s);
   top.Get("fit_window_s", &c.options.fit_window_s);
   top.Get("default_lead_ms", &c.options.default_lead_ms);
+  top.Get("max_take_s", &c.options.max_take_s);
   top.Get("reserve_bytes", &c.options.reserve_bytes);
   top.Get("fault_write_budget_bytes", &c.options.write_budget_bytes);
   double fault_write_mb_s = 0;
@@ -324,6 +369,9 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
     if (!parsed.ok()) return absl::InvalidArgumentError(absl::StrCat("house.rate: ", parsed.status().message()));
     c.world.house.rate = *parsed;
   }
+  // Stream rates the config leaves out follow the house rate (the mocap block may set its own).
+  for (sim::RigConfig& rig : c.rigs) DefaultRatesFromHouse(c.world.house.rate, &rig);
+  c.mocap.rate = HouseMultiple(c.world.house.rate, 4);
   if (const json* s = top.Child("sim")) {
     Reader r(*s, "sim");
     int64_t seed = c.world.seed;
@@ -352,6 +400,7 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
     c.rigs.clear();
     for (size_t i = 0; i < a->size(); ++i) {
       sim::RigConfig rig = DefaultRigConfig(i, calm);
+      DefaultRatesFromHouse(c.world.house.rate, &rig);
       Reader r((*a)[i], absl::StrCat("actors[", i, "]"));
       r.Get("name", &rig.actor);
       r.Get("color_width", &rig.color_width);

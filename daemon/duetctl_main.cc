@@ -20,7 +20,10 @@
 #include "duet/v1/generator.grpc.pb.h"
 #include "duetctl_channel.h"
 #include "duetctl_monitor.h"
+#include "duetctl_interrupt.h"
+#include "duetctl_json.h"
 #include "daemon/core/access.h"
+#include "daemon/core/take_times.h"
 #include "duet/v1/monitor.grpc.pb.h"
 #include "duet/v1/studio.grpc.pb.h"
 #include "nlohmann/json.hpp"
@@ -56,14 +59,11 @@ std::unique_ptr<grpc::ClientContext> Call(int timeout_s = 10) {
   return ctx;
 }
 
-void PrintJson(const google::protobuf::Message& m) {
-  std::string out;
-  google::protobuf::util::JsonPrintOptions opts;
-  opts.add_whitespace = true;
-  opts.preserve_proto_field_names = true;
-  opts.always_print_primitive_fields = true;
-  (void)google::protobuf::util::MessageToJsonString(m, &out, opts);
-  std::cout << out;
+// Every --json output is protobuf's JSON mapping of the answer (docs/api.md: field names as in
+// the .proto, enums by name, 64-bit integers as strings, defaults printed); a stream prints one
+// object a line.
+void PrintJson(const google::protobuf::Message& m, bool one_line = false) {
+  std::cout << duet::ctl::ToJson(m, one_line) << "\n";
 }
 
 std::string StateName(v1::TakeState s) {
@@ -148,16 +148,25 @@ int Status(Context& c) {
   return 0;
 }
 
-// Prints events as they come; stops after `max` events (0: until interrupted).
+// A stream that ended without the user asking: exit 3, saying why.
+int StreamEnded(const grpc::Status& s, const Context& c, const char* what) {
+  std::fprintf(stderr, "duetctl: %s ended: duetd at %s went away%s%s\n", what, c.server.c_str(),
+               s.error_message().empty() ? "" : ": ", s.error_message().c_str());
+  return 3;
+}
+
+// Prints events as they come; stops after `max` events (0: until interrupted). Exit 0 on Ctrl-C
+// or after `max`, 3 when duetd ends the stream, 1 when it refuses it.
 int Events(Context& c, int max) {
   grpc::ClientContext ctx;
+  duet::ctl::OnInterrupt([&ctx] { ctx.TryCancel(); });
   auto reader = c.stub->WatchEvents(&ctx, {});
   v1::Event e;
   int n = 0;
+  bool enough = false;
   while (reader->Read(&e)) {
     if (c.json) {
-      PrintJson(e);
-      std::cout << "\n";
+      PrintJson(e, /*one_line=*/true);
     } else if (e.has_take_changed()) {
       std::cout << "take    ";
       PrintTake(e.take_changed());
@@ -168,20 +177,26 @@ int Events(Context& c, int max) {
       std::cout << "timecode  " << e.timecode().at().label() << "  " << e.timecode().type() << "  "
                 << e.timecode().detail() << "\n";
     } else if (e.has_device_fault()) {
+      const v1::DeviceHealth h = e.device_fault().health();
       std::cout << "device  " << e.device_fault().device_id() << "  "
-                << (e.device_fault().health() == v1::DEVICE_HEALTH_LOST ? "LOST  " : "ok  ")
+                << (h == v1::DEVICE_HEALTH_LOST ? "LOST  " : h == v1::DEVICE_HEALTH_DEGRADED ? "DEGRADED  " : "ok  ")
                 << e.device_fault().detail() << "\n";
     }
-    if (e.dropped_before() > 0) std::cout << "        (" << e.dropped_before() << " events dropped)\n";
+    if (!c.json && e.dropped_before() > 0) std::cout << "        (" << e.dropped_before() << " events dropped)\n";
     std::cout.flush();
     if (max > 0 && ++n >= max) {
+      enough = true;
       ctx.TryCancel();
       break;
     }
   }
   grpc::Status s = reader->Finish();
-  if (!s.ok() && s.error_code() != grpc::StatusCode::CANCELLED) return Fail(s, c);
-  return 0;
+  duet::ctl::OnInterrupt(nullptr);
+  if (enough || duet::ctl::Interrupted()) return 0;
+  if (!s.ok() && s.error_code() != grpc::StatusCode::UNAVAILABLE && s.error_code() != grpc::StatusCode::CANCELLED) {
+    return Fail(s, c);
+  }
+  return StreamEnded(s, c, "events");
 }
 
 int Devices(Context& c) {
@@ -278,8 +293,34 @@ int Preview(Context& c, const std::string& id, bool regenerate, uint64_t seed, b
     v1::PreviewJob j;
     auto ctx = Call();
     if (auto s = c.generator->CancelJob(ctx.get(), req, &j); !s.ok()) return Fail(s, c);
-    std::cout << id << "  preview " << j.stage() << "\n";
-    return 0;
+    const auto terminal = [](const v1::PreviewJob& x) {
+      return x.state() == v1::JOB_STATE_DONE || x.state() == v1::JOB_STATE_FAILED || x.state() == v1::JOB_STATE_CANCELLED;
+    };
+    const bool was_terminal = terminal(j);
+    if (!was_terminal) {
+      // A running job stops at the sampler's next step: wait for it to say so.
+      v1::WatchJobRequest w;
+      w.set_take_id(id);
+      auto wctx = Call(60);
+      auto reader = c.generator->WatchJob(wctx.get(), w);
+      v1::PreviewJob u;
+      while (reader->Read(&u)) {
+        j = u;
+        if (terminal(j)) break;
+      }
+      wctx->TryCancel();
+      (void)reader->Finish();
+    }
+    if (c.json) {
+      PrintJson(j);
+    } else if (j.state() == v1::JOB_STATE_CANCELLED && !was_terminal) {
+      std::cout << id << "  preview cancelled\n";
+    } else if (j.state() == v1::JOB_STATE_CANCELLED) {
+      std::cout << id << "  preview was already cancelled\n";
+    } else {
+      std::cout << id << "  preview not cancelled: it is " << j.stage() << "\n";
+    }
+    return j.state() == v1::JOB_STATE_CANCELLED ? 0 : 1;
   }
   if (!regenerate) {
     v1::GetPreviewRequest req;
@@ -402,14 +443,39 @@ int NewToken(const std::string& role_name, const std::string& file, const std::s
     std::fprintf(stderr, "duetctl: %s\n", std::string(s.message()).c_str());
     return 1;
   }
-  std::printf("added a %s token to %s (only its hash is kept there; keep the token itself secret):\n%s\n",
-              role_name.c_str(), file.c_str(), t->token.c_str());
+  const bool vowel = !role_name.empty() && std::string("aeiou").find(role_name[0]) != std::string::npos;
+  std::printf("added %s %s token to %s (only its hash is kept there; keep the token itself secret):\n%s\n",
+              vowel ? "an" : "a", role_name.c_str(), file.c_str(), t->token.c_str());
   return 0;
+}
+
+// "unknown command 'bogus' (commands: ...)" for a first word that is no command; "" otherwise.
+std::string UnknownCommand(CLI::App& app, int argc, char** argv) {
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--") return "";
+    if (a.starts_with("-")) {
+      if (a.find('=') != std::string::npos) continue;
+      const CLI::Option* o = app.get_option_no_throw(a);
+      if (o != nullptr && o->get_type_size() > 0) ++i;  // its value
+      continue;
+    }
+    std::vector<std::string> names;
+    for (const CLI::App* sub : app.get_subcommands([](CLI::App*) { return true; })) {
+      if (sub->get_name() == a) return "";
+      names.push_back(sub->get_name());
+    }
+    std::string list;
+    for (const std::string& n : names) list += (list.empty() ? "" : ", ") + n;
+    return "unknown command '" + a + "' (commands: " + list + ")";
+  }
+  return "";
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
+  duet::ctl::InstallInterruptWatcher();  // before gRPC starts its threads
   Context c;
   CLI::App app{"duetctl - console for duetd"};
   app.add_option("--server", c.server, "duetd address")->capture_default_str();
@@ -439,7 +505,7 @@ int main(int argc, char** argv) {
   duet::ctl::MonitorArgs monitor_args;
   auto* monitor = app.add_subcommand("monitor", "live view: meters, timecode, take, devices (Ctrl-C ends it)");
   monitor->add_option("--actor", monitor_args.actor, "only this actor's microphones");
-  monitor->add_option("--refreshes", monitor_args.refreshes, "stop after this many screens (for scripts)");
+  monitor->add_option("--refreshes", monitor_args.refreshes, "stop after this many screens (for scripts)")->check(CLI::PositiveNumber);
   std::string listen_actor, listen_mic;
   auto* listen = app.add_subcommand("listen", "an actor's live microphone as 16 kHz s16le PCM on stdout (| aplay -f S16_LE -r 16000)");
   listen->add_option("--actor", listen_actor, "actor")->required();
@@ -455,7 +521,7 @@ int main(int argc, char** argv) {
   auto* ready = app.add_subcommand("ready", "whether every device can record now (exit 1 when one cannot)");
   int max_events = 0;
   auto* events = app.add_subcommand("events", "take state changes and device faults as they happen");
-  events->add_option("--max", max_events, "exit after this many events");
+  events->add_option("--max", max_events, "exit after this many events")->check(CLI::PositiveNumber);
   auto* takes = app.add_subcommand("takes", "every take under the root");
   auto* take = app.add_subcommand("take", "arm, start, stop, abort, show, verify a take");
   take->require_subcommand(1);
@@ -489,11 +555,12 @@ int main(int argc, char** argv) {
   start->add_flag("--no-wait", start_no_wait, "reply at once, before each device's first frame is known");
   start->add_option("--request-id", request_id, "a repeat with the same id answers what the first did");
 
-  double after = 0;
+  std::string after;
   bool no_wait = false;
   auto* stop = take->add_subcommand("stop", "stop the recording take and wait until it is finalized");
   auto* stop_at = stop->add_option("--at", at, "exclusive stop timecode hh:mm:ss:ff");
-  stop->add_option("--after", after, "seconds after the take's start frame")->excludes(stop_at);
+  stop->add_option("--after", after, "seconds (5, 2.5s) or house frames (150f) after the take's start frame")
+      ->excludes(stop_at);
   stop->add_flag("--no-wait", no_wait, "return once the stop is scheduled");
   stop->add_option("--request-id", request_id, "a repeat with the same id answers what the first did");
 
@@ -514,6 +581,10 @@ int main(int argc, char** argv) {
   preview->add_option("--seed", preview_seed, "sampling seed (default: the daemon's)");
   preview->add_flag("--cancel", cancel_preview, "cancel the take's queued or running preview job");
 
+  if (std::string unknown = UnknownCommand(app, argc, argv); !unknown.empty()) {
+    std::fprintf(stderr, "duetctl: %s\n", unknown.c_str());
+    return 2;
+  }
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -531,6 +602,7 @@ int main(int argc, char** argv) {
   c.generator = v1::Generator::NewStub(c.channel);
   if (preview->parsed()) return Preview(c, id, regenerate, preview_seed, cancel_preview);
 
+  monitor_args.json = c.json;
   if (monitor->parsed()) return duet::ctl::RunMonitor(c.channel, monitor_args);
   if (listen->parsed()) {
     std::signal(SIGPIPE, SIG_IGN);  // a reader that goes away is an ending, not a crash
@@ -539,17 +611,25 @@ int main(int argc, char** argv) {
     v1::WatchAudioRequest req;
     req.set_actor(listen_actor);
     req.set_mic(listen_mic);
+    duet::ctl::OnInterrupt([&ctx] { ctx.TryCancel(); });
     auto reader = stub->WatchAudio(&ctx, req);
     v1::AudioChunk chunk;
+    bool reader_gone = false;
     while (reader->Read(&chunk)) {
       if (std::fwrite(chunk.pcm_s16le().data(), 1, chunk.pcm_s16le().size(), stdout) != chunk.pcm_s16le().size() ||
           std::fflush(stdout) != 0) {
-        ctx.TryCancel();  // the reader went away (aplay ended)
+        reader_gone = true;  // the reader went away (aplay ended)
+        ctx.TryCancel();
         break;
       }
     }
     const grpc::Status s = reader->Finish();
-    return s.ok() || s.error_code() == grpc::StatusCode::CANCELLED ? 0 : Fail(s, c);
+    duet::ctl::OnInterrupt(nullptr);
+    if (reader_gone || duet::ctl::Interrupted()) return 0;
+    if (!s.ok() && s.error_code() != grpc::StatusCode::UNAVAILABLE && s.error_code() != grpc::StatusCode::CANCELLED) {
+      return Fail(s, c);
+    }
+    return StreamEnded(s, c, "listen");
   }
   if (snapshot->parsed()) return Snapshot(c, snapshot_actor, snapshot_out, snapshot_depth, snapshot_timeout);
   if (status->parsed()) return Status(c);
@@ -573,8 +653,12 @@ int main(int argc, char** argv) {
     v1::ListTakesResponse r;
     auto ctx = Call();
     if (auto s = c.stub->ListTakes(ctx.get(), {}, &r); !s.ok()) return Fail(s, c);
-    if (c.json) PrintJson(r);
-    else for (const auto& t : r.takes()) PrintTake(t);
+    if (c.json) {
+      PrintJson(r);
+    } else {
+      for (const auto& t : r.takes()) PrintTake(t);
+    }
+    for (const auto& p : r.problems()) std::fprintf(stderr, "duetctl: not listed: %s: %s\n", p.path().c_str(), p.problem().c_str());
     return 0;
   }
   if (arm->parsed()) {
@@ -625,9 +709,20 @@ int main(int argc, char** argv) {
   }
   if (stop->parsed()) {
     v1::StopTakeRequest req;
-    if (!at.empty()) req.mutable_at()->set_label(at);
-    else if (after > 0) req.set_after_seconds(after);
-    else req.set_now(true);
+    if (!at.empty()) {
+      req.mutable_at()->set_label(at);
+    } else if (!after.empty()) {
+      // The studio applies the same rule; refused here first so a typo never reaches a take.
+      auto a = duet::ParseStopAfter(after);
+      if (!a.ok()) {
+        std::fprintf(stderr, "duetctl: %s\n", std::string(a.status().message()).c_str());
+        return 2;
+      }
+      if (a->seconds) req.set_after_seconds(*a->seconds);
+      if (a->frames) req.set_after_frames(*a->frames);
+    } else {
+      req.set_now(true);
+    }
     req.set_request_id(request_id);
     v1::Take t;
     auto ctx = Call();
@@ -684,9 +779,12 @@ int main(int argc, char** argv) {
     if (c.json) {
       PrintJson(r);
     } else {
+      if (!r.state().empty()) std::cout << "  take " << r.state() << "\n";
       for (const auto& line : r.checked()) std::cout << "  ok  " << line << "\n";
       for (const auto& p : r.problems()) std::cout << "  BAD " << p << "\n";
-      std::cout << (r.ok() ? "verified: every file matches take.json\n" : "verification FAILED\n");
+      std::cout << (!r.ok() ? "verification FAILED\n"
+                    : r.state() == "complete" || r.state() == "recovered" ? "verified: every file matches take.json\n"
+                                                                          : "verified: every file it kept matches take.json\n");
     }
     return r.ok() ? 0 : 1;
   }

@@ -17,6 +17,9 @@
 #include <tuple>
 #include <vector>
 
+#include "duetctl_interrupt.h"
+#include "duetctl_json.h"
+
 namespace duet::ctl {
 namespace {
 
@@ -101,15 +104,20 @@ struct State {
   double drift_ppm = 0;
   unsigned long long missed = 0;  // meter messages this console missed (its queue overflowed)
   std::string meters_error;
+  bool meters_refused = false;  // duetd refused the watch (INVALID_ARGUMENT, PERMISSION_DENIED)
+  bool meters_ended = false;    // the stream ended without this console cancelling it
+  std::map<std::string, v1::Meters> last_meters;  // per actor, for --json
 };
 
 void ReadMeters(v1::Monitor::Stub* stub, grpc::ClientContext* ctx, State* st, const std::string& actor) {
-  auto reader = stub->WatchMeters(ctx, {});
+  v1::WatchMetersRequest req;
+  req.set_actor(actor);
+  auto reader = stub->WatchMeters(ctx, req);
   v1::Meters m;
   while (reader->Read(&m)) {
-    if (!actor.empty() && m.actor() != actor) continue;
     const auto now = Clock::now();
     std::lock_guard<std::mutex> lock(st->mu);
+    st->last_meters[m.actor()] = m;
     st->missed += m.dropped_before();
     for (const v1::MicMeter& mic : m.mics()) {
       const auto key = std::make_pair(m.actor(), mic.mic());
@@ -132,6 +140,22 @@ void ReadMeters(v1::Monitor::Stub* stub, grpc::ClientContext* ctx, State* st, co
   const grpc::Status s = reader->Finish();
   std::lock_guard<std::mutex> lock(st->mu);
   if (!s.ok() && s.error_code() != grpc::StatusCode::CANCELLED) st->meters_error = s.error_message();
+  st->meters_refused = s.error_code() == grpc::StatusCode::INVALID_ARGUMENT ||
+                       s.error_code() == grpc::StatusCode::PERMISSION_DENIED ||
+                       s.error_code() == grpc::StatusCode::UNAUTHENTICATED;
+  st->meters_ended = s.error_code() != grpc::StatusCode::CANCELLED;
+}
+
+// One line of --json: {"status": StudioStatus, "meters": [Meters per actor]} in protobuf's JSON.
+std::string JsonFrame(State* st, const v1::StudioStatus& status) {
+  std::string out = "{\"status\": " + ToJson(status, true) + ", \"meters\": [";
+  std::lock_guard<std::mutex> lock(st->mu);
+  bool first = true;
+  for (const auto& [actor, m] : st->last_meters) {
+    out += (first ? "" : ", ") + ToJson(m, true);
+    first = false;
+  }
+  return out + "]}";
 }
 
 void ReadTimecode(v1::Monitor::Stub* stub, grpc::ClientContext* ctx, State* st) {
@@ -227,18 +251,47 @@ int RunMonitor(const std::shared_ptr<grpc::Channel>& channel, const MonitorArgs&
   }
   State state;
   grpc::ClientContext meters_ctx, tc_ctx;
+  OnInterrupt([] {});  // the loop below sees Interrupted() and ends the screen cleanly
   std::thread meters([&] { ReadMeters(monitor.get(), &meters_ctx, &state, args.actor); });
   std::thread timecode([&] { ReadTimecode(monitor.get(), &tc_ctx, &state); });
-  const Screen screen = DetectScreen();
+  const Screen screen = args.json ? Screen{} : DetectScreen();
   if (screen.tty) std::fputs("\033[?25l\033[2J", stdout);  // hide the cursor, clear once
+  int code = 0;
   for (int n = 0; args.refreshes == 0 || n < args.refreshes; ++n) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(n == 0 ? 400 : 200));
+    // Short sleeps, so that Ctrl-C ends the view within 50 ms.
+    for (int slept = 0; slept < (n == 0 ? 400 : 200) && !Interrupted(); slept += 50) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    if (Interrupted()) break;
+    {
+      std::lock_guard<std::mutex> lock(state.mu);
+      if (state.meters_refused) {
+        std::fprintf(stderr, "duetctl: %s\n", state.meters_error.c_str());
+        code = 1;
+        break;
+      }
+    }
     v1::StudioStatus status;
     grpc::ClientContext ctx;
     ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(2));
     if (auto s = studio->GetStatus(&ctx, {}, &status); !s.ok()) {
-      std::fprintf(stderr, "\nduetctl: duetd went away: %s\n", s.error_message().c_str());
+      std::fprintf(stderr, "%sduetctl: duetd went away: %s\n", screen.tty ? "\n" : "", s.error_message().c_str());
+      code = 3;
       break;
+    }
+    {
+      std::lock_guard<std::mutex> lock(state.mu);
+      if (state.meters_ended) {
+        std::fprintf(stderr, "%sduetctl: duetd went away: the meters stream ended%s%s\n", screen.tty ? "\n" : "",
+                     state.meters_error.empty() ? "" : ": ", state.meters_error.c_str());
+        code = 3;
+        break;
+      }
+    }
+    if (args.json) {
+      std::fputs((JsonFrame(&state, status) + "\n").c_str(), stdout);
+      std::fflush(stdout);
+      continue;
     }
     std::vector<std::string> lines = Draw(&state, status, screen);
     if (static_cast<int>(lines.size()) > screen.height) lines.resize(static_cast<size_t>(screen.height));
@@ -257,7 +310,8 @@ int RunMonitor(const std::shared_ptr<grpc::Channel>& channel, const MonitorArgs&
   tc_ctx.TryCancel();
   meters.join();
   timecode.join();
-  return 0;
+  OnInterrupt(nullptr);
+  return code;
 }
 
 }  // namespace duet::ctl

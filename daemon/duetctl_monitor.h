@@ -14,9 +14,11 @@ namespace duet::ctl {
 struct MonitorArgs {
   std::string actor;  // "" for every actor
   int refreshes = 0;  // stop after this many screens (0: until interrupted)
+  bool json = false;  // one JSON object a refresh (status and the latest meters), no screen
 };
 
-// Returns the process exit code (0; 3 when duetd cannot be reached).
+// Returns the process exit code: 0 after `refreshes` or on Ctrl-C, 1 when duetd refuses (an
+// unknown actor), 3 when duetd cannot be reached or goes away.
 int RunMonitor(const std::shared_ptr<grpc::Channel>& channel, const MonitorArgs& args);
 
 }  // namespace duet::ctl

@@ -6,7 +6,9 @@
 #include <malloc.h>
 #include <signal.h>
 
+#include <cctype>
 #include <cstdio>
+#include <optional>
 #include <iostream>
 
 #include "CLI/CLI.hpp"
@@ -21,6 +23,7 @@
 #include "generator/loader.h"
 #include "duet/base/file.h"
 #include "spdlog/spdlog.h"
+#include "duet/base/log_to_stderr.h"
 
 namespace {
 
@@ -90,9 +93,24 @@ int Replay(const std::string& dir, const std::string& root, const std::string& c
   return all_complete ? 0 : 1;
 }
 
+// "warn", "WARN", "Warning", ...; nullopt for anything else (spdlog's own parser turns unknown
+// names into "off", which logged nothing at all).
+std::optional<spdlog::level::level_enum> ParseLogLevel(std::string name) {
+  for (char& c : name) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (name == "warning") name = "warn";
+  if (name == "critical" || name == "err") name = name == "err" ? "error" : "critical";
+  for (auto l : {spdlog::level::trace, spdlog::level::debug, spdlog::level::info, spdlog::level::warn,
+                 spdlog::level::err, spdlog::level::critical, spdlog::level::off}) {
+    const auto sv = spdlog::level::to_string_view(l);
+    if (std::string(sv.data(), sv.size()) == name || (l == spdlog::level::err && name == "error")) return l;
+  }
+  return std::nullopt;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
+  duet::LogToStderr();
   CLI::App app{"duetd - two-person performance-capture studio daemon"};
   std::string config_path, listen, root, log_level = "info";
   app.add_option("--config", config_path, "JSON config (default: the built-in simulated studio)");
@@ -101,7 +119,7 @@ int main(int argc, char** argv) {
   std::string foxglove;
   app.add_option("--foxglove", foxglove,
                  "serve the live studio to Foxglove (WebSocket protocol v1, read-only) on host:port; off by default");
-  app.add_option("--log-level", log_level, "trace, debug, info, warn, error");
+  app.add_option("--log-level", log_level, "trace, debug, info, warn, error or off (any case)")->capture_default_str();
   bool insecure = false;
   app.add_flag("--insecure", insecure,
                "allow plain-text gRPC (and Foxglove) on an address other than loopback: tokens then cross the network in the clear");
@@ -129,7 +147,13 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : 2;
   }
-  spdlog::set_level(spdlog::level::from_str(log_level));
+  auto level = ParseLogLevel(log_level);
+  if (!level) {
+    std::fprintf(stderr, "duetd: --log-level '%s': want trace, debug, info, warn, error or off\n", log_level.c_str());
+    return 2;
+  }
+  spdlog::set_level(*level);
+  duet::RouteGrpcLogToSpdlog();
   if (probe && config_path.empty()) return PrintProbe(probe_json, nullptr);
   if (!replay_dir.empty()) return Replay(replay_dir, root, config_path, replay_log, faults, fault_seed);
 
@@ -182,6 +206,13 @@ int main(int argc, char** argv) {
   }
   if (absl::Status s = duet::CheckTlsFiles(security); !s.ok()) {
     std::fprintf(stderr, "duetd: %s\n", std::string(s.message()).c_str());
+    return 1;
+  }
+  // A port in use is said in one line before the devices open and the models load.
+  absl::Status can = duet::CheckCanListen("gRPC", config.listen);
+  if (can.ok() && !foxglove.empty()) can = duet::CheckCanListen("Foxglove", foxglove);
+  if (!can.ok()) {
+    std::fprintf(stderr, "duetd: %s\n", std::string(can.message()).c_str());
     return 1;
   }
 

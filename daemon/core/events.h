@@ -27,6 +27,9 @@ struct StudioEvent {
   std::string actor;           // kLiveMic
   std::string mic;             // kLiveMic: the live mic from house_frame on
   bool lost = false;
+  // kDeviceFault: the device's health from this event on (lost agrees with it).
+  enum class Health { kOk = 1, kDegraded = 2, kLost = 3 };
+  Health health = Health::kOk;
 };
 
 // Thread-safe.

@@ -1240,7 +1240,9 @@ void TakeRecorder::Run() {
   if (aborted) {
     for (auto& slot : slots_) (void)slot->writer->Close();
     ::unlink(reserve_path_.c_str());
-    (void)WriteManifest(params_.info.path, Snapshot(TakeState::kAborted));
+    TakeManifest m = Snapshot(TakeState::kAborted);
+    ListWhatIsOnDisk(&m);  // what an aborted take kept can be verified
+    (void)WriteManifest(params_.info.path, m);
     SetState(TakeState::kAborted);
     return;
   }
@@ -1265,6 +1267,18 @@ void TakeRecorder::FinishDeviceLog() {
   device_logs_ = std::move(logs);
 }
 
+void TakeRecorder::ListWhatIsOnDisk(TakeManifest* m) const {
+  for (StreamRecord& r : m->streams) {
+    const std::string path = params_.info.path + "/" + r.file;
+    if (r.kind == "audio") {
+      if (auto w = ReadWavSummary(path); w.ok()) r.count = w->frames;
+    } else if (auto map = MappedFile::Open(path); map.ok()) {
+      if (auto scan = mcap::Scan(map->view()); scan.ok()) r.count = static_cast<int64_t>(scan->messages.size());
+    }
+    if (auto sha = Sha256File(path); sha.ok()) r.sha256 = *sha;
+  }
+}
+
 void TakeRecorder::Fail(const absl::Status& status) {
   spdlog::error("take {} failed: {}", params_.info.id, std::string(status.message()));
   ::unlink(reserve_path_.c_str());  // room to close the files and write the manifest
@@ -1275,16 +1289,7 @@ void TakeRecorder::Fail(const absl::Status& status) {
     info_.failure = std::string(status.message());
   }
   TakeManifest m = Snapshot(TakeState::kFailed);
-  for (StreamRecord& r : m.streams) {
-    // What is on disk after salvage is what the manifest lists.
-    const std::string path = params_.info.path + "/" + r.file;
-    if (r.kind == "audio") {
-      if (auto w = ReadWavSummary(path); w.ok()) r.count = w->frames;
-    } else if (auto map = MappedFile::Open(path); map.ok()) {
-      if (auto scan = mcap::Scan(map->view()); scan.ok()) r.count = static_cast<int64_t>(scan->messages.size());
-    }
-    if (auto sha = Sha256File(path); sha.ok()) r.sha256 = *sha;
-  }
+  ListWhatIsOnDisk(&m);
   if (absl::Status s = WriteManifest(params_.info.path, m); !s.ok()) {
     spdlog::error("take {}: manifest not written: {}", params_.info.id, std::string(s.message()));
   }

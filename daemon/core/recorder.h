@@ -110,6 +110,9 @@ class TakeRecorder {
   // Without `wait`, nullopt when a writer is busy (holds its slot) rather than waiting for it.
   std::optional<TakeManifest> SnapshotIf(TakeState state, bool wait) const;
   std::optional<std::vector<DeviceStartRecord>> DeviceStartsIf(bool wait) const;
+  // The streams' counts and checksums as the files on disk now hold them (after a salvage or an
+  // abort closed them).
+  void ListWhatIsOnDisk(TakeManifest* m) const;
   void Fail(const absl::Status& status);
   // Ends the device log (when there is one) and keeps what it wrote for take.json.
   void FinishDeviceLog();

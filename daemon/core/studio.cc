@@ -6,6 +6,7 @@
 #include <ctime>
 #include <filesystem>
 #include <regex>
+#include <tuple>
 
 #include "absl/strings/str_cat.h"
 #include "daemon/core/health.h"
@@ -89,6 +90,7 @@ void Studio::AddDevice(std::unique_ptr<Device> device) {
           e.device_id = dev;
           e.detail = absl::StrCat(stream, ": ", detail);
           e.lost = lost;
+          e.health = lost ? StudioEvent::Health::kLost : StudioEvent::Health::kOk;
           events_.Publish(e);
         }));
   }
@@ -197,7 +199,12 @@ void Studio::Shutdown() {
 }
 
 void Studio::Watchdog() {
-  std::map<std::string, bool> reported;
+  struct HealthSeen {
+    std::optional<StudioEvent::Health> reported;  // nothing before the device's first data
+    StudioEvent::Health pending = StudioEvent::Health::kOk;
+    MonoNs since = 0;
+  };
+  std::map<std::string, HealthSeen> health;
   uint64_t timecode_cursor = 0;
   std::unique_lock<std::mutex> lock(watchdog_mu_);
   while (!stopping_) {
@@ -210,6 +217,10 @@ void Studio::Watchdog() {
                                                       recorder_->info().state == TakeState::kStopping);
       house_.SetHold(recording);
     }
+    lock.unlock();  // the stop takes the command lock, which Shutdown may hold while it waits for us
+    StopAtLongestTake();
+    lock.lock();
+    if (stopping_) break;
     for (const HouseClockEvent& he : house_.Poll(&timecode_cursor)) {
       StudioEvent e;
       e.type = StudioEvent::Type::kTimecode;
@@ -226,23 +237,36 @@ void Studio::Watchdog() {
       }
       events_.Publish(e);
     }
+    // Each device's health as status shows it (DeviceStatusOf), published when it changes: lost
+    // at once, degraded and back to ok once it has held for a second (jitter near its bound
+    // would flap).
     for (const DeviceSlot& slot : devices_) {
-      for (const auto& s : slot.streams) {
-        const StreamStats st = s->stats();
-        const bool silent = st.received > 0 &&
-                            now - st.last_arrival_ns > static_cast<int64_t>(options_.device_timeout_s * 1e9);
-        bool& was = reported[s->descriptor().name];
-        if (silent != was) {
-          was = silent;
-          StudioEvent e;
-          e.type = StudioEvent::Type::kDeviceFault;
-          e.monotonic_ns = now;
-          e.device_id = s->descriptor().device_id;
-          e.detail = absl::StrCat(s->descriptor().name, silent ? ": no data" : ": data again");
-          e.lost = silent;
-          events_.Publish(e);
-        }
+      const DeviceStatus ds = DeviceStatusOf(slot, now);
+      const StudioEvent::Health h = ds.lost       ? StudioEvent::Health::kLost
+                                    : ds.degraded ? StudioEvent::Health::kDegraded
+                                                  : StudioEvent::Health::kOk;
+      HealthSeen& seen = health[ds.info.id];
+      if (!seen.reported) {
+        const bool any = std::any_of(ds.streams.begin(), ds.streams.end(), [](const StreamStatus& st) { return st.stats.received > 0; });
+        if (!any) continue;  // still starting: not a change of health
+        seen.reported = seen.pending = StudioEvent::Health::kOk;
+        seen.since = now;
       }
+      if (h != seen.pending) {
+        seen.pending = h;
+        seen.since = now;
+      }
+      const bool held = h == StudioEvent::Health::kLost || now - seen.since >= kNsPerSecond;
+      if (h == seen.reported || !held) continue;
+      seen.reported = h;
+      StudioEvent e;
+      e.type = StudioEvent::Type::kDeviceFault;
+      e.monotonic_ns = now;
+      e.device_id = ds.info.id;
+      e.detail = ds.detail;
+      e.health = h;
+      e.lost = h == StudioEvent::Health::kLost;
+      events_.Publish(e);
     }
   }
 }
@@ -295,8 +319,8 @@ absl::StatusOr<TakeInfo> Studio::Arm(const ArmRequest& request) {
 
 absl::StatusOr<TakeInfo> Studio::ArmNow(const ArmRequest& request) {
   DUET_RETURN_IF_ERROR(ValidateSlate(request.slate));
-  if (request.take_number < 0 || request.take_number > 999) {
-    return absl::InvalidArgumentError("take number must be 1-999");
+  if (request.take_number < 0 || request.take_number > kMaxTakeNumber) {
+    return absl::InvalidArgumentError(absl::StrCat("take number must be 1-", kMaxTakeNumber));
   }
   // The folder and manifest are written under command_mu_ alone: a slow disk holds up the next
   // command, never status or the watchdog.
@@ -316,19 +340,20 @@ absl::StatusOr<TakeInfo> Studio::ArmNow(const ArmRequest& request) {
   if (number == 0) {
     number = 1;
     std::error_code ec;
-    const std::regex pattern(absl::StrCat("^", std::regex_replace(request.slate, std::regex(R"([.^$|()\[\]{}*+?\\])"), R"(\$&)"), R"(_(\d{3})$)"));
     for (const auto& e : fs::directory_iterator(day, ec)) {
-      std::smatch mt;
-      const std::string name = e.path().filename().string();
-      if (std::regex_match(name, mt, pattern)) number = std::max(number, std::stoi(mt[1]) + 1);
+      if (auto n = TakeNumberOfFolder(e.path().filename().string(), request.slate)) number = std::max(number, *n + 1);
+    }
+    if (number > kMaxTakeNumber) {
+      return absl::ResourceExhaustedError(absl::StrCat("slate '", request.slate, "' has used every take number of ", date,
+                                                       " (1-", kMaxTakeNumber, "): arm with another slate"));
     }
   }
-  const std::string name = absl::StrFormat("%s_%03d", request.slate, number);
+  const std::string name = TakeFolderName(request.slate, number);
   const fs::path dir = day / name;
   std::error_code ec;
   if (fs::exists(dir)) {
     if (!request.overwrite) {
-      return absl::AlreadyExistsError(absl::StrCat("take ", date, "/", name, " exists (use overwrite)"));
+      return absl::AlreadyExistsError(absl::StrCat("take ", date, "/", name, " exists (arm with --overwrite to replace it)"));
     }
     if (std::find(finishing_paths.begin(), finishing_paths.end(), dir.string()) != finishing_paths.end()) {
       return absl::FailedPreconditionError("that take is still finalizing");
@@ -501,25 +526,7 @@ absl::StatusOr<TakeInfo> Studio::StartArmed(const std::optional<std::string>& at
     }
     if (house_.lock() != LockState::kLocked) return absl::UnavailableError("house timecode is not locked");
     const double now_frame = house_.FrameAt(clock_->Now()).value();
-    int64_t start = 0;
-    if (at_label) {
-      DUET_ASSIGN_OR_RETURN(Timecode tc, Timecode::Parse(*at_label, options_.house_rate));
-      // The label's frame count nearest now: 00:00:01:00 said at 23:59:59:00 is tomorrow's.
-      start = Timecode::NearestFrameCount(tc.frames(), now_frame, options_.house_rate);
-      const double earliest = now_frame - options_.preroll_s * options_.house_rate.fps() + 2;
-      if (static_cast<double>(start) < earliest) {
-        return absl::InvalidArgumentError(absl::StrCat("start ", *at_label, " is before the pre-roll"));
-      }
-      // A label more than ten minutes ahead is a mistake (or yesterday's time said after noon),
-      // not a take to hold the studio for.
-      if (static_cast<double>(start) > now_frame + kMaxStartAheadS * options_.house_rate.fps()) {
-        return absl::InvalidArgumentError(absl::StrCat("start ", *at_label, " is more than ", kMaxStartAheadS / 60,
-                                                       " minutes ahead (or long past)"));
-      }
-    } else {
-      const int lead = lead_ms > 0 ? lead_ms : options_.default_lead_ms;
-      start = static_cast<int64_t>(std::ceil(now_frame + lead * options_.house_rate.fps() / 1000.0));
-    }
+    DUET_ASSIGN_OR_RETURN(const int64_t start, ResolveStartFrame(at_label, lead_ms, now_frame, Limits()));
     p.info = *armed_;
     p.info.start_frame = start;
     p.info.state = TakeState::kRecording;
@@ -620,30 +627,19 @@ absl::StatusOr<TakeInfo> Studio::StopLocked(const StopRequest& request, std::uni
   if (info.state != TakeState::kRecording && info.state != TakeState::kStopping) {
     return absl::FailedPreconditionError(absl::StrCat("take ", info.id, " is ", TakeStateName(info.state)));
   }
-  int64_t stop = 0;
-  if (request.at_label) {
-    DUET_ASSIGN_OR_RETURN(Timecode tc, Timecode::Parse(*request.at_label, options_.house_rate));
-    // The first frame count with that label after the start (a take is shorter than a day).
-    stop = Timecode::NearestFrameCount(tc.frames(), static_cast<double>(*info.start_frame) +
-                                                        options_.house_rate.frames_per_day() / 2.0,
-                                       options_.house_rate);
-  } else if (request.after_seconds) {
-    if (*request.after_seconds <= 0) return absl::InvalidArgumentError("--after must be positive");
-    stop = *info.start_frame + std::llround(*request.after_seconds * options_.house_rate.fps());
-  } else {
-    const auto now_frame = house_.FrameAt(clock_->Now());
-    if (!now_frame) return absl::UnavailableError("house timecode is not locked");
-    stop = std::max<int64_t>(static_cast<int64_t>(std::ceil(*now_frame)), *info.start_frame + 1);
-  }
-  if (info.stop_frame && stop >= *info.stop_frame) {
-    if (!request.at_label && !request.after_seconds) return recorder_->info();  // its stop is already upon us
-    return absl::FailedPreconditionError(absl::StrCat("take ", info.id, " already stops at ",
-                                                      Timecode::OfFrameCount(*info.stop_frame, options_.house_rate).ToString()));
-  }
+  StopSpec spec;
+  spec.at_label = request.at_label;
+  spec.after.seconds = request.after_seconds;
+  spec.after.frames = request.after_frames;
+  spec.now = !request.at_label && !request.after_seconds && !request.after_frames;
+  DUET_ASSIGN_OR_RETURN(const ResolvedStop resolved,
+                        ResolveStopFrame(spec, *info.start_frame, info.stop_frame, house_.FrameAt(clock_->Now()), Limits()));
+  if (resolved.unchanged) return recorder_->info();  // its stop is already upon us
+  const int64_t stop = resolved.frame;
   // A stop whose frame a writer has already passed would cut what was recorded: refused with
   // the earliest stop still possible (a stop "now" takes that one). The recorder waits for its
   // writers on the clock: not under mu_ (command_mu_ keeps the recorder this take's).
-  const bool now_request = !request.at_label && !request.after_seconds;
+  const bool now_request = resolved.now;
   std::shared_ptr<TakeRecorder> rec = recorder_;
   lock.unlock();
   absl::StatusOr<int64_t> set = rec->SetStop(stop, now_request);
@@ -653,6 +649,39 @@ absl::StatusOr<TakeInfo> Studio::StopLocked(const StopRequest& request, std::uni
   DUET_RETURN_IF_ERROR(set.status());
   rec->AddHistory(Accepted(request.who, "stop", absl::StrCat("at ", Timecode::OfFrameCount(*set, options_.house_rate).ToString())));
   return rec->info();
+}
+
+TakeTimeLimits Studio::Limits() const {
+  TakeTimeLimits l;
+  l.rate = options_.house_rate;
+  l.preroll_s = options_.preroll_s;
+  l.default_lead_ms = options_.default_lead_ms;
+  l.max_take_s = options_.max_take_s;
+  return l;
+}
+
+void Studio::StopAtLongestTake() {
+  const int64_t max_frames = static_cast<int64_t>(std::floor(options_.max_take_s * options_.house_rate.fps()));
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (recorder_ == nullptr) return;
+    const TakeInfo info = recorder_->info();
+    if (info.state != TakeState::kRecording || info.stop_frame || !info.start_frame) return;
+    const auto now = house_.FrameAt(clock_->Now());
+    // A second ahead, so that every writer is still before the stop when it is set.
+    if (!now || *now + options_.house_rate.fps() < static_cast<double>(*info.start_frame + max_frames)) return;
+  }
+  StopRequest r;
+  r.after_frames = max_frames;
+  r.who = "duetd";
+  auto t = StopTake(r);
+  if (t.ok()) {
+    spdlog::warn("take {} reached the longest take (max_take_s {}): it stops at {}", t->id,
+                 DurationText(options_.max_take_s),
+                 t->stop_frame ? Timecode::OfFrameCount(*t->stop_frame, options_.house_rate).ToString() : "?");
+  } else if (t.status().code() != absl::StatusCode::kFailedPrecondition) {
+    spdlog::error("stopping the take at the longest take: {}", std::string(t.status().message()));
+  }
 }
 
 void Studio::DropArmedLogLocked() {
@@ -700,6 +729,32 @@ std::vector<Device*> Studio::devices() const {
   return out;
 }
 
+DeviceStatus Studio::DeviceStatusOf(const DeviceSlot& slot, MonoNs now) const {
+  DeviceStatus ds;
+  ds.info = slot.device->info();
+  for (const auto& s : slot.streams) {
+    StreamStatus ss{s->descriptor(), s->stats(), s->fit_record()};
+    const bool silent = ss.stats.received == 0 ||
+                        now - ss.stats.last_arrival_ns > static_cast<int64_t>(options_.device_timeout_s * 1e9);
+    if (silent) {
+      ds.lost = true;
+      ds.detail = absl::StrCat(s->descriptor().name, ": no data");
+    } else if (!ss.stats.fault.empty()) {
+      ds.detail = ss.stats.fault;
+    } else if (const HealthVerdict v = JudgeStreamTiming(ss.descriptor, ss.fit); v.degraded && !ds.degraded) {
+      ds.degraded = true;
+      ds.detail = v.reason;
+    }
+    ds.streams.push_back(std::move(ss));
+  }
+  if (const std::string problem = slot.device->HealthProblem(); !problem.empty() && !ds.lost) {
+    ds.detail = ds.degraded ? absl::StrCat(problem, "; ", ds.detail) : problem;
+    ds.degraded = true;
+  }
+  if (ds.detail.empty()) ds.detail = "streaming";
+  return ds;
+}
+
 StudioSnapshot Studio::Snapshot() const {
   StudioSnapshot snap;
   const MonoNs now = clock_->Now();
@@ -718,31 +773,7 @@ StudioSnapshot Studio::Snapshot() const {
                              " jumps");
     snap.devices.push_back(ds);
   }
-  for (const DeviceSlot& slot : devices_) {
-    DeviceStatus ds;
-    ds.info = slot.device->info();
-    for (const auto& s : slot.streams) {
-      StreamStatus ss{s->descriptor(), s->stats(), s->fit_record()};
-      const bool silent = ss.stats.received == 0 ||
-                          now - ss.stats.last_arrival_ns > static_cast<int64_t>(options_.device_timeout_s * 1e9);
-      if (silent) {
-        ds.lost = true;
-        ds.detail = absl::StrCat(s->descriptor().name, ": no data");
-      } else if (!ss.stats.fault.empty()) {
-        ds.detail = ss.stats.fault;
-      } else if (const HealthVerdict v = JudgeStreamTiming(ss.descriptor, ss.fit); v.degraded && !ds.degraded) {
-        ds.degraded = true;
-        ds.detail = v.reason;
-      }
-      ds.streams.push_back(std::move(ss));
-    }
-    if (const std::string problem = slot.device->HealthProblem(); !problem.empty() && !ds.lost) {
-      ds.detail = ds.degraded ? absl::StrCat(problem, "; ", ds.detail) : problem;
-      ds.degraded = true;
-    }
-    if (ds.detail.empty()) ds.detail = "streaming";
-    snap.devices.push_back(std::move(ds));
-  }
+  for (const DeviceSlot& slot : devices_) snap.devices.push_back(DeviceStatusOf(slot, now));
   snap.disk_path = options_.root;
   struct statvfs vfs {};
   if (::statvfs(options_.root.c_str(), &vfs) == 0) {
@@ -758,8 +789,7 @@ StudioSnapshot Studio::Snapshot() const {
   return snap;
 }
 
-std::vector<TakeInfo> Studio::ListTakes() const {
-  std::vector<TakeInfo> out;
+std::vector<TakeInfo> Studio::ListTakes(std::vector<TakeFolderProblem>* problems) const {
   std::error_code ec;
   std::vector<fs::path> dirs;
   for (const auto& day : fs::directory_iterator(options_.root, ec)) {
@@ -776,14 +806,43 @@ std::vector<TakeInfo> Studio::ListTakes() const {
     if (recorder_) live[recorder_->info().path] = recorder_->info();
     for (const auto& r : finishing_) live[r->info().path] = r->info();
   }
+  struct Listed {
+    std::string order;  // when it started (or was armed), ISO 8601
+    TakeInfo info;
+  };
+  std::vector<Listed> listed;
+  std::vector<TakeFolderProblem> found;
+  const fs::path root = fs::path(options_.root);
   for (const fs::path& d : dirs) {
-    if (auto it = live.find(d.string()); it != live.end()) {
-      out.push_back(it->second);
+    const std::string place = fs::relative(d, root, ec).generic_string();
+    auto m = ReadManifest(d.string());
+    if (!m.ok()) {
+      found.push_back({d.string(), "", absl::StrCat("unreadable take.json: ", m.status().message())});
       continue;
     }
-    auto m = ReadManifest(d.string());
-    if (m.ok()) out.push_back(InfoFromManifest(*m, d.string()));
+    if (m->id != place) {
+      const bool original = fs::exists(root / m->id / "take.json");
+      found.push_back({d.string(), m->id,
+                       original ? absl::StrCat("duplicate take id (the take is at ", m->id, ")")
+                                : absl::StrCat("take.json names take ", m->id, ", not its folder ", place)});
+      continue;
+    }
+    Listed l;
+    l.order = m->created_utc;
+    for (const CommandRecord& h : m->history) {
+      if (h.command == "start") l.order = h.utc;
+    }
+    auto it = live.find(d.string());
+    l.info = it != live.end() ? it->second : InfoFromManifest(*m, d.string());
+    listed.push_back(std::move(l));
   }
+  std::stable_sort(listed.begin(), listed.end(), [](const Listed& a, const Listed& b) {
+    return std::tie(a.order, a.info.id) < std::tie(b.order, b.info.id);
+  });
+  std::vector<TakeInfo> out;
+  for (Listed& l : listed) out.push_back(std::move(l.info));
+  for (const TakeFolderProblem& p : found) spdlog::debug("takes: {}: {}", p.path, p.problem);
+  if (problems != nullptr) *problems = std::move(found);
   return out;
 }
 
@@ -791,10 +850,7 @@ absl::StatusOr<std::string> Studio::ResolveTakeDir(const std::string& id) const 
   // A take id, or a folder inside the root (absolute, as `take verify DIR` gives it); never a
   // folder outside the root or one reached through a symlink (paths.h).
   if (id.empty() || id[0] != '/') {
-    static const std::regex kId(R"(^\d{4}-\d{2}-\d{2}/[A-Za-z0-9_. -]{1,64}_\d{3}$)");
-    if (!std::regex_match(id, kId) || id.find("..") != std::string::npos) {
-      return absl::InvalidArgumentError(absl::StrCat("bad take id '", id, "' (expected YYYY-MM-DD/slate_NNN)"));
-    }
+    DUET_RETURN_IF_ERROR(ValidateTakeId(id));
   }
   DUET_ASSIGN_OR_RETURN(std::string dir, ResolveInsideRoot(options_.root, id));
   if (!fs::is_regular_file(fs::symlink_status(fs::path(dir) / "take.json"))) {

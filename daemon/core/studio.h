@@ -22,6 +22,7 @@
 #include "daemon/core/recorder.h"
 #include "daemon/core/request_log.h"
 #include "daemon/core/take.h"
+#include "daemon/core/take_times.h"
 #include "daemon/core/verify.h"
 #include "duet/base/clock.h"
 #include "duet/drivers/device.h"
@@ -36,6 +37,7 @@ struct StudioOptions {
   double fit_window_s = 30.0;        // clock fits use this much history
   double device_timeout_s = 2.0;     // silent this long: the device is reported lost
   int default_lead_ms = 500;
+  double max_take_s = kDefaultMaxTakeS;  // a take stops by itself this long after its start
   int64_t reserve_bytes = 8 << 20;   // per take, released on a full disk
   int64_t write_budget_bytes = -1;   // fault injection: bytes until ENOSPC (-1: off)
   double write_rate_bytes_s = 0;     // fault injection: a disk this slow (0: off)
@@ -57,6 +59,13 @@ struct StudioSnapshot {
   uint64_t disk_free_bytes = 0, disk_total_bytes = 0;
   std::optional<TakeInfo> current_take;
   std::optional<TakeInfo> last_ended_take;  // the most recent take that completed, failed or aborted
+};
+
+// A folder under the root that ListTakes does not list, and why.
+struct TakeFolderProblem {
+  std::string path;     // the bundle folder
+  std::string id;       // the id its take.json gives ("" when unreadable)
+  std::string problem;  // "duplicate take id (the take is at 2026-12-23/a_001)", ...
 };
 
 struct ArmRequest {
@@ -91,13 +100,12 @@ struct StartRequest {
 struct StopRequest {
   std::optional<std::string> at_label;  // timecode label at house rate
   std::optional<double> after_seconds;
-  // neither: now
+  std::optional<int64_t> after_frames;  // house frames after the start frame
+  // none of them: now (take_times.h has the rule)
   std::string request_id;
   std::string who;
 };
 
-// The furthest ahead a take's start label may lie.
-inline constexpr int kMaxStartAheadS = 600;
 inline constexpr int kDefaultReadyTimeoutMs = 60'000;
 inline constexpr int kMaxFirstFrameWaitS = 10;
 
@@ -132,7 +140,10 @@ class Studio {
   void RemoveReadinessCheck(const std::string& id);
 
   StudioSnapshot Snapshot() const;
-  std::vector<TakeInfo> ListTakes() const;
+  // Every take under the root, oldest first (by its start, else its arm; then by id). A folder
+  // whose take.json names another id than its place under the root (a copy, a second folder with
+  // the same id) is not listed: it goes to `problems`, when given.
+  std::vector<TakeInfo> ListTakes(std::vector<TakeFolderProblem>* problems = nullptr) const;
   absl::StatusOr<std::pair<TakeInfo, std::string>> GetTake(const std::string& id) const;
   absl::StatusOr<VerifyReport> Verify(const std::string& id_or_path) const;
   // Keeps the recording take `take_id`'s device log open until the handle goes (device_log.h);
@@ -162,6 +173,9 @@ class Studio {
     std::vector<std::unique_ptr<CaptureStream>> streams;
   };
   absl::StatusOr<std::string> ResolveTakeDir(const std::string& id) const;
+  // The one judgement of a device's health (lost, degraded, ok) that status, readiness and the
+  // health events share.
+  DeviceStatus DeviceStatusOf(const DeviceSlot& slot, MonoNs now) const;
   absl::StatusOr<TakeInfo> ArmNow(const ArmRequest& request);
   absl::StatusOr<TakeInfo> StartNow(const StartRequest& request);
   // Starts the armed take (`expected_id`, when not empty, must be the one armed).
@@ -174,6 +188,9 @@ class Studio {
   std::vector<DeviceStartRecord> WaitForDeviceStarts(const TakeInfo& take);
   // Called with `lock` (on mu_) held; gives it up while the recorder sets the stop.
   absl::StatusOr<TakeInfo> StopLocked(const StopRequest& request, std::unique_lock<std::mutex>& lock);
+  TakeTimeLimits Limits() const;
+  // The recording take without a stop that reaches the longest take within a second: stopped there.
+  void StopAtLongestTake();
   // Sleeps on the studio's clock until `deadline` or shutdown; false once shutting down.
   bool Pause(MonoNs deadline);
   std::shared_ptr<TakeRecorder> FindRecorder(const std::string& id) const;

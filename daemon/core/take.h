@@ -57,4 +57,14 @@ struct TakeInfo {
 // starting with '.' or a space; INVALID_ARGUMENT naming the problem otherwise.
 absl::Status ValidateSlate(const std::string& slate);
 
+// Take numbers run 1-9999 per slate and session day, written with at least three digits
+// (`take_007`, `take_1000`): the one rule arm, the take id check and the folder scan share.
+inline constexpr int kMaxTakeNumber = 9999;
+std::string TakeFolderName(const std::string& slate, int number);
+// The take number of a folder named `<slate>_<NNN>` as TakeFolderName writes it; nullopt for any
+// other name (another slate, `_0007`, `_10000`).
+std::optional<int> TakeNumberOfFolder(const std::string& folder, const std::string& slate);
+// OK for "YYYY-MM-DD/<slate>_<NNN>" with a valid slate and number; INVALID_ARGUMENT otherwise.
+absl::Status ValidateTakeId(const std::string& id);
+
 }  // namespace duet

@@ -1,6 +1,7 @@
 #include "daemon/core/verify.h"
 
 #include <filesystem>
+#include <set>
 
 #include "absl/strings/str_cat.h"
 #include "daemon/bundle/bwf.h"
@@ -16,6 +17,7 @@
 #include "foxglove/FrameTransforms.pb.h"
 #include "foxglove/RawImage.pb.h"
 #include "generator/motion/bvh.h"
+#include "nlohmann/json.hpp"
 
 namespace duet {
 namespace {
@@ -41,6 +43,51 @@ bool DecodeTiming(const std::string& schema, std::string_view data, Timing* t) {
   return false;
 }
 
+// preview/ against its files.json: every file listed is there whole, nothing else is.
+void VerifyPreview(const std::string& dir, VerifyReport* rep) {
+  namespace fs = std::filesystem;
+  const fs::path preview = fs::path(dir) / "preview";
+  std::error_code ec;
+  if (!fs::is_directory(fs::symlink_status(preview, ec))) return;
+  auto text = ReadFileToString((preview / kPreviewDigestsFile).string());
+  if (!text.ok()) {
+    rep->checked.push_back(absl::StrCat("preview/: no ", kPreviewDigestsFile, " (written by an older duetd), not checked"));
+    return;
+  }
+  const nlohmann::json j = nlohmann::json::parse(*text, nullptr, false);
+  if (j.is_discarded() || !j.contains("files") || !j.at("files").is_array()) {
+    rep->problems.push_back(absl::StrCat("preview/", kPreviewDigestsFile, ": not a file list"));
+    return;
+  }
+  std::set<std::string> listed = {std::string(kPreviewDigestsFile)};
+  for (const nlohmann::json& f : j.at("files")) {
+    if (!f.is_object() || !f.contains("file") || !f.at("file").is_string()) {
+      rep->problems.push_back(absl::StrCat("preview/", kPreviewDigestsFile, ": an entry without a file name"));
+      continue;
+    }
+    const std::string name = f.at("file").get<std::string>();
+    listed.insert(name);
+    auto file = BundleFile(preview.string(), name);
+    if (!file.ok()) {
+      rep->problems.push_back(absl::StrCat("preview/", name, ": ", file.status().message()));
+      continue;
+    }
+    const int64_t bytes = f.value("bytes", int64_t{-1});
+    const auto size = fs::file_size(*file, ec);
+    auto sha = Sha256File(*file);
+    if (ec || static_cast<int64_t>(size) != bytes || !sha.ok() || *sha != f.value("sha256", "")) {
+      rep->problems.push_back(absl::StrCat("preview/", name, ": missing, not ", bytes, " bytes, or sha256 mismatch"));
+      continue;
+    }
+    rep->checked.push_back(absl::StrCat("preview/", name, ": ", bytes, " bytes"));
+  }
+  for (const auto& e : fs::recursive_directory_iterator(preview, ec)) {
+    if (!e.is_regular_file()) continue;
+    const std::string rel = fs::relative(e.path(), preview, ec).generic_string();
+    if (!listed.count(rel)) rep->problems.push_back(absl::StrCat("preview/", rel, ": not in ", kPreviewDigestsFile));
+  }
+}
+
 }  // namespace
 
 absl::StatusOr<VerifyReport> VerifyBundle(const std::string& dir) {
@@ -50,6 +97,21 @@ absl::StatusOr<VerifyReport> VerifyBundle(const std::string& dir) {
   auto rate = FrameRate::Make(m.house_rate_num, m.house_rate_den, m.drop_frame);
   if (!rate.ok()) return rate.status();
   const bool exact = m.state == "complete";
+  const bool aborted = m.state == "aborted";
+  // Where it was aborted: the abort's own history entry, else whether it ever started.
+  std::string aborted_while = m.start_frame < 0 ? "while armed" : "while recording";
+  for (const CommandRecord& h : m.history) {
+    if (h.command == "abort" && (h.detail == "while armed" || h.detail == "while recording")) aborted_while = h.detail;
+  }
+  if (aborted && aborted_while == "while armed") {
+    rep.state = "aborted while armed: nothing was recorded";
+    if (!m.streams.empty() || !m.exports.empty()) problem("aborted while armed, yet take.json lists files");
+    rep.ok = rep.problems.empty();
+    return rep;
+  }
+  rep.state = aborted ? "aborted while recording: what it kept is checked"
+              : m.state == "failed" ? absl::StrCat("failed: ", m.failure, "; what it kept is checked")
+                                    : m.state;
   if (m.state != "complete" && m.state != "recovered" && m.state != "failed" && m.state != "aborted") {
     problem(absl::StrCat("take is still ", m.state));
   }
@@ -63,7 +125,11 @@ absl::StatusOr<VerifyReport> VerifyBundle(const std::string& dir) {
       continue;
     }
     const std::string& path = *file;
-    if (auto sha = Sha256File(path); !sha.ok() || *sha != s.sha256) {
+    if (s.sha256.empty() && (aborted || m.state == "failed")) {
+      // Takes aborted before their checksums were kept (duet before 2026-12-23): the file's
+      // structure is still checked below.
+      rep.checked.push_back(absl::StrCat(s.file, ": no checksum in take.json (kept by an older duetd)"));
+    } else if (auto sha = Sha256File(path); !sha.ok() || *sha != s.sha256) {
       problem(absl::StrCat(s.name, ": sha256 mismatch"));
     }
     const int64_t gap_total = [&] {
@@ -229,6 +295,7 @@ absl::StatusOr<VerifyReport> VerifyBundle(const std::string& dir) {
     }
   }
   if (exact && audio_exports != static_cast<int>(m.actors.size())) problem("export/ lacks a WAV per actor");
+  VerifyPreview(dir, &rep);
   rep.ok = rep.problems.empty();
   return rep;
 }

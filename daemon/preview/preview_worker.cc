@@ -8,6 +8,8 @@
 #include <filesystem>
 
 #include "absl/strings/str_cat.h"
+#include "daemon/core/verify.h"
+#include "duet/base/checksum.h"
 #include "duet/base/file.h"
 #include "duet/base/status_macros.h"
 #include "generator/render/preview.h"
@@ -267,6 +269,14 @@ absl::Status PreviewWorker::Execute(PreviewJob job) {
   fs::remove_all(partial, ec);
   DUET_ASSIGN_OR_RETURN(std::vector<std::string> files, gen::WritePreview(partial, result, input, start.frames(), rate, generation,
                                                                                   scen.value("frames", int64_t{0})));
+  // What `take verify` checks the preview against (bundle-format.md): written inside the folder
+  // before the swap, so the preview and its digests appear together.
+  nlohmann::json digests = {{"take", job.take_id}, {"files", nlohmann::json::array()}};
+  for (const std::string& f : files) {
+    DUET_ASSIGN_OR_RETURN(std::string sha, Sha256File(partial + "/" + f));
+    digests["files"].push_back({{"file", f}, {"bytes", fs::file_size(partial + "/" + f)}, {"sha256", sha}});
+  }
+  DUET_RETURN_IF_ERROR(WriteFileAtomically(partial + "/" + std::string(kPreviewDigestsFile), digests.dump(2) + "\n"));
   fs::remove_all(final_dir, ec);
   fs::rename(partial, final_dir, ec);
   if (ec) return absl::InternalError(absl::StrCat(final_dir, ": ", ec.message()));

@@ -314,6 +314,18 @@ class BridgeImpl final : public FoxgloveBridge {
     return Timecode::OfFrameCount(((*frame % day) + day) % day, r).ToString();
   }
 
+  // A channel's message times never go back in send order (Foxglove's clients expect it): the
+  // meters of two actors share a channel, and their capture times interleave by a period. A time
+  // half a day behind the last is midnight's wrap, not a step back.
+  void KeepTimesMonotonic(std::vector<Outgoing>* out) {
+    const uint64_t half_day = static_cast<uint64_t>(43'200) * kNsPerSecond;
+    for (Outgoing& o : *out) {
+      uint64_t& last = last_time_ns_[o.channel];
+      if (o.time_ns < last && last - o.time_ns < half_day) o.time_ns = last;
+      last = o.time_ns;
+    }
+  }
+
   // Everything the held hubs have, encoded once.
   std::vector<Outgoing> Collect(const Needs& needs, MonoNs now) {
     std::vector<Outgoing> out;
@@ -437,7 +449,8 @@ class BridgeImpl final : public FoxgloveBridge {
       const Needs needs = NeedsLocked();
       lock.unlock();
       const MonoNs now = SystemClock::Get()->Now();
-      const std::vector<Outgoing> out = Collect(needs, now);
+      std::vector<Outgoing> out = Collect(needs, now);
+      KeepTimesMonotonic(&out);
       std::string time_frame;
       if (now >= next_time_ns) {
         // The clock every message time is on: house time since midnight.
@@ -503,6 +516,7 @@ class BridgeImpl final : public FoxgloveBridge {
   std::shared_ptr<FanOut<TimecodeUpdate>::Subscription> timecode_sub_;
   std::shared_ptr<FanOut<MeterUpdate>::Subscription> meters_sub_;
   MonoNs next_health_ns_ = 0;
+  std::map<uint32_t, uint64_t> last_time_ns_;  // per channel, the last message time sent (Run's thread)
 
   mutable std::mutex mu_;
   std::condition_variable cv_;

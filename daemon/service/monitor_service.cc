@@ -4,8 +4,10 @@
 #include <cmath>
 #include <functional>
 #include <mutex>
+#include <set>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
 #include "daemon/service/access_check.h"
 #include "daemon/service/proto_convert.h"
 
@@ -116,13 +118,29 @@ class Refuse final : public grpc::ServerWriteReactor<Msg> {
   void OnDone() override { delete this; }
 };
 
+// INVALID_ARGUMENT naming the studio's actors when `actor` is none of them ("" is every actor).
+grpc::Status CheckActor(const Studio& studio, const std::string& actor) {
+  if (actor.empty()) return grpc::Status::OK;
+  std::set<std::string> actors;
+  for (Device* d : studio.devices()) {
+    for (const StreamDescriptor& s : d->info().streams) {
+      if (!s.actor.empty()) actors.insert(s.actor);
+    }
+  }
+  if (actors.count(actor)) return grpc::Status::OK;
+  return grpc::Status(grpc::StatusCode::INVALID_ARGUMENT,
+                      absl::StrCat("unknown actor \"", actor, "\" (actors: ", absl::StrJoin(actors, ", "), ")"));
+}
+
 }  // namespace
 
 grpc::ServerWriteReactor<v1::Meters>* MonitorService::WatchMeters(grpc::CallbackServerContext* ctx,
-                                                                  const v1::WatchMetersRequest*) {
+                                                                  const v1::WatchMetersRequest* req) {
   Caller caller;
   if (grpc::Status a = CheckAccess(*access_, ctx, Role::kObserver, "WatchMeters", &caller); !a.ok()) return new Refuse<v1::Meters>(a);
   if (studio_->monitor() == nullptr) return new Refuse<v1::Meters>();
+  if (grpc::Status a = CheckActor(*studio_, req->actor()); !a.ok()) return new Refuse<v1::Meters>(a);
+  const std::string actor = req->actor();
   const FrameRate rate = studio_->house().rate();
   return new HubWriter<MeterUpdate, v1::Meters>(
       ctx, &studio_->monitor()->meters(), queue_, [rate](const MeterUpdate& u, uint64_t dropped, v1::Meters* out) {
@@ -139,7 +157,8 @@ grpc::ServerWriteReactor<v1::Meters>* MonitorService::WatchMeters(grpc::Callback
           m->set_live(r.live);
         }
         out->set_dropped_before(dropped);
-      });
+      },
+      [actor](const MeterUpdate& u) { return actor.empty() || u.actor == actor; });
 }
 
 grpc::ServerWriteReactor<v1::AudioChunk>* MonitorService::WatchAudio(grpc::CallbackServerContext* ctx,
@@ -147,6 +166,9 @@ grpc::ServerWriteReactor<v1::AudioChunk>* MonitorService::WatchAudio(grpc::Callb
   Caller caller;
   if (grpc::Status a = CheckAccess(*access_, ctx, Role::kObserver, "WatchAudio", &caller); !a.ok()) return new Refuse<v1::AudioChunk>(a);
   if (studio_->monitor() == nullptr) return new Refuse<v1::AudioChunk>();
+  if (grpc::Status a = CheckActor(*studio_, req->actor()); !a.ok() || req->actor().empty()) {
+    return new Refuse<v1::AudioChunk>(a.ok() ? grpc::Status(grpc::StatusCode::INVALID_ARGUMENT, "which actor?") : a);
+  }
   const std::string actor = req->actor(), mic = req->mic();
   bool known = false;
   for (Device* d : studio_->devices()) {

@@ -4,13 +4,21 @@
 #include <grpcpp/health_check_service_interface.h>
 
 #include <arpa/inet.h>
+#include <grpc/support/log.h>
+#include <netdb.h>
+#include <sys/socket.h>
+#include <unistd.h>
 #include <openssl/pem.h>
 #include <openssl/x509.h>
 
+#include <cerrno>
+#include <cstring>
 #include <memory>
 
 #include "absl/strings/str_cat.h"
 #include "duet/base/file.h"
+#include "duet/base/unique_fd.h"
+#include "spdlog/spdlog.h"
 
 namespace duet {
 namespace {
@@ -36,7 +44,63 @@ std::unique_ptr<X509, X509Free> FirstCertificate(const std::string& pem) {
   return std::unique_ptr<X509, X509Free>(bio ? PEM_read_bio_X509(bio.get(), nullptr, nullptr, nullptr) : nullptr);
 }
 
+void GrpcLog(gpr_log_func_args* args) {
+  std::string line = args->message != nullptr ? args->message : "";
+  if (const size_t nl = line.find('\n'); nl != std::string::npos) line.resize(nl);
+  if (line.size() > 300) line = line.substr(0, 300) + "...";
+  switch (args->severity) {
+    case GPR_LOG_SEVERITY_ERROR: spdlog::warn("grpc: {}", line); break;
+    case GPR_LOG_SEVERITY_INFO: spdlog::debug("grpc: {}", line); break;
+    default: spdlog::trace("grpc: {}", line); break;
+  }
+}
+
 }  // namespace
+
+void RouteGrpcLogToSpdlog() {
+  gpr_set_log_verbosity(GPR_LOG_SEVERITY_DEBUG);  // spdlog's level filters
+  gpr_set_log_function(GrpcLog);
+}
+
+absl::Status CheckCanListen(const std::string& what, const std::string& address) {
+  if (address.rfind("unix:", 0) == 0) return absl::OkStatus();
+  std::string host, port;
+  if (!address.empty() && address[0] == '[') {
+    const size_t close = address.find("]:");
+    if (close == std::string::npos) return absl::InvalidArgumentError(absl::StrCat(what, " address '", address, "': want [v6]:port"));
+    host = address.substr(1, close - 1);
+    port = address.substr(close + 2);
+  } else {
+    const size_t colon = address.rfind(':');
+    if (colon == std::string::npos) return absl::InvalidArgumentError(absl::StrCat(what, " address '", address, "': want host:port"));
+    host = address.substr(0, colon);
+    port = address.substr(colon + 1);
+  }
+  if (port.empty() || port.find_first_not_of("0123456789") != std::string::npos || std::stol(port) > 65535) {
+    return absl::InvalidArgumentError(absl::StrCat(what, " address '", address, "': the port must be 0-65535"));
+  }
+  addrinfo hints{};
+  hints.ai_socktype = SOCK_STREAM;
+  hints.ai_flags = AI_PASSIVE | AI_NUMERICSERV;
+  addrinfo* found = nullptr;
+  if (int rc = ::getaddrinfo(host.empty() ? nullptr : host.c_str(), port.c_str(), &hints, &found); rc != 0) {
+    return absl::InvalidArgumentError(absl::StrCat("cannot listen on ", address, " (", what, "): ", gai_strerror(rc)));
+  }
+  std::unique_ptr<addrinfo, decltype(&::freeaddrinfo)> list(found, &::freeaddrinfo);
+  int err = 0;
+  for (addrinfo* a = found; a != nullptr; a = a->ai_next) {
+    UniqueFd fd(::socket(a->ai_family, a->ai_socktype | SOCK_CLOEXEC, a->ai_protocol));
+    if (!fd.valid()) {
+      err = errno;
+      continue;
+    }
+    const int one = 1;
+    ::setsockopt(fd.get(), SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);  // as gRPC binds
+    if (::bind(fd.get(), a->ai_addr, a->ai_addrlen) == 0) return absl::OkStatus();
+    err = errno;
+  }
+  return absl::UnavailableError(absl::StrCat("cannot listen on ", address, " (", what, "): ", std::strerror(err)));
+}
 
 bool IsLoopbackAddress(const std::string& address) {
   if (address.rfind("unix:", 0) == 0) return true;  // a socket file: the file's permissions decide

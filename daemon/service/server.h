@@ -29,6 +29,14 @@ bool IsLoopbackAddress(const std::string& address);
 // unless `insecure`. FAILED_PRECONDITION saying which (`what`: "gRPC", "Foxglove").
 absl::Status CheckListenRule(const std::string& what, const std::string& address, bool tls, bool tokens,
                              bool insecure);
+// Whether `address` ("host:port", "[v6]:port"; a unix: address is not checked) can be bound now:
+// UNAVAILABLE with the system's reason ("cannot listen on 127.0.0.1:50051: Address already in
+// use"), INVALID_ARGUMENT for an address that does not parse or resolve. Checked before the
+// studio opens its devices and loads its models, so a busy port costs no start-up.
+absl::Status CheckCanListen(const std::string& what, const std::string& address);
+// gRPC's own log goes to spdlog (the daemon log) at the daemon's level, one line each, cut at
+// 300 characters: INFO and DEBUG as debug, ERROR as warn.
+void RouteGrpcLogToSpdlog();
 // Reads and checks the PEM files (a certificate and the key that matches it, a CA bundle):
 // INVALID_ARGUMENT naming the config key of the file at fault.
 absl::Status CheckTlsFiles(const ServerSecurity& security);

@@ -218,13 +218,20 @@ grpc::Status StudioService::StopTake(grpc::ServerContext* ctx, const v1::StopTak
       if (req->at().frame() < 0) return ToGrpcStatus(absl::InvalidArgumentError("a negative frame"));
       s.at_label = Timecode::OfFrameCount(req->at().frame(), studio_->house().rate()).ToString();
     }
-  } else if (req->after_seconds() != 0) {
-    s.after_seconds = req->after_seconds();
+  }
+  if (req->has_after_seconds()) s.after_seconds = req->after_seconds();
+  if (req->has_after_frames()) s.after_frames = req->after_frames();
+  const int given = (s.at_label ? 1 : 0) + (s.after_seconds ? 1 : 0) + (s.after_frames ? 1 : 0) + (req->now() ? 1 : 0);
+  if (given > 1) {
+    return ToGrpcStatus(absl::InvalidArgumentError("a stop is one of: at, after_seconds, after_frames or now"));
   }
   s.request_id = req->request_id();
   s.who = caller.who;
   auto t = studio_->StopTake(s);
-  Audit(caller, ctx, "stop", s.at_label ? absl::StrCat("at ", *s.at_label) : s.after_seconds ? absl::StrCat("after ", *s.after_seconds, " s") : "now", t);
+  Audit(caller, ctx, "stop", s.at_label ? absl::StrCat("at ", *s.at_label)
+                                  : s.after_seconds ? absl::StrCat("after ", *s.after_seconds, " s")
+                                  : s.after_frames  ? absl::StrCat("after ", *s.after_frames, " frames")
+                                                    : "now", t);
   if (!t.ok()) return ToGrpcStatus(t.status());
   ToProto(*t, studio_->house().rate(), out);
   return grpc::Status::OK;
@@ -245,7 +252,14 @@ grpc::Status StudioService::ListTakes(grpc::ServerContext* ctx, const v1::ListTa
                                       v1::ListTakesResponse* out) {
   Caller caller;
   if (grpc::Status a = Allow(ctx, Role::kObserver, "ListTakes", &caller); !a.ok()) return a;
-  for (const TakeInfo& t : studio_->ListTakes()) ToProto(t, studio_->house().rate(), out->add_takes());
+  std::vector<TakeFolderProblem> problems;
+  for (const TakeInfo& t : studio_->ListTakes(&problems)) ToProto(t, studio_->house().rate(), out->add_takes());
+  for (const TakeFolderProblem& p : problems) {
+    v1::TakeFolderProblem* o = out->add_problems();
+    o->set_path(p.path);
+    o->set_id(p.id);
+    o->set_problem(p.problem);
+  }
   return grpc::Status::OK;
 }
 
@@ -266,6 +280,7 @@ grpc::Status StudioService::VerifyTake(grpc::ServerContext* ctx, const v1::Verif
   auto r = studio_->Verify(req->id());
   if (!r.ok()) return ToGrpcStatus(r.status());
   out->set_ok(r->ok);
+  out->set_state(r->state);
   for (const auto& p : r->problems) out->add_problems(p);
   for (const auto& c : r->checked) out->add_checked(c);
   return grpc::Status::OK;
@@ -342,7 +357,9 @@ grpc::Status StudioService::WatchEvents(grpc::ServerContext* ctx, const v1::Watc
     } else {
       pe.mutable_device_fault()->set_device_id(e->device_id);
       pe.mutable_device_fault()->set_detail(e->detail);
-      pe.mutable_device_fault()->set_health(e->lost ? v1::DEVICE_HEALTH_LOST : v1::DEVICE_HEALTH_OK);
+      pe.mutable_device_fault()->set_health(e->health == StudioEvent::Health::kLost       ? v1::DEVICE_HEALTH_LOST
+                                            : e->health == StudioEvent::Health::kDegraded ? v1::DEVICE_HEALTH_DEGRADED
+                                                                                          : v1::DEVICE_HEALTH_OK);
     }
     if (!writer->Write(pe)) break;
   }

@@ -14,8 +14,10 @@
 #include "daemon/bundle/bwf.h"
 #include "duet/drivers/alsa_pcm.h"
 #include "duet/drivers/timecode_parsers.h"
+#include "duet/base/log_to_stderr.h"
 
 int main(int argc, char** argv) {
+  duet::LogToStderr();
   std::string rate_text = "30", start, out, pcm;
   double seconds = 60, level = -18, ppm = 0;
   int sample_rate = 48000, channel = 0, channels = 1;

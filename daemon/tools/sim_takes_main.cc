@@ -12,8 +12,10 @@
 #include "CLI/CLI.hpp"
 #include "daemon/config.h"
 #include "daemon/core/verify.h"
+#include "duet/base/log_to_stderr.h"
 
 int main(int argc, char** argv) {
+  duet::LogToStderr();
   int takes = 4;
   double seconds = 20;
   std::string out;

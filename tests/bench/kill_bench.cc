@@ -27,6 +27,7 @@
 #include "daemon/core/verify.h"
 #include "duet/base/file.h"
 #include "tests/support/process.h"
+#include "duet/base/log_to_stderr.h"
 
 namespace fs = std::filesystem;
 
@@ -67,6 +68,7 @@ struct Daemon {
 }  // namespace
 
 int main(int argc, char** argv) {
+  duet::LogToStderr();
   CLI::App app{"duet_bench_kill: SIGKILL duetd at random instants of recording and finalizing"};
   int kills = 50;
   unsigned seed = 1;

@@ -28,6 +28,7 @@
 #include "daemon/core/manifest.h"
 #include "daemon/service/monitor_service.h"
 #include "duet/v1/monitor.grpc.pb.h"
+#include "duet/base/log_to_stderr.h"
 
 namespace {
 
@@ -54,6 +55,7 @@ double Percentile(std::vector<int64_t> v, double p) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  duet::LogToStderr();
   CLI::App app{"live-monitor latency and CPU with 1, 4 and 16 consoles while a take records"};
   double seconds = 10;
   std::vector<int> counts = {1, 4, 16};

@@ -36,6 +36,7 @@
 #include "generator/motion/studio_skeleton.h"
 #include "sim/burnin.h"
 #include "sim/sim.h"
+#include "duet/base/log_to_stderr.h"
 
 namespace {
 
@@ -195,6 +196,7 @@ StreamCheck CheckFrameStream(const std::string& bundle, const StreamRecord& s, c
 }  // namespace
 
 int main(int argc, char** argv) {
+  duet::LogToStderr();
   int takes = 5;
   double seconds = 10;
   bool calm = false;

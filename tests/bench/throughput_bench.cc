@@ -47,6 +47,7 @@
 #include "duet/base/file.h"
 #include "nlohmann/json.hpp"
 #include "spdlog/spdlog.h"
+#include "duet/base/log_to_stderr.h"
 
 namespace {
 
@@ -310,6 +311,7 @@ WriterAlone WriterAloneMbPerS(const std::string& root, int streams, int64_t byte
 }  // namespace
 
 int main(int argc, char** argv) {
+  duet::LogToStderr();
   CLI::App app{"duet_bench_throughput: the largest simulated studio the take writer sustains"};
   double seconds = 30;
   std::string root;

@@ -16,10 +16,12 @@
 #include "sim/sim.h"
 #include "tests/replay/replay_digest.h"
 #include "tests/support/service_take.h"
+#include "duet/base/log_to_stderr.h"
 
 namespace fs = std::filesystem;
 
 int main(int argc, char** argv) {
+  duet::LogToStderr();
   CLI::App app{"record a checked-in replay log"};
   std::string config_path, out, dropout;
   double seconds = 2.0;

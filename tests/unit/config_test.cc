@@ -4,6 +4,7 @@
 
 #include <filesystem>
 
+#include "absl/strings/str_cat.h"
 #include "duet/base/file.h"
 
 namespace duet {
@@ -167,10 +168,14 @@ TEST(ConfigTest, AnActorsSkeletonComesFromABvhFile) {
 }
 
 TEST(ConfigTest, DeviceRatesMustDivideOrMultiplyTheHouseRate) {
-  // 120 Hz mocap on a 29.97 house clock breaks the Vicon/QTM rule; 119.88 would not.
-  auto bad = ParseStudioConfig(R"({"house": {"rate": "29.97ndf"}})");
+  // 120 Hz mocap on a 29.97 house clock breaks the Vicon/QTM rule; 119.88 would not. Every
+  // mismatched stream is named in the one error.
+  auto bad = ParseStudioConfig(R"({"house": {"rate": "29.97ndf"}, "actors": [{"name": "A", "color_rate": 60}],
+      "mocap": {"rate": 120}})");
   EXPECT_EQ(bad.status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_NE(bad.status().message().find("house rate"), std::string::npos);
+  EXPECT_NE(bad.status().message().find("A color 60"), std::string::npos) << bad.status();
+  EXPECT_NE(bad.status().message().find("mocap 120"), std::string::npos) << bad.status();
   auto good = ParseStudioConfig(R"({"house": {"rate": "29.97ndf"},
       "actors": [{"name": "A", "color_rate": "60000/1001", "depth_rate": "30000/1001"}],
       "mocap": {"rate": "120000/1001"}})");
@@ -180,6 +185,46 @@ TEST(ConfigTest, DeviceRatesMustDivideOrMultiplyTheHouseRate) {
       "depth_rate": 25}], "mocap": {"rate": 100}})");
   EXPECT_TRUE(fine.ok()) << fine.status();
   EXPECT_FALSE(ParseStudioConfig(R"({"actors": [{"name": "A", "color_rate": 45}]})").ok());
+}
+
+// Finding 10 of the commands issue: a house rate alone sets every stream's default rate in its
+// 1000/1001 family (color 2x, depth 1x, mocap 4x), and every rate key takes house.rate's spellings.
+TEST(ConfigTest, Finding10StreamRatesDefaultFromTheHouseRateAndTakeItsSpellings) {
+  for (const char* house : {R"("29.97df")", R"("29.97")", R"(25)", R"("59.94")", R"("24")"}) {
+    auto c = ParseStudioConfig(absl::StrCat(R"({"house": {"rate": )", house, "}}"));
+    ASSERT_TRUE(c.ok()) << house << ": " << c.status();
+    const FrameRate& r = c->world.house.rate;
+    for (const sim::RigConfig& rig : c->rigs) {
+      EXPECT_EQ(rig.color_rate.num * r.den(), 2 * r.num() * rig.color_rate.den) << house;
+      EXPECT_EQ(rig.depth_rate.num * r.den(), r.num() * rig.depth_rate.den) << house;
+    }
+    EXPECT_EQ(c->mocap.rate.num * r.den(), 4 * r.num() * c->mocap.rate.den) << house;
+  }
+  auto spelled = ParseStudioConfig(R"({"house": {"rate": "29.97df"},
+      "actors": [{"name": "A", "color_rate": 59.94, "depth_rate": "29.97"}, {"name": "B", "color_rate": "60000/1001"}],
+      "mocap": {"rate": "119.88"}})");
+  ASSERT_TRUE(spelled.ok()) << spelled.status();
+  EXPECT_EQ(spelled->rigs[0].color_rate.num, 60000);
+  EXPECT_EQ(spelled->rigs[0].color_rate.den, 1001);
+  EXPECT_EQ(spelled->rigs[0].depth_rate.num, 30000);
+  EXPECT_EQ(spelled->mocap.rate.num, 120000);
+  EXPECT_EQ(spelled->mocap.rate.den, 1001);
+  auto numeric = ParseStudioConfig(R"({"house": {"rate": 25}, "mocap": {"rate": 100.0}, "actors": [{"name": "A", "color_rate": "50"}]})");
+  EXPECT_TRUE(numeric.ok()) << numeric.status();
+  for (const char* bad : {R"("sixty")", R"(-60)", R"(0)", R"("60/0")", R"(59.9)"}) {
+    auto c = ParseStudioConfig(absl::StrCat(R"({"actors": [{"name": "A", "color_rate": )", bad, "}]}"));
+    EXPECT_FALSE(c.ok()) << bad;
+  }
+}
+
+// Finding 15: a range error prints its bounds as numbers, not 1.71799e+10.
+TEST(ConfigTest, Finding15RangeErrorsPrintWholeNumbers) {
+  auto c = ParseStudioConfig(R"({"reserve_bytes": -5})");
+  ASSERT_FALSE(c.ok());
+  EXPECT_NE(c.status().message().find("0-17179869184 (got -5)"), std::string::npos) << c.status();
+  auto t = ParseStudioConfig(R"({"max_take_s": 0})");
+  ASSERT_FALSE(t.ok());
+  EXPECT_NE(t.status().message().find("max_take_s must be 1-43200"), std::string::npos) << t.status();
 }
 
 TEST(ConfigTest, TheSeedStudioConfigNamesItsHardwareBackends) {
