@@ -256,6 +256,10 @@ absl::Status ValidateStudioConfig(const StudioConfig& c) {
   DUET_RETURN_IF_ERROR(CheckRange("device_timeout_s", c.options.device_timeout_s, 0.1, 60));
   DUET_RETURN_IF_ERROR(CheckRange("default_lead_ms", c.options.default_lead_ms, 1, 60'000));
   DUET_RETURN_IF_ERROR(CheckRange("max_take_s", c.options.max_take_s, 1, kMaxMaxTakeS));
+  // A start may lie up to preroll_s in the past: the longest take leaves room to stop it.
+  if (c.options.max_take_s < c.options.preroll_s + 2) {
+    return absl::InvalidArgumentError(absl::StrCat("max_take_s must be at least preroll_s + 2 (", Number(c.options.preroll_s + 2), ")"));
+  }
   DUET_RETURN_IF_ERROR(CheckRange("reserve_bytes", static_cast<double>(c.options.reserve_bytes), 0, 16.0 * (1LL << 30)));
   DUET_RETURN_IF_ERROR(CheckRange("fault_write_budget_bytes", static_cast<double>(c.options.write_budget_bytes), -1, 1e15));
   DUET_RETURN_IF_ERROR(CheckRange("sim.clap_period_frames", c.world.clap_period_frames, 1, 1e6));

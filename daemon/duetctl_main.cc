@@ -405,18 +405,13 @@ int Snapshot(Context& c, const std::string& actor, const std::string& out, bool 
     return 1;
   }
   if (c.json) {
-    nlohmann::json j = {{"file", out},
-                        {"actor", actor},
-                        {"kind", depth ? "depth" : "color"},
-                        {"stream_frame", u.stream_frame()},
-                        {"capture_monotonic_ns", u.capture_monotonic_ns()},
-                        {"width", img.width()},
-                        {"height", img.height()},
-                        {"source_width", img.source_width()},
-                        {"source_height", img.source_height()}};
-    if (u.has_timecode()) j["timecode"] = {{"label", u.timecode().label()}, {"frame", u.timecode().frame()}};
-    if (depth) j["legend_mm"] = {img.legend_min_mm(), img.legend_max_mm()};
-    std::printf("%s\n", j.dump(2).c_str());
+    // The update as protobuf's JSON maps it, less the picture (it is in the file).
+    v1::FaceUpdate shown = u;
+    if (shown.has_color()) shown.mutable_color()->clear_jpeg();
+    if (shown.has_depth()) shown.mutable_depth()->clear_jpeg();
+    nlohmann::json file;
+    file = out;
+    std::printf("{\"file\": %s, \"update\": %s}\n", file.dump().c_str(), duet::ctl::ToJson(shown, true).c_str());
   } else {
     std::printf("%s: actor %s %s frame %lld at %s, %ux%u (of %ux%u)", out.c_str(), actor.c_str(),
                 depth ? "depth" : "color", static_cast<long long>(u.stream_frame()),
@@ -457,7 +452,7 @@ std::string UnknownCommand(CLI::App& app, int argc, char** argv) {
     if (a.starts_with("-")) {
       if (a.find('=') != std::string::npos) continue;
       const CLI::Option* o = app.get_option_no_throw(a);
-      if (o != nullptr && o->get_type_size() > 0) ++i;  // its value
+      if (o != nullptr && o->get_expected_min() > 0) ++i;  // its value
       continue;
     }
     std::vector<std::string> names;

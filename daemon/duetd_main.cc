@@ -97,12 +97,12 @@ int Replay(const std::string& dir, const std::string& root, const std::string& c
 // names into "off", which logged nothing at all).
 std::optional<spdlog::level::level_enum> ParseLogLevel(std::string name) {
   for (char& c : name) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  if (name == "warning") name = "warn";
-  if (name == "critical" || name == "err") name = name == "err" ? "error" : "critical";
-  for (auto l : {spdlog::level::trace, spdlog::level::debug, spdlog::level::info, spdlog::level::warn,
-                 spdlog::level::err, spdlog::level::critical, spdlog::level::off}) {
-    const auto sv = spdlog::level::to_string_view(l);
-    if (std::string(sv.data(), sv.size()) == name || (l == spdlog::level::err && name == "error")) return l;
+  static const std::pair<const char*, spdlog::level::level_enum> kLevels[] = {
+      {"trace", spdlog::level::trace}, {"debug", spdlog::level::debug},   {"info", spdlog::level::info},
+      {"warn", spdlog::level::warn},   {"warning", spdlog::level::warn},  {"error", spdlog::level::err},
+      {"err", spdlog::level::err},     {"critical", spdlog::level::critical}, {"off", spdlog::level::off}};
+  for (const auto& [n, l] : kLevels) {
+    if (name == n) return l;
   }
   return std::nullopt;
 }

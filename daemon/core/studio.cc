@@ -675,6 +675,12 @@ void Studio::StopAtLongestTake() {
   r.after_frames = max_frames;
   r.who = "duetd";
   auto t = StopTake(r);
+  if (!t.ok() && t.status().code() == absl::StatusCode::kOutOfRange) {
+    // Its writers are already past it (a watchdog held up): as soon as still possible.
+    StopRequest now;
+    now.who = "duetd";
+    t = StopTake(now);
+  }
   if (t.ok()) {
     spdlog::warn("take {} reached the longest take (max_take_s {}): it stops at {}", t->id,
                  DurationText(options_.max_take_s),
@@ -828,7 +834,11 @@ std::vector<TakeInfo> Studio::ListTakes(std::vector<TakeFolderProblem>* problems
       continue;
     }
     Listed l;
+    // Its start as accepted, else its arm (both to the millisecond), else the folder's creation.
     l.order = m->created_utc;
+    for (const CommandRecord& h : m->history) {
+      if (h.command == "arm" && l.order == m->created_utc) l.order = h.utc;
+    }
     for (const CommandRecord& h : m->history) {
       if (h.command == "start") l.order = h.utc;
     }

@@ -128,6 +128,11 @@ async def session(url):
             continue
         got[subs[sid]].append((log_time, m[13:]))
     check(spanned(), "30 s of reading did not bring 3 s of every subscribed topic")
+    # Finding 12 of the commands issue: a channel's message times never go back in send order
+    # (both actors' meters share /meters).
+    for t, msgs in got.items():
+        back = sum(1 for a, b in zip(msgs, msgs[1:]) if b[0] < a[0])
+        check(back == 0, f"{t}: message times went back {back} times in {len(msgs)} messages")
     for t in got:
         got[t] = [m for m in got[t] if m[0] < got[t][0][0] + span] if got[t] else []
     times = [t for t in times if t < times[0] + span] if times else []
@@ -144,7 +149,8 @@ async def session(url):
         size = jpeg_size(img.data)
         check(size is not None and size[0] <= 320, f"face JPEG size {size}")
         stamp = img.timestamp.seconds * 10**9 + img.timestamp.nanos
-        check(stamp == t, f"face timestamp {stamp} != message time {t}")
+        # The message time is the image's own, held back only where it would have gone back.
+        check(0 <= t - stamp < 5 * 10**6, f"face timestamp {stamp} != message time {t}")
     depths = got["/A/depth"]
     check(len(depths) >= 30, f"{len(depths)} depth images")
     if depths:

@@ -134,7 +134,51 @@ TEST_F(StudioServiceTest, BadTimecodesAreInvalidArgument) {
   req.mutable_at()->set_label(Timecode::FromFrames((now + 6 * 3600 * 30) % day, studio_->house().rate()).value().ToString());
   const grpc::Status ahead = stub_->StartTake(&ctx3, req, &out);
   EXPECT_EQ(ahead.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
-  EXPECT_NE(ahead.error_message().find("minutes ahead"), std::string::npos) << ahead.error_message();
+  EXPECT_NE(ahead.error_message().find("min ahead"), std::string::npos) << ahead.error_message();
+}
+
+// Finding 2 of the commands issue, for clients other than duetctl: after_seconds 0 or below, or
+// after_frames 0, is INVALID_ARGUMENT (proto3 `optional`: a zero is not "unset"), as is a stop
+// that names two ways; the take keeps recording.
+TEST_F(StudioServiceTest, AStopAfterZeroOrNegativeOrTwoWaysIsInvalidArgument) {
+  v1::Take t;
+  ASSERT_TRUE(Arm("after", &t).ok());
+  {
+    grpc::ClientContext ctx;
+    v1::StartTakeRequest req;
+    req.set_lead_ms(300);
+    ASSERT_TRUE(stub_->StartTake(&ctx, req, &t).ok());
+  }
+  const auto stop = [&](const v1::StopTakeRequest& req) {
+    grpc::ClientContext ctx;
+    v1::Take out;
+    return stub_->StopTake(&ctx, req, &out);
+  };
+  for (double bad : {0.0, -1.0, -1e9}) {
+    v1::StopTakeRequest req;
+    req.set_after_seconds(bad);
+    const grpc::Status s = stop(req);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << bad;
+    EXPECT_NE(s.error_message().find("positive"), std::string::npos) << s.error_message();
+  }
+  v1::StopTakeRequest frames;
+  frames.set_after_frames(0);
+  EXPECT_EQ(stop(frames).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  v1::StopTakeRequest two;
+  two.set_after_seconds(2);
+  two.set_now(true);
+  EXPECT_EQ(stop(two).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  v1::StopTakeRequest far;
+  far.set_after_seconds(5 * 3600);
+  EXPECT_EQ(stop(far).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_EQ(studio_->Snapshot().current_take->state, TakeState::kRecording);
+  v1::StopTakeRequest ok;
+  ok.set_after_frames(30);
+  ASSERT_TRUE(stop(ok).ok());
+  auto done = studio_->WaitForTake(t.id(), 20000);
+  ASSERT_TRUE(done.ok());
+  EXPECT_EQ(done->state, TakeState::kComplete);
+  EXPECT_EQ(*done->stop_frame - *done->start_frame, 30);
 }
 
 TEST_F(StudioServiceTest, RecordVerifyAndWatchATake) {

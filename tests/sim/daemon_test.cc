@@ -18,6 +18,7 @@
 #include "duet/base/file.h"
 #include "nlohmann/json.hpp"
 #include "sim/burnin.h"
+#include "tests/support/daemon_fixture.h"
 #include "tests/support/process.h"
 #include "tests/support/temp_dir.h"
 
@@ -28,44 +29,10 @@ namespace fs = std::filesystem;
 using testing::Child;
 
 
-const std::string kDuetd = std::string(DUET_BINARY_DIR) + "/daemon/duetd";
-const std::string kDuetctl = std::string(DUET_BINARY_DIR) + "/daemon/duetctl";
+using testing::kDuetctl;
+using testing::kDuetd;
 
-class DaemonTest : public ::testing::Test {
- protected:
-  void SetUp() override {
-    port_ = testing::FreePort();
-    root_ = dir_.File("takes");
-  }
-
-  std::unique_ptr<Child> StartDaemon(const std::vector<std::string>& extra = {}) {
-    std::vector<std::string> argv = {kDuetd, "--listen", Addr(), "--root", root_};
-    argv.insert(argv.end(), extra.begin(), extra.end());
-    auto d = std::make_unique<Child>(argv, dir_.File("duetd.log"));
-    // Ready once it answers with house lock.
-    for (int i = 0; i < 150; ++i) {
-      if (Ctl("--json status").output.find("LOCK_STATE_LOCKED") != std::string::npos) return d;
-      std::this_thread::sleep_for(std::chrono::milliseconds(100));
-    }
-    ADD_FAILURE() << "duetd did not lock: " << Log();
-    return d;
-  }
-  std::string Addr() const { return "127.0.0.1:" + std::to_string(port_); }
-  testing::RunResult Ctl(const std::string& args) const {
-    return testing::Run(kDuetctl + " --server " + Addr() + " " + args);
-  }
-  std::string Log() const { return ReadFileToString(dir_.File("duetd.log")).value_or(""); }
-  std::string OnlyTakeDir() const {
-    for (const auto& day : fs::directory_iterator(root_)) {
-      for (const auto& t : fs::directory_iterator(day.path())) return t.path().string();
-    }
-    return "";
-  }
-
-  testing::TempDir dir_;
-  int port_ = 0;
-  std::string root_;
-};
+class DaemonTest : public testing::DaemonFixture {};
 
 int Lines(const std::string& s) { return static_cast<int>(std::count(s.begin(), s.end(), '\n')); }
 
@@ -158,7 +125,7 @@ TEST_F(DaemonTest, ConsoleMonitorDrawsMetersTimecodeTakeAndDevices) {
   EXPECT_NE(heard.output.find("32000"), std::string::npos) << heard.output;
   auto unknown = Ctl("listen --actor Z");
   EXPECT_EQ(unknown.exit_code, 1) << unknown.output;
-  EXPECT_NE(unknown.output.find("no microphone"), std::string::npos) << unknown.output;
+  EXPECT_NE(unknown.output.find("unknown actor \"Z\""), std::string::npos) << unknown.output;
   // `snapshot` saves the face preview whole: a JPEG of at most 320 pixels across, and says what
   // frame it is.
   auto snap = Ctl("snapshot --actor B --out " + dir_.File("face.jpg"));
@@ -175,7 +142,7 @@ TEST_F(DaemonTest, ConsoleMonitorDrawsMetersTimecodeTakeAndDevices) {
   }
   auto depth = Ctl("--json snapshot --actor A --depth --out " + dir_.File("depth.jpg"));
   ASSERT_EQ(depth.exit_code, 0) << depth.output;
-  EXPECT_NE(depth.output.find("\"legend_mm\""), std::string::npos) << depth.output;
+  EXPECT_NE(depth.output.find("\"legend_max_mm\""), std::string::npos) << depth.output;
   EXPECT_FALSE(std::filesystem::exists(dir_.File("depth.jpg.part")));
   auto nobody = Ctl("snapshot --actor Z --out " + dir_.File("z.jpg"));
   EXPECT_EQ(nobody.exit_code, 1) << nobody.output;

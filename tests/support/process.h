@@ -99,4 +99,35 @@ inline RunResult Run(const std::string& command) {
   return r;
 }
 
+struct SplitResult {
+  int exit_code = -1;
+  std::string out;  // stdout alone
+  std::string err;  // stderr alone
+};
+
+// Runs a command line through the shell, stdout and stderr apart (what `--json` promises).
+inline SplitResult RunSplit(const std::string& command) {
+  SplitResult r;
+  char err_path[] = "/tmp/duet-stderr.XXXXXX";
+  const int fd = ::mkstemp(err_path);
+  if (fd < 0) return r;
+  ::close(fd);
+  FILE* p = ::popen((command + " 2>" + err_path).c_str(), "r");
+  if (p != nullptr) {
+    std::array<char, 4096> buf;
+    size_t n;
+    while ((n = std::fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
+    const int status = ::pclose(p);
+    r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  }
+  if (FILE* e = std::fopen(err_path, "r")) {
+    std::array<char, 4096> buf;
+    size_t n;
+    while ((n = std::fread(buf.data(), 1, buf.size(), e)) > 0) r.err.append(buf.data(), n);
+    std::fclose(e);
+  }
+  ::unlink(err_path);
+  return r;
+}
+
 }  // namespace duet::testing

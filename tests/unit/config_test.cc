@@ -225,6 +225,8 @@ TEST(ConfigTest, Finding15RangeErrorsPrintWholeNumbers) {
   auto t = ParseStudioConfig(R"({"max_take_s": 0})");
   ASSERT_FALSE(t.ok());
   EXPECT_NE(t.status().message().find("max_take_s must be 1-43200"), std::string::npos) << t.status();
+  EXPECT_FALSE(ParseStudioConfig(R"({"max_take_s": 4})").ok());  // under the 3 s pre-roll + 2
+  EXPECT_TRUE(ParseStudioConfig(R"({"max_take_s": 5})").ok());
 }
 
 TEST(ConfigTest, TheSeedStudioConfigNamesItsHardwareBackends) {
