@@ -83,6 +83,8 @@ void DefaultRatesFromHouse(const FrameRate& house, sim::RigConfig* rig) {
   rig->depth_rate = HouseMultiple(house, 1);
 }
 
+std::set<std::string>* keys_read = nullptr;  // RecordConfigKeysRead
+
 // Reads known keys from `obj` and refuses the others, so a typo is an error, not a default.
 class Reader {
  public:
@@ -115,6 +117,15 @@ class Reader {
     return obj_.contains(key) ? &obj_.at(key) : nullptr;
   }
   absl::Status Finish() {
+    if (keys_read != nullptr) {
+      // "actors[1].mics" -> "actors[].mics"; the top level is "config".
+      std::string block = where_ == "config" ? "" : where_ + ".";
+      for (size_t open = block.find('['); open != std::string::npos; open = block.find('[', open + 1)) {
+        const size_t close = block.find(']', open);
+        if (close != std::string::npos) block.erase(open + 1, close - open - 1);
+      }
+      for (const std::string& k : seen_) keys_read->insert(block + k);
+    }
     if (!status_.ok()) return status_;
     if (!obj_.is_object()) return absl::InvalidArgumentError(absl::StrCat(where_, " must be an object"));
     for (auto it = obj_.begin(); it != obj_.end(); ++it) {
@@ -174,6 +185,8 @@ bool RatioOk(const Rational& r, const FrameRate& house) {
 }
 
 }  // namespace
+
+void RecordConfigKeysRead(std::set<std::string>* keys) { keys_read = keys; }
 
 StudioConfig DefaultStudioConfig() {
   StudioConfig c;

@@ -5,6 +5,7 @@
 // the devices the registry built.
 
 #include <memory>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -49,6 +50,11 @@ struct StudioConfig {
     std::string tokens;             // the token file; empty: no token asked (loopback only)
   } access;
 };
+
+// Every key the parser's readers know, as a path ("actors[].mics", "compression.zstd_level"),
+// added to `keys` by each later parse (null: off). For the test that holds the config schema
+// (config_schema.h) to the parser. Not thread-safe.
+void RecordConfigKeysRead(std::set<std::string>* keys);
 
 // The built-in studio: 30 fps NDF house clock, actors A and B, mocap at 120 Hz, every simulated
 // device as hostile as sim/sim.h describes.

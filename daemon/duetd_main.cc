@@ -13,6 +13,7 @@
 
 #include "CLI/CLI.hpp"
 #include "daemon/config.h"
+#include "daemon/config_schema.h"
 #include "daemon/preview/preview_worker.h"
 #include "daemon/replay/replay.h"
 #include "daemon/service/foxglove_bridge.h"
@@ -133,6 +134,11 @@ int main(int argc, char** argv) {
   bool probe = false, probe_json = false;
   app.add_flag("--probe", probe, "print the ALSA, MIDI, V4L2, HID and USB devices this machine offers, with config lines, and exit");
   app.add_flag("--json", probe_json, "with --probe: one JSON document");
+  std::string schema_out;
+  app.add_option("--config-schema", schema_out,
+                 "print the config's key table (markdown), the simulated example (example) or the hardware one "
+                 "(hardware-example), all generated from the one schema, and exit")
+      ->check(CLI::IsMember({"markdown", "example", "hardware-example"}));
   std::string replay_dir;
   bool replay_log = false;
   app.add_option("--replay", replay_dir,
@@ -154,6 +160,13 @@ int main(int argc, char** argv) {
   }
   spdlog::set_level(*level);
   duet::RouteGrpcLogToSpdlog();
+  if (!schema_out.empty()) {
+    std::fputs(schema_out == "markdown"  ? duet::ConfigTableMarkdown().c_str()
+               : schema_out == "example" ? duet::ConfigFileText(duet::ExampleConfig()).c_str()
+                                         : duet::ConfigFileText(duet::HardwareExampleConfig()).c_str(),
+               stdout);
+    return 0;
+  }
   if (probe && config_path.empty()) return PrintProbe(probe_json, nullptr);
   if (!replay_dir.empty()) return Replay(replay_dir, root, config_path, replay_log, faults, fault_seed);
 
