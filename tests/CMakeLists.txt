@@ -30,7 +30,7 @@ duet_test_tier(duet_unit_tests
   LABELS unit)
 
 duet_test_tier(duet_sim_tests
-  SOURCES sim/take_test.cc sim/daemon_test.cc sim/commands_test.cc sim/mocap_flood_test.cc sim/ready_to_roll_test.cc sim/device_log_test.cc
+  SOURCES sim/take_test.cc sim/daemon_test.cc sim/commands_test.cc sim/docs_test.cc sim/mocap_flood_test.cc sim/ready_to_roll_test.cc sim/device_log_test.cc
   LIBS duet_config duet_motion PkgConfig::TURBOJPEG
   LABELS sim)
 
