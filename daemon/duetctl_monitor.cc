@@ -229,8 +229,9 @@ std::vector<std::string> Draw(State* st, const v1::StudioStatus& status, const S
     std::snprintf(buf, sizeof buf, "%-12s ", d.id().c_str());
     lines.push_back(buf + health + (d.health() == v1::DEVICE_HEALTH_OK ? "" : "  " + d.detail()));
   }
-  std::snprintf(buf, sizeof buf, "disk %.1f GB free   this console missed %llu meter updates",
-                static_cast<double>(status.disk().free_bytes()) / 1e9, st->missed);
+  // GiB, as `status` says it.
+  std::snprintf(buf, sizeof buf, "disk %.1f GiB free   this console missed %llu meter updates",
+                static_cast<double>(status.disk().free_bytes()) / (1 << 30), st->missed);
   lines.push_back(buf);
   return lines;
 }

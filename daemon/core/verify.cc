@@ -167,8 +167,14 @@ absl::StatusOr<VerifyReport> VerifyBundle(const std::string& dir) {
       problem(absl::StrCat(s.name, ": ", scan.status().message()));
       continue;
     }
-    // A failed take may end in a file that is readable linearly but not closed.
-    if ((!scan->has_footer || !scan->summary_present) && m.state != "failed") {
+    // A failed take may end in a file that is readable linearly but not closed. A file that ends
+    // in the closing magic yet reads short is damaged (a chunk failing its CRC), not unclosed.
+    const std::string_view bytes = map->view();
+    constexpr std::string_view kMagic("\x89MCAP0\r\n", 8);
+    const bool closed_magic = bytes.size() >= kMagic.size() && bytes.substr(bytes.size() - kMagic.size()) == kMagic;
+    if (!scan->tail_problem.empty() && closed_magic) {
+      problem(absl::StrCat(s.name, ": damaged: ", scan->tail_problem));
+    } else if ((!scan->has_footer || !scan->summary_present) && m.state != "failed") {
       problem(absl::StrCat(s.name, ": MCAP is not closed (", scan->tail_problem, ")"));
     }
     if (scan->messages.size() != static_cast<size_t>(s.count)) {

@@ -24,6 +24,12 @@ class Raster {
   // A line `thickness` pixels wide (clipped to the raster).
   void Line(double x0, double y0, double x1, double y1, Rgb c, int thickness = 1);
   void Fill(int x0, int y0, int x1, int y1, Rgb c);
+  // `text` in a 5x7 pixel font (capitals, digits, `:;.-/()` and space; lower case drawn as
+  // capitals, anything else as a space), its top-left corner at (x, y), each font pixel `scale`
+  // pixels square. Returns the x after the last character.
+  int Text(int x, int y, const std::string& text, Rgb c, int scale = 1);
+  // The width Text would draw.
+  static int TextWidth(const std::string& text, int scale = 1);
   std::string EncodePng() const;
   absl::Status WritePng(const std::string& path) const;
 

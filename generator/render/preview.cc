@@ -29,9 +29,9 @@ std::vector<double> Envelope(const ActorTrack& a, int64_t frames) {
 
 }  // namespace
 
-Raster RenderPreview(const GenerateResult& r, const Example& in, int instants) {
-  const int cell = 170, margin = 10, env_h = 120;
-  const int width = instants * cell + 2 * margin, height = 2 * cell + env_h + 4 * margin;
+Raster RenderPreview(const GenerateResult& r, const Example& in, int instants, int64_t start_frame, FrameRate rate) {
+  const int cell = 170, margin = 10, env_h = 120, axis_h = 12;
+  const int width = instants * cell + 2 * margin, height = 2 * cell + env_h + axis_h + 4 * margin;
   Raster img(width, height, kBackground);
   const motion::Skeleton& s = r.skeleton;
   const auto frames = static_cast<int64_t>(r.bvh[0].size());
@@ -77,13 +77,23 @@ Raster RenderPreview(const GenerateResult& r, const Example& in, int instants) {
       }
     }
   }
-  // Envelopes: A above, B below, with the instants marked.
+  // The views and which actor is which.
+  img.Text(margin + 6, margin + 5, "from above", kInk);
+  img.Text(margin + 6, 2 * margin + cell + 5, "from the front", kInk);
+  const int legend = margin + cell - 6 - gen::Raster::TextWidth("A  B");
+  img.Text(img.Text(legend, margin + 5, "A  ", kActor[0]), margin + 5, "B", kActor[1]);
+  // Envelopes: A above, B below, with the instants marked and their timecodes under them.
   const int ey = 3 * margin + 2 * cell, ew = width - 2 * margin;
   img.Fill(margin, ey, margin + ew, ey + env_h, {242, 242, 236});
   for (int k = 0; k < instants; ++k) {
     const double x = margin + static_cast<double>(at[static_cast<size_t>(k)]) * ew / static_cast<double>(frames);
     img.Line(x, ey, x, ey + env_h, kGrid, 1);
+    const int64_t house = start_frame + std::llround(static_cast<double>(at[static_cast<size_t>(k)]) * rate.fps() / 30.0);
+    const std::string label = Timecode::OfFrameCount(house, rate).ToString();
+    img.Text(static_cast<int>(x) - gen::Raster::TextWidth(label) / 2, ey + env_h + 3, label, kInk);
   }
+  img.Text(margin + 4, ey + 3, "A speech", kActor[0]);
+  img.Text(margin + 4, ey + env_h / 2 + 3, "B speech", kActor[1]);
   for (size_t i = 0; i < 2; ++i) {
     const std::vector<double> e = Envelope(in.actors[i], frames);
     if (e.empty()) continue;
@@ -137,7 +147,7 @@ absl::StatusOr<std::vector<std::string>> WritePreview(const std::string& dir, co
       files.push_back(name + "_face.csv");
     }
   }
-  DUET_RETURN_IF_ERROR(RenderPreview(r, in).WritePng(dir + "/preview.png"));
+  DUET_RETURN_IF_ERROR(RenderPreview(r, in, 6, start_frame, rate).WritePng(dir + "/preview.png"));
   files.push_back("preview.png");
   files.push_back("generation.json");
   generation["files"] = files;

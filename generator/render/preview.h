@@ -20,7 +20,11 @@
 
 namespace duet::gen {
 
-Raster RenderPreview(const GenerateResult& result, const Example& input, int instants = 6);
+// Both actors from above and from the front at `instants` evenly spaced instants (A blue, B
+// orange, as the legend says), the speech envelopes under them, each instant's house timecode on
+// the axis (`start_frame` is the take's first house frame at `rate`; the motion is at 30 fps).
+Raster RenderPreview(const GenerateResult& result, const Example& input, int instants = 6, int64_t start_frame = 0,
+                     FrameRate rate = FrameRate());
 
 // The generated 30 fps motion is resampled to `rate` (faces by the nearest frame); `frames`
 // (> 0) is the take's length at that rate, the last generated frame held to reach it.

@@ -217,6 +217,9 @@ TEST_F(CommandsTest, Finding6VerifyKnowsAbortedTakes) {
   auto v3 = Ctl("take verify " + s.id);
   EXPECT_EQ(v3.exit_code, 1) << v3.output;
   EXPECT_NE(v3.output.find("sha256 mismatch"), std::string::npos) << v3.output;
+  // Finding 15: a chunk failing its CRC in a closed file is damage, not "MCAP is not closed".
+  EXPECT_NE(v3.output.find("damaged: chunk at"), std::string::npos) << v3.output;
+  EXPECT_EQ(v3.output.find("is not closed"), std::string::npos) << v3.output;
 }
 
 // 7. `events` and `monitor` exited 0 when duetd went away; Ctrl-C is the user's ending (0).
