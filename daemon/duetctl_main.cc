@@ -645,9 +645,18 @@ int main(int argc, char** argv) {
   }
   if (events->parsed()) return Events(c, max_events);
   if (takes->parsed()) {
+    // Every page (500 takes each), merged into one answer.
     v1::ListTakesResponse r;
-    auto ctx = Call();
-    if (auto s = c.stub->ListTakes(ctx.get(), {}, &r); !s.ok()) return Fail(s, c);
+    v1::ListTakesRequest req;
+    req.set_page_size(500);
+    for (bool first = true; first || !req.page_token().empty(); first = false) {
+      v1::ListTakesResponse page;
+      auto ctx = Call();
+      if (auto s = c.stub->ListTakes(ctx.get(), req, &page); !s.ok()) return Fail(s, c);
+      for (const auto& t : page.takes()) *r.add_takes() = t;
+      if (first) *r.mutable_problems() = page.problems();
+      req.set_page_token(page.next_page_token());
+    }
     if (c.json) {
       PrintJson(r);
     } else {

@@ -31,7 +31,7 @@ duet_test_tier(duet_unit_tests
 
 duet_test_tier(duet_sim_tests
   SOURCES sim/take_test.cc sim/daemon_test.cc sim/commands_test.cc sim/docs_test.cc sim/mocap_flood_test.cc sim/ready_to_roll_test.cc sim/device_log_test.cc
-  LIBS duet_config duet_motion PkgConfig::TURBOJPEG
+  LIBS duet_config duet_motion duet_studio_proto PkgConfig::TURBOJPEG
   LABELS sim)
 
 # A fake camera re-plugged mid-take: its re-learnt clock line may slip more than the one frame

@@ -850,10 +850,39 @@ std::vector<TakeInfo> Studio::ListTakes(std::vector<TakeFolderProblem>* problems
     return std::tie(a.order, a.info.id) < std::tie(b.order, b.info.id);
   });
   std::vector<TakeInfo> out;
-  for (Listed& l : listed) out.push_back(std::move(l.info));
+  for (Listed& l : listed) {
+    out.push_back(std::move(l.info));
+    out.back().list_order = l.order;
+  }
   for (const TakeFolderProblem& p : found) spdlog::debug("takes: {}: {}", p.path, p.problem);
   if (problems != nullptr) *problems = std::move(found);
   return out;
+}
+
+absl::StatusOr<std::vector<TakeInfo>> Studio::ListTakesPage(size_t page_size, const std::string& after, std::string* next,
+                                                            std::vector<TakeFolderProblem>* problems) const {
+  // The token is the last listed take's sort key: "<order>|<id>".
+  std::string after_order, after_id;
+  if (!after.empty()) {
+    const size_t bar = after.find('|');
+    if (bar == std::string::npos || !ValidateTakeId(after.substr(bar + 1)).ok()) {
+      return absl::InvalidArgumentError(absl::StrCat("bad page token '", after, "'"));
+    }
+    after_order = after.substr(0, bar);
+    after_id = after.substr(bar + 1);
+  }
+  std::vector<TakeInfo> all = ListTakes(problems);
+  std::vector<TakeInfo> page;
+  next->clear();
+  for (TakeInfo& t : all) {
+    if (!after.empty() && std::tie(t.list_order, t.id) <= std::tie(after_order, after_id)) continue;
+    if (page_size > 0 && page.size() == page_size) {
+      *next = absl::StrCat(page.back().list_order, "|", page.back().id);
+      break;
+    }
+    page.push_back(std::move(t));
+  }
+  return page;
 }
 
 absl::StatusOr<std::string> Studio::ResolveTakeDir(const std::string& id) const {

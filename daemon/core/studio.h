@@ -144,6 +144,11 @@ class Studio {
   // whose take.json names another id than its place under the root (a copy, a second folder with
   // the same id) is not listed: it goes to `problems`, when given.
   std::vector<TakeInfo> ListTakes(std::vector<TakeFolderProblem>* problems = nullptr) const;
+  // One page of that list: at most `page_size` takes (0: all) after `after` (a previous page's
+  // `*next`, "" for the first); `*next` is "" on the last page. INVALID_ARGUMENT for a token that
+  // is not one.
+  absl::StatusOr<std::vector<TakeInfo>> ListTakesPage(size_t page_size, const std::string& after, std::string* next,
+                                                      std::vector<TakeFolderProblem>* problems = nullptr) const;
   absl::StatusOr<std::pair<TakeInfo, std::string>> GetTake(const std::string& id) const;
   absl::StatusOr<VerifyReport> Verify(const std::string& id_or_path) const;
   // Keeps the recording take `take_id`'s device log open until the handle goes (device_log.h);

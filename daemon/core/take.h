@@ -51,6 +51,8 @@ struct TakeInfo {
   std::vector<DeviceReadiness> not_ready;
   // From the start frame on: where each device's data actually began (also in take.json).
   std::vector<DeviceStartRecord> device_starts;
+  // In a take list: when it started (else was armed), ISO 8601 UTC; the list's order.
+  std::string list_order;
 };
 
 // OK for a slate usable as part of a folder name: 1-64 bytes of [A-Za-z0-9_.-] and spaces, not

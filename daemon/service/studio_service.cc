@@ -248,12 +248,16 @@ grpc::Status StudioService::AbortTake(grpc::ServerContext* ctx, const v1::AbortT
   return grpc::Status::OK;
 }
 
-grpc::Status StudioService::ListTakes(grpc::ServerContext* ctx, const v1::ListTakesRequest*,
+grpc::Status StudioService::ListTakes(grpc::ServerContext* ctx, const v1::ListTakesRequest* req,
                                       v1::ListTakesResponse* out) {
   Caller caller;
   if (grpc::Status a = Allow(ctx, Role::kObserver, "ListTakes", &caller); !a.ok()) return a;
   std::vector<TakeFolderProblem> problems;
-  for (const TakeInfo& t : studio_->ListTakes(&problems)) ToProto(t, studio_->house().rate(), out->add_takes());
+  std::string next;
+  auto page = studio_->ListTakesPage(req->page_size(), req->page_token(), &next, &problems);
+  if (!page.ok()) return ToGrpcStatus(page.status());
+  for (const TakeInfo& t : *page) ToProto(t, studio_->house().rate(), out->add_takes());
+  out->set_next_page_token(next);
   for (const TakeFolderProblem& p : problems) {
     v1::TakeFolderProblem* o = out->add_problems();
     o->set_path(p.path);

@@ -2,6 +2,7 @@
 // would, with the real duetd on the simulated studio and the real duetctl. Take files are
 // checked against take.json and VerifyBundle, not against what duetctl printed.
 
+#include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
@@ -20,6 +21,7 @@
 #include "daemon/core/verify.h"
 #include "duet/base/timecode.h"
 #include "duet/base/unique_fd.h"
+#include "duet/v1/studio.grpc.pb.h"
 #include "nlohmann/json.hpp"
 #include "tests/support/daemon_fixture.h"
 
@@ -269,6 +271,29 @@ TEST_F(CommandsTest, Finding8TakesOldestFirstAndDuplicatesReported) {
   EXPECT_EQ(j["problems"][0]["path"], copy);
   EXPECT_NE(j["problems"][0]["problem"].get<std::string>().find("duplicate take id"), std::string::npos);
   EXPECT_NE(list.err.find("duplicate take id"), std::string::npos) << list.err;
+  // Paged, in the same order; a take armed between the pages comes last, nothing twice.
+  auto stub = v1::Studio::NewStub(grpc::CreateChannel(Addr(), grpc::InsecureChannelCredentials()));
+  v1::ListTakesRequest req;
+  req.set_page_size(2);
+  std::vector<std::string> paged;
+  for (int page = 0; page < 5; ++page) {
+    grpc::ClientContext ctx;
+    v1::ListTakesResponse r;
+    ASSERT_TRUE(stub->ListTakes(&ctx, req, &r).ok());
+    for (const auto& t : r.takes()) paged.push_back(t.id());
+    if (page == 0) {
+      ASSERT_EQ(Ctl("take arm --slate bravo").exit_code, 0);
+      ASSERT_EQ(Ctl("take abort").exit_code, 0);
+    }
+    if (r.next_page_token().empty()) break;
+    req.set_page_token(r.next_page_token());
+  }
+  made.push_back(made[0].substr(0, 11) + "bravo_001");
+  EXPECT_EQ(paged, made);
+  grpc::ClientContext ctx;
+  v1::ListTakesResponse r;
+  req.set_page_token("nonsense");
+  EXPECT_EQ(stub->ListTakes(&ctx, req, &r).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
 }
 
 // 9. A port in use printed kilobytes of gRPC log after loading the models and locking the clock.
