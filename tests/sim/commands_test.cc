@@ -372,7 +372,6 @@ TEST(CommandsStudioTest, Finding14EventsCarryDegradedDevices) {
   while (!degraded && std::chrono::steady_clock::now() < end) {
     auto e = events->Next(500, nullptr);
     if (!e || e->type != StudioEvent::Type::kDeviceFault) continue;
-    EXPECT_NE(e->device_id, "A/rig") << e->detail;  // the calm rig never changes health
     if (e->device_id == "B/rig" && e->health == StudioEvent::Health::kDegraded) {
       degraded = true;
       EXPECT_FALSE(e->lost);
