@@ -84,6 +84,30 @@ TEST(PreviewTest, FinishedTakeGetsAPreviewWhileTheNextTakeRecords) {
   const std::string g = ReadFileToString(p + "/generation.json").value();
   EXPECT_NE(g.find("\"body_steps\": 150"), std::string::npos);
   EXPECT_NE(g.find("\"start_timecode\": \"" + m1.start_timecode + "\""), std::string::npos);
+  // Verify covers preview/ through its files.json (finding 6 of the commands issue): every file
+  // checked, a changed one caught, one not listed caught.
+  {
+    auto v = VerifyBundle(done->path);
+    ASSERT_TRUE(v.ok());
+    EXPECT_TRUE(v->ok) << (v->problems.empty() ? "" : v->problems[0]);
+    int preview_lines = 0;
+    for (const std::string& c : v->checked) preview_lines += c.rfind("preview/", 0) == 0;
+    EXPECT_EQ(preview_lines, 6);  // two BVHs, two face CSVs, the PNG, generation.json
+    const std::string csv = p + "/B_face.csv";
+    const std::string kept = ReadFileToString(csv).value();
+    ASSERT_TRUE(WriteFileAtomically(csv, kept + "0\n").ok());
+    ASSERT_TRUE(WriteFileAtomically(p + "/extra.txt", "x").ok());
+    auto bad = VerifyBundle(done->path);
+    ASSERT_TRUE(bad.ok());
+    EXPECT_FALSE(bad->ok);
+    std::string all;
+    for (const std::string& q : bad->problems) all += q + "\n";
+    EXPECT_NE(all.find("preview/B_face.csv"), std::string::npos) << all;
+    EXPECT_NE(all.find("preview/extra.txt: not in files.json"), std::string::npos) << all;
+    ASSERT_TRUE(WriteFileAtomically(csv, kept).ok());
+    std::filesystem::remove(p + "/extra.txt");
+    EXPECT_TRUE(VerifyBundle(done->path)->ok);
+  }
 
   // Asking again is refused while a preview exists, and a regenerate can be cancelled.
   EXPECT_EQ(previews.Enqueue(first->id, false).status().code(), absl::StatusCode::kAlreadyExists);
