@@ -77,4 +77,14 @@ bool StreamLost(std::optional<double> stop_mono_ns, MonoNs now, MonoNs last_data
          static_cast<double>(now - last_data_ns) > timeout_ns;
 }
 
+FramePlacement PlaceFrame(const StreamDescriptor& d, const CapturedFrame& f, double fitted, FrameRate house) {
+  if (!d.timecode_placed || f.timecode_frame < 0) return {fitted};
+  const double house_per_frame = house.fps() * static_cast<double>(d.rate.den) / static_cast<double>(d.rate.num);
+  const double day = static_cast<double>(house.frames_per_day());
+  double pos = static_cast<double>(f.timecode_frame) * house_per_frame;
+  pos += std::round((fitted - pos) / day) * day;  // the day the fit says it is
+  if (std::abs(pos - fitted) > 0.5 * house.fps()) return {fitted, false, true};
+  return {pos, true, false};
+}
+
 }  // namespace duet

@@ -40,6 +40,17 @@ class SlotGrid {
   int64_t num_ = 1, den_ = 1;  // stream rate / house rate
 };
 
+// Where a frame goes on the house line: by the device's own timecode where the stream carries
+// one (`timecode_placed`: a jammed phone, whose timecode is the house's and exact where arrival
+// times jitter) that agrees with the clock fit's position `fitted` within half a second, else at
+// `fitted`. The one placement the recorder and the live monitor share.
+struct FramePlacement {
+  double position = 0;            // fractional house frames
+  bool by_timecode = false;
+  bool timecode_refused = false;  // the timecode disagreed with the fit by more than half a second
+};
+FramePlacement PlaceFrame(const StreamDescriptor& stream, const CapturedFrame& frame, double fitted, FrameRate house);
+
 enum class SlotAction {
   kBeforeStart = 1,  // pre-roll: not part of the take
   kWrite = 2,        // the next slot (with `missing` empty slots before it)

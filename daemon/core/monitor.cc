@@ -268,9 +268,11 @@ void LiveMonitor::Place(const FrameTap& t, const IndexedFrame& f, const std::opt
   *stream_frame = f.index;
   house_frame->reset();
   if (auto pos = house_->FrameAt(*capture)) {
-    // As a take places it: the slot nearest its house position on the stream's own grid.
+    // As a take places it (PlaceFrame: a jammed phone by its own timecode), in the slot nearest
+    // that house position on the stream's own grid.
+    const double placed = PlaceFrame(d, *f.frame, *pos, house_->rate()).position;
     const SlotGrid grid(d.rate, house_->rate());
-    *stream_frame = grid.SlotAt(*pos);
+    *stream_frame = grid.SlotAt(placed);
     *house_frame = grid.HouseFrameOf(*stream_frame);
   }
 }

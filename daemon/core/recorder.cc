@@ -233,7 +233,7 @@ class FrameWriter final : public StreamWriter {
       const IndexedFrame& frame = *pending_.front();
       const auto pos = t.clock_map->FrameAt(static_cast<MonoNs>(fit->Map(static_cast<double>(frame.index))));
       if (!pos) break;
-      const Placement placed = Place(t, *frame.frame, *pos);
+      const FramePlacement placed = PlaceFrame(stream_->descriptor(), *frame.frame, *pos, t.house);
       const int64_t slot = grid_.SlotAt(placed.position);
       const SlotDecision decision = DecideSlot(
           slot, start_slot_, next_slot_, stop_frame ? std::optional<int64_t>(StopSlot(*stop_frame)) : std::nullopt);
@@ -267,25 +267,6 @@ class FrameWriter final : public StreamWriter {
   }
 
   bool done(const TakeTiming& t) const override { return finished_; }
-
-  // A frame's house position: by the device's own timecode where the stream carries one that
-  // agrees with the fit's position `fitted` within half a second (a jammed phone: its timecode
-  // is the house's, exact where arrival times jitter), else the fit's.
-  struct Placement {
-    double position = 0;
-    bool by_timecode = false;
-    bool timecode_refused = false;
-  };
-  Placement Place(const TakeTiming& t, const CapturedFrame& f, double fitted) const {
-    const StreamDescriptor& d = stream_->descriptor();
-    if (!d.timecode_placed || f.timecode_frame < 0) return {fitted};
-    const double house_per_frame = t.house.fps() * static_cast<double>(d.rate.den) / static_cast<double>(d.rate.num);
-    const double day = static_cast<double>(t.house.frames_per_day());
-    double pos = static_cast<double>(f.timecode_frame) * house_per_frame;
-    pos += std::round((fitted - pos) / day) * day;  // the day the fit says it is
-    if (std::abs(pos - fitted) > 0.5 * t.house.fps()) return {fitted, false, true};
-    return {pos, true, false};
-  }
 
   // Why the frames before the next one written are missing: the ring overran (this writer fell
   // behind), or the device never delivered them.

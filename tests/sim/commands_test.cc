@@ -484,7 +484,9 @@ TEST_F(CommandsTest, RandomStartAndStopArgumentsNeverHurtATake) {
     EXPECT_EQ(m.start_frame, start);
     EXPECT_GT(m.stop_frame, m.start_frame);
     EXPECT_LE(m.stop_frame - m.start_frame, static_cast<int64_t>(kMaxTakeS * 30));
-    if (accepted) EXPECT_EQ(m.stop_frame, *accepted) << id;
+    if (accepted) {
+      EXPECT_EQ(m.stop_frame, *accepted) << id;
+    }
     // Nothing past the stop: every video, depth and mocap stream holds exactly the take's frames
     // (calm sim: no gaps), which VerifyBundle checks against the files themselves.
     auto v = VerifyBundle(TakeDir(id));

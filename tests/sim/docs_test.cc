@@ -142,8 +142,12 @@ TEST_F(DocsSessionTest, TheGuidesSampleSessionRunsAsWritten) {
     }
     // Each printed line the guide shows in full (not "...") has its shape here.
     const std::string shown = block[i + 1];
-    if (shown.find("complete") != std::string::npos) EXPECT_NE(r.output.find(id + "  complete"), std::string::npos) << r.output;
-    if (shown.find("recording") != std::string::npos) EXPECT_NE(r.output.find(id + "  recording"), std::string::npos) << r.output;
+    if (shown.find("complete") != std::string::npos) {
+      EXPECT_NE(r.output.find(id + "  complete"), std::string::npos) << r.output;
+    }
+    if (shown.find("recording") != std::string::npos) {
+      EXPECT_NE(r.output.find(id + "  recording"), std::string::npos) << r.output;
+    }
   }
   EXPECT_GE(ran, 5);
 }

@@ -129,7 +129,9 @@ TEST(ConfigSchemaTest, EveryKeyTheParserReadsIsInTheSchema) {
     }
     EXPECT_FALSE(k.meaning.empty()) << k.path;
     EXPECT_FALSE(k.default_text.empty()) << k.path;
-    if (k.example.is_null() && k.hardware.is_null()) EXPECT_FALSE(k.not_in_examples.empty()) << k.path;
+    if (k.example.is_null() && k.hardware.is_null()) {
+      EXPECT_FALSE(k.not_in_examples.empty()) << k.path;
+    }
   }
   for (const std::string& key : read) {
     EXPECT_TRUE(paths.count(key) || blocks.count(key)) << key << " is read by the parser but not in the schema";

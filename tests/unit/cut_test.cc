@@ -36,6 +36,32 @@ TEST(CutTest, SlotsOnDropFrameHouseTime) {
   EXPECT_EQ(grid.LogTimeNs(60), 1'001'000'000u);
 }
 
+// One placement for the recorder and the live monitor (issue 30, item 1): a jammed phone's frame
+// goes where its own timecode says, within half a second of the fit; anything else at the fit.
+TEST(CutTest, PlaceFrameByTimecodeWhereTheStreamCarriesOneThatAgrees) {
+  const FrameRate house = FrameRate::Parse("30").value();
+  StreamDescriptor phone;
+  phone.rate = {60, 1};
+  phone.timecode_placed = true;
+  CapturedFrame f;
+  f.timecode_frame = 2 * 1000 + 1;  // 60 fps frame 2001: house position 1000.5
+  const FramePlacement near = PlaceFrame(phone, f, 1003.2, house);
+  EXPECT_TRUE(near.by_timecode);
+  EXPECT_DOUBLE_EQ(near.position, 1000.5);
+  const FramePlacement far = PlaceFrame(phone, f, 1000.5 + 16, house);  // over half a second off
+  EXPECT_FALSE(far.by_timecode);
+  EXPECT_TRUE(far.timecode_refused);
+  EXPECT_DOUBLE_EQ(far.position, 1016.5);
+  // The day the fit says it is: a timecode just after midnight, a fit on the next day's count.
+  const double day = static_cast<double>(house.frames_per_day());
+  EXPECT_DOUBLE_EQ(PlaceFrame(phone, f, day + 1001, house).position, day + 1000.5);
+  StreamDescriptor camera = phone;
+  camera.timecode_placed = false;
+  EXPECT_FALSE(PlaceFrame(camera, f, 1003.2, house).by_timecode);
+  CapturedFrame untimed;
+  EXPECT_DOUBLE_EQ(PlaceFrame(phone, untimed, 1003.2, house).position, 1003.2);
+}
+
 TEST(CutTest, SlotDecisions) {
   EXPECT_EQ(DecideSlot(9, 10, 10, std::nullopt).action, SlotAction::kBeforeStart);
   EXPECT_EQ(DecideSlot(10, 10, 10, std::nullopt).action, SlotAction::kWrite);
