@@ -1,5 +1,6 @@
 #include "daemon/core/live_mic.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 
@@ -84,6 +85,23 @@ void LiveMicSelector::Judge() {
     switches_.push_back(fresh_.back());
     bad_len_ = 0;
   }
+}
+
+std::vector<MicStretch> LiveMicPlan(bool has_main, bool has_backup, const std::vector<LiveMicSwitch>& switches) {
+  std::vector<MicStretch> plan;
+  if (!has_main && !has_backup) return plan;
+  plan.push_back({0, has_main ? "main" : "backup"});
+  if (!has_main || !has_backup) return plan;  // one microphone: nothing to switch to
+  for (const LiveMicSwitch& sw : switches) {
+    if (sw.mic == plan.back().mic) continue;
+    const int64_t at = std::max<int64_t>(0, sw.at_sample);
+    if (at == plan.back().from_sample) {
+      plan.back().mic = sw.mic;
+    } else {
+      plan.push_back({at, sw.mic});
+    }
+  }
+  return plan;
 }
 
 }  // namespace duet

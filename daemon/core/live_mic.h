@@ -26,6 +26,17 @@ struct LiveMicSwitch {
   std::string reason;     // "main silent", "main clipping", "main live again"
 };
 
+// Which microphone each stretch of an actor's take comes from: main from the first sample (the
+// selector's first choice; the backup when the actor has no main), then each recorded switch in
+// order. export/<actor>.wav is built on it, so it always holds what the console showed as LIVE
+// and take.json's `live_mic` lists; gaps in a file do not change the choice (the selector has
+// already judged their silence).
+struct MicStretch {
+  int64_t from_sample = 0;
+  std::string mic;  // "main" or "backup"
+};
+std::vector<MicStretch> LiveMicPlan(bool has_main, bool has_backup, const std::vector<LiveMicSwitch>& switches);
+
 // Thread-compatible.
 class LiveMicSelector {
  public:

@@ -1325,7 +1325,8 @@ absl::Status TakeRecorder::WriteExports(TakeManifest* m) {
       static_cast<__int128>(m->stop_frame - m->start_frame) * params_.export_sample_rate *
       params_.house->rate().den() / params_.house->rate().num());
   for (const std::string& actor : m->actors) {
-    // The live microphone: main, unless main has gaps and backup has fewer.
+    // The live microphone as the selector chose it while recording (LiveMicPlan): the one the
+    // console showed as LIVE, stretch by stretch.
     const StreamRecord* main = nullptr;
     const StreamRecord* backup = nullptr;
     for (const StreamRecord& r : m->streams) {
@@ -1333,25 +1334,31 @@ absl::Status TakeRecorder::WriteExports(TakeManifest* m) {
       if (r.name.ends_with("/main")) main = &r;
       if (r.name.ends_with("/backup")) backup = &r;
     }
-    const StreamRecord* live = main != nullptr ? main : backup;
-    if (main != nullptr && backup != nullptr && main->gaps.size() > backup->gaps.size()) live = backup;
-    if (live == nullptr) continue;
+    std::vector<LiveMicSwitch> switches;
+    for (const LiveMicRecord& sw : m->live_mic) {
+      if (sw.actor == actor) switches.push_back({sw.at_sample, sw.mic, sw.reason});
+    }
+    const std::vector<MicStretch> plan = LiveMicPlan(main != nullptr, backup != nullptr, switches);
+    if (plan.empty()) continue;
+    const auto stream_of = [&](const std::string& mic) { return mic == "main" ? main : backup; };
+    const StreamRecord* live = stream_of(plan[0].mic);
     DUET_ASSIGN_OR_RETURN(auto samples, ReadWavSamples(params_.info.path + "/" + live->file, nullptr));
-    // Where the live mic switched, the export takes the other file from that sample on.
     std::string note;
-    bool switched = false;
-    for (const LiveMicRecord& sw : m->live_mic) switched = switched || sw.actor == actor;
-    if (switched && main != nullptr && backup != nullptr) {
-      const StreamRecord* other = live == main ? backup : main;
+    if (plan.size() > 1) {
+      const StreamRecord* other = stream_of(plan[1].mic);
       DUET_ASSIGN_OR_RETURN(auto other_samples, ReadWavSamples(params_.info.path + "/" + other->file, nullptr));
       const std::vector<int32_t> live_samples = samples;
-      for (const LiveMicRecord& sw : m->live_mic) {
-        if (sw.actor != actor) continue;
-        const std::vector<int32_t>& from = (sw.mic == "main") == (live == main) ? live_samples : other_samples;
-        for (size_t i = static_cast<size_t>(std::max<int64_t>(0, sw.at_sample)); i < samples.size() && i < from.size(); ++i) {
-          samples[i] = from[i];
+      for (size_t k = 1; k < plan.size(); ++k) {
+        const std::vector<int32_t>& from = plan[k].mic == plan[0].mic ? live_samples : other_samples;
+        const int64_t end = k + 1 < plan.size() ? plan[k + 1].from_sample : static_cast<int64_t>(samples.size());
+        for (int64_t i = plan[k].from_sample; i < end && i < static_cast<int64_t>(samples.size()) &&
+                                              i < static_cast<int64_t>(from.size());
+             ++i) {
+          samples[static_cast<size_t>(i)] = from[static_cast<size_t>(i)];
         }
-        absl::StrAppend(&note, note.empty() ? "follows the live mic: " : ", ", sw.mic, " from ", sw.timecode);
+      }
+      for (const LiveMicRecord& sw : m->live_mic) {
+        if (sw.actor == actor) absl::StrAppend(&note, note.empty() ? "follows the live mic: " : ", ", sw.mic, " from ", sw.timecode);
       }
     }
     DUET_ASSIGN_OR_RETURN(auto conformed, ConformAudio(samples, n));

@@ -78,3 +78,31 @@ TEST(LiveMicTest, BothSilentIsAPauseNotAFault) {
 
 }  // namespace
 }  // namespace duet
+
+namespace duet {
+namespace {
+
+// The export follows the selector's recorded choice and nothing else (issue 30, item 1): main
+// from the start, then each switch; gaps in a file play no part.
+TEST(LiveMicPlanTest, TheExportFollowsTheRecordedSwitchesFromMain) {
+  const std::vector<MicStretch> none = LiveMicPlan(true, true, {});
+  ASSERT_EQ(none.size(), 1u);
+  EXPECT_EQ(none[0].mic, "main");
+  const std::vector<MicStretch> plan =
+      LiveMicPlan(true, true, {{4800, "backup", "main silent"}, {4800 * 3, "main", "main live again"}, {4800 * 3, "main", ""}});
+  ASSERT_EQ(plan.size(), 3u);
+  EXPECT_EQ(plan[1].from_sample, 4800);
+  EXPECT_EQ(plan[1].mic, "backup");
+  EXPECT_EQ(plan[2].from_sample, 14400);
+  EXPECT_EQ(plan[2].mic, "main");
+  const std::vector<MicStretch> at_zero = LiveMicPlan(true, true, {{0, "backup", "main silent"}});
+  ASSERT_EQ(at_zero.size(), 1u);
+  EXPECT_EQ(at_zero[0].mic, "backup");
+  const std::vector<MicStretch> only_backup = LiveMicPlan(false, true, {{100, "main", ""}});
+  ASSERT_EQ(only_backup.size(), 1u);
+  EXPECT_EQ(only_backup[0].mic, "backup");
+  EXPECT_TRUE(LiveMicPlan(false, false, {}).empty());
+}
+
+}  // namespace
+}  // namespace duet
