@@ -71,6 +71,11 @@ int64_t ExpectedSamples(int64_t start, int64_t stop, int rate, const FrameRate& 
   return static_cast<int64_t>(static_cast<__int128>(stop - start) * rate * house.den() / house.num());
 }
 
+int64_t HouseFrameOfSample(int64_t start, int64_t sample, int rate, const FrameRate& house) {
+  return start + static_cast<int64_t>(static_cast<__int128>(sample) * house.num() /
+                                      (static_cast<__int128>(house.den()) * rate));
+}
+
 bool StreamLost(std::optional<double> stop_mono_ns, MonoNs now, MonoNs last_data_ns,
                 double timeout_ns) {
   return stop_mono_ns && static_cast<double>(now) > *stop_mono_ns &&

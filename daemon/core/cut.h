@@ -89,6 +89,9 @@ double TimecodeLineToleranceNs(const FrameRate& house);
 
 // Samples an exact take from house frame `start` to the exclusive `stop` holds at `rate` Hz.
 int64_t ExpectedSamples(int64_t start, int64_t stop, int rate, const FrameRate& house);
+// The house frame that sample `sample` of a take starting at house frame `start` falls in (the
+// inverse of ExpectedSamples, floored): where a live-mic switch or a stream's first data lies.
+int64_t HouseFrameOfSample(int64_t start, int64_t sample, int rate, const FrameRate& house);
 
 // Whether a stream counts as lost: the stop frame's time (`stop_mono_ns`, once known) has
 // passed and nothing has arrived for `timeout_ns`. A live stream that is merely slow, or still

@@ -682,8 +682,7 @@ class AudioWriter final : public StreamWriter {
         r.mic = sw.mic;
         r.at_sample = sw.at_sample;
         r.reason = sw.reason;
-        r.house_frame = start_frame_ + static_cast<int64_t>(static_cast<__int128>(sw.at_sample) * house_.num() /
-                                                            (static_cast<__int128>(house_.den()) * rate_));
+        r.house_frame = HouseFrameOfSample(start_frame_, sw.at_sample, rate_, house_);
         r.timecode = Timecode::OfFrameCount(r.house_frame, house_).ToString();
         live_mic_.push_back(r);
         if (on_live_mic_) on_live_mic_(r);
@@ -756,8 +755,7 @@ class AudioWriter final : public StreamWriter {
     StreamStartRecord r;
     r.stream = stream_->descriptor().name;
     if (first_data_offset_) {
-      r.first_frame = start_frame_ + static_cast<int64_t>(static_cast<__int128>(*first_data_offset_) * house_.num() /
-                                                          (static_cast<__int128>(house_.den()) * rate_));
+      r.first_frame = HouseFrameOfSample(start_frame_, *first_data_offset_, rate_, house_);
     }
     return r;
   }
@@ -1321,9 +1319,7 @@ absl::Status TakeRecorder::Finalize() {
 }
 
 absl::Status TakeRecorder::WriteExports(TakeManifest* m) {
-  const int64_t n = static_cast<int64_t>(
-      static_cast<__int128>(m->stop_frame - m->start_frame) * params_.export_sample_rate *
-      params_.house->rate().den() / params_.house->rate().num());
+  const int64_t n = ExpectedSamples(m->start_frame, m->stop_frame, params_.export_sample_rate, params_.house->rate());
   for (const std::string& actor : m->actors) {
     // The live microphone as the selector chose it while recording (LiveMicPlan): the one the
     // console showed as LIVE, stretch by stretch.

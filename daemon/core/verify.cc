@@ -6,6 +6,7 @@
 #include "absl/strings/str_cat.h"
 #include "daemon/bundle/bwf.h"
 #include "daemon/bundle/mcap.h"
+#include "daemon/core/cut.h"
 #include "daemon/core/manifest.h"
 #include "daemon/core/paths.h"
 #include "duet/base/checksum.h"
@@ -276,8 +277,7 @@ absl::StatusOr<VerifyReport> VerifyBundle(const std::string& dir) {
         problem(absl::StrCat(e.file, ": ", w.status().message()));
         continue;
       }
-      const int64_t want = static_cast<int64_t>(static_cast<__int128>(take_frames) * e.sample_rate *
-                                                rate->den() / rate->num());
+      const int64_t want = ExpectedSamples(m.start_frame, m.stop_frame, e.sample_rate, *rate);
       if (w->frames != want || e.count != want) problem(absl::StrCat(e.file, ": ", w->frames, " samples, take is ", want));
       rep.checked.push_back(absl::StrCat(e.file, ": ", w->frames, " samples (conformed)"));
     } else if (e.kind == "bvh") {

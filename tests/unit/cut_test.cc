@@ -62,6 +62,24 @@ TEST(CutTest, PlaceFrameByTimecodeWhereTheStreamCarriesOneThatAgrees) {
   EXPECT_DOUBLE_EQ(PlaceFrame(phone, untimed, 1003.2, house).position, 1003.2);
 }
 
+// The one sample <-> house frame conversion (issue 30, item 1), against ExpectedSamples.
+TEST(CutTest, HouseFrameOfSampleInvertsExpectedSamples) {
+  for (const char* r : {"30", "29.97df", "25", "23.976"}) {
+    const FrameRate house = FrameRate::Parse(r).value();
+    const int64_t start = 1'000'000;
+    for (int64_t frames : {1, 2, 29, 30, 1001, 36000}) {
+      const int64_t n = ExpectedSamples(start, start + frames, 48000, house);
+      // The take's last sample lies in its last frame; on a whole number of samples a frame the
+      // next one starts the frame after (on 29.97 it may still be the last frame's 0.6 sample).
+      EXPECT_EQ(HouseFrameOfSample(start, n - 1, 48000, house), start + frames - 1) << r << " " << frames;
+      if (house.den() == 1) {
+        EXPECT_EQ(HouseFrameOfSample(start, n, 48000, house), start + frames) << r << " " << frames;
+      }
+    }
+    EXPECT_EQ(HouseFrameOfSample(start, 0, 48000, house), start);
+  }
+}
+
 TEST(CutTest, SlotDecisions) {
   EXPECT_EQ(DecideSlot(9, 10, 10, std::nullopt).action, SlotAction::kBeforeStart);
   EXPECT_EQ(DecideSlot(10, 10, 10, std::nullopt).action, SlotAction::kWrite);
