@@ -60,4 +60,21 @@ void FillFrameTransforms(const std::vector<MocapObject>& objects, uint64_t time_
   }
 }
 
+void FillImageHeader(uint64_t time_ns, const std::string& frame_id, const std::string& format,
+                     foxglove::CompressedImage* out) {
+  SetTimestamp(out->mutable_timestamp(), time_ns);
+  out->set_frame_id(frame_id);
+  out->set_format(format);
+}
+
+void FillDepthHeader(uint64_t time_ns, const std::string& frame_id, int width, int height, const std::string& encoding,
+                     foxglove::RawImage* out) {
+  SetTimestamp(out->mutable_timestamp(), time_ns);
+  out->set_frame_id(frame_id);
+  out->set_width(static_cast<uint32_t>(width));
+  out->set_height(static_cast<uint32_t>(height));
+  out->set_encoding(encoding);
+  out->set_step(static_cast<uint32_t>(width * 2));
+}
+
 }  // namespace duet

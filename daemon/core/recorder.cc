@@ -304,21 +304,14 @@ class FrameWriter final : public StreamWriter {
     std::string_view payload;  // image bytes, framed as the message's `data` field after `bytes`
     if (d.kind == StreamKind::kColor) {
       foxglove::CompressedImage m;
-      SetTimestamp(m.mutable_timestamp(), log_time);
-      m.set_frame_id(d.actor + "/color");
-      m.set_format(d.format);
+      FillImageHeader(log_time, d.actor + "/color", d.format, &m);
       if (static_cast<const ImageFrame&>(f).hardware_clock) hardware(m.mutable_hardware_clock());
       payload = static_cast<const ImageFrame&>(f).data;
       bytes = timed(m);
       AppendBytesFieldHeader(foxglove::CompressedImage::kDataFieldNumber, payload.size(), &bytes);
     } else if (d.kind == StreamKind::kDepth) {
       foxglove::RawImage m;
-      SetTimestamp(m.mutable_timestamp(), log_time);
-      m.set_frame_id(d.actor + "/depth");
-      m.set_width(static_cast<uint32_t>(d.width));
-      m.set_height(static_cast<uint32_t>(d.height));
-      m.set_encoding(d.format);
-      m.set_step(static_cast<uint32_t>(d.width * 2));
+      FillDepthHeader(log_time, d.actor + "/depth", d.width, d.height, d.format, &m);
       if (static_cast<const ImageFrame&>(f).hardware_clock) hardware(m.mutable_hardware_clock());
       payload = static_cast<const ImageFrame&>(f).data;
       bytes = timed(m);

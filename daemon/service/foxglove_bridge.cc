@@ -339,21 +339,14 @@ class BridgeImpl final : public FoxgloveBridge {
         const uint64_t t = HouseNsAt(u.capture_ns);
         if (u.kind == FaceUpdate::Kind::kColor) {
           foxglove::CompressedImage m;
-          SetTimestamp(m.mutable_timestamp(), t);
-          m.set_frame_id(actor + "/color");
-          m.set_format("jpeg");
+          FillImageHeader(t, actor + "/color", "jpeg", &m);
           m.set_data(u.image.jpeg);
           if (u.house_frame) m.set_house_frame(*u.house_frame);
           m.set_stream_frame(u.stream_frame);
           out.push_back({ChannelOf(Source::kColor, actor), t, Payload(m)});
         } else if (u.kind == FaceUpdate::Kind::kDepth) {
           foxglove::RawImage m;
-          SetTimestamp(m.mutable_timestamp(), t);
-          m.set_frame_id(actor + "/depth");
-          m.set_width(static_cast<uint32_t>(u.image.width));
-          m.set_height(static_cast<uint32_t>(u.image.height));
-          m.set_encoding("16UC1");
-          m.set_step(static_cast<uint32_t>(u.image.width * 2));
+          FillDepthHeader(t, actor + "/depth", u.image.width, u.image.height, "16UC1", &m);
           m.set_data(u.image.depth16);
           if (u.house_frame) m.set_house_frame(*u.house_frame);
           m.set_stream_frame(u.stream_frame);
