@@ -64,7 +64,7 @@ add_library(duet_preview STATIC preview/preview_worker.cc)
 target_link_libraries(duet_preview PUBLIC duet_core duet_generator_loader)
 duet_warnings(duet_preview)
 
-add_library(duet_service STATIC service/server.cc service/studio_service.cc service/generator_service.cc
+add_library(duet_service STATIC service/server.cc service/studio_service.cc service/studio_commands.cc service/generator_service.cc
                                  service/phones.cc service/vicon_triggers.cc service/monitor_service.cc service/access_check.cc
                                  service/foxglove_bridge.cc)
 target_link_libraries(duet_service PUBLIC duet_core duet_preview duet_studio_proto gRPC::grpc++_reflection PRIVATE PkgConfig::CRYPTO)

@@ -11,7 +11,7 @@
 #include "daemon/replay/faults.h"
 #include "daemon/replay/original_phone_files.h"
 #include "daemon/service/phones.h"
-#include "daemon/service/studio_service.h"
+#include "daemon/service/studio_commands.h"
 #include "daemon/service/vicon_triggers.h"
 #include "duet/base/status_macros.h"
 #include "duet/devicelog/v1/devicelog.pb.h"
@@ -23,40 +23,40 @@ namespace {
 // How long, in virtual time, a replayed take may take to end once the commands are done.
 constexpr int kTakeEndTimeoutMs = 10 * 60 * 1000;
 
-// Replays one logged console command through the service, as the gRPC server would have called
-// it. Returns the id of the take it answered with ("" on an error, which is logged: the
-// original answered the same).
-std::string ReplayCommand(StudioService* service, const devicelog::v1::Command& c, bool keep_device_log) {
-  v1::Take out;
-  grpc::Status s;
+// Replays one logged console command through the same commands the gRPC service hands its calls
+// to (StudioCommands), from "local" as an in-process caller is. Returns the id of the take it
+// answered with ("" on an error, which is logged: the original answered the same).
+std::string ReplayCommand(StudioCommands* commands, const devicelog::v1::Command& c, bool keep_device_log) {
+  const Caller local{"local", Role::kAdmin};
+  absl::StatusOr<TakeInfo> t = absl::InvalidArgumentError("unparsable");
   const std::string& m = c.method();
   if (m == "/duet.v1.Studio/ArmTake") {
     v1::ArmTakeRequest r;
     if (!r.ParseFromString(c.payload())) return "";
     if (!keep_device_log) r.set_device_log(false);
-    s = service->ArmTake(nullptr, &r, &out);
+    t = commands->Arm(r, local, "");
   } else if (m == "/duet.v1.Studio/StartTake") {
     v1::StartTakeRequest r;
     if (!r.ParseFromString(c.payload())) return "";
-    s = service->StartTake(nullptr, &r, &out);
+    t = commands->Start(r, local, "");
   } else if (m == "/duet.v1.Studio/StopTake") {
     v1::StopTakeRequest r;
     if (!r.ParseFromString(c.payload())) return "";
-    s = service->StopTake(nullptr, &r, &out);
+    t = commands->Stop(r, local, "");
   } else if (m == "/duet.v1.Studio/AbortTake") {
     v1::AbortTakeRequest r;
     if (!r.ParseFromString(c.payload())) return "";
-    s = service->AbortTake(nullptr, &r, &out);
+    t = commands->Abort(r, local, "");
   } else {
     spdlog::warn("replay: skipped a logged command of unknown method {}", m);
     return "";
   }
-  if (!s.ok()) {
-    spdlog::info("replay: {} answered {}", m, s.error_message());
+  if (!t.ok()) {
+    spdlog::info("replay: {} answered {}", m, std::string(t.status().message()));
     return "";
   }
-  spdlog::info("replay: {} -> take {} {}", m, out.id(), out.state());
-  return out.id();
+  spdlog::info("replay: {} -> take {} {}", m, t->id, TakeStateName(t->state));
+  return t->id;
 }
 
 }  // namespace
@@ -91,7 +91,7 @@ absl::StatusOr<ReplayResult> RunReplay(const ReplayOptions& options) {
   VirtualClock clock(logs->first_arrival_ns(), logs->utc_minus_mono_ns());
   const DeviceReplay* console = logs->For("console");
   std::unique_ptr<Studio> studio;
-  std::unique_ptr<StudioService> service;
+  std::unique_ptr<StudioCommands> studio_commands;
   std::unique_ptr<ViconTriggers> triggers;
   std::unique_ptr<PhoneTakes> phones;
   const DeviceReplay* trigger_log = logs->For(ViconTriggers::kDeviceId);
@@ -106,7 +106,7 @@ absl::StatusOr<ReplayResult> RunReplay(const ReplayOptions& options) {
     if (!built.ok()) return built.status();
     studio = std::move(*built);
     if (absl::Status s = studio->Start(); !s.ok()) return s;
-    service = std::make_unique<StudioService>(studio.get());
+    studio_commands = std::make_unique<StudioCommands>(studio.get());
     for (const TakeInfo& t : studio->ListTakes()) before.insert(t.id);
     if (config.vicon_triggers.enabled() && !trigger_log->records().empty()) {
       // The Vicon capture triggers that came in, through the same parsing and the same studio
@@ -121,7 +121,7 @@ absl::StatusOr<ReplayResult> RunReplay(const ReplayOptions& options) {
     commands.Start(&clock, console, [&](const ReplayRecord& r) {
       devicelog::v1::Command c;
       if (r.seam != "commands" || !ParseRecord(r, &c)) return;
-      const std::string id = ReplayCommand(service.get(), c, options.device_log);
+      const std::string id = ReplayCommand(studio_commands.get(), c, options.device_log);
       std::lock_guard<std::mutex> lock(ids_mu);
       if (!id.empty() && std::find(ids.begin(), ids.end(), id) == ids.end()) ids.push_back(id);
     });
@@ -162,7 +162,7 @@ absl::StatusOr<ReplayResult> RunReplay(const ReplayOptions& options) {
   }
   triggers.reset();
   phones.reset();
-  service.reset();
+  studio_commands.reset();
   studio->Shutdown();
   studio.reset();
   result.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();

@@ -127,28 +127,10 @@ grpc::Status StudioService::GetReadiness(grpc::ServerContext* ctx, const v1::Get
 StudioService::StudioService(Studio* studio, std::shared_ptr<const AccessPolicy> access)
     : studio_(studio),
       access_(access != nullptr ? std::move(access) : std::make_shared<const AccessPolicy>()),
-      commands_(studio->device_log()->Seam("console", "commands", kCommandSchema)) {}
-
-void StudioService::Audit(const Caller& caller, const grpc::ServerContext* ctx, const char* command,
-                          const std::string& detail, const absl::StatusOr<TakeInfo>& result) const {
-  if (result.ok()) {
-    spdlog::info("{}: {} {} -> take {} {}", Describe(caller, ctx), command, detail, result->id, TakeStateName(result->state));
-  } else {
-    spdlog::info("{}: {} {} refused: {}", Describe(caller, ctx), command, detail, std::string(result.status().message()));
-  }
-}
+      commands_(studio) {}
 
 grpc::Status StudioService::Allow(const grpc::ServerContext* ctx, Role needed, const char* what, Caller* caller) const {
   return CheckAccess(*access_, ctx, needed, what, caller);
-}
-
-void StudioService::LogCommand(MonoNs arrival_ns, const char* method, const grpc::ServerContext* ctx,
-                               const google::protobuf::MessageLite& request) {
-  if (!commands_->enabled()) return;
-  devicelog::v1::Command c;
-  c.set_method(method);
-  if (ctx != nullptr) c.set_peer(ctx->peer());
-  RecordSeam(commands_, arrival_ns, 0, c, std::make_shared<const std::string>(request.SerializeAsString()));
 }
 
 grpc::Status StudioService::ArmTake(grpc::ServerContext* ctx, const v1::ArmTakeRequest* req, v1::Take* out) {
@@ -159,90 +141,28 @@ grpc::Status StudioService::ArmTake(grpc::ServerContext* ctx, const v1::ArmTakeR
       !a.ok()) {
     return a;
   }
-  // Logged once armed, with its arrival time: an arm that turns logging on is in its own log.
-  const MonoNs arrival = studio_->clock()->Now();
-  ArmRequest a;
-  a.slate = req->slate();
-  a.take_number = static_cast<int>(req->take_number());
-  a.overwrite = req->overwrite();
-  a.scenario = {req->scenario().begin(), req->scenario().end()};
-  a.notes = req->notes();
-  a.request_id = req->request_id();
-  a.device_log = req->device_log();
-  a.who = caller.who;
-  auto t = studio_->Arm(a);
-  Audit(caller, ctx, "arm", absl::StrCat("slate \"", a.slate, "\"", a.overwrite ? " overwrite" : ""), t);
-  LogCommand(arrival, "/duet.v1.Studio/ArmTake", ctx, *req);
-  if (!t.ok()) return ToGrpcStatus(t.status());
-  ToProto(*t, studio_->house().rate(), out);
-  return grpc::Status::OK;
+  return Answer(commands_.Arm(*req, caller, ctx != nullptr ? ctx->peer() : ""), out);
 }
 
 grpc::Status StudioService::StartTake(grpc::ServerContext* ctx, const v1::StartTakeRequest* req, v1::Take* out) {
   Caller caller;
   if (grpc::Status a = Allow(ctx, Role::kOperator, "StartTake", &caller); !a.ok()) return a;
-  LogCommand(studio_->clock()->Now(), "/duet.v1.Studio/StartTake", ctx, *req);
-  std::optional<std::string> at;
-  if (req->has_at()) {
-    if (!req->at().label().empty()) {
-      at = req->at().label();
-    } else {
-      if (req->at().frame() < 0) return ToGrpcStatus(absl::InvalidArgumentError("a negative frame"));
-      at = Timecode::OfFrameCount(req->at().frame(), studio_->house().rate()).ToString();
-    }
-  }
-  StartRequest r;
-  r.at_label = at;
-  r.lead_ms = static_cast<int>(req->lead_ms());
-  r.when_ready = req->when_ready();
-  r.ready_timeout_ms = static_cast<int>(std::min<uint32_t>(req->ready_timeout_ms(), 3'600'000));
-  r.wait_first_frames = req->wait_first_frames();
-  r.request_id = req->request_id();
-  r.who = caller.who;
-  auto t = studio_->StartTake(r);
-  Audit(caller, ctx, "start", at ? absl::StrCat("at ", *at) : "after the lead", t);
-  if (!t.ok()) return ToGrpcStatus(t.status());
-  ToProto(*t, studio_->house().rate(), out);
-  return grpc::Status::OK;
+  return Answer(commands_.Start(*req, caller, ctx != nullptr ? ctx->peer() : ""), out);
 }
 
 grpc::Status StudioService::StopTake(grpc::ServerContext* ctx, const v1::StopTakeRequest* req, v1::Take* out) {
   Caller caller;
   if (grpc::Status a = Allow(ctx, Role::kOperator, "StopTake", &caller); !a.ok()) return a;
-  LogCommand(studio_->clock()->Now(), "/duet.v1.Studio/StopTake", ctx, *req);
-  StopRequest s;
-  if (req->has_at()) {
-    if (!req->at().label().empty()) {
-      s.at_label = req->at().label();
-    } else {
-      if (req->at().frame() < 0) return ToGrpcStatus(absl::InvalidArgumentError("a negative frame"));
-      s.at_label = Timecode::OfFrameCount(req->at().frame(), studio_->house().rate()).ToString();
-    }
-  }
-  if (req->has_after_seconds()) s.after_seconds = req->after_seconds();
-  if (req->has_after_frames()) s.after_frames = req->after_frames();
-  const int given = (s.at_label ? 1 : 0) + (s.after_seconds ? 1 : 0) + (s.after_frames ? 1 : 0) + (req->now() ? 1 : 0);
-  if (given > 1) {
-    return ToGrpcStatus(absl::InvalidArgumentError("a stop is one of: at, after_seconds, after_frames or now"));
-  }
-  s.request_id = req->request_id();
-  s.who = caller.who;
-  auto t = studio_->StopTake(s);
-  Audit(caller, ctx, "stop", s.at_label ? absl::StrCat("at ", *s.at_label)
-                                  : s.after_seconds ? absl::StrCat("after ", *s.after_seconds, " s")
-                                  : s.after_frames  ? absl::StrCat("after ", *s.after_frames, " frames")
-                                                    : "now", t);
-  if (!t.ok()) return ToGrpcStatus(t.status());
-  ToProto(*t, studio_->house().rate(), out);
-  return grpc::Status::OK;
+  return Answer(commands_.Stop(*req, caller, ctx != nullptr ? ctx->peer() : ""), out);
 }
 
 grpc::Status StudioService::AbortTake(grpc::ServerContext* ctx, const v1::AbortTakeRequest* req, v1::Take* out) {
   Caller caller;
   if (grpc::Status a = Allow(ctx, Role::kOperator, "AbortTake", &caller); !a.ok()) return a;
-  LogCommand(studio_->clock()->Now(), "/duet.v1.Studio/AbortTake", ctx, *req);
-  auto t = studio_->AbortTake(caller.who);
-  Audit(caller, ctx, "abort", "", t);
+  return Answer(commands_.Abort(*req, caller, ctx != nullptr ? ctx->peer() : ""), out);
+}
+
+grpc::Status StudioService::Answer(const absl::StatusOr<TakeInfo>& t, v1::Take* out) const {
   if (!t.ok()) return ToGrpcStatus(t.status());
   ToProto(*t, studio_->house().rate(), out);
   return grpc::Status::OK;

@@ -1,6 +1,7 @@
 #pragma once
-// duet.v1.Studio over the core. A thin translator: proto in, core call, proto out, and the one
-// place where absl::Status becomes grpc::Status.
+// duet.v1.Studio over the core. A thin translator: the caller's token checked, the take commands
+// handed to StudioCommands (which replay uses too), proto out, and the one place where
+// absl::Status becomes grpc::Status.
 
 #include <grpcpp/grpcpp.h>
 
@@ -10,6 +11,7 @@
 #include "daemon/core/access.h"
 #include "daemon/core/studio.h"
 #include "daemon/service/phones.h"
+#include "daemon/service/studio_commands.h"
 #include "duet/v1/studio.grpc.pb.h"
 
 namespace duet {
@@ -40,19 +42,14 @@ class StudioService final : public duet::v1::Studio::Service {
                            grpc::ServerWriter<v1::Event>*) override;
 
  private:
-  // Logs a command as it arrived at `arrival_ns` (device log "console", seam "commands").
-  void LogCommand(MonoNs arrival_ns, const char* method, const grpc::ServerContext* ctx,
-                  const google::protobuf::MessageLite& request);
-
-  // The daemon's log line for a command that changes state: who, what, and how it ended.
-  void Audit(const Caller& caller, const grpc::ServerContext* ctx, const char* command, const std::string& detail,
-             const absl::StatusOr<TakeInfo>& result) const;
+  // The take command's answer: its take, or its refusal as a grpc::Status.
+  grpc::Status Answer(const absl::StatusOr<TakeInfo>& take, v1::Take* out) const;
   // OK when the call's token has `needed`; `*caller` says who it is.
   grpc::Status Allow(const grpc::ServerContext* ctx, Role needed, const char* what, Caller* caller) const;
 
   Studio* studio_;
   const std::shared_ptr<const AccessPolicy> access_;
-  SeamLog* commands_;
+  StudioCommands commands_;
   std::mutex phones_mu_;
   std::shared_ptr<PhoneTakes> phones_;
 };
