@@ -423,7 +423,7 @@ int Snapshot(Context& c, const std::string& actor, const std::string& out, bool 
   return 0;
 }
 
-int NewToken(const std::string& role_name, const std::string& file, const std::string& name) {
+int NewToken(const std::string& role_name, const std::string& file, const std::string& name, bool json) {
   auto role = duet::ParseRole(role_name);
   if (!role.ok()) {
     std::fprintf(stderr, "duetctl: %s\n", std::string(role.status().message()).c_str());
@@ -437,6 +437,10 @@ int NewToken(const std::string& role_name, const std::string& file, const std::s
   if (absl::Status s = duet::AppendTokenLine(file, t->line); !s.ok()) {
     std::fprintf(stderr, "duetctl: %s\n", std::string(s.message()).c_str());
     return 1;
+  }
+  if (json) {
+    std::printf("%s\n", nlohmann::json{{"file", file}, {"role", role_name}, {"token", t->token}}.dump(2).c_str());
+    return 0;
   }
   const bool vowel = !role_name.empty() && std::string("aeiou").find(role_name[0]) != std::string::npos;
   std::printf("added %s %s token to %s (only its hash is kept there; keep the token itself secret):\n%s\n",
@@ -585,7 +589,7 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : 2;
   }
-  if (token_new->parsed()) return NewToken(token_role, token_file, token_name);
+  if (token_new->parsed()) return NewToken(token_role, token_file, token_name, c.json);
   channel.server = c.server;
   std::string channel_error;
   c.channel = duet::ctl::MakeChannel(channel, &channel_error);
@@ -600,6 +604,10 @@ int main(int argc, char** argv) {
   monitor_args.json = c.json;
   if (monitor->parsed()) return duet::ctl::RunMonitor(c.channel, monitor_args);
   if (listen->parsed()) {
+    if (c.json) {
+      std::fprintf(stderr, "duetctl: listen writes raw PCM on stdout; --json does not apply\n");
+      return 2;
+    }
     std::signal(SIGPIPE, SIG_IGN);  // a reader that goes away is an ending, not a crash
     auto stub = v1::Monitor::NewStub(c.channel);
     grpc::ClientContext ctx;

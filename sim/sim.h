@@ -28,6 +28,7 @@
 #include "duet/base/clock.h"
 #include "duet/base/timecode.h"
 #include "duet/drivers/device.h"
+#include "generator/motion/actions.h"
 #include "generator/motion/bvh.h"
 
 namespace duet::sim {
@@ -117,8 +118,9 @@ class SimWorld {
   bool DroppedOut(int index, double t_ns) const;
 
   // Scripted action: actor `index` sits or walks during [from, to) (true monotonic ns) and
-  // stands otherwise. Walking goes along +Z at 0.8 m/s from `from`.
-  enum class Action { kStand = 1, kSit = 2, kWalk = 3 };
+  // stands otherwise. Walking goes along +Z at 0.8 m/s from `from`. The labels are the
+  // generator's (one Action enum for the studio).
+  using Action = motion::Action;
   void ScheduleAction(int index, Action action, double from_ns, double to_ns);
   // The action at t and when it began.
   std::pair<Action, double> ActionAt(int index, double t_ns) const;

@@ -354,6 +354,9 @@ TEST_F(CommandsTest, Finding11EveryJsonOutputParses) {
   parses("takes", false);
   parses("take arm --slate js", false);
   parses("take abort", false);
+  const auto token = parses("token new --role observer --file " + dir_.File("tokens.json"), false);
+  EXPECT_EQ(token["role"], "observer");
+  EXPECT_EQ(CtlSplit("--json listen --actor A").exit_code, 2);  // raw PCM: no JSON to give
 }
 
 // 14. `events` never showed a device going DEGRADED: the studio publishes each device's health
