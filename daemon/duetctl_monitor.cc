@@ -239,6 +239,7 @@ std::vector<std::string> Draw(State* st, const v1::StudioStatus& status, const S
 }  // namespace
 
 int RunMonitor(const std::shared_ptr<grpc::Channel>& channel, const MonitorArgs& args) {
+  OnInterrupt([] {});  // from the start: the loop below sees Interrupted() and ends cleanly
   auto studio = v1::Studio::NewStub(channel);
   auto monitor = v1::Monitor::NewStub(channel);
   {
@@ -246,13 +247,14 @@ int RunMonitor(const std::shared_ptr<grpc::Channel>& channel, const MonitorArgs&
     ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(5));
     v1::StudioStatus st;
     if (auto s = studio->GetStatus(&ctx, {}, &st); !s.ok()) {
+      OnInterrupt(nullptr);
+      if (Interrupted()) return 0;
       std::fprintf(stderr, "duetctl: cannot reach duetd: %s\n", s.error_message().c_str());
       return 3;
     }
   }
   State state;
   grpc::ClientContext meters_ctx, tc_ctx;
-  OnInterrupt([] {});  // the loop below sees Interrupted() and ends the screen cleanly
   std::thread meters([&] { ReadMeters(monitor.get(), &meters_ctx, &state, args.actor); });
   std::thread timecode([&] { ReadTimecode(monitor.get(), &tc_ctx, &state); });
   const Screen screen = args.json ? Screen{} : DetectScreen();
