@@ -47,6 +47,7 @@ add_library(duet_core STATIC
   core/recovery.cc
   core/studio.cc
   core/take.cc
+  core/take_list.cc
   core/verify.cc)
 target_link_libraries(duet_core PUBLIC duet_take_times)
 target_link_libraries(duet_core PUBLIC duet_access duet_bundle duet_drivers duet_motion duet_foxglove_proto

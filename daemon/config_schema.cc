@@ -33,7 +33,6 @@ std::vector<ConfigKey> ConfigSchema() {
   const sim::RigConfig a = d.rigs[0], b = d.rigs[1];
   const sim::RigConfig calm_a = calm.rigs[0], calm_b = calm.rigs[1];
   const StudioOptions& o = d.options;
-  const json both = json::array();
   std::vector<ConfigKey> k;
   const auto add = [&k](std::string path, json example, json hardware, std::string def, std::string meaning,
                         std::string backend = "", std::string not_in = "") {
@@ -178,7 +177,6 @@ std::vector<ConfigKey> ConfigSchema() {
   add("sim.counter_jump_s", JNum(w.hostility.counter_jump_s), nullptr, Num(w.hostility.counter_jump_s), "mean seconds between a frame counter's restarts from 0 (0: never)");
   add("sim.random_counters", w.hostility.random_counters, nullptr, w.hostility.random_counters ? "true" : "false",
       "counters start anywhere (color just before its 32-bit wrap, depth 16-bit, face 8-bit)");
-  (void)both;
   return k;
 }
 

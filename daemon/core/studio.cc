@@ -796,15 +796,6 @@ StudioSnapshot Studio::Snapshot() const {
 }
 
 std::vector<TakeInfo> Studio::ListTakes(std::vector<TakeFolderProblem>* problems) const {
-  std::error_code ec;
-  std::vector<fs::path> dirs;
-  for (const auto& day : fs::directory_iterator(options_.root, ec)) {
-    if (!day.is_directory()) continue;
-    for (const auto& take : fs::directory_iterator(day.path(), ec)) {
-      if (fs::exists(take.path() / "take.json")) dirs.push_back(take.path());
-    }
-  }
-  std::sort(dirs.begin(), dirs.end());
   std::map<std::string, TakeInfo> live;
   {
     std::lock_guard<std::mutex> lock(mu_);
@@ -812,77 +803,18 @@ std::vector<TakeInfo> Studio::ListTakes(std::vector<TakeFolderProblem>* problems
     if (recorder_) live[recorder_->info().path] = recorder_->info();
     for (const auto& r : finishing_) live[r->info().path] = r->info();
   }
-  struct Listed {
-    std::string order;  // when it started (or was armed), ISO 8601
-    TakeInfo info;
-  };
-  std::vector<Listed> listed;
-  std::vector<TakeFolderProblem> found;
-  const fs::path root = fs::path(options_.root);
-  for (const fs::path& d : dirs) {
-    const std::string place = fs::relative(d, root, ec).generic_string();
-    auto m = ReadManifest(d.string());
-    if (!m.ok()) {
-      found.push_back({d.string(), "", absl::StrCat("unreadable take.json: ", m.status().message())});
-      continue;
-    }
-    if (m->id != place) {
-      const bool original = fs::exists(root / m->id / "take.json");
-      found.push_back({d.string(), m->id,
-                       original ? absl::StrCat("duplicate take id (the take is at ", m->id, ")")
-                                : absl::StrCat("take.json names take ", m->id, ", not its folder ", place)});
-      continue;
-    }
-    Listed l;
-    // Its start as accepted, else its arm (both to the millisecond), else the folder's creation.
-    l.order = m->created_utc;
-    for (const CommandRecord& h : m->history) {
-      if (h.command == "arm" && l.order == m->created_utc) l.order = h.utc;
-    }
-    for (const CommandRecord& h : m->history) {
-      if (h.command == "start") l.order = h.utc;
-    }
-    auto it = live.find(d.string());
-    l.info = it != live.end() ? it->second : InfoFromManifest(*m, d.string());
-    listed.push_back(std::move(l));
-  }
-  std::stable_sort(listed.begin(), listed.end(), [](const Listed& a, const Listed& b) {
-    return std::tie(a.order, a.info.id) < std::tie(b.order, b.info.id);
-  });
   std::vector<TakeInfo> out;
-  for (Listed& l : listed) {
-    out.push_back(std::move(l.info));
-    out.back().list_order = l.order;
+  for (const TakeFolder& f : ScanTakeFolders(options_.root, problems)) {
+    auto it = live.find(f.dir);
+    out.push_back(it != live.end() ? it->second : InfoFromManifest(f.manifest, f.dir));
+    out.back().list_order = f.order;
   }
-  for (const TakeFolderProblem& p : found) spdlog::debug("takes: {}: {}", p.path, p.problem);
-  if (problems != nullptr) *problems = std::move(found);
   return out;
 }
 
 absl::StatusOr<std::vector<TakeInfo>> Studio::ListTakesPage(size_t page_size, const std::string& after, std::string* next,
                                                             std::vector<TakeFolderProblem>* problems) const {
-  // The token is the last listed take's sort key: "<order>|<id>".
-  std::string after_order, after_id;
-  if (!after.empty()) {
-    const size_t bar = after.find('|');
-    if (bar == std::string::npos || !ValidateTakeId(after.substr(bar + 1)).ok()) {
-      return absl::InvalidArgumentError(absl::StrCat("bad page token '", after, "'"));
-    }
-    after_order = after.substr(0, bar);
-    after_id = after.substr(bar + 1);
-  }
-  std::vector<TakeInfo> all = ListTakes(problems);
-  std::vector<TakeInfo> page;
-  next->clear();
-  for (TakeInfo& t : all) {
-    if (!after.empty() && std::tie(t.list_order, t.id) <= std::tie(after_order, after_id)) continue;
-    if (page_size > 0 && page.size() == page_size) {
-      *next = absl::StrCat(page.back().list_order, "|", page.back().id);
-      break;
-    }
-    page.push_back(std::move(t));
-  }
-  return page;
+  return TakeListPage(ListTakes(problems), page_size, after, next);
 }
 
 absl::StatusOr<std::string> Studio::ResolveTakeDir(const std::string& id) const {

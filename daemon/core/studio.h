@@ -22,6 +22,7 @@
 #include "daemon/core/recorder.h"
 #include "daemon/core/request_log.h"
 #include "daemon/core/take.h"
+#include "daemon/core/take_list.h"
 #include "daemon/core/take_times.h"
 #include "daemon/core/verify.h"
 #include "duet/base/clock.h"
@@ -59,13 +60,6 @@ struct StudioSnapshot {
   uint64_t disk_free_bytes = 0, disk_total_bytes = 0;
   std::optional<TakeInfo> current_take;
   std::optional<TakeInfo> last_ended_take;  // the most recent take that completed, failed or aborted
-};
-
-// A folder under the root that ListTakes does not list, and why.
-struct TakeFolderProblem {
-  std::string path;     // the bundle folder
-  std::string id;       // the id its take.json gives ("" when unreadable)
-  std::string problem;  // "duplicate take id (the take is at 2026-12-23/a_001)", ...
 };
 
 struct ArmRequest {

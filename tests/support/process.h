@@ -108,7 +108,8 @@ struct SplitResult {
 // Runs a command line through the shell, stdout and stderr apart (what `--json` promises).
 inline SplitResult RunSplit(const std::string& command) {
   SplitResult r;
-  char err_path[] = "/tmp/duet-stderr.XXXXXX";
+  std::string err_template = "/tmp/duet-stderr." + std::string(6, 'X');  // mkstemp's template
+  char* err_path = err_template.data();
   const int fd = ::mkstemp(err_path);
   if (fd < 0) return r;
   ::close(fd);
