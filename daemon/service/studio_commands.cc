@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include "absl/strings/str_cat.h"
+#include "duet/base/status_macros.h"
 #include "duet/devicelog/v1/devicelog.pb.h"
 #include "spdlog/spdlog.h"
 
@@ -36,6 +37,13 @@ absl::StatusOr<std::string> StudioCommands::LabelOf(const v1::Timecode& tc) cons
   return Timecode::OfFrameCount(tc.frame(), studio_->house().rate()).ToString();
 }
 
+absl::StatusOr<std::optional<std::string>> StudioCommands::AtLabel(const v1::Timecode* tc) const {
+  if (tc == nullptr) return std::optional<std::string>();
+  auto label = LabelOf(*tc);
+  if (!label.ok()) return label.status();
+  return std::optional<std::string>(*label);
+}
+
 absl::StatusOr<TakeInfo> StudioCommands::Arm(const v1::ArmTakeRequest& req, const Caller& caller, const std::string& peer) {
   // Logged once armed, with its arrival time: an arm that turns logging on is in its own log.
   const MonoNs arrival = studio_->clock()->Now();
@@ -57,11 +65,7 @@ absl::StatusOr<TakeInfo> StudioCommands::Arm(const v1::ArmTakeRequest& req, cons
 absl::StatusOr<TakeInfo> StudioCommands::Start(const v1::StartTakeRequest& req, const Caller& caller, const std::string& peer) {
   Log(studio_->clock()->Now(), "/duet.v1.Studio/StartTake", peer, req);
   StartRequest r;
-  if (req.has_at()) {
-    auto at = LabelOf(req.at());
-    if (!at.ok()) return at.status();
-    r.at_label = *at;
-  }
+  DUET_ASSIGN_OR_RETURN(r.at_label, AtLabel(req.has_at() ? &req.at() : nullptr));
   r.lead_ms = static_cast<int>(req.lead_ms());
   r.when_ready = req.when_ready();
   r.ready_timeout_ms = static_cast<int>(std::min<uint32_t>(req.ready_timeout_ms(), 3'600'000));
@@ -76,11 +80,7 @@ absl::StatusOr<TakeInfo> StudioCommands::Start(const v1::StartTakeRequest& req, 
 absl::StatusOr<TakeInfo> StudioCommands::Stop(const v1::StopTakeRequest& req, const Caller& caller, const std::string& peer) {
   Log(studio_->clock()->Now(), "/duet.v1.Studio/StopTake", peer, req);
   StopRequest s;
-  if (req.has_at()) {
-    auto at = LabelOf(req.at());
-    if (!at.ok()) return at.status();
-    s.at_label = *at;
-  }
+  DUET_ASSIGN_OR_RETURN(s.at_label, AtLabel(req.has_at() ? &req.at() : nullptr));
   if (req.has_after_seconds()) s.after_seconds = req.after_seconds();
   if (req.has_after_frames()) s.after_frames = req.after_frames();
   const int given = (s.at_label ? 1 : 0) + (s.after_seconds ? 1 : 0) + (s.after_frames ? 1 : 0) + (req.now() ? 1 : 0);

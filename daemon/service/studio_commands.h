@@ -4,6 +4,7 @@
 // studio, and said in the daemon log. StudioService answers gRPC calls with it after checking the
 // caller's token; replay (daemon/replay) replays logged commands with it, below the gRPC service.
 
+#include <optional>
 #include <string>
 
 #include "absl/status/statusor.h"
@@ -27,6 +28,8 @@ class StudioCommands {
 
   // The house frame or label of a request's timecode as a label at the house rate.
   absl::StatusOr<std::string> LabelOf(const v1::Timecode& tc) const;
+  // A request's `at` (null: none given) as a label; nullopt without one.
+  absl::StatusOr<std::optional<std::string>> AtLabel(const v1::Timecode* tc) const;
 
  private:
   void Log(MonoNs arrival_ns, const char* method, const std::string& peer, const google::protobuf::MessageLite& request);
