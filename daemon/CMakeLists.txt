@@ -1,7 +1,8 @@
 add_library(duet_bundle STATIC
   bundle/bwf.cc
   bundle/compression.cc
-  bundle/mcap.cc)
+  bundle/mcap.cc
+  bundle/stream_sink.cc)
 target_include_directories(duet_bundle PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(duet_bundle PUBLIC duet_base PkgConfig::SNDFILE PRIVATE PkgConfig::ZSTD PkgConfig::LZ4)
 duet_warnings(duet_bundle)
@@ -43,7 +44,11 @@ add_library(duet_core STATIC
   core/interact_export.cc
   core/live_mic.cc
   core/manifest.cc
+  core/audio_writer.cc
+  core/finalize.cc
+  core/frame_writer.cc
   core/recorder.cc
+  core/stream_writer.cc
   core/recovery.cc
   core/studio.cc
   core/take.cc

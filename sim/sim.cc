@@ -337,13 +337,16 @@ class SimHeadRig final : public Device {
           clap[static_cast<size_t>(i - first)] += 0.95 * decay * shape;
         }
       }
+      // A dead main is judged per period (a cable is pulled once, not sample by sample).
+      const bool main_dead = world_->MainMicDead(actor_index_, t_first);
       for (int i = 0; i < period; ++i) {
         const double t = dev_epoch + (first + i) * ns_per_sample;
         double env_self = 0, env_other = 0;
         const double self = Voice(*world_, actor_index_, config_.voice_pitch_hz, t, &env_self);
         const double partner = Voice(*world_, other, other_pitch, t, &env_other);
         const double c = clap[static_cast<size_t>(i)];
-        const double main = 0.20 * self + 0.02 * partner + c + 0.002 * noise(noise_rng);
+        const double main_noise = 0.002 * noise(noise_rng);
+        const double main = main_dead ? main_noise / 100 : 0.20 * self + 0.02 * partner + c + main_noise;
         const double backup = 0.12 * self + 0.04 * partner + 0.8 * c + 0.003 * noise(noise_rng);
         block->samples[2 * static_cast<size_t>(i)] = ToPcm(main);
         block->samples[2 * static_cast<size_t>(i) + 1] = ToPcm(backup);
@@ -617,6 +620,19 @@ void SimWorld::ScheduleDropout(int index, double from_ns, double to_ns) {
 bool SimWorld::DroppedOut(int index, double t_ns) const {
   std::lock_guard<std::mutex> lock(dropout_mu_);
   for (const auto& [i, from, to] : dropouts_) {
+    if (i == index && t_ns >= from && t_ns < to) return true;
+  }
+  return false;
+}
+
+void SimWorld::ScheduleMainMicDead(int index, double from_ns, double to_ns) {
+  std::lock_guard<std::mutex> lock(dropout_mu_);
+  dead_mains_.emplace_back(index, from_ns, to_ns);
+}
+
+bool SimWorld::MainMicDead(int index, double t_ns) const {
+  std::lock_guard<std::mutex> lock(dropout_mu_);
+  for (const auto& [i, from, to] : dead_mains_) {
     if (i == index && t_ns >= from && t_ns < to) return true;
   }
   return false;

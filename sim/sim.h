@@ -116,6 +116,10 @@ class SimWorld {
   // the fault when it starts.
   void ScheduleDropout(int index, double from_ns, double to_ns);
   bool DroppedOut(int index, double t_ns) const;
+  // Scripted dead microphone: actor `index`'s main microphone hears only its own noise floor
+  // (about -95 dBFS, a pulled lavalier) during [from, to); the backup and the rig carry on.
+  void ScheduleMainMicDead(int index, double from_ns, double to_ns);
+  bool MainMicDead(int index, double t_ns) const;
 
   // Scripted action: actor `index` sits or walks during [from, to) (true monotonic ns) and
   // stands otherwise. Walking goes along +Z at 0.8 m/s from `from`. The labels are the
@@ -149,6 +153,7 @@ class SimWorld {
   double ns_per_house_frame_;
   mutable std::mutex dropout_mu_;
   std::vector<std::tuple<int, double, double>> dropouts_;
+  std::vector<std::tuple<int, double, double>> dead_mains_;  // guarded by dropout_mu_
   std::vector<std::tuple<int, Action, double, double>> actions_;
   mutable std::map<int, AudioClock> audio_clocks_;  // guarded by dropout_mu_
 };

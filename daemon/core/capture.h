@@ -16,6 +16,7 @@
 #include "absl/base/thread_annotations.h"
 #include "daemon/core/fit_history.h"
 #include "daemon/core/frame_index.h"
+#include "daemon/core/live_mic.h"
 #include "daemon/core/manifest.h"
 #include "duet/base/clock.h"
 #include "duet/base/clock_fit.h"
@@ -76,8 +77,12 @@ class CaptureStream final : public StreamOutput {
   // through a step of its timestamps (the device re-anchors it after a real interruption), so
   // a line moved mid-take would shift the cut of the take's end against its start.
   void HoldLine(bool hold);
+  // Audio streams with a main and a backup: which one the recording take holds live (its audio
+  // writer writes it, the monitor reads it).
+  LiveMicLedger& live_mic() { return live_mic_; }
 
  private:
+  LiveMicLedger live_mic_;
   // Rings a frame the caller checked is of this stream's kind.
   void PushFrame(std::shared_ptr<const CapturedFrame> frame);
   // Counts (and logs once) a push whose type is not this stream's kind's; returns whether the

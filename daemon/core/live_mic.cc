@@ -73,15 +73,18 @@ void LiveMicSelector::Judge() {
     bad_len_ = 0;
   }
   const int64_t end = window_at_ + window_fill_;
-  // Switch once a run spans the persistence time and at least half of it was bad (or good).
+  judged_end_ = end;
+  // Switch once a run spans the persistence time and at least half of it was bad (or good). The
+  // switch takes effect where it was decided, never earlier: a sample's microphone is final once
+  // it has been judged, so the console shows live, as it happens, what the export will take.
   if (live_ == "main" && bad_len_ > 0 && end - bad_from_ >= persist_ && 2 * bad_len_ >= persist_) {
     live_ = "backup";
-    fresh_.push_back({bad_from_, live_, bad_reason_});
+    fresh_.push_back({end, live_, bad_reason_});
     switches_.push_back(fresh_.back());
     good_len_ = 0;
   } else if (live_ == "backup" && good_len_ > 0 && end - good_from_ >= recover_ && 2 * good_len_ >= recover_) {
     live_ = "main";
-    fresh_.push_back({good_from_, live_, "main live again"});
+    fresh_.push_back({end, live_, "main live again"});
     switches_.push_back(fresh_.back());
     bad_len_ = 0;
   }
@@ -102,6 +105,50 @@ std::vector<MicStretch> LiveMicPlan(bool has_main, bool has_backup, const std::v
     }
   }
   return plan;
+}
+
+void LiveMicLedger::Open() {
+  std::lock_guard<std::mutex> lock(mu_);
+  open_ = true;
+  started_ = false;
+  start_ = through_ = 0;
+  switches_.clear();
+}
+
+void LiveMicLedger::SetStart(int64_t start_sample) {
+  std::lock_guard<std::mutex> lock(mu_);
+  started_ = true;
+  start_ = through_ = start_sample;
+}
+
+void LiveMicLedger::Advance(int64_t through, const std::vector<LiveMicSwitch>& switches) {
+  std::lock_guard<std::mutex> lock(mu_);
+  through_ = std::max(through_, through);
+  switches_.insert(switches_.end(), switches.begin(), switches.end());
+}
+
+void LiveMicLedger::Close() {
+  std::lock_guard<std::mutex> lock(mu_);
+  open_ = false;
+}
+
+LiveMicLedger::Verdict LiveMicLedger::At(int64_t sample, std::string* mic) const {
+  std::lock_guard<std::mutex> lock(mu_);
+  // The take's choice as it stands: main until its first switch (LiveMicPlan's rule).
+  const std::vector<MicStretch> plan = LiveMicPlan(true, true, switches_);
+  if (!started_) {
+    if (!open_) return Verdict::kNoTake;
+    *mic = plan.front().mic;
+    return Verdict::kNotYet;
+  }
+  if (sample < start_) return Verdict::kNoTake;
+  std::string live = plan.front().mic;
+  for (const MicStretch& s : plan) {
+    if (s.from_sample <= sample - start_) live = s.mic;
+  }
+  *mic = live;
+  if (sample >= through_) return open_ ? Verdict::kNotYet : Verdict::kNoTake;
+  return Verdict::kDecided;
 }
 
 }  // namespace duet

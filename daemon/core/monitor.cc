@@ -121,6 +121,7 @@ void LiveMonitor::Run() {
       for (AudioTap& t : taps_) {
         t.meters.reset();
         t.listen.clear();
+        t.held.clear();
         t.started = false;
       }
       meters_running_ = false;
@@ -170,14 +171,31 @@ void LiveMonitor::PollAudio(bool meters, bool listen) {
           MeterUpdate u;
           u.actor = d.actor;
           u.samples = w.samples;
+          u.first_sample = w.first_sample;
           u.mics = w.mics;
           u.capture_ns = fit ? static_cast<MonoNs>(fit->Map(static_cast<double>(w.first_sample))) : b->timestamp_ns;
           if (auto f = house_->FrameAt(u.capture_ns)) u.house_frame = static_cast<int64_t>(std::floor(*f));
-          meters_.Publish(u);
+          t.held.emplace_back(std::move(u), clock_->Now());
         }
+        if (!meters) t.held.clear();
       }
       if (listen) Listen(t, *b, fit);
     }
+    ReleaseHeld(t, clock_->Now());
+  }
+}
+
+void LiveMonitor::ReleaseHeld(AudioTap& t, MonoNs now) {
+  while (!t.held.empty()) {
+    MeterUpdate& u = t.held.front().first;
+    std::string mic;
+    const LiveMicLedger::Verdict v = t.stream->live_mic().At(u.first_sample, &mic);
+    if (v == LiveMicLedger::Verdict::kNotYet && now - t.held.front().second < kLiveMicHoldNs) return;
+    if (v != LiveMicLedger::Verdict::kNoTake) {
+      for (MicMeterReading& r : u.mics) r.live = r.mic == mic;
+    }
+    meters_.Publish(u);
+    t.held.pop_front();
   }
 }
 
@@ -192,7 +210,11 @@ void LiveMonitor::Listen(AudioTap& t, const CapturedAudio& b, const std::optiona
     t.listen_origin = b.first_sample;
   }
   t.listen_next = b.first_sample + b.frames();
-  const std::string live = t.meters != nullptr ? t.meters->live() : "";
+  // The recording take's choice where it has judged these samples, else the monitor's own.
+  std::string live = t.meters != nullptr ? t.meters->live() : "";
+  if (std::string recorded; t.stream->live_mic().At(b.first_sample, &recorded) != LiveMicLedger::Verdict::kNoTake) {
+    live = recorded;
+  }
   std::vector<int32_t> mono(static_cast<size_t>(b.frames()));
   constexpr size_t kChunk = kListenRate / 20;  // 50 ms
   for (size_t c = 0; c < channels; ++c) {

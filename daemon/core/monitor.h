@@ -5,7 +5,8 @@
 // the work of a kind only while someone watches it: no meters are computed for nobody.
 //
 // - meters: per actor, every 50 ms of audio, each microphone's peak and RMS (dBFS), clips and
-//   the live flag, stamped with the capture time (the stream's clock fit at the window's first
+//   the live flag (while a take records, the take's own choice: LiveMicLedger; a window the
+//   take has not judged yet waits up to kLiveMicHoldNs for it), stamped with the capture time (the stream's clock fit at the window's first
 //   sample) and the house frame it falls on;
 // - audio: each microphone as 16 kHz s16 chunks of 50 ms for listening, with the house
 //   position of each chunk's first sample;
@@ -45,6 +46,7 @@ struct MeterUpdate {
   MonoNs capture_ns = 0;          // when the window's first sample was captured
   std::optional<int64_t> house_frame;  // the house frame it falls on (none without a house line)
   int64_t samples = 0;            // in the window (2400 at 48 kHz)
+  int64_t first_sample = 0;       // the device sample it begins at (the stream's own numbering)
   std::vector<MicMeterReading> mics;
 };
 
@@ -100,6 +102,11 @@ struct MocapUpdate {
   std::vector<MocapObject> objects;  // every object of the frame, as the stream delivered them
 };
 
+// The longest a meter window waits for a recording take to judge its samples' live mic (the
+// take's writer runs a poll or two behind the monitor); after that it shows the take's choice so
+// far, which a switch decided meanwhile can still overtake.
+inline constexpr MonoNs kLiveMicHoldNs = 300 * kNsPerMs;
+
 struct MonitorOptions {
   int64_t slow_limit_ns = 5 * kNsPerSecond;  // a watcher whose queue stays full this long is ended
   int poll_ms = 20;                          // how often the rings are read
@@ -138,7 +145,11 @@ class LiveMonitor {
     int64_t listen_origin = 0;  // the device sample the resamplers started at
     int64_t listen_next = -1;   // the device sample they expect next
     bool started = false;
+    // Meter windows a recording take has not judged yet, oldest first, with when each was held.
+    std::deque<std::pair<MeterUpdate, MonoNs>> held;
   };
+  // Publishes `t`'s held windows the take has judged (or that waited kLiveMicHoldNs), in order.
+  void ReleaseHeld(AudioTap& t, MonoNs now);
   // A frame stream the pictures thread reads while someone watches.
   struct FrameTap {
     CaptureStream* stream = nullptr;

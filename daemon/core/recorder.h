@@ -1,9 +1,10 @@
 #pragma once
-// Records one take: one writer thread per stream cuts it out of its pre-roll ring at exactly
-// the start frame and ends it at the exclusive stop frame, writing its MCAP or BWF files (so a
-// heavy stream, or a slow write, never holds up a light one); the take's own thread refreshes
-// the manifest every half second and finalizes the bundle (indexes, conformed exports,
-// checksums, most of them kept while writing).
+// Records one take: it schedules one writer thread per stream (stream_writer.h: frame_writer.h
+// for MCAP streams, audio_writer.h for microphones), each cutting its stream out of its pre-roll
+// ring at exactly the start frame and ending it at the exclusive stop frame (so a heavy stream,
+// or a slow write, never holds up a light one); the take's own thread refreshes the manifest
+// every half second, sets the stop between two polls of every writer, and hands the closed files
+// to the bundle's last step (finalize.h: exports, checksums).
 //
 // Exactness: a frame belongs to house position house(fit(sequence)); its slot at the stream's
 // rate r is round(position * r / R). Frames are written for slots in [ceil(start*r/R),
@@ -110,14 +111,11 @@ class TakeRecorder {
   // Without `wait`, nullopt when a writer is busy (holds its slot) rather than waiting for it.
   std::optional<TakeManifest> SnapshotIf(TakeState state, bool wait) const;
   std::optional<std::vector<DeviceStartRecord>> DeviceStartsIf(bool wait) const;
-  // The streams' counts and checksums as the files on disk now hold them (after a salvage or an
-  // abort closed them).
-  void ListWhatIsOnDisk(TakeManifest* m) const;
   void Fail(const absl::Status& status);
   // Ends the device log (when there is one) and keeps what it wrote for take.json.
   void FinishDeviceLog();
+  // Closes every writer's files, then the bundle's last step (finalize.h).
   absl::Status Finalize();
-  absl::Status WriteExports(TakeManifest* m);
   TakeTiming Timing() const;
 
   RecorderParams params_;
@@ -147,9 +145,5 @@ class TakeRecorder {
 // streams' (-1 while one of them has none).
 std::vector<DeviceStartRecord> GroupDeviceStarts(int64_t start_frame, const FrameRate& house,
                                                  std::vector<std::pair<std::string, StreamStartRecord>> streams);
-
-// Resamples `in` (mono, full-scale int32) to exactly `out_count` samples with libsoxr.
-absl::StatusOr<std::vector<int32_t>> ConformAudio(const std::vector<int32_t>& in,
-                                                  int64_t out_count);
 
 }  // namespace duet

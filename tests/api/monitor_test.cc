@@ -16,11 +16,15 @@
 #include "absl/strings/str_cat.h"
 #include "daemon/bundle/bwf.h"
 #include "daemon/config.h"
+#include "daemon/core/finalize.h"
+#include "daemon/core/live_mic.h"
+#include "daemon/core/manifest.h"
 #include "daemon/core/recorder.h"
 #include "daemon/service/monitor_service.h"
 #include "daemon/service/studio_service.h"
 #include "duet/v1/monitor.grpc.pb.h"
 #include "sim/burnin.h"
+#include "sim/sim.h"
 #include "tests/support/sim_studio.h"
 #include "tests/support/temp_dir.h"
 
@@ -431,6 +435,82 @@ class ToneMics final : public Device {
 // Meters end to end, through the studio's capture ring, the monitor and gRPC: the sine reads
 // -20 dBFS RMS and -17 dBFS peak, the burst counts its clipped samples, and the live flag moves
 // to the backup once main has been silent for the live-mic rule's 0.5 s.
+// The console's LIVE flag is the take's own choice: A's main microphone goes dead for 1.5 s in
+// the middle of a take, the take's selector hands LIVE to the backup and back, and every meter
+// window of the take names as live the microphone export/A.wav takes its samples from there.
+TEST(MonitorLiveMicTest, TheConsoleShowsLiveTheMicrophoneTheExportTakes) {
+  testing::TempDir dir;
+  std::shared_ptr<sim::SimWorld> world;
+  std::unique_ptr<Studio> studio = testing::StartLockedStudio(testing::SmallStudioConfig(dir.path()), 1.0, &world);
+  ASSERT_NE(studio, nullptr);
+  auto meters = studio->monitor()->meters().Subscribe(100000);
+  ASSERT_TRUE(studio->Arm({.slate = "livemic"}).ok());
+  auto take = studio->StartTake(std::nullopt, 200);
+  ASSERT_TRUE(take.ok()) << take.status();
+  const int64_t s = *take->start_frame;
+  const double fps = studio->house().rate().fps();
+  const auto true_time = [&](double seconds) { return world->TrueTimeOfHouseFrame(static_cast<double>(s) + seconds * fps); };
+  world->ScheduleMainMicDead(0, true_time(1.0), true_time(2.5));
+  ASSERT_TRUE(studio->StopTake({.after_seconds = 6.0}).ok());
+  const TakeInfo done = studio->WaitForTake(take->id, 30000).value();
+  ASSERT_EQ(done.state, TakeState::kComplete) << done.failure;
+  std::vector<MeterUpdate> windows;
+  while (auto u = meters->Pop(nullptr)) {
+    if (u->actor == "A") windows.push_back(*u);
+  }
+  studio->monitor()->meters().Unsubscribe(meters);
+
+  const TakeManifest m = ReadManifest(done.path).value();
+  const StreamRecord* main = nullptr;
+  for (const StreamRecord& r : m.streams) {
+    if (r.name == "A/mic/main") main = &r;
+  }
+  ASSERT_NE(main, nullptr);
+  std::vector<LiveMicSwitch> switches;
+  for (const LiveMicRecord& r : m.live_mic) {
+    if (r.actor == "A") switches.push_back({r.at_sample, r.mic, r.reason});
+  }
+  const std::vector<MicStretch> plan = LiveMicPlan(true, true, switches);
+  ASSERT_EQ(plan.size(), 3u) << "main, backup while main was dead, main again";
+  EXPECT_EQ(plan[1].mic, "backup");
+  const auto planned = [&](int64_t offset) {
+    std::string mic = plan[0].mic;
+    for (const MicStretch& st : plan) {
+      if (st.from_sample <= offset) mic = st.mic;
+    }
+    return mic;
+  };
+  int compared = 0, backup_live = 0;
+  for (const MeterUpdate& u : windows) {
+    const int64_t offset = u.first_sample - main->first_device_index;
+    if (offset < 0 || offset + u.samples > main->count) continue;  // outside the take
+    ASSERT_EQ(u.mics.size(), 2u);
+    const std::string shown = u.mics[0].live ? u.mics[0].mic : u.mics[1].mic;
+    EXPECT_NE(u.mics[0].live, u.mics[1].live);
+    EXPECT_EQ(shown, planned(offset)) << "window at file sample " << offset;
+    ++compared;
+    if (shown == "backup") ++backup_live;
+  }
+  EXPECT_GE(compared, 110);  // 6 s of 50 ms windows
+  EXPECT_GE(backup_live, 20);
+
+  // The export holds the backup's sound where the console showed the backup live: loud, where
+  // A/main.wav holds the dead main's noise floor.
+  const std::vector<int32_t> main_wav = ReadWavSamples(done.path + "/A/main.wav", nullptr).value();
+  const std::vector<int32_t> exported = ReadWavSamples(done.path + "/export/A.wav", nullptr).value();
+  const auto rms_dbfs = [](const std::vector<int32_t>& v, int64_t from, int64_t to) {
+    double sum2 = 0;
+    for (int64_t i = from; i < to; ++i) sum2 += std::pow(static_cast<double>(v[static_cast<size_t>(i)]) / 2147483648.0, 2);
+    return 10 * std::log10(sum2 / static_cast<double>(to - from) + 1e-30);
+  };
+  // Main was dead for 1.5 s, the backup live from half a second into it: well inside the rest.
+  const int64_t from = plan[1].from_sample + 2400, to = plan[1].from_sample + 40800;
+  ASSERT_GT(plan[2].from_sample, to);
+  EXPECT_LT(rms_dbfs(main_wav, from, to), -80);
+  EXPECT_GT(rms_dbfs(exported, from, to), -50);
+  studio->Shutdown();
+}
+
 TEST(MonitorMetersTest, MetersFollowAKnownSignalThroughTheWholePath) {
   testing::TempDir dir;
   auto built = BuildStudio(testing::SmallStudioConfig(dir.path()), SystemClock::Get());

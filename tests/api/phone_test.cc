@@ -10,6 +10,7 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <mutex>
 #include <thread>
 
@@ -18,6 +19,7 @@
 #include "asio.hpp"
 #include "daemon/bundle/mcap.h"
 #include "daemon/config.h"
+#include "daemon/core/monitor.h"
 #include "daemon/core/verify.h"
 #include "daemon/service/phones.h"
 #include "daemon/service/studio_service.h"
@@ -34,6 +36,13 @@ namespace {
 using testing::FakeLiveLinkApp;
 using testing::kAppDocuments;
 using testing::Packet;
+
+const StreamRecord* FindStream(const TakeManifest& m, const std::string& name) {
+  for (const StreamRecord& sr : m.streams) {
+    if (sr.name == name) return &sr;
+  }
+  return nullptr;
+}
 
 TEST(LiveLinkPacketTest, AGoldenPacketParsesAndMapsByName) {
   const std::string bytes = EncodeLiveLinkPacket(Packet(0x01020304));
@@ -111,7 +120,10 @@ class PhoneTest : public ::testing::Test {
       uint32_t frame = static_cast<uint32_t>(first.value_or(0) * 2 + static_cast<double>(tc_offset_frames));
       auto next = std::chrono::steady_clock::now();
       while (streaming_) {
-        const std::string bytes = EncodeLiveLinkPacket(Packet(frame++));
+        // The first weight names the frame, so a weight seen anywhere tells which frame it was.
+        LiveLinkPacket p = Packet(frame);
+        p.values[0] = static_cast<float>(frame++ % 4096) / 4096.f;
+        const std::string bytes = EncodeLiveLinkPacket(p);
         tx.send_to(asio::buffer(bytes), to);
         tx.send_to(asio::buffer(std::string("not a packet")), to);
         next += std::chrono::microseconds(16667);
@@ -185,10 +197,7 @@ TEST_F(PhoneTest, ATakeRecordsOnThePhoneFetchesItsFilesAndTakesTheFaceFromLiveLi
     EXPECT_NE(std::find(got.begin(), got.end(), cmd), got.end()) << cmd;
   }
   // A's face came from the phone: one frame per house frame slot, its counter the phone's.
-  const StreamRecord* face = nullptr;
-  for (const StreamRecord& sr : m.streams) {
-    if (sr.name == "A/face") face = &sr;
-  }
+  const StreamRecord* face = FindStream(m, "A/face");
   ASSERT_NE(face, nullptr);
   EXPECT_EQ(face->device_id, "A/phone");
   EXPECT_EQ(face->count + [&] { int64_t g = 0; for (const auto& gr : face->gaps) g += gr.count; return g; }(), 120);
@@ -214,6 +223,47 @@ TEST_F(PhoneTest, ATakeRecordsOnThePhoneFetchesItsFilesAndTakesTheFaceFromLiveLi
   // A file changed after the fact fails verification.
   std::ofstream(done.path + "/A/phone/scene_3_iPhone.csv", std::ios::app) << "x";
   EXPECT_FALSE(VerifyBundle(done.path)->ok);
+}
+
+// A jammed phone whose timecode runs 10 of its frames (5 house frames) ahead of when its packets
+// come: the take places its face by the timecode, and so does the console; every face the
+// monitor showed during the take is the very frame the take recorded under that house frame.
+TEST_F(PhoneTest, TheMonitorAndTheTakePlaceAPhoneFrameUnderTheSameHouseFrame) {
+  Build(300, "", 10);
+  FanOut<FaceItem>* hub = studio_->monitor()->face("A");
+  ASSERT_NE(hub, nullptr);
+  auto watched = hub->Subscribe(100000);
+  const TakeInfo done = RunTake(2.0);
+  hub->Unsubscribe(watched);
+  ASSERT_EQ(done.state, TakeState::kComplete) << done.failure;
+  const TakeManifest m = ReadManifest(done.path).value();
+  const StreamRecord* face = FindStream(m, "A/face");
+  ASSERT_NE(face, nullptr);
+  EXPECT_EQ(face->timecode_placed, face->count);
+  std::map<int64_t, v1::FaceWeights> recorded;  // by stream frame
+  const std::string bytes = ReadFileToString(done.path + "/" + face->file).value();
+  auto scan = mcap::Scan(bytes);
+  ASSERT_TRUE(scan.ok()) << scan.status();
+  for (const mcap::Message& msg : scan->messages) {
+    v1::FaceWeights w;
+    ASSERT_TRUE(w.ParseFromString(std::string(msg.data)));
+    recorded[w.stream_frame()] = w;
+  }
+  int compared = 0;
+  while (auto item = watched->Pop(nullptr)) {
+    const FaceUpdate& u = **item;
+    if (u.kind != FaceUpdate::Kind::kWeights) continue;
+    auto it = recorded.find(u.stream_frame);
+    if (it == recorded.end()) continue;  // outside the take
+    ASSERT_TRUE(u.house_frame.has_value());
+    EXPECT_EQ(*u.house_frame, it->second.house_frame()) << "stream frame " << u.stream_frame;
+    ASSERT_EQ(it->second.weights_size(), static_cast<int>(u.weights.size()));
+    for (int i = 0; i < it->second.weights_size(); ++i) {
+      ASSERT_EQ(it->second.weights(i), u.weights[static_cast<size_t>(i)]) << "stream frame " << u.stream_frame << " weight " << i;
+    }
+    ++compared;
+  }
+  EXPECT_GE(compared, 20);  // 2 s at up to 15 a second
 }
 
 TEST_F(PhoneTest, ALateConfirmIsRetriedACutTransferIsRetriedAndACsvOffTheTakeIsAWarning) {
@@ -401,10 +451,7 @@ TEST_F(PhoneTest, AFaceOffHouseTimecodeIsPlacedByArrivalAndCounted) {
   const TakeInfo done = RunTake(2.0);
   ASSERT_EQ(done.state, TakeState::kComplete) << done.failure;
   const TakeManifest m = ReadManifest(done.path).value();
-  const StreamRecord* face = nullptr;
-  for (const StreamRecord& sr : m.streams) {
-    if (sr.name == "A/face") face = &sr;
-  }
+  const StreamRecord* face = FindStream(m, "A/face");
   ASSERT_NE(face, nullptr);
   EXPECT_GE(face->count, 117);
   EXPECT_EQ(face->count + [&] { int64_t g = 0; for (const auto& gr : face->gaps) g += gr.count; return g; }(), 120);

@@ -257,8 +257,12 @@ def check_live_mic(studio, path, m, muted_at, failures):
     if [s["mic"] for s in switches] != ["backup"]:
         failures.append("take 3: expected one switch to backup, got %s" % switches)
         return
-    if abs(switches[0]["house_frame"] - expected) > 1:
-        failures.append("take 3: switch at frame %d, main went silent in frame %d" % (switches[0]["house_frame"], expected))
+    # The switch takes effect where the selector decided it: half a second (its persistence, 15
+    # frames at 30 fps) into the silence, what the console showed as LIVE from then on.
+    decided = expected + 15
+    if abs(switches[0]["house_frame"] - decided) > 1:
+        failures.append("take 3: switch at frame %d, main went silent in frame %d (the switch belongs at %d)"
+                        % (switches[0]["house_frame"], expected, decided))
     if [s for s in m.get("live_mic", []) if s["actor"] == "B"]:
         failures.append("take 3: B's live mic switched")
     # export/A.wav follows the backup after the switch: not silent there.

@@ -23,7 +23,9 @@ std::vector<int32_t> Tone(int64_t n, int64_t at, double main_amp, double backup_
   return v;
 }
 
-TEST(LiveMicTest, MainMutedSwitchesToBackupWhereTheSilenceBegan) {
+// The switch takes effect where it was decided, half a second into the silence, not back where
+// the silence began: what the console showed as LIVE at each moment is what the export takes.
+TEST(LiveMicTest, MainMutedSwitchesToBackupOnceTheSilenceHasLasted) {
   LiveMicSelector sel(kRate);
   int64_t at = 0;
   auto feed = [&](double seconds, double main, double backup) {
@@ -40,12 +42,13 @@ TEST(LiveMicTest, MainMutedSwitchesToBackupWhereTheSilenceBegan) {
   };
   EXPECT_TRUE(feed(2.0, 0.2, 0.1).empty());
   EXPECT_EQ(sel.live(), "main");
-  // Main muted at 2.0 s: after 0.5 s of it, backup is live from 2.0 s.
+  // Main muted at 2.0 s: after 0.5 s of it, backup is live from 2.5 s, and final up to there.
   EXPECT_TRUE(feed(0.4, 0.0, 0.1).empty());
+  EXPECT_EQ(sel.settled_before(), 2 * kRate + kRate * 4 / 10);
   auto sw = feed(0.2, 0.0, 0.1);
   ASSERT_EQ(sw.size(), 1u);
   EXPECT_EQ(sw[0].mic, "backup");
-  EXPECT_EQ(sw[0].at_sample, 2 * kRate);
+  EXPECT_EQ(sw[0].at_sample, 2 * kRate + kRate / 2);
   EXPECT_EQ(sw[0].reason, "main silent");
   // A pause in the speech (both quiet) keeps the backup; main live again for 2 s brings it back.
   EXPECT_TRUE(feed(1.0, 0.0, 0.0).empty());
@@ -66,7 +69,7 @@ TEST(LiveMicTest, PersistentClippingSwitchesButABriefPeakDoesNot) {
   auto sw = sel.Feed(v.data(), 2, kRate, 11 * kRate / 10);
   ASSERT_EQ(sw.size(), 1u);
   EXPECT_EQ(sw[0].reason, "main clipping");
-  EXPECT_EQ(sw[0].at_sample, 11 * kRate / 10);
+  EXPECT_EQ(sw[0].at_sample, 11 * kRate / 10 + kRate / 2);  // where half a second of it decided
 }
 
 TEST(LiveMicTest, BothSilentIsAPauseNotAFault) {
