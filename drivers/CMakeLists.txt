@@ -17,6 +17,13 @@ target_link_libraries(duet_base PUBLIC absl::status absl::statusor absl::strings
 set_target_properties(duet_base PROPERTIES POSITION_INDEPENDENT_CODE ON)
 duet_warnings(duet_base)
 
+# duet_jpeg: the one libturbojpeg wrapper (duet/base/jpeg.h), for the V4L2 encoder, the sim's
+# frames and the monitor's previews.
+add_library(duet_jpeg STATIC base/jpeg.cc)
+target_include_directories(duet_jpeg PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(duet_jpeg PUBLIC absl::status absl::statusor PRIVATE absl::strings PkgConfig::TURBOJPEG)
+duet_warnings(duet_jpeg)
+
 add_library(duet_drivers STATIC
   alsa/cards.cc
   alsa/mics_device.cc
@@ -54,7 +61,7 @@ add_library(duet_drivers STATIC
   v4l2/rig_device.cc
   v4l2/syscalls.cc
   v4l2/uvc_meta.cc)
-target_link_libraries(duet_drivers PUBLIC duet_base duet_devicelog_proto duet_asio spdlog::spdlog nlohmann_json::nlohmann_json
-                                   PRIVATE PkgConfig::ALSA PkgConfig::LTC PkgConfig::HIDAPI PkgConfig::LIBUSB PkgConfig::TURBOJPEG PkgConfig::EXPAT PkgConfig::LIBLO
+target_link_libraries(duet_drivers PUBLIC duet_base duet_jpeg duet_devicelog_proto duet_asio spdlog::spdlog nlohmann_json::nlohmann_json
+                                   PRIVATE PkgConfig::ALSA PkgConfig::LTC PkgConfig::HIDAPI PkgConfig::LIBUSB PkgConfig::EXPAT PkgConfig::LIBLO
                                            PkgConfig::IMOBILEDEVICE)
 duet_warnings(duet_drivers)

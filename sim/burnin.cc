@@ -1,18 +1,11 @@
 #include "sim/burnin.h"
 
-#include <turbojpeg.h>
-
 #include <memory>
 
-#include "absl/strings/str_cat.h"
+#include "duet/base/jpeg.h"
 
 namespace duet::sim {
 namespace {
-
-struct TjDeleter {
-  void operator()(void* h) const { tjDestroy(h); }
-};
-using TjHandle = std::unique_ptr<void, TjDeleter>;
 
 void Row(uint8_t* luma, int stride, int row, uint32_t value) {
   for (int bit = 0; bit < 32; ++bit) {
@@ -52,57 +45,43 @@ BurntNumbers ReadBurnIn(const uint8_t* luma, int /*width*/, int stride, double b
 }
 
 struct GreyJpegEncoder::Handle {
-  TjHandle h{tjInitCompress()};
+  jpeg::Compressor compressor;
 };
 
 GreyJpegEncoder::GreyJpegEncoder() : handle_(std::make_unique<Handle>()) {}
 GreyJpegEncoder::~GreyJpegEncoder() = default;
 
 absl::Status GreyJpegEncoder::Encode(const uint8_t* luma, int width, int height, int quality, std::string* out) {
-  if (!handle_->h) return absl::InternalError("tjInitCompress failed");
   // Into the frame's own buffer (sized for the worst case once, then reused): no allocation.
-  const unsigned long bound = tjBufSize(width, height, TJSAMP_GRAY);
-  if (out->size() < bound) out->resize(bound);
-  auto* dst = reinterpret_cast<unsigned char*>(out->data());
-  unsigned long size = bound;
-  if (tjCompress2(handle_->h.get(), luma, width, width, height, TJPF_GRAY, &dst, &size, TJSAMP_GRAY, quality,
-                  TJFLAG_FASTDCT | TJFLAG_NOREALLOC) != 0) {
-    return absl::InternalError(absl::StrCat("tjCompress2: ", tjGetErrorStr2(handle_->h.get())));
-  }
-  out->resize(size);
-  return absl::OkStatus();
+  return handle_->compressor.Compress(luma, width, width, height, jpeg::Pixels::kGrey, jpeg::Subsampling::kGrey,
+                                      quality, out);
 }
 
 absl::StatusOr<std::string> EncodeGreyJpeg(const std::vector<uint8_t>& luma, int width, int height,
                                            int quality) {
-  TjHandle h(tjInitCompress());
-  if (!h) return absl::InternalError("tjInitCompress failed");
-  unsigned char* out = nullptr;
-  unsigned long size = 0;
-  if (tjCompress2(h.get(), luma.data(), width, width, height, TJPF_GRAY, &out, &size, TJSAMP_GRAY,
-                  quality, TJFLAG_FASTDCT) != 0) {
-    return absl::InternalError(absl::StrCat("tjCompress2: ", tjGetErrorStr2(h.get())));
+  jpeg::Compressor compressor;
+  std::string out;
+  if (absl::Status s = compressor.Compress(luma.data(), width, width, height, jpeg::Pixels::kGrey,
+                                           jpeg::Subsampling::kGrey, quality, &out);
+      !s.ok()) {
+    return s;
   }
-  std::string jpeg(reinterpret_cast<const char*>(out), size);
-  tjFree(out);
-  return jpeg;
+  return out;
 }
 
-absl::StatusOr<std::vector<uint8_t>> DecodeJpegToGrey(const std::string& jpeg, int* width,
+absl::StatusOr<std::vector<uint8_t>> DecodeJpegToGrey(const std::string& bytes, int* width,
                                                       int* height) {
-  TjHandle h(tjInitDecompress());
-  if (!h) return absl::InternalError("tjInitDecompress failed");
-  int w = 0, ht = 0, sub = 0, cs = 0;
-  auto* src = reinterpret_cast<const unsigned char*>(jpeg.data());
-  if (tjDecompressHeader3(h.get(), src, jpeg.size(), &w, &ht, &sub, &cs) != 0) {
-    return absl::DataLossError(absl::StrCat("not a JPEG: ", tjGetErrorStr2(h.get())));
+  jpeg::Decompressor d;
+  absl::StatusOr<jpeg::Header> header = d.ReadHeader(bytes);
+  if (!header.ok()) return header.status();
+  std::vector<uint8_t> out(static_cast<size_t>(header->width) * header->height);
+  if (absl::Status s = d.Decompress(bytes, header->width, header->height, jpeg::Pixels::kGrey, jpeg::Dct::kAccurate,
+                                    out.data());
+      !s.ok()) {
+    return s;
   }
-  std::vector<uint8_t> out(static_cast<size_t>(w) * ht);
-  if (tjDecompress2(h.get(), src, jpeg.size(), out.data(), w, w, ht, TJPF_GRAY, 0) != 0) {
-    return absl::DataLossError(absl::StrCat("JPEG decode: ", tjGetErrorStr2(h.get())));
-  }
-  *width = w;
-  *height = ht;
+  *width = header->width;
+  *height = header->height;
   return out;
 }
 

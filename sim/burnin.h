@@ -43,7 +43,7 @@ class GreyJpegEncoder {
 
 absl::StatusOr<std::string> EncodeGreyJpeg(const std::vector<uint8_t>& luma, int width, int height,
                                            int quality);
-absl::StatusOr<std::vector<uint8_t>> DecodeJpegToGrey(const std::string& jpeg, int* width,
+absl::StatusOr<std::vector<uint8_t>> DecodeJpegToGrey(const std::string& bytes, int* width,
                                                       int* height);
 
 }  // namespace duet::sim

@@ -1,46 +1,26 @@
 #include "daemon/core/preview_image.h"
 
-#include <turbojpeg.h>
-
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <vector>
 
 #include "absl/strings/str_cat.h"
+#include "duet/base/jpeg.h"
+#include "duet/base/status_macros.h"
 
 namespace duet {
-namespace {
-
-struct TjDeleter {
-  void operator()(void* h) const {
-    if (h != nullptr) tjDestroy(h);
-  }
-};
-using TjHandle = std::unique_ptr<void, TjDeleter>;
-
-}  // namespace
 
 struct PreviewEncoder::Handles {
-  TjHandle compress{tjInitCompress()};
-  TjHandle decompress{tjInitDecompress()};
+  jpeg::Compressor compress;
+  jpeg::Decompressor decompress;
   std::vector<uint8_t> pixels;       // the decoded or coloured preview
   std::vector<uint16_t> depth;       // the downscaled depth
   std::vector<uint32_t> histogram = std::vector<uint32_t>(65536);
 
   absl::Status Encode(const uint8_t* px, int w, int h, bool grey, int quality, std::string* out) {
-    if (!compress) return absl::InternalError("tjInitCompress failed");
-    const int sub = grey ? TJSAMP_GRAY : TJSAMP_420;
-    const unsigned long bound = tjBufSize(w, h, sub);
-    out->resize(bound);
-    auto* dst = reinterpret_cast<unsigned char*>(out->data());
-    unsigned long size = bound;
-    if (tjCompress2(compress.get(), px, w, 0, h, grey ? TJPF_GRAY : TJPF_RGB, &dst, &size, sub, quality,
-                    TJFLAG_FASTDCT | TJFLAG_NOREALLOC) != 0) {
-      return absl::InternalError(absl::StrCat("JPEG encode: ", tjGetErrorStr2(compress.get())));
-    }
-    out->resize(size);
-    return absl::OkStatus();
+    return compress.Compress(px, w, 0, h, grey ? jpeg::Pixels::kGrey : jpeg::Pixels::kRgb,
+                             grey ? jpeg::Subsampling::kGrey : jpeg::Subsampling::k420, quality, out);
   }
 };
 
@@ -50,32 +30,15 @@ PreviewEncoder::~PreviewEncoder() = default;
 
 absl::Status PreviewEncoder::Color(const std::string& format, const std::string& data, PreviewImage* out) {
   if (format != "jpeg") return absl::InvalidArgumentError(absl::StrCat("no color preview for format \"", format, "\""));
-  if (!h_->decompress) return absl::InternalError("tjInitDecompress failed");
-  auto* src = reinterpret_cast<const unsigned char*>(data.data());
-  int w = 0, h = 0, sub = 0, cs = 0;
-  if (tjDecompressHeader3(h_->decompress.get(), src, data.size(), &w, &h, &sub, &cs) != 0) {
-    return absl::DataLossError(absl::StrCat("not a JPEG: ", tjGetErrorStr2(h_->decompress.get())));
-  }
-  // The largest of turbojpeg's decode scales (1/1 .. 1/8) that fits max_width.
-  int n = 0;
-  const tjscalingfactor* factors = tjGetScalingFactors(&n);
-  tjscalingfactor best{1, 1};
-  int best_w = 0;
-  for (int i = 0; i < n; ++i) {
-    const int sw = TJSCALED(w, factors[i]);
-    if (sw <= max_width_ && sw > best_w && factors[i].num <= factors[i].denom) {
-      best = factors[i];
-      best_w = sw;
-    }
-  }
-  if (best_w == 0) best = tjscalingfactor{1, 8};
-  const int pw = TJSCALED(w, best), ph = TJSCALED(h, best);
-  const bool grey = cs == TJCS_GRAY;
+  absl::StatusOr<jpeg::Header> header = h_->decompress.ReadHeader(data);
+  if (!header.ok()) return header.status();
+  const int w = header->width, h = header->height;
+  int pw = 0, ph = 0;
+  jpeg::Decompressor::ScaledSize(w, h, max_width_, &pw, &ph);
+  const bool grey = header->grey;
   h_->pixels.resize(static_cast<size_t>(pw) * ph * (grey ? 1 : 3));
-  if (tjDecompress2(h_->decompress.get(), src, data.size(), h_->pixels.data(), pw, 0, ph, grey ? TJPF_GRAY : TJPF_RGB,
-                    TJFLAG_FASTDCT) != 0) {
-    return absl::DataLossError(absl::StrCat("JPEG decode: ", tjGetErrorStr2(h_->decompress.get())));
-  }
+  DUET_RETURN_IF_ERROR(h_->decompress.Decompress(data, pw, ph, grey ? jpeg::Pixels::kGrey : jpeg::Pixels::kRgb,
+                                                 jpeg::Dct::kFast, h_->pixels.data()));
   out->width = pw;
   out->height = ph;
   out->source_width = w;

@@ -1,28 +1,20 @@
 // YUYV and NV12 to JPEG: the chroma is split into planes and libturbojpeg compresses from
-// them (tjCompressFromYUVPlanes), so no RGB conversion happens on the way.
-
-#include <turbojpeg.h>
+// them (duet/base/jpeg.h: tjCompressFromYUVPlanes), so no RGB conversion happens on the way.
 
 #include "absl/strings/str_cat.h"
 #include "duet/drivers/v4l2.h"
 
 namespace duet::v4l2 {
 
-JpegEncoder::JpegEncoder() : handle_(tjInitCompress()) {}
-JpegEncoder::~JpegEncoder() {
-  if (handle_ != nullptr) tjDestroy(static_cast<tjhandle>(handle_));
-}
-
 absl::Status JpegEncoder::Encode(uint32_t fourcc, int width, int height, std::span<const uint8_t> raw, int quality,
-                                 std::string* jpeg) {
-  if (handle_ == nullptr) return absl::InternalError("tjInitCompress failed");
+                                 std::string* out) {
   if (width <= 0 || height <= 0 || width % 2 != 0 || height % 2 != 0) {
     return absl::InvalidArgumentError(absl::StrCat("JPEG: ", width, "x", height, " is not an even size"));
   }
   const size_t w = static_cast<size_t>(width), h = static_cast<size_t>(height);
   const uint8_t* planes[3];
   int strides[3];
-  int subsamp;
+  jpeg::Subsampling subsamp;
   if (fourcc == FourCc("YUYV")) {
     if (raw.size() < w * h * 2) return absl::InvalidArgumentError(absl::StrCat("YUYV: ", raw.size(), " bytes for ", width, "x", height));
     planes_.resize(w * h * 2);
@@ -43,7 +35,7 @@ absl::Status JpegEncoder::Encode(uint32_t fourcc, int width, int height, std::sp
     planes[2] = v;
     strides[0] = width;
     strides[1] = strides[2] = width / 2;
-    subsamp = TJSAMP_422;
+    subsamp = jpeg::Subsampling::k422;
   } else if (fourcc == FourCc("NV12")) {
     if (raw.size() < w * h * 3 / 2) return absl::InvalidArgumentError(absl::StrCat("NV12: ", raw.size(), " bytes for ", width, "x", height));
     planes_.resize(w * h / 2);
@@ -59,21 +51,11 @@ absl::Status JpegEncoder::Encode(uint32_t fourcc, int width, int height, std::sp
     planes[2] = v;
     strides[0] = width;
     strides[1] = strides[2] = width / 2;
-    subsamp = TJSAMP_420;
+    subsamp = jpeg::Subsampling::k420;
   } else {
     return absl::InvalidArgumentError(absl::StrCat("JPEG: cannot encode ", FourCcName(fourcc)));
   }
-  unsigned char* out = nullptr;
-  unsigned long size = 0;
-  if (tjCompressFromYUVPlanes(static_cast<tjhandle>(handle_), planes, width, strides, height, subsamp, &out, &size,
-                              quality, TJFLAG_FASTDCT) != 0) {
-    const std::string why = tjGetErrorStr2(static_cast<tjhandle>(handle_));
-    tjFree(out);
-    return absl::InternalError(absl::StrCat("tjCompressFromYUVPlanes: ", why));
-  }
-  jpeg->assign(reinterpret_cast<const char*>(out), size);
-  tjFree(out);
-  return absl::OkStatus();
+  return compressor_.CompressPlanes(planes, width, strides, height, subsamp, quality, out);
 }
 
 }  // namespace duet::v4l2

@@ -17,6 +17,7 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "duet/base/jpeg.h"
 #include "duet/base/clock.h"
 #include "duet/drivers/device.h"
 #include "duet/drivers/device_log.h"
@@ -166,16 +167,12 @@ absl::StatusOr<uint32_t> ParseDepthFormat(std::string_view name);  // "Z16"|"Y16
 // thread-safe: one encoder per thread.
 class JpegEncoder {
  public:
-  JpegEncoder();
-  ~JpegEncoder();
-  JpegEncoder(const JpegEncoder&) = delete;
-  JpegEncoder& operator=(const JpegEncoder&) = delete;
   // INVALID_ARGUMENT when `raw` is shorter than the image needs.
   absl::Status Encode(uint32_t fourcc, int width, int height, std::span<const uint8_t> raw, int quality,
                       std::string* jpeg);
 
  private:
-  void* handle_ = nullptr;
+  jpeg::Compressor compressor_;
   std::vector<uint8_t> planes_;  // the planar copy turbojpeg compresses from
 };
 
