@@ -5,6 +5,7 @@
 #include <thread>
 
 #include "absl/strings/str_cat.h"
+#include "duet/base/counter_anchor.h"
 #include "duet/drivers/alsa_cards.h"
 #include "duet/drivers/frame_pool.h"
 #include "duet/drivers/device_thread.h"
@@ -134,10 +135,7 @@ class AlsaMicsImpl final : public AlsaMicsDevice {
  private:
   void Loop(StreamOutput* out, std::unique_ptr<PcmCapture> pcm) {
     ReopenBackoff backoff;
-    int64_t base = 0;           // device samples before this PCM was opened
-    int64_t next = 0;           // the stream's next sample index
-    MonoNs next_ns = 0;         // its expected time
-    const double ns_per_sample = 1e9 / config_.pcm.rate;
+    CounterAnchor anchor(1e9 / config_.pcm.rate);  // the PCM's sample count carried across re-opens
     while (!thread_.stopping()) {
       if (pcm == nullptr) {
         if (!thread_.SleepFor(backoff.NextMs())) break;
@@ -158,16 +156,15 @@ class AlsaMicsImpl final : public AlsaMicsDevice {
         continue;
       }
       if (reanchor_) {
-        // A new PCM counts from 0: place its first sample on the old counter by time.
-        const int64_t gap = next_ns == 0 ? 0 : std::max<int64_t>(0, std::llround(static_cast<double>(period->timestamp_ns - next_ns) / ns_per_sample));
-        base = next + gap - period->first_sample;
+        anchor.Restart();  // a new PCM counts from 0: its first sample placed on the old count by time
         reanchor_ = false;
       }
+      const int64_t n = period->frames();
       std::shared_ptr<CapturedAudio> block = pool_.Acquire();
-      block->first_sample = base + period->first_sample;
+      block->first_sample = anchor.Place(period->first_sample, period->timestamp_ns, n);
+      const int64_t base = anchor.base();
       block->timestamp_ns = period->timestamp_ns;
       block->channels = 2;
-      const int64_t n = period->frames();
       block->samples.resize(static_cast<size_t>(n) * 2);
       for (int64_t i = 0; i < n; ++i) {
         const size_t at = static_cast<size_t>(i * period->channels);
@@ -184,8 +181,6 @@ class AlsaMicsImpl final : public AlsaMicsDevice {
       if (period->gap_before > 0) {
         spdlog::warn("{}: overrun, {} samples lost", info_.id, period->gap_before);
       }
-      next = block->first_sample + n;
-      next_ns = period->timestamp_ns + static_cast<MonoNs>(std::llround(static_cast<double>(n) * ns_per_sample));
       {
         std::lock_guard<std::mutex> lock(mu_);
         stats_ = pcm->stats();

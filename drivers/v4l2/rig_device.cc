@@ -12,6 +12,7 @@
 #include <thread>
 
 #include "absl/strings/str_cat.h"
+#include "duet/base/counter_anchor.h"
 #include "duet/base/status_macros.h"
 #include "duet/drivers/device_thread.h"
 #include "duet/drivers/frame_pool.h"
@@ -127,6 +128,7 @@ class StreamCapture {
                                            static_cast<size_t>(std::max(1, rig_.jpeg_queue)));
     }
     period_ns_ = 1e9 * static_cast<double>(stream_.fps.den) / static_cast<double>(stream_.fps.num);
+    anchor_ = CounterAnchor(period_ns_);
     events_ = SeamOf(rig_.log, rig_.actor + "/rig", "events", kSeamEventSchema);
   }
   ~StreamCapture() { Stop(); }
@@ -356,14 +358,10 @@ class StreamCapture {
       ts = clock_->Now();
     }
     if (*reanchor) {
-      // A re-opened node counts from 0 again: place its frame on the old counter by time.
-      const int64_t gap = next_ns_ == 0 ? 0 : std::max<int64_t>(0, std::llround(static_cast<double>(ts - next_ns_) / period_ns_));
-      base_ = next_counter_ + gap - static_cast<int64_t>(b.sequence);
+      anchor_.Restart();  // a re-opened node counts from 0 again: placed on the old counter by time
       *reanchor = false;
     }
-    const uint64_t counter = static_cast<uint64_t>(base_ + static_cast<int64_t>(b.sequence));
-    next_counter_ = static_cast<int64_t>(counter) + 1;
-    next_ns_ = ts + static_cast<MonoNs>(std::llround(period_ns_));
+    const uint64_t counter = static_cast<uint64_t>(anchor_.Place(static_cast<int64_t>(b.sequence), ts, 1));
     std::optional<HardwareClock> hw = has_meta ? MetaFor(b.sequence) : std::nullopt;
     if (hw) Count(&NodeStats::metadata);
     if (inline_encoder_) {
@@ -411,9 +409,7 @@ class StreamCapture {
   FramePool<ImageFrame> pool_;
   // Capture thread only.
   std::optional<uint32_t> last_sequence_;
-  int64_t base_ = 0;
-  int64_t next_counter_ = 0;
-  MonoNs next_ns_ = 0;
+  CounterAnchor anchor_{1.0};  // the node's sequence carried across re-opens (period set above)
   std::deque<std::pair<uint32_t, HardwareClock>> meta_;
   SeamLog* events_ = nullptr;
   // Replay only (the rig's feeder thread).
