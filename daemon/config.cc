@@ -13,7 +13,7 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "daemon/backends.h"
-#include "drivers/config_block.h"
+#include "duet/drivers/config_block.h"
 #include "sim/sim_backends.h"
 #include "duet/base/status_macros.h"
 #include "duet/drivers/usb.h"

@@ -25,18 +25,22 @@ target_link_libraries(duet_jpeg PUBLIC absl::status absl::statusor PRIVATE absl:
 duet_warnings(duet_jpeg)
 
 add_library(duet_drivers STATIC
+  alsa/backend.cc
   alsa/cards.cc
   alsa/mics_device.cc
+  alsa/pcm_block.cc
   alsa/pcm_capture.cc
   base/device_log.cc
   base/replay.cc
   livelink/afc.cc
+  livelink/backend.cc
   livelink/csv.cc
   livelink/osc_reply.cc
   livelink/packet.cc
   livelink/phone_device.cc
   probe.cc
   registry.cc
+  timecode/backend.cc
   timecode/fields.cc
   timecode/hid_device.cc
   timecode/hid_report.cc
@@ -50,6 +54,7 @@ add_library(duet_drivers STATIC
   timecode/mtc_parser.cc
   usb/sysfs.cc
   usb/usb.cc
+  vicon/backend.cc
   vicon/capture_trigger.cc
   vicon/object_stream.cc
   vicon/object_stream_receiver.cc

@@ -8,7 +8,7 @@
 // Sizes and rates are the actor's flat color_* and depth_* keys.
 
 #include "absl/strings/str_cat.h"
-#include "../config_block.h"
+#include "duet/drivers/config_block.h"
 #include "duet/drivers/registry.h"
 #include "duet/drivers/usb.h"
 #include "duet/drivers/v4l2.h"

@@ -103,9 +103,15 @@ class BackendRegistry {
   std::map<std::pair<BackendRole, std::string>, Backend> backends_;
 };
 
-// The hardware backends of drivers/: house "ltc", "mtc", "hid"; mics "alsa"; ltc_out "alsa";
-// mocap "vicon" (the Tracker's UDP Object Stream).
+// The hardware backends of drivers/, each registered from its own folder's backend.cc:
+// house "ltc", "mtc", "hid" (drivers/timecode); mics "alsa" and ltc_out "alsa" (drivers/alsa);
+// mocap "vicon", the Tracker's UDP Object Stream (drivers/vicon); video "v4l2" on the kernel
+// (drivers/v4l2); phone "livelink" (drivers/livelink).
 void RegisterHardwareBackends(BackendRegistry* registry);
+void RegisterTimecodeBackends(BackendRegistry* registry);
+void RegisterAlsaBackends(BackendRegistry* registry);
+void RegisterViconBackend(BackendRegistry* registry);
+void RegisterLiveLinkBackend(BackendRegistry* registry);
 
 namespace v4l2 {
 class Syscalls;

@@ -1,6 +1,6 @@
 #pragma once
-// Reading a backend's config block, for the backends in drivers/ (not a public header): every
-// error names the key as `where.key`.
+// Reading a backend's config block, for the backends' own files (drivers/*/backend.cc,
+// sim/sim_backends.cc): every error names the key as `where.key`.
 
 #include <cstdint>
 #include <limits>
