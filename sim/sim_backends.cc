@@ -1,6 +1,7 @@
 #include "sim/sim_backends.h"
 
 #include "absl/strings/str_cat.h"
+#include "duet/drivers/vicon.h"
 #include "sim/sim.h"
 #include "sim/sim_seams.h"
 

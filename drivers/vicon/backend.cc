@@ -4,7 +4,7 @@
 #include "duet/drivers/config_block.h"
 #include "duet/drivers/registry.h"
 #include "asio.hpp"
-#include "duet/drivers/device.h"
+#include "duet/drivers/vicon.h"
 
 namespace duet {
 

@@ -5,6 +5,7 @@
 #include "duet/devicelog/v1/devicelog.pb.h"
 #include "duet/drivers/device.h"
 #include "duet/drivers/replay.h"
+#include "duet/drivers/vicon.h"
 
 namespace duet {
 namespace {
