@@ -55,7 +55,7 @@ add_library(duet_core STATIC
   core/take_list.cc
   core/verify.cc)
 target_link_libraries(duet_core PUBLIC duet_take_times)
-target_link_libraries(duet_core PUBLIC duet_access duet_bundle duet_drivers duet_motion duet_foxglove_proto
+target_link_libraries(duet_core PUBLIC duet_access duet_bundle duet_drivers duet_skeleton duet_foxglove_proto
                                        nlohmann_json::nlohmann_json PkgConfig::SOXR duet_jpeg spdlog::spdlog)
 duet_warnings(duet_core)
 

@@ -17,7 +17,7 @@
 #include "sim/sim_backends.h"
 #include "duet/base/status_macros.h"
 #include "duet/drivers/usb.h"
-#include "generator/motion/bvh.h"
+#include "duet/motion/bvh.h"
 #include "nlohmann/json.hpp"
 
 namespace duet {

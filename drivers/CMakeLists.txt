@@ -17,6 +17,15 @@ target_link_libraries(duet_base PUBLIC absl::status absl::statusor absl::strings
 set_target_properties(duet_base PROPERTIES POSITION_INDEPENDENT_CODE ON)
 duet_warnings(duet_base)
 
+# duet_skeleton: BVH reading and writing, rotations, the studio skeleton and the action labels
+# (duet/motion/*.h), plain C++: the bundle exporter, the sim and the generator all build on it.
+add_library(duet_skeleton STATIC motion/actions.cc motion/bvh.cc motion/rotation.cc motion/studio_skeleton.cc)
+target_include_directories(duet_skeleton PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(duet_skeleton PUBLIC duet_base absl::status absl::statusor PRIVATE absl::strings)
+# Position-independent: the generator's shared module links it, as duet_base.
+set_target_properties(duet_skeleton PROPERTIES POSITION_INDEPENDENT_CODE ON)
+duet_warnings(duet_skeleton)
+
 # duet_jpeg: the one libturbojpeg wrapper (duet/base/jpeg.h), for the V4L2 encoder, the sim's
 # frames and the monitor's previews.
 add_library(duet_jpeg STATIC base/jpeg.cc)

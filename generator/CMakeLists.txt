@@ -1,17 +1,14 @@
-# duet_motion: BVH, kinematics and the paper's motion representation, plain C++ (the sim and
-# the bundle exporter use it too). duet_generator: features, and, to come, the LibTorch models,
-# samplers and training; LibTorch headers stay inside this folder.
+# duet_motion: the paper's motion representation, reading any skeleton and bringing it to the
+# model frame, the label constraints, plain C++, on duet_skeleton (drivers/motion: BVH, rotations,
+# the studio skeleton, actions, shared with the sim and the bundle exporter). duet_generator:
+# features, data, rendering; LibTorch headers stay inside this folder.
 add_library(duet_motion STATIC
-  motion/actions.cc
-  motion/bvh.cc
   motion/conform.cc
   motion/constraints.cc
   motion/representation.cc
-  motion/rotation.cc
-  motion/skeleton_map.cc
-  motion/studio_skeleton.cc)
+  motion/skeleton_map.cc)
 target_include_directories(duet_motion PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(duet_motion PUBLIC duet_base)
+target_link_libraries(duet_motion PUBLIC duet_skeleton duet_base)
 duet_warnings(duet_motion)
 
 add_library(duet_generator STATIC features/audio_io.cc features/blinks.cc features/mel.cc data/conversation.cc data/dataset.cc data/inspect.cc data/pose_vector.cc placement.cc render/png.cc

@@ -4,7 +4,7 @@
 #include <numbers>
 
 #include "generator/generator.h"
-#include "generator/motion/bvh.h"
+#include "duet/motion/bvh.h"
 #include "generator/motion/representation.h"
 
 namespace duet::gen {

@@ -9,7 +9,7 @@
 #include "asio.hpp"
 #include "duet/base/arkit.h"
 #include "duet/drivers/frame_pool.h"
-#include "generator/motion/studio_skeleton.h"
+#include "duet/motion/studio_skeleton.h"
 #include "sim/burnin.h"
 #include "sim/sim_thread.h"
 #include "spdlog/spdlog.h"
@@ -393,7 +393,7 @@ class SimHeadRig final : public Device {
 // ---------------------------------------------------------------------------------------------
 // An actor's joint angles at true time t: the speaker gestures with the voice's envelope and
 // turns a little; the listener turns to face the speaker (following them when they walk) and
-// nods while they talk. Poses live on the studio skeleton (generator/motion/studio_skeleton.h),
+// nods while they talk. Poses live on the studio skeleton (duet/motion/studio_skeleton.h),
 // so export/ BVHs recover exactly these angles.
 namespace {
 // Hips on the ground plane (BVH X, Z in cm): A stands at x = -100, B at +100; walking moves

@@ -28,8 +28,8 @@
 #include "duet/base/clock.h"
 #include "duet/base/timecode.h"
 #include "duet/drivers/device.h"
-#include "generator/motion/actions.h"
-#include "generator/motion/bvh.h"
+#include "duet/motion/actions.h"
+#include "duet/motion/bvh.h"
 
 namespace duet::sim {
 

@@ -15,7 +15,7 @@
 #include "daemon/core/manifest.h"
 #include "duet/base/file.h"
 #include "duet/base/timecode.h"
-#include "generator/motion/bvh.h"
+#include "duet/motion/bvh.h"
 
 namespace duet {
 

@@ -12,8 +12,8 @@
 #include "duet/base/arkit.h"
 #include "duet/v1/face.pb.h"
 #include "foxglove/FrameTransforms.pb.h"
-#include "generator/motion/studio_skeleton.h"
-#include "generator/motion/actions.h"
+#include "duet/motion/studio_skeleton.h"
+#include "duet/motion/actions.h"
 #include "nlohmann/json.hpp"
 
 namespace duet {

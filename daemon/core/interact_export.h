@@ -2,9 +2,9 @@
 // The rest of a take's export/ in the InterAct dataset layout, from the recorded mocap:
 //   export/<actor>.bvh   each actor's skeleton at the house rate from the start timecode: the
 //                        recorded object poses turned into parent-relative joint rotations
-//                        through the studio skeleton (generator/motion/studio_skeleton.h)
+//                        through the studio skeleton (duet/motion/studio_skeleton.h)
 //   export/actions.csv   per house frame, SIT / WALK / STAND per actor from hip height and
-//                        horizontal speed (generator/motion/actions.h)
+//                        horizontal speed (duet/motion/actions.h)
 //   export/scenario.json the take's scenario record
 
 #include <map>
@@ -14,7 +14,7 @@
 #include "absl/status/status.h"
 #include "daemon/core/manifest.h"
 #include "duet/base/file.h"
-#include "generator/motion/bvh.h"
+#include "duet/motion/bvh.h"
 
 namespace duet {
 

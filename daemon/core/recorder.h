@@ -31,7 +31,7 @@
 #include "daemon/core/manifest.h"
 #include "daemon/core/take.h"
 #include "duet/base/file.h"
-#include "generator/motion/bvh.h"
+#include "duet/motion/bvh.h"
 
 namespace duet {
 

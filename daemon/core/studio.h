@@ -27,7 +27,7 @@
 #include "daemon/core/verify.h"
 #include "duet/base/clock.h"
 #include "duet/drivers/device.h"
-#include "generator/motion/bvh.h"
+#include "duet/motion/bvh.h"
 
 namespace duet {
 

@@ -17,7 +17,7 @@
 #include "foxglove/CompressedImage.pb.h"
 #include "foxglove/FrameTransforms.pb.h"
 #include "foxglove/RawImage.pb.h"
-#include "generator/motion/bvh.h"
+#include "duet/motion/bvh.h"
 #include "nlohmann/json.hpp"
 
 namespace duet {

@@ -11,7 +11,7 @@
 #include "duet/base/file.h"
 #include "duet/base/status_macros.h"
 #include "generator/features/audio_io.h"
-#include "generator/motion/bvh.h"
+#include "duet/motion/bvh.h"
 
 namespace duet::gen {
 

@@ -16,7 +16,7 @@
 #include "duet/base/status_macros.h"
 #include "duet/base/timecode.h"
 #include "generator/features/mel.h"
-#include "generator/motion/studio_skeleton.h"
+#include "duet/motion/studio_skeleton.h"
 #include "nlohmann/json.hpp"
 
 namespace duet::gen {

@@ -13,8 +13,8 @@
 
 #include "absl/status/statusor.h"
 #include "duet/base/timecode.h"
-#include "generator/motion/actions.h"
-#include "generator/motion/bvh.h"
+#include "duet/motion/actions.h"
+#include "duet/motion/bvh.h"
 #include "generator/motion/conform.h"
 #include "nlohmann/json_fwd.hpp"
 

@@ -11,7 +11,7 @@
 #include "absl/strings/str_split.h"
 #include "duet/base/file.h"
 #include "generator/data/dataset.h"
-#include "generator/motion/actions.h"
+#include "duet/motion/actions.h"
 #include "generator/motion/skeleton_map.h"
 
 namespace duet::gen {

@@ -19,7 +19,7 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
-#include "generator/motion/bvh.h"
+#include "duet/motion/bvh.h"
 #include "generator/motion/skeleton_map.h"
 
 namespace duet::motion {

@@ -7,8 +7,8 @@
 
 #include <vector>
 
-#include "generator/motion/actions.h"
-#include "generator/motion/bvh.h"
+#include "duet/motion/actions.h"
+#include "duet/motion/bvh.h"
 
 namespace duet::motion {
 

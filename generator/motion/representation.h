@@ -12,7 +12,7 @@
 #include <string>
 #include <vector>
 
-#include "generator/motion/bvh.h"
+#include "duet/motion/bvh.h"
 
 namespace duet::motion {
 

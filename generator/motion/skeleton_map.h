@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
-#include "generator/motion/bvh.h"
+#include "duet/motion/bvh.h"
 
 namespace duet::motion {
 

@@ -8,7 +8,7 @@
 #include "absl/strings/str_cat.h"
 #include "duet/base/file.h"
 #include "duet/base/status_macros.h"
-#include "generator/motion/studio_skeleton.h"
+#include "duet/motion/studio_skeleton.h"
 
 namespace duet::gen {
 namespace {

@@ -18,7 +18,7 @@
 #include "generator/features/audio_io.h"
 #include "generator/generator.h"
 #include "generator/install_paths.h"
-#include "generator/motion/studio_skeleton.h"
+#include "duet/motion/studio_skeleton.h"
 #include "generator/render/preview.h"
 
 #ifndef DUET_DEFAULT_MODEL_DIR

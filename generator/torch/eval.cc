@@ -18,7 +18,7 @@
 #include "generator/features/audio_io.h"
 #include "generator/features/mel.h"
 #include "generator/generator.h"
-#include "generator/motion/studio_skeleton.h"
+#include "duet/motion/studio_skeleton.h"
 #include "generator/torch/common.h"
 #include "generator/torch/metrics.h"
 

@@ -7,8 +7,8 @@
 #include <array>
 #include <vector>
 
-#include "generator/motion/actions.h"
-#include "generator/motion/rotation.h"
+#include "duet/motion/actions.h"
+#include "duet/motion/rotation.h"
 
 namespace duet::gen::metrics {
 

@@ -11,7 +11,7 @@
 #include "absl/strings/str_format.h"
 #include "duet/base/status_macros.h"
 #include "generator/generator.h"
-#include "generator/motion/bvh.h"
+#include "duet/motion/bvh.h"
 #include "generator/torch/common.h"
 #include "generator/torch/diffusion.h"
 #include "generator/torch/training_data.h"

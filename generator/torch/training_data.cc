@@ -8,7 +8,7 @@
 #include "absl/strings/str_cat.h"
 #include "duet/base/arkit.h"
 #include "generator/features/blinks.h"
-#include "generator/motion/bvh.h"
+#include "duet/motion/bvh.h"
 
 namespace duet::gen {
 namespace {

@@ -33,7 +33,7 @@
 #include "foxglove/CompressedImage.pb.h"
 #include "foxglove/FrameTransforms.pb.h"
 #include "foxglove/RawImage.pb.h"
-#include "generator/motion/studio_skeleton.h"
+#include "duet/motion/studio_skeleton.h"
 #include "sim/burnin.h"
 #include "sim/sim.h"
 #include "duet/base/log_to_stderr.h"

@@ -3,7 +3,7 @@
 #include <cstdlib>
 #include <string>
 
-#include "generator/motion/bvh.h"
+#include "duet/motion/bvh.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   auto bvh = duet::motion::ParseBvh(std::string_view(reinterpret_cast<const char*>(data), size));

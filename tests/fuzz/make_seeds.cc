@@ -18,8 +18,8 @@
 #include "duet/drivers/mocap.h"
 #include "duet/drivers/vicon_trigger.h"
 #include "generator/data/dataset.h"
-#include "generator/motion/bvh.h"
-#include "generator/motion/studio_skeleton.h"
+#include "duet/motion/bvh.h"
+#include "duet/motion/studio_skeleton.h"
 #include "tests/support/ltc_signal.h"
 #include "tests/support/synthetic_take.h"
 

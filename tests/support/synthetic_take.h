@@ -16,7 +16,7 @@
 #include "duet/base/arkit.h"
 #include "duet/base/file.h"
 #include "generator/data/dataset.h"
-#include "generator/motion/studio_skeleton.h"
+#include "duet/motion/studio_skeleton.h"
 
 namespace duet::testing {
 

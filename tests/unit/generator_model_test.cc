@@ -18,7 +18,7 @@
 #include "generator/data/inspect.h"
 #include "generator/data/pose_vector.h"
 #include "generator/generator.h"
-#include "generator/motion/studio_skeleton.h"
+#include "duet/motion/studio_skeleton.h"
 #include "generator/render/png.h"
 #include "generator/render/preview.h"
 #include "generator/torch/common.h"

@@ -7,12 +7,12 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
-#include "generator/motion/bvh.h"
+#include "duet/motion/bvh.h"
 #include "generator/motion/conform.h"
 #include "generator/motion/constraints.h"
 #include "generator/motion/representation.h"
 #include "generator/motion/skeleton_map.h"
-#include "generator/motion/studio_skeleton.h"
+#include "duet/motion/studio_skeleton.h"
 
 namespace duet::motion {
 namespace {

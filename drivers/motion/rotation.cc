@@ -1,4 +1,4 @@
-#include "generator/motion/rotation.h"
+#include "duet/motion/rotation.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,4 +1,4 @@
-#include "generator/motion/studio_skeleton.h"
+#include "duet/motion/studio_skeleton.h"
 
 namespace duet::motion {
 namespace {

@@ -7,7 +7,7 @@
 #include <string_view>
 #include <vector>
 
-#include "generator/motion/rotation.h"
+#include "duet/motion/rotation.h"
 
 namespace duet::motion {
 

@@ -4,7 +4,7 @@
 // (the actor's left is +X). The root has six channels (position, then Z X Y rotation), every
 // other joint three (Z X Y).
 
-#include "generator/motion/bvh.h"
+#include "duet/motion/bvh.h"
 
 namespace duet::motion {
 

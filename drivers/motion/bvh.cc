@@ -1,4 +1,4 @@
-#include "generator/motion/bvh.h"
+#include "duet/motion/bvh.h"
 
 #include <algorithm>
 #include <charconv>

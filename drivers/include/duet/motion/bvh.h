@@ -7,7 +7,7 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
-#include "generator/motion/rotation.h"
+#include "duet/motion/rotation.h"
 
 namespace duet::motion {
 

@@ -1,4 +1,4 @@
-#include "generator/motion/actions.h"
+#include "duet/motion/actions.h"
 
 #include <algorithm>
 #include <cmath>
