@@ -30,7 +30,7 @@ duet_warnings(duet_skeleton)
 # frames and the monitor's previews.
 add_library(duet_jpeg STATIC base/jpeg.cc)
 target_include_directories(duet_jpeg PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(duet_jpeg PUBLIC absl::status absl::statusor PRIVATE absl::strings PkgConfig::TURBOJPEG)
+target_link_libraries(duet_jpeg PUBLIC absl::status absl::statusor absl::function_ref PRIVATE absl::strings PkgConfig::TURBOJPEG)
 duet_warnings(duet_jpeg)
 
 add_library(duet_drivers STATIC

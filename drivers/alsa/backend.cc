@@ -18,11 +18,7 @@ using config_block::Get;
 using config_block::KeyError;
 
 void RegisterAlsaBackends(BackendRegistry* registry) {
-  Backend alsa;
-  alsa.name = "alsa";
-  alsa.role = BackendRole::kMics;
-  alsa.keys = {"pcm", "channels", "rate", "format"};
-  alsa.replays = true;
+  Backend alsa{.name = "alsa", .role = BackendRole::kMics, .keys = {"pcm", "channels", "rate", "format"}, .replays = true};
   auto mics = [](const json& b, const std::string& w, int default_rate) -> absl::StatusOr<AlsaMicsConfig> {
     AlsaMicsConfig m;
     auto p = PcmFrom(b, w, default_rate, "S24_3LE");
@@ -76,10 +72,8 @@ void RegisterAlsaBackends(BackendRegistry* registry) {
   };
   (void)registry->Register(std::move(alsa));
 
-  Backend out;
-  out.name = "alsa";
-  out.role = BackendRole::kLtcOut;
-  out.keys = {"pcm", "channel", "channels", "rate", "volume_dbfs"};
+  Backend out{.name = "alsa", .role = BackendRole::kLtcOut,
+              .keys = {"pcm", "channel", "channels", "rate", "volume_dbfs"}};
   auto out_config = [](const json& b, const std::string& w) -> absl::StatusOr<LtcOutputConfig> {
     LtcOutputConfig o;
     auto pcm = Get<std::string>(b, w, "pcm", "");

@@ -18,16 +18,6 @@ int Samp(Subsampling s) {
 
 int Format(Pixels p) { return p == Pixels::kGrey ? TJPF_GRAY : TJPF_RGB; }
 
-// Sizes `out` for the largest JPEG of that image (kept when it is already big enough).
-absl::StatusOr<unsigned long> Reserve(int width, int height, Subsampling sub, std::string* out) {
-  const unsigned long bound = tjBufSize(width, height, Samp(sub));
-  if (bound == static_cast<unsigned long>(-1)) {
-    return absl::InvalidArgumentError(absl::StrCat("JPEG: cannot encode ", width, "x", height));
-  }
-  if (out->size() < bound) out->resize(bound);
-  return bound;
-}
-
 }  // namespace
 
 Compressor::Compressor() : handle_(tjInitCompress()) {}
@@ -37,31 +27,33 @@ Compressor::~Compressor() {
 
 absl::Status Compressor::Compress(const uint8_t* pixels, int width, int pitch, int height, Pixels kind,
                                   Subsampling sub, int quality, std::string* out) {
-  if (handle_ == nullptr) return absl::InternalError("tjInitCompress failed");
-  absl::StatusOr<unsigned long> bound = Reserve(width, height, sub, out);
-  if (!bound.ok()) return bound.status();
-  auto* dst = reinterpret_cast<unsigned char*>(out->data());
-  unsigned long size = *bound;
-  if (tjCompress2(handle_, pixels, width, pitch, height, Format(kind), &dst, &size, Samp(sub), quality,
-                  TJFLAG_FASTDCT | TJFLAG_NOREALLOC) != 0) {
-    return absl::InternalError(absl::StrCat("JPEG encode: ", tjGetErrorStr2(handle_)));
-  }
-  out->resize(size);
-  return absl::OkStatus();
+  return Into(width, height, sub, out, [&](unsigned char** dst, unsigned long* size) {
+    return tjCompress2(handle_, pixels, width, pitch, height, Format(kind), dst, size, Samp(sub), quality,
+                       TJFLAG_FASTDCT | TJFLAG_NOREALLOC);
+  });
 }
 
 absl::Status Compressor::CompressPlanes(const uint8_t* const planes[3], int width, const int strides[3], int height,
                                         Subsampling sub, int quality, std::string* out) {
-  if (handle_ == nullptr) return absl::InternalError("tjInitCompress failed");
-  absl::StatusOr<unsigned long> bound = Reserve(width, height, sub, out);
-  if (!bound.ok()) return bound.status();
-  auto* dst = reinterpret_cast<unsigned char*>(out->data());
-  unsigned long size = *bound;
   const unsigned char* src[3] = {planes[0], planes[1], planes[2]};
-  if (tjCompressFromYUVPlanes(handle_, src, width, strides, height, Samp(sub), &dst, &size, quality,
-                              TJFLAG_FASTDCT | TJFLAG_NOREALLOC) != 0) {
-    return absl::InternalError(absl::StrCat("JPEG encode from planes: ", tjGetErrorStr2(handle_)));
+  return Into(width, height, sub, out, [&](unsigned char** dst, unsigned long* size) {
+    return tjCompressFromYUVPlanes(handle_, src, width, strides, height, Samp(sub), dst, size, quality,
+                                   TJFLAG_FASTDCT | TJFLAG_NOREALLOC);
+  });
+}
+
+absl::Status Compressor::Into(int width, int height, Subsampling sub, std::string* out,
+                              absl::FunctionRef<int(unsigned char**, unsigned long*)> compress) {
+  if (handle_ == nullptr) return absl::InternalError("tjInitCompress failed");
+  // `out` sized for the largest JPEG of that image once (kept when it is already big enough).
+  const unsigned long bound = tjBufSize(width, height, Samp(sub));
+  if (bound == static_cast<unsigned long>(-1)) {
+    return absl::InvalidArgumentError(absl::StrCat("JPEG: cannot encode ", width, "x", height));
   }
+  if (out->size() < bound) out->resize(bound);
+  auto* dst = reinterpret_cast<unsigned char*>(out->data());
+  unsigned long size = bound;
+  if (compress(&dst, &size) != 0) return absl::InternalError(absl::StrCat("JPEG encode: ", tjGetErrorStr2(handle_)));
   out->resize(size);
   return absl::OkStatus();
 }

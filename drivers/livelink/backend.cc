@@ -17,12 +17,12 @@ using config_block::Get;
 using config_block::KeyError;
 
 void RegisterLiveLinkBackend(BackendRegistry* registry) {
-  Backend phone;
-  phone.name = "livelink";
-  phone.role = BackendRole::kPhone;
-  phone.keys = {"osc", "reply_port", "livelink_port", "udid", "app_id", "battery_floor", "confirm_timeout_ms", "retries"};
+  Backend phone{.name = "livelink",
+                .role = BackendRole::kPhone,
+                .keys = {"osc", "reply_port", "livelink_port", "udid", "app_id", "battery_floor", "confirm_timeout_ms",
+                         "retries"},
+                .replays = true};
   phone.validate = [](const json& b, const std::string& w) -> absl::Status { return PhoneConfigFrom(b, w).status(); };
-  phone.replays = true;
   phone.make_device = [](const BackendContext& c) -> absl::StatusOr<std::unique_ptr<Device>> {
     auto p = PhoneConfigFrom(c.block, c.where);
     if (!p.ok()) return p.status();

@@ -58,11 +58,7 @@ TimecodeReplay ReplayOf(const BackendContext& c) {
 }  // namespace
 
 void RegisterTimecodeBackends(BackendRegistry* registry) {
-  Backend ltc;
-  ltc.name = "ltc";
-  ltc.role = BackendRole::kHouse;
-  ltc.keys = {"pcm", "channel", "sample_rate", "format"};
-  ltc.replays = true;
+  Backend ltc{.name = "ltc", .role = BackendRole::kHouse, .keys = {"pcm", "channel", "sample_rate", "format"}, .replays = true};
   ltc.validate = [](const json& b, const std::string& w) -> absl::Status {
     auto p = PcmFrom(LtcPcmBlock(b), w, 48000, "S24_3LE");
     if (!p.ok()) return p.status();
@@ -83,11 +79,7 @@ void RegisterTimecodeBackends(BackendRegistry* registry) {
   };
   (void)registry->Register(std::move(ltc));
 
-  Backend mtc;
-  mtc.name = "mtc";
-  mtc.role = BackendRole::kHouse;
-  mtc.keys = {"rawmidi"};
-  mtc.replays = true;
+  Backend mtc{.name = "mtc", .role = BackendRole::kHouse, .keys = {"rawmidi"}, .replays = true};
   mtc.validate = [](const json& b, const std::string& w) -> absl::Status {
     auto port = Get<std::string>(b, w, "rawmidi", "");
     if (!port.ok()) return port.status();
@@ -100,11 +92,7 @@ void RegisterTimecodeBackends(BackendRegistry* registry) {
   };
   (void)registry->Register(std::move(mtc));
 
-  Backend hid;
-  hid.name = "hid";
-  hid.role = BackendRole::kHouse;
-  hid.keys = {"hid", "hid_report"};
-  hid.replays = true;
+  Backend hid{.name = "hid", .role = BackendRole::kHouse, .keys = {"hid", "hid_report"}, .replays = true};
   hid.validate = [](const json& b, const std::string& w) -> absl::Status {
     auto id = Get<std::string>(b, w, "hid", "");
     if (!id.ok()) return id.status();

@@ -14,10 +14,7 @@ using config_block::Get;
 using config_block::KeyError;
 
 void RegisterViconBackend(BackendRegistry* registry) {
-  Backend vicon;
-  vicon.name = "vicon";
-  vicon.role = BackendRole::kMocap;
-  vicon.keys = {"host", "port", "source"};
+  Backend vicon{.name = "vicon", .role = BackendRole::kMocap, .keys = {"host", "port", "source"}, .replays = true};
   vicon.validate = [](const json& b, const std::string& w) -> absl::Status {
     if (auto at = ViconEndpointFrom(b, w); !at.ok()) return at.status();
     auto source = Get<std::string>(b, w, "source", "");
@@ -28,7 +25,6 @@ void RegisterViconBackend(BackendRegistry* registry) {
     }
     return absl::OkStatus();
   };
-  vicon.replays = true;
   vicon.make_devices = [](const BackendContext& c) -> absl::StatusOr<std::vector<std::unique_ptr<Device>>> {
     auto at = ViconEndpointFrom(c.block, c.where);
     if (!at.ok()) return at.status();

@@ -11,6 +11,7 @@
 #include <string>
 #include <string_view>
 
+#include "absl/functional/function_ref.h"
 #include "absl/status/statusor.h"
 
 namespace duet::jpeg {
@@ -41,6 +42,9 @@ class Compressor {
                               Subsampling sub, int quality, std::string* out);
 
  private:
+  // Sizes `out` and runs `compress` (turbojpeg's return code) into it.
+  absl::Status Into(int width, int height, Subsampling sub, std::string* out,
+                    absl::FunctionRef<int(unsigned char**, unsigned long*)> compress);
   void* handle_;
 };
 
