@@ -348,7 +348,6 @@ class AudioWriter final : public StreamWriter {
     }
     return r;
   }
-  std::vector<std::string> files() const override { return rel_files_; }
   void FillLiveMic(std::vector<LiveMicRecord>* out) const override {
     out->insert(out->end(), live_mic_.begin(), live_mic_.end());
   }

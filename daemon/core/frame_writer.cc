@@ -224,7 +224,6 @@ class FrameWriter final : public StreamWriter {
     if (count_ > 0) r.first_frame = grid_.HouseFrameOf(first_slot_);
     return r;
   }
-  std::vector<std::string> files() const override { return {rel_file_}; }
 
  private:
   std::string dir_, rel_file_;

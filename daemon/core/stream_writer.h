@@ -74,7 +74,6 @@ class StreamWriter {
   virtual StreamStartRecord StartRecord(const TakeTiming& t) const = 0;
   // Live-microphone switches so far (audio writers only).
   virtual void FillLiveMic(std::vector<LiveMicRecord>* out) const {}
-  virtual std::vector<std::string> files() const = 0;
   // The SHA-256 of `rel_file` as hashed while it was written, once closed; nullopt when it must
   // be read back (a BWF, whose header is rewritten in place).
   virtual std::optional<std::string> WrittenSha256(const std::string& rel_file) const { return std::nullopt; }
