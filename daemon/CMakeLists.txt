@@ -60,7 +60,7 @@ target_link_libraries(duet_core PUBLIC duet_access duet_bundle duet_drivers duet
 duet_warnings(duet_core)
 
 # The studio's composition: the config file, and the studio built from it through the registry.
-add_library(duet_config STATIC config.cc config_schema.cc)
+add_library(duet_config STATIC config.cc config_schema.cc studio_builder.cc)
 target_link_libraries(duet_config PUBLIC duet_core duet_backends)
 duet_warnings(duet_config)
 

@@ -1,8 +1,8 @@
 #pragma once
 // duetd's configuration (JSON; docs/operator-guide.md documents every key, deploy/ has an
-// example) and the composition of a studio from it: the composition root, the one place that
-// knows the simulated studio's settings beside the registry's backends. daemon/core sees only
-// the devices the registry built.
+// example; parsed and validated in config.cc) and the composition of a studio from it
+// (studio_builder.cc): the composition root, the one place that knows the simulated studio's
+// settings beside the registry's backends. daemon/core sees only the devices the registry built.
 
 #include <memory>
 #include <set>
