@@ -2,6 +2,8 @@ add_library(duet_bundle STATIC
   bundle/bwf.cc
   bundle/compression.cc
   bundle/mcap.cc
+  bundle/mcap_parse.cc
+  bundle/mcap_reader.cc
   bundle/stream_sink.cc)
 target_include_directories(duet_bundle PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(duet_bundle PUBLIC duet_base PkgConfig::SNDFILE PRIVATE PkgConfig::ZSTD PkgConfig::LZ4)

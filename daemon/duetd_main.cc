@@ -25,6 +25,7 @@
 #include "duet/base/file.h"
 #include "spdlog/spdlog.h"
 #include "duet/base/log_to_stderr.h"
+#include "duet/base/process.h"
 
 namespace {
 
@@ -89,8 +90,10 @@ int Replay(const std::string& dir, const std::string& root, const std::string& c
     std::printf("%s %s %s\n", t.id.c_str(), t.state.c_str(), t.path.c_str());
     all_complete = all_complete && t.state == "complete";
   }
-  std::printf("replayed %zu records and %zu commands: %.2f s of studio time in %.2f s\n", r->records, r->commands,
-              static_cast<double>(r->virtual_ns) / 1e9, r->wall_s);
+  const double studio_s = static_cast<double>(r->virtual_ns) / 1e9;
+  std::printf("replayed %zu records and %zu commands: %.2f s of studio time in %.2f s (%.1fx real time), peak memory %.0f MB\n",
+              r->records, r->commands, studio_s, r->wall_s, r->wall_s > 0 ? studio_s / r->wall_s : 0.0,
+              static_cast<double>(duet::PeakResidentBytes()) / 1e6);
   return all_complete ? 0 : 1;
 }
 

@@ -6,6 +6,7 @@ add_library(duet_base STATIC
   base/clock_fit.cc
   base/device.cc
   base/file.cc
+  base/process.cc
   base/status.cc
   base/timecode.cc
   base/timeline.cc)

@@ -52,9 +52,12 @@ add_dependencies(duet_alsa_tests duet_ltc_gen duetd)
 
 # Replay of device logs on virtual time: the live take it records first keeps real time, alone.
 duet_test_tier(duet_replay_tests SERIAL
-  SOURCES sim/replay_test.cc sim/v4l2_replay_test.cc sim/phone_replay_test.cc support/fake_v4l2.cc
+  SOURCES sim/replay_test.cc sim/v4l2_replay_test.cc sim/phone_replay_test.cc sim/replay_memory_test.cc
+          support/fake_v4l2.cc
   LIBS duet_replay PkgConfig::TURBOJPEG PkgConfig::LIBLO
   LABELS replay)
+# ReplayMemoryTest runs `duetd --replay` as a child process to read its peak memory.
+add_dependencies(duet_replay_tests duetd)
 
 # Records the checked-in logs of tests/replay/ (README.md there).
 add_executable(duet_record_replay_log replay/record_log.cc)

@@ -4,6 +4,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "duet/base/checksum.h"
+#include "daemon/bundle/mcap_parse.h"
 #include "duet/base/status_macros.h"
 
 namespace duet::mcap {
@@ -50,97 +51,6 @@ std::string ChannelBody(const Channel& ch) {
   }
   PutStr(&b, map);
   return b;
-}
-
-// Bounds-checked little-endian reader.
-class Cursor {
- public:
-  explicit Cursor(std::string_view s) : s_(s) {}
-  bool U8(uint8_t* v) { return Fixed(v, 1); }
-  bool U16(uint16_t* v) { return Fixed(v, 2); }
-  bool U32(uint32_t* v) { return Fixed(v, 4); }
-  bool U64(uint64_t* v) { return Fixed(v, 8); }
-  bool Str(std::string* v) {
-    std::string_view sv;
-    if (!Bytes32(&sv)) return false;
-    v->assign(sv);
-    return true;
-  }
-  bool Bytes32(std::string_view* v) {
-    uint32_t n = 0;
-    if (!U32(&n) || s_.size() - pos_ < n) return false;
-    *v = s_.substr(pos_, n);
-    pos_ += n;
-    return true;
-  }
-  bool Bytes64(std::string_view* v) {
-    uint64_t n = 0;
-    if (!U64(&n) || s_.size() - pos_ < n) return false;
-    *v = s_.substr(pos_, n);
-    pos_ += n;
-    return true;
-  }
-  bool Skip(uint64_t n) {
-    if (left() < n) return false;
-    pos_ += n;
-    return true;
-  }
-  std::string_view Rest() {
-    std::string_view r = s_.substr(pos_);
-    pos_ = s_.size();
-    return r;
-  }
-  size_t pos() const { return pos_; }
-  size_t left() const { return s_.size() - pos_; }
-
- private:
-  template <typename T>
-  bool Fixed(T* v, size_t n) {
-    if (s_.size() - pos_ < n) return false;
-    uint64_t acc = 0;
-    for (size_t i = 0; i < n; ++i) acc |= uint64_t{static_cast<uint8_t>(s_[pos_ + i])} << (8 * i);
-    *v = static_cast<T>(acc);
-    pos_ += n;
-    return true;
-  }
-  std::string_view s_;
-  size_t pos_ = 0;
-};
-
-bool ParseSchema(std::string_view body, Schema* sc) {
-  Cursor c(body);
-  std::string_view data;
-  if (!c.U16(&sc->id) || !c.Str(&sc->name) || !c.Str(&sc->encoding) || !c.Bytes32(&data)) {
-    return false;
-  }
-  sc->data.assign(data);
-  return true;
-}
-
-bool ParseChannel(std::string_view body, Channel* ch) {
-  Cursor c(body);
-  std::string_view map;
-  if (!c.U16(&ch->id) || !c.U16(&ch->schema_id) || !c.Str(&ch->topic) ||
-      !c.Str(&ch->message_encoding) || !c.Bytes32(&map)) {
-    return false;
-  }
-  Cursor m(map);
-  while (m.left() > 0) {
-    std::string k, v;
-    if (!m.Str(&k) || !m.Str(&v)) return false;
-    ch->metadata[k] = v;
-  }
-  return true;
-}
-
-bool ParseMessage(std::string_view body, Message* msg) {
-  Cursor c(body);
-  if (!c.U16(&msg->channel_id) || !c.U32(&msg->sequence) || !c.U64(&msg->log_time) ||
-      !c.U64(&msg->publish_time)) {
-    return false;
-  }
-  msg->data = c.Rest();
-  return true;
 }
 
 }  // namespace
@@ -454,19 +364,17 @@ absl::StatusOr<ScanResult> Scan(std::string_view bytes) {
       if (!ParseMessage(body, &m)) return absl::DataLossError("bad MCAP message record");
       r.messages.push_back(m);
     } else if (op == kChunk) {
-      Cursor c(body);
-      uint64_t t0 = 0, t1 = 0, usize = 0;
-      uint32_t crc = 0;
-      std::string compression;
-      std::string_view records;
-      if (!c.U64(&t0) || !c.U64(&t1) || !c.U64(&usize) || !c.U32(&crc) || !c.Str(&compression) ||
-          !c.Bytes64(&records)) {
+      ChunkHead head;
+      if (!ParseChunkHead(body, &head)) {
         stop("bad chunk record");
         break;
       }
-      if (!compression.empty()) {
+      std::string_view records = head.records;
+      const uint64_t usize = head.uncompressed_size;
+      const uint32_t crc = head.uncompressed_crc;
+      if (!head.compression.empty()) {
         auto plain = std::make_shared<std::string>();
-        if (absl::Status d = Decompress(compression, records, usize, plain.get()); !d.ok()) {
+        if (absl::Status d = Decompress(head.compression, records, usize, plain.get()); !d.ok()) {
           if (d.code() == absl::StatusCode::kUnimplemented) return d;
           stop(absl::StrCat("chunk at ", pos, ": ", d.message()));
           break;

@@ -1,15 +1,23 @@
 #pragma once
 // A take's device logs (devicelog/<device>.mcap, docs/bundle-format.md) read back for replay:
 // every record of every seam, per device, in arrival order, with the config the studio ran.
+// Read as a stream: loading keeps only where each record lies (its chunk, its place in it, its
+// arrival), and each reader's cursor decompresses the chunks it reaches, so memory stays
+// bounded by a few chunks per device whatever the take's length.
 
+#include <condition_variable>
 #include <deque>
 #include <map>
+#include <optional>
+#include <thread>
+#include <utility>
+#include <mutex>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include "absl/status/statusor.h"
-#include "duet/base/file.h"
+#include "daemon/bundle/mcap_reader.h"
 #include "daemon/replay/faults.h"
 #include "duet/drivers/replay.h"
 
@@ -37,10 +45,23 @@ class DeviceLogSet final : public ReplaySource {
   // devicelog/config.json: the config the studio was built from; empty when the log has none.
   const std::string& config_json() const { return config_json_; }
   const std::string& dir() const { return dir_; }
+  // The first chunk that could not be read again during the replay (the file changed or the
+  // disk failed under it); OK when none. Its device went silent from there.
+  absl::Status read_error() const;
 
  private:
   class Device;
+  class Cursor;
   DeviceLogSet() = default;
+  using ChunkKey = std::pair<uint32_t, uint32_t>;  // file, chunk
+  // Chunk `chunk` of file `file`, shared with every cursor that holds it: the one read ahead
+  // when it was, else read now.
+  absl::StatusOr<std::shared_ptr<const std::string>> Chunk(uint32_t file, uint32_t chunk) const;
+  // Asks for the chunk to be read ahead, by a thread that takes no part in the replay's virtual
+  // time, so that a cursor reaching it does not hold time up while it is decompressed.
+  void Prefetch(uint32_t file, uint32_t chunk) const;
+  void PrefetchLoop();
+  void NoteReadError(absl::Status s) const;
 
   std::string dir_;
   std::map<std::string, std::unique_ptr<Device>> devices_;
@@ -48,10 +69,19 @@ class DeviceLogSet final : public ReplaySource {
   MonoNs first_ns_ = 0, last_ns_ = 0;
   int64_t utc_minus_mono_ns_ = 0;
   std::string config_json_;
-  // What the records' bytes point into.
-  std::vector<std::unique_ptr<MappedFile>> maps_;
-  std::vector<std::shared_ptr<const std::string>> chunks_;
-  std::deque<std::string> rewritten_;  // records a fault changed
+  std::vector<std::unique_ptr<mcap::ChunkedReader>> files_;
+  mutable std::mutex mu_;
+  mutable std::condition_variable cv_;
+  // Per file, per chunk: the decompressed chunk while some cursor holds it.
+  mutable std::vector<std::vector<std::weak_ptr<const std::string>>> chunks_;
+  // Read ahead: asked for, being read, and read but not yet taken (at most kMaxReadAhead).
+  static constexpr size_t kMaxReadAhead = 8;
+  mutable std::deque<ChunkKey> wanted_;
+  mutable std::optional<ChunkKey> reading_;
+  mutable std::map<ChunkKey, std::shared_ptr<const std::string>> ready_;
+  bool stopping_ = false;
+  std::thread prefetcher_;
+  mutable absl::Status read_error_;
 };
 
 }  // namespace duet

@@ -108,7 +108,7 @@ absl::StatusOr<ReplayResult> RunReplay(const ReplayOptions& options) {
     if (absl::Status s = studio->Start(); !s.ok()) return s;
     studio_commands = std::make_unique<StudioCommands>(studio.get());
     for (const TakeInfo& t : studio->ListTakes()) before.insert(t.id);
-    if (config.vicon_triggers.enabled() && !trigger_log->records().empty()) {
+    if (config.vicon_triggers.enabled() && trigger_log->size() != 0) {
       // The Vicon capture triggers that came in, through the same parsing and the same studio
       // calls; a take they started is replayed like one the console started.
       auto t = ViconTriggers::Start(studio.get(), config.vicon_triggers, &clock, trigger_log);
@@ -128,16 +128,16 @@ absl::StatusOr<ReplayResult> RunReplay(const ReplayOptions& options) {
   }
   // This thread takes no part in virtual time: it watches from outside until the commands are
   // replayed and their takes have ended.
-  while (commands.fed() < console->records().size()) SleepUntil(clock, clock.Now() + 100 * kNsPerMs);
+  while (commands.fed() < console->size()) SleepUntil(clock, clock.Now() + 100 * kNsPerMs);
   commands.Stop();
   if (triggers != nullptr) {
     // Each trigger is handed over at its arrival: once time has passed the last, all were.
-    const MonoNs last = trigger_log->records().back().arrival_ns;
+    const MonoNs last = trigger_log->last_arrival_ns();
     while (clock.Now() <= last + 100 * kNsPerMs) SleepUntil(clock, clock.Now() + 100 * kNsPerMs);
   }
   ReplayResult result;
   result.records = logs->records();
-  result.commands = console->records().size();
+  result.commands = console->size();
   std::vector<std::string> taken;
   {
     std::lock_guard<std::mutex> lock(ids_mu);
@@ -165,6 +165,10 @@ absl::StatusOr<ReplayResult> RunReplay(const ReplayOptions& options) {
   studio_commands.reset();
   studio->Shutdown();
   studio.reset();
+  // A log that could not be read to its end did not replay what it holds.
+  if (absl::Status s = logs->read_error(); !s.ok()) {
+    return absl::DataLossError(absl::StrCat("the device logs could not be read to their end: ", s.message()));
+  }
   result.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
   return result;
 }

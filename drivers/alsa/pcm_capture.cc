@@ -139,15 +139,17 @@ absl::StatusOr<std::unique_ptr<PcmCapture>> PcmCapture::Open(const PcmConfig& co
     // The PCM as the logged reads show it was opened: its channel count and period.
     PcmConfig actual = config;
     int channels = config.channels;
-    for (const ReplayRecord& r : config.replay->records()) {
+    for (auto probe = config.replay->Read(); const ReplayRecord* r = probe->Peek(); probe->Next()) {
       devicelog::v1::PcmRead read;
-      if (r.seam != "pcm" || !ParseRecord(r, &read)) continue;
+      if (r->seam != "pcm" || !ParseRecord(*r, &read)) continue;
       channels = static_cast<int>(read.channels());
       actual.period_frames = static_cast<int>(read.frames());
       actual.pcm = read.pcm();
       break;
     }
-    return std::unique_ptr<PcmCapture>(new PcmCapture(actual, nullptr, channels));
+    std::unique_ptr<PcmCapture> capture(new PcmCapture(actual, nullptr, channels));
+    capture->replay_cursor_ = config.replay->Read();
+    return capture;
   }
   auto h = std::make_unique<Handle>();
   int err = snd_pcm_open(&h->pcm, config.pcm.c_str(), SND_PCM_STREAM_CAPTURE, SND_PCM_NONBLOCK);
@@ -267,10 +269,10 @@ absl::StatusOr<PcmPeriod> PcmCapture::ReadPeriod(int timeout_ms) {
 
 absl::StatusOr<PcmPeriod> PcmCapture::ReplayPeriod(int timeout_ms) {
   const Clock& clock = *config_.clock;
-  const auto& records = config_.replay->records();
-  while (replay_next_ < records.size() && records[replay_next_].seam != "pcm") ++replay_next_;
+  ReplayCursor& records = *replay_cursor_;
+  while (records.Peek() != nullptr && records.Peek()->seam != "pcm") records.Next();
   const MonoNs deadline = clock.Now() + int64_t{timeout_ms} * kNsPerMs;
-  const MonoNs arrival = replay_next_ < records.size() ? records[replay_next_].arrival_ns : INT64_MAX;
+  const MonoNs arrival = records.Peek() != nullptr ? records.Peek()->arrival_ns : INT64_MAX;
   {
     // Nothing logged before the timeout is a PCM that gave nothing for that long; after the last
     // record the device stays silent.
@@ -278,9 +280,11 @@ absl::StatusOr<PcmPeriod> PcmCapture::ReplayPeriod(int timeout_ms) {
     WaitUntilOr(clock, lock, replay_cv_, std::min(arrival, deadline), [] { return false; });
   }
   if (arrival > deadline) return absl::DeadlineExceededError(absl::StrCat(config_.pcm, ": no audio for ", timeout_ms, " ms"));
-  const ReplayRecord& rec = records[replay_next_++];
+  const MonoNs rec_arrival_ns = records.Peek()->arrival_ns;
   devicelog::v1::PcmRead read;
-  if (!ParseRecord(rec, &read)) return absl::DataLossError(absl::StrCat(config_.pcm, ": a logged read that does not parse"));
+  const bool parsed = ParseRecord(*records.Peek(), &read);
+  records.Next();
+  if (!parsed) return absl::DataLossError(absl::StrCat(config_.pcm, ": a logged read that does not parse"));
   const size_t frame_bytes = BytesPerSample(config_.format) * static_cast<size_t>(channels_);
   if (read.channels() != static_cast<uint32_t>(channels_) || read.payload().size() != frame_bytes * static_cast<size_t>(read.frames())) {
     return absl::DataLossError(absl::StrCat(config_.pcm, ": a logged read of another shape than the PCM's"));
@@ -299,7 +303,7 @@ absl::StatusOr<PcmPeriod> PcmCapture::ReplayPeriod(int timeout_ms) {
   r.avail_after = read.htimestamp_avail();
   r.queued = read.queued();
   r.counted_ns = read.counted_ns();
-  r.arrival_ns = rec.arrival_ns;
+  r.arrival_ns = rec_arrival_ns;
   return FromRead(r);
 }
 

@@ -525,21 +525,11 @@ class RigImpl final : public RigDevice {
       by_seam[captures_[i]->Suffix()] = captures_[i].get();
       by_name[captures_[i]->name()] = captures_[i].get();
     }
-    std::map<std::string, const ReplayRecord*> last_video;
-    for (const ReplayRecord& r : config_.replay->records()) {
-      if (by_seam.count(r.seam)) {
-        last_video[r.seam] = &r;
-      } else if (r.seam.ends_with("_meta")) {
-        auto it = last_video.find(r.seam.substr(0, r.seam.size() - 5));
-        if (it != last_video.end()) metas_after_[it->second].push_back(&r);
-      }
-    }
     if (config_.rig_usb) presence_ = std::make_unique<RigPresence>(*config_.rig_usb, [](bool, const std::string&) {});
     SeamLog* hotplug = SeamOf(config_.log, info_.id, "hotplug", kHotplugSchema);
     feeder_.Start(clock_, config_.replay, [this, by_seam, by_name, hotplug](const ReplayRecord& r) {
       if (auto it = by_seam.find(r.seam); it != by_seam.end()) {
-        auto m = metas_after_.find(&r);
-        it->second->ReplayBuffer(r, m != metas_after_.end() ? m->second : std::vector<const ReplayRecord*>{});
+        it->second->ReplayBuffer(r, MetasAfter(r));
       } else if (r.seam == "events") {
         devicelog::v1::SeamEvent e;
         if (!ParseRecord(r, &e)) return;
@@ -560,7 +550,21 @@ class RigImpl final : public RigDevice {
 
   std::unique_ptr<RigPresence> presence_;
   std::unique_ptr<UsbContext> usb_;
-  std::map<const ReplayRecord*, std::vector<const ReplayRecord*>> metas_after_;
+  // The metadata buffers logged after `video` up to its stream's next buffer: what the live loop
+  // drained after dequeuing it. They follow it within the same poll, so a short look-ahead finds
+  // them all; kMetaLookahead bounds it for a log whose video stopped and metadata did not.
+  std::vector<const ReplayRecord*> MetasAfter(const ReplayRecord& video) {
+    static constexpr size_t kMetaLookahead = 1024;
+    const std::string meta_seam = video.seam + "_meta";
+    std::vector<const ReplayRecord*> metas;
+    for (size_t k = 1; k <= kMetaLookahead; ++k) {
+      const ReplayRecord* r = feeder_.Ahead(k);
+      if (r == nullptr || r->seam == video.seam) break;
+      if (r->seam == meta_seam) metas.push_back(r);
+    }
+    return metas;
+  }
+
   ReplayFeeder feeder_;
 };
 

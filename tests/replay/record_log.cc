@@ -4,6 +4,7 @@
 //
 //   duet_record_replay_log --config tests/replay/sim/config.json --out tests/replay/sim
 //       [--seconds 2] [--dropout A:0.8:1.4]   (actor, seconds after the start frame, seconds)
+//       [--keep]   (the original take stays where the printed path says)
 
 #include <filesystem>
 #include <iostream>
@@ -25,10 +26,12 @@ int main(int argc, char** argv) {
   CLI::App app{"record a checked-in replay log"};
   std::string config_path, out, dropout;
   double seconds = 2.0;
+  bool keep = false;
   app.add_option("--config", config_path)->required();
   app.add_option("--out", out)->required();
   app.add_option("--seconds", seconds);
   app.add_option("--dropout", dropout, "ACTOR:FROM_S:FOR_S after the start frame");
+  app.add_flag("--keep", keep, "keep the original take (its path is printed) to compare a replay with");
   CLI11_PARSE(app, argc, argv);
 
   auto text = duet::ReadFileToString(config_path);
@@ -74,6 +77,6 @@ int main(int argc, char** argv) {
   if (auto s = duet::WriteFileAtomically((fs::path(out) / "expected.txt").string(), *digest); !s.ok()) {
     return std::cerr << s << "\n", 1;
   }
-  fs::remove_all(work);
+  if (!keep) fs::remove_all(work);
   return 0;
 }

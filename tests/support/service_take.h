@@ -29,7 +29,8 @@ inline absl::StatusOr<TakeInfo> RecordServiceTake(Studio* studio, double seconds
   v1::StopTakeRequest stop;
   stop.set_after_seconds(seconds);
   if (auto s = service.StopTake(nullptr, &stop, &stopped); !s.ok()) return absl::InternalError("stop: " + s.error_message());
-  return studio->WaitForTake(armed.id(), 30000);
+  // The stop is scheduled `seconds` ahead: wait that long, then as long again as finishing may take.
+  return studio->WaitForTake(armed.id(), static_cast<int>(seconds * 1000) + lead_ms + 30000);
 }
 
 }  // namespace duet::testing

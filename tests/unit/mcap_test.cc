@@ -1,4 +1,5 @@
 #include "daemon/bundle/mcap.h"
+#include "daemon/bundle/mcap_reader.h"
 
 #include <gtest/gtest.h>
 
@@ -216,6 +217,69 @@ TEST_P(McapCompressionTest, ACorruptCompressedChunkIsCaught) {
   bytes[chunk + 200] = static_cast<char>(bytes[chunk + 200] ^ 0x5a);
   auto scan = Scan(bytes);
   EXPECT_FALSE(scan.ok() && scan->tail_problem.empty());
+}
+
+// The chunk-at-a-time reader finds every message Scan() finds, with the same times, sequences,
+// channels and bytes (read back through ReadChunk), in every codec.
+TEST_P(McapCompressionTest, TheChunkedReaderReadsWhatScanReads) {
+  testing::TempDir dir;
+  const std::string path = dir.File("c.mcap");
+  WriterOptions o{"duet", "duet-test", 16 << 10};
+  o.compression = GetParam();
+  auto w = Writer::Open(WritableFile::Create(path).value(), o).value();
+  const uint16_t sc = w->AddSchema("test.Msg", "protobuf", "SCHEMA").value();
+  const uint16_t a = w->AddChannel(sc, "/a", "protobuf", {{"seam", "a"}}).value();
+  const uint16_t b = w->AddChannel(sc, "/b", "protobuf", {{"seam", "b"}}).value();
+  for (int i = 0; i < 200; ++i) {
+    ASSERT_TRUE(w->Write(i % 3 == 0 ? b : a, static_cast<uint32_t>(i / 2), 5000 - i, 0, Payload(i, i % 5 == 0)).ok());
+  }
+  ASSERT_TRUE(w->Close().ok());
+  const std::string bytes = ReadAll(path);
+  auto scan = Scan(bytes);
+  ASSERT_TRUE(scan.ok()) << scan.status();
+  auto reader = ChunkedReader::Open(path);
+  ASSERT_TRUE(reader.ok()) << reader.status();
+  EXPECT_TRUE((*reader)->tail_problem().empty()) << (*reader)->tail_problem();
+  EXPECT_EQ((*reader)->chunk_count(), scan->chunk_count);
+  EXPECT_GT((*reader)->chunk_count(), 3u);
+  EXPECT_EQ((*reader)->channels().at(b).metadata.at("seam"), "b");
+  EXPECT_EQ((*reader)->schemas().at(sc).name, "test.Msg");
+  const auto& refs = (*reader)->messages();
+  ASSERT_EQ(refs.size(), scan->messages.size());
+  for (size_t i = 0; i < refs.size(); ++i) {
+    const Message& want = scan->messages[i];
+    EXPECT_EQ(refs[i].log_time, want.log_time) << i;
+    EXPECT_EQ(refs[i].sequence, want.sequence) << i;
+    EXPECT_EQ(refs[i].channel_id, want.channel_id) << i;
+    auto chunk = (*reader)->ReadChunk(refs[i].chunk);
+    ASSERT_TRUE(chunk.ok()) << chunk.status();
+    EXPECT_EQ(std::string_view(**chunk).substr(refs[i].offset, refs[i].size), want.data) << i;
+  }
+}
+
+// Cut short anywhere, the reader keeps the messages of the complete chunks before the cut, as
+// Scan() does, and says why it stopped.
+TEST(McapChunkedReaderTest, AFileCutShortReadsUpToItsLastCompleteChunk) {
+  testing::TempDir dir;
+  const std::string full = WriteSmall(dir.File("full.mcap"), 60, 200);
+  for (size_t cut : {full.size() / 4, full.size() / 2, full.size() - 40}) {
+    const std::string path = dir.File("cut.mcap");
+    {
+      std::ofstream f(path, std::ios::binary | std::ios::trunc);
+      f.write(full.data(), static_cast<std::streamsize>(cut));
+    }
+    auto scan = Scan(full.substr(0, cut));
+    ASSERT_TRUE(scan.ok()) << scan.status();
+    auto reader = ChunkedReader::Open(path);
+    ASSERT_TRUE(reader.ok()) << reader.status();
+    EXPECT_EQ((*reader)->messages().size(), scan->messages.size()) << "cut at " << cut;
+    EXPECT_GT((*reader)->messages().size(), 0u);
+    if (scan->messages.size() < 60) EXPECT_FALSE((*reader)->tail_problem().empty()) << "cut at " << cut;
+  }
+  const std::string path = dir.File("junk.mcap");
+  std::ofstream(path, std::ios::binary) << "not an mcap file at all";
+  EXPECT_EQ(ChunkedReader::Open(path).status().code(), absl::StatusCode::kDataLoss);
+  EXPECT_EQ(ChunkedReader::Open(dir.File("missing.mcap")).status().code(), absl::StatusCode::kNotFound);
 }
 
 INSTANTIATE_TEST_SUITE_P(Codecs, McapCompressionTest,

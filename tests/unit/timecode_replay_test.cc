@@ -19,26 +19,23 @@
 namespace duet {
 namespace {
 
-// A device's log in memory, as DeviceLogSet gives one.
-class MemoryReplay final : public DeviceReplay {
+// A device's logged reads, built in memory as DeviceLogSet reads them from a file.
+class LoggedReads {
  public:
-  explicit MemoryReplay(std::string id) : id_(std::move(id)) {}
   // `message` serialized is the record (its payload inside, as the log keeps it).
   void Add(const std::string& seam, MonoNs arrival, const google::protobuf::MessageLite& message) {
-    data_.push_back(std::make_unique<std::string>(message.SerializeAsString()));
+    auto data = std::make_shared<const std::string>(message.SerializeAsString());
     ReplayRecord r;
     r.seam = seam;
     r.arrival_ns = arrival;
     r.sequence = records_.size();
-    r.data = *data_.back();
-    records_.push_back(r);
+    r.data = *data;
+    r.pin = std::move(data);
+    records_.push_back(std::move(r));
   }
-  const std::string& device_id() const override { return id_; }
-  const std::vector<ReplayRecord>& records() const override { return records_; }
+  std::vector<ReplayRecord> Take() { return std::move(records_); }
 
  private:
-  std::string id_;
-  std::vector<std::unique_ptr<std::string>> data_;
   std::vector<ReplayRecord> records_;
 };
 
@@ -70,7 +67,7 @@ const FrameRate kHouse = FrameRate::Parse("30").value();
 constexpr MonoNs kStart = 5'000'000'000;
 
 TEST(TimecodeReplayTest, MtcReadsReplayThroughTheParserAtTheirArrivals) {
-  MemoryReplay log("house-tc");
+  LoggedReads reads;
   std::vector<std::pair<int64_t, MonoNs>> want;
   MtcParser parser;  // the reference: the same bytes through the parser directly
   // Two seconds of 30 fps MTC from 01:00:00:00, one rawmidi read per quarter frame (two bytes),
@@ -84,24 +81,25 @@ TEST(TimecodeReplayTest, MtcReadsReplayThroughTheParserAtTheirArrivals) {
       devicelog::v1::MidiRead read;
       read.set_port("hw:2,0,0");
       read.set_payload(std::string(reinterpret_cast<const char*>(bytes), 2));
-      log.Add("rawmidi", arrival, read);
+      reads.Add("rawmidi", arrival, read);
       for (const MtcReading& r : parser.Feed(bytes, 2, arrival)) {
         if (!r.reverse) want.emplace_back(HouseFrameOf(r.fields, kHouse).value(), r.arrival_ns);
       }
     }
   }
   ASSERT_GE(want.size(), 25u);
+  MemoryReplay log("house-tc", reads.Take());
   VirtualClock clock(kStart - kNsPerSecond);
   auto dev = MakeMtcTimecodeDevice("house-tc", "hw:2,0,0", kHouse, nullptr, {&log, &clock});
   Collect out;
   ASSERT_TRUE(dev->Start(&out).ok());  // no rawmidi port is opened: the log stands in for it
   EXPECT_EQ(out.WaitFor(want.size()), want);
-  EXPECT_GE(clock.Now(), log.records().back().arrival_ns);  // handed over at their arrivals
+  EXPECT_GE(clock.Now(), log.last_arrival_ns());  // handed over at their arrivals
   dev->Stop();
 }
 
 TEST(TimecodeReplayTest, HidReportsReplayThroughTheParserAtTheirArrivals) {
-  MemoryReplay log("house-tc");
+  LoggedReads reads;
   HidReportLayout layout;
   layout.report_id = 1;
   std::vector<std::pair<int64_t, MonoNs>> want;
@@ -112,13 +110,14 @@ TEST(TimecodeReplayTest, HidReportsReplayThroughTheParserAtTheirArrivals) {
     devicelog::v1::HidReport r;
     r.set_path("1d6b:0104");
     r.set_payload(std::string(reinterpret_cast<const char*>(rep), sizeof rep));
-    log.Add("hid", arrival, r);
+    reads.Add("hid", arrival, r);
     HidStats stats;
     if (auto p = ParseHidTimecodeReport(layout, rep, sizeof rep, &stats); p.ok()) {
       want.emplace_back(HouseFrameOf(p->fields, kHouse).value(), arrival);
     }
   }
   ASSERT_EQ(want.size(), 59u);
+  MemoryReplay log("house-tc", reads.Take());
   VirtualClock clock(kStart - kNsPerSecond);
   auto dev = MakeHidTimecodeDevice("house-tc", ParseHidDeviceId("1d6b:0104").value(), layout, kHouse, nullptr,
                                    {&log, &clock});
@@ -129,7 +128,7 @@ TEST(TimecodeReplayTest, HidReportsReplayThroughTheParserAtTheirArrivals) {
 }
 
 TEST(TimecodeReplayTest, ADeviceWithNothingLoggedIsSilent) {
-  MemoryReplay log("house-tc");
+  MemoryReplay log("house-tc", {});
   VirtualClock clock(kStart);
   auto dev = MakeMtcTimecodeDevice("house-tc", "hw:9,0,0", kHouse, nullptr, {&log, &clock});
   Collect out;

@@ -128,7 +128,7 @@ class PcmCapture {
   PcmStats stats_;
   std::function<void()> before_read_;
   SeamLog* log_;
-  size_t replay_next_ = 0;  // replay: the next record to hand back
+  std::unique_ptr<ReplayCursor> replay_cursor_;  // replay: at the next record to hand back
   std::string replay_raw_;
   std::mutex replay_mu_;    // for waiting on the replay clock
   std::condition_variable replay_cv_;

@@ -7,6 +7,7 @@
 
 #include <condition_variable>
 #include <functional>
+#include <memory>
 #include <mutex>
 #include <string>
 #include <string_view>
@@ -17,14 +18,16 @@
 
 namespace duet {
 
-// One logged read of one seam: the devicelog message serialized whole (payload included), in
-// the log's own memory (it lives as long as the DeviceReplay).
+// One logged read of one seam: the devicelog message serialized whole (payload included).
+// `data` points into memory `pin` keeps alive (a chunk of the log, or a record a fault rewrote),
+// so a copy of the record keeps its bytes.
 struct ReplayRecord {
   std::string seam;    // "udp", "pcm", "frames"
   std::string schema;  // "duet.devicelog.v1.Datagram"
   MonoNs arrival_ns = 0;
   uint64_t sequence = 0;  // the log's own order among records of equal arrival
   std::string_view data;
+  std::shared_ptr<const void> pin;
 };
 
 // Parses `r` as the devicelog message `M`; false when it is not one.
@@ -33,12 +36,44 @@ bool ParseRecord(const ReplayRecord& r, M* m) {
   return m->ParseFromArray(r.data.data(), static_cast<int>(r.data.size()));
 }
 
-// The records of one device, in arrival order. Immutable once built.
+// A reader's place in one device's records, which are read as it goes (a long take's log is
+// never held whole). Not thread-safe: one reader per cursor.
+class ReplayCursor {
+ public:
+  virtual ~ReplayCursor() = default;
+  // The record `ahead` places past the cursor (0: the next one to read); null past the last
+  // one. Valid until Next() moves the cursor past it.
+  virtual const ReplayRecord* Peek(size_t ahead = 0) = 0;
+  // Moves past the next record.
+  virtual void Next() = 0;
+};
+
+// The records of one device, in arrival order. Immutable once built; thread-safe.
 class DeviceReplay {
  public:
   virtual ~DeviceReplay() = default;
   virtual const std::string& device_id() const = 0;
-  virtual const std::vector<ReplayRecord>& records() const = 0;
+  // How many records there are, and the last one's arrival (0 when there are none).
+  virtual size_t size() const = 0;
+  virtual MonoNs last_arrival_ns() const = 0;
+  // A cursor at the first record. Each reader takes its own.
+  virtual std::unique_ptr<ReplayCursor> Read() const = 0;
+};
+
+// A device's records held in memory: for logs built by a test or small enough to keep.
+class MemoryReplay final : public DeviceReplay {
+ public:
+  // `records` in arrival order.
+  MemoryReplay(std::string device_id, std::vector<ReplayRecord> records)
+      : id_(std::move(device_id)), records_(std::move(records)) {}
+  const std::string& device_id() const override { return id_; }
+  size_t size() const override { return records_.size(); }
+  MonoNs last_arrival_ns() const override { return records_.empty() ? 0 : records_.back().arrival_ns; }
+  std::unique_ptr<ReplayCursor> Read() const override;
+
+ private:
+  std::string id_;
+  std::vector<ReplayRecord> records_;
 };
 
 // Where a backend finds its device's log. Thread-safe.
@@ -66,15 +101,20 @@ class ReplayFeeder {
   void Stop();
   // Records handed over so far.
   size_t fed() const;
+  // From inside the handler only: the record `k` places after the one being handled (1: the
+  // next), null past the last. Valid until the handler returns. For a seam whose live loop
+  // drained what followed a read before handling it (a V4L2 buffer's metadata).
+  const ReplayRecord* Ahead(size_t k) { return cursor_ != nullptr ? cursor_->Peek(k) : nullptr; }
 
  private:
-  void Run(const DeviceReplay* replay, Handler handle);
+  void Run(Handler handle);
 
   const Clock* clock_ = nullptr;
   mutable std::mutex mu_;
   std::condition_variable cv_;
   bool stop_ = false;
   size_t fed_ = 0;
+  std::unique_ptr<ReplayCursor> cursor_;  // the feeding thread's
   std::thread thread_;
 };
 
