@@ -15,14 +15,45 @@ import time
 import numpy as np
 
 RATE = 48000
-HOUSE_FPS = 30  # non-drop 30: labels are plain h:m:s:f
+HOUSE_FPS = 30  # the labels' frames a second (30 for 29.97 too)
+FRAME_RATE = 30.0  # frames a real second: 30, or 30000/1001 for 29.97
+DROP_FRAME = False  # 29.97 drop-frame labels (set_rate("29.97df"))
+FRAMES_PER_DAY = 24 * 3600 * 30
+
+
+def set_rate(spec):
+    """The house rate, "30" (the default), "29.97ndf" or "29.97df"; before a LtcSource is made."""
+    global FRAME_RATE, DROP_FRAME, FRAMES_PER_DAY
+    if spec not in ("30", "29.97ndf", "29.97df"):
+        raise ValueError("rate %r: 30, 29.97ndf or 29.97df" % spec)
+    FRAME_RATE = 30.0 if spec == "30" else 30000 / 1001
+    DROP_FRAME = spec == "29.97df"
+    FRAMES_PER_DAY = 24 * 6 * 17982 if DROP_FRAME else 24 * 3600 * 30
+
+
+def label(frame):
+    """(hh, mm, ss, ff) labelling house frame `frame` (frames since midnight)."""
+    f = frame % FRAMES_PER_DAY
+    if DROP_FRAME:
+        # Frames 0 and 1 of every minute but each tenth are skipped in the labels.
+        tens, rest = divmod(f, 17982)
+        f += 18 * tens + (2 * ((rest - 2) // 1798) if rest >= 2 else 0)
+    ff, s = f % HOUSE_FPS, f // HOUSE_FPS
+    return s // 3600, (s // 60) % 60, s % 60, ff
+
+
+def frame_of(hh, mm, ss, ff):
+    """The house frame labelled hh:mm:ss:ff (the inverse of label())."""
+    minutes = 60 * hh + mm
+    f = (3600 * hh + 60 * mm + ss) * HOUSE_FPS + ff
+    if DROP_FRAME:
+        f -= 2 * (minutes - minutes // 10)
+    return f
 
 
 def ltc_bits(frame):
-    """The 80 bits of the SMPTE 12M word labelling house frame `frame` at 30 fps NDF."""
-    f = frame % (24 * 3600 * HOUSE_FPS)
-    ff, s = f % HOUSE_FPS, f // HOUSE_FPS
-    ss, mm, hh = s % 60, (s // 60) % 60, s // 3600
+    """The 80 bits of the SMPTE 12M word labelling house frame `frame`."""
+    hh, mm, ss, ff = label(frame)
     bits = np.zeros(80, dtype=np.int8)
 
     def put(at, width, value):
@@ -37,6 +68,7 @@ def ltc_bits(frame):
     put(40, 3, mm // 10)
     put(48, 4, hh % 10)
     put(56, 2, hh // 10)
+    bits[10] = int(DROP_FRAME)
     bits[64:80] = [0, 0, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 0, 1]
     bits[27] = int(bits.sum()) % 2  # polarity correction: every frame starts on the same level
     return bits
@@ -51,7 +83,7 @@ class LtcSource:
     def __init__(self, first_frame, origin, ppm=50.0, level=0.5):
         self.first_frame = first_frame
         self.origin = float(origin)
-        self.spf = RATE / HOUSE_FPS / (1 + ppm * 1e-6)
+        self.spf = RATE / FRAME_RATE / (1 + ppm * 1e-6)
         self.level = level
         self.muted = False
         self._cache = {}

@@ -19,7 +19,11 @@ knows which JACK sample sits under every LTC frame boundary, so it checks what i
 - LTC pulled mid-take (a second take): the take completes, its streams are flagged
   free_running, and the house clock's relock is an event in take.json.
 
-Usage: /usr/bin/python3 ltc_take_test.py BUILD_DIR [--mics-ltc]   (exit 0: pass; 77: skipped)
+Usage: /usr/bin/python3 ltc_take_test.py BUILD_DIR [--mics-ltc] [--rate 30|29.97ndf|29.97df]
+                                          [--takes N [--seconds S]]
+(exit 0: pass; 77: skipped). --takes records N takes of S seconds (default 5) in a row instead of
+the three above, each checked as the first one is and by `duetctl take verify`, and prints the
+worst start offset over all of them.
 DUET_KEEP=1 keeps the run's folder (with jackd.log and jack_truth.txt, the studio client's cycle
 times); DUET_DEVICE_LOG=1 records uncompressed device logs for tests/sim/jack_timing.py.
 """
@@ -51,7 +55,6 @@ TOLERANCE_SAMPLES = 96
 # With the LTC on an input of each microphone PCM the cut is on that PCM's sample clock: what is
 # left is the LTC line's own fit (within a sample in ltc_alsa_test) and rounding.
 MICS_LTC_TOLERANCE_SAMPLES = 2
-FPS = jack_studio.HOUSE_FPS
 
 
 def free_port():
@@ -102,8 +105,9 @@ def locate(samples, seed, around, reach=4000, window=2400):
 
 
 class Rig:
-    def __init__(self, build, mics_ltc):
+    def __init__(self, build, mics_ltc, rate="30"):
         self.build = build
+        self.rate = rate
         self.mics_ltc = mics_ltc
         self.tmp = tempfile.mkdtemp(prefix="duet-ltc-take.")
         # One fixed name: jackd keeps a registry of servers, which names that come and go would fill.
@@ -136,17 +140,18 @@ pcm.duet_mics_b { type jack capture_ports { 0 duet_studio:b_main 1 duet_studio:b
         raise RuntimeError("jackd did not start")
 
     def start_duetd(self):
+        video_rate = "30" if self.rate == "30" else "29.97"
         config = {
             "root": os.path.join(self.tmp, "takes"),
             "fit_window_s": float(os.environ.get("DUET_FIT_WINDOW_S", "30")),
-            "house": {"backend": "ltc", "rate": "30", "pcm": "duet_ltc", "channel": 0,
+            "house": {"backend": "ltc", "rate": self.rate, "pcm": "duet_ltc", "channel": 0,
                       "sample_rate": RATE, "format": "FLOAT_LE"},
             "actors": [
-                {"name": "A", "color_width": 512, "color_height": 32, "color_rate": 30,
-                 "depth_width": 8, "depth_height": 8, "depth_rate": 30,
+                {"name": "A", "color_width": 512, "color_height": 32, "color_rate": video_rate,
+                 "depth_width": 8, "depth_height": 8, "depth_rate": video_rate,
                  "mics": {"backend": "alsa", "pcm": "duet_mics_a", "format": "FLOAT_LE"}},
-                {"name": "B", "color_width": 512, "color_height": 32, "color_rate": 30,
-                 "depth_width": 8, "depth_height": 8, "depth_rate": 30,
+                {"name": "B", "color_width": 512, "color_height": 32, "color_rate": video_rate,
+                 "depth_width": 8, "depth_height": 8, "depth_rate": video_rate,
                  "mics": {"backend": "alsa", "pcm": "duet_mics_b", "format": "FLOAT_LE"}},
             ],
         }
@@ -211,14 +216,14 @@ def check_exact_take(studio, path, m, failures, mics_ltc):
     boundary = studio.ltc.boundary(start)
     print("take %s: start %s (frame %d), LTC boundary at JACK sample %.2f" % (m["id"], m["start_timecode"], start, boundary))
     # The start timecode is the LTC's label of that frame: 10:00:00:00 + frames since the LTC began.
-    label_frame = start % (24 * 3600 * FPS)
-    f, s = label_frame % FPS, label_frame // FPS
-    expected_label = "%02d:%02d:%02d:%02d" % (s // 3600, (s // 60) % 60, s % 60, f)
+    hh, mm, ss, ff = jack_studio.label(start)
+    expected_label = "%02d:%02d:%02d%s%02d" % (hh, mm, ss, ";" if jack_studio.DROP_FRAME else ":", ff)
     if m["start_timecode"] != expected_label:
         failures.append("start timecode %s, the LTC said %s" % (m["start_timecode"], expected_label))
     if not (studio.first_frame <= start):
         failures.append("start frame %d is before the LTC's first frame %d" % (start, studio.first_frame))
     worst = 0
+    offsets = []
     tolerance = MICS_LTC_TOLERANCE_SAMPLES if mics_ltc else TOLERANCE_SAMPLES
     want_cut = "ltc" if mics_ltc else "clock_fit"
     for st in m["streams"]:
@@ -231,21 +236,26 @@ def check_exact_take(studio, path, m, failures, mics_ltc):
         found, err = locate(samples, jack_studio.MIC_SEEDS[port], boundary)
         off = found - round(boundary)
         worst = max(worst, abs(off))
+        offsets.append(off)
         print("  %-12s first sample is JACK sample %d (match error %.1e): %+d samples from the sample under the boundary"
               % (st["name"], found, err, off))
         if err > 1e-4:
             failures.append("%s: its first samples match no window of the source" % st["name"])
         elif abs(off) > tolerance:
             failures.append("%s: first sample %+d samples from the start frame's boundary" % (st["name"], off))
-    expected = (stop - start) * RATE // FPS
+    # At 29.97 a frame is 1601.6 samples: the export holds the samples from the start frame's
+    # boundary to the stop frame's, so a length that is not whole is rounded one way or the other.
+    exact = (stop - start) * RATE / jack_studio.FRAME_RATE
+    expected = {int(np.floor(exact + 1e-9)), int(np.ceil(exact - 1e-9))}
     for e in m["exports"]:
-        if e["kind"] == "audio" and e["count"] != expected:
-            failures.append("%s holds %d samples, expected %d" % (e["file"], e["count"], expected))
+        if e["kind"] == "audio" and e["count"] not in expected:
+            failures.append("%s holds %d samples, expected %s" % (e["file"], e["count"], sorted(expected)))
         if e["kind"] == "audio":
             with wave.open(os.path.join(path, e["file"])) as w:
-                if w.getnframes() != expected:
-                    failures.append("%s has %d frames on disk, expected %d" % (e["file"], w.getnframes(), expected))
+                if w.getnframes() not in expected:
+                    failures.append("%s has %d frames on disk, expected %s" % (e["file"], w.getnframes(), sorted(expected)))
     print("  worst BWF start offset: %d samples" % worst)
+    return offsets
 
 
 def check_live_mic(studio, path, m, muted_at, failures):
@@ -275,65 +285,105 @@ def check_live_mic(studio, path, m, muted_at, failures):
         failures.append("take 3: export/A.wav is silent after the switch (RMS %.5f)" % rms)
 
 
+def three_takes(rig, studio, mics_ltc):
+    """A 4 s take checked exactly, one with the LTC pulled mid-take, one with A's main muted."""
+    failures = []
+    path, m = record(rig, "ltc", 4)
+    if m["state"] != "complete":
+        failures.append("take 1 %s: %s" % (m["state"], m.get("failure", "")))
+    else:
+        check_exact_take(studio, path, m, failures, mics_ltc)
+
+    # LTC pulled mid-take for a second: the take completes on the free-running clock.
+    rig.ctl("take", "arm", "--slate", "pulled")
+    rig.ctl("take", "start")
+    time.sleep(1.0)
+    studio.ltc.muted = True
+    time.sleep(1.2)
+    studio.ltc.muted = False
+    time.sleep(1.5)
+    take = json.loads(rig.ctl("take", "stop"))
+    with open(os.path.join(take["path"], "take.json")) as f:
+        m2 = json.load(f)
+    types = [e["type"] for e in m2.get("timecode_events", [])]
+    print("take %s: %s, timecode events %s" % (m2["id"], m2["state"], types))
+    if m2["state"] != "complete":
+        failures.append("take 2 %s" % m2["state"])
+    if "free_running" not in types or "locked" not in types:
+        failures.append("take 2: expected free_running then locked events, got %s" % types)
+    if not all(s.get("free_running") for s in m2["streams"]):
+        failures.append("take 2: streams not flagged free_running")
+
+    # A's main microphone muted mid-take: the live mic switches to backup at the right
+    # timecode, and export/A.wav follows it.
+    rig.ctl("take", "arm", "--slate", "muted")
+    rig.ctl("take", "start")
+    time.sleep(1.5)
+    with studio.lock:
+        studio.muted_mics.add("a_main")
+    time.sleep(2.0)
+    take = json.loads(rig.ctl("take", "stop"))
+    with studio.lock:
+        studio.muted_mics.clear()
+        muted_at = studio.muted_from["a_main"]
+    with open(os.path.join(take["path"], "take.json")) as f:
+        m3 = json.load(f)
+    check_live_mic(studio, take["path"], m3, muted_at, failures)
+    return failures
+
+
+def verify(rig, take_id, failures):
+    r = subprocess.run([os.path.join(rig.build, "daemon", "duetctl"), "--server", rig.addr, "take", "verify", take_id],
+                       env=rig.env, capture_output=True, text=True, timeout=120)
+    if r.returncode != 0:
+        failures.append("take %s does not verify: %s" % (take_id, (r.stdout + r.stderr).strip()[-600:]))
+
+
+def takes_in_a_row(rig, studio, mics_ltc, count, seconds):
+    """`count` takes of `seconds` one after the other: each verified and checked at its start."""
+    failures, worst = [], 0
+    for i in range(count):
+        path, m = record(rig, "row", seconds)
+        take_failures = []
+        if m["state"] != "complete":
+            take_failures.append("take %s %s: %s" % (m["id"], m["state"], m.get("failure", "")))
+        else:
+            offsets = check_exact_take(studio, path, m, take_failures, mics_ltc)
+            worst = max([worst] + [abs(o) for o in offsets])
+            verify(rig, m["id"], take_failures)
+        failures += take_failures
+        print("take %d of %d: %s" % (i + 1, count, "; ".join(take_failures) or "ok"))
+    print("%d takes of %g s in a row: %d failed checks; worst BWF start offset %d samples"
+          % (count, seconds, len(failures), worst))
+    return failures
+
+
 def main():
     build = sys.argv[1]
     mics_ltc = "--mics-ltc" in sys.argv[2:]
+    count = int(sys.argv[sys.argv.index("--takes") + 1]) if "--takes" in sys.argv else 0
+    seconds = float(sys.argv[sys.argv.index("--seconds") + 1]) if "--seconds" in sys.argv else 5.0
+    rate = sys.argv[sys.argv.index("--rate") + 1] if "--rate" in sys.argv else "30"
+    jack_studio.set_rate(rate)
     for tool in ("jackd", "jack_lsp"):
         if shutil.which(tool) is None:
             print("SKIP: %s not installed" % tool)
             return 77
-    rig = Rig(build, mics_ltc)
+    rig = Rig(build, mics_ltc, rate)
     failures = []
     if os.environ.get("DUET_KEEP"):
         os.environ["DUET_JACK_TRUTH"] = os.path.join(rig.tmp, "jack_truth.txt")
     try:
         rig.start_jack()
-        studio = jack_studio.JackStudio(first_frame=10 * 3600 * FPS, ppm=50.0)
+        studio = jack_studio.JackStudio(first_frame=jack_studio.frame_of(10, 0, 0, 0), ppm=50.0)
         studio.start()
         rig.start_duetd()
         rig.wait_locked()
         time.sleep(float(os.environ.get("DUET_FIT_SECONDS", "3")))  # clock-fit history
-        path, m = record(rig, "ltc", 4)
-        if m["state"] != "complete":
-            failures.append("take 1 %s: %s" % (m["state"], m.get("failure", "")))
+        if count:
+            failures += takes_in_a_row(rig, studio, mics_ltc, count, seconds)
         else:
-            check_exact_take(studio, path, m, failures, mics_ltc)
-
-        # LTC pulled mid-take for a second: the take completes on the free-running clock.
-        rig.ctl("take", "arm", "--slate", "pulled")
-        rig.ctl("take", "start")
-        time.sleep(1.0)
-        studio.ltc.muted = True
-        time.sleep(1.2)
-        studio.ltc.muted = False
-        time.sleep(1.5)
-        take = json.loads(rig.ctl("take", "stop"))
-        with open(os.path.join(take["path"], "take.json")) as f:
-            m2 = json.load(f)
-        types = [e["type"] for e in m2.get("timecode_events", [])]
-        print("take %s: %s, timecode events %s" % (m2["id"], m2["state"], types))
-        if m2["state"] != "complete":
-            failures.append("take 2 %s" % m2["state"])
-        if "free_running" not in types or "locked" not in types:
-            failures.append("take 2: expected free_running then locked events, got %s" % types)
-        if not all(s.get("free_running") for s in m2["streams"]):
-            failures.append("take 2: streams not flagged free_running")
-
-        # A's main microphone muted mid-take: the live mic switches to backup at the right
-        # timecode, and export/A.wav follows it.
-        rig.ctl("take", "arm", "--slate", "muted")
-        rig.ctl("take", "start")
-        time.sleep(1.5)
-        with studio.lock:
-            studio.muted_mics.add("a_main")
-        time.sleep(2.0)
-        take = json.loads(rig.ctl("take", "stop"))
-        with studio.lock:
-            studio.muted_mics.clear()
-            muted_at = studio.muted_from["a_main"]
-        with open(os.path.join(take["path"], "take.json")) as f:
-            m3 = json.load(f)
-        check_live_mic(studio, take["path"], m3, muted_at, failures)
+            failures += three_takes(rig, studio, mics_ltc)
         studio.close()
     finally:
         rig.close()
