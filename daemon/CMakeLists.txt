@@ -53,6 +53,8 @@ add_library(duet_core STATIC
   core/stream_writer.cc
   core/recovery.cc
   core/studio.cc
+  core/studio_devices.cc
+  core/studio_takes.cc
   core/take.cc
   core/take_list.cc
   core/verify.cc)

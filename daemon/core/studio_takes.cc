@@ -1,0 +1,100 @@
+// The studio's takes on disk (studio.h): listing, paging, resolving and reading a take folder,
+// verifying one, waiting for one to end. The take state machine is in studio.cc.
+
+#include <filesystem>
+
+#include "absl/strings/str_cat.h"
+#include "daemon/core/paths.h"
+#include "daemon/core/studio.h"
+#include "duet/base/status_macros.h"
+
+namespace duet {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+TakeInfo InfoFromManifest(const TakeManifest& m, const std::string& dir) {
+  TakeInfo t;
+  t.id = m.id;
+  t.slate = m.slate;
+  t.take_number = m.take_number;
+  t.state = TakeStateFromName(m.state).value_or(TakeState::kFailed);
+  if (m.start_frame >= 0) t.start_frame = m.start_frame;
+  if (m.stop_frame >= 0) t.stop_frame = m.stop_frame;
+  t.path = dir;
+  t.failure = m.failure;
+  t.scenario = m.scenario;
+  t.notes = m.notes;
+  t.device_starts = m.device_starts;
+  return t;
+}
+
+}  // namespace
+
+std::vector<TakeInfo> Studio::ListTakes(std::vector<TakeFolderProblem>* problems) const {
+  std::map<std::string, TakeInfo> live;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (armed_) live[armed_->path] = *armed_;
+    if (recorder_) live[recorder_->info().path] = recorder_->info();
+    for (const auto& r : finishing_) live[r->info().path] = r->info();
+  }
+  std::vector<TakeInfo> out;
+  for (const TakeFolder& f : ScanTakeFolders(options_.root, problems)) {
+    auto it = live.find(f.dir);
+    out.push_back(it != live.end() ? it->second : InfoFromManifest(f.manifest, f.dir));
+    out.back().list_order = f.order;
+  }
+  return out;
+}
+
+absl::StatusOr<std::vector<TakeInfo>> Studio::ListTakesPage(size_t page_size, const std::string& after, std::string* next,
+                                                            std::vector<TakeFolderProblem>* problems) const {
+  return TakeListPage(ListTakes(problems), page_size, after, next);
+}
+
+absl::StatusOr<std::string> Studio::ResolveTakeDir(const std::string& id) const {
+  // A take id, or a folder inside the root (absolute, as `take verify DIR` gives it); never a
+  // folder outside the root or one reached through a symlink (paths.h).
+  if (id.empty() || id[0] != '/') {
+    DUET_RETURN_IF_ERROR(ValidateTakeId(id));
+  }
+  DUET_ASSIGN_OR_RETURN(std::string dir, ResolveInsideRoot(options_.root, id));
+  if (!fs::is_regular_file(fs::symlink_status(fs::path(dir) / "take.json"))) {
+    return absl::NotFoundError(id[0] == '/' ? absl::StrCat("no take.json in ", id) : absl::StrCat("no take ", id));
+  }
+  return dir;
+}
+
+absl::StatusOr<std::pair<TakeInfo, std::string>> Studio::GetTake(const std::string& id) const {
+  DUET_ASSIGN_OR_RETURN(std::string dir, ResolveTakeDir(id));
+  DUET_ASSIGN_OR_RETURN(std::string json, ReadFileToString(dir + "/take.json"));
+  DUET_ASSIGN_OR_RETURN(TakeManifest m, ManifestFromJson(json));
+  TakeInfo info = InfoFromManifest(m, dir);
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (recorder_ && recorder_->info().path == dir) info = recorder_->info();
+    for (const auto& r : finishing_) {
+      if (r->info().path == dir) info = r->info();
+    }
+  }
+  info.device_starts = m.device_starts;
+  return std::make_pair(info, json);
+}
+
+absl::StatusOr<VerifyReport> Studio::Verify(const std::string& id_or_path) const {
+  DUET_ASSIGN_OR_RETURN(std::string dir, ResolveTakeDir(id_or_path));
+  return VerifyBundle(dir);
+}
+
+absl::StatusOr<TakeInfo> Studio::WaitForTake(const std::string& id, int timeout_ms) const {
+  const MonoNs deadline = clock_->Now() + int64_t{timeout_ms} * kNsPerMs;
+  for (;;) {
+    DUET_ASSIGN_OR_RETURN(auto t, GetTake(id));
+    if (IsTerminal(t.first.state) || clock_->Now() >= deadline) return t.first;
+    SleepUntil(*clock_, std::min(deadline, clock_->Now() + 50 * kNsPerMs));
+  }
+}
+
+}  // namespace duet
