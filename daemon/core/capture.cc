@@ -8,6 +8,11 @@
 namespace duet {
 namespace {
 
+// A stream's nominal period: 1e9 * den / num, as the drivers compute it.
+double NsPerCount(const Rational& rate) {
+  return rate.num > 0 ? 1e9 * static_cast<double>(rate.den) / static_cast<double>(rate.num) : 1e18;
+}
+
 // Audio arrives in periods; the smallest period any backend uses sizes the ring and the fit.
 constexpr double kSmallestPeriodFrames = 480;
 
@@ -84,7 +89,8 @@ CaptureStream::CaptureStream(StreamDescriptor descriptor, double preroll_s, doub
       frames_(descriptor_.kind == StreamKind::kAudio ? 1 : RingCapacity(descriptor_, preroll_s)),
       audio_(descriptor_.kind == StreamKind::kAudio ? RingCapacity(descriptor_, preroll_s) : 1),
       timeline_(StreamTimelineOptions(descriptor_, fit_window_s)),
-      indexer_(descriptor_.counter_bits, 1e9 / std::max(descriptor_.rate.value(), 1e-9), descriptor_.timestamps),
+      indexer_(descriptor_.counter_bits, NsPerCount(descriptor_.rate), descriptor_.timestamps),
+      audio_anchor_(NsPerCount(descriptor_.rate)),
       history_(RingCapacity(descriptor_, preroll_s)) {}
 
 void CaptureStream::ObserveLocked(int64_t x, MonoNs y, bool* regained) {
@@ -152,6 +158,16 @@ void CaptureStream::PushAudio(std::shared_ptr<const CapturedAudio> audio) {
   bool regained = false;
   {
     std::lock_guard<std::mutex> lock(mu_);
+    // The device's count carried across the restarts it marks (a re-opened PCM counts from 0):
+    // from then on each period is handed on with the stream's count, its timecode line with it.
+    if (audio->counter_restarted) audio_anchor_.Restart();
+    const int64_t first = audio_anchor_.Place(audio->first_sample, audio->timestamp_ns, audio->frames());
+    if (first != audio->first_sample) {
+      auto placed = std::make_shared<CapturedAudio>(*audio);
+      placed->first_sample = first;
+      if (placed->timecode_line) placed->timecode_line->sample += static_cast<double>(audio_anchor_.base());
+      audio = std::move(placed);
+    }
     ++stats_.received;
     stats_.last_arrival_ns = clock_->Now();
     ObserveLocked(audio->first_sample, audio->timestamp_ns, &regained);

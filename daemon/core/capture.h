@@ -103,6 +103,7 @@ class CaptureStream final : public StreamOutput {
   TimelineTracker timeline_ ABSL_GUARDED_BY(mu_);
   int holds_ ABSL_GUARDED_BY(mu_) = 0;
   FrameIndexer indexer_ ABSL_GUARDED_BY(mu_);
+  CounterAnchor audio_anchor_ ABSL_GUARDED_BY(mu_);  // audio streams: the device's count across its restarts
   StreamStats stats_ ABSL_GUARDED_BY(mu_);
   FitHistory history_ ABSL_GUARDED_BY(mu_);
 };

@@ -15,7 +15,8 @@ FrameIndexer::FrameIndexer(int counter_bits, double ns_per_frame, TimestampKind 
     : bits_(std::clamp(counter_bits, 1, 64)),
       ns_per_frame_(std::max(ns_per_frame, 1.0)),
       timestamps_(timestamps),
-      votes_(timestamps == TimestampKind::kArrival ? kArrivalVotes : kStampedVotes) {}
+      votes_(timestamps == TimestampKind::kArrival ? kArrivalVotes : kStampedVotes),
+      anchor_(ns_per_frame_) {}
 
 uint64_t FrameIndexer::Step(uint64_t from, uint64_t to) const {
   uint64_t d = to - from;
@@ -48,53 +49,60 @@ std::vector<IndexedFrame> FrameIndexer::Release(const std::optional<LinearMap>& 
   std::vector<IndexedFrame> out;
   if (held_.empty()) return out;
   const int64_t first = std::max(Renumber(fit), last_index_ + 1);
-  for (size_t i = 0; i < held_.size(); ++i) out.push_back({first + held_steps_[i], std::move(held_[i])});
+  for (size_t i = 0; i < held_.size(); ++i) out.push_back({first + held_steps_[i], std::move(held_[i]), held_counters_[i]});
   last_index_ = out.back().index;
   held_.clear();
   held_steps_.clear();
+  held_counters_.clear();
   return out;
 }
 
-void FrameIndexer::Hold(std::shared_ptr<const CapturedFrame> frame) {
+void FrameIndexer::Hold(std::shared_ptr<const CapturedFrame> frame, uint64_t counter) {
   ++stats_.jumps;
   jump_from_ns_ = last_ns_;
-  last_raw_ = frame->sequence;
+  last_raw_ = counter;
   last_ns_ = frame->timestamp_ns;
   held_.push_back(std::move(frame));
   held_steps_.push_back(0);
+  held_counters_.push_back(counter);
 }
 
 std::vector<IndexedFrame> FrameIndexer::Add(std::shared_ptr<const CapturedFrame> frame,
                                             const std::optional<LinearMap>& fit) {
   std::vector<IndexedFrame> out;
+  // A restart the device marked is placed by time before anything else looks at the counter.
+  if (frame->counter_restarted) anchor_.Restart();
+  const auto counter =
+      static_cast<uint64_t>(anchor_.Place(static_cast<int64_t>(frame->sequence), frame->timestamp_ns, 1));
   if (!started_) {
     started_ = true;
-    last_raw_ = frame->sequence;
+    last_raw_ = counter;
     last_ns_ = frame->timestamp_ns;
     last_index_ = 0;
-    out.push_back({0, std::move(frame)});
+    out.push_back({0, std::move(frame), counter});
     return out;
   }
-  const uint64_t step = Step(last_raw_, frame->sequence);
+  const uint64_t step = Step(last_raw_, counter);
   if (!Plausible(step, last_ns_, frame->timestamp_ns)) {
     // A counter jump (or another one while the last collects its votes).
     out = Release(fit);
-    Hold(std::move(frame));
+    Hold(std::move(frame), counter);
     if (!fit) {
       auto now = Release(fit);
       for (auto& f : now) out.push_back(std::move(f));
     }
     return out;
   }
-  if (frame->sequence < last_raw_) ++stats_.wraps;
-  last_raw_ = frame->sequence;
+  if (counter < last_raw_) ++stats_.wraps;
+  last_raw_ = counter;
   last_ns_ = frame->timestamp_ns;
   if (held_.empty()) {
     last_index_ += static_cast<int64_t>(step);
-    out.push_back({last_index_, std::move(frame)});
+    out.push_back({last_index_, std::move(frame), counter});
     return out;
   }
   held_steps_.push_back(held_steps_.back() + static_cast<int64_t>(step));
+  held_counters_.push_back(counter);
   held_.push_back(std::move(frame));
   if (held_.size() >= votes_) out = Release(fit);
   return out;

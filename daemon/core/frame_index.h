@@ -2,7 +2,8 @@
 // Turns a device's frame counter into a continuous stream index. Device counters start anywhere,
 // wrap at their width and restart from 0 when a camera is re-plugged or a mocap server
 // restarts; the core's clock fit and slots need an index that only moves forward, by one per
-// frame the device produced. A wrap is unwrapped; a step the frame's timestamp cannot explain
+// frame the device produced. A restart the device marks (`CapturedFrame::counter_restarted`: it
+// re-opened the node) is placed on the old counter by time (CounterAnchor); a wrap is unwrapped; a step the frame's timestamp cannot explain
 // (backwards, or far ahead of the time that passed) is a counter jump: the frame is renumbered
 // from the stream's clock fit, and since one timestamp can be an outlier, the decision waits for
 // several frames on the new counter: three device stamps, whose median decides (they jitter both
@@ -18,6 +19,7 @@
 #include <optional>
 #include <vector>
 
+#include "daemon/core/counter_anchor.h"
 #include "duet/base/clock_fit.h"
 #include "duet/drivers/device.h"
 
@@ -26,6 +28,9 @@ namespace duet {
 struct IndexedFrame {
   int64_t index = 0;  // continuous stream index (the clock fit's x)
   std::shared_ptr<const CapturedFrame> frame;
+  // The device's counter carried across the restarts it marked: frame->sequence until the
+  // first one (what the bundle records as the frame's device_sequence).
+  uint64_t counter = 0;
 };
 
 struct FrameIndexStats {
@@ -56,8 +61,9 @@ class FrameIndexer {
   bool Plausible(uint64_t step, MonoNs from_ns, MonoNs to_ns) const;
   // Index of the first held frame, decided from the held frames' timestamps.
   int64_t Renumber(const std::optional<LinearMap>& fit) const;
-  // Starts holding frames after a jump, with `frame` the first on the new counter.
-  void Hold(std::shared_ptr<const CapturedFrame> frame);
+  // Starts holding frames after a jump, with `frame` (counter `counter`) the first on the new
+  // counter.
+  void Hold(std::shared_ptr<const CapturedFrame> frame, uint64_t counter);
   // Indexes and returns the held frames.
   std::vector<IndexedFrame> Release(const std::optional<LinearMap>& fit);
 
@@ -72,6 +78,8 @@ class FrameIndexer {
   int64_t last_index_ = -1;
   std::vector<std::shared_ptr<const CapturedFrame>> held_;  // frames after a jump, in order
   std::vector<int64_t> held_steps_;                          // their index offsets from held_[0]
+  std::vector<uint64_t> held_counters_;                      // their counters
+  CounterAnchor anchor_;
   FrameIndexStats stats_;
 };
 

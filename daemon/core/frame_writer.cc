@@ -97,7 +97,7 @@ class FrameWriter final : public StreamWriter {
       } else if (decision.action == SlotAction::kWrite) {
         if (decision.missing > 0) gaps_.push_back({next_slot_, decision.missing, GapCause()});
         overrun_ = false;
-        DUET_RETURN_IF_ERROR(WriteFrame(t, *frame.frame, slot));
+        DUET_RETURN_IF_ERROR(WriteFrame(t, frame, slot));
         NoteFit(frame.index);
         next_slot_ = slot + 1;
         if (placed.by_timecode) ++timecode_placed_;
@@ -120,7 +120,8 @@ class FrameWriter final : public StreamWriter {
   const char* GapCause() const { return overrun_ ? "ring_overrun" : "missing"; }
 
   // `f` is of the stream's kind: CaptureStream only rings frames of the type its kind takes.
-  absl::Status WriteFrame(const TakeTiming& t, const CapturedFrame& f, int64_t slot) {
+  absl::Status WriteFrame(const TakeTiming& t, const IndexedFrame& indexed, int64_t slot) {
+    const CapturedFrame& f = *indexed.frame;
     const StreamDescriptor& d = stream_->descriptor();
     const uint64_t log_time = grid_.LogTimeNs(slot);
     const int64_t house_frame = grid_.HouseFrameOf(slot);
@@ -128,7 +129,7 @@ class FrameWriter final : public StreamWriter {
     auto timed = [&](auto& m) {
       m.set_house_frame(house_frame);
       m.set_device_timestamp_ns(f.timestamp_ns);
-      m.set_device_sequence(f.sequence);
+      m.set_device_sequence(indexed.counter);
       m.set_stream_frame(slot);
       return m.SerializeAsString();
     };
@@ -176,7 +177,7 @@ class FrameWriter final : public StreamWriter {
     }
     if (count_ == 0) {
       first_slot_ = slot;
-      first_sequence_ = static_cast<int64_t>(f.sequence);
+      first_sequence_ = static_cast<int64_t>(indexed.counter);
     }
     // A chunk holds the slots of one half second of the take: its bounds follow from the frames,
     // not from when the writer ran, so the same frames make the same file (replay, docs/replay.md).

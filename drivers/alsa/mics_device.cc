@@ -5,7 +5,6 @@
 #include <thread>
 
 #include "absl/strings/str_cat.h"
-#include "duet/base/counter_anchor.h"
 #include "duet/drivers/alsa_cards.h"
 #include "duet/drivers/frame_pool.h"
 #include "duet/drivers/device_thread.h"
@@ -55,8 +54,9 @@ class MicsTimecode {
   }
 
   // Decodes one period whose first frame is sample `first` of the PCM; returns the line on the
-  // stream's counter (`base` + the PCM's), or nullopt before it is fitted.
-  std::optional<AudioTimecodeLine> Feed(const PcmPeriod& p, int64_t first, int64_t base) {
+  // PCM's counter (the core shifts it with the periods when it carries them across a re-open),
+  // or nullopt before it is fitted.
+  std::optional<AudioTimecodeLine> Feed(const PcmPeriod& p, int64_t first) {
     const LtcChannelDecoder::Period heard = decoder_.Feed(p.samples.data(), p.frames(), p.channels, first);
     for (const LtcReading& r : heard.readings) {
       if (const std::optional<int64_t> f = line_.Add(r)) last_frame_ = *f;
@@ -79,7 +79,7 @@ class MicsTimecode {
     if (!at || !later) return std::nullopt;
     AudioTimecodeLine l;
     l.frame = *last_frame_;
-    l.sample = *at + static_cast<double>(base);
+    l.sample = *at;
     l.samples_per_frame = (*later - *at) / kSpan;
     return l;
   }
@@ -135,7 +135,6 @@ class AlsaMicsImpl final : public AlsaMicsDevice {
  private:
   void Loop(StreamOutput* out, std::unique_ptr<PcmCapture> pcm) {
     ReopenBackoff backoff;
-    CounterAnchor anchor(1e9 / config_.pcm.rate);  // the PCM's sample count carried across re-opens
     while (!thread_.stopping()) {
       if (pcm == nullptr) {
         if (!thread_.SleepFor(backoff.NextMs())) break;
@@ -155,14 +154,13 @@ class AlsaMicsImpl final : public AlsaMicsDevice {
         pcm.reset();
         continue;
       }
-      if (reanchor_) {
-        anchor.Restart();  // a new PCM counts from 0: its first sample placed on the old count by time
-        reanchor_ = false;
-      }
       const int64_t n = period->frames();
       std::shared_ptr<CapturedAudio> block = pool_.Acquire();
-      block->first_sample = anchor.Place(period->first_sample, period->timestamp_ns, n);
-      const int64_t base = anchor.base();
+      // The PCM's own count; a new PCM counts from 0, and the core places it on the old count by
+      // time.
+      block->first_sample = period->first_sample;
+      block->counter_restarted = reanchor_;
+      reanchor_ = false;
       block->timestamp_ns = period->timestamp_ns;
       block->channels = 2;
       block->samples.resize(static_cast<size_t>(n) * 2);
@@ -176,7 +174,7 @@ class AlsaMicsImpl final : public AlsaMicsDevice {
         // Samples lost to an overrun are counted from timestamps, not exactly: the line after it
         // is learnt on the counter as it now runs.
         if (period->gap_before > 0) timecode_->Reset();
-        block->timecode_line = timecode_->Feed(*period, period->first_sample, base);
+        block->timecode_line = timecode_->Feed(*period, period->first_sample);
       }
       if (period->gap_before > 0) {
         spdlog::warn("{}: overrun, {} samples lost", info_.id, period->gap_before);

@@ -12,7 +12,6 @@
 #include <thread>
 
 #include "absl/strings/str_cat.h"
-#include "duet/base/counter_anchor.h"
 #include "duet/base/status_macros.h"
 #include "duet/drivers/device_thread.h"
 #include "duet/drivers/frame_pool.h"
@@ -27,6 +26,7 @@ namespace {
 // A raw YUYV/NV12 frame waiting for the encoder.
 struct RawFrame {
   uint64_t sequence = 0;
+  bool counter_restarted = false;
   MonoNs timestamp_ns = 0;
   std::optional<HardwareClock> hardware_clock;
   std::vector<uint8_t> pixels;
@@ -68,6 +68,7 @@ class JpegWorker {
  private:
   void Loop() {
     JpegEncoder encoder;
+    bool restarted = false;  // a restart marked on a frame that failed to encode goes with the next
     while (true) {
       std::shared_ptr<RawFrame> f;
       {
@@ -79,12 +80,15 @@ class JpegWorker {
       }
       std::shared_ptr<ImageFrame> img = pool_.Acquire();
       img->sequence = f->sequence;
+      img->counter_restarted = restarted || f->counter_restarted;
       img->timestamp_ns = f->timestamp_ns;
       img->hardware_clock = f->hardware_clock;
       if (absl::Status s = encoder.Encode(fourcc_, width_, height_, f->pixels, quality_, &img->data); !s.ok()) {
         spdlog::warn("JPEG encoder: {}", std::string(s.message()));
+        restarted = img->counter_restarted;
         continue;
       }
+      restarted = false;
       out_->PushImage(std::move(img));
     }
   }
@@ -128,7 +132,6 @@ class StreamCapture {
                                            static_cast<size_t>(std::max(1, rig_.jpeg_queue)));
     }
     period_ns_ = 1e9 * static_cast<double>(stream_.fps.den) / static_cast<double>(stream_.fps.num);
-    anchor_ = CounterAnchor(period_ns_);
     events_ = SeamOf(rig_.log, rig_.actor + "/rig", "events", kSeamEventSchema);
   }
   ~StreamCapture() { Stop(); }
@@ -358,16 +361,19 @@ class StreamCapture {
       ts = clock_->Now();
     }
     if (*reanchor) {
-      anchor_.Restart();  // a re-opened node counts from 0 again: placed on the old counter by time
+      // A re-opened node counts from 0 again: the core places it on the old counter by time. The
+      // mark stays until a frame carrying it is handed on.
+      restart_pending_ = true;
       *reanchor = false;
     }
-    const uint64_t counter = static_cast<uint64_t>(anchor_.Place(static_cast<int64_t>(b.sequence), ts, 1));
+    const uint64_t counter = b.sequence;
     std::optional<HardwareClock> hw = has_meta ? MetaFor(b.sequence) : std::nullopt;
     if (hw) Count(&NodeStats::metadata);
     if (inline_encoder_) {
       // On replay the frame is encoded here, on the replay's clock, not by a worker racing it.
       std::shared_ptr<ImageFrame> img = pool_.Acquire();
       img->sequence = counter;
+      img->counter_restarted = restart_pending_;
       img->timestamp_ns = ts;
       img->hardware_clock = hw;
       if (absl::Status s = inline_encoder_->Encode(stream_.fourcc, stream_.width, stream_.height, b.data, rig_.jpeg_quality,
@@ -376,10 +382,12 @@ class StreamCapture {
         spdlog::warn("JPEG encoder: {}", std::string(s.message()));
         return;
       }
+      restart_pending_ = false;
       out_->PushImage(std::move(img));
     } else if (jpeg_) {
       std::shared_ptr<RawFrame> raw = jpeg_->AcquireRaw();
       raw->sequence = counter;
+      raw->counter_restarted = restart_pending_;
       raw->timestamp_ns = ts;
       raw->hardware_clock = hw;
       raw->pixels.assign(b.data.begin(), b.data.end());
@@ -387,9 +395,12 @@ class StreamCapture {
         Count(&NodeStats::encoder_drops);
         return;
       }
+      restart_pending_ = false;
     } else {
       std::shared_ptr<ImageFrame> img = pool_.Acquire();
       img->sequence = counter;
+      img->counter_restarted = restart_pending_;
+      restart_pending_ = false;
       img->timestamp_ns = ts;
       img->hardware_clock = hw;
       img->data.assign(reinterpret_cast<const char*>(b.data.data()), b.data.size());
@@ -409,7 +420,7 @@ class StreamCapture {
   FramePool<ImageFrame> pool_;
   // Capture thread only.
   std::optional<uint32_t> last_sequence_;
-  CounterAnchor anchor_{1.0};  // the node's sequence carried across re-opens (period set above)
+  bool restart_pending_ = false;  // the node re-opened; no frame has told the core yet
   std::deque<std::pair<uint32_t, HardwareClock>> meta_;
   SeamLog* events_ = nullptr;
   // Replay only (the rig's feeder thread).
@@ -440,7 +451,7 @@ class RigImpl final : public RigDevice {
       d.height = s.height;
       d.format = format;
       d.timestamps = TimestampKind::kStamped;  // uvcvideo stamps the start of exposure
-      d.counter_bits = 63;                     // the device's counter, kept continuous across re-opens
+      d.counter_bits = 63;                     // the core carries the node's counter across re-opens
       info_.streams.push_back(d);
       captures_.push_back(std::make_unique<StreamCapture>(config_, s, d.name, sys, clock));
     };

@@ -151,6 +151,39 @@ TEST(CaptureStreamTest, AHeldAudioLineStaysThroughAStepOfItsStamps) {
   EXPECT_NEAR(audio.fit()->Map(static_cast<double>(sample)), before + 50 * period_ns + 50'000'000, 1e6);
 }
 
+// A driver hands over its PCM's own count and marks the first period after a re-open (which
+// counts from 0); the stream places it on its count by time, so what its consumers read runs on
+// across the restart with the time away as a gap, and the period's LTC line moves with it.
+TEST(CaptureStreamTest, ARestartedAudioCounterIsPlacedOnTheStreamsCountByTime) {
+  SystemClock clock;
+  CaptureStream audio(Descriptor("A/audio", StreamKind::kAudio), 2, 10, &clock, nullptr);
+  const int64_t period = 480;  // 10 ms at 48 kHz
+  auto push = [&](int64_t first, MonoNs ts, bool restarted) {
+    auto a = std::make_shared<CapturedAudio>();
+    a->first_sample = first;
+    a->counter_restarted = restarted;
+    a->timestamp_ns = ts;
+    a->channels = 1;
+    a->samples.assign(static_cast<size_t>(period), 0);
+    a->timecode_line = AudioTimecodeLine{1000, static_cast<double>(first) + 12.5, 1600};
+    audio.PushAudio(a);
+  };
+  for (int i = 0; i < 50; ++i) push(i * period, 1'000'000'000 + i * 10'000'000, false);
+  // Away for 0.3 s (30 periods), then a new PCM from 0, and on.
+  for (int i = 0; i < 5; ++i) push(i * period, 1'000'000'000 + (80 + i) * 10'000'000, i == 0);
+  uint64_t cursor = 0, missed = 0;
+  const auto read = audio.audio().ReadFrom(&cursor, &missed);
+  ASSERT_EQ(read.size(), 55u);
+  EXPECT_EQ(read[49]->first_sample, 49 * period);
+  EXPECT_EQ(read[50]->first_sample, 80 * period) << "placed where its time says, the 30 periods away a gap";
+  for (int i = 50; i < 55; ++i) {
+    EXPECT_EQ(read[static_cast<size_t>(i)]->first_sample, (30 + i) * period);
+    EXPECT_DOUBLE_EQ(read[static_cast<size_t>(i)]->timecode_line->sample, static_cast<double>((30 + i) * period) + 12.5);
+  }
+  // The stream's line runs on through the restart: the fit knows no discontinuity.
+  EXPECT_EQ(audio.stats().timeline.discontinuities, 0);
+}
+
 TEST(StudioWiringTest, AStreamNameGivenTwiceIsRefusedAtStart) {
   testing::TempDir dir;
   SystemClock clock;

@@ -7,6 +7,7 @@
 #include <mutex>
 #include <thread>
 
+#include "daemon/core/frame_index.h"
 #include "duet/drivers/registry.h"
 #include "duet/drivers/v4l2.h"
 #include "tests/support/fake_v4l2.h"
@@ -348,18 +349,34 @@ TEST(V4l2RigTest, UnpluggedMidStreamItReopensAndKeepsCountingByTime) {
     }
     EXPECT_TRUE(lost);
     EXPECT_TRUE(back);
-    // The counter goes on across the re-open: the jump is the frames the camera was away for.
+    // The driver hands over the node's own counts and marks the first frame after the re-open,
+    // which counts from 0 again; the core's indexer carries the counter on by time, so the
+    // jump is the frames the camera was away for.
+    int restarts = 0;
+    FrameIndexer indexer(63, 1e9 / 30, TimestampKind::kStamped);
+    std::vector<IndexedFrame> indexed;
+    for (const auto& f : depth.frames) {
+      if (f->counter_restarted) {
+        ++restarts;
+        EXPECT_LT(f->sequence, 5u) << "a re-opened node counts from 0";
+      }
+      for (IndexedFrame& i : indexer.Add(f, std::nullopt)) indexed.push_back(std::move(i));
+    }
+    EXPECT_EQ(restarts, 1);
+    ASSERT_EQ(indexed.size(), depth.frames.size());
     uint64_t jump = 0;
-    for (size_t i = 1; i < depth.frames.size(); ++i) {
-      EXPECT_GT(depth.frames[i]->sequence, depth.frames[i - 1]->sequence);
-      const double dt = static_cast<double>(depth.frames[i]->timestamp_ns - depth.frames[i - 1]->timestamp_ns) / 1e9;
-      const uint64_t dn = depth.frames[i]->sequence - depth.frames[i - 1]->sequence;
+    for (size_t i = 1; i < indexed.size(); ++i) {
+      EXPECT_GT(indexed[i].counter, indexed[i - 1].counter);
+      const double dt = static_cast<double>(indexed[i].frame->timestamp_ns - indexed[i - 1].frame->timestamp_ns) / 1e9;
+      const uint64_t dn = indexed[i].counter - indexed[i - 1].counter;
       if (dn > 1) {
         jump = dn;
         EXPECT_NEAR(static_cast<double>(dn), dt * 30, 1.0);
+        EXPECT_EQ(indexed[i].index - indexed[i - 1].index, static_cast<int64_t>(dn)) << "the index steps as the counter";
       }
     }
     EXPECT_GT(jump, 25u);
+    EXPECT_EQ(indexer.stats().jumps, 0) << "a marked restart is placed by time, not voted on as a jump";
   }
   EXPECT_GE(rig->node_stats()[1].reopens, 1u);
   // YUYV came out as JPEG.

@@ -58,7 +58,10 @@ struct StreamDescriptor {
 // What every captured frame carries: the device's own frame counter and its timestamp. Each
 // stream kind has its own frame type below; a stream accepts only its kind's.
 struct CapturedFrame {
-  uint64_t sequence = 0;         // the device's own frame counter
+  uint64_t sequence = 0;         // the device's own frame counter, as the device counts it
+  // The device's counter began again before this frame (a re-opened V4L2 node counts from 0):
+  // the core places `sequence` on the stream's counter by time (daemon/core/counter_anchor.h).
+  bool counter_restarted = false;
   MonoNs timestamp_ns = 0;       // the device's timestamp of the frame (monotonic domain)
   int64_t timecode_frame = -1;   // the device's timecode of it: frames since midnight at the
                                  // stream's rate; -1 when it has none
@@ -112,11 +115,18 @@ struct AudioTimecodeLine {
 
 // A period of interleaved audio with its native timing.
 struct CapturedAudio {
-  int64_t first_sample = 0;      // index of the first frame in the device's sample counter
+  // Index of the first frame in the device's sample counter. A driver hands over its source's
+  // count (since the PCM was opened, overrun gaps included); the core carries it across
+  // restarts, so a consumer of the stream sees the stream's count.
+  int64_t first_sample = 0;
+  // The source's counter began again before this period (a re-opened PCM): the core places it
+  // by time (daemon/core/counter_anchor.h), and shifts `timecode_line` with it.
+  bool counter_restarted = false;
   MonoNs timestamp_ns = 0;       // when that sample was captured (ALSA htimestamp)
   int channels = 0;
   std::vector<int32_t> samples;  // full-scale int32, `channels` interleaved
-  // Set while the device decodes LTC on its own input and its line is fitted.
+  // Set while the device decodes LTC on its own input and its line is fitted, on the count
+  // `first_sample` is on.
   std::optional<AudioTimecodeLine> timecode_line;
   int64_t frames() const { return channels ? static_cast<int64_t>(samples.size()) / channels : 0; }
 };

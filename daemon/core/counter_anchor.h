@@ -3,9 +3,11 @@
 // from 0 again, and its first count after the restart is placed on the old counter by time
 // (what the counter would read at its timestamp, never behind where it had got to), so the
 // stream's index runs on and the interruption is a gap of the counts its time spans. The one
-// home of that rule for every driver whose counter its source resets.
+// home of that rule: drivers hand the core their raw counts and mark the first after a restart
+// (`counter_restarted` on a frame or period, duet/drivers/device.h); the core's FrameIndexer
+// (frames) and CaptureStream (audio periods) place them with it.
 //
-// Thread-compatible (a driver's capture thread owns it).
+// Pure. Thread-compatible.
 
 #include <algorithm>
 #include <cmath>
