@@ -36,6 +36,30 @@ TEST(FrameIndexerTest, ConsecutiveCountersAreConsecutiveIndexes) {
   EXPECT_EQ(ix.stats().jumps, 0);
 }
 
+// A restart the device marks (a re-opened node counting from 0) is placed on the old counter by
+// its time at once, the time away a gap of its frames; the same step unmarked is a jump whose
+// frames wait for their votes.
+TEST(FrameIndexerTest, AMarkedRestartIsPlacedByTimeAtOnce) {
+  FrameIndexer ix(63, kPeriod);
+  for (int64_t k = 0; k < 10; ++k) EXPECT_EQ(Feed(&ix, k, 700 + static_cast<uint64_t>(k)), std::vector<int64_t>{k});
+  // Away for frames 10-39; frame 40 is the re-opened node's first, counted 0.
+  auto f = std::make_shared<ImageFrame>();
+  f->sequence = 0;
+  f->counter_restarted = true;
+  f->timestamp_ns = static_cast<MonoNs>(static_cast<double>(kT0) + 40 * kPeriod + 0.2e6);
+  const std::vector<IndexedFrame> out = ix.Add(f, Fit());
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].index, 40);
+  EXPECT_EQ(out[0].counter, 740u) << "the device's counter carried on where its time puts it";
+  for (int64_t k = 41; k < 45; ++k) EXPECT_EQ(Feed(&ix, k, static_cast<uint64_t>(k - 40)), std::vector<int64_t>{k});
+  EXPECT_EQ(ix.stats().jumps, 0);
+
+  FrameIndexer unmarked(63, kPeriod);
+  for (int64_t k = 0; k < 10; ++k) Feed(&unmarked, k, 700 + static_cast<uint64_t>(k));
+  EXPECT_TRUE(Feed(&unmarked, 40, 0).empty()) << "held for its votes";
+  EXPECT_EQ(unmarked.stats().jumps, 1);
+}
+
 TEST(FrameIndexerTest, AOneByteCounterWrapsWithoutAJump) {
   FrameIndexer ix(8, kPeriod);
   for (int64_t k = 0; k < 20; ++k) {
