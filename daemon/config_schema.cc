@@ -51,7 +51,7 @@ std::vector<ConfigKey> ConfigSchema() {
   add("preroll_s", JNum(o.preroll_s), JNum(o.preroll_s), Num(o.preroll_s), "history kept per stream, 1-60 s (also bounds how far in the past `take start --at` may be)");
   add("device_timeout_s", JNum(o.device_timeout_s), JNum(o.device_timeout_s), Num(o.device_timeout_s),
       "a stream silent this long is reported lost; past a stop it ends with a `device_lost` gap");
-  add("fit_window_s", JNum(o.fit_window_s), JNum(o.fit_window_s), Num(o.fit_window_s), "clock-fit history of every stream (the house clock keeps twice this), 2-600 s");
+  add("fit_window_s", JNum(o.fit_window_s), JNum(o.fit_window_s), Num(o.fit_window_s), "clock-fit history of every stream and of the house clock (one window, so a cut compares lines fitted over the same span), 2-600 s");
   add("default_lead_ms", o.default_lead_ms, o.default_lead_ms, Num(o.default_lead_ms), "lead time of `take start` without `--at`, 1-60000 ms");
   add("max_take_s", JNum(o.max_take_s), JNum(o.max_take_s), absl::StrCat(Num(o.max_take_s), " (", DurationText(o.max_take_s), ")"),
       "the longest take, from `preroll_s` + 2 to 43200 s: a stop further after the start is refused, and a take given no stop stops itself there");

@@ -28,10 +28,11 @@ std::string SessionDate(const Clock* clock, int64_t utc_minus_mono_ns) {
   return absl::StrFormat("%04d-%02d-%02d", tm.tm_year + 1900, tm.tm_mon + 1, tm.tm_mday);
 }
 
-// The house clock keeps twice the streams' fit window (one house point a frame, not a period).
+// The house clock fits over the streams' window: a cut compares its line with theirs at one instant,
+// and lines fitted over different spans disagree by the common clock's wander between them.
 HouseClockOptions HouseOptions(const StudioOptions& o) {
   HouseClockOptions h;
-  h.window_s = 2 * o.fit_window_s;
+  h.window_s = o.fit_window_s;
   return h;
 }
 

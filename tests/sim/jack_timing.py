@@ -3,8 +3,8 @@
 Run the real-time take test with its device logs kept and the studio client's cycle times recorded:
   DUET_KEEP=1 DUET_DEVICE_LOG=1 /usr/bin/python3 tests/sim/ltc_take_test.py build
 then
-  /usr/bin/python3 tests/sim/jack_timing.py KEPT_DIR
-It reads the first take's device logs (uncompressed MCAP: `device_log.compression` "none"), finds
+  /usr/bin/python3 tests/sim/jack_timing.py KEPT_DIR [TAKE]   (TAKE: "row_018"; default the first)
+It reads the first take's (or TAKE's) device logs (uncompressed MCAP: `device_log.compression` "none"), finds
 which JACK frame every logged PCM read holds (by its content: every signal is a pure function of
 the JACK frame), and prints for each PCM how its reads' timestamps sit against the studio
 client's cycle callbacks (their lower envelope: a reference common to every PCM, minus the one
@@ -150,6 +150,10 @@ def main():
     takes = sorted(glob.glob(os.path.join(kept, "takes", "*", "*", "take.json")))
     if not takes:
         takes = sorted(glob.glob(os.path.join(kept, "takes", "**", "take.json"), recursive=True))
+    if len(sys.argv) > 2:  # a take of the run other than its first: its name ("row_018")
+        takes = [t for t in takes if os.path.basename(os.path.dirname(t)) == sys.argv[2]] or takes[:0]
+        if not takes:
+            sys.exit("no take %s in %s" % (sys.argv[2], kept))
     take_dir = os.path.dirname(takes[0])
     m = json.load(open(takes[0]))
     print("take %s: start frame %d" % (m["id"], m["start_frame"]))

@@ -11,9 +11,9 @@ knows which JACK sample sits under every LTC frame boundary, so it checks what i
   (`mics.channels.ltc`): duetd then cuts each BWF on that interface's own sample clock, and the
   bar is 2 samples (the goal, 1, on real interfaces). Without it the cut goes through
   timestamps: on this rig each ALSA jack PCM is its own JACK client timed by read times (the
-  plugin's htimestamp is the time of the call), and the clients' wake-up latencies differ: 2-12
-  samples were measured here (docs/backend-timecode.md), so that run is held to 2 ms (96
-  samples), which still catches a period or frame error;
+  plugin's htimestamp is the time of the call). With the house clock and the microphones fitted
+  over the same window, 52 takes in a row (two runs of 20 at 30 fps, 12 at 29.97 DF) landed
+  within 3 samples, 2 in the last two runs (docs/backend-timecode.md); that run is held to 8;
 - export/<actor>.wav holds exactly (E - S) * 48000 / 30 samples;
 - the take's start timecode is what the LTC said at that sample;
 - LTC pulled mid-take (a second take): the take completes, its streams are flagged
@@ -46,12 +46,12 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import jack_studio  # noqa: E402
 
 RATE = jack_studio.RATE
-# 2 ms: far below a period (480) or a frame (1600), the errors this test is there to catch. The
-# read-time rig lands within 2-12 samples when the machine is idle (each ALSA jack PCM is its own
-# JACK client, and their wake-up floors differ by up to ~100 us); under CPU load jackd's dummy
-# driver re-anchors its clock and the cut moves by 100 samples and more (docs/backend-timecode.md;
-# tests/sim/jack_timing.py analyses a kept run).
-TOLERANCE_SAMPLES = 96
+# The read-time rig lands within 3 samples when the machine is idle and the house clock fits over
+# the microphones' window (with twice their window it strayed to 9 when jackd's clock wandered);
+# under CPU load jackd's dummy driver misses cycles and re-anchors its clock ("XRun" in
+# jackd.log, kept with DUET_KEEP=1) and the cut moves by 100 samples and more, so keep the
+# machine idle (docs/backend-timecode.md; tests/sim/jack_timing.py analyses a kept run).
+TOLERANCE_SAMPLES = 8
 # With the LTC on an input of each microphone PCM the cut is on that PCM's sample clock: what is
 # left is the LTC line's own fit (within a sample in ltc_alsa_test) and rounding.
 MICS_LTC_TOLERANCE_SAMPLES = 2
@@ -196,6 +196,11 @@ pcm.duet_mics_b { type jack capture_ports { 0 duet_studio:b_main 1 duet_studio:b
         for f in (getattr(self, "log", None), getattr(self, "jack_log", None)):
             if f is not None:
                 f.close()
+        if getattr(self, "jack_log", None) is not None:
+            xruns = open(self.jack_log.name, errors="replace").read().count("XRun")
+            if xruns:
+                print("note: jackd's dummy driver missed %d cycles (XRun in jackd.log): its clock re-anchored, "
+                      "which moves a timestamp cut (keep the machine idle)" % xruns)
         if os.environ.get("DUET_KEEP"):
             print("kept", self.tmp)
         else:
