@@ -162,14 +162,20 @@ std::string Payload(int i, bool noisy) {
   return p;
 }
 
-class McapCompressionTest : public ::testing::TestWithParam<Compression> {};
+class McapCompressionTest : public ::testing::TestWithParam<Compression> {
+ protected:
+  // A writer of `path` in the test's codec, chunks closed at `chunk_size` bytes.
+  std::unique_ptr<Writer> OpenWriter(const std::string& path, uint64_t chunk_size) const {
+    WriterOptions o{"duet", "duet-test", chunk_size};
+    o.compression = GetParam();
+    return Writer::Open(WritableFile::Create(path).value(), o).value();
+  }
+};
 
 TEST_P(McapCompressionTest, RoundTripsEveryMessageWithItsCrcChecked) {
   testing::TempDir dir;
   const std::string path = dir.File("c.mcap");
-  WriterOptions o{"duet", "duet-test", 64 << 10};
-  o.compression = GetParam();
-  auto w = Writer::Open(WritableFile::Create(path).value(), o).value();
+  auto w = OpenWriter(path, 64 << 10);
   const uint16_t sc = w->AddSchema("test.Msg", "protobuf", "SCHEMA").value();
   const uint16_t ch = w->AddChannel(sc, "/depth", "protobuf").value();
   for (int i = 0; i < 300; ++i) {
@@ -204,9 +210,7 @@ TEST_P(McapCompressionTest, ACorruptCompressedChunkIsCaught) {
   if (GetParam() == Compression::kNone) GTEST_SKIP() << "covered by CorruptChunkIsDetected";
   testing::TempDir dir;
   const std::string path = dir.File("c.mcap");
-  WriterOptions o{"duet", "duet-test", 1 << 20};
-  o.compression = GetParam();
-  auto w = Writer::Open(WritableFile::Create(path).value(), o).value();
+  auto w = OpenWriter(path, 1 << 20);
   const uint16_t ch = w->AddChannel(w->AddSchema("m", "protobuf", "S").value(), "/d", "protobuf").value();
   for (int i = 0; i < 50; ++i) ASSERT_TRUE(w->Write(ch, static_cast<uint32_t>(i), i, i, Payload(i, false)).ok());
   ASSERT_TRUE(w->Close().ok());
@@ -224,9 +228,7 @@ TEST_P(McapCompressionTest, ACorruptCompressedChunkIsCaught) {
 TEST_P(McapCompressionTest, TheChunkedReaderReadsWhatScanReads) {
   testing::TempDir dir;
   const std::string path = dir.File("c.mcap");
-  WriterOptions o{"duet", "duet-test", 16 << 10};
-  o.compression = GetParam();
-  auto w = Writer::Open(WritableFile::Create(path).value(), o).value();
+  auto w = OpenWriter(path, 16 << 10);
   const uint16_t sc = w->AddSchema("test.Msg", "protobuf", "SCHEMA").value();
   const uint16_t a = w->AddChannel(sc, "/a", "protobuf", {{"seam", "a"}}).value();
   const uint16_t b = w->AddChannel(sc, "/b", "protobuf", {{"seam", "b"}}).value();
