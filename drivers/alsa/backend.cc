@@ -6,7 +6,8 @@
 #include "absl/strings/str_cat.h"
 #include "duet/drivers/config_block.h"
 #include "duet/drivers/registry.h"
-#include "duet/drivers/hardware.h"
+#include "duet/drivers/alsa_mics.h"
+#include "duet/drivers/timecode_devices.h"
 #include "duet/drivers/pcm_block.h"
 #include "duet/drivers/usb.h"
 

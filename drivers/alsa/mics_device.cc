@@ -8,7 +8,8 @@
 #include "duet/drivers/alsa_cards.h"
 #include "duet/drivers/frame_pool.h"
 #include "duet/drivers/device_thread.h"
-#include "duet/drivers/hardware.h"
+#include "duet/drivers/alsa_mics.h"
+#include "duet/drivers/timecode_parsers.h"
 #include "spdlog/spdlog.h"
 
 namespace duet {

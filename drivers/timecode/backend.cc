@@ -7,7 +7,7 @@
 #include "absl/strings/str_cat.h"
 #include "duet/drivers/config_block.h"
 #include "duet/drivers/registry.h"
-#include "duet/drivers/hardware.h"
+#include "duet/drivers/timecode_devices.h"
 #include "duet/drivers/pcm_block.h"
 
 namespace duet {

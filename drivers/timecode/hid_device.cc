@@ -7,7 +7,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
 #include "duet/drivers/device_thread.h"
-#include "duet/drivers/hardware.h"
+#include "duet/drivers/timecode_devices.h"
 #include "duet/drivers/replay.h"
 #include "duet/devicelog/v1/devicelog.pb.h"
 #include "spdlog/spdlog.h"

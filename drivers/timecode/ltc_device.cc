@@ -4,7 +4,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "duet/drivers/device_thread.h"
-#include "duet/drivers/hardware.h"
+#include "duet/drivers/timecode_devices.h"
 #include "spdlog/spdlog.h"
 
 namespace duet {

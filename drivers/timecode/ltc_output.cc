@@ -8,7 +8,7 @@
 #include "duet/base/clock.h"
 #include "duet/base/status_macros.h"
 #include "duet/drivers/device_thread.h"
-#include "duet/drivers/hardware.h"
+#include "duet/drivers/timecode_devices.h"
 #include "spdlog/spdlog.h"
 
 namespace duet {

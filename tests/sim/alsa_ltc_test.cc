@@ -13,7 +13,8 @@
 #include <thread>
 
 #include "daemon/bundle/bwf.h"
-#include "duet/drivers/hardware.h"
+#include "duet/drivers/alsa_mics.h"
+#include "duet/drivers/timecode_devices.h"
 #include "duet/drivers/registry.h"
 #include "tests/support/audio_collector.h"
 #include "tests/support/ltc_signal.h"

@@ -12,7 +12,7 @@
 
 #include "duet/base/clock.h"
 #include "duet/devicelog/v1/devicelog.pb.h"
-#include "duet/drivers/hardware.h"
+#include "duet/drivers/timecode_devices.h"
 #include "duet/drivers/replay.h"
 #include "duet/drivers/timecode_parsers.h"
 

@@ -8,7 +8,7 @@
 
 #include "daemon/config.h"
 #include "duet/drivers/alsa_cards.h"
-#include "duet/drivers/hardware.h"
+#include "duet/drivers/alsa_mics.h"
 #include "tests/support/temp_dir.h"
 
 namespace duet {

@@ -6,7 +6,7 @@
 #include <string>
 
 #include "absl/status/statusor.h"
-#include "duet/drivers/hardware.h"
+#include "duet/drivers/alsa_pcm.h"
 #include "nlohmann/json.hpp"
 
 namespace duet {

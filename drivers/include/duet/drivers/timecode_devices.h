@@ -1,7 +1,9 @@
 #pragma once
-// The hardware backends' devices, for the registry (drivers/registry.cc) and for tests that
-// drive them directly. Each owns one capture thread, joined in Stop() and in its destructor;
-// each re-opens its device with bounded backoff after it goes away.
+// The hardware timecode backends' devices, for their backend (drivers/timecode/backend.cc) and
+// for tests that drive them directly: LTC read from an ALSA input, MTC from a rawmidi port,
+// timecode HID reports, and LTC written to an output for cameras and recorders to follow. Each
+// owns one thread, joined in Stop() and in its destructor, and re-opens its device with bounded
+// backoff after it goes away.
 
 #include <atomic>
 #include <cstdint>
@@ -14,6 +16,7 @@
 #include "duet/drivers/timecode_parsers.h"
 
 namespace duet {
+
 
 struct LtcInputStats {
   LtcLineStats line;
@@ -81,35 +84,5 @@ class LtcOutputDevice : public HouseFollower {
   virtual LtcOutputStats stats() const = 0;
 };
 std::unique_ptr<LtcOutputDevice> MakeLtcOutputDevice(LtcOutputConfig config);
-
-struct AlsaMicsConfig {
-  std::string actor;
-  PcmConfig pcm;
-  int main_channel = 0;
-  int backup_channel = 1;
-  // `mics.channels.ltc`: a spare input carrying the house LTC (-1: none). Decoded beside the
-  // microphones, it gives each period the stream's own timecode line (AudioTimecodeLine), so the
-  // take is cut on the interface's sample clock; `house` is the rate it is read at.
-  int ltc_channel = -1;
-  FrameRate house;  // 30 fps by default
-  // `mics.pcm: "rig"`: the card on the rig's USB device (its serial or USB path), looked up in
-  // sysfs (alsa_cards.h) at every open, so a re-plugged rig is found wherever it lands.
-  std::string rig_device;
-  std::string sysfs_root = "/sys";
-};
-
-// The PCM the microphones open now: `config.pcm`, or for a rig's card the one sysfs names.
-absl::StatusOr<PcmConfig> ResolveMicsPcm(const AlsaMicsConfig& config);
-
-// An actor's main and backup microphones from one ALSA capture PCM: stream "<actor>/audio" with
-// channels main, backup (and, with `ltc_channel`, the stream's own timecode line). Overruns become gaps in the sample counter (the recorder writes them
-// as silence and records them); a PCM that goes away is re-opened and re-anchored on time.
-class AlsaMicsDevice : public Device {
- public:
-  // Test hook: the capture thread sleeps this long before its next read (forces an overrun).
-  virtual void StallOnceForTest(int ms) = 0;
-  virtual PcmStats pcm_stats() const = 0;
-};
-std::unique_ptr<AlsaMicsDevice> MakeAlsaMicsDevice(AlsaMicsConfig config);
 
 }  // namespace duet
