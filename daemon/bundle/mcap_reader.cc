@@ -42,9 +42,9 @@ absl::Status ChunkedReader::ReadExactly(uint64_t offset, size_t size, std::strin
   return absl::OkStatus();
 }
 
-absl::Status ChunkedReader::Unpack(const ChunkAt& c, const std::string& stored, std::string* out) const {
+absl::Status ChunkedReader::Unpack(const ChunkAt& c, std::string_view stored, std::string* out) const {
   if (c.compression.empty()) {
-    *out = stored;
+    out->assign(stored);
   } else {
     DUET_RETURN_IF_ERROR(Decompress(c.compression, stored, c.uncompressed_size, out));
   }
@@ -55,7 +55,7 @@ absl::Status ChunkedReader::Unpack(const ChunkAt& c, const std::string& stored, 
 }
 
 absl::Status ChunkedReader::Index() {
-  std::string head, body, stored, plain;
+  std::string head, body, plain;
   if (size_ < 8 || !ReadExactly(0, 8, &head).ok() || std::memcmp(head.data(), kMagic, 8) != 0) {
     return absl::DataLossError(absl::StrCat(path_, ": not an MCAP file (bad magic)"));
   }
@@ -122,8 +122,7 @@ absl::Status ChunkedReader::Index() {
       at.uncompressed_size = ch.uncompressed_size;
       at.crc = ch.uncompressed_crc;
       at.compression = ch.compression;
-      stored.assign(ch.records);
-      if (absl::Status u = Unpack(at, stored, &plain); !u.ok()) {
+      if (absl::Status u = Unpack(at, ch.records, &plain); !u.ok()) {
         if (u.code() == absl::StatusCode::kUnimplemented) return u;
         tail_problem_ = absl::StrCat("chunk at ", pos, ": ", u.message());
         break;

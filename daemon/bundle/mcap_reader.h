@@ -10,6 +10,7 @@
 #include <map>
 #include <memory>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "absl/status/statusor.h"
@@ -62,7 +63,7 @@ class ChunkedReader {
   absl::Status Index();
   absl::Status ReadExactly(uint64_t offset, size_t size, std::string* out) const;
   // `stored` decompressed as chunk `c` says, its CRC checked, into `out`.
-  absl::Status Unpack(const ChunkAt& c, const std::string& stored, std::string* out) const;
+  absl::Status Unpack(const ChunkAt& c, std::string_view stored, std::string* out) const;
 
   std::string path_;
   UniqueFd fd_;
