@@ -102,7 +102,8 @@ target_link_libraries(duetd PRIVATE duet_service duet_config duet_replay CLI11::
 target_compile_definitions(duetd PRIVATE DUET_DEFAULT_MODEL_DIR="${PROJECT_SOURCE_DIR}/generator/models/default")
 duet_warnings(duetd)
 
-add_executable(duetctl duetctl_main.cc duetctl_monitor.cc duetctl_channel.cc duetctl_interrupt.cc)
+add_executable(duetctl duetctl_main.cc duetctl_context.cc duetctl_preview.cc duetctl_monitor.cc duetctl_channel.cc
+                       duetctl_interrupt.cc)
 target_link_libraries(duetctl PRIVATE duet_studio_proto duet_access duet_take_times CLI11::CLI11 nlohmann_json::nlohmann_json)
 duet_warnings(duetctl)
 
