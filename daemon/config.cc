@@ -14,7 +14,6 @@
 #include "absl/strings/str_join.h"
 #include "daemon/backends.h"
 #include "duet/drivers/config_block.h"
-#include "sim/sim_backends.h"
 #include "duet/base/status_macros.h"
 #include "duet/drivers/usb.h"
 #include "duet/motion/bvh.h"
@@ -23,6 +22,8 @@
 namespace duet {
 namespace {
 
+using config_block::CheckRange;
+using config_block::Number;
 using nlohmann::json;
 
 // A stream rate as house.rate is written: 60, "60", 59.94, "59.94", 119.88, "60000/1001". A
@@ -78,9 +79,9 @@ Rational HouseMultiple(const FrameRate& house, int64_t factor) {
 
 // The stream rates a rig and the mocap take when the config names none: color (and the face it
 // carries) at twice the house rate, depth at the house rate, mocap at four times it.
-void DefaultRatesFromHouse(const FrameRate& house, sim::RigConfig* rig) {
-  rig->color_rate = HouseMultiple(house, 2);
-  rig->depth_rate = HouseMultiple(house, 1);
+void DefaultRatesFromHouse(const FrameRate& house, ActorConfig* actor) {
+  actor->color.rate = HouseMultiple(house, 2);
+  actor->depth.rate = HouseMultiple(house, 1);
 }
 
 std::set<std::string>* keys_read = nullptr;  // RecordConfigKeysRead
@@ -112,7 +113,7 @@ class Reader {
     if (!r.ok()) status_ = absl::InvalidArgumentError(absl::StrCat(where_, ".", key, ": ", r.status().message()));
     else *out = *r;
   }
-  const json* Child(const char* key) {
+  const json* Child(const std::string& key) {
     seen_.insert(key);
     return obj_.contains(key) ? &obj_.at(key) : nullptr;
   }
@@ -145,16 +146,10 @@ class Reader {
 
 }  // namespace
 
-sim::RigConfig DefaultRigConfig(size_t index, bool calm) {
-  sim::RigConfig r;
-  r.actor = index == 0 ? "A" : index == 1 ? "B" : absl::StrCat("P", index);
-  r.voice_pitch_hz = index % 2 ? 200 : 130;
-  r.audio_drift_ppm = (index % 2 ? -1.0 : 1.0) * (calm ? (index % 2 ? 30 : 50) : (index % 2 ? 70 : 85));
-  if (calm) sim::Calm(&r);
-  return r;
-}
-
 namespace {
+
+// Actor `index`'s name when the config gives none: "A", "B", then "P2", "P3"...
+std::string DefaultActorName(size_t index) { return index == 0 ? "A" : index == 1 ? "B" : absl::StrCat("P", index); }
 
 // A backend block's `backend` name, `fallback` when absent.
 absl::StatusOr<std::string> BackendOf(const json& block, const std::string& where, const std::string& fallback) {
@@ -164,17 +159,20 @@ absl::StatusOr<std::string> BackendOf(const json& block, const std::string& wher
   return block.at("backend").get<std::string>();
 }
 
-// 17179869184, not 1.71799e+10; 0.5 as 0.5.
-std::string Number(double v) {
-  if (std::isfinite(v) && v == std::floor(v) && std::fabs(v) < 9e15) return absl::StrCat(static_cast<int64_t>(v));
-  return absl::StrFormat("%.10g", v);
-}
-
-absl::Status CheckRange(const std::string& key, double v, double lo, double hi) {
-  if (!(v >= lo && v <= hi)) {
-    return absl::InvalidArgumentError(absl::StrCat(key, " must be ", Number(lo), "-", Number(hi), " (got ", Number(v), ")"));
+// The block's backend (`fallback` when it names none), its block parsed once by that backend.
+absl::StatusOr<BackendChoice> Choose(const BackendRegistry& backends, BackendRole role, const json& block,
+                                     const std::string& where, const std::string& fallback,
+                                     const std::vector<std::string>& generic, const ActorConfig* actor = nullptr) {
+  BackendChoice choice;
+  DUET_ASSIGN_OR_RETURN(choice.backend, BackendOf(block, where, fallback));
+  choice.block = block;
+  BackendParseInput in{block, where};
+  if (actor != nullptr) {
+    in.color = &actor->color;
+    in.depth = &actor->depth;
   }
-  return absl::OkStatus();
+  DUET_ASSIGN_OR_RETURN(choice.config, backends.Parse(role, choice.backend, in, generic));
+  return choice;
 }
 
 // r / R = (r.num * R.den) / (r.den * R.num) is an integer or the inverse of one.
@@ -186,85 +184,50 @@ bool RatioOk(const Rational& r, const FrameRate& house) {
 
 }  // namespace
 
+const ActorConfig* StudioConfig::Actor(const std::string& name) const {
+  for (const ActorConfig& a : actors) {
+    if (a.name == name) return &a;
+  }
+  return nullptr;
+}
+
 void RecordConfigKeysRead(std::set<std::string>* keys) { keys_read = keys; }
 
-StudioConfig DefaultStudioConfig() {
-  StudioConfig c;
-  c.world.house.rate = FrameRate::Parse("30").value();
-  c.rigs = {DefaultRigConfig(0, false), DefaultRigConfig(1, false)};
-  c.options.device_log.config_json = "{}";
-  return c;
-}
+StudioConfig DefaultStudioConfig() { return ParseStudioConfig("{}").value(); }
 
-StudioConfig CalmStudioConfig() {
-  StudioConfig c = DefaultStudioConfig();
-  MakeCalm(&c);
-  c.options.device_log.config_json = R"({"sim": {"calm": true}})";
-  return c;
-}
-
-void MakeCalm(StudioConfig* c) {
-  sim::Calm(&c->world);
-  for (size_t i = 0; i < c->rigs.size(); ++i) {
-    const sim::RigConfig calm = DefaultRigConfig(i, true);
-    c->rigs[i].audio_drift_ppm = calm.audio_drift_ppm;
-    sim::Calm(&c->rigs[i]);
-  }
-  sim::Calm(&c->mocap);
-}
+StudioConfig CalmStudioConfig() { return ParseStudioConfig(R"({"sim": {"calm": true}})").value(); }
 
 absl::Status ValidateStudioConfig(const StudioConfig& c) {
-  const FrameRate& house = c.world.house.rate;
-  if (c.rigs.empty()) return absl::InvalidArgumentError("no actors configured");
+  const FrameRate& house = c.house_rate;
+  if (c.actors.empty()) return absl::InvalidArgumentError("no actors configured");
   // Every stream whose rate does not divide into house frames, named at once.
   std::vector<std::string> mismatched;
-  for (const sim::RigConfig& r : c.rigs) {
-    if (!RatioOk(r.color_rate, house)) mismatched.push_back(absl::StrCat(r.actor, " color ", r.color_rate.ToString()));
-    if (!RatioOk(r.depth_rate, house)) mismatched.push_back(absl::StrCat(r.actor, " depth ", r.depth_rate.ToString()));
+  for (const ActorConfig& a : c.actors) {
+    if (!RatioOk(a.color.rate, house)) mismatched.push_back(absl::StrCat(a.name, " color ", a.color.rate.ToString()));
+    if (!RatioOk(a.depth.rate, house)) mismatched.push_back(absl::StrCat(a.name, " depth ", a.depth.rate.ToString()));
   }
-  if (!RatioOk(c.mocap.rate, house)) mismatched.push_back(absl::StrCat("mocap ", c.mocap.rate.ToString()));
+  if (!RatioOk(c.mocap_rate, house)) mismatched.push_back(absl::StrCat("mocap ", c.mocap_rate.ToString()));
   if (!mismatched.empty()) {
     return absl::InvalidArgumentError(absl::StrCat("stream rates must be a whole multiple or divisor of the house rate ",
                                                    house.ToString(), ": ", absl::StrJoin(mismatched, ", ")));
   }
   std::set<std::string> names;
-  for (size_t i = 0; i < c.rigs.size(); ++i) {
-    const sim::RigConfig& r = c.rigs[i];
-    const bool sim_video = i >= c.rig_backends.size() || c.rig_backends[i] == "sim";
-    if (absl::Status s = ValidateSlate(r.actor); !s.ok() || r.actor.find(' ') != std::string::npos) {
-      return absl::InvalidArgumentError(absl::StrCat("bad actor name '", r.actor, "'"));
+  for (const ActorConfig& a : c.actors) {
+    if (absl::Status s = ValidateSlate(a.name); !s.ok() || a.name.find(' ') != std::string::npos) {
+      return absl::InvalidArgumentError(absl::StrCat("bad actor name '", a.name, "'"));
     }
-    if (!names.insert(r.actor).second) return absl::InvalidArgumentError(absl::StrCat("actor ", r.actor, " twice"));
-
+    if (!names.insert(a.name).second) return absl::InvalidArgumentError(absl::StrCat("actor ", a.name, " twice"));
     // Audio is exempt: 48 kHz on a 29.97 house clock is 1601.6 samples a frame, and the audio
     // fit aligns it to the sample anyway.
-    if (r.audio_rate < 8000 || r.audio_rate > 192000) {
-      return absl::InvalidArgumentError(absl::StrCat(r.actor, ": audio_rate must be 8000-192000"));
+    if (a.audio_rate < 8000 || a.audio_rate > 192000) {
+      return absl::InvalidArgumentError(absl::StrCat(a.name, ": audio_rate must be 8000-192000"));
     }
-    // The simulated rig burns numbers into its pictures; a camera only needs a picture.
-    if (sim_video && (r.color_width < 512 || r.color_height < 32 || r.depth_width < 2 || r.depth_height < 1)) {
-      return absl::InvalidArgumentError(absl::StrCat(r.actor, ": color must be >= 512x32 (burnt-in numbers), depth >= 2x1"));
+    for (const ImageMode* m : {&a.color, &a.depth}) {
+      if (m->width < 2 || m->height < 1 || m->width > 8192 || m->height > 8192 || (m == &a.color && m->height < 2)) {
+        return absl::InvalidArgumentError(absl::StrCat(a.name, ": color and depth sizes must be 2x2 to 8192x8192"));
+      }
     }
-    if (r.color_width < 2 || r.color_height < 2 || r.depth_width < 2 || r.depth_height < 1 || r.color_width > 8192 ||
-        r.color_height > 8192 || r.depth_width > 8192 || r.depth_height > 8192) {
-      return absl::InvalidArgumentError(absl::StrCat(r.actor, ": color and depth sizes must be 2x2 to 8192x8192"));
-    }
-    if (std::abs(r.audio_drift_ppm) > 1000) return absl::InvalidArgumentError("audio drift beyond 1000 ppm");
-    DUET_RETURN_IF_ERROR(CheckRange(r.actor + ": audio_jitter_ms", r.audio_jitter_ms, 0, 50));
-    DUET_RETURN_IF_ERROR(CheckRange(r.actor + ": frame_jitter_ms", r.frame_jitter_ms, 0, 50));
-    DUET_RETURN_IF_ERROR(CheckRange(r.actor + ": frame_latency_ms", r.frame_latency_ms, 0, 50));
   }
-  const sim::Hostility& h = c.world.hostility;
-  DUET_RETURN_IF_ERROR(CheckRange("house.drift_ppm", c.world.house.drift_ppm, -1000, 1000));
-  DUET_RETURN_IF_ERROR(CheckRange("house.jitter_ms", c.world.house.jitter_ms, 0, 50));
-  DUET_RETURN_IF_ERROR(CheckRange("sim.outlier_rate", h.outlier_rate, 0, 0.5));
-  DUET_RETURN_IF_ERROR(CheckRange("sim.early_rate", h.early_rate, 0, 0.5));
-  DUET_RETURN_IF_ERROR(CheckRange("sim.counter_jump_s", h.counter_jump_s, 0, 1e6));
-  if (h.counter_jump_s > 0 && h.counter_jump_s < 1) {
-    return absl::InvalidArgumentError("sim.counter_jump_s must be 0 (never) or at least 1");
-  }
-  DUET_RETURN_IF_ERROR(CheckRange("mocap.latency_ms", c.mocap.latency_ms, 0, 50));
-  DUET_RETURN_IF_ERROR(CheckRange("mocap.packet_jitter_ms", c.mocap.packet_jitter_ms, 0, 50));
   if (c.options.preroll_s < 1 || c.options.preroll_s > 60) return absl::InvalidArgumentError("preroll_s must be 1-60");
   DUET_RETURN_IF_ERROR(CheckRange("device_timeout_s", c.options.device_timeout_s, 0.1, 60));
   DUET_RETURN_IF_ERROR(CheckRange("default_lead_ms", c.options.default_lead_ms, 1, 60'000));
@@ -275,14 +238,8 @@ absl::Status ValidateStudioConfig(const StudioConfig& c) {
   }
   DUET_RETURN_IF_ERROR(CheckRange("reserve_bytes", static_cast<double>(c.options.reserve_bytes), 0, 16.0 * (1LL << 30)));
   DUET_RETURN_IF_ERROR(CheckRange("fault_write_budget_bytes", static_cast<double>(c.options.write_budget_bytes), -1, 1e15));
-  DUET_RETURN_IF_ERROR(CheckRange("sim.clap_period_frames", c.world.clap_period_frames, 1, 1e6));
-  DUET_RETURN_IF_ERROR(CheckRange("sim.clap_phase_frames", c.world.clap_phase_frames, 0, c.world.clap_period_frames - 1));
-  DUET_RETURN_IF_ERROR(CheckRange("sim.turn_seconds", c.world.turn_seconds, 0.1, 3600));
-  for (const sim::RigConfig& r : c.rigs) {
-    DUET_RETURN_IF_ERROR(CheckRange(r.actor + ": voice_pitch_hz", r.voice_pitch_hz, 40, 2000));
-  }
-  if (c.mocap.rate.value() < 1 || c.mocap.rate.value() > 2000) {
-    return absl::InvalidArgumentError(absl::StrCat("mocap.rate must be 1-2000 Hz (got ", c.mocap.rate.ToString(), ")"));
+  if (c.mocap_rate.value() < 1 || c.mocap_rate.value() > 2000) {
+    return absl::InvalidArgumentError(absl::StrCat("mocap.rate must be 1-2000 Hz (got ", c.mocap_rate.ToString(), ")"));
   }
   if (!(c.options.fit_window_s >= 2 && c.options.fit_window_s <= 600)) {
     return absl::InvalidArgumentError("fit_window_s must be 2-600");
@@ -301,13 +258,8 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
   } catch (const json::exception& e) {
     return absl::InvalidArgumentError(absl::StrCat("config is not JSON: ", e.what()));
   }
-  // `sim.calm` changes the defaults every other simulation key starts from.
-  bool calm = false;
-  if (j.is_object() && j.contains("sim") && j.at("sim").is_object() && j.at("sim").contains("calm")) {
-    if (!j.at("sim").at("calm").is_boolean()) return absl::InvalidArgumentError("sim.calm must be true or false");
-    calm = j.at("sim").at("calm").get<bool>();
-  }
-  StudioConfig c = calm ? CalmStudioConfig() : DefaultStudioConfig();
+  StudioConfig c;
+  c.house_rate = FrameRate::Parse("30").value();
   Reader top(j, "config");
   top.Get("root", &c.root);
   top.Get("listen", &c.listen);
@@ -366,140 +318,104 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
     }
   }
   dl.zstd_level = c.options.compression.zstd_level;
+  json house = json::object();
   if (const json* h = top.Child("house")) {
     if (!h->is_object()) return absl::InvalidArgumentError("house must be an object");
-    std::string rate = c.world.house.rate.ToString();
+    house = *h;
+    std::string rate = c.house_rate.ToString();
     try {
       // "30", "29.97df" or a plain number of frames per second.
       if (h->contains("rate") && h->at("rate").is_number()) rate = h->at("rate").dump();
       else rate = h->value("rate", rate);
-      c.house_backend = h->value("backend", c.house_backend);
-      // The simulated studio's world reads these; the registry refuses them for hardware.
-      c.world.house.drift_ppm = h->value("drift_ppm", c.world.house.drift_ppm);
-      c.world.house.jitter_ms = h->value("jitter_ms", c.world.house.jitter_ms);
     } catch (const json::exception& e) {
       return absl::InvalidArgumentError(absl::StrCat("house: ", e.what()));
     }
-    DUET_RETURN_IF_ERROR(backends.Validate(BackendRole::kHouse, c.house_backend, *h, "house", {"backend", "rate"}));
-    c.house_block = *h;
     auto parsed = FrameRate::Parse(rate);
     if (!parsed.ok()) return absl::InvalidArgumentError(absl::StrCat("house.rate: ", parsed.status().message()));
-    c.world.house.rate = *parsed;
+    c.house_rate = *parsed;
   }
+  DUET_ASSIGN_OR_RETURN(c.house, Choose(backends, BackendRole::kHouse, house, "house", "sim", {"backend", "rate"}));
   // Stream rates the config leaves out follow the house rate (the mocap block may set its own).
-  for (sim::RigConfig& rig : c.rigs) DefaultRatesFromHouse(c.world.house.rate, &rig);
-  c.mocap.rate = HouseMultiple(c.world.house.rate, 4);
-  if (const json* s = top.Child("sim")) {
-    Reader r(*s, "sim");
-    int64_t seed = c.world.seed;
-    r.Get("seed", &seed);
-    c.world.seed = static_cast<uint32_t>(seed);
-    r.Get("clap_period_frames", &c.world.clap_period_frames);
-    r.Get("clap_phase_frames", &c.world.clap_phase_frames);
-    r.Get("turn_seconds", &c.world.turn_seconds);
-    r.Get("start_timecode", &c.world.start_timecode);
-    if (!c.world.start_timecode.empty()) {
-      if (auto tc = Timecode::Parse(c.world.start_timecode, c.world.house.rate); !tc.ok()) {
-        return absl::InvalidArgumentError(absl::StrCat("sim.start_timecode: ", tc.status().message()));
-      }
-    }
-    bool calm_key = false;
-    r.Get("calm", &calm_key);  // read above
-    r.Get("two_sided_jitter", &c.world.hostility.two_sided);
-    r.Get("outlier_rate", &c.world.hostility.outlier_rate);
-    r.Get("early_rate", &c.world.hostility.early_rate);
-    r.Get("counter_jump_s", &c.world.hostility.counter_jump_s);
-    r.Get("random_counters", &c.world.hostility.random_counters);
-    DUET_RETURN_IF_ERROR(r.Finish());
-  }
-  if (const json* a = top.Child("actors")) {
-    if (!a->is_array()) return absl::InvalidArgumentError("actors must be an array");
-    c.rigs.clear();
-    for (size_t i = 0; i < a->size(); ++i) {
-      sim::RigConfig rig = DefaultRigConfig(i, calm);
-      DefaultRatesFromHouse(c.world.house.rate, &rig);
-      Reader r((*a)[i], absl::StrCat("actors[", i, "]"));
-      r.Get("name", &rig.actor);
-      r.Get("color_width", &rig.color_width);
-      r.Get("color_height", &rig.color_height);
-      r.GetRate("color_rate", &rig.color_rate);
-      r.Get("depth_width", &rig.depth_width);
-      r.Get("depth_height", &rig.depth_height);
-      r.GetRate("depth_rate", &rig.depth_rate);
-      r.Get("audio_rate", &rig.audio_rate);
-      r.Get("audio_drift_ppm", &rig.audio_drift_ppm);
-      r.Get("audio_jitter_ms", &rig.audio_jitter_ms);
-      r.Get("frame_jitter_ms", &rig.frame_jitter_ms);
-      r.Get("frame_latency_ms", &rig.frame_latency_ms);
-      r.Get("voice_pitch_hz", &rig.voice_pitch_hz);
-      std::string skeleton_bvh;
-      r.Get("skeleton_bvh", &skeleton_bvh);
-      std::string rig_usb;
-      r.Get("rig_usb", &rig_usb);
-      if (!rig_usb.empty()) {
-        if (auto u = ParseRigUsb(rig_usb); !u.ok()) {
-          return absl::InvalidArgumentError(absl::StrCat("actors[", i, "].rig_usb: ", u.status().message()));
-        }
-      }
-      json mics = json::object();
-      if (const json* m = r.Child("mics")) mics = *m;
-      json video = json::object();
-      if (const json* v = r.Child("video")) video = *v;
-      std::string phone_backend;
-      json phone = json::object();
-      if (const json* p = r.Child("phone")) {
-        phone = *p;
-        const std::string pwhere = absl::StrCat("actors[", i, "].phone");
-        DUET_ASSIGN_OR_RETURN(phone_backend, BackendOf(phone, pwhere, "livelink"));
-        DUET_RETURN_IF_ERROR(backends.Validate(BackendRole::kPhone, phone_backend, phone, pwhere, {"backend"}));
-      }
-      DUET_RETURN_IF_ERROR(r.Finish());
-      DUET_ASSIGN_OR_RETURN(const std::string mics_backend, BackendOf(mics, absl::StrCat("actors[", i, "].mics"), "sim"));
-      // mics.rate defaults to the actor's audio_rate.
-      if (!mics.contains("rate")) mics["rate"] = rig.audio_rate;
-      DUET_RETURN_IF_ERROR(backends.Validate(BackendRole::kMics, mics_backend, mics,
-                                             absl::StrCat("actors[", i, "].mics"), {"backend", "rate"}));
-      if (mics.at("rate").is_number_integer()) rig.audio_rate = mics.at("rate").get<int>();
-      c.mics_backends.push_back(mics_backend);
-      c.mics_blocks.push_back(mics);
-      const std::string where = absl::StrCat("actors[", i, "].video");
-      DUET_ASSIGN_OR_RETURN(const std::string video_backend, BackendOf(video, where, "sim"));
-      // A rig backend that names its camera by `device` takes the rig_usb serial as its default.
-      if (!rig_usb.empty() && !video.contains("device")) {
-        if (auto rb = backends.Find(BackendRole::kRig, video_backend); rb.ok() &&
-            std::find((*rb)->keys.begin(), (*rb)->keys.end(), "device") != (*rb)->keys.end()) {
-          video["device"] = ParseRigUsb(rig_usb)->serial;
-        }
-      }
-      DUET_RETURN_IF_ERROR(backends.Validate(BackendRole::kRig, video_backend, video, where, {"backend"}));
-      c.rig_backends.push_back(video_backend);
-      c.rig_blocks.push_back(video);
-      c.rig_usbs.push_back(rig_usb);
-      c.phone_backends.push_back(phone_backend);
-      c.phone_blocks.push_back(phone);
-      if (!skeleton_bvh.empty()) {
-        auto bvh = motion::ReadBvhFile(skeleton_bvh);
-        if (!bvh.ok()) return absl::InvalidArgumentError(absl::StrCat("actors[", i, "].skeleton_bvh: ", bvh.status().message()));
-        if (bvh->skeleton.joints.empty() || bvh->skeleton.joints[0].rotation_count != 3 ||
-            bvh->skeleton.joints[0].position_channel[0] < 0) {
-          return absl::InvalidArgumentError(absl::StrCat("actors[", i, "].skeleton_bvh: the root needs position and rotation channels"));
-        }
-        c.options.skeletons[rig.actor] = bvh->skeleton;
-      }
-      c.rigs.push_back(rig);
+  c.mocap_rate = HouseMultiple(c.house_rate, 4);
+  // A family's top-level block (the sim's `sim`) is its own to read.
+  for (const BackendFamily& f : backends.families()) {
+    top.Child(f.name);
+    if (keys_read != nullptr) {
+      for (const std::string& k : f.keys) keys_read->insert(f.name + "." + k);
     }
   }
-  if (const json* m = top.Child("mocap")) {
-    DUET_ASSIGN_OR_RETURN(c.mocap_backend, BackendOf(*m, "mocap", c.mocap_backend));
-    DUET_RETURN_IF_ERROR(backends.Validate(BackendRole::kMocap, c.mocap_backend, *m, "mocap", {"backend", "rate"}));
-    Reader r(*m, "mocap");
-    r.GetRate("rate", &c.mocap.rate);
-    // The sim backend's own keys (the registry refuses them for vicon).
-    r.Get("latency_ms", &c.mocap.latency_ms);
-    r.Get("packet_jitter_ms", &c.mocap.packet_jitter_ms);
-    for (const char* k : {"backend", "host", "port", "source"}) r.Child(k);  // the registry checked these
+  // Two actors, A and B, when the config names none.
+  const json* listed = top.Child("actors");
+  if (listed != nullptr && !listed->is_array()) return absl::InvalidArgumentError("actors must be an array");
+  const json actors = listed != nullptr ? *listed : json::array({json::object(), json::object()});
+  for (size_t i = 0; i < actors.size(); ++i) {
+    const std::string where = absl::StrCat("actors[", i, "]");
+    ActorConfig actor;
+    actor.name = DefaultActorName(i);
+    DefaultRatesFromHouse(c.house_rate, &actor);
+    Reader r(actors[i], where);
+    r.Get("name", &actor.name);
+    r.Get("color_width", &actor.color.width);
+    r.Get("color_height", &actor.color.height);
+    r.GetRate("color_rate", &actor.color.rate);
+    r.Get("depth_width", &actor.depth.width);
+    r.Get("depth_height", &actor.depth.height);
+    r.GetRate("depth_rate", &actor.depth.rate);
+    r.Get("audio_rate", &actor.audio_rate);
+    // Flat keys a backend family reads on each actor (the sim's lies: audio_drift_ppm, ...).
+    for (const BackendFamily& f : backends.families()) {
+      for (const std::string& k : f.actor_keys) r.Child(k);
+    }
+    std::string skeleton_bvh;
+    r.Get("skeleton_bvh", &skeleton_bvh);
+    r.Get("rig_usb", &actor.rig_usb);
+    if (!actor.rig_usb.empty()) {
+      if (auto u = ParseRigUsb(actor.rig_usb); !u.ok()) {
+        return absl::InvalidArgumentError(absl::StrCat(where, ".rig_usb: ", u.status().message()));
+      }
+    }
+    json mics = json::object();
+    if (const json* m = r.Child("mics")) mics = *m;
+    json video = json::object();
+    if (const json* v = r.Child("video")) video = *v;
+    const json* phone = r.Child("phone");
     DUET_RETURN_IF_ERROR(r.Finish());
-    c.mocap_block = *m;
+    if (phone != nullptr) {
+      DUET_ASSIGN_OR_RETURN(actor.phone, Choose(backends, BackendRole::kPhone, *phone, where + ".phone", "livelink", {"backend"}, &actor));
+    }
+    // mics.rate defaults to the actor's audio_rate, and gives it.
+    if (mics.is_object() && !mics.contains("rate")) mics["rate"] = actor.audio_rate;
+    DUET_ASSIGN_OR_RETURN(actor.mics, Choose(backends, BackendRole::kMics, mics, where + ".mics", "sim", {"backend", "rate"}, &actor));
+    if (mics.at("rate").is_number_integer()) actor.audio_rate = mics.at("rate").get<int>();
+    // A rig backend that names its camera by `device` takes the rig_usb serial as its default.
+    DUET_ASSIGN_OR_RETURN(const std::string video_backend, BackendOf(video, where + ".video", "sim"));
+    if (!actor.rig_usb.empty() && !video.contains("device")) {
+      if (auto rb = backends.Find(BackendRole::kRig, video_backend); rb.ok() &&
+          std::find((*rb)->keys.begin(), (*rb)->keys.end(), "device") != (*rb)->keys.end()) {
+        video["device"] = ParseRigUsb(actor.rig_usb)->serial;
+      }
+    }
+    DUET_ASSIGN_OR_RETURN(actor.video, Choose(backends, BackendRole::kRig, video, where + ".video", "sim", {"backend"}, &actor));
+    if (video.contains("device") && video.at("device").is_string()) actor.video_device = video.at("device").get<std::string>();
+    if (!skeleton_bvh.empty()) {
+      auto bvh = motion::ReadBvhFile(skeleton_bvh);
+      if (!bvh.ok()) return absl::InvalidArgumentError(absl::StrCat(where, ".skeleton_bvh: ", bvh.status().message()));
+      if (bvh->skeleton.joints.empty() || bvh->skeleton.joints[0].rotation_count != 3 ||
+          bvh->skeleton.joints[0].position_channel[0] < 0) {
+        return absl::InvalidArgumentError(absl::StrCat(where, ".skeleton_bvh: the root needs position and rotation channels"));
+      }
+      c.options.skeletons[actor.name] = bvh->skeleton;
+    }
+    c.actors.push_back(std::move(actor));
+  }
+  const json* mocap = top.Child("mocap");
+  DUET_ASSIGN_OR_RETURN(c.mocap, Choose(backends, BackendRole::kMocap, mocap != nullptr ? *mocap : json::object(), "mocap",
+                                        "sim", {"backend", "rate"}));
+  if (mocap != nullptr) {
+    Reader r(*mocap, "mocap");
+    r.GetRate("rate", &c.mocap_rate);
+    for (auto it = mocap->begin(); it != mocap->end(); ++it) r.Child(it.key());  // the backend parsed the rest
+    DUET_RETURN_IF_ERROR(r.Finish());
   }
   if (const json* t = top.Child("triggers")) {
     if (!t->is_object()) return absl::InvalidArgumentError("triggers must be an object");
@@ -556,11 +472,15 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
     }
   }
   if (const json* o = top.Child("ltc_out")) {
-    DUET_ASSIGN_OR_RETURN(c.ltc_out_backend, BackendOf(*o, "ltc_out", "alsa"));
-    DUET_RETURN_IF_ERROR(backends.Validate(BackendRole::kLtcOut, c.ltc_out_backend, *o, "ltc_out", {"backend"}));
-    c.ltc_out_block = *o;
+    DUET_ASSIGN_OR_RETURN(c.ltc_out, Choose(backends, BackendRole::kLtcOut, *o, "ltc_out", "alsa", {"backend"}));
   }
   DUET_RETURN_IF_ERROR(top.Finish());
+  // Each family's settings, from wherever they sit in the file, once everything else is known good.
+  for (const BackendFamily& f : backends.families()) {
+    if (!f.parse) continue;
+    DUET_ASSIGN_OR_RETURN(std::unique_ptr<BackendConfig> settings, f.parse(j, c.house_rate));
+    c.families.Set(f.name, std::move(settings));
+  }
   DUET_RETURN_IF_ERROR(ValidateStudioConfig(c));
   c.options.device_log.config_json = text;
   return c;

@@ -7,6 +7,7 @@
 #include "absl/strings/str_split.h"
 #include "daemon/config.h"
 #include "daemon/core/take_times.h"
+#include "sim/sim_backends.h"
 
 namespace duet {
 namespace {
@@ -30,8 +31,15 @@ std::string Code(const std::string& s) { return absl::StrCat("`", s, "`"); }
 std::vector<ConfigKey> ConfigSchema() {
   const StudioConfig d = DefaultStudioConfig();
   const StudioConfig calm = CalmStudioConfig();
-  const sim::RigConfig a = d.rigs[0], b = d.rigs[1];
-  const sim::RigConfig calm_a = calm.rigs[0], calm_b = calm.rigs[1];
+  // The generic keys' defaults are the parser's; the simulated devices' are the sim family's.
+  const ActorConfig& a = d.actors[0];
+  const ActorConfig& b = d.actors[1];
+  const sim::SimSettings& sim_d = sim::SettingsIn(d.families);
+  const sim::SimSettings& sim_calm = sim::SettingsIn(calm.families);
+  const sim::RigLies& lies_a = sim_d.actors[0];
+  const sim::RigLies& lies_b = sim_d.actors[1];
+  const sim::RigLies& calm_a = sim_calm.actors[0];
+  const sim::RigLies& calm_b = sim_calm.actors[1];
   const StudioOptions& o = d.options;
   std::vector<ConfigKey> k;
   const auto add = [&k](std::string path, json example, json hardware, std::string def, std::string meaning,
@@ -75,11 +83,11 @@ std::vector<ConfigKey> ConfigSchema() {
   add("device_log.compression", mcap::CompressionConfigName(dl.compression), mcap::CompressionConfigName(dl.compression),
       Code(mcap::CompressionConfigName(dl.compression)), "the logs' MCAP chunk codec");
 
-  add("house.backend", d.house_backend, "ltc", Code(d.house_backend), "`sim`, `ltc`, `mtc`, `hid` ([backend-timecode.md](backend-timecode.md)); each backend refuses keys that are not its own");
-  add("house.rate", d.world.house.rate.ToString(), d.world.house.rate.ToString(), absl::StrCat(Code(d.world.house.rate.ToString()), " (a number is read as a string)"),
+  add("house.backend", d.house.backend, "ltc", Code(d.house.backend), "`sim`, `ltc`, `mtc`, `hid` ([backend-timecode.md](backend-timecode.md)); each backend refuses keys that are not its own");
+  add("house.rate", d.house_rate.ToString(), d.house_rate.ToString(), absl::StrCat(Code(d.house_rate.ToString()), " (a number is read as a string)"),
       "`23.976`, `24`, `25`, `29.97df`, `29.97ndf`, `30`, `50`, `59.94df`, `59.94ndf`, `60` (`29.97` and `59.94` alone are non-drop)");
-  add("house.drift_ppm", JNum(d.world.house.drift_ppm), nullptr, absl::StrCat(Num(d.world.house.drift_ppm), " (calm 0)"), "the simulated generator's drift against true time", "sim");
-  add("house.jitter_ms", JNum(d.world.house.jitter_ms), nullptr, absl::StrCat(Num(d.world.house.jitter_ms), " (calm ", Num(calm.world.house.jitter_ms), ")"),
+  add("house.drift_ppm", JNum(sim_d.world.house.drift_ppm), nullptr, absl::StrCat(Num(sim_d.world.house.drift_ppm), " (calm 0)"), "the simulated generator's drift against true time", "sim");
+  add("house.jitter_ms", JNum(sim_d.world.house.jitter_ms), nullptr, absl::StrCat(Num(sim_d.world.house.jitter_ms), " (calm ", Num(sim_calm.world.house.jitter_ms), ")"),
       "half-width of its readings' jitter", "sim");
   add("house.pcm", nullptr, "hw:CARD=USB,DEV=0", "—", "the ALSA capture PCM carrying LTC", "ltc");
   add("house.channel", nullptr, 0, "0", "its 0-based channel", "ltc");
@@ -97,27 +105,27 @@ std::vector<ConfigKey> ConfigSchema() {
   add("ltc_out.rate", nullptr, 48000, "48000", "its sample rate", "alsa");
   add("ltc_out.volume_dbfs", nullptr, -18, "-18", "LTC level", "alsa");
 
-  add("actors[].name", pair(a.actor, b.actor), pair("A", "B"), "A, B", "the actor's name (letters, digits, `_`, `-`, `.`): streams are `<name>/color`, ...");
-  add("actors[].color_width", pair(a.color_width, b.color_width), pair(1280, 1280), absl::StrCat(a.color_width), "color picture width (2-8192; the sim rig at least 512, for its burnt-in numbers)");
-  add("actors[].color_height", pair(a.color_height, b.color_height), pair(720, 720), absl::StrCat(a.color_height), "color picture height (2-8192; the sim at least 32)");
-  add("actors[].color_rate", pair(a.color_rate.ToString(), b.color_rate.ToString()), pair(30, 30), "twice the house rate",
+  add("actors[].name", pair(a.name, b.name), pair("A", "B"), "A, B", "the actor's name (letters, digits, `_`, `-`, `.`): streams are `<name>/color`, ...");
+  add("actors[].color_width", pair(a.color.width, b.color.width), pair(1280, 1280), absl::StrCat(a.color.width), "color picture width (2-8192; the sim rig at least 512, for its burnt-in numbers)");
+  add("actors[].color_height", pair(a.color.height, b.color.height), pair(720, 720), absl::StrCat(a.color.height), "color picture height (2-8192; the sim at least 32)");
+  add("actors[].color_rate", pair(a.color.rate.ToString(), b.color.rate.ToString()), pair(30, 30), "twice the house rate",
       "color (and the simulated face) frame rate: an integer multiple or divisor of the house rate, in any spelling `house.rate` takes");
-  add("actors[].depth_width", pair(a.depth_width, b.depth_width), pair(848, 848), absl::StrCat(a.depth_width), "depth picture width");
-  add("actors[].depth_height", pair(a.depth_height, b.depth_height), pair(480, 480), absl::StrCat(a.depth_height), "depth picture height");
-  add("actors[].depth_rate", pair(a.depth_rate.ToString(), b.depth_rate.ToString()), pair(30, 30), "the house rate", "depth frame rate (as `color_rate`)");
+  add("actors[].depth_width", pair(a.depth.width, b.depth.width), pair(848, 848), absl::StrCat(a.depth.width), "depth picture width");
+  add("actors[].depth_height", pair(a.depth.height, b.depth.height), pair(480, 480), absl::StrCat(a.depth.height), "depth picture height");
+  add("actors[].depth_rate", pair(a.depth.rate.ToString(), b.depth.rate.ToString()), pair(30, 30), "the house rate", "depth frame rate (as `color_rate`)");
   add("actors[].audio_rate", pair(a.audio_rate, b.audio_rate), pair(48000, 48000), absl::StrCat(a.audio_rate), "the microphones' sample rate, 8000-192000 (audio is exempt from the house-rate rule)");
-  add("actors[].audio_drift_ppm", pair(JNum(a.audio_drift_ppm), JNum(b.audio_drift_ppm)), nullptr,
-      absl::StrCat("A ", absl::StrFormat("%+g", a.audio_drift_ppm), ", B ", absl::StrFormat("%+g", b.audio_drift_ppm), " (calm ",
+  add("actors[].audio_drift_ppm", pair(JNum(lies_a.audio_drift_ppm), JNum(lies_b.audio_drift_ppm)), nullptr,
+      absl::StrCat("A ", absl::StrFormat("%+g", lies_a.audio_drift_ppm), ", B ", absl::StrFormat("%+g", lies_b.audio_drift_ppm), " (calm ",
                    absl::StrFormat("%+g", calm_a.audio_drift_ppm), ", ", absl::StrFormat("%+g", calm_b.audio_drift_ppm), ")"),
       "the rig's audio clock against true time (each rig drifts its own way)", "sim");
-  add("actors[].audio_jitter_ms", pair(JNum(a.audio_jitter_ms), JNum(b.audio_jitter_ms)), nullptr,
-      absl::StrCat(Num(a.audio_jitter_ms), " (calm ", Num(calm_a.audio_jitter_ms), ")"), "spread of the audio periods' timestamps", "sim");
-  add("actors[].frame_jitter_ms", pair(JNum(a.frame_jitter_ms), JNum(b.frame_jitter_ms)), nullptr,
-      absl::StrCat(Num(a.frame_jitter_ms), " (calm ", Num(calm_a.frame_jitter_ms), ")"), "spread of the video, depth and face timestamps", "sim");
-  add("actors[].frame_latency_ms", pair(JNum(a.frame_latency_ms), JNum(b.frame_latency_ms)), nullptr,
-      absl::StrCat(Num(a.frame_latency_ms), " (calm ", Num(calm_a.frame_latency_ms), ")"), "color timestamps this much after the exposure (depth 0.8x, face 1.3x)", "sim");
-  add("actors[].voice_pitch_hz", pair(JNum(a.voice_pitch_hz), JNum(b.voice_pitch_hz)), nullptr,
-      absl::StrCat("A ", Num(a.voice_pitch_hz), ", B ", Num(b.voice_pitch_hz)), "the simulated voice", "sim");
+  add("actors[].audio_jitter_ms", pair(JNum(lies_a.audio_jitter_ms), JNum(lies_b.audio_jitter_ms)), nullptr,
+      absl::StrCat(Num(lies_a.audio_jitter_ms), " (calm ", Num(calm_a.audio_jitter_ms), ")"), "spread of the audio periods' timestamps", "sim");
+  add("actors[].frame_jitter_ms", pair(JNum(lies_a.frame_jitter_ms), JNum(lies_b.frame_jitter_ms)), nullptr,
+      absl::StrCat(Num(lies_a.frame_jitter_ms), " (calm ", Num(calm_a.frame_jitter_ms), ")"), "spread of the video, depth and face timestamps", "sim");
+  add("actors[].frame_latency_ms", pair(JNum(lies_a.frame_latency_ms), JNum(lies_b.frame_latency_ms)), nullptr,
+      absl::StrCat(Num(lies_a.frame_latency_ms), " (calm ", Num(calm_a.frame_latency_ms), ")"), "color timestamps this much after the exposure (depth 0.8x, face 1.3x)", "sim");
+  add("actors[].voice_pitch_hz", pair(JNum(lies_a.voice_pitch_hz), JNum(lies_b.voice_pitch_hz)), nullptr,
+      absl::StrCat("A ", Num(lies_a.voice_pitch_hz), ", B ", Num(lies_b.voice_pitch_hz)), "the simulated voice", "sim");
   add("actors[].skeleton_bvh", nullptr, nullptr, "absent (the studio skeleton)",
       "a BVH whose hierarchy, offsets and channels export/<actor>.bvh is written on; its joint names are the mocap objects' names after `<actor>_`",
       "", "it names a file the parser reads");
@@ -149,21 +157,21 @@ std::vector<ConfigKey> ConfigSchema() {
       "the phone's UDID: its files over USB through libimobiledevice instead of the network", "livelink");
   add("actors[].phone.app_id", nullptr, pair("com.epicgames.LiveLinkFace", "com.epicgames.LiveLinkFace"), "`com.epicgames.LiveLinkFace`", "the app's bundle id", "livelink");
 
-  add("mocap.backend", d.mocap_backend, "vicon", Code(d.mocap_backend), "`sim` (sim sender and the real receiver) or `vicon` (the receiver alone, for a real Tracker); each refuses keys that are not its own");
-  add("mocap.rate", d.mocap.rate.ToString(), 120, "four times the house rate", "the mocap frame rate (as `color_rate`)");
+  add("mocap.backend", d.mocap.backend, "vicon", Code(d.mocap.backend), "`sim` (sim sender and the real receiver) or `vicon` (the receiver alone, for a real Tracker); each refuses keys that are not its own");
+  add("mocap.rate", d.mocap_rate.ToString(), 120, "four times the house rate", "the mocap frame rate (as `color_rate`)");
   add("mocap.host", "127.0.0.1", "0.0.0.0", "`127.0.0.1`", "where the receiver binds");
   add("mocap.port", 0, 51001, "0", "its UDP port; 0 picks a free one (sim)");
-  add("mocap.latency_ms", JNum(d.mocap.latency_ms), nullptr, absl::StrCat(Num(d.mocap.latency_ms), " (calm ", Num(calm.mocap.latency_ms), ")"),
+  add("mocap.latency_ms", JNum(sim_d.mocap.latency_ms), nullptr, absl::StrCat(Num(sim_d.mocap.latency_ms), " (calm ", Num(sim_calm.mocap.latency_ms), ")"),
       "the Tracker's send delay after the frame's time", "sim");
-  add("mocap.packet_jitter_ms", JNum(d.mocap.packet_jitter_ms), nullptr,
-      absl::StrCat(Num(d.mocap.packet_jitter_ms), " (calm ", Num(calm.mocap.packet_jitter_ms), ")"), "its spread around the delay", "sim");
+  add("mocap.packet_jitter_ms", JNum(sim_d.mocap.packet_jitter_ms), nullptr,
+      absl::StrCat(Num(sim_d.mocap.packet_jitter_ms), " (calm ", Num(sim_calm.mocap.packet_jitter_ms), ")"), "its spread around the delay", "sim");
   add("mocap.source", nullptr, "192.168.10.2", "any", "the Tracker's IP address; datagrams from any other address are ignored and counted", "vicon");
   add("triggers.vicon.send", nullptr, json::array({"192.168.10.2:30"}), "none",
       "list of `\"host:port\"` (Vicon's default port is 30): each take's start and stop go there as CaptureStart/CaptureStop ([backend-vicon.md](backend-vicon.md))");
   add("triggers.vicon.listen", nullptr, "0.0.0.0:30", "none", "`\"host:port\"`: a CaptureStart received there starts a take (arming one with its Name as slate), a CaptureStop stops it");
   add("triggers.vicon.database_path", nullptr, "D:/Shogun/InterAct", "`\"\"`", "the DatabasePath sent with each trigger");
 
-  const sim::WorldConfig& w = d.world;
+  const sim::WorldConfig& w = sim_d.world;
   add("sim.seed", w.seed, nullptr, Num(w.seed), "the simulated studio's random seed");
   add("sim.clap_period_frames", w.clap_period_frames, nullptr, Num(static_cast<double>(w.clap_period_frames)), "a slate clap on every microphone each this many house frames");
   add("sim.clap_phase_frames", w.clap_phase_frames, nullptr, Num(static_cast<double>(w.clap_phase_frames)), "at this frame of the period");

@@ -48,18 +48,58 @@ std::vector<std::string> BackendRegistry::Names(BackendRole role) const {
   return out;
 }
 
-absl::Status BackendRegistry::Validate(BackendRole role, const std::string& name, const json& block,
-                                       const std::string& where, const std::vector<std::string>& generic) const {
+absl::Status BackendRegistry::RegisterFamily(BackendFamily family) {
+  for (const BackendFamily& f : families_) {
+    if (f.name == family.name) return absl::AlreadyExistsError(absl::StrCat("backend family ", family.name, " twice"));
+  }
+  families_.push_back(std::move(family));
+  return absl::OkStatus();
+}
+
+absl::StatusOr<std::shared_ptr<const BackendConfig>> BackendRegistry::Parse(BackendRole role, const std::string& name,
+                                                                            const BackendParseInput& in,
+                                                                            const std::vector<std::string>& generic) const {
   auto b = Find(role, name);
-  if (!b.ok()) return absl::InvalidArgumentError(absl::StrCat(where, ".backend: ", b.status().message()));
-  if (!block.is_object()) return absl::InvalidArgumentError(absl::StrCat(where, " must be an object"));
-  for (auto it = block.begin(); it != block.end(); ++it) {
+  if (!b.ok()) return absl::InvalidArgumentError(absl::StrCat(in.where, ".backend: ", b.status().message()));
+  if (!in.block.is_object()) return absl::InvalidArgumentError(absl::StrCat(in.where, " must be an object"));
+  for (auto it = in.block.begin(); it != in.block.end(); ++it) {
     const std::string& k = it.key();
     if (std::find(generic.begin(), generic.end(), k) != generic.end()) continue;
     if (std::find((*b)->keys.begin(), (*b)->keys.end(), k) != (*b)->keys.end()) continue;
-    return absl::InvalidArgumentError(absl::StrCat("unknown config key ", where, ".", k, " for backend ", name));
+    return absl::InvalidArgumentError(absl::StrCat("unknown config key ", in.where, ".", k, " for backend ", name));
   }
-  return (*b)->validate ? (*b)->validate(block, where) : absl::OkStatus();
+  if (!(*b)->parse) return std::shared_ptr<const BackendConfig>();
+  return (*b)->parse(in);
+}
+
+absl::Status BackendRegistry::Validate(BackendRole role, const std::string& name, const json& block,
+                                       const std::string& where, const std::vector<std::string>& generic) const {
+  const ImageMode mode{640, 480, {30, 1}};
+  return Parse(role, name, BackendParseInput{block, where, &mode, &mode}, generic).status();
+}
+
+FamilyConfigs::FamilyConfigs(const FamilyConfigs& other) { *this = other; }
+
+FamilyConfigs& FamilyConfigs::operator=(const FamilyConfigs& other) {
+  if (this == &other) return *this;
+  by_family_.clear();
+  for (const auto& [name, config] : other.by_family_) by_family_[name] = config->Clone();
+  return *this;
+}
+
+void FamilyConfigs::Set(const std::string& family, std::unique_ptr<BackendConfig> config) {
+  by_family_[family] = std::move(config);
+}
+
+const BackendConfig* FamilyConfigs::Find(const std::string& family) const {
+  auto it = by_family_.find(family);
+  return it == by_family_.end() ? nullptr : it->second.get();
+}
+
+std::vector<std::string> FamilyConfigs::Names() const {
+  std::vector<std::string> out;
+  for (const auto& [name, config] : by_family_) out.push_back(name);
+  return out;
 }
 
 void RegisterHardwareBackends(BackendRegistry* registry) {

@@ -48,7 +48,17 @@ struct Hostility {
   bool random_counters = true;   // counters start anywhere (false: fixed starts)
 };
 
-struct RigConfig {
+// How one actor's simulated rig lies: the actor's flat keys of the same names in the config.
+struct RigLies {
+  double audio_drift_ppm = 50;    // the head rig's audio clock is not genlocked
+  double audio_jitter_ms = 0.1;   // htimestamp spread (ALSA latches it with the hw pointer)
+  double frame_jitter_ms = 1.0;   // video/depth/face timestamp spread around the latency
+  double frame_latency_ms = 3.0;  // video/depth/face timestamps this much after the exposure
+  double voice_pitch_hz = 140;
+};
+
+// One simulated head rig: the actor's streams (from the studio's config) and its lies.
+struct RigConfig : RigLies {
   std::string actor;              // "A"
   bool audio = true;              // the rig carries the microphones (false: another backend does)
   bool video = true;              // color, depth and face (false: the microphones alone)
@@ -58,12 +68,7 @@ struct RigConfig {
   int depth_width = 640, depth_height = 480;
   Rational depth_rate{30, 1};
   int audio_rate = 48000;
-  double audio_drift_ppm = 50;    // the head rig's audio clock is not genlocked
-  double audio_jitter_ms = 0.1;   // htimestamp spread (ALSA latches it with the hw pointer)
-  double frame_jitter_ms = 1.0;   // video/depth/face timestamp spread around the latency
-  double frame_latency_ms = 3.0;  // video/depth/face timestamps this much after the exposure
   int audio_period_frames = 480;
-  double voice_pitch_hz = 140;
 };
 
 struct MocapConfig {
@@ -89,7 +94,7 @@ struct WorldConfig {
 // packets 2 ms, audio 0.25 ms), no latency, no outliers, no counter jumps, fixed counter
 // starts, an undrifting house generator.
 void Calm(WorldConfig* world);
-void Calm(RigConfig* rig);
+void Calm(RigLies* rig);
 void Calm(MocapConfig* mocap);
 
 // Ground truth shared by all sim devices. Immutable after construction; thread-safe.

@@ -1,5 +1,7 @@
 #include "sim/sim_backends.h"
 
+#include <ctime>
+
 #include "absl/strings/str_cat.h"
 #include "duet/drivers/vicon.h"
 #include "sim/sim.h"
@@ -17,31 +19,67 @@ std::unique_ptr<Device> LiveOrReplayed(const BackendContext& c, std::unique_ptr<
   return WithSeamLog(std::move(live), c.log, c.clock);
 }
 
-absl::Status CheckNumber(const nlohmann::json& b, const std::string& w, const char* key, double lo, double hi) {
-  if (!b.contains(key)) return absl::OkStatus();
-  if (!b.at(key).is_number()) return absl::InvalidArgumentError(absl::StrCat(w, ".", key, ": must be a number"));
-  const double v = b.at(key).get<double>();
-  if (!(v >= lo && v <= hi)) return absl::InvalidArgumentError(absl::StrCat(w, ".", key, ": must be ", lo, "-", hi));
-  return absl::OkStatus();
+// Actor `c.actor_index`'s rig: its streams as the config gives them, its lies as the family's.
+absl::StatusOr<RigConfig> RigOf(const BackendContext& c, const char* what) {
+  const SimStudio* studio = StudioOf(c);
+  if (studio == nullptr || c.actor_index < 0 || static_cast<size_t>(c.actor_index) >= studio->settings.actors.size()) {
+    return absl::FailedPreconditionError(absl::StrCat(c.where, ": sim ", what, " without a simulated studio"));
+  }
+  RigConfig r;
+  static_cast<RigLies&>(r) = studio->settings.actors[static_cast<size_t>(c.actor_index)];
+  r.actor = c.actor;
+  r.color_width = c.color.width;
+  r.color_height = c.color.height;
+  r.color_rate = c.color.rate;
+  r.depth_width = c.depth.width;
+  r.depth_height = c.depth.height;
+  r.depth_rate = c.depth.rate;
+  r.audio_rate = c.audio_rate;
+  return r;
 }
 
 }  // namespace
 
 void RegisterSimBackends(BackendRegistry* registry) {
+  BackendFamily family;
+  family.name = "sim";
+  family.keys = SimBlockKeys();
+  family.actor_keys = SimActorKeys();
+  family.parse = [](const nlohmann::json& root, const FrameRate& house) -> absl::StatusOr<std::unique_ptr<BackendConfig>> {
+    auto s = ParseSimSettings(root, house);
+    if (!s.ok()) return s.status();
+    return std::unique_ptr<BackendConfig>(std::make_unique<TypedConfig<SimSettings>>(*std::move(s)));
+  };
+  family.start = [](const BackendConfig& settings, const FamilyStartInput& in) -> absl::StatusOr<std::shared_ptr<void>> {
+    const auto* typed = dynamic_cast<const TypedConfig<SimSettings>*>(&settings);
+    if (typed == nullptr) return absl::InternalError("the sim family was given settings of another type");
+    auto studio = std::make_shared<SimStudio>();
+    studio->settings = typed->value;
+    WorldConfig& world = studio->settings.world;
+    world.house.rate = in.house_rate;
+    // The generator starts at the time of day, as a jam-synced one would, unless told otherwise.
+    const std::time_t now = std::time(nullptr);
+    std::tm tm{};
+    localtime_r(&now, &tm);
+    const int64_t seconds = tm.tm_hour * 3600 + tm.tm_min * 60 + tm.tm_sec;
+    int64_t start_frame = static_cast<int64_t>(static_cast<__int128>(seconds) * in.house_rate.num() / in.house_rate.den());
+    if (!world.start_timecode.empty()) {
+      auto tc = Timecode::Parse(world.start_timecode, in.house_rate);
+      if (!tc.ok()) return tc.status();
+      start_frame = tc->frames();
+    }
+    studio->world = std::make_shared<SimWorld>(in.clock, world, start_frame);
+    return std::shared_ptr<void>(studio);
+  };
+  (void)registry->RegisterFamily(std::move(family));
+
+  // Its lies (drift_ppm, jitter_ms) are the family's settings: the simulated world's clock.
   Backend house;
   house.name = "sim";
   house.role = BackendRole::kHouse;
+  house.family = "sim";
   house.keys = {"drift_ppm", "jitter_ms"};
   house.replays = true;
-  house.validate = [](const nlohmann::json& b, const std::string& w) -> absl::Status {
-    for (const char* k : {"drift_ppm", "jitter_ms"}) {
-      if (b.contains(k) && !b.at(k).is_number()) return absl::InvalidArgumentError(absl::StrCat(w, ".", k, ": must be a number"));
-    }
-    if (b.contains("drift_ppm") && std::abs(b.at("drift_ppm").get<double>()) > 1000) {
-      return absl::InvalidArgumentError(absl::StrCat(w, ".drift_ppm: beyond 1000 ppm"));
-    }
-    return absl::OkStatus();
-  };
   house.make_timecode = [](const BackendContext& c) -> absl::StatusOr<std::unique_ptr<TimecodeDevice>> {
     const SimStudio* studio = StudioOf(c);
     if (studio == nullptr) return absl::FailedPreconditionError("sim house timecode without a simulated studio");
@@ -56,36 +94,41 @@ void RegisterSimBackends(BackendRegistry* registry) {
   Backend mics;
   mics.name = "sim";
   mics.role = BackendRole::kMics;
+  mics.family = "sim";
   mics.carried_by_rig = true;
   mics.replays = true;
   mics.make_device = [](const BackendContext& c) -> absl::StatusOr<std::unique_ptr<Device>> {
-    const SimStudio* studio = StudioOf(c);
-    if (studio == nullptr || c.actor_index < 0 || static_cast<size_t>(c.actor_index) >= studio->rigs.size()) {
-      return absl::FailedPreconditionError(absl::StrCat(c.where, ": sim microphones without a simulated studio"));
-    }
-    RigConfig config = studio->rigs[static_cast<size_t>(c.actor_index)];
-    config.video = false;
-    config.audio = true;
-    return LiveOrReplayed(c, MakeSimHeadRig(studio->world, std::move(config), c.actor_index));
+    auto config = RigOf(c, "microphones");
+    if (!config.ok()) return config.status();
+    config->video = false;
+    config->audio = true;
+    return LiveOrReplayed(c, MakeSimHeadRig(StudioOf(c)->world, *std::move(config), c.actor_index));
   };
   (void)registry->Register(std::move(mics));
 
-  // The head rig: its flat keys (actors[].color_width, frame_jitter_ms, ...) are parsed into the
-  // SimStudio's RigConfig by the config; the video block itself has no keys of its own yet.
+  // The head rig: its streams are the actor's flat keys (color_width, ...), its lies the family's
+  // (frame_jitter_ms, ...); the video block itself has no keys of its own yet. It burns numbers
+  // into its pictures, which need room.
   Backend rig;
   rig.name = "sim";
   rig.role = BackendRole::kRig;
+  rig.family = "sim";
   rig.replays = true;
-  rig.make_devices = [](const BackendContext& c) -> absl::StatusOr<std::vector<std::unique_ptr<Device>>> {
-    const SimStudio* studio = StudioOf(c);
-    if (studio == nullptr || c.actor_index < 0 || static_cast<size_t>(c.actor_index) >= studio->rigs.size()) {
-      return absl::FailedPreconditionError(absl::StrCat(c.where, ": sim head rig without a simulated studio"));
+  rig.parse = [](const BackendParseInput& in) -> absl::StatusOr<std::shared_ptr<const BackendConfig>> {
+    if (in.color != nullptr && in.depth != nullptr &&
+        (in.color->width < 512 || in.color->height < 32 || in.depth->width < 2 || in.depth->height < 1)) {
+      std::string actor = in.where.substr(0, in.where.rfind('.'));
+      return absl::InvalidArgumentError(absl::StrCat(actor, ": color must be >= 512x32 (burnt-in numbers), depth >= 2x1"));
     }
-    RigConfig config = studio->rigs[static_cast<size_t>(c.actor_index)];
-    config.audio = c.rig_carries_mics;
-    config.face = !c.rig_has_phone;
+    return std::shared_ptr<const BackendConfig>();
+  };
+  rig.make_devices = [](const BackendContext& c) -> absl::StatusOr<std::vector<std::unique_ptr<Device>>> {
+    auto config = RigOf(c, "head rig");
+    if (!config.ok()) return config.status();
+    config->audio = c.rig_carries_mics;
+    config->face = !c.rig_has_phone;
     std::vector<std::unique_ptr<Device>> out;
-    out.push_back(LiveOrReplayed(c, MakeSimHeadRig(studio->world, std::move(config), c.actor_index)));
+    out.push_back(LiveOrReplayed(c, MakeSimHeadRig(StudioOf(c)->world, *std::move(config), c.actor_index)));
     return out;
   };
   (void)registry->Register(std::move(rig));
@@ -94,19 +137,21 @@ void RegisterSimBackends(BackendRegistry* registry) {
   Backend mocap;
   mocap.name = "sim";
   mocap.role = BackendRole::kMocap;
+  mocap.family = "sim";
+  // latency_ms and packet_jitter_ms are the family's settings (the simulated Tracker's lies).
   mocap.keys = {"host", "port", "latency_ms", "packet_jitter_ms"};
   mocap.replays = true;
-  mocap.validate = [](const nlohmann::json& b, const std::string& w) -> absl::Status {
-    if (auto at = ViconEndpointFrom(b, w); !at.ok()) return at.status();
-    if (absl::Status s = CheckNumber(b, w, "latency_ms", 0, 50); !s.ok()) return s;
-    return CheckNumber(b, w, "packet_jitter_ms", 0, 50);
+  mocap.parse = [](const BackendParseInput& in) -> absl::StatusOr<std::shared_ptr<const BackendConfig>> {
+    auto at = ViconEndpointFrom(in.block, in.where);
+    if (!at.ok()) return at.status();
+    return MakeBackendConfig(*std::move(at));
   };
   mocap.make_devices = [](const BackendContext& c) -> absl::StatusOr<std::vector<std::unique_ptr<Device>>> {
     const SimStudio* studio = StudioOf(c);
     if (studio == nullptr) return absl::FailedPreconditionError("sim mocap without a simulated studio");
-    auto at = ViconEndpointFrom(c.block, c.where);
+    auto at = ConfigOf<ViconEndpoint>(c);
     if (!at.ok()) return at.status();
-    auto rx = MakeViconDevice("mocap", at->first, at->second, c.rate, c.mocap_objects, c.clock, "",
+    auto rx = MakeViconDevice("mocap", (*at)->host, (*at)->port, c.rate, c.mocap_objects, c.clock, "",
                               SeamOf(c.log, "mocap", "udp", kDatagramSchema),
                               c.replay != nullptr ? c.replay->For("mocap") : nullptr);
     if (!rx.ok()) return rx.status();
@@ -116,7 +161,7 @@ void RegisterSimBackends(BackendRegistry* registry) {
       return out;
     }
     ViconDevice* receiver = rx->get();
-    MocapConfig config = studio->mocap;
+    MocapConfig config = studio->settings.mocap;
     config.rate = c.rate;
     config.actors = c.actors;
     std::vector<std::unique_ptr<Device>> out;

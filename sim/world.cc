@@ -248,7 +248,7 @@ void Calm(WorldConfig* world) {
   world->hostility.random_counters = false;
 }
 
-void Calm(RigConfig* rig) {
+void Calm(RigLies* rig) {
   rig->audio_jitter_ms = 0.25;
   rig->frame_jitter_ms = 2.0;
   rig->frame_latency_ms = 0;

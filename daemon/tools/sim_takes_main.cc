@@ -11,6 +11,7 @@
 
 #include "CLI/CLI.hpp"
 #include "daemon/config.h"
+#include "sim/sim_backends.h"
 #include "daemon/core/verify.h"
 #include "duet/base/log_to_stderr.h"
 
@@ -36,19 +37,21 @@ int main(int argc, char** argv) {
   }
   duet::StudioConfig config = duet::DefaultStudioConfig();
   config.root = out;
-  config.world.seed = seed;
+  duet::sim::SimSettings& sim = duet::sim::SettingsIn(config.families);
+  sim.world.seed = seed;
   if (depth_width < 4 || depth_width % 4 != 0) {
     std::fprintf(stderr, "duet_sim_takes: --depth-width must be a positive multiple of 4\n");
     return 2;
   }
-  for (duet::sim::RigConfig& rig : config.rigs) {
-    rig.depth_width = depth_width;
-    rig.depth_height = depth_width * 3 / 4;
+  for (duet::ActorConfig& actor : config.actors) {
+    actor.depth.width = depth_width;
+    actor.depth.height = depth_width * 3 / 4;
   }
   std::mt19937 rng(seed);
-  config.world.turn_seconds = std::uniform_real_distribution<double>(2.0, 5.0)(rng);
-  std::shared_ptr<duet::sim::SimWorld> world;
-  auto built = duet::BuildStudio(config, duet::SystemClock::Get(), &world);
+  sim.world.turn_seconds = std::uniform_real_distribution<double>(2.0, 5.0)(rng);
+  duet::FamilyStates families;
+  auto built = duet::BuildStudio(config, duet::SystemClock::Get(), &families);
+  const std::shared_ptr<duet::sim::SimWorld> world = duet::sim::WorldIn(families);
   absl::Status started = built.ok() ? (*built)->Start() : built.status();
   if (!started.ok()) {
     std::fprintf(stderr, "duet_sim_takes: cannot start the simulated studio: %s\n",
@@ -61,7 +64,7 @@ int main(int argc, char** argv) {
     return 1;
   }
   std::this_thread::sleep_for(std::chrono::seconds(2));
-  const double fps = config.world.house.rate.fps();
+  const double fps = config.house_rate.fps();
   int failures = 0;
   for (int i = 0; i < takes; ++i) {
     auto armed = studio.Arm({.slate = "sim", .scenario = {{"source", "duet_sim_takes"}, {"seed", std::to_string(seed)}}});

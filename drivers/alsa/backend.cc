@@ -51,25 +51,31 @@ void RegisterAlsaBackends(BackendRegistry* registry) {
     m.pcm.channels = std::max({m.main_channel, m.backup_channel, m.ltc_channel}) + 1;
     return m;
   };
-  alsa.validate = [mics](const json& b, const std::string& w) -> absl::Status { return mics(b, w, 48000).status(); };
-  alsa.make_device = [mics](const BackendContext& c) -> absl::StatusOr<std::unique_ptr<Device>> {
-    auto m = mics(c.block, c.where, c.audio_rate);
+  // The config gives `rate` (the actor's audio_rate when the block has none).
+  alsa.parse = [mics](const BackendParseInput& in) -> absl::StatusOr<std::shared_ptr<const BackendConfig>> {
+    auto m = mics(in.block, in.where, 48000);
     if (!m.ok()) return m.status();
-    m->actor = c.actor;
-    m->house = c.house_rate;
-    m->pcm.log = SeamOf(c.log, c.device_id, "pcm", kPcmReadSchema);
+    return MakeBackendConfig(*std::move(m));
+  };
+  alsa.make_device = [](const BackendContext& c) -> absl::StatusOr<std::unique_ptr<Device>> {
+    auto parsed = ConfigOf<AlsaMicsConfig>(c);
+    if (!parsed.ok()) return parsed.status();
+    AlsaMicsConfig m = **parsed;
+    m.actor = c.actor;
+    m.house = c.house_rate;
+    m.pcm.log = SeamOf(c.log, c.device_id, "pcm", kPcmReadSchema);
     if (c.replay != nullptr) {
-      m->pcm.replay = c.replay->For(c.device_id);
-      m->pcm.clock = c.clock;
-    } else if (m->pcm.pcm == "rig") {
+      m.pcm.replay = c.replay->For(c.device_id);
+      m.pcm.clock = c.clock;
+    } else if (m.pcm.pcm == "rig") {
       // The sound card on the rig's own USB device: by the rig_usb serial, else the camera's name.
-      if (auto u = ParseRigUsb(c.rig_usb); u.ok() && !u->serial.empty()) m->rig_device = u->serial;
-      if (m->rig_device.empty()) m->rig_device = c.rig_device;
-      if (m->rig_device.empty()) {
+      if (auto u = ParseRigUsb(c.rig_usb); u.ok() && !u->serial.empty()) m.rig_device = u->serial;
+      if (m.rig_device.empty()) m.rig_device = c.rig_device;
+      if (m.rig_device.empty()) {
         return KeyError(c.where, "pcm", "\"rig\" needs the actor's rig_usb (with a serial) or video.device to find the card");
       }
     }
-    return std::unique_ptr<Device>(MakeAlsaMicsDevice(*m));
+    return std::unique_ptr<Device>(MakeAlsaMicsDevice(m));
   };
   (void)registry->Register(std::move(alsa));
 
@@ -98,13 +104,18 @@ void RegisterAlsaBackends(BackendRegistry* registry) {
     o.volume_dbfs = *vol;
     return o;
   };
-  out.validate = [out_config](const json& b, const std::string& w) -> absl::Status { return out_config(b, w).status(); };
-  out.make_follower = [out_config](const BackendContext& c) -> absl::StatusOr<std::unique_ptr<HouseFollower>> {
-    auto o = out_config(c.block, c.where);
+  out.parse = [out_config](const BackendParseInput& in) -> absl::StatusOr<std::shared_ptr<const BackendConfig>> {
+    auto o = out_config(in.block, in.where);
     if (!o.ok()) return o.status();
-    o->id = c.device_id;
-    o->house = c.house_rate;
-    return std::unique_ptr<HouseFollower>(MakeLtcOutputDevice(*o));
+    return MakeBackendConfig(*std::move(o));
+  };
+  out.make_follower = [](const BackendContext& c) -> absl::StatusOr<std::unique_ptr<HouseFollower>> {
+    auto parsed = ConfigOf<LtcOutputConfig>(c);
+    if (!parsed.ok()) return parsed.status();
+    LtcOutputConfig o = **parsed;
+    o.id = c.device_id;
+    o.house = c.house_rate;
+    return std::unique_ptr<HouseFollower>(MakeLtcOutputDevice(o));
   };
   (void)registry->Register(std::move(out));
 }

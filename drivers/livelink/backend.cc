@@ -22,15 +22,20 @@ void RegisterLiveLinkBackend(BackendRegistry* registry) {
                 .keys = {"osc", "reply_port", "livelink_port", "udid", "app_id", "battery_floor", "confirm_timeout_ms",
                          "retries"},
                 .replays = true};
-  phone.validate = [](const json& b, const std::string& w) -> absl::Status { return PhoneConfigFrom(b, w).status(); };
-  phone.make_device = [](const BackendContext& c) -> absl::StatusOr<std::unique_ptr<Device>> {
-    auto p = PhoneConfigFrom(c.block, c.where);
+  phone.parse = [](const BackendParseInput& in) -> absl::StatusOr<std::shared_ptr<const BackendConfig>> {
+    auto p = PhoneConfigFrom(in.block, in.where);
     if (!p.ok()) return p.status();
-    p->actor = c.actor;
-    p->livelink_log = SeamOf(c.log, c.device_id, "livelink", kDatagramSchema);
-    p->osc_log = SeamOf(c.log, c.device_id, "osc", kDatagramSchema);
-    p->replay = c.replay != nullptr ? c.replay->For(c.device_id) : nullptr;
-    return std::unique_ptr<Device>(MakeLiveLinkPhone(*p, c.clock));
+    return MakeBackendConfig(*std::move(p));
+  };
+  phone.make_device = [](const BackendContext& c) -> absl::StatusOr<std::unique_ptr<Device>> {
+    auto parsed = ConfigOf<PhoneConfig>(c);
+    if (!parsed.ok()) return parsed.status();
+    PhoneConfig p = **parsed;
+    p.actor = c.actor;
+    p.livelink_log = SeamOf(c.log, c.device_id, "livelink", kDatagramSchema);
+    p.osc_log = SeamOf(c.log, c.device_id, "osc", kDatagramSchema);
+    p.replay = c.replay != nullptr ? c.replay->For(c.device_id) : nullptr;
+    return std::unique_ptr<Device>(MakeLiveLinkPhone(p, c.clock));
   };
   (void)registry->Register(std::move(phone));
 }

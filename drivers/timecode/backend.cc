@@ -49,6 +49,19 @@ json LtcPcmBlock(const json& b) {
   if (b.contains("format")) out["format"] = b.at("format");
   return out;
 }
+// Each house backend's parsed block.
+struct LtcInput {
+  PcmConfig pcm;    // channels is set from `channel` when the device is made
+  int channel = 0;  // the LTC's channel in the PCM
+};
+struct MtcInput {
+  std::string rawmidi;
+};
+struct HidInput {
+  HidDeviceId id;
+  HidReportLayout layout;
+};
+
 // A timecode device's log on replay (BackendContext::replay); empty live.
 TimecodeReplay ReplayOf(const BackendContext& c) {
   if (c.replay == nullptr) return {};
@@ -59,52 +72,56 @@ TimecodeReplay ReplayOf(const BackendContext& c) {
 
 void RegisterTimecodeBackends(BackendRegistry* registry) {
   Backend ltc{.name = "ltc", .role = BackendRole::kHouse, .keys = {"pcm", "channel", "sample_rate", "format"}, .replays = true};
-  ltc.validate = [](const json& b, const std::string& w) -> absl::Status {
-    auto p = PcmFrom(LtcPcmBlock(b), w, 48000, "S24_3LE");
+  ltc.parse = [](const BackendParseInput& in) -> absl::StatusOr<std::shared_ptr<const BackendConfig>> {
+    auto p = PcmFrom(LtcPcmBlock(in.block), in.where, 48000, "S24_3LE");
     if (!p.ok()) return p.status();
-    return ChannelFrom(b, w, "channel", 0).status();
+    auto ch = ChannelFrom(in.block, in.where, "channel", 0);
+    if (!ch.ok()) return ch.status();
+    return MakeBackendConfig(LtcInput{*std::move(p), *ch});
   };
   ltc.make_timecode = [](const BackendContext& c) -> absl::StatusOr<std::unique_ptr<TimecodeDevice>> {
-    auto p = PcmFrom(LtcPcmBlock(c.block), c.where, 48000, "S24_3LE");
-    if (!p.ok()) return p.status();
-    auto ch = ChannelFrom(c.block, c.where, "channel", 0);
-    if (!ch.ok()) return ch.status();
-    p->channels = *ch + 1;
-    p->log = SeamOf(c.log, c.device_id, "pcm", kPcmReadSchema);
+    auto in = ConfigOf<LtcInput>(c);
+    if (!in.ok()) return in.status();
+    PcmConfig p = (*in)->pcm;
+    p.channels = (*in)->channel + 1;
+    p.log = SeamOf(c.log, c.device_id, "pcm", kPcmReadSchema);
     if (c.replay != nullptr) {
-      p->replay = c.replay->For(c.device_id);
-      p->clock = c.clock;
+      p.replay = c.replay->For(c.device_id);
+      p.clock = c.clock;
     }
-    return std::unique_ptr<TimecodeDevice>(MakeLtcTimecodeDevice(c.device_id, *p, *ch, c.house_rate));
+    return std::unique_ptr<TimecodeDevice>(MakeLtcTimecodeDevice(c.device_id, p, (*in)->channel, c.house_rate));
   };
   (void)registry->Register(std::move(ltc));
 
   Backend mtc{.name = "mtc", .role = BackendRole::kHouse, .keys = {"rawmidi"}, .replays = true};
-  mtc.validate = [](const json& b, const std::string& w) -> absl::Status {
-    auto port = Get<std::string>(b, w, "rawmidi", "");
+  mtc.parse = [](const BackendParseInput& in) -> absl::StatusOr<std::shared_ptr<const BackendConfig>> {
+    auto port = Get<std::string>(in.block, in.where, "rawmidi", "");
     if (!port.ok()) return port.status();
-    if (port->empty()) return KeyError(w, "rawmidi", "required (an ALSA rawmidi port such as hw:2,0,0)");
-    return absl::OkStatus();
+    if (port->empty()) return KeyError(in.where, "rawmidi", "required (an ALSA rawmidi port such as hw:2,0,0)");
+    return MakeBackendConfig(MtcInput{*std::move(port)});
   };
   mtc.make_timecode = [](const BackendContext& c) -> absl::StatusOr<std::unique_ptr<TimecodeDevice>> {
-    return MakeMtcTimecodeDevice(c.device_id, c.block.value("rawmidi", ""), c.house_rate,
+    auto in = ConfigOf<MtcInput>(c);
+    if (!in.ok()) return in.status();
+    return MakeMtcTimecodeDevice(c.device_id, (*in)->rawmidi, c.house_rate,
                                  SeamOf(c.log, c.device_id, "rawmidi", kMidiReadSchema), ReplayOf(c));
   };
   (void)registry->Register(std::move(mtc));
 
   Backend hid{.name = "hid", .role = BackendRole::kHouse, .keys = {"hid", "hid_report"}, .replays = true};
-  hid.validate = [](const json& b, const std::string& w) -> absl::Status {
-    auto id = Get<std::string>(b, w, "hid", "");
+  hid.parse = [](const BackendParseInput& in) -> absl::StatusOr<std::shared_ptr<const BackendConfig>> {
+    auto id = Get<std::string>(in.block, in.where, "hid", "");
     if (!id.ok()) return id.status();
-    if (auto p = ParseHidDeviceId(*id); !p.ok()) return KeyError(w, "hid", std::string(p.status().message()));
-    return LayoutFrom(b, w).status();
+    auto parsed = ParseHidDeviceId(*id);
+    if (!parsed.ok()) return KeyError(in.where, "hid", std::string(parsed.status().message()));
+    auto layout = LayoutFrom(in.block, in.where);
+    if (!layout.ok()) return layout.status();
+    return MakeBackendConfig(HidInput{*std::move(parsed), *std::move(layout)});
   };
   hid.make_timecode = [](const BackendContext& c) -> absl::StatusOr<std::unique_ptr<TimecodeDevice>> {
-    auto id = ParseHidDeviceId(c.block.value("hid", ""));
-    if (!id.ok()) return id.status();
-    auto layout = LayoutFrom(c.block, c.where);
-    if (!layout.ok()) return layout.status();
-    return MakeHidTimecodeDevice(c.device_id, *id, *layout, c.house_rate,
+    auto in = ConfigOf<HidInput>(c);
+    if (!in.ok()) return in.status();
+    return MakeHidTimecodeDevice(c.device_id, (*in)->id, (*in)->layout, c.house_rate,
                                  SeamOf(c.log, c.device_id, "hid", kHidReportSchema), ReplayOf(c));
   };
   (void)registry->Register(std::move(hid));

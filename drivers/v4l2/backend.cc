@@ -22,6 +22,15 @@ using config_block::IntIn;
 using config_block::KeyError;
 using config_block::StringOf;
 
+void SetModes(const ImageMode& color, const ImageMode& depth, v4l2::RigConfig* r) {
+  r->color.width = color.width;
+  r->color.height = color.height;
+  r->color.fps = color.rate;
+  r->depth.width = depth.width;
+  r->depth.height = depth.height;
+  r->depth.fps = depth.rate;
+}
+
 // The rig's config from its block; `color` and `depth` carry the flat sizes and rates.
 absl::StatusOr<v4l2::RigConfig> RigFrom(const json& b, const std::string& w, const ImageMode& color, const ImageMode& depth) {
   v4l2::RigConfig r;
@@ -59,12 +68,7 @@ absl::StatusOr<v4l2::RigConfig> RigFrom(const json& b, const std::string& w, con
   auto quality = IntIn(b, w, "jpeg_quality", 90, 10, 100);
   if (!quality.ok()) return quality.status();
   r.jpeg_quality = *quality;
-  r.color.width = color.width;
-  r.color.height = color.height;
-  r.color.fps = color.rate;
-  r.depth.width = depth.width;
-  r.depth.height = depth.height;
-  r.depth.fps = depth.rate;
+  SetModes(color, depth, &r);
   return r;
 }
 
@@ -77,29 +81,34 @@ void RegisterV4l2Backend(BackendRegistry* registry, v4l2::Syscalls* sys, std::st
   rig.role = BackendRole::kRig;
   rig.keys = {"device", "color_format", "depth_format", "buffers", "watchdog_periods", "jpeg_quality"};
   rig.replays = true;
-  rig.validate = [](const json& b, const std::string& w) -> absl::Status {
-    return RigFrom(b, w, ImageMode{640, 480, {30, 1}}, ImageMode{640, 480, {30, 1}}).status();
+  // The config has put the actor's rig_usb serial in `device` when the block names none.
+  rig.parse = [](const BackendParseInput& in) -> absl::StatusOr<std::shared_ptr<const BackendConfig>> {
+    const ImageMode fallback{640, 480, {30, 1}};
+    auto r = RigFrom(in.block, in.where, in.color != nullptr ? *in.color : fallback,
+                     in.depth != nullptr ? *in.depth : fallback);
+    if (!r.ok()) return r.status();
+    return MakeBackendConfig(*std::move(r));
   };
   rig.make_devices = [sys, sysfs_root, dev_root, usb](const BackendContext& c) -> absl::StatusOr<std::vector<std::unique_ptr<Device>>> {
-    json block = c.block;
+    auto parsed = ConfigOf<v4l2::RigConfig>(c);
+    if (!parsed.ok()) return parsed.status();
     std::optional<RigUsb> rig_usb;
     if (!c.rig_usb.empty()) {
-      auto parsed = ParseRigUsb(c.rig_usb);
-      if (!parsed.ok()) return parsed.status();
-      rig_usb = *parsed;
-      if (!block.contains("device")) block["device"] = parsed->serial;  // the camera's own serial
+      auto u = ParseRigUsb(c.rig_usb);
+      if (!u.ok()) return u.status();
+      rig_usb = *u;
     }
-    auto r = RigFrom(block, c.where, c.color, c.depth);
-    if (!r.ok()) return r.status();
-    r->rig_usb = rig_usb;
-    r->usb_context = usb;
-    r->actor = c.actor;
-    r->sysfs_root = sysfs_root;
-    r->dev_root = dev_root;
-    r->log = c.log;
-    if (c.replay != nullptr) r->replay = c.replay->For(absl::StrCat(c.actor, "/rig"));
+    v4l2::RigConfig r = **parsed;
+    SetModes(c.color, c.depth, &r);  // the actor's, as the studio was given them
+    r.rig_usb = rig_usb;
+    r.usb_context = usb;
+    r.actor = c.actor;
+    r.sysfs_root = sysfs_root;
+    r.dev_root = dev_root;
+    r.log = c.log;
+    if (c.replay != nullptr) r.replay = c.replay->For(absl::StrCat(c.actor, "/rig"));
     std::vector<std::unique_ptr<Device>> out;
-    out.push_back(v4l2::MakeRigDevice(std::move(*r), sys, c.clock));
+    out.push_back(v4l2::MakeRigDevice(std::move(r), sys, c.clock));
     return out;
   };
   (void)registry->Register(std::move(rig));

@@ -15,20 +15,23 @@ using config_block::KeyError;
 
 void RegisterViconBackend(BackendRegistry* registry) {
   Backend vicon{.name = "vicon", .role = BackendRole::kMocap, .keys = {"host", "port", "source"}, .replays = true};
-  vicon.validate = [](const json& b, const std::string& w) -> absl::Status {
-    if (auto at = ViconEndpointFrom(b, w); !at.ok()) return at.status();
-    auto source = Get<std::string>(b, w, "source", "");
+  vicon.parse = [](const BackendParseInput& in) -> absl::StatusOr<std::shared_ptr<const BackendConfig>> {
+    auto at = ViconEndpointFrom(in.block, in.where);
+    if (!at.ok()) return at.status();
+    auto source = Get<std::string>(in.block, in.where, "source", "");
     if (!source.ok()) return source.status();
     asio::error_code ec;
     if (!source->empty() && (asio::ip::make_address(*source, ec), ec)) {
-      return KeyError(w, "source", "must be the Tracker's IP address (datagrams from any other are ignored)");
+      return KeyError(in.where, "source", "must be the Tracker's IP address (datagrams from any other are ignored)");
     }
-    return absl::OkStatus();
+    ViconEndpoint endpoint = *std::move(at);
+    endpoint.source = *std::move(source);
+    return MakeBackendConfig(std::move(endpoint));
   };
   vicon.make_devices = [](const BackendContext& c) -> absl::StatusOr<std::vector<std::unique_ptr<Device>>> {
-    auto at = ViconEndpointFrom(c.block, c.where);
+    auto at = ConfigOf<ViconEndpoint>(c);
     if (!at.ok()) return at.status();
-    auto rx = MakeViconDevice("mocap", at->first, at->second, c.rate, c.mocap_objects, c.clock, c.block.value("source", ""),
+    auto rx = MakeViconDevice("mocap", (*at)->host, (*at)->port, c.rate, c.mocap_objects, c.clock, (*at)->source,
                               SeamOf(c.log, "mocap", "udp", kDatagramSchema),
                               c.replay != nullptr ? c.replay->For("mocap") : nullptr);
     if (!rx.ok()) return rx.status();
@@ -39,14 +42,14 @@ void RegisterViconBackend(BackendRegistry* registry) {
   (void)registry->Register(std::move(vicon));
 }
 
-absl::StatusOr<std::pair<std::string, uint16_t>> ViconEndpointFrom(const json& block, const std::string& where) {
+absl::StatusOr<ViconEndpoint> ViconEndpointFrom(const json& block, const std::string& where) {
   auto host = Get<std::string>(block, where, "host", "127.0.0.1");
   if (!host.ok()) return host.status();
   if (host->empty()) return KeyError(where, "host", "must name the address to listen on (0.0.0.0 for all)");
   auto port = Get<int>(block, where, "port", 0);
   if (!port.ok()) return port.status();
   if (*port < 0 || *port > 65535) return KeyError(where, "port", "must be 0-65535 (0: any free port)");
-  return std::make_pair(*host, static_cast<uint16_t>(*port));
+  return ViconEndpoint{*std::move(host), static_cast<uint16_t>(*port), ""};
 }
 
 }  // namespace duet

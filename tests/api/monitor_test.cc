@@ -608,8 +608,8 @@ std::string Spacing(int64_t previous_ns, int64_t ns, int64_t most_ns) {
 // after it has stayed full for the slow limit (5 s), its queue dropped.
 TEST(MonitorCrowdTest, SixteenWatchersOneStalledNeverTouchCapture) {
   testing::TempDir dir;
-  StudioConfig config = testing::SmallStudioConfig(dir.path());
-  MakeCalm(&config);  // so that every frame and sample is there to count
+  // Calm, so that every frame and sample is there to count.
+  StudioConfig config = testing::SmallStudioConfig(dir.path(), R"({"sim": {"calm": true}})");
   auto studio = testing::StartLockedStudio(config);
   ASSERT_NE(studio, nullptr);
   MonitorService service(studio.get());

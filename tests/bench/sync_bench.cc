@@ -36,6 +36,7 @@
 #include "duet/motion/studio_skeleton.h"
 #include "sim/burnin.h"
 #include "sim/sim.h"
+#include "sim/sim_backends.h"
 #include "duet/base/log_to_stderr.h"
 
 namespace {
@@ -58,8 +59,8 @@ struct StreamCheck {
 };
 
 int ActorIndex(const duet::StudioConfig& c, const std::string& actor) {
-  for (size_t i = 0; i < c.rigs.size(); ++i) {
-    if (c.rigs[i].actor == actor) return static_cast<int>(i);
+  for (size_t i = 0; i < c.actors.size(); ++i) {
+    if (c.actors[i].name == actor) return static_cast<int>(i);
   }
   return -1;
 }
@@ -81,9 +82,9 @@ std::optional<int64_t> ContentOffset(const duet::StreamRecord& s, const duet::St
                                      const duet::mcap::Message& msg, int64_t* slot) {
   const duet::FrameRate& house = world.house_rate();
   const duet::Rational rate = [&] {
-    if (s.kind == "mocap") return config.mocap.rate;
-    const auto& rig = config.rigs[static_cast<size_t>(ActorIndex(config, s.actor))];
-    return s.kind == "depth" ? rig.depth_rate : rig.color_rate;
+    if (s.kind == "mocap") return config.mocap_rate;
+    const auto& actor = config.actors[static_cast<size_t>(ActorIndex(config, s.actor))];
+    return s.kind == "depth" ? actor.depth.rate : actor.color.rate;
   }();
   // True time of slot k: house position k * R / r.
   auto slot_time = [&](int64_t k) {
@@ -120,7 +121,7 @@ std::optional<int64_t> ContentOffset(const duet::StreamRecord& s, const duet::St
     *slot = m.stream_frame();
     const int a = ActorIndex(config, s.actor);
     for (int64_t d : {0, -1, 1, -2, 2, -3, 3}) {
-      const std::vector<float> truth = duet::sim::FaceWeights(world, a, config.rigs[static_cast<size_t>(a)].voice_pitch_hz,
+      const std::vector<float> truth = duet::sim::FaceWeights(world, a, duet::sim::SettingsIn(config.families).actors[static_cast<size_t>(a)].voice_pitch_hz,
                                                               slot_time(*slot + d));
       if (static_cast<int>(truth.size()) != m.weights_size()) return std::nullopt;
       bool same = true;
@@ -149,9 +150,9 @@ std::optional<int64_t> ContentOffset(const duet::StreamRecord& s, const duet::St
 StreamCheck CheckFrameStream(const std::string& bundle, const StreamRecord& s, const duet::StudioConfig& config,
                              const duet::sim::SimWorld& world, int64_t start, int64_t stop) {
   StreamCheck c;
-  const duet::Rational rate = s.kind == "mocap" ? config.mocap.rate
-                              : s.kind == "depth" ? config.rigs[static_cast<size_t>(ActorIndex(config, s.actor))].depth_rate
-                                                  : config.rigs[static_cast<size_t>(ActorIndex(config, s.actor))].color_rate;
+  const duet::Rational rate = s.kind == "mocap" ? config.mocap_rate
+                              : s.kind == "depth" ? config.actors[static_cast<size_t>(ActorIndex(config, s.actor))].depth.rate
+                                                  : config.actors[static_cast<size_t>(ActorIndex(config, s.actor))].color.rate;
   const duet::SlotGrid grid(rate, world.house_rate());
   auto map = duet::MappedFile::Open(bundle + "/" + s.file);
   if (!map.ok()) {
@@ -215,8 +216,9 @@ int main(int argc, char** argv) {
 
   duet::StudioConfig config = calm ? duet::CalmStudioConfig() : duet::DefaultStudioConfig();
   config.root = root;
-  std::shared_ptr<duet::sim::SimWorld> world;
-  auto built = duet::BuildStudio(config, duet::SystemClock::Get(), &world);
+  duet::FamilyStates families;
+  auto built = duet::BuildStudio(config, duet::SystemClock::Get(), &families);
+  const std::shared_ptr<duet::sim::SimWorld> world = duet::sim::WorldIn(families);
   if (!built.ok() || !(*built)->Start().ok()) {
     std::fprintf(stderr, "cannot start the simulated studio\n");
     return 1;
@@ -228,16 +230,18 @@ int main(int argc, char** argv) {
   }
   std::this_thread::sleep_for(std::chrono::seconds(3));
 
-  const auto& rig = config.rigs[0];
-  const duet::sim::Hostility& hostile = config.world.hostility;
+  const duet::sim::SimSettings& sim = duet::sim::SettingsIn(config.families);
+  const auto& rig = config.actors[0];
+  const duet::sim::RigLies& lies = sim.actors[0];
+  const duet::sim::Hostility& hostile = sim.world.hostility;
   std::printf("%s simulated studio: house 30 fps %+.0f ppm, color %s fps, depth %s fps, mocap %s Hz, audio 48 kHz %+.0f / %+.0f ppm\n",
-              calm ? "calm" : "hostile", config.world.house.drift_ppm, rig.color_rate.ToString().c_str(),
-              rig.depth_rate.ToString().c_str(), config.mocap.rate.ToString().c_str(), config.rigs[0].audio_drift_ppm,
-              config.rigs[1].audio_drift_ppm);
+              calm ? "calm" : "hostile", sim.world.house.drift_ppm, rig.color.rate.ToString().c_str(),
+              rig.depth.rate.ToString().c_str(), config.mocap_rate.ToString().c_str(), sim.actors[0].audio_drift_ppm,
+              sim.actors[1].audio_drift_ppm);
   std::printf("timestamps: %s jitter (frames %.2f ms, house %.2f ms, audio %.2f ms, mocap %.2f ms), latency frames %.1f ms, mocap %.1f ms,\n"
               "            outliers %.1f %% late 5-30 ms and %.1f %% early 1-3 ms, counter restarts every ~%.0f s%s\n\n",
-              hostile.two_sided ? "two-sided" : "latency-only", rig.frame_jitter_ms, config.world.house.jitter_ms,
-              rig.audio_jitter_ms, config.mocap.packet_jitter_ms, rig.frame_latency_ms, config.mocap.latency_ms,
+              hostile.two_sided ? "two-sided" : "latency-only", lies.frame_jitter_ms, sim.world.house.jitter_ms,
+              lies.audio_jitter_ms, sim.mocap.packet_jitter_ms, lies.frame_latency_ms, sim.mocap.latency_ms,
               100 * hostile.outlier_rate, 100 * hostile.early_rate, hostile.counter_jump_s,
               hostile.counter_jump_s > 0 ? "" : " (never)");
   std::printf("%-5s %-12s %-14s %-12s %-14s %-16s %-20s %-9s %s\n", "take", "start", "frame streams", "worst frame",
@@ -254,7 +258,7 @@ int main(int argc, char** argv) {
     const double now = *studio.house().FrameAt(duet::SystemClock::Get()->Now());
     int64_t start = static_cast<int64_t>(std::ceil(now + 15));
     start += ((0 - start) % 120 + 120) % 120;
-    const duet::FrameRate house = config.world.house.rate;
+    const duet::FrameRate house = config.house_rate;
     auto label = duet::Timecode::FromFrames(start, house)->ToString();
     auto t = studio.StartTake(label, 0);
     if (!t.ok() || !studio.StopTake({.at_label = duet::Timecode::FromFrames(start + frames, house)->ToString()}).ok()) {
@@ -278,7 +282,7 @@ int main(int argc, char** argv) {
       jumps += s.counter_jumps;
       outliers += s.clock_fit.outliers;
       if (s.kind == "audio") {
-        const double device_rate = 48000 * (1 + config.rigs[static_cast<size_t>(ActorIndex(config, s.actor))].audio_drift_ppm * 1e-6);
+        const double device_rate = 48000 * (1 + sim.actors[static_cast<size_t>(ActorIndex(config, s.actor))].audio_drift_ppm * 1e-6);
         take_count = std::max(take_count, std::abs(static_cast<double>(s.count) - take_ns * 1e-9 * device_rate));
         auto samples = duet::ReadWavSamples(path, nullptr);
         const auto clock = world->AudioClockOf(ActorIndex(config, s.actor));

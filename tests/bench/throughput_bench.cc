@@ -368,16 +368,13 @@ int main(int argc, char** argv) {
     const Step& step = kSteps[static_cast<size_t>(i)];
     for (int compressed = 0; compressed < 2; ++compressed) {
       if (failed[compressed]) continue;
-      duet::StudioConfig c = duet::DefaultStudioConfig();
-      c.root = root;
-      c.rigs.clear();
+      // `step.rigs` actors of the default studio (A, B, P2, ...), each with the step's depth.
+      nlohmann::json actors = nlohmann::json::array();
       for (int k = 0; k < step.rigs; ++k) {
-        duet::sim::RigConfig rig = duet::DefaultRigConfig(static_cast<size_t>(k), false);
-        rig.depth_width = step.depth_w;
-        rig.depth_height = step.depth_h;
-        rig.depth_rate = duet::Rational{step.depth_fps, 1};
-        c.rigs.push_back(rig);
+        actors.push_back({{"depth_width", step.depth_w}, {"depth_height", step.depth_h}, {"depth_rate", step.depth_fps}});
       }
+      duet::StudioConfig c = duet::ParseStudioConfig(nlohmann::json{{"actors", actors}}.dump()).value();
+      c.root = root;
       c.options.device_log.always = device_log;
       if (!compressed) {
         c.options.compression.depth = duet::mcap::Compression::kNone;

@@ -15,6 +15,7 @@
 #include "daemon/config.h"
 #include "duet/base/file.h"
 #include "sim/sim.h"
+#include "sim/sim_backends.h"
 #include "tests/replay/replay_digest.h"
 #include "tests/support/service_take.h"
 #include "duet/base/log_to_stderr.h"
@@ -41,8 +42,9 @@ int main(int argc, char** argv) {
   const fs::path work = fs::temp_directory_path() / "duet-record-replay-log";
   fs::remove_all(work);
   config->root = work.string();
-  std::shared_ptr<duet::sim::SimWorld> world;
-  auto studio = duet::BuildStudio(*config, duet::SystemClock::Get(), &world);
+  duet::FamilyStates families;
+  auto studio = duet::BuildStudio(*config, duet::SystemClock::Get(), &families);
+  const std::shared_ptr<duet::sim::SimWorld> world = duet::sim::WorldIn(families);
   if (!studio.ok()) return std::cerr << studio.status() << "\n", 1;
   if (auto s = (*studio)->Start(); !s.ok()) return std::cerr << s << "\n", 1;
   if (auto s = (*studio)->WaitForLock(5000); !s.ok()) return std::cerr << s << "\n", 1;
@@ -53,8 +55,8 @@ int main(int argc, char** argv) {
   if (!dropout.empty()) {
     const auto a = dropout.find(':'), b = dropout.rfind(':');
     if (a == std::string::npos || a == b) return std::cerr << "--dropout is ACTOR:FROM_S:FOR_S\n", 2;
-    for (size_t i = 0; i < config->rigs.size(); ++i) {
-      if (config->rigs[i].actor == dropout.substr(0, a)) dropout_rig = static_cast<int>(i);
+    for (size_t i = 0; i < config->actors.size(); ++i) {
+      if (config->actors[i].name == dropout.substr(0, a)) dropout_rig = static_cast<int>(i);
     }
     if (dropout_rig < 0) return std::cerr << "--dropout: no actor " << dropout.substr(0, a) << "\n", 2;
     from_s = std::stod(dropout.substr(a + 1, b - a - 1));

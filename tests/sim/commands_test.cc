@@ -23,6 +23,7 @@
 #include "duet/base/unique_fd.h"
 #include "duet/v1/studio.grpc.pb.h"
 #include "nlohmann/json.hpp"
+#include "sim/sim_backends.h"
 #include "tests/support/daemon_fixture.h"
 
 namespace duet {
@@ -365,7 +366,7 @@ TEST(CommandsStudioTest, Finding14EventsCarryDegradedDevices) {
   testing::TempDir dir;
   StudioConfig config = DefaultStudioConfig();
   config.root = dir.path();
-  config.rigs[1].frame_jitter_ms = 40;  // far past a quarter of B's frame period
+  sim::SettingsIn(config.families).actors[1].frame_jitter_ms = 40;  // far past a quarter of B's frame period
   auto studio = BuildStudio(config, SystemClock::Get());
   ASSERT_TRUE(studio.ok()) << studio.status();
   auto events = (*studio)->events().Subscribe(4096);

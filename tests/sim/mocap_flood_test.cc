@@ -9,6 +9,7 @@
 #include <random>
 #include <thread>
 
+#include "absl/strings/str_cat.h"
 #include "asio.hpp"
 #include "daemon/config.h"
 #include "daemon/core/health.h"
@@ -27,9 +28,8 @@ uint16_t FreeUdpPort() {
 
 TEST(MocapFloodTest, RandomDatagramsLeaveTheFitSaneOrTheStreamDegraded) {
   testing::TempDir dir;
-  StudioConfig config = testing::SmallStudioConfig(dir.path());
   const uint16_t port = FreeUdpPort();
-  config.mocap_block = {{"port", port}};
+  StudioConfig config = testing::SmallStudioConfig(dir.path(), absl::StrCat(R"({"mocap": {"port": )", port, "}}"));
   std::unique_ptr<Studio> studio = testing::StartLockedStudio(config, 2.0);
   ASSERT_NE(studio, nullptr);
 

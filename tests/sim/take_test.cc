@@ -21,6 +21,7 @@
 #include "duet/base/arkit.h"
 #include "sim/burnin.h"
 #include "sim/sim.h"
+#include "sim/sim_backends.h"
 #include "tests/support/sim_studio.h"
 #include "tests/support/temp_dir.h"
 
@@ -40,18 +41,19 @@ void PrintTo(const HouseCase& h, std::ostream* os) {
 StudioConfig TestConfig(const std::string& root, const HouseCase& h) {
   StudioConfig c = DefaultStudioConfig();
   c.root = root;
-  c.world.seed = 7;
-  c.world.house.rate = FrameRate::Parse(h.rate).value();
-  c.world.house.drift_ppm = h.house_ppm;
-  c.world.clap_period_frames = 120;  // a clap every 120 house frames, at frame 15 mod 120
-  c.world.clap_phase_frames = 15;
+  c.house_rate = FrameRate::Parse(h.rate).value();
+  sim::WorldConfig& world = sim::SettingsIn(c.families).world;
+  world.seed = 7;
+  world.house.drift_ppm = h.house_ppm;
+  world.clap_period_frames = 120;  // a clap every 120 house frames, at frame 15 mod 120
+  world.clap_phase_frames = 15;
   // Otherwise the hostile defaults: drifting audio clocks (+85 and -70 ppm), latency, two-sided
   // jitter with outliers, counters that start anywhere, wrap and restart.
-  for (auto& r : c.rigs) {
-    r.color_rate = h.color;
-    r.depth_rate = h.depth;
+  for (ActorConfig& a : c.actors) {
+    a.color.rate = h.color;
+    a.depth.rate = h.depth;
   }
-  c.mocap.rate = h.mocap;
+  c.mocap_rate = h.mocap;
   return c;
 }
 
@@ -116,7 +118,7 @@ TEST_P(SimTakeTest, FiveSecondTakeIsFrameExactOnEveryStream) {
   const int64_t mocap_ratio = h.mocap.num * house.den() / (h.mocap.den * house.num());
   for (int actor_index = 0; actor_index < 2; ++actor_index) {
     const std::string actor = actor_index == 0 ? "A" : "B";
-    const double ppm = config.rigs[static_cast<size_t>(actor_index)].audio_drift_ppm;
+    const double ppm = sim::SettingsIn(config.families).actors[static_cast<size_t>(actor_index)].audio_drift_ppm;
     const double device_samples = take_s * 48000 * (1 + ppm * 1e-6);
     const StreamRecord* color = Find(m, actor + "/color");
     const StreamRecord* depth = Find(m, actor + "/depth");
@@ -300,7 +302,7 @@ TEST(SimDropoutTest, UnpluggedRigLeavesGapsNotAShorterTake) {
   ASSERT_NE(b_main, nullptr);
   // Audio keeps its timeline: the lost second is silence in the file, listed as a gap.
   // (The exactness of the cut itself is FiveSecondTakeIsFrameExactOnEveryStream's business.)
-  EXPECT_NEAR(static_cast<double>(b_main->count), 144000 * (1 + config.rigs[1].audio_drift_ppm * 1e-6), 2.0);
+  EXPECT_NEAR(static_cast<double>(b_main->count), 144000 * (1 + sim::SettingsIn(config.families).actors[1].audio_drift_ppm * 1e-6), 2.0);
   EXPECT_NEAR(gap_total(*b_main), 48000, 480);
   for (const char* name : {"A/color", "A/depth", "A/mic/main", "mocap"}) {
     EXPECT_TRUE(Find(m, name)->gaps.empty()) << name;
@@ -348,10 +350,10 @@ TEST(SimStopTest, AStopInThePastIsRefusedWithTheEarliestPossible) {
 TEST(SimMidnightTest, ATakeAcrossMidnightIsExact) {
   testing::TempDir dir;
   StudioConfig config = TestConfig(dir.path(), HouseCase{"30", 35, {60, 1}, {30, 1}, {120, 1}});
-  config.world.start_timecode = "23:59:54:00";
+  sim::SettingsIn(config.families).world.start_timecode = "23:59:54:00";
   std::unique_ptr<Studio> studio = testing::StartLockedStudio(config, 3.0);
   ASSERT_NE(studio, nullptr);
-  const FrameRate house = config.world.house.rate;
+  const FrameRate house = config.house_rate;
   const int64_t day = house.frames_per_day();
   ASSERT_TRUE(studio->Arm({.slate = "midnight"}).ok());
   auto take = studio->StartTake("23:59:59:00", 0);

@@ -53,10 +53,10 @@ Recorded RecordTake(Studio* studio, const std::string& slate, double seconds, do
 StudioConfig HeavyDepthConfig(const std::string& root) {
   StudioConfig c = DefaultStudioConfig();
   c.root = root;
-  for (auto& r : c.rigs) {
-    r.depth_width = 1280;
-    r.depth_height = 720;
-    r.depth_rate = Rational{30, 1};
+  for (ActorConfig& a : c.actors) {
+    a.depth.width = 1280;
+    a.depth.height = 720;
+    a.depth.rate = Rational{30, 1};
   }
   return c;
 }

@@ -61,8 +61,9 @@ TEST(V4l2TakeTest, AnUnpluggedCameraLeavesAGapOfItsAbsenceAndTheFramesMatchTheTr
       {"name": "B", "color_width": 512, "color_height": 64, "depth_width": 64, "depth_height": 48}]})", registry);
   ASSERT_TRUE(config.ok()) << config.status();
   config->root = dir.path() + "/takes";
-  std::shared_ptr<sim::SimWorld> world;
-  auto built = BuildStudio(*config, SystemClock::Get(), registry, &world);
+  FamilyStates families;
+  auto built = BuildStudio(*config, SystemClock::Get(), registry, &families);
+  const std::shared_ptr<sim::SimWorld> world = sim::WorldIn(families);
   ASSERT_TRUE(built.ok()) << built.status();
   std::unique_ptr<Studio> studio = std::move(*built);
   ASSERT_TRUE(studio->Start().ok());

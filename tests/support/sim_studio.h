@@ -6,6 +6,7 @@
 #include <thread>
 
 #include "daemon/config.h"
+#include "sim/sim_backends.h"
 
 namespace duet::testing {
 
@@ -13,21 +14,24 @@ namespace duet::testing {
 // receives the simulation's ground truth when given.
 inline std::unique_ptr<Studio> StartLockedStudio(StudioConfig config, double history_s = 1.0,
                                                  std::shared_ptr<sim::SimWorld>* world = nullptr) {
-  auto studio = BuildStudio(config, SystemClock::Get(), world);
+  FamilyStates families;
+  auto studio = BuildStudio(config, SystemClock::Get(), &families);
+  if (world != nullptr) *world = sim::WorldIn(families);
   if (!studio.ok() || !(*studio)->Start().ok() || !(*studio)->WaitForLock(5000).ok()) return nullptr;
   std::this_thread::sleep_for(std::chrono::milliseconds(static_cast<int>(history_s * 1000)));
   return std::move(*studio);
 }
 
-// A small studio that keeps test takes light: small pictures, same timing model.
-inline StudioConfig SmallStudioConfig(const std::string& root) {
-  StudioConfig c = DefaultStudioConfig();
+// A small studio that keeps test takes light: small pictures, same timing model. `json` is the
+// config file it starts from (the defaults when empty); aborts if it does not parse.
+inline StudioConfig SmallStudioConfig(const std::string& root, const std::string& json = "{}") {
+  StudioConfig c = ParseStudioConfig(json).value();
   c.root = root;
-  for (auto& r : c.rigs) {
-    r.color_width = 512;
-    r.color_height = 64;
-    r.depth_width = 64;
-    r.depth_height = 48;
+  for (ActorConfig& a : c.actors) {
+    a.color.width = 512;
+    a.color.height = 64;
+    a.depth.width = 64;
+    a.depth.height = 48;
   }
   return c;
 }

@@ -11,6 +11,7 @@
 
 #include "daemon/backends.h"
 #include "daemon/config.h"
+#include "sim/sim_backends.h"
 #include "duet/base/file.h"
 
 namespace duet {
@@ -43,10 +44,10 @@ TEST(ConfigSchemaTest, BothExamplesParseAndTheSimulatedOneIsTheDefaults) {
   ASSERT_TRUE(sim.ok()) << sim.status();
   auto hw = ParseStudioConfig(ConfigFileText(HardwareExampleConfig()));
   ASSERT_TRUE(hw.ok()) << hw.status();
-  EXPECT_EQ(hw->house_backend, "ltc");
-  EXPECT_EQ(hw->mocap_backend, "vicon");
-  EXPECT_EQ(hw->ltc_out_backend, "alsa");
-  EXPECT_EQ(hw->phone_backends[1], "livelink");
+  EXPECT_EQ(hw->house.backend, "ltc");
+  EXPECT_EQ(hw->mocap.backend, "vicon");
+  EXPECT_EQ(hw->ltc_out.backend, "alsa");
+  EXPECT_EQ(hw->actors[1].phone.backend, "livelink");
   // Every value the example spells out is the parser's default: parsing it changes nothing.
   const StudioConfig d = DefaultStudioConfig();
   const StudioOptions& a = sim->options;
@@ -58,20 +59,23 @@ TEST(ConfigSchemaTest, BothExamplesParseAndTheSimulatedOneIsTheDefaults) {
   EXPECT_EQ(a.max_take_s, b.max_take_s);
   EXPECT_EQ(a.reserve_bytes, b.reserve_bytes);
   EXPECT_EQ(a.device_log.preroll_s, std::max(b.preroll_s, b.fit_window_s));
-  EXPECT_EQ(sim->world.house.rate, d.world.house.rate);
-  EXPECT_EQ(sim->world.house.drift_ppm, d.world.house.drift_ppm);
-  EXPECT_EQ(sim->world.hostility.outlier_rate, d.world.hostility.outlier_rate);
-  EXPECT_EQ(sim->world.hostility.counter_jump_s, d.world.hostility.counter_jump_s);
-  ASSERT_EQ(sim->rigs.size(), d.rigs.size());
-  for (size_t i = 0; i < d.rigs.size(); ++i) {
-    EXPECT_EQ(sim->rigs[i].actor, d.rigs[i].actor);
-    EXPECT_EQ(sim->rigs[i].audio_drift_ppm, d.rigs[i].audio_drift_ppm) << i;
-    EXPECT_EQ(sim->rigs[i].color_rate.ToString(), d.rigs[i].color_rate.ToString()) << i;
-    EXPECT_EQ(sim->rigs[i].frame_latency_ms, d.rigs[i].frame_latency_ms) << i;
-    EXPECT_EQ(sim->rigs[i].voice_pitch_hz, d.rigs[i].voice_pitch_hz) << i;
+  EXPECT_EQ(sim->house_rate, d.house_rate);
+  const sim::SimSettings& ss = sim::SettingsIn(sim->families);
+  const sim::SimSettings& ds = sim::SettingsIn(d.families);
+  EXPECT_EQ(ss.world.house.drift_ppm, ds.world.house.drift_ppm);
+  EXPECT_EQ(ss.world.hostility.outlier_rate, ds.world.hostility.outlier_rate);
+  EXPECT_EQ(ss.world.hostility.counter_jump_s, ds.world.hostility.counter_jump_s);
+  ASSERT_EQ(sim->actors.size(), d.actors.size());
+  ASSERT_EQ(ss.actors.size(), ds.actors.size());
+  for (size_t i = 0; i < d.actors.size(); ++i) {
+    EXPECT_EQ(sim->actors[i].name, d.actors[i].name);
+    EXPECT_EQ(sim->actors[i].color.rate.ToString(), d.actors[i].color.rate.ToString()) << i;
+    EXPECT_EQ(ss.actors[i].audio_drift_ppm, ds.actors[i].audio_drift_ppm) << i;
+    EXPECT_EQ(ss.actors[i].frame_latency_ms, ds.actors[i].frame_latency_ms) << i;
+    EXPECT_EQ(ss.actors[i].voice_pitch_hz, ds.actors[i].voice_pitch_hz) << i;
   }
-  EXPECT_EQ(sim->mocap.rate.ToString(), d.mocap.rate.ToString());
-  EXPECT_EQ(sim->mocap.packet_jitter_ms, d.mocap.packet_jitter_ms);
+  EXPECT_EQ(sim->mocap_rate.ToString(), d.mocap_rate.ToString());
+  EXPECT_EQ(ss.mocap.packet_jitter_ms, ds.mocap.packet_jitter_ms);
 }
 
 // The block a role's backend reads, and the keys the core reads there itself.

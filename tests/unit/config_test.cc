@@ -6,6 +6,8 @@
 
 #include "absl/strings/str_cat.h"
 #include "duet/base/file.h"
+#include "duet/drivers/alsa_mics.h"
+#include "sim/sim_backends.h"
 
 namespace duet {
 namespace {
@@ -15,12 +17,14 @@ TEST(ConfigTest, TheShippedExampleParses) {
   ASSERT_TRUE(text.ok());
   auto c = ParseStudioConfig(*text);
   ASSERT_TRUE(c.ok()) << c.status();
-  ASSERT_EQ(c->rigs.size(), 2u);
-  EXPECT_EQ(c->rigs[1].audio_drift_ppm, -70);
-  EXPECT_EQ(c->rigs[0].frame_latency_ms, 3);
-  EXPECT_EQ(c->world.hostility.counter_jump_s, 6);
-  EXPECT_EQ(c->mocap.rate, (Rational{120, 1}));
-  EXPECT_EQ(c->world.house.rate, FrameRate::Parse("30").value());
+  ASSERT_EQ(c->actors.size(), 2u);
+  const sim::SimSettings& sim = sim::SettingsIn(c->families);
+  ASSERT_EQ(sim.actors.size(), 2u);
+  EXPECT_EQ(sim.actors[1].audio_drift_ppm, -70);
+  EXPECT_EQ(sim.actors[0].frame_latency_ms, 3);
+  EXPECT_EQ(sim.world.hostility.counter_jump_s, 6);
+  EXPECT_EQ(c->mocap_rate, (Rational{120, 1}));
+  EXPECT_EQ(c->house_rate, FrameRate::Parse("30").value());
 }
 
 TEST(ConfigTest, UnknownKeysAndBadValuesAreErrors) {
@@ -108,25 +112,25 @@ TEST(ConfigTest, AnIntegerKeyTakesOnlyIntegersThatFit) {
 
 TEST(ConfigTest, TheSimulatedStudioIsHostileUnlessToldToBeCalm) {
   const StudioConfig hostile = ParseStudioConfig("{}").value();
-  EXPECT_TRUE(hostile.world.hostility.two_sided);
-  EXPECT_GT(hostile.world.hostility.outlier_rate, 0);
-  EXPECT_GT(hostile.world.hostility.counter_jump_s, 0);
-  EXPECT_NE(hostile.world.house.drift_ppm, 0);
-  EXPECT_EQ(hostile.rigs[0].audio_drift_ppm, 85);
-  EXPECT_EQ(hostile.rigs[1].audio_drift_ppm, -70);
+  EXPECT_TRUE(sim::SettingsIn(hostile.families).world.hostility.two_sided);
+  EXPECT_GT(sim::SettingsIn(hostile.families).world.hostility.outlier_rate, 0);
+  EXPECT_GT(sim::SettingsIn(hostile.families).world.hostility.counter_jump_s, 0);
+  EXPECT_NE(sim::SettingsIn(hostile.families).world.house.drift_ppm, 0);
+  EXPECT_EQ(sim::SettingsIn(hostile.families).actors[0].audio_drift_ppm, 85);
+  EXPECT_EQ(sim::SettingsIn(hostile.families).actors[1].audio_drift_ppm, -70);
   const StudioConfig calm = ParseStudioConfig(R"({"sim": {"calm": true}})").value();
-  EXPECT_FALSE(calm.world.hostility.two_sided);
-  EXPECT_EQ(calm.world.hostility.outlier_rate, 0);
-  EXPECT_EQ(calm.world.hostility.counter_jump_s, 0);
-  EXPECT_EQ(calm.world.house.drift_ppm, 0);
-  EXPECT_EQ(calm.rigs[0].frame_latency_ms, 0);
-  EXPECT_EQ(calm.rigs[1].audio_drift_ppm, -30);
+  EXPECT_FALSE(sim::SettingsIn(calm.families).world.hostility.two_sided);
+  EXPECT_EQ(sim::SettingsIn(calm.families).world.hostility.outlier_rate, 0);
+  EXPECT_EQ(sim::SettingsIn(calm.families).world.hostility.counter_jump_s, 0);
+  EXPECT_EQ(sim::SettingsIn(calm.families).world.house.drift_ppm, 0);
+  EXPECT_EQ(sim::SettingsIn(calm.families).actors[0].frame_latency_ms, 0);
+  EXPECT_EQ(sim::SettingsIn(calm.families).actors[1].audio_drift_ppm, -30);
   // Keys still override the calm defaults, wherever they stand in the file.
   const StudioConfig mixed = ParseStudioConfig(
       R"({"house": {"drift_ppm": 12}, "actors": [{"name": "A", "frame_latency_ms": 1.5}], "sim": {"calm": true}})").value();
-  EXPECT_EQ(mixed.world.house.drift_ppm, 12);
-  EXPECT_EQ(mixed.rigs[0].frame_latency_ms, 1.5);
-  EXPECT_EQ(mixed.rigs[0].frame_jitter_ms, 2.0);
+  EXPECT_EQ(sim::SettingsIn(mixed.families).world.house.drift_ppm, 12);
+  EXPECT_EQ(sim::SettingsIn(mixed.families).actors[0].frame_latency_ms, 1.5);
+  EXPECT_EQ(sim::SettingsIn(mixed.families).actors[0].frame_jitter_ms, 2.0);
   // Bad values name their key.
   auto bad = ParseStudioConfig(R"({"sim": {"outlier_rate": 2}})");
   ASSERT_FALSE(bad.ok());
@@ -141,10 +145,10 @@ TEST(ConfigTest, TheSimulatedStudioIsHostileUnlessToldToBeCalm) {
 
 TEST(ConfigTest, LtcOutIsAnAlsaPlaybackBlock) {
   const StudioConfig off = ParseStudioConfig("{}").value();
-  EXPECT_TRUE(off.ltc_out_backend.empty());
+  EXPECT_TRUE(off.ltc_out.backend.empty());
   const StudioConfig on = ParseStudioConfig(R"({"ltc_out": {"pcm": "hw:CARD=UR22,DEV=0", "channel": 1}})").value();
-  EXPECT_EQ(on.ltc_out_backend, "alsa");
-  EXPECT_EQ(on.ltc_out_block.at("channel"), 1);
+  EXPECT_EQ(on.ltc_out.backend, "alsa");
+  EXPECT_EQ(on.ltc_out.block.at("channel"), 1);
   for (const char* bad : {R"({"ltc_out": {"channel": 0}})", R"({"ltc_out": {"pcm": "x", "chanel": 0}})",
                           R"({"ltc_out": {"pcm": "x", "channel": 2, "channels": 2}})",
                           R"({"ltc_out": {"pcm": "x", "volume_dbfs": 6}})", R"({"ltc_out": "hw:0"})"}) {
@@ -193,22 +197,22 @@ TEST(ConfigTest, Finding10StreamRatesDefaultFromTheHouseRateAndTakeItsSpellings)
   for (const char* house : {R"("29.97df")", R"("29.97")", R"(25)", R"("59.94")", R"("24")"}) {
     auto c = ParseStudioConfig(absl::StrCat(R"({"house": {"rate": )", house, "}}"));
     ASSERT_TRUE(c.ok()) << house << ": " << c.status();
-    const FrameRate& r = c->world.house.rate;
-    for (const sim::RigConfig& rig : c->rigs) {
-      EXPECT_EQ(rig.color_rate.num * r.den(), 2 * r.num() * rig.color_rate.den) << house;
-      EXPECT_EQ(rig.depth_rate.num * r.den(), r.num() * rig.depth_rate.den) << house;
+    const FrameRate& r = c->house_rate;
+    for (const ActorConfig& a : c->actors) {
+      EXPECT_EQ(a.color.rate.num * r.den(), 2 * r.num() * a.color.rate.den) << house;
+      EXPECT_EQ(a.depth.rate.num * r.den(), r.num() * a.depth.rate.den) << house;
     }
-    EXPECT_EQ(c->mocap.rate.num * r.den(), 4 * r.num() * c->mocap.rate.den) << house;
+    EXPECT_EQ(c->mocap_rate.num * r.den(), 4 * r.num() * c->mocap_rate.den) << house;
   }
   auto spelled = ParseStudioConfig(R"({"house": {"rate": "29.97df"},
       "actors": [{"name": "A", "color_rate": 59.94, "depth_rate": "29.97"}, {"name": "B", "color_rate": "60000/1001"}],
       "mocap": {"rate": "119.88"}})");
   ASSERT_TRUE(spelled.ok()) << spelled.status();
-  EXPECT_EQ(spelled->rigs[0].color_rate.num, 60000);
-  EXPECT_EQ(spelled->rigs[0].color_rate.den, 1001);
-  EXPECT_EQ(spelled->rigs[0].depth_rate.num, 30000);
-  EXPECT_EQ(spelled->mocap.rate.num, 120000);
-  EXPECT_EQ(spelled->mocap.rate.den, 1001);
+  EXPECT_EQ(spelled->actors[0].color.rate.num, 60000);
+  EXPECT_EQ(spelled->actors[0].color.rate.den, 1001);
+  EXPECT_EQ(spelled->actors[0].depth.rate.num, 30000);
+  EXPECT_EQ(spelled->mocap_rate.num, 120000);
+  EXPECT_EQ(spelled->mocap_rate.den, 1001);
   auto numeric = ParseStudioConfig(R"({"house": {"rate": 25}, "mocap": {"rate": 100.0}, "actors": [{"name": "A", "color_rate": "50"}]})");
   EXPECT_TRUE(numeric.ok()) << numeric.status();
   for (const char* bad : {R"("sixty")", R"(-60)", R"(0)", R"("60/0")", R"(59.9)"}) {
@@ -234,19 +238,18 @@ TEST(ConfigTest, TheSeedStudioConfigNamesItsHardwareBackends) {
   ASSERT_TRUE(text.ok());
   auto c = ParseStudioConfig(*text);
   ASSERT_TRUE(c.ok()) << c.status();
-  EXPECT_EQ(c->house_backend, "ltc");
-  EXPECT_EQ(c->house_block.at("pcm"), "hw:CARD=USB,DEV=0");
-  ASSERT_EQ(c->mics_backends.size(), 2u);
-  EXPECT_EQ(c->mics_backends[0], "alsa");
-  EXPECT_EQ(c->mics_blocks[1].at("pcm"), "hw:CARD=RigB,DEV=0");
-  EXPECT_EQ(c->mocap_backend, "vicon");
-  EXPECT_EQ(c->mocap_block.at("source"), "192.168.10.2");
-  ASSERT_EQ(c->rig_backends.size(), 2u);
-  EXPECT_EQ(c->rig_backends[1], "v4l2");
-  EXPECT_EQ(c->rig_blocks[0].at("device"), "RIG-A-SERIAL");
-  ASSERT_EQ(c->phone_backends.size(), 2u);
-  EXPECT_EQ(c->phone_backends[0], "livelink");
-  EXPECT_EQ(c->phone_blocks[1].at("osc"), "192.168.20.12:8000");
+  EXPECT_EQ(c->house.backend, "ltc");
+  EXPECT_EQ(c->house.block.at("pcm"), "hw:CARD=USB,DEV=0");
+  ASSERT_EQ(c->actors.size(), 2u);
+  EXPECT_EQ(c->actors[0].mics.backend, "alsa");
+  EXPECT_EQ(c->actors[1].mics.block.at("pcm"), "hw:CARD=RigB,DEV=0");
+  EXPECT_EQ(c->mocap.backend, "vicon");
+  EXPECT_EQ(c->mocap.block.at("source"), "192.168.10.2");
+  EXPECT_EQ(c->actors[1].video.backend, "v4l2");
+  EXPECT_EQ(c->actors[0].video.block.at("device"), "RIG-A-SERIAL");
+  EXPECT_EQ(c->actors[0].video_device, "RIG-A-SERIAL");
+  EXPECT_EQ(c->actors[0].phone.backend, "livelink");
+  EXPECT_EQ(c->actors[1].phone.block.at("osc"), "192.168.20.12:8000");
   EXPECT_EQ(c->vicon_triggers.send, std::vector<std::string>{"192.168.10.2:30"});
   EXPECT_EQ(c->vicon_triggers.listen, "0.0.0.0:30");
 }
@@ -273,7 +276,35 @@ TEST(ConfigTest, BackendKeysAreCheckedByTheNamedBackend) {
   // mics.rate defaults to, and sets, the actor's audio rate.
   auto c = ParseStudioConfig(R"({"actors": [{"name": "A", "audio_rate": 44100, "mics": {"backend": "alsa", "pcm": "hw:2"}}]})");
   ASSERT_TRUE(c.ok()) << c.status();
-  EXPECT_EQ(c->mics_blocks[0].at("rate"), 44100);
+  EXPECT_EQ(c->actors[0].mics.block.at("rate"), 44100);
+}
+
+// Item 3 of the one-path issue: each backend parses its block once, when the config is read, into
+// its own type; the device is made from that, and a backend given another's config refuses.
+TEST(ConfigTest, EachBackendsBlockIsParsedOnceIntoItsOwnType) {
+  auto c = ParseStudioConfig(R"({"actors": [{"name": "A", "audio_rate": 44100,
+      "mics": {"backend": "alsa", "pcm": "hw:2", "format": "S32_LE", "channels": {"main": 2, "backup": 0, "ltc": 3}}}]})");
+  ASSERT_TRUE(c.ok()) << c.status();
+  ASSERT_EQ(c->actors.size(), 1u);
+  const auto* mics = dynamic_cast<const TypedConfig<AlsaMicsConfig>*>(c->actors[0].mics.config.get());
+  ASSERT_NE(mics, nullptr);
+  EXPECT_EQ(mics->value.pcm.pcm, "hw:2");
+  EXPECT_EQ(mics->value.pcm.rate, 44100);
+  EXPECT_EQ(mics->value.pcm.format, SampleFormat::kS32Le);
+  EXPECT_EQ(mics->value.main_channel, 2);
+  EXPECT_EQ(mics->value.backup_channel, 0);
+  EXPECT_EQ(mics->value.ltc_channel, 3);
+  EXPECT_EQ(mics->value.pcm.channels, 4);
+  // The sim's settings are the sim family's, one copy per config: a copy can be scripted alone.
+  StudioConfig copy = *c;
+  sim::SettingsIn(copy.families).world.seed = 99;
+  EXPECT_NE(sim::SettingsIn(c->families).world.seed, 99u);
+  // A context holding another backend's config is refused, not misread.
+  BackendContext wrong;
+  wrong.config = c->actors[0].mics.config;
+  wrong.where = "actors[0].mics";
+  EXPECT_EQ(ConfigOf<PcmConfig>(wrong).status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_TRUE(ConfigOf<AlsaMicsConfig>(wrong).ok());
 }
 
 }  // namespace

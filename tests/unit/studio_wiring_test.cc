@@ -212,8 +212,13 @@ TEST(StudioWiringTest, BuildStudioAsksTheRegistryForEveryRole) {
   bench.name = "bench";
   bench.role = BackendRole::kRig;
   bench.keys = {"serial"};
+  bench.parse = [](const BackendParseInput& in) -> absl::StatusOr<std::shared_ptr<const BackendConfig>> {
+    return MakeBackendConfig(in.block.value("serial", std::string()));
+  };
   bench.make_devices = [&asked](const BackendContext& c) -> absl::StatusOr<std::vector<std::unique_ptr<Device>>> {
-    asked.push_back(c.actor + " " + c.block.value("serial", "") + (c.rig_carries_mics ? " with mics" : ""));
+    auto serial = ConfigOf<std::string>(c);
+    if (!serial.ok()) return serial.status();
+    asked.push_back(c.actor + " " + **serial + (c.rig_carries_mics ? " with mics" : ""));
     std::vector<std::unique_ptr<Device>> out;
     out.push_back(std::make_unique<DeclaredDevice>(c.actor + "/rig", std::vector<std::string>{c.actor + "/color"}));
     return out;
@@ -268,9 +273,13 @@ TEST(StudioWiringTest, VideoAndMocapBlocksAreCheckedByTheirBackend) {
   auto vicon = ParseStudioConfig(R"({"mocap": {"backend": "vicon", "host": "0.0.0.0", "port": 51001, "rate": 100},
                                      "house": {"rate": 25}, "actors": [{"name": "A", "color_rate": 50, "depth_rate": 25}]})");
   ASSERT_TRUE(vicon.ok()) << vicon.status();
-  EXPECT_EQ(vicon->mocap_block.at("port"), 51001);
-  EXPECT_EQ(vicon->mocap.rate, (Rational{100, 1}));
-  EXPECT_EQ(vicon->world.house.rate.ToString(), "25");
+  EXPECT_EQ(vicon->mocap.block.at("port"), 51001);
+  auto endpoint = dynamic_cast<const TypedConfig<ViconEndpoint>*>(vicon->mocap.config.get());
+  ASSERT_NE(endpoint, nullptr);
+  EXPECT_EQ(endpoint->value.host, "0.0.0.0");
+  EXPECT_EQ(endpoint->value.port, 51001);
+  EXPECT_EQ(vicon->mocap_rate, (Rational{100, 1}));
+  EXPECT_EQ(vicon->house_rate.ToString(), "25");
 }
 
 }  // namespace

@@ -2,6 +2,7 @@
 // Reading a backend's config block, for the backends' own files (drivers/*/backend.cc,
 // sim/sim_backends.cc): every error names the key as `where.key`.
 
+#include <cmath>
 #include <cstdint>
 #include <limits>
 #include <string>
@@ -10,6 +11,7 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "nlohmann/json.hpp"
 
 namespace duet::config_block {
@@ -63,6 +65,20 @@ inline absl::StatusOr<std::string> StringOf(const nlohmann::json& b, const std::
   if (!b.contains(key)) return std::string(fallback);
   if (!b.at(key).is_string()) return KeyError(w, key, "must be a string");
   return b.at(key).get<std::string>();
+}
+
+// A number as a config file would spell it: 17179869184, not 1.71799e+10; 0.5 as 0.5.
+inline std::string Number(double v) {
+  if (std::isfinite(v) && v == std::floor(v) && std::fabs(v) < 9e15) return absl::StrCat(static_cast<int64_t>(v));
+  return absl::StrFormat("%.10g", v);
+}
+
+// INVALID_ARGUMENT "`key` must be lo-hi (got v)" unless lo <= v <= hi.
+inline absl::Status CheckRange(const std::string& key, double v, double lo, double hi) {
+  if (!(v >= lo && v <= hi)) {
+    return absl::InvalidArgumentError(absl::StrCat(key, " must be ", Number(lo), "-", Number(hi), " (got ", Number(v), ")"));
+  }
+  return absl::OkStatus();
 }
 
 }  // namespace duet::config_block
