@@ -91,7 +91,7 @@ class Reader {
  public:
   Reader(const json& obj, std::string where) : obj_(obj), where_(std::move(where)) {}
   template <typename T>
-  void Get(const char* key, T* out) {
+  void Get(const std::string& key, T* out) {
     seen_.insert(key);
     if (!status_.ok() || !obj_.contains(key)) return;
     if (!config_block::FitsIntegral<T>(obj_.at(key))) {
@@ -106,7 +106,7 @@ class Reader {
       status_ = absl::InvalidArgumentError(absl::StrCat(where_, ".", key, ": ", e.what()));
     }
   }
-  void GetRate(const char* key, Rational* out) {
+  void GetRate(const std::string& key, Rational* out) {
     seen_.insert(key);
     if (!status_.ok() || !obj_.contains(key)) return;
     auto r = ParseRate(obj_.at(key));
@@ -355,12 +355,11 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
     DefaultRatesFromHouse(c.house_rate, &actor);
     Reader r(actors[i], where);
     r.Get("name", &actor.name);
-    r.Get("color_width", &actor.color.width);
-    r.Get("color_height", &actor.color.height);
-    r.GetRate("color_rate", &actor.color.rate);
-    r.Get("depth_width", &actor.depth.width);
-    r.Get("depth_height", &actor.depth.height);
-    r.GetRate("depth_rate", &actor.depth.rate);
+    for (auto [stream, mode] : {std::pair{"color", &actor.color}, std::pair{"depth", &actor.depth}}) {
+      r.Get(absl::StrCat(stream, "_width"), &mode->width);
+      r.Get(absl::StrCat(stream, "_height"), &mode->height);
+      r.GetRate(absl::StrCat(stream, "_rate"), &mode->rate);
+    }
     r.Get("audio_rate", &actor.audio_rate);
     // Flat keys a backend family reads on each actor (the sim's lies: audio_drift_ppm, ...).
     for (const BackendFamily& f : backends.families()) {
