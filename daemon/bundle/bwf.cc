@@ -95,6 +95,12 @@ std::string MakeIxml(const BwfInfo& info) {
       "</TRACK>\n</TRACK_LIST>\n</BWFXML>\n");
 }
 
+// A normalised sample (libsndfile's double, exact for 16, 24 and 32-bit PCM and for float) as
+// full-scale int32.
+int32_t FullScale(double v) {
+  return static_cast<int32_t>(std::clamp<double>(std::llround(v * 2147483648.0), -2147483648.0, 2147483647.0));
+}
+
 absl::Status SfError(SNDFILE* sf, const Io& io, std::string_view what) {
   if (!io.error.ok()) return io.error;
   return absl::InternalError(absl::StrCat(std::string(what), ": ", sf_strerror(sf)));
@@ -281,9 +287,7 @@ absl::StatusOr<std::vector<int32_t>> ReadWavSamples(const std::string& path, Wav
   sf_close(sf);
   if (got != info.frames) return absl::DataLossError(absl::StrCat(path, ": short read"));
   std::vector<int32_t> out(norm.size());
-  for (size_t i = 0; i < norm.size(); ++i) {
-    out[i] = static_cast<int32_t>(std::clamp<double>(std::llround(norm[i] * 2147483648.0), -2147483648.0, 2147483647.0));
-  }
+  for (size_t i = 0; i < norm.size(); ++i) out[i] = FullScale(norm[i]);
   if (summary != nullptr) {
     DUET_ASSIGN_OR_RETURN(*summary, ReadWavSummary(path));
   }
@@ -332,23 +336,71 @@ absl::StatusOr<int64_t> RepairWavHeader(const std::string& path) {
   return absl::DataLossError(absl::StrCat(path, ": no data chunk"));
 }
 
-absl::Status WriteWav(const std::string& path, int sample_rate, int channels,
-                      const std::vector<int32_t>& samples, std::shared_ptr<WriteBudget> budget) {
-  Io io;
-  DUET_ASSIGN_OR_RETURN(io.file, WritableFile::Create(path, std::move(budget)));
+absl::StatusOr<std::unique_ptr<WavWriter>> WavWriter::Create(const std::string& path, int sample_rate, int channels,
+                                                             std::shared_ptr<WriteBudget> budget) {
+  std::unique_ptr<WavWriter> w(new WavWriter);
+  w->io_ = std::make_unique<Io>();
+  DUET_ASSIGN_OR_RETURN(w->io_->file, WritableFile::Create(path, std::move(budget)));
   SF_INFO sfinfo{};
   sfinfo.samplerate = sample_rate;
   sfinfo.channels = channels;
   sfinfo.format = SF_FORMAT_WAV | SF_FORMAT_PCM_24;
-  SNDFILE* sf = sf_open_virtual(&kVio, SFM_RDWR, &sfinfo, &io);
-  if (sf == nullptr) return SfError(nullptr, io, absl::StrCat("sf_open(", path, ")"));
-  const sf_count_t frames = static_cast<sf_count_t>(samples.size() / static_cast<size_t>(channels));
-  const sf_count_t n = sf_writef_int(sf, samples.data(), frames);
-  absl::Status status = n == frames ? absl::OkStatus() : SfError(sf, io, "sf_writef_int");
-  sf_close(sf);
-  if (!io.FlushPending()) return io.error;
-  DUET_RETURN_IF_ERROR(status);
-  return io.file->Sync();
+  w->sf_ = sf_open_virtual(&kVio, SFM_RDWR, &sfinfo, w->io_.get());
+  if (w->sf_ == nullptr) return SfError(nullptr, *w->io_, absl::StrCat("sf_open(", path, ")"));
+  return w;
+}
+
+WavWriter::~WavWriter() {
+  if (sf_ != nullptr) sf_close(sf_);
+  if (io_ != nullptr) io_->FlushPending();
+}
+
+absl::Status WavWriter::Write(const int32_t* samples, int64_t frames) {
+  if (sf_ == nullptr) return absl::FailedPreconditionError("WAV writer is closed");
+  if (frames <= 0) return absl::OkStatus();
+  const sf_count_t n = sf_writef_int(sf_, samples, frames);
+  if (n != frames) return SfError(sf_, *io_, "sf_writef_int");
+  if (!io_->FlushPending()) return io_->error;
+  return absl::OkStatus();
+}
+
+absl::Status WavWriter::Close() {
+  if (sf_ == nullptr) return absl::OkStatus();
+  sf_close(sf_);
+  sf_ = nullptr;
+  if (!io_->FlushPending()) return io_->error;
+  DUET_RETURN_IF_ERROR(io_->error);
+  return io_->file->Sync();
+}
+
+absl::Status WriteWav(const std::string& path, int sample_rate, int channels,
+                      const std::vector<int32_t>& samples, std::shared_ptr<WriteBudget> budget) {
+  DUET_ASSIGN_OR_RETURN(auto w, WavWriter::Create(path, sample_rate, channels, std::move(budget)));
+  DUET_RETURN_IF_ERROR(w->Write(samples.data(), static_cast<int64_t>(samples.size() / static_cast<size_t>(channels))));
+  return w->Close();
+}
+
+absl::StatusOr<std::unique_ptr<WavReader>> WavReader::Open(const std::string& path) {
+  std::unique_ptr<WavReader> r(new WavReader);
+  SF_INFO info{};
+  r->sf_ = sf_open(path.c_str(), SFM_READ, &info);
+  if (r->sf_ == nullptr) return absl::DataLossError(absl::StrCat("cannot read ", path, ": ", sf_strerror(nullptr)));
+  r->path_ = path;
+  r->frames_ = info.frames;
+  r->channels_ = info.channels;
+  return r;
+}
+
+WavReader::~WavReader() {
+  if (sf_ != nullptr) sf_close(sf_);
+}
+
+absl::StatusOr<int64_t> WavReader::Read(int32_t* out, int64_t frames) {
+  block_.resize(static_cast<size_t>(frames * channels_));
+  const sf_count_t got = sf_readf_double(sf_, block_.data(), frames);
+  if (got < 0) return absl::DataLossError(absl::StrCat(path_, ": ", sf_strerror(sf_)));
+  for (size_t i = 0; i < static_cast<size_t>(got * channels_); ++i) out[i] = FullScale(block_[i]);
+  return static_cast<int64_t>(got);
 }
 
 }  // namespace duet

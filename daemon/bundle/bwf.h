@@ -104,4 +104,46 @@ absl::StatusOr<int64_t> RepairWavHeader(const std::string& path);
 absl::Status WriteWav(const std::string& path, int sample_rate, int channels,
                       const std::vector<int32_t>& samples, std::shared_ptr<WriteBudget> budget);
 
+// A WAV/BWF read a block at a time, as full-scale int32 (the values ReadWavSamples gives), so a
+// take of any length is read in constant memory. Not thread-safe.
+class WavReader {
+ public:
+  static absl::StatusOr<std::unique_ptr<WavReader>> Open(const std::string& path);
+  ~WavReader();
+  WavReader(const WavReader&) = delete;
+  WavReader& operator=(const WavReader&) = delete;
+
+  int64_t frames() const { return frames_; }
+  int channels() const { return channels_; }
+  // Up to `frames` interleaved frames into `out`; how many there were (0 at the end).
+  absl::StatusOr<int64_t> Read(int32_t* out, int64_t frames);
+
+ private:
+  WavReader() = default;
+  std::string path_;
+  SNDFILE* sf_ = nullptr;
+  int64_t frames_ = 0;
+  int channels_ = 0;
+  std::vector<double> block_;
+};
+
+// A plain 24-bit WAV written a block at a time (WriteWav's file), through WritableFile; the
+// header's sizes are set at Close. Not thread-safe.
+class WavWriter {
+ public:
+  static absl::StatusOr<std::unique_ptr<WavWriter>> Create(const std::string& path, int sample_rate, int channels,
+                                                          std::shared_ptr<WriteBudget> budget);
+  ~WavWriter();
+  WavWriter(const WavWriter&) = delete;
+  WavWriter& operator=(const WavWriter&) = delete;
+
+  absl::Status Write(const int32_t* samples, int64_t frames);
+  absl::Status Close();  // sizes, then fdatasync
+
+ private:
+  WavWriter() = default;
+  std::unique_ptr<BwfWriter::Io> io_;
+  SNDFILE* sf_ = nullptr;
+};
+
 }  // namespace duet

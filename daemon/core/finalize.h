@@ -42,7 +42,32 @@ absl::Status WriteAudioExports(const FinalizeParams& p, TakeManifest* m);
 // abort closed them).
 void ListWhatIsOnDisk(const std::string& dir, TakeManifest* m);
 
-// Resamples `in` (mono, full-scale int32) to exactly `out_count` samples with libsoxr.
+// Resamples `in_count` mono full-scale int32 samples, pushed in blocks of any size, to exactly
+// `out_count` with libsoxr (very high quality): the first and last samples land on the first and
+// last output samples. The output does not depend on how the input is cut into blocks.
+// Not thread-safe.
+class AudioConformer {
+ public:
+  static absl::StatusOr<std::unique_ptr<AudioConformer>> Create(int64_t in_count, int64_t out_count);
+  ~AudioConformer();
+  AudioConformer(const AudioConformer&) = delete;
+  AudioConformer& operator=(const AudioConformer&) = delete;
+
+  // Appends to `out` what the samples so far give (never past out_count in all).
+  absl::Status Push(const int32_t* in, size_t n, std::vector<int32_t>* out);
+  // The rest: the resampler flushed, then silence up to out_count.
+  absl::Status Finish(std::vector<int32_t>* out);
+
+ private:
+  AudioConformer() = default;
+  absl::Status Drain(bool flush, const int32_t* in, size_t n, std::vector<int32_t>* out);
+  void* soxr_ = nullptr;  // soxr_t
+  int64_t out_count_ = 0;
+  int64_t given_ = 0;     // output samples handed out so far
+  std::vector<int32_t> buffer_;
+};
+
+// `in` whole through AudioConformer.
 absl::StatusOr<std::vector<int32_t>> ConformAudio(const std::vector<int32_t>& in, int64_t out_count);
 
 }  // namespace duet
