@@ -1,6 +1,7 @@
 # duet_base: value types and OS wrappers every module uses (time, timecode, clock fits, files,
 # checksums, rings). duet_drivers: device interfaces and the real backends.
 add_library(duet_base STATIC
+  base/audio_format.cc
   base/checksum.cc
   base/clock.cc
   base/clock_fit.cc

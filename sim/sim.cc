@@ -134,7 +134,8 @@ class SimHeadRig final : public Device {
     StreamDescriptor depth{config_.actor + "/depth", StreamKind::kDepth, config_.actor, info_.id,
                            config_.depth_rate, config_.depth_width, config_.depth_height, "16UC1", {}};
     StreamDescriptor audio{config_.actor + "/audio", StreamKind::kAudio, config_.actor, info_.id,
-                           Rational{config_.audio_rate, 1}, 0, 0, "s24", {"main", "backup"}};
+                           Rational{config_.audio_rate, 1}, 0, 0, SampleFormatStreamName(kSimAudioFormat), {"main", "backup"}};
+    audio.sample_format = kSimAudioFormat;
     // The rig's phone tracks the face at the color camera's rate (Live Link Face).
     StreamDescriptor face{config_.actor + "/face", StreamKind::kFace, config_.actor, info_.id,
                           config_.color_rate, 0, 0, "arkit-61", {}};
@@ -322,7 +323,8 @@ class SimHeadRig final : public Device {
       block->first_sample = counter_start + first;
       block->timestamp_ns = stamp;
       block->channels = 2;
-      block->samples.resize(static_cast<size_t>(period) * 2);
+      block->format = kSimAudioFormat;
+      block->data.resize(static_cast<size_t>(period) * 2 * BytesPerSample(kSimAudioFormat));
       clap_.assign(static_cast<size_t>(period), 0.0);
       std::vector<double>& clap = clap_;
       // Claps land on the sample nearest their true time, at full amplitude, then decay.
@@ -347,8 +349,8 @@ class SimHeadRig final : public Device {
         const double main_noise = 0.002 * noise(noise_rng);
         const double main = main_dead ? main_noise / 100 : 0.20 * self + 0.02 * partner + c + main_noise;
         const double backup = 0.12 * self + 0.04 * partner + 0.8 * c + 0.003 * noise(noise_rng);
-        block->samples[2 * static_cast<size_t>(i)] = ToPcm(main);
-        block->samples[2 * static_cast<size_t>(i) + 1] = ToPcm(backup);
+        const int32_t pair[2] = {ToPcm(main), ToPcm(backup)};
+        ConvertFromInt32(kSimAudioFormat, pair, 2, block->data.data() + 2 * static_cast<size_t>(i) * BytesPerSample(kSimAudioFormat));
       }
       out->PushAudio(std::move(block));
     }

@@ -48,6 +48,9 @@ struct Hostility {
   bool random_counters = true;   // counters start anywhere (false: fixed starts)
 };
 
+// The simulated microphones' sample format (24-bit, as the InterAct rigs' interfaces).
+inline constexpr SampleFormat kSimAudioFormat = SampleFormat::kS24_3Le;
+
 // How one actor's simulated rig lies: the actor's flat keys of the same names in the config.
 struct RigLies {
   double audio_drift_ppm = 50;    // the head rig's audio clock is not genlocked

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "duet/devicelog/v1/devicelog.pb.h"
+#include "sim/sim.h"
 
 namespace duet::sim {
 namespace {
@@ -41,9 +42,11 @@ class LoggedOutput final : public StreamOutput {
       m.set_first_sample(audio->first_sample);
       m.set_timestamp_ns(audio->timestamp_ns);
       m.set_channels(static_cast<uint32_t>(audio->channels));
-      auto bytes = std::make_shared<std::string>(audio->samples.size() * 4, '\0');
-      for (size_t i = 0; i < audio->samples.size(); ++i) {
-        const auto v = static_cast<uint32_t>(audio->samples[i]);
+      // Logged as full-scale int32, little-endian (the log's format since the first sim logs).
+      const std::vector<int32_t> samples = audio->Int32Samples();
+      auto bytes = std::make_shared<std::string>(samples.size() * 4, '\0');
+      for (size_t i = 0; i < samples.size(); ++i) {
+        const auto v = static_cast<uint32_t>(samples[i]);
         const char le[4] = {static_cast<char>(v), static_cast<char>(v >> 8), static_cast<char>(v >> 16),
                             static_cast<char>(v >> 24)};
         std::memcpy(bytes->data() + 4 * i, le, 4);
@@ -207,12 +210,15 @@ class ReplayedDevice final : public Device {
       a->timestamp_ns = m.timestamp_ns();
       a->channels = static_cast<int>(m.channels());
       const std::string& b = m.payload();
-      a->samples.resize(b.size() / 4);
-      for (size_t i = 0; i < a->samples.size(); ++i) {
+      std::vector<int32_t> samples(b.size() / 4);
+      for (size_t i = 0; i < samples.size(); ++i) {
         const auto* p = reinterpret_cast<const unsigned char*>(b.data() + 4 * i);
-        a->samples[i] = static_cast<int32_t>(static_cast<uint32_t>(p[0]) | static_cast<uint32_t>(p[1]) << 8 |
-                                             static_cast<uint32_t>(p[2]) << 16 | static_cast<uint32_t>(p[3]) << 24);
+        samples[i] = static_cast<int32_t>(static_cast<uint32_t>(p[0]) | static_cast<uint32_t>(p[1]) << 8 |
+                                          static_cast<uint32_t>(p[2]) << 16 | static_cast<uint32_t>(p[3]) << 24);
       }
+      a->format = kSimAudioFormat;
+      a->data.resize(samples.size() * BytesPerSample(a->format));
+      ConvertFromInt32(a->format, samples.data(), samples.size(), a->data.data());
       it->second.output->PushAudio(std::move(a));
     } else if (r.seam == "events") {
       dl::SeamEvent m;

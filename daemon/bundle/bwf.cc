@@ -106,12 +106,12 @@ absl::Status SfError(SNDFILE* sf, const Io& io, std::string_view what) {
   return absl::InternalError(absl::StrCat(std::string(what), ": ", sf_strerror(sf)));
 }
 
-int SfSubtype(BwfSampleFormat f) {
+int SfSubtype(SampleFormat f) {
   switch (f) {
-    case BwfSampleFormat::kPcm16: return SF_FORMAT_PCM_16;
-    case BwfSampleFormat::kPcm24: return SF_FORMAT_PCM_24;
-    case BwfSampleFormat::kPcm32: return SF_FORMAT_PCM_32;
-    case BwfSampleFormat::kFloat32: return SF_FORMAT_FLOAT;
+    case SampleFormat::kS16Le: return SF_FORMAT_PCM_16;
+    case SampleFormat::kS24_3Le: return SF_FORMAT_PCM_24;
+    case SampleFormat::kS32Le: return SF_FORMAT_PCM_32;
+    case SampleFormat::kFloatLe: return SF_FORMAT_FLOAT;
   }
   return SF_FORMAT_PCM_24;
 }
@@ -130,16 +130,7 @@ int64_t BwfWriter::Io::length() const {
   return std::max<int64_t>(file->size(), pending_at + static_cast<int64_t>(pending.size()));
 }
 
-absl::StatusOr<BwfSampleFormat> BwfSampleFormatFor(std::string_view stream_format) {
-  if (stream_format == "s16") return BwfSampleFormat::kPcm16;
-  if (stream_format == "s24") return BwfSampleFormat::kPcm24;
-  if (stream_format == "s32") return BwfSampleFormat::kPcm32;
-  if (stream_format == "f32") return BwfSampleFormat::kFloat32;
-  return absl::InvalidArgumentError(absl::StrCat("no BWF sample format for stream format '", std::string(stream_format),
-                                                 "' (s16, s24, s32, f32)"));
-}
-
-int BwfSampleBits(BwfSampleFormat f) { return f == BwfSampleFormat::kPcm16 ? 16 : f == BwfSampleFormat::kPcm24 ? 24 : 32; }
+int BwfSampleBits(SampleFormat f) { return f == SampleFormat::kS16Le ? 16 : f == SampleFormat::kS24_3Le ? 24 : 32; }
 
 absl::StatusOr<std::unique_ptr<BwfWriter>> BwfWriter::Create(const std::string& path,
                                                              const BwfInfo& info,
@@ -152,11 +143,12 @@ absl::StatusOr<std::unique_ptr<BwfWriter>> BwfWriter::Create(const std::string& 
   sfinfo.channels = info.channels;
   sfinfo.format = SF_FORMAT_WAV | SfSubtype(info.format);
   w->channels_ = info.channels;
+  w->frame_bytes_ = BytesPerSample(info.format) * static_cast<size_t>(info.channels);
   w->sf_ = sf_open_virtual(&kVio, SFM_RDWR, &sfinfo, w->io_.get());
   if (w->sf_ == nullptr) return SfError(nullptr, *w->io_, absl::StrCat("sf_open(", path, ")"));
   // Full-scale int32 becomes [-1, 1) in a float file (libsndfile writes the raw integers
   // otherwise).
-  if (info.format == BwfSampleFormat::kFloat32) sf_command(w->sf_, SFC_SET_SCALE_INT_FLOAT_WRITE, nullptr, SF_TRUE);
+  if (info.format == SampleFormat::kFloatLe) sf_command(w->sf_, SFC_SET_SCALE_INT_FLOAT_WRITE, nullptr, SF_TRUE);
 
   SF_BROADCAST_INFO bext{};
   CopyField(bext.description, sizeof bext.description, info.description);
@@ -176,7 +168,7 @@ absl::StatusOr<std::unique_ptr<BwfWriter>> BwfWriter::Create(const std::string& 
   bext.version = 1;
   const std::string history =
       absl::StrFormat("A=%s,F=%d,W=%d,M=%s,T=duet\r\n",
-                      info.format == BwfSampleFormat::kFloat32 ? "PCM_FLOAT" : "PCM", info.sample_rate,
+                      info.format == SampleFormat::kFloatLe ? "PCM_FLOAT" : "PCM", info.sample_rate,
                       BwfSampleBits(info.format),
                       info.channels == 1 ? "mono" : "multi");
   CopyField(bext.coding_history, sizeof bext.coding_history, history);
@@ -208,6 +200,17 @@ absl::Status BwfWriter::Write(const int32_t* samples, int64_t frames) {
   const sf_count_t n = sf_writef_int(sf_, samples, frames);
   if (n > 0) frames_ += n;
   if (n != frames) return SfError(sf_, *io_, "sf_writef_int");
+  if (!io_->FlushPending()) return io_->error;
+  return absl::OkStatus();
+}
+
+absl::Status BwfWriter::WriteRaw(const uint8_t* data, int64_t frames) {
+  if (sf_ == nullptr) return absl::FailedPreconditionError("BWF writer is closed");
+  if (frames <= 0) return absl::OkStatus();
+  const sf_count_t bytes = static_cast<sf_count_t>(frames) * static_cast<sf_count_t>(frame_bytes_);
+  const sf_count_t n = sf_write_raw(sf_, data, bytes);
+  if (n > 0) frames_ += n / static_cast<sf_count_t>(frame_bytes_);
+  if (n != bytes) return SfError(sf_, *io_, "sf_write_raw");
   if (!io_->FlushPending()) return io_->error;
   return absl::OkStatus();
 }

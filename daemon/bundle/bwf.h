@@ -14,20 +14,18 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "duet/base/audio_format.h"
 #include "duet/base/file.h"
 #include "duet/base/timecode.h"
 
 namespace duet {
 
-// What a BWF stores each sample as: the capture's native format.
-enum class BwfSampleFormat { kPcm16 = 1, kPcm24 = 2, kPcm32 = 3, kFloat32 = 4 };
-// From a stream's format name ("s16", "s24", "s32", "f32"); INVALID_ARGUMENT for others.
-absl::StatusOr<BwfSampleFormat> BwfSampleFormatFor(std::string_view stream_format);
-int BwfSampleBits(BwfSampleFormat f);
+// A BWF stores each sample in the capture's native format (duet/base/audio_format.h).
+int BwfSampleBits(SampleFormat f);
 
 struct BwfInfo {
   int sample_rate = 48000;
-  BwfSampleFormat format = BwfSampleFormat::kPcm24;
+  SampleFormat format = SampleFormat::kS24_3Le;
   int channels = 1;
   int64_t time_reference = 0;  // samples since midnight of the first sample
   FrameRate timecode_rate;
@@ -54,6 +52,8 @@ class BwfWriter {
   // `frames` interleaved frames of full-scale int32 samples (the file keeps the top 16 or 24
   // bits, all 32, or their value as float).
   absl::Status Write(const int32_t* samples, int64_t frames);
+  // `frames` interleaved frames already in the file's format (BwfInfo::format), as they are.
+  absl::Status WriteRaw(const uint8_t* data, int64_t frames);
   // Rewrites the RIFF and data sizes so a crash loses only what came after.
   absl::Status RefreshHeader();
   absl::Status Close();
@@ -79,6 +79,7 @@ class BwfWriter {
   SNDFILE* sf_ = nullptr;
   std::string ixml_;
   int channels_ = 1;
+  size_t frame_bytes_ = 3;
   int64_t frames_ = 0;
 };
 

@@ -85,7 +85,8 @@ class BwfSink final : public StreamSink {
   static absl::StatusOr<std::unique_ptr<BwfSink>> Open(const std::string& path, const BwfInfo& info,
                                                        std::shared_ptr<WriteBudget> budget);
 
-  absl::Status Write(const int32_t* samples, int64_t frames) { return bwf_->Write(samples, frames); }
+  // `frames` samples in the file's format, as the device gave them.
+  absl::Status Write(const uint8_t* data, int64_t frames) { return bwf_->WriteRaw(data, frames); }
 
   // Rewrites the header's sizes so a crash loses only what came after.
   absl::Status Flush() override { return bwf_->RefreshHeader(); }

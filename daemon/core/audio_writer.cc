@@ -37,9 +37,9 @@ class AudioWriter final : public StreamWriter {
     }
     const Timecode start = Timecode::OfFrameCount(t.start_frame, t.house);
     time_reference_ = start.SamplesSinceMidnight(rate_);
-    // The microphone's native format is kept; a format the BWF cannot hold is a config error
-    // the backend should have refused, so it fails the take loudly.
-    DUET_ASSIGN_OR_RETURN(const BwfSampleFormat format, BwfSampleFormatFor(d.format));
+    // The microphone's native format is kept: its bytes go to the file as they came.
+    format_ = d.sample_format;
+    const SampleFormat format = format_;
     for (size_t c = 0; c < rel_files_.size(); ++c) {
       BwfInfo bi;
       bi.sample_rate = rate_;
@@ -263,17 +263,23 @@ class AudioWriter final : public StreamWriter {
   }
 
   absl::Status WriteRange(const CapturedAudio& b, int64_t from, int64_t to) {
+    if (b.format != format_) {
+      return absl::DataLossError(absl::StrCat(stream_->descriptor().name, ": a period in ", SampleFormatStreamName(b.format),
+                                              ", the stream's file holds ", SampleFormatStreamName(format_)));
+    }
     const int64_t n = to - from;
     const size_t off = static_cast<size_t>(from - b.first_sample);
+    const size_t bps = BytesPerSample(format_);
+    const size_t frame_bytes = bps * static_cast<size_t>(b.channels);
     for (size_t c = 0; c < bwf_.size(); ++c) {
-      std::vector<int32_t>& ch = out_[c];
-      for (int64_t i = 0; i < n; ++i) {
-        ch.push_back(b.samples[(off + static_cast<size_t>(i)) * static_cast<size_t>(b.channels) + c]);
-      }
+      std::vector<uint8_t>& ch = out_[c];
+      const uint8_t* at = b.data.data() + off * frame_bytes + c * bps;
+      for (int64_t i = 0; i < n; ++i, at += frame_bytes) ch.insert(ch.end(), at, at + bps);
     }
     if (selector_) {
-      for (const LiveMicSwitch& sw : selector_->Feed(b.samples.data() + off * static_cast<size_t>(b.channels),
-                                                     b.channels, n, from - *start_sample_)) {
+      values_.resize(static_cast<size_t>(n) * static_cast<size_t>(b.channels));
+      ConvertToInt32(format_, b.data.data() + off * frame_bytes, values_.size(), values_.data());
+      for (const LiveMicSwitch& sw : selector_->Feed(values_.data(), b.channels, n, from - *start_sample_)) {
         LiveMicRecord r;
         r.actor = stream_->descriptor().actor;
         r.mic = sw.mic;
@@ -290,7 +296,8 @@ class AudioWriter final : public StreamWriter {
   }
 
   absl::Status WriteSilence(int64_t n) {
-    for (std::vector<int32_t>& ch : out_) ch.insert(ch.end(), static_cast<size_t>(n), 0);
+    // Zero bytes are silence in every format (0.0 in float).
+    for (std::vector<uint8_t>& ch : out_) ch.insert(ch.end(), static_cast<size_t>(n) * BytesPerSample(format_), 0);
     return absl::OkStatus();
   }
 
@@ -298,7 +305,7 @@ class AudioWriter final : public StreamWriter {
   absl::Status WriteOut() {
     for (size_t c = 0; c < bwf_.size(); ++c) {
       if (out_[c].empty()) continue;
-      absl::Status s = bwf_[c]->Write(out_[c].data(), static_cast<int64_t>(out_[c].size()));
+      absl::Status s = bwf_[c]->Write(out_[c].data(), static_cast<int64_t>(out_[c].size() / BytesPerSample(format_)));
       out_[c].clear();
       DUET_RETURN_IF_ERROR(s);
     }
@@ -335,7 +342,7 @@ class AudioWriter final : public StreamWriter {
       r.start_cut = start_cut_;
       r.stop_cut = stop_cut_;
       r.time_reference = time_reference_;
-      r.sample_format = d.format;
+      r.sample_format = SampleFormatStreamName(format_);
       FinishRecord(&r);
       out->push_back(std::move(r));
     }
@@ -363,7 +370,9 @@ class AudioWriter final : public StreamWriter {
   FrameRate house_;
   int64_t start_frame_ = 0;
   std::vector<std::unique_ptr<BwfSink>> bwf_;
-  std::vector<std::vector<int32_t>> out_;  // per file: samples placed, not yet written
+  SampleFormat format_ = SampleFormat::kS24_3Le;  // the stream's, and its files'
+  std::vector<std::vector<uint8_t>> out_;  // per file: samples placed (their bytes), not yet written
+  std::vector<int32_t> values_;            // the range the live-mic selector reads, as values
   int rate_ = 48000;
   int64_t time_reference_ = 0;
   uint64_t cursor_ = 0;

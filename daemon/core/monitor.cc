@@ -165,8 +165,9 @@ void LiveMonitor::PollAudio(bool meters, bool listen) {
     const auto blocks = t.stream->audio().ReadFrom(&t.cursor, &missed);
     const auto fit = t.stream->fit();
     for (const auto& b : blocks) {
+      const std::vector<int32_t> values = b->Int32Samples();  // the levels' and the listener's
       {
-        for (const MeterWindow& w : t.meters->Feed(b->samples.data(), b->channels, b->frames(), b->first_sample)) {
+        for (const MeterWindow& w : t.meters->Feed(values.data(), b->channels, b->frames(), b->first_sample)) {
           if (!meters) continue;
           MeterUpdate u;
           u.actor = d.actor;
@@ -179,7 +180,7 @@ void LiveMonitor::PollAudio(bool meters, bool listen) {
         }
         if (!meters) t.held.clear();
       }
-      if (listen) Listen(t, *b, fit);
+      if (listen) Listen(t, *b, values, fit);
     }
     ReleaseHeld(t, clock_->Now());
   }
@@ -199,7 +200,8 @@ void LiveMonitor::ReleaseHeld(AudioTap& t, MonoNs now) {
   }
 }
 
-void LiveMonitor::Listen(AudioTap& t, const CapturedAudio& b, const std::optional<LinearMap>& fit) {
+void LiveMonitor::Listen(AudioTap& t, const CapturedAudio& b, const std::vector<int32_t>& values,
+                         const std::optional<LinearMap>& fit) {
   const StreamDescriptor& d = t.stream->descriptor();
   const int rate = static_cast<int>(d.rate.num / d.rate.den);
   const size_t channels = std::min<size_t>(d.channel_names.size(), static_cast<size_t>(b.channels));
@@ -218,7 +220,7 @@ void LiveMonitor::Listen(AudioTap& t, const CapturedAudio& b, const std::optiona
   std::vector<int32_t> mono(static_cast<size_t>(b.frames()));
   constexpr size_t kChunk = kListenRate / 20;  // 50 ms
   for (size_t c = 0; c < channels; ++c) {
-    for (size_t i = 0; i < mono.size(); ++i) mono[i] = b.samples[i * static_cast<size_t>(b.channels) + c];
+    for (size_t i = 0; i < mono.size(); ++i) mono[i] = values[i * static_cast<size_t>(b.channels) + c];
     Resampler& r = *t.listen[c];
     const std::vector<int16_t> out = r.Process(mono.data(), mono.size());
     // Output sample k stands for input time origin + k * rate / 16 kHz (soxr keeps the phase).

@@ -162,7 +162,9 @@ class LiveMonitor {
   void Run();
   void RunPictures();
   void PollAudio(bool meters, bool listen);
-  void Listen(AudioTap& t, const CapturedAudio& b, const std::optional<LinearMap>& fit);
+  // `values`: b's samples as full-scale int32.
+  void Listen(AudioTap& t, const CapturedAudio& b, const std::vector<int32_t>& values,
+              const std::optional<LinearMap>& fit);
   void PollFace(FrameTap& t, FanOut<FaceItem>& hub);
   void PollMocap(FrameTap& t);
   // Reads what arrived since the last call; the first call only moves the cursor to the newest.

@@ -1,5 +1,6 @@
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <mutex>
 #include <optional>
 #include <thread>
@@ -108,7 +109,8 @@ class AlsaMicsImpl final : public AlsaMicsDevice {
     audio.actor = config_.actor;
     audio.device_id = info_.id;
     audio.rate = Rational{config_.pcm.rate, 1};
-    audio.format = SampleFormatStreamName(config_.pcm.format);
+    audio.sample_format = config_.pcm.format;
+    audio.format = SampleFormatStreamName(audio.sample_format);
     audio.channel_names = {"main", "backup"};
     info_.streams = {audio};
     if (config_.ltc_channel >= 0) timecode_.emplace(info_.id, config_.pcm.rate, config_.house, config_.ltc_channel);
@@ -163,12 +165,16 @@ class AlsaMicsImpl final : public AlsaMicsDevice {
       block->counter_restarted = reanchor_;
       reanchor_ = false;
       block->timestamp_ns = period->timestamp_ns;
+      // The main and backup channels' bytes as the PCM gave them.
       block->channels = 2;
-      block->samples.resize(static_cast<size_t>(n) * 2);
+      block->format = config_.pcm.format;
+      const size_t bps = BytesPerSample(block->format);
+      block->data.resize(static_cast<size_t>(n) * 2 * bps);
       for (int64_t i = 0; i < n; ++i) {
-        const size_t at = static_cast<size_t>(i * period->channels);
-        block->samples[static_cast<size_t>(2 * i)] = period->samples[at + static_cast<size_t>(config_.main_channel)];
-        block->samples[static_cast<size_t>(2 * i + 1)] = period->samples[at + static_cast<size_t>(config_.backup_channel)];
+        const uint8_t* frame = period->raw.data() + static_cast<size_t>(i * period->channels) * bps;
+        uint8_t* to = block->data.data() + static_cast<size_t>(2 * i) * bps;
+        std::memcpy(to, frame + static_cast<size_t>(config_.main_channel) * bps, bps);
+        std::memcpy(to + bps, frame + static_cast<size_t>(config_.backup_channel) * bps, bps);
       }
       block->timecode_line.reset();  // a recycled block keeps its last line otherwise
       if (timecode_) {

@@ -23,15 +23,6 @@ snd_pcm_format_t AlsaFormat(SampleFormat f) {
   return SND_PCM_FORMAT_UNKNOWN;
 }
 
-size_t BytesPerSample(SampleFormat f) {
-  switch (f) {
-    case SampleFormat::kS16Le: return 2;
-    case SampleFormat::kS24_3Le: return 3;
-    case SampleFormat::kS32Le:
-    case SampleFormat::kFloatLe: return 4;
-  }
-  return 4;
-}
 
 MonoNs ToNs(const snd_htimestamp_t& t) { return int64_t{t.tv_sec} * kNsPerSecond + t.tv_nsec; }
 
@@ -65,61 +56,9 @@ std::string Capabilities(snd_pcm_t* pcm) {
 
 }  // namespace
 
-absl::StatusOr<SampleFormat> ParseSampleFormat(std::string_view name) {
-  for (SampleFormat f : {SampleFormat::kS16Le, SampleFormat::kS24_3Le, SampleFormat::kS32Le, SampleFormat::kFloatLe}) {
-    if (name == SampleFormatName(f)) return f;
-  }
-  return absl::InvalidArgumentError(
-      absl::StrCat("sample format '", std::string(name), "' (use S24_3LE, S32_LE, S16_LE or FLOAT_LE)"));
-}
 
-const char* SampleFormatName(SampleFormat f) {
-  switch (f) {
-    case SampleFormat::kS16Le: return "S16_LE";
-    case SampleFormat::kS24_3Le: return "S24_3LE";
-    case SampleFormat::kS32Le: return "S32_LE";
-    case SampleFormat::kFloatLe: return "FLOAT_LE";
-  }
-  return "?";
-}
 
-const char* SampleFormatStreamName(SampleFormat f) {
-  switch (f) {
-    case SampleFormat::kS16Le: return "s16";
-    case SampleFormat::kS24_3Le: return "s24";
-    case SampleFormat::kS32Le: return "s32";
-    case SampleFormat::kFloatLe: return "f32";
-  }
-  return "?";
-}
 
-void ConvertToInt32(SampleFormat format, const uint8_t* raw, size_t count, int32_t* out) {
-  switch (format) {
-    case SampleFormat::kS16Le:
-      for (size_t i = 0; i < count; ++i) {
-        const auto v = static_cast<int16_t>(raw[2 * i] | (raw[2 * i + 1] << 8));
-        out[i] = static_cast<int32_t>(static_cast<uint32_t>(static_cast<int32_t>(v)) << 16);
-      }
-      return;
-    case SampleFormat::kS24_3Le:
-      for (size_t i = 0; i < count; ++i) {
-        const uint32_t v = (uint32_t{raw[3 * i]} << 8) | (uint32_t{raw[3 * i + 1]} << 16) | (uint32_t{raw[3 * i + 2]} << 24);
-        out[i] = static_cast<int32_t>(v);
-      }
-      return;
-    case SampleFormat::kS32Le:
-      std::memcpy(out, raw, count * 4);
-      return;
-    case SampleFormat::kFloatLe:
-      for (size_t i = 0; i < count; ++i) {
-        float f = 0;
-        std::memcpy(&f, raw + 4 * i, 4);
-        const double scaled = std::clamp(static_cast<double>(f), -1.0, 1.0) * 2147483647.0;
-        out[i] = static_cast<int32_t>(std::lrint(scaled));
-      }
-      return;
-  }
-}
 
 struct PcmCapture::Handle {
   snd_pcm_t* pcm = nullptr;
@@ -311,6 +250,7 @@ PcmPeriod PcmCapture::FromRead(const RawRead& r) {
   PcmPeriod p;
   p.channels = channels_;
   p.samples.resize(static_cast<size_t>(r.frames) * static_cast<size_t>(channels_));
+  p.raw.assign(r.raw, r.raw + p.samples.size() * BytesPerSample(config_.format));
   ConvertToInt32(config_.format, r.raw, p.samples.size(), p.samples.data());
   const double ns_per_sample = 1e9 / config_.rate;
   if (r.have_ts) {

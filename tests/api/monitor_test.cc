@@ -410,7 +410,7 @@ class ToneMics final : public Device {
       a->first_sample = k * kRate / 100;
       a->timestamp_ns = at;
       a->channels = 2;
-      a->samples.resize(2 * kRate / 100);
+      std::vector<int32_t> values(2 * kRate / 100);
       for (int64_t i = 0; i < kRate / 100; ++i) {
         const int64_t n = a->first_sample + i;
         const double phase = 2 * std::numbers::pi * 1000.0 * static_cast<double>(n) / kRate;
@@ -420,9 +420,10 @@ class ToneMics final : public Device {
         } else if (n < kMuteAt) {
           main = (n / 24) % 2 == 0 ? 2147483647 : -2147483647;
         }
-        a->samples[static_cast<size_t>(2 * i)] = main;
-        a->samples[static_cast<size_t>(2 * i + 1)] = static_cast<int32_t>(std::lround(backup_amp * std::sin(phase)));
+        values[static_cast<size_t>(2 * i)] = main;
+        values[static_cast<size_t>(2 * i + 1)] = static_cast<int32_t>(std::lround(backup_amp * std::sin(phase)));
       }
+      a->SetInt32Samples(values);
       out->PushAudio(std::move(a));
     }
   }

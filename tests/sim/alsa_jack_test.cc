@@ -131,7 +131,8 @@ TEST_F(AlsaJackTest, AForcedOverrunIsAGapOfWhatWasLost) {
   std::vector<LtcReading> before, after;
   for (const auto& b : blocks) {
     std::vector<float> ltc(static_cast<size_t>(b->frames()));
-    for (int64_t i = 0; i < b->frames(); ++i) ltc[static_cast<size_t>(i)] = static_cast<float>(b->samples[static_cast<size_t>(2 * i + 1)] / 2147483648.0);
+    const std::vector<int32_t> values = b->Int32Samples();
+    for (int64_t i = 0; i < b->frames(); ++i) ltc[static_cast<size_t>(i)] = static_cast<float>(values[static_cast<size_t>(2 * i + 1)] / 2147483648.0);
     for (const LtcReading& r : decoder.Write(ltc.data(), ltc.size(), b->first_sample)) {
       if (r.last_sample < gap_at) before.push_back(r);
       else if (r.first_sample > gap_at + gap + 1600) after.push_back(r);
@@ -208,7 +209,8 @@ TEST_F(AlsaJackTest, EveryPcmReadIsLoggedAsTheHardwareGaveIt) {
   }
   std::vector<int32_t> pushed_main;
   for (const auto& b : out.blocks()) {
-    for (int64_t i = 0; i < b->frames(); ++i) pushed_main.push_back(b->samples[static_cast<size_t>(2 * i)]);
+    const std::vector<int32_t> values = b->Int32Samples();
+    for (int64_t i = 0; i < b->frames(); ++i) pushed_main.push_back(values[static_cast<size_t>(2 * i)]);
   }
   ASSERT_GT(pushed_main.size(), 48000u);
   EXPECT_EQ(static_cast<int64_t>(pushed_main.size()), frames);

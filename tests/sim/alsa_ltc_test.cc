@@ -143,10 +143,11 @@ TEST(AlsaMicsLtcTest, EachPeriodCarriesTheLineOfItsOwnLtcInput) {
   // The microphones are channels 0 and 1, not the LTC.
   const CapturedAudio& b0 = *blocks.front();
   ASSERT_EQ(b0.channels, 2);
+  const std::vector<int32_t> b0_samples = b0.Int32Samples();
   for (size_t i = 0; i < 100; ++i) {
     const size_t at = static_cast<size_t>(b0.first_sample) + i;
-    EXPECT_NEAR(b0.samples[2 * i] / 2147483648.0, main_at(at), 1e-6) << i;
-    EXPECT_NEAR(b0.samples[2 * i + 1] / 2147483648.0, backup_at(at), 1e-6) << i;
+    EXPECT_NEAR(b0_samples[2 * i] / 2147483648.0, main_at(at), 1e-6) << i;
+    EXPECT_NEAR(b0_samples[2 * i + 1] / 2147483648.0, backup_at(at), 1e-6) << i;
   }
   // No line before the LTC has been heard; one from a few frames on, that puts every frame's
   // first bit within a sample of where the signal has it.

@@ -6,14 +6,17 @@
 #include <gtest/gtest.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
+#include <sndfile.h>
 #include <unistd.h>
 
 #include <atomic>
+#include <cstring>
 #include <filesystem>
 #include <thread>
 #include <utility>
 #include <vector>
 
+#include "absl/strings/str_cat.h"
 #include "daemon/bundle/bwf.h"
 #include "daemon/bundle/mcap.h"
 #include "daemon/config.h"
@@ -24,6 +27,7 @@
 #include "daemon/service/studio_service.h"
 #include "daemon/service/vicon_triggers.h"
 #include "duet/base/file.h"
+#include "duet/devicelog/v1/devicelog.pb.h"
 #include "tests/replay/replay_digest.h"
 #include "tests/support/service_take.h"
 #include "tests/support/temp_dir.h"
@@ -155,6 +159,19 @@ TEST(ReplayTest, AViconTriggeredTakeReplaysToTheSameFiles) {
       << testing::ManifestDiff(done->path, r->takes[0].path);
 }
 
+// tests/replay/<log> replayed into `root`: its one take.
+absl::StatusOr<ReplayedTake> ReplayCheckedIn(const std::string& log, const std::string& root,
+                                                   ReplayResult* result = nullptr) {
+  ReplayOptions o;
+  o.log_dir = std::string(DUET_SOURCE_DIR) + "/tests/replay/" + log;
+  o.root = root;
+  auto r = RunReplay(o);
+  if (!r.ok()) return r.status();
+  if (r->takes.size() != 1) return absl::InternalError(absl::StrCat(log, ": ", r->takes.size(), " takes replayed, not 1"));
+  if (result != nullptr) *result = *r;
+  return r->takes[0];
+}
+
 // The logs checked into tests/replay/<name>/ (README.md there): each replayed, its bundle's digest
 // against expected.txt, which the recording wrote from the original take. DUET_REPLAY_BLESS=1
 // rewrites expected.txt from the replay instead (a change meant to alter what Duet writes).
@@ -163,13 +180,10 @@ class ReplayCheckedInTest : public ::testing::TestWithParam<std::string> {};
 TEST_P(ReplayCheckedInTest, ReplaysToItsCheckedInChecksums) {
   const std::string dir = std::string(DUET_SOURCE_DIR) + "/tests/replay/" + GetParam();
   testing::TempDir out;
-  ReplayOptions o;
-  o.log_dir = dir;
-  o.root = out.path();
-  auto r = RunReplay(o);
-  ASSERT_TRUE(r.ok()) << r.status();
-  ASSERT_EQ(r->takes.size(), 1u);
-  auto digest = testing::ReplayDigest(r->takes[0].path);
+  ReplayResult result;
+  auto take = ReplayCheckedIn(GetParam(), out.path(), &result);
+  ASSERT_TRUE(take.ok()) << take.status();
+  auto digest = testing::ReplayDigest(take->path);
   ASSERT_TRUE(digest.ok()) << digest.status();
   if (const char* bless = std::getenv("DUET_REPLAY_BLESS"); bless != nullptr && std::string(bless) == "1") {
     ASSERT_TRUE(WriteFileAtomically(dir + "/expected.txt", *digest).ok());
@@ -178,8 +192,57 @@ TEST_P(ReplayCheckedInTest, ReplaysToItsCheckedInChecksums) {
   const std::string want = ReadFileToString(dir + "/expected.txt").value();
   EXPECT_EQ(*digest, want) << "the replay of " << dir << " no longer writes what expected.txt says; if that is meant, "
                            << "re-bless (tests/replay/README.md). Its take.json:\n"
-                           << testing::ComparableManifest(r->takes[0].path).value_or("?");
-  EXPECT_LT(r->wall_s, static_cast<double>(r->virtual_ns) / 1e9) << "slower than real time";
+                           << testing::ComparableManifest(take->path).value_or("?");
+  EXPECT_LT(result.wall_s, static_cast<double>(result.virtual_ns) / 1e9) << "slower than real time";
+}
+
+// Issue 30, item 6: a BWF holds the microphone's bytes as the PCM gave them. The JACK logs capture
+// FLOAT_LE; every float of each BWF is, bit for bit, the one the logged read held at that sample of
+// the stream (its first_device_index on), where they used to pass through full-scale int32 and
+// lose the low bits of quiet samples.
+TEST(ReplayNativeAudioTest, EachBwfHoldsTheMicrophonesBytesAsRead) {
+  for (const std::string log : {"jack", "jack_mics_ltc"}) {
+    const std::string dir = std::string(DUET_SOURCE_DIR) + "/tests/replay/" + log;
+    testing::TempDir out;
+    auto take = ReplayCheckedIn(log, out.path());
+    ASSERT_TRUE(take.ok()) << take.status();
+    auto m = ManifestFromJson(ReadFileToString(take->path + "/take.json").value());
+    ASSERT_TRUE(m.ok()) << m.status();
+    auto logs = DeviceLogSet::Load(dir);
+    ASSERT_TRUE(logs.ok()) << logs.status();
+    int checked = 0;
+    for (const StreamRecord& s : m->streams) {
+      if (s.kind != "audio") continue;
+      ASSERT_EQ(s.sample_format, "f32") << log << " " << s.name;
+      ASSERT_TRUE(s.gaps.empty()) << log << " " << s.name;
+      // Every float the PCM gave for this microphone's channel, in the order read.
+      const int channel = s.name.ends_with("/main") ? 0 : 1;
+      std::vector<float> read;
+      auto cursor = logs.value()->For(s.actor + "/mics")->Read();
+      for (const ReplayRecord* rec = cursor->Peek(); rec != nullptr; cursor->Next(), rec = cursor->Peek()) {
+        devicelog::v1::PcmRead pcm;
+        if (rec->seam != "pcm" || !ParseRecord(*rec, &pcm)) continue;
+        ASSERT_EQ(pcm.format(), "FLOAT_LE");
+        for (int64_t f = 0; f < pcm.frames(); ++f) {
+          float v = 0;
+          std::memcpy(&v, pcm.payload().data() + (static_cast<size_t>(f) * pcm.channels() + static_cast<size_t>(channel)) * 4, 4);
+          read.push_back(v);
+        }
+      }
+      SF_INFO info{};
+      SNDFILE* sf = sf_open((take->path + "/" + s.file).c_str(), SFM_READ, &info);
+      ASSERT_NE(sf, nullptr) << s.file;
+      std::vector<float> bwf(static_cast<size_t>(info.frames));
+      ASSERT_EQ(sf_readf_float(sf, bwf.data(), info.frames), info.frames);
+      sf_close(sf);
+      ASSERT_GE(s.first_device_index, 0);
+      ASSERT_LE(static_cast<size_t>(s.first_device_index) + bwf.size(), read.size()) << log << " " << s.name;
+      EXPECT_EQ(std::memcmp(bwf.data(), read.data() + s.first_device_index, bwf.size() * sizeof(float)), 0)
+          << log << " " << s.name << ": the BWF is not the PCM's bytes from sample " << s.first_device_index;
+      ++checked;
+    }
+    EXPECT_EQ(checked, 4) << log;
+  }
 }
 
 // The LTC on an input of each microphone PCM: both ends of every BWF placed by it, while the
@@ -187,13 +250,9 @@ TEST_P(ReplayCheckedInTest, ReplaysToItsCheckedInChecksums) {
 TEST(ReplayMicsLtcTest, TheMicrophonesAreCutOnTheirOwnLtc) {
   for (const auto& [log, cut] : std::vector<std::pair<std::string, std::string>>{{"jack_mics_ltc", "ltc"}, {"jack", "clock_fit"}}) {
     testing::TempDir out;
-    ReplayOptions o;
-    o.log_dir = std::string(DUET_SOURCE_DIR) + "/tests/replay/" + log;
-    o.root = out.path();
-    auto r = RunReplay(o);
-    ASSERT_TRUE(r.ok()) << r.status();
-    ASSERT_EQ(r->takes.size(), 1u);
-    auto text = ReadFileToString(r->takes[0].path + "/take.json");
+    auto take = ReplayCheckedIn(log, out.path());
+    ASSERT_TRUE(take.ok()) << take.status();
+    auto text = ReadFileToString(take->path + "/take.json");
     ASSERT_TRUE(text.ok());
     auto m = ManifestFromJson(*text);
     ASSERT_TRUE(m.ok()) << m.status();

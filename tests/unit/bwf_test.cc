@@ -71,7 +71,7 @@ TEST(BwfTest, KeepsTheNativeSampleFormat) {
                         Case{"s32", 32, false, 0x12345678}, Case{"f32", 32, true, 0x12345600}}) {
     const std::string path = dir.File(std::string(c.stream_format) + ".wav");
     BwfInfo info = Info();
-    info.format = BwfSampleFormatFor(c.stream_format).value();
+    info.format = ParseStreamSampleFormat(c.stream_format).value();
     auto w = BwfWriter::Create(path, info).value();
     std::vector<int32_t> s(480, c.sample);
     s[1] = -c.sample;
@@ -99,8 +99,8 @@ TEST(BwfTest, KeepsTheNativeSampleFormat) {
   const auto sixteen = ReadAll(dir.File("s16.wav"));
   const auto twentyfour = ReadAll(dir.File("s24.wav"));
   EXPECT_EQ(twentyfour.size() - sixteen.size(), 480u);
-  EXPECT_FALSE(BwfSampleFormatFor("S24_3LE").ok());
-  EXPECT_FALSE(BwfSampleFormatFor("jpeg").ok());
+  EXPECT_FALSE(ParseStreamSampleFormat("S24_3LE").ok());
+  EXPECT_FALSE(ParseStreamSampleFormat("jpeg").ok());
 }
 
 TEST(BwfTest, RepairRecoversACrashedFile) {

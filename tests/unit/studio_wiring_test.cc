@@ -69,7 +69,7 @@ TEST(CaptureStreamTest, EachStreamTakesOnlyItsKindsFrames) {
     mocap.PushMocap(objects);
     auto period = std::make_shared<CapturedAudio>();
     period->channels = 2;
-    period->samples.resize(960);
+    period->SetInt32Samples(std::vector<int32_t>(960, 0));
     period->first_sample = i * 480;
     period->timestamp_ns = t0 + i * 10'000'000;
     audio.PushAudio(period);
@@ -135,7 +135,7 @@ TEST(CaptureStreamTest, AHeldAudioLineStaysThroughAStepOfItsStamps) {
       a->first_sample = sample;
       a->timestamp_ns = 1'000'000'000 + sample / period * period_ns + step_ns;
       a->channels = 1;
-      a->samples.assign(static_cast<size_t>(period), 0);
+      a->SetInt32Samples(std::vector<int32_t>(static_cast<size_t>(period), 0));
       audio.PushAudio(a);
     }
   };
@@ -164,7 +164,7 @@ TEST(CaptureStreamTest, ARestartedAudioCounterIsPlacedOnTheStreamsCountByTime) {
     a->counter_restarted = restarted;
     a->timestamp_ns = ts;
     a->channels = 1;
-    a->samples.assign(static_cast<size_t>(period), 0);
+    a->SetInt32Samples(std::vector<int32_t>(static_cast<size_t>(period), 0));
     a->timecode_line = AudioTimecodeLine{1000, static_cast<double>(first) + 12.5, 1600};
     audio.PushAudio(a);
   };

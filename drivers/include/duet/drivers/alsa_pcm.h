@@ -25,17 +25,13 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "duet/base/audio_format.h"
 #include "duet/base/clock.h"
 #include "duet/drivers/device_log.h"
 #include "duet/drivers/replay.h"
 
 namespace duet {
 
-enum class SampleFormat { kS16Le = 1, kS24_3Le = 2, kS32Le = 3, kFloatLe = 4 };
-absl::StatusOr<SampleFormat> ParseSampleFormat(std::string_view name);  // "S24_3LE", ...
-const char* SampleFormatName(SampleFormat f);
-// The stream format name the core knows ("s16", "s24", "s32", "f32"): the BWF keeps it.
-const char* SampleFormatStreamName(SampleFormat f);
 
 struct PcmConfig {
   std::string pcm = "default";
@@ -59,7 +55,8 @@ struct PcmPeriod {
   MonoNs timestamp_ns = 0;        // monotonic time of first_sample
   bool timestamp_from_read = false;
   int channels = 0;               // as opened (may exceed the configured count)
-  std::vector<int32_t> samples;   // interleaved, full-scale int32
+  std::vector<uint8_t> raw;       // interleaved, as read (PcmConfig::format)
+  std::vector<int32_t> samples;   // the same as full-scale int32, for the LTC decoders
   int64_t gap_before = 0;         // samples lost to an overrun just before this period
   int64_t frames() const { return channels ? static_cast<int64_t>(samples.size()) / channels : 0; }
 };
@@ -159,7 +156,5 @@ class PcmPlayback {
   int64_t underruns_ = 0;
 };
 
-// Converts `frames * channels` raw samples of `format` to full-scale int32.
-void ConvertToInt32(SampleFormat format, const uint8_t* raw, size_t count, int32_t* out);
 
 }  // namespace duet

@@ -13,6 +13,7 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "duet/base/audio_format.h"
 #include "duet/base/clock.h"
 #include "duet/drivers/device_log.h"
 #include "duet/drivers/mocap.h"
@@ -53,6 +54,9 @@ struct StreamDescriptor {
   // Frame streams whose frames carry the device's own timecode (a phone jammed to house
   // timecode): the recorder places a frame by it where it agrees with the clock fit.
   bool timecode_placed = false;
+  // Audio: the format its periods come in and its BWF keeps (`format` is its bundle name,
+  // SampleFormatStreamName of this).
+  SampleFormat sample_format = SampleFormat::kS24_3Le;
 };
 
 // What every captured frame carries: the device's own frame counter and its timestamp. Each
@@ -124,11 +128,27 @@ struct CapturedAudio {
   bool counter_restarted = false;
   MonoNs timestamp_ns = 0;       // when that sample was captured (ALSA htimestamp)
   int channels = 0;
-  std::vector<int32_t> samples;  // full-scale int32, `channels` interleaved
+  // The samples as the device gave them, `channels` interleaved, in `format`: what the take's
+  // BWF holds, byte for byte. ConvertToInt32 gives their values.
+  SampleFormat format = SampleFormat::kS24_3Le;
+  std::vector<uint8_t> data;
   // Set while the device decodes LTC on its own input and its line is fitted, on the count
   // `first_sample` is on.
   std::optional<AudioTimecodeLine> timecode_line;
-  int64_t frames() const { return channels ? static_cast<int64_t>(samples.size()) / channels : 0; }
+  int64_t frames() const {
+    return channels ? static_cast<int64_t>(data.size() / (BytesPerSample(format) * static_cast<size_t>(channels))) : 0;
+  }
+  // `values` (full-scale int32, interleaved) in `format`, for sources that compute values.
+  void SetInt32Samples(const std::vector<int32_t>& values) {
+    data.resize(values.size() * BytesPerSample(format));
+    ConvertFromInt32(format, values.data(), values.size(), data.data());
+  }
+  // The values as full-scale int32, interleaved (for meters and decisions; never written).
+  std::vector<int32_t> Int32Samples() const {
+    std::vector<int32_t> out(data.size() / BytesPerSample(format));
+    ConvertToInt32(format, data.data(), out.size(), out.data());
+    return out;
+  }
 };
 
 // Implemented by the core. Thread-safe; may be called from any device thread; never blocks on
