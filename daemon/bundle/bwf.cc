@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
@@ -197,6 +198,7 @@ BwfWriter::~BwfWriter() {
 absl::Status BwfWriter::Write(const int32_t* samples, int64_t frames) {
   if (sf_ == nullptr) return absl::FailedPreconditionError("BWF writer is closed");
   if (frames <= 0) return absl::OkStatus();
+  hashing_ = false;  // libsndfile converts these: the stored bytes are not seen here
   const sf_count_t n = sf_writef_int(sf_, samples, frames);
   if (n > 0) frames_ += n;
   if (n != frames) return SfError(sf_, *io_, "sf_writef_int");
@@ -209,7 +211,10 @@ absl::Status BwfWriter::WriteRaw(const uint8_t* data, int64_t frames) {
   if (frames <= 0) return absl::OkStatus();
   const sf_count_t bytes = static_cast<sf_count_t>(frames) * static_cast<sf_count_t>(frame_bytes_);
   const sf_count_t n = sf_write_raw(sf_, data, bytes);
-  if (n > 0) frames_ += n / static_cast<sf_count_t>(frame_bytes_);
+  if (n > 0) {
+    frames_ += n / static_cast<sf_count_t>(frame_bytes_);
+    data_hash_.Update(data, static_cast<size_t>(n));
+  }
   if (n != bytes) return SfError(sf_, *io_, "sf_write_raw");
   if (!io_->FlushPending()) return io_->error;
   return absl::OkStatus();
@@ -228,7 +233,50 @@ absl::Status BwfWriter::Close() {
   sf_ = nullptr;
   if (!io_->FlushPending()) return io_->error;
   if (rc != 0) return absl::InternalError(absl::StrCat("sf_close: ", sf_error_number(rc)));
-  return io_->file->Sync();
+  DUET_RETURN_IF_ERROR(io_->file->Sync());
+  if (hashing_) data_sha256_ = data_hash_.FinishHex();
+  return absl::OkStatus();
+}
+
+absl::StatusOr<WavData> FindWavData(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) return absl::NotFoundError(absl::StrCat("cannot open ", path));
+  f.seekg(0, std::ios::end);
+  const int64_t size = f.tellg();
+  auto read = [&f](int64_t at, char* out, size_t n) {
+    f.clear();
+    f.seekg(at);
+    f.read(out, static_cast<std::streamsize>(n));
+    return static_cast<size_t>(f.gcount()) == n;
+  };
+  char riff[12];
+  if (!read(0, riff, 12) || std::memcmp(riff, "RIFF", 4) != 0 || std::memcmp(riff + 8, "WAVE", 4) != 0) {
+    return absl::DataLossError(absl::StrCat(path, " is not a RIFF/WAVE file"));
+  }
+  for (int64_t pos = 12; pos + 8 <= size;) {
+    unsigned char hdr[8];
+    if (!read(pos, reinterpret_cast<char*>(hdr), 8)) break;
+    const uint32_t n = uint32_t{hdr[4]} | uint32_t{hdr[5]} << 8 | uint32_t{hdr[6]} << 16 | uint32_t{hdr[7]} << 24;
+    if (std::memcmp(hdr, "data", 4) == 0) return WavData{pos + 8, std::min<int64_t>(n, size - pos - 8)};
+    pos += 8 + int64_t{n} + (n & 1);  // in 64 bits: a size near 2^32 must not wrap to a step of 0
+  }
+  return absl::DataLossError(absl::StrCat(path, ": no data chunk"));
+}
+
+absl::StatusOr<std::string> WavDataSha256(const std::string& path) {
+  DUET_ASSIGN_OR_RETURN(const WavData d, FindWavData(path));
+  std::ifstream f(path, std::ios::binary);
+  f.seekg(d.offset);
+  Sha256 h;
+  std::vector<char> block(1 << 20);
+  for (int64_t left = d.bytes; left > 0;) {
+    f.read(block.data(), static_cast<std::streamsize>(std::min<int64_t>(left, static_cast<int64_t>(block.size()))));
+    const std::streamsize got = f.gcount();
+    if (got <= 0) return absl::DataLossError(absl::StrCat(path, ": data chunk cut short"));
+    h.Update(block.data(), static_cast<size_t>(got));
+    left -= got;
+  }
+  return h.FinishHex();
 }
 
 absl::StatusOr<WavSummary> ReadWavSummary(const std::string& path) {

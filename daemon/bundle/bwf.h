@@ -9,12 +9,14 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <string_view>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "duet/base/audio_format.h"
+#include "duet/base/checksum.h"
 #include "duet/base/file.h"
 #include "duet/base/timecode.h"
 
@@ -52,8 +54,13 @@ class BwfWriter {
   // `frames` interleaved frames of full-scale int32 samples (the file keeps the top 16 or 24
   // bits, all 32, or their value as float).
   absl::Status Write(const int32_t* samples, int64_t frames);
-  // `frames` interleaved frames already in the file's format (BwfInfo::format), as they are.
+  // `frames` interleaved frames already in the file's format (BwfInfo::format), as they are;
+  // hashed as they go (data_sha256).
   absl::Status WriteRaw(const uint8_t* data, int64_t frames);
+  // After Close: the SHA-256 of the data chunk's payload, hashed while it was written (what
+  // take.json keeps for a WAV, WavDataSha256); nullopt when Write (int32) was used or the
+  // close failed.
+  std::optional<std::string> data_sha256() const { return data_sha256_; }
   // Rewrites the RIFF and data sizes so a crash loses only what came after.
   absl::Status RefreshHeader();
   absl::Status Close();
@@ -81,6 +88,9 @@ class BwfWriter {
   int channels_ = 1;
   size_t frame_bytes_ = 3;
   int64_t frames_ = 0;
+  Sha256 data_hash_;
+  bool hashing_ = true;  // every sample so far went through WriteRaw
+  std::optional<std::string> data_sha256_;
 };
 
 struct WavSummary {
@@ -101,6 +111,16 @@ absl::StatusOr<std::vector<int32_t>> ReadWavSamples(const std::string& path, Wav
 // Rewrites the RIFF and `data` sizes of a WAV whose writer died from the bytes actually on disk
 // (rounded down to whole frames). Returns the frame count it found.
 absl::StatusOr<int64_t> RepairWavHeader(const std::string& path);
+// Where a WAV's data chunk's payload lies, from its chunks (clamped to the file's length).
+struct WavData {
+  int64_t offset = 0;  // bytes from the start of the file
+  int64_t bytes = 0;
+};
+absl::StatusOr<WavData> FindWavData(const std::string& path);
+// The SHA-256 of that payload, read in blocks: the samples as stored, without the header (whose
+// sizes a writer rewrites at close). Lowercase hex.
+absl::StatusOr<std::string> WavDataSha256(const std::string& path);
+
 // Writes a plain 24-bit mono/multichannel WAV (for export/), through WritableFile.
 absl::Status WriteWav(const std::string& path, int sample_rate, int channels,
                       const std::vector<int32_t>& samples, std::shared_ptr<WriteBudget> budget);

@@ -35,8 +35,9 @@ class StreamSink {
   virtual void Salvage() = 0;
   // Items (messages, sample frames) that a crash now would not lose.
   virtual int64_t durable_count() const = 0;
-  // The closed file's SHA-256 (lowercase hex) as hashed while it was written; nullopt when it
-  // must be read back (before Close, or a format whose header is rewritten in place).
+  // The closed file's SHA-256 (lowercase hex) as take.json keeps it (an MCAP whole, a WAV's
+  // data chunk: BundleFileSha256), hashed while it was written; nullopt when it must be read
+  // back (before Close, after a failed one).
   virtual std::optional<std::string> digest() const = 0;
 };
 
@@ -93,8 +94,9 @@ class BwfSink final : public StreamSink {
   absl::Status Close() override { return bwf_->Close(); }
   void Salvage() override;
   int64_t durable_count() const override { return bwf_->frames_written(); }
-  // The header is rewritten at close, so the file is read back for its digest.
-  std::optional<std::string> digest() const override { return std::nullopt; }
+  // The data chunk's payload, hashed while written (take.json's digest of a WAV: its header's
+  // sizes are rewritten at close, its samples never are).
+  std::optional<std::string> digest() const override { return bwf_->data_sha256(); }
 
  private:
   BwfSink() = default;

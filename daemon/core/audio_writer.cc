@@ -313,6 +313,12 @@ class AudioWriter final : public StreamWriter {
   }
 
   bool done(const TakeTiming& t) const override { return finished_; }
+  std::optional<std::string> WrittenSha256(const std::string& rel_file) const override {
+    for (size_t c = 0; c < rel_files_.size(); ++c) {
+      if (rel_files_[c] == rel_file) return bwf_[c]->digest();
+    }
+    return std::nullopt;
+  }
   absl::Status Flush() override {
     DUET_RETURN_IF_ERROR(WriteOut());
     for (auto& w : bwf_) DUET_RETURN_IF_ERROR(w->Flush());

@@ -64,8 +64,9 @@ absl::Status FinalizeBundle(const FinalizeParams& p, TakeManifest* m) {
     if (sha) {
       r.sha256 = *sha;
     } else {
-      DUET_ASSIGN_OR_RETURN(r.sha256, Sha256File(p.dir + "/" + r.file));
+      DUET_ASSIGN_OR_RETURN(r.sha256, BundleFileSha256(p.dir + "/" + r.file));
     }
+    if (r.kind == "audio") r.data_offset = WavDataOffset(p.dir + "/" + r.file);
   }
   m->state = TakeStateName(TakeState::kComplete);
   return absl::OkStatus();
@@ -106,7 +107,8 @@ absl::Status WriteAudioExports(const FinalizeParams& p, TakeManifest* m) {
     e.source = live->name;
     e.count = n;
     e.sample_rate = p.export_sample_rate;
-    DUET_ASSIGN_OR_RETURN(e.sha256, Sha256File(p.dir + "/" + e.file));
+    DUET_ASSIGN_OR_RETURN(e.sha256, BundleFileSha256(p.dir + "/" + e.file));
+    e.data_offset = WavDataOffset(p.dir + "/" + e.file);
     m->exports.push_back(std::move(e));
   }
   return absl::OkStatus();
@@ -120,7 +122,8 @@ void ListWhatIsOnDisk(const std::string& dir, TakeManifest* m) {
     } else if (auto map = MappedFile::Open(path); map.ok()) {
       if (auto scan = mcap::Scan(map->view()); scan.ok()) r.count = static_cast<int64_t>(scan->messages.size());
     }
-    if (auto sha = Sha256File(path); sha.ok()) r.sha256 = *sha;
+    if (auto sha = BundleFileSha256(path); sha.ok()) r.sha256 = *sha;
+    if (r.kind == "audio") r.data_offset = WavDataOffset(path);
   }
 }
 

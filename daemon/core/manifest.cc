@@ -1,5 +1,8 @@
 #include "daemon/core/manifest.h"
 
+#include "daemon/bundle/bwf.h"
+#include "duet/base/checksum.h"
+
 #include <cmath>
 #include <ctime>
 
@@ -21,14 +24,14 @@ NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(LiveMicRecord, actor, mic, at_sa
                                                 timecode, reason)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(StreamRecord, name, kind, actor, device_id, file,
                                                 rate, first_frame_timecode, first_frame, count,
-                                                expected_count, first_device_index, start_cut, stop_cut, time_reference,
+                                                expected_count, first_device_index, start_cut, stop_cut, time_reference, data_offset,
                                                 sample_format, compression, stored_bytes, gaps, drops, clock_fit, sha256, free_running,
                                                 counter_jumps, counter_wraps, timecode_placed, timecode_refused)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(StreamStartRecord, stream, first_frame, first_timecode, late_frames)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(DeviceStartRecord, device_id, first_frame, first_timecode, late_frames,
                                                 streams)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(ExportRecord, kind, file, actor, source, count,
-                                                sample_rate, note, sha256)
+                                                sample_rate, note, sha256, data_offset)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(PhoneFileRecord, kind, file, phone_path, bytes, sha256, via)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(PhoneRecord, actor, state, detail, start_timecode, stop_timecode,
                                                 files, warnings, csv_phone_path, mov_phone_path)
@@ -115,6 +118,17 @@ std::string UtcAt(int64_t utc_ns) {
   gmtime_r(&t, &tm);
   return absl::StrFormat("%04d-%02d-%02dT%02d:%02d:%02d.%03dZ", tm.tm_year + 1900, tm.tm_mon + 1, tm.tm_mday, tm.tm_hour,
                          tm.tm_min, tm.tm_sec, static_cast<int>(utc_ns / 1'000'000 % 1000));
+}
+
+absl::StatusOr<std::string> BundleFileSha256(const std::string& path, int schema_version) {
+  if (schema_version >= 2 && path.ends_with(".wav")) return WavDataSha256(path);
+  return Sha256File(path);
+}
+
+int64_t WavDataOffset(const std::string& path) {
+  if (!path.ends_with(".wav")) return 0;
+  auto d = FindWavData(path);
+  return d.ok() ? d->offset : 0;
 }
 
 }  // namespace duet

@@ -11,7 +11,8 @@
 
 namespace duet {
 
-inline constexpr int kManifestSchemaVersion = 1;
+// 2: a WAV's sha256 covers its data chunk's payload (BundleFileSha256); 1: every file whole.
+inline constexpr int kManifestSchemaVersion = 2;
 
 struct GapRecord {
   int64_t at = 0;      // stream frame index (frames) or sample offset in the file (audio)
@@ -69,6 +70,7 @@ struct StreamRecord {
   std::string start_cut;
   std::string stop_cut;
   int64_t time_reference = 0;    // audio: BWF TimeReference (samples since midnight)
+  int64_t data_offset = 0;       // audio: where the BWF's samples (its data chunk's payload) begin, in bytes
   std::string sample_format;     // audio: what the BWF keeps, the device's own: s16, s24, s32, f32
   std::string compression;       // MCAP streams: the chunks' codec, "none", "zstd" or "lz4"
   int64_t stored_bytes = 0;      // MCAP streams: message bytes as stored (compressed), 0 before close
@@ -126,6 +128,7 @@ struct ExportRecord {
   int sample_rate = 48000;       // audio only; 0 otherwise
   std::string note;              // e.g. frames a BVH held because mocap had a gap
   std::string sha256;
+  int64_t data_offset = 0;       // audio: where the WAV's samples begin, in bytes
 };
 
 // A file the actor's phone recorded, fetched into `<actor>/phone/` after the take.
@@ -197,6 +200,16 @@ struct TakeManifest {
 };
 
 std::string ManifestToJson(const TakeManifest& m);
+
+// A bundle file's digest as take.json keeps it (lowercase hex SHA-256): from schema 2 on, a WAV's
+// (a BWF's, an export's) covers its data chunk's payload, the samples as stored (WavDataSha256:
+// the sizes in its header are rewritten at close, so the writer hashes the samples as it writes
+// them; the header is checked by its fields); every other file, and every file of a schema 1
+// take, whole.
+absl::StatusOr<std::string> BundleFileSha256(const std::string& path, int schema_version = kManifestSchemaVersion);
+// Where a WAV's samples begin (its data chunk's payload), for take.json's data_offset; 0 when
+// `path` is no WAV or cannot be read.
+int64_t WavDataOffset(const std::string& path);
 absl::StatusOr<TakeManifest> ManifestFromJson(const std::string& json);
 absl::StatusOr<TakeManifest> ReadManifest(const std::string& bundle_dir);
 absl::Status WriteManifest(const std::string& bundle_dir, const TakeManifest& m);

@@ -135,7 +135,8 @@ absl::StatusOr<std::vector<std::string>> RecoverTake(const std::string& dir) {
       }
       notes.push_back(absl::StrCat(s.name, ": ", s.count, " ", s.kind == "audio" ? "samples" : "frames",
                                    " on disk (the last manifest listed ", listed, ")"));
-      if (auto sha = Sha256File(path); sha.ok()) s.sha256 = *sha;
+      if (auto sha = BundleFileSha256(path, m.schema_version); sha.ok()) s.sha256 = *sha;
+      if (s.kind == "audio") s.data_offset = WavDataOffset(path);
     }
     RecoverDeviceLogs(dir, &m, &notes);
     if (m.stop_frame < 0) notes.push_back("no stop frame had been set; streams end where their data ends; no export/ conform");

@@ -130,7 +130,7 @@ absl::StatusOr<VerifyReport> VerifyBundle(const std::string& dir) {
       // Takes aborted before their checksums were kept (duet before 2026-12-23): the file's
       // structure is still checked below.
       rep.checked.push_back(absl::StrCat(s.file, ": no checksum in take.json (kept by an older duetd)"));
-    } else if (auto sha = Sha256File(path); !sha.ok() || *sha != s.sha256) {
+    } else if (auto sha = BundleFileSha256(path, m.schema_version); !sha.ok() || *sha != s.sha256) {
       problem(absl::StrCat(s.name, ": sha256 mismatch"));
     }
     const int64_t gap_total = [&] {
@@ -145,6 +145,12 @@ absl::StatusOr<VerifyReport> VerifyBundle(const std::string& dir) {
         continue;
       }
       if (w->frames != s.count) problem(absl::StrCat(s.name, ": ", w->frames, " samples, manifest says ", s.count));
+      // The header's other fields (its digest covers the samples alone).
+      if (absl::StrCat(w->sample_rate) != s.rate) problem(absl::StrCat(s.name, ": ", w->sample_rate, " Hz, manifest says ", s.rate));
+      if (auto f = ParseStreamSampleFormat(s.sample_format);
+          f.ok() && (w->bits != BwfSampleBits(*f) || w->float_samples != (*f == SampleFormat::kFloatLe))) {
+        problem(absl::StrCat(s.name, ": the file's samples are not ", s.sample_format));
+      }
       if (!w->has_bext || w->time_reference != s.time_reference) problem(absl::StrCat(s.name, ": bext TimeReference differs"));
       if (s.time_reference != Timecode::OfFrameCount(m.start_frame, *rate).SamplesSinceMidnight(w->sample_rate)) {
         problem(absl::StrCat(s.name, ": TimeReference is not the start timecode"));
@@ -266,7 +272,7 @@ absl::StatusOr<VerifyReport> VerifyBundle(const std::string& dir) {
       continue;
     }
     const std::string& path = *file;
-    if (auto sha = Sha256File(path); !sha.ok() || *sha != e.sha256) {
+    if (auto sha = BundleFileSha256(path, m.schema_version); !sha.ok() || *sha != e.sha256) {
       problem(absl::StrCat(e.file, ": missing or sha256 mismatch"));
       continue;
     }

@@ -26,6 +26,7 @@
 #include "daemon/replay/replay.h"
 #include "daemon/service/studio_service.h"
 #include "daemon/service/vicon_triggers.h"
+#include "duet/base/checksum.h"
 #include "duet/base/file.h"
 #include "duet/devicelog/v1/devicelog.pb.h"
 #include "tests/replay/replay_digest.h"
@@ -243,6 +244,53 @@ TEST(ReplayNativeAudioTest, EachBwfHoldsTheMicrophonesBytesAsRead) {
     }
     EXPECT_EQ(checked, 4) << log;
   }
+}
+
+// Issue 30, item 6: a BWF's digest is its samples' (the data chunk's payload), hashed while the
+// writer wrote them, so finalize reads no BWF back. It is the SHA-256 of the bytes from
+// data_offset on, as a shell would take it; a changed sample fails `take verify`, and so does a
+// take that claims the older schema (every file hashed whole).
+TEST(ReplayNativeAudioTest, ABwfsDigestIsItsSamplesHashedAsWritten) {
+  testing::TempDir out;
+  auto take = ReplayCheckedIn("sim", out.path());
+  ASSERT_TRUE(take.ok()) << take.status();
+  auto m = ReadManifest(take->path);
+  ASSERT_TRUE(m.ok()) << m.status();
+  EXPECT_EQ(m->schema_version, 2);
+  int wavs = 0;
+  for (const StreamRecord& s : m->streams) {
+    if (s.kind != "audio") continue;
+    ++wavs;
+    const std::string path = take->path + "/" + s.file;
+    const std::string bytes = ReadFileToString(path).value();
+    ASSERT_GT(s.data_offset, 44);
+    const std::string samples = bytes.substr(static_cast<size_t>(s.data_offset));
+    EXPECT_EQ(samples.size(), static_cast<size_t>(s.count) * 3) << s.name;  // s24, mono
+    Sha256 h;
+    h.Update(samples.data(), samples.size());
+    EXPECT_EQ(h.FinishHex(), s.sha256) << s.name;
+    EXPECT_NE(Sha256File(path).value(), s.sha256) << s.name << ": the whole file is not what is hashed";
+  }
+  EXPECT_EQ(wavs, 4);
+  for (const ExportRecord& e : m->exports) {
+    if (e.kind == "audio") EXPECT_EQ(WavDataSha256(take->path + "/" + e.file).value(), e.sha256) << e.file;
+  }
+  ASSERT_TRUE(VerifyBundle(take->path).value().ok);
+  // One sample changed.
+  const std::string main = take->path + "/A/main.wav";
+  std::string bytes = ReadFileToString(main).value();
+  const StreamRecord* a_main = nullptr;
+  for (const StreamRecord& s : m->streams) {
+    if (s.name == "A/mic/main") a_main = &s;
+  }
+  ASSERT_NE(a_main, nullptr);
+  bytes[static_cast<size_t>(a_main->data_offset) + 3000] ^= 0x01;
+  ASSERT_TRUE(WriteFileAtomically(main, bytes).ok());
+  auto bad = VerifyBundle(take->path).value();
+  EXPECT_FALSE(bad.ok);
+  bool named = false;
+  for (const std::string& p : bad.problems) named |= p.find("A/mic/main: sha256 mismatch") != std::string::npos;
+  EXPECT_TRUE(named);
 }
 
 // The LTC on an input of each microphone PCM: both ends of every BWF placed by it, while the
