@@ -65,6 +65,18 @@ void PrintTake(const v1::Take& t) {
 }
 
 // After a take's line: the devices an arm found not ready, and where each device's data began.
+void PrintTakeDevices(const v1::Take& t);
+
+// A take as `arm` and `start` answer with it: JSON alone, or the take and its devices.
+void PrintArmedOrStarted(const v1::Take& t, const Context& c) {
+  if (c.json) {
+    PrintJson(t);
+  } else {
+    PrintTake(t);
+    PrintTakeDevices(t);
+  }
+}
+
 void PrintTakeDevices(const v1::Take& t) {
   for (const v1::DeviceReadiness& r : t.not_ready()) {
     std::printf("  not ready  %-14s %s\n", r.device_id().c_str(), r.reason().c_str());
@@ -514,12 +526,7 @@ int main(int argc, char** argv) {
     v1::Take t;
     auto ctx = Call();
     if (auto s = c.stub->ArmTake(ctx.get(), arm_req, &t); !s.ok()) return Fail(s, c);
-    if (c.json) {
-      PrintJson(t);
-    } else {
-      PrintTake(t);
-      PrintTakeDevices(t);
-    }
+    PrintArmedOrStarted(t, c);
     return 0;
   }
   if (start->parsed()) {
@@ -534,12 +541,7 @@ int main(int argc, char** argv) {
     // Long enough for the readiness wait and a start up to 10 s ahead plus the device timeout.
     auto ctx = Call(static_cast<int>((when_ready ? ready_timeout : 0) + 30));
     if (auto s = c.stub->StartTake(ctx.get(), req, &t); !s.ok()) return Fail(s, c);
-    if (c.json) {
-      PrintJson(t);
-    } else {
-      PrintTake(t);
-      PrintTakeDevices(t);
-    }
+    PrintArmedOrStarted(t, c);
     return 0;
   }
   if (stop->parsed()) {

@@ -91,12 +91,7 @@ void RegisterSimBackends(BackendRegistry* registry) {
 
   // The simulated head rig carries its own two microphones (RigConfig::audio); beside another
   // backend's rig they are a device of their own.
-  Backend mics;
-  mics.name = "sim";
-  mics.role = BackendRole::kMics;
-  mics.family = "sim";
-  mics.carried_by_rig = true;
-  mics.replays = true;
+  Backend mics{.name = "sim", .role = BackendRole::kMics, .replays = true, .family = "sim", .carried_by_rig = true};
   mics.make_device = [](const BackendContext& c) -> absl::StatusOr<std::unique_ptr<Device>> {
     auto config = RigOf(c, "microphones");
     if (!config.ok()) return config.status();
@@ -109,11 +104,7 @@ void RegisterSimBackends(BackendRegistry* registry) {
   // The head rig: its streams are the actor's flat keys (color_width, ...), its lies the family's
   // (frame_jitter_ms, ...); the video block itself has no keys of its own yet. It burns numbers
   // into its pictures, which need room.
-  Backend rig;
-  rig.name = "sim";
-  rig.role = BackendRole::kRig;
-  rig.family = "sim";
-  rig.replays = true;
+  Backend rig{.name = "sim", .role = BackendRole::kRig, .replays = true, .family = "sim"};
   rig.parse = [](const BackendParseInput& in) -> absl::StatusOr<std::shared_ptr<const BackendConfig>> {
     if (in.color != nullptr && in.depth != nullptr &&
         (in.color->width < 512 || in.color->height < 32 || in.depth->width < 2 || in.depth->height < 1)) {

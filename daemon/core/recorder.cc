@@ -45,6 +45,18 @@ struct WriterSlot {
   std::atomic<bool> done{false};  // `finished` once set, readable without mu
 };
 
+// The slot's lock: waited for, or only if free at once (`wait` false: the lock owns nothing
+// when a writer is mid-write, and the manifest refresh skips this round).
+std::unique_lock<std::mutex> LockSlot(WriterSlot& slot, bool wait) {
+  std::unique_lock<std::mutex> lock(slot.mu, std::defer_lock);
+  if (wait) {
+    lock.lock();
+  } else {
+    (void)lock.try_lock();
+  }
+  return lock;
+}
+
 TakeRecorder::TakeRecorder(RecorderParams params)
     : params_(std::move(params)),
       started_ns_(params_.clock->Now()),
@@ -184,12 +196,8 @@ std::optional<std::vector<DeviceStartRecord>> TakeRecorder::DeviceStartsIf(bool 
   const TakeTiming t = Timing();
   std::vector<std::pair<std::string, StreamStartRecord>> streams;
   for (const auto& slot : slots_) {
-    std::unique_lock<std::mutex> lock(slot->mu, std::defer_lock);
-    if (wait) {
-      lock.lock();
-    } else if (!lock.try_lock()) {
-      return std::nullopt;
-    }
+    std::unique_lock<std::mutex> lock = LockSlot(*slot, wait);
+    if (!lock.owns_lock()) return std::nullopt;
     streams.emplace_back(slot->writer->stream_descriptor().device_id, slot->writer->StartRecord(t));
   }
   return GroupDeviceStarts(t.start_frame, t.house, std::move(streams));
@@ -299,12 +307,8 @@ std::optional<TakeManifest> TakeRecorder::SnapshotIf(TakeState state, bool wait)
   m.streams.clear();
   m.live_mic.clear();
   for (const auto& slot : slots_) {
-    std::unique_lock<std::mutex> lock(slot->mu, std::defer_lock);
-    if (wait) {
-      lock.lock();
-    } else if (!lock.try_lock()) {
-      return std::nullopt;
-    }
+    std::unique_lock<std::mutex> lock = LockSlot(*slot, wait);
+    if (!lock.owns_lock()) return std::nullopt;
     slot->writer->Fill(t, &m.streams);
     slot->writer->FillLiveMic(&m.live_mic);
   }

@@ -111,20 +111,18 @@ TEST(ConfigTest, AnIntegerKeyTakesOnlyIntegersThatFit) {
 }
 
 TEST(ConfigTest, TheSimulatedStudioIsHostileUnlessToldToBeCalm) {
-  const StudioConfig hostile = ParseStudioConfig("{}").value();
-  EXPECT_TRUE(sim::SettingsIn(hostile.families).world.hostility.two_sided);
-  EXPECT_GT(sim::SettingsIn(hostile.families).world.hostility.outlier_rate, 0);
-  EXPECT_GT(sim::SettingsIn(hostile.families).world.hostility.counter_jump_s, 0);
-  EXPECT_NE(sim::SettingsIn(hostile.families).world.house.drift_ppm, 0);
-  EXPECT_EQ(sim::SettingsIn(hostile.families).actors[0].audio_drift_ppm, 85);
-  EXPECT_EQ(sim::SettingsIn(hostile.families).actors[1].audio_drift_ppm, -70);
-  const StudioConfig calm = ParseStudioConfig(R"({"sim": {"calm": true}})").value();
-  EXPECT_FALSE(sim::SettingsIn(calm.families).world.hostility.two_sided);
-  EXPECT_EQ(sim::SettingsIn(calm.families).world.hostility.outlier_rate, 0);
-  EXPECT_EQ(sim::SettingsIn(calm.families).world.hostility.counter_jump_s, 0);
-  EXPECT_EQ(sim::SettingsIn(calm.families).world.house.drift_ppm, 0);
-  EXPECT_EQ(sim::SettingsIn(calm.families).actors[0].frame_latency_ms, 0);
-  EXPECT_EQ(sim::SettingsIn(calm.families).actors[1].audio_drift_ppm, -30);
+  const StudioConfig hostile_config = ParseStudioConfig("{}").value();
+  const StudioConfig calm_config = ParseStudioConfig(R"({"sim": {"calm": true}})").value();
+  const sim::SimSettings& hostile = sim::SettingsIn(hostile_config.families);
+  const sim::SimSettings& calm = sim::SettingsIn(calm_config.families);
+  // Each lie, hostile then calm.
+  EXPECT_TRUE(hostile.world.hostility.two_sided && !calm.world.hostility.two_sided);
+  EXPECT_GT(hostile.world.hostility.outlier_rate, 0);
+  EXPECT_EQ(calm.world.hostility.outlier_rate, 0);
+  EXPECT_TRUE(hostile.world.hostility.counter_jump_s > 0 && calm.world.hostility.counter_jump_s == 0);
+  EXPECT_TRUE(hostile.world.house.drift_ppm != 0 && calm.world.house.drift_ppm == 0);
+  EXPECT_EQ(std::make_pair(hostile.actors[0].audio_drift_ppm, hostile.actors[1].audio_drift_ppm), std::make_pair(85.0, -70.0));
+  EXPECT_EQ(std::make_pair(calm.actors[0].frame_latency_ms, calm.actors[1].audio_drift_ppm), std::make_pair(0.0, -30.0));
   // Keys still override the calm defaults, wherever they stand in the file.
   const StudioConfig mixed = ParseStudioConfig(
       R"({"house": {"drift_ppm": 12}, "actors": [{"name": "A", "frame_latency_ms": 1.5}], "sim": {"calm": true}})").value();
