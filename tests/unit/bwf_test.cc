@@ -2,9 +2,11 @@
 
 #include <gtest/gtest.h>
 
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 
+#include "duet/base/checksum.h"
 #include "tests/support/temp_dir.h"
 
 namespace duet {
@@ -101,6 +103,48 @@ TEST(BwfTest, KeepsTheNativeSampleFormat) {
   EXPECT_EQ(twentyfour.size() - sixteen.size(), 480u);
   EXPECT_FALSE(ParseStreamSampleFormat("S24_3LE").ok());
   EXPECT_FALSE(ParseStreamSampleFormat("jpeg").ok());
+}
+
+// Issue 30, item 6: WriteRaw puts the device's bytes into the data chunk as they are, in every
+// format, and hashes them as it goes: the writer's digest is the read-back WavDataSha256 of the
+// file, FindWavData finds exactly those bytes, and a file written through the int32 path has no
+// streamed digest (libsndfile converted what it stored).
+TEST(BwfTest, RawSamplesAreStoredAsGivenAndHashedAsWritten) {
+  testing::TempDir dir;
+  for (SampleFormat f : {SampleFormat::kS16Le, SampleFormat::kS24_3Le, SampleFormat::kS32Le, SampleFormat::kFloatLe}) {
+    const std::string path = dir.File(std::string(SampleFormatStreamName(f)) + ".wav");
+    BwfInfo info = Info();
+    info.format = f;
+    auto w = BwfWriter::Create(path, info).value();
+    std::string bytes;
+    for (int i = 0; i < 3 * 480 * static_cast<int>(BytesPerSample(f)); ++i) bytes.push_back(static_cast<char>(i * 37 + 11));
+    if (f == SampleFormat::kFloatLe) {  // a float above full scale is kept as it came
+      const float loud = 1.5f;
+      std::memcpy(bytes.data(), &loud, 4);
+    }
+    for (int k = 0; k < 3; ++k) {
+      const size_t n = 480 * BytesPerSample(f);
+      ASSERT_TRUE(w->WriteRaw(reinterpret_cast<const uint8_t*>(bytes.data()) + k * n, 480).ok());
+    }
+    EXPECT_EQ(w->data_sha256(), std::nullopt) << "before Close";
+    ASSERT_TRUE(w->Close().ok());
+    EXPECT_EQ(w->frames_written(), 1440);
+    const WavData d = FindWavData(path).value();
+    EXPECT_EQ(d.bytes, static_cast<int64_t>(bytes.size()));
+    EXPECT_EQ(ReadAll(path).substr(static_cast<size_t>(d.offset), bytes.size()), bytes) << SampleFormatStreamName(f);
+    ASSERT_TRUE(w->data_sha256().has_value());
+    EXPECT_EQ(*w->data_sha256(), WavDataSha256(path).value());
+    Sha256 h;
+    h.Update(bytes.data(), bytes.size());
+    EXPECT_EQ(*w->data_sha256(), h.FinishHex());
+    EXPECT_EQ(ReadWavSummary(path).value().frames, 1440);
+  }
+  auto converted = BwfWriter::Create(dir.File("int32.wav"), Info()).value();
+  const std::vector<int32_t> s(480, 0x12345600);
+  ASSERT_TRUE(converted->Write(s.data(), 480).ok());
+  ASSERT_TRUE(converted->Close().ok());
+  EXPECT_EQ(converted->data_sha256(), std::nullopt);
+  EXPECT_EQ(FindWavData(dir.File("missing.wav")).status().code(), absl::StatusCode::kNotFound);
 }
 
 TEST(BwfTest, RepairRecoversACrashedFile) {
