@@ -96,12 +96,6 @@ const BackendConfig* FamilyConfigs::Find(const std::string& family) const {
   return it == by_family_.end() ? nullptr : it->second.get();
 }
 
-std::vector<std::string> FamilyConfigs::Names() const {
-  std::vector<std::string> out;
-  for (const auto& [name, config] : by_family_) out.push_back(name);
-  return out;
-}
-
 void RegisterHardwareBackends(BackendRegistry* registry) {
   RegisterTimecodeBackends(registry);
   RegisterAlsaBackends(registry);

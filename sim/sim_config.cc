@@ -139,16 +139,22 @@ absl::StatusOr<SimSettings> ParseSimSettings(const json& root, const FrameRate& 
   return s;
 }
 
-SimSettings& SettingsIn(FamilyConfigs& families) {
-  SimSettings* s = families.Get<SimSettings>("sim");
-  if (s == nullptr) {
+namespace {
+
+template <typename T>
+T& Present(T* settings) {
+  if (settings == nullptr) {
     std::fprintf(stderr, "the config has no sim settings (it was not made by ParseStudioConfig)\n");
     std::abort();
   }
-  return *s;
+  return *settings;
 }
 
-const SimSettings& SettingsIn(const FamilyConfigs& families) { return SettingsIn(const_cast<FamilyConfigs&>(families)); }
+}  // namespace
+
+SimSettings& SettingsIn(FamilyConfigs& families) { return Present(families.Get<SimSettings>("sim")); }
+
+const SimSettings& SettingsIn(const FamilyConfigs& families) { return Present(families.Get<SimSettings>("sim")); }
 
 std::shared_ptr<SimWorld> WorldIn(const FamilyStates& states) {
   auto it = states.find("sim");

@@ -1,6 +1,7 @@
 #include "daemon/core/audio_writer.h"
 
 #include <cmath>
+#include <cstring>
 #include <deque>
 #include <map>
 #include <optional>
@@ -39,11 +40,10 @@ class AudioWriter final : public StreamWriter {
     time_reference_ = start.SamplesSinceMidnight(rate_);
     // The microphone's native format is kept: its bytes go to the file as they came.
     format_ = d.sample_format;
-    const SampleFormat format = format_;
     for (size_t c = 0; c < rel_files_.size(); ++c) {
       BwfInfo bi;
       bi.sample_rate = rate_;
-      bi.format = format;
+      bi.format = format_;
       bi.channels = 1;
       bi.time_reference = time_reference_;
       bi.timecode_rate = t.house;
@@ -274,7 +274,10 @@ class AudioWriter final : public StreamWriter {
     for (size_t c = 0; c < bwf_.size(); ++c) {
       std::vector<uint8_t>& ch = out_[c];
       const uint8_t* at = b.data.data() + off * frame_bytes + c * bps;
-      for (int64_t i = 0; i < n; ++i, at += frame_bytes) ch.insert(ch.end(), at, at + bps);
+      const size_t was = ch.size();
+      ch.resize(was + static_cast<size_t>(n) * bps);
+      uint8_t* dst = ch.data() + was;
+      for (int64_t i = 0; i < n; ++i, at += frame_bytes, dst += bps) std::memcpy(dst, at, bps);
     }
     if (selector_) {
       values_.resize(static_cast<size_t>(n) * static_cast<size_t>(b.channels));

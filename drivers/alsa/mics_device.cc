@@ -59,7 +59,7 @@ class MicsTimecode {
   // PCM's counter (the core shifts it with the periods when it carries them across a re-open),
   // or nullopt before it is fitted.
   std::optional<AudioTimecodeLine> Feed(const PcmPeriod& p, int64_t first) {
-    const LtcChannelDecoder::Period heard = decoder_.Feed(p.samples.data(), p.frames(), p.channels, first);
+    const LtcChannelDecoder::Period heard = decoder_.Feed(p.Int32Samples().data(), p.frames(), p.channels, first);
     for (const LtcReading& r : heard.readings) {
       if (const std::optional<int64_t> f = line_.Add(r)) last_frame_ = *f;
     }

@@ -23,7 +23,6 @@ snd_pcm_format_t AlsaFormat(SampleFormat f) {
   return SND_PCM_FORMAT_UNKNOWN;
 }
 
-
 MonoNs ToNs(const snd_htimestamp_t& t) { return int64_t{t.tv_sec} * kNsPerSecond + t.tv_nsec; }
 
 // CLOCK_MONOTONIC, the domain snd_pcm_htimestamp reports in.
@@ -55,10 +54,6 @@ std::string Capabilities(snd_pcm_t* pcm) {
 }
 
 }  // namespace
-
-
-
-
 
 struct PcmCapture::Handle {
   snd_pcm_t* pcm = nullptr;
@@ -249,9 +244,8 @@ absl::StatusOr<PcmPeriod> PcmCapture::ReplayPeriod(int timeout_ms) {
 PcmPeriod PcmCapture::FromRead(const RawRead& r) {
   PcmPeriod p;
   p.channels = channels_;
-  p.samples.resize(static_cast<size_t>(r.frames) * static_cast<size_t>(channels_));
-  p.raw.assign(r.raw, r.raw + p.samples.size() * BytesPerSample(config_.format));
-  ConvertToInt32(config_.format, r.raw, p.samples.size(), p.samples.data());
+  p.format = config_.format;
+  p.raw.assign(r.raw, r.raw + static_cast<size_t>(r.frames) * static_cast<size_t>(channels_) * BytesPerSample(config_.format));
   const double ns_per_sample = 1e9 / config_.rate;
   if (r.have_ts) {
     p.timestamp_ns = r.ts_ns - static_cast<MonoNs>(std::llround(static_cast<double>(r.avail_after + r.frames) * ns_per_sample));

@@ -102,7 +102,7 @@ class LtcDeviceImpl final : public LtcTimecodeDevice {
 
   void Process(const PcmPeriod& p, TimecodeOutput* out) {
     const int64_t first = sample_base_ + p.first_sample;
-    const LtcChannelDecoder::Period heard = decoder_.Feed(p.samples.data(), p.frames(), p.channels, first);
+    const LtcChannelDecoder::Period heard = decoder_.Feed(p.Int32Samples().data(), p.frames(), p.channels, first);
     periods_.Add(first, p.timestamp_ns);
     std::lock_guard<std::mutex> lock(mu_);
     ++stats_.periods;

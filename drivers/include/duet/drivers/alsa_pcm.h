@@ -32,7 +32,6 @@
 
 namespace duet {
 
-
 struct PcmConfig {
   std::string pcm = "default";
   int channels = 2;          // opened with at least this many (set_channels_near)
@@ -55,10 +54,18 @@ struct PcmPeriod {
   MonoNs timestamp_ns = 0;        // monotonic time of first_sample
   bool timestamp_from_read = false;
   int channels = 0;               // as opened (may exceed the configured count)
-  std::vector<uint8_t> raw;       // interleaved, as read (PcmConfig::format)
-  std::vector<int32_t> samples;   // the same as full-scale int32, for the LTC decoders
+  SampleFormat format = SampleFormat::kS24_3Le;  // PcmConfig::format
+  std::vector<uint8_t> raw;       // interleaved, as read
   int64_t gap_before = 0;         // samples lost to an overrun just before this period
-  int64_t frames() const { return channels ? static_cast<int64_t>(samples.size()) / channels : 0; }
+  int64_t frames() const {
+    return channels ? static_cast<int64_t>(raw.size() / (BytesPerSample(format) * static_cast<size_t>(channels))) : 0;
+  }
+  // The samples as full-scale int32, interleaved (for the LTC decoders).
+  std::vector<int32_t> Int32Samples() const {
+    std::vector<int32_t> out(raw.size() / BytesPerSample(format));
+    ConvertToInt32(format, raw.data(), out.size(), out.data());
+    return out;
+  }
 };
 
 struct PcmStats {
@@ -155,6 +162,5 @@ class PcmPlayback {
   int channels_;
   int64_t underruns_ = 0;
 };
-
 
 }  // namespace duet

@@ -158,7 +158,6 @@ class FamilyConfigs {
     return const_cast<FamilyConfigs*>(this)->Get<T>(family);
   }
   const BackendConfig* Find(const std::string& family) const;
-  std::vector<std::string> Names() const;
 
  private:
   std::map<std::string, std::unique_ptr<BackendConfig>> by_family_;
