@@ -182,8 +182,13 @@ inline constexpr double kActorPitchHz[2] = {130, 200};
 std::vector<float> FaceWeights(const SimWorld& world, int index, double pitch_hz, double t_ns);
 
 std::unique_ptr<TimecodeDevice> MakeSimTimecodeGenerator(std::shared_ptr<const SimWorld> world);
-std::unique_ptr<Device> MakeSimHeadRig(std::shared_ptr<const SimWorld> world, RigConfig config,
-                                       int actor_index);
+// Actor `actor_index`'s face tracker (device "<actor>/face"): the rig's color and depth are a
+// SimCamera behind the V4L2 backend (sim_camera.h), its microphones a SimPcm behind the ALSA one
+// (sim_pcm.h).
+std::unique_ptr<Device> MakeSimFaceTracker(std::shared_ptr<const SimWorld> world, RigConfig config, int actor_index);
+// The one device of the sim's head rig before it ran through the V4L2 and ALSA backends (color,
+// depth, face and microphones on "<actor>/rig"): what its device logs replay as.
+DeviceInfo LegacySimRigInfo(const RigConfig& config);
 // Sends the Vicon Tracker Object Stream for every configured actor to 127.0.0.1 on the port
 // `target_port` returns when the server starts (the receiver's bound port).
 std::unique_ptr<Device> MakeSimMocapServer(std::shared_ptr<const SimWorld> world,

@@ -4,7 +4,11 @@
 
 #include "absl/strings/str_cat.h"
 #include "duet/drivers/vicon.h"
+#include "duet/drivers/alsa_mics.h"
+#include "duet/drivers/v4l2.h"
 #include "sim/sim.h"
+#include "sim/sim_camera.h"
+#include "sim/sim_pcm.h"
 #include "sim/sim_seams.h"
 
 namespace duet::sim {
@@ -17,6 +21,63 @@ const SimStudio* StudioOf(const BackendContext& c) { return static_cast<const Si
 std::unique_ptr<Device> LiveOrReplayed(const BackendContext& c, std::unique_ptr<Device> live) {
   if (c.replay != nullptr) live = ReplayedSimDevice(live->info(), c.replay->For(live->info().id), c.clock);
   return WithSeamLog(std::move(live), c.log, c.clock);
+}
+
+// A device log made before the sim ran through the real backends: its rig handed the core
+// frames and periods (seams "frames", "audio") instead of V4L2 buffers and PCM reads.
+bool IsSimSeamLog(const DeviceReplay* log) {
+  if (log == nullptr) return false;
+  auto cursor = log->Read();
+  for (int i = 0; i < 256; ++i, cursor->Next()) {
+    const ReplayRecord* r = cursor->Peek();
+    if (r == nullptr) return false;
+    if (r->seam == "frames" || r->seam == "audio") return true;
+    if (r->seam == "color" || r->seam == "depth" || r->seam == "pcm") return false;
+  }
+  return false;
+}
+
+// An older log's device, replayed.
+std::unique_ptr<Device> Legacy(const BackendContext& c, DeviceInfo info) {
+  const DeviceReplay* log = c.replay->For(info.id);
+  return WithSeamLog(ReplayedSimDevice(std::move(info), log, c.clock), c.log, c.clock);
+}
+
+// Actor `config`'s colour and depth: the V4L2 backend's rig on the simulated camera.
+std::unique_ptr<Device> SimV4l2Rig(const BackendContext& c, const RigConfig& config) {
+  auto camera = std::make_shared<SimCamera>(StudioOf(c)->world, config, c.actor_index);
+  v4l2::RigConfig r;
+  r.actor = c.actor;
+  r.device = camera->serial();
+  r.color = {.enabled = true, .fourcc = v4l2::FourCc("MJPG"), .width = config.color_width, .height = config.color_height,
+             .fps = config.color_rate};
+  r.depth = {.enabled = true, .fourcc = v4l2::FourCc("Z16"), .width = config.depth_width, .height = config.depth_height,
+             .fps = config.depth_rate};
+  r.list_nodes = [camera] { return camera->Nodes(); };  // the rig keeps the camera with its config
+  r.log = c.log;
+  if (c.replay != nullptr) r.replay = c.replay->For(absl::StrCat(c.actor, "/rig"));
+  return v4l2::MakeRigDevice(std::move(r), camera.get(), c.clock);
+}
+
+// Actor `config`'s microphones: the ALSA backend's device on the simulated interface.
+std::unique_ptr<Device> SimAlsaMics(const BackendContext& c, const RigConfig& config) {
+  AlsaMicsConfig m;
+  m.actor = c.actor;
+  m.house = c.house_rate;
+  m.pcm.pcm = absl::StrCat("sim:", c.actor_index);
+  m.pcm.channels = 2;
+  m.pcm.rate = config.audio_rate;
+  m.pcm.format = kSimAudioFormat;
+  m.pcm.period_frames = config.audio_period_frames;
+  const std::string id = absl::StrCat(c.actor, "/mics");
+  m.pcm.log = SeamOf(c.log, id, "pcm", kPcmReadSchema);
+  if (c.replay != nullptr) {
+    m.pcm.replay = c.replay->For(id);
+    m.pcm.clock = c.clock;
+  } else {
+    m.pcm.open_source = SimPcmOpener(StudioOf(c)->world, config, c.actor_index);
+  }
+  return MakeAlsaMicsDevice(std::move(m));
 }
 
 // Actor `c.actor_index`'s rig: its streams as the config gives them, its lies as the family's.
@@ -97,13 +158,18 @@ void RegisterSimBackends(BackendRegistry* registry) {
     if (!config.ok()) return config.status();
     config->video = false;
     config->audio = true;
-    return LiveOrReplayed(c, MakeSimHeadRig(StudioOf(c)->world, *std::move(config), c.actor_index));
+    if (c.replay != nullptr && IsSimSeamLog(c.replay->For(c.actor + "/mics"))) {
+      return Legacy(c, LegacySimRigInfo(*config));
+    }
+    return SimAlsaMics(c, *config);
   };
   (void)registry->Register(std::move(mics));
 
   // The head rig: its streams are the actor's flat keys (color_width, ...), its lies the family's
   // (frame_jitter_ms, ...); the video block itself has no keys of its own yet. It burns numbers
-  // into its pictures, which need room.
+  // into its pictures, which need room. Colour and depth run through the V4L2 backend, the
+  // microphones it carries through the ALSA one, the face tracker (when no phone gives the face)
+  // is a device of its own.
   Backend rig{.name = "sim", .role = BackendRole::kRig, .replays = true, .family = "sim"};
   rig.parse = [](const BackendParseInput& in) -> absl::StatusOr<std::shared_ptr<const BackendConfig>> {
     if (in.color != nullptr && in.depth != nullptr &&
@@ -119,7 +185,14 @@ void RegisterSimBackends(BackendRegistry* registry) {
     config->audio = c.rig_carries_mics;
     config->face = !c.rig_has_phone;
     std::vector<std::unique_ptr<Device>> out;
-    out.push_back(LiveOrReplayed(c, MakeSimHeadRig(StudioOf(c)->world, *std::move(config), c.actor_index)));
+    if (c.replay != nullptr && IsSimSeamLog(c.replay->For(c.actor + "/rig"))) {
+      // An older log: the one device it was.
+      out.push_back(Legacy(c, LegacySimRigInfo(*config)));
+      return out;
+    }
+    out.push_back(SimV4l2Rig(c, *config));
+    if (config->face) out.push_back(LiveOrReplayed(c, MakeSimFaceTracker(StudioOf(c)->world, *config, c.actor_index)));
+    if (config->audio) out.push_back(SimAlsaMics(c, *config));
     return out;
   };
   (void)registry->Register(std::move(rig));

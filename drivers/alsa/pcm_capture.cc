@@ -3,7 +3,10 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <condition_variable>
 #include <ctime>
+#include <mutex>
+#include <utility>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
@@ -53,45 +56,44 @@ std::string Capabilities(snd_pcm_t* pcm) {
                       ", rates ", rmin, "-", rmax, ", channels ", cmin, "-", cmax);
 }
 
-}  // namespace
 
-struct PcmCapture::Handle {
-  snd_pcm_t* pcm = nullptr;
-  ~Handle() {
-    if (pcm != nullptr) snd_pcm_close(pcm);
-  }
+// alsa-lib's capture PCM.
+class AlsaPcm final : public PcmSource {
+ public:
+  // Opens and starts it; see PcmCapture::Open for the errors.
+  static absl::StatusOr<std::unique_ptr<PcmSource>> Open(const PcmConfig& config);
+  ~AlsaPcm() override { snd_pcm_close(pcm_); }
+  const std::string& name() const override { return name_; }
+  int channels() const override { return channels_; }
+  int period_frames() const override { return period_; }
+  absl::StatusOr<PcmRead> Read(int timeout_ms) override;
+
+ private:
+  AlsaPcm(snd_pcm_t* pcm, const PcmConfig& config, int channels, int period)
+      : pcm_(pcm), name_(config.pcm), format_(config.format), channels_(channels), period_(period), timed_(config.log != nullptr) {}
+  absl::Status Recover(int err);
+
+  snd_pcm_t* const pcm_;
+  const std::string name_;
+  const SampleFormat format_;
+  const int channels_;
+  const int period_;
+  const bool timed_;           // the read's arrival is wanted (a device log)
+  int64_t xruns_ = 0;
+  bool resumed_ = false;
+  std::vector<uint8_t> raw_;
 };
 
-PcmCapture::PcmCapture(PcmConfig config, std::unique_ptr<Handle> handle, int channels)
-    : config_(std::move(config)), handle_(std::move(handle)), channels_(channels), log_(config_.log) {}
-
-PcmCapture::~PcmCapture() = default;
-
-absl::StatusOr<std::unique_ptr<PcmCapture>> PcmCapture::Open(const PcmConfig& config) {
-  if (config.replay != nullptr) {
-    if (config.clock == nullptr) return absl::InvalidArgumentError(absl::StrCat(config.pcm, ": a replay needs its clock"));
-    // The PCM as the logged reads show it was opened: its channel count and period.
-    PcmConfig actual = config;
-    int channels = config.channels;
-    for (auto probe = config.replay->Read(); const ReplayRecord* r = probe->Peek(); probe->Next()) {
-      devicelog::v1::PcmRead read;
-      if (r->seam != "pcm" || !ParseRecord(*r, &read)) continue;
-      channels = static_cast<int>(read.channels());
-      actual.period_frames = static_cast<int>(read.frames());
-      actual.pcm = read.pcm();
-      break;
+absl::StatusOr<std::unique_ptr<PcmSource>> AlsaPcm::Open(const PcmConfig& config) {
+  snd_pcm_t* pcm = nullptr;
+  int err = snd_pcm_open(&pcm, config.pcm.c_str(), SND_PCM_STREAM_CAPTURE, SND_PCM_NONBLOCK);
+  if (err < 0) return AlsaError(err, "snd_pcm_open", config.pcm);
+  struct Closer {
+    snd_pcm_t* pcm;
+    ~Closer() {
+      if (pcm != nullptr) snd_pcm_close(pcm);
     }
-    std::unique_ptr<PcmCapture> capture(new PcmCapture(actual, nullptr, channels));
-    capture->replay_cursor_ = config.replay->Read();
-    return capture;
-  }
-  auto h = std::make_unique<Handle>();
-  int err = snd_pcm_open(&h->pcm, config.pcm.c_str(), SND_PCM_STREAM_CAPTURE, SND_PCM_NONBLOCK);
-  if (err < 0) {
-    h->pcm = nullptr;
-    return AlsaError(err, "snd_pcm_open", config.pcm);
-  }
-  snd_pcm_t* pcm = h->pcm;
+  } closer{pcm};  // until the source owns it
   snd_pcm_hw_params_t* hw = nullptr;
   snd_pcm_hw_params_alloca(&hw);
   snd_pcm_hw_params_any(pcm, hw);
@@ -127,110 +129,135 @@ absl::StatusOr<std::unique_ptr<PcmCapture>> PcmCapture::Open(const PcmConfig& co
   if ((err = snd_pcm_sw_params(pcm, sw)) < 0) return AlsaError(err, "snd_pcm_sw_params", config.pcm);
   if ((err = snd_pcm_prepare(pcm)) < 0) return AlsaError(err, "snd_pcm_prepare", config.pcm);
   if ((err = snd_pcm_start(pcm)) < 0) return AlsaError(err, "snd_pcm_start", config.pcm);
-  PcmConfig actual = config;
-  actual.period_frames = static_cast<int>(period);
-  return std::unique_ptr<PcmCapture>(new PcmCapture(actual, std::move(h), static_cast<int>(channels)));
+  closer.pcm = nullptr;
+  return std::unique_ptr<PcmSource>(new AlsaPcm(pcm, config, static_cast<int>(channels), static_cast<int>(period)));
 }
 
-absl::Status PcmCapture::Recover(int err) {
-  snd_pcm_t* pcm = handle_->pcm;
+absl::Status AlsaPcm::Recover(int err) {
   if (err == -EPIPE) {
-    ++stats_.xruns;
-    after_xrun_ = true;
+    ++xruns_;
   } else if (err == -ESTRPIPE) {
-    while ((err = snd_pcm_resume(pcm)) == -EAGAIN) {
+    while ((err = snd_pcm_resume(pcm_)) == -EAGAIN) {
       timespec t{0, 10'000'000};
       nanosleep(&t, nullptr);
     }
-    after_xrun_ = true;
+    resumed_ = true;
     if (err == 0) return absl::OkStatus();
   } else {
-    return absl::UnavailableError(absl::StrCat(config_.pcm, ": ", snd_strerror(err)));
+    return absl::UnavailableError(absl::StrCat(name_, ": ", snd_strerror(err)));
   }
-  if ((err = snd_pcm_prepare(pcm)) < 0) return absl::UnavailableError(absl::StrCat(config_.pcm, ": prepare: ", snd_strerror(err)));
-  if ((err = snd_pcm_start(pcm)) < 0 && err != -EBADFD) {
-    return absl::UnavailableError(absl::StrCat(config_.pcm, ": start: ", snd_strerror(err)));
+  if ((err = snd_pcm_prepare(pcm_)) < 0) return absl::UnavailableError(absl::StrCat(name_, ": prepare: ", snd_strerror(err)));
+  if ((err = snd_pcm_start(pcm_)) < 0 && err != -EBADFD) {
+    return absl::UnavailableError(absl::StrCat(name_, ": start: ", snd_strerror(err)));
   }
   return absl::OkStatus();
 }
 
-absl::StatusOr<PcmPeriod> PcmCapture::ReadPeriod(int timeout_ms) {
-  if (config_.replay != nullptr) return ReplayPeriod(timeout_ms);
-  snd_pcm_t* pcm = handle_->pcm;
-  const snd_pcm_uframes_t period = static_cast<snd_pcm_uframes_t>(config_.period_frames);
+absl::StatusOr<PcmRead> AlsaPcm::Read(int timeout_ms) {
+  const snd_pcm_uframes_t period = static_cast<snd_pcm_uframes_t>(period_);
   const MonoNs deadline = MonotonicNow() + int64_t{timeout_ms} * kNsPerMs;
   for (;;) {
-    const snd_pcm_sframes_t avail = snd_pcm_avail_update(pcm);
-    if (avail < 0) {
-      if (absl::Status s = Recover(static_cast<int>(avail)); !s.ok()) return s;
+    for (;;) {
+      const snd_pcm_sframes_t avail = snd_pcm_avail_update(pcm_);
+      if (avail < 0) {
+        if (absl::Status s = Recover(static_cast<int>(avail)); !s.ok()) return s;
+        continue;
+      }
+      if (static_cast<snd_pcm_uframes_t>(avail) >= period) break;
+      const MonoNs left = deadline - MonotonicNow();
+      if (left <= 0) return absl::DeadlineExceededError(absl::StrCat(name_, ": no audio for ", timeout_ms, " ms"));
+      const int w = snd_pcm_wait(pcm_, static_cast<int>(std::max<MonoNs>(1, left / kNsPerMs)));
+      if (w < 0) {
+        if (absl::Status s = Recover(w); !s.ok()) return s;
+      }
+    }
+    raw_.resize(BytesPerSample(format_) * static_cast<size_t>(channels_) * period);
+    const snd_pcm_sframes_t got = snd_pcm_readi(pcm_, raw_.data(), period);
+    PcmRead r;
+    r.arrival_ns = timed_ ? MonotonicNow() : 0;
+    if (got < 0) {
+      if (absl::Status s = Recover(static_cast<int>(got)); !s.ok()) return s;
       continue;
     }
-    if (static_cast<snd_pcm_uframes_t>(avail) >= period) break;
-    const MonoNs left = deadline - MonotonicNow();
-    if (left <= 0) return absl::DeadlineExceededError(absl::StrCat(config_.pcm, ": no audio for ", timeout_ms, " ms"));
-    const int w = snd_pcm_wait(pcm, static_cast<int>(std::max<MonoNs>(1, left / kNsPerMs)));
-    if (w < 0) {
-      if (absl::Status s = Recover(w); !s.ok()) return s;
+    r.raw = std::span<const uint8_t>(raw_.data(), BytesPerSample(format_) * static_cast<size_t>(channels_) * static_cast<size_t>(got));
+    r.frames = got;
+    snd_pcm_uframes_t avail_after = 0;
+    snd_htimestamp_t ts{};
+    r.have_ts = snd_pcm_htimestamp(pcm_, &avail_after, &ts) == 0 && (ts.tv_sec != 0 || ts.tv_nsec != 0);
+    if (r.have_ts) {
+      r.ts_ns = ToNs(ts);
+      r.avail_after = static_cast<int64_t>(avail_after);
+    } else {
+      // The time stands in for the hardware pointer's: what is still queued after this period is
+      // newer than it, so count it too. The clock is read after the queue is counted: a period
+      // that lands between the read and the count then makes the timestamp late, as every read
+      // time is, never a period early (which a lower-envelope fit would latch onto).
+      r.queued = std::max<snd_pcm_sframes_t>(0, snd_pcm_avail_update(pcm_));
+      r.counted_ns = MonotonicNow();
     }
+    r.xruns = xruns_;
+    r.resumed = std::exchange(resumed_, false);
+    return r;
   }
-  const size_t bytes = BytesPerSample(config_.format) * static_cast<size_t>(channels_) * period;
-  raw_.resize(bytes);
-  const snd_pcm_sframes_t got = snd_pcm_readi(pcm, raw_.data(), period);
-  RawRead r;
-  r.arrival_ns = log_ != nullptr ? MonotonicNow() : 0;
-  if (got < 0) {
-    if (absl::Status s = Recover(static_cast<int>(got)); !s.ok()) return s;
-    return ReadPeriod(timeout_ms);
-  }
-  r.raw = raw_.data();
-  r.frames = got;
-  snd_pcm_uframes_t avail_after = 0;
-  snd_htimestamp_t ts{};
-  r.have_ts = snd_pcm_htimestamp(pcm, &avail_after, &ts) == 0 && (ts.tv_sec != 0 || ts.tv_nsec != 0);
-  if (r.have_ts) {
-    r.ts_ns = ToNs(ts);
-    r.avail_after = static_cast<int64_t>(avail_after);
-  } else {
-    // The time stands in for the hardware pointer's: what is still queued after this period is
-    // newer than it, so count it too. The clock is read after the queue is counted: a period
-    // that lands between the read and the count then makes the timestamp late, as every read
-    // time is, never a period early (which a lower-envelope fit would latch onto).
-    r.queued = std::max<snd_pcm_sframes_t>(0, snd_pcm_avail_update(pcm));
-    r.counted_ns = MonotonicNow();
-  }
-  return FromRead(r);
 }
 
-absl::StatusOr<PcmPeriod> PcmCapture::ReplayPeriod(int timeout_ms) {
-  const Clock& clock = *config_.clock;
-  ReplayCursor& records = *replay_cursor_;
+// A device log's reads (seam "pcm"), each handed back at its logged arrival on the replay's clock.
+class LoggedPcm final : public PcmSource {
+ public:
+  // The PCM as the logged reads show it was opened: its name, channel count and period.
+  explicit LoggedPcm(const PcmConfig& config)
+      : clock_(*config.clock), name_(config.pcm), format_(config.format), channels_(config.channels),
+        period_(config.period_frames), records_(config.replay->Read()) {
+    for (auto probe = config.replay->Read(); const ReplayRecord* r = probe->Peek(); probe->Next()) {
+      devicelog::v1::PcmRead read;
+      if (r->seam != "pcm" || !ParseRecord(*r, &read)) continue;
+      channels_ = static_cast<int>(read.channels());
+      period_ = static_cast<int>(read.frames());
+      name_ = read.pcm();
+      break;
+    }
+  }
+  const std::string& name() const override { return name_; }
+  int channels() const override { return channels_; }
+  int period_frames() const override { return period_; }
+  absl::StatusOr<PcmRead> Read(int timeout_ms) override;
+
+ private:
+  const Clock& clock_;
+  std::string name_;
+  const SampleFormat format_;
+  int channels_;
+  int period_;
+  std::unique_ptr<ReplayCursor> records_;  // at the next record to hand back
+  std::string raw_;
+  std::mutex mu_;  // for waiting on the replay clock
+  std::condition_variable cv_;
+};
+
+absl::StatusOr<PcmRead> LoggedPcm::Read(int timeout_ms) {
+  ReplayCursor& records = *records_;
   while (records.Peek() != nullptr && records.Peek()->seam != "pcm") records.Next();
-  const MonoNs deadline = clock.Now() + int64_t{timeout_ms} * kNsPerMs;
+  const MonoNs deadline = clock_.Now() + int64_t{timeout_ms} * kNsPerMs;
   const MonoNs arrival = records.Peek() != nullptr ? records.Peek()->arrival_ns : INT64_MAX;
   {
     // Nothing logged before the timeout is a PCM that gave nothing for that long; after the last
     // record the device stays silent.
-    std::unique_lock<std::mutex> lock(replay_mu_);
-    WaitUntilOr(clock, lock, replay_cv_, std::min(arrival, deadline), [] { return false; });
+    std::unique_lock<std::mutex> lock(mu_);
+    WaitUntilOr(clock_, lock, cv_, std::min(arrival, deadline), [] { return false; });
   }
-  if (arrival > deadline) return absl::DeadlineExceededError(absl::StrCat(config_.pcm, ": no audio for ", timeout_ms, " ms"));
+  if (arrival > deadline) return absl::DeadlineExceededError(absl::StrCat(name_, ": no audio for ", timeout_ms, " ms"));
   const MonoNs rec_arrival_ns = records.Peek()->arrival_ns;
   devicelog::v1::PcmRead read;
   const bool parsed = ParseRecord(*records.Peek(), &read);
   records.Next();
-  if (!parsed) return absl::DataLossError(absl::StrCat(config_.pcm, ": a logged read that does not parse"));
-  const size_t frame_bytes = BytesPerSample(config_.format) * static_cast<size_t>(channels_);
+  if (!parsed) return absl::DataLossError(absl::StrCat(name_, ": a logged read that does not parse"));
+  const size_t frame_bytes = BytesPerSample(format_) * static_cast<size_t>(channels_);
   if (read.channels() != static_cast<uint32_t>(channels_) || read.payload().size() != frame_bytes * static_cast<size_t>(read.frames())) {
-    return absl::DataLossError(absl::StrCat(config_.pcm, ": a logged read of another shape than the PCM's"));
+    return absl::DataLossError(absl::StrCat(name_, ": a logged read of another shape than the PCM's"));
   }
-  // An overrun the live capture recovered before this read: the same accounting follows.
-  if (read.xruns() > static_cast<uint64_t>(stats_.xruns)) {
-    stats_.xruns = static_cast<int64_t>(read.xruns());
-    after_xrun_ = true;
-  }
-  replay_raw_ = std::move(*read.mutable_payload());
-  RawRead r;
-  r.raw = reinterpret_cast<const uint8_t*>(replay_raw_.data());
+  raw_ = std::move(*read.mutable_payload());
+  PcmRead r;
+  r.raw = std::span<const uint8_t>(reinterpret_cast<const uint8_t*>(raw_.data()), raw_.size());
   r.frames = read.frames();
   r.have_ts = read.htimestamp_ns() != 0;
   r.ts_ns = read.htimestamp_ns();
@@ -238,14 +265,49 @@ absl::StatusOr<PcmPeriod> PcmCapture::ReplayPeriod(int timeout_ms) {
   r.queued = read.queued();
   r.counted_ns = read.counted_ns();
   r.arrival_ns = rec_arrival_ns;
-  return FromRead(r);
+  // An overrun the live capture recovered before this read: the same accounting follows.
+  r.xruns = static_cast<int64_t>(read.xruns());
+  return r;
 }
 
-PcmPeriod PcmCapture::FromRead(const RawRead& r) {
+}  // namespace
+
+PcmCapture::PcmCapture(PcmConfig config, std::unique_ptr<PcmSource> source)
+    : config_(std::move(config)), source_(std::move(source)), channels_(source_->channels()), log_(config_.log) {
+  config_.pcm = source_->name();
+  config_.period_frames = source_->period_frames();
+}
+
+PcmCapture::~PcmCapture() = default;
+
+absl::StatusOr<std::unique_ptr<PcmCapture>> PcmCapture::Open(const PcmConfig& config) {
+  std::unique_ptr<PcmSource> source;
+  if (config.replay != nullptr) {
+    if (config.clock == nullptr) return absl::InvalidArgumentError(absl::StrCat(config.pcm, ": a replay needs its clock"));
+    source = std::make_unique<LoggedPcm>(config);
+  } else {
+    auto opened = config.open_source ? config.open_source(config) : AlsaPcm::Open(config);
+    if (!opened.ok()) return opened.status();
+    source = *std::move(opened);
+  }
+  return std::unique_ptr<PcmCapture>(new PcmCapture(config, std::move(source)));
+}
+
+absl::StatusOr<PcmPeriod> PcmCapture::ReadPeriod(int timeout_ms) {
+  absl::StatusOr<PcmRead> r = source_->Read(timeout_ms);
+  if (!r.ok()) return r.status();
+  if (r->xruns > stats_.xruns || r->resumed) {
+    stats_.xruns = std::max(stats_.xruns, r->xruns);
+    after_xrun_ = true;
+  }
+  return FromRead(*r);
+}
+
+PcmPeriod PcmCapture::FromRead(const PcmRead& r) {
   PcmPeriod p;
   p.channels = channels_;
   p.format = config_.format;
-  p.raw.assign(r.raw, r.raw + static_cast<size_t>(r.frames) * static_cast<size_t>(channels_) * BytesPerSample(config_.format));
+  p.raw.assign(r.raw.begin(), r.raw.end());
   const double ns_per_sample = 1e9 / config_.rate;
   if (r.have_ts) {
     p.timestamp_ns = r.ts_ns - static_cast<MonoNs>(std::llround(static_cast<double>(r.avail_after + r.frames) * ns_per_sample));
@@ -270,7 +332,7 @@ PcmPeriod PcmCapture::FromRead(const RawRead& r) {
     }
     read.set_xruns(static_cast<uint64_t>(stats_.xruns));
     const size_t used = BytesPerSample(config_.format) * static_cast<size_t>(channels_) * static_cast<size_t>(r.frames);
-    auto payload = std::make_shared<const std::string>(reinterpret_cast<const char*>(r.raw), used);
+    auto payload = std::make_shared<const std::string>(reinterpret_cast<const char*>(r.raw.data()), used);
     RecordSeam(log_, r.arrival_ns, r.have_ts ? r.ts_ns : 0, read, std::move(payload));
   }
   return p;

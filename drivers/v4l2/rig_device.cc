@@ -231,7 +231,7 @@ class StreamCapture {
   }
 
   absl::StatusOr<OpenedNodes> OpenNodes() {
-    auto nodes = NodesOf(ListNodes(rig_.sysfs_root, rig_.dev_root), rig_.device);
+    auto nodes = NodesOf(rig_.list_nodes ? rig_.list_nodes() : ListNodes(rig_.sysfs_root, rig_.dev_root), rig_.device);
     if (!nodes.ok()) return absl::UnavailableError(absl::StrCat(name_, ": ", nodes.status().message()));
     const Mode want{stream_.fourcc, stream_.width, stream_.height, stream_.fps};
     OpenedNodes out;

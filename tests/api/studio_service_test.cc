@@ -252,8 +252,10 @@ TEST_F(StudioServiceTest, ReadinessRequestIdsAndFirstFramesOverTheApi) {
       ids.insert(d.device_id());
       EXPECT_TRUE(d.ready()) << d.device_id() << ": " << d.reason();
     }
-    // mocap-sim: the simulated Vicon system sending the mocap stream (a device without streams).
-    EXPECT_EQ(ids, (std::set<std::string>{"house-tc", "A/rig", "B/rig", "mocap", "mocap-sim"}));
+    // mocap-sim: the simulated Vicon system sending the mocap stream (a device without streams);
+    // each actor's rig (V4L2), microphones (ALSA) and face tracker.
+    EXPECT_EQ(ids, (std::set<std::string>{"house-tc", "A/rig", "A/mics", "A/face", "B/rig", "B/mics", "B/face", "mocap",
+                                          "mocap-sim"}));
   }
   v1::Take armed, again;
   {
@@ -276,7 +278,7 @@ TEST_F(StudioServiceTest, ReadinessRequestIdsAndFirstFramesOverTheApi) {
     req.set_wait_first_frames(true);
     req.set_request_id("ci-run-7/start");
     ASSERT_TRUE(stub_->StartTake(&ctx, req, &started).ok());
-    ASSERT_EQ(started.device_starts_size(), 3);
+    ASSERT_EQ(started.device_starts_size(), 7);  // each actor's rig, mics and face, and the mocap
     for (const auto& d : started.device_starts()) {
       ASSERT_TRUE(d.has_first()) << d.device_id();
       EXPECT_EQ(d.first().frame(), started.start().frame()) << d.device_id();
@@ -288,7 +290,7 @@ TEST_F(StudioServiceTest, ReadinessRequestIdsAndFirstFramesOverTheApi) {
     v1::Take repeat;
     ASSERT_TRUE(stub_->StartTake(&ctx2, req, &repeat).ok());
     EXPECT_EQ(repeat.start().frame(), started.start().frame());
-    EXPECT_EQ(repeat.device_starts_size(), 3);
+    EXPECT_EQ(repeat.device_starts_size(), 7);
   }
   {
     grpc::ClientContext ctx;

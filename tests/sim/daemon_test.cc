@@ -87,7 +87,7 @@ TEST_F(DaemonTest, ConsoleRollsWhenReadyAndRepeatsAreAnswered) {
   EXPECT_EQ(arm_again.output, arm.output);
   auto start = Ctl("take start --when-ready --ready-timeout 30 --lead-ms 300 --request-id job-2");
   ASSERT_EQ(start.exit_code, 0) << start.output;
-  for (const char* device : {"A/rig", "B/rig", "mocap"}) {
+  for (const char* device : {"A/rig", "A/mics", "A/face", "B/rig", "B/mics", "B/face", "mocap"}) {
     EXPECT_NE(start.output.find(std::string("first      ") + device), std::string::npos) << start.output;
   }
   EXPECT_NE(start.output.find("on the start frame"), std::string::npos) << start.output;
@@ -100,7 +100,7 @@ TEST_F(DaemonTest, ConsoleRollsWhenReadyAndRepeatsAreAnswered) {
   auto m = ReadManifest(OnlyTakeDir());
   ASSERT_TRUE(m.ok());
   EXPECT_EQ(m->state, "complete");
-  EXPECT_EQ(m->device_starts.size(), 3u);
+  EXPECT_EQ(m->device_starts.size(), 7u);  // each actor's rig, mics and face, and the mocap
 }
 
 // `duetctl monitor` on a pipe: plain text (no escapes), 80 columns, every microphone with its
@@ -278,7 +278,8 @@ TEST_F(DaemonTest, SigkillMidTakeIsRecoveredOnRestart) {
     EXPECT_EQ(static_cast<int64_t>(scan.messages.size()), d.messages) << d.file;
     EXPECT_GT(d.messages, 0) << d.file;
   }
-  EXPECT_EQ(logged, (std::set<std::string>{"console", "house-tc", "A/rig", "B/rig", "mocap"}));
+  EXPECT_EQ(logged, (std::set<std::string>{"console", "house-tc", "A/rig", "A/mics", "A/face", "B/rig", "B/mics",
+                                           "B/face", "mocap"}));
   for (const DeviceLogRecord& d : m.device_logs) {
     if (d.device_id == "console") EXPECT_EQ(d.seams.at("commands"), 2) << "arm and start";
   }

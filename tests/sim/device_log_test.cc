@@ -71,7 +71,9 @@ TEST(DeviceLogTest, ASimTakeLogsEverySeamWithItsPreroll) {
 
   std::set<std::string> devices;
   for (const DeviceLogRecord& d : m.device_logs) devices.insert(d.device_id);
-  EXPECT_EQ(devices, (std::set<std::string>{"house-tc", "A/rig", "B/rig", "mocap"}));
+  // The sim's rigs run through the real backends: each actor's V4L2 rig, ALSA microphones and
+  // the face tracker are devices of their own.
+  EXPECT_EQ(devices, (std::set<std::string>{"house-tc", "A/rig", "A/mics", "A/face", "B/rig", "B/mics", "B/face", "mocap"}));
   for (const DeviceLogRecord& d : m.device_logs) {
     SCOPED_TRACE(d.device_id);
     EXPECT_EQ(d.file, "devicelog/" + d.device_id + ".mcap");
@@ -117,28 +119,46 @@ TEST(DeviceLogTest, ASimTakeLogsEverySeamWithItsPreroll) {
     ASSERT_TRUE(arrivals.count(msg.publish_time)) << "a recorded mocap frame no datagram explains";
   }
 
-  // A's color: every recorded picture is a logged frame's bytes, with its timestamp.
+  // A's color: every recorded picture is the bytes of a V4L2 buffer the rig dequeued from the
+  // simulated camera, with its timestamp; depth likewise on its own node.
   auto rig_log = OpenLog(done.path + "/devicelog/A/rig.mcap");
   ASSERT_NE(rig_log, nullptr);
-  ASSERT_TRUE(rig_log->channels.count("/frames"));
-  ASSERT_TRUE(rig_log->channels.count("/audio"));
+  ASSERT_TRUE(rig_log->channels.count("/color"));
+  ASSERT_TRUE(rig_log->channels.count("/depth"));
   std::map<int64_t, std::string> color_by_time;
-  int64_t audio_records = 0;
+  int64_t depth_buffers = 0;
   for (const mcap::Message& msg : rig_log->scan.messages) {
-    if (msg.channel_id == rig_log->channels["/audio"]) {
-      dl::SimAudio a;
-      ASSERT_TRUE(a.ParseFromArray(msg.data.data(), static_cast<int>(msg.data.size())));
-      ASSERT_GT(a.channels(), 0u);
-      EXPECT_FALSE(a.payload().empty());
-      EXPECT_EQ(a.payload().size() % (a.channels() * 4), 0u) << "whole int32 frames";
-      ++audio_records;
+    if (msg.channel_id != rig_log->channels["/color"] && msg.channel_id != rig_log->channels["/depth"]) continue;
+    dl::V4l2Buffer b;
+    ASSERT_TRUE(b.ParseFromArray(msg.data.data(), static_cast<int>(msg.data.size())));
+    EXPECT_EQ(b.payload().size(), b.bytesused());
+    if (msg.channel_id == rig_log->channels["/depth"]) {
+      EXPECT_EQ(b.node(), "/dev/sim-A-depth");
+      EXPECT_EQ(b.pixelformat(), "Z16");
+      EXPECT_EQ(b.bytesused(), b.width() * b.height() * 2);
+      ++depth_buffers;
       continue;
     }
-    dl::SimFrame f;
-    ASSERT_TRUE(f.ParseFromArray(msg.data.data(), static_cast<int>(msg.data.size())));
-    if (f.stream() == "A/color") color_by_time[f.timestamp_ns()] = f.payload();
+    EXPECT_EQ(b.node(), "/dev/sim-A-color");
+    EXPECT_EQ(b.pixelformat(), "MJPG");
+    color_by_time[b.timestamp_ns()] = b.payload();
   }
-  EXPECT_GT(audio_records, 300);
+  EXPECT_GT(depth_buffers, 60);
+  // A's microphones: PCM reads through the ALSA capture path, S24_3LE, two channels.
+  auto mics_log = OpenLog(done.path + "/devicelog/A/mics.mcap");
+  ASSERT_NE(mics_log, nullptr);
+  ASSERT_TRUE(mics_log->channels.count("/pcm"));
+  int64_t pcm_reads = 0;
+  for (const mcap::Message& msg : mics_log->scan.messages) {
+    dl::PcmRead r;
+    ASSERT_TRUE(r.ParseFromArray(msg.data.data(), static_cast<int>(msg.data.size())));
+    EXPECT_EQ(r.format(), "S24_3LE");
+    EXPECT_EQ(r.channels(), 2u);
+    EXPECT_EQ(r.payload().size(), static_cast<size_t>(r.frames()) * 2 * 3) << "whole 24-bit frames";
+    EXPECT_NE(r.htimestamp_ns(), 0);
+    ++pcm_reads;
+  }
+  EXPECT_GT(pcm_reads, 300);
   const StreamRecord* color = nullptr;
   for (const StreamRecord& s : m.streams) {
     if (s.name == "A/color") color = &s;
@@ -181,7 +201,7 @@ TEST(DeviceLogTest, ArmDeviceLogLogsThatTakeOnly) {
   ASSERT_EQ(done.state, TakeState::kComplete) << done.failure;
   EXPECT_FALSE(studio->device_log()->logging());
   const TakeManifest m1 = ReadManifest(done.path).value();
-  EXPECT_EQ(m1.device_logs.size(), 4u);
+  EXPECT_EQ(m1.device_logs.size(), 8u);  // house, mocap, and each actor's rig, mics and face
   EXPECT_TRUE(VerifyBundle(done.path).value().ok);
 
   // Armed and aborted with the flag: logging stops again.

@@ -64,7 +64,7 @@ TEST(ReadyToRollTest, AStartWhenReadyWaitsForAnUnpluggedRigAndEveryDeviceBeginsO
   ASSERT_TRUE(take->start_frame.has_value());
   // It started only once B's rig was back (and then after the lead).
   EXPECT_GT(world->TrueTimeOfHouseFrame(static_cast<double>(*take->start_frame)), back + 250e6);
-  ASSERT_EQ(take->device_starts.size(), 3u);
+  ASSERT_EQ(take->device_starts.size(), 7u);
   for (const DeviceStartRecord& d : take->device_starts) {
     EXPECT_EQ(d.first_frame, *take->start_frame) << d.device_id;
     EXPECT_EQ(d.late_frames, 0) << d.device_id;
@@ -74,7 +74,7 @@ TEST(ReadyToRollTest, AStartWhenReadyWaitsForAnUnpluggedRigAndEveryDeviceBeginsO
   const TakeInfo done = studio->WaitForTake(take->id, 30000).value();
   ASSERT_EQ(done.state, TakeState::kComplete) << done.failure;
   const TakeManifest m = ReadManifest(done.path).value();
-  ASSERT_EQ(m.device_starts.size(), 3u);
+  ASSERT_EQ(m.device_starts.size(), 7u);
   for (const DeviceStartRecord& d : m.device_starts) {
     EXPECT_EQ(d.first_timecode, m.start_timecode) << d.device_id;
   }
@@ -106,10 +106,19 @@ TEST(ReadyToRollTest, ARigThatComesInLateIsNamedWithItsActualFirstFrame) {
   EXPECT_EQ(a->late_frames, 0);
   EXPECT_EQ(mocap->late_frames, 0);
   // The first frame after the outage: within a frame of the truth (a frame straddling its end
-  // may fall either side).
-  EXPECT_NEAR(static_cast<double>(b->late_frames), kLate, 1.0) << b->first_timecode;
+  // may fall either side), or as much later as the V4L2 rig takes to re-open the node its
+  // watchdog gave up on (at most one 100 ms backoff: 3 house frames at 30).
+  EXPECT_GE(static_cast<double>(b->late_frames), kLate - 1.0) << b->first_timecode;
+  EXPECT_LE(static_cast<double>(b->late_frames), kLate + 4.0) << b->first_timecode;
   EXPECT_EQ(b->first_frame, start + b->late_frames);
-  for (const StreamStartRecord& s : b->streams) EXPECT_NEAR(static_cast<double>(s.late_frames), kLate, 1.0) << s.stream;
+  for (const StreamStartRecord& s : b->streams) {
+    EXPECT_GE(static_cast<double>(s.late_frames), kLate - 1.0) << s.stream;
+    EXPECT_LE(static_cast<double>(s.late_frames), kLate + 4.0) << s.stream;
+  }
+  // B's microphones lost the same stretch (an overrun on the bus) and came back on their own.
+  const DeviceStartRecord* b_mics = FindStart(take->device_starts, "B/mics");
+  ASSERT_NE(b_mics, nullptr);
+  EXPECT_NEAR(static_cast<double>(b_mics->late_frames), kLate, 1.0) << b_mics->first_timecode;
 
   ASSERT_TRUE(studio->StopTake({.after_seconds = 3.0}).ok());
   const TakeInfo done = studio->WaitForTake(take->id, 30000).value();

@@ -138,7 +138,9 @@ TEST_P(SimTakeTest, FiveSecondTakeIsFrameExactOnEveryStream) {
       // Eight seconds of periods stamped with +-0.1 ms of jitter and outliers give the device's
       // rate to a few ppm; the cut needs the line's position, which is far better.
       EXPECT_NEAR(a->clock_fit.fitted_rate_hz, 48000 * (1 + ppm * 1e-6), 0.25) << actor;
-      EXPECT_EQ(a->clock_fit.method, "robust");
+      // The microphones run through the ALSA backend, whose hardware timestamps are latched
+      // after the samples they count: fitted as arrivals.
+      EXPECT_EQ(a->clock_fit.method, "lower_envelope");
       auto wav = ReadWavSummary(done->path + "/" + a->file).value();
       EXPECT_EQ(wav.frames, a->count);
       // The start timecode in samples since midnight.
@@ -294,15 +296,20 @@ TEST(SimDropoutTest, UnpluggedRigLeavesGapsNotAShorterTake) {
   const StreamRecord* b_color = Find(m, "B/color");
   ASSERT_NE(b_color, nullptr);
   EXPECT_EQ(b_color->count + gap_total(*b_color), 180);
-  EXPECT_NEAR(gap_total(*b_color), 60, 1);
+  // The frames lost on the bus, and those until the V4L2 rig's watchdog has re-opened the node
+  // (no frame for 10 periods, then at most one 100 ms backoff: 6 frames at 60 fps).
+  EXPECT_GE(gap_total(*b_color), 59);
+  EXPECT_LE(gap_total(*b_color), 60 + 7);
   ASSERT_FALSE(b_color->gaps.empty());
   EXPECT_EQ(b_color->gaps[0].cause, "missing");
   EXPECT_NEAR(b_color->gaps[0].at, (s + 30) * 2, 1);
   const StreamRecord* b_main = Find(m, "B/mic/main");
   ASSERT_NE(b_main, nullptr);
-  // Audio keeps its timeline: the lost second is silence in the file, listed as a gap.
+  // Audio keeps its timeline: the lost second is silence in the file, listed as a gap. The ALSA
+  // capture measures the overrun on the nominal rate over about two seconds of timestamps, so
+  // B's -70 ppm makes it a few samples short or long (PcmCapture::Read).
   // (The exactness of the cut itself is FiveSecondTakeIsFrameExactOnEveryStream's business.)
-  EXPECT_NEAR(static_cast<double>(b_main->count), 144000 * (1 + sim::SettingsIn(config.families).actors[1].audio_drift_ppm * 1e-6), 2.0);
+  EXPECT_NEAR(static_cast<double>(b_main->count), 144000 * (1 + sim::SettingsIn(config.families).actors[1].audio_drift_ppm * 1e-6), 12.0);
   EXPECT_NEAR(gap_total(*b_main), 48000, 480);
   for (const char* name : {"A/color", "A/depth", "A/mic/main", "mocap"}) {
     EXPECT_TRUE(Find(m, name)->gaps.empty()) << name;

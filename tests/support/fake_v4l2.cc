@@ -14,12 +14,12 @@
 #include <thread>
 
 #include "duet/base/clock.h"
+#include "sim/v4l2_buffers.h"
 
 namespace duet::testing {
 namespace {
 
 namespace fs = std::filesystem;
-constexpr int64_t kOffsetStep = 1 << 24;  // QUERYBUF's m.offset of buffer i: i * kOffsetStep
 constexpr size_t kMetaBytes = 1024;
 
 MonoNs Now() { return SystemClock::Get()->Now(); }
@@ -76,8 +76,7 @@ struct FakeV4l2::Node {
 struct FakeV4l2::Fd {
   std::shared_ptr<Node> node;
   bool dead = false;                       // the device was unplugged under it
-  std::vector<std::vector<uint8_t>> bufs;  // the "driver's" buffers, mapped by the caller
-  std::deque<uint32_t> queued;
+  sim::MmapBuffers bufs;                   // the "driver's" buffers, mapped by the caller
   bool streaming = false;
   uint32_t next = 0;                       // metadata: the next video frame it reports
   std::shared_ptr<Node> video;             // metadata: the video node it follows
@@ -237,14 +236,13 @@ int FakeV4l2::Dequeue(Fd& o, void* arg) {
   auto* b = static_cast<v4l2_buffer*>(arg);
   if (o.dead) return -ENODEV;
   if (!o.streaming) return -EINVAL;
-  if (o.queued.empty()) return -EAGAIN;
+  if (!o.bufs.has_queued()) return -EAGAIN;
   const MonoNs now = Now();
   if (o.video) {
     // Metadata: one UVCH block for each video frame delivered.
     if (!o.video->on || o.next >= o.video->next) return -EAGAIN;
     const uint32_t k = o.next++;
-    const uint32_t index = o.queued.front();
-    o.queued.pop_front();
+    const uint32_t index = *o.bufs.Take();
     std::vector<uint8_t>& buf = o.bufs[index];
     const MonoNs host = ReadyAt(o, k) - static_cast<MonoNs>(latency_ms_ * 1e6);
     const uint64_t ts = static_cast<uint64_t>(host);
@@ -272,8 +270,7 @@ int FakeV4l2::Dequeue(Fd& o, void* arg) {
   while (faults_.skip.count(k)) ++k;
   if (now < ReadyAt(o, k)) return -EAGAIN;
   n.next = k + 1;
-  const uint32_t index = o.queued.front();
-  o.queued.pop_front();
+  const uint32_t index = *o.bufs.Take();
   std::vector<uint8_t>& buf = o.bufs[index];
   const MonoNs exposure = ExposureOf(o, k);
   noise_ = noise_ * 1664525u + 1013904223u;
@@ -402,31 +399,13 @@ int FakeV4l2::Ioctl(int fd, unsigned long request, void* arg) {
       }
       return 0;
     }
-    case VIDIOC_REQBUFS: {
-      auto* r = static_cast<v4l2_requestbuffers*>(arg);
-      if (r->type != my_type || r->memory != V4L2_MEMORY_MMAP) return -EINVAL;
-      o.bufs.clear();
-      o.queued.clear();
-      if (r->count == 0) return 0;
-      r->count = std::max<uint32_t>(r->count, 2);
-      const size_t size = meta ? kMetaBytes : ImageBytes(n.mode.fourcc, n.mode.width, n.mode.height);
-      o.bufs.assign(r->count, std::vector<uint8_t>(size));
-      return 0;
-    }
-    case VIDIOC_QUERYBUF: {
-      auto* b = static_cast<v4l2_buffer*>(arg);
-      if (b->index >= o.bufs.size()) return -EINVAL;
-      b->length = static_cast<uint32_t>(o.bufs[b->index].size());
-      b->m.offset = static_cast<uint32_t>(b->index * kOffsetStep);
-      return 0;
-    }
-    case VIDIOC_QBUF: {
-      auto* b = static_cast<v4l2_buffer*>(arg);
-      if (b->index >= o.bufs.size()) return -EINVAL;
-      if (std::find(o.queued.begin(), o.queued.end(), b->index) != o.queued.end()) return -EINVAL;
-      o.queued.push_back(b->index);
-      return 0;
-    }
+    case VIDIOC_REQBUFS:
+      return o.bufs.Request(static_cast<v4l2_requestbuffers*>(arg), my_type,
+                            meta ? kMetaBytes : ImageBytes(n.mode.fourcc, n.mode.width, n.mode.height));
+    case VIDIOC_QUERYBUF:
+      return o.bufs.Query(static_cast<v4l2_buffer*>(arg));
+    case VIDIOC_QBUF:
+      return o.bufs.Queue(static_cast<v4l2_buffer*>(arg));
     case VIDIOC_DQBUF:
       return Dequeue(o, arg);
     case VIDIOC_STREAMON: {
@@ -447,7 +426,7 @@ int FakeV4l2::Ioctl(int fd, unsigned long request, void* arg) {
     }
     case VIDIOC_STREAMOFF: {
       o.streaming = false;
-      o.queued.clear();
+      o.bufs.ClearQueue();
       if (!meta) n.on = false;
       return 0;
     }
@@ -459,10 +438,7 @@ int FakeV4l2::Ioctl(int fd, unsigned long request, void* arg) {
 void* FakeV4l2::Mmap(size_t length, int fd, int64_t offset) {
   std::lock_guard<std::mutex> lock(mu_);
   auto it = fds_.find(fd);
-  if (it == fds_.end()) return nullptr;
-  const size_t index = static_cast<size_t>(offset / kOffsetStep);
-  if (index >= it->second->bufs.size() || it->second->bufs[index].size() < length) return nullptr;
-  return it->second->bufs[index].data();
+  return it == fds_.end() ? nullptr : it->second->bufs.Map(length, offset);
 }
 
 void FakeV4l2::Munmap(void*, size_t) {}

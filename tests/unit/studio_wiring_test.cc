@@ -238,7 +238,10 @@ TEST(StudioWiringTest, BuildStudioAsksTheRegistryForEveryRole) {
   EXPECT_EQ(asked, std::vector<std::string>{"A R1"});
   std::set<std::string> devices;
   for (const DeviceStatus& d : (*studio)->Snapshot().devices) devices.insert(d.info.id + ":" + d.info.backend);
-  EXPECT_EQ(devices, (std::set<std::string>{"house-tc:sim", "A/rig:", "A/mics:alsa", "B/rig:sim", "mocap:vicon-udp", "mocap-sim:sim"}));
+  // B's sim rig is the V4L2 backend's rig on the simulated camera, its microphones the ALSA
+  // backend's device on the simulated interface, and a simulated face tracker.
+  EXPECT_EQ(devices, (std::set<std::string>{"house-tc:sim", "A/rig:", "A/mics:alsa", "B/rig:v4l2", "B/mics:alsa", "B/face:sim",
+                                            "mocap:vicon-udp", "mocap-sim:sim"}));
 
   // The sim's microphones ride on the sim's head rig; beside another rig they are a device of
   // their own, with only the audio stream.

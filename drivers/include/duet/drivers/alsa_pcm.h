@@ -1,27 +1,27 @@
 #pragma once
-// ALSA capture through alsa-lib: the thin seam every audio backend (microphones, LTC) reads
-// through. One PcmCapture owns one snd_pcm_t. Each Read() returns one period of interleaved
-// samples converted to full-scale int32, with the monotonic time of its first sample:
+// ALSA capture: the thin seam every audio backend (microphones, LTC) reads through. One
+// PcmCapture reads one capture PCM through a PcmSource (alsa-lib's snd_pcm_t, a device log's
+// logged reads, or the simulated studio's interface). Each Read() returns one period of
+// interleaved samples, in the PCM's own bytes, with the monotonic time of its first sample:
 //
 //   snd_pcm_htimestamp() gives the time at which the hardware pointer stood at
 //   (frames read so far + avail); the period's first sample is (avail + period) samples before
 //   it. With SND_PCM_TSTAMP_TYPE_MONOTONIC this is CLOCK_MONOTONIC, the daemon's one domain.
 //   Where the plugin gives no timestamp, the time of the read itself stands in (flagged).
 //
-// An overrun (-EPIPE) is recovered with snd_pcm_prepare; the samples lost are measured from the
-// earliest timestamps of the periods on either side (16 before, 8 after: a read only ever delays
-// a timestamp) and reported as `gap_before` of the next period, so the stream's sample counter
-// keeps counting device samples.
+// An overrun (-EPIPE) is recovered by the source (snd_pcm_prepare); the samples lost are
+// measured here from the earliest timestamps of the periods on either side (16 before, 8 after:
+// a read only ever delays a timestamp) and reported as `gap_before` of the next period, so the
+// stream's sample counter keeps counting device samples.
 
-#include <condition_variable>
 #include <cstdint>
 #include <deque>
 #include <utility>
 #include <functional>
 #include <memory>
-#include <mutex>
 #include <string>
 #include <string_view>
+#include <span>
 #include <vector>
 
 #include "absl/status/statusor.h"
@@ -31,6 +31,11 @@
 #include "duet/drivers/replay.h"
 
 namespace duet {
+
+class PcmSource;
+struct PcmConfig;
+// Opens the PcmSource a PcmConfig names (PcmConfig::open_source).
+using PcmSourceOpener = std::function<absl::StatusOr<std::unique_ptr<PcmSource>>(const PcmConfig&)>;
 
 struct PcmConfig {
   std::string pcm = "default";
@@ -47,6 +52,36 @@ struct PcmConfig {
   // overrun accounting, the seam's own log) is the same code. Both borrowed; null: live.
   const DeviceReplay* replay = nullptr;
   const Clock* clock = nullptr;
+  // Another source than alsa-lib (the simulated studio's interface): everything after the read
+  // is the same code. Empty: alsa-lib (or the replay). Ignored when `replay` is set.
+  PcmSourceOpener open_source;
+};
+
+// What one read of a capture PCM gave, before any conversion, with the timing read beside it.
+struct PcmRead {
+  std::span<const uint8_t> raw;  // frames x channels samples in the PCM's format; valid until the next read
+  int64_t frames = 0;
+  bool have_ts = false;          // snd_pcm_htimestamp() gave a time: the hardware pointer's, when
+  MonoNs ts_ns = 0;              //   `avail_after` frames were still waiting after this read
+  int64_t avail_after = 0;
+  int64_t queued = 0;            // without a timestamp: frames still queued, and when counted
+  MonoNs counted_ns = 0;
+  MonoNs arrival_ns = 0;         // when the read returned (for the log)
+  int64_t xruns = 0;             // overruns the source recovered since it opened
+  bool resumed = false;          // the source came back from a suspend just before this read
+};
+
+// The capture PCM below PcmCapture: one period at a time, with its timing. Owned by one thread.
+class PcmSource {
+ public:
+  virtual ~PcmSource() = default;
+  // The PCM's name (a log's records carry it), its channels and period as opened.
+  virtual const std::string& name() const = 0;
+  virtual int channels() const = 0;
+  virtual int period_frames() const = 0;
+  // Waits up to `timeout_ms` for one period; overruns are recovered here and counted in
+  // PcmRead::xruns. DEADLINE_EXCEEDED when none came; UNAVAILABLE when the device went away.
+  virtual absl::StatusOr<PcmRead> Read(int timeout_ms) = 0;
 };
 
 struct PcmPeriod {
@@ -95,26 +130,11 @@ class PcmCapture {
   void set_before_read(std::function<void()> hook) { before_read_ = std::move(hook); }
 
  private:
-  struct Handle;
-  // What one snd_pcm_readi() gave, with the timing read beside it.
-  struct RawRead {
-    const uint8_t* raw = nullptr;
-    int64_t frames = 0;
-    bool have_ts = false;      // snd_pcm_htimestamp() gave a time
-    MonoNs ts_ns = 0;
-    int64_t avail_after = 0;
-    int64_t queued = 0;        // without a timestamp: frames still queued, and when counted
-    MonoNs counted_ns = 0;
-    MonoNs arrival_ns = 0;     // when the read returned (for the log)
-  };
-  PcmCapture(PcmConfig config, std::unique_ptr<Handle> handle, int channels);
-  absl::Status Recover(int err);
+  PcmCapture(PcmConfig config, std::unique_ptr<PcmSource> source);
   // One period with its timestamp, not yet numbered.
   absl::StatusOr<PcmPeriod> ReadPeriod(int timeout_ms);
-  // Replay: the next logged read, at its arrival.
-  absl::StatusOr<PcmPeriod> ReplayPeriod(int timeout_ms);
   // A read made a period: converted, timed, logged.
-  PcmPeriod FromRead(const RawRead& r);
+  PcmPeriod FromRead(const PcmRead& r);
   // Gives the period its place in the sample counter.
   void Number(PcmPeriod* p);
 
@@ -122,20 +142,15 @@ class PcmCapture {
   static constexpr size_t kSettlePeriods = 32;  // and after it
 
   PcmConfig config_;
-  std::unique_ptr<Handle> handle_;
+  std::unique_ptr<PcmSource> source_;
   int channels_;
   int64_t read_total_ = 0;     // device samples read, plus measured gaps
   bool after_xrun_ = false;
   std::deque<std::pair<int64_t, MonoNs>> recent_;  // (first sample, timestamp) of the last periods
   std::deque<PcmPeriod> settled_;                  // read while timing a gap, not yet returned
-  std::vector<uint8_t> raw_;
   PcmStats stats_;
   std::function<void()> before_read_;
   SeamLog* log_;
-  std::unique_ptr<ReplayCursor> replay_cursor_;  // replay: at the next record to hand back
-  std::string replay_raw_;
-  std::mutex replay_mu_;    // for waiting on the replay clock
-  std::condition_variable replay_cv_;
 };
 
 // ALSA playback of float samples (LTC output, duet ltc-gen). Owned by one thread.

@@ -8,6 +8,7 @@
 // docs/backend-v4l2.md.
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <span>
@@ -195,6 +196,9 @@ struct RigConfig {
   int jpeg_queue = 8;              // raw frames waiting for the encoder; more are dropped, counted
   std::string sysfs_root = "/sys";
   std::string dev_root = "/dev";
+  // Where the nodes are found instead of sysfs (the simulated studio's camera lists its own).
+  // Empty: ListNodes(sysfs_root, dev_root).
+  std::function<std::vector<NodeInfo>()> list_nodes;
   // The rig's USB identity (`actors[].rig_usb`): its arrivals re-open the nodes at once, its
   // departures are reported on every stream. Absent: no hotplug watch.
   std::optional<RigUsb> rig_usb;
