@@ -138,7 +138,7 @@ std::vector<ConfigKey> ConfigSchema() {
       "each microphone's 0-based channel; `ltc`: a spare input of that interface carrying the house LTC, so the BWFs are cut on the interface's own sample clock (`start_cut: ltc` in `take.json`)", "alsa");
   add("actors[].mics.format", nullptr, pair("S24_3LE", "S24_3LE"), "`S24_3LE`", "`S24_3LE`, `S32_LE`, `S16_LE`, `FLOAT_LE`", "alsa");
   add("actors[].video.backend", pair("sim", "sim"), pair("v4l2", "v4l2"), "`sim`",
-      "the head rig: `sim` (color, depth, face) or `v4l2` (color and depth from a UVC camera; [backend-v4l2.md](backend-v4l2.md)); the `sim` microphones ride on the `sim` rig and stand alone beside a `v4l2` one");
+      "the head rig: `sim` (color and depth from a simulated camera through the V4L2 backend, and a face tracker) or `v4l2` (color and depth from a UVC camera; [backend-v4l2.md](backend-v4l2.md)); the `sim` microphones ride on the `sim` rig and stand alone beside a `v4l2` one");
   add("actors[].video.device", nullptr, pair("RIG-A-SERIAL", "RIG-B-SERIAL"), "the `rig_usb` serial", "the camera by USB serial or `/dev/videoN` path", "v4l2");
   add("actors[].video.color_format", nullptr, pair("MJPG", "MJPG"), "`MJPG`", "the color node's pixel format", "v4l2");
   add("actors[].video.depth_format", nullptr, pair("Z16", "Z16"), "`Z16`", "the depth node's pixel format", "v4l2");
@@ -146,7 +146,7 @@ std::vector<ConfigKey> ConfigSchema() {
   add("actors[].video.watchdog_periods", nullptr, pair(10, 10), "10", "frame periods without a frame before the node is re-opened, 2-600", "v4l2");
   add("actors[].video.jpeg_quality", nullptr, pair(90, 90), "90", "quality of color re-encoded to JPEG (a camera without MJPG), 10-100", "v4l2");
   add("actors[].phone.backend", nullptr, pair("livelink", "livelink"), "absent (no phone)",
-      "the actor's iPhone running Live Link Face (`livelink`): with a phone, the face stream comes from it ([backend-livelink.md](backend-livelink.md))");
+      "the actor's iPhone running Live Link Face: `livelink` ([backend-livelink.md](backend-livelink.md)) or `sim` (a simulated phone streaming to the same receiver, [backend-sim.md](backend-sim.md)); with a phone, the face stream comes from it");
   add("actors[].phone.osc", nullptr, pair("192.168.20.11:8000", "192.168.20.12:8000"), "— (required)", "`\"ip:port\"` of the app's OSC listener", "livelink");
   add("actors[].phone.reply_port", nullptr, pair(9001, 9002), "0 (any)", "where Duet hears the app's replies", "livelink");
   add("actors[].phone.livelink_port", nullptr, pair(11111, 11112), "11111", "where Duet hears its Live Link stream", "livelink");

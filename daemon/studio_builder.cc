@@ -130,9 +130,14 @@ absl::StatusOr<std::unique_ptr<Studio>> BuildStudio(const StudioConfig& config, 
       DUET_ASSIGN_OR_RETURN(const Backend* pb, backends.Find(BackendRole::kPhone, actor.phone.backend));
       DUET_RETURN_IF_ERROR(replayable(pb, where + ".phone"));
       BackendContext pc = actor_context(pb, actor.name + "/phone", actor.phone, where + ".phone");
-      if (!pb->make_device) return absl::InvalidArgumentError(absl::StrCat(pc.where, ".backend ", pb->name, " makes no phone"));
-      DUET_ASSIGN_OR_RETURN(std::unique_ptr<Device> phone, pb->make_device(pc));
-      studio->AddDevice(std::move(phone));
+      if (pb->make_devices) {  // a phone with what it needs beside it (the sim's app)
+        DUET_ASSIGN_OR_RETURN(auto phone_devices, pb->make_devices(pc));
+        for (auto& d : phone_devices) studio->AddDevice(std::move(d));
+      } else {
+        if (!pb->make_device) return absl::InvalidArgumentError(absl::StrCat(pc.where, ".backend ", pb->name, " makes no phone"));
+        DUET_ASSIGN_OR_RETURN(std::unique_ptr<Device> phone, pb->make_device(pc));
+        studio->AddDevice(std::move(phone));
+      }
     }
     if (!carried) {
       DUET_RETURN_IF_ERROR(replayable(mb, where + ".mics"));

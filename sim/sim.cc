@@ -13,6 +13,7 @@
 #include "sim/burnin.h"
 #include "sim/lies.h"
 #include "sim/sim_thread.h"
+#include "sim/udp_source.h"
 #include "spdlog/spdlog.h"
 
 namespace duet::sim {
@@ -146,32 +147,23 @@ DeviceInfo LegacySimRigInfo(const RigConfig& config) {
 
 namespace {
 
-class SimMocap final : public Device {
- public:
-  SimMocap(std::shared_ptr<const SimWorld> world, MocapConfig config,
-           std::function<uint16_t()> target_port)
-      : world_(std::move(world)), config_(std::move(config)), target_port_(std::move(target_port)),
-        thread_(world_->clock()) {
-    info_.id = "mocap-sim";
-    info_.kind = "mocap";
-    info_.backend = "sim";
-  }
-  ~SimMocap() override { Stop(); }
-  const DeviceInfo& info() const override { return info_; }
+DeviceInfo SimMocapInfo() {
+  DeviceInfo info;
+  info.id = "mocap-sim";
+  info.kind = "mocap";
+  info.backend = "sim";
+  return info;
+}
 
-  absl::Status Start(const StreamOutputs&) override {
-    port_ = target_port_();
-    if (port_ == 0) return absl::FailedPreconditionError("sim mocap: receiver has no port");
-    thread_.Start([this] { Loop(); });
-    return absl::OkStatus();
-  }
-  void Stop() override { thread_.Stop(); }
+class SimMocap final : public UdpSourceDevice {
+ public:
+  SimMocap(std::shared_ptr<const SimWorld> world, MocapConfig config, std::function<uint16_t()> target_port)
+      : UdpSourceDevice(world->clock(), SimMocapInfo(), std::move(target_port)), world_(std::move(world)),
+        config_(std::move(config)) {}
+  ~SimMocap() override { Stop(); }
 
  private:
-  void Loop() {
-    asio::io_context io;
-    asio::ip::udp::socket socket(io, asio::ip::udp::v4());
-    const asio::ip::udp::endpoint to(asio::ip::make_address("127.0.0.1"), port_);
+  void Run() override {
     const double r = RatioToHouse(config_.rate, world_->house_rate());
     int64_t j = static_cast<int64_t>(
         std::ceil(world_->HouseFrameAtTrueTime(static_cast<double>(world_->clock()->Now())) * r));
@@ -183,13 +175,10 @@ class SimMocap final : public Device {
     for (;; ++j) {
       const double t = world_->TrueTimeOfHouseFrame(j / r);
       // Nothing is sent before the frame exists.
-      if (!thread_.SleepUntil(static_cast<MonoNs>(t) + std::max<int64_t>(0, jitter.Next()))) return;
+      if (!SleepUntil(static_cast<MonoNs>(t) + std::max<int64_t>(0, jitter.Next()))) return;
       auto datagrams = EncodeViconObjectStream(static_cast<uint32_t>(counter.Next(t)), Pose(t));
       if (!datagrams.ok()) continue;
-      for (const std::string& d : *datagrams) {
-        asio::error_code ec;
-        socket.send_to(asio::buffer(d), to, 0, ec);
-      }
+      for (const std::string& d : *datagrams) Send(d);
     }
   }
 
@@ -218,10 +207,6 @@ class SimMocap final : public Device {
 
   std::shared_ptr<const SimWorld> world_;
   MocapConfig config_;
-  std::function<uint16_t()> target_port_;
-  uint16_t port_ = 0;
-  DeviceInfo info_;
-  SimThread thread_;
 };
 
 }  // namespace

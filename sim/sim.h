@@ -175,7 +175,7 @@ double Voice(const SimWorld& world, int index, double pitch_hz, double t_ns, dou
 motion::Pose ActorPose(const SimWorld& world, int index, double pitch_hz, double t_ns);
 inline constexpr double kActorPitchHz[2] = {130, 200};
 
-// Actor `index`'s face at true time t: 52 ARKit blendshapes (Live Link Face order) then head
+// Actor `index`'s face at true time t: 52 ARKit blendshapes (Live Link Face's CSV order, arkit.h) then head
 // yaw, pitch, roll and both eyes' yaw, pitch, roll (radians). The jaw opens with the voice's
 // loudness, the eyes blink every few seconds, the brows rise on emphasis, the listener smiles a
 // little; the head angles are the mocap head's.

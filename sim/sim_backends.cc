@@ -5,10 +5,12 @@
 #include "absl/strings/str_cat.h"
 #include "duet/drivers/vicon.h"
 #include "duet/drivers/alsa_mics.h"
+#include "duet/drivers/livelink.h"
 #include "duet/drivers/v4l2.h"
 #include "sim/sim.h"
 #include "sim/sim_camera.h"
 #include "sim/sim_pcm.h"
+#include "sim/sim_phone.h"
 #include "sim/sim_seams.h"
 
 namespace duet::sim {
@@ -196,6 +198,39 @@ void RegisterSimBackends(BackendRegistry* registry) {
     return out;
   };
   (void)registry->Register(std::move(rig));
+
+  // A simulated iPhone running Live Link Face, and the real `livelink` receiver it streams to over
+  // loopback UDP (its OSC commands and file transfers too).
+  Backend phone{.name = "sim", .role = BackendRole::kPhone, .replays = true, .family = "sim"};
+  phone.make_devices = [](const BackendContext& c) -> absl::StatusOr<std::vector<std::unique_ptr<Device>>> {
+    auto config = RigOf(c, "phone");
+    if (!config.ok()) return config.status();
+    PhoneConfig p;
+    p.actor = c.actor;
+    p.osc_host = "127.0.0.1";
+    p.reply_port = 0;
+    p.livelink_port = 0;
+    p.face_rate = c.color.rate;  // the app streams at the colour camera's rate
+    p.livelink_log = SeamOf(c.log, c.device_id, "livelink", kDatagramSchema);
+    p.osc_log = SeamOf(c.log, c.device_id, "osc", kDatagramSchema);
+    std::vector<std::unique_ptr<Device>> out;
+    if (c.replay != nullptr) {  // the logged packets and replies stand in for the app
+      p.replay = c.replay->For(c.device_id);
+      out.push_back(MakeLiveLinkPhone(std::move(p), c.clock));
+      return out;
+    }
+    // The app needs the receiver's port when it starts, the receiver the app's OSC port now.
+    auto rx = std::make_shared<PhoneDevice*>(nullptr);
+    auto app = MakeSimPhoneApp(StudioOf(c)->world, *std::move(config), c.actor_index, [rx] { return (*rx)->livelink_port(); });
+    p.osc_port = static_cast<uint16_t>(app->osc_port());
+    std::unique_ptr<PhoneDevice> receiver = MakeLiveLinkPhone(std::move(p), c.clock);
+    *rx = receiver.get();
+    // Started after the receiver (devices start in order), so its port is bound by then.
+    out.push_back(std::move(receiver));
+    out.push_back(std::move(app));
+    return out;
+  };
+  (void)registry->Register(std::move(phone));
 
   // A simulated Tracker and the real receiver it sends to over loopback UDP.
   Backend mocap;

@@ -39,6 +39,13 @@ class CounterAnchor {
     return index;
   }
 
+  // Moves the counts since the last restart by `delta` (the stream decided the restart's place
+  // from more than its first stamp).
+  void Shift(int64_t delta) {
+    base_ += delta;
+    next_ += delta;
+  }
+
   // Stream index minus raw count since the last restart.
   int64_t base() const { return base_; }
 

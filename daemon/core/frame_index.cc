@@ -49,6 +49,15 @@ std::vector<IndexedFrame> FrameIndexer::Release(const std::optional<LinearMap>& 
   std::vector<IndexedFrame> out;
   if (held_.empty()) return out;
   const int64_t first = std::max(Renumber(fit), last_index_ + 1);
+  if (hold_marked_) {
+    // The anchor carried the counter on by one stamp; the votes decided the index: the counter
+    // follows the index, as it did before the restart.
+    const int64_t delta = first - offset_before_ - static_cast<int64_t>(held_counters_.front());
+    for (uint64_t& c : held_counters_) c = static_cast<uint64_t>(static_cast<int64_t>(c) + delta);
+    anchor_.Shift(delta);
+    last_raw_ = static_cast<uint64_t>(static_cast<int64_t>(last_raw_) + delta);
+    hold_marked_ = false;
+  }
   for (size_t i = 0; i < held_.size(); ++i) out.push_back({first + held_steps_[i], std::move(held_[i]), held_counters_[i]});
   last_index_ = out.back().index;
   held_.clear();
@@ -57,8 +66,10 @@ std::vector<IndexedFrame> FrameIndexer::Release(const std::optional<LinearMap>& 
   return out;
 }
 
-void FrameIndexer::Hold(std::shared_ptr<const CapturedFrame> frame, uint64_t counter) {
-  ++stats_.jumps;
+void FrameIndexer::Hold(std::shared_ptr<const CapturedFrame> frame, uint64_t counter, bool marked) {
+  ++(marked ? stats_.restarts : stats_.jumps);
+  hold_marked_ = marked;
+  offset_before_ = last_index_ - static_cast<int64_t>(last_raw_);
   jump_from_ns_ = last_ns_;
   last_raw_ = counter;
   last_ns_ = frame->timestamp_ns;
@@ -70,8 +81,11 @@ void FrameIndexer::Hold(std::shared_ptr<const CapturedFrame> frame, uint64_t cou
 std::vector<IndexedFrame> FrameIndexer::Add(std::shared_ptr<const CapturedFrame> frame,
                                             const std::optional<LinearMap>& fit) {
   std::vector<IndexedFrame> out;
-  // A restart the device marked is placed by time before anything else looks at the counter.
-  if (frame->counter_restarted) anchor_.Restart();
+  // A restart the device marked is placed by time before anything else looks at the counter:
+  // the anchor carries the counter on (what the bundle records), and the index is decided like a
+  // jump's, by the votes of several stamps (the first stamp after a restart may be an outlier).
+  const bool restarted = frame->counter_restarted;
+  if (restarted) anchor_.Restart();
   const auto counter =
       static_cast<uint64_t>(anchor_.Place(static_cast<int64_t>(frame->sequence), frame->timestamp_ns, 1));
   if (!started_) {
@@ -83,10 +97,10 @@ std::vector<IndexedFrame> FrameIndexer::Add(std::shared_ptr<const CapturedFrame>
     return out;
   }
   const uint64_t step = Step(last_raw_, counter);
-  if (!Plausible(step, last_ns_, frame->timestamp_ns)) {
-    // A counter jump (or another one while the last collects its votes).
+  if (restarted || !Plausible(step, last_ns_, frame->timestamp_ns)) {
+    // A counter jump or a marked restart (or another one while the last collects its votes).
     out = Release(fit);
-    Hold(std::move(frame), counter);
+    Hold(std::move(frame), counter, restarted);
     if (!fit) {
       auto now = Release(fit);
       for (auto& f : now) out.push_back(std::move(f));

@@ -3,7 +3,8 @@
 // wrap at their width and restart from 0 when a camera is re-plugged or a mocap server
 // restarts; the core's clock fit and slots need an index that only moves forward, by one per
 // frame the device produced. A restart the device marks (`CapturedFrame::counter_restarted`: it
-// re-opened the node) is placed on the old counter by time (CounterAnchor); a wrap is unwrapped; a step the frame's timestamp cannot explain
+// re-opened the node, or its sequence went back) is carried on the old counter by time (CounterAnchor) and
+// its index decided like a jump's; a wrap is unwrapped; a step the frame's timestamp cannot explain
 // (backwards, or far ahead of the time that passed) is a counter jump: the frame is renumbered
 // from the stream's clock fit, and since one timestamp can be an outlier, the decision waits for
 // several frames on the new counter: three device stamps, whose median decides (they jitter both
@@ -35,7 +36,8 @@ struct IndexedFrame {
 
 struct FrameIndexStats {
   int64_t wraps = 0;
-  int64_t jumps = 0;
+  int64_t jumps = 0;     // unmarked: the counter stepped in a way its time cannot explain
+  int64_t restarts = 0;  // marked by the device (counter_restarted), decided the same way
 };
 
 class FrameIndexer {
@@ -61,9 +63,9 @@ class FrameIndexer {
   bool Plausible(uint64_t step, MonoNs from_ns, MonoNs to_ns) const;
   // Index of the first held frame, decided from the held frames' timestamps.
   int64_t Renumber(const std::optional<LinearMap>& fit) const;
-  // Starts holding frames after a jump, with `frame` (counter `counter`) the first on the new
-  // counter.
-  void Hold(std::shared_ptr<const CapturedFrame> frame, uint64_t counter);
+  // Starts holding frames after a jump (or a `marked` restart), with `frame` (counter `counter`)
+  // the first on the new counter.
+  void Hold(std::shared_ptr<const CapturedFrame> frame, uint64_t counter, bool marked);
   // Indexes and returns the held frames.
   std::vector<IndexedFrame> Release(const std::optional<LinearMap>& fit);
 
@@ -79,6 +81,10 @@ class FrameIndexer {
   std::vector<std::shared_ptr<const CapturedFrame>> held_;  // frames after a jump, in order
   std::vector<int64_t> held_steps_;                          // their index offsets from held_[0]
   std::vector<uint64_t> held_counters_;                      // their counters
+  // The frames held begin with a marked restart: once their index is decided, the carried
+  // counter is moved to agree with it (index minus counter as before the restart).
+  bool hold_marked_ = false;
+  int64_t offset_before_ = 0;
   CounterAnchor anchor_;
   FrameIndexStats stats_;
 };

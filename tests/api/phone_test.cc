@@ -12,6 +12,7 @@
 #include <fstream>
 #include <map>
 #include <mutex>
+#include <set>
 #include <thread>
 
 #include "absl/strings/str_cat.h"
@@ -26,6 +27,7 @@
 #include "duet/base/arkit.h"
 #include "duet/drivers/livelink.h"
 #include "duet/v1/face.pb.h"
+#include "sim/sim_backends.h"
 #include "tests/support/fake_afc.h"
 #include "tests/support/fake_livelink_app.h"
 #include "tests/support/temp_dir.h"
@@ -91,6 +93,9 @@ class PhoneTest : public ::testing::Test {
  protected:
   // `tc_offset_frames`: how far the phone's timecode is from the house's (0: jammed), at 60 fps.
   void Build(int confirm_timeout_ms = 300, const std::string& udid = "", int64_t tc_offset_frames = 0) {
+    // The app's take is scene_3 with a CSV and a MOV whatever it streamed (the tests' packets are
+    // not the sim's face); a take sets their bytes.
+    app_.set_files("", "");
     const std::string json = absl::StrCat(
         R"({"actors": [{"name": "A", "color_width": 512, "color_height": 64, "depth_width": 64, "depth_height": 48,
                         "phone": {"osc": "127.0.0.1:)", app_.port(), R"(", "reply_port": 0, "livelink_port": 0,
@@ -457,6 +462,97 @@ TEST_F(PhoneTest, AFaceOffHouseTimecodeIsPlacedByArrivalAndCounted) {
   EXPECT_EQ(face->count + [&] { int64_t g = 0; for (const auto& gr : face->gaps) g += gr.count; return g; }(), 120);
   EXPECT_EQ(face->timecode_placed, 0);
   EXPECT_EQ(face->timecode_refused, face->count);
+}
+
+
+// The simulated studio's phone (`phone.backend: "sim"`): the sim's Live Link Face app streams
+// Live Link packets over UDP to the real livelink receiver, answers its OSC commands and hands
+// over the CSV it recorded. The take's face is the sim's face at the frame its timecode names.
+TEST(SimPhoneTest, TheSimulatedPhoneStreamsLiveLinkToTheRealReceiverAndHandsOverItsCsv) {
+  testing::TempDir dir;
+  auto config = ParseStudioConfig(R"({"actors": [
+      {"name": "A", "color_width": 512, "color_height": 64, "depth_width": 64, "depth_height": 48, "phone": {"backend": "sim"}},
+      {"name": "B", "color_width": 512, "color_height": 64, "depth_width": 64, "depth_height": 48}]})");
+  ASSERT_TRUE(config.ok()) << config.status();
+  config->root = dir.path();
+  FamilyStates families;
+  auto built = BuildStudio(*config, SystemClock::Get(), &families);
+  ASSERT_TRUE(built.ok()) << built.status();
+  std::unique_ptr<Studio> studio = std::move(*built);
+  const std::shared_ptr<sim::SimWorld> world = sim::WorldIn(families);
+  ASSERT_NE(world, nullptr);
+  ASSERT_TRUE(studio->Start().ok());
+  ASSERT_TRUE(studio->WaitForLock(5000).ok());
+  PhoneDevice* phone = nullptr;
+  std::set<std::string> ids;
+  for (Device* d : studio->devices()) {
+    ids.insert(d->info().id);
+    if (auto* p = dynamic_cast<PhoneDevice*>(d)) phone = p;
+  }
+  ASSERT_NE(phone, nullptr);
+  EXPECT_EQ(phone->info().backend, "livelink");
+  // A's face is the phone's alone: the sim rig brings no face tracker beside it.
+  EXPECT_TRUE(ids.count("A/phone-sim") && ids.count("B/face") && !ids.count("A/face")) << ids.size();
+  auto phones = PhoneTakes::Start(studio.get());
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // the battery poll, the stream
+  const PhoneState state = phone->state();
+  EXPECT_TRUE(state.reachable);
+  EXPECT_EQ(state.health, "ok");
+  EXPECT_GT(state.packets, 50u);
+  EXPECT_EQ(state.malformed, 0u);
+
+  ASSERT_TRUE(studio->Arm({.slate = "sim", .take_number = 4}).ok());
+  auto take = studio->StartTake(std::nullopt, 300);
+  ASSERT_TRUE(take.ok()) << take.status();
+  ASSERT_TRUE(studio->StopTake({.after_seconds = 2.0}).ok());
+  const TakeInfo done = studio->WaitForTake(take->id, 30000).value();
+  ASSERT_EQ(done.state, TakeState::kComplete) << done.failure;
+  TakeManifest m = ReadManifest(done.path).value();
+  for (int i = 0; i < 300 && m.phones.empty(); ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    m = ReadManifest(done.path).value();
+  }
+  ASSERT_EQ(m.phones.size(), 1u);
+  const PhoneRecord& r = m.phones[0];
+  EXPECT_EQ(r.state, "fetched") << r.detail;
+  // The CSV of what it streamed while recording (the simulated phone films no reference video).
+  ASSERT_EQ(r.files.size(), 1u);
+  EXPECT_EQ(r.files[0].file, "A/phone/sim_4_iPhone.csv");
+  auto csv = ReadPhoneCsv(done.path + "/" + r.files[0].file);
+  ASSERT_TRUE(csv.ok()) << csv.status();
+  EXPECT_EQ(csv->columns, 63);  // Timecode, BlendShapeCount, 61 values
+  EXPECT_GE(csv->rows, 110);    // from the start command to the stop frame, at 60 rows a second
+  EXPECT_TRUE(r.warnings.empty()) << r.warnings[0];
+
+  // The face: every slot once, each placed by the phone's timecode, each the sim's face at the
+  // true time of the frame it names.
+  const StreamRecord* face = FindStream(m, "A/face");
+  ASSERT_NE(face, nullptr);
+  EXPECT_EQ(face->device_id, "A/phone");
+  int64_t gaps = 0;
+  for (const GapRecord& g : face->gaps) gaps += g.count;
+  EXPECT_EQ(face->count + gaps, 120);
+  EXPECT_GE(face->count, 118);
+  EXPECT_EQ(face->timecode_placed, face->count);
+  const std::string bytes = ReadFileToString(done.path + "/" + face->file).value();
+  auto scan = mcap::Scan(bytes);
+  ASSERT_TRUE(scan.ok()) << scan.status();
+  ASSERT_EQ(static_cast<int64_t>(scan->messages.size()), face->count);
+  const double pitch = sim::SettingsIn(config->families).actors[0].voice_pitch_hz;
+  for (const mcap::Message& msg : scan->messages) {
+    v1::FaceWeights w;
+    ASSERT_TRUE(w.ParseFromString(std::string(msg.data)));
+    const int64_t k = w.stream_frame();  // since midnight, at 60 fps on a 30 fps house
+    EXPECT_GE(k, *take->start_frame * 2);
+    EXPECT_LT(k, (*take->start_frame + 60) * 2);
+    EXPECT_EQ(static_cast<int64_t>(w.device_sequence()), k);
+    const std::vector<float> truth = sim::FaceWeights(*world, 0, pitch, world->TrueTimeOfHouseFrame(static_cast<double>(k) / 2));
+    ASSERT_EQ(w.weights_size(), static_cast<int>(truth.size()));
+    for (int i = 0; i < w.weights_size(); ++i) EXPECT_FLOAT_EQ(w.weights(i), truth[static_cast<size_t>(i)]) << "value " << i;
+  }
+  EXPECT_TRUE(VerifyBundle(done.path).value().ok);
+  phones.reset();
+  studio->Shutdown();
 }
 
 }  // namespace

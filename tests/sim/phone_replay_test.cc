@@ -14,6 +14,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "asio.hpp"
 #include "daemon/config.h"
 #include "daemon/core/manifest.h"
 #include "daemon/core/verify.h"

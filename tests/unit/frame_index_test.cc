@@ -36,28 +36,46 @@ TEST(FrameIndexerTest, ConsecutiveCountersAreConsecutiveIndexes) {
   EXPECT_EQ(ix.stats().jumps, 0);
 }
 
-// A restart the device marks (a re-opened node counting from 0) is placed on the old counter by
-// its time at once, the time away a gap of its frames; the same step unmarked is a jump whose
-// frames wait for their votes.
-TEST(FrameIndexerTest, AMarkedRestartIsPlacedByTimeAtOnce) {
+// A restart the device marks (a re-opened node counting from 0, a sequence that went back) is
+// carried on the old counter by time, and its index is decided as a jump's is, by the votes of
+// the first stamps on the new counter: a first stamp 25 ms late (an outlier, 1.5 frames) moves
+// nothing, and the carried counter follows the decided index. Unmarked, the same step is a jump.
+TEST(FrameIndexerTest, AMarkedRestartIsDecidedByTheVotesOfItsFirstStamps) {
   FrameIndexer ix(63, kPeriod);
   for (int64_t k = 0; k < 10; ++k) EXPECT_EQ(Feed(&ix, k, 700 + static_cast<uint64_t>(k)), std::vector<int64_t>{k});
   // Away for frames 10-39; frame 40 is the re-opened node's first, counted 0.
   auto f = std::make_shared<ImageFrame>();
   f->sequence = 0;
   f->counter_restarted = true;
-  f->timestamp_ns = static_cast<MonoNs>(static_cast<double>(kT0) + 40 * kPeriod + 0.2e6);
-  const std::vector<IndexedFrame> out = ix.Add(f, Fit());
-  ASSERT_EQ(out.size(), 1u);
-  EXPECT_EQ(out[0].index, 40);
-  EXPECT_EQ(out[0].counter, 740u) << "the device's counter carried on where its time puts it";
-  for (int64_t k = 41; k < 45; ++k) EXPECT_EQ(Feed(&ix, k, static_cast<uint64_t>(k - 40)), std::vector<int64_t>{k});
+  f->timestamp_ns = static_cast<MonoNs>(static_cast<double>(kT0) + 40 * kPeriod + 25e6);
+  EXPECT_TRUE(ix.Add(f, Fit()).empty()) << "held for its votes";
+  EXPECT_TRUE(Feed(&ix, 41, 1, 0.3e6).empty());
+  std::vector<IndexedFrame> out;
+  for (const IndexedFrame& i : ix.Add(Frame(2, static_cast<double>(kT0) + 42 * kPeriod - 0.2e6), Fit())) out.push_back(i);
+  ASSERT_EQ(out.size(), 3u);
+  for (size_t i = 0; i < out.size(); ++i) {
+    EXPECT_EQ(out[i].index, 40 + static_cast<int64_t>(i));
+    EXPECT_EQ(out[i].counter, 740u + i) << "the device's counter carried on where the votes put it";
+  }
+  for (int64_t k = 43; k < 45; ++k) EXPECT_EQ(Feed(&ix, k, static_cast<uint64_t>(k - 40)), std::vector<int64_t>{k});
   EXPECT_EQ(ix.stats().jumps, 0);
+  EXPECT_EQ(ix.stats().restarts, 1);
+
+  // Without a fit yet, the first stamp is all there is: placed at once.
+  FrameIndexer early(63, kPeriod);
+  for (int64_t k = 0; k < 10; ++k) Feed(&early, k, 700 + static_cast<uint64_t>(k), 0, std::nullopt);
+  auto g = std::make_shared<ImageFrame>(*f);
+  g->timestamp_ns = static_cast<MonoNs>(static_cast<double>(kT0) + 40 * kPeriod + 0.2e6);
+  const std::vector<IndexedFrame> at_once = early.Add(g, std::nullopt);
+  ASSERT_EQ(at_once.size(), 1u);
+  EXPECT_EQ(at_once[0].index, 40);
+  EXPECT_EQ(at_once[0].counter, 740u);
 
   FrameIndexer unmarked(63, kPeriod);
   for (int64_t k = 0; k < 10; ++k) Feed(&unmarked, k, 700 + static_cast<uint64_t>(k));
   EXPECT_TRUE(Feed(&unmarked, 40, 0).empty()) << "held for its votes";
   EXPECT_EQ(unmarked.stats().jumps, 1);
+  EXPECT_EQ(unmarked.stats().restarts, 0);
 }
 
 TEST(FrameIndexerTest, AOneByteCounterWrapsWithoutAJump) {

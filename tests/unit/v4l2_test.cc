@@ -376,7 +376,8 @@ TEST(V4l2RigTest, UnpluggedMidStreamItReopensAndKeepsCountingByTime) {
       }
     }
     EXPECT_GT(jump, 25u);
-    EXPECT_EQ(indexer.stats().jumps, 0) << "a marked restart is placed by time, not voted on as a jump";
+    EXPECT_EQ(indexer.stats().jumps, 0) << "a marked restart is no unexplained jump";
+    EXPECT_EQ(indexer.stats().restarts, 1) << "it is carried on by time, its index decided by the stamps' votes";
   }
   EXPECT_GE(rig->node_stats()[1].reopens, 1u);
   // YUYV came out as JPEG.
