@@ -31,11 +31,9 @@ duet_warnings(duet_take_times)
 add_library(duet_core STATIC
   core/paths.cc
   core/capture.cc
-  core/cut.cc
   core/device_log.cc
   core/events.cc
   core/foxglove_convert.cc
-  core/frame_index.cc
   core/health.cc
   core/meters.cc
   core/monitor.cc

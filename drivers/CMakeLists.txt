@@ -4,13 +4,11 @@ add_library(duet_base STATIC
   base/audio_format.cc
   base/checksum.cc
   base/clock.cc
-  base/clock_fit.cc
   base/device.cc
   base/file.cc
   base/process.cc
   base/status.cc
-  base/timecode.cc
-  base/timeline.cc)
+  base/timecode.cc)
 target_include_directories(duet_base PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(duet_base PUBLIC absl::status absl::statusor absl::strings
                                        absl::str_format Threads::Threads
@@ -18,6 +16,15 @@ target_link_libraries(duet_base PUBLIC absl::status absl::statusor absl::strings
 # Position-independent: the generator's shared module links it (generator/CMakeLists.txt).
 set_target_properties(duet_base PROPERTIES POSITION_INDEPENDENT_CODE ON)
 duet_warnings(duet_base)
+
+# duet_time: the time maths, pure (no clock reads, no I/O), as liblsl keeps its time
+# post-processing apart from transport: clock fits and timelines, a device counter's index
+# (wraps, jumps, restarts) and its anchor across restarts, the cut and slot grid, timecode labels
+# and the LTC frame line. Headers under duet/time/.
+add_library(duet_time STATIC time/clock_fit.cc time/cut.cc time/fields.cc time/frame_index.cc time/ltc_line.cc time/timeline.cc)
+target_include_directories(duet_time PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(duet_time PUBLIC duet_base absl::status absl::statusor PRIVATE absl::strings absl::str_format)
+duet_warnings(duet_time)
 
 # duet_skeleton: BVH reading and writing, rotations, the studio skeleton and the action labels
 # (duet/motion/*.h), plain C++: the bundle exporter, the sim and the generator all build on it.
@@ -52,14 +59,12 @@ add_library(duet_drivers STATIC
   probe.cc
   registry.cc
   timecode/backend.cc
-  timecode/fields.cc
   timecode/hid_device.cc
   timecode/hid_report.cc
   timecode/ltc_device.cc
   timecode/mtc_device.cc
   timecode/ltc_decoder.cc
   timecode/ltc_encoder.cc
-  timecode/ltc_line.cc
   timecode/ltc_output.cc
   timecode/ltc_output_planner.cc
   timecode/mtc_parser.cc
@@ -77,7 +82,7 @@ add_library(duet_drivers STATIC
   v4l2/rig_device.cc
   v4l2/syscalls.cc
   v4l2/uvc_meta.cc)
-target_link_libraries(duet_drivers PUBLIC duet_base duet_jpeg duet_devicelog_proto duet_asio spdlog::spdlog nlohmann_json::nlohmann_json
+target_link_libraries(duet_drivers PUBLIC duet_base duet_time duet_jpeg duet_devicelog_proto duet_asio spdlog::spdlog nlohmann_json::nlohmann_json
                                    PRIVATE PkgConfig::ALSA PkgConfig::LTC PkgConfig::HIDAPI PkgConfig::LIBUSB PkgConfig::EXPAT PkgConfig::LIBLO
                                            PkgConfig::IMOBILEDEVICE)
 duet_warnings(duet_drivers)

@@ -8,7 +8,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "daemon/bundle/stream_sink.h"
-#include "daemon/core/cut.h"
+#include "duet/time/cut.h"
 #include "daemon/core/live_mic.h"
 #include "duet/base/status_macros.h"
 #include "spdlog/spdlog.h"

@@ -15,14 +15,14 @@
 
 #include "absl/base/thread_annotations.h"
 #include "daemon/core/fit_history.h"
-#include "daemon/core/frame_index.h"
+#include "duet/time/frame_index.h"
 #include "daemon/core/live_mic.h"
 #include "daemon/core/manifest.h"
 #include "duet/base/clock.h"
-#include "duet/base/clock_fit.h"
+#include "duet/time/clock_fit.h"
 #include "duet/base/ring.h"
 #include "duet/base/timecode.h"
-#include "duet/base/timeline.h"
+#include "duet/time/timeline.h"
 #include "duet/drivers/device.h"
 
 namespace duet {

@@ -5,7 +5,7 @@
 #include "absl/strings/str_cat.h"
 #include "daemon/bundle/bwf.h"
 #include "daemon/bundle/mcap.h"
-#include "daemon/core/cut.h"
+#include "duet/time/cut.h"
 #include "daemon/core/interact_export.h"
 #include "daemon/core/live_mic.h"
 #include "daemon/core/take.h"

@@ -9,9 +9,9 @@
 #include <optional>
 #include <utility>
 
-#include "daemon/core/frame_index.h"
+#include "duet/time/frame_index.h"
 #include "daemon/core/manifest.h"
-#include "duet/base/timeline.h"
+#include "duet/time/timeline.h"
 
 namespace duet {
 

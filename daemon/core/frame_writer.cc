@@ -5,7 +5,7 @@
 #include <map>
 
 #include "daemon/bundle/stream_sink.h"
-#include "daemon/core/cut.h"
+#include "duet/time/cut.h"
 #include "daemon/core/foxglove_convert.h"
 #include "duet/base/arkit.h"
 #include "duet/base/status_macros.h"

@@ -17,7 +17,7 @@
 #include "daemon/core/manifest.h"
 #include "duet/base/clock.h"
 #include "duet/base/timecode.h"
-#include "duet/base/timeline.h"
+#include "duet/time/timeline.h"
 #include "duet/drivers/device.h"
 
 namespace duet {

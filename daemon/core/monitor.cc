@@ -7,7 +7,7 @@
 #include <numbers>
 #include <set>
 
-#include "daemon/core/cut.h"
+#include "duet/time/cut.h"
 #include "spdlog/spdlog.h"
 
 namespace duet {

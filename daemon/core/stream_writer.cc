@@ -1,6 +1,6 @@
 #include "daemon/core/stream_writer.h"
 
-#include "daemon/core/cut.h"
+#include "duet/time/cut.h"
 
 namespace duet {
 

@@ -6,7 +6,7 @@
 #include "absl/strings/str_cat.h"
 #include "daemon/bundle/bwf.h"
 #include "daemon/bundle/mcap.h"
-#include "daemon/core/cut.h"
+#include "duet/time/cut.h"
 #include "daemon/core/manifest.h"
 #include "daemon/core/paths.h"
 #include "duet/base/checksum.h"

@@ -25,7 +25,7 @@
 #include "daemon/bundle/bwf.h"
 #include "daemon/bundle/mcap.h"
 #include "daemon/config.h"
-#include "daemon/core/cut.h"
+#include "duet/time/cut.h"
 #include "daemon/core/manifest.h"
 #include "daemon/core/verify.h"
 #include "duet/base/file.h"

@@ -12,7 +12,7 @@
 #include <mutex>
 #include <thread>
 
-#include "duet/base/clock_fit.h"
+#include "duet/time/clock_fit.h"
 #include "daemon/bundle/mcap.h"
 #include "daemon/core/device_log.h"
 #include "daemon/core/house_clock.h"

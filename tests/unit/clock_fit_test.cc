@@ -1,4 +1,4 @@
-#include "duet/base/clock_fit.h"
+#include "duet/time/clock_fit.h"
 
 #include <gtest/gtest.h>
 

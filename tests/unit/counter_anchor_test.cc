@@ -1,6 +1,6 @@
 // CounterAnchor: a device counter carried across its source's restarts (duet/base/counter_anchor.h).
 
-#include "daemon/core/counter_anchor.h"
+#include "duet/time/counter_anchor.h"
 
 #include <gtest/gtest.h>
 

@@ -6,7 +6,7 @@
 #include <random>
 
 #include "daemon/core/house_clock.h"
-#include "duet/base/timeline.h"
+#include "duet/time/timeline.h"
 
 namespace duet {
 namespace {

@@ -7,7 +7,7 @@
 #include <mutex>
 #include <thread>
 
-#include "daemon/core/frame_index.h"
+#include "duet/time/frame_index.h"
 #include "duet/drivers/registry.h"
 #include "duet/drivers/v4l2.h"
 #include "tests/support/fake_v4l2.h"

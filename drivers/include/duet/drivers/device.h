@@ -64,7 +64,7 @@ struct StreamDescriptor {
 struct CapturedFrame {
   uint64_t sequence = 0;         // the device's own frame counter, as the device counts it
   // The device's counter began again before this frame (a re-opened V4L2 node counts from 0):
-  // the core places `sequence` on the stream's counter by time (daemon/core/counter_anchor.h).
+  // the core places `sequence` on the stream's counter by time (duet/time/counter_anchor.h).
   bool counter_restarted = false;
   MonoNs timestamp_ns = 0;       // the device's timestamp of the frame (monotonic domain)
   int64_t timecode_frame = -1;   // the device's timecode of it: frames since midnight at the
@@ -124,7 +124,7 @@ struct CapturedAudio {
   // restarts, so a consumer of the stream sees the stream's count.
   int64_t first_sample = 0;
   // The source's counter began again before this period (a re-opened PCM): the core places it
-  // by time (daemon/core/counter_anchor.h), and shifts `timecode_line` with it.
+  // by time (duet/time/counter_anchor.h), and shifts `timecode_line` with it.
   bool counter_restarted = false;
   MonoNs timestamp_ns = 0;       // when that sample was captured (ALSA htimestamp)
   int channels = 0;

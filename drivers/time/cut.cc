@@ -1,4 +1,4 @@
-#include "daemon/core/cut.h"
+#include "duet/time/cut.h"
 
 #include <cmath>
 

@@ -20,8 +20,8 @@
 #include <optional>
 #include <vector>
 
-#include "daemon/core/counter_anchor.h"
-#include "duet/base/clock_fit.h"
+#include "duet/time/counter_anchor.h"
+#include "duet/time/clock_fit.h"
 #include "duet/drivers/device.h"
 
 namespace duet {

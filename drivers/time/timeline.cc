@@ -1,4 +1,4 @@
-#include "duet/base/timeline.h"
+#include "duet/time/timeline.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,6 +1,6 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "duet/drivers/timecode_parsers.h"
+#include "duet/time/ltc_line.h"
 
 namespace duet {
 

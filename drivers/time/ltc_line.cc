@@ -2,8 +2,7 @@
 #include <cmath>
 
 #include "absl/strings/str_cat.h"
-#include "duet/base/timeline.h"
-#include "duet/drivers/timecode_parsers.h"
+#include "duet/time/ltc_line.h"
 
 namespace duet {
 

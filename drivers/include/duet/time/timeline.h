@@ -24,7 +24,7 @@
 #include <utility>
 #include <vector>
 
-#include "duet/base/clock_fit.h"
+#include "duet/time/clock_fit.h"
 
 namespace duet {
 

@@ -12,7 +12,7 @@
 #include <optional>
 
 #include "duet/base/clock.h"
-#include "duet/base/clock_fit.h"
+#include "duet/time/clock_fit.h"
 #include "duet/base/timecode.h"
 #include "duet/drivers/device.h"
 

@@ -1,4 +1,4 @@
-#include "daemon/core/frame_index.h"
+#include "duet/time/frame_index.h"
 
 #include <algorithm>
 #include <cmath>
