@@ -1,6 +1,9 @@
 #pragma once
-// The simulated studio: a real implementation of every device interface, driven by an
-// injectable clock. A SimWorld holds the ground truth (when each house frame really starts,
+// The simulated studio: devices behind the real drivers' seams where a driver has one (the
+// camera behind V4L2's syscalls, sim_camera.h; the audio interface behind ALSA's capture seam,
+// sim_pcm.h; the phone and the Tracker as UDP on loopback, sim_phone.h and here), and real
+// implementations of the device interfaces where none has (the house generator, the face
+// tracker), all driven by an injectable clock. A SimWorld holds the ground truth (when each house frame really starts,
 // how each device's own clock drifts), so tests can compare what the daemon recorded with what
 // really happened.
 //
@@ -10,7 +13,7 @@
 // by a constant latency of a few ms, with jitter both ways around it and outliers (1 % of
 // timestamps 5-30 ms late, a few 1-3 ms early); frame counters start anywhere, wrap at their
 // width and now and then restart from 0 (a re-plugged camera) without losing a frame; audio
-// sample counters start anywhere. `Calm()` gives the studio of earlier versions for comparison:
+// clocks have a phase of their own. `Calm()` gives the studio of earlier versions for comparison:
 // latency-only jitter, no outliers, no counter jumps, counters from fixed values.
 
 #include <cstdint>
@@ -54,7 +57,7 @@ inline constexpr SampleFormat kSimAudioFormat = SampleFormat::kS24_3Le;
 // How one actor's simulated rig lies: the actor's flat keys of the same names in the config.
 struct RigLies {
   double audio_drift_ppm = 50;    // the head rig's audio clock is not genlocked
-  double audio_jitter_ms = 0.1;   // htimestamp spread (ALSA latches it with the hw pointer)
+  double audio_jitter_ms = 0.1;   // htimestamps latched up to this late (with the hw pointer)
   double frame_jitter_ms = 1.0;   // video/depth/face timestamp spread around the latency
   double frame_latency_ms = 3.0;  // video/depth/face timestamps this much after the exposure
   double voice_pitch_hz = 140;

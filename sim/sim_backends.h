@@ -1,10 +1,14 @@
 #pragma once
 // The simulated studio as backends of the registry: house "sim" (the in-process timecode
-// generator), video "sim" (the head rig: color, depth, face, and the microphones when mics is
-// "sim" too), mics "sim" (carried by that rig) and mocap "sim" (a simulated Tracker sending the
-// Object Stream to the real Vicon receiver on loopback); all of the family "sim", whose settings
-// (the world, each actor's lies, the Tracker's) are parsed once by sim_config.cc and whose shared
-// state, a SimStudio, each of its devices gets as BackendContext::shared.
+// generator), video "sim" (the head rig: the V4L2 backend's rig on a SimCamera for colour and
+// depth, a face tracker unless the actor has a phone, and the ALSA backend's microphones on a
+// SimPcm when mics is "sim" too), mics "sim" (that microphones device on its own beside another
+// backend's rig), phone "sim" (a simulated Live Link Face app streaming to the real livelink
+// receiver) and mocap "sim" (a simulated Tracker sending the Object Stream to the real Vicon
+// receiver on loopback); all of the family "sim", whose settings (the world, each actor's lies,
+// the Tracker's) are parsed once by sim_config.cc and whose shared state, a SimStudio, each of
+// its devices gets as BackendContext::shared. Device logs made before the rig ran through the
+// drivers replay as the one device it was then.
 
 #include <memory>
 #include <vector>
