@@ -18,10 +18,16 @@ namespace {
 
 const SimStudio* StudioOf(const BackendContext& c) { return static_cast<const SimStudio*>(c.shared.get()); }
 
+// A simulated device of `info`'s streams replayed from its log, its seams logged again.
+std::unique_ptr<Device> Replayed(const BackendContext& c, DeviceInfo info) {
+  const DeviceReplay* log = c.replay->For(info.id);
+  return WithSeamLog(ReplayedSimDevice(std::move(info), log, c.clock), c.log, c.clock);
+}
+
 // The device `live` would be, live or (with c.replay) replayed from its log; its seams logged
 // either way. `live` is only built for its streams when replaying, never started.
 std::unique_ptr<Device> LiveOrReplayed(const BackendContext& c, std::unique_ptr<Device> live) {
-  if (c.replay != nullptr) live = ReplayedSimDevice(live->info(), c.replay->For(live->info().id), c.clock);
+  if (c.replay != nullptr) return Replayed(c, live->info());
   return WithSeamLog(std::move(live), c.log, c.clock);
 }
 
@@ -37,12 +43,6 @@ bool IsSimSeamLog(const DeviceReplay* log) {
     if (r->seam == "color" || r->seam == "depth" || r->seam == "pcm") return false;
   }
   return false;
-}
-
-// An older log's device, replayed.
-std::unique_ptr<Device> Legacy(const BackendContext& c, DeviceInfo info) {
-  const DeviceReplay* log = c.replay->For(info.id);
-  return WithSeamLog(ReplayedSimDevice(std::move(info), log, c.clock), c.log, c.clock);
 }
 
 // Actor `config`'s colour and depth: the V4L2 backend's rig on the simulated camera.
@@ -161,7 +161,7 @@ void RegisterSimBackends(BackendRegistry* registry) {
     config->video = false;
     config->audio = true;
     if (c.replay != nullptr && IsSimSeamLog(c.replay->For(c.actor + "/mics"))) {
-      return Legacy(c, LegacySimRigInfo(*config));
+      return Replayed(c, LegacySimRigInfo(*config));
     }
     return SimAlsaMics(c, *config);
   };
@@ -189,7 +189,7 @@ void RegisterSimBackends(BackendRegistry* registry) {
     std::vector<std::unique_ptr<Device>> out;
     if (c.replay != nullptr && IsSimSeamLog(c.replay->For(c.actor + "/rig"))) {
       // An older log: the one device it was.
-      out.push_back(Legacy(c, LegacySimRigInfo(*config)));
+      out.push_back(Replayed(c, LegacySimRigInfo(*config)));
       return out;
     }
     out.push_back(SimV4l2Rig(c, *config));
