@@ -9,11 +9,12 @@ function(duet_test_tier name)
     DUET_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     DUET_BINARY_DIR="${PROJECT_BINARY_DIR}")
   duet_warnings(${name})
+  # A hung test fails in minutes rather than holding CI (the slowest passes in about two).
   if(ARG_SERIAL)
     # Heavy on the CPU (generation): alone, so the simulated studios of other tests keep time.
-    gtest_discover_tests(${name} PROPERTIES LABELS "${ARG_LABELS}" RUN_SERIAL TRUE DISCOVERY_TIMEOUT 60)
+    gtest_discover_tests(${name} PROPERTIES LABELS "${ARG_LABELS}" RUN_SERIAL TRUE TIMEOUT 420 DISCOVERY_TIMEOUT 60)
   else()
-    gtest_discover_tests(${name} PROPERTIES LABELS "${ARG_LABELS}" DISCOVERY_TIMEOUT 60)
+    gtest_discover_tests(${name} PROPERTIES LABELS "${ARG_LABELS}" TIMEOUT 420 DISCOVERY_TIMEOUT 60)
   endif()
 endfunction()
 

@@ -338,17 +338,24 @@ TEST_F(CommandsTest, Finding11EveryJsonOutputParses) {
     EXPECT_GT(objects, 0) << args;
     return nlohmann::json::parse(lines ? r.out.substr(0, r.out.find('\n')) : r.out, nullptr, false);
   };
+  // `events` from before the take is armed: it sees the take's own changes, however late it
+  // subscribes (a take already recording publishes nothing new until it stops).
+  Child events({kDuetctl, "--server", Addr(), "--json", "events", "--max", "1"}, dir_.File("events.log"));
   const auto status = parses("status", false);
   EXPECT_TRUE(status["house_timecode"]["frame"].is_string()) << status.dump();  // int64 as a string
   parses("devices", false);
   parses("ready", false);
   const auto armed = parses("take arm --slate js", false);
   parses("take start --lead-ms 300", false);
-  parses("events --max 1", true);
   parses("monitor --refreshes 2", true);
   parses("snapshot --actor A --out " + dir_.File("a.jpg"), false);
   parses("take stop --no-wait --after 60", false);
   parses("take stop", false);
+  const int events_exit = events.WaitFor(10000);
+  EXPECT_EQ(events_exit, 0) << "events --max 1 saw no take change";
+  const std::string events_out = ReadFileToString(dir_.File("events.log")).value_or("");
+  EXPECT_EQ(Lines(events_out), 1) << events_out;
+  EXPECT_FALSE(nlohmann::json::parse(events_out, nullptr, false).is_discarded()) << events_out;
   const std::string id = armed["id"];
   parses("take show " + id, false);
   parses("take verify " + id, false);

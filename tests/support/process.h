@@ -69,6 +69,19 @@ class Child {
     pid_ = -1;
   }
   void Signal(int sig) { ::kill(pid_, sig); }
+  // Exit code (or 128 + signal) if it ends within `timeout_ms`, else -1 (still running).
+  int WaitFor(int timeout_ms) {
+    for (int waited = 0; pid_ > 0; waited += 10) {
+      int status = 0;
+      if (::waitpid(pid_, &status, WNOHANG) == pid_) {
+        pid_ = -1;
+        return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+      }
+      if (waited >= timeout_ms) return -1;
+      ::usleep(10000);
+    }
+    return -1;
+  }
   // Exit code, or 128 + signal.
   int Wait() {
     int status = 0;
