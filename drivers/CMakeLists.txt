@@ -21,7 +21,8 @@ duet_warnings(duet_base)
 # post-processing apart from transport: clock fits and timelines, a device counter's index
 # (wraps, jumps, restarts) and its anchor across restarts, the cut and slot grid, timecode labels
 # and the LTC frame line. Headers under duet/time/.
-add_library(duet_time STATIC time/clock_fit.cc time/cut.cc time/fields.cc time/frame_index.cc time/ltc_line.cc time/timeline.cc)
+add_library(duet_time STATIC time/clock_fit.cc time/cut.cc time/fields.cc time/frame_index.cc time/ltc_line.cc time/sample_index.cc
+                      time/timeline.cc)
 target_include_directories(duet_time PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(duet_time PUBLIC duet_base absl::status absl::statusor PRIVATE absl::strings absl::str_format)
 duet_warnings(duet_time)

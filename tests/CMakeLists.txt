@@ -23,7 +23,7 @@ duet_test_tier(duet_unit_tests
           unit/mcap_test.cc unit/bwf_test.cc unit/vicon_test.cc unit/config_test.cc
           unit/motion_test.cc unit/mel_test.cc unit/sim_clock_test.cc
           unit/timecode_parsers_test.cc unit/house_clock_test.cc unit/live_mic_test.cc
-          unit/frame_index_test.cc unit/counter_anchor_test.cc unit/cut_test.cc unit/ltc_output_test.cc
+          unit/frame_index_test.cc unit/sample_index_test.cc unit/counter_anchor_test.cc unit/cut_test.cc unit/ltc_output_test.cc
           unit/studio_wiring_test.cc unit/v4l2_test.cc support/fake_v4l2.cc unit/vicon_trigger_test.cc
           unit/readiness_test.cc unit/usb_sound_card_test.cc unit/monitor_test.cc unit/manifest_test.cc unit/device_log_test.cc unit/virtual_clock_test.cc
           unit/generator_loader_test.cc unit/timecode_replay_test.cc unit/access_test.cc unit/blinks_test.cc unit/take_times_test.cc unit/config_schema_test.cc unit/raster_test.cc unit/export_audio_test.cc

@@ -90,7 +90,7 @@ CaptureStream::CaptureStream(StreamDescriptor descriptor, double preroll_s, doub
       audio_(descriptor_.kind == StreamKind::kAudio ? RingCapacity(descriptor_, preroll_s) : 1),
       timeline_(StreamTimelineOptions(descriptor_, fit_window_s)),
       indexer_(descriptor_.counter_bits, NsPerCount(descriptor_.rate), descriptor_.timestamps),
-      audio_anchor_(NsPerCount(descriptor_.rate)),
+      samples_(NsPerCount(descriptor_.rate)),
       history_(RingCapacity(descriptor_, preroll_s)) {}
 
 void CaptureStream::ObserveLocked(int64_t x, MonoNs y, bool* regained) {
@@ -158,23 +158,29 @@ void CaptureStream::PushAudio(std::shared_ptr<const CapturedAudio> audio) {
   bool regained = false;
   {
     std::lock_guard<std::mutex> lock(mu_);
-    // The device's count carried across the restarts it marks (a re-opened PCM counts from 0):
-    // from then on each period is handed on with the stream's count, its timecode line with it.
-    if (audio->counter_restarted) audio_anchor_.Restart();
-    const int64_t first = audio_anchor_.Place(audio->first_sample, audio->timestamp_ns, audio->frames());
-    if (first != audio->first_sample) {
-      auto placed = std::make_shared<CapturedAudio>(*audio);
-      placed->first_sample = first;
-      if (placed->timecode_line) placed->timecode_line->sample += static_cast<double>(audio_anchor_.base());
-      audio = std::move(placed);
-    }
     ++stats_.received;
     stats_.last_arrival_ns = clock_->Now();
-    ObserveLocked(audio->first_sample, audio->timestamp_ns, &regained);
-    history_.Add(audio->first_sample, SnapshotLocked());
+    regained = PushPlacedLocked(samples_.Add(std::move(audio)));
   }
-  audio_.Push(std::move(audio));
   NotifyRegained(regained);
+}
+
+bool CaptureStream::PushPlacedLocked(std::vector<std::shared_ptr<const CapturedAudio>> placed) {
+  const SampleIndexStats& now = samples_.stats();
+  if (now.overruns != logged_.overruns) {
+    spdlog::warn("{}: overrun, {} samples lost", descriptor_.name, samples_.last_lost());
+  } else if (now.restarts != logged_.restarts && samples_.last_lost() > 0) {
+    spdlog::info("{}: opened again, {} samples away", descriptor_.name, samples_.last_lost());
+  }
+  logged_ = now;
+  // Pushed under the lock so the ring holds periods in index order.
+  bool regained = false;
+  for (auto& a : placed) {
+    ObserveLocked(a->first_sample, a->timestamp_ns, &regained);
+    history_.Add(a->first_sample, SnapshotLocked());
+    audio_.Push(std::move(a));
+  }
+  return regained;
 }
 
 void CaptureStream::ReportFault(const std::string& detail, bool lost) {
@@ -182,11 +188,13 @@ void CaptureStream::ReportFault(const std::string& detail, bool lost) {
     std::lock_guard<std::mutex> lock(mu_);
     // A frame device that went away and came back (a re-plugged camera) restarts with a phase of
     // its own: its stamps are learnt afresh rather than bent onto the line from before. Audio
-    // keeps its line: its sample counter is re-anchored by the device.
+    // keeps its line: its sample count is carried across the break (SampleIndexer).
     if (stats_.lost && !lost && descriptor_.kind != StreamKind::kAudio && descriptor_.timestamps == TimestampKind::kStamped) {
       timeline_.Reset();
       ++stats_.relearned;
     }
+    // Periods an overrun held are placed on what came: no more follow until the device is back.
+    if (lost && descriptor_.kind == StreamKind::kAudio) PushPlacedLocked(samples_.Flush());
     stats_.fault = detail;
     stats_.lost = lost;
   }
@@ -221,6 +229,7 @@ StreamStats CaptureStream::stats() const {
   s.evicted = descriptor_.kind == StreamKind::kAudio ? audio_.evicted() : frames_.evicted();
   s.timeline = timeline_.stats();
   s.counter = indexer_.stats();
+  s.samples = samples_.stats();
   return s;
 }
 

@@ -5,7 +5,8 @@
 // Every timestamp passes a TimelineTracker gate before it reaches the stream's fit, so one
 // outlier never bends it, and the fit's method follows the device's kind of timestamps (a
 // lower envelope for arrival times, a robust line for stamps). Frame counters are renumbered
-// into a continuous index (FrameIndexer) before anything else sees them.
+// into a continuous index (FrameIndexer), audio sample counts carried across overruns and
+// re-opens (SampleIndexer), before anything else sees them.
 
 #include <atomic>
 #include <cstdint>
@@ -16,6 +17,7 @@
 #include "absl/base/thread_annotations.h"
 #include "daemon/core/fit_history.h"
 #include "duet/time/frame_index.h"
+#include "duet/time/sample_index.h"
 #include "daemon/core/live_mic.h"
 #include "daemon/core/manifest.h"
 #include "duet/base/clock.h"
@@ -42,6 +44,7 @@ struct StreamStats {
   std::string fault;
   TimelineStats timeline;     // the clock fit's gate
   FrameIndexStats counter;    // frame streams: counter wraps and jumps renumbered
+  SampleIndexStats samples;   // audio streams: overruns and re-opens, the samples they lost
   uint64_t relearned = 0;     // stamped frame streams: clock fits started afresh after the device came back
 };
 
@@ -92,6 +95,9 @@ class CaptureStream final : public StreamOutput {
   void ObserveLocked(int64_t x, MonoNs y, bool* regained) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   FitSnapshot SnapshotLocked() const ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void NotifyRegained(bool regained);
+  // Rings audio periods the SampleIndexer placed (logging the break it decided, if any); returns
+  // whether the stream came back with them.
+  bool PushPlacedLocked(std::vector<std::shared_ptr<const CapturedAudio>> placed) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
 
   const StreamDescriptor descriptor_;
   const Clock* clock_;
@@ -103,7 +109,8 @@ class CaptureStream final : public StreamOutput {
   TimelineTracker timeline_ ABSL_GUARDED_BY(mu_);
   int holds_ ABSL_GUARDED_BY(mu_) = 0;
   FrameIndexer indexer_ ABSL_GUARDED_BY(mu_);
-  CounterAnchor audio_anchor_ ABSL_GUARDED_BY(mu_);  // audio streams: the device's count across its restarts
+  SampleIndexer samples_ ABSL_GUARDED_BY(mu_);  // audio streams: the device's count across its breaks
+  SampleIndexStats logged_ ABSL_GUARDED_BY(mu_);  // the breaks already logged
   StreamStats stats_ ABSL_GUARDED_BY(mu_);
   FitHistory history_ ABSL_GUARDED_BY(mu_);
 };

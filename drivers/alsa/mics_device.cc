@@ -159,10 +159,11 @@ class AlsaMicsImpl final : public AlsaMicsDevice {
       }
       const int64_t n = period->frames();
       std::shared_ptr<CapturedAudio> block = pool_.Acquire();
-      // The PCM's own count; a new PCM counts from 0, and the core places it on the old count by
-      // time.
+      // The PCM's own count; a new PCM counts from 0, an overrun's lost samples are not in it:
+      // the core places both on the stream's count by time.
       block->first_sample = period->first_sample;
       block->counter_restarted = reanchor_;
+      block->overrun = period->xrun_before;
       reanchor_ = false;
       block->timestamp_ns = period->timestamp_ns;
       // The main and backup channels' bytes as the PCM gave them.
@@ -178,13 +179,10 @@ class AlsaMicsImpl final : public AlsaMicsDevice {
       }
       block->timecode_line.reset();  // a recycled block keeps its last line otherwise
       if (timecode_) {
-        // Samples lost to an overrun are counted from timestamps, not exactly: the line after it
-        // is learnt on the counter as it now runs.
-        if (period->gap_before > 0) timecode_->Reset();
+        // The count runs on past an overrun's lost samples: the line after it is learnt afresh
+        // on the count as it now runs.
+        if (period->xrun_before) timecode_->Reset();
         block->timecode_line = timecode_->Feed(*period, period->first_sample);
-      }
-      if (period->gap_before > 0) {
-        spdlog::warn("{}: overrun, {} samples lost", info_.id, period->gap_before);
       }
       {
         std::lock_guard<std::mutex> lock(mu_);

@@ -293,16 +293,6 @@ absl::StatusOr<std::unique_ptr<PcmCapture>> PcmCapture::Open(const PcmConfig& co
   return std::unique_ptr<PcmCapture>(new PcmCapture(config, std::move(source)));
 }
 
-absl::StatusOr<PcmPeriod> PcmCapture::ReadPeriod(int timeout_ms) {
-  absl::StatusOr<PcmRead> r = source_->Read(timeout_ms);
-  if (!r.ok()) return r.status();
-  if (r->xruns > stats_.xruns || r->resumed) {
-    stats_.xruns = std::max(stats_.xruns, r->xruns);
-    after_xrun_ = true;
-  }
-  return FromRead(*r);
-}
-
 PcmPeriod PcmCapture::FromRead(const PcmRead& r) {
   PcmPeriod p;
   p.channels = channels_;
@@ -338,64 +328,18 @@ PcmPeriod PcmCapture::FromRead(const PcmRead& r) {
   return p;
 }
 
-void PcmCapture::Number(PcmPeriod* p) {
-  p->first_sample = read_total_;
-  read_total_ += p->frames();
-  recent_.emplace_back(p->first_sample, p->timestamp_ns);
-  if (recent_.size() > kRecentPeriods) recent_.pop_front();
-  ++stats_.periods;
-}
-
 absl::StatusOr<PcmPeriod> PcmCapture::Read(int timeout_ms) {
   if (before_read_) before_read_();
-  if (!settled_.empty()) {
-    PcmPeriod p = std::move(settled_.front());
-    settled_.pop_front();
-    return p;
-  }
-  const int64_t xruns = stats_.xruns;
-  absl::StatusOr<PcmPeriod> first = ReadPeriod(timeout_ms);
-  if (!first.ok()) return first.status();
-  if (stats_.xruns == xruns && !after_xrun_) {
-    Number(&*first);
-    return first;
-  }
-  after_xrun_ = false;
-  if (recent_.empty()) {  // nothing before it to measure against
-    Number(&*first);
-    return first;
-  }
-  // The samples between the last period before the overrun and this one are gone. Time the gap
-  // on the earliest timestamps on either side (reading only ever delays a timestamp): the
-  // periods before it, and a few read now.
-  const double ns = 1e9 / config_.rate;
-  double before = 1e300, after = 1e300;
-  for (const auto& [index, t] : recent_) before = std::min(before, static_cast<double>(t) - static_cast<double>(index) * ns);
-  std::vector<PcmPeriod> periods;
-  periods.push_back(std::move(*first));
-  while (periods.size() < kSettlePeriods) {
-    const int64_t x = stats_.xruns;
-    absl::StatusOr<PcmPeriod> next = ReadPeriod(timeout_ms);
-    // Another overrun while settling: that period is dropped and the gap it ends is measured
-    // by the next Read against these periods (after_xrun_ is set again), lost samples counted.
-    if (!next.ok() || stats_.xruns != x) break;
-    periods.push_back(std::move(*next));
-  }
-  int64_t offset = 0;
-  for (const PcmPeriod& p : periods) {
-    after = std::min(after, static_cast<double>(p.timestamp_ns) - static_cast<double>(offset) * ns);
-    offset += p.frames();
-  }
-  const int64_t gap = std::max<int64_t>(0, std::llround((after - before) / ns) - read_total_);
-  read_total_ += gap;
-  stats_.samples_lost += gap;
-  periods.front().gap_before = gap;
-  for (PcmPeriod& p : periods) {
-    Number(&p);
-    settled_.push_back(std::move(p));
-  }
-  PcmPeriod p = std::move(settled_.front());
-  settled_.pop_front();
+  absl::StatusOr<PcmRead> r = source_->Read(timeout_ms);
+  if (!r.ok()) return r.status();
+  // Marked, not measured: the samples it lost are timed by the core (duet/time/sample_index.h).
+  const bool xrun = r->xruns > stats_.xruns || r->resumed;
+  stats_.xruns = std::max(stats_.xruns, r->xruns);
+  PcmPeriod p = FromRead(*r);  // logs the count with this read
+  p.xrun_before = xrun;
+  p.first_sample = read_total_;
+  read_total_ += p.frames();
+  ++stats_.periods;
   return p;
 }
 

@@ -80,6 +80,14 @@ class LtcDeviceImpl final : public LtcTimecodeDevice {
         pcm.reset();
         continue;
       }
+      if (period->xrun_before) {
+        // Samples were lost and the count runs on without them: as after a re-open, the line
+        // and the period times are learnt afresh on the count as it now runs.
+        decoder_.Reset();
+        std::lock_guard<std::mutex> lock(mu_);
+        line_.Reset();
+        periods_.Reset();
+      }
       Process(*period, out);
       std::lock_guard<std::mutex> lock(mu_);
       stats_.xruns = pcm->stats().xruns;

@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "duet/time/clock_fit.h"
+#include "duet/time/sample_index.h"
 #include "daemon/bundle/mcap.h"
 #include "daemon/core/device_log.h"
 #include "daemon/core/house_clock.h"
@@ -113,8 +114,15 @@ TEST_F(AlsaJackTest, AForcedOverrunIsAGapOfWhatWasLost) {
   mics->Stop();
   EXPECT_GE(mics->pcm_stats().xruns, 1);
 
-  // The stream as Duet numbered it: the gap is where first_sample jumps.
-  const auto blocks = out.blocks();
+  // The stream as the core numbers it (every audio stream's periods pass a SampleIndexer): the
+  // gap is where first_sample jumps.
+  SampleIndexer indexer(1e9 / config.pcm.rate);
+  std::vector<std::shared_ptr<const CapturedAudio>> blocks;
+  for (const auto& raw : out.blocks()) {
+    for (auto& p : indexer.Add(raw)) blocks.push_back(std::move(p));
+  }
+  for (auto& p : indexer.Flush()) blocks.push_back(std::move(p));
+  EXPECT_EQ(indexer.stats().overruns, 1);
   ASSERT_GT(blocks.size(), 100u);
   int64_t gap_at = -1, gap = 0, end = blocks.front()->first_sample;
   for (const auto& b : blocks) {

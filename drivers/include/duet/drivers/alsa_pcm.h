@@ -9,13 +9,12 @@
 //   it. With SND_PCM_TSTAMP_TYPE_MONOTONIC this is CLOCK_MONOTONIC, the daemon's one domain.
 //   Where the plugin gives no timestamp, the time of the read itself stands in (flagged).
 //
-// An overrun (-EPIPE) is recovered by the source (snd_pcm_prepare); the samples lost are
-// measured here from the earliest timestamps of the periods on either side (16 before, 8 after:
-// a read only ever delays a timestamp) and reported as `gap_before` of the next period, so the
-// stream's sample counter keeps counting device samples.
+// An overrun (-EPIPE) is recovered by the source (snd_pcm_prepare) and marked on the next
+// period (`xrun_before`); the count runs on as read. How many samples it lost is the core's
+// decision, made once for every audio stream from the periods' timestamps
+// (duet/time/sample_index.h).
 
 #include <cstdint>
-#include <deque>
 #include <utility>
 #include <functional>
 #include <memory>
@@ -85,13 +84,13 @@ class PcmSource {
 };
 
 struct PcmPeriod {
-  int64_t first_sample = 0;       // device samples since open, xrun gaps included
+  int64_t first_sample = 0;       // samples read since open (an overrun's lost ones not counted)
   MonoNs timestamp_ns = 0;        // monotonic time of first_sample
   bool timestamp_from_read = false;
   int channels = 0;               // as opened (may exceed the configured count)
   SampleFormat format = SampleFormat::kS24_3Le;  // PcmConfig::format
   std::vector<uint8_t> raw;       // interleaved, as read
-  int64_t gap_before = 0;         // samples lost to an overrun just before this period
+  bool xrun_before = false;       // an overrun lost samples just before this period
   int64_t frames() const {
     return channels ? static_cast<int64_t>(raw.size() / (BytesPerSample(format) * static_cast<size_t>(channels))) : 0;
   }
@@ -106,7 +105,6 @@ struct PcmPeriod {
 struct PcmStats {
   int64_t periods = 0;
   int64_t xruns = 0;
-  int64_t samples_lost = 0;
   int64_t read_timestamps = 0;  // periods timed by the read, not by the driver
 };
 
@@ -131,23 +129,13 @@ class PcmCapture {
 
  private:
   PcmCapture(PcmConfig config, std::unique_ptr<PcmSource> source);
-  // One period with its timestamp, not yet numbered.
-  absl::StatusOr<PcmPeriod> ReadPeriod(int timeout_ms);
   // A read made a period: converted, timed, logged.
   PcmPeriod FromRead(const PcmRead& r);
-  // Gives the period its place in the sample counter.
-  void Number(PcmPeriod* p);
-
-  static constexpr size_t kRecentPeriods = 64;  // timing the gap: periods before an overrun
-  static constexpr size_t kSettlePeriods = 32;  // and after it
 
   PcmConfig config_;
   std::unique_ptr<PcmSource> source_;
   int channels_;
-  int64_t read_total_ = 0;     // device samples read, plus measured gaps
-  bool after_xrun_ = false;
-  std::deque<std::pair<int64_t, MonoNs>> recent_;  // (first sample, timestamp) of the last periods
-  std::deque<PcmPeriod> settled_;                  // read while timing a gap, not yet returned
+  int64_t read_total_ = 0;  // samples read
   PcmStats stats_;
   std::function<void()> before_read_;
   SeamLog* log_;

@@ -120,12 +120,14 @@ struct AudioTimecodeLine {
 // A period of interleaved audio with its native timing.
 struct CapturedAudio {
   // Index of the first frame in the device's sample counter. A driver hands over its source's
-  // count (since the PCM was opened, overrun gaps included); the core carries it across
-  // restarts, so a consumer of the stream sees the stream's count.
+  // count (samples read since the PCM was opened); the core carries it across the breaks the
+  // driver marks below, so a consumer of the stream sees the stream's count, gaps included.
   int64_t first_sample = 0;
-  // The source's counter began again before this period (a re-opened PCM): the core places it
-  // by time (duet/time/counter_anchor.h), and shifts `timecode_line` with it.
+  // The source's counter began again before this period (a re-opened PCM), or ran on past
+  // samples lost to an overrun: the core decides the samples lost and places the period
+  // (duet/time/sample_index.h), and shifts `timecode_line` with it.
   bool counter_restarted = false;
+  bool overrun = false;
   MonoNs timestamp_ns = 0;       // when that sample was captured (ALSA htimestamp)
   int channels = 0;
   // The samples as the device gave them, `channels` interleaved, in `format`: what the take's
