@@ -6,10 +6,10 @@
 namespace duet {
 
 SampleIndexer::SampleIndexer(double ns_per_sample)
-    : ns_per_sample_(std::max(ns_per_sample, 1e-3)), anchor_(ns_per_sample_) {}
+    : ns_per_sample_(std::max(ns_per_sample, 1e-3)) {}
 
 std::shared_ptr<const CapturedAudio> SampleIndexer::Place(std::shared_ptr<const CapturedAudio> period) {
-  const int64_t index = anchor_.Place(period->first_sample, period->timestamp_ns, period->frames());
+  const int64_t index = base_ + period->first_sample;
   next_ = index + period->frames();
   started_ = true;
   recent_.emplace_back(index, period->timestamp_ns);
@@ -34,10 +34,10 @@ std::vector<std::shared_ptr<const CapturedAudio>> SampleIndexer::Release() {
     offset += p->frames();
   }
   const int64_t lost = std::max<int64_t>(0, std::llround((after - before) / ns) - next_);
-  // The count ran on as read: its first period after the overrun moves to next_ + lost.
-  anchor_.Shift(next_ + lost - (anchor_.base() + held_.front()->first_sample));
+  // The new run's first period goes to next_ + lost, whatever its count (as read on, or from 0).
+  base_ = next_ + lost - held_.front()->first_sample;
   last_lost_ = lost;
-  ++stats_.overruns;
+  ++(held_restart_ ? stats_.restarts : stats_.overruns);
   stats_.samples_lost += lost;
   for (auto& p : held_) out.push_back(Place(std::move(p)));
   held_.clear();
@@ -47,25 +47,16 @@ std::vector<std::shared_ptr<const CapturedAudio>> SampleIndexer::Release() {
 std::vector<std::shared_ptr<const CapturedAudio>> SampleIndexer::Flush() { return Release(); }
 
 std::vector<std::shared_ptr<const CapturedAudio>> SampleIndexer::Add(std::shared_ptr<const CapturedAudio> period) {
-  if (period->counter_restarted) {
-    // A new PCM: whatever an overrun of the old one held is placed first, and the old one's
-    // read times say nothing of the new one's.
-    std::vector<std::shared_ptr<const CapturedAudio>> out = Release();
-    const bool started = started_;
-    const int64_t next = next_;
-    anchor_.Restart();
-    recent_.clear();
-    out.push_back(Place(std::move(period)));
-    if (started) {
-      last_lost_ = out.back()->first_sample - next;
-      ++stats_.restarts;
-      stats_.samples_lost += last_lost_;
-    }
-    return out;
+  const bool restart = period->counter_restarted;
+  if (!started_) {
+    // Nothing before it to be timed against: the count as it comes (from 0 for a new PCM).
+    base_ = 0;
+    return {Place(std::move(period))};
   }
-  if (period->overrun && started_) {
-    // Another overrun while one is held: that one is decided on what it has.
+  if (restart || period->overrun) {
+    // A break while another is held: that one is decided on what it has.
     std::vector<std::shared_ptr<const CapturedAudio>> out = Release();
+    held_restart_ = restart;
     held_.push_back(std::move(period));
     return out;
   }

@@ -74,18 +74,21 @@ TEST(SampleIndexerTest, AnOverrunsGapIsTimedOnTheEarliestStampsOnEitherSide) {
   EXPECT_EQ(Firsts(ix.Add(Period(raw, truth))), std::vector<int64_t>{truth});
 }
 
-// A re-opened PCM counts from 0 again: its first period is placed by its time, the time away a
-// gap; an LTC line it carries moves with it.
+// A re-opened PCM counts from 0 again: it is placed by its time the same way, the time away a
+// gap (a first stamp 4 ms late moves nothing); an LTC line it carries moves with it.
 TEST(SampleIndexerTest, AReopenedCountIsPlacedByItsTimeAndItsLineMovesWithIt) {
   SampleIndexer ix(kNs);
   for (int64_t k = 0; k < 10; ++k) ix.Add(Period(k * kPeriod, k * kPeriod));
-  auto first = std::make_shared<CapturedAudio>(*Period(0, 40 * kPeriod, 0, false, /*restarted=*/true));
+  auto first = std::make_shared<CapturedAudio>(*Period(0, 40 * kPeriod, 4e6, false, /*restarted=*/true));
   first->timecode_line = AudioTimecodeLine{900, 12.5, 1600};
-  const auto out = ix.Add(first);
-  ASSERT_EQ(out.size(), 1u);
+  std::vector<std::shared_ptr<const CapturedAudio>> out = ix.Add(first);
+  for (int64_t k = 1; k < static_cast<int64_t>(SampleIndexer::kAfterPeriods); ++k) {
+    for (auto& p : ix.Add(Period(k * kPeriod, (40 + k) * kPeriod))) out.push_back(p);
+  }
+  ASSERT_EQ(out.size(), SampleIndexer::kAfterPeriods);
   EXPECT_EQ(out[0]->first_sample, 40 * kPeriod);
   EXPECT_DOUBLE_EQ(out[0]->timecode_line->sample, 40 * kPeriod + 12.5);
-  EXPECT_EQ(Firsts(ix.Add(Period(kPeriod, 41 * kPeriod))), std::vector<int64_t>{41 * kPeriod});
+  EXPECT_EQ(out.back()->first_sample, (40 + 31) * kPeriod);
   EXPECT_EQ(ix.stats().restarts, 1);
   EXPECT_EQ(ix.stats().samples_lost, 30 * kPeriod);
 }

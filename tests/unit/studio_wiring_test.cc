@@ -169,14 +169,19 @@ TEST(CaptureStreamTest, ARestartedAudioCounterIsPlacedOnTheStreamsCountByTime) {
     audio.PushAudio(a);
   };
   for (int i = 0; i < 50; ++i) push(i * period, 1'000'000'000 + i * 10'000'000, false);
-  // Away for 0.3 s (30 periods), then a new PCM from 0, and on.
-  for (int i = 0; i < 5; ++i) push(i * period, 1'000'000'000 + (80 + i) * 10'000'000, i == 0);
+  // Away for 0.3 s (30 periods), then a new PCM from 0, and on; its first 32 periods are held
+  // while its place is decided (duet/time/sample_index.h), then handed on.
+  const int after = static_cast<int>(SampleIndexer::kAfterPeriods);
+  for (int i = 0; i < after - 1; ++i) push(i * period, 1'000'000'000 + (80 + i) * 10'000'000, i == 0);
   uint64_t cursor = 0, missed = 0;
+  EXPECT_EQ(audio.audio().ReadFrom(&cursor, &missed).size(), 50u) << "held";
+  push((after - 1) * period, 1'000'000'000 + (80 + after - 1) * 10'000'000, false);
+  cursor = 0;
   const auto read = audio.audio().ReadFrom(&cursor, &missed);
-  ASSERT_EQ(read.size(), 55u);
+  ASSERT_EQ(read.size(), static_cast<size_t>(50 + after));
   EXPECT_EQ(read[49]->first_sample, 49 * period);
   EXPECT_EQ(read[50]->first_sample, 80 * period) << "placed where its time says, the 30 periods away a gap";
-  for (int i = 50; i < 55; ++i) {
+  for (int i = 50; i < 50 + after; ++i) {
     EXPECT_EQ(read[static_cast<size_t>(i)]->first_sample, (30 + i) * period);
     EXPECT_DOUBLE_EQ(read[static_cast<size_t>(i)]->timecode_line->sample, static_cast<double>((30 + i) * period) + 12.5);
   }

@@ -4,8 +4,9 @@
 // (what the counter would read at its timestamp, never behind where it had got to), so the
 // stream's index runs on and the interruption is a gap of the counts its time spans. The one
 // home of that rule: drivers hand the core their raw counts and mark the first after a restart
-// (`counter_restarted` on a frame or period, duet/drivers/device.h); the core's FrameIndexer
-// (frames) and CaptureStream (audio periods) place them with it.
+// (`counter_restarted` on a frame, duet/drivers/device.h); the core's FrameIndexer carries the
+// counter with it and decides the index from the votes of the first stamps. (An audio count's
+// breaks are SampleIndexer's, duet/time/sample_index.h.)
 //
 // Pure. Thread-compatible.
 
