@@ -10,7 +10,7 @@ LtcFrameLine::LtcFrameLine(int sample_rate, FrameRate house, double window_s)
     : house_(house),
       samples_per_frame_(static_cast<double>(sample_rate) * static_cast<double>(house.den()) /
                          static_cast<double>(house.num())),
-      line_(Options(samples_per_frame_, house, window_s)) {}
+      line_(Options(samples_per_frame_ * kSubsamples, house, window_s)) {}
 
 RecentPeriodTimes::RecentPeriodTimes(int sample_rate, size_t periods)
     : ns_per_sample_(1e9 / sample_rate), keep_(std::max<size_t>(periods, 1)) {}
@@ -31,7 +31,7 @@ std::optional<int64_t> RecentPeriodTimes::TimeOf(double sample) const {
 
 TimelineOptions LtcFrameLine::Options(double samples_per_frame, const FrameRate& house, double window_s) {
   TimelineOptions o;
-  o.nominal_slope = samples_per_frame;
+  o.nominal_slope = samples_per_frame;   // in 1/kSubsamples of a sample
   o.tolerance = samples_per_frame / 4;  // a misdecoded label is a whole frame off
   o.confirm = 5;
   o.skip_after_lock = 1;                 // libltc's first frame can be a period off
@@ -61,7 +61,7 @@ std::optional<int64_t> LtcFrameLine::Add(const LtcReading& r) {
     day_offset_ += day;
     unwrapped += day;
   }
-  const TimelineVerdict v = line_.Add(unwrapped, r.first_sample);
+  const TimelineVerdict v = line_.Add(unwrapped, std::llround(r.Position() * kSubsamples));
   switch (v) {
     case TimelineVerdict::kAccepted:
     case TimelineVerdict::kDiscontinuity:
@@ -83,7 +83,7 @@ std::optional<int64_t> LtcFrameLine::Add(const LtcReading& r) {
 
 std::optional<double> LtcFrameLine::SampleOf(int64_t frame) const {
   if (!line_.map()) return std::nullopt;
-  return line_.map()->Map(static_cast<double>(frame));
+  return line_.map()->Map(static_cast<double>(frame)) / kSubsamples;
 }
 
 bool LtcFrameLine::valid() const { return line_.map().has_value() && line_.size() >= 2; }

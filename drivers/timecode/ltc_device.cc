@@ -130,7 +130,7 @@ class LtcDeviceImpl final : public LtcTimecodeDevice {
       // alike: by the earliest of the last few periods' (RecentPeriodTimes says why; some
       // plugins' htimestamps, the ALSA jack plugin's among them, are read times as well).
       const std::optional<double> fitted = line_.valid() ? line_.SampleOf(*frame) : std::nullopt;
-      const double at = fitted ? *fitted : static_cast<double>(r.first_sample);
+      const double at = fitted ? *fitted : r.Position();
       out->PushTimecode(*frame, *periods_.TimeOf(at));  // Add() above: never empty here
     }
   }

@@ -228,7 +228,11 @@ TEST_P(LtcRoundTripTest, EveryFrameDecodedAndEveryBoundaryWithinOneSample) {
     mean_signed += (fitted - boundary(k)) / (c.frames - 2);
   }
 
-  EXPECT_LE(worst_fit, 1.0) << "raw first_sample off by up to " << worst_raw << " samples";
+  // On the first bits' edges (LtcReading::first_edge) the line is within a hundredth of a
+  // sample here (0.01, 0.002, 0.003, 0.008, 0.0006); on libltc's whole-sample first_sample it
+  // was half a sample off, early or late by the rate.
+  EXPECT_LE(worst_fit, 0.05) << "raw first_sample off by up to " << worst_raw << " samples";
+  EXPECT_LE(std::abs(mean_signed), 0.02);
   std::cout << c.rate << " at " << c.ppm << " ppm: libltc's first_sample within " << worst_raw
             << " samples of truth, the fitted boundaries within " << worst_fit << " (mean "
             << mean_signed << ")\n";

@@ -40,7 +40,11 @@ class LtcDecoder {
  private:
   static constexpr int kQueue = 64;           // frames libltc holds between reads
   static constexpr size_t kChunk = 16384;     // samples per write: under 64 frames at any rate
+  static constexpr size_t kHistory = 2 * kChunk;  // samples kept to find a frame's first edge in
   void Drain(std::vector<LtcReading>* out);
+  // The frame's first transition near libltc's `off_start`, between two samples; nullopt when
+  // the samples there are gone or show no edge.
+  std::optional<double> FirstEdge(int64_t off_start) const;
 
   struct Impl;
   std::unique_ptr<Impl> impl_;

@@ -42,6 +42,13 @@ struct LtcReading {
   // duet uses that convention at every rate, see docs/backend-ltc.md).
   int64_t first_sample = 0;
   int64_t last_sample = 0;
+  // The first bit's leading edge, between samples: where the signal crosses the middle of its
+  // swing nearest libltc's first_sample. libltc counts whole samples from its own bit tracker,
+  // which leaves its first_sample up to two samples off and, over many frames, about half a
+  // sample early or late depending on the rate (LtcRoundTripTest). The line fits this instead.
+  // Nullopt where no edge was found (first_sample then stands in: Position()).
+  std::optional<double> first_edge;
+  double Position() const { return first_edge.value_or(static_cast<double>(first_sample)); }
   bool reverse = false;         // played backwards (a shuttling deck)
   uint32_t user_bits = 0;
   std::optional<LtcDate> date;  // when the binary group flags say the user bits carry one
@@ -78,6 +85,8 @@ class LtcFrameLine {
   const std::string& last_error() const { return last_error_; }
 
  private:
+  // The line is fitted on first_edge in 1/64 of a sample (the tracker's points are integers).
+  static constexpr double kSubsamples = 64;
   static TimelineOptions Options(double samples_per_frame, const FrameRate& house, double window_s);
   FrameRate house_;
   double samples_per_frame_;
