@@ -9,11 +9,11 @@ knows which JACK sample sits under every LTC frame boundary, so it checks what i
 - every BWF's first sample is the microphone sample under the start frame's LTC boundary.
   With --mics-ltc the LTC is also wired to a third input of each actor's microphone PCM
   (`mics.channels.ltc`): duetd then cuts each BWF on that interface's own sample clock, and the
-  bar is 2 samples (the goal, 1, on real interfaces). Without it the cut goes through
-  timestamps: on this rig each ALSA jack PCM is its own JACK client timed by read times (the
-  plugin's htimestamp is the time of the call). With the house clock and the microphones fitted
-  over the same window, 52 takes in a row (two runs of 20 at 30 fps, 12 at 29.97 DF) landed
-  within 3 samples, 2 in the last two runs (docs/backend-timecode.md); that run is held to 8;
+  bar is 1 sample. Without it the cut goes through timestamps: on this rig each ALSA jack PCM is
+  its own JACK client timed by read times (the plugin's htimestamp is the time of the call).
+  With the house clock and the microphones fitted over the same window and the LTC line on the
+  frames' first edges, 40 takes (two runs of 20) landed within 2 samples
+  (docs/backend-timecode.md); that run is held to 4;
 - export/<actor>.wav holds exactly (E - S) * 48000 / 30 samples;
 - the take's start timecode is what the LTC said at that sample;
 - LTC pulled mid-take (a second take): the take completes, its streams are flagged
@@ -46,15 +46,16 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import jack_studio  # noqa: E402
 
 RATE = jack_studio.RATE
-# The read-time rig lands within 3 samples when the machine is idle and the house clock fits over
-# the microphones' window (with twice their window it strayed to 9 when jackd's clock wandered);
-# under CPU load jackd's dummy driver misses cycles and re-anchors its clock ("XRun" in
-# jackd.log, kept with DUET_KEEP=1) and the cut moves by 100 samples and more, so keep the
-# machine idle (docs/backend-timecode.md; tests/sim/jack_timing.py analyses a kept run).
-TOLERANCE_SAMPLES = 8
-# With the LTC on an input of each microphone PCM the cut is on that PCM's sample clock: what is
-# left is the LTC line's own fit (within a sample in ltc_alsa_test) and rounding.
-MICS_LTC_TOLERANCE_SAMPLES = 2
+# The read-time rig: with the LTC line fitted on the frames' first edges, 20 takes in a row twice
+# landed within 2 samples on an idle machine (docs/backend-timecode.md); the bound leaves as much
+# again for a machine that is busy beside it. Under heavy CPU load jackd's dummy driver misses
+# cycles and re-anchors its clock ("XRun" in jackd.log, kept with DUET_KEEP=1) and the cut moves
+# by 100 samples and more, so keep the machine idle (tests/sim/jack_timing.py analyses a kept run).
+TOLERANCE_SAMPLES = 4
+# With the LTC on an input of each microphone PCM the cut is on that PCM's sample clock: the LTC
+# line's own fit (within a hundredth of a sample, LtcRoundTripTest) and rounding; 40 of 40 BWFs
+# on the sample under the boundary in a 10-take run.
+MICS_LTC_TOLERANCE_SAMPLES = 1
 
 
 def free_port():
