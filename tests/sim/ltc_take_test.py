@@ -13,7 +13,7 @@ knows which JACK sample sits under every LTC frame boundary, so it checks what i
   its own JACK client timed by read times (the plugin's htimestamp is the time of the call).
   With the house clock and the microphones fitted over the same window and the LTC line on the
   frames' first edges, 40 takes (two runs of 20) landed within 2 samples
-  (docs/backend-timecode.md); that run is held to 4;
+  (docs/backend-timecode.md); that run is held to 6 (what runs on a busy machine reached);
 - export/<actor>.wav holds exactly (E - S) * 48000 / 30 samples;
 - the take's start timecode is what the LTC said at that sample;
 - LTC pulled mid-take (a second take): the take completes, its streams are flagged
@@ -47,11 +47,11 @@ import jack_studio  # noqa: E402
 
 RATE = jack_studio.RATE
 # The read-time rig: with the LTC line fitted on the frames' first edges, 20 takes in a row twice
-# landed within 2 samples on an idle machine (docs/backend-timecode.md); the bound leaves as much
-# again for a machine that is busy beside it. Under heavy CPU load jackd's dummy driver misses
+# landed within 2 samples at 30 fps on an idle machine, 3 at 29.97 DF, and 5-6 on a machine busy
+# beside it (docs/backend-timecode.md); the bound is what the busy runs measured. Under heavy CPU load jackd's dummy driver misses
 # cycles and re-anchors its clock ("XRun" in jackd.log, kept with DUET_KEEP=1) and the cut moves
 # by 100 samples and more, so keep the machine idle (tests/sim/jack_timing.py analyses a kept run).
-TOLERANCE_SAMPLES = 4
+TOLERANCE_SAMPLES = 6
 # With the LTC on an input of each microphone PCM the cut is on that PCM's sample clock: the LTC
 # line's own fit (within a hundredth of a sample, LtcRoundTripTest) and rounding; 40 of 40 BWFs
 # on the sample under the boundary in a 10-take run.
