@@ -63,10 +63,8 @@ class LtcDeviceImpl final : public LtcTimecodeDevice {
         spdlog::info("{}: {} open again", info_.id, pcm_.pcm);
         pcm = std::move(*p);
         backoff.Reset();
-        decoder_.Reset();
+        Relearn();  // a new PCM: its read times say nothing of the old one's
         std::lock_guard<std::mutex> lock(mu_);
-        line_.Reset();
-        periods_.Reset();             // a new PCM: its read times say nothing of the old one's
         sample_base_ = next_sample_;  // the new PCM counts from 0
       }
       auto period = pcm->Read(200);
@@ -80,18 +78,21 @@ class LtcDeviceImpl final : public LtcTimecodeDevice {
         pcm.reset();
         continue;
       }
-      if (period->xrun_before) {
-        // Samples were lost and the count runs on without them: as after a re-open, the line
-        // and the period times are learnt afresh on the count as it now runs.
-        decoder_.Reset();
-        std::lock_guard<std::mutex> lock(mu_);
-        line_.Reset();
-        periods_.Reset();
-      }
+      // Samples were lost and the count runs on without them: as after a re-open.
+      if (period->xrun_before) Relearn();
       Process(*period, out);
       std::lock_guard<std::mutex> lock(mu_);
       stats_.xruns = pcm->stats().xruns;
     }
+  }
+
+  // The count broke (a re-open, an overrun): the decoder, the line and the period times are
+  // learnt afresh on the count as it now runs.
+  void Relearn() {
+    decoder_.Reset();
+    std::lock_guard<std::mutex> lock(mu_);
+    line_.Reset();
+    periods_.Reset();
   }
 
   void LoseSignal() {
