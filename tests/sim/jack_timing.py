@@ -145,7 +145,10 @@ def main():
     print("  its lower envelope per second (us, the JACK clock's wander):",
           " ".join("%.0f" % lat_entry[secs == k].min() for k in range(secs.max() + 1) if (secs == k).any()))
     # The LTC source as the studio made it: frame k starts at origin + k * spf.
-    ltc = jack_studio.LtcSource(10 * 3600 * jack_studio.HOUSE_FPS, t0s[0] + 0.3 * RATE + 0.37, 50.0)
+    # The run's house rate (its duetd.json) sets the labels the studio wrote from 10:00:00:00 on.
+    with open(os.path.join(kept, "duetd.json")) as f:
+        jack_studio.set_rate(json.load(f)["house"]["rate"])
+    ltc = jack_studio.LtcSource(jack_studio.frame_of(10, 0, 0, 0), t0s[0] + 0.3 * RATE + 0.37, 50.0)
 
     takes = sorted(glob.glob(os.path.join(kept, "takes", "*", "*", "take.json")))
     if not takes:
@@ -230,6 +233,29 @@ def lower_envelope(x, y):
     return lambda q: ay + slope * (np.asarray(q, dtype=np.float64) - ax)
 
 
+def binned_floor(x, y, bins=32):
+    """A candidate fit, not duetd's: the window cut into `bins` equal spans of x, the lowest point
+    of each (against a provisional least-squares slope), and a line through those minima fitted
+    as duet's kRobust fits (least squares, points beyond 3.5 robust sigmas dropped, twice). It
+    averages the per-second wander of the floor where the hull rests on two points."""
+    order = np.argsort(x, kind="stable")
+    x, y = x[order], y[order]
+    lo, hi = x[0], x[-1]
+    b = np.minimum(((x - lo) / (hi - lo) * bins).astype(int), bins - 1)
+    r = y - np.polyval(np.polyfit(x - lo, y, 1), x - lo)
+    idx = [int(np.argmin(np.where(b == k, r, np.inf))) for k in range(bins) if (b == k).any()]
+    mx, my = x[idx], y[idx]
+    c = np.polyfit(mx - lo, my, 1)
+    for _ in range(2):
+        res = my - np.polyval(c, mx - lo)
+        keep = np.abs(res) <= max(3.5 * 1.4826 * np.median(np.abs(res)), 1.0)
+        if keep.all() or keep.sum() < 2:
+            break
+        mx, my = mx[keep], my[keep]
+        c = np.polyfit(mx - lo, my, 1)
+    return lambda q: np.polyval(c, np.asarray(q, dtype=np.float64) - lo)
+
+
 def replay_fits(streams, ltc, m, jack_line, window_s=30.0):
     """The start cut as duetd's fits would make it from these reads: the house line (LTC frame ->
     time, each frame timed by the period it was decoded in, or by the earliest of the last K
@@ -244,19 +270,25 @@ def replay_fits(streams, ltc, m, jack_line, window_s=30.0):
     ok = idx >= 8
     frames, bounds, idx = frames[ok], bounds[ok], idx[ok]
     t_start = jack_line(b)
+    for fit_name, fit in (("lower envelope (duetd)", lower_envelope), ("binned floor (candidate)", binned_floor)):
+        print("fit: %s" % fit_name)
+        replay_cut(streams, ltc_s, frames, bounds, idx, S, b, t_start, window_s, fit)
+
+
+def replay_cut(streams, ltc_s, frames, bounds, idx, S, b, t_start, window_s, fit):
     mics = {}
     for name, v in streams.items():
         if v["ltc"]:
             continue
         k = v["ts"] < t_start + 0.5e9  # the cut waits for half a second of audio past it
         n = int(window_s * 100)
-        mics[name] = lower_envelope(v["jack"][k][-n:].astype(np.float64), v["ts"][k][-n:])
+        mics[name] = fit(v["jack"][k][-n:].astype(np.float64), v["ts"][k][-n:])
     for K in (1, 4, 8):
         per = np.array([min(ltc_s["ts"][i - j] + (bd - ltc_s["jack"][i - j]) * NS_PER_SAMPLE for j in range(K))
                         for i, bd in zip(idx, bounds)])
         keep = frames <= S + 10
         hx, hy = frames[keep][-int(2 * window_s * 30):], per[keep][-int(2 * window_s * 30):]
-        t_cut = float(lower_envelope(hx.astype(np.float64), hy)(S))
+        t_cut = float(fit(hx.astype(np.float64), hy)(S))
         out = []
         for name, line in mics.items():
             lo, hi = b - 48000, b + 48000
@@ -264,7 +296,7 @@ def replay_fits(streams, ltc, m, jack_line, window_s=30.0):
                 mid = (lo + hi) / 2
                 lo, hi = (mid, hi) if line(mid) < t_cut else (lo, mid)
             out.append("%s %+.1f" % (name.split("/")[0], lo - b))
-        print("replayed cut, house frames timed by the earliest of %d period(s): %s samples" % (K, ", ".join(out)))
+        print("  replayed cut, house frames timed by the earliest of %d period(s): %s samples" % (K, ", ".join(out)))
 
 
 if __name__ == "__main__":
