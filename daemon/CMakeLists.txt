@@ -9,6 +9,12 @@ target_include_directories(duet_bundle PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(duet_bundle PUBLIC duet_base PkgConfig::SNDFILE PRIVATE PkgConfig::ZSTD PkgConfig::LZ4)
 duet_warnings(duet_bundle)
 
+# The shoot around the takes (daemon/shoot/): the shot list and the SQLite take catalog.
+add_library(duet_shoot STATIC shoot/sqlite.cc shoot/shot_list.cc shoot/catalog.cc)
+target_include_directories(duet_shoot PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(duet_shoot PUBLIC duet_base PkgConfig::SQLITE3 nlohmann_json::nlohmann_json)
+duet_warnings(duet_shoot)
+
 # The composition root of device backends (sim + hardware); the core only sees the registry.
 add_library(duet_backends STATIC backends.cc)
 target_include_directories(duet_backends PUBLIC ${PROJECT_SOURCE_DIR})

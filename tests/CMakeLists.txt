@@ -30,6 +30,12 @@ duet_test_tier(duet_unit_tests
   LIBS duet_config duet_generator duet_generator_loader PkgConfig::TURBOJPEG
   LABELS unit)
 
+# The shoot's stores: the shot list's parser and the SQLite catalog, on real files.
+duet_test_tier(duet_shoot_tests
+  SOURCES unit/shot_list_test.cc unit/catalog_test.cc
+  LIBS duet_shoot
+  LABELS unit)
+
 duet_test_tier(duet_sim_tests
   SOURCES sim/take_test.cc sim/daemon_test.cc sim/commands_test.cc sim/docs_test.cc sim/mocap_flood_test.cc sim/ready_to_roll_test.cc sim/device_log_test.cc
   LIBS duet_config duet_motion duet_studio_proto PkgConfig::TURBOJPEG
