@@ -10,7 +10,7 @@ target_link_libraries(duet_bundle PUBLIC duet_base PkgConfig::SNDFILE PRIVATE Pk
 duet_warnings(duet_bundle)
 
 # The shoot around the takes (daemon/shoot/): the shot list and the SQLite take catalog.
-add_library(duet_shoot STATIC shoot/sqlite.cc shoot/shot_list.cc shoot/catalog.cc)
+add_library(duet_shoot STATIC shoot/sqlite.cc shoot/shot_list.cc shoot/catalog.cc shoot/coverage.cc)
 target_include_directories(duet_shoot PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(duet_shoot PUBLIC duet_base PkgConfig::SQLITE3 nlohmann_json::nlohmann_json)
 duet_warnings(duet_shoot)
@@ -59,11 +59,13 @@ add_library(duet_core STATIC
   core/studio.cc
   core/studio_devices.cc
   core/studio_takes.cc
+  core/studio_shoot.cc
+  core/take_catalog.cc
   core/take.cc
   core/take_list.cc
   core/verify.cc)
 target_link_libraries(duet_core PUBLIC duet_take_times)
-target_link_libraries(duet_core PUBLIC duet_access duet_bundle duet_drivers duet_skeleton duet_foxglove_proto
+target_link_libraries(duet_core PUBLIC duet_shoot duet_access duet_bundle duet_drivers duet_skeleton duet_foxglove_proto
                                        nlohmann_json::nlohmann_json PkgConfig::SOXR duet_jpeg spdlog::spdlog)
 duet_warnings(duet_core)
 
@@ -106,7 +108,7 @@ target_link_libraries(duetd PRIVATE duet_service duet_config duet_replay CLI11::
 target_compile_definitions(duetd PRIVATE DUET_DEFAULT_MODEL_DIR="${PROJECT_SOURCE_DIR}/generator/models/default")
 duet_warnings(duetd)
 
-add_executable(duetctl duetctl_main.cc duetctl_context.cc duetctl_preview.cc duetctl_monitor.cc duetctl_channel.cc
+add_executable(duetctl duetctl_main.cc duetctl_context.cc duetctl_preview.cc duetctl_monitor.cc duetctl_channel.cc duetctl_shoot.cc
                        duetctl_interrupt.cc)
 target_link_libraries(duetctl PRIVATE duet_studio_proto duet_access duet_take_times CLI11::CLI11 nlohmann_json::nlohmann_json)
 duet_warnings(duetctl)

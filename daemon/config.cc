@@ -270,6 +270,14 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
   top.Get("max_take_s", &c.options.max_take_s);
   top.Get("reserve_bytes", &c.options.reserve_bytes);
   top.Get("fault_write_budget_bytes", &c.options.write_budget_bytes);
+  std::string take_name = TakeNameTemplate::kDefault;
+  top.Get("take_name", &take_name);
+  DUET_ASSIGN_OR_RETURN(c.options.take_name, TakeNameTemplate::Parse(take_name));
+  top.Get("fault_kill_before_catalog", &c.options.kill_before_catalog);
+  if (!c.options.kill_before_catalog.empty() && !TakeStateFromName(c.options.kill_before_catalog)) {
+    return absl::InvalidArgumentError(absl::StrCat("fault_kill_before_catalog '", c.options.kill_before_catalog,
+                                                   "' is no take state (armed, recording, complete, ...)"));
+  }
   double fault_write_mb_s = 0;
   top.Get("fault_write_mb_s", &fault_write_mb_s);
   if (!(fault_write_mb_s >= 0 && fault_write_mb_s <= 1e5)) {

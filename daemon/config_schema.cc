@@ -66,6 +66,9 @@ std::vector<ConfigKey> ConfigSchema() {
   add("reserve_bytes", o.reserve_bytes, o.reserve_bytes, Num(static_cast<double>(o.reserve_bytes)),
       "space each take reserves, released when the disk fills so the bundle can be closed, 0-17179869184");
   add("fault_write_budget_bytes", o.write_budget_bytes, nullptr, Num(static_cast<double>(o.write_budget_bytes)), "testing: bytes after which every bundle write fails with ENOSPC (-1: off)");
+  add("take_name", o.take_name.text(), o.take_name.text(), Code(o.take_name.text()),
+      "how a take's folder is named: literal text and fields, `{slate}`, `{shot}`, any scenario key (`{relationship}`, `{emotion}`, ...) and the take number `{take}` (`{take:03}`: at least three digits), which it needs once; a field value a folder name may not hold refuses the arm");
+  add("fault_kill_before_catalog", o.kill_before_catalog, nullptr, "\"\" (off)", "testing: duetd SIGKILLs itself right after a take.json reaches this state, before the take catalog hears of it (the next start repairs the catalog)");
   add("fault_write_mb_s", 0, nullptr, "0 (off)", "testing: a disk this slow (MB/s, one queue for every file; writes under 64 KiB take their share without waiting, as the kernel throttles the heaviest writer)");
   const BundleCompression& bc = o.compression;
   add("compression.color", mcap::CompressionConfigName(bc.color), mcap::CompressionConfigName(bc.color), Code(mcap::CompressionConfigName(bc.color)),

@@ -21,6 +21,7 @@
 #include "duetctl_channel.h"
 #include "duetctl_context.h"
 #include "duetctl_preview.h"
+#include "duetctl_shoot.h"
 #include "duetctl_monitor.h"
 #include "duetctl_interrupt.h"
 #include "duetctl_json.h"
@@ -61,6 +62,8 @@ void PrintTake(const v1::Take& t) {
   if (t.has_start()) std::cout << "  start " << t.start().label();
   if (t.has_stop()) std::cout << "  stop " << t.stop().label();
   if (!t.failure().empty()) std::cout << "  (" << t.failure() << ")";
+  if (!t.select().empty()) std::cout << "  " << t.select();
+  if (!t.shot().empty()) std::cout << "  shot " << t.shot();
   std::cout << "\n";
 }
 
@@ -366,7 +369,11 @@ int main(int argc, char** argv) {
   bool overwrite = false;
   std::vector<std::string> scenario;
   auto* arm = take->add_subcommand("arm", "arm the next take");
-  arm->add_option("--slate", slate, "slate (scene) name")->required();
+  std::string arm_shot;
+  bool next_shot = false;
+  arm->add_option("--slate", slate, "slate (scene) name (default with --shot: the shot's id)");
+  auto* arm_shot_opt = arm->add_option("--shot", arm_shot, "a shot of the shot list: its scenario keys are recorded");
+  arm->add_flag("--next-shot", next_shot, "the shot `shots next` names")->excludes(arm_shot_opt);
   arm->add_option("--take", take_number, "take number (default: next free)");
   arm->add_flag("--overwrite", overwrite, "replace an existing take of that name");
   bool device_log = false;
@@ -414,6 +421,9 @@ int main(int argc, char** argv) {
   preview->add_flag("--regenerate", regenerate, "generate again, replacing the preview");
   preview->add_option("--seed", preview_seed, "sampling seed (default: the daemon's)");
   preview->add_flag("--cancel", cancel_preview, "cancel the take's queued or running preview job");
+
+  duet::ctl::ShootCommands shoot;
+  duet::ctl::AddShootCommands(app, take, takes, &shoot);
 
   if (std::string unknown = UnknownCommand(app, argc, argv); !unknown.empty()) {
     std::fprintf(stderr, "duetctl: %s\n", unknown.c_str());
@@ -487,11 +497,13 @@ int main(int argc, char** argv) {
     return r.ready() ? 0 : 1;
   }
   if (events->parsed()) return Events(c, max_events);
+  if (int rc = duet::ctl::RunShootCommand(c, shoot); rc >= 0) return rc;
   if (takes->parsed()) {
     // Every page (500 takes each), merged into one answer.
     v1::ListTakesResponse r;
     v1::ListTakesRequest req;
     req.set_page_size(500);
+    duet::ctl::ApplyTakeFilters(shoot, &req);
     for (bool first = true; first || !req.page_token().empty(); first = false) {
       v1::ListTakesResponse page;
       auto ctx = Call();
@@ -509,7 +521,13 @@ int main(int argc, char** argv) {
     return 0;
   }
   if (arm->parsed()) {
+    if (slate.empty() && arm_shot.empty() && !next_shot) {
+      std::fprintf(stderr, "duetctl: take arm needs --slate, --shot or --next-shot\n");
+      return 2;
+    }
     arm_req.set_slate(slate);
+    arm_req.set_shot(arm_shot);
+    arm_req.set_next_shot(next_shot);
     arm_req.set_take_number(take_number);
     arm_req.set_overwrite(overwrite);
     arm_req.set_device_log(device_log);

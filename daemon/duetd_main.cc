@@ -13,6 +13,7 @@
 
 #include "CLI/CLI.hpp"
 #include "daemon/config.h"
+#include "daemon/core/take_catalog.h"
 #include "daemon/config_schema.h"
 #include "daemon/preview/preview_worker.h"
 #include "daemon/replay/replay.h"
@@ -113,6 +114,41 @@ std::optional<spdlog::level::level_enum> ParseLogLevel(std::string name) {
 
 }  // namespace
 
+// `duetd --reindex`: the take catalog rebuilt from the folders, without starting a studio. Run
+// it while duetd is stopped (a running duetd keeps its catalog current and repairs it at start).
+int Reindex(const std::string& root, bool json) {
+  duet::CatalogOpenReport opened;
+  auto catalog = duet::Catalog::Open(root, &opened);
+  if (!catalog.ok()) {
+    std::fprintf(stderr, "duetd: %s\n", std::string(catalog.status().message()).c_str());
+    return 1;
+  }
+  duet::ReindexReport report;
+  std::vector<duet::TakeFolderProblem> problems;
+  if (absl::Status s = duet::ReindexCatalog(root, **catalog, &report, &problems); !s.ok()) {
+    std::fprintf(stderr, "duetd: reindex: %s\n", std::string(s.message()).c_str());
+    return 1;
+  }
+  if (json) {
+    nlohmann::json j = {{"catalog", (*catalog)->path()},        {"added", report.added},
+                        {"updated", report.updated},            {"removed", report.removed},
+                        {"unchanged", report.unchanged},        {"moved_aside", opened.moved_aside},
+                        {"migrated_from", opened.migrated_from}, {"problems", nlohmann::json::array()}};
+    for (const auto& p : problems) j["problems"].push_back({{"path", p.path}, {"id", p.id}, {"problem", p.problem}});
+    std::printf("%s\n", j.dump(2).c_str());
+    return 0;
+  }
+  if (!opened.moved_aside.empty()) std::printf("unreadable catalog (%s) moved to %s\n", opened.why_moved.c_str(), opened.moved_aside.c_str());
+  if (opened.migrated_from > 0) std::printf("schema %d migrated to %d\n", opened.migrated_from, duet::kCatalogSchemaVersion);
+  for (const auto& id : report.added) std::printf("added    %s\n", id.c_str());
+  for (const auto& id : report.updated) std::printf("updated  %s\n", id.c_str());
+  for (const auto& id : report.removed) std::printf("removed  %s (no folder)\n", id.c_str());
+  for (const auto& p : problems) std::printf("skipped  %s: %s\n", p.path.c_str(), p.problem.c_str());
+  std::printf("%s: %zu added, %zu updated, %zu removed, %lld unchanged\n", (*catalog)->path().c_str(), report.added.size(),
+              report.updated.size(), report.removed.size(), static_cast<long long>(report.unchanged));
+  return 0;
+}
+
 int main(int argc, char** argv) {
   duet::LogToStderr();
   CLI::App app{"duetd - two-person performance-capture studio daemon"};
@@ -142,6 +178,10 @@ int main(int argc, char** argv) {
                  "print the config's key table (markdown), the simulated example (example) or the hardware one "
                  "(hardware-example), all generated from the one schema, and exit")
       ->check(CLI::IsMember({"markdown", "example", "hardware-example"}));
+  bool reindex = false;
+  app.add_flag("--reindex", reindex,
+               "rebuild the take catalog (<root>/catalog.sqlite) from the take folders, print what it fixed, and exit "
+               "(--json: one JSON document)");
   std::string replay_dir;
   bool replay_log = false;
   app.add_option("--replay", replay_dir,
@@ -197,6 +237,7 @@ int main(int argc, char** argv) {
   if (probe) return PrintProbe(probe_json, &config);
   if (!listen.empty()) config.listen = listen;
   if (!root.empty()) config.root = root;
+  if (reindex) return Reindex(config.root, probe_json);
 
   // Who may reach the daemon: checked before any device is opened, each refusal one line.
   duet::ServerSecurity security;

@@ -32,12 +32,12 @@ duet_test_tier(duet_unit_tests
 
 # The shoot's stores: the shot list's parser and the SQLite catalog, on real files.
 duet_test_tier(duet_shoot_tests
-  SOURCES unit/shot_list_test.cc unit/catalog_test.cc
-  LIBS duet_shoot
+  SOURCES unit/shot_list_test.cc unit/catalog_test.cc unit/take_name_test.cc
+  LIBS duet_core
   LABELS unit)
 
 duet_test_tier(duet_sim_tests
-  SOURCES sim/take_test.cc sim/daemon_test.cc sim/commands_test.cc sim/docs_test.cc sim/mocap_flood_test.cc sim/ready_to_roll_test.cc sim/device_log_test.cc
+  SOURCES sim/take_test.cc sim/daemon_test.cc sim/commands_test.cc sim/shoot_test.cc sim/docs_test.cc sim/mocap_flood_test.cc sim/ready_to_roll_test.cc sim/device_log_test.cc
   LIBS duet_config duet_motion duet_studio_proto PkgConfig::TURBOJPEG
   LABELS sim)
 
@@ -125,6 +125,9 @@ duet_warnings(duet_bench_sync)
 add_executable(duet_bench_throughput bench/throughput_bench.cc)
 target_link_libraries(duet_bench_throughput PRIVATE duet_config CLI11::CLI11)
 duet_warnings(duet_bench_throughput)
+add_executable(duet_bench_catalog bench/catalog_bench.cc)
+target_link_libraries(duet_bench_catalog PRIVATE duet_core CLI11::CLI11)
+duet_warnings(duet_bench_catalog)
 add_executable(duet_bench_kill bench/kill_bench.cc)
 target_link_libraries(duet_bench_kill PRIVATE duet_core CLI11::CLI11)
 target_compile_definitions(duet_bench_kill PRIVATE DUET_BINARY_DIR="${PROJECT_BINARY_DIR}")

@@ -3,7 +3,9 @@
 #include "daemon/bundle/bwf.h"
 #include "duet/base/checksum.h"
 
+#include <algorithm>
 #include <cmath>
+#include <mutex>
 #include <ctime>
 
 #include "absl/strings/str_cat.h"
@@ -45,10 +47,17 @@ NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(TakeManifest, schema_version, id
                                                 timecode_events, timecode_outliers, live_mic, start_frame,
                                                 stop_frame, start_timecode, stop_timecode, streams,
                                                 device_starts, exports, phones, device_logs, failure, recovered, recovery_notes,
-                                                history, created_utc, updated_utc, software)
+                                                history, created_utc, updated_utc, software, shot, select,
+                                                stop_reason)
 
 std::string ManifestToJson(const TakeManifest& m) {
-  return nlohmann::ordered_json(nlohmann::json(m)).dump(2) + "\n";
+  nlohmann::json j(m);
+  // The shoot's fields only when set: a take armed without a shot, never marked and stopped as
+  // asked has the take.json it had before they existed.
+  for (const char* key : {"shot", "select", "stop_reason"}) {
+    if (j[key].get<std::string>().empty()) j.erase(key);
+  }
+  return nlohmann::ordered_json(j).dump(2) + "\n";
 }
 
 namespace {
@@ -87,8 +96,51 @@ absl::StatusOr<TakeManifest> ReadManifest(const std::string& bundle_dir) {
   return ManifestFromJson(text);
 }
 
+namespace {
+
+struct Listeners {
+  std::mutex mu;
+  std::vector<std::pair<std::string, std::shared_ptr<ManifestListener>>> by_root;  // root with a trailing '/'
+};
+
+Listeners& ManifestListeners() {
+  static Listeners* l = new Listeners;
+  return *l;
+}
+
+}  // namespace
+
 absl::Status WriteManifest(const std::string& bundle_dir, const TakeManifest& m) {
-  return WriteFileAtomically(bundle_dir + "/take.json", ManifestToJson(m));
+  DUET_RETURN_IF_ERROR(WriteFileAtomically(bundle_dir + "/take.json", ManifestToJson(m)));
+  std::vector<std::shared_ptr<ManifestListener>> call;
+  {
+    Listeners& l = ManifestListeners();
+    std::lock_guard<std::mutex> lock(l.mu);
+    for (const auto& [root, fn] : l.by_root) {
+      if (bundle_dir.compare(0, root.size(), root) == 0) call.push_back(fn);
+    }
+  }
+  for (const auto& fn : call) (*fn)(bundle_dir, m);
+  return absl::OkStatus();
+}
+
+std::shared_ptr<void> ListenToManifests(const std::string& root, ManifestListener listener) {
+  std::string key = root;
+  while (key.size() > 1 && key.back() == '/') key.pop_back();
+  key += '/';
+  auto fn = std::make_shared<ManifestListener>(std::move(listener));
+  {
+    Listeners& l = ManifestListeners();
+    std::lock_guard<std::mutex> lock(l.mu);
+    l.by_root.emplace_back(key, fn);
+  }
+  // The handle's deleter unregisters this one listener.
+  return std::shared_ptr<void>(fn.get(), [fn](void*) {
+    Listeners& l = ManifestListeners();
+    std::lock_guard<std::mutex> lock(l.mu);
+    l.by_root.erase(std::remove_if(l.by_root.begin(), l.by_root.end(), [&](const auto& e) { return e.second == fn; }),
+                    l.by_root.end());
+  });
 }
 
 std::string UtcNow() {

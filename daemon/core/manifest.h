@@ -2,6 +2,8 @@
 // take.json: the manifest of a take bundle (docs/bundle-format.md describes every field).
 
 #include <cstdint>
+#include <functional>
+#include <memory>
 #include <map>
 #include <mutex>
 #include <string>
@@ -197,6 +199,12 @@ struct TakeManifest {
   std::string created_utc;       // wall clock, metadata only
   std::string updated_utc;
   std::string software = "duet 0.1.0";
+  // The shoot (written only when set): the shot list's id the take was armed on, the operator's
+  // select ("good", "ng", "hold"; `take mark`, each mark also in history[]), and why the take
+  // stopped when it was not asked to ("low_disk").
+  std::string shot;
+  std::string select;
+  std::string stop_reason;
 };
 
 std::string ManifestToJson(const TakeManifest& m);
@@ -212,7 +220,15 @@ absl::StatusOr<std::string> BundleFileSha256(const std::string& path, int schema
 int64_t WavDataOffset(const std::string& path);
 absl::StatusOr<TakeManifest> ManifestFromJson(const std::string& json);
 absl::StatusOr<TakeManifest> ReadManifest(const std::string& bundle_dir);
+// Writes take.json atomically, then tells the listeners of the root it lies under (the take
+// catalog): every writer of a take.json goes through here, so nothing changes a take without
+// the catalog hearing of it after the file.
 absl::Status WriteManifest(const std::string& bundle_dir, const TakeManifest& m);
+// Called in the writer's thread after each WriteManifest of a bundle under `root`
+// (`<root>/<day>/<take>`); a listener must not write take.json itself. Registered until the
+// returned handle goes.
+using ManifestListener = std::function<void(const std::string& bundle_dir, const TakeManifest& m)>;
+std::shared_ptr<void> ListenToManifests(const std::string& root, ManifestListener listener);
 std::string UtcNow();
 // Held around a read-modify-write of a finished take's take.json by anything but its recorder
 // (the phones' records, history entries), so that two such edits do not lose one another.

@@ -63,6 +63,7 @@ absl::Status Studio::Start() {
     for (const std::string& n : *notes) spdlog::warn("  {}", n);
   }
   DUET_RETURN_IF_ERROR(setup_error_);
+  OpenCatalog();
   if (timecode_ != nullptr) DUET_RETURN_IF_ERROR(timecode_->Start(&house_));
   for (DeviceSlot& slot : devices_) {
     StreamOutputs outs;
@@ -193,7 +194,8 @@ absl::StatusOr<TakeInfo> Studio::Arm(const ArmRequest& request) {
   });
 }
 
-absl::StatusOr<TakeInfo> Studio::ArmNow(const ArmRequest& request) {
+absl::StatusOr<TakeInfo> Studio::ArmNow(const ArmRequest& asked) {
+  DUET_ASSIGN_OR_RETURN(const ArmRequest request, WithShot(asked));
   DUET_RETURN_IF_ERROR(ValidateSlate(request.slate));
   if (request.take_number < 0 || request.take_number > kMaxTakeNumber) {
     return absl::InvalidArgumentError(absl::StrCat("take number must be 1-", kMaxTakeNumber));
@@ -212,19 +214,25 @@ absl::StatusOr<TakeInfo> Studio::ArmNow(const ArmRequest& request) {
   }
   const std::string date = SessionDate(clock_, device_log_->utc_minus_mono_ns());
   const fs::path day = fs::path(options_.root) / date;
+  // The folder's name from the config's template: the slate, the shot and the scenario keys.
+  std::map<std::string, std::string> fields = request.scenario;
+  fields["slate"] = request.slate;
+  if (!request.shot.empty()) fields["shot"] = request.shot;
+  DUET_RETURN_IF_ERROR(options_.take_name.Render(fields, 1).status());
   int number = request.take_number;
   if (number == 0) {
     number = 1;
     std::error_code ec;
     for (const auto& e : fs::directory_iterator(day, ec)) {
-      if (auto n = TakeNumberOfFolder(e.path().filename().string(), request.slate)) number = std::max(number, *n + 1);
+      if (auto n = options_.take_name.NumberOf(e.path().filename().string(), fields)) number = std::max(number, *n + 1);
     }
     if (number > kMaxTakeNumber) {
-      return absl::ResourceExhaustedError(absl::StrCat("slate '", request.slate, "' has used every take number of ", date,
-                                                       " (1-", kMaxTakeNumber, "): arm with another slate"));
+      return absl::ResourceExhaustedError(absl::StrCat("take name ", options_.take_name.Render(fields, 1).value(),
+                                                       " has used every take number of ", date, " (1-", kMaxTakeNumber,
+                                                       "): arm with another slate"));
     }
   }
-  const std::string name = TakeFolderName(request.slate, number);
+  DUET_ASSIGN_OR_RETURN(const std::string name, options_.take_name.Render(fields, number));
   const fs::path dir = day / name;
   std::error_code ec;
   if (fs::exists(dir)) {
@@ -246,6 +254,7 @@ absl::StatusOr<TakeInfo> Studio::ArmNow(const ArmRequest& request) {
   t.path = dir.string();
   t.scenario = request.scenario;
   t.notes = request.notes;
+  t.shot = request.shot;
   TakeManifest m;
   m.id = t.id;
   m.slate = t.slate;
@@ -253,6 +262,7 @@ absl::StatusOr<TakeInfo> Studio::ArmNow(const ArmRequest& request) {
   m.state = "armed";
   m.scenario = t.scenario;
   m.notes = t.notes;
+  m.shot = t.shot;
   m.actors = options_.actors;
   m.house_rate = options_.house_rate.ToString();
   m.house_rate_num = options_.house_rate.num();
@@ -262,7 +272,8 @@ absl::StatusOr<TakeInfo> Studio::ArmNow(const ArmRequest& request) {
   m.created_utc = m.updated_utc = UtcNow();
   m.history.push_back(Accepted(request.who, "arm", absl::StrCat("slate \"", request.slate, "\" take ", number,
                                                                  request.overwrite ? ", overwrite" : "",
-                                                                 request.device_log ? ", device log" : "")));
+                                                                 request.device_log ? ", device log" : "",
+                                                                 request.shot.empty() ? "" : ", shot ", request.shot)));
   DUET_RETURN_IF_ERROR(WriteManifest(t.path, m));
   {
     std::lock_guard<std::mutex> lock(mu_);

@@ -25,6 +25,8 @@
 #include "daemon/core/take_list.h"
 #include "daemon/core/take_times.h"
 #include "daemon/core/verify.h"
+#include "daemon/shoot/catalog.h"
+#include "daemon/shoot/coverage.h"
 #include "duet/base/clock.h"
 #include "duet/drivers/device.h"
 #include "duet/motion/bvh.h"
@@ -49,6 +51,11 @@ struct StudioOptions {
   // Per actor, the skeleton export/<actor>.bvh is written on (hierarchy, offsets, channels;
   // joint names are the mocap objects' after "<actor>_"). Absent: the studio skeleton.
   std::map<std::string, motion::Skeleton> skeletons;
+  // Fault injection (`fault_kill_before_catalog`): the daemon SIGKILLs itself right after a
+  // take.json reaches this state ("armed", "complete", ...), before the catalog hears of it.
+  std::string kill_before_catalog;
+  // How a take's folder is named (`take_name`, take.h).
+  TakeNameTemplate take_name = TakeNameTemplate::Default();
 };
 
 struct StudioSnapshot {
@@ -73,6 +80,27 @@ struct ArmRequest {
   bool device_log = false;
   std::string request_id;  // a repeat with the same id answers what the first did (request_log.h)
   std::string who;         // the caller, for take.json's history ("": "local")
+  // A take of a shot of the shot list: the slate (when not given) is the shot's id, and every
+  // scenario key of the shot is recorded (a key given in `scenario` wins). `next_shot`: the
+  // shot `NextShot` names.
+  std::string shot;
+  bool next_shot = false;
+};
+
+// A shot of the list with what the catalog holds of it.
+struct ShotStatus {
+  Shot shot;
+  int64_t captured = 0;  // takes complete (or recovered)
+  int64_t good = 0;      // takes marked good
+  bool open() const { return good == 0; }
+};
+
+// `take mark`: the operator's select of a finished take, and an optional note.
+struct MarkRequest {
+  std::string id;
+  std::string select;  // "good", "ng" or "hold"
+  std::optional<std::string> note;  // replaces the take's notes when given
+  std::string who;
 };
 
 struct StartRequest {
@@ -143,7 +171,32 @@ class Studio {
   // is not one.
   absl::StatusOr<std::vector<TakeInfo>> ListTakesPage(size_t page_size, const std::string& after, std::string* next,
                                                       std::vector<TakeFolderProblem>* problems = nullptr) const;
+  // The same with the catalog's filters (daemon/shoot/catalog.h): FAILED_PRECONDITION for a
+  // filter while the catalog is unavailable. Problems are looked for on the first page only.
+  absl::StatusOr<std::vector<TakeInfo>> QueryTakes(const TakeQuery& query, std::string* next,
+                                                   std::vector<TakeFolderProblem>* problems = nullptr) const;
   absl::StatusOr<std::pair<TakeInfo, std::string>> GetTake(const std::string& id) const;
+
+  // The shoot (studio_shoot.cc). Each needs the catalog: FAILED_PRECONDITION while it is
+  // unavailable (why is in the log and in CatalogProblem()).
+  // Imports a shot list (CSV or JSON, shot_list.h): all of it or, with one bad row, nothing.
+  absl::StatusOr<size_t> ImportShots(const std::string& text, const std::string& name, const std::string& who);
+  // Every shot in list order; `open_only`: those with no take marked good yet.
+  absl::StatusOr<std::vector<ShotStatus>> Shots(bool open_only) const;
+  // A shot and its takes (oldest first); NOT_FOUND for an id not in the list.
+  absl::StatusOr<std::pair<ShotStatus, std::vector<TakeInfo>>> GetShot(const std::string& id) const;
+  // The first shot in list order with no take captured, else the first with none marked good;
+  // NOT_FOUND when every shot has a good take (or there is no list).
+  absl::StatusOr<ShotStatus> NextShot() const;
+  // Marks a take that has ended (`take mark`): its take.json's select and history, then the
+  // catalog.
+  absl::StatusOr<TakeInfo> MarkTake(const MarkRequest& request);
+  // The relationship x emotion matrix of the shot list with the takes captured and marked good.
+  absl::StatusOr<Coverage> ShotCoverage() const;
+  // Rebuilds the catalog's takes from the folders (`duetd --reindex` does it without a studio).
+  absl::StatusOr<ReindexReport> Reindex(std::vector<TakeFolderProblem>* problems = nullptr);
+  // Why the catalog is unavailable, "" when it is open.
+  std::string CatalogProblem() const;
   absl::StatusOr<VerifyReport> Verify(const std::string& id_or_path) const;
   // Keeps the recording take `take_id`'s device log open until the handle goes (device_log.h);
   // null when that take is not recording or logs nothing.
@@ -176,6 +229,15 @@ class Studio {
   // health events share.
   DeviceStatus DeviceStatusOf(const DeviceSlot& slot, MonoNs now) const;
   absl::StatusOr<TakeInfo> ArmNow(const ArmRequest& request);
+  // The arm with its shot's slate and scenario filled in (studio_shoot.cc).
+  absl::StatusOr<ArmRequest> WithShot(const ArmRequest& request) const;
+  // Opens (repairing) the catalog at start and registers it for every take.json written under
+  // the root; a catalog that cannot open is logged and left off, the takes listed by scan.
+  void OpenCatalog();
+  // The catalog, or FAILED_PRECONDITION saying why there is none.
+  absl::StatusOr<Catalog*> RequireCatalog() const;
+  // Live takes (armed, recording, finishing) by folder, as the commands see them now.
+  std::map<std::string, TakeInfo> LiveTakes() const;
   absl::StatusOr<TakeInfo> StartNow(const StartRequest& request);
   // Starts the armed take (`expected_id`, when not empty, must be the one armed).
   absl::StatusOr<TakeInfo> StartArmed(const std::optional<std::string>& at_label, int lead_ms,
@@ -228,6 +290,11 @@ class Studio {
   std::shared_ptr<TakeRecorder> recorder_ ABSL_GUARDED_BY(mu_);        // recording/stopping
   std::vector<std::shared_ptr<TakeRecorder>> finishing_ ABSL_GUARDED_BY(mu_);
   RequestLog requests_;
+
+  // The take catalog (daemon/shoot/catalog.h); null when it could not be opened.
+  std::unique_ptr<Catalog> catalog_;
+  std::string catalog_problem_;
+  std::shared_ptr<void> catalog_listener_;  // released before catalog_
 
   mutable std::mutex checks_mu_;
   std::vector<ReadinessCheck> checks_ ABSL_GUARDED_BY(checks_mu_);

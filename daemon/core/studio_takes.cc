@@ -27,6 +27,9 @@ TakeInfo InfoFromManifest(const TakeManifest& m, const std::string& dir) {
   t.scenario = m.scenario;
   t.notes = m.notes;
   t.device_starts = m.device_starts;
+  t.shot = m.shot;
+  t.select = m.select;
+  t.stop_reason = m.stop_reason;
   return t;
 }
 
@@ -51,14 +54,24 @@ std::vector<TakeInfo> Studio::ListTakes(std::vector<TakeFolderProblem>* problems
 
 absl::StatusOr<std::vector<TakeInfo>> Studio::ListTakesPage(size_t page_size, const std::string& after, std::string* next,
                                                             std::vector<TakeFolderProblem>* problems) const {
-  return TakeListPage(ListTakes(problems), page_size, after, next);
+  TakeQuery q;
+  q.page_size = page_size;
+  q.after = after;
+  return QueryTakes(q, next, problems);
 }
 
 absl::StatusOr<std::string> Studio::ResolveTakeDir(const std::string& id) const {
   // A take id, or a folder inside the root (absolute, as `take verify DIR` gives it); never a
   // folder outside the root or one reached through a symlink (paths.h).
   if (id.empty() || id[0] != '/') {
-    DUET_RETURN_IF_ERROR(ValidateTakeId(id));
+    // A take id of the default name (older takes) or of the configured template.
+    absl::Status valid = ValidateTakeId(id);
+    const size_t slash = id.find('/');
+    if (!valid.ok() && slash == 10 && ValidateTakeId(absl::StrCat(id.substr(0, 11), "x_001")).ok() &&
+        options_.take_name.Matches(id.substr(11))) {
+      valid = absl::OkStatus();
+    }
+    DUET_RETURN_IF_ERROR(valid);
   }
   DUET_ASSIGN_OR_RETURN(std::string dir, ResolveInsideRoot(options_.root, id));
   if (!fs::is_regular_file(fs::symlink_status(fs::path(dir) / "take.json"))) {
@@ -80,12 +93,28 @@ absl::StatusOr<std::pair<TakeInfo, std::string>> Studio::GetTake(const std::stri
     }
   }
   info.device_starts = m.device_starts;
+  info.select = m.select;  // a mark is in the file only, whatever a live take's info says
+  if (catalog_ != nullptr) {
+    if (auto row = catalog_->GetTake(info.id); row.ok() && row->has_value()) {
+      info.bytes = (*row)->bytes;
+      info.length_s = (*row)->length_s;
+      info.verify = (*row)->verify;
+      info.list_order = (*row)->list_order;
+    }
+  }
   return std::make_pair(info, json);
 }
 
 absl::StatusOr<VerifyReport> Studio::Verify(const std::string& id_or_path) const {
   DUET_ASSIGN_OR_RETURN(std::string dir, ResolveTakeDir(id_or_path));
-  return VerifyBundle(dir);
+  DUET_ASSIGN_OR_RETURN(VerifyReport report, VerifyBundle(dir));
+  // The outcome on the catalog's row (not in take.json, which a verification only reads).
+  if (catalog_ != nullptr) {
+    if (auto m = ReadManifest(dir); m.ok()) {
+      (void)catalog_->SetVerify(m->id, report.ok ? "ok" : report.problems.empty() ? "failed" : report.problems.front());
+    }
+  }
+  return report;
 }
 
 absl::StatusOr<TakeInfo> Studio::WaitForTake(const std::string& id, int timeout_ms) const {

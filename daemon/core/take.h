@@ -53,6 +53,15 @@ struct TakeInfo {
   std::vector<DeviceStartRecord> device_starts;
   // In a take list: when it started (else was armed), ISO 8601 UTC; the list's order.
   std::string list_order;
+  // The shoot: the shot it was armed on, the operator's select ("good", "ng", "hold"), why it
+  // stopped when not asked to ("low_disk"); from the catalog: its files' bytes, its length and
+  // its last verification ("ok" or the first problem, "" when never verified).
+  std::string shot;
+  std::string select;
+  std::string stop_reason;
+  int64_t bytes = 0;
+  double length_s = 0;
+  std::string verify;
 };
 
 // OK for a slate usable as part of a folder name: 1-64 bytes of [A-Za-z0-9_.-] and spaces, not
@@ -68,5 +77,37 @@ std::string TakeFolderName(const std::string& slate, int number);
 std::optional<int> TakeNumberOfFolder(const std::string& folder, const std::string& slate);
 // OK for "YYYY-MM-DD/<slate>_<NNN>" with a valid slate and number; INVALID_ARGUMENT otherwise.
 absl::Status ValidateTakeId(const std::string& id);
+
+// The config's `take_name`: how a take's folder is named from its slate, its shot and its
+// scenario keys, with its number (`{take}`, or `{take:03}` for at least three digits), e.g.
+// "{shot}_{emotion}_{take:03}" -> "s051_anger_002". The default, "{slate}_{take:03}", names
+// folders as TakeFolderName does. Literal text is held to a slate's characters; a rendered name
+// must be a safe slate (ValidateSlate), so no field value can reach outside the day's folder.
+class TakeNameTemplate {
+ public:
+  static constexpr const char* kDefault = "{slate}_{take:03}";
+  // INVALID_ARGUMENT for no `{take}` or two, an unclosed brace, a field name that is not
+  // [a-z0-9_], a width other than `:0N` (N 1-4), or literal text a slate may not hold.
+  static absl::StatusOr<TakeNameTemplate> Parse(const std::string& text);
+  static const TakeNameTemplate& Default();
+
+  // The folder name of take `number` from `fields` (slate, shot, scenario keys). INVALID_ARGUMENT
+  // naming the field that is missing, empty or unsafe.
+  absl::StatusOr<std::string> Render(const std::map<std::string, std::string>& fields, int number) const;
+  // The take number of `folder` when it is this template's name for `fields`; nullopt otherwise.
+  std::optional<int> NumberOf(const std::string& folder, const std::map<std::string, std::string>& fields) const;
+  // Whether `name` is a name this template makes for some field values.
+  bool Matches(const std::string& name) const;
+  const std::string& text() const { return text_; }
+
+ private:
+  struct Part {
+    bool field = false;
+    std::string text;  // the literal, or the field's name ("take" for the number)
+  };
+  std::string text_;
+  std::vector<Part> parts_;
+  int width_ = 3;  // the number's least digits
+};
 
 }  // namespace duet

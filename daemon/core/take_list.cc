@@ -11,6 +11,31 @@ namespace duet {
 
 namespace fs = std::filesystem;
 
+std::optional<TakeFolderProblem> ProblemOfFolder(const std::string& root, const std::string& dir,
+                                                 const absl::StatusOr<TakeManifest>& m) {
+  std::error_code ec;
+  const fs::path base(root);
+  const std::string place = fs::relative(dir, base, ec).generic_string();
+  if (!m.ok()) return TakeFolderProblem{dir, "", absl::StrCat("unreadable take.json: ", m.status().message())};
+  if (m->id == place) return std::nullopt;
+  const bool original = fs::exists(base / m->id / "take.json");
+  return TakeFolderProblem{dir, m->id,
+                           original ? absl::StrCat("duplicate take id (the take is at ", m->id, ")")
+                                    : absl::StrCat("take.json names take ", m->id, ", not its folder ", place)};
+}
+
+std::string TakeListOrder(const TakeManifest& m) {
+  // Its start as accepted, else its arm (both to the millisecond), else the folder's creation.
+  std::string order = m.created_utc;
+  for (const CommandRecord& h : m.history) {
+    if (h.command == "arm" && order == m.created_utc) order = h.utc;
+  }
+  for (const CommandRecord& h : m.history) {
+    if (h.command == "start") order = h.utc;
+  }
+  return order;
+}
+
 std::vector<TakeFolder> ScanTakeFolders(const std::string& root, std::vector<TakeFolderProblem>* problems) {
   std::error_code ec;
   std::vector<fs::path> dirs;
@@ -25,29 +50,14 @@ std::vector<TakeFolder> ScanTakeFolders(const std::string& root, std::vector<Tak
   std::vector<TakeFolderProblem> found;
   const fs::path base(root);
   for (const fs::path& d : dirs) {
-    const std::string place = fs::relative(d, base, ec).generic_string();
     auto m = ReadManifest(d.string());
-    if (!m.ok()) {
-      found.push_back({d.string(), "", absl::StrCat("unreadable take.json: ", m.status().message())});
-      continue;
-    }
-    if (m->id != place) {
-      const bool original = fs::exists(base / m->id / "take.json");
-      found.push_back({d.string(), m->id,
-                       original ? absl::StrCat("duplicate take id (the take is at ", m->id, ")")
-                                : absl::StrCat("take.json names take ", m->id, ", not its folder ", place)});
+    if (auto problem = ProblemOfFolder(root, d.string(), m)) {
+      found.push_back(std::move(*problem));
       continue;
     }
     TakeFolder f;
     f.dir = d.string();
-    // Its start as accepted, else its arm (both to the millisecond), else the folder's creation.
-    f.order = m->created_utc;
-    for (const CommandRecord& h : m->history) {
-      if (h.command == "arm" && f.order == m->created_utc) f.order = h.utc;
-    }
-    for (const CommandRecord& h : m->history) {
-      if (h.command == "start") f.order = h.utc;
-    }
+    f.order = TakeListOrder(*m);
     f.manifest = std::move(*m);
     out.push_back(std::move(f));
   }

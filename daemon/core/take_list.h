@@ -5,6 +5,7 @@
 // that stay stable while takes are added. Reads the folders; decides nothing about takes.
 
 #include <cstddef>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -26,6 +27,15 @@ struct TakeFolder {
   std::string order;  // its place in the list: when it started, else was armed (ISO 8601 UTC)
   TakeManifest manifest;
 };
+
+// Why the folder `dir` under `root` with take.json `m` is not listed: an unreadable take.json, a
+// copy of another take (duplicate id), a take.json naming another folder; nullopt when it is.
+std::optional<TakeFolderProblem> ProblemOfFolder(const std::string& root, const std::string& dir,
+                                                 const absl::StatusOr<TakeManifest>& m);
+
+// A take's place in the list: when it started as accepted, else when it was armed (ISO 8601 UTC,
+// to the millisecond, from its history), else when its take.json was created.
+std::string TakeListOrder(const TakeManifest& m);
 
 // Every `<root>/<day>/<take>/take.json` in list order; the others in `*problems` (may be null).
 std::vector<TakeFolder> ScanTakeFolders(const std::string& root, std::vector<TakeFolderProblem>* problems);

@@ -55,6 +55,8 @@ absl::StatusOr<TakeInfo> StudioCommands::Arm(const v1::ArmTakeRequest& req, cons
   a.notes = req.notes();
   a.request_id = req.request_id();
   a.device_log = req.device_log();
+  a.shot = req.shot();
+  a.next_shot = req.next_shot();
   a.who = caller.who;
   auto t = studio_->Arm(a);
   Audit(caller, peer, "arm", absl::StrCat("slate \"", a.slate, "\"", a.overwrite ? " overwrite" : ""), t);

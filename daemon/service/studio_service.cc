@@ -43,6 +43,12 @@ void ToProto(const TakeInfo& t, const FrameRate& rate, v1::Take* out) {
   out->set_failure(t.failure);
   for (const auto& [k, v] : t.scenario) (*out->mutable_scenario())[k] = v;
   out->set_notes(t.notes);
+  out->set_shot(t.shot);
+  out->set_select(t.select);
+  out->set_stop_reason(t.stop_reason);
+  out->set_bytes(static_cast<uint64_t>(std::max<int64_t>(t.bytes, 0)));
+  out->set_length_s(t.length_s);
+  out->set_verify(t.verify);
   for (const DeviceReadiness& r : t.not_ready) ToProto(r, out->add_not_ready());
   for (const DeviceStartRecord& d : t.device_starts) {
     v1::DeviceStart* pd = out->add_device_starts();
@@ -56,6 +62,21 @@ void ToProto(const TakeInfo& t, const FrameRate& rate, v1::Take* out) {
       ps->set_late_frames(st.late_frames);
     }
   }
+}
+
+void ToProto(const ShotStatus& st, v1::Shot* out) {
+  const Shot& s = st.shot;
+  out->set_id(s.id);
+  out->set_relationship(s.relationship);
+  out->set_emotion(s.emotion);
+  out->set_character_setup(s.character_setup);
+  out->set_scenario(s.scenario);
+  for (const std::string& a : s.actors) out->add_actors(a);
+  out->set_planned_s(s.planned_s.value_or(0));
+  for (const auto& [k, v] : s.extra) (*out->mutable_extra())[k] = v;
+  out->set_captured(st.captured);
+  out->set_good(st.good);
+  out->set_open(st.open());
 }
 
 void ToProto(const DeviceStatus& d, v1::Device* out) {
@@ -174,7 +195,23 @@ grpc::Status StudioService::ListTakes(grpc::ServerContext* ctx, const v1::ListTa
   if (grpc::Status a = Allow(ctx, Role::kObserver, "ListTakes", &caller); !a.ok()) return a;
   std::vector<TakeFolderProblem> problems;
   std::string next;
-  auto page = studio_->ListTakesPage(req->page_size(), req->page_token(), &next, &problems);
+  TakeQuery q;
+  q.page_size = req->page_size();
+  q.after = req->page_token();
+  q.state = req->state();
+  q.select = req->select();
+  q.shot = req->shot();
+  for (const std::string& kv : req->where()) {
+    const size_t eq = kv.find('=');
+    if (eq == std::string::npos || eq == 0) {
+      return ToGrpcStatus(absl::InvalidArgumentError(absl::StrCat("where '", kv, "': key=value")));
+    }
+    q.keys.emplace_back(kv.substr(0, eq), kv.substr(eq + 1));
+  }
+  q.notes_contains = req->notes_contains();
+  q.from_utc = req->from_utc();
+  q.to_utc = req->to_utc();
+  auto page = studio_->QueryTakes(q, &next, &problems);
   if (!page.ok()) return ToGrpcStatus(page.status());
   for (const TakeInfo& t : *page) ToProto(t, studio_->house().rate(), out->add_takes());
   out->set_next_page_token(next);
@@ -287,6 +324,76 @@ grpc::Status StudioService::WatchEvents(grpc::ServerContext* ctx, const v1::Watc
     }
     if (!writer->Write(pe)) break;
   }
+  return grpc::Status::OK;
+}
+
+grpc::Status StudioService::ImportShots(grpc::ServerContext* ctx, const v1::ImportShotsRequest* req,
+                                        v1::ImportShotsResponse* out) {
+  Caller caller;
+  if (grpc::Status a = Allow(ctx, Role::kOperator, "ImportShots", &caller); !a.ok()) return a;
+  auto n = studio_->ImportShots(req->text(), req->name().empty() ? "shot list" : req->name(), caller.who);
+  if (!n.ok()) return ToGrpcStatus(n.status());
+  out->set_imported(static_cast<uint32_t>(*n));
+  if (auto all = studio_->Shots(false); all.ok()) out->set_total(static_cast<uint32_t>(all->size()));
+  return grpc::Status::OK;
+}
+
+grpc::Status StudioService::ListShots(grpc::ServerContext* ctx, const v1::ListShotsRequest* req, v1::ListShotsResponse* out) {
+  Caller caller;
+  if (grpc::Status a = Allow(ctx, Role::kObserver, "ListShots", &caller); !a.ok()) return a;
+  auto shots = studio_->Shots(req->open_only());
+  if (!shots.ok()) return ToGrpcStatus(shots.status());
+  for (const ShotStatus& s : *shots) ToProto(s, out->add_shots());
+  return grpc::Status::OK;
+}
+
+grpc::Status StudioService::GetShot(grpc::ServerContext* ctx, const v1::GetShotRequest* req, v1::ShotDetail* out) {
+  Caller caller;
+  if (grpc::Status a = Allow(ctx, Role::kObserver, "GetShot", &caller); !a.ok()) return a;
+  std::string id = req->id();
+  if (req->next()) {
+    if (!id.empty()) return ToGrpcStatus(absl::InvalidArgumentError("an id or next, not both"));
+    auto next = studio_->NextShot();
+    if (!next.ok()) return ToGrpcStatus(next.status());
+    id = next->shot.id;
+  }
+  auto shot = studio_->GetShot(id);
+  if (!shot.ok()) return ToGrpcStatus(shot.status());
+  ToProto(shot->first, out->mutable_shot());
+  for (const TakeInfo& t : shot->second) ToProto(t, studio_->house().rate(), out->add_takes());
+  return grpc::Status::OK;
+}
+
+grpc::Status StudioService::MarkTake(grpc::ServerContext* ctx, const v1::MarkTakeRequest* req, v1::Take* out) {
+  Caller caller;
+  if (grpc::Status a = Allow(ctx, Role::kOperator, "MarkTake", &caller); !a.ok()) return a;
+  MarkRequest m;
+  m.id = req->id();
+  m.select = req->select();
+  if (req->set_note()) m.note = req->note();
+  m.who = caller.who;
+  return Answer(studio_->MarkTake(m), out);
+}
+
+grpc::Status StudioService::GetCoverage(grpc::ServerContext* ctx, const v1::GetCoverageRequest*, v1::Coverage* out) {
+  Caller caller;
+  if (grpc::Status a = Allow(ctx, Role::kObserver, "GetCoverage", &caller); !a.ok()) return a;
+  auto c = studio_->ShotCoverage();
+  if (!c.ok()) return ToGrpcStatus(c.status());
+  for (const std::string& r : c->relationships) out->add_relationships(r);
+  for (const std::string& e : c->emotions) out->add_emotions(e);
+  for (const CoverageCell& cell : c->cells) {
+    v1::CoverageCell* o = out->add_cells();
+    o->set_relationship(cell.relationship);
+    o->set_emotion(cell.emotion);
+    o->set_shots(cell.shots);
+    o->set_captured(cell.captured);
+    o->set_good(cell.good);
+  }
+  for (const std::string& id : c->not_captured) out->add_not_captured(id);
+  out->set_shots(c->shots);
+  out->set_shots_captured(c->shots_captured);
+  out->set_shots_good(c->shots_good);
   return grpc::Status::OK;
 }
 

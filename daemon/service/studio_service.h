@@ -40,6 +40,11 @@ class StudioService final : public duet::v1::Studio::Service {
                                v1::FetchPhoneFilesResponse*) override;
   grpc::Status WatchEvents(grpc::ServerContext*, const v1::WatchEventsRequest*,
                            grpc::ServerWriter<v1::Event>*) override;
+  grpc::Status ImportShots(grpc::ServerContext*, const v1::ImportShotsRequest*, v1::ImportShotsResponse*) override;
+  grpc::Status ListShots(grpc::ServerContext*, const v1::ListShotsRequest*, v1::ListShotsResponse*) override;
+  grpc::Status GetShot(grpc::ServerContext*, const v1::GetShotRequest*, v1::ShotDetail*) override;
+  grpc::Status MarkTake(grpc::ServerContext*, const v1::MarkTakeRequest*, v1::Take*) override;
+  grpc::Status GetCoverage(grpc::ServerContext*, const v1::GetCoverageRequest*, v1::Coverage*) override;
 
  private:
   // The take command's answer: its take, or its refusal as a grpc::Status.

@@ -201,6 +201,14 @@ absl::Status Catalog::RemoveTake(const std::string& id) {
   return tx.Commit();
 }
 
+absl::Status Catalog::SetVerify(const std::string& id, const std::string& result) {
+  std::lock_guard<std::mutex> lock(mu_);
+  DUET_ASSIGN_OR_RETURN(sql::Statement st, db_.Prepare("UPDATE takes SET verify = ? WHERE id = ?"));
+  DUET_RETURN_IF_ERROR(st.Bind(1, result).Bind(2, id).Run());
+  if (db_.changes() == 0) return absl::NotFoundError(absl::StrCat("no take ", id, " in the catalog"));
+  return absl::OkStatus();
+}
+
 absl::StatusOr<std::vector<CatalogTake>> Catalog::SelectTakesLocked(const std::string& where_sql,
                                                                     const std::vector<std::string>& args, size_t limit) {
   std::string q = absl::StrCat("SELECT ", kTakeColumns, " FROM takes", where_sql.empty() ? "" : " WHERE ", where_sql,
@@ -217,20 +225,17 @@ absl::StatusOr<std::vector<CatalogTake>> Catalog::SelectTakesLocked(const std::s
     out.push_back(TakeOfRow(st));
   }
   if (out.empty()) return out;
-  // The page's scenario keys in one query.
-  std::string ids;
-  std::vector<std::string> id_args;
-  for (const CatalogTake& t : out) {
-    absl::StrAppend(&ids, ids.empty() ? "?" : ",?");
-    id_args.push_back(t.id);
-  }
-  DUET_ASSIGN_OR_RETURN(sql::Statement keys,
-                        db_.Prepare(absl::StrCat("SELECT take_id, key, value FROM take_keys WHERE take_id IN (", ids, ")")));
-  for (size_t i = 0; i < id_args.size(); ++i) keys.Bind(static_cast<int>(i + 1), id_args[i]);
+  // The selected takes' scenario keys in one query, on the same filter.
+  std::string keys_sql = absl::StrCat("SELECT k.take_id, k.key, k.value FROM take_keys k JOIN (SELECT id FROM takes",
+                                      where_sql.empty() ? "" : " WHERE ", where_sql, " ORDER BY list_order, id");
+  if (limit > 0) absl::StrAppend(&keys_sql, " LIMIT ", limit);
+  absl::StrAppend(&keys_sql, ") t ON k.take_id = t.id");
+  DUET_ASSIGN_OR_RETURN(sql::Statement keys, db_.Prepare(keys_sql));
+  for (size_t i = 0; i < args.size(); ++i) keys.Bind(static_cast<int>(i + 1), args[i]);
   for (;;) {
     DUET_ASSIGN_OR_RETURN(bool row, keys.Step());
     if (!row) break;
-    out[at[keys.Text(0)]].scenario[keys.Text(1)] = keys.Text(2);
+    if (auto it = at.find(keys.Text(0)); it != at.end()) out[it->second].scenario[keys.Text(1)] = keys.Text(2);
   }
   return out;
 }

@@ -100,6 +100,9 @@ class Catalog {
   // Writes the take's row (and its scenario keys), replacing what was there.
   absl::Status PutTake(const CatalogTake& take);
   absl::Status RemoveTake(const std::string& id);
+  // Records a verification's outcome ("ok" or its first problem) on the take's row; NOT_FOUND
+  // when there is none. Kept across a reindex while the take.json is unchanged.
+  absl::Status SetVerify(const std::string& id, const std::string& result);
   absl::StatusOr<std::optional<CatalogTake>> GetTake(const std::string& id);
   // Oldest first (list_order, then id). INVALID_ARGUMENT for a token that is not one.
   absl::StatusOr<TakePage> ListTakes(const TakeQuery& query);

@@ -1,0 +1,34 @@
+#pragma once
+// duetctl's shoot commands: `shots import|list|show|next`, `take mark`, `coverage`, and the
+// filters of `takes`. Each returns the process exit code.
+
+#include <string>
+#include <vector>
+
+#include "CLI/CLI.hpp"
+#include "duetctl_context.h"
+
+namespace duet::ctl {
+
+struct ShootCommands {
+  CLI::App* shots_import = nullptr;
+  CLI::App* shots_list = nullptr;
+  CLI::App* shots_show = nullptr;
+  CLI::App* shots_next = nullptr;
+  CLI::App* mark = nullptr;
+  CLI::App* coverage = nullptr;
+  std::string file, id, select, note;
+  bool open_only = false, set_note = false, csv = false;
+  // `takes` filters.
+  std::vector<std::string> where;
+  std::string state, take_select, shot, notes, from, to;
+};
+
+// Adds the commands to `app` (shots, coverage), `take` (mark) and `takes` (its filters).
+void AddShootCommands(CLI::App& app, CLI::App* take, CLI::App* takes, ShootCommands* s);
+// Runs the one parsed; -1 when none of them was.
+int RunShootCommand(Context& c, const ShootCommands& s);
+// The filters of `takes` on a ListTakes request.
+void ApplyTakeFilters(const ShootCommands& s, v1::ListTakesRequest* req);
+
+}  // namespace duet::ctl
