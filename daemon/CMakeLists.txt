@@ -60,6 +60,9 @@ add_library(duet_core STATIC
   core/studio_devices.cc
   core/studio_takes.cc
   core/studio_shoot.cc
+  core/studio_disk.cc
+  core/studio_session.cc
+  core/disk_guard.cc
   core/take_catalog.cc
   core/take.cc
   core/take_list.cc

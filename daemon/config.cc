@@ -270,6 +270,19 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
   top.Get("max_take_s", &c.options.max_take_s);
   top.Get("reserve_bytes", &c.options.reserve_bytes);
   top.Get("fault_write_budget_bytes", &c.options.write_budget_bytes);
+  if (const json* d = top.Child("disk")) {
+    Reader r(*d, "disk");
+    double reserve_mb = static_cast<double>(c.options.disk_reserve_bytes) / (1 << 20);
+    r.Get("reserve_mb", &reserve_mb);
+    r.Get("min_take_s", &c.options.min_take_s);
+    r.Get("guard", &c.options.disk_guard);
+    DUET_RETURN_IF_ERROR(r.Finish());
+    if (!(reserve_mb >= 0 && reserve_mb <= 1e7)) return absl::InvalidArgumentError("disk.reserve_mb must be 0-10000000");
+    if (!(c.options.min_take_s >= 0 && c.options.min_take_s <= kMaxMaxTakeS)) {
+      return absl::InvalidArgumentError(absl::StrCat("disk.min_take_s must be 0-", Number(kMaxMaxTakeS)));
+    }
+    c.options.disk_reserve_bytes = static_cast<int64_t>(reserve_mb * (1 << 20));
+  }
   std::string take_name = TakeNameTemplate::kDefault;
   top.Get("take_name", &take_name);
   DUET_ASSIGN_OR_RETURN(c.options.take_name, TakeNameTemplate::Parse(take_name));

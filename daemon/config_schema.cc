@@ -66,6 +66,13 @@ std::vector<ConfigKey> ConfigSchema() {
   add("reserve_bytes", o.reserve_bytes, o.reserve_bytes, Num(static_cast<double>(o.reserve_bytes)),
       "space each take reserves, released when the disk fills so the bundle can be closed, 0-17179869184");
   add("fault_write_budget_bytes", o.write_budget_bytes, nullptr, Num(static_cast<double>(o.write_budget_bytes)), "testing: bytes after which every bundle write fails with ENOSPC (-1: off)");
+  add("disk.reserve_mb", JNum(static_cast<double>(o.disk_reserve_bytes >> 20)), JNum(static_cast<double>(o.disk_reserve_bytes >> 20)),
+      Num(static_cast<double>(o.disk_reserve_bytes >> 20)),
+      "the disk guard: MiB kept free on the take root's filesystem; a take is stopped cleanly (`stop_reason: low_disk`) 5 s before it would reach them, with warning events at 10 and 2 minutes left");
+  add("disk.min_take_s", JNum(o.min_take_s), JNum(o.min_take_s), Num(o.min_take_s),
+      "the disk guard: `take start` is refused (and readiness and `take arm` say so) when fewer seconds than this (or the shot's `planned_s`) are left above the reserve, 0-43200");
+  add("disk.guard", o.disk_guard, nullptr, o.disk_guard ? "true" : "false",
+      "the disk guard on; `false` only to let a take run into a full disk (tests of that path)");
   add("take_name", o.take_name.text(), o.take_name.text(), Code(o.take_name.text()),
       "how a take's folder is named: literal text and fields, `{slate}`, `{shot}`, any scenario key (`{relationship}`, `{emotion}`, ...) and the take number `{take}` (`{take:03}`: at least three digits), which it needs once; a field value a folder name may not hold refuses the arm");
   add("fault_kill_before_catalog", o.kill_before_catalog, nullptr, "\"\" (off)", "testing: duetd SIGKILLs itself right after a take.json reaches this state, before the take catalog hears of it (the next start repairs the catalog)");

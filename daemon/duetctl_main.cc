@@ -126,6 +126,8 @@ int Status(Context& c) {
   std::printf("disk    %s  %.1f GiB free of %.1f GiB\n", st.disk().path().c_str(),
               static_cast<double>(st.disk().free_bytes()) / (1 << 30),
               static_cast<double>(st.disk().total_bytes()) / (1 << 30));
+  std::printf("disk: %s above the %.1f GiB reserve (rate from %s)\n", st.disk().forecast().c_str(),
+              static_cast<double>(st.disk().reserve_bytes()) / (1 << 30), st.disk().basis().c_str());
   std::cout << "take    ";
   if (st.has_current_take()) PrintTake(st.current_take());
   else std::cout << "idle\n";

@@ -142,6 +142,12 @@ void AddShootCommands(CLI::App& app, CLI::App* take, CLI::App* takes, ShootComma
   s->mark->add_option("--note", s->note, "replaces the take's notes");
   s->coverage = app.add_subcommand("coverage", "relationship x emotion: takes captured and good per cell, shots not captured");
   s->coverage->add_flag("--csv", s->csv, "one line per cell, as CSV");
+  auto* session = app.add_subcommand("session", "a shoot day: wrap it (no more arms, overwrites or marks), reopen it");
+  session->require_subcommand(1);
+  s->wrap = session->add_subcommand("wrap", "lock the day and write its session.json (every take, its select, its take.json's SHA-256)");
+  s->wrap->add_option("date", s->date, "YYYY-MM-DD (default: today)");
+  s->reopen = session->add_subcommand("reopen", "lift a day's wrap (admin role)");
+  s->reopen->add_option("date", s->date, "YYYY-MM-DD")->required();
   takes->add_option("--where", s->where, "scenario key=value (emotion=anger); every one must hold");
   takes->add_option("--state", s->state, "complete, aborted, failed, recovered, ...");
   takes->add_option("--select", s->take_select, "good, ng or hold")->check(CLI::IsMember({"good", "ng", "hold"}));
@@ -191,6 +197,30 @@ int RunShootCommand(Context& c, const ShootCommands& s) {
     if (auto st = c.stub->MarkTake(ctx.get(), req, &t); !st.ok()) return Fail(st, c);
     if (c.json) PrintJson(t);
     else std::printf("%s  %s\n", t.id().c_str(), t.select().c_str());
+    return 0;
+  }
+  if (s.wrap->parsed() || s.reopen->parsed()) {
+    v1::Session r;
+    auto ctx = Call(60);
+    grpc::Status st;
+    if (s.wrap->parsed()) {
+      v1::WrapSessionRequest req;
+      req.set_date(s.date);
+      st = c.stub->WrapSession(ctx.get(), req, &r);
+    } else {
+      v1::ReopenSessionRequest req;
+      req.set_date(s.date);
+      st = c.stub->ReopenSession(ctx.get(), req, &r);
+    }
+    if (!st.ok()) return Fail(st, c);
+    if (c.json) {
+      PrintJson(r);
+    } else {
+      std::printf("session %s %s (%s)\n", r.date().c_str(), r.wrapped() ? "wrapped" : "reopened", r.path().c_str());
+      for (const v1::SessionTake& t : r.takes()) {
+        std::printf("  %-32s %-10s %-5s %s\n", t.id().c_str(), t.state().c_str(), t.select().c_str(), t.manifest_sha256().c_str());
+      }
+    }
     return 0;
   }
   if (s.coverage->parsed()) {

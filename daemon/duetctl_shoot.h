@@ -17,6 +17,9 @@ struct ShootCommands {
   CLI::App* shots_next = nullptr;
   CLI::App* mark = nullptr;
   CLI::App* coverage = nullptr;
+  CLI::App* wrap = nullptr;
+  CLI::App* reopen = nullptr;
+  std::string date;
   std::string file, id, select, note;
   bool open_only = false, set_note = false, csv = false;
   // `takes` filters.

@@ -137,7 +137,7 @@ std::vector<std::unique_lock<std::mutex>> TakeRecorder::PauseWriters() const {
   }
 }
 
-absl::StatusOr<int64_t> TakeRecorder::SetStop(int64_t stop_frame, bool or_earliest) {
+absl::StatusOr<int64_t> TakeRecorder::SetStop(int64_t stop_frame, bool or_earliest, const std::string& reason) {
   // Between two polls of every writer: what they wrote so far decides whether the stop can
   // still be exact, and each one's next poll sees it.
   std::vector<std::unique_lock<std::mutex>> paused = PauseWriters();
@@ -166,6 +166,7 @@ absl::StatusOr<int64_t> TakeRecorder::SetStop(int64_t stop_frame, bool or_earlie
       return absl::InvalidArgumentError("stop frame must be after the start frame");
     }
     info_.stop_frame = stop_frame;
+    if (!reason.empty()) info_.stop_reason = reason;
     info_.state = TakeState::kStopping;
     stop_frame_.store(stop_frame, std::memory_order_release);
     changed = info_;
@@ -277,6 +278,7 @@ std::optional<TakeManifest> TakeRecorder::SnapshotIf(TakeState state, bool wait)
     m.stop_timecode = Timecode::OfFrameCount(*info.stop_frame, t.house).ToString();
   }
   m.failure = info.failure;
+  m.stop_reason = info.stop_reason;
   // The house fit as the take's own readings left it (its stop frame's), once that has come.
   std::optional<FitSnapshot> at_start, at_stop;
   {

@@ -87,7 +87,7 @@ class TakeRecorder {
   // possible, when a writer has already written at or past it (`or_earliest`: stop there
   // instead). FAILED_PRECONDITION when an earlier stop is already set; INVALID_ARGUMENT for
   // stop <= start.
-  absl::StatusOr<int64_t> SetStop(int64_t stop_frame, bool or_earliest = false);
+  absl::StatusOr<int64_t> SetStop(int64_t stop_frame, bool or_earliest = false, const std::string& reason = "");
   void Abort();
   // Appends to take.json's history from the next manifest written on.
   void AddHistory(CommandRecord entry);

@@ -19,14 +19,14 @@ namespace duet {
 
 namespace fs = std::filesystem;
 
-namespace {
-
 std::string SessionDate(const Clock* clock, int64_t utc_minus_mono_ns) {
   const std::time_t t = static_cast<std::time_t>((clock->Now() + utc_minus_mono_ns) / kNsPerSecond);
   std::tm tm{};
   localtime_r(&t, &tm);
   return absl::StrFormat("%04d-%02d-%02d", tm.tm_year + 1900, tm.tm_mon + 1, tm.tm_mday);
 }
+
+namespace {
 
 // The house clock fits over the streams' window: a cut compares its line with theirs at one instant,
 // and lines fitted over different spans disagree by the common clock's wander between them.
@@ -213,6 +213,7 @@ absl::StatusOr<TakeInfo> Studio::ArmNow(const ArmRequest& asked) {
     for (const auto& r : finishing_) finishing_paths.push_back(r->info().path);
   }
   const std::string date = SessionDate(clock_, device_log_->utc_minus_mono_ns());
+  DUET_RETURN_IF_ERROR(CheckNotWrapped(date, request.overwrite ? "an overwrite" : "an arm"));
   const fs::path day = fs::path(options_.root) / date;
   // The folder's name from the config's template: the slate, the shot and the scenario keys.
   std::map<std::string, std::string> fields = request.scenario;
@@ -255,6 +256,7 @@ absl::StatusOr<TakeInfo> Studio::ArmNow(const ArmRequest& asked) {
   t.scenario = request.scenario;
   t.notes = request.notes;
   t.shot = request.shot;
+  t.planned_s = request.planned_s;
   TakeManifest m;
   m.id = t.id;
   m.slate = t.slate;
@@ -386,6 +388,7 @@ absl::StatusOr<TakeInfo> Studio::StartArmed(const std::optional<std::string>& at
   }
   const TakeInfo info = p.info;
   // Failing before the recorder exists leaves the take armed: a retry may start it.
+  DUET_RETURN_IF_ERROR(CheckDiskFor(info));
   auto m = ReadManifest(info.path);
   if (!m.ok()) return m.status();
   p.manifest = *m;
@@ -490,7 +493,7 @@ absl::StatusOr<TakeInfo> Studio::StopLocked(const StopRequest& request, std::uni
   const bool now_request = resolved.now;
   std::shared_ptr<TakeRecorder> rec = recorder_;
   lock.unlock();
-  absl::StatusOr<int64_t> set = rec->SetStop(stop, now_request);
+  absl::StatusOr<int64_t> set = rec->SetStop(stop, now_request, request.reason);
   if (!set.ok() && now_request && info.stop_frame && set.status().code() == absl::StatusCode::kFailedPrecondition) {
     return rec->info();  // its stop is already upon us
   }

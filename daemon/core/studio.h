@@ -15,6 +15,7 @@
 #include "daemon/core/capture.h"
 #include "daemon/core/device_log.h"
 #include "daemon/core/device_status.h"
+#include "daemon/core/disk_guard.h"
 #include "daemon/core/events.h"
 #include "daemon/core/house_clock.h"
 #include "daemon/core/monitor.h"
@@ -54,6 +55,11 @@ struct StudioOptions {
   // Fault injection (`fault_kill_before_catalog`): the daemon SIGKILLs itself right after a
   // take.json reaches this state ("armed", "complete", ...), before the catalog hears of it.
   std::string kill_before_catalog;
+  // The disk guard (disk_guard.h): the room kept free on the take root's filesystem, and the
+  // shortest take a start must have room for when its shot plans no length.
+  int64_t disk_reserve_bytes = int64_t{1} << 30;
+  double min_take_s = 60;
+  bool disk_guard = true;  // `disk.guard`: off only to exercise a disk that fills (tests)
   // How a take's folder is named (`take_name`, take.h).
   TakeNameTemplate take_name = TakeNameTemplate::Default();
 };
@@ -65,6 +71,7 @@ struct StudioSnapshot {
   std::vector<DeviceStatus> devices;
   std::string disk_path;
   uint64_t disk_free_bytes = 0, disk_total_bytes = 0;
+  DiskForecast disk;  // the disk guard's forecast
   std::optional<TakeInfo> current_take;
   std::optional<TakeInfo> last_ended_take;  // the most recent take that completed, failed or aborted
 };
@@ -85,6 +92,7 @@ struct ArmRequest {
   // shot `NextShot` names.
   std::string shot;
   bool next_shot = false;
+  double planned_s = 0;  // filled from the shot
 };
 
 // A shot of the list with what the catalog holds of it.
@@ -93,6 +101,19 @@ struct ShotStatus {
   int64_t captured = 0;  // takes complete (or recovered)
   int64_t good = 0;      // takes marked good
   bool open() const { return good == 0; }
+};
+
+// A shoot day (the takes under `<root>/<date>/`) as `session wrap` leaves it: `session.json`.
+struct SessionTake {
+  std::string id, state, select;
+  std::string manifest_sha256;  // of its take.json as it was at the wrap
+};
+struct SessionInfo {
+  std::string date;  // "2026-12-24"
+  bool wrapped = false;
+  std::string path;  // <root>/<date>/session.json
+  std::vector<SessionTake> takes;
+  std::vector<CommandRecord> history;  // every wrap and reopen
 };
 
 // `take mark`: the operator's select of a finished take, and an optional note.
@@ -126,9 +147,13 @@ struct StopRequest {
   // none of them: now (take_times.h has the rule)
   std::string request_id;
   std::string who;
+  std::string reason;  // why duetd stops it by itself (take.json's stop_reason: "low_disk")
 };
 
 inline constexpr int kDefaultReadyTimeoutMs = 60'000;
+
+// The shoot day (local date, "2026-12-24") a take armed now goes under: its folder's parent.
+std::string SessionDate(const Clock* clock, int64_t utc_minus_mono_ns);
 inline constexpr int kMaxFirstFrameWaitS = 10;
 
 // Thread-safe.
@@ -197,6 +222,20 @@ class Studio {
   absl::StatusOr<ReindexReport> Reindex(std::vector<TakeFolderProblem>* problems = nullptr);
   // Why the catalog is unavailable, "" when it is open.
   std::string CatalogProblem() const;
+
+  // Wraps the shoot day `date` ("" for today; studio_session.cc): no arm, overwrite or mark in
+  // it after, until reopened; `<root>/<date>/session.json` lists every take with its select and
+  // its take.json's SHA-256. FAILED_PRECONDITION while a take of that day is armed, recording or
+  // finishing, or when it is wrapped already.
+  absl::StatusOr<SessionInfo> WrapSession(const std::string& date, const std::string& who);
+  // Lifts the wrap (the service asks the admin role for it). FAILED_PRECONDITION when not wrapped.
+  absl::StatusOr<SessionInfo> ReopenSession(const std::string& date, const std::string& who);
+  // The day's session.json, wrapped or not (a day never wrapped: wrapped false, no takes listed).
+  absl::StatusOr<SessionInfo> Session(const std::string& date) const;
+
+  // The disk guard (studio_disk.cc): the take root's filesystem against what the studio writes
+  // a second (the last complete take's bytes over its length, else the streams' formats).
+  DiskForecast Disk() const;
   absl::StatusOr<VerifyReport> Verify(const std::string& id_or_path) const;
   // Keeps the recording take `take_id`'s device log open until the handle goes (device_log.h);
   // null when that take is not recording or logs nothing.
@@ -236,6 +275,17 @@ class Studio {
   void OpenCatalog();
   // The catalog, or FAILED_PRECONDITION saying why there is none.
   absl::StatusOr<Catalog*> RequireCatalog() const;
+  // FAILED_PRECONDITION when the session `date` is wrapped: `what` ("arm", "mark") is refused.
+  absl::Status CheckNotWrapped(const std::string& date, const std::string& what) const;
+  // The disk guard: OK when the armed take (its planned length, else min_take_s) fits.
+  absl::Status CheckDiskFor(const TakeInfo& take) const;
+  // A "disk" readiness entry when a take of min_take_s (or the armed one) would not fit.
+  std::optional<DeviceReadiness> DiskReadiness() const;
+  // While recording (the watchdog): warns at 10 and 2 minutes left, stops the take cleanly
+  // kLowDiskStopS before the reserve (stop_reason low_disk).
+  void GuardDisk();
+  std::string disk_warned_take_;  // the take the warnings below are for (watchdog thread only)
+  int disk_warned_ = 0;           // how many of kLowDiskWarnS were sent
   // Live takes (armed, recording, finishing) by folder, as the commands see them now.
   std::map<std::string, TakeInfo> LiveTakes() const;
   absl::StatusOr<TakeInfo> StartNow(const StartRequest& request);

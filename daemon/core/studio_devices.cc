@@ -69,6 +69,7 @@ void Studio::Watchdog() {
     }
     lock.unlock();  // the stop takes the command lock, which Shutdown may hold while it waits for us
     StopAtLongestTake();
+    GuardDisk();
     lock.lock();
     if (stopping_) break;
     for (const HouseClockEvent& he : house_.Poll(&timecode_cursor)) {
@@ -146,7 +147,9 @@ std::vector<DeviceReadiness> Studio::Readiness() const {
     std::lock_guard<std::mutex> lock(checks_mu_);
     checks = checks_;
   }
-  return JudgeReadiness(snap.lock, snap.devices, checks);
+  std::vector<DeviceReadiness> out = JudgeReadiness(snap.lock, snap.devices, checks);
+  if (auto disk = DiskReadiness()) out.push_back(std::move(*disk));  // only when a take would not fit
+  return out;
 }
 
 void Studio::AddReadinessCheck(ReadinessCheck check) {
@@ -216,6 +219,7 @@ StudioSnapshot Studio::Snapshot() const {
   if (::statvfs(options_.root.c_str(), &vfs) == 0) {
     snap.disk_free_bytes = static_cast<uint64_t>(vfs.f_bavail) * vfs.f_frsize;
     snap.disk_total_bytes = static_cast<uint64_t>(vfs.f_blocks) * vfs.f_frsize;
+    snap.disk = Disk();
   }
   {
     std::lock_guard<std::mutex> lock(last_mu_);

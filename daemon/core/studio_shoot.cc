@@ -167,6 +167,7 @@ absl::StatusOr<ArmRequest> Studio::WithShot(const ArmRequest& request) const {
   ArmRequest r = request;
   r.shot = shot.shot.id;
   r.next_shot = false;
+  r.planned_s = shot.shot.planned_s.value_or(0);
   if (r.slate.empty()) r.slate = shot.shot.id;
   std::map<std::string, std::string> keys = shot.shot.ScenarioKeys();
   for (const auto& [k, v] : request.scenario) keys[k] = v;  // what the operator typed wins
@@ -224,6 +225,7 @@ absl::StatusOr<TakeInfo> Studio::MarkTake(const MarkRequest& request) {
     return absl::InvalidArgumentError(absl::StrCat("select '", request.select, "': good, ng or hold"));
   }
   DUET_ASSIGN_OR_RETURN(std::string dir, ResolveTakeDir(request.id));
+  DUET_RETURN_IF_ERROR(CheckNotWrapped(fs::path(dir).parent_path().filename().string(), "a mark"));
   {
     std::lock_guard<std::mutex> edit(ManifestEditMutex());
     DUET_ASSIGN_OR_RETURN(TakeManifest m, ReadManifest(dir));

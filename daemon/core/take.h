@@ -62,6 +62,7 @@ struct TakeInfo {
   int64_t bytes = 0;
   double length_s = 0;
   std::string verify;
+  double planned_s = 0;  // how long its shot plans it (0: not planned), for the disk guard
 };
 
 // OK for a slate usable as part of a folder name: 1-64 bytes of [A-Za-z0-9_.-] and spaces, not

@@ -118,6 +118,11 @@ grpc::Status StudioService::GetStatus(grpc::ServerContext* ctx, const v1::GetSta
   out->mutable_disk()->set_path(s.disk_path);
   out->mutable_disk()->set_free_bytes(s.disk_free_bytes);
   out->mutable_disk()->set_total_bytes(s.disk_total_bytes);
+  out->mutable_disk()->set_bytes_per_s(s.disk.bytes_per_s);
+  out->mutable_disk()->set_basis(s.disk.basis);
+  out->mutable_disk()->set_reserve_bytes(static_cast<uint64_t>(std::max<int64_t>(s.disk.reserve_bytes, 0)));
+  out->mutable_disk()->set_seconds_left(s.disk.seconds_left);
+  out->mutable_disk()->set_forecast(s.disk.Text());
   if (s.current_take) ToProto(*s.current_take, rate, out->mutable_current_take());
   if (s.last_ended_take) ToProto(*s.last_ended_take, rate, out->mutable_last_take());
   out->set_version("duet 0.1.0");
@@ -395,6 +400,43 @@ grpc::Status StudioService::GetCoverage(grpc::ServerContext* ctx, const v1::GetC
   out->set_shots_captured(c->shots_captured);
   out->set_shots_good(c->shots_good);
   return grpc::Status::OK;
+}
+
+namespace {
+
+grpc::Status AnswerSession(const absl::StatusOr<SessionInfo>& s, v1::Session* out) {
+  if (!s.ok()) return ToGrpcStatus(s.status());
+  out->set_date(s->date);
+  out->set_wrapped(s->wrapped);
+  out->set_path(s->path);
+  for (const SessionTake& t : s->takes) {
+    v1::SessionTake* o = out->add_takes();
+    o->set_id(t.id);
+    o->set_state(t.state);
+    o->set_select(t.select);
+    o->set_manifest_sha256(t.manifest_sha256);
+  }
+  return grpc::Status::OK;
+}
+
+}  // namespace
+
+grpc::Status StudioService::WrapSession(grpc::ServerContext* ctx, const v1::WrapSessionRequest* req, v1::Session* out) {
+  Caller caller;
+  if (grpc::Status a = Allow(ctx, Role::kOperator, "WrapSession", &caller); !a.ok()) return a;
+  return AnswerSession(studio_->WrapSession(req->date(), caller.who), out);
+}
+
+grpc::Status StudioService::ReopenSession(grpc::ServerContext* ctx, const v1::ReopenSessionRequest* req, v1::Session* out) {
+  Caller caller;
+  if (grpc::Status a = Allow(ctx, Role::kAdmin, "ReopenSession", &caller); !a.ok()) return a;
+  return AnswerSession(studio_->ReopenSession(req->date(), caller.who), out);
+}
+
+grpc::Status StudioService::GetSession(grpc::ServerContext* ctx, const v1::GetSessionRequest* req, v1::Session* out) {
+  Caller caller;
+  if (grpc::Status a = Allow(ctx, Role::kObserver, "GetSession", &caller); !a.ok()) return a;
+  return AnswerSession(studio_->Session(req->date()), out);
 }
 
 }  // namespace duet

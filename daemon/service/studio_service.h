@@ -45,6 +45,9 @@ class StudioService final : public duet::v1::Studio::Service {
   grpc::Status GetShot(grpc::ServerContext*, const v1::GetShotRequest*, v1::ShotDetail*) override;
   grpc::Status MarkTake(grpc::ServerContext*, const v1::MarkTakeRequest*, v1::Take*) override;
   grpc::Status GetCoverage(grpc::ServerContext*, const v1::GetCoverageRequest*, v1::Coverage*) override;
+  grpc::Status WrapSession(grpc::ServerContext*, const v1::WrapSessionRequest*, v1::Session*) override;
+  grpc::Status ReopenSession(grpc::ServerContext*, const v1::ReopenSessionRequest*, v1::Session*) override;
+  grpc::Status GetSession(grpc::ServerContext*, const v1::GetSessionRequest*, v1::Session*) override;
 
  private:
   // The take command's answer: its take, or its refusal as a grpc::Status.

@@ -295,6 +295,17 @@ absl::StatusOr<TakePage> Catalog::ListTakes(const TakeQuery& q) {
   return page;
 }
 
+absl::StatusOr<std::optional<CatalogTake>> Catalog::LatestTake(const std::string& state, double min_length_s) {
+  std::lock_guard<std::mutex> lock(mu_);
+  DUET_ASSIGN_OR_RETURN(sql::Statement st,
+                        db_.Prepare(absl::StrCat("SELECT ", kTakeColumns,
+                                                 " FROM takes WHERE state = ? AND length_s >= ? ORDER BY list_order DESC, id DESC LIMIT 1")));
+  st.Bind(1, state).Bind(2, min_length_s);
+  DUET_ASSIGN_OR_RETURN(bool row, st.Step());
+  if (!row) return std::optional<CatalogTake>();
+  return std::optional<CatalogTake>(TakeOfRow(st));
+}
+
 absl::StatusOr<int64_t> Catalog::CountTakes() {
   std::lock_guard<std::mutex> lock(mu_);
   DUET_ASSIGN_OR_RETURN(auto n, db_.QueryInt("SELECT COUNT(*) FROM takes"));

@@ -107,6 +107,8 @@ class Catalog {
   // Oldest first (list_order, then id). INVALID_ARGUMENT for a token that is not one.
   absl::StatusOr<TakePage> ListTakes(const TakeQuery& query);
   absl::StatusOr<int64_t> CountTakes();
+  // The latest take (in list order) in `state` that lasted at least `min_length_s`.
+  absl::StatusOr<std::optional<CatalogTake>> LatestTake(const std::string& state, double min_length_s);
   // take id -> the take.json modification time its row was written from.
   absl::StatusOr<std::map<std::string, int64_t>> TakeStamps();
   // Makes the takes exactly `takes` in one transaction; `report` says what moved.

@@ -302,8 +302,10 @@ TEST_P(FullDiskTest, FailsTheTakeLoudlyAndLeavesAValidPartialBundle) {
   }
   // Uncompressed depth fills the disk in seconds (the sim's smooth depth compresses 20-fold).
   const std::string cfg = dir_.File("disk.json");
-  std::ofstream(cfg) << (mounted ? R"({"compression": {"depth": "none"}})"
-                                 : R"({"compression": {"depth": "none"}, "fault_write_budget_bytes": 30000000})");
+  // The disk guard off: this is the path of a disk that fills all the same (a wrong forecast,
+  // another writer); ShootTest.TheDiskGuard* has the guard's own.
+  std::ofstream(cfg) << (mounted ? R"({"compression": {"depth": "none"}, "disk": {"guard": false}})"
+                                 : R"({"compression": {"depth": "none"}, "disk": {"guard": false}, "fault_write_budget_bytes": 30000000})");
   std::vector<std::string> extra = {"--config", cfg};
   {
     auto daemon = StartDaemon(extra);

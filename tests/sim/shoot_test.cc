@@ -5,6 +5,8 @@
 
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
+#include <sys/mount.h>
+#include <unistd.h>
 
 #include <chrono>
 #include <filesystem>
@@ -15,6 +17,7 @@
 #include "daemon/core/manifest.h"
 #include "daemon/core/take_catalog.h"
 #include "daemon/shoot/catalog.h"
+#include "duet/base/checksum.h"
 #include "duet/v1/studio.grpc.pb.h"
 #include "nlohmann/json.hpp"
 #include "tests/support/daemon_fixture.h"
@@ -186,6 +189,110 @@ TEST_F(ShootTest, TheTakeNameTemplateNamesFoldersFromTheShot) {
                                           " --listen 127.0.0.1:1 --no-preview"));
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.err.find("needs {take}"), std::string::npos) << r.err;
+}
+
+// The disk guard on a small real filesystem (a tmpfs of about 20 s of the studio; root only):
+// a start that does not fit is refused naming the numbers, the warnings arrive, and a take that
+// runs into the reserve is stopped cleanly on a frame and verifies.
+TEST_F(ShootTest, TheDiskGuardRefusesWhatDoesNotFitAndStopsATakeBeforeTheReserve) {
+  fs::create_directories(root_);
+  if (::geteuid() != 0 || ::mount("tmpfs", root_.c_str(), "tmpfs", 0, "size=600m") != 0) {
+    GTEST_SKIP() << "cannot mount a tmpfs here (not root?)";
+  }
+  {
+    auto daemon = StartDaemon({"--config", Config(R"({"disk": {"reserve_mb": 64, "min_take_s": 5}})")});
+    auto status = Json("status");
+    const double left = status["disk"]["seconds_left"].get<double>();
+    EXPECT_GT(left, 5.0) << status["disk"].dump();
+    EXPECT_LT(left, 60.0) << status["disk"].dump();
+    EXPECT_EQ(status["disk"]["reserve_bytes"], std::to_string(64 << 20));
+    EXPECT_NE(Ctl("status").output.find("disk: "), std::string::npos);
+
+    // A shot planned for a minute does not fit: the arm warns, the start is refused.
+    ASSERT_EQ(CtlSplit("shots import " + WriteFile("shots.csv", kShots)).exit_code, 0);
+    auto armed = Json("take arm --shot s1");
+    bool warned = false;
+    for (const auto& r : armed["not_ready"]) warned |= r["device_id"] == "disk";
+    EXPECT_TRUE(warned) << armed.dump();
+    auto refused = CtlSplit("take start --lead-ms 300");
+    EXPECT_EQ(refused.exit_code, 1);
+    EXPECT_NE(refused.err.find("disk: "), std::string::npos) << refused.err;
+    EXPECT_NE(refused.err.find("shot s1's planned take needs 1 min 0 s"), std::string::npos) << refused.err;
+    ASSERT_EQ(CtlSplit("take abort").exit_code, 0);
+
+    // A take of min_take_s fits; asked to run a minute, it is stopped before the reserve.
+    testing::Child events({testing::kDuetctl, "--server", Addr(), "events"}, dir_.File("events.log"));
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));
+    const auto fill = Json("take arm --slate fill");
+    ASSERT_EQ(CtlSplit("take start --lead-ms 300").exit_code, 0);
+    auto stop = CtlSplit("take stop --after 60");
+    EXPECT_EQ(stop.exit_code, 0) << stop.err;
+    const std::string id = fill["id"];
+    auto m = ReadManifest(root_ + "/" + id);
+    ASSERT_TRUE(m.ok()) << m.status();
+    EXPECT_EQ(m->state, "complete");
+    EXPECT_EQ(m->stop_reason, "low_disk");
+    EXPECT_LT(m->stop_frame - m->start_frame, 60 * 30);
+    auto verify = CtlSplit("take verify " + id);
+    EXPECT_EQ(verify.exit_code, 0) << verify.out;
+    EXPECT_EQ(Json("takes --state complete")["takes"][0]["stop_reason"], "low_disk");
+    const auto after = Json("status");
+    EXPECT_GE(std::stoll(after["disk"]["free_bytes"].get<std::string>()), int64_t{64} << 20);  // the reserve held
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    const std::string ev = ReadFileToString(dir_.File("events.log")).value_or("");
+    EXPECT_NE(ev.find("low disk: "), std::string::npos) << ev;
+    EXPECT_NE(ev.find("stopped with"), std::string::npos) << ev;
+  }
+  ::umount2(root_.c_str(), MNT_DETACH);
+}
+
+// Wrap: the day locked against arms, overwrites and marks, its session.json listing every take
+// with its select and its take.json's digest; reopening needs the admin role.
+TEST_F(ShootTest, AWrappedSessionTakesNoArmOverwriteOrMarkUntilAnAdminReopensIt) {
+  const std::string tokens = dir_.File("tokens");
+  auto token = [&](const char* role, const char* name) {
+    auto r = testing::RunSplit(absl::StrCat(testing::kDuetctl, " --json token new --role ", role, " --file ", tokens, " --name ", name));
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    return nlohmann::json::parse(r.out)["token"].get<std::string>();
+  };
+  const std::string op_token = token("operator", "op");
+  ASSERT_TRUE(WriteFileAtomically(dir_.File("admin.token"), token("admin", "boss") + "\n").ok());
+  // Every command below as the operator (DUET_TOKEN), the reopen as the admin (--token-file).
+  ::setenv("DUET_TOKEN", op_token.c_str(), 1);
+  auto daemon = StartDaemon({"--config", Config(absl::StrCat(R"({"auth": {"tokens": ")", tokens, R"("}})"))});
+  const std::string op = "";
+  const std::string admin = "--token-file " + dir_.File("admin.token") + " ";
+  const std::string id = Record(op + "--slate wrapme");
+  ASSERT_FALSE(id.empty());
+  ASSERT_EQ(CtlSplit(op + "take mark " + id + " good").exit_code, 0);
+  auto wrapped = Json(op + "session wrap");
+  EXPECT_EQ(wrapped["wrapped"], true);
+  ASSERT_EQ(wrapped["takes"].size(), 1u);
+  EXPECT_EQ(wrapped["takes"][0]["id"], id);
+  EXPECT_EQ(wrapped["takes"][0]["select"], "good");
+  EXPECT_EQ(wrapped["takes"][0]["manifest_sha256"], Sha256File(root_ + "/" + id + "/take.json").value());
+  const std::string date = id.substr(0, 10);
+  auto file = nlohmann::json::parse(ReadFileToString(root_ + "/" + date + "/session.json").value());
+  EXPECT_EQ(file["wrapped"], true);
+  EXPECT_EQ(file["history"][0]["command"], "wrap");
+  EXPECT_EQ(file["history"][0]["who"], "op");
+
+  for (const std::string& refused : std::vector<std::string>{"take arm --slate more", "take arm --slate wrapme --take 1", "take mark " + id + " ng"}) {
+    auto r = CtlSplit(refused);
+    EXPECT_EQ(r.exit_code, 1) << refused;
+    EXPECT_NE(r.err.find("is wrapped"), std::string::npos) << refused << ": " << r.err;
+  }
+  EXPECT_EQ(CtlSplit(op + "session wrap").exit_code, 1);  // wrapped already
+  auto denied = CtlSplit(op + "session reopen " + date);
+  EXPECT_EQ(denied.exit_code, 1);
+  EXPECT_NE(denied.err.find("admin"), std::string::npos) << denied.err;
+  auto reopened = Json(admin + "session reopen " + date);
+  EXPECT_EQ(reopened["wrapped"], false);
+  EXPECT_EQ(CtlSplit(op + "take mark " + id + " ng").exit_code, 0);
+  EXPECT_EQ(CtlSplit(op + "take arm --slate more").exit_code, 0);
+  ASSERT_EQ(CtlSplit(op + "take abort").exit_code, 0);
+  EXPECT_EQ(CtlSplit(op + "session wrap 2026-13-01").exit_code, 1);  // no such date
+  ::unsetenv("DUET_TOKEN");
 }
 
 // SIGKILL right after take.json says "complete", before the catalog heard of it: the next start
