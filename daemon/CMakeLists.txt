@@ -62,6 +62,8 @@ add_library(duet_core STATIC
   core/studio_shoot.cc
   core/studio_disk.cc
   core/studio_session.cc
+  core/studio_offload.cc
+  core/offload.cc
   core/disk_guard.cc
   core/take_catalog.cc
   core/take.cc
@@ -120,6 +122,15 @@ duet_warnings(duetctl)
 add_executable(duet_ltc_gen tools/ltc_gen_main.cc)
 target_link_libraries(duet_ltc_gen PRIVATE duet_bundle duet_drivers CLI11::CLI11)
 duet_warnings(duet_ltc_gen)
+
+# The dataset release (`./duet dataset build`).
+add_library(duet_dataset STATIC dataset/dataset.cc)
+target_link_libraries(duet_dataset PUBLIC duet_core)
+duet_warnings(duet_dataset)
+add_executable(duet_dataset_tool tools/dataset_main.cc)
+set_target_properties(duet_dataset_tool PROPERTIES OUTPUT_NAME duet_dataset)
+target_link_libraries(duet_dataset_tool PRIVATE duet_dataset CLI11::CLI11)
+duet_warnings(duet_dataset_tool)
 
 add_executable(duet_sim_takes tools/sim_takes_main.cc)
 target_link_libraries(duet_sim_takes PRIVATE duet_config CLI11::CLI11)

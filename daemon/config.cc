@@ -5,6 +5,7 @@
 #include <cmath>
 #include <numeric>
 #include <ctime>
+#include <filesystem>
 #include <limits>
 #include <set>
 
@@ -282,6 +283,38 @@ absl::StatusOr<StudioConfig> ParseStudioConfig(const std::string& text, const Ba
       return absl::InvalidArgumentError(absl::StrCat("disk.min_take_s must be 0-", Number(kMaxMaxTakeS)));
     }
     c.options.disk_reserve_bytes = static_cast<int64_t>(reserve_mb * (1 << 20));
+  }
+  if (const json* d = top.Child("offload")) {
+    Reader r(*d, "offload");
+    OffloadOptions& o = c.options.offload;
+    double max_mb_s = o.max_bytes_per_s / 1e6, free_below_gb = 0;
+    if (const json* t = r.Child("targets")) {
+      if (!t->is_array()) return absl::InvalidArgumentError("offload.targets must be a list of folders");
+      for (const json& one : *t) {
+        if (!one.is_string()) return absl::InvalidArgumentError("offload.targets must be a list of folders");
+        o.targets.push_back(one.get<std::string>());
+      }
+    }
+    r.Get("max_mb_per_s", &max_mb_s);
+    r.Get("free_below_gb", &free_below_gb);
+    r.Get("retry_max_s", &o.retry_max_s);
+    DUET_RETURN_IF_ERROR(r.Finish());
+    std::set<std::string> seen;
+    for (const std::string& t : o.targets) {
+      if (t.empty() || t.front() != '/') return absl::InvalidArgumentError(absl::StrCat("offload.targets: '", t, "' is not an absolute path"));
+      if (!seen.insert(std::filesystem::path(t).lexically_normal().string()).second) {
+        return absl::InvalidArgumentError(absl::StrCat("offload.targets: '", t, "' is given twice"));
+      }
+      if (t == "/") return absl::InvalidArgumentError("offload.targets: '/' is no target");
+    }
+    if (!(max_mb_s >= 0 && max_mb_s <= 1e5)) return absl::InvalidArgumentError("offload.max_mb_per_s must be 0 (no cap) to 100000");
+    if (!(free_below_gb >= 0 && free_below_gb <= 1e6)) return absl::InvalidArgumentError("offload.free_below_gb must be 0 (off) to 1000000");
+    if (!(o.retry_max_s >= 1 && o.retry_max_s <= 3600)) return absl::InvalidArgumentError("offload.retry_max_s must be 1-3600");
+    if (free_below_gb > 0 && o.targets.empty()) {
+      return absl::InvalidArgumentError("offload.free_below_gb frees only takes copied to offload.targets: give the targets");
+    }
+    o.max_bytes_per_s = max_mb_s * 1e6;
+    c.options.offload_free_below_bytes = static_cast<int64_t>(free_below_gb * 1e9);
   }
   std::string take_name = TakeNameTemplate::kDefault;
   top.Get("take_name", &take_name);

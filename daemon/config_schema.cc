@@ -73,6 +73,14 @@ std::vector<ConfigKey> ConfigSchema() {
       "the disk guard: `take start` is refused (and readiness and `take arm` say so) when fewer seconds than this (or the shot's `planned_s`) are left above the reserve, 0-43200");
   add("disk.guard", o.disk_guard, nullptr, o.disk_guard ? "true" : "false",
       "the disk guard on; `false` only to let a take run into a full disk (tests of that path)");
+  add("offload.targets", nullptr, json::array({"/mnt/nas/duet"}), "absent (no offload)",
+      "folders (a mounted NAS, a second disk; absolute, never made by duetd) each finished take is copied to in the background, every file fsynced, read back and checked against take.json before it counts");
+  add("offload.max_mb_per_s", nullptr, JNum(o.offload.max_bytes_per_s / 1e6), Num(o.offload.max_bytes_per_s / 1e6),
+      "the offload's bandwidth cap (MB/s of everything it reads and writes; 0: none); it also runs in the idle I/O class");
+  add("offload.free_below_gb", nullptr, 0, "0 (off)",
+      "retention: while the take root has less free than this, the local copies of takes verified on every target are freed, oldest first, never today's session (take.json and released.json stay)");
+  add("offload.retry_max_s", nullptr, JNum(o.offload.retry_max_s), Num(o.offload.retry_max_s),
+      "a failed copy (a target gone, a write failing) is tried again after 1 s, doubling up to this");
   add("take_name", o.take_name.text(), o.take_name.text(), Code(o.take_name.text()),
       "how a take's folder is named: literal text and fields, `{slate}`, `{shot}`, any scenario key (`{relationship}`, `{emotion}`, ...) and the take number `{take}` (`{take:03}`: at least three digits), which it needs once; a field value a folder name may not hold refuses the arm");
   add("fault_kill_before_catalog", o.kill_before_catalog, nullptr, "\"\" (off)", "testing: duetd SIGKILLs itself right after a take.json reaches this state, before the take catalog hears of it (the next start repairs the catalog)");

@@ -64,6 +64,8 @@ void PrintTake(const v1::Take& t) {
   if (!t.failure().empty()) std::cout << "  (" << t.failure() << ")";
   if (!t.select().empty()) std::cout << "  " << t.select();
   if (!t.shot().empty()) std::cout << "  shot " << t.shot();
+  if (t.offload_size() > 0) std::cout << "  offload " << duet::ctl::OffloadSummary(t);
+  if (t.released()) std::cout << "  (local copy freed)";
   std::cout << "\n";
 }
 
@@ -212,6 +214,7 @@ int ShowTake(Context& c, const std::string& id, bool summary_only) {
   }
   PrintTake(d.take());
   std::cout << "  bundle " << d.take().path() << "\n";
+  duet::ctl::PrintOffload(d.take());
   if (summary_only) return 0;
   try {
     const auto m = nlohmann::json::parse(d.manifest_json());

@@ -140,6 +140,9 @@ void AddShootCommands(CLI::App& app, CLI::App* take, CLI::App* takes, ShootComma
   s->mark->add_option("id", s->id, "take id (YYYY-MM-DD/slate_NNN)")->required();
   s->mark->add_option("select", s->select, "good, ng or hold")->required()->check(CLI::IsMember({"good", "ng", "hold"}));
   s->mark->add_option("--note", s->note, "replaces the take's notes");
+  s->offload = take->add_subcommand("offload", "copy a finished take to the offload targets now (it shows each target's state)");
+  s->offload->add_option("id", s->id, "take id (YYYY-MM-DD/slate_NNN)")->required();
+  s->offload->add_flag("--check", s->check, "read every file already on a target again, whole, against its record");
   s->coverage = app.add_subcommand("coverage", "relationship x emotion: takes captured and good per cell, shots not captured");
   s->coverage->add_flag("--csv", s->csv, "one line per cell, as CSV");
   auto* session = app.add_subcommand("session", "a shoot day: wrap it (no more arms, overwrites or marks), reopen it");
@@ -155,6 +158,36 @@ void AddShootCommands(CLI::App& app, CLI::App* take, CLI::App* takes, ShootComma
   takes->add_option("--notes", s->notes, "notes containing this text");
   takes->add_option("--from", s->from, "started at or after (ISO 8601 UTC, a prefix such as 2026-12-24T10)");
   takes->add_option("--to", s->to, "started before");
+}
+
+std::string OffloadSummary(const v1::Take& t) {
+  int verified = 0;
+  std::string worst;
+  for (const v1::TakeOffload& o : t.offload()) {
+    if (o.state() == "verified") {
+      ++verified;
+    } else if (o.state() == "failed") {
+      worst = "failed";
+    } else if (o.state() == "copying" && worst != "failed") {
+      const int pct = o.bytes_total() > 0 ? static_cast<int>(100.0 * static_cast<double>(o.bytes_done()) / static_cast<double>(o.bytes_total())) : 0;
+      worst = "copying " + std::to_string(pct) + "%";
+    } else if (worst.empty()) {
+      worst = o.state();
+    }
+  }
+  const std::string count = std::to_string(verified) + "/" + std::to_string(t.offload_size()) + " verified";
+  return worst.empty() ? count : count + ", " + worst;
+}
+
+void PrintOffload(const v1::Take& t) {
+  for (const v1::TakeOffload& o : t.offload()) {
+    std::string what = o.state();
+    if (o.state() == "copying" && o.bytes_total() > 0) {
+      what += " " + std::to_string(o.bytes_done() / 1'000'000) + " of " + std::to_string(o.bytes_total() / 1'000'000) + " MB";
+    }
+    std::printf("  offload %-28s %s%s%s\n", o.target().c_str(), what.c_str(), o.detail().empty() ? "" : ": ", o.detail().c_str());
+  }
+  if (t.released()) std::printf("  local copy freed by retention (released.json lists the copies)\n");
 }
 
 void ApplyTakeFilters(const ShootCommands& s, v1::ListTakesRequest* req) {
@@ -197,6 +230,21 @@ int RunShootCommand(Context& c, const ShootCommands& s) {
     if (auto st = c.stub->MarkTake(ctx.get(), req, &t); !st.ok()) return Fail(st, c);
     if (c.json) PrintJson(t);
     else std::printf("%s  %s\n", t.id().c_str(), t.select().c_str());
+    return 0;
+  }
+  if (s.offload->parsed()) {
+    v1::OffloadTakeRequest req;
+    req.set_id(s.id);
+    req.set_check(s.check);
+    v1::Take t;
+    auto ctx = Call();
+    if (auto st = c.stub->OffloadTake(ctx.get(), req, &t); !st.ok()) return Fail(st, c);
+    if (c.json) {
+      PrintJson(t);
+    } else {
+      std::printf("%s  queued for %d target(s)\n", t.id().c_str(), t.offload_size());
+      PrintOffload(t);
+    }
     return 0;
   }
   if (s.wrap->parsed() || s.reopen->parsed()) {

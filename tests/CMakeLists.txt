@@ -32,13 +32,13 @@ duet_test_tier(duet_unit_tests
 
 # The shoot's stores: the shot list's parser and the SQLite catalog, on real files.
 duet_test_tier(duet_shoot_tests
-  SOURCES unit/shot_list_test.cc unit/catalog_test.cc unit/take_name_test.cc
+  SOURCES unit/shot_list_test.cc unit/catalog_test.cc unit/take_name_test.cc unit/offload_test.cc
   LIBS duet_core
   LABELS unit)
 
 duet_test_tier(duet_sim_tests
-  SOURCES sim/take_test.cc sim/daemon_test.cc sim/commands_test.cc sim/shoot_test.cc sim/docs_test.cc sim/mocap_flood_test.cc sim/ready_to_roll_test.cc sim/device_log_test.cc
-  LIBS duet_config duet_motion duet_studio_proto PkgConfig::TURBOJPEG
+  SOURCES sim/take_test.cc sim/daemon_test.cc sim/commands_test.cc sim/shoot_test.cc sim/offload_test.cc sim/dataset_test.cc sim/docs_test.cc sim/mocap_flood_test.cc sim/ready_to_roll_test.cc sim/device_log_test.cc
+  LIBS duet_config duet_dataset duet_motion duet_studio_proto PkgConfig::TURBOJPEG
   LABELS sim)
 
 # A fake camera re-plugged mid-take: its re-learnt clock line may slip more than the one frame

@@ -64,6 +64,7 @@ absl::Status Studio::Start() {
   }
   DUET_RETURN_IF_ERROR(setup_error_);
   OpenCatalog();
+  DUET_RETURN_IF_ERROR(StartOffload());
   if (timecode_ != nullptr) DUET_RETURN_IF_ERROR(timecode_->Start(&house_));
   for (DeviceSlot& slot : devices_) {
     StreamOutputs outs;

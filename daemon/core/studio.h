@@ -19,6 +19,7 @@
 #include "daemon/core/events.h"
 #include "daemon/core/house_clock.h"
 #include "daemon/core/monitor.h"
+#include "daemon/core/offload.h"
 #include "daemon/core/readiness.h"
 #include "daemon/core/recorder.h"
 #include "daemon/core/request_log.h"
@@ -62,6 +63,11 @@ struct StudioOptions {
   bool disk_guard = true;  // `disk.guard`: off only to exercise a disk that fills (tests)
   // How a take's folder is named (`take_name`, take.h).
   TakeNameTemplate take_name = TakeNameTemplate::Default();
+  // Copies of finished takes on other disks (`offload`, offload.h); no targets: none. Retention
+  // frees local copies verified on every target while the root's free space is under
+  // `offload_free_below_bytes` (0: never).
+  OffloadOptions offload;
+  int64_t offload_free_below_bytes = 0;
 };
 
 struct StudioSnapshot {
@@ -236,7 +242,16 @@ class Studio {
   // The disk guard (studio_disk.cc): the take root's filesystem against what the studio writes
   // a second (the last complete take's bytes over its length, else the streams' formats).
   DiskForecast Disk() const;
+  // A take whose local copy retention freed (released.json) is checked on its first target that
+  // answers.
   absl::StatusOr<VerifyReport> Verify(const std::string& id_or_path) const;
+
+  // Offload (studio_offload.cc): copies the finished take `id` to every target now (a copy
+  // already there is checked by sizes and times; `check`: read again whole against its record).
+  // FAILED_PRECONDITION without targets or for a take that is not complete or recovered.
+  absl::StatusOr<TakeInfo> OffloadTake(const std::string& id, bool check);
+  // Queues the take again after a change to its folder (a preview written); no-op without targets.
+  void QueueOffload(const std::string& id);
   // Keeps the recording take `take_id`'s device log open until the handle goes (device_log.h);
   // null when that take is not recording or logs nothing.
   std::shared_ptr<void> HoldDeviceLog(const std::string& take_id);
@@ -308,6 +323,16 @@ class Studio {
   // The armed take is gone without starting: its device log is not wanted any more.
   void DropArmedLogLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void Watchdog();
+  // Offload (studio_offload.cc).
+  // INVALID_ARGUMENT for a target that overlaps the root.
+  absl::Status StartOffload();
+  void OffloadChanged(const std::string& id, const OffloadStatus& status);
+  // The take's offload statuses: the copier's of this run, else the catalog's `rows` (may be null).
+  void FillOffload(TakeInfo* info, const std::vector<CatalogOffload>* rows) const;
+  // Retention: frees local copies (oldest first, verified everywhere) while space is short.
+  void FreeSpace();
+  // Checks every target's copy whole, then leaves only take.json and released.json in `dir`.
+  absl::Status ReleaseTake(const std::string& id, const std::string& dir);
   void PublishTake(const TakeInfo& info);
   void ReapFinished() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   std::optional<TakeInfo> CurrentLocked() const ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
@@ -345,6 +370,8 @@ class Studio {
   std::unique_ptr<Catalog> catalog_;
   std::string catalog_problem_;
   std::shared_ptr<void> catalog_listener_;  // released before catalog_
+  std::unique_ptr<Offloader> offloader_;    // null without targets; stopped before the catalog
+  std::shared_ptr<void> offload_listener_;  // released before offloader_
 
   mutable std::mutex checks_mu_;
   std::vector<ReadinessCheck> checks_ ABSL_GUARDED_BY(checks_mu_);

@@ -146,6 +146,17 @@ absl::StatusOr<std::vector<TakeInfo>> Studio::QueryTakes(const TakeQuery& query,
     auto it = live.find(row.path);
     out.push_back(it != live.end() ? Overlay(it->second, row) : InfoFromRow(row));
   }
+  std::vector<std::string> ids;
+  for (const TakeInfo& t : out) ids.push_back(t.id);
+  // A long page reads every row rather than bind thousands of ids.
+  auto rows = catalog_->Offloads(ids.size() <= 500 ? ids : std::vector<std::string>{});
+  for (TakeInfo& t : out) {
+    const std::vector<CatalogOffload>* mine = nullptr;
+    if (rows.ok()) {
+      if (auto it = rows->find(t.id); it != rows->end()) mine = &it->second;
+    }
+    FillOffload(&t, mine);
+  }
   *next = page.next;
   return out;
 }

@@ -101,13 +101,45 @@ absl::StatusOr<std::pair<TakeInfo, std::string>> Studio::GetTake(const std::stri
       info.verify = (*row)->verify;
       info.list_order = (*row)->list_order;
     }
+    auto rows = catalog_->Offloads({info.id});
+    const std::vector<CatalogOffload>* mine = nullptr;
+    if (rows.ok()) {
+      if (auto it = rows->find(info.id); it != rows->end()) mine = &it->second;
+    }
+    FillOffload(&info, mine);
+  } else {
+    FillOffload(&info, nullptr);
   }
+  info.released = info.released || fs::exists(fs::path(dir) / kReleasedFile);
   return std::make_pair(info, json);
 }
 
 absl::StatusOr<VerifyReport> Studio::Verify(const std::string& id_or_path) const {
   DUET_ASSIGN_OR_RETURN(std::string dir, ResolveTakeDir(id_or_path));
-  DUET_ASSIGN_OR_RETURN(VerifyReport report, VerifyBundle(dir));
+  VerifyReport report;
+  if (fs::exists(fs::path(dir) / kReleasedFile)) {
+    // The local copy was freed: the take is checked where its files are.
+    DUET_ASSIGN_OR_RETURN(TakeManifest m, ReadManifest(dir));
+    std::string tried;
+    for (const std::string& target : options_.offload.targets) {
+      const std::string copy = OffloadCopyDir(target, m.id);
+      auto r = VerifyBundle(copy);
+      if (!r.ok()) {
+        absl::StrAppend(&tried, tried.empty() ? "" : "; ", target, ": ", r.status().message());
+        continue;
+      }
+      report = std::move(*r);
+      report.state = absl::StrCat(report.state, " (the local copy was freed; checked the copy at ", copy, ")");
+      tried.clear();
+      break;
+    }
+    if (!tried.empty() || options_.offload.targets.empty()) {
+      return absl::UnavailableError(absl::StrCat(m.id, ": the local copy was freed and no target's copy answers",
+                                                 tried.empty() ? "" : " (", tried, tried.empty() ? "" : ")"));
+    }
+  } else {
+    DUET_ASSIGN_OR_RETURN(report, VerifyBundle(dir));
+  }
   // The outcome on the catalog's row (not in take.json, which a verification only reads).
   if (catalog_ != nullptr) {
     if (auto m = ReadManifest(dir); m.ok()) {

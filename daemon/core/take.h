@@ -36,6 +36,16 @@ struct DeviceReadiness {
   std::string reason;  // "A/color: clock fit settling (5 of 16 points)"; "" when ready
 };
 
+// A take's copy on one offload target (daemon/core/offload.h).
+struct OffloadStatus {
+  std::string target;
+  std::string state;   // "pending", "copying", "verified", "failed" (tried again later)
+  std::string detail;  // why it failed, what a check found ("changed on the target: ...")
+  int64_t bytes_done = 0, bytes_total = 0;
+  std::string updated_utc;
+  bool operator==(const OffloadStatus&) const = default;
+};
+
 struct TakeInfo {
   std::string id;            // "<session-date>/<slate>_<NNN>"
   std::string slate;
@@ -63,6 +73,10 @@ struct TakeInfo {
   double length_s = 0;
   std::string verify;
   double planned_s = 0;  // how long its shot plans it (0: not planned), for the disk guard
+  // Its copies on the offload targets, in the config's order, and whether retention freed the
+  // local copy (then only take.json and released.json are left under the root).
+  std::vector<OffloadStatus> offload;
+  bool released = false;
 };
 
 // OK for a slate usable as part of a folder name: 1-64 bytes of [A-Za-z0-9_.-] and spaces, not

@@ -281,6 +281,7 @@ absl::Status PreviewWorker::Execute(PreviewJob job) {
   fs::rename(partial, final_dir, ec);
   if (ec) return absl::InternalError(absl::StrCat(final_dir, ": ", ec.message()));
   Update(job.take_id, [&](PreviewJob& j) { j.files = files; });
+  studio_->QueueOffload(job.take_id);  // the copies on the offload targets get the preview too
   return absl::OkStatus();
 }
 

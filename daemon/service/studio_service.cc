@@ -49,6 +49,16 @@ void ToProto(const TakeInfo& t, const FrameRate& rate, v1::Take* out) {
   out->set_bytes(static_cast<uint64_t>(std::max<int64_t>(t.bytes, 0)));
   out->set_length_s(t.length_s);
   out->set_verify(t.verify);
+  for (const OffloadStatus& o : t.offload) {
+    v1::TakeOffload* po = out->add_offload();
+    po->set_target(o.target);
+    po->set_state(o.state);
+    po->set_detail(o.detail);
+    po->set_bytes_done(static_cast<uint64_t>(std::max<int64_t>(o.bytes_done, 0)));
+    po->set_bytes_total(static_cast<uint64_t>(std::max<int64_t>(o.bytes_total, 0)));
+    po->set_updated_utc(o.updated_utc);
+  }
+  out->set_released(t.released);
   for (const DeviceReadiness& r : t.not_ready) ToProto(r, out->add_not_ready());
   for (const DeviceStartRecord& d : t.device_starts) {
     v1::DeviceStart* pd = out->add_device_starts();
@@ -378,6 +388,12 @@ grpc::Status StudioService::MarkTake(grpc::ServerContext* ctx, const v1::MarkTak
   if (req->set_note()) m.note = req->note();
   m.who = caller.who;
   return Answer(studio_->MarkTake(m), out);
+}
+
+grpc::Status StudioService::OffloadTake(grpc::ServerContext* ctx, const v1::OffloadTakeRequest* req, v1::Take* out) {
+  Caller caller;
+  if (grpc::Status a = Allow(ctx, Role::kOperator, "OffloadTake", &caller); !a.ok()) return a;
+  return Answer(studio_->OffloadTake(req->id(), req->check()), out);
 }
 
 grpc::Status StudioService::GetCoverage(grpc::ServerContext* ctx, const v1::GetCoverageRequest*, v1::Coverage* out) {

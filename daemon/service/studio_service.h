@@ -44,6 +44,7 @@ class StudioService final : public duet::v1::Studio::Service {
   grpc::Status ListShots(grpc::ServerContext*, const v1::ListShotsRequest*, v1::ListShotsResponse*) override;
   grpc::Status GetShot(grpc::ServerContext*, const v1::GetShotRequest*, v1::ShotDetail*) override;
   grpc::Status MarkTake(grpc::ServerContext*, const v1::MarkTakeRequest*, v1::Take*) override;
+  grpc::Status OffloadTake(grpc::ServerContext*, const v1::OffloadTakeRequest*, v1::Take*) override;
   grpc::Status GetCoverage(grpc::ServerContext*, const v1::GetCoverageRequest*, v1::Coverage*) override;
   grpc::Status WrapSession(grpc::ServerContext*, const v1::WrapSessionRequest*, v1::Session*) override;
   grpc::Status ReopenSession(grpc::ServerContext*, const v1::ReopenSessionRequest*, v1::Session*) override;

@@ -209,6 +209,32 @@ absl::Status Catalog::SetVerify(const std::string& id, const std::string& result
   return absl::OkStatus();
 }
 
+absl::Status Catalog::PutOffload(const std::string& take_id, const CatalogOffload& o) {
+  std::lock_guard<std::mutex> lock(mu_);
+  DUET_ASSIGN_OR_RETURN(sql::Statement has, db_.Prepare("SELECT 1 FROM takes WHERE id = ?"));
+  DUET_ASSIGN_OR_RETURN(bool found, has.Bind(1, take_id).Step());
+  if (!found) return absl::NotFoundError(absl::StrCat("no take ", take_id, " in the catalog"));
+  DUET_ASSIGN_OR_RETURN(sql::Statement st,
+                        db_.Prepare("INSERT OR REPLACE INTO offload (take_id, target, state, detail, updated_utc) VALUES (?,?,?,?,?)"));
+  return st.Bind(1, take_id).Bind(2, o.target).Bind(3, o.state).Bind(4, o.detail).Bind(5, o.updated_utc).Run();
+}
+
+absl::StatusOr<std::map<std::string, std::vector<CatalogOffload>>> Catalog::Offloads(const std::vector<std::string>& ids) {
+  std::lock_guard<std::mutex> lock(mu_);
+  std::string q = "SELECT take_id, target, state, detail, updated_utc FROM offload";
+  if (!ids.empty()) absl::StrAppend(&q, " WHERE take_id IN (", absl::StrJoin(std::vector<std::string>(ids.size(), "?"), ","), ")");
+  absl::StrAppend(&q, " ORDER BY take_id, target");
+  DUET_ASSIGN_OR_RETURN(sql::Statement st, db_.Prepare(q));
+  for (size_t i = 0; i < ids.size(); ++i) st.Bind(static_cast<int>(i + 1), ids[i]);
+  std::map<std::string, std::vector<CatalogOffload>> out;
+  for (;;) {
+    DUET_ASSIGN_OR_RETURN(bool row, st.Step());
+    if (!row) break;
+    out[st.Text(0)].push_back({st.Text(1), st.Text(2), st.Text(3), st.Text(4)});
+  }
+  return out;
+}
+
 absl::StatusOr<std::vector<CatalogTake>> Catalog::SelectTakesLocked(const std::string& where_sql,
                                                                     const std::vector<std::string>& args, size_t limit) {
   std::string q = absl::StrCat("SELECT ", kTakeColumns, " FROM takes", where_sql.empty() ? "" : " WHERE ", where_sql,
@@ -349,7 +375,8 @@ absl::Status Catalog::ReplaceTakes(const std::vector<CatalogTake>& takes, Reinde
   for (const auto& [id, row] : old) {
     if (seen.count(id)) continue;
     r.removed.push_back(id);
-    for (const char* q : {"DELETE FROM takes WHERE id = ?", "DELETE FROM take_keys WHERE take_id = ?"}) {
+    for (const char* q : {"DELETE FROM takes WHERE id = ?", "DELETE FROM take_keys WHERE take_id = ?",
+                          "DELETE FROM offload WHERE take_id = ?"}) {
       DUET_ASSIGN_OR_RETURN(sql::Statement st, db_.Prepare(q));
       DUET_RETURN_IF_ERROR(st.Bind(1, id).Run());
     }

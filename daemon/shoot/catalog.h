@@ -48,6 +48,14 @@ struct CatalogTake {
   bool operator==(const CatalogTake&) const = default;
 };
 
+// A take's copy on one offload target (daemon/core/offload.h), as the catalog keeps it: written
+// when the copier's state changes; the target's own record is the truth. The target "local" is
+// the take root's copy once retention freed it ("released").
+struct CatalogOffload {
+  std::string target, state, detail, updated_utc;
+  bool operator==(const CatalogOffload&) const = default;
+};
+
 // A filter and page of the take list. Empty fields do not filter.
 struct TakeQuery {
   std::string state, select, shot;
@@ -113,6 +121,11 @@ class Catalog {
   absl::StatusOr<std::map<std::string, int64_t>> TakeStamps();
   // Makes the takes exactly `takes` in one transaction; `report` says what moved.
   absl::Status ReplaceTakes(const std::vector<CatalogTake>& takes, ReindexReport* report);
+
+  // A take's offload state on one target, replacing what was there (NOT_FOUND: no such take).
+  absl::Status PutOffload(const std::string& take_id, const CatalogOffload& offload);
+  // take id -> its offload rows (by target); only the takes `ids`, or every take when empty.
+  absl::StatusOr<std::map<std::string, std::vector<CatalogOffload>>> Offloads(const std::vector<std::string>& ids = {});
 
   // Adds the shots, replacing those with the same id, in one transaction (all or none); the
   // list keeps the order they were first imported in.

@@ -22,13 +22,19 @@
 // frame to complete bundle, and where the writers spent their time (hashing, compression,
 // copies into chunks, write and fdatasync calls; seconds of thread time per second of take).
 //
+// With --offload DIR, instead: the default studio records two takes back to back with
+// `offload.targets: [DIR]` at the config's bandwidth cap (--offload-mb-s), so the first take is
+// being copied (read from the take root, written, read back) while the second records; it prints
+// the second take's drops and what the offload moved during it.
+//
 // Usage: duet_bench_throughput [--seconds S] [--root DIR] [--json] [--first-step N] [--max-step N]
-//                              [--writer-only]
+//                              [--writer-only] [--offload DIR [--offload-mb-s R]]
 
 #include <sys/statvfs.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cstring>
 #include <cstdio>
@@ -135,7 +141,7 @@ void SleepUntilMono(double t_ns) {
   if (wait > 0) std::this_thread::sleep_for(std::chrono::nanoseconds(static_cast<int64_t>(wait)));
 }
 
-TakeResult RecordOne(duet::Studio* studio, const std::string& slate, double seconds) {
+TakeResult RecordOne(duet::Studio* studio, const std::string& slate, double seconds, bool keep = false) {
   TakeResult r;
   if (!studio->Arm({.slate = slate}).ok()) return r;
   auto started = studio->StartTake(std::nullopt, 300);
@@ -197,7 +203,7 @@ TakeResult RecordOne(duet::Studio* studio, const std::string& slate, double seco
     for (const auto& [seam, n] : d.dropped) r.device_log_dropped += n;
   }
   r.device_log_mb_s = static_cast<double>(logged) / take_s / 1e6;
-  fs::remove_all(done->path);  // the next step needs the room
+  if (!keep) fs::remove_all(done->path);  // the next step needs the room
   return r;
 }
 
@@ -308,6 +314,86 @@ WriterAlone WriterAloneMbPerS(const std::string& root, int streams, int64_t byte
   return r;
 }
 
+// The default studio's take while the one before it is copied to `target`; what the copy moved.
+int OffloadBeside(const std::string& root, const std::string& target, double mb_s, double seconds, bool json_out) {
+  duet::StudioConfig c = duet::ParseStudioConfig("{}").value();
+  c.root = root;
+  c.options.offload.targets = {target};
+  c.options.offload.max_bytes_per_s = mb_s * 1e6;
+  auto studio = duet::BuildStudio(c, duet::SystemClock::Get());
+  if (!studio.ok() || !(*studio)->Start().ok() || !(*studio)->WaitForLock(10000).ok()) {
+    std::fprintf(stderr, "the studio did not start\n");
+    return 1;
+  }
+  std::this_thread::sleep_for(std::chrono::seconds(2));  // clock-fit history
+  const TakeResult first = RecordOne(studio->get(), "first", seconds, /*keep=*/true);
+  if (!first.complete) {
+    std::fprintf(stderr, "the first take did not complete: %s\n", first.failure.c_str());
+    return 1;
+  }
+  const auto listed = (*studio)->ListTakes();
+  const std::string first_id = listed.empty() ? "" : listed.back().id;
+  const auto copied = [&]() -> std::pair<int64_t, std::string> {
+    auto t = (*studio)->GetTake(first_id);
+    if (!t.ok() || t->first.offload.empty()) return {0, "?"};
+    return {t->first.offload[0].bytes_done, t->first.offload[0].state};
+  };
+  // The copy's progress every 100 ms from the second take's arm until it is verified.
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto since = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
+  std::atomic<bool> done{false};
+  double copy_begin_s = -1, copy_end_s = -1;
+  int64_t copy_bytes = 0;
+  std::string final_state = "?";
+  std::thread poll([&] {
+    while (!done.load() || (final_state != "verified" && final_state != "failed" && since() < 600)) {
+      const auto [bytes, state] = copied();
+      if (state == "copying" && copy_begin_s < 0) copy_begin_s = since();
+      if (bytes > copy_bytes) copy_bytes = bytes;
+      if ((state == "verified" || state == "failed") && copy_end_s < 0) copy_end_s = since();
+      final_state = state;
+      if (copy_end_s >= 0) break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+  });
+  const TakeResult second = RecordOne(studio->get(), "second", seconds);
+  const double take_end_s = since();
+  done = true;
+  poll.join();
+  (*studio)->Shutdown();
+  if (copy_begin_s < 0) copy_begin_s = 0;  // copying before the first sample
+  const double copy_s = copy_end_s > copy_begin_s ? copy_end_s - copy_begin_s : 0;
+  const double moved_mb = static_cast<double>(copy_bytes) / 1e6;
+  const bool clean = second.complete && second.drops == 0 && second.gaps == 0;
+  if (json_out) {
+    std::printf("%s\n", nlohmann::json{{"offload_cap_mb_s", mb_s},
+                                       {"take_seconds", seconds},
+                                       {"second_take_zero_drops", clean},
+                                       {"second_take_drops", second.drops},
+                                       {"second_take_gaps", second.gaps},
+                                       {"second_take_delivered_mb_s", second.delivered_mb_s},
+                                       {"first_take_mb", moved_mb},
+                                       {"first_take_offload", final_state},
+                                       {"copy_began_s", copy_begin_s},
+                                       {"copy_ended_s", copy_end_s},
+                                       {"second_take_ended_s", take_end_s},
+                                       {"copy_mb_s", copy_s > 0 ? moved_mb / copy_s : 0.0}}
+                                .dump(2)
+                                .c_str());
+  } else {
+    std::printf("default studio, %.0f s takes, the first offloaded to %s (cap %.0f MB/s) while the second records\n", seconds,
+                target.c_str(), mb_s);
+    std::printf("second take: %s, delivered %.1f MB/s, stop->complete %.2f s\n",
+                clean ? "zero drops" : ("DROPS: " + (second.failure.empty() ? second.first_drop : second.failure)).c_str(),
+                second.delivered_mb_s, second.stop_to_complete_s);
+    std::printf("offload of the first take: %.0f MB %s, copying from %.1f s to %.1f s after the second take's arm "
+                "(which ended at %.1f s): %.1f MB/s of take (each byte is read from the take root, written and read back, "
+                "all against the cap)\n",
+                moved_mb, final_state.c_str(), copy_begin_s, copy_end_s, take_end_s, copy_s > 0 ? moved_mb / copy_s : 0.0);
+  }
+  return clean && final_state == "verified" ? 0 : 1;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -328,6 +414,10 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1, static_cast<int>(kSteps.size())));
   bool writer_only = false;
   app.add_flag("--writer-only", writer_only, "measure the bundle writer alone (and dd), no studio steps");
+  std::string offload_dir;
+  double offload_mb_s = duet::OffloadOptions{}.max_bytes_per_s / 1e6;
+  app.add_option("--offload", offload_dir, "a folder on another disk: two default-studio takes, the first copied there during the second");
+  app.add_option("--offload-mb-s", offload_mb_s, "the offload's bandwidth cap (MB/s, 0: none)")->check(CLI::Range(0.0, 1e5));
   CLI11_PARSE(app, argc, argv);
   spdlog::set_level(spdlog::level::warn);
   bool own_root = false;
@@ -338,6 +428,12 @@ int main(int argc, char** argv) {
     own_root = true;
   }
   fs::create_directories(root);
+  if (!offload_dir.empty()) {
+    fs::create_directories(offload_dir);
+    const int rc = OffloadBeside(root, fs::absolute(offload_dir).string(), offload_mb_s, seconds, json_out);
+    if (own_root) fs::remove_all(root);
+    return rc;
+  }
   auto say = [&](const std::string& line) {
     if (!json_out) std::printf("%s\n", line.c_str()), std::fflush(stdout);
   };

@@ -36,13 +36,6 @@ constexpr const char* kShots =
 
 class ShootTest : public testing::DaemonFixture {
  protected:
-  nlohmann::json Json(const std::string& args) {
-    auto r = CtlSplit("--json " + args);
-    EXPECT_EQ(r.exit_code, 0) << args << ": " << r.out << r.err;
-    auto j = nlohmann::json::parse(r.out, nullptr, false);
-    EXPECT_FALSE(j.is_discarded()) << args << ": " << r.out;
-    return j;
-  }
   std::string WriteFile(const std::string& name, const std::string& text) {
     const std::string path = dir_.File(name);
     std::ofstream(path) << text;

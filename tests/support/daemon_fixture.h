@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "duet/base/file.h"
+#include "nlohmann/json.hpp"
 #include "tests/support/process.h"
 #include "tests/support/temp_dir.h"
 
@@ -49,6 +50,14 @@ class DaemonFixture : public ::testing::Test {
   std::string CtlCommand(const std::string& args) const { return kDuetctl + " --server " + Addr() + " " + args; }
   RunResult Ctl(const std::string& args) const { return duet::testing::Run(CtlCommand(args)); }
   SplitResult CtlSplit(const std::string& args) const { return duet::testing::RunSplit(CtlCommand(args)); }
+  // `duetctl --json ARGS`, expected to succeed, parsed.
+  nlohmann::json Json(const std::string& args) const {
+    auto r = CtlSplit("--json " + args);
+    EXPECT_EQ(r.exit_code, 0) << args << ": " << r.out << r.err;
+    auto j = nlohmann::json::parse(r.out, nullptr, false);
+    EXPECT_FALSE(j.is_discarded()) << args << ": " << r.out;
+    return j;
+  }
   std::string Log() const { return ReadFileToString(dir_.File("duetd.log")).value_or(""); }
   std::string OnlyTakeDir() const {
     std::error_code ec;
