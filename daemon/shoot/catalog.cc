@@ -2,6 +2,7 @@
 
 #include <filesystem>
 #include <set>
+#include <unordered_map>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
@@ -243,7 +244,7 @@ absl::StatusOr<std::vector<CatalogTake>> Catalog::SelectTakesLocked(const std::s
   DUET_ASSIGN_OR_RETURN(sql::Statement st, db_.Prepare(q));
   for (size_t i = 0; i < args.size(); ++i) st.Bind(static_cast<int>(i + 1), args[i]);
   std::vector<CatalogTake> out;
-  std::map<std::string, size_t> at;
+  std::unordered_map<std::string, size_t> at;
   for (;;) {
     DUET_ASSIGN_OR_RETURN(bool row, st.Step());
     if (!row) break;
