@@ -5,6 +5,7 @@ install(TARGETS duetd duetctl duet_gen RUNTIME DESTINATION ${CMAKE_INSTALL_BINDI
 # The LibTorch generator module duetd opens for previews (generator/loader.h finds it beside the
 # executable: /usr/bin/../lib/duet).
 install(TARGETS duet_generator_module LIBRARY DESTINATION lib/duet)
+install(DIRECTORY ${PROJECT_SOURCE_DIR}/daemon/console/ DESTINATION ${CMAKE_INSTALL_DATADIR}/duet/web)
 install(DIRECTORY ${PROJECT_SOURCE_DIR}/generator/models/default DESTINATION ${CMAKE_INSTALL_DATADIR}/duet/models
         FILES_MATCHING PATTERN "*.pt" PATTERN "*.json" PATTERN "*.md")
 # Debian 12 keeps units and udev rules under /lib (one tree with /usr/lib on a merged system).

@@ -87,7 +87,7 @@ duet_warnings(duet_preview)
 
 add_library(duet_service STATIC service/server.cc service/studio_service.cc service/studio_commands.cc service/generator_service.cc
                                  service/phones.cc service/vicon_triggers.cc service/monitor_service.cc service/access_check.cc
-                                 service/foxglove_bridge.cc)
+                                 service/foxglove_bridge.cc service/console.cc)
 target_link_libraries(duet_service PUBLIC duet_core duet_preview duet_studio_proto gRPC::grpc++_reflection PRIVATE PkgConfig::CRYPTO)
 duet_warnings(duet_service)
 
@@ -110,7 +110,8 @@ duet_warnings(duet_replay)
 
 add_executable(duetd duetd_main.cc)
 target_link_libraries(duetd PRIVATE duet_service duet_config duet_replay CLI11::CLI11)
-target_compile_definitions(duetd PRIVATE DUET_DEFAULT_MODEL_DIR="${PROJECT_SOURCE_DIR}/generator/models/default")
+target_compile_definitions(duetd PRIVATE DUET_DEFAULT_MODEL_DIR="${PROJECT_SOURCE_DIR}/generator/models/default"
+                                         DUET_DEFAULT_WEB_DIR="${PROJECT_SOURCE_DIR}/daemon/console")
 duet_warnings(duetd)
 
 add_executable(duetctl duetctl_main.cc duetctl_context.cc duetctl_preview.cc duetctl_monitor.cc duetctl_channel.cc duetctl_shoot.cc

@@ -17,6 +17,7 @@
 #include "daemon/config_schema.h"
 #include "daemon/preview/preview_worker.h"
 #include "daemon/replay/replay.h"
+#include "daemon/service/console.h"
 #include "daemon/service/foxglove_bridge.h"
 #include "daemon/service/phones.h"
 #include "daemon/service/server.h"
@@ -159,6 +160,10 @@ int main(int argc, char** argv) {
   std::string foxglove;
   app.add_option("--foxglove", foxglove,
                  "serve the live studio to Foxglove (WebSocket protocol v1, read-only) on host:port; off by default");
+  std::string http;
+  app.add_option("--http", http, "serve the operator's console (a web page and the API as JSON) on host:port; off by default");
+  std::string web_root = duet::gen::InstalledOr("share/duet/web", DUET_DEFAULT_WEB_DIR);
+  app.add_option("--web-root", web_root, "the console page's files")->capture_default_str();
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error or off (any case)")->capture_default_str();
   bool insecure = false;
   app.add_flag("--insecure", insecure,
@@ -257,6 +262,8 @@ int main(int argc, char** argv) {
   // only with --insecure.
   absl::Status rule = duet::CheckListenRule("gRPC", config.listen, tls, security.access != nullptr, insecure);
   if (rule.ok() && !foxglove.empty()) rule = duet::CheckListenRule("Foxglove", foxglove, false, true, insecure);
+  // The console carries tokens and commands: tokens off loopback, and (until it speaks HTTPS) --insecure.
+  if (rule.ok() && !http.empty()) rule = duet::CheckListenRule("console", http, false, security.access != nullptr, insecure);
   if (!rule.ok()) {
     std::fprintf(stderr, "duetd: refusing to listen: %s\n", std::string(rule.message()).c_str());
     return 1;
@@ -268,6 +275,7 @@ int main(int argc, char** argv) {
   // A port in use is said in one line before the devices open and the models load.
   absl::Status can = duet::CheckCanListen("gRPC", config.listen);
   if (can.ok() && !foxglove.empty()) can = duet::CheckCanListen("Foxglove", foxglove);
+  if (can.ok() && !http.empty()) can = duet::CheckCanListen("console", http);
   if (!can.ok()) {
     std::fprintf(stderr, "duetd: %s\n", std::string(can.message()).c_str());
     return 1;
@@ -329,6 +337,25 @@ int main(int argc, char** argv) {
     foxglove_bridge = std::move(*f);
     spdlog::info("Foxglove live view on ws://{} (port {})", foxglove, foxglove_bridge->port());
   }
+  std::unique_ptr<duet::ConsoleServer> console;
+  if (!http.empty()) {
+    duet::ConsoleOptions co;
+    const size_t colon = http.rfind(':');
+    co.host = http.substr(0, colon);
+    if (co.host.size() > 1 && co.host.front() == '[') co.host = co.host.substr(1, co.host.size() - 2);
+    co.port = static_cast<uint16_t>(std::atoi(http.substr(colon + 1).c_str()));
+    co.web_root = web_root;
+    auto c = duet::ConsoleServer::Start((*server)->server(), co);
+    if (!c.ok()) {
+      std::fprintf(stderr, "duetd: %s\n", std::string(c.status().message()).c_str());
+      foxglove_bridge.reset();
+      vicon.reset();
+      previews.Shutdown();
+      (*studio)->Shutdown();
+      return 1;
+    }
+    console = std::move(*c);
+  }
   // The actors' phones follow the takes (record, stop, hand over their files).
   std::shared_ptr<duet::PhoneTakes> phones = duet::PhoneTakes::Start(studio->get());
   if (phones->phones() > 0) spdlog::info("{} phone(s) record with each take", phones->phones());
@@ -345,6 +372,7 @@ int main(int argc, char** argv) {
   int sig = 0;
   sigwait(&signals, &sig);
   spdlog::info("signal {}: finishing the current take and shutting down", sig);
+  console.reset();
   foxglove_bridge.reset();
   vicon.reset();
   (*server)->studio_service()->SetPhones(nullptr);

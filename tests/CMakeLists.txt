@@ -86,7 +86,7 @@ duet_test_tier(duet_preview_tests SERIAL
 add_dependencies(duet_sim_tests duetd duetctl)
 
 duet_test_tier(duet_api_tests
-  SOURCES api/studio_service_test.cc api/vicon_triggers_test.cc api/phone_test.cc api/monitor_test.cc api/security_test.cc
+  SOURCES api/studio_service_test.cc api/vicon_triggers_test.cc api/phone_test.cc api/monitor_test.cc api/security_test.cc api/console_test.cc
   LIBS duet_service duet_config PkgConfig::LIBLO
   LABELS api)
 

@@ -26,6 +26,8 @@ class WebSocketServerImpl final : public WebSocketServer {
     server_.init_asio();
     server_.set_reuse_addr(true);
     server_.set_validate_handler([this](websocketpp::connection_hdl h) { return Validate(h); });
+    server_.set_max_http_body_size(handlers_.max_http_body);
+    server_.set_http_handler([this](websocketpp::connection_hdl h) { Http(h); });
     server_.set_open_handler([this](websocketpp::connection_hdl h) { Opened(h); });
     server_.set_close_handler([this](websocketpp::connection_hdl h) { Closed(h); });
     server_.set_fail_handler([this](websocketpp::connection_hdl h) { Closed(h); });
@@ -57,6 +59,11 @@ class WebSocketServerImpl final : public WebSocketServer {
   }
 
   ~WebSocketServerImpl() override {
+    {
+      // No deferred HTTP answer is posted to the loop from here on.
+      std::lock_guard<std::mutex> lock(life_->mu);
+      life_->alive = false;
+    }
     asio::error_code ec;
     server_.stop_listening(ec);
     std::map<ClientId, websocketpp::connection_hdl> clients;
@@ -92,10 +99,50 @@ class WebSocketServerImpl final : public WebSocketServer {
   }
 
  private:
+  void Http(websocketpp::connection_hdl h) {
+    asio::error_code ec;
+    auto con = server_.get_con_from_hdl(h, ec);
+    if (ec) return;
+    if (!handlers_.on_http) {
+      con->set_status(websocketpp::http::status_code::upgrade_required);
+      con->set_body("WebSocket only\n");
+      return;
+    }
+    HttpRequest req;
+    const auto& r = con->get_request();
+    req.method = r.get_method();
+    req.resource = con->get_resource();
+    req.body = r.get_body();
+    for (const std::string& name : handlers_.http_headers) {
+      const std::string& v = r.get_header(name);
+      if (!v.empty()) req.headers[name] = v;
+    }
+    req.remote = con->get_remote_endpoint();
+    if (con->defer_http_response()) return;
+    auto* server = &server_;
+    handlers_.on_http(req, [server, con, life = life_](HttpReply reply) {
+      // Back on the server's thread, whichever thread answered; dropped once the server goes.
+      std::lock_guard<std::mutex> lock(life->mu);
+      if (!life->alive) return;
+      asio::post(server->get_io_service(), [con, reply = std::move(reply)] {
+        con->set_status(static_cast<websocketpp::http::status_code::value>(reply.status));
+        con->replace_header("Content-Type", reply.content_type);
+        for (const auto& [k, v] : reply.headers) con->replace_header(k, v);
+        con->set_body(reply.body);
+        asio::error_code e;
+        con->send_http_response(e);
+      });
+    });
+  }
   bool Validate(websocketpp::connection_hdl h) {
     asio::error_code ec;
     auto con = server_.get_con_from_hdl(h, ec);
     if (ec) return false;
+    if (subprotocol_.empty()) {
+      con->set_status(websocketpp::http::status_code::bad_request);
+      con->set_body("no WebSocket here\n");
+      return false;
+    }
     const auto& offered = con->get_requested_subprotocols();
     if (std::find(offered.begin(), offered.end(), subprotocol_) == offered.end()) {
       con->set_status(websocketpp::http::status_code::bad_request);
@@ -152,6 +199,11 @@ class WebSocketServerImpl final : public WebSocketServer {
     (void)con->send(payload, op);
   }
 
+  struct Life {
+    std::mutex mu;
+    bool alive = true;
+  };
+  const std::shared_ptr<Life> life_ = std::make_shared<Life>();
   const std::string subprotocol_;
   const Handlers handlers_;
   WsServer server_;

@@ -9,9 +9,27 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <map>
 #include <string>
+#include <utility>
+#include <vector>
 
 namespace duet {
+
+// A plain HTTP request (not a WebSocket upgrade) and its answer.
+struct HttpRequest {
+  std::string method;    // "GET", "POST", ...
+  std::string resource;  // "/api/duet.v1.Studio/ArmTake?x=1"
+  std::map<std::string, std::string> headers;  // the ones asked for in Handlers::http_headers, lowercase names
+  std::string body;
+  std::string remote;    // the client's address
+};
+struct HttpReply {
+  int status = 200;
+  std::string content_type = "text/plain; charset=utf-8";
+  std::string body;
+  std::vector<std::pair<std::string, std::string>> headers;
+};
 
 class WebSocketServer {
  public:
@@ -21,9 +39,15 @@ class WebSocketServer {
     std::function<void(ClientId)> on_open;
     std::function<void(ClientId)> on_close;
     std::function<void(ClientId, const std::string&)> on_text;
+    // Plain HTTP requests (none: 426 for anything but an upgrade). The answer may come later,
+    // from any thread, through the responder (once).
+    std::function<void(const HttpRequest&, std::function<void(HttpReply)>)> on_http;
+    std::vector<std::string> http_headers;  // which request headers on_http sees
+    size_t max_http_body = 1 << 20;          // larger bodies are refused (413) before on_http
   };
   // Listens on host:port (0: a free port) and accepts only clients that offer `subprotocol`
-  // (others get HTTP 400). Null, with `*error` saying why, when it cannot listen.
+  // (others get HTTP 400; "": no WebSocket at all). Null, with `*error` saying why, when it
+  // cannot listen.
   static std::unique_ptr<WebSocketServer> Start(const std::string& host, uint16_t port, const std::string& subprotocol,
                                                 Handlers handlers, std::string* error);
   // Closes every connection and joins the thread.
