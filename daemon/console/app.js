@@ -32,6 +32,8 @@ async function command(method, body) {
 function stateName(s) { return (s ?? '').replace('TAKE_STATE_', '').toLowerCase(); }
 
 function renderStatus(st) {
+  role = st.callerRole || role;
+  $('who').textContent = st.caller ? `${st.caller} (${st.callerRole})` : '';
   $('timecode').textContent = st.houseTimecode?.label ?? '--:--:--:--';
   $('lock').textContent = (st.lock ?? '').replace('LOCK_STATE_', '').toLowerCase();
   const take = st.currentTake;
@@ -126,8 +128,8 @@ async function logIn(candidate) {
     token = null;
     return loggedOut(e.status === 401 ? `That token is not accepted: ${e.message}` : e.message);
   }
-  // The API enforces the roles whatever the page shows; the page does not yet know its role
-  // (no RPC says it), so an observer sees the buttons and their refusals.
+  // GetStatus says the token's role: an observer's page offers no command (the API refuses
+  // them anyway, whatever a page sends).
   if (token) sessionStorage.setItem('duet-token', token);
   $('login').hidden = true;
   for (const id of ['studio', 'record', 'takes']) $(id).hidden = false;

@@ -121,6 +121,8 @@ grpc::Status StudioService::GetStatus(grpc::ServerContext* ctx, const v1::GetSta
   if (grpc::Status a = Allow(ctx, Role::kObserver, "GetStatus", &caller); !a.ok()) return a;
   const StudioSnapshot s = studio_->Snapshot();
   const FrameRate& rate = studio_->house().rate();
+  out->set_caller_role(RoleName(caller.role));
+  out->set_caller(caller.who);
   if (s.now) ToProto(s.now->frames(), rate, out->mutable_house_timecode());
   out->set_lock(ToProto(s.lock));
   out->set_house_drift_ppm(s.house_drift_ppm);

@@ -162,7 +162,9 @@ TEST_F(ConsoleTest, RolesAreTheApisAndHostileRequestsAreRefused) {
   // No token, a wrong one: UNAUTHENTICATED. An observer reads but may not arm: PERMISSION_DENIED.
   EXPECT_EQ(Http(http_port_, "POST", "/api/duet.v1.Studio/GetStatus", "{}").status, 401);
   EXPECT_EQ(Http(http_port_, "POST", "/api/duet.v1.Studio/GetStatus", "{}", bearer("not-a-token")).status, 401);
-  EXPECT_EQ(Http(http_port_, "POST", "/api/duet.v1.Studio/GetStatus", "{}", bearer(observer)).status, 200);
+  const HttpAnswer status = Http(http_port_, "POST", "/api/duet.v1.Studio/GetStatus", "{}", bearer(observer));
+  EXPECT_EQ(status.status, 200);
+  EXPECT_EQ(nlohmann::json::parse(status.body)["callerRole"], "observer") << status.body;  // the page greys its commands
   const HttpAnswer forged = Http(http_port_, "POST", "/api/duet.v1.Studio/ArmTake", R"({"slate": "sneaky"})", bearer(observer));
   EXPECT_EQ(forged.status, 403);
   EXPECT_EQ(nlohmann::json::parse(forged.body)["status"], "PERMISSION_DENIED") << forged.body;
