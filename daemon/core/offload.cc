@@ -284,6 +284,7 @@ absl::StatusOr<OffloadRecord> CopyTakeTo(const std::string& bundle_dir, const st
     findings->push_back(absl::StrCat(old.status().message(), " (made again)"));
   }
   const std::string copy = OffloadCopyDir(target, take_id);
+  bool wrote = false;  // anything written to the target by this pass
   int64_t total = static_cast<int64_t>(manifest_text.size()), done = 0;
   for (const std::string& rel : files) total += static_cast<int64_t>(fs::file_size(fs::path(bundle_dir) / rel, ec));
   const auto moved = [&](int64_t n) {
@@ -344,6 +345,7 @@ absl::StatusOr<OffloadRecord> CopyTakeTo(const std::string& bundle_dir, const st
       return s;
     }
     record.files.push_back(std::move(f));
+    wrote = true;
     DUET_RETURN_IF_ERROR(WriteRecord(target, record));
   }
   // take.json last, from the bytes read at the start.
@@ -358,9 +360,13 @@ absl::StatusOr<OffloadRecord> CopyTakeTo(const std::string& bundle_dir, const st
       DUET_RETURN_IF_ERROR(TargetThere(target));
       fs::create_directories(copy, ec);
       DUET_RETURN_IF_ERROR(WriteFileAtomically(dst, manifest_text));
+      wrote = true;
     }
     moved(static_cast<int64_t>(manifest_text.size()));
   }
+  // Nothing written, every file as the record has it, the record verified against this very
+  // take.json: the copy was verified already; reading it all again is what --check is for.
+  if (!wrote && !o.check && old.ok() && OffloadCurrent(*old, manifest_sha) && (*old)->files == record.files) return **old;
   DUET_ASSIGN_OR_RETURN(VerifyReport report, VerifyBundle(copy));
   record.manifest_sha256 = manifest_sha;
   record.verified = report.ok;
@@ -392,14 +398,15 @@ void Offloader::Queue(const std::string& take_id, const std::string& bundle_dir,
   {
     std::lock_guard<std::mutex> lock(mu_);
     for (const std::string& target : options_.targets) {
-      auto it = std::find_if(jobs_.begin(), jobs_.end(),
-                             [&](const Job& j) { return j.take_id == take_id && j.target == target; });
-      if (it != jobs_.end()) {
+      if (queued_.count({take_id, target})) {
+        auto it = std::find_if(jobs_.begin(), jobs_.end(),
+                               [&](const Job& j) { return j.take_id == take_id && j.target == target; });
         it->check = it->check || check;
         it->bundle_dir = bundle_dir;
         it->not_before = 0;  // asked for now: no more waiting out a retry
         continue;
       }
+      queued_.insert({take_id, target});
       jobs_.push_back({take_id, bundle_dir, target, check, 0, 0});
       OffloadStatus& st = status_[take_id][target];
       st.target = target;
@@ -460,6 +467,7 @@ void Offloader::Run() {
         if (ready != jobs_.end()) {
           job = *ready;
           jobs_.erase(ready);
+          queued_.erase({job.take_id, job.target});
           busy_ = true;
           break;
         }
@@ -519,9 +527,7 @@ void Offloader::Run() {
       job.attempts++;
       job.not_before = clock_->Now() + static_cast<int64_t>(delay_s * 1e9);
       // A Queue() for the same take meanwhile already stands for it.
-      if (std::none_of(jobs_.begin(), jobs_.end(), [&](const Job& j) { return j.take_id == job.take_id && j.target == job.target; })) {
-        jobs_.push_back(job);
-      }
+      if (queued_.insert({job.take_id, job.target}).second) jobs_.push_back(job);
     } else {
       st.state = "pending";  // the daemon stops: the next start resumes it
     }

@@ -24,8 +24,10 @@
 #include <map>
 #include <mutex>
 #include <optional>
+#include <set>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include "absl/base/thread_annotations.h"
@@ -148,6 +150,8 @@ class Offloader {
   mutable std::mutex mu_;
   mutable std::condition_variable cv_;
   std::deque<Job> jobs_ ABSL_GUARDED_BY(mu_);
+  // (take, target) of every job in jobs_: a queue of thousands at start stays linear.
+  std::set<std::pair<std::string, std::string>> queued_ ABSL_GUARDED_BY(mu_);
   bool busy_ ABSL_GUARDED_BY(mu_) = false;
   bool idle_due_ ABSL_GUARDED_BY(mu_) = true;  // when_idle_ has not run since the last copy
   MonoNs last_idle_ ABSL_GUARDED_BY(mu_) = 0;

@@ -128,7 +128,7 @@ void Studio::FillOffload(TakeInfo* info, const std::vector<CatalogOffload>* rows
         if (r.target == target) st = {r.target, r.state, r.detail, 0, 0, r.updated_utc};
       }
     }
-    if (Offloadable(TakeStateName(info->state)) || found) info->offload.push_back(st);
+    if (info->state == TakeState::kComplete || info->state == TakeState::kRecovered || found) info->offload.push_back(st);
   }
   info->released = false;
   if (rows != nullptr) {

@@ -137,6 +137,13 @@ TEST_F(OffloadTest, ACopyKilledMidwayResumesAndAChangedFileIsFound) {
   ExpectSameFiles(id, nas_);
   ExpectSameFiles(id, disk2_);
   for (const auto& e : fs::recursive_directory_iterator(nas_)) EXPECT_FALSE(e.path().string().ends_with(kOffloadPartSuffix)) << e.path();
+  // Asked again with nothing changed: the copies are seen to be whole (sizes and times against
+  // their records) and not read again, so their records stay as they were.
+  const std::string record_before = ReadFileToString(OffloadRecordPath(nas_, id)).value();
+  ASSERT_EQ(CtlSplit("take offload " + id).exit_code, 0);
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  ASSERT_TRUE(WaitVerified(id, 30)) << Log();
+  EXPECT_EQ(ReadFileToString(OffloadRecordPath(nas_, id)).value(), record_before);
   // take show says it per target.
   const std::string shown = Ctl("take show " + id).output;
   EXPECT_NE(shown.find("offload " + nas_), std::string::npos) << shown;
