@@ -62,6 +62,17 @@ const char* StatusName(grpc::StatusCode code) {
   }
 }
 
+// 405 for a method the resource does not take; the body as an API error's.
+HttpReply WrongMethod(const std::string& allowed) {
+  HttpReply r;
+  r.status = 405;
+  r.content_type = "application/json";
+  r.body = nlohmann::json{{"status", "METHOD_NOT_ALLOWED"}, {"message", "use " + allowed}}.dump() + "\n";
+  r.headers.push_back({"Allow", allowed});
+  SecurityHeaders(&r);
+  return r;
+}
+
 HttpReply Error(grpc::StatusCode code, const std::string& message) {
   HttpReply r;
   r.status = HttpStatusOf(code);
@@ -127,7 +138,7 @@ struct ConsoleServer::Impl {
   void Handle(const HttpRequest& req, std::function<void(HttpReply)> respond) {
     std::string path = req.resource.substr(0, req.resource.find('?'));
     if (absl::StartsWith(path, "/api/")) return Api(req, path.substr(5), std::move(respond));
-    if (req.method != "GET" && req.method != "HEAD") return respond(Error(grpc::UNIMPLEMENTED, "only GET here"));
+    if (req.method != "GET") return respond(WrongMethod("GET"));
     const auto file = PageFile(options.web_root, path);
     if (!file) return respond(Error(grpc::NOT_FOUND, "no such page"));
     auto body = ReadFileToString(*file);
@@ -141,7 +152,7 @@ struct ConsoleServer::Impl {
 
   // `name`: "duet.v1.Studio/ArmTake".
   void Api(const HttpRequest& req, const std::string& name, std::function<void(HttpReply)> respond) {
-    if (req.method != "POST") return respond(Error(grpc::UNIMPLEMENTED, "the API takes POST"));
+    if (req.method != "POST") return respond(WrongMethod("POST"));
     if (!absl::StartsWith(req.headers.count("content-type") ? req.headers.at("content-type") : "", "application/json")) {
       return respond(Error(grpc::INVALID_ARGUMENT, "the body must be application/json"));
     }

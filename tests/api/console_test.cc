@@ -90,7 +90,7 @@ TEST_F(ConsoleTest, EveryUnaryRpcAnswersThroughTheBridgeAsOverGrpc) {
   auto channel = grpc::CreateChannel(Addr(), grpc::InsecureChannelCredentials());
   grpc::GenericStub stub(channel);
   // Answers that depend on nothing but the (equal, fresh) studios' state.
-  const std::set<std::string> same_body = {"ListTakes", "ListShots", "GetCoverage", "ListTakes", "GetSession"};
+  const std::set<std::string> same_body = {"ListTakes", "ListShots", "GetCoverage", "GetSession"};
   int unary = 0;
   for (const char* name : {"duet.v1.Studio", "duet.v1.Monitor", "duet.v1.Generator"}) {
     const pb::ServiceDescriptor* svc = pb::DescriptorPool::generated_pool()->FindServiceByName(name);
@@ -190,6 +190,8 @@ TEST_F(ConsoleTest, RolesAreTheApisAndHostileRequestsAreRefused) {
   }
   EXPECT_EQ(Http(http_port_, "POST", "/api/duet.v1.Studio/GetStatus", "{}", "Content-Type: text/plain\r\n").status, 400);
   EXPECT_EQ(Http(http_port_, "POST", "/api/duet.v1.Studio/NoSuchRpc", "{}", bearer(op)).status, 501);
+  EXPECT_EQ(Http(http_port_, "GET", "/api/duet.v1.Studio/GetStatus").status, 405);
+  EXPECT_EQ(Http(http_port_, "DELETE", "/index.html").status, 405);
   EXPECT_EQ(Http(http_port_, "POST", "/api/grpc.health.v1.Health/Check", "{}", bearer(op)).status, 501);
   EXPECT_EQ(Http(http_port_, "POST", "/api/duet.v1.Studio/ArmTake", "{not json", bearer(op)).status, 400);
   EXPECT_EQ(Http(http_port_, "POST", "/api/duet.v1.Studio/ListTakes", std::string(2 << 20, ' '), bearer(op)).status, 413);
